@@ -1,0 +1,96 @@
+"""Argument checks shared by the package: each raises :class:`InputError` naming the argument."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import InputError
+
+
+def as_vector(name: str, value: object, size: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite 1-D float array, of length ``size`` when given."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a numeric vector, got {type(value).__name__}") from exc
+    if arr.ndim == 0 and size == 1:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise InputError(f"{name} must be a 1-D vector, got an array of shape {arr.shape}")
+    if size is not None and arr.shape[0] != size:
+        raise InputError(f"{name} must have length {size}, got length {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} contains NaN or inf: {arr}")
+    return arr
+
+
+def as_matrix(name: str, value: object, rows: int | None = None, cols: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite 2-D float array with the given shape."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a numeric matrix, got {type(value).__name__}") from exc
+    if arr.ndim != 2:
+        raise InputError(f"{name} must be a 2-D matrix, got an array of shape {arr.shape}")
+    if rows is not None and arr.shape[0] != rows:
+        raise InputError(f"{name} must have {rows} rows, got shape {arr.shape}")
+    if cols is not None and arr.shape[1] != cols:
+        raise InputError(f"{name} must have {cols} columns, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} contains NaN or inf")
+    return arr
+
+
+def gain_matrix(name: str, value: object, size: int) -> np.ndarray:
+    """A symmetric positive-definite ``size x size`` gain from a scalar, a vector (diagonal) or a matrix."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = float(arr) * np.eye(size)
+    elif arr.ndim == 1:
+        arr = np.diag(as_vector(name, arr, size))
+    else:
+        arr = as_matrix(name, arr, size, size)
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} contains NaN or inf")
+    if not np.allclose(arr, arr.T, rtol=1e-10, atol=1e-12):
+        raise InputError(f"{name} must be symmetric")
+    eig = np.linalg.eigvalsh(arr)
+    if eig.min() <= 0.0:
+        raise InputError(
+            f"{name} must be positive definite (smallest eigenvalue {eig.min():.3g}); use positive gains"
+        )
+    return arr
+
+
+def index_set(name: str, value: int | Sequence[int] | np.ndarray, size: int) -> np.ndarray:
+    """Indices into ``range(size)``: an int n means the leading n coordinates."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        if not 0 < int(value) <= size:
+            raise InputError(f"{name}: the count of active coordinates must be in 1..{size}, got {value}")
+        return np.arange(int(value))
+    try:
+        idx = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a count or a sequence of indices") from exc
+    if idx.ndim != 1 or idx.size == 0:
+        raise InputError(f"{name} must be a non-empty sequence of coordinate indices, got {value!r}")
+    if not np.issubdtype(idx.dtype, np.integer):
+        raise InputError(f"{name} must hold integer indices, got dtype {idx.dtype}")
+    if idx.min() < 0 or idx.max() >= size:
+        raise InputError(f"{name}: indices must lie in 0..{size - 1}, got {idx.tolist()}")
+    if np.unique(idx).size != idx.size:
+        raise InputError(f"{name} has repeated indices: {idx.tolist()}")
+    return idx.astype(int)
+
+
+def positive_limits(name: str, value: object, size: int) -> np.ndarray:
+    """Torque limits [N m]: a positive scalar (same for all) or a positive vector of length ``size``."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    arr = as_vector(name, arr, size)
+    if np.any(arr <= 0.0):
+        raise InputError(f"{name} must be strictly positive, got {arr.tolist()}")
+    return arr

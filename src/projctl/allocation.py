@@ -1,0 +1,207 @@
+r"""Actuator-torque allocation: from a tangential torque tau_par to motor torques tau_a.
+
+Every tau_a with P1 tau_a = P tau_par produces the same motion; in the null-space
+basis Z of A (P = Z Z^T, P1 = Z Z_a^T) that equality reads
+
+    Z_a^T tau_a = b,   b = Z^T tau_par   (d equations in n unknowns),
+
+which this module writes, with the thin SVD Z_a = U S V^T, as the well-conditioned
+``U^T tau_a = S^-1 V^T b``. The set of solutions is tau_a(min-norm) + null(P1), of
+dimension n - d (the actuation redundancy).
+
+Methods
+-------
+* ``min-norm``: eq. (15), tau_a = P1^+ tau_par. With limits it is saturated
+  element-wise (status ``"clipped"`` when that happens): the naive baseline.
+* ``bounded``: eq. (16), min ||tau_a||^2 s.t. P1 tau_a = tau_par, |tau_a| <= tau_max,
+  a QP solved by DAQP (a dual active-set solver for small dense QPs; chosen over
+  ProxQP after measuring about 3 us against 18 us per solve for n = 3). When the
+  demand is infeasible, a second stage finds the bounded torque with the smallest
+  tangential error ||P1 tau_a - P tau_par|| and, among those, the smallest norm.
+* ``min-max``: min max_i |tau_a,i| / tau_max,i s.t. P1 tau_a = tau_par (weights 1
+  without limits), then the smallest norm at that level. It spreads the load
+  evenly, which keeps headroom on every motor near the limits.
+
+With limits the returned torque never exceeds them (a final clip removes the
+solver's primal tolerance, about 1e-9 N m) and is never NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import daqp
+import numpy as np
+
+from ._validation import positive_limits
+from .errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .projection import Projection
+
+METHODS = ("min-norm", "bounded", "min-max")
+_EQ = 5  # DAQP sense flag for an equality constraint
+_LP_REG = 1e-9  # proximal weight that makes the min-max LP a strictly convex QP
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """Result of an allocation.
+
+    Attributes:
+        tau_a: actuator torque [N m], length n; finite and within the limits when limits are given.
+        method: the method used.
+        status: ``"ok"`` (produces P tau_par exactly, no limit active), ``"limited"``
+            (exact, some limit active), ``"clipped"`` (no torque within the limits
+            produces P tau_par; tau_a is the best bounded one) or ``"unreachable"``
+            (Proposition 2 fails: part of P tau_par is outside range(P1)).
+        tangential_error: ||P1 tau_a - P tau_par|| [N m], the part of the demand not produced.
+        demand: ||P tau_par|| [N m].
+        normal_norm: ||tau_par - P tau_par|| [N m], a normal part that no torque can produce.
+        limit_ratio: max_i |tau_a,i| / tau_max,i (nan without limits).
+    """
+
+    tau_a: np.ndarray
+    method: str
+    status: str
+    tangential_error: float
+    demand: float
+    normal_norm: float
+    limit_ratio: float
+
+    @property
+    def clipped(self) -> bool:
+        """True when the demand could not be met within the limits."""
+        return self.status == "clipped"
+
+    @property
+    def relative_error(self) -> float:
+        """tangential_error / demand (0 when the demand is 0)."""
+        return self.tangential_error / self.demand if self.demand > 0 else 0.0
+
+
+def _solve(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray, sense: np.ndarray):
+    x, _, exitflag, _ = daqp.solve(
+        np.ascontiguousarray(H), np.ascontiguousarray(f), np.ascontiguousarray(A),
+        np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense,
+    )
+    ok = exitflag in (1, 2) and np.all(np.isfinite(x))
+    return np.asarray(x, dtype=float), ok
+
+
+def _bounded_min_norm(Aeq: np.ndarray, beq: np.ndarray, lim: np.ndarray):
+    """min ||t||^2 s.t. Aeq t = beq, |t| <= lim. Returns (t, feasible)."""
+    n = lim.size
+    k = beq.size
+    H = np.eye(n)
+    A = np.vstack([np.eye(n), Aeq])
+    bu = np.concatenate([lim, beq])
+    bl = np.concatenate([-lim, beq])
+    sense = np.array([0] * n + [_EQ] * k, dtype=np.int32)
+    return _solve(H, np.zeros(n), A, bu, bl, sense)
+
+
+def _bounded_least_squares(Z_a: np.ndarray, b: np.ndarray, lim: np.ndarray) -> np.ndarray:
+    """min ||Z_a^T t - b||^2 s.t. |t| <= lim (tiny regularisation for uniqueness)."""
+    n = lim.size
+    H = Z_a @ Z_a.T + 1e-10 * np.eye(n)
+    f = -Z_a @ b
+    A = np.eye(n)
+    sense = np.zeros(n, dtype=np.int32)
+    t, ok = _solve(H, f, A, lim, -lim, sense)
+    if not ok:
+        # Projected-gradient fallback cannot fail: start from 0, which is feasible.
+        t = np.zeros(n)
+        step = 1.0 / max(np.linalg.norm(H, 2), 1e-12)
+        for _ in range(500):
+            t = np.clip(t - step * (H @ t + f), -lim, lim)
+    return t
+
+
+def _min_max(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray) -> tuple[float, np.ndarray, bool]:
+    """min s s.t. |t_i| <= s w_i, Aeq t = beq. Returns (s, t, ok)."""
+    n = w.size
+    k = beq.size
+    H = _LP_REG * np.eye(n + 1)
+    f = np.zeros(n + 1)
+    f[-1] = 1.0
+    eye = np.eye(n)
+    A = np.vstack([
+        np.hstack([eye, -w[:, None]]),
+        np.hstack([-eye, -w[:, None]]),
+        np.hstack([Aeq, np.zeros((k, 1))]),
+    ])
+    bu = np.concatenate([np.zeros(2 * n), beq])
+    bl = np.concatenate([np.full(2 * n, -1e30), beq])
+    sense = np.array([0] * (2 * n) + [_EQ] * k, dtype=np.int32)
+    x, ok = _solve(H, f, A, bu, bl, sense)
+    if not ok:
+        return float("inf"), np.zeros(n), False
+    # Polish: the smallest-norm torque at (just above) the optimal level.
+    s = float(np.max(np.abs(x[:n]) / w))
+    t, ok2 = _bounded_min_norm(Aeq, beq, w * s * (1.0 + 1e-9) + 1e-12)
+    return s, (t if ok2 else x[:n]), True
+
+
+def allocate(proj: Projection, tau_par: np.ndarray, tau_max, method: str) -> Allocation:
+    """See :meth:`Projection.actuator_torque`; ``tau_par`` is already validated."""
+    if method == "auto":
+        method = "min-norm" if tau_max is None else "bounded"
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS} or 'auto', got {method!r}")
+    lim = None if tau_max is None else positive_limits("tau_max", tau_max, proj.n)
+
+    b = proj.Z.T @ tau_par
+    demand = float(np.linalg.norm(b))
+    normal_norm = float(np.linalg.norm(tau_par - proj.Z @ b))
+    u, s, vt = proj._Z_a_svd
+    keep = s > proj.tol
+    Aeq = u[:, keep].T
+    beq = (vt[keep] @ b) / s[keep]
+    reach_err = float(np.linalg.norm(b - vt[keep].T @ (vt[keep] @ b)))
+    unreachable = reach_err > 1e-9 * max(1.0, demand)
+    if unreachable:
+        b = vt[keep].T @ (vt[keep] @ b)  # the producible part of the demand
+
+    tau0 = u[:, keep] @ beq  # eq. (15)
+    status = "unreachable" if unreachable else "ok"
+
+    if method == "min-norm" or (lim is not None and np.all(np.abs(tau0) <= lim) and method == "bounded"):
+        tau = tau0
+        if lim is not None and np.any(np.abs(tau) > lim):
+            tau = np.clip(tau, -lim, lim)
+            status = "clipped"
+    elif method == "bounded":
+        tau, feasible = _bounded_min_norm(Aeq, beq, lim)
+        if feasible:
+            status = "unreachable" if unreachable else "limited"
+        else:
+            status = "clipped"
+            t1 = _bounded_least_squares(proj.Z_a, b, lim)
+            # Same tangential torque as t1 (U^T t1 fixes Z_a^T t1), smallest norm.
+            tau, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
+            if not ok:
+                tau = t1
+    else:  # min-max
+        w = np.ones(proj.n) if lim is None else lim
+        level, tau, ok = _min_max(Aeq, beq, w)
+        if not ok:
+            tau = tau0
+        if lim is not None and level > 1.0 + 1e-9:
+            status = "clipped"
+            t1 = _bounded_least_squares(proj.Z_a, b, lim)
+            tau, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
+            if not ok:
+                tau = t1
+        elif lim is not None and level > 1.0 - 1e-9:
+            status = "unreachable" if unreachable else "limited"
+
+    if not np.all(np.isfinite(tau)):
+        tau = np.zeros(proj.n) if lim is None else np.clip(np.nan_to_num(tau0), -lim, lim)
+        status = "clipped"
+    if lim is not None:
+        tau = np.clip(tau, -lim, lim)
+    err = float(np.linalg.norm(proj.Z_a.T @ tau - proj.Z.T @ tau_par))
+    ratio = float(np.max(np.abs(tau) / lim)) if lim is not None else float("nan")
+    return Allocation(tau, method, status, err, demand, normal_norm, ratio)

@@ -1,0 +1,264 @@
+r"""The projection core: the algebra of section II of the paper, model-agnostic.
+
+Given the r x N constraint Jacobian ``A`` of the cut tree (A q_dot = 0, eq. (2))
+and which coordinates are actuated, :class:`Projection` factorizes A once (an SVD)
+and derives from that single factorization everything the control law needs:
+
+* ``Z``: an orthonormal basis of null(A) (N x d), so that ``P = Z Z^T`` (eq. (5));
+* ``P1``, ``P2``: the columns of P for the active and passive coordinates (eq. (12));
+* ``B``: the orthogonal projector onto the actuator space (eq. (11));
+* ``Q = -A_p^+ A_a`` of eq. (3) (a left inverse when r > m, see notes.md);
+* the minimum-norm actuator torque ``tau_a = P1^+ tau_par`` of eq. (15), computed as
+  ``Z_a^+T (Z^T tau_par)`` with ``Z_a`` the active rows of Z (notes.md), and the
+  bounded allocations of eq. (16) (see :mod:`projctl.allocation`).
+
+Rank tolerance
+--------------
+A singular value ``s`` of A counts as nonzero when ``s > rtol * max(1, s_max)``,
+with ``s_max`` the largest singular value of A and ``rtol = 1e-9`` by default.
+The same threshold decides the rank of A_p (Assumption 1) and of Z_a
+(Proposition 2). Dependent constraint rows, as produced by a 6-D weld of a planar
+loop, are thus handled: ``rank`` may be smaller than ``r``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import cached_property
+
+import numpy as np
+
+from ._validation import as_matrix, as_vector, index_set
+from .allocation import Allocation, allocate
+from .errors import InputError
+
+DEFAULT_RTOL = 1e-9
+
+
+class Projection:
+    r"""Null-space projector of a constraint Jacobian, split into active and passive parts.
+
+    Args:
+        A: r x N constraint Jacobian, ``A = dphi/dq`` (eq. (2)). r = 0 is allowed (no constraint).
+        active: the indices of the actuated coordinates in q (any order; the order of
+            ``tau_a``), or an int n meaning the leading n coordinates.
+        rtol: relative rank tolerance (see the module docstring).
+
+    All matrices are computed lazily from one SVD of A and cached.
+    """
+
+    def __init__(self, A: np.ndarray, active: int | Sequence[int] | np.ndarray, *, rtol: float = DEFAULT_RTOL):
+        A = np.asarray(A, dtype=float)
+        if A.ndim == 1 and A.size == 0:
+            raise InputError("A must be a 2-D r x N matrix; for no constraint pass np.zeros((0, N))")
+        self.A = as_matrix("A", A)
+        self.r, self.N = self.A.shape
+        if self.N == 0:
+            raise InputError("A must have at least one column (N >= 1)")
+        if not (0.0 < rtol < 1.0):
+            raise InputError(f"rtol must lie in (0, 1), got {rtol}")
+        self.rtol = float(rtol)
+        self.active = index_set("active", active, self.N)
+        mask = np.ones(self.N, dtype=bool)
+        mask[self.active] = False
+        self.passive = np.flatnonzero(mask)
+        self.n = self.active.size
+        self.m = self.passive.size
+        if self.r:
+            _, s, vt = np.linalg.svd(self.A, full_matrices=True)
+        else:
+            s, vt = np.zeros(0), np.eye(self.N)
+        self.singular_values: np.ndarray = s
+        """Singular values of A, in decreasing order."""
+        self.tol: float = self.rtol * max(1.0, float(s[0]) if s.size else 0.0)
+        """Absolute threshold below which a singular value counts as zero."""
+        self.rank: int = int(np.count_nonzero(s > self.tol))
+        """Number r' of independent constraints (rank of A)."""
+        self.Z: np.ndarray = vt[self.rank :].T.copy()
+        """Orthonormal basis of null(A), N x d."""
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def d(self) -> int:
+        """Degrees of freedom d = N - rank(A)."""
+        return self.N - self.rank
+
+    @property
+    def redundancy(self) -> int:
+        """Degree of actuation redundancy n - d (negative: underactuated)."""
+        return self.n - self.d
+
+    # ------------------------------------------------------------- projectors
+    @cached_property
+    def P(self) -> np.ndarray:
+        """Eq. (5): P = 1 - A^+ A = Z Z^T, the orthogonal projector onto null(A), N x N."""
+        return self.Z @ self.Z.T
+
+    @cached_property
+    def P1(self) -> np.ndarray:
+        """Eq. (12): the columns of P for the active coordinates, N x n."""
+        return self.P[:, self.active]
+
+    @cached_property
+    def P2(self) -> np.ndarray:
+        """Eq. (12): the columns of P for the passive coordinates, N x m."""
+        return self.P[:, self.passive]
+
+    @cached_property
+    def B(self) -> np.ndarray:
+        """Eq. (11): orthogonal projector onto the actuator space, N x N (ones on the active diagonal)."""
+        b = np.zeros((self.N, self.N))
+        b[self.active, self.active] = 1.0
+        return b
+
+    @cached_property
+    def A_a(self) -> np.ndarray:
+        """Eq. (1): the active columns of A, r x n."""
+        return self.A[:, self.active]
+
+    @cached_property
+    def A_p(self) -> np.ndarray:
+        """Eq. (1): the passive columns of A, r x m."""
+        return self.A[:, self.passive]
+
+    @cached_property
+    def Z_a(self) -> np.ndarray:
+        """Active rows of the null-space basis Z, n x d; P1 = Z Z_a^T."""
+        return self.Z[self.active]
+
+    # ---------------------------------------------------------- Assumption 1
+    @cached_property
+    def _A_p_svd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.m == 0 or self.r == 0:
+            return np.zeros((self.r, 0)), np.zeros(0), np.zeros((0, self.m))
+        u, s, vt = np.linalg.svd(self.A_p, full_matrices=False)
+        return u, s, vt
+
+    @cached_property
+    def assumption1_margin(self) -> float:
+        """Smallest singular value of A_p (its m-th); Assumption 1 holds when it exceeds ``tol``.
+
+        ``inf`` when there is no passive joint (m = 0), 0 when r < m (A_p cannot have
+        full column rank).
+        """
+        if self.m == 0:
+            return float("inf")
+        _, s, _ = self._A_p_svd
+        if s.size < self.m:
+            return 0.0
+        return float(s[-1])
+
+    @property
+    def assumption1(self) -> bool:
+        """Assumption 1: A_p has full column rank, so q_p_dot is determined by q_a_dot (eq. (3))."""
+        return self.assumption1_margin > self.tol
+
+    @cached_property
+    def _Z_a_svd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.d == 0:
+            return np.zeros((self.n, 0)), np.zeros(0), np.zeros((0, 0))
+        return np.linalg.svd(self.Z_a, full_matrices=False)
+
+    @cached_property
+    def actuation_margin(self) -> float:
+        """Smallest singular value of Z_a (n x d); range(P1) = null(A) iff it exceeds ``tol``.
+
+        It equals the cosine of the largest principal angle between null(A) and the
+        actuator space, so it lies in [0, 1]; ``inf`` when d = 0.
+        """
+        _, s, _ = self._Z_a_svd
+        if self.d == 0:
+            return float("inf")
+        if s.size < self.d:
+            return 0.0
+        return float(s[-1])
+
+    @property
+    def proposition2(self) -> bool:
+        """Proposition 2, eq. (32): range(P1) = null(A), i.e. every tangential torque is producible."""
+        return self.actuation_margin > self.tol
+
+    @cached_property
+    def Q(self) -> np.ndarray:
+        """Eq. (3): Q = -A_p^+ A_a, m x n, so that q_p_dot = Q q_a_dot on the manifold.
+
+        A_p^+ is the pseudo-inverse (a left inverse when r > m and Assumption 1 holds),
+        with the module's rank tolerance.
+        """
+        u, s, vt = self._A_p_svd
+        if s.size == 0:
+            return np.zeros((self.m, self.n))
+        keep = s > self.tol
+        pinv = (vt[keep].T / s[keep]) @ u[:, keep].T
+        return -pinv @ self.A_a
+
+    # ------------------------------------------------------------ allocation
+    def tangential(self, tau: np.ndarray) -> np.ndarray:
+        """tau_par = P tau, the tangential component of a generalized force (eq. (8))."""
+        return self.Z @ (self.Z.T @ tau)
+
+    def min_norm_torque(self, tau_par: np.ndarray) -> np.ndarray:
+        r"""Eq. (15): tau_a = P1^+ tau_par, the minimum-norm actuator torque [N m], length n.
+
+        Computed as ``Z_a^{+T} Z^T tau_par`` (notes.md), which equals P1^+ tau_par for any
+        tau_par. When Proposition 2 fails it is the least-squares torque.
+        """
+        tau_par = as_vector("tau_par", tau_par, self.N)
+        return self._min_norm(self.Z.T @ tau_par)
+
+    def _min_norm(self, b: np.ndarray) -> np.ndarray:
+        """Minimum-norm least-squares solution of Z_a^T tau_a = b."""
+        u, s, vt = self._Z_a_svd
+        if s.size == 0:
+            return np.zeros(self.n)
+        keep = s > self.tol
+        return u[:, keep] @ ((vt[keep] @ b) / s[keep])
+
+    def actuator_torque(
+        self,
+        tau_par: np.ndarray,
+        tau_max: float | np.ndarray | None = None,
+        method: str = "auto",
+    ) -> Allocation:
+        r"""Actuator torque that produces the tangential torque ``tau_par``.
+
+        Args:
+            tau_par: tangential generalized force, length N [N m]. Only its tangential
+                part P tau_par can be produced; any normal part is reported in
+                ``Allocation.normal_norm``.
+            tau_max: torque limits [N m], a positive scalar or one per active joint;
+                None for no limit.
+            method: ``"min-norm"`` (eq. (15), ignores limits but reports a violation),
+                ``"bounded"`` (eq. (16): min ||tau_a|| s.t. P1 tau_a = tau_par, |tau_a| <= tau_max),
+                ``"min-max"`` (min max_i |tau_a,i| / tau_max,i s.t. P1 tau_a = tau_par),
+                or ``"auto"``: min-norm without limits, bounded with them.
+
+        Returns:
+            An :class:`Allocation`. With limits, the torque never exceeds them: when
+            no torque within the limits produces tau_par, it is the bounded torque of
+            smallest tangential error, status ``"clipped"``.
+        """
+        tau_par = as_vector("tau_par", tau_par, self.N)
+        return allocate(self, tau_par, tau_max, method)
+
+    # --------------------------------------------------------------- summary
+    def summary(self) -> dict[str, float | int | bool]:
+        """The sizes and margins as a plain dict (for tables and logs)."""
+        return {
+            "N": self.N,
+            "n": self.n,
+            "m": self.m,
+            "r": self.r,
+            "rank": self.rank,
+            "d": self.d,
+            "redundancy": self.redundancy,
+            "assumption1": self.assumption1,
+            "assumption1_margin": self.assumption1_margin,
+            "actuation_margin": self.actuation_margin,
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"Projection(N={self.N}, n={self.n}, m={self.m}, r={self.r}, rank={self.rank}, d={self.d}, "
+            f"assumption1_margin={self.assumption1_margin:.3g})"
+        )
