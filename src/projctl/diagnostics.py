@@ -1,0 +1,92 @@
+"""Diagnostics of a mechanism over its workspace or along a path.
+
+At each configuration: the Assumption 1 margin (smallest singular value of A_p),
+the rank of A, d, the actuation redundancy n - d, the actuation margin of
+Proposition 2 and the task controllability sigma_min(Lambda P) (the d x k map from
+tangent velocities to task velocities must have full row rank, Theorem 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import AssemblyError
+from .mechanism import Mechanism
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    q: np.ndarray
+    r: int
+    rank: int
+    d: int
+    redundancy: int
+    assumption1: bool
+    assumption1_margin: float
+    actuation_margin: float
+    task_margin: float  # sigma_min(Lambda P) over the k task rows; nan without task
+    phi_norm: float
+
+    def row(self) -> dict:
+        out = asdict(self)
+        out.pop("q")
+        return out
+
+
+def diagnose(mech: Mechanism, q: np.ndarray, task: str | None = None) -> Diagnosis:
+    """Diagnostics at one configuration."""
+    state = mech.evaluate(q, np.zeros(mech.N))
+    proj = state.projection
+    task_margin = float("nan")
+    if mech.tasks:
+        L = state.task(task).Lambda
+        s = np.linalg.svd(L @ proj.P, compute_uv=False)
+        task_margin = float(s[L.shape[0] - 1]) if s.size >= L.shape[0] else 0.0
+    return Diagnosis(np.asarray(q, dtype=float).copy(), proj.r, proj.rank, proj.d, proj.redundancy,
+                     proj.assumption1, proj.assumption1_margin, proj.actuation_margin, task_margin,
+                     float(np.linalg.norm(state.phi)))
+
+
+def sample_workspace(mech: Mechanism, samples: int = 20, step: float = 0.15, seed: int = 0) -> list[np.ndarray]:
+    """Consistent configurations from a random walk on the constraint manifold.
+
+    Each step moves along a random tangent direction (a null-space vector of A, norm
+    ``step`` [rad]) and projects back onto phi = 0; the home pose comes first.
+    """
+    rng = np.random.default_rng(seed)
+    q = mech.home.copy()
+    out = [q.copy()]
+    tries = 0
+    while len(out) < samples and tries < 10 * samples:
+        tries += 1
+        proj = mech.projection(q)
+        if proj.d == 0:
+            break
+        xi = rng.standard_normal(proj.d)
+        trial = q + step * proj.Z @ (xi / np.linalg.norm(xi))
+        try:
+            trial = mech.project(trial)
+        except AssemblyError:
+            continue
+        q = trial
+        out.append(q.copy())
+    return out
+
+
+def diagnose_workspace(mech: Mechanism, samples: int = 20, step: float = 0.15, seed: int = 0) -> list[Diagnosis]:
+    """:func:`diagnose` at each configuration of :func:`sample_workspace`."""
+    return [diagnose(mech, q) for q in sample_workspace(mech, samples, step, seed)]
+
+
+def format_table(rows: list[Diagnosis]) -> str:
+    """A fixed-width text table of diagnoses."""
+    head = f"{'#':>3} {'r':>3} {'rank':>4} {'d':>3} {'n-d':>4} {'A1':>3} {'sigma(A_p)':>11} {'sigma(Z_a)':>11} {'sigma(LP)':>10} {'|phi|':>9}"
+    lines = [head, "-" * len(head)]
+    for i, d in enumerate(rows):
+        lines.append(
+            f"{i:>3} {d.r:>3} {d.rank:>4} {d.d:>3} {d.redundancy:>4} {'yes' if d.assumption1 else 'NO':>3} "
+            f"{d.assumption1_margin:>11.4g} {d.actuation_margin:>11.4g} {d.task_margin:>10.4g} {d.phi_norm:>9.2e}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,36 @@
+"""Built-in mechanisms, by name: ``projctl.mechanisms.load("aghili-slider")``.
+
+Each built-in has a ``Params`` dataclass with documented defaults and a consistent
+home pose (phi(home) = 0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from ..errors import InputError
+from ..mechanism import Mechanism
+from . import aghili_slider, delta, five_bar, three_leg
+from .planar import Link, PlanarBuilder
+
+BUILTINS: dict[str, tuple[Callable[..., Mechanism], str]] = {
+    "aghili-slider": (aghili_slider.build, "the paper's four-link mechanism with a slider (n=3, d=2)"),
+    "five-bar": (five_bar.build, "planar five-bar linkage (n=2, d=2)"),
+    "three-leg": (three_leg.build, "three RR legs joined at one point, redundant (n=3, d=2)"),
+    "delta": (delta.build, "spatial Delta-type robot, universal elbows (n=3, d=3)"),
+}
+
+
+def names() -> list[str]:
+    """The names of the built-in mechanisms."""
+    return list(BUILTINS)
+
+
+def load(name: str, params=None) -> Mechanism:
+    """Build the built-in mechanism ``name`` (see :func:`names`), with optional ``Params``."""
+    if name not in BUILTINS:
+        raise InputError(f"unknown mechanism {name!r}; choose one of {names()}")
+    return BUILTINS[name][0](params)
+
+
+__all__ = ["BUILTINS", "Link", "PlanarBuilder", "load", "names"]

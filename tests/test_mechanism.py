@@ -1,0 +1,262 @@
+"""Mechanism models: every evaluated quantity against finite differences, Pinocchio identities
+and a hand-derived closed form of the paper's mechanism."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import projctl.mechanisms as builtins
+from projctl import AssemblyError, AssumptionError, InputError, ModelError
+from projctl.diagnostics import diagnose_workspace
+from projctl.files import load_description, load_robot
+from projctl.mechanism import Closure, FrameTask, Mechanism
+from projctl.mechanisms import aghili_slider
+from projctl.mechanisms.planar import Link, PlanarBuilder
+
+MODELS = Path(__file__).resolve().parents[1].parent / "shared" / "models"
+EPS = 1e-6
+
+
+def _weld_mechanism() -> Mechanism:
+    """A spatial chain closed by a 6-D weld to a moving frame: exercises log3, Jlog3 and Hlog3."""
+    model = pin.Model()
+    parent = 0
+    axes = [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ, pin.JointModelRY, pin.JointModelRX,
+            pin.JointModelRZ, pin.JointModelRY]
+    for i, J in enumerate(axes):
+        parent = model.addJoint(parent, J(), pin.SE3(np.eye(3), np.array([0.1, 0.02 * i, 0.05])), f"j{i}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("end", parent, pin.SE3(pin.utils.rotate("x", 0.3), np.array([0.1, 0, 0])),
+                             pin.FrameType.OP_FRAME))
+    model.addFrame(pin.Frame("mid", 2, pin.SE3(pin.utils.rotate("y", -0.2), np.array([0.0, 0.1, 0])),
+                             pin.FrameType.OP_FRAME))
+    return Mechanism(model, ["j0", "j3", "j6"], [Closure("end", "mid", rotation=(0, 1, 2), translation=(0, 2))],
+                     tasks={"end": FrameTask("end", translation=(0,), rotation=(2,))}, home=np.full(7, 0.3))
+
+
+ALL = ["aghili-slider", "five-bar", "three-leg", "delta"]
+
+
+def _random_state(mech: Mechanism, seed: int):
+    rng = np.random.default_rng(seed)
+    q = mech.home + 0.2 * rng.standard_normal(mech.N)  # off the manifold on purpose
+    qdot = rng.standard_normal(mech.N)
+    return q, qdot
+
+
+@pytest.mark.parametrize("name", ALL + ["weld"])
+def test_A_and_drifts_against_finite_differences(name):
+    mech = _weld_mechanism() if name == "weld" else builtins.load(name)
+    for seed in range(3):
+        q, qdot = _random_state(mech, seed)
+        s = mech.evaluate(q, qdot)
+        # A = dphi/dq by central differences
+        A_fd = np.column_stack([(mech.phi(q + EPS * e) - mech.phi(q - EPS * e)) / (2 * EPS) for e in np.eye(mech.N)])
+        np.testing.assert_allclose(s.A, A_fd, atol=1e-7)
+        # Adot qdot = d/dt (A(q + t qdot)) qdot
+        Ap = mech.evaluate(q + EPS * qdot, qdot).A
+        Am = mech.evaluate(q - EPS * qdot, qdot).A
+        np.testing.assert_allclose(s.Adot_qdot, (Ap - Am) @ qdot / (2 * EPS), atol=1e-6)
+        for tname in mech.tasks:
+            t = s.tasks[tname]
+            L_fd = np.column_stack([(mech.task_value(q + EPS * e, tname) - mech.task_value(q - EPS * e, tname))
+                                    / (2 * EPS) for e in np.eye(mech.N)])
+            np.testing.assert_allclose(t.Lambda, L_fd, atol=1e-7)
+            Lp = mech.evaluate(q + EPS * qdot, qdot).tasks[tname].Lambda
+            Lm = mech.evaluate(q - EPS * qdot, qdot).tasks[tname].Lambda
+            np.testing.assert_allclose(t.Lambdadot_qdot, (Lp - Lm) @ qdot / (2 * EPS), atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_dynamics_against_rnea(name):
+    mech = builtins.load(name)
+    q, qdot = _random_state(mech, 7)
+    s = mech.evaluate(q, qdot)
+    data = mech.model.createData()
+    zero = np.zeros(mech.N)
+    g = pin.rnea(mech.model, data, q, zero, zero)
+    h = pin.rnea(mech.model, data, q, qdot, zero)
+    np.testing.assert_allclose(s.g, g, atol=1e-12)
+    np.testing.assert_allclose(s.h, h, atol=1e-12)
+    qdd = np.random.default_rng(1).standard_normal(mech.N)
+    np.testing.assert_allclose(s.M @ qdd + s.h, pin.rnea(mech.model, data, q, qdot, qdd), atol=1e-10)
+    np.testing.assert_allclose(s.M, s.M.T, atol=0)
+
+
+def test_paper_mechanism_closed_form():
+    """Hand-derived planar kinematics of experiment.md: y_B, theta_B, x_A, y_A and their Jacobians."""
+    mech = builtins.load("aghili-slider")
+    L = [0.30, 0.20, 0.12, 0.05]
+    a = np.hypot(0.15, 0.12)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, 4)
+        th = np.cumsum(q)
+        yB = sum(L[i] * np.sin(th[i]) for i in range(4))
+        xA = L[0] * np.cos(th[0]) + a * np.cos(th[1])
+        yA = L[0] * np.sin(th[0]) + a * np.sin(th[1])
+        wrapped = (th[3] - np.arctan2(-4, 3) + np.pi) % (2 * np.pi) - np.pi
+        phi_ref = np.array([yB - aghili_slider.Y_S, wrapped])
+        np.testing.assert_allclose(mech.phi(q), phi_ref, atol=1e-12)
+        np.testing.assert_allclose(mech.task_value(q), [xA, yA], atol=1e-12)
+        # dy_B/dq_j = sum_{i >= j} L_i cos(theta_i); dtheta/dq = 1
+        A_ref = np.array([[sum(L[i] * np.cos(th[i]) for i in range(j, 4)) for j in range(4)], [1.0, 1, 1, 1]])
+        s = mech.evaluate(q, np.zeros(4))
+        np.testing.assert_allclose(s.A, A_ref, atol=1e-12)
+        Lam_ref = np.array([[-L[0] * np.sin(th[0]) - a * np.sin(th[1]), -a * np.sin(th[1]), 0, 0],
+                            [L[0] * np.cos(th[0]) + a * np.cos(th[1]), a * np.cos(th[1]), 0, 0]])
+        np.testing.assert_allclose(s.task().Lambda, Lam_ref, atol=1e-12)
+
+
+def test_paper_home_pose_and_right_end_singularity():
+    mech = builtins.load("aghili-slider")
+    np.testing.assert_allclose(mech.home, aghili_slider.Q0, atol=1e-8)
+    np.testing.assert_allclose(mech.task_value(mech.home), [0.001954532, 0.12], atol=1e-8)
+    # At q1 = q4 = 0 (right end of the stroke) the mechanism is not redundant: Z_a loses
+    # nothing but the minimum-norm torque is unique; x_A = 0.15 there.
+    q = mech.project(np.array([0.0, 2.0, 2.0, 0.0]))
+    assert mech.projection(q).d == 2
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_assembly_round_trip(name):
+    mech = builtins.load(name)
+    rng = np.random.default_rng(0)
+    proj = mech.projection(mech.home)
+    q_true = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d))
+    # A consistent velocity (with r > m not every q_a_dot is one).
+    qdot_true = mech.projection(q_true).Z @ rng.standard_normal(proj.d)
+    qdot_a = qdot_true[mech.active]
+    q, qdot = mech.assemble(q_true[mech.active], guess=mech.home, qdot_a=qdot_a)
+    np.testing.assert_allclose(q, q_true, atol=1e-8)
+    assert np.linalg.norm(mech.phi(q)) < 1e-10
+    s = mech.evaluate(q, qdot)
+    np.testing.assert_allclose(s.A @ qdot, 0.0, atol=1e-10)
+    np.testing.assert_allclose(qdot, qdot_true, atol=1e-10)
+
+
+def test_project_gives_consistent_velocity():
+    mech = builtins.load("three-leg")
+    rng = np.random.default_rng(2)
+    q, qdot = mech.project(mech.home + 0.05 * rng.standard_normal(mech.N), rng.standard_normal(mech.N))
+    s = mech.evaluate(q, qdot)
+    assert np.linalg.norm(s.phi) < 1e-10
+    np.testing.assert_allclose(s.A @ qdot, 0, atol=1e-10)
+
+
+def test_assembly_failure_is_clear():
+    mech = builtins.load("five-bar")
+    with pytest.raises(AssemblyError, match="q_a"):
+        mech.assemble(np.array([np.pi, 0.0]))  # legs point away from each other: out of reach
+
+
+def test_file_route_equals_code_route(tmp_path):
+    """The paper mechanism written as URDF + YAML (our extension) gives the same numbers."""
+    mech = builtins.load("aghili-slider")
+    links = aghili_slider.TABLE_I
+    joints, bodies = [], []
+    for i, link in enumerate(links, start=1):
+        origin = 0.0 if i == 1 else links[i - 2].length
+        parent = "base" if i == 1 else f"link{i - 1}"
+        bodies.append(f'<link name="link{i}"><inertial><origin xyz="{link.com_x} 0 0"/><mass value="{link.mass}"/>'
+                      f'<inertia ixx="{link.izz}" iyy="{link.izz}" izz="{link.izz}" ixy="0" ixz="0" iyz="0"/>'
+                      '</inertial></link>')
+        joints.append(f'<joint name="q{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>'
+                      f'<origin xyz="{origin} 0 0"/><axis xyz="0 0 1"/><limit lower="-10" upper="10" effort="10" velocity="10"/></joint>')
+    a = np.hypot(0.15, 0.12)
+    urdf = ('<robot name="slider"><link name="base"/>' + "".join(bodies) + "".join(joints)
+            + '<link name="A"/><joint name="fA" type="fixed"><parent link="link2"/><child link="A"/>'
+            f'<origin xyz="{a} 0 0"/></joint>'
+            + '<link name="B"/><joint name="fB" type="fixed"><parent link="link4"/><child link="B"/>'
+            '<origin xyz="0.05 0 0"/></joint></robot>')
+    (tmp_path / "robot.urdf").write_text(urdf)
+    (tmp_path / "robot.yaml").write_text(
+        "closed_loop: []\ntype: []\nname_mot: [q1, q2, q3]\n"
+        "gravity: [0, -9.81, 0]\n"
+        f"closures:\n  - frame: B\n    translation: [1]\n    rotation: [2]\n"
+        f"    target: {{xyz: [0, {aghili_slider.Y_S}, 0], rpy: [0, 0, {aghili_slider.THETA_S}]}}\n"
+        "tasks:\n  A: {frame: A, translation: [0, 1]}\n"
+        f"home: {list(aghili_slider.Q0)}\n"
+    )
+    fm = load_robot(tmp_path)
+    q, qdot = _random_state(mech, 4)
+    s1, s2 = mech.evaluate(q, qdot), fm.evaluate(q, qdot)
+    for attr in ("M", "Cqdot", "g", "phi", "A", "Adot_qdot"):
+        np.testing.assert_allclose(getattr(s2, attr), getattr(s1, attr), atol=1e-12, err_msg=attr)
+    np.testing.assert_allclose(s2.task().x, s1.task().x, atol=1e-12)
+    np.testing.assert_allclose(s2.task().Lambdadot_qdot, s1.task().Lambdadot_qdot, atol=1e-12)
+
+
+@pytest.mark.skipif(not MODELS.is_dir(), reason="shared models folder absent")
+@pytest.mark.parametrize(
+    "folder, d, n, underactuated, dependent_rows",
+    [
+        ("5bar_linkage", 3, 2, True, True),
+        ("5bar_linkage_iso3d", 2, 2, False, False),
+        ("5bar_linkage_iso6d", 2, 2, False, False),
+        ("robot_delta", 5, 2, True, True),
+        ("cassie_like", 7, 5, True, False),
+        ("digit_like", 9, 6, True, False),
+    ],
+)
+def test_real_models_load_and_diagnose(folder, d, n, underactuated, dependent_rows):
+    mech = load_robot(MODELS / folder)
+    assert np.linalg.norm(mech.phi(mech.home)) < 1e-9, mech.assembly_note
+    proj = mech.projection(mech.home)
+    # Independent rank count of A at home.
+    assert proj.d == mech.N - np.linalg.matrix_rank(proj.A, tol=1e-8) == d
+    assert proj.n == n
+    assert (proj.rank < proj.r) == dependent_rows
+    assert (proj.d > proj.n) == underactuated
+    assert proj.assumption1 == (not underactuated)
+    if underactuated:
+        with pytest.raises(AssumptionError, match="underactuated"):
+            mech.require_assumption1(proj, "control")
+
+
+def test_bad_models():
+    b = PlanarBuilder()
+    b.chain([Link(0.3, 1.0), Link(0.3, 1.0)], ["a", "b"])
+    with pytest.raises(ModelError, match="unknown joint"):
+        b.build(active=["zz"], closures=[])
+    with pytest.raises(ModelError, match="unknown frame"):
+        b.build(active=["a"], closures=[Closure("nowhere", None, translation=(0,))])
+    with pytest.raises(ModelError, match="d = 0"):
+        b.build(active=["a"], closures=[Closure("b_tip", None, translation=(0, 1), target=pin.SE3(np.eye(3), np.array([0.3, 0.3, 0])))],
+                home=np.array([0.5, 0.5]))
+    with pytest.raises(ModelError, match="components"):
+        b.build(active=["a"], closures=[Closure("b_tip", None, translation=(0,))],
+                tasks={"t": FrameTask("b_tip", translation=(0, 1))}, home=np.array([0.5, 0.5]))
+    with pytest.raises(ModelError, match="distinct axis"):
+        Closure("b_tip", None, translation=(0, 3))
+    mech = b.build(active=["a"], closures=[Closure("b_tip", None, translation=(0,))], home=np.array([0.5, 0.5]))
+    with pytest.raises(InputError, match="q must have length 2"):
+        mech.evaluate(np.zeros(3), np.zeros(2))
+    with pytest.raises(InputError, match="NaN"):
+        mech.evaluate(np.array([0.0, np.nan]), np.zeros(2))
+    # Passive joint not determined: a free passive joint with no closure acting on it.
+    free = PlanarBuilder()
+    free.chain([Link(0.3, 1.0), Link(0.3, 1.0), Link(0.2, 1.0)], ["a", "b", "c"])
+    m2 = free.build(active=["a"], closures=[Closure("b_tip", None, translation=(1,))], home=np.full(3, 0.5))
+    with pytest.raises(AssumptionError, match="'c'"):
+        m2.require_assumption1(m2.projection(m2.home), "control")
+
+
+def test_unsupported_conversion(tmp_path):
+    with pytest.raises(ModelError, match="SPHERICAL"):
+        load_description(MODELS / "5bar_linkage" / "robot.urdf",
+                         {"closed_loop": [], "type": [], "name_mot": ["mot1"], "joint_name": ["x"],
+                          "joint_type": ["SPHERICAL"]})
+
+
+def test_workspace_diagnostics_on_builtins():
+    for name in ALL:
+        rows = diagnose_workspace(builtins.load(name), samples=6)
+        assert len(rows) >= 2
+        for row in rows:
+            assert row.phi_norm < 1e-9
+            assert row.assumption1 and row.task_margin > 0
