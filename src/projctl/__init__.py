@@ -29,3 +29,34 @@ __all__ = [
     "Projection",
     "SimulationError",
 ]
+
+from . import mechanisms  # noqa: E402
+from .control import (  # noqa: E402
+    Constant,
+    MinimumJerk,
+    PassiveJointEstimator,
+    SetpointController,
+    Sinusoid,
+    TrackingController,
+)
+from .mechanism import Closure, FrameTask, JointTask, Mechanism, State  # noqa: E402
+from .simulation import Encoder, PlantSettings, Results, simulate  # noqa: E402
+
+__all__ += [
+    "Closure",
+    "Constant",
+    "Encoder",
+    "FrameTask",
+    "JointTask",
+    "Mechanism",
+    "MinimumJerk",
+    "PassiveJointEstimator",
+    "PlantSettings",
+    "Results",
+    "SetpointController",
+    "Sinusoid",
+    "State",
+    "TrackingController",
+    "mechanisms",
+    "simulate",
+]

@@ -52,6 +52,15 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+def _hlog3_term(E: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(d/dt Jlog3(E)) w for E_dot = E [w]x. Pinocchio's Hlog3 loses accuracy (and is NaN at
+    the identity) for small angles, where the series -(1/6) w x (theta x w) + O(theta^2) is used."""
+    theta = pin.log3(E)
+    if np.linalg.norm(theta) < 1e-3:
+        return -np.cross(w, np.cross(theta, w)) / 6.0
+    return pin.Hlog3(E, w) @ w
+
+
 @dataclass(frozen=True)
 class FrameMap:
     r"""Selected components of the relative pose of frame ``a`` with respect to ``b``.
@@ -367,7 +376,7 @@ class Mechanism:
             if ib is not None:
                 wdot = wdot + _skew(w) @ (E.T @ w_b)
             jacs.append((Jl @ Jrel)[rows])
-            drifts.append((Jl @ wdot + pin.Hlog3(E, w) @ w)[rows])
+            drifts.append((Jl @ wdot + _hlog3_term(E, w))[rows])
         return np.concatenate(vals), np.vstack(jacs), np.concatenate(drifts)
 
     def _joint_task(self, t: JointTask, q: np.ndarray) -> TaskState:
@@ -375,12 +384,12 @@ class Mechanism:
         L[np.arange(t.size), list(t.coordinates)] = 1.0
         return TaskState(q[list(t.coordinates)].copy(), L, np.zeros(t.size))
 
-    def evaluate(self, q: np.ndarray, qdot: np.ndarray) -> State:
+    def evaluate(self, q: np.ndarray, qdot: np.ndarray, tasks: bool = True) -> State:
         r"""Evaluate everything a control step needs at (q, q_dot), in one Pinocchio pass.
 
         ``pinocchio.computeAllTerms`` gives the kinematics with zero acceleration (so
         frame accelerations are the drift terms Adot q_dot, Lambdadot q_dot), the joint
-        Jacobians, M, C q_dot + g and g.
+        Jacobians, M, C q_dot + g and g. ``tasks=False`` skips the task maps (plants need none).
         """
         q, qdot = self._check_state(q, qdot)
         model, data = self.model, self.data
@@ -396,13 +405,13 @@ class Mechanism:
             Adot_qdot = np.concatenate([p[2] for p in parts])
         else:
             phi, A, Adot_qdot = np.zeros(0), np.zeros((0, self.N)), np.zeros(0)
-        tasks = {}
-        for tname, t in self.tasks.items():
+        task_states = {}
+        for tname, t in (self.tasks.items() if tasks else ()):
             if isinstance(t, JointTask):
-                tasks[tname] = self._joint_task(t, q)
+                task_states[tname] = self._joint_task(t, q)
             else:
-                tasks[tname] = TaskState(*self._map(t, qdot, True))
-        return State(self, q, qdot, M, Cqdot, g, phi, A, Adot_qdot, tasks)
+                task_states[tname] = TaskState(*self._map(t, qdot, True))
+        return State(self, q, qdot, M, Cqdot, g, phi, A, Adot_qdot, task_states)
 
     def constraints(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """phi(q) and A(q) only (kinematics and Jacobians, no dynamics)."""

@@ -1,0 +1,126 @@
+r"""Passive-joint estimation from the active encoders (section IV of the paper).
+
+Three methods:
+
+* ``"dynamic"``, eq. (28): qhat_p_dot = Q(q_a, qhat_p) q_a_dot - A_p^T K_w phi(q_a, qhat_p),
+  K_w = W^T K W (r x r; notes.md), integrated with explicit Euler at the control rate.
+  Proposition 1: phi' = W phi converges exponentially, at the rate
+  lambda_min(K) sigma_min(W A_p)^2.
+* ``"integrate"``: pure integration of eq. (3), qhat_p_dot = Q q_a_dot (drifts).
+* ``"assemble"``: solve phi(q_a, q_p) = 0 by Gauss-Newton every step (exact, costlier).
+
+Defaults: W picks m independent rows of A_p at the home pose (QR with column pivoting
+of A_p^T), and K = k 1_m with k set so that the convergence rate is ``rate``
+(default 200 1/s, a 5 ms time constant) at home, capped for the stability of the
+Euler step (k sigma_max(W A_p)^2 dt <= 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .._validation import as_matrix, as_vector
+from ..errors import InputError
+from ..mechanism import Mechanism
+
+METHODS = ("dynamic", "integrate", "assemble")
+
+
+@dataclass
+class EstimatorOutput:
+    q: np.ndarray  # full configuration estimate [rad]
+    qdot: np.ndarray  # full velocity estimate [rad/s]
+    phi: np.ndarray  # closure residual at the estimate
+
+
+class PassiveJointEstimator:
+    """Estimates q_p and q_p_dot from q_a, q_a_dot.
+
+    Args:
+        mechanism: the mechanism.
+        method: "dynamic" (eq. (28)), "integrate" or "assemble".
+        W: m x r weighting matrix (default: a selection of m independent rows).
+        K: m x m positive-definite gain (default: see the module docstring).
+        rate: the desired convergence rate [1/s] for the default K.
+        dt: the control period [s], for the default K's stability cap.
+    """
+
+    def __init__(self, mechanism: Mechanism, method: str = "dynamic", W=None, K=None,
+                 rate: float = 200.0, dt: float = 1e-3) -> None:
+        if method not in METHODS:
+            raise InputError(f"estimator method must be one of {METHODS}, got {method!r}")
+        self.mechanism = mechanism
+        self.method = method
+        mech = mechanism
+        proj = mech.projection(mech.home)
+        mech.require_assumption1(proj, "passive-joint estimator")
+        m, r = mech.m, mech.r
+        if W is None:
+            _, _, piv = scipy.linalg.qr(proj.A_p.T, pivoting=True)
+            W = np.zeros((m, r))
+            W[np.arange(m), np.sort(piv[:m])] = 1.0
+        self.W = as_matrix("W", W, m, r)
+        WA = self.W @ proj.A_p
+        s = np.linalg.svd(WA, compute_uv=False) if m else np.ones(1)
+        if m and s[-1] <= proj.tol:
+            raise InputError("W A_p must be invertible (W must select m independent constraint rows)")
+        if K is None:
+            k = rate / s[-1] ** 2
+            k = min(k, 1.0 / (s[0] ** 2 * dt))
+            K = k * np.eye(m)
+        from .._validation import gain_matrix
+
+        self.K = gain_matrix("K", K, m) if m else np.zeros((0, 0))
+        self.K_w = self.W.T @ self.K @ self.W
+        self.qhat = mech.home.copy()
+        self._t: float | None = None
+        self._feedforward = np.zeros(m)
+
+    def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
+        """Start from the encoder reading q_a and an initial passive estimate qhat_p."""
+        mech = self.mechanism
+        self.qhat = mech.home.copy()
+        self.qhat[mech.active] = as_vector("q_a", q_a, mech.n)
+        self.qhat[mech.passive] = as_vector("qhat_p", qhat_p, mech.m)
+        self._t = None
+        self._feedforward = np.zeros(mech.m)
+
+    @property
+    def qhat_p(self) -> np.ndarray:
+        return self.qhat[self.mechanism.passive].copy()
+
+    def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> EstimatorOutput:
+        r"""Advance the estimate to time t [s] with the readings q_a, q_a_dot.
+
+        One Euler step of (28), as predictor then corrector: the feedforward Q q_a_dot of
+        the previous sample carries qhat_p over the period, then the feedback
+        -A_p^T K_w phi is evaluated at the new reading. One kinematics pass per step.
+        """
+        mech = self.mechanism
+        if self._t is None:
+            self._feedforward = np.zeros(mech.m)
+            dt = 0.0
+        else:
+            dt = t - self._t
+        self._t = t
+        q = self.qhat.copy()
+        q[mech.active] = q_a
+        if self.method == "assemble":
+            q = mech.assemble(q_a, guess=q)
+            phi, A = mech.constraints(q)
+        else:
+            q[mech.passive] += dt * self._feedforward
+            phi, A = mech.constraints(q)
+            if self.method == "dynamic" and dt > 0.0:
+                q[mech.passive] -= dt * (A[:, mech.passive].T @ (self.K_w @ phi))
+        A_p = A[:, mech.passive]
+        qdot_p = -np.linalg.lstsq(A_p, A[:, mech.active] @ qdot_a, rcond=None)[0]  # eq. (3)
+        self._feedforward = qdot_p
+        self.qhat = q
+        qdot = np.zeros(mech.N)
+        qdot[mech.active] = qdot_a
+        qdot[mech.passive] = qdot_p
+        return EstimatorOutput(q.copy(), qdot, phi)

@@ -1,0 +1,246 @@
+r"""The paper's controllers: projected inverse dynamics (18) and the Lyapunov regulator (23)/(27).
+
+Each computes the tangential torque tau_par from an evaluated :class:`State` and
+hands it to the allocation of the projection core (min-norm (15), bounded (16) or
+min-max). Two entry points:
+
+* ``torque(t, q, qdot)``: a pure evaluation from the full state, returns tau_a [N m].
+* ``update(t, q_a, qdot_a)``: for a real loop; sees only the active joints, runs the
+  passive-joint estimator and returns a :class:`ControlOutput` with diagnostics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import as_vector, gain_matrix, positive_limits
+from ..allocation import Allocation
+from ..errors import InputError
+from ..mechanism import Mechanism, State
+from .estimator import PassiveJointEstimator
+
+LAWS = ("paper", "consistent")
+ALLOCATIONS = ("min-norm", "bounded", "min-max")
+FORMS = ("projected", "unprojected", "reduced")
+
+
+@dataclass
+class ControlOutput:
+    """One control step.
+
+    Attributes:
+        tau_a: actuator torque [N m] (finite, within the limits when limits are set).
+        tau_par: tangential torque P tau (N).
+        tau_perp: [tau_a; 0] - tau_par, the impotent normal component (N), eq. (8)-(9).
+        allocation: the :class:`Allocation` (None for the baseline torque forms).
+        x, x_d: task value and desired value.
+        q, qdot: the state the law used (estimated when from ``update``).
+        phi: closure residual at that state.
+        assumption1_margin, actuation_margin, task_margin: singular-value margins.
+    """
+
+    tau_a: np.ndarray
+    tau_par: np.ndarray
+    tau_perp: np.ndarray
+    allocation: Allocation | None
+    x: np.ndarray
+    x_d: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    phi: np.ndarray
+    assumption1_margin: float
+    actuation_margin: float
+    task_margin: float
+
+
+class _ProjectedController:
+    def __init__(self, mechanism: Mechanism, task: str | None, allocation: str,
+                 torque_limit, estimator: PassiveJointEstimator | str | None, rate: float) -> None:
+        if not isinstance(mechanism, Mechanism):
+            raise InputError("mechanism must be a projctl Mechanism")
+        self.mechanism = mechanism
+        self.task = mechanism.task_name(task)
+        self.k = mechanism.tasks[self.task].size
+        if allocation not in ALLOCATIONS:
+            raise InputError(f"allocation must be one of {ALLOCATIONS}, got {allocation!r}")
+        self.allocation = allocation
+        limit = torque_limit if torque_limit is not None else mechanism.torque_limit
+        self.torque_limit = None if limit is None else positive_limits("torque_limit", limit, mechanism.n)
+        if allocation == "bounded" and self.torque_limit is None:
+            raise InputError("allocation='bounded' needs torque_limit (or a mechanism with torque limits)")
+        mechanism.require_assumption1(mechanism.projection(mechanism.home), type(self).__name__)
+        if rate <= 0:
+            raise InputError(f"rate must be positive [Hz], got {rate}")
+        if estimator is None or isinstance(estimator, str):
+            estimator = PassiveJointEstimator(mechanism, estimator or "dynamic", dt=1.0 / rate)
+        self.estimator = estimator
+
+    # Subclasses: the tangential torque and the desired task value at (t, state).
+    def tangential_torque(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _allocate(self, state: State, tau_par: np.ndarray) -> tuple[np.ndarray, Allocation | None]:
+        proj = state.projection
+        method = self.allocation
+        alloc = proj.actuator_torque(tau_par, self.torque_limit, method)
+        return alloc.tau_a, alloc
+
+    def step(self, t: float, q: np.ndarray, qdot: np.ndarray) -> ControlOutput:
+        """Full control step from the full state (q, q_dot)."""
+        state = self.mechanism.evaluate(q, qdot)
+        return self._output(t, state)
+
+    def _output(self, t: float, state: State) -> ControlOutput:
+        proj = state.projection
+        tau_par, x_d = self.tangential_torque(t, state)
+        tau_a, alloc = self._allocate(state, tau_par)
+        full = np.zeros(self.mechanism.N)
+        full[self.mechanism.active] = tau_a
+        L = state.task(self.task).Lambda
+        sv = np.linalg.svd(L @ proj.Z, compute_uv=False)
+        task_margin = float(sv[self.k - 1]) if sv.size >= self.k else 0.0
+        return ControlOutput(tau_a, tau_par, full - tau_par, alloc, state.task(self.task).x, x_d,
+                             state.q, state.qdot, state.phi, proj.assumption1_margin, proj.actuation_margin,
+                             task_margin)
+
+    def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """tau_a [N m] (length n) from the full state; no estimator involved."""
+        return self.step(t, q, qdot).tau_a
+
+    def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
+        """Reset the passive-joint estimator (initial reading q_a, initial estimate qhat_p)."""
+        self.estimator.reset(q_a, qhat_p)
+
+    def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> ControlOutput:
+        """A real-loop step: encoder readings of the active joints in, motor torques out."""
+        mech = self.mechanism
+        q_a = as_vector("q_a", q_a, mech.n)
+        qdot_a = as_vector("qdot_a", qdot_a, mech.n)
+        est = self.estimator.update(t, q_a, qdot_a)
+        return self.step(t, est.q, est.qdot)
+
+
+class TrackingController(_ProjectedController):
+    r"""Projected inverse-dynamics tracking, eq. (18).
+
+    law="paper": eq. (18) as printed (with xdd_d in the bracket, notes.md),
+
+        tau_par = P (C q_dot + g) + P M Lambda^+ (xdd_d - Lambdadot q_dot + K_D e_dot + K_P e);
+
+    law="consistent": the constraint-consistent form of notes.md, exact whenever
+    Lambda P has full row rank,
+
+        qdd* = P (Lambda P)^+ (a* - Lambdadot q_dot + Lambda A^+ Adot q_dot) - A^+ Adot q_dot,
+        a*   = xdd_d + K_D (xd_dot - x_dot) + K_P (x_d - x),
+        tau_par = P (C q_dot + g + M qdd*),
+
+    computed with P (Lambda P)^+ = Z (Lambda Z)^+ (Z the null-space basis of A).
+
+    Args:
+        mechanism: the controller's model of the mechanism.
+        trajectory: callable t -> (x_d, xd_dot, xdd_d), each of the task's size k.
+        Kp, Kd: positive-definite k x k gains (scalars or diagonals accepted) [1/s^2], [1/s].
+        law: "paper" or "consistent".
+        allocation: "min-norm", "bounded" or "min-max".
+        torque_limit: motor limits [N m] for the bounded / min-max allocations.
+        form: "projected" (the paper's torque), or a baseline producing the same motion:
+            "unprojected" (tree inverse dynamics, passive torque removed by the
+            smallest constraint force, experiment.md) or "reduced" (D'Alembert /
+            Nakamura reduced coordinates).
+        estimator: a PassiveJointEstimator, or its method name, used by ``update``.
+        rate: control rate [Hz] (for the estimator's default gain).
+    """
+
+    def __init__(self, mechanism: Mechanism, trajectory: Callable, Kp=480.0, Kd=45.0, law: str = "consistent",
+                 task: str | None = None, allocation: str = "min-norm", torque_limit=None,
+                 form: str = "projected", estimator: PassiveJointEstimator | str | None = None,
+                 rate: float = 1000.0) -> None:
+        super().__init__(mechanism, task, allocation, torque_limit, estimator, rate)
+        if law not in LAWS:
+            raise InputError(f"law must be one of {LAWS}, got {law!r}")
+        if form not in FORMS:
+            raise InputError(f"form must be one of {FORMS}, got {form!r}")
+        self.law = law
+        self.form = form
+        self.Kp = gain_matrix("Kp", Kp, self.k)
+        self.Kd = gain_matrix("Kd", Kd, self.k)
+        if not callable(trajectory):
+            raise InputError("trajectory must be a callable t -> (x_d, xd_dot, xdd_d)")
+        self.trajectory = trajectory
+        self._desired(0.0)
+
+    def _desired(self, t: float):
+        try:
+            xd, vd, ad = self.trajectory(t)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"trajectory(t) must return (x_d, xd_dot, xdd_d): {exc}") from exc
+        return (as_vector("trajectory x_d", xd, self.k), as_vector("trajectory xd_dot", vd, self.k),
+                as_vector("trajectory xdd_d", ad, self.k))
+
+    def acceleration(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """The commanded joint acceleration qdd [rad/s^2] of the law, and x_d."""
+        xd, vd, ad = self._desired(t)
+        ts = state.task(self.task)
+        x, xdot = ts.x, ts.Lambda @ state.qdot
+        proj = state.projection
+        if self.law == "paper":
+            bracket = ad - ts.Lambdadot_qdot + self.Kd @ (vd - xdot) + self.Kp @ (xd - x)
+            return np.linalg.pinv(ts.Lambda) @ bracket, xd
+        a_star = ad + self.Kd @ (vd - xdot) + self.Kp @ (xd - x)
+        drift = proj.A_pinv(state.Adot_qdot) if proj.rank else np.zeros(state.q.size)
+        LZ = ts.Lambda @ proj.Z
+        v = np.linalg.pinv(LZ) @ (a_star - ts.Lambdadot_qdot + ts.Lambda @ drift)
+        return proj.Z @ v - drift, xd
+
+    def tangential_torque(self, t: float, state: State):
+        qdd, xd = self.acceleration(t, state)
+        proj = state.projection
+        if self.law == "paper":
+            return proj.tangential(state.h) + proj.tangential(state.M @ qdd), xd
+        return proj.tangential(state.h + state.M @ qdd), xd
+
+    def _allocate(self, state: State, tau_par: np.ndarray):
+        if self.form == "projected":
+            return super()._allocate(state, tau_par)
+        from .baselines import reduced_torque, unprojected_torque
+
+        # The baselines need the full torque M qdd + h of the same motion.
+        qdd, _ = self.acceleration(self._t_last, state)
+        tau = state.M @ qdd + state.h
+        fn = unprojected_torque if self.form == "unprojected" else reduced_torque
+        tau_a = fn(state, tau)
+        if self.torque_limit is not None:
+            tau_a = np.clip(tau_a, -self.torque_limit, self.torque_limit)
+        return tau_a, None
+
+    def _output(self, t: float, state: State) -> ControlOutput:
+        self._t_last = t
+        return super()._output(t, state)
+
+
+class SetpointController(_ProjectedController):
+    r"""Lyapunov set-point regulation, eq. (23), motor form (27):
+
+        tau_par = -P Lambda^T (K_D x_dot + K_P (x - x_d)) + P g(q),   tau_a = P1^+ tau_par
+
+    (the K_D a_dot of (27) is K_D x_dot, notes.md). x must have d components
+    (Theorem 2); K_P, K_D are positive-definite d x d gains [N m / m], [N m s / m].
+    """
+
+    def __init__(self, mechanism: Mechanism, setpoint, Kp=50.0, Kd=5.0, task: str | None = None,
+                 allocation: str = "min-norm", torque_limit=None,
+                 estimator: PassiveJointEstimator | str | None = None, rate: float = 1000.0) -> None:
+        super().__init__(mechanism, task, allocation, torque_limit, estimator, rate)
+        self.setpoint = as_vector("setpoint", np.atleast_1d(setpoint), self.k)
+        self.Kp = gain_matrix("Kp", Kp, self.k)
+        self.Kd = gain_matrix("Kd", Kd, self.k)
+
+    def tangential_torque(self, t: float, state: State):
+        ts = state.task(self.task)
+        xdot = ts.Lambda @ state.qdot
+        proj = state.projection
+        tau = -ts.Lambda.T @ (self.Kd @ xdot + self.Kp @ (ts.x - self.setpoint)) + state.g
+        return proj.tangential(tau), self.setpoint.copy()

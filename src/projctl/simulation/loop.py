@@ -1,0 +1,175 @@
+r"""The sampled-data loop, as on hardware.
+
+The controller runs at a fixed ``rate`` [Hz]; its torque is held constant (zero-order
+hold) while the plant is integrated over the period. The controller sees only the
+encoders of the active joints (optionally quantized and noisy) unless
+``measure="full"``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import as_vector
+from ..errors import InputError, SimulationError
+from ..mechanism import Mechanism
+from .plant import InternalPlant, PlantSettings
+from .results import Results
+
+
+@dataclass
+class Encoder:
+    """Encoder model of the active joints: quantization step [rad], white noise std [rad] and
+    [rad/s], and a seed for reproducibility."""
+
+    resolution: float = 0.0
+    noise: float = 0.0
+    velocity_noise: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def read(self, q_a: np.ndarray, qdot_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = q_a + (self.rng.normal(0.0, self.noise, q_a.size) if self.noise else 0.0)
+        v = qdot_a + (self.rng.normal(0.0, self.velocity_noise, q_a.size) if self.velocity_noise else 0.0)
+        if self.resolution:
+            q = np.round(q / self.resolution) * self.resolution
+        return q, v
+
+
+def _make_plant(mechanism: Mechanism, plant, settings: PlantSettings | None):
+    if plant is None or plant == "internal":
+        return InternalPlant(mechanism, settings)
+    if plant == "mujoco":
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant(mechanism)
+    if hasattr(plant, "advance") and hasattr(plant, "state"):
+        return plant
+    raise InputError(f"plant must be 'internal', 'mujoco' or a plant object, got {plant!r}")
+
+
+def simulate(
+    mechanism: Mechanism,
+    controller,
+    duration: float,
+    rate: float = 1000.0,
+    q0: np.ndarray | None = None,
+    qdot0: np.ndarray | None = None,
+    *,
+    plant="internal",
+    settings: PlantSettings | None = None,
+    encoder: Encoder | None = None,
+    measure: str = "active",
+    qhat_p0: np.ndarray | None = None,
+    progress: bool = False,
+    divergence: float = 1e4,
+) -> Results:
+    r"""Run the controller against a plant of ``mechanism`` for ``duration`` [s].
+
+    Args:
+        mechanism: the plant's mechanism (the controller may hold a perturbed one).
+        controller: a TrackingController or SetpointController.
+        rate: control rate [Hz].
+        q0, qdot0: initial state; None: the home pose, at rest. It must be consistent
+            (||phi|| <= 1e-8, ||A q_dot|| <= 1e-8): the loop refuses a state off the
+            manifold rather than silently moving it; use ``mechanism.project(q0, qdot0)``.
+        plant: "internal" (constrained dynamics, RK4), "mujoco", or a plant object.
+        settings: internal plant settings (substeps, adaptive, Baumgarte gains).
+        encoder: quantization and noise of the active encoders.
+        measure: "active" (the controller sees q_a, q_a_dot and estimates q_p) or
+            "full" (the controller sees the true full state).
+        qhat_p0: the estimator's initial passive estimate; None: the true q_p(0).
+        progress: show a progress bar.
+        divergence: |q_dot| above this [rad/s] stops the run as diverged.
+
+    Raises:
+        SimulationError: NaN or divergence; ``exc.results`` holds the log up to there.
+    """
+    if not rate > 0:
+        raise InputError(f"rate must be positive [Hz], got {rate}")
+    if not duration > 0:
+        raise InputError(f"duration must be positive [s], got {duration}")
+    if measure not in ("active", "full"):
+        raise InputError(f"measure must be 'active' or 'full', got {measure!r}")
+    mech = mechanism
+    q0 = mech.home.copy() if q0 is None else as_vector("q0", q0, mech.N)
+    qdot0 = np.zeros(mech.N) if qdot0 is None else as_vector("qdot0", qdot0, mech.N)
+    st0 = mech.evaluate(q0, qdot0, tasks=False)
+    if np.linalg.norm(st0.phi) > 1e-8 or np.linalg.norm(st0.A @ qdot0) > 1e-8 * max(1.0, np.linalg.norm(qdot0)):
+        raise InputError(
+            f"the initial state is off the constraint manifold (||phi|| = {np.linalg.norm(st0.phi):.2e}, "
+            f"||A qdot|| = {np.linalg.norm(st0.A @ qdot0):.2e}); pass mechanism.project(q0, qdot0) instead"
+        )
+    pl = _make_plant(mech, plant, settings)
+    pl.reset(q0, qdot0)
+    dt = 1.0 / rate
+    steps = int(round(duration * rate)) + 1
+    cm = controller.mechanism
+    qhat_p0 = q0[cm.passive] if qhat_p0 is None else as_vector("qhat_p0", qhat_p0, cm.m)
+    controller.reset(q0[cm.active], qhat_p0)
+    n, m, k, r = mech.n, cm.m, controller.k, mech.r
+    log = {
+        "t": np.zeros(steps), "q": np.zeros((steps, mech.N)), "qdot": np.zeros((steps, mech.N)),
+        "qhat_p": np.zeros((steps, m)), "tau_a": np.zeros((steps, n)), "x": np.zeros((steps, k)),
+        "x_d": np.zeros((steps, k)), "phi": np.zeros((steps, r)), "tau_par_norm": np.zeros(steps),
+        "tangential_error": np.zeros(steps), "status": np.empty(steps, dtype="<U12"),
+        "assumption1_margin": np.zeros(steps), "actuation_margin": np.zeros(steps), "task_margin": np.zeros(steps),
+    }
+    task = controller.task
+
+    def results(upto: int, wall: float) -> Results:
+        return Results(mech.name, cm.passive.copy(), **{kk: v[:upto].copy() for kk, v in log.items()},
+                       wall_time_s=wall, meta={"rate": rate, "duration": duration, "plant": getattr(pl, "name", "custom")})
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, desc=f"simulate {mech.name}", unit="step", leave=False)
+    start = time.perf_counter()
+    for i in range(steps):
+        t = i * dt
+        q, qdot = pl.state()
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))) or np.abs(qdot).max() > divergence:
+            if bar:
+                bar.close()
+            raise SimulationError(f"the simulation diverged at t = {t:.4f} s (non-finite or |qdot| > {divergence})",
+                                  results(i, time.perf_counter() - start))
+        if measure == "full":
+            out = controller.step(t, q, qdot)
+        else:
+            qa, va = q[mech.active], qdot[mech.active]
+            if encoder is not None:
+                qa, va = encoder.read(qa, va)
+            out = controller.update(t, qa, va)
+        tau = out.tau_a
+        if not np.all(np.isfinite(tau)):
+            if bar:
+                bar.close()
+            raise SimulationError(f"the controller produced a non-finite torque at t = {t:.4f} s",
+                                  results(i, time.perf_counter() - start))
+        log["t"][i] = t
+        log["q"][i], log["qdot"][i] = q, qdot
+        log["qhat_p"][i] = out.q[cm.passive]
+        log["tau_a"][i] = tau
+        log["x"][i] = mech.task_value(q, task)
+        log["x_d"][i] = out.x_d
+        log["phi"][i] = mech.phi(q) if r else 0.0
+        log["tau_par_norm"][i] = np.linalg.norm(out.tau_par)
+        log["tangential_error"][i] = out.allocation.tangential_error if out.allocation else 0.0
+        log["status"][i] = out.allocation.status if out.allocation else "baseline"
+        log["assumption1_margin"][i] = out.assumption1_margin
+        log["actuation_margin"][i] = out.actuation_margin
+        log["task_margin"][i] = out.task_margin
+        if i < steps - 1:
+            pl.advance(tau, dt)
+        if bar:
+            bar.update()
+    if bar:
+        bar.close()
+    return results(steps, time.perf_counter() - start)

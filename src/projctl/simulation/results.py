@@ -1,0 +1,127 @@
+"""Simulation results: time series, summary metrics, saving to .npz and .csv."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Results:
+    """Time series of one simulation, one row per control sample.
+
+    Attributes ([s], [rad], [rad/s], [N m], [m]):
+        t (K,), q, qdot (K, N) true plant state; qhat_p (K, m) the controller's passive
+        estimate; tau_a (K, n); x, x_d (K, k) task value (true) and desired; phi (K, r)
+        plant closure residual; tau_par_norm, tangential_error (K,); status (K,) the
+        allocation status; assumption1_margin, actuation_margin, task_margin (K,).
+    """
+
+    mechanism: str
+    passive: np.ndarray
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qhat_p: np.ndarray
+    tau_a: np.ndarray
+    x: np.ndarray
+    x_d: np.ndarray
+    phi: np.ndarray
+    tau_par_norm: np.ndarray
+    tangential_error: np.ndarray
+    status: np.ndarray
+    assumption1_margin: np.ndarray
+    actuation_margin: np.ndarray
+    task_margin: np.ndarray
+    wall_time_s: float = 0.0
+    meta: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """||x - x_d|| per sample [m]."""
+        return np.linalg.norm(self.x - self.x_d, axis=1)
+
+    @property
+    def estimate_error(self) -> np.ndarray:
+        """max |qhat_p - q_p| per sample [rad]."""
+        if self.qhat_p.shape[1] == 0:
+            return np.zeros(len(self))
+        return np.abs(self.qhat_p - self.q[:, self.passive]).max(axis=1)
+
+    def metrics(self) -> dict:
+        """Summary numbers (plain floats and lists, JSON-ready)."""
+        e = self.tracking_error
+        norm = np.linalg.norm(self.tau_a, axis=1)
+        est = self.estimate_error
+        return {
+            "samples": len(self),
+            "duration_s": float(self.t[-1] - self.t[0]) if len(self) else 0.0,
+            "tracking_error_rms_m": float(np.sqrt(np.mean(e**2))) if len(self) else float("nan"),
+            "tracking_error_max_m": float(e.max()) if len(self) else float("nan"),
+            "tracking_error_final_m": float(e[-1]) if len(self) else float("nan"),
+            "constraint_violation_max": float(np.abs(self.phi).max()) if self.phi.size else 0.0,
+            "torque_peak_Nm": np.abs(self.tau_a).max(axis=0).tolist() if len(self) else [],
+            "torque_norm_rms_Nm": float(np.sqrt(np.mean(norm**2))) if len(self) else float("nan"),
+            "passive_estimate_error_final_rad": float(est[-1]) if len(self) else float("nan"),
+            "passive_estimate_error_max_rad": float(est.max()) if len(self) else float("nan"),
+            "clipped_steps": int(np.count_nonzero(self.status == "clipped")),
+            "wall_time_s": self.wall_time_s,
+        }
+
+    def settle_time(self, signal: np.ndarray, threshold: float) -> float:
+        """First time [s] after which ``signal`` stays below ``threshold`` (nan if never)."""
+        above = np.flatnonzero(signal >= threshold)
+        if above.size == 0:
+            return float(self.t[0])
+        if above[-1] == len(self) - 1:
+            return float("nan")
+        return float(self.t[above[-1] + 1])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k) for k in ("t", "q", "qdot", "qhat_p", "tau_a", "x", "x_d", "phi",
+                                              "tau_par_norm", "tangential_error", "status",
+                                              "assumption1_margin", "actuation_margin", "task_margin")}
+
+    def save_npz(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, mechanism=self.mechanism, passive=self.passive, **self.arrays())
+        return path
+
+    def save_csv(self, path: str | Path) -> Path:
+        """One row per sample; vector columns are flattened as name_0, name_1, ..."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols, data = [], []
+        for k, v in self.arrays().items():
+            v = np.asarray(v)
+            if v.ndim == 1:
+                cols.append(k)
+                data.append(v.reshape(-1, 1))
+            else:
+                cols += [f"{k}_{i}" for i in range(v.shape[1])]
+                data.append(v)
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for row in zip(*[d for d in data]):
+                w.writerow([x for part in row for x in part])
+        return path
+
+    def save_metrics(self, path: str | Path, extra: dict | None = None) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({**self.metrics(), **(extra or {})}, indent=2))
+        return path
+
+    @staticmethod
+    def load_npz(path: str | Path) -> dict[str, np.ndarray]:
+        with np.load(path, allow_pickle=False) as f:
+            return dict(f)
