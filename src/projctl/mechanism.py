@@ -571,5 +571,22 @@ class Mechanism:
         qdot = as_vector("qdot", qdot, self.N)
         return q, Projection(A, self.active, rtol=self.rtol).tangential(qdot)
 
+    def perturbed(self, relative: float, seed: int = 0) -> Mechanism:
+        """A copy whose body masses and inertias are scaled by independent factors drawn
+        uniformly in [1 - relative, 1 + relative]: a controller model with parameter mismatch."""
+        if not 0.0 <= relative < 1.0:
+            raise InputError(f"relative must lie in [0, 1), got {relative}")
+        model = pin.Model(self.model)
+        rng = np.random.default_rng(seed)
+        for i in range(1, model.njoints):
+            inertia = model.inertias[i]
+            f = 1.0 + relative * rng.uniform(-1.0, 1.0)
+            model.inertias[i] = pin.Inertia(inertia.mass * f, inertia.lever.copy(), inertia.inertia * f)
+        other = Mechanism(model, self.active.tolist(), self.closures, self.tasks, self.home, name=self.name,
+                          description=self.description, torque_limit=self.torque_limit, rtol=self.rtol)
+        if hasattr(self, "params"):
+            other.params = self.params
+        return other
+
     def __repr__(self) -> str:
         return f"Mechanism({self.name!r}, N={self.N}, n={self.n}, m={self.m}, r={self.r}, tasks={list(self.tasks)})"

@@ -10,9 +10,10 @@ Three methods:
 * ``"assemble"``: solve phi(q_a, q_p) = 0 by Gauss-Newton every step (exact, costlier).
 
 Defaults: W picks m independent rows of A_p at the home pose (QR with column pivoting
-of A_p^T), and K = k 1_m with k set so that the convergence rate is ``rate``
-(default 200 1/s, a 5 ms time constant) at home, capped for the stability of the
-Euler step (k sigma_max(W A_p)^2 dt <= 1).
+of A_p^T), and K = k 1_m with k = (1 - exp(-rate dt)) / (sigma_min(W A_p)^2 dt), so
+that the Euler-discretised estimator contracts phi' by exp(-rate dt) per step at
+home (rate default 200 1/s, a 5 ms time constant), capped for the stability of the
+step (k sigma_max(W A_p)^2 dt <= 1).
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ class PassiveJointEstimator:
         if m and s[-1] <= proj.tol:
             raise InputError("W A_p must be invertible (W must select m independent constraint rows)")
         if K is None:
-            k = rate / s[-1] ** 2
+            # The Euler step contracts phi' by (1 - k sigma^2 dt): match exp(-rate dt) exactly.
+            k = (1.0 - np.exp(-rate * dt)) / (s[-1] ** 2 * dt)
             k = min(k, 1.0 / (s[0] ** 2 * dt))
             K = k * np.eye(m)
         from .._validation import gain_matrix
@@ -109,7 +111,9 @@ class PassiveJointEstimator:
         q = self.qhat.copy()
         q[mech.active] = q_a
         if self.method == "assemble":
-            q = mech.assemble(q_a, guess=q)
+            # Noisy readings of a redundant mechanism (r > m) are slightly inconsistent:
+            # take the least-squares q_p; only a gross residual means failure.
+            q = mech.assemble(q_a, guess=q, max_residual=1e-2)
             phi, A = mech.constraints(q)
         else:
             q[mech.passive] += dt * self._feedforward
