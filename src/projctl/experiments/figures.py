@@ -158,8 +158,24 @@ def setpoint(runs, out: Path) -> Path:
     return _save(fig, out / "setpoint.png")
 
 
+def _animate_mujoco(mech, res, idx, path: Path, fps: int) -> bool:
+    """MuJoCo offscreen frames into the GIF; False when no GL context is available."""
+    try:
+        from PIL import Image
+
+        from ..simulation.mujoco_plant import MujocoPlant, render_frames
+
+        frames = render_frames(MujocoPlant(mech), res.q[idx])
+    except Exception:  # noqa: BLE001 - any GL failure means: fall back to matplotlib
+        return False
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    return True
+
+
 def animate(runs, out: Path, fps: int = 20) -> Path:
-    """GIF of the mechanism following the path (consistent law), drawn with matplotlib."""
+    """GIF of the mechanism following the path (consistent law): MuJoCo's rendering when the
+    runs used the MuJoCo plant and a GL context exists, else a matplotlib drawing."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     r = runs["consistent"]
@@ -167,6 +183,9 @@ def animate(runs, out: Path, fps: int = 20) -> Path:
     res = r.results
     stride = max(1, int(round(1.0 / (fps * (res.t[1] - res.t[0])))))
     idx = np.arange(0, len(res), stride)
+    path = out / "animation.gif"
+    if res.meta.get("plant") == "mujoco" and _animate_mujoco(mech, res, idx, path, fps):
+        return path
     frames = ["q1_tip", "q2_tip", "q3_tip", "q4_tip"]
 
     def points(q):
@@ -197,7 +216,6 @@ def animate(runs, out: Path, fps: int = 20) -> Path:
         return chain, pointA, trail, title
 
     anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
-    path = out / "animation.gif"
     anim.save(path, writer=PillowWriter(fps=fps), dpi=70)
     plt.close(fig)
     return path

@@ -41,13 +41,13 @@ class Encoder:
         return q, v
 
 
-def _make_plant(mechanism: Mechanism, plant, settings: PlantSettings | None):
+def _make_plant(mechanism: Mechanism, plant, settings: PlantSettings | None, mjcf_settings=None):
     if plant is None or plant == "internal":
         return InternalPlant(mechanism, settings)
     if plant == "mujoco":
         from .mujoco_plant import MujocoPlant
 
-        return MujocoPlant(mechanism)
+        return MujocoPlant(mechanism, settings=mjcf_settings)
     if hasattr(plant, "advance") and hasattr(plant, "state"):
         return plant
     raise InputError(f"plant must be 'internal', 'mujoco' or a plant object, got {plant!r}")
@@ -63,6 +63,7 @@ def simulate(
     *,
     plant="internal",
     settings: PlantSettings | None = None,
+    mjcf_settings=None,
     encoder: Encoder | None = None,
     measure: str = "active",
     qhat_p0: np.ndarray | None = None,
@@ -80,6 +81,8 @@ def simulate(
             manifold rather than silently moving it; use ``mechanism.project(q0, qdot0)``.
         plant: "internal" (constrained dynamics, RK4), "mujoco", or a plant object.
         settings: internal plant settings (substeps, adaptive, Baumgarte gains).
+        mjcf_settings: MuJoCo settings of the generated model (``plant="mujoco"``); its
+            timestep must divide the control period.
         encoder: quantization and noise of the active encoders.
         measure: "active" (the controller sees q_a, q_a_dot and estimates q_p) or
             "full" (the controller sees the true full state).
@@ -105,7 +108,7 @@ def simulate(
             f"the initial state is off the constraint manifold (||phi|| = {np.linalg.norm(st0.phi):.2e}, "
             f"||A qdot|| = {np.linalg.norm(st0.A @ qdot0):.2e}); pass mechanism.project(q0, qdot0) instead"
         )
-    pl = _make_plant(mech, plant, settings)
+    pl = _make_plant(mech, plant, settings, mjcf_settings)
     pl.reset(q0, qdot0)
     dt = 1.0 / rate
     steps = int(round(duration * rate)) + 1
@@ -143,7 +146,7 @@ def simulate(
         if measure == "full":
             out = controller.step(t, q, qdot)
         else:
-            qa, va = q[mech.active], qdot[mech.active]
+            qa, va = pl.sensors() if hasattr(pl, "sensors") else (q[mech.active], qdot[mech.active])
             if encoder is not None:
                 qa, va = encoder.read(qa, va)
             out = controller.update(t, qa, va)

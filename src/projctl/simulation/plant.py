@@ -87,4 +87,10 @@ class InternalPlant:
         self.q, self.qdot = q, v
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The true tree state (q, q_dot)."""
         return self.q.copy(), self.qdot.copy()
+
+    def sensors(self) -> tuple[np.ndarray, np.ndarray]:
+        """The active joints' encoders (exact; see Encoder for quantization and noise)."""
+        act = self.mechanism.active
+        return self.q[act].copy(), self.qdot[act].copy()
