@@ -26,6 +26,7 @@ Their exact derivatives use Pinocchio's frame Jacobians, classical accelerations
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -35,6 +36,7 @@ import pinocchio as pin
 
 from ._validation import as_vector
 from .errors import AssemblyError, AssumptionError, InputError, ModelError
+from . import _kernels as _K
 from .projection import DEFAULT_RTOL, Projection
 
 _LOCAL = pin.ReferenceFrame.LOCAL
@@ -50,15 +52,6 @@ def _components(name: str, comps: Sequence[int]) -> tuple[int, ...]:
 
 def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def _hlog3_term(E: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """(d/dt Jlog3(E)) w for E_dot = E [w]x. Pinocchio's Hlog3 loses accuracy (and is NaN at
-    the identity) for small angles, where the series -(1/6) w x (theta x w) + O(theta^2) is used."""
-    theta = pin.log3(E)
-    if np.linalg.norm(theta) < 1e-3:
-        return -np.cross(w, np.cross(theta, w)) / 6.0
-    return pin.Hlog3(E, w) @ w
 
 
 @dataclass(frozen=True)
@@ -271,6 +264,7 @@ class Mechanism:
                 if t.frame_b is not None:
                     self._frame_id(t.frame_b, f"task {tname!r}")
         self.r = sum(c.size for c in self.closures)
+        self._build_plans()
         self.torque_limit = None
         if torque_limit is not None:
             from ._validation import positive_limits
@@ -326,58 +320,95 @@ class Mechanism:
         return [self.coordinate_names[i] for i in self.passive]
 
     # --------------------------------------------------------- evaluation
+    def _build_plans(self) -> None:
+        """Flatten the frame maps into the arrays of the compiled kernel (done once).
+
+        One plan holds the closures, then the frame tasks; the frames of the closures come
+        first, so that a constraints-only evaluation reads fewer frames.
+        """
+        frames: list[int] = []
+
+        def index(name: str) -> int:
+            fid = self._frame_ids[name]
+            if fid not in frames:
+                frames.append(fid)
+            return frames.index(fid)
+
+        maps: list[FrameMap] = list(self.closures)
+        for c in self.closures:
+            index(c.frame_a)
+            if c.frame_b is not None:
+                index(c.frame_b)
+        self._closure_frames = len(frames)
+        self._task_rows: dict[str, tuple[int, int] | None] = {}
+        row = self.r
+        for tname, t in self.tasks.items():
+            if isinstance(t, JointTask):
+                self._task_rows[tname] = None
+            else:
+                maps.append(t)
+                self._task_rows[tname] = (row, row + t.size, len(maps))
+                row += t.size
+        self._rows = row
+        K = len(maps)
+        ints = np.zeros((max(K, 1), 8), dtype=np.int64)
+        S = np.zeros((max(K, 1), 3, 3))
+        Rt = np.zeros((max(K, 1), 3, 3))
+        pt = np.zeros((max(K, 1), 3))
+        row = 0
+        for k, fm in enumerate(maps):
+            ia = index(fm.frame_a)
+            ib = -1 if fm.frame_b is None else index(fm.frame_b)
+            ints[k, :5] = (ia, ib, len(fm.translation), len(fm.rotation), row)
+            ints[k, 5 : 5 + len(fm.rotation)] = fm.rotation
+            S[k, : len(fm.translation)] = fm.axes.T[list(fm.translation)]
+            Rt[k] = fm.target.rotation
+            pt[k] = fm.target.translation
+            row += fm.size
+        self._plan = (ints, S, Rt, pt)
+        self._maps = K
+        self._closure_maps = len(self.closures)
+        self._frames = [int(f) for f in frames]
+        F = len(frames)
+        self._H = np.zeros((max(F, 1), 4, 4))
+        self._J = np.zeros((max(F, 1), 6, self.N))
+        self._acc = np.zeros((max(F, 1), 6))
+        self._zero = np.zeros(self.N)
+        self._shape = (self.N,)
+
     def _check_state(self, q, qdot) -> tuple[np.ndarray, np.ndarray]:
+        # The fast path of the common case; as_vector gives the precise message otherwise.
+        if (type(q) is np.ndarray and type(qdot) is np.ndarray and q.dtype == np.float64
+                and qdot.dtype == np.float64 and q.shape == self._shape and qdot.shape == self._shape
+                and math.isfinite(q.dot(q) + qdot.dot(qdot))):
+            return q, qdot
         return as_vector("q", q, self.N), as_vector("qdot", qdot, self.N)
 
-    def _map(self, fm: FrameMap, qdot: np.ndarray, want_derivatives: bool):
-        """Value, Jacobian and drift of a FrameMap; kinematics must be current in self.data."""
+    def _gather(self, count: int, jacobians: bool, accelerations: bool) -> None:
+        """Copy the placements (and Jacobians, accelerations) of the first ``count`` frames."""
         model, data = self.model, self.data
-        ia = self._frame_ids[fm.frame_a]
-        oMa = data.oMf[ia]
-        if fm.frame_b is None:
-            oMb = fm.target
-            ib = None
-        else:
-            ib = self._frame_ids[fm.frame_b]
-            oMb = data.oMf[ib]
-        vals, jacs, drifts = [], [], []
-        if fm.translation:
-            sel = fm.axes.T[list(fm.translation)]
-            vals.append(sel @ (oMa.translation - oMb.translation))
-        if fm.rotation:
-            E = oMb.rotation.T @ oMa.rotation
-            vals.append(pin.log3(E)[list(fm.rotation)])
-        if not want_derivatives:
-            return np.concatenate(vals), None, None
-        Ja = pin.getFrameJacobian(model, data, ia, _LOCAL)
-        Ra = oMa.rotation
-        if ib is not None:
-            Jb = pin.getFrameJacobian(model, data, ib, _LOCAL)
-            Rb = oMb.rotation
-        if fm.translation:
-            Jt = Ra @ Ja[:3]
-            acc = pin.getFrameClassicalAcceleration(model, data, ia, _LWA).linear
-            if ib is not None:
-                Jt = Jt - Rb @ Jb[:3]
-                acc = acc - pin.getFrameClassicalAcceleration(model, data, ib, _LWA).linear
-            jacs.append(sel @ Jt)
-            drifts.append(sel @ acc)
-        if fm.rotation:
-            rows = list(fm.rotation)
-            Jl = pin.Jlog3(E)
-            alpha = pin.getFrameAcceleration(model, data, ia, _LOCAL).angular
-            Jrel = Ja[3:].copy()
-            if ib is not None:
-                Jrel -= E.T @ Jb[3:]
-                w_b = Jb[3:] @ qdot
-                alpha = alpha - E.T @ pin.getFrameAcceleration(model, data, ib, _LOCAL).angular
-            w = Jrel @ qdot
-            wdot = alpha
-            if ib is not None:
-                wdot = wdot + _skew(w) @ (E.T @ w_b)
-            jacs.append((Jl @ Jrel)[rows])
-            drifts.append((Jl @ wdot + _hlog3_term(E, w))[rows])
-        return np.concatenate(vals), np.vstack(jacs), np.concatenate(drifts)
+        H, J, acc, oMf = self._H, self._J, self._acc, data.oMf
+        for i in range(count):
+            f = self._frames[i]
+            H[i] = oMf[f].homogeneous
+            if jacobians:
+                J[i] = pin.getFrameJacobian(model, data, f, _LOCAL)
+            if accelerations:
+                acc[i] = pin.getFrameAcceleration(model, data, f, _LOCAL).vector
+
+    def _maps_only(self, maps: int, mode: int, rows: int) -> tuple[np.ndarray, np.ndarray]:
+        val = np.zeros(rows)
+        jac = np.zeros((rows, self.N))
+        ints, S, Rt, pt = self._plan
+        _K.frame_maps(ints[:maps], S, Rt, pt, self._H, self._J, self._acc, self._zero, val, jac, val, mode)
+        return val, jac
+
+    def _task_state(self, name: str, q: np.ndarray, val, jac, drift) -> TaskState:
+        rows = self._task_rows[name]
+        if rows is None:
+            return self._joint_task(self.tasks[name], q)
+        a, b, _ = rows
+        return TaskState(val[a:b], jac[a:b], drift[a:b])
 
     def _joint_task(self, t: JointTask, q: np.ndarray) -> TaskState:
         L = np.zeros((t.size, self.N))
@@ -389,59 +420,56 @@ class Mechanism:
 
         ``pinocchio.computeAllTerms`` gives the kinematics with zero acceleration (so
         frame accelerations are the drift terms Adot q_dot, Lambdadot q_dot), the joint
-        Jacobians, M, C q_dot + g and g. ``tasks=False`` skips the task maps (plants need none).
+        Jacobians, M, C q_dot + g and g; the frame Jacobians and accelerations come from
+        ``getFrameJacobian`` and ``getFrameAcceleration``, and one compiled kernel turns
+        them into phi, A, Adot q_dot and the task terms. ``tasks=False`` skips the task
+        maps (plants need none).
         """
         q, qdot = self._check_state(q, qdot)
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, qdot)
         pin.updateFramePlacements(model, data)
-        M = np.triu(data.M) + np.triu(data.M, 1).T
+        self._gather(len(self._frames) if tasks else self._closure_frames, True, True)
+        rows = self._rows if tasks else self.r
+        M = np.empty((self.N, self.N))
+        val = np.zeros(rows)
+        jac = np.zeros((rows, self.N))
+        drift = np.zeros(rows)
+        ints, S, Rt, pt = self._plan
+        _K.evaluate_terms(ints, S, Rt, pt, self._H, self._J, self._acc, qdot,
+                          self._maps if tasks else self._closure_maps, data.M, M, val, jac, drift)
         g = data.g.copy()
         Cqdot = data.nle - g
-        if self.closures:
-            parts = [self._map(c, qdot, True) for c in self.closures]
-            phi = np.concatenate([p[0] for p in parts])
-            A = np.vstack([p[1] for p in parts])
-            Adot_qdot = np.concatenate([p[2] for p in parts])
-        else:
-            phi, A, Adot_qdot = np.zeros(0), np.zeros((0, self.N)), np.zeros(0)
-        task_states = {}
-        for tname, t in (self.tasks.items() if tasks else ()):
-            if isinstance(t, JointTask):
-                task_states[tname] = self._joint_task(t, q)
-            else:
-                task_states[tname] = TaskState(*self._map(t, qdot, True))
-        return State(self, q, qdot, M, Cqdot, g, phi, A, Adot_qdot, task_states)
+        r = self.r
+        task_states = {name: self._task_state(name, q, val, jac, drift) for name in self.tasks} if tasks else {}
+        return State(self, q, qdot, M, Cqdot, g, val[:r], jac[:r], drift[:r], task_states)
 
     def constraints(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """phi(q) and A(q) only (kinematics and Jacobians, no dynamics)."""
-        q = as_vector("q", q, self.N)
-        zero = np.zeros(self.N)
-        pin.forwardKinematics(self.model, self.data, q, zero, zero)
-        pin.computeJointJacobians(self.model, self.data)
+        q, _ = self._check_state(q, self._zero)
+        pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        if not self.closures:
-            return np.zeros(0), np.zeros((0, self.N))
-        parts = [self._map(c, zero, True) for c in self.closures]
-        return np.concatenate([p[0] for p in parts]), np.vstack([p[1] for p in parts])
+        self._gather(self._closure_frames, True, False)
+        return self._maps_only(self._closure_maps, 1, self.r)
 
     def phi(self, q: np.ndarray) -> np.ndarray:
         """The closure residual phi(q) ([m] and [rad]), length r."""
-        q = as_vector("q", q, self.N)
+        q, _ = self._check_state(q, self._zero)
         pin.framesForwardKinematics(self.model, self.data, q)
-        if not self.closures:
-            return np.zeros(0)
-        zero = np.zeros(self.N)
-        return np.concatenate([self._map(c, zero, False)[0] for c in self.closures])
+        self._gather(self._closure_frames, False, False)
+        return self._maps_only(self._closure_maps, 0, self.r)[0]
 
     def task_value(self, q: np.ndarray, name: str | None = None) -> np.ndarray:
         """x(q) of a task."""
-        t = self.tasks[self.task_name(name)]
-        q = as_vector("q", q, self.N)
-        if isinstance(t, JointTask):
-            return q[list(t.coordinates)].copy()
+        name = self.task_name(name)
+        q, _ = self._check_state(q, self._zero)
+        rows = self._task_rows[name]
+        if rows is None:
+            return self._joint_task(self.tasks[name], q).x
         pin.framesForwardKinematics(self.model, self.data, q)
-        return self._map(t, np.zeros(self.N), False)[0]
+        self._gather(len(self._frames), False, False)
+        val, _ = self._maps_only(rows[2], 0, self._rows)
+        return val[rows[0] : rows[1]].copy()
 
     def frame_position(self, q: np.ndarray, frame: str) -> np.ndarray:
         """World position [m] of a frame."""

@@ -1,0 +1,397 @@
+r"""Compiled (numba) kernels of the hot path: the small dense algebra of one control step.
+
+Profiling the first, plain-numpy implementation (docs/performance.md) showed that the
+Pinocchio calls of a step cost about 5 us while the numpy around them cost 300 us: a
+call to a numpy routine on a 2 x 4 matrix costs 1-6 us of overhead whatever it computes.
+These kernels do that algebra in one compiled call each. They hold no rigid-body
+dynamics: every kinematic and dynamic quantity still comes from Pinocchio; the SO(3)
+logarithm and its Jacobians are those of Pinocchio (log3, Jlog3, Hlog3), re-expressed
+here so that they can be called from compiled code, and tested against Pinocchio.
+
+Compiled once per machine (``cache=True``: the machine code is kept beside the sources).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+_JIT = {"cache": True, "nogil": True}
+
+
+# ----------------------------------------------------------------------------- SO(3)
+@nb.njit(**_JIT)
+def skew(w):
+    out = np.zeros((3, 3))
+    out[0, 1] = -w[2]
+    out[0, 2] = w[1]
+    out[1, 0] = w[2]
+    out[1, 2] = -w[0]
+    out[2, 0] = -w[1]
+    out[2, 1] = w[0]
+    return out
+
+
+@nb.njit(**_JIT)
+def cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@nb.njit(**_JIT)
+def log3(R):
+    """The rotation vector theta of R (|theta| <= pi), as pinocchio.log3."""
+    s = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    c = min(1.0, max(-1.0, c))
+    sn = math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+    t = math.atan2(sn, c)
+    if c > -0.99:
+        if sn < 1e-300:
+            return s
+        return s * (t / sn)
+    # Near pi the skew part vanishes: take the axis from the symmetric part (1 - c) a a^T.
+    B = 0.5 * (R + R.T)
+    for i in range(3):
+        B[i, i] -= c
+    k = 0
+    for i in range(1, 3):
+        if B[i, i] > B[k, k]:
+            k = i
+    a = B[:, k] / math.sqrt(max(B[k, k], 1e-300))
+    a = a / math.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
+    if a[0] * s[0] + a[1] * s[1] + a[2] * s[2] < 0.0:
+        a = -a
+    return t * a
+
+
+@nb.njit(**_JIT)
+def _jlog_coeffs(t):
+    """c(t) = 1/t^2 - (1 + cos t) / (2 t sin t) and its derivative c'(t)."""
+    if t < 1e-2:
+        t2 = t * t
+        return 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0, t / 360.0 + t2 * t / 7560.0
+    half = 0.5 * t
+    cot = math.cos(half) / math.sin(half)
+    csc2 = 1.0 / math.sin(half) ** 2
+    f = cot / (2.0 * t)
+    fp = (-t * csc2 - 2.0 * cot) / (4.0 * t * t)
+    return 1.0 / (t * t) - f, -2.0 / (t * t * t) - fp
+
+
+@nb.njit(**_JIT)
+def _mm3(A, B):
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return out
+
+
+@nb.njit(**_JIT)
+def _mv3(A, v):
+    return np.array([A[0, 0] * v[0] + A[0, 1] * v[1] + A[0, 2] * v[2],
+                     A[1, 0] * v[0] + A[1, 1] * v[1] + A[1, 2] * v[2],
+                     A[2, 0] * v[0] + A[2, 1] * v[1] + A[2, 2] * v[2]])
+
+
+@nb.njit(**_JIT)
+def jlog3(theta):
+    """Jlog3: d theta / dt = Jlog3 omega for R_dot = R [omega]x (as pinocchio.Jlog3)."""
+    t = math.sqrt(theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2)
+    c, _ = _jlog_coeffs(t)
+    K = skew(theta)
+    return np.eye(3) + 0.5 * K + c * _mm3(K, K)
+
+
+@nb.njit(**_JIT)
+def hlog3_term(theta, w):
+    """(d/dt Jlog3) w along R_dot = R [w]x (pinocchio.Hlog3(R, w) @ w)."""
+    t = math.sqrt(theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2)
+    c, cp = _jlog_coeffs(t)
+    K = skew(theta)
+    K2 = _mm3(K, K)
+    J = np.eye(3) + 0.5 * K + c * K2
+    thd = _mv3(J, w)
+    Kd = skew(thd)
+    dJ = 0.5 * Kd + c * (_mm3(Kd, K) + _mm3(K, Kd))
+    if t > 0.0:
+        dJ += cp * ((theta[0] * thd[0] + theta[1] * thd[1] + theta[2] * thd[2]) / t) * K2
+    return _mv3(dJ, w)
+
+
+# ------------------------------------------------------------------------ frame maps
+@nb.njit(**_JIT)
+def _rot_T_times(E, v):
+    """E^T v for 3 x 3 E."""
+    return np.array([E[0, 0] * v[0] + E[1, 0] * v[1] + E[2, 0] * v[2],
+                     E[0, 1] * v[0] + E[1, 1] * v[1] + E[2, 1] * v[2],
+                     E[0, 2] * v[0] + E[1, 2] * v[1] + E[2, 2] * v[2]])
+
+
+@nb.njit(**_JIT)
+def evaluate_terms(ints, S, Rt, pt, H, J, acc, qdot, count, M_upper, out_M, out_val, out_jac, out_drift):
+    """One call per evaluation: the symmetric M from Pinocchio's upper triangle and the first
+    ``count`` frame maps with their Jacobians and drifts."""
+    n = M_upper.shape[0]
+    for i in range(n):
+        for j in range(n):
+            out_M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
+    frame_maps(ints[:count], S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, 2)
+
+
+@nb.njit(**_JIT)
+def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, derivatives):
+    r"""Selected components of relative frame poses, their Jacobians and drifts.
+
+    Per map k, ``ints[k] = (ia, ib, nt, nr, row, rc0, rc1, rc2)``: frame indices (ib = -1:
+    the fixed target Rt[k], pt[k]), numbers of translation / rotation components, first
+    output row, rotation components; S[k] holds the nt translation selection rows
+    (R_ref^T rows). Per frame f: H[f] its 4 x 4 world placement, J[f] its LOCAL 6 x N
+    Jacobian and acc[f] its LOCAL spatial acceleration at zero q_dd (Pinocchio's
+    getFrameAcceleration). Outputs: values, rows of dx/dq, drifts d/dt(dx/dq) q_dot.
+    ``derivatives``: 0 values only, 1 values and Jacobians (J needed), 2 also the drifts
+    (acc and q_dot needed).
+
+    Written with explicit loops: BLAS calls on 3 x N blocks cost more than they compute.
+    """
+    N = qdot.size
+    for k in range(ints.shape[0]):
+        ia, ib, nt, nr, row = ints[k, 0], ints[k, 1], ints[k, 2], ints[k, 3], ints[k, 4]
+        Ra = H[ia, :3, :3]
+        if ib >= 0:
+            Rb = H[ib, :3, :3]
+            pb = H[ib, :3, 3]
+        else:
+            Rb = Rt[k]
+            pb = pt[k]
+        d = np.empty(3)
+        for i in range(3):
+            d[i] = H[ia, i, 3] - pb[i]
+        for i in range(nt):
+            out_val[row + i] = S[k, i, 0] * d[0] + S[k, i, 1] * d[1] + S[k, i, 2] * d[2]
+        E = np.empty((3, 3))
+        theta = np.zeros(3)
+        if nr > 0:
+            for i in range(3):
+                for j in range(3):
+                    E[i, j] = Rb[0, i] * Ra[0, j] + Rb[1, i] * Ra[1, j] + Rb[2, i] * Ra[2, j]
+            theta = log3(E)
+            for i in range(nr):
+                out_val[row + nt + i] = theta[ints[k, 5 + i]]
+        if derivatives == 0:
+            continue
+        if nt > 0:
+            # rows S_i (R_a J_a,lin - R_b J_b,lin): first w_i = R_a^T S_i, then w_i . J
+            for i in range(nt):
+                wa = _rot_T_times(Ra, S[k, i])
+                wb = _rot_T_times(Rb, S[k, i])
+                for c in range(N):
+                    val = wa[0] * J[ia, 0, c] + wa[1] * J[ia, 1, c] + wa[2] * J[ia, 2, c]
+                    if ib >= 0:
+                        val -= wb[0] * J[ib, 0, c] + wb[1] * J[ib, 1, c] + wb[2] * J[ib, 2, c]
+                    out_jac[row + i, c] = val
+            if derivatives == 2:
+                # classical acceleration of the origin: R (a_lin + omega x v), LOCAL quantities
+                va = np.zeros(3)
+                om = np.zeros(3)
+                for i in range(3):
+                    for c in range(N):
+                        va[i] += J[ia, i, c] * qdot[c]
+                        om[i] += J[ia, 3 + i, c] * qdot[c]
+                ca = acc[ia, :3] + cross(om, va)
+                if ib >= 0:
+                    vb = np.zeros(3)
+                    ob = np.zeros(3)
+                    for i in range(3):
+                        for c in range(N):
+                            vb[i] += J[ib, i, c] * qdot[c]
+                            ob[i] += J[ib, 3 + i, c] * qdot[c]
+                    cb = acc[ib, :3] + cross(ob, vb)
+                for i in range(nt):
+                    wa = _rot_T_times(Ra, S[k, i])
+                    val = wa[0] * ca[0] + wa[1] * ca[1] + wa[2] * ca[2]
+                    if ib >= 0:
+                        wb = _rot_T_times(Rb, S[k, i])
+                        val -= wb[0] * cb[0] + wb[1] * cb[1] + wb[2] * cb[2]
+                    out_drift[row + i] = val
+        if nr > 0:
+            Jl = jlog3(theta)
+            # Jrel = J_a,ang - E^T J_b,ang (3 x N), then rows of Jl Jrel
+            Jrel = np.empty((3, N))
+            for i in range(3):
+                for c in range(N):
+                    val = J[ia, 3 + i, c]
+                    if ib >= 0:
+                        val -= E[0, i] * J[ib, 3, c] + E[1, i] * J[ib, 4, c] + E[2, i] * J[ib, 5, c]
+                    Jrel[i, c] = val
+            for i in range(nr):
+                rc = ints[k, 5 + i]
+                for c in range(N):
+                    out_jac[row + nt + i, c] = Jl[rc, 0] * Jrel[0, c] + Jl[rc, 1] * Jrel[1, c] + Jl[rc, 2] * Jrel[2, c]
+            if derivatives == 2:
+                w = np.zeros(3)
+                for i in range(3):
+                    for c in range(N):
+                        w[i] += Jrel[i, c] * qdot[c]
+                alpha = acc[ia, 3:].copy()
+                if ib >= 0:
+                    alpha -= _rot_T_times(E, acc[ib, 3:])
+                    ob = np.zeros(3)
+                    for i in range(3):
+                        for c in range(N):
+                            ob[i] += J[ib, 3 + i, c] * qdot[c]
+                    alpha += cross(w, _rot_T_times(E, ob))
+                ht = hlog3_term(theta, w)
+                for i in range(nr):
+                    rc = ints[k, 5 + i]
+                    out_drift[row + nt + i] = Jl[rc, 0] * alpha[0] + Jl[rc, 1] * alpha[1] + Jl[rc, 2] * alpha[2] + ht[rc]
+
+
+@nb.njit(**_JIT)
+def symmetrize_upper(M):
+    """Pinocchio's crba fills the upper triangle only."""
+    n = M.shape[0]
+    out = M.copy()
+    for i in range(n):
+        for j in range(i):
+            out[i, j] = M[j, i]
+    return out
+
+
+# ------------------------------------------------------------------------ projection
+@nb.njit(**_JIT)
+def null_space(A, N, rtol):
+    """(Z, rank, tol, U_r, s_r, Vt_r) from one SVD of A (r x N): Z spans null(A)."""
+    r = A.shape[0]
+    if r == 0:
+        return np.eye(N), 0, rtol, np.zeros((0, 0)), np.zeros(0), np.zeros((0, N))
+    u, s, vt = np.linalg.svd(A)  # full matrices
+    tol = rtol * max(1.0, s[0])
+    rank = 0
+    for i in range(s.size):
+        if s[i] > tol:
+            rank += 1
+    Z = np.ascontiguousarray(vt[rank:].T)
+    return Z, rank, tol, np.ascontiguousarray(u[:, :rank]), s[:rank].copy(), np.ascontiguousarray(vt[:rank])
+
+
+@nb.njit(**_JIT)
+def pinv_apply(U, s, Vt, b):
+    """A^+ b from the thin SVD parts of A."""
+    return Vt.T @ ((U.T @ b) / s)
+
+
+@nb.njit(**_JIT)
+def smallest_sv(B, cols):
+    """The cols-th singular value of B (0 when B has fewer nonzero ones)."""
+    if cols == 0:
+        return np.inf
+    if B.shape[0] < cols:
+        return 0.0
+    s = np.linalg.svd(B, compute_uv=False) if B.shape[0] * B.shape[1] > 0 else np.zeros(0)
+    return s[cols - 1] if s.size >= cols else 0.0
+
+
+@nb.njit(**_JIT)
+def thin_svd(B, tol):
+    """(U_k, s_k, Vt_k) of the singular values above tol."""
+    if B.shape[0] * B.shape[1] == 0:
+        return np.zeros((B.shape[0], 0)), np.zeros(0), np.zeros((0, B.shape[1]))
+    u, s, vt = np.linalg.svd(B, full_matrices=False)
+    k = 0
+    for i in range(s.size):
+        if s[i] > tol:
+            k += 1
+    return np.ascontiguousarray(u[:, :k]), s[:k].copy(), np.ascontiguousarray(vt[:k])
+
+
+@nb.njit(**_JIT)
+def pinv(B, tol):
+    U, s, Vt = thin_svd(B, tol)
+    return Vt.T @ (U.T / s.reshape(-1, 1))
+
+
+# ------------------------------------------------------------------------ control laws
+@nb.njit(**_JIT)
+def tracking_law(M, h, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active, passive, law, rtol):
+    r"""One step of the tracking law (18) ("paper", law = 0) or its consistent form (law = 1),
+    and its minimum-norm allocation (15).
+
+    Returns tau_par, tau_a, qdd, Z, U_k, s_k, Vt_k (thin SVD of Z_a), tol, rank,
+    assumption1_margin, actuation_margin, task_margin.
+    """
+    N = qdot.size
+    Z, rank, tol, Ur, sr, Vtr = null_space(A, N, rtol)
+    xdot = L @ qdot
+    if law == 0:
+        bracket = ad - Ldot + Kd @ (vd - xdot) + Kp @ (xd - x)
+        qdd = pinv(L, rtol * max(1.0, np.abs(L).max())) @ bracket
+        tau = h + M @ qdd
+    else:
+        a_star = ad + Kd @ (vd - xdot) + Kp @ (xd - x)
+        if rank > 0:
+            drift = pinv_apply(Ur, sr, Vtr, Adot)
+        else:
+            drift = np.zeros(N)
+        LZ = L @ Z
+        v = pinv(LZ, rtol * max(1.0, np.abs(LZ).max())) @ (a_star - Ldot + L @ drift)
+        qdd = Z @ v - drift
+        tau = h + M @ qdd
+    b = Z.T @ tau
+    tau_par = Z @ b
+    Za = np.ascontiguousarray(Z[active])
+    Uk, sk, Vtk = thin_svd(Za, tol)
+    tau_a = Uk @ ((Vtk @ b) / sk)
+    Ap = np.ascontiguousarray(A[:, passive])
+    a1 = smallest_sv(Ap, passive.size) if passive.size > 0 else np.inf
+    am = smallest_sv(Za, Z.shape[1]) if Z.shape[1] > 0 else np.inf
+    tm = smallest_sv(L @ Z, L.shape[0])
+    return tau_par, tau_a, qdd, Z, Uk, sk, Vtk, tol, rank, a1, am, tm
+
+
+@nb.njit(**_JIT)
+def setpoint_law(A, g, qdot, L, x, xs, Kp, Kd, active, passive, rtol):
+    """Eq. (23) and its minimum-norm allocation (27); same returns as tracking_law (qdd = 0)."""
+    N = qdot.size
+    Z, rank, tol, Ur, sr, Vtr = null_space(A, N, rtol)
+    tau = -L.T @ (Kd @ (L @ qdot) + Kp @ (x - xs)) + g
+    b = Z.T @ tau
+    tau_par = Z @ b
+    Za = np.ascontiguousarray(Z[active])
+    Uk, sk, Vtk = thin_svd(Za, tol)
+    tau_a = Uk @ ((Vtk @ b) / sk)
+    Ap = np.ascontiguousarray(A[:, passive])
+    a1 = smallest_sv(Ap, passive.size) if passive.size > 0 else np.inf
+    am = smallest_sv(Za, Z.shape[1]) if Z.shape[1] > 0 else np.inf
+    tm = smallest_sv(L @ Z, L.shape[0])
+    return tau_par, tau_a, np.zeros(N), Z, Uk, sk, Vtk, tol, rank, a1, am, tm
+
+
+# ------------------------------------------------------------------ forward dynamics
+@nb.njit(**_JIT)
+def constrained_qdd(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
+    r"""Aghili (2005): M_c qdd = P (tau - h) + M A^+ b, M_c = M + P M - (P M)^T,
+    b = -Adot qdot - 2 alpha A qdot - beta^2 phi."""
+    N = qdot.size
+    Z, rank, tol, Ur, sr, Vtr = null_space(A, N, rtol)
+    P = Z @ Z.T
+    PM = P @ M
+    Mc = M + PM - PM.T
+    rhs = P @ (tau - h)
+    if rank > 0:
+        b = -Adot - 2.0 * alpha * (A @ qdot) - beta * beta * phi
+        rhs += M @ pinv_apply(Ur, sr, Vtr, b)
+    return np.linalg.solve(Mc, rhs)
+
+
+# ------------------------------------------------------------------------ estimator
+@nb.njit(**_JIT)
+def passive_velocity(A, qdot_a, active, passive):
+    """q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m)."""
+    Ap = np.ascontiguousarray(A[:, passive])
+    rhs = -(np.ascontiguousarray(A[:, active]) @ qdot_a)
+    if Ap.shape[1] == 0:
+        return np.zeros(0)
+    return np.linalg.lstsq(Ap, rhs)[0]

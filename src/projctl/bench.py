@@ -1,0 +1,290 @@
+"""Benchmarks: ``projctl bench [--json FILE]`` (also ``python benchmarks/run.py``).
+
+Median and spread (interquartile range) over repeated runs of:
+
+* one control step (``update``: model evaluation, projection, allocation, estimator), per
+  law and allocation, on "aghili-slider";
+* the bare Pinocchio evaluation of the same quantities (the floor any implementation on
+  Pinocchio pays): the Pinocchio calls alone;
+* the reference implementation (:mod:`projctl.reference`, a pinv per formula), in the
+  same run;
+* one constrained forward-dynamics evaluation (the plant's right-hand side);
+* the paper experiment, 3 s at 1 kHz with the RK4 plant: wall time, real-time factor;
+* scale: every built-in and a family of generated k-leg mechanisms of growing N and r;
+* memory over a 60 s simulation (traced allocations sampled every simulated second).
+
+Benchmarks are not tests: nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+import tracemalloc
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from . import mechanisms
+from . import reference
+from .cli import default_task_motion
+from .control import TrackingController
+from .mechanism import FrameTask
+from .simulation import simulate
+from .simulation.plant import InternalPlant
+
+_LOCAL = pin.ReferenceFrame.LOCAL
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def measure(fn: Callable[[], object], repeats: int = 7, min_time: float = 0.05) -> dict:
+    """Per-call time [us]: median and interquartile range over ``repeats`` timed batches."""
+    fn()
+    number = 1
+    while True:
+        t = time.perf_counter()
+        for _ in range(number):
+            fn()
+        if time.perf_counter() - t > min_time or number > 1_000_000:
+            break
+        number *= 4
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t) / number * 1e6)
+    q1, med, q3 = np.percentile(times, [25, 50, 75])
+    return {"median_us": float(med), "iqr_us": float(q3 - q1), "calls": number * repeats}
+
+
+def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
+    """The Pinocchio calls that give M, C qdot + g, g, the frame data of phi, A, Adot qdot and of
+    the tasks: the floor of any implementation on Pinocchio."""
+    model, data = mech.model, mech.model.createData()
+    frames = set()
+    rot = False
+    for c in list(mech.closures) + [t for t in mech.tasks.values() if isinstance(t, FrameTask)]:
+        frames.add(model.getFrameId(c.frame_a))
+        if c.frame_b is not None:
+            frames.add(model.getFrameId(c.frame_b))
+        rot = rot or bool(c.rotation)
+    frames = sorted(frames)
+
+    def run(q, qdot):
+        pin.computeAllTerms(model, data, q, qdot)
+        pin.updateFramePlacements(model, data)
+        for f in frames:
+            pin.getFrameJacobian(model, data, f, _LOCAL)
+            pin.getFrameClassicalAcceleration(model, data, f, _LWA)
+            if rot:
+                pin.getFrameAcceleration(model, data, f, _LOCAL)
+                pin.Jlog3(data.oMf[f].rotation)
+
+    return run
+
+
+def _trajectory(mech, samples: int = 200):
+    """Consistent states along the mechanism's default motion (from a short simulation)."""
+    traj, _, q0, qd0 = default_task_motion(mech)
+    ctrl = TrackingController(mech, traj, 480, 45)
+    res = simulate(mech, ctrl, samples / 1000.0, 1000.0, q0, qd0, measure="full")
+    return traj, res
+
+
+def control_step_benchmarks(repeats: int) -> dict:
+    mech = mechanisms.load("aghili-slider")
+    traj, res = _trajectory(mech)
+    states = list(zip(res.t, res.q, res.qdot))
+    out = {}
+    for law in ("paper", "consistent"):
+        for alloc in ("min-norm", "bounded", "min-max"):
+            ctrl = TrackingController(mech, traj, 480, 45, law=law, allocation=alloc,
+                                      torque_limit=3.2 if alloc != "min-norm" else None)
+            it = {"k": 0}
+            ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+
+            def step(ctrl=ctrl, it=it):
+                k = it["k"] % len(states)
+                if k == 0:
+                    ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+                t, q, qdot = states[k]
+                it["k"] += 1
+                return ctrl.update(t, q[mech.active], qdot[mech.active])
+
+            out[f"update {law} {alloc}"] = measure(step, repeats)
+    bare = bare_pinocchio(mech)
+    it = {"k": 0}
+
+    def bare_step():
+        t, q, qdot = states[it["k"] % len(states)]
+        it["k"] += 1
+        bare(q, qdot)
+
+    out["bare pinocchio"] = measure(bare_step, repeats)
+    Kp, Kd = 480.0 * np.eye(2), 45.0 * np.eye(2)
+
+    def ref_step():
+        t, q, qdot = states[it["k"] % len(states)]
+        it["k"] += 1
+        st = mech.evaluate(q, qdot)
+        reference.passive_velocity(st, qdot[mech.active])
+        xd, vd, ad = traj(t)
+        return reference.tracking_torque(st, None, xd, vd, ad, Kp, Kd, "consistent")
+
+    out["reference consistent min-norm"] = measure(ref_step, repeats)
+    plant = InternalPlant(mech)
+    tau = np.zeros(mech.N)
+    tau[mech.active] = 0.5
+    plant._tau = tau
+
+    def fd_step():
+        t, q, qdot = states[it["k"] % len(states)]
+        it["k"] += 1
+        return plant._f(q, qdot)
+
+    out["forward dynamics"] = measure(fd_step, repeats)
+    return out
+
+
+def experiment_benchmark(repeats: int) -> dict:
+    from .experiments.aghili import desired_path
+    from .mechanisms import aghili_slider
+
+    mech = mechanisms.load("aghili-slider")
+    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    walls = []
+    for _ in range(repeats):
+        ctrl = TrackingController(mech, desired_path(), 480, 45)
+        t = time.perf_counter()
+        simulate(mech, ctrl, 3.0, 1000.0, q0, qd0)
+        walls.append(time.perf_counter() - t)
+    wall = float(np.median(walls))
+    return {"wall_s": wall, "iqr_s": float(np.subtract(*np.percentile(walls, [75, 25]))),
+            "real_time_factor": 3.0 / wall, "runs": repeats}
+
+
+def k_leg(k: int):
+    """A generated planar mechanism: k RR legs joined at one point (N = 2k, r = 2(k-1), d = 2)."""
+    from .mechanism import Closure
+    from .mechanisms.planar import Link, PlanarBuilder, two_link_ik
+
+    b = PlanarBuilder()
+    guess = []
+    target = (0.05, 0.08)  # off centre: the symmetric pose is singular for k = 2
+    for i in range(k):
+        ang = 2 * np.pi * i / k
+        base = (0.3 * np.cos(ang), 0.3 * np.sin(ang))
+        b.chain([Link(0.2, 0.3), Link(0.2, 0.25)], [f"m{i + 1}", f"p{i + 1}"], base=base)
+        guess += list(two_link_ik(base, target, 0.2, 0.2, 1))
+    closures = [Closure(f"p{i + 1}_tip", "p1_tip", translation=(0, 1)) for i in range(1, k)]
+    mech = b.build([f"m{i + 1}" for i in range(k)], closures,
+                   {"tip": FrameTask("p1_tip", translation=(0, 1))}, np.array(guess), name=f"{k}-leg")
+    mech.home = mech.project(np.array(guess))
+    return mech
+
+
+def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
+    mechs = [mechanisms.load(n) for n in mechanisms.names()]
+    mechs += [k_leg(k) for k in ((2, 4, 8) if quick else (2, 3, 4, 6, 8, 12, 16))]
+    rows = []
+    for mech in mechs:
+        traj, res = _trajectory(mech, 50)
+        ctrl = TrackingController(mech, traj, 480, 45)
+        it = {"k": 0}
+        ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+
+        def step(ctrl=ctrl, it=it, res=res, mech=mech):
+            k = it["k"] % len(res)
+            if k == 0:
+                ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+            it["k"] += 1
+            return ctrl.update(res.t[k], res.q[k, mech.active], res.qdot[k, mech.active])
+
+        bare = bare_pinocchio(mech)
+        step_t = measure(step, repeats)
+        bare_t = measure(lambda: bare(res.q[0], res.qdot[0]), repeats)
+        rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
+                     "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
+                     "bare_pinocchio_us": bare_t["median_us"]})
+    return rows
+
+
+def memory_benchmark(duration: float = 60.0) -> dict:
+    """Traced memory sampled once per simulated second of a long run (the log is preallocated)."""
+    from .experiments.aghili import desired_path
+    from .mechanisms import aghili_slider
+
+    mech = mechanisms.load("aghili-slider")
+    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    samples = []
+
+    class Probe(InternalPlant):
+        def advance(self, tau_a, dt):
+            self._k = getattr(self, "_k", 0) + 1
+            if self._k % 1000 == 0:
+                samples.append(tracemalloc.get_traced_memory()[0])
+            super().advance(tau_a, dt)
+
+    ctrl = TrackingController(mech, desired_path(), 480, 45)
+    tracemalloc.start()
+    simulate(mech, ctrl, duration, 1000.0, q0, qd0, plant=Probe(mech))
+    tracemalloc.stop()
+    s = np.array(samples[2:], dtype=float)  # after warm-up
+    slope = float(np.polyfit(np.arange(s.size) * 1000.0, s, 1)[0]) if s.size > 2 else float("nan")
+    return {"duration_s": duration, "traced_start_kB": float(s[0] / 1e3), "traced_end_kB": float(s[-1] / 1e3),
+            "growth_bytes_per_step": slope}
+
+
+def machine() -> dict:
+    return {"python": platform.python_version(), "machine": platform.machine(), "processor": platform.processor(),
+            "cpus": os.cpu_count(), "numpy": np.__version__, "pinocchio": pin.__version__}
+
+
+def run(quick: bool = False) -> dict:
+    repeats = 3 if quick else 7
+    results = {"machine": machine()}
+    results["control"] = control_step_benchmarks(repeats)
+    results["experiment"] = experiment_benchmark(1 if quick else 3)
+    results["scale"] = scale_benchmarks(repeats, quick)
+    results["memory"] = memory_benchmark(10.0 if quick else 60.0)
+    c = results["control"]
+    results["ratios"] = {
+        "update_over_bare": c["update consistent min-norm"]["median_us"] / c["bare pinocchio"]["median_us"],
+        "reference_over_update": c["reference consistent min-norm"]["median_us"]
+        / c["update consistent min-norm"]["median_us"],
+        "real_time_factor": results["experiment"]["real_time_factor"],
+    }
+    return results
+
+
+def format_report(r: dict) -> str:
+    lines = [f"machine: {r['machine']}", "", f"{'control step (aghili-slider)':<36} {'median [us]':>12} {'IQR [us]':>9}"]
+    for k, v in r["control"].items():
+        lines.append(f"{k:<36} {v['median_us']:>12.1f} {v['iqr_us']:>9.1f}")
+    e = r["experiment"]
+    lines += ["", f"paper experiment, 3 s at 1 kHz, RK4 plant: {e['wall_s']:.3f} s wall, "
+                  f"{e['real_time_factor']:.1f}x real time"]
+    lines += ["", f"{'mechanism':<15} {'N':>3} {'n':>3} {'r':>3} {'update [us]':>12} {'bare pin [us]':>14}"]
+    for row in r["scale"]:
+        lines.append(f"{row['mechanism']:<15} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['update_us']:>12.1f} "
+                     f"{row['bare_pinocchio_us']:>14.1f}")
+    m = r["memory"]
+    lines += ["", f"memory over {m['duration_s']:.0f} s: traced {m['traced_start_kB']:.0f} kB -> {m['traced_end_kB']:.0f} kB, "
+                  f"growth {m['growth_bytes_per_step']:.3f} bytes/step"]
+    ra = r["ratios"]
+    lines += ["", f"ratios: update / bare pinocchio = {ra['update_over_bare']:.2f}, "
+                  f"reference / update = {ra['reference_over_update']:.2f}, real-time factor = {ra['real_time_factor']:.1f}"]
+    return "\n".join(lines)
+
+
+def main(json_path: str | None = None, quick: bool = False) -> int:
+    r = run(quick)
+    print(format_report(r))
+    if json_path:
+        with open(json_path, "w") as fh:
+            json.dump(r, fh, indent=2)
+    return 0
