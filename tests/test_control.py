@@ -60,7 +60,7 @@ def test_commanded_acceleration_is_realised_exactly():
     np.testing.assert_allclose(ts.Lambda @ qdd + ts.Lambdadot_qdot, a_star, atol=1e-8)
 
 
-@pytest.mark.parametrize("name", ["aghili-slider", "three-leg", "five-bar", "delta"])
+@pytest.mark.parametrize("name", ["aghili-slider", "three-leg", "five-bar", "delta", "stewart"])
 def test_projected_equals_reduced_and_beats_unprojected(name):
     mech = projctl.mechanisms.load(name)
     x0 = mech.task_value(mech.home)
@@ -233,3 +233,25 @@ def test_controller_bad_input():
     ctrl = projctl.TrackingController(mech, path)
     with pytest.raises(InputError, match="q_a"):
         ctrl.update(0.0, np.zeros(2), np.zeros(3))
+
+
+@pytest.mark.parametrize("name", ["aghili-slider", "three-leg", "delta", "five-bar", "stewart"])
+@pytest.mark.parametrize("law", ["paper", "consistent"])
+def test_optimised_step_equals_reference_implementation(name, law):
+    """The compiled control step returns the torques of projctl.reference (a pinv per formula)."""
+    from projctl import reference
+
+    mech = projctl.mechanisms.load(name)
+    x0 = mech.task_value(mech.home)
+    traj = projctl.Sinusoid(x0, 0.01, 2.0, 0.3)
+    ctrl = projctl.TrackingController(mech, traj, 300, 30, law=law)
+    rng = np.random.default_rng(4)
+    proj = mech.projection(mech.home)
+    for t in (0.0, 0.37):
+        q = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d))
+        q, qdot = mech.project(q, rng.standard_normal(mech.N))
+        st = reference.evaluate(mech, q, qdot)
+        xd, vd, ad = traj(t)
+        k = xd.size
+        ref = reference.tracking_torque(st, None, xd, vd, ad, 300 * np.eye(k), 30 * np.eye(k), law)
+        np.testing.assert_allclose(ctrl.torque(t, q, qdot), ref, atol=1e-8)

@@ -38,7 +38,7 @@ def _weld_mechanism() -> Mechanism:
                      tasks={"end": FrameTask("end", translation=(0,), rotation=(2,))}, home=np.full(7, 0.3))
 
 
-ALL = ["aghili-slider", "five-bar", "three-leg", "delta"]
+ALL = ["aghili-slider", "five-bar", "three-leg", "delta", "stewart"]
 
 
 def _random_state(mech: Mechanism, seed: int):
@@ -260,3 +260,21 @@ def test_workspace_diagnostics_on_builtins():
         for row in rows:
             assert row.phi_norm < 1e-9
             assert row.assumption1 and row.task_margin > 0
+
+
+@pytest.mark.parametrize("name", ALL + ["weld"])
+def test_compiled_evaluation_equals_straightforward_one(name):
+    """The kernel path against projctl.reference.evaluate (Pinocchio getters and numpy per map,
+    classical accelerations instead of spatial ones)."""
+    from projctl import reference
+
+    mech = _weld_mechanism() if name == "weld" else builtins.load(name)
+    for seed in range(3):
+        q, qdot = _random_state(mech, seed)
+        fast, ref = mech.evaluate(q, qdot), reference.evaluate(mech, q, qdot)
+        for attr in ("M", "Cqdot", "g", "phi", "A", "Adot_qdot"):
+            np.testing.assert_allclose(getattr(fast, attr), getattr(ref, attr), atol=1e-11, err_msg=attr)
+        for tname in mech.tasks:
+            for attr in ("x", "Lambda", "Lambdadot_qdot"):
+                np.testing.assert_allclose(getattr(fast.tasks[tname], attr), getattr(ref.tasks[tname], attr),
+                                           atol=1e-11, err_msg=f"{tname}.{attr}")

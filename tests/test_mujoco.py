@@ -16,7 +16,7 @@ from .test_simulation import _paper_setup
 
 mujoco = pytest.importorskip("mujoco")
 
-BUILTINS = ["aghili-slider", "five-bar", "three-leg", "delta"]
+BUILTINS = ["aghili-slider", "five-bar", "three-leg", "delta", "stewart"]
 
 
 def _state(mech, seed):
@@ -37,7 +37,8 @@ def test_mujoco_dynamics_match_pinocchio(name):
         dyn = plant.dynamics(q, qdot)
         # The tree block of M and the bias C qdot + g, from MuJoCo's own algorithms.
         np.testing.assert_allclose(dyn["M"], st.M, atol=1e-6, rtol=1e-6)
-        np.testing.assert_allclose(dyn["bias"], st.h, atol=1e-5)
+        # massless intermediate bodies get 1e-6 kg in MJCF (MIN_MASS): 1e-5 N m of gravity at most
+        np.testing.assert_allclose(dyn["bias"], st.h, atol=1e-5, rtol=1e-6)
         # Constraint rows: MuJoCo's equality rows annihilate the consistent velocity
         # (carriage joints included), and leave the same number of degrees of freedom.
         mujoco.mj_forward(plant.model, plant.data)

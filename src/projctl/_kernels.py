@@ -97,6 +97,45 @@ def _mv3(A, v):
 
 
 @nb.njit(**_JIT)
+def mm(A, B):
+    """A @ B with loops: for the small matrices here a BLAS call costs more than the product."""
+    m, k = A.shape
+    n = B.shape[1]
+    out = np.zeros((m, n))
+    for i in range(m):
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:
+                for j in range(n):
+                    out[i, j] += a * B[p, j]
+    return out
+
+
+@nb.njit(**_JIT)
+def mv(A, x):
+    m, k = A.shape
+    out = np.zeros(m)
+    for i in range(m):
+        acc = 0.0
+        for p in range(k):
+            acc += A[i, p] * x[p]
+        out[i] = acc
+    return out
+
+
+@nb.njit(**_JIT)
+def mtv(A, x):
+    """A^T @ x."""
+    m, k = A.shape
+    out = np.zeros(k)
+    for i in range(m):
+        xi = x[i]
+        for p in range(k):
+            out[p] += A[i, p] * xi
+    return out
+
+
+@nb.njit(**_JIT)
 def jlog3(theta):
     """Jlog3: d theta / dt = Jlog3 omega for R_dot = R [omega]x (as pinocchio.Jlog3)."""
     t = math.sqrt(theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2)
@@ -131,14 +170,19 @@ def _rot_T_times(E, v):
 
 
 @nb.njit(**_JIT)
-def evaluate_terms(ints, S, Rt, pt, H, J, acc, qdot, count, M_upper, out_M, out_val, out_jac, out_drift):
-    """One call per evaluation: the symmetric M from Pinocchio's upper triangle and the first
-    ``count`` frame maps with their Jacobians and drifts."""
+def evaluate_terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, g):
+    """One call per evaluation: the symmetric M from Pinocchio's upper triangle, C qdot = nle - g,
+    a copy of g, and the first ``count`` frame maps (``rows`` rows) with Jacobians and drifts."""
     n = M_upper.shape[0]
+    M = np.empty((n, n))
     for i in range(n):
         for j in range(n):
-            out_M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
-    frame_maps(ints[:count], S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, 2)
+            M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
+    val = np.zeros(rows)
+    jac = np.zeros((rows, n))
+    drift = np.zeros(rows)
+    frame_maps(ints[:count], S, Rt, pt, H, J, acc, qdot, val, jac, drift, 2)
+    return M, nle - g, g.copy(), val, jac, drift
 
 
 @nb.njit(**_JIT)
@@ -249,24 +293,93 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
                     out_drift[row + nt + i] = Jl[rc, 0] * alpha[0] + Jl[rc, 1] * alpha[1] + Jl[rc, 2] * alpha[2] + ht[rc]
 
 
-@nb.njit(**_JIT)
-def symmetrize_upper(M):
-    """Pinocchio's crba fills the upper triangle only."""
-    n = M.shape[0]
-    out = M.copy()
-    for i in range(n):
-        for j in range(i):
-            out[i, j] = M[j, i]
-    return out
-
-
 # ------------------------------------------------------------------------ projection
+JACOBI_MAX_COLS = 16  # above this, LAPACK's SVD is faster than the Jacobi sweeps
+
+
+@nb.njit(**_JIT)
+def jacobi_svd(B):
+    r"""One-sided (Hestenes) Jacobi SVD of a small m x n matrix: B V = U diag(s).
+
+    Returns s (n values, decreasing), U (m x n; zero columns for zero values) and V
+    (n x n, orthogonal): the columns of V after the first rank(B) span null(B).
+    For the 2 x 4 to 12 x 12 matrices of a control step it costs well under a
+    microsecond, where LAPACK's call overhead alone is 2 us; it also has high relative
+    accuracy, which makes the rank decision on tiny singular values reliable.
+    """
+    m, n = B.shape
+    W = B.copy()
+    V = np.eye(n)
+    fro2 = 0.0
+    for i in range(m):
+        for j in range(n):
+            fro2 += W[i, j] * W[i, j]
+    tiny = 1e-32 * fro2  # columns below 1e-16 ||B|| are numerically zero: leave them
+    for _sweep in range(60):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for i in range(m):
+                    alpha += W[i, p] * W[i, p]
+                    beta += W[i, q] * W[i, q]
+                    gamma += W[i, p] * W[i, q]
+                if alpha <= tiny or beta <= tiny or abs(gamma) <= 1e-15 * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(m):
+                    wp = W[i, p]
+                    wq = W[i, q]
+                    W[i, p] = c * wp - s * wq
+                    W[i, q] = s * wp + c * wq
+                for i in range(n):
+                    vp = V[i, p]
+                    vq = V[i, q]
+                    V[i, p] = c * vp - s * vq
+                    V[i, q] = s * vp + c * vq
+        if not rotated:
+            break
+    sv = np.empty(n)
+    for j in range(n):
+        acc = 0.0
+        for i in range(m):
+            acc += W[i, j] * W[i, j]
+        sv[j] = math.sqrt(acc)
+    order = np.argsort(-sv)
+    s_out = sv[order]
+    U = np.zeros((m, n))
+    V_out = np.empty((n, n))
+    for jj in range(n):
+        j = order[jj]
+        for i in range(n):
+            V_out[i, jj] = V[i, j]
+        if sv[j] > 0.0:
+            for i in range(m):
+                U[i, jj] = W[i, j] / sv[j]
+    return s_out, U, V_out
+
+
 @nb.njit(**_JIT)
 def null_space(A, N, rtol):
     """(Z, rank, tol, U_r, s_r, Vt_r) from one SVD of A (r x N): Z spans null(A)."""
     r = A.shape[0]
     if r == 0:
         return np.eye(N), 0, rtol, np.zeros((0, 0)), np.zeros(0), np.zeros((0, N))
+    if N <= JACOBI_MAX_COLS:
+        s, U, V = jacobi_svd(A)
+        tol = rtol * max(1.0, s[0])
+        rank = 0
+        for i in range(min(r, N)):
+            if s[i] > tol:
+                rank += 1
+        return (np.ascontiguousarray(V[:, rank:]), rank, tol, np.ascontiguousarray(U[:, :rank]),
+                s[:rank].copy(), np.ascontiguousarray(V[:, :rank].T))
     u, s, vt = np.linalg.svd(A)  # full matrices
     tol = rtol * max(1.0, s[0])
     rank = 0
@@ -280,7 +393,7 @@ def null_space(A, N, rtol):
 @nb.njit(**_JIT)
 def pinv_apply(U, s, Vt, b):
     """A^+ b from the thin SVD parts of A."""
-    return Vt.T @ ((U.T @ b) / s)
+    return mtv(Vt, mtv(U, b) / s)
 
 
 @nb.njit(**_JIT)
@@ -290,7 +403,9 @@ def smallest_sv(B, cols):
         return np.inf
     if B.shape[0] < cols:
         return 0.0
-    s = np.linalg.svd(B, compute_uv=False) if B.shape[0] * B.shape[1] > 0 else np.zeros(0)
+    if B.shape[0] * B.shape[1] == 0:
+        return 0.0
+    s = _small_svd(B)[1]
     return s[cols - 1] if s.size >= cols else 0.0
 
 
@@ -299,7 +414,7 @@ def thin_svd(B, tol):
     """(U_k, s_k, Vt_k) of the singular values above tol."""
     if B.shape[0] * B.shape[1] == 0:
         return np.zeros((B.shape[0], 0)), np.zeros(0), np.zeros((0, B.shape[1]))
-    u, s, vt = np.linalg.svd(B, full_matrices=False)
+    u, s, vt = _small_svd(B)
     k = 0
     for i in range(s.size):
         if s[i] > tol:
@@ -310,63 +425,7 @@ def thin_svd(B, tol):
 @nb.njit(**_JIT)
 def pinv(B, tol):
     U, s, Vt = thin_svd(B, tol)
-    return Vt.T @ (U.T / s.reshape(-1, 1))
-
-
-# ------------------------------------------------------------------------ control laws
-@nb.njit(**_JIT)
-def tracking_law(M, h, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active, passive, law, rtol):
-    r"""One step of the tracking law (18) ("paper", law = 0) or its consistent form (law = 1),
-    and its minimum-norm allocation (15).
-
-    Returns tau_par, tau_a, qdd, Z, U_k, s_k, Vt_k (thin SVD of Z_a), tol, rank,
-    assumption1_margin, actuation_margin, task_margin.
-    """
-    N = qdot.size
-    Z, rank, tol, Ur, sr, Vtr = null_space(A, N, rtol)
-    xdot = L @ qdot
-    if law == 0:
-        bracket = ad - Ldot + Kd @ (vd - xdot) + Kp @ (xd - x)
-        qdd = pinv(L, rtol * max(1.0, np.abs(L).max())) @ bracket
-        tau = h + M @ qdd
-    else:
-        a_star = ad + Kd @ (vd - xdot) + Kp @ (xd - x)
-        if rank > 0:
-            drift = pinv_apply(Ur, sr, Vtr, Adot)
-        else:
-            drift = np.zeros(N)
-        LZ = L @ Z
-        v = pinv(LZ, rtol * max(1.0, np.abs(LZ).max())) @ (a_star - Ldot + L @ drift)
-        qdd = Z @ v - drift
-        tau = h + M @ qdd
-    b = Z.T @ tau
-    tau_par = Z @ b
-    Za = np.ascontiguousarray(Z[active])
-    Uk, sk, Vtk = thin_svd(Za, tol)
-    tau_a = Uk @ ((Vtk @ b) / sk)
-    Ap = np.ascontiguousarray(A[:, passive])
-    a1 = smallest_sv(Ap, passive.size) if passive.size > 0 else np.inf
-    am = smallest_sv(Za, Z.shape[1]) if Z.shape[1] > 0 else np.inf
-    tm = smallest_sv(L @ Z, L.shape[0])
-    return tau_par, tau_a, qdd, Z, Uk, sk, Vtk, tol, rank, a1, am, tm
-
-
-@nb.njit(**_JIT)
-def setpoint_law(A, g, qdot, L, x, xs, Kp, Kd, active, passive, rtol):
-    """Eq. (23) and its minimum-norm allocation (27); same returns as tracking_law (qdd = 0)."""
-    N = qdot.size
-    Z, rank, tol, Ur, sr, Vtr = null_space(A, N, rtol)
-    tau = -L.T @ (Kd @ (L @ qdot) + Kp @ (x - xs)) + g
-    b = Z.T @ tau
-    tau_par = Z @ b
-    Za = np.ascontiguousarray(Z[active])
-    Uk, sk, Vtk = thin_svd(Za, tol)
-    tau_a = Uk @ ((Vtk @ b) / sk)
-    Ap = np.ascontiguousarray(A[:, passive])
-    a1 = smallest_sv(Ap, passive.size) if passive.size > 0 else np.inf
-    am = smallest_sv(Za, Z.shape[1]) if Z.shape[1] > 0 else np.inf
-    tm = smallest_sv(L @ Z, L.shape[0])
-    return tau_par, tau_a, np.zeros(N), Z, Uk, sk, Vtk, tol, rank, a1, am, tm
+    return mm(np.ascontiguousarray(Vt.T), np.ascontiguousarray(U.T) / s.reshape(-1, 1))
 
 
 # ------------------------------------------------------------------ forward dynamics
@@ -376,22 +435,170 @@ def constrained_qdd(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
     b = -Adot qdot - 2 alpha A qdot - beta^2 phi."""
     N = qdot.size
     Z, rank, tol, Ur, sr, Vtr = null_space(A, N, rtol)
-    P = Z @ Z.T
-    PM = P @ M
+    P = mm(Z, Z.T.copy())
+    PM = mm(P, M)
     Mc = M + PM - PM.T
-    rhs = P @ (tau - h)
+    rhs = mv(P, tau - h)
     if rank > 0:
-        b = -Adot - 2.0 * alpha * (A @ qdot) - beta * beta * phi
-        rhs += M @ pinv_apply(Ur, sr, Vtr, b)
+        b = -Adot - 2.0 * alpha * mv(A, qdot) - beta * beta * phi
+        rhs += mv(M, pinv_apply(Ur, sr, Vtr, b))
     return np.linalg.solve(Mc, rhs)
 
 
 # ------------------------------------------------------------------------ estimator
 @nb.njit(**_JIT)
 def passive_velocity(A, qdot_a, active, passive):
-    """q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m)."""
+    """q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
+
+    Normal equations on the m x m Gram matrix when A_p is well conditioned (Assumption 1),
+    an SVD-based least squares otherwise."""
     Ap = np.ascontiguousarray(A[:, passive])
     rhs = -(np.ascontiguousarray(A[:, active]) @ qdot_a)
-    if Ap.shape[1] == 0:
+    m = Ap.shape[1]
+    if m == 0:
         return np.zeros(0)
+    G = Ap.T @ Ap
+    scale = 0.0
+    for i in range(m):
+        scale = max(scale, G[i, i])
+    if m == 1 and G[0, 0] > 1e-12 * max(scale, 1.0):
+        return (Ap.T @ rhs) / G[0, 0]
+    ev = np.linalg.eigvalsh(G)
+    if ev[0] > 1e-10 * max(ev[-1], 1.0):
+        return np.linalg.solve(G, Ap.T @ rhs)
     return np.linalg.lstsq(Ap, rhs)[0]
+
+
+@nb.njit(**_JIT)
+def estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct):
+    """Eq. (28) at one sample: the feedback step -dt A_p^T K_w phi (when ``correct``) and the
+    feedforward q_p_dot = -A_p^+ A_a q_a_dot of eq. (3)."""
+    Ap = np.ascontiguousarray(A[:, passive])
+    if correct:
+        step = -dt * (Ap.T @ (Kw @ phi))
+    else:
+        step = np.zeros(passive.size)
+    return step, passive_velocity(A, qdot_a, active, passive)
+
+
+@nb.njit(**_JIT)
+def smallest_sv_gram(B):
+    """Smallest singular value of a tall B (r x m, r >= m) from its m x m Gram matrix."""
+    m = B.shape[1]
+    if m == 0:
+        return np.inf
+    if B.shape[0] < m:
+        return 0.0
+    G = mm(B.T.copy(), B)
+    if m == 1:
+        return math.sqrt(G[0, 0])
+    ev = np.linalg.eigvalsh(G)
+    return math.sqrt(max(ev[0], 0.0))
+
+
+@nb.njit(**_JIT)
+def _small_svd(B):
+    """Thin SVD (u, s, vt) of B: Jacobi for small matrices, LAPACK otherwise."""
+    m, n = B.shape
+    if n <= JACOBI_MAX_COLS:
+        s, U, V = jacobi_svd(B)
+        kk = min(m, n)
+        return np.ascontiguousarray(U[:, :kk]), s[:kk].copy(), np.ascontiguousarray(V[:, :kk].T)
+    return np.linalg.svd(B, full_matrices=False)
+
+
+@nb.njit(**_JIT)
+def _svd_solve(B, tol):
+    """(U_k, s_k, Vt_k, s_all) of B: thin SVD truncated at tol, and every singular value."""
+    if B.shape[0] * B.shape[1] == 0:
+        return np.zeros((B.shape[0], 0)), np.zeros(0), np.zeros((0, B.shape[1])), np.zeros(0)
+    u, s, vt = _small_svd(B)
+    k = 0
+    for i in range(s.size):
+        if s[i] > tol:
+            k += 1
+    return np.ascontiguousarray(u[:, :k]), s[:k].copy(), np.ascontiguousarray(vt[:k]), s
+
+
+@nb.njit(**_JIT)
+def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active, passive, law, rtol):
+    r"""The tangential torque of a law and its minimum-norm allocation, from one SVD of A.
+
+    law: 0 = eq. (18) as printed, 1 = the constraint-consistent form (notes.md),
+    2 = the set-point regulator (23) (xd is the set point).
+
+    Returns tau_par (N), tau_a (n, eq. (15)), Z_a (n x d), b = Z^T tau_par (d),
+    scalars [tol, rank, assumption1_margin, actuation_margin, task_margin,
+    tangential_error of tau_a, ||P tau_par||] and tau_perp = [tau_a; 0] - tau_par. Three small SVDs in all: of A, of
+    Lambda Z (the law and the task margin) and of Z_a (the allocation and its margin).
+    """
+    N = qdot.size
+    Z, rank, tol, Ur, sr, Vtr = null_space(A, N, rtol)
+    d = Z.shape[1]
+    k = L.shape[0]
+    xdot = mv(L, qdot)
+    LZ = mm(L, Z)
+    Ul, sl, Vtl, sl_all = _svd_solve(LZ, rtol * max(1.0, np.abs(LZ).max() if LZ.size else 1.0))
+    task_margin = sl_all[k - 1] if sl_all.size >= k else 0.0
+    if law == 0:
+        bracket = ad - Ldot + mv(Kd, vd - xdot) + mv(Kp, xd - x)
+        qdd = mv(pinv(L, rtol * max(1.0, np.abs(L).max())), bracket)
+        tau = h + mv(M, qdd)
+    elif law == 1:
+        a_star = ad + mv(Kd, vd - xdot) + mv(Kp, xd - x)
+        if rank > 0:
+            drift = pinv_apply(Ur, sr, Vtr, Adot)
+        else:
+            drift = np.zeros(N)
+        v = mtv(Vtl, mtv(Ul, a_star - Ldot + mv(L, drift)) / sl)  # (Lambda Z)^+ (...)
+        tau = h + mv(M, mv(Z, v) - drift)
+    else:
+        tau = g - mtv(L, mv(Kd, xdot) + mv(Kp, x - xd))
+    b = mtv(Z, tau)
+    tau_par = mv(Z, b)
+    Za = np.ascontiguousarray(Z[active])
+    Uk, sk, Vtk, sk_all = _svd_solve(Za, tol)
+    tau_a = mv(Uk, mv(Vtk, b) / sk)
+    err = mtv(Za, tau_a) - b
+    tau_perp = -tau_par
+    for i in range(active.size):
+        tau_perp[active[i]] += tau_a[i]
+    sc = np.empty(7)
+    sc[0] = tol
+    sc[1] = rank
+    sc[2] = smallest_sv_gram(np.ascontiguousarray(A[:, passive]))
+    sc[3] = (sk_all[d - 1] if sk_all.size >= d else 0.0) if d > 0 else np.inf
+    sc[4] = task_margin
+    sc[5] = math.sqrt(err @ err)
+    sc[6] = math.sqrt(b @ b)
+    return tau_par, tau_a, Za, b, sc, tau_perp
+
+
+@nb.njit(**_JIT)
+def sinusoid(center, amplitude, omega, phase, t):
+    """x_d, xd_dot, xdd_d of center + amplitude sin(omega t + phase)."""
+    k = center.size
+    x = np.empty(k)
+    v = np.empty(k)
+    a = np.empty(k)
+    for i in range(k):
+        arg = omega[i] * t + phase[i]
+        s = math.sin(arg)
+        c = math.cos(arg)
+        x[i] = center[i] + amplitude[i] * s
+        v[i] = amplitude[i] * omega[i] * c
+        a[i] = -amplitude[i] * omega[i] * omega[i] * s
+    return x, v, a
+
+
+# ------------------------------------------------------------------------ RK4
+@nb.njit(**_JIT)
+def rk4_stage(q, v, v_stage, a_stage, h):
+    """The next RK4 stage point (q + h v_stage, v + h a_stage)."""
+    return q + h * v_stage, v + h * a_stage
+
+
+@nb.njit(**_JIT)
+def rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h):
+    """q + h/6 (v + 2 v2 + 2 v3 + v4), v + h/6 (a1 + 2 a2 + 2 a3 + a4)."""
+    return q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -24,6 +25,15 @@ def as_vector(name: str, value: object, size: int | None = None) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} contains NaN or inf: {arr}")
     return arr
+
+
+def fast_vector(name: str, value: object, size: int) -> np.ndarray:
+    """:func:`as_vector` with a fast path for the common case (a finite float64 array of the size),
+    for the control loop."""
+    if (type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,)
+            and math.isfinite(value.dot(value))):
+        return value
+    return as_vector(name, value, size)
 
 
 def as_matrix(name: str, value: object, rows: int | None = None, cols: int | None = None) -> np.ndarray:

@@ -45,7 +45,7 @@ _EQ = 5  # DAQP sense flag for an equality constraint
 _LP_REG = 1e-9  # proximal weight that makes the min-max LP a strictly convex QP
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Allocation:
     """Result of an allocation.
 
@@ -146,25 +146,35 @@ def _min_max(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray) -> tuple[float, np
 
 def allocate(proj: Projection, tau_par: np.ndarray, tau_max, method: str) -> Allocation:
     """See :meth:`Projection.actuator_torque`; ``tau_par`` is already validated."""
+    lim = None if tau_max is None else positive_limits("tau_max", tau_max, proj.n)
+    b = proj.Z.T @ tau_par
+    normal_norm = float(np.linalg.norm(tau_par - proj.Z @ b))
+    return allocate_reduced(proj.Z_a, b, proj.tol, lim, method, normal_norm, svd=proj._Z_a_svd)
+
+
+def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, tol: float, lim: np.ndarray | None, method: str,
+                     normal_norm: float = 0.0, svd=None) -> Allocation:
+    r"""Allocation in the reduced form Z_a^T tau_a = b (b = Z^T tau_par), limits ``lim`` validated.
+
+    ``svd``: the thin SVD (U, s, Vt) of Z_a when already known.
+    """
     if method == "auto":
-        method = "min-norm" if tau_max is None else "bounded"
+        method = "min-norm" if lim is None else "bounded"
     if method not in METHODS:
         raise InputError(f"method must be one of {METHODS} or 'auto', got {method!r}")
-    lim = None if tau_max is None else positive_limits("tau_max", tau_max, proj.n)
-
-    b = proj.Z.T @ tau_par
+    n = Z_a.shape[0]
     demand = float(np.linalg.norm(b))
-    normal_norm = float(np.linalg.norm(tau_par - proj.Z @ b))
-    u, s, vt = proj._Z_a_svd
-    keep = s > proj.tol
-    Aeq = u[:, keep].T
-    beq = (vt[keep] @ b) / s[keep]
-    reach_err = float(np.linalg.norm(b - vt[keep].T @ (vt[keep] @ b)))
+    u, s, vt = svd if svd is not None else np.linalg.svd(Z_a, full_matrices=False)
+    keep = s > tol
+    u, s, vt = u[:, keep], s[keep], vt[keep]
+    Aeq = np.ascontiguousarray(u.T)
+    beq = (vt @ b) / s
+    reach_err = float(np.linalg.norm(b - vt.T @ (vt @ b)))
     unreachable = reach_err > 1e-9 * max(1.0, demand)
     if unreachable:
-        b = vt[keep].T @ (vt[keep] @ b)  # the producible part of the demand
+        b = vt.T @ (vt @ b)  # the producible part of the demand
 
-    tau0 = u[:, keep] @ beq  # eq. (15)
+    tau0 = u @ beq  # eq. (15)
     status = "unreachable" if unreachable else "ok"
 
     if method == "min-norm" or (lim is not None and np.all(np.abs(tau0) <= lim) and method == "bounded"):
@@ -178,19 +188,19 @@ def allocate(proj: Projection, tau_par: np.ndarray, tau_max, method: str) -> All
             status = "unreachable" if unreachable else "limited"
         else:
             status = "clipped"
-            t1 = _bounded_least_squares(proj.Z_a, b, lim)
+            t1 = _bounded_least_squares(Z_a, b, lim)
             # Same tangential torque as t1 (U^T t1 fixes Z_a^T t1), smallest norm.
             tau, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
             if not ok:
                 tau = t1
     else:  # min-max
-        w = np.ones(proj.n) if lim is None else lim
+        w = np.ones(n) if lim is None else lim
         level, tau, ok = _min_max(Aeq, beq, w)
         if not ok:
             tau = tau0
         if lim is not None and level > 1.0 + 1e-9:
             status = "clipped"
-            t1 = _bounded_least_squares(proj.Z_a, b, lim)
+            t1 = _bounded_least_squares(Z_a, b, lim)
             tau, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
             if not ok:
                 tau = t1
@@ -198,10 +208,11 @@ def allocate(proj: Projection, tau_par: np.ndarray, tau_max, method: str) -> All
             status = "unreachable" if unreachable else "limited"
 
     if not np.all(np.isfinite(tau)):
-        tau = np.zeros(proj.n) if lim is None else np.clip(np.nan_to_num(tau0), -lim, lim)
+        tau = np.zeros(n) if lim is None else np.clip(np.nan_to_num(tau0), -lim, lim)
         status = "clipped"
     if lim is not None:
         tau = np.clip(tau, -lim, lim)
-    err = float(np.linalg.norm(proj.Z_a.T @ tau - proj.Z.T @ tau_par))
+    # The produced error and the unproducible part are orthogonal (range(Z_a^T) and its complement).
+    err = float(np.hypot(np.linalg.norm(Z_a.T @ tau - b), reach_err if unreachable else 0.0))
     ratio = float(np.max(np.abs(tau) / lim)) if lim is not None else float("nan")
     return Allocation(tau, method, status, err, demand, normal_norm, ratio)

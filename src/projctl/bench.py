@@ -130,7 +130,7 @@ def control_step_benchmarks(repeats: int) -> dict:
     def ref_step():
         t, q, qdot = states[it["k"] % len(states)]
         it["k"] += 1
-        st = mech.evaluate(q, qdot)
+        st = reference.evaluate(mech, q, qdot)
         reference.passive_velocity(st, qdot[mech.active])
         xd, vd, ad = traj(t)
         return reference.tracking_torque(st, None, xd, vd, ad, Kp, Kd, "consistent")

@@ -426,20 +426,18 @@ class Mechanism:
         maps (plants need none).
         """
         q, qdot = self._check_state(q, qdot)
+        return self._evaluate(q, qdot, tasks)
+
+    def _evaluate(self, q: np.ndarray, qdot: np.ndarray, tasks: bool) -> State:
+        """:meth:`evaluate` without the argument checks (for states the library made itself)."""
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, qdot)
         pin.updateFramePlacements(model, data)
         self._gather(len(self._frames) if tasks else self._closure_frames, True, True)
-        rows = self._rows if tasks else self.r
-        M = np.empty((self.N, self.N))
-        val = np.zeros(rows)
-        jac = np.zeros((rows, self.N))
-        drift = np.zeros(rows)
         ints, S, Rt, pt = self._plan
-        _K.evaluate_terms(ints, S, Rt, pt, self._H, self._J, self._acc, qdot,
-                          self._maps if tasks else self._closure_maps, data.M, M, val, jac, drift)
-        g = data.g.copy()
-        Cqdot = data.nle - g
+        M, Cqdot, g, val, jac, drift = _K.evaluate_terms(
+            ints, S, Rt, pt, self._H, self._J, self._acc, qdot, self._maps if tasks else self._closure_maps,
+            self._rows if tasks else self.r, data.M, data.nle, data.g)
         r = self.r
         task_states = {name: self._task_state(name, q, val, jac, drift) for name in self.tasks} if tasks else {}
         return State(self, q, qdot, M, Cqdot, g, val[:r], jac[:r], drift[:r], task_states)

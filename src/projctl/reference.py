@@ -16,10 +16,89 @@ return the same torques. Not for use in a control loop.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
-from .mechanism import State
+from .mechanism import FrameMap, JointTask, Mechanism, State, TaskState
 
 RCOND = 1e-9
+_LOCAL = pin.ReferenceFrame.LOCAL
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _hlog3_term(E: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(d/dt Jlog3(E)) w; Pinocchio's Hlog3 is inaccurate for small angles, where the series
+    -(1/6) w x (theta x w) is used."""
+    theta = pin.log3(E)
+    if np.linalg.norm(theta) < 1e-3:
+        return -np.cross(w, np.cross(theta, w)) / 6.0
+    return pin.Hlog3(E, w) @ w
+
+
+def frame_map(mech: Mechanism, data: pin.Data, fm: FrameMap, qdot: np.ndarray):
+    """Value, Jacobian and drift of a frame map, straight from Pinocchio's frame getters
+    (classical accelerations for the translations). Kinematics must be current in ``data``."""
+    model = mech.model
+    ia = model.getFrameId(fm.frame_a)
+    oMa = data.oMf[ia]
+    ib = None if fm.frame_b is None else model.getFrameId(fm.frame_b)
+    oMb = fm.target if ib is None else data.oMf[ib]
+    vals, jacs, drifts = [], [], []
+    Ja = pin.getFrameJacobian(model, data, ia, _LOCAL)
+    Jb = None if ib is None else pin.getFrameJacobian(model, data, ib, _LOCAL)
+    if fm.translation:
+        sel = fm.axes.T[list(fm.translation)]
+        vals.append(sel @ (oMa.translation - oMb.translation))
+        Jt = oMa.rotation @ Ja[:3]
+        acc = pin.getFrameClassicalAcceleration(model, data, ia, _LWA).linear
+        if ib is not None:
+            Jt = Jt - oMb.rotation @ Jb[:3]
+            acc = acc - pin.getFrameClassicalAcceleration(model, data, ib, _LWA).linear
+        jacs.append(sel @ Jt)
+        drifts.append(sel @ acc)
+    if fm.rotation:
+        rows = list(fm.rotation)
+        E = oMb.rotation.T @ oMa.rotation
+        vals.append(pin.log3(E)[rows])
+        Jl = pin.Jlog3(E)
+        alpha = pin.getFrameAcceleration(model, data, ia, _LOCAL).angular
+        Jrel = Ja[3:].copy()
+        if ib is not None:
+            Jrel -= E.T @ Jb[3:]
+            alpha = alpha - E.T @ pin.getFrameAcceleration(model, data, ib, _LOCAL).angular
+        w = Jrel @ qdot
+        if ib is not None:
+            alpha = alpha + _skew(w) @ (E.T @ (Jb[3:] @ qdot))
+        jacs.append((Jl @ Jrel)[rows])
+        drifts.append((Jl @ alpha + _hlog3_term(E, w))[rows])
+    return np.concatenate(vals), np.vstack(jacs), np.concatenate(drifts)
+
+
+def evaluate(mech: Mechanism, q: np.ndarray, qdot: np.ndarray) -> State:
+    """A :class:`State` computed the straightforward way: Pinocchio getters and numpy per map."""
+    model = mech.model
+    data = model.createData()
+    pin.computeAllTerms(model, data, q, qdot)
+    pin.updateFramePlacements(model, data)
+    M = np.triu(data.M) + np.triu(data.M, 1).T
+    g = data.g.copy()
+    parts = [frame_map(mech, data, c, qdot) for c in mech.closures]
+    if parts:
+        phi, A, drift = (np.concatenate([p[0] for p in parts]), np.vstack([p[1] for p in parts]),
+                         np.concatenate([p[2] for p in parts]))
+    else:
+        phi, A, drift = np.zeros(0), np.zeros((0, mech.N)), np.zeros(0)
+    tasks = {}
+    for name, t in mech.tasks.items():
+        if isinstance(t, JointTask):
+            L = np.eye(mech.N)[list(t.coordinates)]
+            tasks[name] = TaskState(q[list(t.coordinates)].copy(), L, np.zeros(t.size))
+        else:
+            tasks[name] = TaskState(*frame_map(mech, data, t, qdot))
+    return State(mech, q, qdot, M, data.nle - g, g, phi, A, drift, tasks)
 
 
 def tracking_torque(state: State, task: str | None, x_d, xd_dot, xdd_d, Kp, Kd, law: str = "consistent") -> np.ndarray:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from .. import _kernels as _K
 from .._validation import as_matrix, as_vector
 from ..errors import InputError
 from ..mechanism import Mechanism
@@ -114,17 +115,15 @@ class PassiveJointEstimator:
             # Noisy readings of a redundant mechanism (r > m) are slightly inconsistent:
             # take the least-squares q_p; only a gross residual means failure.
             q = mech.assemble(q_a, guess=q, max_residual=1e-2)
-            phi, A = mech.constraints(q)
         else:
             q[mech.passive] += dt * self._feedforward
-            phi, A = mech.constraints(q)
-            if self.method == "dynamic" and dt > 0.0:
-                q[mech.passive] -= dt * (A[:, mech.passive].T @ (self.K_w @ phi))
-        A_p = A[:, mech.passive]
-        qdot_p = -np.linalg.lstsq(A_p, A[:, mech.active] @ qdot_a, rcond=None)[0]  # eq. (3)
+        phi, A = mech.constraints(q)
+        step, qdot_p = _K.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active, mech.passive,
+                                         self.method == "dynamic" and dt > 0.0)
+        q[mech.passive] += step
         self._feedforward = qdot_p
         self.qhat = q
-        qdot = np.zeros(mech.N)
+        qdot = np.empty(mech.N)
         qdot[mech.active] = qdot_a
         qdot[mech.passive] = qdot_p
         return EstimatorOutput(q.copy(), qdot, phi)

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_vector, gain_matrix, positive_limits
-from ..allocation import Allocation
+from .. import _kernels as _K
+from .._validation import as_vector, fast_vector, gain_matrix, positive_limits
+from ..allocation import Allocation, allocate_reduced
 from ..errors import InputError
 from ..mechanism import Mechanism, State
 from .estimator import PassiveJointEstimator
@@ -78,33 +79,46 @@ class _ProjectedController:
             estimator = PassiveJointEstimator(mechanism, estimator or "dynamic", dt=1.0 / rate)
         self.estimator = estimator
 
-    # Subclasses: the tangential torque and the desired task value at (t, state).
-    def tangential_torque(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
+    # Subclasses: the law code for the kernel and the desired task value at t.
+    _law = 1
+
+    def _targets(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    def _allocate(self, state: State, tau_par: np.ndarray) -> tuple[np.ndarray, Allocation | None]:
-        proj = state.projection
-        method = self.allocation
-        alloc = proj.actuator_torque(tau_par, self.torque_limit, method)
+    def tangential_torque(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """tau_par (N) of the law at (t, state), and x_d."""
+        out = self._kernel(t, state)
+        return out[0], out[-1]
+
+    def _kernel(self, t: float, state: State):
+        xd, vd, ad = self._targets(t)
+        ts = state.task(self.task)
+        mech = self.mechanism
+        tau_par, tau0, Za, b, sc, tau_perp = _K.control_step(
+            state.M, state.h, state.g, state.A, state.Adot_qdot, state.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x,
+            xd, vd, ad, self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol)
+        return tau_par, tau0, Za, b, sc, tau_perp, ts.x, xd
+
+    def _allocate(self, state: State, tau_par, tau0, Za, b, sc) -> tuple[np.ndarray, Allocation | None]:
+        tol, err, demand = sc[0], sc[5], sc[6]
+        if self.allocation == "min-norm" and self.torque_limit is None:
+            status = "unreachable" if err > 1e-9 * max(1.0, demand) else "ok"
+            return tau0, Allocation(tau0, "min-norm", status, float(err), float(demand), 0.0, float("nan"))
+        alloc = allocate_reduced(Za, b, tol, self.torque_limit, self.allocation)
         return alloc.tau_a, alloc
 
     def step(self, t: float, q: np.ndarray, qdot: np.ndarray) -> ControlOutput:
         """Full control step from the full state (q, q_dot)."""
-        state = self.mechanism.evaluate(q, qdot)
-        return self._output(t, state)
+        return self._output(t, self.mechanism.evaluate(q, qdot))
 
     def _output(self, t: float, state: State) -> ControlOutput:
-        proj = state.projection
-        tau_par, x_d = self.tangential_torque(t, state)
-        tau_a, alloc = self._allocate(state, tau_par)
-        full = np.zeros(self.mechanism.N)
-        full[self.mechanism.active] = tau_a
-        L = state.task(self.task).Lambda
-        sv = np.linalg.svd(L @ proj.Z, compute_uv=False)
-        task_margin = float(sv[self.k - 1]) if sv.size >= self.k else 0.0
-        return ControlOutput(tau_a, tau_par, full - tau_par, alloc, state.task(self.task).x, x_d,
-                             state.q, state.qdot, state.phi, proj.assumption1_margin, proj.actuation_margin,
-                             task_margin)
+        tau_par, tau0, Za, b, sc, tau_perp, x, xd = self._kernel(t, state)
+        tau_a, alloc = self._allocate(state, tau_par, tau0, Za, b, sc)
+        if tau_a is not tau0:  # a limited or baseline torque: its own normal component
+            tau_perp = -tau_par
+            tau_perp[self.mechanism.active] += tau_a
+        return ControlOutput(tau_a, tau_par, tau_perp, alloc, x, xd, state.q, state.qdot, state.phi,
+                             float(sc[2]), float(sc[3]), float(sc[4]))
 
     def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """tau_a [N m] (length n) from the full state; no estimator involved."""
@@ -117,8 +131,8 @@ class _ProjectedController:
     def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> ControlOutput:
         """A real-loop step: encoder readings of the active joints in, motor torques out."""
         mech = self.mechanism
-        q_a = as_vector("q_a", q_a, mech.n)
-        qdot_a = as_vector("qdot_a", qdot_a, mech.n)
+        q_a = fast_vector("q_a", q_a, mech.n)
+        qdot_a = fast_vector("qdot_a", qdot_a, mech.n)
         est = self.estimator.update(t, q_a, qdot_a)
         return self.step(t, est.q, est.qdot)
 
@@ -170,19 +184,21 @@ class TrackingController(_ProjectedController):
         if not callable(trajectory):
             raise InputError("trajectory must be a callable t -> (x_d, xd_dot, xdd_d)")
         self.trajectory = trajectory
-        self._desired(0.0)
+        self._law = 0 if law == "paper" else 1
+        self._targets(0.0)
 
-    def _desired(self, t: float):
+    def _targets(self, t: float):
         try:
             xd, vd, ad = self.trajectory(t)
         except (TypeError, ValueError) as exc:
             raise InputError(f"trajectory(t) must return (x_d, xd_dot, xdd_d): {exc}") from exc
-        return (as_vector("trajectory x_d", xd, self.k), as_vector("trajectory xd_dot", vd, self.k),
-                as_vector("trajectory xdd_d", ad, self.k))
+        k = self.k
+        return (fast_vector("trajectory x_d", xd, k), fast_vector("trajectory xd_dot", vd, k),
+                fast_vector("trajectory xdd_d", ad, k))
 
     def acceleration(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """The commanded joint acceleration qdd [rad/s^2] of the law, and x_d."""
-        xd, vd, ad = self._desired(t)
+        """The joint acceleration qdd [rad/s^2] the law commands, and x_d (see the class docstring)."""
+        xd, vd, ad = self._targets(t)
         ts = state.task(self.task)
         x, xdot = ts.x, ts.Lambda @ state.qdot
         proj = state.projection
@@ -195,16 +211,9 @@ class TrackingController(_ProjectedController):
         v = np.linalg.pinv(LZ) @ (a_star - ts.Lambdadot_qdot + ts.Lambda @ drift)
         return proj.Z @ v - drift, xd
 
-    def tangential_torque(self, t: float, state: State):
-        qdd, xd = self.acceleration(t, state)
-        proj = state.projection
-        if self.law == "paper":
-            return proj.tangential(state.h) + proj.tangential(state.M @ qdd), xd
-        return proj.tangential(state.h + state.M @ qdd), xd
-
-    def _allocate(self, state: State, tau_par: np.ndarray):
+    def _allocate(self, state: State, tau_par, tau0, Za, b, sc):
         if self.form == "projected":
-            return super()._allocate(state, tau_par)
+            return super()._allocate(state, tau_par, tau0, Za, b, sc)
         from .baselines import reduced_torque, unprojected_torque
 
         # The baselines need the full torque M qdd + h of the same motion.
@@ -235,12 +244,11 @@ class SetpointController(_ProjectedController):
                  estimator: PassiveJointEstimator | str | None = None, rate: float = 1000.0) -> None:
         super().__init__(mechanism, task, allocation, torque_limit, estimator, rate)
         self.setpoint = as_vector("setpoint", np.atleast_1d(setpoint), self.k)
+        self._zero_k = np.zeros(self.k)
         self.Kp = gain_matrix("Kp", Kp, self.k)
         self.Kd = gain_matrix("Kd", Kd, self.k)
 
-    def tangential_torque(self, t: float, state: State):
-        ts = state.task(self.task)
-        xdot = ts.Lambda @ state.qdot
-        proj = state.projection
-        tau = -ts.Lambda.T @ (self.Kd @ xdot + self.Kp @ (ts.x - self.setpoint)) + state.g
-        return proj.tangential(tau), self.setpoint.copy()
+    _law = 2
+
+    def _targets(self, t: float):
+        return self.setpoint, self._zero_k, self._zero_k

@@ -7,6 +7,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .. import _kernels as _K
 from .._validation import as_vector
 
 
@@ -32,10 +33,7 @@ class Sinusoid:
         object.__setattr__(self, "center", c)
 
     def __call__(self, t: float):
-        arg = self.omega * t + self.phase
-        s, c = np.sin(arg), np.cos(arg)
-        return (self.center + self.amplitude * s, self.amplitude * self.omega * c,
-                -self.amplitude * self.omega**2 * s)
+        return _K.sinusoid(self.center, self.amplitude, self.omega, self.phase, float(t))
 
 
 @dataclass(frozen=True)

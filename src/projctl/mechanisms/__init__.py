@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 from ..errors import InputError
 from ..mechanism import Mechanism
-from . import aghili_slider, delta, five_bar, three_leg
+from . import aghili_slider, delta, five_bar, stewart, three_leg
 from .planar import Link, PlanarBuilder
 
 BUILTINS: dict[str, tuple[Callable[..., Mechanism], str]] = {
@@ -18,6 +18,7 @@ BUILTINS: dict[str, tuple[Callable[..., Mechanism], str]] = {
     "five-bar": (five_bar.build, "planar five-bar linkage (n=2, d=2)"),
     "three-leg": (three_leg.build, "three RR legs joined at one point, redundant (n=3, d=2)"),
     "delta": (delta.build, "spatial Delta-type robot, universal elbows (n=3, d=3)"),
+    "stewart": (stewart.build, "6-6 Gough-Stewart platform, prismatic motors (n=6, d=6)"),
 }
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _kernels as _K
 from ..mechanism import State
 
 
@@ -24,14 +25,6 @@ def constrained_acceleration(state: State, tau: np.ndarray, alpha: float = 0.0, 
         tau: generalized force on the tree coordinates (zeros on the passive joints).
         alpha, beta: Baumgarte gains [1/s]; 0 for the exact acceleration.
     """
-    proj = state.projection
-    b = -state.Adot_qdot
-    if alpha or beta:
-        b = b - 2.0 * alpha * (state.A @ state.qdot) - beta**2 * state.phi
-    P, M = proj.P, state.M
-    PM = P @ M
-    Mc = M + PM - PM.T
-    rhs = P @ (tau - state.h)
-    if proj.rank:
-        rhs = rhs + M @ proj.A_pinv(b)
-    return np.linalg.solve(Mc, rhs)
+    tau = np.asarray(tau, dtype=float)
+    return _K.constrained_qdd(state.M, state.h, tau, state.A, state.Adot_qdot, state.phi, state.qdot,
+                              float(alpha), float(beta), state.mechanism.rtol)

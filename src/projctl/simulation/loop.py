@@ -8,6 +8,7 @@ encoders of the active joints (optionally quantized and noisy) unless
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -138,7 +139,8 @@ def simulate(
     for i in range(steps):
         t = i * dt
         q, qdot = pl.state()
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))) or np.abs(qdot).max() > divergence:
+        size = q.dot(q) + qdot.dot(qdot)
+        if not math.isfinite(size) or qdot.dot(qdot) > divergence**2:
             if bar:
                 bar.close()
             raise SimulationError(f"the simulation diverged at t = {t:.4f} s (non-finite or |qdot| > {divergence})",
@@ -151,7 +153,7 @@ def simulate(
                 qa, va = encoder.read(qa, va)
             out = controller.update(t, qa, va)
         tau = out.tau_a
-        if not np.all(np.isfinite(tau)):
+        if not math.isfinite(tau.dot(tau)):
             if bar:
                 bar.close()
             raise SimulationError(f"the controller produced a non-finite torque at t = {t:.4f} s",
@@ -160,10 +162,13 @@ def simulate(
         log["q"][i], log["qdot"][i] = q, qdot
         log["qhat_p"][i] = out.q[cm.passive]
         log["tau_a"][i] = tau
-        log["x"][i] = mech.task_value(q, task)
+        if hasattr(pl, "observe"):
+            log["x"][i], log["phi"][i] = pl.observe(task)
+        else:
+            log["x"][i] = mech.task_value(q, task)
+            log["phi"][i] = mech.phi(q) if r else 0.0
         log["x_d"][i] = out.x_d
-        log["phi"][i] = mech.phi(q) if r else 0.0
-        log["tau_par_norm"][i] = np.linalg.norm(out.tau_par)
+        log["tau_par_norm"][i] = math.sqrt(out.tau_par.dot(out.tau_par))
         log["tangential_error"][i] = out.allocation.tangential_error if out.allocation else 0.0
         log["status"][i] = out.allocation.status if out.allocation else "baseline"
         log["assumption1_margin"][i] = out.assumption1_margin

@@ -7,6 +7,7 @@ A plant holds the true state and offers ``reset(q, qdot)``, ``advance(tau_a, dt)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from ..errors import InputError
 from ..mechanism import Mechanism
-from .dynamics import constrained_acceleration
+from .. import _kernels as _K
 
 
 @dataclass
@@ -48,19 +49,33 @@ class InternalPlant:
         self.q = mechanism.home.copy()
         self.qdot = np.zeros(mechanism.N)
         self._tau = np.zeros(mechanism.N)
+        self._stage1 = None
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
         self.q = np.array(q, dtype=float)
         self.qdot = np.array(qdot, dtype=float)
+        self._stage1 = None
 
-    def _f(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        st = self.mechanism.evaluate(q, qdot, tasks=False)
-        return constrained_acceleration(st, self._tau, self.settings.alpha, self.settings.beta)
+    def _f(self, q: np.ndarray, qdot: np.ndarray, state=None) -> np.ndarray:
+        """q_dd of the constrained dynamics (Aghili 2005, see dynamics.py), one compiled call."""
+        st = state if state is not None else self.mechanism._evaluate(q, qdot, False)
+        s = self.settings
+        return _K.constrained_qdd(st.M, st.h, self._tau, st.A, st.Adot_qdot, st.phi, qdot, s.alpha, s.beta,
+                                  self.mechanism.rtol)
+
+    def observe(self, task: str) -> tuple[np.ndarray, np.ndarray]:
+        """x (of ``task``) and phi at the current state; the evaluation is reused as the first
+        RK4 stage of the next ``advance``."""
+        st = self.mechanism._evaluate(self.q, self.qdot, True)
+        self._stage1 = st
+        return st.task(task).x, st.phi
 
     def advance(self, tau_a: np.ndarray, dt: float) -> None:
         mech = self.mechanism
         self._tau = np.zeros(mech.N)
         self._tau[mech.active] = tau_a
+        if not math.isfinite(self._tau.dot(self._tau)):
+            raise InputError("tau_a contains NaN or inf")
         s = self.settings
         if s.adaptive:
             N = mech.N
@@ -68,22 +83,25 @@ class InternalPlant:
             def rhs(_t, y):
                 return np.concatenate([y[N:], self._f(y[:N], y[N:])])
 
+            self._stage1 = None
             sol = solve_ivp(rhs, (0.0, dt), np.concatenate([self.q, self.qdot]), method="RK45",
                             rtol=s.rtol, atol=s.atol)
             self.q, self.qdot = sol.y[:N, -1].copy(), sol.y[N:, -1].copy()
             return
         h = dt / s.substeps
         q, v = self.q, self.qdot
+        first = self._stage1
+        self._stage1 = None
         for _ in range(s.substeps):
-            a1 = self._f(q, v)
-            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+            a1 = self._f(q, v, first)
+            first = None
+            q2, v2 = _K.rk4_stage(q, v, v, a1, 0.5 * h)
             a2 = self._f(q2, v2)
-            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+            q3, v3 = _K.rk4_stage(q, v, v2, a2, 0.5 * h)
             a3 = self._f(q3, v3)
-            q4, v4 = q + h * v3, v + h * a3
+            q4, v4 = _K.rk4_stage(q, v, v3, a3, h)
             a4 = self._f(q4, v4)
-            q = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+            q, v = _K.rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h)
         self.q, self.qdot = q, v
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
