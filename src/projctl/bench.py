@@ -37,7 +37,6 @@ from .simulation import simulate
 from .simulation.plant import InternalPlant
 
 _LOCAL = pin.ReferenceFrame.LOCAL
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def measure(fn: Callable[[], object], repeats: int = 7, min_time: float = 0.05) -> dict:
@@ -62,27 +61,35 @@ def measure(fn: Callable[[], object], repeats: int = 7, min_time: float = 0.05) 
 
 
 def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
-    """The Pinocchio calls that give M, C qdot + g, g, the frame data of phi, A, Adot qdot and of
-    the tasks: the floor of any implementation on Pinocchio."""
+    """The Pinocchio calls of one ``update`` and the reads of their results, nothing else:
+    the floor any implementation on Pinocchio pays for the same quantities.
+
+    The estimator's pass (placements and Jacobians of the closure frames at the estimate),
+    then the full pass (M, C q_dot + g, g, and the placements, Jacobians and accelerations
+    of the closure and task frames).
+    """
     model, data = mech.model, mech.model.createData()
-    frames = set()
-    rot = False
+    closure_frames, frames = [], []
     for c in list(mech.closures) + [t for t in mech.tasks.values() if isinstance(t, FrameTask)]:
-        frames.add(model.getFrameId(c.frame_a))
-        if c.frame_b is not None:
-            frames.add(model.getFrameId(c.frame_b))
-        rot = rot or bool(c.rotation)
-    frames = sorted(frames)
+        for name in (c.frame_a, c.frame_b):
+            if name is not None and model.getFrameId(name) not in frames:
+                frames.append(model.getFrameId(name))
+        if c in mech.closures:
+            closure_frames = list(frames)
 
     def run(q, qdot):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for f in closure_frames:
+            data.oMf[f].homogeneous
+            pin.getFrameJacobian(model, data, f, _LOCAL)
         pin.computeAllTerms(model, data, q, qdot)
         pin.updateFramePlacements(model, data)
+        data.M, data.nle, data.g
         for f in frames:
+            data.oMf[f].homogeneous
             pin.getFrameJacobian(model, data, f, _LOCAL)
-            pin.getFrameClassicalAcceleration(model, data, f, _LWA)
-            if rot:
-                pin.getFrameAcceleration(model, data, f, _LOCAL)
-                pin.Jlog3(data.oMf[f].rotation)
+            pin.getFrameAcceleration(model, data, f, _LOCAL).vector
 
     return run
 

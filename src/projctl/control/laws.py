@@ -101,10 +101,16 @@ class _ProjectedController:
 
     def _allocate(self, state: State, tau_par, tau0, Za, b, sc) -> tuple[np.ndarray, Allocation | None]:
         tol, err, demand = sc[0], sc[5], sc[6]
-        if self.allocation == "min-norm" and self.torque_limit is None:
-            status = "unreachable" if err > 1e-9 * max(1.0, demand) else "ok"
-            return tau0, Allocation(tau0, "min-norm", status, float(err), float(demand), 0.0, float("nan"))
-        alloc = allocate_reduced(Za, b, tol, self.torque_limit, self.allocation)
+        lim = self.torque_limit
+        exact = err <= 1e-9 * max(1.0, demand)
+        if self.allocation == "min-norm" and lim is None:
+            return tau0, Allocation(tau0, "min-norm", "ok" if exact else "unreachable", float(err), float(demand),
+                                    0.0, float("nan"))
+        if self.allocation == "bounded" and exact and np.all(np.abs(tau0) <= lim):
+            # No limit active: the QP's solution is the minimum-norm torque (eq. (16) -> (15)).
+            return tau0, Allocation(tau0, "bounded", "ok", float(err), float(demand), 0.0,
+                                    float(np.max(np.abs(tau0) / lim)))
+        alloc = allocate_reduced(Za, b, tol, lim, self.allocation, svd=_K.thin_svd(Za, tol))
         return alloc.tau_a, alloc
 
     def step(self, t: float, q: np.ndarray, qdot: np.ndarray) -> ControlOutput:
