@@ -157,8 +157,8 @@ def summary_table(metrics: dict) -> str:
     rows = [f"{'run':<11} {'rms err [mm]':>12} {'max err [mm]':>12} {'|phi| max':>10} {'peak tau [N m]':>22} "
             f"{'rms |tau|':>9} {'other':>s}"]
     for name, m in metrics["runs"].items():
-        rms = m.get("tracking_error_rms_m", float("nan")) * 1e3
-        mx = m.get("tracking_error_max_m", float("nan")) * 1e3
+        rms = f"{m['tracking_error_rms_m'] * 1e3:12.4f}" if "tracking_error_rms_m" in m else f"{'-':>12}"
+        mx = f"{m['tracking_error_max_m'] * 1e3:12.4f}" if "tracking_error_max_m" in m else f"{'-':>12}"
         peak = " ".join(f"{v:5.2f}" for v in m["torque_peak_Nm"])
         other = []
         if "unprojected_torque_norm_rms_Nm" in m:
@@ -170,7 +170,7 @@ def summary_table(metrics: dict) -> str:
                          f"final {m['passive_estimate_error_final_rad']:.1e} rad")
         if "final_error_m" in m:
             other.append(f"final error {m['final_error_m'] * 1e3:.3f} mm")
-        rows.append(f"{name:<11} {rms:>12.4f} {mx:>12.4f} {m['constraint_violation_max']:>10.1e} {peak:>22} "
+        rows.append(f"{name:<11} {rms} {mx} {m['constraint_violation_max']:>10.1e} {peak:>22} "
                     f"{m['torque_norm_rms_Nm']:>9.3f} {'; '.join(other)}")
     rows.append(f"wall time {metrics['wall_time_s']:.1f} s")
     return "\n".join(rows)
