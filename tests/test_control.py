@@ -255,3 +255,45 @@ def test_optimised_step_equals_reference_implementation(name, law):
         k = xd.size
         ref = reference.tracking_torque(st, None, xd, vd, ad, 300 * np.eye(k), 30 * np.eye(k), law)
         np.testing.assert_allclose(ctrl.torque(t, q, qdot), ref, atol=1e-8)
+
+
+def test_damping_moves_the_torque_towards_no_task_acceleration():
+    mech, path, q0, qd0 = _paper_setup()
+    taus = [projctl.TrackingController(mech, path, 480, 45, damping=lam).torque(0.1, q0, qd0)
+            for lam in (0.0, 1e-3, 0.05, 1e6)]
+    exact, small, large, infinite = taus
+    np.testing.assert_allclose(small, exact, rtol=1e-2, atol=1e-3)
+    assert np.linalg.norm(large - infinite) < np.linalg.norm(exact - infinite)
+    with pytest.raises(InputError, match="damping"):
+        projctl.TrackingController(mech, path, damping=-1.0)
+
+
+def test_a_non_finite_law_output_sends_zero_torque():
+    mech, path, q0, qd0 = _paper_setup()
+    ctrl = projctl.TrackingController(mech, path, 480, 45)
+    real = ctrl._kernel
+
+    def broken(t, state):
+        out = list(real(t, state))
+        out[1] = out[1] * np.nan
+        return tuple(out)
+
+    ctrl._kernel = broken
+    out = ctrl.step(0.0, q0, qd0)
+    np.testing.assert_array_equal(out.tau_a, np.zeros(3))
+    assert out.allocation.status == "invalid"
+
+
+def test_motor_coordinate_task_of_a_fully_actuated_mechanism():
+    """x = q_a (n = d): the five-bar tracks a minimum-jerk move of its motors."""
+    from projctl.mechanisms import five_bar
+
+    base = five_bar.build()
+    mech = projctl.Mechanism(base.model, ["m1", "m2"], base.closures, {"motors": projctl.JointTask((0, 2))},
+                             base.home, name="five-bar motors")
+    st = mech.evaluate(mech.home, np.ones(4))
+    np.testing.assert_array_equal(st.task().Lambda, np.eye(4)[[0, 2]])
+    q_a0 = mech.home[mech.active]
+    ctrl = projctl.TrackingController(mech, projctl.MinimumJerk(q_a0, q_a0 + [0.2, -0.2], 0.5), 400, 40)
+    res = projctl.simulate(mech, ctrl, 0.7)
+    np.testing.assert_allclose(res.q[-1, mech.active], q_a0 + [0.2, -0.2], atol=1e-4)

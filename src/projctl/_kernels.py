@@ -521,11 +521,12 @@ def _svd_solve(B, tol):
 
 
 @nb.njit(**_JIT)
-def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active, passive, law, rtol):
+def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active, passive, law, rtol, damping):
     r"""The tangential torque of a law and its minimum-norm allocation, from one SVD of A.
 
     law: 0 = eq. (18) as printed, 1 = the constraint-consistent form (notes.md),
-    2 = the set-point regulator (23) (xd is the set point).
+    2 = the set-point regulator (23) (xd is the set point). ``damping`` > 0 replaces
+    (Lambda Z)^+ of law 1 by the damped inverse V diag(s / (s^2 + damping^2)) U^T.
 
     Returns tau_par (N), tau_a (n, eq. (15)), Z_a (n x d), b = Z^T tau_par (d),
     scalars [tol, rank, assumption1_margin, actuation_margin, task_margin,
@@ -539,6 +540,8 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
     xdot = mv(L, qdot)
     LZ = mm(L, Z)
     Ul, sl, Vtl, sl_all = _svd_solve(LZ, rtol * max(1.0, np.abs(LZ).max() if LZ.size else 1.0))
+    if sl.size == 0:
+        sl = np.ones(0)
     task_margin = sl_all[k - 1] if sl_all.size >= k else 0.0
     if law == 0:
         bracket = ad - Ldot + mv(Kd, vd - xdot) + mv(Kp, xd - x)
@@ -550,7 +553,8 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
             drift = pinv_apply(Ur, sr, Vtr, Adot)
         else:
             drift = np.zeros(N)
-        v = mtv(Vtl, mtv(Ul, a_star - Ldot + mv(L, drift)) / sl)  # (Lambda Z)^+ (...)
+        inv = sl / (sl * sl + damping * damping) if damping > 0.0 else 1.0 / sl
+        v = mtv(Vtl, mtv(Ul, a_star - Ldot + mv(L, drift)) * inv)  # (Lambda Z)^+ (...)
         tau = h + mv(M, mv(Z, v) - drift)
     else:
         tau = g - mtv(L, mv(Kd, xdot) + mv(Kp, x - xd))

@@ -54,8 +54,9 @@ class Allocation:
         method: the method used.
         status: ``"ok"`` (produces P tau_par exactly, no limit active), ``"limited"``
             (exact, some limit active), ``"clipped"`` (no torque within the limits
-            produces P tau_par; tau_a is the best bounded one) or ``"unreachable"``
-            (Proposition 2 fails: part of P tau_par is outside range(P1)).
+            produces P tau_par; tau_a is the best bounded one), ``"unreachable"``
+            (Proposition 2 fails: part of P tau_par is outside range(P1)) or, from a
+            controller only, ``"invalid"`` (the law produced a non-finite torque; zero sent).
         tangential_error: ||P1 tau_a - P tau_par|| [N m], the part of the demand not produced.
         demand: ||P tau_par|| [N m].
         normal_norm: ||tau_par - P tau_par|| [N m], a normal part that no torque can produce.

@@ -11,6 +11,7 @@ min-max). Two entry points:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -81,6 +82,7 @@ class _ProjectedController:
 
     # Subclasses: the law code for the kernel and the desired task value at t.
     _law = 1
+    damping = 0.0
 
     def _targets(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
@@ -96,7 +98,7 @@ class _ProjectedController:
         mech = self.mechanism
         tau_par, tau0, Za, b, sc, tau_perp = _K.control_step(
             state.M, state.h, state.g, state.A, state.Adot_qdot, state.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x,
-            xd, vd, ad, self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol)
+            xd, vd, ad, self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol, self.damping)
         return tau_par, tau0, Za, b, sc, tau_perp, ts.x, xd
 
     def _allocate(self, state: State, tau_par, tau0, Za, b, sc) -> tuple[np.ndarray, Allocation | None]:
@@ -120,6 +122,11 @@ class _ProjectedController:
     def _output(self, t: float, state: State) -> ControlOutput:
         tau_par, tau0, Za, b, sc, tau_perp, x, xd = self._kernel(t, state)
         tau_a, alloc = self._allocate(state, tau_par, tau0, Za, b, sc)
+        if not math.isfinite(tau_a.dot(tau_a)):
+            # Never send a NaN to a motor: zero torque, and say so.
+            tau_a = np.zeros(self.mechanism.n)
+            alloc = Allocation(tau_a, self.allocation, "invalid", float("inf"), float("nan"), float("nan"),
+                               float("nan"))
         if tau_a is not tau0:  # a limited or baseline torque: its own normal component
             tau_perp = -tau_par
             tau_perp[self.mechanism.active] += tau_a
@@ -172,12 +179,16 @@ class TrackingController(_ProjectedController):
             Nakamura reduced coordinates).
         estimator: a PassiveJointEstimator, or its method name, used by ``update``.
         rate: control rate [Hz] (for the estimator's default gain).
+        damping: law "consistent" only: a damped inverse of Lambda P near task
+            singularities, V diag(s / (s^2 + damping^2)) U^T [same units as the singular
+            values of Lambda Z, m/rad]; 0 (default) is the exact law. It trades tracking
+            accuracy for bounded torques where sigma_min(Lambda P) (``task_margin``) is small.
     """
 
     def __init__(self, mechanism: Mechanism, trajectory: Callable, Kp=480.0, Kd=45.0, law: str = "consistent",
                  task: str | None = None, allocation: str = "min-norm", torque_limit=None,
                  form: str = "projected", estimator: PassiveJointEstimator | str | None = None,
-                 rate: float = 1000.0) -> None:
+                 rate: float = 1000.0, damping: float = 0.0) -> None:
         super().__init__(mechanism, task, allocation, torque_limit, estimator, rate)
         if law not in LAWS:
             raise InputError(f"law must be one of {LAWS}, got {law!r}")
@@ -185,6 +196,9 @@ class TrackingController(_ProjectedController):
             raise InputError(f"form must be one of {FORMS}, got {form!r}")
         self.law = law
         self.form = form
+        if not (damping >= 0.0 and math.isfinite(damping)):
+            raise InputError(f"damping must be a finite non-negative number, got {damping}")
+        self.damping = float(damping)
         self.Kp = gain_matrix("Kp", Kp, self.k)
         self.Kd = gain_matrix("Kd", Kd, self.k)
         if not callable(trajectory):
