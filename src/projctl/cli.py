@@ -94,10 +94,11 @@ def cmd_simulate(args) -> int:
     metrics = {**res.metrics(), "mechanism": mech.name, "law": args.law, "allocation": args.allocation,
                "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate, "plant": args.plant}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
-    print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: "
-          f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm, "
-          f"|phi| max {metrics['constraint_violation_max']:.1e}, peak torque "
-          f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m, {metrics['wall_time_s']:.2f} s wall")
+    error = (f"final error {metrics['tracking_error_final_m'] * 1e3:.4f} mm" if args.law == "setpoint" else
+             f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm")
+    print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
+          f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor torque (force) "
+          f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m (N), {metrics['wall_time_s']:.2f} s wall")
     print(f"log and metrics.json written to {out}/")
     return 0
 

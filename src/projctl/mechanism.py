@@ -20,8 +20,11 @@ Both closures and tasks are :class:`FrameMap` s between a frame ``a`` and a fram
 * rotation components: ``S_r log3(R_b^T R_a)`` [rad], wrap-safe (a function of the
   rotation, in (-pi, pi]), components along the axes of frame b.
 
-Their exact derivatives use Pinocchio's frame Jacobians, classical accelerations,
-``Jlog3`` and ``Hlog3``: A = dphi/dq everywhere, not only on the manifold.
+Their exact derivatives use Pinocchio's frame Jacobians and accelerations and the
+derivatives of the SO(3) log (``Jlog3``, ``Hlog3``): A = dphi/dq everywhere, not only on
+the manifold. One compiled kernel (:mod:`projctl._kernels`) assembles them;
+:mod:`projctl.reference` has the same maps written plainly, and the tests check one
+against the other and both against finite differences.
 """
 
 from __future__ import annotations
@@ -48,10 +51,6 @@ def _components(name: str, comps: Sequence[int]) -> tuple[int, ...]:
     if any(c not in (0, 1, 2) for c in out) or len(set(out)) != len(out):
         raise ModelError(f"{name} must be distinct axis indices among 0, 1, 2 (x, y, z); got {comps!r}")
     return out
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
 @dataclass(frozen=True)
@@ -141,11 +140,6 @@ class TaskState:
     x: np.ndarray
     Lambda: np.ndarray
     Lambdadot_qdot: np.ndarray
-
-    @property
-    def xdot(self) -> np.ndarray:
-        """Eq. (17): x_dot = Lambda q_dot needs q_dot; use State.task_velocity."""
-        raise AttributeError("use State.task_velocity(name)")
 
 
 class State:
