@@ -606,3 +606,18 @@ def rk4_stage(q, v, v_stage, a_stage, h):
 def rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h):
     """q + h/6 (v + 2 v2 + 2 v3 + v4), v + h/6 (a1 + 2 a2 + 2 a3 + a4)."""
     return q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+
+@nb.njit(**_JIT)
+def plant_qdd(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, tau, alpha, beta, rtol):
+    """:func:`evaluate_terms` and :func:`constrained_qdd` in one call: the plant's right-hand side."""
+    n = M_upper.shape[0]
+    M = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
+    phi = np.zeros(rows)
+    A = np.zeros((rows, n))
+    drift = np.zeros(rows)
+    frame_maps(ints[:count], S, Rt, pt, H, J, acc, qdot, phi, A, drift, 2)
+    return constrained_qdd(M, nle, tau, A, drift, phi, qdot, alpha, beta, rtol)

@@ -436,6 +436,18 @@ class Mechanism:
         task_states = {name: self._task_state(name, q, val, jac, drift) for name in self.tasks} if tasks else {}
         return State(self, q, qdot, M, Cqdot, g, val[:r], jac[:r], drift[:r], task_states)
 
+    def _constrained_qdd(self, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray, alpha: float,
+                         beta: float) -> np.ndarray:
+        """The plant's q_dd (see :mod:`projctl.simulation.dynamics`) in one Pinocchio pass and one
+        kernel call, without building a :class:`State`."""
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, q, qdot)
+        pin.updateFramePlacements(model, data)
+        self._gather(self._closure_frames, True, True)
+        ints, S, Rt, pt = self._plan
+        return _K.plant_qdd(ints, S, Rt, pt, self._H, self._J, self._acc, qdot, self._closure_maps, self.r,
+                            data.M, data.nle, tau, alpha, beta, self.rtol)
+
     def constraints(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """phi(q) and A(q) only (kinematics and Jacobians, no dynamics)."""
         q, _ = self._check_state(q, self._zero)

@@ -58,10 +58,11 @@ class InternalPlant:
 
     def _f(self, q: np.ndarray, qdot: np.ndarray, state=None) -> np.ndarray:
         """q_dd of the constrained dynamics (Aghili 2005, see dynamics.py), one compiled call."""
-        st = state if state is not None else self.mechanism._evaluate(q, qdot, False)
         s = self.settings
-        return _K.constrained_qdd(st.M, st.h, self._tau, st.A, st.Adot_qdot, st.phi, qdot, s.alpha, s.beta,
-                                  self.mechanism.rtol)
+        if state is None:
+            return self.mechanism._constrained_qdd(q, qdot, self._tau, s.alpha, s.beta)
+        return _K.constrained_qdd(state.M, state.h, self._tau, state.A, state.Adot_qdot, state.phi, qdot, s.alpha,
+                                  s.beta, self.mechanism.rtol)
 
     def observe(self, task: str) -> tuple[np.ndarray, np.ndarray]:
         """x (of ``task``) and phi at the current state; the evaluation is reused as the first
