@@ -297,3 +297,14 @@ def test_motor_coordinate_task_of_a_fully_actuated_mechanism():
     ctrl = projctl.TrackingController(mech, projctl.MinimumJerk(q_a0, q_a0 + [0.2, -0.2], 0.5), 400, 40)
     res = projctl.simulate(mech, ctrl, 0.7)
     np.testing.assert_allclose(res.q[-1, mech.active], q_a0 + [0.2, -0.2], atol=1e-4)
+
+
+def test_estimator_refuses_time_going_backwards():
+    mech, path, q0, qd0 = _paper_setup()
+    est = PassiveJointEstimator(mech)
+    est.reset(q0[:3], q0[3:])
+    est.update(0.01, q0[:3], qd0[:3])
+    with pytest.raises(InputError, match="must not decrease"):
+        est.update(0.0, q0[:3], qd0[:3])
+    with pytest.raises(InputError, match="method"):
+        PassiveJointEstimator(mech, "kalman")

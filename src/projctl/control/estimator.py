@@ -108,6 +108,8 @@ class PassiveJointEstimator:
             dt = 0.0
         else:
             dt = t - self._t
+            if dt < 0.0:
+                raise InputError(f"t must not decrease between updates (got {t} after {self._t}); call reset()")
         self._t = t
         q = self.qhat.copy()
         q[mech.active] = q_a
