@@ -158,20 +158,20 @@ def test_cli_simulate_on_mujoco(tmp_path):
 
 
 def test_offscreen_rendering_or_fallback_writes_the_animation(tmp_path):
-    """With the MuJoCo plant the GIF comes from MuJoCo's offscreen renderer (EGL) when a GL
-    context exists, else from the matplotlib drawing; either way it is written."""
+    """With the MuJoCo plant the GIF comes from MuJoCo's offscreen renderer (EGL, in a child
+    process) when a GL context exists, else from the matplotlib drawing; either way it is
+    written and this process survives."""
     from PIL import Image
 
     from projctl.experiments.aghili import _run
     from projctl.experiments.figures import animate
-    from projctl.simulation.mujoco_plant import render_frames
+    from projctl.simulation.mujoco_plant import render_gif
 
     run = _run("consistent", 0.3, 1000.0, False, plant="mujoco")
-    path = animate({"consistent": run}, tmp_path)
-    gif = Image.open(path)
+    gif = Image.open(animate({"consistent": run}, tmp_path))
     assert gif.n_frames >= 5
-    try:
-        frames = render_frames(MujocoPlant(run.controller.mechanism), run.results.q[:2], 64, 48)
-    except Exception:  # noqa: BLE001 - no GL here: the fallback above was used
-        return
-    assert len(frames) == 2 and frames[0].shape == (48, 64, 3) and frames[0].max() > 0
+    direct = tmp_path / "direct.gif"
+    if render_gif(MujocoPlant(run.controller.mechanism), run.results.q[:3], direct, width=64, height=48):
+        frames = Image.open(direct)
+        assert frames.n_frames == 3 and frames.size == (64, 48)
+        assert np.asarray(frames.convert("L")).max() > 0

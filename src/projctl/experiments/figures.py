@@ -160,17 +160,9 @@ def setpoint(runs, out: Path) -> Path:
 
 def _animate_mujoco(mech, res, idx, path: Path, fps: int) -> bool:
     """MuJoCo offscreen frames into the GIF; False when no GL context is available."""
-    try:
-        from PIL import Image
+    from ..simulation.mujoco_plant import MujocoPlant, render_gif
 
-        from ..simulation.mujoco_plant import MujocoPlant, render_frames
-
-        frames = render_frames(MujocoPlant(mech), res.q[idx])
-    except Exception:  # noqa: BLE001 - any GL failure means: fall back to matplotlib
-        return False
-    images = [Image.fromarray(f) for f in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
-    return True
+    return render_gif(MujocoPlant(mech), res.q[idx], path, fps)
 
 
 def animate(runs, out: Path, fps: int = 20) -> Path:

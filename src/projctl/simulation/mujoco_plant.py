@@ -21,8 +21,6 @@ from .mjcf import MjcfSettings, carriage_coordinates, closure_kind, to_mjcf
 
 
 def _mujoco():
-    # Offscreen rendering needs a GL backend chosen before the import; EGL worked here.
-    os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         import mujoco
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -174,31 +172,42 @@ class MujocoPlant:
         return float(np.abs(self.data.efc_pos[: self.data.nefc]).max()) if self.data.nefc else 0.0
 
 
-def render_frames(plant: MujocoPlant, qs: np.ndarray, width: int = 400, height: int = 320) -> list[np.ndarray]:
-    """Offscreen RGB frames of the plant at the configurations ``qs`` (K x N).
+def render_gif(plant: MujocoPlant, qs: np.ndarray, path: str | Path, fps: int = 20,
+               width: int = 400, height: int = 320, timeout: float = 300.0) -> bool:
+    """Render the configurations ``qs`` (K x N) offscreen with MuJoCo into the GIF ``path``.
 
-    Raises whatever MuJoCo raises when no GL context is available; callers fall back
-    to the matplotlib drawing.
+    The rendering runs in a child process with ``MUJOCO_GL=egl`` (a GL context that cannot
+    be created may abort a process); returns False when it fails, so that the caller can
+    fall back to another drawing.
     """
-    mj, m = plant.mj, plant.model
-    mech = plant.mechanism
-    renderer = mj.Renderer(m, height, width)
-    pts = np.array([mech.frame_position(mech.home, f.name) for f in mech.model.frames])
-    cam = mj.MjvCamera()
-    cam.lookat[:] = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    cam.distance = 2.2 * float(np.ptp(pts, axis=0).max() + 0.05)
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
     from .mjcf import is_planar
 
-    if is_planar(mech):
-        cam.azimuth, cam.elevation = 90.0, -90.0  # looking down -z: x right, y up
-    else:
-        cam.azimuth, cam.elevation = 135.0, -20.0
-    frames = []
-    try:
-        for q in qs:
-            plant.reset(q, np.zeros(mech.N))
-            renderer.update_scene(plant.data, camera=cam)
-            frames.append(renderer.render().copy())
-    finally:
-        renderer.close()
-    return frames
+    mech = plant.mechanism
+    rows = []
+    for q in qs:
+        plant.reset(q, np.zeros(mech.N))
+        rows.append(plant.data.qpos.copy())
+    pts = np.array([mech.frame_position(mech.home, f.name) for f in mech.model.frames])
+    lookat = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    distance = 2.2 * float(np.ptp(pts, axis=0).max() + 0.05)
+    view = (distance, 90.0, -90.0) if is_planar(mech) else (distance, 135.0, -20.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        (tmp / "model.xml").write_text(plant.xml)
+        np.savez(tmp / "frames.npz", qpos=np.array(rows), size=np.array([width, height]), lookat=lookat,
+                 view=np.array(view), frame_ms=np.array(1000.0 / fps))
+        env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+        try:
+            done = subprocess.run([sys.executable, str(Path(__file__).with_name("mujoco_render.py")), str(tmp)],
+                                  env=env, capture_output=True, timeout=timeout)
+        except (OSError, subprocess.TimeoutExpired):
+            return False
+        if done.returncode != 0 or not (tmp / "animation.gif").exists():
+            return False
+        shutil.copy(tmp / "animation.gif", path)
+    return True
