@@ -187,7 +187,7 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
         link = [k for k in children.get(j, [])]
         # a thin capsule towards each child joint (or tip site), for rendering only
         ends = [model.jointPlacements[k].translation for k in link]
-        ends += [model.frames[model.getFrameId(n)].placement.translation for n in sites.get(j, []) if n.endswith("_tip")]
+        ends += [model.frames[model.getFrameId(n)].placement.translation for n in sites.get(j, [])]
         for e in ends:
             if np.linalg.norm(e) > 1e-9:
                 out.append(f'{indent}  <geom type="capsule" fromto="0 0 0 {_fmt(e)}" size="0.006" contype="0" '
