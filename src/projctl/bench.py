@@ -80,16 +80,17 @@ def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
     def run(q, qdot):
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
+        # The reads are part of the floor: a Python implementation must fetch the results.
         for f in closure_frames:
-            data.oMf[f].homogeneous
+            _ = data.oMf[f].homogeneous
             pin.getFrameJacobian(model, data, f, _LOCAL)
         pin.computeAllTerms(model, data, q, qdot)
         pin.updateFramePlacements(model, data)
-        data.M, data.nle, data.g
+        _ = (data.M, data.nle, data.g)
         for f in frames:
-            data.oMf[f].homogeneous
+            _ = data.oMf[f].homogeneous
             pin.getFrameJacobian(model, data, f, _LOCAL)
-            pin.getFrameAcceleration(model, data, f, _LOCAL).vector
+            _ = pin.getFrameAcceleration(model, data, f, _LOCAL).vector
 
     return run
 
@@ -213,7 +214,7 @@ def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
 
         bare = bare_pinocchio(mech)
         step_t = measure(step, repeats)
-        bare_t = measure(lambda: bare(res.q[0], res.qdot[0]), repeats)
+        bare_t = measure(lambda bare=bare, res=res: bare(res.q[0], res.qdot[0]), repeats)
         rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                      "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
                      "bare_pinocchio_us": bare_t["median_us"]})

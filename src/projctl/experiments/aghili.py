@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control import Constant, SetpointController, Sinusoid, TrackingController
+from ..control import SetpointController, Sinusoid, TrackingController
 from ..control.baselines import unprojected_torque
 from ..mechanisms import aghili_slider
 from ..simulation import Results, simulate

@@ -80,11 +80,11 @@ def _joint_xml(model: pin.Model, j: int) -> str:
 
 def _inertial_xml(inertia: pin.Inertia) -> str:
     mass = max(float(inertia.mass), MIN_MASS)
-    I = inertia.inertia
+    rot = inertia.inertia
     if float(inertia.mass) < MIN_MASS:
-        I = np.eye(3) * MIN_MASS * 1e-2
-    I = I + np.eye(3) * 1e-12  # strictly positive definite for the compiler
-    full = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+        rot = np.eye(3) * MIN_MASS * 1e-2
+    rot = rot + np.eye(3) * 1e-12  # strictly positive definite for the compiler
+    full = [rot[0, 0], rot[1, 1], rot[2, 2], rot[0, 1], rot[0, 2], rot[1, 2]]
     return f'<inertial pos="{_fmt(inertia.lever)}" mass="{mass:.17g}" fullinertia="{_fmt(full)}"/>'
 
 
