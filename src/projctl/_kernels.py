@@ -18,11 +18,11 @@ import math
 import numba as nb
 import numpy as np
 
-_JIT = {"cache": True, "nogil": True}
+_jit = nb.njit(cache=True, nogil=True)
 
 
 # ----------------------------------------------------------------------------- SO(3)
-@nb.njit(**_JIT)
+@_jit
 def skew(w):
     out = np.zeros((3, 3))
     out[0, 1] = -w[2]
@@ -34,12 +34,12 @@ def skew(w):
     return out
 
 
-@nb.njit(**_JIT)
+@_jit
 def cross(a, b):
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-@nb.njit(**_JIT)
+@_jit
 def log3(R):
     """The rotation vector theta of R (|theta| <= pi), as pinocchio.log3."""
     s = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
@@ -66,7 +66,7 @@ def log3(R):
     return t * a
 
 
-@nb.njit(**_JIT)
+@_jit
 def _jlog_coeffs(t):
     """c(t) = 1/t^2 - (1 + cos t) / (2 t sin t) and its derivative c'(t)."""
     if t < 1e-2:
@@ -80,7 +80,7 @@ def _jlog_coeffs(t):
     return 1.0 / (t * t) - f, -2.0 / (t * t * t) - fp
 
 
-@nb.njit(**_JIT)
+@_jit
 def _mm3(A, B):
     out = np.empty((3, 3))
     for i in range(3):
@@ -89,14 +89,14 @@ def _mm3(A, B):
     return out
 
 
-@nb.njit(**_JIT)
+@_jit
 def _mv3(A, v):
     return np.array([A[0, 0] * v[0] + A[0, 1] * v[1] + A[0, 2] * v[2],
                      A[1, 0] * v[0] + A[1, 1] * v[1] + A[1, 2] * v[2],
                      A[2, 0] * v[0] + A[2, 1] * v[1] + A[2, 2] * v[2]])
 
 
-@nb.njit(**_JIT)
+@_jit
 def mm(A, B):
     """A @ B with loops: for the small matrices here a BLAS call costs more than the product."""
     m, k = A.shape
@@ -111,7 +111,7 @@ def mm(A, B):
     return out
 
 
-@nb.njit(**_JIT)
+@_jit
 def mv(A, x):
     m, k = A.shape
     out = np.zeros(m)
@@ -123,7 +123,7 @@ def mv(A, x):
     return out
 
 
-@nb.njit(**_JIT)
+@_jit
 def mtv(A, x):
     """A^T @ x."""
     m, k = A.shape
@@ -135,7 +135,7 @@ def mtv(A, x):
     return out
 
 
-@nb.njit(**_JIT)
+@_jit
 def jlog3(theta):
     """Jlog3: d theta / dt = Jlog3 omega for R_dot = R [omega]x (as pinocchio.Jlog3)."""
     t = math.sqrt(theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2)
@@ -144,7 +144,7 @@ def jlog3(theta):
     return np.eye(3) + 0.5 * K + c * _mm3(K, K)
 
 
-@nb.njit(**_JIT)
+@_jit
 def hlog3_term(theta, w):
     """(d/dt Jlog3) w along R_dot = R [w]x (pinocchio.Hlog3(R, w) @ w)."""
     t = math.sqrt(theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2)
@@ -161,7 +161,7 @@ def hlog3_term(theta, w):
 
 
 # ------------------------------------------------------------------------ frame maps
-@nb.njit(**_JIT)
+@_jit
 def _rot_T_times(E, v):
     """E^T v for 3 x 3 E."""
     return np.array([E[0, 0] * v[0] + E[1, 0] * v[1] + E[2, 0] * v[2],
@@ -169,7 +169,7 @@ def _rot_T_times(E, v):
                      E[0, 2] * v[0] + E[1, 2] * v[1] + E[2, 2] * v[2]])
 
 
-@nb.njit(**_JIT)
+@_jit
 def evaluate_terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, g):
     """One call per evaluation: the symmetric M from Pinocchio's upper triangle, C qdot = nle - g,
     a copy of g, and the first ``count`` frame maps (``rows`` rows) with Jacobians and drifts."""
@@ -185,7 +185,7 @@ def evaluate_terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, 
     return M, nle - g, g.copy(), val, jac, drift
 
 
-@nb.njit(**_JIT)
+@_jit
 def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, derivatives):
     r"""Selected components of relative frame poses, their Jacobians and drifts.
 
@@ -297,7 +297,7 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
 JACOBI_MAX_COLS = 16  # above this, LAPACK's SVD is faster than the Jacobi sweeps
 
 
-@nb.njit(**_JIT)
+@_jit
 def jacobi_svd(B):
     r"""One-sided (Hestenes) Jacobi SVD of a small m x n matrix: B V = U diag(s).
 
@@ -365,7 +365,7 @@ def jacobi_svd(B):
     return s_out, U, V_out
 
 
-@nb.njit(**_JIT)
+@_jit
 def null_space(A, N, rtol):
     """(Z, rank, tol, U_r, s_r, Vt_r) from one SVD of A (r x N): Z spans null(A)."""
     r = A.shape[0]
@@ -390,13 +390,13 @@ def null_space(A, N, rtol):
     return Z, rank, tol, np.ascontiguousarray(u[:, :rank]), s[:rank].copy(), np.ascontiguousarray(vt[:rank])
 
 
-@nb.njit(**_JIT)
+@_jit
 def pinv_apply(U, s, Vt, b):
     """A^+ b from the thin SVD parts of A."""
     return mtv(Vt, mtv(U, b) / s)
 
 
-@nb.njit(**_JIT)
+@_jit
 def smallest_sv(B, cols):
     """The cols-th singular value of B (0 when B has fewer nonzero ones)."""
     if cols == 0:
@@ -409,7 +409,7 @@ def smallest_sv(B, cols):
     return s[cols - 1] if s.size >= cols else 0.0
 
 
-@nb.njit(**_JIT)
+@_jit
 def thin_svd(B, tol):
     """(U_k, s_k, Vt_k) of the singular values above tol."""
     if B.shape[0] * B.shape[1] == 0:
@@ -422,14 +422,14 @@ def thin_svd(B, tol):
     return np.ascontiguousarray(u[:, :k]), s[:k].copy(), np.ascontiguousarray(vt[:k])
 
 
-@nb.njit(**_JIT)
+@_jit
 def pinv(B, tol):
     U, s, Vt = thin_svd(B, tol)
     return mm(np.ascontiguousarray(Vt.T), np.ascontiguousarray(U.T) / s.reshape(-1, 1))
 
 
 # ------------------------------------------------------------------ forward dynamics
-@nb.njit(**_JIT)
+@_jit
 def constrained_qdd(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
     r"""Aghili (2005): M_c qdd = P (tau - h) + M A^+ b, M_c = M + P M - (P M)^T,
     b = -Adot qdot - 2 alpha A qdot - beta^2 phi."""
@@ -446,7 +446,7 @@ def constrained_qdd(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
 
 
 # ------------------------------------------------------------------------ estimator
-@nb.njit(**_JIT)
+@_jit
 def passive_velocity(A, qdot_a, active, passive):
     """q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
 
@@ -469,7 +469,7 @@ def passive_velocity(A, qdot_a, active, passive):
     return np.linalg.lstsq(Ap, rhs)[0]
 
 
-@nb.njit(**_JIT)
+@_jit
 def estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct):
     """Eq. (28) at one sample: the feedback step -dt A_p^T K_w phi (when ``correct``) and the
     feedforward q_p_dot = -A_p^+ A_a q_a_dot of eq. (3)."""
@@ -481,7 +481,7 @@ def estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct):
     return step, passive_velocity(A, qdot_a, active, passive)
 
 
-@nb.njit(**_JIT)
+@_jit
 def smallest_sv_gram(B):
     """Smallest singular value of a tall B (r x m, r >= m) from its m x m Gram matrix."""
     m = B.shape[1]
@@ -496,7 +496,7 @@ def smallest_sv_gram(B):
     return math.sqrt(max(ev[0], 0.0))
 
 
-@nb.njit(**_JIT)
+@_jit
 def _small_svd(B):
     """Thin SVD (u, s, vt) of B: Jacobi for small matrices, LAPACK otherwise."""
     m, n = B.shape
@@ -507,7 +507,7 @@ def _small_svd(B):
     return np.linalg.svd(B, full_matrices=False)
 
 
-@nb.njit(**_JIT)
+@_jit
 def _svd_solve(B, tol):
     """(U_k, s_k, Vt_k, s_all) of B: thin SVD truncated at tol, and every singular value."""
     if B.shape[0] * B.shape[1] == 0:
@@ -520,7 +520,7 @@ def _svd_solve(B, tol):
     return np.ascontiguousarray(u[:, :k]), s[:k].copy(), np.ascontiguousarray(vt[:k]), s
 
 
-@nb.njit(**_JIT)
+@_jit
 def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active, passive, law, rtol, damping):
     r"""The tangential torque of a law and its minimum-norm allocation, from one SVD of A.
 
@@ -578,7 +578,7 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
     return tau_par, tau_a, Za, b, sc, tau_perp
 
 
-@nb.njit(**_JIT)
+@_jit
 def sinusoid(center, amplitude, omega, phase, t):
     """x_d, xd_dot, xdd_d of center + amplitude sin(omega t + phase)."""
     k = center.size
@@ -596,19 +596,19 @@ def sinusoid(center, amplitude, omega, phase, t):
 
 
 # ------------------------------------------------------------------------ RK4
-@nb.njit(**_JIT)
+@_jit
 def rk4_stage(q, v, v_stage, a_stage, h):
     """The next RK4 stage point (q + h v_stage, v + h a_stage)."""
     return q + h * v_stage, v + h * a_stage
 
 
-@nb.njit(**_JIT)
+@_jit
 def rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h):
     """q + h/6 (v + 2 v2 + 2 v3 + v4), v + h/6 (a1 + 2 a2 + 2 a3 + a4)."""
     return q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
-@nb.njit(**_JIT)
+@_jit
 def plant_qdd(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, tau, alpha, beta, rtol):
     """:func:`evaluate_terms` and :func:`constrained_qdd` in one call: the plant's right-hand side."""
     n = M_upper.shape[0]

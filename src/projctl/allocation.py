@@ -114,7 +114,7 @@ def _bounded_least_squares(Z_a: np.ndarray, b: np.ndarray, lim: np.ndarray) -> n
     if not ok:
         # Projected-gradient fallback cannot fail: start from 0, which is feasible.
         t = np.zeros(n)
-        step = 1.0 / max(np.linalg.norm(H, 2), 1e-12)
+        step = 1.0 / max(float(np.linalg.norm(H, 2)), 1e-12)
         for _ in range(500):
             t = np.clip(t - step * (H @ t + f), -lim, lim)
     return t
@@ -140,7 +140,7 @@ def _min_max(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray) -> tuple[float, np
     if not ok:
         return float("inf"), np.zeros(n), False
     # Polish: the smallest-norm torque at (just above) the optimal level.
-    s = float(np.max(np.abs(x[:n]) / w))
+    s = float(np.max(np.abs(x[:n]) / np.asarray(w, dtype=float)))
     t, ok2 = _bounded_min_norm(Aeq, beq, w * s * (1.0 + 1e-9) + 1e-12)
     return s, (t if ok2 else x[:n]), True
 

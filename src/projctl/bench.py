@@ -24,6 +24,7 @@ import platform
 import time
 import tracemalloc
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 import pinocchio as pin
@@ -214,7 +215,7 @@ def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
 
         bare = bare_pinocchio(mech)
         step_t = measure(step, repeats)
-        bare_t = measure(lambda bare=bare, res=res: bare(res.q[0], res.qdot[0]), repeats)
+        bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
         rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                      "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
                      "bare_pinocchio_us": bare_t["median_us"]})
@@ -254,7 +255,7 @@ def machine() -> dict:
 
 def run(quick: bool = False) -> dict:
     repeats = 3 if quick else 7
-    results = {"machine": machine()}
+    results: dict = {"machine": machine()}
     results["control"] = control_step_benchmarks(repeats)
     results["experiment"] = experiment_benchmark(1 if quick else 3)
     results["scale"] = scale_benchmarks(repeats, quick)

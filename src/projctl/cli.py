@@ -81,12 +81,14 @@ def cmd_simulate(args) -> int:
 
     mech = _load(args.name)
     traj, setpoint, q0, qd0 = default_task_motion(mech)
-    kw = {"allocation": args.allocation, "torque_limit": args.torque_limit, "rate": args.rate}
+    ctrl: SetpointController | TrackingController
     if args.law == "setpoint":
-        ctrl = SetpointController(mech, setpoint, Kp=args.kp or 150.0, Kd=args.kd or 60.0, **kw)
+        ctrl = SetpointController(mech, setpoint, Kp=args.kp or 150.0, Kd=args.kd or 60.0,
+                                  allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate)
         qd0 = np.zeros(mech.N)
     else:
-        ctrl = TrackingController(mech, traj, args.kp or 480.0, args.kd or 45.0, law=args.law, **kw)
+        ctrl = TrackingController(mech, traj, args.kp or 480.0, args.kd or 45.0, law=args.law,
+                                  allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate)
     res = simulate(mech, ctrl, args.duration, args.rate, q0, qd0, plant=args.plant, progress=not args.quiet)
     out = Path(args.out or f"results/simulate-{mech.name}")
     res.save_npz(out / "log.npz")

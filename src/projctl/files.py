@@ -38,7 +38,7 @@ import pinocchio as pin
 import yaml
 
 from .errors import AssemblyError, ModelError
-from .mechanism import Closure, FrameTask, JointTask, Mechanism
+from .mechanism import Closure, FrameTask, JointTask, Mechanism, Task
 
 
 def _closure_from_entry(entry: dict, index: int) -> Closure:
@@ -89,7 +89,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot") -
     for k, entry in enumerate(description.get("closures", []) or []):
         closures.append(_closure_from_entry(entry, k))
 
-    tasks = {}
+    tasks: dict[str, Task] = {}
     for tname, entry in (description.get("tasks", {}) or {}).items():
         if "joints" in entry:
             ids = []
@@ -115,7 +115,6 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot") -
         home = q
     mech = Mechanism(model, motors, closures, tasks, None if home is None else np.asarray(home, dtype=float),
                      name=name, torque_limit=description.get("torque_limit"))
-    mech.assembly_note = ""
     try:
         mech.home = mech.project(mech.home)
     except AssemblyError as exc:

@@ -208,7 +208,7 @@ class Mechanism:
         home: np.ndarray | None = None,
         name: str = "mechanism",
         description: str = "",
-        torque_limit: float | Sequence[float] | None = None,
+        torque_limit: float | Sequence[float] | np.ndarray | None = None,
         rtol: float = DEFAULT_RTOL,
     ) -> None:
         if model.nq != model.nv:
@@ -224,6 +224,8 @@ class Mechanism:
                 )
         self.model = model
         self.data = model.createData()
+        self.params: object | None = None  # the Params of a built-in mechanism
+        self.assembly_note: str = ""  # why the home pose could not be made consistent, if so
         self.name = name
         self.description = description
         self.rtol = rtol
@@ -250,9 +252,9 @@ class Mechanism:
                 self._frame_id(c.frame_b, c.label)
         for tname, t in self.tasks.items():
             if isinstance(t, JointTask):
-                for c in t.coordinates:
-                    if not 0 <= c < self.N:
-                        raise ModelError(f"task {tname!r}: coordinate {c} outside 0..{self.N - 1}")
+                for coord in t.coordinates:
+                    if not 0 <= coord < self.N:
+                        raise ModelError(f"task {tname!r}: coordinate {coord} outside 0..{self.N - 1}")
             else:
                 self._frame_id(t.frame_a, f"task {tname!r}")
                 if t.frame_b is not None:
@@ -334,7 +336,7 @@ class Mechanism:
             if c.frame_b is not None:
                 index(c.frame_b)
         self._closure_frames = len(frames)
-        self._task_rows: dict[str, tuple[int, int] | None] = {}
+        self._task_rows: dict[str, tuple[int, int, int] | None] = {}
         row = self.r
         for tname, t in self.tasks.items():
             if isinstance(t, JointTask):
@@ -399,8 +401,9 @@ class Mechanism:
 
     def _task_state(self, name: str, q: np.ndarray, val, jac, drift) -> TaskState:
         rows = self._task_rows[name]
-        if rows is None:
-            return self._joint_task(self.tasks[name], q)
+        task = self.tasks[name]
+        if rows is None or isinstance(task, JointTask):
+            return self._joint_task(task, q)  # type: ignore[arg-type]
         a, b, _ = rows
         return TaskState(val[a:b], jac[a:b], drift[a:b])
 
@@ -468,8 +471,9 @@ class Mechanism:
         name = self.task_name(name)
         q, _ = self._check_state(q, self._zero)
         rows = self._task_rows[name]
-        if rows is None:
-            return self._joint_task(self.tasks[name], q).x
+        task = self.tasks[name]
+        if rows is None or isinstance(task, JointTask):
+            return self._joint_task(task, q).x  # type: ignore[arg-type]
         pin.framesForwardKinematics(self.model, self.data, q)
         self._gather(len(self._frames), False, False)
         val, _ = self._maps_only(rows[2], 0, self._rows)
@@ -616,8 +620,7 @@ class Mechanism:
             model.inertias[i] = pin.Inertia(inertia.mass * f, inertia.lever.copy(), inertia.inertia * f)
         other = Mechanism(model, self.active.tolist(), self.closures, self.tasks, self.home, name=self.name,
                           description=self.description, torque_limit=self.torque_limit, rtol=self.rtol)
-        if hasattr(self, "params"):
-            other.params = self.params
+        other.params = self.params
         return other
 
     def __repr__(self) -> str:

@@ -59,6 +59,11 @@ class ControlOutput:
 
 
 class _ProjectedController:
+    """The common part of the controllers: allocation, estimator, the two entry points."""
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+
     def __init__(self, mechanism: Mechanism, task: str | None, allocation: str,
                  torque_limit, estimator: PassiveJointEstimator | str | None, rate: float) -> None:
         if not isinstance(mechanism, Mechanism):

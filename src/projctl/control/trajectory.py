@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 
 from .. import _kernels as _K
 from .._validation import as_vector
@@ -19,10 +20,10 @@ class Trajectory(Protocol):
 class Sinusoid:
     """x_d(t) = center + amplitude * sin(omega t + phase), per component ([m], [rad/s], [rad])."""
 
-    center: np.ndarray
-    amplitude: np.ndarray
-    omega: np.ndarray
-    phase: np.ndarray
+    center: npt.ArrayLike
+    amplitude: npt.ArrayLike
+    omega: npt.ArrayLike
+    phase: npt.ArrayLike
 
     def __post_init__(self) -> None:
         c = as_vector("center", np.atleast_1d(self.center))
@@ -40,22 +41,23 @@ class Sinusoid:
 class Constant:
     """A set point x_d, with zero velocity and acceleration."""
 
-    x: np.ndarray
+    x: npt.ArrayLike
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "x", as_vector("x", np.atleast_1d(self.x)))
 
     def __call__(self, t: float):
-        z = np.zeros_like(self.x)
-        return self.x.copy(), z, z.copy()
+        x = np.asarray(self.x)
+        z = np.zeros_like(x)
+        return x.copy(), z, z.copy()
 
 
 @dataclass(frozen=True)
 class MinimumJerk:
     """A rest-to-rest minimum-jerk move from x0 to x1 in ``duration`` [s], then holding x1."""
 
-    x0: np.ndarray
-    x1: np.ndarray
+    x0: npt.ArrayLike
+    x1: npt.ArrayLike
     duration: float
 
     def __call__(self, t: float):

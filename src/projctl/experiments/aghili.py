@@ -57,15 +57,15 @@ def _run(name: str, duration: float, rate: float, progress: bool, plant: str = "
     mech = aghili_slider.build()
     q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
     qhat_p0 = None
+    ctrl: TrackingController | SetpointController
     if name == "setpoint":
         ctrl = SetpointController(mech, SETPOINT, Kp=SETPOINT_KP, Kd=SETPOINT_KD, rate=rate)
         qd0 = np.zeros(mech.N)
     else:
-        law = "paper" if name == "paper" else "consistent"
-        kw = {}
-        if name == "bounded":
-            kw = {"allocation": "bounded", "torque_limit": TORQUE_LIMIT}
-        ctrl = TrackingController(mech, desired_path(), KP, KD, law=law, rate=rate, **kw)
+        bounded = name == "bounded"
+        ctrl = TrackingController(mech, desired_path(), KP, KD, law="paper" if name == "paper" else "consistent",
+                                  rate=rate, allocation="bounded" if bounded else "min-norm",
+                                  torque_limit=TORQUE_LIMIT if bounded else None)
         if name == "estimator":
             qhat_p0 = q0[mech.passive] + ESTIMATOR_OFFSET
     res = simulate(mech, ctrl, duration, rate, q0, qd0, plant=plant, qhat_p0=qhat_p0, progress=progress)
@@ -79,7 +79,7 @@ def _run(name: str, duration: float, rate: float, progress: bool, plant: str = "
         "passive_estimate_error_final_rad": m["passive_estimate_error_final_rad"],
         "wall_time_s": m["wall_time_s"],
     }
-    if name in ("paper", "consistent"):
+    if isinstance(ctrl, TrackingController) and name in ("paper", "consistent"):
         unproj = unprojected_torques(res, ctrl)
         out["unprojected_torque_norm_rms_Nm"] = float(np.sqrt(np.mean(np.sum(unproj**2, axis=1))))
         res.meta["unprojected_tau"] = unproj

@@ -83,16 +83,16 @@ def build(params: Params | None = None) -> Mechanism:
             guess += [0.0, 0.0, 0.0]
         else:
             model.addFrame(pin.Frame(f"tip{leg}", jp, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
-    guess = np.array(guess)
+    home_guess = np.array(guess)
     mech = Mechanism(
         model,
         active=[f"leg{i}" for i in range(1, 7)],
         closures=[Closure(f"tip{k}", f"attach{k}", name=f"leg {k} at the platform") for k in range(2, 7)],
         tasks={"platform": FrameTask("platform", translation=(0, 1, 2), rotation=(0, 1, 2), name="platform pose")},
-        home=guess,
+        home=home_guess,
         name="stewart",
         description="6-6 Gough-Stewart platform (6 prismatic motors, universal and spherical joints)",
     )
-    mech.home = mech.project(guess)
+    mech.home = mech.project(home_guess)
     mech.params = p
     return mech

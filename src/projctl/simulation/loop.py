@@ -104,7 +104,7 @@ def simulate(
     q0 = mech.home.copy() if q0 is None else as_vector("q0", q0, mech.N)
     qdot0 = np.zeros(mech.N) if qdot0 is None else as_vector("qdot0", qdot0, mech.N)
     st0 = mech.evaluate(q0, qdot0, tasks=False)
-    if np.linalg.norm(st0.phi) > 1e-8 or np.linalg.norm(st0.A @ qdot0) > 1e-8 * max(1.0, np.linalg.norm(qdot0)):
+    if np.linalg.norm(st0.phi) > 1e-8 or np.linalg.norm(st0.A @ qdot0) > 1e-8 * max(1.0, float(np.linalg.norm(qdot0))):
         raise InputError(
             f"the initial state is off the constraint manifold (||phi|| = {np.linalg.norm(st0.phi):.2e}, "
             f"||A qdot|| = {np.linalg.norm(st0.A @ qdot0):.2e}); pass mechanism.project(q0, qdot0) instead"

@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
-from ..mechanism import Closure, Mechanism
+from ..mechanism import FrameMap, Mechanism
 
 CARRIAGE_MASS = 1e-3  # [kg]
 MIN_MASS = 1e-6  # [kg] given to massless intermediate bodies (MuJoCo needs mass on moving bodies)
@@ -120,7 +120,7 @@ def is_planar(mech: Mechanism) -> bool:
     return kinds <= {"JointModelRZ", "JointModelPX", "JointModelPY"}
 
 
-def _free_components(c: Closure, planar: bool = False) -> tuple[list[int], list[int]]:
+def _free_components(c: FrameMap, planar: bool = False) -> tuple[list[int], list[int]]:
     """The carriage's free translations and rotations; for a planar mechanism only the in-plane ones
     (the weld then also holds z, theta_x, theta_y, which the planar tree already keeps)."""
     free_t = [i for i in range(3) if i not in c.translation and not (planar and i == 2)]
@@ -128,7 +128,7 @@ def _free_components(c: Closure, planar: bool = False) -> tuple[list[int], list[
     return free_t, free_r
 
 
-def closure_kind(mech: Mechanism, c: Closure) -> str:
+def closure_kind(mech: Mechanism, c: FrameMap) -> str:
     """'connect', 'weld' or 'carriage': how a closure is written in MJCF (see the module docstring)."""
     if c.frame_b is None:
         return "carriage"
@@ -151,7 +151,7 @@ def closure_kind(mech: Mechanism, c: Closure) -> str:
                      "frames has no MJCF counterpart here (use all six, or translations only)")
 
 
-def carriage_coordinates(mech: Mechanism, c: Closure, q: np.ndarray, qdot: np.ndarray):
+def carriage_coordinates(mech: Mechanism, c: FrameMap, q: np.ndarray, qdot: np.ndarray):
     """Positions and velocities of a carriage's free joints, consistent with (q, qdot)."""
     model, data = mech.model, mech.model.createData()
     pin.forwardKinematics(model, data, q, qdot)

@@ -196,8 +196,8 @@ def render_gif(plant: MujocoPlant, qs: np.ndarray, path: str | Path, fps: int = 
     lookat = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
     distance = 2.2 * float(np.ptp(pts, axis=0).max() + 0.05)
     view = (distance, 90.0, -90.0) if is_planar(mech) else (distance, 135.0, -20.0)
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         (tmp / "model.xml").write_text(plant.xml)
         np.savez(tmp / "frames.npz", qpos=np.array(rows), size=np.array([width, height]), lookat=lookat,
                  view=np.array(view), frame_ms=np.array(1000.0 / fps))

@@ -17,10 +17,10 @@ def main(folder: str) -> int:
     import numpy as np
     from PIL import Image
 
-    folder = Path(folder)
-    model = mujoco.MjModel.from_xml_path(str(folder / "model.xml"))
+    root = Path(folder)
+    model = mujoco.MjModel.from_xml_path(str(root / "model.xml"))
     data = mujoco.MjData(model)
-    spec = np.load(folder / "frames.npz")
+    spec = np.load(root / "frames.npz")
     qpos = spec["qpos"]
     width, height = int(spec["size"][0]), int(spec["size"][1])
     renderer = mujoco.Renderer(model, height, width)
@@ -34,7 +34,7 @@ def main(folder: str) -> int:
         renderer.update_scene(data, camera=cam)
         images.append(Image.fromarray(renderer.render().copy()))
     renderer.close()
-    images[0].save(folder / "animation.gif", save_all=True, append_images=images[1:],
+    images[0].save(root / "animation.gif", save_all=True, append_images=images[1:],
                    duration=int(spec["frame_ms"]), loop=0)
     return 0
 

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import InputError
-from ..mechanism import Mechanism
+from ..mechanism import Mechanism, State
 from .. import _kernels as _K
 
 
@@ -49,7 +49,7 @@ class InternalPlant:
         self.q = mechanism.home.copy()
         self.qdot = np.zeros(mechanism.N)
         self._tau = np.zeros(mechanism.N)
-        self._stage1 = None
+        self._stage1: State | None = None
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
         self.q = np.array(q, dtype=float)

@@ -92,7 +92,8 @@ class Results:
     def save_npz(self, path: str | Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, mechanism=self.mechanism, passive=self.passive, **self.arrays())
+        np.savez_compressed(path, mechanism=np.array(self.mechanism), passive=self.passive,
+                            **self.arrays())  # type: ignore[arg-type]
         return path
 
     def save_csv(self, path: str | Path) -> Path:
