@@ -41,3 +41,12 @@ def test_bad_name_is_a_clear_error(capsys):
     assert "unknown mechanism" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["simulate", "five-bar", "--law", "magic"])
+
+
+def test_check_along_a_simulation_log(tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["simulate", "aghili-slider", "--duration", "0.3", "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["check", "aghili-slider", "--log", str(out / "log.npz"), "--every", "100"]) == 0
+    table = capsys.readouterr().out
+    assert "Assumption 1 holds at all 4 configurations" in table

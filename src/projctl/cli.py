@@ -37,10 +37,14 @@ def cmd_mechanisms(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .diagnostics import diagnose_workspace, format_table
+    from .diagnostics import diagnose_path, diagnose_workspace, format_table
 
     mech = _load(args.name)
-    rows = diagnose_workspace(mech, samples=args.samples, step=args.step, seed=args.seed)
+    if args.log:
+        with np.load(args.log) as log:
+            rows = diagnose_path(mech, log["q"], every=args.every)
+    else:
+        rows = diagnose_workspace(mech, samples=args.samples, step=args.step, seed=args.seed)
     print(f"{mech.name}: N = {mech.N}, n = {mech.n} motors {mech.active_names}, m = {mech.m}, r = {mech.r}")
     note = getattr(mech, "assembly_note", "")
     if note:
@@ -128,11 +132,13 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("mechanisms", help="list the built-in mechanisms")
     s.set_defaults(func=cmd_mechanisms)
 
-    s = sub.add_parser("check", help="diagnostics over the workspace; exit 1 where Assumption 1 fails")
+    s = sub.add_parser("check", help="diagnostics over the workspace or along a log; exit 1 where Assumption 1 fails")
     s.add_argument("name", help="built-in name, or a folder with robot.urdf and robot.yaml")
     s.add_argument("--samples", type=int, default=12)
     s.add_argument("--step", type=float, default=0.15, help="random-walk step on the manifold [rad]")
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--log", default=None, help="diagnose along a simulation log (log.npz) instead of the workspace")
+    s.add_argument("--every", type=int, default=100, help="with --log: every N-th sample")
     s.set_defaults(func=cmd_check)
 
     s = sub.add_parser("simulate", help="run one closed-loop simulation")

@@ -80,6 +80,17 @@ def diagnose_workspace(mech: Mechanism, samples: int = 20, step: float = 0.15, s
     return [diagnose(mech, q) for q in sample_workspace(mech, samples, step, seed)]
 
 
+def diagnose_path(mech: Mechanism, qs: np.ndarray, every: int = 1) -> list[Diagnosis]:
+    """:func:`diagnose` along a path of configurations (K x N), e.g. ``Results.q``, every
+    ``every``-th sample."""
+    qs = np.asarray(qs, dtype=float)
+    if qs.ndim != 2 or qs.shape[1] != mech.N:
+        from .errors import InputError
+
+        raise InputError(f"qs must be a K x {mech.N} array of configurations, got shape {qs.shape}")
+    return [diagnose(mech, q) for q in qs[:: max(1, int(every))]]
+
+
 def format_table(rows: list[Diagnosis]) -> str:
     """A fixed-width text table of diagnoses."""
     head = f"{'#':>3} {'r':>3} {'rank':>4} {'d':>3} {'n-d':>4} {'A1':>3} {'sigma(A_p)':>11} {'sigma(Z_a)':>11} {'sigma(LP)':>10} {'|phi|':>9}"
