@@ -170,9 +170,9 @@ def _rot_T_times(E, v):
 
 
 @_jit
-def evaluate_terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, g):
-    """One call per evaluation: the symmetric M from Pinocchio's upper triangle, C qdot = nle - g,
-    a copy of g, and the first ``count`` frame maps (``rows`` rows) with Jacobians and drifts."""
+def _terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper):
+    """The symmetric M from Pinocchio's upper triangle and the first ``count`` frame maps
+    (``rows`` rows) with their Jacobians and drifts."""
     n = M_upper.shape[0]
     M = np.empty((n, n))
     for i in range(n):
@@ -182,6 +182,13 @@ def evaluate_terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, 
     jac = np.zeros((rows, n))
     drift = np.zeros(rows)
     frame_maps(ints[:count], S, Rt, pt, H, J, acc, qdot, val, jac, drift, 2)
+    return M, val, jac, drift
+
+
+@_jit
+def evaluate_terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, g):
+    """One call per evaluation: :func:`_terms`, C qdot = nle - g and a copy of g."""
+    M, val, jac, drift = _terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper)
     return M, nle - g, g.copy(), val, jac, drift
 
 
@@ -610,14 +617,6 @@ def rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h):
 
 @_jit
 def plant_qdd(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, tau, alpha, beta, rtol):
-    """:func:`evaluate_terms` and :func:`constrained_qdd` in one call: the plant's right-hand side."""
-    n = M_upper.shape[0]
-    M = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
-    phi = np.zeros(rows)
-    A = np.zeros((rows, n))
-    drift = np.zeros(rows)
-    frame_maps(ints[:count], S, Rt, pt, H, J, acc, qdot, phi, A, drift, 2)
+    """:func:`_terms` and :func:`constrained_qdd` in one call: the plant's right-hand side."""
+    M, phi, A, drift = _terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper)
     return constrained_qdd(M, nle, tau, A, drift, phi, qdot, alpha, beta, rtol)
