@@ -162,14 +162,6 @@ def hlog3_term(theta, w):
 
 # ------------------------------------------------------------------------ frame maps
 @_jit
-def _rot_T_times(E, v):
-    """E^T v for 3 x 3 E."""
-    return np.array([E[0, 0] * v[0] + E[1, 0] * v[1] + E[2, 0] * v[2],
-                     E[0, 1] * v[0] + E[1, 1] * v[1] + E[2, 1] * v[2],
-                     E[0, 2] * v[0] + E[1, 2] * v[1] + E[2, 2] * v[2]])
-
-
-@_jit
 def _terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper):
     """The symmetric M from Pinocchio's upper triangle and the first ``count`` frame maps
     (``rows`` rows) with their Jacobians and drifts."""
@@ -236,8 +228,8 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
         if nt > 0:
             # rows S_i (R_a J_a,lin - R_b J_b,lin): first w_i = R_a^T S_i, then w_i . J
             for i in range(nt):
-                wa = _rot_T_times(Ra, S[k, i])
-                wb = _rot_T_times(Rb, S[k, i])
+                wa = _mv3(Ra.T, S[k, i])
+                wb = _mv3(Rb.T, S[k, i])
                 for c in range(N):
                     val = wa[0] * J[ia, 0, c] + wa[1] * J[ia, 1, c] + wa[2] * J[ia, 2, c]
                     if ib >= 0:
@@ -261,10 +253,10 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
                             ob[i] += J[ib, 3 + i, c] * qdot[c]
                     cb = acc[ib, :3] + cross(ob, vb)
                 for i in range(nt):
-                    wa = _rot_T_times(Ra, S[k, i])
+                    wa = _mv3(Ra.T, S[k, i])
                     val = wa[0] * ca[0] + wa[1] * ca[1] + wa[2] * ca[2]
                     if ib >= 0:
-                        wb = _rot_T_times(Rb, S[k, i])
+                        wb = _mv3(Rb.T, S[k, i])
                         val -= wb[0] * cb[0] + wb[1] * cb[1] + wb[2] * cb[2]
                     out_drift[row + i] = val
         if nr > 0:
@@ -288,12 +280,12 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
                         w[i] += Jrel[i, c] * qdot[c]
                 alpha = acc[ia, 3:].copy()
                 if ib >= 0:
-                    alpha -= _rot_T_times(E, acc[ib, 3:])
+                    alpha -= _mv3(E.T, acc[ib, 3:])
                     ob = np.zeros(3)
                     for i in range(3):
                         for c in range(N):
                             ob[i] += J[ib, 3 + i, c] * qdot[c]
-                    alpha += cross(w, _rot_T_times(E, ob))
+                    alpha += cross(w, _mv3(E.T, ob))
                 ht = hlog3_term(theta, w)
                 for i in range(nr):
                     rc = ints[k, 5 + i]
@@ -401,19 +393,6 @@ def null_space(A, N, rtol):
 def pinv_apply(U, s, Vt, b):
     """A^+ b from the thin SVD parts of A."""
     return mtv(Vt, mtv(U, b) / s)
-
-
-@_jit
-def smallest_sv(B, cols):
-    """The cols-th singular value of B (0 when B has fewer nonzero ones)."""
-    if cols == 0:
-        return np.inf
-    if B.shape[0] < cols:
-        return 0.0
-    if B.shape[0] * B.shape[1] == 0:
-        return 0.0
-    s = _small_svd(B)[1]
-    return s[cols - 1] if s.size >= cols else 0.0
 
 
 @_jit
@@ -537,7 +516,8 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
 
     Returns tau_par (N), tau_a (n, eq. (15)), Z_a (n x d), b = Z^T tau_par (d),
     scalars [tol, rank, assumption1_margin, actuation_margin, task_margin,
-    tangential_error of tau_a, ||P tau_par||] and tau_perp = [tau_a; 0] - tau_par. Three small SVDs in all: of A, of
+    tangential_error of tau_a, ||P tau_par||], tau_perp = [tau_a; 0] - tau_par and the
+    commanded acceleration qdd (zero for the set-point law, which commands none). Three small SVDs in all: of A, of
     Lambda Z (the law and the task margin) and of Z_a (the allocation and its margin).
     """
     N = qdot.size
@@ -562,8 +542,10 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
             drift = np.zeros(N)
         inv = sl / (sl * sl + damping * damping) if damping > 0.0 else 1.0 / sl
         v = mtv(Vtl, mtv(Ul, a_star - Ldot + mv(L, drift)) * inv)  # (Lambda Z)^+ (...)
-        tau = h + mv(M, mv(Z, v) - drift)
+        qdd = mv(Z, v) - drift
+        tau = h + mv(M, qdd)
     else:
+        qdd = np.zeros(N)
         tau = g - mtv(L, mv(Kd, xdot) + mv(Kp, x - xd))
     b = mtv(Z, tau)
     tau_par = mv(Z, b)
@@ -582,7 +564,7 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
     sc[4] = task_margin
     sc[5] = math.sqrt(err @ err)
     sc[6] = math.sqrt(b @ b)
-    return tau_par, tau_a, Za, b, sc, tau_perp
+    return tau_par, tau_a, Za, b, sc, tau_perp, qdd
 
 
 @_jit

@@ -65,9 +65,9 @@ class Projection:
         self.n = self.active.size
         self.m = self.passive.size
         if self.r:
-            u, s, vt = np.linalg.svd(self.A, full_matrices=True)
+            _, s, vt = np.linalg.svd(self.A, full_matrices=True)
         else:
-            u, s, vt = np.zeros((0, 0)), np.zeros(0), np.eye(self.N)
+            s, vt = np.zeros(0), np.eye(self.N)
         self.singular_values: np.ndarray = s
         """Singular values of A, in decreasing order."""
         self.tol: float = self.rtol * max(1.0, float(s[0]) if s.size else 0.0)
@@ -76,12 +76,6 @@ class Projection:
         """Number r' of independent constraints (rank of A)."""
         self.Z: np.ndarray = vt[self.rank :].T.copy()
         """Orthonormal basis of null(A), N x d."""
-        self._range = (u[:, : self.rank], s[: self.rank], vt[: self.rank])
-
-    def A_pinv(self, b: np.ndarray) -> np.ndarray:
-        """A^+ b, the minimum-norm least-squares solution of A x = b (length N), from the same SVD."""
-        u, s, vt = self._range
-        return vt.T @ ((u.T @ b) / s)
 
     # ------------------------------------------------------------------ sizes
     @property

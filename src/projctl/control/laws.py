@@ -95,18 +95,18 @@ class _ProjectedController:
     def tangential_torque(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
         """tau_par (N) of the law at (t, state), and x_d."""
         out = self._kernel(t, state)
-        return out[0], out[-1]
+        return out[0], out[7]
 
     def _kernel(self, t: float, state: State):
         xd, vd, ad = self._targets(t)
         ts = state.task(self.task)
         mech = self.mechanism
-        tau_par, tau0, Za, b, sc, tau_perp = _K.control_step(
+        tau_par, tau0, Za, b, sc, tau_perp, qdd = _K.control_step(
             state.M, state.h, state.g, state.A, state.Adot_qdot, state.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x,
             xd, vd, ad, self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol, self.damping)
-        return tau_par, tau0, Za, b, sc, tau_perp, ts.x, xd
+        return tau_par, tau0, Za, b, sc, tau_perp, ts.x, xd, qdd
 
-    def _allocate(self, state: State, tau_par, tau0, Za, b, sc) -> tuple[np.ndarray, Allocation | None]:
+    def _allocate(self, state: State, tau_par, tau0, Za, b, sc, qdd) -> tuple[np.ndarray, Allocation | None]:
         tol, err, demand = sc[0], sc[5], sc[6]
         lim = self.torque_limit
         exact = err <= 1e-9 * max(1.0, demand)
@@ -125,8 +125,8 @@ class _ProjectedController:
         return self._output(t, self.mechanism.evaluate(q, qdot))
 
     def _output(self, t: float, state: State) -> ControlOutput:
-        tau_par, tau0, Za, b, sc, tau_perp, x, xd = self._kernel(t, state)
-        tau_a, alloc = self._allocate(state, tau_par, tau0, Za, b, sc)
+        tau_par, tau0, Za, b, sc, tau_perp, x, xd, qdd = self._kernel(t, state)
+        tau_a, alloc = self._allocate(state, tau_par, tau0, Za, b, sc, qdd)
         if not math.isfinite(tau_a.dot(tau_a)):
             # Never send a NaN to a motor: zero torque, and say so.
             tau_a = np.zeros(self.mechanism.n)
@@ -223,26 +223,15 @@ class TrackingController(_ProjectedController):
 
     def acceleration(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
         """The joint acceleration qdd [rad/s^2] the law commands, and x_d (see the class docstring)."""
-        xd, vd, ad = self._targets(t)
-        ts = state.task(self.task)
-        x, xdot = ts.x, ts.Lambda @ state.qdot
-        proj = state.projection
-        if self.law == "paper":
-            bracket = ad - ts.Lambdadot_qdot + self.Kd @ (vd - xdot) + self.Kp @ (xd - x)
-            return np.linalg.pinv(ts.Lambda) @ bracket, xd
-        a_star = ad + self.Kd @ (vd - xdot) + self.Kp @ (xd - x)
-        drift = proj.A_pinv(state.Adot_qdot) if proj.rank else np.zeros(state.q.size)
-        LZ = ts.Lambda @ proj.Z
-        v = np.linalg.pinv(LZ) @ (a_star - ts.Lambdadot_qdot + ts.Lambda @ drift)
-        return proj.Z @ v - drift, xd
+        out = self._kernel(t, state)
+        return out[8], out[7]
 
-    def _allocate(self, state: State, tau_par, tau0, Za, b, sc):
+    def _allocate(self, state: State, tau_par, tau0, Za, b, sc, qdd):
         if self.form == "projected":
-            return super()._allocate(state, tau_par, tau0, Za, b, sc)
+            return super()._allocate(state, tau_par, tau0, Za, b, sc, qdd)
         from .baselines import reduced_torque, unprojected_torque
 
         # The baselines need the full torque M qdd + h of the same motion.
-        qdd, _ = self.acceleration(self._t_last, state)
         tau = state.M @ qdd + state.h
         fn = unprojected_torque if self.form == "unprojected" else reduced_torque
         tau_a = fn(state, tau)
@@ -250,9 +239,7 @@ class TrackingController(_ProjectedController):
             tau_a = np.clip(tau_a, -self.torque_limit, self.torque_limit)
         return tau_a, None
 
-    def _output(self, t: float, state: State) -> ControlOutput:
-        self._t_last = t
-        return super()._output(t, state)
+
 
 
 class SetpointController(_ProjectedController):
