@@ -240,8 +240,6 @@ class TrackingController(_ProjectedController):
         return tau_a, None
 
 
-
-
 class SetpointController(_ProjectedController):
     r"""Lyapunov set-point regulation, eq. (23), motor form (27):
 
