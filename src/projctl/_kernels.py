@@ -17,28 +17,14 @@ import math
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 _jit = nb.njit(cache=True, nogil=True)
 
 
 # ----------------------------------------------------------------------------- SO(3)
-@_jit
-def skew(w):
-    out = np.zeros((3, 3))
-    out[0, 1] = -w[2]
-    out[0, 2] = w[1]
-    out[1, 0] = w[2]
-    out[1, 2] = -w[0]
-    out[2, 0] = -w[1]
-    out[2, 1] = w[0]
-    return out
-
-
-@_jit
-def cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 @_jit
 def log3(R):
     """The rotation vector theta of R (|theta| <= pi), as pinocchio.log3."""
@@ -78,22 +64,6 @@ def _jlog_coeffs(t):
     f = cot / (2.0 * t)
     fp = (-t * csc2 - 2.0 * cot) / (4.0 * t * t)
     return 1.0 / (t * t) - f, -2.0 / (t * t * t) - fp
-
-
-@_jit
-def _mm3(A, B):
-    out = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-    return out
-
-
-@_jit
-def _mv3(A, v):
-    return np.array([A[0, 0] * v[0] + A[0, 1] * v[1] + A[0, 2] * v[2],
-                     A[1, 0] * v[0] + A[1, 1] * v[1] + A[1, 2] * v[2],
-                     A[2, 0] * v[0] + A[2, 1] * v[1] + A[2, 2] * v[2]])
 
 
 @_jit
@@ -137,27 +107,54 @@ def mtv(A, x):
 
 @_jit
 def jlog3(theta):
-    """Jlog3: d theta / dt = Jlog3 omega for R_dot = R [omega]x (as pinocchio.Jlog3)."""
-    t = math.sqrt(theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2)
-    c, _ = _jlog_coeffs(t)
-    K = skew(theta)
-    return np.eye(3) + 0.5 * K + c * _mm3(K, K)
+    """Jlog3: d theta / dt = Jlog3 omega for R_dot = R [omega]x (as pinocchio.Jlog3):
+    I + K / 2 + c(t) K^2 with K = [theta]x, K^2 = theta theta^T - t^2 I."""
+    t2 = theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2
+    c, _ = _jlog_coeffs(math.sqrt(t2))
+    J = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            J[i, j] = c * theta[i] * theta[j]
+        J[i, i] += 1.0 - c * t2
+    J[0, 1] -= 0.5 * theta[2]
+    J[0, 2] += 0.5 * theta[1]
+    J[1, 0] += 0.5 * theta[2]
+    J[1, 2] -= 0.5 * theta[0]
+    J[2, 0] -= 0.5 * theta[1]
+    J[2, 1] += 0.5 * theta[0]
+    return J
 
 
 @_jit
 def hlog3_term(theta, w):
-    """(d/dt Jlog3) w along R_dot = R [w]x (pinocchio.Hlog3(R, w) @ w)."""
-    t = math.sqrt(theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2)
+    """(d/dt Jlog3) w along R_dot = R [w]x (pinocchio.Hlog3(R, w) @ w).
+
+    With theta_dot = Jlog3 w and K = [theta]x: d/dt Jlog3 = [theta_dot]x / 2
+    + c ([theta_dot]x K + K [theta_dot]x) + c'(t) (theta . theta_dot / t) K^2, applied
+    to w with cross products only."""
+    t2 = theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2
+    t = math.sqrt(t2)
     c, cp = _jlog_coeffs(t)
-    K = skew(theta)
-    K2 = _mm3(K, K)
-    J = np.eye(3) + 0.5 * K + c * K2
-    thd = _mv3(J, w)
-    Kd = skew(thd)
-    dJ = 0.5 * Kd + c * (_mm3(Kd, K) + _mm3(K, Kd))
+    tw = theta[0] * w[0] + theta[1] * w[1] + theta[2] * w[2]
+    # theta_dot = J w = w + theta x w / 2 + c (theta (theta . w) - t^2 w)
+    txw = np.array([theta[1] * w[2] - theta[2] * w[1], theta[2] * w[0] - theta[0] * w[2],
+                    theta[0] * w[1] - theta[1] * w[0]])
+    td = np.empty(3)
+    for i in range(3):
+        td[i] = w[i] + 0.5 * txw[i] + c * (theta[i] * tw - t2 * w[i])
+    out = np.empty(3)
+    tdxw0 = td[1] * w[2] - td[2] * w[1]
+    tdxw1 = td[2] * w[0] - td[0] * w[2]
+    tdxw2 = td[0] * w[1] - td[1] * w[0]
+    # [td]x K w = td x (theta x w);  K [td]x w = theta x (td x w)
+    out[0] = 0.5 * tdxw0 + c * ((td[1] * txw[2] - td[2] * txw[1]) + (theta[1] * tdxw2 - theta[2] * tdxw1))
+    out[1] = 0.5 * tdxw1 + c * ((td[2] * txw[0] - td[0] * txw[2]) + (theta[2] * tdxw0 - theta[0] * tdxw2))
+    out[2] = 0.5 * tdxw2 + c * ((td[0] * txw[1] - td[1] * txw[0]) + (theta[0] * tdxw1 - theta[1] * tdxw0))
     if t > 0.0:
-        dJ += cp * ((theta[0] * thd[0] + theta[1] * thd[1] + theta[2] * thd[2]) / t) * K2
-    return _mv3(dJ, w)
+        f = cp * (theta[0] * td[0] + theta[1] * td[1] + theta[2] * td[2]) / t
+        for i in range(3):
+            out[i] += f * (theta[i] * tw - t2 * w[i])
+    return out
 
 
 # ------------------------------------------------------------------------ frame maps
@@ -197,9 +194,12 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
     ``derivatives``: 0 values only, 1 values and Jacobians (J needed), 2 also the drifts
     (acc and q_dot needed).
 
-    Written with explicit loops: BLAS calls on 3 x N blocks cost more than they compute.
+    Written with explicit loops and scalars: BLAS calls on 3 x N blocks cost more than
+    they compute, and so does allocating a 3-vector per product.
     """
     N = qdot.size
+    E = np.empty((3, 3))
+    Jrel = np.empty((3, N))
     for k in range(ints.shape[0]):
         ia, ib, nt, nr, row = ints[k, 0], ints[k, 1], ints[k, 2], ints[k, 3], ints[k, 4]
         Ra = H[ia, :3, :3]
@@ -209,12 +209,11 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
         else:
             Rb = Rt[k]
             pb = pt[k]
-        d = np.empty(3)
-        for i in range(3):
-            d[i] = H[ia, i, 3] - pb[i]
+        d0 = H[ia, 0, 3] - pb[0]
+        d1 = H[ia, 1, 3] - pb[1]
+        d2 = H[ia, 2, 3] - pb[2]
         for i in range(nt):
-            out_val[row + i] = S[k, i, 0] * d[0] + S[k, i, 1] * d[1] + S[k, i, 2] * d[2]
-        E = np.empty((3, 3))
+            out_val[row + i] = S[k, i, 0] * d0 + S[k, i, 1] * d1 + S[k, i, 2] * d2
         theta = np.zeros(3)
         if nr > 0:
             for i in range(3):
@@ -226,43 +225,52 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
         if derivatives == 0:
             continue
         if nt > 0:
-            # rows S_i (R_a J_a,lin - R_b J_b,lin): first w_i = R_a^T S_i, then w_i . J
-            for i in range(nt):
-                wa = _mv3(Ra.T, S[k, i])
-                wb = _mv3(Rb.T, S[k, i])
-                for c in range(N):
-                    val = wa[0] * J[ia, 0, c] + wa[1] * J[ia, 1, c] + wa[2] * J[ia, 2, c]
-                    if ib >= 0:
-                        val -= wb[0] * J[ib, 0, c] + wb[1] * J[ib, 1, c] + wb[2] * J[ib, 2, c]
-                    out_jac[row + i, c] = val
             if derivatives == 2:
-                # classical acceleration of the origin: R (a_lin + omega x v), LOCAL quantities
-                va = np.zeros(3)
-                om = np.zeros(3)
-                for i in range(3):
-                    for c in range(N):
-                        va[i] += J[ia, i, c] * qdot[c]
-                        om[i] += J[ia, 3 + i, c] * qdot[c]
-                ca = acc[ia, :3] + cross(om, va)
-                if ib >= 0:
-                    vb = np.zeros(3)
-                    ob = np.zeros(3)
-                    for i in range(3):
-                        for c in range(N):
-                            vb[i] += J[ib, i, c] * qdot[c]
-                            ob[i] += J[ib, 3 + i, c] * qdot[c]
-                    cb = acc[ib, :3] + cross(ob, vb)
-                for i in range(nt):
-                    wa = _mv3(Ra.T, S[k, i])
-                    val = wa[0] * ca[0] + wa[1] * ca[1] + wa[2] * ca[2]
+                # classical accelerations of the origins: a_lin + omega x v (LOCAL quantities)
+                va0 = va1 = va2 = oa0 = oa1 = oa2 = 0.0
+                vb0 = vb1 = vb2 = ob0 = ob1 = ob2 = 0.0
+                for c in range(N):
+                    qc = qdot[c]
+                    va0 += J[ia, 0, c] * qc
+                    va1 += J[ia, 1, c] * qc
+                    va2 += J[ia, 2, c] * qc
+                    oa0 += J[ia, 3, c] * qc
+                    oa1 += J[ia, 4, c] * qc
+                    oa2 += J[ia, 5, c] * qc
                     if ib >= 0:
-                        wb = _mv3(Rb.T, S[k, i])
-                        val -= wb[0] * cb[0] + wb[1] * cb[1] + wb[2] * cb[2]
-                    out_drift[row + i] = val
+                        vb0 += J[ib, 0, c] * qc
+                        vb1 += J[ib, 1, c] * qc
+                        vb2 += J[ib, 2, c] * qc
+                        ob0 += J[ib, 3, c] * qc
+                        ob1 += J[ib, 4, c] * qc
+                        ob2 += J[ib, 5, c] * qc
+                ca0 = acc[ia, 0] + oa1 * va2 - oa2 * va1
+                ca1 = acc[ia, 1] + oa2 * va0 - oa0 * va2
+                ca2 = acc[ia, 2] + oa0 * va1 - oa1 * va0
+                cb0 = cb1 = cb2 = 0.0
+                if ib >= 0:
+                    cb0 = acc[ib, 0] + ob1 * vb2 - ob2 * vb1
+                    cb1 = acc[ib, 1] + ob2 * vb0 - ob0 * vb2
+                    cb2 = acc[ib, 2] + ob0 * vb1 - ob1 * vb0
+            for i in range(nt):
+                # row S_i (R_a J_a,lin - R_b J_b,lin) = w_a . J_a,lin - w_b . J_b,lin, w = R^T S_i
+                s0, s1, s2 = S[k, i, 0], S[k, i, 1], S[k, i, 2]
+                wa0 = Ra[0, 0] * s0 + Ra[1, 0] * s1 + Ra[2, 0] * s2
+                wa1 = Ra[0, 1] * s0 + Ra[1, 1] * s1 + Ra[2, 1] * s2
+                wa2 = Ra[0, 2] * s0 + Ra[1, 2] * s1 + Ra[2, 2] * s2
+                wb0 = Rb[0, 0] * s0 + Rb[1, 0] * s1 + Rb[2, 0] * s2
+                wb1 = Rb[0, 1] * s0 + Rb[1, 1] * s1 + Rb[2, 1] * s2
+                wb2 = Rb[0, 2] * s0 + Rb[1, 2] * s1 + Rb[2, 2] * s2
+                for c in range(N):
+                    val = wa0 * J[ia, 0, c] + wa1 * J[ia, 1, c] + wa2 * J[ia, 2, c]
+                    if ib >= 0:
+                        val -= wb0 * J[ib, 0, c] + wb1 * J[ib, 1, c] + wb2 * J[ib, 2, c]
+                    out_jac[row + i, c] = val
+                if derivatives == 2:
+                    out_drift[row + i] = wa0 * ca0 + wa1 * ca1 + wa2 * ca2 - (wb0 * cb0 + wb1 * cb1 + wb2 * cb2)
         if nr > 0:
             Jl = jlog3(theta)
             # Jrel = J_a,ang - E^T J_b,ang (3 x N), then rows of Jl Jrel
-            Jrel = np.empty((3, N))
             for i in range(3):
                 for c in range(N):
                     val = J[ia, 3 + i, c]
@@ -275,21 +283,28 @@ def frame_maps(ints, S, Rt, pt, H, J, acc, qdot, out_val, out_jac, out_drift, de
                     out_jac[row + nt + i, c] = Jl[rc, 0] * Jrel[0, c] + Jl[rc, 1] * Jrel[1, c] + Jl[rc, 2] * Jrel[2, c]
             if derivatives == 2:
                 w = np.zeros(3)
+                ob = np.zeros(3)
                 for i in range(3):
                     for c in range(N):
                         w[i] += Jrel[i, c] * qdot[c]
-                alpha = acc[ia, 3:].copy()
-                if ib >= 0:
-                    alpha -= _mv3(E.T, acc[ib, 3:])
-                    ob = np.zeros(3)
-                    for i in range(3):
-                        for c in range(N):
+                        if ib >= 0:
                             ob[i] += J[ib, 3 + i, c] * qdot[c]
-                    alpha += cross(w, _mv3(E.T, ob))
+                # relative angular acceleration in frame a: alpha_a - E^T alpha_b + w x (E^T omega_b)
+                al = np.empty(3)
+                eo = np.empty(3)
+                for i in range(3):
+                    al[i] = acc[ia, 3 + i]
+                    eo[i] = 0.0
+                    if ib >= 0:
+                        al[i] -= E[0, i] * acc[ib, 3] + E[1, i] * acc[ib, 4] + E[2, i] * acc[ib, 5]
+                        eo[i] = E[0, i] * ob[0] + E[1, i] * ob[1] + E[2, i] * ob[2]
+                al[0] += w[1] * eo[2] - w[2] * eo[1]
+                al[1] += w[2] * eo[0] - w[0] * eo[2]
+                al[2] += w[0] * eo[1] - w[1] * eo[0]
                 ht = hlog3_term(theta, w)
                 for i in range(nr):
                     rc = ints[k, 5 + i]
-                    out_drift[row + nt + i] = Jl[rc, 0] * alpha[0] + Jl[rc, 1] * alpha[1] + Jl[rc, 2] * alpha[2] + ht[rc]
+                    out_drift[row + nt + i] = Jl[rc, 0] * al[0] + Jl[rc, 1] * al[1] + Jl[rc, 2] * al[2] + ht[rc]
 
 
 # ------------------------------------------------------------------------ projection
@@ -416,9 +431,88 @@ def pinv(B, tol):
 
 # ------------------------------------------------------------------ forward dynamics
 @_jit
+def _cholesky(S, rel):
+    """Lower Cholesky factor L of a symmetric S; ok = False when a squared pivot falls below
+    ``rel`` times the largest diagonal entry (S singular or nearly so at that scale)."""
+    n = S.shape[0]
+    L = np.zeros((n, n))
+    dmax = 0.0
+    for i in range(n):
+        dmax = max(dmax, S[i, i])
+    for j in range(n):
+        p = S[j, j]
+        for k in range(j):
+            p -= L[j, k] * L[j, k]
+        if not p > rel * dmax:
+            return L, False
+        d = math.sqrt(p)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            t = S[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+    return L, True
+
+
+@_jit
+def _cholesky_solve(L, B):
+    """X = (L L^T)^-1 B for a matrix B (n x c), by forward and back substitution."""
+    n, c = B.shape
+    X = B.copy()
+    for col in range(c):
+        for i in range(n):
+            t = X[i, col]
+            for k in range(i):
+                t -= L[i, k] * X[k, col]
+            X[i, col] = t / L[i, i]
+        for i in range(n - 1, -1, -1):
+            t = X[i, col]
+            for k in range(i + 1, n):
+                t -= L[k, i] * X[k, col]
+            X[i, col] = t / L[i, i]
+    return X
+
+
+@_jit
 def constrained_qdd(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
+    r"""q_dd of the constrained dynamics with Baumgarte terms, b = -Adot qdot - 2 alpha A qdot - beta^2 phi.
+
+    Where A has full row rank, by the Lagrange multipliers (two Cholesky factorizations,
+    of M and of the r x r matrix A M^-1 A^T):
+
+        q_dd = M^-1 (tau - h + A^T lambda),   (A M^-1 A^T) lambda = b - A M^-1 (tau - h);
+
+    otherwise (redundant or nearly dependent closures) by the projection form of Aghili
+    (2005), valid for any rank: M_c qdd = P (tau - h) + M A^+ b, M_c = M + P M - (P M)^T.
+    The two agree wherever both apply (tested)."""
+    N = qdot.size
+    r = A.shape[0]
+    f = np.empty((N, 1))
+    for i in range(N):
+        f[i, 0] = tau[i] - h[i]
+    LM, ok = _cholesky(M, 1e-14)
+    if ok:
+        y = _cholesky_solve(LM, f)[:, 0]
+        if r == 0:
+            return y
+        X = _cholesky_solve(LM, np.ascontiguousarray(A.T))
+        S = mm(A, X)
+        LS, ok = _cholesky(S, 1e-10)
+        if ok:
+            rhs = np.empty((r, 1))
+            Aq = mv(A, qdot)
+            Ay = mv(A, y)
+            for i in range(r):
+                rhs[i, 0] = -Adot[i] - 2.0 * alpha * Aq[i] - beta * beta * phi[i] - Ay[i]
+            return y + mv(X, _cholesky_solve(LS, rhs)[:, 0])
+    return constrained_qdd_projected(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol)
+
+
+@_jit
+def constrained_qdd_projected(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
     r"""Aghili (2005): M_c qdd = P (tau - h) + M A^+ b, M_c = M + P M - (P M)^T,
-    b = -Adot qdot - 2 alpha A qdot - beta^2 phi."""
+    b = -Adot qdot - 2 alpha A qdot - beta^2 phi (any rank of A)."""
     N = qdot.size
     Z, rank, tol, Ur, sr, Vtr = null_space(A, N, rtol)
     P = mm(Z, Z.T.copy())
@@ -602,3 +696,136 @@ def plant_qdd(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper, nle, tau, 
     """:func:`_terms` and :func:`constrained_qdd` in one call: the plant's right-hand side."""
     M, phi, A, drift = _terms(ints, S, Rt, pt, H, J, acc, qdot, count, rows, M_upper)
     return constrained_qdd(M, nle, tau, A, drift, phi, qdot, alpha, beta, rtol)
+
+
+# ------------------------------------------------------------ compiled evaluator
+# ``ev`` = (address of projctl_evaluate, handle, M, nle, g, H, J, acc): the C function
+# of projctl.native, its model handle and the buffers it writes (M both triangles).
+# The function is called through its address (an integer argument), not a ctypes object:
+# numba re-types a ctypes object on every call (about 2 us), and a constant address
+# could not be cached on disk.
+@intrinsic
+def _evaluate_call(typingctx, address, handle, q, v, count, mode, M, nle, g, H, J, acc):
+    sig = types.int64(address, handle, q, v, count, mode, M, nle, g, H, J, acc)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        dptr = ir.DoubleType().as_pointer()
+        fnty = ir.FunctionType(i64, [ir.IntType(8).as_pointer(), dptr, dptr, i64, i64] + [dptr] * 6)
+
+        def data(ty, value):
+            return builder.bitcast(context.make_array(ty)(context, builder, value).data, dptr)
+
+        tys = signature.args
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        arrays = [data(tys[i], args[i]) for i in (2, 3)]
+        buffers = [data(tys[i], args[i]) for i in range(6, 12)]
+        return builder.call(fn, [builder.inttoptr(args[1], ir.IntType(8).as_pointer()), *arrays, args[4], args[5],
+                                 *buffers])
+
+    return sig, codegen
+
+
+@_jit
+def native_pass(ev, q, qdot, count, mode):
+    """One Pinocchio pass of the compiled evaluator at (q, q_dot) for the first ``count``
+    frames; mode 0 placements, 1 and Jacobians, 2 and M, nle, g, accelerations."""
+    address, handle, M, nle, g, H, J, acc = ev
+    qc = np.ascontiguousarray(q)
+    vc = np.ascontiguousarray(qdot)
+    return _evaluate_call(address, handle, qc, vc, np.int64(count), np.int64(mode), M, nle, g, H, J, acc)
+
+
+@_jit
+def native_terms(ev, plan, q, qdot, frames, maps, rows):
+    """:func:`evaluate_terms` from one compiled Pinocchio pass."""
+    native_pass(ev, q, qdot, frames, 2)
+    ints, S, Rt, pt = plan
+    M, val, jac, drift = _terms(ints, S, Rt, pt, ev[5], ev[6], ev[7], qdot, maps, rows, ev[2])
+    return M, ev[3] - ev[4], ev[4].copy(), val, jac, drift
+
+
+@_jit
+def native_maps(ev, plan, q, frames, maps, rows, mode):
+    """Values (mode 0) or values and Jacobians (mode 1) of the first ``maps`` frame maps at q."""
+    N = q.size
+    zero = np.zeros(N)
+    native_pass(ev, q, zero, frames, mode)
+    ints, S, Rt, pt = plan
+    val = np.zeros(rows)
+    jac = np.zeros((rows, N))
+    frame_maps(ints[:maps], S, Rt, pt, ev[5], ev[6], ev[7], zero, val, jac, val, mode)
+    return val, jac
+
+
+@_jit
+def native_qdd(ev, plan, q, qdot, frames, maps, rows, tau, alpha, beta, rtol):
+    """:func:`plant_qdd` from one compiled Pinocchio pass."""
+    native_pass(ev, q, qdot, frames, 2)
+    ints, S, Rt, pt = plan
+    return plant_qdd(ints, S, Rt, pt, ev[5], ev[6], ev[7], qdot, maps, rows, ev[2], ev[3], tau, alpha, beta, rtol)
+
+
+@_jit
+def native_rk4(ev, plan, q, v, frames, maps, rows, tau, alpha, beta, rtol, h, substeps):
+    """``substeps`` classical RK4 steps of length h [s] of the plant, torque tau held."""
+    for _ in range(substeps):
+        a1 = native_qdd(ev, plan, q, v, frames, maps, rows, tau, alpha, beta, rtol)
+        q2, v2 = rk4_stage(q, v, v, a1, 0.5 * h)
+        a2 = native_qdd(ev, plan, q2, v2, frames, maps, rows, tau, alpha, beta, rtol)
+        q3, v3 = rk4_stage(q, v, v2, a2, 0.5 * h)
+        a3 = native_qdd(ev, plan, q3, v3, frames, maps, rows, tau, alpha, beta, rtol)
+        q4, v4 = rk4_stage(q, v, v3, a3, h)
+        a4 = native_qdd(ev, plan, q4, v4, frames, maps, rows, tau, alpha, beta, rtol)
+        q, v = rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h)
+    return q, v
+
+
+@_jit
+def native_estimate(ev, plan, frames, maps, r, qhat, feedforward, q_a, qdot_a, dt, Kw, active, passive, correct):
+    """One step of the passive-joint estimator (eq. (28), see control/estimator.py) from one
+    compiled kinematics pass: predictor qhat_p + dt Q q_a_dot of the previous sample,
+    phi and A at the new reading, corrector -dt A_p^T K_w phi.
+
+    Returns the estimate q (N), q_dot (N), phi at the predicted point, and the new
+    feedforward q_p_dot (m)."""
+    q = qhat.copy()
+    for i in range(active.size):
+        q[active[i]] = q_a[i]
+    for i in range(passive.size):
+        q[passive[i]] += dt * feedforward[i]
+    phi, A = native_maps(ev, plan, q, frames, maps, r, 1)
+    step, qdot_p = estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct)
+    qdot = np.empty(q.size)
+    for i in range(active.size):
+        qdot[active[i]] = qdot_a[i]
+    for i in range(passive.size):
+        q[passive[i]] += step[i]
+        qdot[passive[i]] = qdot_p[i]
+    return q, qdot, phi, qdot_p
+
+
+@_jit
+def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, correct, xd, vd, ad, Kp, Kd, active,
+                  passive, law, rtol, damping):
+    """A whole control step (``update``) in one call: :func:`native_estimate`, the full
+    evaluation at the estimate and :func:`control_step`.
+
+    ``sizes`` = (closure frames, all frames, closure maps, all maps, r, all rows, first
+    and last row of the task). Returns (q, q_dot, q_p_dot feedforward, phi at q, x)
+    followed by the outputs of :func:`control_step`."""
+    cf, nf, cm, nm, r, rows, t0, t1 = sizes
+    q, qdot, _, qdot_p = native_estimate(ev, plan, cf, cm, r, qhat, feedforward, q_a, qdot_a, dt, Kw, active,
+                                         passive, correct)
+    native_pass(ev, q, qdot, nf, 2)
+    ints, S, Rt, pt = plan
+    M, val, jac, drift = _terms(ints, S, Rt, pt, ev[5], ev[6], ev[7], qdot, nm, rows, ev[2])
+    h = ev[3].copy()
+    g = ev[4].copy()
+    A = np.ascontiguousarray(jac[:r])
+    L = np.ascontiguousarray(jac[t0:t1])
+    x = val[t0:t1].copy()
+    tau_par, tau_a, Za, b, sc, tau_perp, qdd = control_step(M, h, g, A, drift[:r].copy(), qdot, L,
+                                                            drift[t0:t1].copy(), x, xd, vd, ad, Kp, Kd, active,
+                                                            passive, law, rtol, damping)
+    return q, qdot, qdot_p, val[:r].copy(), x, tau_par, tau_a, Za, b, sc, tau_perp, qdd

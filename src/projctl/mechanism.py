@@ -40,6 +40,7 @@ import pinocchio as pin
 from ._validation import as_vector
 from .errors import AssemblyError, AssumptionError, InputError, ModelError
 from . import _kernels as _K
+from . import native
 from .projection import DEFAULT_RTOL, Projection
 
 _LOCAL = pin.ReferenceFrame.LOCAL
@@ -197,6 +198,12 @@ class Mechanism:
         name, description: labels.
         torque_limit: optional motor limits [N m], a scalar or one per motor.
         rtol: rank tolerance of the projection (see :mod:`projctl.projection`).
+
+    The evaluations of the hot path (:meth:`evaluate`, the plant's dynamics, the
+    estimator's constraints) go through the compiled evaluator of :mod:`projctl.native`
+    when it is available, which takes a copy of ``model`` at the first evaluation; after
+    changing ``model`` in place, call :meth:`use_native` again. The Python bindings give
+    the same numbers (tested) and are used otherwise.
     """
 
     def __init__(
@@ -261,6 +268,9 @@ class Mechanism:
                     self._frame_id(t.frame_b, f"task {tname!r}")
         self.r = sum(c.size for c in self.closures)
         self._build_plans()
+        self._evaluator: native.Evaluator | None = None
+        self._ev: tuple | None = None
+        self._native_wanted = native.enabled()
         self.torque_limit = None
         if torque_limit is not None:
             from ._validation import positive_limits
@@ -380,6 +390,40 @@ class Mechanism:
             return q, qdot
         return as_vector("q", q, self.N), as_vector("qdot", qdot, self.N)
 
+    def use_native(self, enabled: bool = True) -> bool:
+        """Use the compiled evaluator (True) or the Python bindings (False) from now on.
+
+        Enabling (re)builds the evaluator from the current ``model``. Returns whether it
+        is in use: False if it is unavailable here (see :func:`projctl.native.available`).
+        """
+        self._evaluator, self._ev = None, None
+        self._native_wanted = bool(enabled)
+        return self._native() is not None
+
+    @property
+    def backend(self) -> str:
+        """'native' (the compiled evaluator) or 'python' (Pinocchio's Python bindings)."""
+        return "native" if self._native() is not None else "python"
+
+    def _native(self) -> tuple | None:
+        """The evaluator tuple of the compiled kernels, made on first use; None: Python path."""
+        if self._ev is None and self._native_wanted:
+            if native.available():
+                ev = native.Evaluator(self.model, self._frames)
+                N = self.N
+                self._evaluator = ev
+                self._ev = (ev.address, ev.handle, np.zeros((N, N)), np.zeros(N), np.zeros(N), self._H, self._J,
+                            self._acc)
+            else:
+                self._native_wanted = False
+        return self._ev
+
+    def __getstate__(self) -> dict:
+        # The C handle does not survive pickling; the copy makes its own on first use.
+        state = self.__dict__.copy()
+        state["_evaluator"], state["_ev"] = None, None
+        return state
+
     def _gather(self, count: int, jacobians: bool, accelerations: bool) -> None:
         """Copy the placements (and Jacobians, accelerations) of the first ``count`` frames."""
         model, data = self.model, self.data
@@ -427,14 +471,19 @@ class Mechanism:
 
     def _evaluate(self, q: np.ndarray, qdot: np.ndarray, tasks: bool) -> State:
         """:meth:`evaluate` without the argument checks (for states the library made itself)."""
-        model, data = self.model, self.data
-        pin.computeAllTerms(model, data, q, qdot)
-        pin.updateFramePlacements(model, data)
-        self._gather(len(self._frames) if tasks else self._closure_frames, True, True)
-        ints, S, Rt, pt = self._plan
-        M, Cqdot, g, val, jac, drift = _K.evaluate_terms(
-            ints, S, Rt, pt, self._H, self._J, self._acc, qdot, self._maps if tasks else self._closure_maps,
-            self._rows if tasks else self.r, data.M, data.nle, data.g)
+        ev = self._native()
+        frames = len(self._frames) if tasks else self._closure_frames
+        maps, rows = (self._maps, self._rows) if tasks else (self._closure_maps, self.r)
+        if ev is not None:
+            M, Cqdot, g, val, jac, drift = _K.native_terms(ev, self._plan, q, qdot, frames, maps, rows)
+        else:
+            model, data = self.model, self.data
+            pin.computeAllTerms(model, data, q, qdot)
+            pin.updateFramePlacements(model, data)
+            self._gather(frames, True, True)
+            ints, S, Rt, pt = self._plan
+            M, Cqdot, g, val, jac, drift = _K.evaluate_terms(ints, S, Rt, pt, self._H, self._J, self._acc, qdot,
+                                                             maps, rows, data.M, data.nle, data.g)
         r = self.r
         task_states = {name: self._task_state(name, q, val, jac, drift) for name in self.tasks} if tasks else {}
         return State(self, q, qdot, M, Cqdot, g, val[:r], jac[:r], drift[:r], task_states)
@@ -443,6 +492,10 @@ class Mechanism:
                          beta: float) -> np.ndarray:
         """The plant's q_dd (see :mod:`projctl.simulation.dynamics`) in one Pinocchio pass and one
         kernel call, without building a :class:`State`."""
+        ev = self._native()
+        if ev is not None:
+            return _K.native_qdd(ev, self._plan, q, qdot, self._closure_frames, self._closure_maps, self.r, tau,
+                                 alpha, beta, self.rtol)
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, qdot)
         pin.updateFramePlacements(model, data)
@@ -454,6 +507,9 @@ class Mechanism:
     def constraints(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """phi(q) and A(q) only (kinematics and Jacobians, no dynamics)."""
         q, _ = self._check_state(q, self._zero)
+        ev = self._native()
+        if ev is not None:
+            return _K.native_maps(ev, self._plan, q, self._closure_frames, self._closure_maps, self.r, 1)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         self._gather(self._closure_frames, True, False)

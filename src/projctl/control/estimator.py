@@ -103,14 +103,14 @@ class PassiveJointEstimator:
         -A_p^T K_w phi is evaluated at the new reading. One kinematics pass per step.
         """
         mech = self.mechanism
-        if self._t is None:
-            self._feedforward = np.zeros(mech.m)
-            dt = 0.0
-        else:
-            dt = t - self._t
-            if dt < 0.0:
-                raise InputError(f"t must not decrease between updates (got {t} after {self._t}); call reset()")
-        self._t = t
+        dt, correct = self._clock(t)
+        ev = mech._native() if self.method != "assemble" else None
+        if ev is not None:
+            q, qdot, phi, qdot_p = _K.native_estimate(ev, mech._plan, mech._closure_frames, mech._closure_maps,
+                                                      mech.r, self.qhat, self._feedforward, q_a, qdot_a, dt,
+                                                      self.K_w, mech.active, mech.passive, correct)
+            self.qhat, self._feedforward = q, qdot_p
+            return EstimatorOutput(q.copy(), qdot, phi)
         q = self.qhat.copy()
         q[mech.active] = q_a
         if self.method == "assemble":
@@ -120,8 +120,7 @@ class PassiveJointEstimator:
         else:
             q[mech.passive] += dt * self._feedforward
         phi, A = mech.constraints(q)
-        step, qdot_p = _K.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active, mech.passive,
-                                         self.method == "dynamic" and dt > 0.0)
+        step, qdot_p = _K.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active, mech.passive, correct)
         q[mech.passive] += step
         self._feedforward = qdot_p
         self.qhat = q
@@ -129,3 +128,16 @@ class PassiveJointEstimator:
         qdot[mech.active] = qdot_a
         qdot[mech.passive] = qdot_p
         return EstimatorOutput(q.copy(), qdot, phi)
+
+    def _clock(self, t: float) -> tuple[float, bool]:
+        """The time step since the last update (0 at the first) and whether the feedback
+        correction of (28) applies; the feedforward restarts at the first update."""
+        if self._t is None:
+            self._feedforward = np.zeros(self.mechanism.m)
+            dt = 0.0
+        else:
+            dt = t - self._t
+            if dt < 0.0:
+                raise InputError(f"t must not decrease between updates (got {t} after {self._t}); call reset()")
+        self._t = t
+        return dt, self.method == "dynamic" and dt > 0.0

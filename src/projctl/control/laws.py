@@ -23,6 +23,7 @@ from ..allocation import Allocation, allocate_reduced
 from ..errors import InputError
 from ..mechanism import Mechanism, State
 from .estimator import PassiveJointEstimator
+from .trajectory import Sinusoid
 
 LAWS = ("paper", "consistent")
 ALLOCATIONS = ("min-norm", "bounded", "min-max")
@@ -126,6 +127,10 @@ class _ProjectedController:
 
     def _output(self, t: float, state: State) -> ControlOutput:
         tau_par, tau0, Za, b, sc, tau_perp, x, xd, qdd = self._kernel(t, state)
+        return self._finish(state, tau_par, tau0, Za, b, sc, tau_perp, qdd, x, xd, state.q, state.qdot, state.phi)
+
+    def _finish(self, state: State | None, tau_par, tau0, Za, b, sc, tau_perp, qdd, x, xd, q, qdot,
+                phi) -> ControlOutput:
         tau_a, alloc = self._allocate(state, tau_par, tau0, Za, b, sc, qdd)
         if not math.isfinite(tau_a.dot(tau_a)):
             # Never send a NaN to a motor: zero torque, and say so.
@@ -135,7 +140,7 @@ class _ProjectedController:
         if tau_a is not tau0:  # a limited or baseline torque: its own normal component
             tau_perp = -tau_par
             tau_perp[self.mechanism.active] += tau_a
-        return ControlOutput(tau_a, tau_par, tau_perp, alloc, x, xd, state.q, state.qdot, state.phi,
+        return ControlOutput(tau_a, tau_par, tau_perp, alloc, x, xd, q, qdot, phi,
                              float(sc[2]), float(sc[3]), float(sc[4]))
 
     def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
@@ -147,12 +152,41 @@ class _ProjectedController:
         self.estimator.reset(q_a, qhat_p)
 
     def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> ControlOutput:
-        """A real-loop step: encoder readings of the active joints in, motor torques out."""
+        """A real-loop step: encoder readings of the active joints in, motor torques out.
+
+        With the compiled evaluator (:mod:`projctl.native`), the estimator step, the
+        evaluation at the estimate and the law are one compiled call; the result is the
+        same as ``estimator.update`` followed by :meth:`step` (tested)."""
         mech = self.mechanism
         q_a = fast_vector("q_a", q_a, mech.n)
         qdot_a = fast_vector("qdot_a", qdot_a, mech.n)
-        est = self.estimator.update(t, q_a, qdot_a)
-        return self.step(t, est.q, est.qdot)
+        est = self.estimator
+        sizes = self._fused_sizes()
+        ev = mech._native() if sizes is not None else None
+        if ev is None:
+            out = est.update(t, q_a, qdot_a)
+            return self.step(t, out.q, out.qdot)
+        dt, correct = est._clock(t)
+        xd, vd, ad = self._targets(t)
+        q, qdot, qdot_p, phi, x, tau_par, tau0, Za, b, sc, tau_perp, qdd = _K.native_update(
+            ev, mech._plan, sizes, est.qhat, est._feedforward, q_a, qdot_a, dt, est.K_w, correct, xd, vd, ad,
+            self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol, self.damping)
+        est.qhat, est._feedforward = q, qdot_p
+        return self._finish(None, tau_par, tau0, Za, b, sc, tau_perp, qdd, x, xd, q.copy(), qdot, phi)
+
+    def _fused_sizes(self) -> tuple[int, ...] | None:
+        """The sizes :func:`_kernels.native_update` needs, or None where it does not apply
+        (a joint-space task, the assembling estimator, a baseline torque form)."""
+        if self._sizes is False:
+            mech, est = self.mechanism, self.estimator
+            rows = mech._task_rows.get(self.task)
+            ok = (rows is not None and est.mechanism is mech and est.method != "assemble"
+                  and getattr(self, "form", "projected") == "projected")
+            self._sizes = (mech._closure_frames, len(mech._frames), mech._closure_maps, mech._maps, mech.r,
+                           mech._rows, rows[0], rows[1]) if ok and rows is not None else None
+        return self._sizes
+
+    _sizes: tuple[int, ...] | None | bool = False
 
 
 class TrackingController(_ProjectedController):
@@ -210,9 +244,15 @@ class TrackingController(_ProjectedController):
             raise InputError("trajectory must be a callable t -> (x_d, xd_dot, xdd_d)")
         self.trajectory = trajectory
         self._law = 0 if law == "paper" else 1
+        # A library Sinusoid of the task's size returns finite float vectors of size k by
+        # construction: its outputs need no checks in the loop.
+        self._checked_trajectory = False
         self._targets(0.0)
+        self._checked_trajectory = isinstance(trajectory, Sinusoid) and trajectory.center.size == self.k
 
     def _targets(self, t: float):
+        if self._checked_trajectory:
+            return self.trajectory(t)
         try:
             xd, vd, ad = self.trajectory(t)
         except (TypeError, ValueError) as exc:

@@ -65,9 +65,17 @@ class InternalPlant:
                                   s.beta, self.mechanism.rtol)
 
     def observe(self, task: str) -> tuple[np.ndarray, np.ndarray]:
-        """x (of ``task``) and phi at the current state; the evaluation is reused as the first
-        RK4 stage of the next ``advance``."""
-        st = self.mechanism._evaluate(self.q, self.qdot, True)
+        """x (of ``task``) and phi at the current state. On the Python path the evaluation
+        is reused as the first RK4 stage of the next ``advance``; the compiled path reads
+        placements only."""
+        mech = self.mechanism
+        ev = mech._native()
+        rows = mech._task_rows.get(task)
+        if ev is not None and rows is not None:
+            # The compiled RK4 period re-evaluates its first stage anyway: placements only here.
+            val, _ = _K.native_maps(ev, mech._plan, self.q, len(mech._frames), mech._maps, mech._rows, 0)
+            return val[rows[0] : rows[1]], val[: mech.r]
+        st = mech._evaluate(self.q, self.qdot, True)
         self._stage1 = st
         return st.task(task).x, st.phi
 
@@ -90,6 +98,14 @@ class InternalPlant:
             self.q, self.qdot = sol.y[:N, -1].copy(), sol.y[N:, -1].copy()
             return
         h = dt / s.substeps
+        ev = mech._native()
+        if ev is not None:
+            # The whole period in one compiled call (4 Pinocchio passes per substep).
+            self._stage1 = None
+            self.q, self.qdot = _K.native_rk4(ev, mech._plan, self.q, self.qdot, mech._closure_frames,
+                                              mech._closure_maps, mech.r, self._tau, s.alpha, s.beta, mech.rtol,
+                                              h, s.substeps)
+            return
         q, v = self.q, self.qdot
         first = self._stage1
         self._stage1 = None
