@@ -94,6 +94,14 @@ def mv(A, x):
 
 
 @_jit
+def _dot(x, y):
+    acc = 0.0
+    for i in range(x.size):
+        acc += x[i] * y[i]
+    return acc
+
+
+@_jit
 def mtv(A, x):
     """A^T @ x."""
     m, k = A.shape
@@ -312,6 +320,63 @@ JACOBI_MAX_COLS = 16  # above this, LAPACK's SVD is faster than the Jacobi sweep
 
 
 @_jit
+def _order_descending(x):
+    """Indices sorting x in decreasing order (insertion sort: np.argsort costs 0.3 us here)."""
+    n = x.size
+    idx = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        idx[i] = i
+    for i in range(1, n):
+        j = i
+        while j > 0 and x[idx[j - 1]] < x[idx[j]]:
+            idx[j - 1], idx[j] = idx[j], idx[j - 1]
+            j -= 1
+    return idx
+
+
+@_jit
+def _complement(U, k):
+    """An orthonormal basis (N x (N - k)) of the complement of the first k columns of U
+    (orthonormal), from the Householder QR of U[:, :k]: the last N - k columns of Q."""
+    N = U.shape[0]
+    Q = np.eye(N)
+    R = U[:, :k].copy()  # (ascontiguousarray would not copy a full slice)
+    for j in range(k):
+        # Householder vector v of column j below the diagonal: H = I - 2 v v^T / (v^T v)
+        norm = 0.0
+        for i in range(j, N):
+            norm += R[i, j] * R[i, j]
+        norm = math.sqrt(norm)
+        if norm == 0.0:
+            continue
+        v = np.zeros(N)
+        alpha = -norm if R[j, j] >= 0.0 else norm
+        for i in range(j, N):
+            v[i] = R[i, j]
+        v[j] -= alpha
+        vv = 0.0
+        for i in range(j, N):
+            vv += v[i] * v[i]
+        if vv == 0.0:
+            continue
+        for c in range(j, k):  # R <- H R
+            t = 0.0
+            for i in range(j, N):
+                t += v[i] * R[i, c]
+            t *= 2.0 / vv
+            for i in range(j, N):
+                R[i, c] -= t * v[i]
+        for row in range(N):  # Q <- Q H
+            t = 0.0
+            for i in range(j, N):
+                t += Q[row, i] * v[i]
+            t *= 2.0 / vv
+            for i in range(j, N):
+                Q[row, i] -= t * v[i]
+    return np.ascontiguousarray(Q[:, k:])
+
+
+@_jit
 def jacobi_svd(B):
     r"""One-sided (Hestenes) Jacobi SVD of a small m x n matrix: B V = U diag(s).
 
@@ -365,7 +430,7 @@ def jacobi_svd(B):
         for i in range(m):
             acc += W[i, j] * W[i, j]
         sv[j] = math.sqrt(acc)
-    order = np.argsort(-sv)
+    order = _order_descending(sv)
     s_out = sv[order]
     U = np.zeros((m, n))
     V_out = np.empty((n, n))
@@ -385,6 +450,17 @@ def null_space(A, N, rtol):
     r = A.shape[0]
     if r == 0:
         return np.eye(N), 0, rtol, np.zeros((0, 0)), np.zeros(0), np.zeros((0, N))
+    if r < N and r <= JACOBI_MAX_COLS:
+        # Wide A: the Jacobi sweeps on the r columns of A^T = V S U^T are cheaper than on
+        # the N columns of A; the null space is the complement of the row space V_r.
+        s, W, Ut = jacobi_svd(np.ascontiguousarray(A.T))
+        tol = rtol * max(1.0, s[0])
+        rank = 0
+        for i in range(r):
+            if s[i] > tol:
+                rank += 1
+        return (_complement(W, rank), rank, tol, np.ascontiguousarray(Ut[:, :rank]), s[:rank].copy(),
+                np.ascontiguousarray(W[:, :rank].T))
     if N <= JACOBI_MAX_COLS:
         s, U, V = jacobi_svd(A)
         tol = rtol * max(1.0, s[0])
@@ -527,35 +603,43 @@ def constrained_qdd_projected(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
 
 # ------------------------------------------------------------------------ estimator
 @_jit
+def _columns(A, cols):
+    """A[:, cols] as a new C-ordered array."""
+    out = np.empty((A.shape[0], cols.size))
+    for i in range(A.shape[0]):
+        for j in range(cols.size):
+            out[i, j] = A[i, cols[j]]
+    return out
+
+
+@_jit
 def passive_velocity(A, qdot_a, active, passive):
     """q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
 
-    Normal equations on the m x m Gram matrix when A_p is well conditioned (Assumption 1),
-    an SVD-based least squares otherwise."""
-    Ap = np.ascontiguousarray(A[:, passive])
-    rhs = -(np.ascontiguousarray(A[:, active]) @ qdot_a)
-    m = Ap.shape[1]
+    Normal equations (a Cholesky factorization of the m x m Gram matrix) when A_p is well
+    conditioned (Assumption 1), an SVD-based least squares otherwise."""
+    m = passive.size
     if m == 0:
         return np.zeros(0)
-    G = Ap.T @ Ap
-    scale = 0.0
+    Ap = _columns(A, passive)
+    rhs = np.empty((m, 1))
+    Aq = mv(_columns(A, active), qdot_a)
+    atb = mtv(Ap, Aq)
     for i in range(m):
-        scale = max(scale, G[i, i])
-    if m == 1 and G[0, 0] > 1e-12 * max(scale, 1.0):
-        return (Ap.T @ rhs) / G[0, 0]
-    ev = np.linalg.eigvalsh(G)
-    if ev[0] > 1e-10 * max(ev[-1], 1.0):
-        return np.linalg.solve(G, Ap.T @ rhs)
-    return np.linalg.lstsq(Ap, rhs)[0]
+        rhs[i, 0] = -atb[i]
+    G = mm(Ap.T.copy(), Ap)
+    L, ok = _cholesky(G, 1e-10)
+    if ok and G.shape[0] > 0:
+        return _cholesky_solve(L, rhs)[:, 0].copy()
+    return np.linalg.lstsq(Ap, -Aq)[0]
 
 
 @_jit
 def estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct):
     """Eq. (28) at one sample: the feedback step -dt A_p^T K_w phi (when ``correct``) and the
     feedforward q_p_dot = -A_p^+ A_a q_a_dot of eq. (3)."""
-    Ap = np.ascontiguousarray(A[:, passive])
     if correct:
-        step = -dt * (Ap.T @ (Kw @ phi))
+        step = -dt * mtv(_columns(A, passive), mv(Kw, phi))
     else:
         step = np.zeros(passive.size)
     return step, passive_velocity(A, qdot_a, active, passive)
@@ -653,11 +737,11 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
     sc = np.empty(7)
     sc[0] = tol
     sc[1] = rank
-    sc[2] = smallest_sv_gram(np.ascontiguousarray(A[:, passive]))
+    sc[2] = smallest_sv_gram(_columns(A, passive))
     sc[3] = (sk_all[d - 1] if sk_all.size >= d else 0.0) if d > 0 else np.inf
     sc[4] = task_margin
-    sc[5] = math.sqrt(err @ err)
-    sc[6] = math.sqrt(b @ b)
+    sc[5] = math.sqrt(_dot(err, err))
+    sc[6] = math.sqrt(_dot(b, b))
     return tau_par, tau_a, Za, b, sc, tau_perp, qdd
 
 
@@ -812,8 +896,11 @@ def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, corre
     evaluation at the estimate and :func:`control_step`.
 
     ``sizes`` = (closure frames, all frames, closure maps, all maps, r, all rows, first
-    and last row of the task). Returns (q, q_dot, q_p_dot feedforward, phi at q, x)
-    followed by the outputs of :func:`control_step`."""
+    and last row of the task). Returns one array (one array handed back to Python costs
+    about 0.4 us, so the dozen results travel together), in this order:
+    q (N, the estimator's), q (N), q_dot (N), q_p_dot feedforward (m), phi at q (r), x (k),
+    tau_par (N), tau_a (n), tau_perp (N), qdd (N), the 7 scalars of :func:`control_step`,
+    then b (d) and Z_a (n x d, row-major)."""
     cf, nf, cm, nm, r, rows, t0, t1 = sizes
     q, qdot, _, qdot_p = native_estimate(ev, plan, cf, cm, r, qhat, feedforward, q_a, qdot_a, dt, Kw, active,
                                          passive, correct)
@@ -828,4 +915,27 @@ def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, corre
     tau_par, tau_a, Za, b, sc, tau_perp, qdd = control_step(M, h, g, A, drift[:r].copy(), qdot, L,
                                                             drift[t0:t1].copy(), x, xd, vd, ad, Kp, Kd, active,
                                                             passive, law, rtol, damping)
-    return q, qdot, qdot_p, val[:r].copy(), x, tau_par, tau_a, Za, b, sc, tau_perp, qdd
+    N = q.size
+    out = np.empty(6 * N + qdot_p.size + r + x.size + tau_a.size + sc.size + b.size + Za.size)
+    i = _put(out, 0, q)
+    i = _put(out, i, q)
+    i = _put(out, i, qdot)
+    i = _put(out, i, qdot_p)
+    i = _put(out, i, val[:r])
+    i = _put(out, i, x)
+    i = _put(out, i, tau_par)
+    i = _put(out, i, tau_a)
+    i = _put(out, i, tau_perp)
+    i = _put(out, i, qdd)
+    i = _put(out, i, sc)
+    i = _put(out, i, b)
+    _put(out, i, Za.ravel())
+    return out
+
+
+@_jit
+def _put(out, i, x):
+    """Copy x into out from index i; the index after it."""
+    for j in range(x.size):
+        out[i + j] = x[j]
+    return i + x.size

@@ -3,9 +3,11 @@
 Median and spread (interquartile range) over repeated runs of:
 
 * one control step (``update``: model evaluation, projection, allocation, estimator), per
-  law and allocation, on "aghili-slider";
+  law and allocation, on "aghili-slider", with the compiled evaluator (:mod:`projctl.native`)
+  and, for comparison, through Pinocchio's Python bindings;
 * the bare Pinocchio evaluation of the same quantities (the floor any implementation on
-  Pinocchio pays): the Pinocchio calls alone;
+  Pinocchio pays): the Pinocchio calls alone, through the Python bindings and through the
+  compiled evaluator (its two C++ passes, called once from compiled code);
 * the reference implementation (:mod:`projctl.reference`, a pinv per formula), in the
   same run;
 * one constrained forward-dynamics evaluation (the plant's right-hand side);
@@ -26,11 +28,12 @@ import tracemalloc
 from collections.abc import Callable
 from functools import partial
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
-from . import mechanisms
-from . import reference
+from . import _kernels as _K
+from . import mechanisms, reference
 from .cli import default_task_motion
 from .control import TrackingController
 from .mechanism import FrameTask
@@ -96,6 +99,31 @@ def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
     return run
 
 
+@nb.njit(cache=True)
+def _native_floor(ev, q, qdot, closure_frames, frames):
+    _K.native_pass(ev, q, qdot, closure_frames, 1)
+    return _K.native_pass(ev, q, qdot, frames, 2)
+
+
+def bare_native(mech) -> Callable[[np.ndarray, np.ndarray], None] | None:
+    """The same Pinocchio calls as :func:`bare_pinocchio` made by the compiled evaluator
+    (both passes in one call from compiled code): the floor of the compiled path."""
+    ev = mech._native()
+    if ev is None:
+        return None
+    cf, nf = mech._closure_frames, len(mech._frames)
+    return lambda q, qdot: _native_floor(ev, q, qdot, cf, nf)
+
+
+def _python_copy(mech):
+    """The mechanism again, evaluated through Pinocchio's Python bindings."""
+    import pickle
+
+    copy = pickle.loads(pickle.dumps(mech))
+    copy.use_native(False)
+    return copy
+
+
 def _trajectory(mech, samples: int = 200):
     """Consistent states along the mechanism's default motion (from a short simulation)."""
     traj, _, q0, qd0 = default_task_motion(mech)
@@ -106,34 +134,39 @@ def _trajectory(mech, samples: int = 200):
 
 def control_step_benchmarks(repeats: int) -> dict:
     mech = mechanisms.load("aghili-slider")
+    slow = _python_copy(mech)
     traj, res = _trajectory(mech)
     states = list(zip(res.t, res.q, res.qdot))
     out = {}
-    for law in ("paper", "consistent"):
-        for alloc in ("min-norm", "bounded", "min-max"):
-            ctrl = TrackingController(mech, traj, 480, 45, law=law, allocation=alloc,
-                                      torque_limit=3.2 if alloc != "min-norm" else None)
-            it = {"k": 0}
-            ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+    cases = [(mech, law, alloc) for law in ("paper", "consistent") for alloc in ("min-norm", "bounded", "min-max")]
+    cases.append((slow, "consistent", "min-norm"))
+    for m, law, alloc in cases:
+        ctrl = TrackingController(m, traj, 480, 45, law=law, allocation=alloc,
+                                  torque_limit=3.2 if alloc != "min-norm" else None)
+        it = {"k": 0}
+        ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
 
-            def step(ctrl=ctrl, it=it):
-                k = it["k"] % len(states)
-                if k == 0:
-                    ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
-                t, q, qdot = states[k]
-                it["k"] += 1
-                return ctrl.update(t, q[mech.active], qdot[mech.active])
+        def step(ctrl=ctrl, it=it):
+            k = it["k"] % len(states)
+            if k == 0:
+                ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+            t, q, qdot = states[k]
+            it["k"] += 1
+            return ctrl.update(t, q[mech.active], qdot[mech.active])
 
-            out[f"update {law} {alloc}"] = measure(step, repeats)
-    bare = bare_pinocchio(mech)
+        suffix = " (python bindings)" if m is slow else ""
+        out[f"update {law} {alloc}{suffix}"] = measure(step, repeats)
     it = {"k": 0}
+    for label, bare in (("bare pinocchio", bare_pinocchio(mech)), ("bare pinocchio (compiled)", bare_native(mech))):
+        if bare is None:
+            continue
 
-    def bare_step():
-        t, q, qdot = states[it["k"] % len(states)]
-        it["k"] += 1
-        bare(q, qdot)
+        def bare_step(bare=bare):
+            t, q, qdot = states[it["k"] % len(states)]
+            it["k"] += 1
+            bare(q, qdot)
 
-    out["bare pinocchio"] = measure(bare_step, repeats)
+        out[label] = measure(bare_step, repeats)
     Kp, Kd = 480.0 * np.eye(2), 45.0 * np.eye(2)
 
     def ref_step():
@@ -165,15 +198,19 @@ def experiment_benchmark(repeats: int) -> dict:
 
     mech = mechanisms.load("aghili-slider")
     q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
-    walls = []
-    for _ in range(repeats):
-        ctrl = TrackingController(mech, desired_path(), 480, 45)
-        t = time.perf_counter()
-        simulate(mech, ctrl, 3.0, 1000.0, q0, qd0)
-        walls.append(time.perf_counter() - t)
-    wall = float(np.median(walls))
-    return {"wall_s": wall, "iqr_s": float(np.subtract(*np.percentile(walls, [75, 25]))),
-            "real_time_factor": 3.0 / wall, "runs": repeats}
+    out = {}
+    for label, m in (("", mech), ("python_", _python_copy(mech))):
+        walls = []
+        for _ in range(repeats):
+            ctrl = TrackingController(m, desired_path(), 480, 45)
+            t = time.perf_counter()
+            simulate(m, ctrl, 3.0, 1000.0, q0, qd0)
+            walls.append(time.perf_counter() - t)
+        wall = float(np.median(walls))
+        out.update({f"{label}wall_s": wall, f"{label}iqr_s": float(np.subtract(*np.percentile(walls, [75, 25]))),
+                    f"{label}real_time_factor": 3.0 / wall})
+    out["runs"] = repeats
+    return out
 
 
 def k_leg(k: int):
@@ -216,9 +253,12 @@ def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
         bare = bare_pinocchio(mech)
         step_t = measure(step, repeats)
         bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
+        compiled = bare_native(mech)
+        compiled_t = measure(partial(compiled, res.q[0], res.qdot[0]), repeats) if compiled else None
         rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                      "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
-                     "bare_pinocchio_us": bare_t["median_us"]})
+                     "bare_pinocchio_us": bare_t["median_us"],
+                     "bare_compiled_us": compiled_t["median_us"] if compiled_t else float("nan")})
     return rows
 
 
@@ -250,7 +290,8 @@ def memory_benchmark(duration: float = 60.0) -> dict:
 
 def machine() -> dict:
     return {"python": platform.python_version(), "machine": platform.machine(), "processor": platform.processor(),
-            "cpus": os.cpu_count(), "numpy": np.__version__, "pinocchio": pin.__version__}
+            "cpus": os.cpu_count(), "numpy": np.__version__, "pinocchio": pin.__version__, "numba": nb.__version__,
+            "backend": mechanisms.load("five-bar").backend}
 
 
 def run(quick: bool = False) -> dict:
@@ -267,6 +308,9 @@ def run(quick: bool = False) -> dict:
         / c["update consistent min-norm"]["median_us"],
         "real_time_factor": results["experiment"]["real_time_factor"],
     }
+    if "bare pinocchio (compiled)" in c:
+        results["ratios"]["update_over_bare_compiled"] = (c["update consistent min-norm"]["median_us"]
+                                                          / c["bare pinocchio (compiled)"]["median_us"])
     return results
 
 
@@ -276,16 +320,20 @@ def format_report(r: dict) -> str:
         lines.append(f"{k:<36} {v['median_us']:>12.1f} {v['iqr_us']:>9.1f}")
     e = r["experiment"]
     lines += ["", f"paper experiment, 3 s at 1 kHz, RK4 plant: {e['wall_s']:.3f} s wall, "
-                  f"{e['real_time_factor']:.1f}x real time"]
-    lines += ["", f"{'mechanism':<15} {'N':>3} {'n':>3} {'r':>3} {'update [us]':>12} {'bare pin [us]':>14}"]
+                  f"{e['real_time_factor']:.1f}x real time (Python bindings: {e['python_wall_s']:.3f} s, "
+                  f"{e['python_real_time_factor']:.1f}x)"]
+    lines += ["", f"{'mechanism':<15} {'N':>3} {'n':>3} {'r':>3} {'update [us]':>12} {'bare pin [us]':>14} "
+                  f"{'compiled [us]':>14}"]
     for row in r["scale"]:
         lines.append(f"{row['mechanism']:<15} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['update_us']:>12.1f} "
-                     f"{row['bare_pinocchio_us']:>14.1f}")
+                     f"{row['bare_pinocchio_us']:>14.1f} {row['bare_compiled_us']:>14.1f}")
     m = r["memory"]
     lines += ["", f"memory over {m['duration_s']:.0f} s: traced {m['traced_start_kB']:.0f} kB -> {m['traced_end_kB']:.0f} kB, "
                   f"growth {m['growth_bytes_per_step']:.3f} bytes/step"]
     ra = r["ratios"]
-    lines += ["", f"ratios: update / bare pinocchio = {ra['update_over_bare']:.2f}, "
+    if "update_over_bare_compiled" in ra:
+        lines += ["", f"update / compiled Pinocchio passes = {ra['update_over_bare_compiled']:.2f}"]
+    lines += [f"ratios: update / bare pinocchio = {ra['update_over_bare']:.2f}, "
                   f"reference / update = {ra['reference_over_update']:.2f}, real-time factor = {ra['real_time_factor']:.1f}"]
     return "\n".join(lines)
 

@@ -37,10 +37,10 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_vector
-from .errors import AssemblyError, AssumptionError, InputError, ModelError
 from . import _kernels as _K
 from . import native
+from ._validation import as_vector
+from .errors import AssemblyError, AssumptionError, InputError, ModelError
 from .projection import DEFAULT_RTOL, Projection
 
 _LOCAL = pin.ReferenceFrame.LOCAL

@@ -36,6 +36,7 @@ import sys
 import tempfile
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -102,7 +103,7 @@ def library_path() -> Path:
     """Where the library for this environment is (or will be) kept."""
     cxx = _compiler()
     prefix = pinocchio_prefix()
-    version = subprocess.run([cxx, "--version"], capture_output=True, text=True).stdout.splitlines()[:1]
+    version = subprocess.run([cxx, "--version"], check=False, capture_output=True, text=True).stdout.splitlines()[:1]
     key = hashlib.sha256("\n".join(
         [SOURCE.read_text(), pin.__version__, str(prefix), sys.version, *version,
          " ".join(_command(cxx, prefix, Path("out")))]).encode()).hexdigest()[:16]
@@ -128,7 +129,8 @@ def build(verbose: bool = False) -> Path:
             print(f"projctl: compiling the Pinocchio evaluator into {path} (once, about 20 s)", file=sys.stderr)
         with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
             out = Path(tmp) / path.name
-            proc = subprocess.run(_command(_compiler(), pinocchio_prefix(), out), capture_output=True, text=True)
+            proc = subprocess.run(_command(_compiler(), pinocchio_prefix(), out), check=False, capture_output=True,
+                                  text=True)
             if proc.returncode != 0:
                 raise NativeError("compiling the Pinocchio evaluator failed (set PROJCTL_NATIVE=0 to do "
                                   f"without it):\n{proc.stderr[-4000:]}")
@@ -137,7 +139,7 @@ def build(verbose: bool = False) -> Path:
 
 
 @functools.lru_cache(maxsize=1)
-def functions() -> tuple[ctypes._CFuncPtr, ctypes._CFuncPtr, ctypes._CFuncPtr]:
+def functions() -> tuple[Any, Any, Any]:
     """(new, free, evaluate): the C functions of the loaded library (built if needed)."""
     lib = ctypes.CDLL(str(build()))
     new = lib.projctl_evaluator_new

@@ -107,7 +107,9 @@ class _ProjectedController:
             xd, vd, ad, self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol, self.damping)
         return tau_par, tau0, Za, b, sc, tau_perp, ts.x, xd, qdd
 
-    def _allocate(self, state: State, tau_par, tau0, Za, b, sc, qdd) -> tuple[np.ndarray, Allocation | None]:
+    def _allocate(self, state: State | None, tau_par, tau0, reduced, sc, qdd) -> tuple[np.ndarray, Allocation | None]:
+        """The motor torque of the law's tau_par; ``reduced()`` gives (Z_a, b) of the reduced
+        problem Z_a^T tau_a = b, needed only when a limit binds."""
         tol, err, demand = sc[0], sc[5], sc[6]
         lim = self.torque_limit
         exact = err <= 1e-9 * max(1.0, demand)
@@ -118,6 +120,7 @@ class _ProjectedController:
             # No limit active: the QP's solution is the minimum-norm torque (eq. (16) -> (15)).
             return tau0, Allocation(tau0, "bounded", "ok", float(err), float(demand), 0.0,
                                     float(np.max(np.abs(tau0) / lim)))
+        Za, b = reduced()
         alloc = allocate_reduced(Za, b, tol, lim, self.allocation, svd=_K.thin_svd(Za, tol))
         return alloc.tau_a, alloc
 
@@ -127,11 +130,12 @@ class _ProjectedController:
 
     def _output(self, t: float, state: State) -> ControlOutput:
         tau_par, tau0, Za, b, sc, tau_perp, x, xd, qdd = self._kernel(t, state)
-        return self._finish(state, tau_par, tau0, Za, b, sc, tau_perp, qdd, x, xd, state.q, state.qdot, state.phi)
+        return self._finish(state, tau_par, tau0, lambda: (Za, b), sc, tau_perp, qdd, x, xd, state.q, state.qdot,
+                            state.phi)
 
-    def _finish(self, state: State | None, tau_par, tau0, Za, b, sc, tau_perp, qdd, x, xd, q, qdot,
+    def _finish(self, state: State | None, tau_par, tau0, reduced, sc, tau_perp, qdd, x, xd, q, qdot,
                 phi) -> ControlOutput:
-        tau_a, alloc = self._allocate(state, tau_par, tau0, Za, b, sc, qdd)
+        tau_a, alloc = self._allocate(state, tau_par, tau0, reduced, sc, qdd)
         if not math.isfinite(tau_a.dot(tau_a)):
             # Never send a NaN to a motor: zero torque, and say so.
             tau_a = np.zeros(self.mechanism.n)
@@ -168,23 +172,42 @@ class _ProjectedController:
             return self.step(t, out.q, out.qdot)
         dt, correct = est._clock(t)
         xd, vd, ad = self._targets(t)
-        q, qdot, qdot_p, phi, x, tau_par, tau0, Za, b, sc, tau_perp, qdd = _K.native_update(
-            ev, mech._plan, sizes, est.qhat, est._feedforward, q_a, qdot_a, dt, est.K_w, correct, xd, vd, ad,
-            self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol, self.damping)
-        est.qhat, est._feedforward = q, qdot_p
-        return self._finish(None, tau_par, tau0, Za, b, sc, tau_perp, qdd, x, xd, q.copy(), qdot, phi)
+        out = _K.native_update(ev, mech._plan, sizes, est.qhat, est._feedforward, q_a, qdot_a, dt, est.K_w, correct,
+                               xd, vd, ad, self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol,
+                               self.damping)
+        s = self._slices
+        est.qhat, est._feedforward = out[s[0]], out[s[3]]
+        tail = s[-1].start
+        n = mech.n
+
+        def reduced():
+            d = (out.size - tail) // (n + 1)
+            return out[tail + d :].reshape(n, d), out[tail : tail + d]
+
+        return self._finish(None, out[s[6]], out[s[7]], reduced, out[s[10]], out[s[8]], out[s[9]], out[s[5]], xd,
+                            out[s[1]], out[s[2]], out[s[4]])
 
     def _fused_sizes(self) -> tuple[int, ...] | None:
         """The sizes :func:`_kernels.native_update` needs, or None where it does not apply
         (a joint-space task, the assembling estimator, a baseline torque form)."""
-        if self._sizes is False:
+        if self._sizes is False or self._sizes is True:
             mech, est = self.mechanism, self.estimator
             rows = mech._task_rows.get(self.task)
             ok = (rows is not None and est.mechanism is mech and est.method != "assemble"
                   and getattr(self, "form", "projected") == "projected")
             self._sizes = (mech._closure_frames, len(mech._frames), mech._closure_maps, mech._maps, mech.r,
                            mech._rows, rows[0], rows[1]) if ok and rows is not None else None
-        return self._sizes
+            # The layout of native_update's result: q (estimator), q, qdot, qdot_p, phi, x,
+            # tau_par, tau_a, tau_perp, qdd, 7 scalars, then b and Z_a from ``tail``.
+            N = mech.N
+            self._slices = []
+            i = 0
+            for size in (N, N, N, mech.m, mech.r, self.k, N, mech.n, N, N, 7, 0):
+                self._slices.append(slice(i, i + size))
+                i += size
+        return self._sizes  # type: ignore[return-value]
+
+    _slices: list[slice]
 
     _sizes: tuple[int, ...] | None | bool = False
 
@@ -248,7 +271,7 @@ class TrackingController(_ProjectedController):
         # construction: its outputs need no checks in the loop.
         self._checked_trajectory = False
         self._targets(0.0)
-        self._checked_trajectory = isinstance(trajectory, Sinusoid) and trajectory.center.size == self.k
+        self._checked_trajectory = isinstance(trajectory, Sinusoid) and np.size(trajectory.center) == self.k
 
     def _targets(self, t: float):
         if self._checked_trajectory:
@@ -266,9 +289,10 @@ class TrackingController(_ProjectedController):
         out = self._kernel(t, state)
         return out[8], out[7]
 
-    def _allocate(self, state: State, tau_par, tau0, Za, b, sc, qdd):
+    def _allocate(self, state: State | None, tau_par, tau0, reduced, sc, qdd):
         if self.form == "projected":
-            return super()._allocate(state, tau_par, tau0, Za, b, sc, qdd)
+            return super()._allocate(state, tau_par, tau0, reduced, sc, qdd)
+        assert state is not None  # the baseline forms never take the fused path
         from .baselines import reduced_torque, unprojected_torque
 
         # The baselines need the full torque M qdd + h of the same motion.
