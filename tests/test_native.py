@@ -14,7 +14,7 @@ import projctl.mechanisms as builtins
 from projctl import _kernels as _K
 from projctl import native
 from projctl.control import PassiveJointEstimator, SetpointController, Sinusoid, TrackingController
-from projctl.errors import NativeError
+from projctl.errors import InputError, NativeError
 from projctl.mechanism import Closure, Mechanism
 from projctl.mechanisms import aghili_slider
 from projctl.simulation.plant import InternalPlant
@@ -193,3 +193,24 @@ def test_closure_to_world_and_between_frames_both_native():
     a, b = m2.evaluate(q, qdot), slow.evaluate(q, qdot)
     _close(a.A, b.A)
     _close(a.Adot_qdot, b.Adot_qdot)
+
+
+def test_fused_update_refuses_bad_readings_and_keeps_its_state():
+    mech = builtins.load("aghili-slider")
+    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    ctrl = TrackingController(mech, Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9))
+    ctrl.reset(q0[mech.active], q0[mech.passive])
+    qa, va = q0[mech.active], qd0[mech.active]
+    ctrl.update(0.0, qa, va)
+    qhat = ctrl.estimator.qhat.copy()
+    bad = qa.copy()
+    bad[1] = np.nan
+    with pytest.raises(InputError, match="q_a"):
+        ctrl.update(0.001, bad, va)
+    with pytest.raises(InputError, match="qdot_a"):
+        ctrl.update(0.001, qa, np.zeros(2))
+    with pytest.raises(InputError, match="q_a"):
+        ctrl.update(0.001, [1.0, 2.0], va)
+    np.testing.assert_array_equal(ctrl.estimator.qhat, qhat)
+    out = ctrl.update(0.001, qa.tolist(), va)  # a list is accepted and converted
+    assert np.isfinite(out.tau_a).all()

@@ -830,6 +830,18 @@ def native_terms(ev, plan, q, qdot, frames, maps, rows):
 
 
 @_jit
+def native_values(ev, plan, q, frames, maps, rows):
+    """The values of the first ``maps`` frame maps at q (placements only)."""
+    N = q.size
+    zero = np.zeros(N)
+    native_pass(ev, q, zero, frames, 0)
+    ints, S, Rt, pt = plan
+    val = np.zeros(rows)
+    frame_maps(ints[:maps], S, Rt, pt, ev[5], ev[6], ev[7], zero, val, val.reshape(rows, 1), val, 0)
+    return val
+
+
+@_jit
 def native_maps(ev, plan, q, frames, maps, rows, mode):
     """Values (mode 0) or values and Jacobians (mode 1) of the first ``maps`` frame maps at q."""
     N = q.size
@@ -851,18 +863,27 @@ def native_qdd(ev, plan, q, qdot, frames, maps, rows, tau, alpha, beta, rtol):
 
 
 @_jit
-def native_rk4(ev, plan, q, v, frames, maps, rows, tau, alpha, beta, rtol, h, substeps):
-    """``substeps`` classical RK4 steps of length h [s] of the plant, torque tau held."""
+def native_rk4(ev, plan, q, v, frames, closure_frames, maps, closure_maps, rows, r, tau, alpha, beta, rtol, h,
+               substeps):
+    """``substeps`` classical RK4 steps of length h [s] of the plant, torque tau held.
+
+    Returns [q; q_dot; the values of all frame maps at the final q] in one array (the
+    values are what the loop logs next: x and phi, from one placements pass)."""
     for _ in range(substeps):
-        a1 = native_qdd(ev, plan, q, v, frames, maps, rows, tau, alpha, beta, rtol)
+        a1 = native_qdd(ev, plan, q, v, closure_frames, closure_maps, r, tau, alpha, beta, rtol)
         q2, v2 = rk4_stage(q, v, v, a1, 0.5 * h)
-        a2 = native_qdd(ev, plan, q2, v2, frames, maps, rows, tau, alpha, beta, rtol)
+        a2 = native_qdd(ev, plan, q2, v2, closure_frames, closure_maps, r, tau, alpha, beta, rtol)
         q3, v3 = rk4_stage(q, v, v2, a2, 0.5 * h)
-        a3 = native_qdd(ev, plan, q3, v3, frames, maps, rows, tau, alpha, beta, rtol)
+        a3 = native_qdd(ev, plan, q3, v3, closure_frames, closure_maps, r, tau, alpha, beta, rtol)
         q4, v4 = rk4_stage(q, v, v3, a3, h)
-        a4 = native_qdd(ev, plan, q4, v4, frames, maps, rows, tau, alpha, beta, rtol)
+        a4 = native_qdd(ev, plan, q4, v4, closure_frames, closure_maps, r, tau, alpha, beta, rtol)
         q, v = rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h)
-    return q, v
+    N = q.size
+    out = np.empty(2 * N + rows)
+    i = _put(out, 0, q)
+    i = _put(out, i, v)
+    _put(out, i, native_values(ev, plan, q, frames, maps, rows))
+    return out
 
 
 @_jit
@@ -890,18 +911,30 @@ def native_estimate(ev, plan, frames, maps, r, qhat, feedforward, q_a, qdot_a, d
 
 
 @_jit
-def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, correct, xd, vd, ad, Kp, Kd, active,
+def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, correct, targets, sine, t, Kp, Kd, active,
                   passive, law, rtol, damping):
     """A whole control step (``update``) in one call: :func:`native_estimate`, the full
     evaluation at the estimate and :func:`control_step`.
 
     ``sizes`` = (closure frames, all frames, closure maps, all maps, r, all rows, first
-    and last row of the task). Returns one array (one array handed back to Python costs
-    about 0.4 us, so the dozen results travel together), in this order:
-    q (N, the estimator's), q (N), q_dot (N), q_p_dot feedforward (m), phi at q (r), x (k),
-    tau_par (N), tau_a (n), tau_perp (N), qdd (N), the 7 scalars of :func:`control_step`,
-    then b (d) and Z_a (n x d, row-major)."""
+    and last row of the task). ``targets`` = (x_d, xd_dot, xdd_d), or with ``sine`` the
+    (center, amplitude, omega, phase) of a :func:`sinusoid` evaluated here at t.
+    Returns an empty array when q_a or qdot_a has the wrong length or is not finite; else
+    one array (one array handed back to Python costs about 0.4 us, so the dozen results
+    travel together), in this order: q (N, the estimator's), q (N), q_dot (N),
+    q_p_dot feedforward (m), phi at q (r), x (k), x_d (k), tau_par (N), tau_a (n),
+    tau_perp (N), qdd (N), the 7 scalars of :func:`control_step`, then b (d) and Z_a
+    (n x d, row-major)."""
     cf, nf, cm, nm, r, rows, t0, t1 = sizes
+    if q_a.size != active.size or qdot_a.size != active.size:
+        return np.empty(0)
+    for i in range(q_a.size):
+        if not (math.isfinite(q_a[i]) and math.isfinite(qdot_a[i])):
+            return np.empty(0)
+    if sine:
+        xd, vd, ad = sinusoid(targets[0], targets[1], targets[2], targets[3], t)
+    else:
+        xd, vd, ad = targets[0], targets[1], targets[2]
     q, qdot, _, qdot_p = native_estimate(ev, plan, cf, cm, r, qhat, feedforward, q_a, qdot_a, dt, Kw, active,
                                          passive, correct)
     native_pass(ev, q, qdot, nf, 2)
@@ -916,13 +949,14 @@ def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, corre
                                                             drift[t0:t1].copy(), x, xd, vd, ad, Kp, Kd, active,
                                                             passive, law, rtol, damping)
     N = q.size
-    out = np.empty(6 * N + qdot_p.size + r + x.size + tau_a.size + sc.size + b.size + Za.size)
+    out = np.empty(6 * N + qdot_p.size + r + 2 * x.size + tau_a.size + sc.size + b.size + Za.size)
     i = _put(out, 0, q)
     i = _put(out, i, q)
     i = _put(out, i, qdot)
     i = _put(out, i, qdot_p)
     i = _put(out, i, val[:r])
     i = _put(out, i, x)
+    i = _put(out, i, xd)
     i = _put(out, i, tau_par)
     i = _put(out, i, tau_a)
     i = _put(out, i, tau_perp)

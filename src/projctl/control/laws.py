@@ -25,6 +25,9 @@ from ..mechanism import Mechanism, State
 from .estimator import PassiveJointEstimator
 from .trajectory import Sinusoid
 
+_F64 = np.dtype(np.float64)
+_NAN = float("nan")
+
 LAWS = ("paper", "consistent")
 ALLOCATIONS = ("min-norm", "bounded", "min-max")
 FORMS = ("projected", "unprojected", "reduced")
@@ -110,16 +113,14 @@ class _ProjectedController:
     def _allocate(self, state: State | None, tau_par, tau0, reduced, sc, qdd) -> tuple[np.ndarray, Allocation | None]:
         """The motor torque of the law's tau_par; ``reduced()`` gives (Z_a, b) of the reduced
         problem Z_a^T tau_a = b, needed only when a limit binds."""
-        tol, err, demand = sc[0], sc[5], sc[6]
+        tol, err, demand = sc[0], sc[5], sc[6]  # Python floats (sc is a list)
         lim = self.torque_limit
         exact = err <= 1e-9 * max(1.0, demand)
         if self.allocation == "min-norm" and lim is None:
-            return tau0, Allocation(tau0, "min-norm", "ok" if exact else "unreachable", float(err), float(demand),
-                                    0.0, float("nan"))
+            return tau0, Allocation(tau0, "min-norm", "ok" if exact else "unreachable", err, demand, 0.0, _NAN)
         if self.allocation == "bounded" and exact and np.all(np.abs(tau0) <= lim):
             # No limit active: the QP's solution is the minimum-norm torque (eq. (16) -> (15)).
-            return tau0, Allocation(tau0, "bounded", "ok", float(err), float(demand), 0.0,
-                                    float(np.max(np.abs(tau0) / lim)))
+            return tau0, Allocation(tau0, "bounded", "ok", err, demand, 0.0, float(np.max(np.abs(tau0) / lim)))
         Za, b = reduced()
         alloc = allocate_reduced(Za, b, tol, lim, self.allocation, svd=_K.thin_svd(Za, tol))
         return alloc.tau_a, alloc
@@ -130,8 +131,8 @@ class _ProjectedController:
 
     def _output(self, t: float, state: State) -> ControlOutput:
         tau_par, tau0, Za, b, sc, tau_perp, x, xd, qdd = self._kernel(t, state)
-        return self._finish(state, tau_par, tau0, lambda: (Za, b), sc, tau_perp, qdd, x, xd, state.q, state.qdot,
-                            state.phi)
+        return self._finish(state, tau_par, tau0, lambda: (Za, b), sc.tolist(), tau_perp, qdd, x, xd, state.q,
+                            state.qdot, state.phi)
 
     def _finish(self, state: State | None, tau_par, tau0, reduced, sc, tau_perp, qdd, x, xd, q, qdot,
                 phi) -> ControlOutput:
@@ -144,8 +145,7 @@ class _ProjectedController:
         if tau_a is not tau0:  # a limited or baseline torque: its own normal component
             tau_perp = -tau_par
             tau_perp[self.mechanism.active] += tau_a
-        return ControlOutput(tau_a, tau_par, tau_perp, alloc, x, xd, q, qdot, phi,
-                             float(sc[2]), float(sc[3]), float(sc[4]))
+        return ControlOutput(tau_a, tau_par, tau_perp, alloc, x, xd, q, qdot, phi, sc[2], sc[3], sc[4])
 
     def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """tau_a [N m] (length n) from the full state; no estimator involved."""
@@ -162,19 +162,33 @@ class _ProjectedController:
         evaluation at the estimate and the law are one compiled call; the result is the
         same as ``estimator.update`` followed by :meth:`step` (tested)."""
         mech = self.mechanism
-        q_a = fast_vector("q_a", q_a, mech.n)
-        qdot_a = fast_vector("qdot_a", qdot_a, mech.n)
         est = self.estimator
         sizes = self._fused_sizes()
         ev = mech._native() if sizes is not None else None
-        if ev is None:
-            out = est.update(t, q_a, qdot_a)
-            return self.step(t, out.q, out.qdot)
+        if ev is None or not (type(q_a) is np.ndarray and type(qdot_a) is np.ndarray and q_a.dtype is _F64
+                              and qdot_a.dtype is _F64 and q_a.ndim == 1 and qdot_a.ndim == 1):
+            q_a = fast_vector("q_a", q_a, mech.n)
+            qdot_a = fast_vector("qdot_a", qdot_a, mech.n)
+            if ev is None:
+                out = est.update(t, q_a, qdot_a)
+                return self.step(t, out.q, out.qdot)
+        # (the kernel checks the readings' lengths and finiteness itself: see below)
+        t_before, feedforward_before = est._t, est._feedforward
         dt, correct = est._clock(t)
-        xd, vd, ad = self._targets(t)
+        sine = self._sine
+        if sine is not None:
+            targets = sine
+        else:
+            xd, vd, ad = self._targets(t)
+            targets = (xd, vd, ad, ad)  # the kernel's targets are 4 arrays in both cases
         out = _K.native_update(ev, mech._plan, sizes, est.qhat, est._feedforward, q_a, qdot_a, dt, est.K_w, correct,
-                               xd, vd, ad, self.Kp, self.Kd, mech.active, mech.passive, self._law, mech.rtol,
-                               self.damping)
+                               targets, sine is not None, float(t), self.Kp, self.Kd, mech.active, mech.passive,
+                               self._law, mech.rtol, self.damping)
+        if out.size == 0:  # the readings have the wrong length or are not finite
+            est._t, est._feedforward = t_before, feedforward_before
+            fast_vector("q_a", q_a, mech.n)
+            fast_vector("qdot_a", qdot_a, mech.n)
+            raise InputError("q_a and qdot_a must be finite vectors of the motors' length")  # not reached
         s = self._slices
         est.qhat, est._feedforward = out[s[0]], out[s[3]]
         tail = s[-1].start
@@ -184,8 +198,10 @@ class _ProjectedController:
             d = (out.size - tail) // (n + 1)
             return out[tail + d :].reshape(n, d), out[tail : tail + d]
 
-        return self._finish(None, out[s[6]], out[s[7]], reduced, out[s[10]], out[s[8]], out[s[9]], out[s[5]], xd,
-                            out[s[1]], out[s[2]], out[s[4]])
+        return self._finish(None, out[s[7]], out[s[8]], reduced, out[s[11]].tolist(), out[s[9]], out[s[10]],
+                            out[s[5]], out[s[6]], out[s[1]], out[s[2]], out[s[4]])
+
+    _sine: tuple | None = None  # a Sinusoid's parameters, evaluated inside the fused step
 
     def _fused_sizes(self) -> tuple[int, ...] | None:
         """The sizes :func:`_kernels.native_update` needs, or None where it does not apply
@@ -202,7 +218,7 @@ class _ProjectedController:
             N = mech.N
             self._slices = []
             i = 0
-            for size in (N, N, N, mech.m, mech.r, self.k, N, mech.n, N, N, 7, 0):
+            for size in (N, N, N, mech.m, mech.r, self.k, self.k, N, mech.n, N, N, 7, 0):
                 self._slices.append(slice(i, i + size))
                 i += size
         return self._sizes  # type: ignore[return-value]
@@ -272,6 +288,8 @@ class TrackingController(_ProjectedController):
         self._checked_trajectory = False
         self._targets(0.0)
         self._checked_trajectory = isinstance(trajectory, Sinusoid) and np.size(trajectory.center) == self.k
+        if self._checked_trajectory:
+            self._sine = (trajectory.center, trajectory.amplitude, trajectory.omega, trajectory.phase)
 
     def _targets(self, t: float):
         if self._checked_trajectory:

@@ -136,6 +136,14 @@ def simulate(
 
         bar = tqdm(total=steps, desc=f"simulate {mech.name}", unit="step", leave=False)
     start = time.perf_counter()
+    # The log's columns as locals: a dictionary lookup per entry per step adds up at 1 kHz.
+    (log_t, log_q, log_qdot, log_qhat, log_tau, log_x, log_xd, log_phi, log_norm, log_err, log_status, log_a1,
+     log_act, log_task) = (log[key] for key in ("t", "q", "qdot", "qhat_p", "tau_a", "x", "x_d", "phi",
+                                                 "tau_par_norm", "tangential_error", "status",
+                                                 "assumption1_margin", "actuation_margin", "task_margin"))
+    observe = getattr(pl, "observe", None)
+    sensors = getattr(pl, "sensors", None)
+    active, passive = mech.active, cm.passive
     for i in range(steps):
         t = i * dt
         q, qdot = pl.state()
@@ -148,7 +156,7 @@ def simulate(
         if measure == "full":
             out = controller.step(t, q, qdot)
         else:
-            qa, va = pl.sensors() if hasattr(pl, "sensors") else (q[mech.active], qdot[mech.active])
+            qa, va = sensors() if sensors is not None else (q[active], qdot[active])
             if encoder is not None:
                 qa, va = encoder.read(qa, va)
             out = controller.update(t, qa, va)
@@ -158,22 +166,24 @@ def simulate(
                 bar.close()
             raise SimulationError(f"the controller produced a non-finite torque at t = {t:.4f} s",
                                   results(i, time.perf_counter() - start))
-        log["t"][i] = t
-        log["q"][i], log["qdot"][i] = q, qdot
-        log["qhat_p"][i] = out.q[cm.passive]
-        log["tau_a"][i] = tau
-        if hasattr(pl, "observe"):
-            log["x"][i], log["phi"][i] = pl.observe(task)
+        log_t[i] = t
+        log_q[i] = q
+        log_qdot[i] = qdot
+        log_qhat[i] = out.q[passive]
+        log_tau[i] = tau
+        if observe is not None:
+            log_x[i], log_phi[i] = observe(task)
         else:
-            log["x"][i] = mech.task_value(q, task)
-            log["phi"][i] = mech.phi(q) if r else 0.0
-        log["x_d"][i] = out.x_d
-        log["tau_par_norm"][i] = math.sqrt(out.tau_par.dot(out.tau_par))
-        log["tangential_error"][i] = out.allocation.tangential_error if out.allocation else 0.0
-        log["status"][i] = out.allocation.status if out.allocation else "baseline"
-        log["assumption1_margin"][i] = out.assumption1_margin
-        log["actuation_margin"][i] = out.actuation_margin
-        log["task_margin"][i] = out.task_margin
+            log_x[i] = mech.task_value(q, task)
+            log_phi[i] = mech.phi(q) if r else 0.0
+        log_xd[i] = out.x_d
+        log_norm[i] = math.sqrt(out.tau_par.dot(out.tau_par))
+        alloc = out.allocation
+        log_err[i] = alloc.tangential_error if alloc else 0.0
+        log_status[i] = alloc.status if alloc else "baseline"
+        log_a1[i] = out.assumption1_margin
+        log_act[i] = out.actuation_margin
+        log_task[i] = out.task_margin
         if i < steps - 1:
             pl.advance(tau, dt)
         if bar:

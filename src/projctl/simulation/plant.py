@@ -50,11 +50,13 @@ class InternalPlant:
         self.qdot = np.zeros(mechanism.N)
         self._tau = np.zeros(mechanism.N)
         self._stage1: State | None = None
+        self._values: np.ndarray | None = None  # the frame-map values at (q, qdot), when known
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
         self.q = np.array(q, dtype=float)
         self.qdot = np.array(qdot, dtype=float)
         self._stage1 = None
+        self._values = None
 
     def _f(self, q: np.ndarray, qdot: np.ndarray, state=None) -> np.ndarray:
         """q_dd of the constrained dynamics (Aghili 2005, see dynamics.py), one compiled call."""
@@ -66,14 +68,16 @@ class InternalPlant:
 
     def observe(self, task: str) -> tuple[np.ndarray, np.ndarray]:
         """x (of ``task``) and phi at the current state. On the Python path the evaluation
-        is reused as the first RK4 stage of the next ``advance``; the compiled path reads
-        placements only."""
+        is reused as the first RK4 stage of the next ``advance``; on the compiled path the
+        values come from the placements the last ``advance`` computed at its end."""
         mech = self.mechanism
         ev = mech._native()
         rows = mech._task_rows.get(task)
         if ev is not None and rows is not None:
-            # The compiled RK4 period re-evaluates its first stage anyway: placements only here.
-            val, _ = _K.native_maps(ev, mech._plan, self.q, len(mech._frames), mech._maps, mech._rows, 0)
+            val = self._values
+            if val is None:
+                val = _K.native_values(ev, mech._plan, self.q, len(mech._frames), mech._maps, mech._rows)
+                self._values = val
             return val[rows[0] : rows[1]], val[: mech.r]
         st = mech._evaluate(self.q, self.qdot, True)
         self._stage1 = st
@@ -85,6 +89,7 @@ class InternalPlant:
         self._tau[mech.active] = tau_a
         if not math.isfinite(self._tau.dot(self._tau)):
             raise InputError("tau_a contains NaN or inf")
+        self._values = None
         s = self.settings
         if s.adaptive:
             N = mech.N
@@ -102,9 +107,11 @@ class InternalPlant:
         if ev is not None:
             # The whole period in one compiled call (4 Pinocchio passes per substep).
             self._stage1 = None
-            self.q, self.qdot = _K.native_rk4(ev, mech._plan, self.q, self.qdot, mech._closure_frames,
-                                              mech._closure_maps, mech.r, self._tau, s.alpha, s.beta, mech.rtol,
-                                              h, s.substeps)
+            out = _K.native_rk4(ev, mech._plan, self.q, self.qdot, len(mech._frames), mech._closure_frames,
+                                mech._maps, mech._closure_maps, mech._rows, mech.r, self._tau, s.alpha, s.beta,
+                                mech.rtol, h, s.substeps)
+            N = mech.N
+            self.q, self.qdot, self._values = out[:N], out[N : 2 * N], out[2 * N :]
             return
         q, v = self.q, self.qdot
         first = self._stage1
