@@ -603,6 +603,26 @@ def constrained_qdd_projected(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
 
 # ------------------------------------------------------------------------ estimator
 @_jit
+def _rows(A, rows):
+    """A[rows] as a new C-ordered array."""
+    out = np.empty((rows.size, A.shape[1]))
+    for i in range(rows.size):
+        for j in range(A.shape[1]):
+            out[i, j] = A[rows[i], j]
+    return out
+
+
+@_jit
+def _absmax(A):
+    """max |A_ij| (0 for an empty A)."""
+    m = 0.0
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            m = max(m, abs(A[i, j]))
+    return m
+
+
+@_jit
 def _columns(A, cols):
     """A[:, cols] as a new C-ordered array."""
     out = np.empty((A.shape[0], cols.size))
@@ -704,7 +724,7 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
     k = L.shape[0]
     xdot = mv(L, qdot)
     LZ = mm(L, Z)
-    Ul, sl, Vtl, sl_all = _svd_solve(LZ, rtol * max(1.0, np.abs(LZ).max() if LZ.size else 1.0))
+    Ul, sl, Vtl, sl_all = _svd_solve(LZ, rtol * max(1.0, _absmax(LZ)))
     if sl.size == 0:
         sl = np.ones(0)
     task_margin = sl_all[k - 1] if sl_all.size >= k else 0.0
@@ -713,21 +733,32 @@ def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, Kp, Kd, active,
         qdd = mv(pinv(L, rtol * max(1.0, np.abs(L).max())), bracket)
         tau = h + mv(M, qdd)
     elif law == 1:
-        a_star = ad + mv(Kd, vd - xdot) + mv(Kp, xd - x)
         if rank > 0:
             drift = pinv_apply(Ur, sr, Vtr, Adot)
         else:
             drift = np.zeros(N)
-        inv = sl / (sl * sl + damping * damping) if damping > 0.0 else 1.0 / sl
-        v = mtv(Vtl, mtv(Ul, a_star - Ldot + mv(L, drift)) * inv)  # (Lambda Z)^+ (...)
-        qdd = mv(Z, v) - drift
-        tau = h + mv(M, qdd)
+        # w = a* - Lambdadot q_dot + Lambda A^+ Adot q_dot, a* = xdd_d + K_D (xd_dot - x_dot) + K_P (x_d - x)
+        w = mv(L, drift)
+        for i in range(k):
+            acc = ad[i] - Ldot[i]
+            for j in range(k):
+                acc += Kd[i, j] * (vd[j] - xdot[j]) + Kp[i, j] * (xd[j] - x[j])
+            w[i] += acc
+        u = mtv(Ul, w)
+        for i in range(u.size):
+            u[i] *= sl[i] / (sl[i] * sl[i] + damping * damping) if damping > 0.0 else 1.0 / sl[i]
+        qdd = mv(Z, mtv(Vtl, u))  # Z (Lambda Z)^+ w
+        for i in range(N):
+            qdd[i] -= drift[i]
+        tau = mv(M, qdd)
+        for i in range(N):
+            tau[i] += h[i]
     else:
         qdd = np.zeros(N)
         tau = g - mtv(L, mv(Kd, xdot) + mv(Kp, x - xd))
     b = mtv(Z, tau)
     tau_par = mv(Z, b)
-    Za = np.ascontiguousarray(Z[active])
+    Za = _rows(Z, active)
     Uk, sk, Vtk, sk_all = _svd_solve(Za, tol)
     tau_a = mv(Uk, mv(Vtk, b) / sk)
     err = mtv(Za, tau_a) - b
@@ -856,19 +887,30 @@ def native_maps(ev, plan, q, frames, maps, rows, mode):
 
 @_jit
 def native_qdd(ev, plan, q, qdot, frames, maps, rows, tau, alpha, beta, rtol):
-    """:func:`plant_qdd` from one compiled Pinocchio pass."""
+    """:func:`plant_qdd` from one compiled Pinocchio pass (whose M has both triangles)."""
     native_pass(ev, q, qdot, frames, 2)
     ints, S, Rt, pt = plan
-    return plant_qdd(ints, S, Rt, pt, ev[5], ev[6], ev[7], qdot, maps, rows, ev[2], ev[3], tau, alpha, beta, rtol)
+    phi = np.zeros(rows)
+    A = np.zeros((rows, qdot.size))
+    drift = np.zeros(rows)
+    frame_maps(ints[:maps], S, Rt, pt, ev[5], ev[6], ev[7], qdot, phi, A, drift, 2)
+    return constrained_qdd(ev[2], ev[3], tau, A, drift, phi, qdot, alpha, beta, rtol)
 
 
 @_jit
-def native_rk4(ev, plan, q, v, frames, closure_frames, maps, closure_maps, rows, r, tau, alpha, beta, rtol, h,
-               substeps):
-    """``substeps`` classical RK4 steps of length h [s] of the plant, torque tau held.
+def native_rk4(ev, plan, q, v, frames, closure_frames, maps, closure_maps, rows, r, tau_a, active, alpha, beta,
+               rtol, h, substeps):
+    """``substeps`` classical RK4 steps of length h [s] of the plant, the motor torques
+    tau_a held on the ``active`` coordinates.
 
     Returns [q; q_dot; the values of all frame maps at the final q] in one array (the
-    values are what the loop logs next: x and phi, from one placements pass)."""
+    values are what the loop logs next: x and phi, from one placements pass), or an
+    empty array if tau_a is not finite."""
+    tau = np.zeros(q.size)
+    for i in range(active.size):
+        if not math.isfinite(tau_a[i]):
+            return np.empty(0)
+        tau[active[i]] = tau_a[i]
     for _ in range(substeps):
         a1 = native_qdd(ev, plan, q, v, closure_frames, closure_maps, r, tau, alpha, beta, rtol)
         q2, v2 = rk4_stage(q, v, v, a1, 0.5 * h)

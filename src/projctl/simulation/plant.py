@@ -85,12 +85,25 @@ class InternalPlant:
 
     def advance(self, tau_a: np.ndarray, dt: float) -> None:
         mech = self.mechanism
+        s = self.settings
+        ev = mech._native() if not s.adaptive else None
+        if ev is not None and type(tau_a) is np.ndarray and tau_a.dtype == np.float64 and tau_a.shape == (mech.n,):
+            # The whole period in one compiled call (4 Pinocchio passes per substep); the
+            # kernel places tau_a on the active joints and refuses a non-finite one.
+            out = _K.native_rk4(ev, mech._plan, self.q, self.qdot, len(mech._frames), mech._closure_frames,
+                                mech._maps, mech._closure_maps, mech._rows, mech.r, tau_a, mech.active, s.alpha,
+                                s.beta, mech.rtol, dt / s.substeps, s.substeps)
+            if out.size == 0:
+                raise InputError("tau_a contains NaN or inf")
+            N = mech.N
+            self._stage1 = None
+            self.q, self.qdot, self._values = out[:N], out[N : 2 * N], out[2 * N :]
+            return
         self._tau = np.zeros(mech.N)
         self._tau[mech.active] = tau_a
         if not math.isfinite(self._tau.dot(self._tau)):
             raise InputError("tau_a contains NaN or inf")
         self._values = None
-        s = self.settings
         if s.adaptive:
             N = mech.N
 
@@ -103,16 +116,6 @@ class InternalPlant:
             self.q, self.qdot = sol.y[:N, -1].copy(), sol.y[N:, -1].copy()
             return
         h = dt / s.substeps
-        ev = mech._native()
-        if ev is not None:
-            # The whole period in one compiled call (4 Pinocchio passes per substep).
-            self._stage1 = None
-            out = _K.native_rk4(ev, mech._plan, self.q, self.qdot, len(mech._frames), mech._closure_frames,
-                                mech._maps, mech._closure_maps, mech._rows, mech.r, self._tau, s.alpha, s.beta,
-                                mech.rtol, h, s.substeps)
-            N = mech.N
-            self.q, self.qdot, self._values = out[:N], out[N : 2 * N], out[2 * N :]
-            return
         q, v = self.q, self.qdot
         first = self._stage1
         self._stage1 = None
@@ -135,4 +138,4 @@ class InternalPlant:
     def sensors(self) -> tuple[np.ndarray, np.ndarray]:
         """The active joints' encoders (exact; see Encoder for quantization and noise)."""
         act = self.mechanism.active
-        return self.q[act].copy(), self.qdot[act].copy()
+        return self.q[act], self.qdot[act]  # (indexing with an array copies)
