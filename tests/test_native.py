@@ -214,3 +214,15 @@ def test_fused_update_refuses_bad_readings_and_keeps_its_state():
     np.testing.assert_array_equal(ctrl.estimator.qhat, qhat)
     out = ctrl.update(0.001, qa.tolist(), va)  # a list is accepted and converted
     assert np.isfinite(out.tau_a).all()
+
+
+def test_build_into_a_fresh_cache_directory(tmp_path, monkeypatch):
+    """The route a fresh machine takes: compile into the cache, then load (about 20 s)."""
+    import ctypes
+
+    monkeypatch.setenv("PROJCTL_CACHE_DIR", str(tmp_path / "cache"))
+    path = native.build()
+    assert path.is_file() and path.parent == tmp_path / "cache"
+    assert native.build() == path  # cached: no second compilation
+    lib = ctypes.CDLL(str(path))
+    assert lib.projctl_evaluate and lib.projctl_evaluator_new

@@ -79,7 +79,12 @@ def _cache_dir() -> Path:
     if os.environ.get("PROJCTL_CACHE_DIR"):
         return Path(os.environ["PROJCTL_CACHE_DIR"])
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "projctl"
+    path = Path(base) / "projctl"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:  # a read-only home: a private folder in the temporary directory
+        path = Path(tempfile.gettempdir()) / f"projctl-{os.getuid()}"
+    return path
 
 
 def _compiler() -> str:
@@ -119,7 +124,10 @@ def build(verbose: bool = False) -> Path:
     path = library_path()
     if path.is_file():
         return path
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise NativeError(f"cannot create the cache directory {path.parent} ({exc}); set PROJCTL_CACHE_DIR") from exc
     # One compilation at a time per cache directory; the others wait and reuse it.
     with open(path.parent / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
