@@ -120,7 +120,8 @@ def test_fused_update_equals_estimator_then_step():
     mech = builtins.load("aghili-slider")
     q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
     for fused, plain in zip(_controllers(mech), _controllers(mech)):
-        plain._sizes = None  # estimator.update, then step(): the unfused path
+        plain.fused = False  # estimator.update, then step(): the unfused path
+        assert plain._fused_sizes() is None
         assert fused._fused_sizes() is not None
         for c in (fused, plain):
             c.reset(q0[mech.active], q0[mech.passive] + 0.03)  # a wrong estimate: the estimator works
@@ -226,3 +227,18 @@ def test_build_into_a_fresh_cache_directory(tmp_path, monkeypatch):
     assert native.build() == path  # cached: no second compilation
     lib = ctypes.CDLL(str(path))
     assert lib.projctl_evaluate and lib.projctl_evaluator_new
+
+
+def test_simulation_is_the_same_on_both_paths():
+    """End to end: the fused step and compiled RK4 period against the Python-bindings path."""
+    from projctl.simulation import simulate
+
+    fast = builtins.load("aghili-slider")
+    slow = pickle.loads(pickle.dumps(fast))
+    slow.use_native(False)
+    path = Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
+    q0, qd0 = fast.project(fast.home, np.array(aghili_slider.QDOT0))
+    runs = [simulate(m, TrackingController(m, path), 0.2, q0=q0, qdot0=qd0, qhat_p0=q0[m.passive] + 0.02)
+            for m in (fast, slow)]
+    for key in ("q", "qdot", "qhat_p", "tau_a", "x", "phi"):
+        np.testing.assert_allclose(getattr(runs[0], key), getattr(runs[1], key), rtol=1e-8, atol=1e-10)

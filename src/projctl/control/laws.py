@@ -203,29 +203,36 @@ class _ProjectedController:
 
     _sine: tuple | None = None  # a Sinusoid's parameters, evaluated inside the fused step
 
+    #: Take the fused compiled step in ``update`` where it applies (False: always the
+    #: estimator's ``update`` followed by :meth:`step`, which give the same numbers).
+    fused: bool = True
+
     def _fused_sizes(self) -> tuple[int, ...] | None:
         """The sizes :func:`_kernels.native_update` needs, or None where it does not apply
-        (a joint-space task, the assembling estimator, a baseline torque form)."""
-        if self._sizes is False or self._sizes is True:
+        (a joint-space task, the assembling estimator, a baseline torque form); kept until
+        the estimator or ``fused`` changes."""
+        key = (self.estimator, self.fused)
+        if self._sizes_key != key:
             mech, est = self.mechanism, self.estimator
             rows = mech._task_rows.get(self.task)
-            ok = (rows is not None and est.mechanism is mech and est.method != "assemble"
+            ok = (self.fused and rows is not None and est.mechanism is mech and est.method != "assemble"
                   and getattr(self, "form", "projected") == "projected")
             self._sizes = (mech._closure_frames, len(mech._frames), mech._closure_maps, mech._maps, mech.r,
                            mech._rows, rows[0], rows[1]) if ok and rows is not None else None
             # The layout of native_update's result: q (estimator), q, qdot, qdot_p, phi, x,
-            # tau_par, tau_a, tau_perp, qdd, 7 scalars, then b and Z_a from ``tail``.
+            # x_d, tau_par, tau_a, tau_perp, qdd, 7 scalars, then b and Z_a from ``tail``.
             N = mech.N
             self._slices = []
             i = 0
             for size in (N, N, N, mech.m, mech.r, self.k, self.k, N, mech.n, N, N, 7, 0):
                 self._slices.append(slice(i, i + size))
                 i += size
-        return self._sizes  # type: ignore[return-value]
+            self._sizes_key = key
+        return self._sizes
 
     _slices: list[slice]
-
-    _sizes: tuple[int, ...] | None | bool = False
+    _sizes: tuple[int, ...] | None = None
+    _sizes_key: tuple | None = None
 
 
 class TrackingController(_ProjectedController):
