@@ -564,24 +564,39 @@ def constrained_qdd(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol):
     The two agree wherever both apply (tested)."""
     N = qdot.size
     r = A.shape[0]
-    f = np.empty((N, 1))
-    for i in range(N):
-        f[i, 0] = tau[i] - h[i]
     LM, ok = _cholesky(M, 1e-14)
     if ok:
-        y = _cholesky_solve(LM, f)[:, 0]
+        # W = M^-1 [A^T, tau - h], one pair of triangular solves per column
+        W = np.empty((N, r + 1))
+        for i in range(N):
+            for j in range(r):
+                W[i, j] = A[j, i]
+            W[i, r] = tau[i] - h[i]
+        W = _cholesky_solve(LM, W)
         if r == 0:
-            return y
-        X = _cholesky_solve(LM, np.ascontiguousarray(A.T))
-        S = mm(A, X)
+            return W[:, 0].copy()
+        S = np.empty((r, r))
+        rhs = np.empty((r, 1))
+        for i in range(r):
+            for j in range(r):
+                acc = 0.0
+                for c in range(N):
+                    acc += A[i, c] * W[c, j]
+                S[i, j] = acc
+            acc = -Adot[i] - beta * beta * phi[i]
+            for c in range(N):
+                acc -= A[i, c] * (2.0 * alpha * qdot[c] + W[c, r])
+            rhs[i, 0] = acc
         LS, ok = _cholesky(S, 1e-10)
         if ok:
-            rhs = np.empty((r, 1))
-            Aq = mv(A, qdot)
-            Ay = mv(A, y)
-            for i in range(r):
-                rhs[i, 0] = -Adot[i] - 2.0 * alpha * Aq[i] - beta * beta * phi[i] - Ay[i]
-            return y + mv(X, _cholesky_solve(LS, rhs)[:, 0])
+            lam = _cholesky_solve(LS, rhs)
+            qdd = np.empty(N)
+            for i in range(N):
+                acc = W[i, r]
+                for j in range(r):
+                    acc += W[i, j] * lam[j, 0]
+                qdd[i] = acc
+            return qdd
     return constrained_qdd_projected(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol)
 
 

@@ -92,6 +92,10 @@ class _ProjectedController:
     # Subclasses: the law code for the kernel and the desired task value at t.
     _law = 1
     damping = 0.0
+    _baseline = False  # a baseline torque form instead of the projected allocation
+
+    def _baseline_torque(self, state: State | None, qdd) -> np.ndarray:
+        raise NotImplementedError
 
     def _targets(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
@@ -113,6 +117,8 @@ class _ProjectedController:
     def _allocate(self, state: State | None, tau_par, tau0, reduced, sc, qdd) -> tuple[np.ndarray, Allocation | None]:
         """The motor torque of the law's tau_par; ``reduced()`` gives (Z_a, b) of the reduced
         problem Z_a^T tau_a = b, needed only when a limit binds."""
+        if self._baseline:
+            return self._baseline_torque(state, qdd), None
         tol, err, demand = sc[0], sc[5], sc[6]  # Python floats (sc is a list)
         lim = self.torque_limit
         exact = err <= 1e-9 * max(1.0, demand)
@@ -165,8 +171,11 @@ class _ProjectedController:
         est = self.estimator
         sizes = self._fused_sizes()
         ev = mech._native() if sizes is not None else None
-        if ev is None or not (type(q_a) is np.ndarray and type(qdot_a) is np.ndarray and q_a.dtype is _F64
-                              and qdot_a.dtype is _F64 and q_a.ndim == 1 and qdot_a.ndim == 1):
+        # (arrays made by cached compiled code carry an equal but distinct float64 dtype object)
+        if ev is None or not (type(q_a) is np.ndarray and type(qdot_a) is np.ndarray
+                              and (q_a.dtype is _F64 or q_a.dtype == _F64)
+                              and (qdot_a.dtype is _F64 or qdot_a.dtype == _F64) and q_a.ndim == 1
+                              and qdot_a.ndim == 1):
             q_a = fast_vector("q_a", q_a, mech.n)
             qdot_a = fast_vector("qdot_a", qdot_a, mech.n)
             if ev is None:
@@ -281,6 +290,7 @@ class TrackingController(_ProjectedController):
             raise InputError(f"form must be one of {FORMS}, got {form!r}")
         self.law = law
         self.form = form
+        self._baseline = form != "projected"
         if not (damping >= 0.0 and math.isfinite(damping)):
             raise InputError(f"damping must be a finite non-negative number, got {damping}")
         self.damping = float(damping)
@@ -314,9 +324,7 @@ class TrackingController(_ProjectedController):
         out = self._kernel(t, state)
         return out[8], out[7]
 
-    def _allocate(self, state: State | None, tau_par, tau0, reduced, sc, qdd):
-        if self.form == "projected":
-            return super()._allocate(state, tau_par, tau0, reduced, sc, qdd)
+    def _baseline_torque(self, state: State | None, qdd) -> np.ndarray:
         assert state is not None  # the baseline forms never take the fused path
         from .baselines import reduced_torque, unprojected_torque
 
@@ -326,7 +334,7 @@ class TrackingController(_ProjectedController):
         tau_a = fn(state, tau)
         if self.torque_limit is not None:
             tau_a = np.clip(tau_a, -self.torque_limit, self.torque_limit)
-        return tau_a, None
+        return tau_a
 
 
 class SetpointController(_ProjectedController):

@@ -144,11 +144,12 @@ def simulate(
     observe = getattr(pl, "observe", None)
     sensors = getattr(pl, "sensors", None)
     active, passive = mech.active, cm.passive
+    divergence2 = divergence**2
     for i in range(steps):
         t = i * dt
         q, qdot = pl.state()
-        size = q.dot(q) + qdot.dot(qdot)
-        if not math.isfinite(size) or qdot.dot(qdot) > divergence**2:
+        speed2 = qdot.dot(qdot)
+        if not math.isfinite(q.dot(q) + speed2) or speed2 > divergence2:
             if bar:
                 bar.close()
             raise SimulationError(f"the simulation diverged at t = {t:.4f} s (non-finite or |qdot| > {divergence})",
