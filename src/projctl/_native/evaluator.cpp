@@ -1,11 +1,12 @@
 // The Pinocchio pass of one evaluation, behind a plain C interface that numba calls
 // directly (projctl/native.py builds this file against the installed Pinocchio).
 //
-// Nothing here is new dynamics: it makes the same Pinocchio calls as
+// Nothing here is new dynamics: it makes the Pinocchio calls that
 // projctl.mechanism.Mechanism._evaluate makes through the Python bindings
-// (computeAllTerms, updateFramePlacements, getFrameJacobian and getFrameAcceleration in
-// the LOCAL frame), and copies the results into row-major buffers. What it saves is the
-// per-call cost of the bindings and of the numpy arrays they return.
+// (computeAllTerms, the placements of the frames read, getFrameJacobian and
+// getFrameAcceleration in the LOCAL frame) and copies the results into row-major
+// buffers. What it saves is the per-call cost of the bindings and of the numpy arrays
+// they return.
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -87,10 +88,10 @@ int64_t projctl_evaluate(void* handle, const double* q, const double* v, int64_t
   } else {
     pinocchio::forwardKinematics(model, data, qm);
   }
-  pinocchio::updateFramePlacements(model, data);
   for (int64_t f = 0; f < count; ++f) {
     const pinocchio::FrameIndex fid = e->frames[static_cast<size_t>(f)];
-    const pinocchio::SE3& oMf = data.oMf[fid];
+    // Only the frames asked for (updateFramePlacements would place every frame).
+    const pinocchio::SE3& oMf = pinocchio::updateFramePlacement(model, data, fid);
     double* Hf = H + 16 * f;
     for (int i = 0; i < 3; ++i) {
       for (int j = 0; j < 3; ++j) Hf[4 * i + j] = oMf.rotation()(i, j);
