@@ -387,6 +387,16 @@ def jacobi_svd(B):
     accuracy, which makes the rank decision on tiny singular values reliable.
     """
     m, n = B.shape
+    if n == 1:  # one column: s = ||b||, U = b / s, V = [1]
+        nrm = 0.0
+        for i in range(m):
+            nrm += B[i, 0] * B[i, 0]
+        nrm = math.sqrt(nrm)
+        U1 = np.zeros((m, 1))
+        if nrm > 0.0:
+            for i in range(m):
+                U1[i, 0] = B[i, 0] / nrm
+        return np.array([nrm]), U1, np.ones((1, 1))
     W = B.copy()
     V = np.eye(n)
     fro2 = 0.0
@@ -709,8 +719,25 @@ def _small_svd(B):
 @_jit
 def _svd_solve(B, tol):
     """(U_k, s_k, Vt_k, s_all) of B: thin SVD truncated at tol, and every singular value."""
-    if B.shape[0] * B.shape[1] == 0:
-        return np.zeros((B.shape[0], 0)), np.zeros(0), np.zeros((0, B.shape[1])), np.zeros(0)
+    m, n = B.shape
+    if m * n == 0:
+        return np.zeros((m, 0)), np.zeros(0), np.zeros((0, n)), np.zeros(0)
+    if n <= JACOBI_MAX_COLS:
+        # Straight from the Jacobi factors, without the intermediate thin copies.
+        s, U, V = jacobi_svd(B)
+        kk = min(m, n)
+        k = 0
+        for i in range(kk):
+            if s[i] > tol:
+                k += 1
+        Uk = np.empty((m, k))
+        Vtk = np.empty((k, n))
+        for j in range(k):
+            for i in range(m):
+                Uk[i, j] = U[i, j]
+            for i in range(n):
+                Vtk[j, i] = V[i, j]
+        return Uk, s[:k].copy(), Vtk, s[:kk].copy()
     u, s, vt = _small_svd(B)
     k = 0
     for i in range(s.size):

@@ -64,6 +64,37 @@ def measure(fn: Callable[[], object], repeats: int = 7, min_time: float = 0.05) 
     return {"median_us": float(med), "iqr_us": float(q3 - q1), "calls": number * repeats}
 
 
+def paired(fa: Callable[[], object], fb: Callable[[], object], rounds: int = 15, min_time: float = 0.02) -> dict:
+    """The ratio time(fa) / time(fb), from ``rounds`` pairs of back-to-back batches.
+
+    The machine's speed drifts by up to 2x over seconds (other tenants): timing the two
+    in alternation and taking the median of the per-round ratios keeps that drift out of
+    the ratio, where two separate medians would not."""
+    numbers = []
+    for fn in (fa, fb):
+        fn()
+        number = 1
+        while True:
+            t = time.perf_counter()
+            for _ in range(number):
+                fn()
+            if time.perf_counter() - t > min_time or number > 1_000_000:
+                break
+            number *= 2
+        numbers.append(number)
+    ta, tb = [], []
+    for _ in range(rounds):
+        for fn, number, acc in ((fa, numbers[0], ta), (fb, numbers[1], tb)):
+            t = time.perf_counter()
+            for _ in range(number):
+                fn()
+            acc.append((time.perf_counter() - t) / number * 1e6)
+    ratios = np.array(ta) / np.array(tb)
+    q1, med, q3 = np.percentile(ratios, [25, 50, 75])
+    return {"ratio_median": float(med), "ratio_iqr": float(q3 - q1), "a_median_us": float(np.median(ta)),
+            "b_median_us": float(np.median(tb)), "rounds": rounds}
+
+
 def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
     """The Pinocchio calls of one ``update`` and the reads of their results, nothing else:
     the floor any implementation on Pinocchio pays for the same quantities.
@@ -137,7 +168,10 @@ def control_step_benchmarks(repeats: int) -> dict:
     slow = _python_copy(mech)
     traj, res = _trajectory(mech)
     states = list(zip(res.t, res.q, res.qdot))
-    out = {}
+    # The encoder readings, made once: the step is timed, not the indexing of a log.
+    readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in states]
+    out: dict = {}
+    steps: dict[str, Callable[[], object]] = {}
     cases = [(mech, law, alloc) for law in ("paper", "consistent") for alloc in ("min-norm", "bounded", "min-max")]
     cases.append((slow, "consistent", "min-norm"))
     for m, law, alloc in cases:
@@ -147,26 +181,27 @@ def control_step_benchmarks(repeats: int) -> dict:
         ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
 
         def step(ctrl=ctrl, it=it):
-            k = it["k"] % len(states)
+            k = it["k"] % len(readings)
             if k == 0:
                 ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
-            t, q, qdot = states[k]
             it["k"] += 1
-            return ctrl.update(t, q[mech.active], qdot[mech.active])
+            return ctrl.update(*readings[k])
 
         suffix = " (python bindings)" if m is slow else ""
         out[f"update {law} {alloc}{suffix}"] = measure(step, repeats)
+        steps[f"update {law} {alloc}{suffix}"] = step
     it = {"k": 0}
     for label, bare in (("bare pinocchio", bare_pinocchio(mech)), ("bare pinocchio (compiled)", bare_native(mech))):
         if bare is None:
             continue
 
         def bare_step(bare=bare):
-            t, q, qdot = states[it["k"] % len(states)]
+            _, q, qdot = states[it["k"] % len(states)]
             it["k"] += 1
             bare(q, qdot)
 
         out[label] = measure(bare_step, repeats)
+        steps[label] = bare_step
     Kp, Kd = 480.0 * np.eye(2), 45.0 * np.eye(2)
 
     def ref_step():
@@ -189,6 +224,11 @@ def control_step_benchmarks(repeats: int) -> dict:
         return plant._f(q, qdot)
 
     out["forward dynamics"] = measure(fd_step, repeats)
+    main = steps["update consistent min-norm"]
+    out["paired"] = {"update_over_bare": paired(main, steps["bare pinocchio"], 3 * repeats),
+                     "reference_over_update": paired(ref_step, main, 3 * repeats)}
+    if "bare pinocchio (compiled)" in steps:
+        out["paired"]["update_over_bare_compiled"] = paired(main, steps["bare pinocchio (compiled)"], 3 * repeats)
     return out
 
 
@@ -242,13 +282,14 @@ def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
         ctrl = TrackingController(mech, traj, 480, 45)
         it = {"k": 0}
         ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+        readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in zip(res.t, res.q, res.qdot)]
 
-        def step(ctrl=ctrl, it=it, res=res, mech=mech):
-            k = it["k"] % len(res)
+        def step(ctrl=ctrl, it=it, res=res, mech=mech, readings=readings):
+            k = it["k"] % len(readings)
             if k == 0:
                 ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
             it["k"] += 1
-            return ctrl.update(res.t[k], res.q[k, mech.active], res.qdot[k, mech.active])
+            return ctrl.update(*readings[k])
 
         bare = bare_pinocchio(mech)
         step_t = measure(step, repeats)
@@ -301,16 +342,10 @@ def run(quick: bool = False) -> dict:
     results["experiment"] = experiment_benchmark(1 if quick else 3)
     results["scale"] = scale_benchmarks(repeats, quick)
     results["memory"] = memory_benchmark(10.0 if quick else 60.0)
-    c = results["control"]
-    results["ratios"] = {
-        "update_over_bare": c["update consistent min-norm"]["median_us"] / c["bare pinocchio"]["median_us"],
-        "reference_over_update": c["reference consistent min-norm"]["median_us"]
-        / c["update consistent min-norm"]["median_us"],
-        "real_time_factor": results["experiment"]["real_time_factor"],
-    }
-    if "bare pinocchio (compiled)" in c:
-        results["ratios"]["update_over_bare_compiled"] = (c["update consistent min-norm"]["median_us"]
-                                                          / c["bare pinocchio (compiled)"]["median_us"])
+    paired_ratios = results["control"].pop("paired")
+    results["paired"] = paired_ratios
+    results["ratios"] = {key: v["ratio_median"] for key, v in paired_ratios.items()}
+    results["ratios"]["real_time_factor"] = results["experiment"]["real_time_factor"]
     return results
 
 
@@ -330,11 +365,10 @@ def format_report(r: dict) -> str:
     m = r["memory"]
     lines += ["", f"memory over {m['duration_s']:.0f} s: traced {m['traced_start_kB']:.0f} kB -> {m['traced_end_kB']:.0f} kB, "
                   f"growth {m['growth_bytes_per_step']:.3f} bytes/step"]
-    ra = r["ratios"]
-    if "update_over_bare_compiled" in ra:
-        lines += ["", f"update / compiled Pinocchio passes = {ra['update_over_bare_compiled']:.2f}"]
-    lines += [f"ratios: update / bare pinocchio = {ra['update_over_bare']:.2f}, "
-                  f"reference / update = {ra['reference_over_update']:.2f}, real-time factor = {ra['real_time_factor']:.1f}"]
+    lines += ["", "ratios from paired batches (median of the per-round ratios, IQR):"]
+    for key, v in r["paired"].items():
+        lines.append(f"  {key:<28} {v['ratio_median']:6.2f}  ({v['ratio_iqr']:.2f})")
+    lines.append(f"  {'real_time_factor':<28} {r['ratios']['real_time_factor']:6.1f}")
     return "\n".join(lines)
 
 
