@@ -1023,16 +1023,16 @@ def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, corre
                                          passive, correct)
     native_pass(ev, q, qdot, nf, 2)
     ints, S, Rt, pt = plan
-    M, val, jac, drift = _terms(ints, S, Rt, pt, ev[5], ev[6], ev[7], qdot, nm, rows, ev[2])
-    h = ev[3].copy()
-    g = ev[4].copy()
-    A = np.ascontiguousarray(jac[:r])
-    L = np.ascontiguousarray(jac[t0:t1])
-    x = val[t0:t1].copy()
-    tau_par, tau_a, Za, b, sc, tau_perp, qdd = control_step(M, h, g, A, drift[:r].copy(), qdot, L,
-                                                            drift[t0:t1].copy(), x, xd, vd, ad, Kp, Kd, active,
-                                                            passive, law, rtol, damping)
     N = q.size
+    val = np.zeros(rows)
+    jac = np.zeros((rows, N))
+    drift = np.zeros(rows)
+    frame_maps(ints[:nm], S, Rt, pt, ev[5], ev[6], ev[7], qdot, val, jac, drift, 2)
+    # M (both triangles), nle = C qdot + g and g straight from the evaluator's buffers
+    x = val[t0:t1].copy()
+    tau_par, tau_a, Za, b, sc, tau_perp, qdd = control_step(ev[2], ev[3], ev[4], jac[:r], drift[:r], qdot,
+                                                            jac[t0:t1], drift[t0:t1], x, xd, vd, ad, Kp, Kd,
+                                                            active, passive, law, rtol, damping)
     out = np.empty(6 * N + qdot_p.size + r + 2 * x.size + tau_a.size + sc.size + b.size + Za.size)
     i = _put(out, 0, q)
     i = _put(out, i, q)

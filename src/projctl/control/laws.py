@@ -169,8 +169,8 @@ class _ProjectedController:
         same as ``estimator.update`` followed by :meth:`step` (tested)."""
         mech = self.mechanism
         est = self.estimator
-        sizes = self._fused_sizes()
-        ev = mech._native() if sizes is not None else None
+        sizes = self._sizes if est is self._sizes_estimator and self.fused is self._sizes_fused else self._fused_sizes()
+        ev = None if sizes is None else (mech._ev or mech._native())
         # (arrays made by cached compiled code carry an equal but distinct float64 dtype object)
         if ev is None or not (type(q_a) is np.ndarray and type(qdot_a) is np.ndarray
                               and (q_a.dtype is _F64 or q_a.dtype == _F64)
@@ -220,8 +220,7 @@ class _ProjectedController:
         """The sizes :func:`_kernels.native_update` needs, or None where it does not apply
         (a joint-space task, the assembling estimator, a baseline torque form); kept until
         the estimator or ``fused`` changes."""
-        key = (self.estimator, self.fused)
-        if self._sizes_key != key:
+        if self._sizes_estimator is not self.estimator or self._sizes_fused is not self.fused:
             mech, est = self.mechanism, self.estimator
             rows = mech._task_rows.get(self.task)
             ok = (self.fused and rows is not None and est.mechanism is mech and est.method != "assemble"
@@ -236,12 +235,13 @@ class _ProjectedController:
             for size in (N, N, N, mech.m, mech.r, self.k, self.k, N, mech.n, N, N, 7, 0):
                 self._slices.append(slice(i, i + size))
                 i += size
-            self._sizes_key = key
+            self._sizes_estimator, self._sizes_fused = self.estimator, self.fused
         return self._sizes
 
     _slices: list[slice]
     _sizes: tuple[int, ...] | None = None
-    _sizes_key: tuple | None = None
+    _sizes_estimator: PassiveJointEstimator | None = None
+    _sizes_fused: bool | None = None
 
 
 class TrackingController(_ProjectedController):
