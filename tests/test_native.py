@@ -242,3 +242,49 @@ def test_simulation_is_the_same_on_both_paths():
             for m in (fast, slow)]
     for key in ("q", "qdot", "qhat_p", "tau_a", "x", "phi"):
         np.testing.assert_allclose(getattr(runs[0], key), getattr(runs[1], key), rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("case", ["consistent", "paper", "setpoint", "perturbed"])
+def test_compiled_loop_equals_python_loop(case):
+    """simulate's compiled loop against its Python loop (the same run with a progress bar,
+    which the compiled loop does not draw), log entry by log entry."""
+    from projctl.simulation import simulate
+
+    mech = builtins.load("aghili-slider")
+    cmech = mech.perturbed(0.1) if case == "perturbed" else mech
+    path = Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
+    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+
+    def controller():
+        if case == "setpoint":
+            return SetpointController(cmech, [0.05, 0.12])
+        return TrackingController(cmech, path, law="paper" if case == "paper" else "consistent")
+
+    fast_ctrl, slow_ctrl = controller(), controller()
+    fast = simulate(mech, fast_ctrl, 0.3, q0=q0, qdot0=qd0, qhat_p0=q0[mech.passive] + 0.02)
+    slow = simulate(mech, slow_ctrl, 0.3, q0=q0, qdot0=qd0, qhat_p0=q0[mech.passive] + 0.02, progress=True)
+    assert (fast.meta["loop"], slow.meta["loop"]) == ("compiled", "python")
+    for key in ("t", "q", "qdot", "qhat_p", "tau_a", "x", "x_d", "phi", "tau_par_norm", "tangential_error",
+                "assumption1_margin", "actuation_margin", "task_margin"):
+        np.testing.assert_allclose(getattr(fast, key), getattr(slow, key), rtol=1e-10, atol=1e-12, err_msg=key)
+    assert list(fast.status) == list(slow.status)
+    np.testing.assert_allclose(fast_ctrl.estimator.qhat, slow_ctrl.estimator.qhat, rtol=1e-12, atol=1e-14)
+    assert fast_ctrl.estimator._t == slow_ctrl.estimator._t
+
+
+def test_compiled_loop_reports_divergence_like_the_python_loop():
+    from projctl.errors import SimulationError
+    from projctl.simulation import simulate
+
+    mech = builtins.load("aghili-slider")
+    path = Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
+    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    stops = []
+    for progress in (False, True):
+        ctrl = TrackingController(mech, path, Kp=1e9, Kd=1e5)  # far too stiff for 1 kHz: it diverges
+        with pytest.raises(SimulationError, match="diverged") as info:
+            simulate(mech, ctrl, 1.0, q0=q0, qdot0=qd0, progress=progress, divergence=1e3)
+        stops.append(info.value.results)
+    assert [r.meta["loop"] for r in stops] == ["compiled", "python"]
+    assert len(stops[0]) == len(stops[1]) > 0
+    np.testing.assert_allclose(stops[0].q, stops[1].q, rtol=1e-8, atol=1e-10)

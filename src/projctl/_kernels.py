@@ -948,10 +948,25 @@ def native_rk4(ev, plan, q, v, frames, closure_frames, maps, closure_maps, rows,
     Returns [q; q_dot; the values of all frame maps at the final q] in one array (the
     values are what the loop logs next: x and phi, from one placements pass), or an
     empty array if tau_a is not finite."""
-    tau = np.zeros(q.size)
     for i in range(active.size):
         if not math.isfinite(tau_a[i]):
             return np.empty(0)
+    q, v, values = _rk4_period(ev, plan, q, v, frames, closure_frames, maps, closure_maps, rows, r, tau_a, active,
+                               alpha, beta, rtol, h, substeps)
+    N = q.size
+    out = np.empty(2 * N + rows)
+    i = _put(out, 0, q)
+    i = _put(out, i, v)
+    _put(out, i, values)
+    return out
+
+
+@_jit
+def _rk4_period(ev, plan, q, v, frames, closure_frames, maps, closure_maps, rows, r, tau_a, active, alpha, beta,
+                rtol, h, substeps):
+    """The body of :func:`native_rk4`: (q, q_dot, frame-map values) at the end of the period."""
+    tau = np.zeros(q.size)
+    for i in range(active.size):
         tau[active[i]] = tau_a[i]
     for _ in range(substeps):
         a1 = native_qdd(ev, plan, q, v, closure_frames, closure_maps, r, tau, alpha, beta, rtol)
@@ -962,12 +977,7 @@ def native_rk4(ev, plan, q, v, frames, closure_frames, maps, closure_maps, rows,
         q4, v4 = rk4_stage(q, v, v3, a3, h)
         a4 = native_qdd(ev, plan, q4, v4, closure_frames, closure_maps, r, tau, alpha, beta, rtol)
         q, v = rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h)
-    N = q.size
-    out = np.empty(2 * N + rows)
-    i = _put(out, 0, q)
-    i = _put(out, i, v)
-    _put(out, i, native_values(ev, plan, q, frames, maps, rows))
-    return out
+    return q, v, native_values(ev, plan, q, frames, maps, rows)
 
 
 @_jit
@@ -1015,6 +1025,33 @@ def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, corre
     for i in range(q_a.size):
         if not (math.isfinite(q_a[i]) and math.isfinite(qdot_a[i])):
             return np.empty(0)
+    (q, qdot, qdot_p, phi, x, xd, tau_par, tau_a, tau_perp, qdd, sc, b,
+     Za) = _update_step(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, correct, targets, sine, t, Kp, Kd,
+                        active, passive, law, rtol, damping)
+    N = q.size
+    out = np.empty(6 * N + qdot_p.size + r + 2 * x.size + tau_a.size + sc.size + b.size + Za.size)
+    i = _put(out, 0, q)
+    i = _put(out, i, q)
+    i = _put(out, i, qdot)
+    i = _put(out, i, qdot_p)
+    i = _put(out, i, phi)
+    i = _put(out, i, x)
+    i = _put(out, i, xd)
+    i = _put(out, i, tau_par)
+    i = _put(out, i, tau_a)
+    i = _put(out, i, tau_perp)
+    i = _put(out, i, qdd)
+    i = _put(out, i, sc)
+    i = _put(out, i, b)
+    _put(out, i, Za.ravel())
+    return out
+
+
+@_jit
+def _update_step(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, correct, targets, sine, t, Kp, Kd, active,
+                 passive, law, rtol, damping):
+    """The body of :func:`native_update` (readings already checked), results unpacked."""
+    cf, nf, cm, nm, r, rows, t0, t1 = sizes
     if sine:
         xd, vd, ad = sinusoid(targets[0], targets[1], targets[2], targets[3], t)
     else:
@@ -1033,22 +1070,7 @@ def native_update(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, dt, Kw, corre
     tau_par, tau_a, Za, b, sc, tau_perp, qdd = control_step(ev[2], ev[3], ev[4], jac[:r], drift[:r], qdot,
                                                             jac[t0:t1], drift[t0:t1], x, xd, vd, ad, Kp, Kd,
                                                             active, passive, law, rtol, damping)
-    out = np.empty(6 * N + qdot_p.size + r + 2 * x.size + tau_a.size + sc.size + b.size + Za.size)
-    i = _put(out, 0, q)
-    i = _put(out, i, q)
-    i = _put(out, i, qdot)
-    i = _put(out, i, qdot_p)
-    i = _put(out, i, val[:r])
-    i = _put(out, i, x)
-    i = _put(out, i, xd)
-    i = _put(out, i, tau_par)
-    i = _put(out, i, tau_a)
-    i = _put(out, i, tau_perp)
-    i = _put(out, i, qdd)
-    i = _put(out, i, sc)
-    i = _put(out, i, b)
-    _put(out, i, Za.ravel())
-    return out
+    return q, qdot, qdot_p, val[:r].copy(), x, xd, tau_par, tau_a, tau_perp, qdd, sc, b, Za
 
 
 @_jit
@@ -1057,3 +1079,80 @@ def _put(out, i, x):
     for j in range(x.size):
         out[i + j] = x[j]
     return i + x.size
+
+
+# ------------------------------------------------------------ compiled sampled-data loop
+@_jit
+def native_simulate(evp, planp, psizes, p_active, alpha, beta, prtol, h, substeps, ev, plan, sizes, qhat,
+                    feedforward, dynamic, Kw, targets, sine, Kp, Kd, active, passive, law, rtol, damping, q, v,
+                    values, dt, divergence2, log_t, log_q, log_qdot, log_qhat, log_tau, log_x, log_xd, log_phi,
+                    log_norm, log_err, log_status, log_a1, log_act, log_task):
+    """The loop of :func:`projctl.simulation.simulate` for the internal RK4 plant and a fused
+    projected controller with minimum-norm allocation, every step in compiled code.
+
+    Step by step the same operations as the Python loop, from the same kernels
+    (:func:`_update_step`, :func:`_rk4_period`): the encoders q_a, q_a_dot of the plant's
+    active joints, the control step with the estimator, the log, the RK4 period with the
+    torque held. ``psizes`` = (all frames, closure frames, all maps, closure maps, rows, r,
+    first and last task row) of the plant's mechanism. Status codes: 0 "ok",
+    1 "unreachable", 2 "invalid" (a non-finite law output: zero torque sent).
+
+    Returns (steps done, diverged, q, q_dot, values, qhat, feedforward, t of the last step).
+    """
+    pf, pcf, pm, pcm, prows, pr, pt0, pt1 = psizes
+    steps = log_t.size
+    n = p_active.size
+    t_prev = 0.0
+    for i in range(steps):
+        t = i * dt
+        speed2 = 0.0
+        size2 = 0.0
+        for j in range(q.size):
+            speed2 += v[j] * v[j]
+            size2 += q[j] * q[j]
+        if not math.isfinite(size2 + speed2) or speed2 > divergence2:
+            return i, True, q, v, values, qhat, feedforward, t_prev
+        q_a = np.empty(n)
+        qdot_a = np.empty(n)
+        for j in range(n):
+            q_a[j] = q[p_active[j]]
+            qdot_a[j] = v[p_active[j]]
+        if i == 0:
+            feedforward = np.zeros(feedforward.size)
+            step_dt = 0.0
+        else:
+            step_dt = t - t_prev
+        t_prev = t
+        (qe, qdote, qdot_p, phi_c, x_c, xd, tau_par, tau_a, tau_perp, qdd, sc, b,
+         Za) = _update_step(ev, plan, sizes, qhat, feedforward, q_a, qdot_a, step_dt, Kw, dynamic and step_dt > 0.0,
+                            targets, sine, t, Kp, Kd, active, passive, law, rtol, damping)
+        qhat = qe
+        feedforward = qdot_p
+        err, demand = sc[5], sc[6]
+        status = 0 if err <= 1e-9 * max(1.0, demand) else 1
+        finite = True
+        for j in range(n):
+            finite = finite and math.isfinite(tau_a[j])
+        if not finite:
+            tau_a = np.zeros(n)
+            status = 2
+            err = np.inf
+        log_t[i] = t
+        log_q[i] = q
+        log_qdot[i] = v
+        for j in range(passive.size):
+            log_qhat[i, j] = qe[passive[j]]
+        log_tau[i] = tau_a
+        log_x[i] = values[pt0:pt1]
+        log_phi[i] = values[:pr]
+        log_xd[i] = xd
+        log_norm[i] = math.sqrt(_dot(tau_par, tau_par))
+        log_err[i] = err
+        log_status[i] = status
+        log_a1[i] = sc[2]
+        log_act[i] = sc[3]
+        log_task[i] = sc[4]
+        if i < steps - 1:
+            q, v, values = _rk4_period(evp, planp, q, v, pf, pcf, pm, pcm, prows, pr, tau_a, p_active, alpha, beta,
+                                       prtol, h, substeps)
+    return steps, False, q, v, values, qhat, feedforward, t_prev

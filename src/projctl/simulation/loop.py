@@ -126,16 +126,25 @@ def simulate(
     }
     task = controller.task
 
-    def results(upto: int, wall: float) -> Results:
-        return Results(mech.name, cm.passive.copy(), **{kk: v[:upto].copy() for kk, v in log.items()},
-                       wall_time_s=wall, meta={"rate": rate, "duration": duration, "plant": getattr(pl, "name", "custom")})
-
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=steps, desc=f"simulate {mech.name}", unit="step", leave=False)
+    compiled = _compiled_loop(mech, controller, pl, encoder, measure, bar)
+
+    def results(upto: int, wall: float) -> Results:
+        return Results(mech.name, cm.passive.copy(), **{kk: v[:upto].copy() for kk, v in log.items()},
+                       wall_time_s=wall, meta={"rate": rate, "duration": duration, "plant": getattr(pl, "name", "custom"),
+                                             "loop": "python" if compiled is None else "compiled"})
+
     start = time.perf_counter()
+    if compiled is not None:
+        done, diverged = compiled(log, dt, divergence**2)
+        if diverged:
+            raise SimulationError(f"the simulation diverged at t = {done * dt:.4f} s (non-finite or |qdot| > "
+                                  f"{divergence})", results(done, time.perf_counter() - start))
+        return results(steps, time.perf_counter() - start)
     # The log's columns as locals: a dictionary lookup per entry per step adds up at 1 kHz.
     (log_t, log_q, log_qdot, log_qhat, log_tau, log_x, log_xd, log_phi, log_norm, log_err, log_status, log_a1,
      log_act, log_task) = (log[key] for key in ("t", "q", "qdot", "qhat_p", "tau_a", "x", "x_d", "phi",
@@ -192,3 +201,58 @@ def simulate(
     if bar:
         bar.close()
     return results(steps, time.perf_counter() - start)
+
+
+_STATUS = np.array(["ok", "unreachable", "invalid"])
+
+
+def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar):
+    """The whole loop as one compiled call (:func:`_kernels.native_simulate`), where it
+    applies: the internal RK4 plant and a projected controller with the fused step, the
+    minimum-norm allocation without limits, a target the kernel can evaluate (a Sinusoid or
+    a set point), exact encoders and no progress bar. Same numbers as the Python loop
+    (tested); None where it does not apply."""
+    from .. import _kernels as _K
+    from ..control.laws import SetpointController, TrackingController
+
+    if (type(pl) is not InternalPlant or pl.settings.adaptive or encoder is not None or measure != "active"
+            or bar is not None or not isinstance(controller, (TrackingController, SetpointController))
+            or controller.allocation != "min-norm" or controller.torque_limit is not None):
+        return None
+    cm = controller.mechanism
+    sizes = controller._fused_sizes()
+    rows = mech._task_rows.get(controller.task)
+    evp, ev = mech._native(), cm._native()
+    if sizes is None or rows is None or evp is None or ev is None or mech.n != cm.n:
+        return None
+    if isinstance(controller, TrackingController):
+        if controller._sine is None:
+            return None
+        targets, sine = controller._sine, True
+    else:
+        zero = np.zeros(controller.k)
+        targets, sine = (controller.setpoint, zero, zero, zero), False
+    est = controller.estimator
+    s = pl.settings
+
+    def run(log: dict, dt: float, divergence2: float) -> tuple[int, bool]:
+        values = pl._values
+        if values is None:
+            values = _K.native_values(evp, mech._plan, pl.q, len(mech._frames), mech._maps, mech._rows)
+        status = np.zeros(log["t"].size, dtype=np.int64)
+        psizes = (len(mech._frames), mech._closure_frames, mech._maps, mech._closure_maps, mech._rows, mech.r,
+                  rows[0], rows[1])
+        done, diverged, q, v, values, qhat, ff, t_last = _K.native_simulate(
+            evp, mech._plan, psizes, mech.active, s.alpha, s.beta, mech.rtol, dt / s.substeps, s.substeps, ev,
+            cm._plan, sizes, est.qhat, est._feedforward, est.method == "dynamic", est.K_w, targets, sine,
+            controller.Kp, controller.Kd, cm.active, cm.passive, controller._law, cm.rtol, controller.damping,
+            pl.q, pl.qdot, values, dt, divergence2, log["t"], log["q"], log["qdot"], log["qhat_p"], log["tau_a"],
+            log["x"], log["x_d"], log["phi"], log["tau_par_norm"], log["tangential_error"], status,
+            log["assumption1_margin"], log["actuation_margin"], log["task_margin"])
+        log["status"][:done] = _STATUS[status[:done]]
+        pl.q, pl.qdot, pl._values, pl._stage1 = q, v, values, None
+        if done > 0:
+            est.qhat, est._feedforward, est._t = qhat, ff, t_last
+        return done, diverged
+
+    return run
