@@ -329,6 +329,43 @@ def memory_benchmark(duration: float = 60.0) -> dict:
             "growth_bytes_per_step": slope}
 
 
+_NRT_PROBE = """
+import json, numpy as np
+from numba.core.runtime import rtsys
+from projctl import mechanisms
+from projctl.control import TrackingController
+from projctl.simulation import simulate
+from projctl.experiments.aghili import desired_path
+from projctl.mechanisms import aghili_slider
+mech = mechanisms.load("aghili-slider")
+q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+simulate(mech, TrackingController(mech, desired_path()), 0.1, q0=q0, qdot0=qd0)
+out = []
+for duration in (DURATION / 6, DURATION):
+    a = rtsys.get_allocation_stats()
+    r = simulate(mech, TrackingController(mech, desired_path()), duration, q0=q0, qdot0=qd0)
+    b = rtsys.get_allocation_stats()
+    out.append({"duration_s": duration, "loop": r.meta["loop"], "allocations": b.alloc - a.alloc,
+                "live_after": (b.alloc - b.free) - (a.alloc - a.free)})
+print(json.dumps(out))
+"""
+
+
+def compiled_memory_benchmark(duration: float = 60.0) -> list[dict]:
+    """The compiled loop's own allocations (numba's runtime, which tracemalloc does not see):
+    counted in a child process with NUMBA_NRT_STATS=1 over two run lengths; flat memory
+    means no allocation outlives its step (``live_after`` 0 whatever the duration)."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_NRT_STATS": "1"}
+    done = subprocess.run([sys.executable, "-c", _NRT_PROBE.replace("DURATION", repr(duration))], env=env,
+                          capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        return [{"error": done.stderr[-500:]}]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def machine() -> dict:
     return {"python": platform.python_version(), "machine": platform.machine(), "processor": platform.processor(),
             "cpus": os.cpu_count(), "numpy": np.__version__, "pinocchio": pin.__version__, "numba": nb.__version__,
@@ -342,6 +379,7 @@ def run(quick: bool = False) -> dict:
     results["experiment"] = experiment_benchmark(1 if quick else 3)
     results["scale"] = scale_benchmarks(repeats, quick)
     results["memory"] = memory_benchmark(10.0 if quick else 60.0)
+    results["memory_compiled_loop"] = compiled_memory_benchmark(10.0 if quick else 60.0)
     paired_ratios = results["control"].pop("paired")
     results["paired"] = paired_ratios
     results["ratios"] = {key: v["ratio_median"] for key, v in paired_ratios.items()}
@@ -365,6 +403,12 @@ def format_report(r: dict) -> str:
     m = r["memory"]
     lines += ["", f"memory over {m['duration_s']:.0f} s: traced {m['traced_start_kB']:.0f} kB -> {m['traced_end_kB']:.0f} kB, "
                   f"growth {m['growth_bytes_per_step']:.3f} bytes/step"]
+    for row in r.get("memory_compiled_loop", []):
+        if "error" in row:
+            lines.append(f"compiled loop memory: {row['error']}")
+        else:
+            lines.append(f"compiled loop over {row['duration_s']:.0f} s: {row['allocations']} numba allocations, "
+                         f"{row['live_after']} still live after the run")
     lines += ["", "ratios from paired batches (median of the per-round ratios, IQR):"]
     for key, v in r["paired"].items():
         lines.append(f"  {key:<28} {v['ratio_median']:6.2f}  ({v['ratio_iqr']:.2f})")

@@ -91,6 +91,11 @@ def simulate(
         progress: show a progress bar.
         divergence: |q_dot| above this [rad/s] stops the run as diverged.
 
+    The common case (the internal RK4 plant, a projected controller whose step is fused,
+    the minimum-norm allocation without limits, a Sinusoid or set-point target, exact
+    encoders, no progress bar) runs as one compiled call with the same kernels and the
+    same numbers as the loop below; ``results.meta["loop"]`` says which ran.
+
     Raises:
         SimulationError: NaN or divergence; ``exc.results`` holds the log up to there.
     """
