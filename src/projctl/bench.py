@@ -240,6 +240,7 @@ def experiment_benchmark(repeats: int) -> dict:
     q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
     out = {}
     for label, m in (("", mech), ("python_", _python_copy(mech))):
+        simulate(m, TrackingController(m, desired_path(), 480, 45), 0.1, 1000.0, q0, qd0)  # load the kernels
         walls = []
         for _ in range(repeats):
             ctrl = TrackingController(m, desired_path(), 480, 45)

@@ -62,6 +62,13 @@ class ControlOutput:
     task_margin: float
 
 
+def _min_norm_allocation(tau0: np.ndarray, err: float, demand: float) -> Allocation:
+    """The Allocation of the minimum-norm torque (15) without limits: exact unless
+    Proposition 2 fails (err = ||Z_a^T tau0 - b||)."""
+    status = "ok" if err <= 1e-9 * max(1.0, demand) else "unreachable"
+    return Allocation(tau0, "min-norm", status, err, demand, 0.0, _NAN)
+
+
 class _ProjectedController:
     """The common part of the controllers: allocation, estimator, the two entry points."""
 
@@ -123,7 +130,7 @@ class _ProjectedController:
         lim = self.torque_limit
         exact = err <= 1e-9 * max(1.0, demand)
         if self.allocation == "min-norm" and lim is None:
-            return tau0, Allocation(tau0, "min-norm", "ok" if exact else "unreachable", err, demand, 0.0, _NAN)
+            return tau0, _min_norm_allocation(tau0, err, demand)
         if self.allocation == "bounded" and exact and np.all(np.abs(tau0) <= lim):
             # No limit active: the QP's solution is the minimum-norm torque (eq. (16) -> (15)).
             return tau0, Allocation(tau0, "bounded", "ok", err, demand, 0.0, float(np.max(np.abs(tau0) / lim)))
@@ -200,6 +207,13 @@ class _ProjectedController:
             raise InputError("q_a and qdot_a must be finite vectors of the motors' length")  # not reached
         s = self._slices
         est.qhat, est._feedforward = out[s[0]], out[s[3]]
+        tau_par, tau0, tau_perp, sc = out[s[7]], out[s[8]], out[s[9]], out[s[11]].tolist()
+        # (checked every step: torque_limit and allocation may be changed between steps)
+        if (self.torque_limit is None and self.allocation == "min-norm" and not self._baseline
+                and math.isfinite(tau0.dot(tau0))):
+            # The common case without the general allocation path: tau_a = tau0, eq. (15).
+            return ControlOutput(tau0, tau_par, tau_perp, _min_norm_allocation(tau0, sc[5], sc[6]), out[s[5]],
+                                 out[s[6]], out[s[1]], out[s[2]], out[s[4]], sc[2], sc[3], sc[4])
         tail = s[-1].start
         n = mech.n
 
@@ -207,8 +221,8 @@ class _ProjectedController:
             d = (out.size - tail) // (n + 1)
             return out[tail + d :].reshape(n, d), out[tail : tail + d]
 
-        return self._finish(None, out[s[7]], out[s[8]], reduced, out[s[11]].tolist(), out[s[9]], out[s[10]],
-                            out[s[5]], out[s[6]], out[s[1]], out[s[2]], out[s[4]])
+        return self._finish(None, tau_par, tau0, reduced, sc, tau_perp, out[s[10]], out[s[5]], out[s[6]], out[s[1]],
+                            out[s[2]], out[s[4]])
 
     _sine: tuple | None = None  # a Sinusoid's parameters, evaluated inside the fused step
 
