@@ -82,7 +82,8 @@ def paired(fa: Callable[[], object], fb: Callable[[], object], rounds: int = 15,
                 break
             number *= 2
         numbers.append(number)
-    ta, tb = [], []
+    ta: list[float] = []
+    tb: list[float] = []
     for _ in range(rounds):
         for fn, number, acc in ((fa, numbers[0], ta), (fb, numbers[1], tb)):
             t = time.perf_counter()

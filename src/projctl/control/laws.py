@@ -319,7 +319,7 @@ class TrackingController(_ProjectedController):
         self._checked_trajectory = False
         self._targets(0.0)
         self._checked_trajectory = isinstance(trajectory, Sinusoid) and np.size(trajectory.center) == self.k
-        if self._checked_trajectory:
+        if isinstance(trajectory, Sinusoid) and self._checked_trajectory:
             self._sine = (trajectory.center, trajectory.amplitude, trajectory.omega, trajectory.phase)
 
     def _targets(self, t: float):
