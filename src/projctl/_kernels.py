@@ -904,14 +904,9 @@ def native_terms(ev, plan, q, qdot, frames, maps, rows):
 
 @_jit
 def native_values(ev, plan, q, frames, maps, rows):
-    """The values of the first ``maps`` frame maps at q (placements only)."""
-    N = q.size
-    zero = np.zeros(N)
-    native_pass(ev, q, zero, frames, 0)
-    ints, S, Rt, pt = plan
-    val = np.zeros(rows)
-    frame_maps(ints[:maps], S, Rt, pt, ev[5], ev[6], ev[7], zero, val, val.reshape(rows, 1), val, 0)
-    return val
+    """The values of the first ``maps`` frame maps at q (placements only): :func:`native_maps`
+    mode 0, handing one array back to Python instead of two."""
+    return native_maps(ev, plan, q, frames, maps, rows, 0)[0]
 
 
 @_jit

@@ -43,8 +43,8 @@ from .simulation.plant import InternalPlant
 _LOCAL = pin.ReferenceFrame.LOCAL
 
 
-def measure(fn: Callable[[], object], repeats: int = 7, min_time: float = 0.05) -> dict:
-    """Per-call time [us]: median and interquartile range over ``repeats`` timed batches."""
+def _batch_size(fn: Callable[[], object], min_time: float, growth: int) -> int:
+    """Calls per timed batch: grown by ``growth`` until a batch lasts ``min_time`` [s]."""
     fn()
     number = 1
     while True:
@@ -52,8 +52,13 @@ def measure(fn: Callable[[], object], repeats: int = 7, min_time: float = 0.05) 
         for _ in range(number):
             fn()
         if time.perf_counter() - t > min_time or number > 1_000_000:
-            break
-        number *= 4
+            return number
+        number *= growth
+
+
+def measure(fn: Callable[[], object], repeats: int = 7, min_time: float = 0.05) -> dict:
+    """Per-call time [us]: median and interquartile range over ``repeats`` timed batches."""
+    number = _batch_size(fn, min_time, 4)
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
@@ -70,18 +75,7 @@ def paired(fa: Callable[[], object], fb: Callable[[], object], rounds: int = 15,
     The machine's speed drifts by up to 2x over seconds (other tenants): timing the two
     in alternation and taking the median of the per-round ratios keeps that drift out of
     the ratio, where two separate medians would not."""
-    numbers = []
-    for fn in (fa, fb):
-        fn()
-        number = 1
-        while True:
-            t = time.perf_counter()
-            for _ in range(number):
-                fn()
-            if time.perf_counter() - t > min_time or number > 1_000_000:
-                break
-            number *= 2
-        numbers.append(number)
+    numbers = [_batch_size(fn, min_time, 2) for fn in (fa, fb)]
     ta: list[float] = []
     tb: list[float] = []
     for _ in range(rounds):

@@ -314,12 +314,13 @@ class TrackingController(_ProjectedController):
             raise InputError("trajectory must be a callable t -> (x_d, xd_dot, xdd_d)")
         self.trajectory = trajectory
         self._law = 0 if law == "paper" else 1
-        # A library Sinusoid of the task's size returns finite float vectors of size k by
-        # construction: its outputs need no checks in the loop.
         self._checked_trajectory = False
         self._targets(0.0)
-        self._checked_trajectory = isinstance(trajectory, Sinusoid) and np.size(trajectory.center) == self.k
-        if isinstance(trajectory, Sinusoid) and self._checked_trajectory:
+        if isinstance(trajectory, Sinusoid) and np.size(trajectory.center) == self.k:
+            # A library Sinusoid of the task's size returns finite float vectors of size k
+            # by construction: its outputs need no checks in the loop, and the fused step
+            # can evaluate it itself.
+            self._checked_trajectory = True
             self._sine = (trajectory.center, trajectory.amplitude, trajectory.omega, trajectory.phase)
 
     def _targets(self, t: float):
