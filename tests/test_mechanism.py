@@ -247,8 +247,13 @@ def test_bad_models():
 
 
 def test_unsupported_conversion(tmp_path):
+    # A one-joint URDF of our own: the check must not depend on the shared models folder.
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text('<robot name="r"><link name="base"/><link name="l"/><joint name="x" type="revolute">'
+                    '<parent link="base"/><child link="l"/><axis xyz="0 0 1"/>'
+                    '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
     with pytest.raises(ModelError, match="SPHERICAL"):
-        load_description(MODELS / "5bar_linkage" / "robot.urdf",
+        load_description(urdf,
                          {"closed_loop": [], "type": [], "name_mot": ["mot1"], "joint_name": ["x"],
                           "joint_type": ["SPHERICAL"]})
 
