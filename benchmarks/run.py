@@ -2,7 +2,7 @@
 
 import sys
 
-from projctl.cli import main
+from projctl.apps.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["bench", *sys.argv[1:]]))

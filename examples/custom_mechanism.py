@@ -7,7 +7,7 @@ Run: python examples/custom_mechanism.py
 import numpy as np
 
 import projctl
-from projctl.diagnostics import diagnose_workspace, format_table
+from projctl.model.diagnostics import diagnose_workspace, format_table
 from projctl.mechanisms.planar import Link, PlanarBuilder, two_link_ik
 
 b = PlanarBuilder(gravity=(0.0, -9.81, 0.0))
@@ -22,8 +22,9 @@ mech = b.build(
     home=guess,
     name="my five-bar",
 )
-mech.home = mech.project(guess)
-print(format_table(diagnose_workspace(mech, samples=4)))
+mech.home = mech.project(guess).q
+diagnoses = diagnose_workspace(mech, samples=4)
+print(format_table(diagnoses))
 
 q_a0 = mech.home[mech.active]
 move = projctl.MinimumJerk(q_a0, q_a0 + [0.2, -0.2], duration=0.5)

@@ -7,10 +7,9 @@ Run: python examples/mujoco_plant.py      (needs: pip install 'projctl[mujoco]')
 import numpy as np
 
 import projctl
-from projctl.mechanisms import aghili_slider
 
 mech = projctl.mechanisms.load("aghili-slider")
-q0, qdot0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+q0, qdot0 = mech.initial_state()  # the paper's initial state
 path = projctl.Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
 runs = {}
 for plant in ("internal", "mujoco"):

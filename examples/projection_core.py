@@ -17,7 +17,8 @@ print("Assumption 1:", proj.assumption1, "margin sigma_min(A_p) =", round(proj.a
 print("P idempotent:", np.allclose(proj.P @ proj.P, proj.P), "| Q =", proj.Q.round(4))
 
 tau_par = proj.tangential(np.array([2.0, -1.0, 3.0, 0.5]))
+allocations = {}
 for method, limit in (("min-norm", None), ("bounded", 1.8), ("min-max", None), ("bounded", 0.5)):
-    alloc = proj.actuator_torque(tau_par, tau_max=limit, method=method)
+    alloc = allocations[method, limit] = proj.actuator_torque(tau_par, tau_max=limit, method=method)
     print(f"{method:>8} limit {limit}: tau_a = {alloc.tau_a.round(4)}  status {alloc.status}, "
           f"tangential error {alloc.tangential_error:.2e} N m")

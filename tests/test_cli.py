@@ -6,9 +6,8 @@ import json
 
 import pytest
 
-from projctl.cli import main
+from projctl.apps.cli import main
 
-from .test_mechanism import MODELS
 
 
 def test_mechanisms_lists_builtins(capsys):
@@ -18,12 +17,14 @@ def test_mechanisms_lists_builtins(capsys):
         assert name in out
 
 
-def test_check_passes_and_fails(capsys):
+def test_check_passes(capsys):
     assert main(["check", "aghili-slider", "--samples", "3"]) == 0
     assert "Assumption 1 holds" in capsys.readouterr().out
-    if MODELS.is_dir():
-        assert main(["check", str(MODELS / "robot_delta"), "--samples", "2"]) == 1
-        assert "underactuated" in capsys.readouterr().out
+
+
+def test_check_fails_on_an_underactuated_robot(capsys, models_dir):
+    assert main(["check", str(models_dir / "robot_delta"), "--samples", "2"]) == 1
+    assert "underactuated" in capsys.readouterr().out
 
 
 def test_simulate_writes_log_and_metrics(tmp_path, capsys):

@@ -11,13 +11,12 @@ from projctl.control import PassiveJointEstimator, reduced_torque, unprojected_t
 from projctl.control.baselines import reduced_basis
 from projctl.simulation import Encoder, constrained_acceleration
 
-from .test_simulation import _paper_setup
 
 
 @pytest.fixture(scope="module")
-def paper_runs():
+def paper_runs(paper_setup):
     """Both laws on the paper's experiment, perfect model, 1 kHz, controller seeing the full state."""
-    mech, path, q0, qd0 = _paper_setup()
+    mech, path, q0, qd0 = paper_setup()
     out = {}
     for law in ("paper", "consistent"):
         ctrl = projctl.TrackingController(mech, path, 480, 45, law=law)
@@ -33,9 +32,9 @@ def test_consistent_law_is_exact_and_paper_law_is_not(paper_runs):
     assert e_paper > 10 * e_cons
 
 
-def test_consistent_law_error_is_the_sampling_error():
+def test_consistent_law_error_is_the_sampling_error(paper_setup):
     """Doubling the rate shrinks the error (zero-order hold), which a model error would not do."""
-    mech, path, q0, qd0 = _paper_setup()
+    mech, path, q0, qd0 = paper_setup()
     errs = []
     for rate in (500.0, 1000.0, 2000.0):
         ctrl = projctl.TrackingController(mech, path, 480, 45, rate=rate)
@@ -43,16 +42,16 @@ def test_consistent_law_error_is_the_sampling_error():
     assert errs[0] > 1.6 * errs[1] > 1.6 * 1.6 * errs[2]
 
 
-def test_commanded_acceleration_is_realised_exactly():
-    """notes.md: the plant's acceleration under tau_par equals qdd* and x_dd = a*."""
-    mech, path, q0, qd0 = _paper_setup()
+def test_commanded_acceleration_is_realised_exactly(paper_setup):
+    """docs/theory.md: the plant's acceleration under tau_par equals qdd* and x_dd = a*."""
+    mech, path, q0, qd0 = paper_setup()
     ctrl = projctl.TrackingController(mech, path, 480, 45, law="consistent")
     st = mech.evaluate(q0, qd0)
-    out = ctrl.step(0.0, q0, qd0)
+    out = ctrl.torque(0.0, q0, qd0)
     tau = np.zeros(4)
     tau[:3] = out.tau_a
     qdd = constrained_acceleration(st, tau)
-    qdd_star, _ = ctrl.acceleration(0.0, st)
+    qdd_star = ctrl.torque(0.0, st.q, st.qdot).qdd
     np.testing.assert_allclose(qdd, qdd_star, atol=1e-9)
     ts = st.task()
     xd, vd, ad = path(0.0)
@@ -68,11 +67,11 @@ def test_projected_equals_reduced_and_beats_unprojected(name):
     rng = np.random.default_rng(0)
     proj = mech.projection(mech.home)
     for _ in range(4):
-        q = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d))
+        q = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d)).q
         q, qdot = mech.project(q, rng.standard_normal(mech.N))
         st = mech.evaluate(q, qdot)
-        tau_a = ctrl.torque(0.0, q, qdot)
-        qdd, _ = ctrl.acceleration(0.0, st)
+        tau_a = ctrl.torque(0.0, q, qdot).tau_a
+        qdd = ctrl.torque(0.0, st.q, st.qdot).qdd
         tau = st.M @ qdd + st.h
         # Reduced (D'Alembert) coordinates: an independent basis from pivoted QR.
         W, _ = reduced_basis(st.A)
@@ -88,8 +87,8 @@ def test_projected_equals_reduced_and_beats_unprojected(name):
         assert np.linalg.norm(tau_a) <= np.linalg.norm(un) + 1e-10
 
 
-def test_unprojected_form_produces_the_same_motion():
-    mech, path, q0, qd0 = _paper_setup()
+def test_unprojected_form_produces_the_same_motion(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     runs = {}
     for form in ("projected", "unprojected", "reduced"):
         ctrl = projctl.TrackingController(mech, path, 480, 45, form=form)
@@ -132,11 +131,11 @@ def test_setpoint_law_formula():
     e = st.task().x - ctrl.setpoint
     tau_par = -P @ L.T @ (9 * L @ qdot + 80 * e) + P @ st.g
     ref = np.linalg.pinv(P[:, mech.active], rcond=1e-10) @ tau_par  # P1 has rank d = 2 < n
-    np.testing.assert_allclose(ctrl.torque(0.0, q, qdot), ref, atol=1e-9)
+    np.testing.assert_allclose(ctrl.torque(0.0, q, qdot).tau_a, ref, atol=1e-9)
 
 
-def test_update_with_wrong_initial_estimate_converges():
-    mech, path, q0, qd0 = _paper_setup()
+def test_update_with_wrong_initial_estimate_converges(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     ctrl = projctl.TrackingController(mech, path, 480, 45)
     res = projctl.simulate(mech, ctrl, 0.5, 1000.0, q0, qd0, qhat_p0=q0[3:] + np.deg2rad(5))
     err = res.estimate_error
@@ -146,15 +145,15 @@ def test_update_with_wrong_initial_estimate_converges():
     assert res.tracking_error[res.t > 0.3].max() < 1e-4
 
 
-def _encoder_log(duration=1.0):
-    mech, path, q0, qd0 = _paper_setup()
+def _encoder_log(paper_setup, duration=1.0):
+    mech, path, q0, qd0 = paper_setup()
     ctrl = projctl.TrackingController(mech, path, 480, 45)
     return mech, projctl.simulate(mech, ctrl, duration, 1000.0, q0, qd0, measure="full")
 
 
-def test_estimator_exponential_convergence_proposition_1():
+def test_estimator_exponential_convergence_proposition_1(paper_setup):
     """phi' = W phi decays at the designed rate: log|phi'| has slope about -rate."""
-    mech, res = _encoder_log(0.1)
+    mech, res = _encoder_log(paper_setup, 0.1)
     est = PassiveJointEstimator(mech, "dynamic", rate=200.0)
     est.reset(res.q[0, :3], res.q[0, 3:] + 0.05)
     phis = []
@@ -166,8 +165,8 @@ def test_estimator_exponential_convergence_proposition_1():
     assert np.exp(-200 * 0.025) * 0.5 < ratio < np.exp(-200 * 0.025) * 2.0
 
 
-def test_integration_drifts_under_noise_and_dynamic_estimator_does_not():
-    mech, res = _encoder_log(1.0)
+def test_integration_drifts_under_noise_and_dynamic_estimator_does_not(paper_setup):
+    mech, res = _encoder_log(paper_setup, 1.0)
     final = {}
     for method in ("integrate", "dynamic", "assemble"):
         est = PassiveJointEstimator(mech, method)
@@ -183,15 +182,15 @@ def test_integration_drifts_under_noise_and_dynamic_estimator_does_not():
     assert final["integrate"][-1] > 3 * final["dynamic"][-200:].max()
 
 
-def test_model_mismatch_and_quantized_encoders_still_track():
-    mech, path, q0, qd0 = _paper_setup()
+def test_model_mismatch_and_quantized_encoders_still_track(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     ctrl = projctl.TrackingController(mech.perturbed(0.1, seed=2), path, 480, 45)
     res = projctl.simulate(mech, ctrl, 1.0, 1000.0, q0, qd0, encoder=Encoder(resolution=2 * np.pi / 2**18))
     assert res.tracking_error.max() < 5e-3
 
 
-def test_bounded_allocation_in_the_loop_respects_limits():
-    mech, path, q0, qd0 = _paper_setup()
+def test_bounded_allocation_in_the_loop_respects_limits(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     for alloc in ("bounded", "min-max"):
         ctrl = projctl.TrackingController(mech, path, 480, 45, allocation=alloc, torque_limit=3.2)
         res = projctl.simulate(mech, ctrl, 1.0, 1000.0, q0, qd0)
@@ -199,8 +198,8 @@ def test_bounded_allocation_in_the_loop_respects_limits():
         assert res.tracking_error.max() < 1e-3
 
 
-def test_update_returns_diagnostics():
-    mech, path, q0, qd0 = _paper_setup()
+def test_update_returns_diagnostics(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     ctrl = projctl.TrackingController(mech, path, 480, 45, allocation="bounded", torque_limit=3.2)
     ctrl.reset(q0[:3], q0[3:])
     out = ctrl.update(0.0, q0[:3], qd0[:3])
@@ -212,8 +211,8 @@ def test_update_returns_diagnostics():
     assert out.assumption1_margin > 0.5 and out.task_margin > 0
 
 
-def test_controller_bad_input():
-    mech, path, q0, qd0 = _paper_setup()
+def test_controller_bad_input(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     with pytest.raises(InputError, match="Kp"):
         projctl.TrackingController(mech, path, Kp=-1.0)
     with pytest.raises(InputError, match="Kd"):
@@ -239,7 +238,7 @@ def test_controller_bad_input():
 @pytest.mark.parametrize("law", ["paper", "consistent"])
 def test_optimised_step_equals_reference_implementation(name, law):
     """The compiled control step returns the torques of projctl.reference (a pinv per formula)."""
-    from projctl import reference
+    from projctl.testing import reference
 
     mech = projctl.mechanisms.load(name)
     x0 = mech.task_value(mech.home)
@@ -248,18 +247,18 @@ def test_optimised_step_equals_reference_implementation(name, law):
     rng = np.random.default_rng(4)
     proj = mech.projection(mech.home)
     for t in (0.0, 0.37):
-        q = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d))
+        q = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d)).q
         q, qdot = mech.project(q, rng.standard_normal(mech.N))
         st = reference.evaluate(mech, q, qdot)
         xd, vd, ad = traj(t)
         k = xd.size
         ref = reference.tracking_torque(st, None, xd, vd, ad, 300 * np.eye(k), 30 * np.eye(k), law)
-        np.testing.assert_allclose(ctrl.torque(t, q, qdot), ref, atol=1e-8)
+        np.testing.assert_allclose(ctrl.torque(t, q, qdot).tau_a, ref, atol=1e-8)
 
 
-def test_damping_moves_the_torque_towards_no_task_acceleration():
-    mech, path, q0, qd0 = _paper_setup()
-    taus = [projctl.TrackingController(mech, path, 480, 45, damping=lam).torque(0.1, q0, qd0)
+def test_damping_moves_the_torque_towards_no_task_acceleration(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
+    taus = [projctl.TrackingController(mech, path, 480, 45, damping=lam).torque(0.1, q0, qd0).tau_a
             for lam in (0.0, 1e-3, 0.05, 1e6)]
     exact, small, large, infinite = taus
     np.testing.assert_allclose(small, exact, rtol=1e-2, atol=1e-3)
@@ -268,18 +267,13 @@ def test_damping_moves_the_torque_towards_no_task_acceleration():
         projctl.TrackingController(mech, path, damping=-1.0)
 
 
-def test_a_non_finite_law_output_sends_zero_torque():
-    mech, path, q0, qd0 = _paper_setup()
-    ctrl = projctl.TrackingController(mech, path, 480, 45)
-    real = ctrl._kernel
-
-    def broken(t, state):
-        out = list(real(t, state))
-        out[1] = out[1] * np.nan
-        return tuple(out)
-
-    ctrl._kernel = broken
-    out = ctrl.step(0.0, q0, qd0)
+def test_a_non_finite_law_output_sends_zero_torque(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
+    # Gains at the edge of the float range overflow: the law's torque is NaN half a second
+    # off the path's start.
+    ctrl = projctl.TrackingController(mech, path, 1e308, 1e308)
+    out = ctrl.torque(0.5, q0, qd0)
+    assert not np.all(np.isfinite(out.tau_par))
     np.testing.assert_array_equal(out.tau_a, np.zeros(3))
     assert out.allocation.status == "invalid"
 
@@ -299,8 +293,8 @@ def test_motor_coordinate_task_of_a_fully_actuated_mechanism():
     np.testing.assert_allclose(res.q[-1, mech.active], q_a0 + [0.2, -0.2], atol=1e-4)
 
 
-def test_estimator_refuses_time_going_backwards():
-    mech, path, q0, qd0 = _paper_setup()
+def test_estimator_refuses_time_going_backwards(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     est = PassiveJointEstimator(mech)
     est.reset(q0[:3], q0[3:])
     est.update(0.01, q0[:3], qd0[:3])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from projctl.experiments import RUNS, reproduce
+from projctl.apps.experiments import RUNS, reproduce
 
 FIGURES = ["fig4_tracking.png", "tracking_error.png", "fig5_joints.png", "fig6_torques_projected.png",
            "fig7_torques_unprojected.png", "fig8_torque_norms.png", "bounded_allocation.png", "estimator.png",

@@ -3,56 +3,31 @@ and a hand-derived closed form of the paper's mechanism."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+import projctl
 import projctl.mechanisms as builtins
 from projctl import AssemblyError, AssumptionError, InputError, ModelError
-from projctl.diagnostics import diagnose_workspace
-from projctl.files import load_description, load_robot
-from projctl.mechanism import Closure, FrameTask, Mechanism
+from projctl.model.diagnostics import diagnose_workspace, require_assumption1
+from projctl.model.files import load_description, load_robot
+from projctl.model import Closure, FrameTask
 from projctl.mechanisms import aghili_slider
 from projctl.mechanisms.planar import Link, PlanarBuilder
 
-MODELS = Path(__file__).resolve().parents[1].parent / "shared" / "models"
 EPS = 1e-6
 
 
-def _weld_mechanism() -> Mechanism:
-    """A spatial chain closed by a 6-D weld to a moving frame: exercises log3, Jlog3 and Hlog3."""
-    model = pin.Model()
-    parent = 0
-    axes = [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ, pin.JointModelRY, pin.JointModelRX,
-            pin.JointModelRZ, pin.JointModelRY]
-    for i, J in enumerate(axes):
-        parent = model.addJoint(parent, J(), pin.SE3(np.eye(3), np.array([0.1, 0.02 * i, 0.05])), f"j{i}")
-        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
-    model.addFrame(pin.Frame("end", parent, pin.SE3(pin.utils.rotate("x", 0.3), np.array([0.1, 0, 0])),
-                             pin.FrameType.OP_FRAME))
-    model.addFrame(pin.Frame("mid", 2, pin.SE3(pin.utils.rotate("y", -0.2), np.array([0.0, 0.1, 0])),
-                             pin.FrameType.OP_FRAME))
-    return Mechanism(model, ["j0", "j3", "j6"], [Closure("end", "mid", rotation=(0, 1, 2), translation=(0, 2))],
-                     tasks={"end": FrameTask("end", translation=(0,), rotation=(2,))}, home=np.full(7, 0.3))
+BUILTINS = projctl.mechanisms.names()
 
 
-ALL = ["aghili-slider", "five-bar", "three-leg", "delta", "stewart"]
-
-
-def _random_state(mech: Mechanism, seed: int):
-    rng = np.random.default_rng(seed)
-    q = mech.home + 0.2 * rng.standard_normal(mech.N)  # off the manifold on purpose
-    qdot = rng.standard_normal(mech.N)
-    return q, qdot
-
-
-@pytest.mark.parametrize("name", ALL + ["weld"])
-def test_A_and_drifts_against_finite_differences(name):
-    mech = _weld_mechanism() if name == "weld" else builtins.load(name)
+@pytest.mark.parametrize("name", BUILTINS + ["weld"])
+def test_A_and_drifts_against_finite_differences(name, off_manifold_state, weld_mechanism):
+    mech = weld_mechanism() if name == "weld" else builtins.load(name)
     for seed in range(3):
-        q, qdot = _random_state(mech, seed)
+        q, qdot = off_manifold_state(mech, seed)
         s = mech.evaluate(q, qdot)
         # A = dphi/dq by central differences
         A_fd = np.column_stack([(mech.phi(q + EPS * e) - mech.phi(q - EPS * e)) / (2 * EPS) for e in np.eye(mech.N)])
@@ -71,10 +46,10 @@ def test_A_and_drifts_against_finite_differences(name):
             np.testing.assert_allclose(t.Lambdadot_qdot, (Lp - Lm) @ qdot / (2 * EPS), atol=1e-6)
 
 
-@pytest.mark.parametrize("name", ALL)
-def test_dynamics_against_rnea(name):
+@pytest.mark.parametrize("name", BUILTINS)
+def test_dynamics_against_rnea(name, off_manifold_state):
     mech = builtins.load(name)
-    q, qdot = _random_state(mech, 7)
+    q, qdot = off_manifold_state(mech, 7)
     s = mech.evaluate(q, qdot)
     data = mech.model.createData()
     zero = np.zeros(mech.N)
@@ -118,16 +93,16 @@ def test_paper_home_pose_and_right_end_singularity():
     np.testing.assert_allclose(mech.task_value(mech.home), [0.001954532, 0.12], atol=1e-8)
     # At q1 = q4 = 0 (right end of the stroke) the mechanism is not redundant: Z_a loses
     # nothing but the minimum-norm torque is unique; x_A = 0.15 there.
-    q = mech.project(np.array([0.0, 2.0, 2.0, 0.0]))
+    q = mech.project(np.array([0.0, 2.0, 2.0, 0.0])).q
     assert mech.projection(q).d == 2
 
 
-@pytest.mark.parametrize("name", ALL)
+@pytest.mark.parametrize("name", BUILTINS)
 def test_assembly_round_trip(name):
     mech = builtins.load(name)
     rng = np.random.default_rng(0)
     proj = mech.projection(mech.home)
-    q_true = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d))
+    q_true = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d)).q
     # A consistent velocity (with r > m not every q_a_dot is one).
     qdot_true = mech.projection(q_true).Z @ rng.standard_normal(proj.d)
     qdot_a = qdot_true[mech.active]
@@ -154,7 +129,7 @@ def test_assembly_failure_is_clear():
         mech.assemble(np.array([np.pi, 0.0]))  # legs point away from each other: out of reach
 
 
-def test_file_route_equals_code_route(tmp_path):
+def test_file_route_equals_code_route(tmp_path, off_manifold_state):
     """The paper mechanism written as URDF + YAML (our extension) gives the same numbers."""
     mech = builtins.load("aghili-slider")
     links = aghili_slider.TABLE_I
@@ -183,7 +158,7 @@ def test_file_route_equals_code_route(tmp_path):
         f"home: {list(aghili_slider.Q0)}\n"
     )
     fm = load_robot(tmp_path)
-    q, qdot = _random_state(mech, 4)
+    q, qdot = off_manifold_state(mech, 4)
     s1, s2 = mech.evaluate(q, qdot), fm.evaluate(q, qdot)
     for attr in ("M", "Cqdot", "g", "phi", "A", "Adot_qdot"):
         np.testing.assert_allclose(getattr(s2, attr), getattr(s1, attr), atol=1e-12, err_msg=attr)
@@ -191,7 +166,6 @@ def test_file_route_equals_code_route(tmp_path):
     np.testing.assert_allclose(s2.task().Lambdadot_qdot, s1.task().Lambdadot_qdot, atol=1e-12)
 
 
-@pytest.mark.skipif(not MODELS.is_dir(), reason="shared models folder absent")
 @pytest.mark.parametrize(
     "folder, d, n, underactuated, dependent_rows",
     [
@@ -203,8 +177,8 @@ def test_file_route_equals_code_route(tmp_path):
         ("digit_like", 9, 6, True, False),
     ],
 )
-def test_real_models_load_and_diagnose(folder, d, n, underactuated, dependent_rows):
-    mech = load_robot(MODELS / folder)
+def test_real_models_load_and_diagnose(folder, d, n, underactuated, dependent_rows, models_dir):
+    mech = load_robot(models_dir / folder)
     assert np.linalg.norm(mech.phi(mech.home)) < 1e-9, mech.assembly_note
     proj = mech.projection(mech.home)
     # Independent rank count of A at home.
@@ -215,7 +189,7 @@ def test_real_models_load_and_diagnose(folder, d, n, underactuated, dependent_ro
     assert proj.assumption1 == (not underactuated)
     if underactuated:
         with pytest.raises(AssumptionError, match="underactuated"):
-            mech.require_assumption1(proj, "control")
+            require_assumption1(mech, proj, "control")
 
 
 def test_bad_models():
@@ -225,12 +199,18 @@ def test_bad_models():
         b.build(active=["zz"], closures=[])
     with pytest.raises(ModelError, match="unknown frame"):
         b.build(active=["a"], closures=[Closure("nowhere", None, translation=(0,))])
+    # The degrees of freedom are checked at the first evaluation (construction evaluates nothing).
+    locked = b.build(active=["a"], closures=[Closure("b_tip", None, translation=(0, 1),
+                                                     target=pin.SE3(np.eye(3), np.array([0.3, 0.3, 0])))],
+                     home=np.array([0.5, 0.5]))
     with pytest.raises(ModelError, match="d = 0"):
-        b.build(active=["a"], closures=[Closure("b_tip", None, translation=(0, 1), target=pin.SE3(np.eye(3), np.array([0.3, 0.3, 0])))],
-                home=np.array([0.5, 0.5]))
+        locked.evaluate(np.array([0.5, 0.5]), np.zeros(2))
+    with pytest.raises(ModelError, match="d = 0"):  # and again: a failed check leaves no evaluator behind
+        locked.phi(np.array([0.5, 0.5]))
+    too_big = b.build(active=["a"], closures=[Closure("b_tip", None, translation=(0,))],
+                      tasks={"t": FrameTask("b_tip", translation=(0, 1))}, home=np.array([0.5, 0.5]))
     with pytest.raises(ModelError, match="components"):
-        b.build(active=["a"], closures=[Closure("b_tip", None, translation=(0,))],
-                tasks={"t": FrameTask("b_tip", translation=(0, 1))}, home=np.array([0.5, 0.5]))
+        too_big.projection(too_big.home)
     with pytest.raises(ModelError, match="distinct axis"):
         Closure("b_tip", None, translation=(0, 3))
     mech = b.build(active=["a"], closures=[Closure("b_tip", None, translation=(0,))], home=np.array([0.5, 0.5]))
@@ -243,7 +223,7 @@ def test_bad_models():
     free.chain([Link(0.3, 1.0), Link(0.3, 1.0), Link(0.2, 1.0)], ["a", "b", "c"])
     m2 = free.build(active=["a"], closures=[Closure("b_tip", None, translation=(1,))], home=np.full(3, 0.5))
     with pytest.raises(AssumptionError, match="'c'"):
-        m2.require_assumption1(m2.projection(m2.home), "control")
+        require_assumption1(m2, m2.projection(m2.home), "control")
 
 
 def test_unsupported_conversion(tmp_path):
@@ -259,7 +239,7 @@ def test_unsupported_conversion(tmp_path):
 
 
 def test_workspace_diagnostics_on_builtins():
-    for name in ALL:
+    for name in BUILTINS:
         rows = diagnose_workspace(builtins.load(name), samples=6)
         assert len(rows) >= 2
         for row in rows:
@@ -267,15 +247,15 @@ def test_workspace_diagnostics_on_builtins():
             assert row.assumption1 and row.task_margin > 0
 
 
-@pytest.mark.parametrize("name", ALL + ["weld"])
-def test_compiled_evaluation_equals_straightforward_one(name):
+@pytest.mark.parametrize("name", BUILTINS + ["weld"])
+def test_compiled_evaluation_equals_straightforward_one(name, off_manifold_state, weld_mechanism):
     """The kernel path against projctl.reference.evaluate (Pinocchio getters and numpy per map,
     classical accelerations instead of spatial ones)."""
-    from projctl import reference
+    from projctl.testing import reference
 
-    mech = _weld_mechanism() if name == "weld" else builtins.load(name)
+    mech = weld_mechanism() if name == "weld" else builtins.load(name)
     for seed in range(3):
-        q, qdot = _random_state(mech, seed)
+        q, qdot = off_manifold_state(mech, seed)
         fast, ref = mech.evaluate(q, qdot), reference.evaluate(mech, q, qdot)
         for attr in ("M", "Cqdot", "g", "phi", "A", "Adot_qdot"):
             np.testing.assert_allclose(getattr(fast, attr), getattr(ref, attr), atol=1e-11, err_msg=attr)

@@ -8,30 +8,22 @@ import numpy as np
 import pytest
 
 import projctl
-from projctl.cli import main
+from projctl.apps.cli import main
 from projctl.simulation.mjcf import to_mjcf
 from projctl.simulation.mujoco_plant import MujocoPlant
 
-from .test_simulation import _paper_setup
 
 mujoco = pytest.importorskip("mujoco")
 
-BUILTINS = ["aghili-slider", "five-bar", "three-leg", "delta", "stewart"]
-
-
-def _state(mech, seed):
-    rng = np.random.default_rng(seed)
-    proj = mech.projection(mech.home)
-    q = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d))
-    return mech.project(q, rng.standard_normal(mech.N))
+BUILTINS = projctl.mechanisms.names()
 
 
 @pytest.mark.parametrize("name", BUILTINS)
-def test_mujoco_dynamics_match_pinocchio(name):
+def test_mujoco_dynamics_match_pinocchio(name, on_manifold_state):
     mech = projctl.mechanisms.load(name)
     plant = MujocoPlant(mech)
     for seed in range(3):
-        q, qdot = _state(mech, seed)
+        q, qdot = on_manifold_state(mech, seed)
         plant.reset(q, qdot)
         st = mech.evaluate(q, qdot)
         dyn = plant.dynamics(q, qdot)
@@ -48,8 +40,8 @@ def test_mujoco_dynamics_match_pinocchio(name):
         assert np.abs(plant.data.efc_pos).max() < 1e-12
 
 
-def test_paper_path_on_mujoco_agrees_with_internal_plant():
-    mech, path, q0, qd0 = _paper_setup()
+def test_paper_path_on_mujoco_agrees_with_internal_plant(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     runs = {}
     for plant in ("internal", "mujoco"):
         ctrl = projctl.TrackingController(mech, path, 480, 45, law="consistent")
@@ -64,8 +56,8 @@ def test_paper_path_on_mujoco_agrees_with_internal_plant():
     assert np.abs(mj.phi).max() < 1e-6  # the soft equality constraints stay stiff
 
 
-def test_bounded_and_estimator_on_mujoco():
-    mech, path, q0, qd0 = _paper_setup()
+def test_bounded_and_estimator_on_mujoco(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     ctrl = projctl.TrackingController(mech, path, 480, 45, allocation="bounded", torque_limit=3.2)
     res = projctl.simulate(mech, ctrl, 1.0, 1000.0, q0, qd0, plant="mujoco", qhat_p0=q0[3:] + np.deg2rad(5))
     assert np.abs(res.tau_a).max() <= 3.2
@@ -75,10 +67,10 @@ def test_bounded_and_estimator_on_mujoco():
 
 @pytest.mark.parametrize("name", ["five-bar", "three-leg", "delta"])
 def test_other_builtins_track_on_mujoco(name):
-    from projctl.cli import default_task_motion
+    from projctl.apps.motions import default_motion
 
     mech = projctl.mechanisms.load(name)
-    traj, _, q0, qd0 = default_task_motion(mech)
+    traj, _, q0, qd0 = default_motion(mech)
     ctrl = projctl.TrackingController(mech, traj, 400, 40)
     res = projctl.simulate(mech, ctrl, 0.5, 1000.0, q0, qd0, plant="mujoco")
     assert res.tracking_error.max() < 1e-3
@@ -122,20 +114,20 @@ FIVE_BAR_MJCF = """
 """
 
 
-def test_users_own_mjcf_as_plant(tmp_path):
+def test_users_own_mjcf_as_plant(tmp_path, on_manifold_state):
     """A hand-written MJCF (nested tip body, gear 2, no sensors) with the built-in Mechanism."""
     mech = projctl.mechanisms.load("five-bar")
     path = tmp_path / "five_bar.xml"
     path.write_text(FIVE_BAR_MJCF)
     plant = MujocoPlant(mech, xml=path)
     np.testing.assert_array_equal(plant.gear, [2.0, 2.0])
-    q, qdot = _state(mech, 0)
+    q, qdot = on_manifold_state(mech, 0)
     plant.reset(q, qdot)
     dyn = plant.dynamics(q, qdot)
     np.testing.assert_allclose(dyn["M"], mech.evaluate(q, qdot).M, atol=1e-6)
-    from projctl.cli import default_task_motion
+    from projctl.apps.motions import default_motion
 
-    traj, _, q0, qd0 = default_task_motion(mech)
+    traj, _, q0, qd0 = default_motion(mech)
     ctrl = projctl.TrackingController(mech, traj, 400, 40)
     res = projctl.simulate(mech, ctrl, 0.5, 1000.0, q0, qd0, plant=plant)
     assert res.tracking_error.max() < 1e-3
@@ -163,11 +155,11 @@ def test_offscreen_rendering_or_fallback_writes_the_animation(tmp_path):
     written and this process survives."""
     from PIL import Image
 
-    from projctl.experiments.aghili import _run
-    from projctl.experiments.figures import animate
+    from projctl.apps.experiments.aghili import run_one
+    from projctl.apps.experiments.figures import animate
     from projctl.simulation.mujoco_plant import render_gif
 
-    run = _run("consistent", 0.3, 1000.0, False, plant="mujoco")
+    run = run_one("consistent", 0.3, 1000.0, False, plant="mujoco")
     gif = Image.open(animate({"consistent": run}, tmp_path))
     assert gif.n_frames >= 5
     direct = tmp_path / "direct.gif"

@@ -10,22 +10,23 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import projctl
+
 import projctl.mechanisms as builtins
-from projctl import _kernels as _K
-from projctl import native
+from projctl._kernels import dynamics as _dynamics
+from projctl.model import native
 from projctl.control import PassiveJointEstimator, SetpointController, Sinusoid, TrackingController
 from projctl.errors import InputError, NativeError
-from projctl.mechanism import Closure, Mechanism
-from projctl.mechanisms import aghili_slider
+from projctl.model import Closure, Mechanism
 from projctl.simulation.plant import InternalPlant
 
-from .test_mechanism import ALL, _random_state, _weld_mechanism
+BUILTINS = projctl.mechanisms.names()
 
 
-def _pair(name: str) -> tuple[Mechanism, Mechanism]:
+
+def _pair(fast: Mechanism) -> tuple[Mechanism, Mechanism]:
     """The same mechanism twice: compiled evaluator, Python bindings."""
-    fast = _weld_mechanism() if name == "weld" else builtins.load(name)
-    slow = pickle.loads(pickle.dumps(fast))  # the weld's inertias are random: one model for both
+    slow = pickle.loads(pickle.dumps(fast))
     assert fast.use_native(True), "the compiled evaluator must build on this machine (needs g++)"
     slow.use_native(False)
     assert (fast.backend, slow.backend) == ("native", "python")
@@ -36,11 +37,11 @@ def _close(a, b, scale=1.0):
     np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-11 * scale)
 
 
-@pytest.mark.parametrize("name", ALL + ["weld"])
-def test_evaluation_matches_python_bindings(name):
-    fast, slow = _pair(name)
+@pytest.mark.parametrize("name", BUILTINS + ["weld"])
+def test_evaluation_matches_python_bindings(name, off_manifold_state, make_mechanism):
+    fast, slow = _pair(make_mechanism(name))
     for seed in range(3):
-        q, qdot = _random_state(fast, seed)  # off the manifold: every term nonzero
+        q, qdot = off_manifold_state(fast, seed)  # off the manifold: every term nonzero
         a, b = fast.evaluate(q, qdot), slow.evaluate(q, qdot)
         scale = max(1.0, np.abs(b.M).max(), np.abs(b.h).max())
         for attr in ("M", "h", "g", "phi", "A", "Adot_qdot"):
@@ -53,15 +54,15 @@ def test_evaluation_matches_python_bindings(name):
         for x, y in zip(fast.constraints(q), slow.constraints(q)):
             _close(x, y)
         tau = np.random.default_rng(seed).standard_normal(fast.N)
-        _close(fast._constrained_qdd(q, qdot, tau, 3.0, 5.0), slow._constrained_qdd(q, qdot, tau, 3.0, 5.0),
+        _close(fast.evaluator.qdd(q, qdot, tau, 3.0, 5.0), slow.evaluator.qdd(q, qdot, tau, 3.0, 5.0),
                1e3 * scale)
 
 
-def test_evaluation_is_pinocchio_not_a_second_model():
+def test_evaluation_is_pinocchio_not_a_second_model(off_manifold_state):
     """Independent of both paths: M, nle, g straight from pinocchio's algorithms."""
     mech = builtins.load("stewart")
     assert mech.backend == "native"
-    q, qdot = _random_state(mech, 7)
+    q, qdot = off_manifold_state(mech, 7)
     st = mech.evaluate(q, qdot)
     data = mech.model.createData()
     M = pin.crba(mech.model, data, q)
@@ -72,8 +73,8 @@ def test_evaluation_is_pinocchio_not_a_second_model():
 
 
 @pytest.mark.parametrize("name", ["aghili-slider", "delta"])
-def test_rk4_period_matches_python_plant(name):
-    fast, slow = _pair(name)
+def test_rk4_period_matches_python_plant(name, make_mechanism):
+    fast, slow = _pair(make_mechanism(name))
     q0 = fast.home.copy()
     qdot0 = fast.project(q0, np.random.default_rng(1).standard_normal(fast.N))[1]
     pf, ps = InternalPlant(fast), InternalPlant(slow)
@@ -91,20 +92,20 @@ def test_rk4_period_matches_python_plant(name):
         _close(x, y)
 
 
-def test_cholesky_multipliers_equal_projection_form_and_fall_back_on_redundant_closures():
+def test_cholesky_multipliers_equal_projection_form_and_fall_back_on_redundant_closures(off_manifold_state):
     mech = builtins.load("three-leg")
-    q, qdot = _random_state(mech, 3)
+    q, qdot = off_manifold_state(mech, 3)
     st = mech.evaluate(q, qdot)
     tau = np.arange(mech.N, dtype=float)
-    a = _K.constrained_qdd(st.M, st.h, tau, st.A, st.Adot_qdot, st.phi, qdot, 2.0, 4.0, mech.rtol)
-    b = _K.constrained_qdd_projected(st.M, st.h, tau, st.A, st.Adot_qdot, st.phi, qdot, 2.0, 4.0, mech.rtol)
+    a = _dynamics.constrained_qdd(st.M, st.h, tau, st.A, st.Adot_qdot, st.phi, qdot, 2.0, 4.0, mech.rtol)
+    b = _dynamics.constrained_qdd_projected(st.M, st.h, tau, st.A, st.Adot_qdot, st.phi, qdot, 2.0, 4.0, mech.rtol)
     np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
     # A repeated constraint row: A A^T is singular, the multipliers are not unique, the
     # projection form still gives the (unique) acceleration.
     A2 = np.vstack([st.A, st.A[:1]])
     ad2 = np.append(st.Adot_qdot, st.Adot_qdot[0])
     phi2 = np.append(st.phi, st.phi[0])
-    c = _K.constrained_qdd(st.M, st.h, tau, A2, ad2, phi2, qdot, 2.0, 4.0, mech.rtol)
+    c = _dynamics.constrained_qdd(st.M, st.h, tau, A2, ad2, phi2, qdot, 2.0, 4.0, mech.rtol)
     np.testing.assert_allclose(c, b, rtol=1e-8, atol=1e-8)
 
 
@@ -114,15 +115,20 @@ def _controllers(mech: Mechanism):
     yield TrackingController(mech, path, law="paper", allocation="bounded", torque_limit=3.2)
     yield SetpointController(mech, [0.05, 0.12])
     yield TrackingController(mech, path, estimator=PassiveJointEstimator(mech, "integrate"))
+    yield TrackingController(mech, path, law="consistent", allocation="bounded", torque_limit=1.0)  # clipped
+    # A finite target at the edge of the float range: K_P e = +inf, K_D e_dot = -inf, so the law's
+    # torque is NaN: "invalid", zero torque.
+    yield TrackingController(mech, lambda t: (np.array([1e308, 0.12]), np.array([-1e308, 0.0]), np.zeros(2)))
 
 
 def test_fused_update_equals_estimator_then_step():
     mech = builtins.load("aghili-slider")
-    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    q0, qd0 = mech.initial_state()
+    seen = set()
     for fused, plain in zip(_controllers(mech), _controllers(mech)):
         plain.fused = False  # estimator.update, then step(): the unfused path
-        assert plain._fused_sizes() is None
-        assert fused._fused_sizes() is not None
+        assert plain.compiled_step() is None
+        assert fused.compiled_step() is not None
         for c in (fused, plain):
             c.reset(q0[mech.active], q0[mech.passive] + 0.03)  # a wrong estimate: the estimator works
         rng = np.random.default_rng(0)
@@ -135,20 +141,24 @@ def test_fused_update_equals_estimator_then_step():
             np.testing.assert_allclose(a.qdot, b.qdot, rtol=1e-12, atol=1e-14)
             np.testing.assert_allclose(a.phi, b.phi, rtol=1e-12, atol=1e-14)
             np.testing.assert_allclose(a.tau_perp, b.tau_perp, rtol=1e-10, atol=1e-11)
-            assert a.allocation.status == b.allocation.status
-            assert a.task_margin == pytest.approx(b.task_margin, rel=1e-10)
+            assert a.status == b.status
+            seen.add(a.status)
+            if a.status != "invalid":
+                assert a.task_margin == pytest.approx(b.task_margin, rel=1e-10)
+    # The compiled and the Python path agree on every status a step can have here.
+    assert seen == {"ok", "limited", "clipped", "invalid"}
 
 
 def test_python_path_when_disabled(monkeypatch):
     monkeypatch.setenv("PROJCTL_NATIVE", "0")
     mech = builtins.load("five-bar")
     assert mech.backend == "python"
-    assert mech._ev is None
+    assert mech.evaluator.handle is None
 
 
-def test_model_is_copied_and_use_native_refreshes_it():
+def test_model_is_copied_and_use_native_refreshes_it(off_manifold_state):
     mech = builtins.load("aghili-slider")
-    q, qdot = _random_state(mech, 0)
+    q, qdot = off_manifold_state(mech, 0)
     before = mech.evaluate(q, qdot).M.copy()
     mech.model.inertias[2] = pin.Inertia(2.0 * mech.model.inertias[2].mass, mech.model.inertias[2].lever,
                                          2.0 * mech.model.inertias[2].inertia)
@@ -160,12 +170,12 @@ def test_model_is_copied_and_use_native_refreshes_it():
     assert not np.allclose(after, before)
 
 
-def test_pickled_mechanism_makes_its_own_evaluator():
+def test_pickled_mechanism_makes_its_own_evaluator(off_manifold_state):
     mech = builtins.load("five-bar")
-    q, qdot = _random_state(mech, 1)
+    q, qdot = off_manifold_state(mech, 1)
     mech.evaluate(q, qdot)
     copy = pickle.loads(pickle.dumps(mech))
-    assert copy._ev is None and copy.backend == "native"
+    assert copy.backend == "native" and copy.evaluator is not mech.evaluator
     np.testing.assert_array_equal(copy.evaluate(q, qdot).A, mech.evaluate(q, qdot).A)
 
 
@@ -181,7 +191,7 @@ def test_bad_frame_index_is_refused():
         native.Evaluator(model, [0, model.nframes + 3])
 
 
-def test_closure_to_world_and_between_frames_both_native():
+def test_closure_to_world_and_between_frames_both_native(off_manifold_state):
     """A world-target closure and a frame-to-frame one in the same mechanism."""
     mech = builtins.load("aghili-slider")
     closures = list(mech.closures) + [Closure("A", "q4_tip", translation=(2,))]
@@ -190,7 +200,7 @@ def test_closure_to_world_and_between_frames_both_native():
     slow = Mechanism(mech.model, [mech.coordinate_names[i] for i in mech.active], closures, tasks=mech.tasks,
                      home=mech.home)
     slow.use_native(False)
-    q, qdot = _random_state(m2, 4)
+    q, qdot = off_manifold_state(m2, 4)
     a, b = m2.evaluate(q, qdot), slow.evaluate(q, qdot)
     _close(a.A, b.A)
     _close(a.Adot_qdot, b.Adot_qdot)
@@ -198,7 +208,7 @@ def test_closure_to_world_and_between_frames_both_native():
 
 def test_fused_update_refuses_bad_readings_and_keeps_its_state():
     mech = builtins.load("aghili-slider")
-    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    q0, qd0 = mech.initial_state()
     ctrl = TrackingController(mech, Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9))
     ctrl.reset(q0[mech.active], q0[mech.passive])
     qa, va = q0[mech.active], qd0[mech.active]
@@ -237,7 +247,7 @@ def test_simulation_is_the_same_on_both_paths():
     slow = pickle.loads(pickle.dumps(fast))
     slow.use_native(False)
     path = Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
-    q0, qd0 = fast.project(fast.home, np.array(aghili_slider.QDOT0))
+    q0, qd0 = fast.initial_state()
     runs = [simulate(m, TrackingController(m, path), 0.2, q0=q0, qdot0=qd0, qhat_p0=q0[m.passive] + 0.02)
             for m in (fast, slow)]
     for key in ("q", "qdot", "qhat_p", "tau_a", "x", "phi"):
@@ -253,7 +263,7 @@ def test_compiled_loop_equals_python_loop(case):
     mech = builtins.load("aghili-slider")
     cmech = mech.perturbed(0.1) if case == "perturbed" else mech
     path = Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
-    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    q0, qd0 = mech.initial_state()
 
     def controller():
         if case == "setpoint":
@@ -269,7 +279,7 @@ def test_compiled_loop_equals_python_loop(case):
         np.testing.assert_allclose(getattr(fast, key), getattr(slow, key), rtol=1e-10, atol=1e-12, err_msg=key)
     assert list(fast.status) == list(slow.status)
     np.testing.assert_allclose(fast_ctrl.estimator.qhat, slow_ctrl.estimator.qhat, rtol=1e-12, atol=1e-14)
-    assert fast_ctrl.estimator._t == slow_ctrl.estimator._t
+    assert fast_ctrl.estimator.t == slow_ctrl.estimator.t
 
 
 def test_compiled_loop_reports_divergence_like_the_python_loop():
@@ -278,7 +288,7 @@ def test_compiled_loop_reports_divergence_like_the_python_loop():
 
     mech = builtins.load("aghili-slider")
     path = Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
-    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    q0, qd0 = mech.initial_state()
     stops = []
     for progress in (False, True):
         ctrl = TrackingController(mech, path, Kp=1e9, Kd=1e5)  # far too stiff for 1 kHz: it diverges

@@ -143,6 +143,21 @@ def test_bounded_equals_min_norm_when_no_limit_active(seed):
     assert alloc.status == "ok"
 
 
+def _assert_bounded_kkt(Z_a: np.ndarray, b: np.ndarray, lim: float, t: np.ndarray) -> None:
+    """KKT conditions of min ||t||^2 s.t. Z_a^T t = b, |t_i| <= lim: feasibility, stationarity,
+    complementary slackness (multipliers only on bounds that are reached) and dual signs."""
+    np.testing.assert_allclose(Z_a.T @ t, b, atol=1e-8)  # primal feasibility
+    assert np.all(np.abs(t) <= lim)
+    at_bound = np.abs(t) >= lim * (1 - 1e-8)
+    free = ~at_bound
+    # Stationarity on the free coordinates fixes nu: 2 t_F + Z_a[F] nu = 0.
+    nu = np.linalg.lstsq(Z_a[free], -2 * t[free], rcond=None)[0]
+    np.testing.assert_allclose(2 * t[free] + Z_a[free] @ nu, 0, atol=1e-7)
+    # On the bounds: mu_i = -sign(t_i) (2 t_i + (Z_a nu)_i) must be >= 0 (pushing outwards).
+    mu = -np.sign(t[at_bound]) * (2 * t[at_bound] + Z_a[at_bound] @ nu)
+    assert np.all(mu >= -1e-7), mu
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_bounded_respects_limits_and_is_optimal(seed):
     p, tau_par = _redundant_case(seed)
@@ -163,15 +178,9 @@ def test_bounded_respects_limits_and_is_optimal(seed):
     full = np.zeros(p.N)
     full[:n] = alloc.tau_a
     np.testing.assert_allclose(p.P @ full, tau_par, atol=1e-6)
-    # Independent solution of (16) by SLSQP.
-    res = scipy.optimize.minimize(
-        lambda t: t @ t, tau0 * lim / np.abs(tau0).max(), jac=lambda t: 2 * t, method="SLSQP",
-        bounds=[(-lim, lim)] * n,
-        constraints=[{"type": "eq", "fun": lambda t: p.Z_a.T @ t - p.Z.T @ tau_par}],
-        options={"ftol": 1e-14, "maxiter": 500},
-    )
-    assert res.success
-    np.testing.assert_allclose(alloc.tau_a, res.x, atol=1e-5)
+    # Optimality of (16) checked directly (KKT of a convex QP, so sufficient): with the bound
+    # multipliers mu >= 0 on the active bounds only, 2 t + Z_a nu + sign(t) mu = 0.
+    _assert_bounded_kkt(p.Z_a, p.Z.T @ tau_par, lim, alloc.tau_a)
     # Min-max reaches the LP's level.
     mm = p.actuator_torque(tau_par, method="min-max")
     assert np.abs(mm.tau_a).max() == pytest.approx(smin, rel=1e-6)

@@ -8,26 +8,17 @@ import pytest
 
 import projctl
 from projctl import InputError, SimulationError
-from projctl.files import load_robot
+from projctl.model.files import load_robot
 from projctl.simulation import PlantSettings, constrained_acceleration
 
-from .test_mechanism import MODELS
-
-
-def _consistent_state(mech, seed):
-    rng = np.random.default_rng(seed)
-    proj = mech.projection(mech.home)
-    q = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d))
-    q, qdot = mech.project(q, rng.standard_normal(mech.N))
-    return q, qdot
 
 
 @pytest.mark.parametrize("name", ["aghili-slider", "three-leg", "delta", "five-bar"])
-def test_forward_dynamics_matches_pinocchio_kkt(name):
+def test_forward_dynamics_matches_pinocchio_kkt(name, on_manifold_state):
     mech = projctl.mechanisms.load(name)
     rng = np.random.default_rng(0)
     for seed in range(3):
-        q, qdot = _consistent_state(mech, seed)
+        q, qdot = on_manifold_state(mech, seed)
         tau = np.zeros(mech.N)
         tau[mech.active] = rng.standard_normal(mech.n)
         st = mech.evaluate(q, qdot)
@@ -39,11 +30,10 @@ def test_forward_dynamics_matches_pinocchio_kkt(name):
         np.testing.assert_allclose(st.A @ qdd, -st.Adot_qdot, atol=1e-9)
 
 
-@pytest.mark.skipif(not MODELS.is_dir(), reason="shared models folder absent")
-def test_forward_dynamics_with_dependent_rows():
+def test_forward_dynamics_with_dependent_rows(on_manifold_state, models_dir):
     """A 6-D weld of a planar loop: rank A = 3 < r = 6; KKT solved by least squares instead."""
-    mech = load_robot(MODELS / "5bar_linkage")
-    q, qdot = _consistent_state(mech, 1)
+    mech = load_robot(models_dir / "5bar_linkage")
+    q, qdot = on_manifold_state(mech, 1)
     st = mech.evaluate(q, qdot)
     assert st.projection.rank < st.projection.r
     tau = np.zeros(mech.N)
@@ -54,17 +44,8 @@ def test_forward_dynamics_with_dependent_rows():
     np.testing.assert_allclose(qdd, sol[: mech.N], atol=1e-8)
 
 
-def _paper_setup():
-    from projctl.mechanisms import aghili_slider
-
-    mech = projctl.mechanisms.load("aghili-slider")
-    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
-    path = projctl.Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
-    return mech, path, q0, qd0
-
-
-def test_long_run_constraint_drift_stays_bounded():
-    mech, path, q0, qd0 = _paper_setup()
+def test_long_run_constraint_drift_stays_bounded(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     ctrl = projctl.TrackingController(mech, path, 480, 45, rate=500.0)
     res = projctl.simulate(mech, ctrl, 8.0, 500.0, q0, qd0)
     assert np.abs(res.phi).max() < 1e-8
@@ -74,8 +55,8 @@ def test_long_run_constraint_drift_stays_bounded():
     assert last < 10 * first + 1e-12
 
 
-def test_adaptive_integration_agrees_with_rk4():
-    mech, path, q0, qd0 = _paper_setup()
+def test_adaptive_integration_agrees_with_rk4(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     runs = []
     for settings in (PlantSettings(substeps=2), PlantSettings(adaptive=True)):
         ctrl = projctl.TrackingController(mech, path, 480, 45)
@@ -83,8 +64,8 @@ def test_adaptive_integration_agrees_with_rk4():
     np.testing.assert_allclose(runs[0].x, runs[1].x, atol=1e-8)
 
 
-def test_results_save(tmp_path):
-    mech, path, q0, qd0 = _paper_setup()
+def test_results_save(tmp_path, paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     res = projctl.simulate(mech, projctl.TrackingController(mech, path), 0.05, 1000.0, q0, qd0)
     f = res.save_npz(tmp_path / "a.npz")
     loaded = projctl.Results.load_npz(f)
@@ -96,8 +77,8 @@ def test_results_save(tmp_path):
     np.testing.assert_allclose(float(rows[1].split(",")[rows[0].split(",").index("q_3")]), res.q[0, 3])
 
 
-def test_divergence_keeps_partial_log():
-    mech, path, q0, qd0 = _paper_setup()
+def test_divergence_keeps_partial_log(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
 
     class Runaway:
         """A plant that blows up after a few steps."""
@@ -121,8 +102,8 @@ def test_divergence_keeps_partial_log():
     assert len(info.value.results) == 6
 
 
-def test_loop_bad_input():
-    mech, path, q0, qd0 = _paper_setup()
+def test_loop_bad_input(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
     ctrl = projctl.TrackingController(mech, path)
     with pytest.raises(InputError, match="rate"):
         projctl.simulate(mech, ctrl, 1.0, rate=0.0, q0=q0, qdot0=qd0)
@@ -132,3 +113,39 @@ def test_loop_bad_input():
         projctl.simulate(mech, ctrl, 1.0, q0=q0, qdot0=qd0 + 1.0)
     with pytest.raises(InputError, match="plant"):
         projctl.simulate(mech, ctrl, 1.0, q0=q0, qdot0=qd0, plant="bullet")
+
+
+def test_every_trajectory_reaches_the_compiled_loop(paper_setup):
+    """A user's own trajectory type with a compiled form, and a plain Python callable (sampled at
+    the control instants before the loop), both run in the compiled loop with the numbers of
+    the library's Sinusoid and of the Python loop."""
+    from projctl.control import Target, sine_target
+
+    mech, path, q0, qd0 = paper_setup()
+
+    class MyPath:
+        def __call__(self, t):
+            return path(t)
+
+        def compiled(self) -> Target:
+            return sine_target(path.center, path.amplitude, path.omega, path.phase)
+
+    runs = {}
+    for name, traj in (("sinusoid", path), ("own type", MyPath()), ("callable", lambda t: path(t))):
+        runs[name] = projctl.simulate(mech, projctl.TrackingController(mech, traj), 0.3, q0=q0, qdot0=qd0)
+    runs["python loop"] = projctl.simulate(mech, projctl.TrackingController(mech, lambda t: path(t)), 0.3, q0=q0,
+                                           qdot0=qd0, progress=True)
+    assert [r.meta["loop"] for r in runs.values()] == ["compiled"] * 3 + ["python"]
+    for name, r in runs.items():
+        np.testing.assert_allclose(r.tau_a, runs["sinusoid"].tau_a, rtol=1e-10, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(r.x_d, runs["sinusoid"].x_d, rtol=0, atol=1e-15, err_msg=name)
+
+
+def test_initial_state_is_the_papers_and_consistent(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
+    phi, A = mech.constraints(q0)
+    assert np.linalg.norm(phi) < 1e-12 and np.linalg.norm(A @ qd0) < 1e-12
+    # The reconstruction's q(0), q_dot(0) to their 9 printed digits.
+    np.testing.assert_allclose(q0, [1.198884019, 2.922305964, 1.380786118, -0.146086011], atol=2e-8)
+    np.testing.assert_allclose(qd0, [-5.672889213, -0.103562032, 5.477714656, 0.298736589], atol=2e-7)
+    np.testing.assert_allclose(mech.task_value(q0), path(0.0)[0], atol=1e-8)

@@ -3,7 +3,7 @@ r"""Baseline torque forms that produce the same motion as the projected law.
 Both take the tree torque tau = M qdd + C q_dot + g of a constraint-consistent
 acceleration and return motor torques whose tangential part equals P tau:
 
-* :func:`unprojected_torque` (experiment.md): remove the passive entries with the
+* :func:`unprojected_torque` (the paper's comparison, docs/reproduction.md): remove the passive entries with the
   smallest constraint force, [tau_a; 0] = tau + A^T lambda, lambda = -pinv(A_p^T) tau_p.
 * :func:`reduced_torque` (D'Alembert / Nakamura): choose d independent coordinates
   by column-pivoted QR of A, form W = dq/dq_ind (N x d, identity on the independent
@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ..mechanism import State
+from ..core.tolerance import pinv, rank
+from ..model.state import State
 
 
 def unprojected_torque(state: State, tau: np.ndarray) -> np.ndarray:
@@ -23,7 +24,7 @@ def unprojected_torque(state: State, tau: np.ndarray) -> np.ndarray:
     mech = state.mechanism
     A = state.A
     A_p = A[:, mech.passive]
-    lam = -np.linalg.pinv(A_p.T) @ tau[mech.passive]
+    lam = -pinv(A_p.T, mech.rtol) @ tau[mech.passive]
     return (tau + A.T @ lam)[mech.active]
 
 
@@ -32,12 +33,12 @@ def reduced_basis(A: np.ndarray, rtol: float = 1e-9) -> tuple[np.ndarray, np.nda
     N = A.shape[1]
     if A.shape[0] == 0:
         return np.eye(N), np.arange(N)
-    _, R, piv = scipy.linalg.qr(A, pivoting=True)
-    diag = np.abs(np.diag(R))
-    rank = int(np.count_nonzero(diag > rtol * max(1.0, diag[0])))
-    dep, ind = piv[:rank], np.sort(piv[rank:])
+    # The rank by the rule of projctl.core.tolerance; the pivoted QR only orders the coordinates.
+    k = rank(np.linalg.svd(A, compute_uv=False), rtol)
+    _, _, piv = scipy.linalg.qr(A, pivoting=True)
+    dep, ind = piv[:k], np.sort(piv[k:])
     # Independent rows of A span its row space; solve A_dep dq_dep = -A_ind dq_ind on them.
-    rows = scipy.linalg.qr(A[:, dep].T, pivoting=True)[2][:rank]
+    rows = scipy.linalg.qr(A[:, dep].T, pivoting=True)[2][:k]
     W = np.zeros((N, ind.size))
     W[ind, np.arange(ind.size)] = 1.0
     W[dep] = -np.linalg.solve(A[np.ix_(rows, dep)], A[np.ix_(rows, ind)])
@@ -48,4 +49,4 @@ def reduced_torque(state: State, tau: np.ndarray) -> np.ndarray:
     """Minimum-norm motor torques [N m] of the reduced (D'Alembert) form W_a^T tau_a = W^T tau."""
     mech = state.mechanism
     W, _ = reduced_basis(state.A, mech.rtol)
-    return np.linalg.pinv(W[mech.active].T) @ (W.T @ tau)
+    return pinv(W[mech.active].T, mech.rtol) @ (W.T @ tau)

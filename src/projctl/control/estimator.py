@@ -3,7 +3,7 @@ r"""Passive-joint estimation from the active encoders (section IV of the paper).
 Three methods:
 
 * ``"dynamic"``, eq. (28): qhat_p_dot = Q(q_a, qhat_p) q_a_dot - A_p^T K_w phi(q_a, qhat_p),
-  K_w = W^T K W (r x r; notes.md), integrated with explicit Euler at the control rate.
+  K_w = W^T K W (r x r; docs/theory.md), integrated with explicit Euler at the control rate.
   Proposition 1: phi' = W phi converges exponentially, at the rate
   lambda_min(K) sigma_min(W A_p)^2.
 * ``"integrate"``: pure integration of eq. (3), qhat_p_dot = Q q_a_dot (drifts).
@@ -19,14 +19,16 @@ step (k sigma_max(W A_p)^2 dt <= 1).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
 
-from .. import _kernels as _K
-from .._validation import as_matrix, as_vector
+from .._kernels.layout import EstimatorParams, EstimatorState
+from ..core.validation import as_matrix, as_vector, gain_matrix
 from ..errors import InputError
-from ..mechanism import Mechanism
+from ..model.diagnostics import require_assumption1
+from ..model.mechanism import Mechanism
 
 METHODS = ("dynamic", "integrate", "assemble")
 
@@ -36,6 +38,16 @@ class EstimatorOutput:
     q: np.ndarray  # full configuration estimate [rad]
     qdot: np.ndarray  # full velocity estimate [rad/s]
     phi: np.ndarray  # closure residual at the estimate
+
+
+class Timing(NamedTuple):
+    """The time step of a sample: dt [s] since the last accepted one (0 at the first), whether
+    the feedback of (28) applies, and the state to step from (the feedforward restarts at
+    the first sample)."""
+
+    dt: float
+    correct: bool
+    state: EstimatorState
 
 
 class PassiveJointEstimator:
@@ -48,6 +60,10 @@ class PassiveJointEstimator:
         K: m x m positive-definite gain (default: see the module docstring).
         rate: the desired convergence rate [1/s] for the default K.
         dt: the control period [s], for the default K's stability cap.
+
+    Attributes:
+        state: the :class:`~projctl._kernels.layout.EstimatorState` (q_hat, feedforward).
+        t: the time of the last accepted sample [s] (None before the first).
     """
 
     def __init__(self, mechanism: Mechanism, method: str = "dynamic", W=None, K=None,
@@ -58,7 +74,7 @@ class PassiveJointEstimator:
         self.method = method
         mech = mechanism
         proj = mech.projection(mech.home)
-        mech.require_assumption1(proj, "passive-joint estimator")
+        require_assumption1(mech, proj, "passive-joint estimator")
         m, r = mech.m, mech.r
         if W is None:
             _, _, piv = scipy.linalg.qr(proj.A_p.T, pivoting=True)
@@ -74,26 +90,43 @@ class PassiveJointEstimator:
             k = (1.0 - np.exp(-rate * dt)) / (s[-1] ** 2 * dt)
             k = min(k, 1.0 / (s[0] ** 2 * dt))
             K = k * np.eye(m)
-        from .._validation import gain_matrix
-
         self.K = gain_matrix("K", K, m) if m else np.zeros((0, 0))
         self.K_w = self.W.T @ self.K @ self.W
-        self.qhat = mech.home.copy()
-        self._t: float | None = None
-        self._feedforward = np.zeros(m)
+        self.params = EstimatorParams(self.K_w, method == "dynamic")
+        self.state = EstimatorState(mech.home.copy(), np.zeros(m))
+        self.t: float | None = None
 
     def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
         """Start from the encoder reading q_a and an initial passive estimate qhat_p."""
         mech = self.mechanism
-        self.qhat = mech.home.copy()
-        self.qhat[mech.active] = as_vector("q_a", q_a, mech.n)
-        self.qhat[mech.passive] = as_vector("qhat_p", qhat_p, mech.m)
-        self._t = None
-        self._feedforward = np.zeros(mech.m)
+        qhat = mech.home.copy()
+        qhat[mech.active] = as_vector("q_a", q_a, mech.n)
+        qhat[mech.passive] = as_vector("qhat_p", qhat_p, mech.m)
+        self.state = EstimatorState(qhat, np.zeros(mech.m))
+        self.t = None
+
+    @property
+    def qhat(self) -> np.ndarray:
+        """The full configuration estimate [rad]."""
+        return self.state.qhat
 
     @property
     def qhat_p(self) -> np.ndarray:
-        return self.qhat[self.mechanism.passive].copy()
+        return self.state.qhat[self.mechanism.passive].copy()
+
+    def timing(self, t: float) -> Timing:
+        """The :class:`Timing` of a sample at t [s], without accepting it (see :meth:`accept`)."""
+        if self.t is None:
+            return Timing(0.0, False, EstimatorState(self.state.qhat, np.zeros(self.mechanism.m)))
+        dt = t - self.t
+        if dt < 0.0:
+            raise InputError(f"t must not decrease between updates (got {t} after {self.t}); call reset()")
+        return Timing(dt, self.method == "dynamic" and dt > 0.0, self.state)
+
+    def accept(self, t: float, state: EstimatorState) -> None:
+        """Take the state computed for the sample at t."""
+        self.t = t
+        self.state = state
 
     def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> EstimatorOutput:
         r"""Advance the estimate to time t [s] with the readings q_a, q_a_dot.
@@ -102,42 +135,33 @@ class PassiveJointEstimator:
         the previous sample carries qhat_p over the period, then the feedback
         -A_p^T K_w phi is evaluated at the new reading. One kinematics pass per step.
         """
+        from .._kernels import law as _law
+        from .._kernels import step as _step
+
         mech = self.mechanism
-        dt, correct = self._clock(t)
-        ev = mech._native() if self.method != "assemble" else None
-        if ev is not None:
-            q, qdot, phi, qdot_p = _K.native_estimate(ev, mech._plan, mech._closure_frames, mech._closure_maps,
-                                                      mech.r, self.qhat, self._feedforward, q_a, qdot_a, dt,
-                                                      self.K_w, mech.active, mech.passive, correct)
-            self.qhat, self._feedforward = q, qdot_p
+        dt, correct, state = self.timing(t)
+        handle = mech.evaluator.handle if self.method != "assemble" else None
+        if handle is not None:
+            plan = mech.plan
+            q, qdot, phi, qdot_p = _step.native_estimate(handle, plan.kernel, plan.closure_frames, plan.closure_maps,
+                                                         mech.r, state, self.K_w, q_a, qdot_a, dt, correct,
+                                                         mech.active, mech.passive, mech.rtol)
+            self.accept(t, EstimatorState(q, qdot_p))
             return EstimatorOutput(q.copy(), qdot, phi)
-        q = self.qhat.copy()
+        q = state.qhat.copy()
         q[mech.active] = q_a
         if self.method == "assemble":
             # Noisy readings of a redundant mechanism (r > m) are slightly inconsistent:
             # take the least-squares q_p; only a gross residual means failure.
-            q = mech.assemble(q_a, guess=q, max_residual=1e-2)
+            q = mech.assemble(q_a, guess=q, max_residual=1e-2).q
         else:
-            q[mech.passive] += dt * self._feedforward
+            q[mech.passive] += dt * state.feedforward
         phi, A = mech.constraints(q)
-        step, qdot_p = _K.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active, mech.passive, correct)
+        step, qdot_p = _law.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active, mech.passive, correct,
+                                           mech.rtol)
         q[mech.passive] += step
-        self._feedforward = qdot_p
-        self.qhat = q
+        self.accept(t, EstimatorState(q, qdot_p))
         qdot = np.empty(mech.N)
         qdot[mech.active] = qdot_a
         qdot[mech.passive] = qdot_p
         return EstimatorOutput(q.copy(), qdot, phi)
-
-    def _clock(self, t: float) -> tuple[float, bool]:
-        """The time step since the last update (0 at the first) and whether the feedback
-        correction of (28) applies; the feedforward restarts at the first update."""
-        if self._t is None:
-            self._feedforward = np.zeros(self.mechanism.m)
-            dt = 0.0
-        else:
-            dt = t - self._t
-            if dt < 0.0:
-                raise InputError(f"t must not decrease between updates (got {t} after {self._t}); call reset()")
-        self._t = t
-        return dt, self.method == "dynamic" and dt > 0.0

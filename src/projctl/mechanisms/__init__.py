@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from ..errors import InputError
-from ..mechanism import Mechanism
+from ..model.mechanism import Mechanism
 from . import aghili_slider, delta, five_bar, stewart, three_leg
 from .planar import Link, PlanarBuilder
 

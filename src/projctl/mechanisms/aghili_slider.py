@@ -1,4 +1,4 @@
-r"""The paper's experiment (section VI), as reconstructed in ``shared/reference/experiment.md``.
+r"""The paper's experiment (section VI), as reconstructed in ``docs/reproduction.md``.
 
 Four revolute joints about z in a vertical plane (gravity -9.81 m/s^2 along y),
 relative angles, link i along its local x axis; Table I of the paper (inertia
@@ -9,8 +9,10 @@ passive. The slider cuts the chain at B, the distal tip of link 4:
 
 theta_s = atan2(-4, 3) [rad], y_s = -0.011060990489115144 [m]; r = 2, d = 2, one
 degree of actuation redundancy. Task: x = (x_A, y_A) of point A on link 2, at
-a = sqrt(0.15^2 + 0.12^2) [m] from joint 2 along the link. Home: q(0) of
-experiment.md, the start of the desired path, refined onto phi = 0.
+a = sqrt(0.15^2 + 0.12^2) [m] from joint 2 along the link. Home: q(0) of the
+reconstruction, the start of the desired path, refined onto phi = 0; its initial
+velocity q_dot(0) is the mechanism's ``home_velocity``, so ``mech.initial_state()`` is the
+experiment's initial state.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..mechanism import Closure, FrameTask, Mechanism
+from ..model.frames import Closure, FrameTask
+from ..model.mechanism import Mechanism
 from .planar import Link, PlanarBuilder
 
 TABLE_I = (
@@ -39,7 +42,7 @@ QDOT0 = (-5.672889213, -0.103562032, 5.477714656, 0.298736589)
 
 @dataclass(frozen=True)
 class Params:
-    """Parameters of the slider mechanism (defaults: experiment.md)."""
+    """Parameters of the slider mechanism (defaults: the reconstruction of docs/reproduction.md)."""
 
     links: tuple[Link, ...] = TABLE_I
     theta_s: float = THETA_S
@@ -47,6 +50,7 @@ class Params:
     a: float = A_DISTANCE
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
     home: tuple[float, ...] = Q0
+    home_velocity: tuple[float, ...] = QDOT0
     joint_names: tuple[str, ...] = field(default=("q1", "q2", "q3", "q4"))
 
 
@@ -63,9 +67,10 @@ def build(params: Params | None = None) -> Mechanism:
         closures=[slider],
         tasks={"A": FrameTask("A", translation=(0, 1), name="point A")},
         home=np.array(p.home),
+        home_velocity=np.array(p.home_velocity),
         name="aghili-slider",
         description="Aghili's four-link mechanism with a slider at B (3 motors, d = 2)",
     )
-    mech.home = mech.project(mech.home)  # the 9 digits of experiment.md leave |phi| ~ 1e-9
+    mech.home = mech.project(mech.home).q  # the 9 digits of the reconstruction leave |phi| ~ 1e-9
     mech.params = p
     return mech

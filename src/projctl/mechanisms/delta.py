@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..mechanism import Closure, FrameTask, Mechanism
+from ..model.frames import Closure, FrameTask
+from ..model.mechanism import Mechanism
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,6 @@ def build(params: Params | None = None) -> Mechanism:
         name="delta",
         description="spatial 3-DOF Delta-type robot (3 motors, universal elbows, 3-D point closures)",
     )
-    mech.home = mech.project(guess)
+    mech.home = mech.project(guess).q
     mech.params = p
     return mech

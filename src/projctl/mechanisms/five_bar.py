@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mechanism import Closure, FrameTask, Mechanism
+from ..model.frames import Closure, FrameTask
+from ..model.mechanism import Mechanism
 from .planar import Link, PlanarBuilder, two_link_ik
 
 
@@ -44,6 +45,6 @@ def build(params: Params | None = None) -> Mechanism:
         name="five-bar",
         description="planar five-bar linkage (2 motors, d = 2)",
     )
-    mech.home = mech.project(guess)
+    mech.home = mech.project(guess).q
     mech.params = p
     return mech

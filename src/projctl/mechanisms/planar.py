@@ -1,7 +1,7 @@
 """A builder for the common case: planar serial chains of revolute joints, closed into loops.
 
 Each link i lies along its own local x axis and turns about z; its joint angle is
-relative to the previous link (the convention of experiment.md). Every chain adds,
+relative to the previous link (the convention of the paper's mechanism, docs/reproduction.md). Every chain adds,
 for link i, a frame ``<joint>_tip`` at its distal end; :meth:`PlanarBuilder.point`
 adds any other point of a link.
 
@@ -24,7 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
-from ..mechanism import FrameMap, Mechanism, Task
+from ..model.frames import FrameMap, Task
+from ..model.mechanism import Mechanism
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..mechanism import Closure, FrameTask, Mechanism
+from ..model.frames import Closure, FrameTask
+from ..model.mechanism import Mechanism
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,6 @@ def build(params: Params | None = None) -> Mechanism:
         name="stewart",
         description="6-6 Gough-Stewart platform (6 prismatic motors, universal and spherical joints)",
     )
-    mech.home = mech.project(home_guess)
+    mech.home = mech.project(home_guess).q
     mech.params = p
     return mech

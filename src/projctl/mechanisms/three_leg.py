@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mechanism import Closure, FrameTask, Mechanism
+from ..model.frames import Closure, FrameTask
+from ..model.mechanism import Mechanism
 from .planar import Link, PlanarBuilder, two_link_ik
 
 
@@ -46,7 +47,7 @@ def build(params: Params | None = None) -> Mechanism:
         name="three-leg",
         description="three RR legs joined at one point (3 motors, d = 2, redundancy 1)",
     )
-    mech.home = mech.project(guess)
+    mech.home = mech.project(guess).q
     mech.params = p
     return mech
 

@@ -14,9 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_vector
+from .._kernels.layout import LOG_FIELDS, ControllerParams, LogArrays, LoopState, table_target
+from ..core.status import STATUSES
+from ..core.validation import as_vector
 from ..errors import InputError, SimulationError
-from ..mechanism import Mechanism
+from ..model.mechanism import Mechanism
 from .plant import InternalPlant, PlantSettings
 from .results import Results
 
@@ -92,9 +94,10 @@ def simulate(
         divergence: |q_dot| above this [rad/s] stops the run as diverged.
 
     The common case (the internal RK4 plant, a projected controller whose step is fused,
-    the minimum-norm allocation without limits, a Sinusoid or set-point target, exact
-    encoders, no progress bar) runs as one compiled call with the same kernels and the
-    same numbers as the loop below; ``results.meta["loop"]`` says which ran.
+    the minimum-norm allocation without limits, exact encoders, no progress bar) runs as
+    one compiled call with the same kernels and the same numbers as the loop below, for
+    any trajectory (one without a compiled form is sampled at the control instants first);
+    ``results.meta["loop"]`` says which ran.
 
     Raises:
         SimulationError: NaN or divergence; ``exc.results`` holds the log up to there.
@@ -122,13 +125,10 @@ def simulate(
     qhat_p0 = q0[cm.passive] if qhat_p0 is None else as_vector("qhat_p0", qhat_p0, cm.m)
     controller.reset(q0[cm.active], qhat_p0)
     n, m, k, r = mech.n, cm.m, controller.k, mech.r
-    log = {
-        "t": np.zeros(steps), "q": np.zeros((steps, mech.N)), "qdot": np.zeros((steps, mech.N)),
-        "qhat_p": np.zeros((steps, m)), "tau_a": np.zeros((steps, n)), "x": np.zeros((steps, k)),
-        "x_d": np.zeros((steps, k)), "phi": np.zeros((steps, r)), "tau_par_norm": np.zeros(steps),
-        "tangential_error": np.zeros(steps), "status": np.empty(steps, dtype="<U12"),
-        "assumption1_margin": np.zeros(steps), "actuation_margin": np.zeros(steps), "task_margin": np.zeros(steps),
-    }
+    log = LogArrays(np.zeros(steps), np.zeros((steps, mech.N)), np.zeros((steps, mech.N)), np.zeros((steps, m)),
+                    np.zeros((steps, n)), np.zeros((steps, k)), np.zeros((steps, k)), np.zeros((steps, r)),
+                    np.zeros(steps), np.zeros(steps), np.zeros(steps, dtype=np.int64), np.zeros(steps),
+                    np.zeros(steps), np.zeros(steps))
     task = controller.task
 
     bar = None
@@ -136,29 +136,31 @@ def simulate(
         from tqdm import tqdm
 
         bar = tqdm(total=steps, desc=f"simulate {mech.name}", unit="step", leave=False)
-    compiled = _compiled_loop(mech, controller, pl, encoder, measure, bar)
+    compiled = _compiled_loop(mech, controller, pl, encoder, measure, bar, steps, dt)
+    status_names = np.array(STATUSES)
 
     def results(upto: int, wall: float) -> Results:
-        return Results(mech.name, cm.passive.copy(), **{kk: v[:upto].copy() for kk, v in log.items()},
-                       wall_time_s=wall, meta={"rate": rate, "duration": duration, "plant": getattr(pl, "name", "custom"),
-                                             "loop": "python" if compiled is None else "compiled"})
+        columns = {name: getattr(log, name)[:upto].copy() for name in LOG_FIELDS}
+        columns["status"] = status_names[columns["status"]]
+        return Results(mech.name, cm.passive.copy(), **columns, wall_time_s=wall,
+                       meta={"rate": rate, "duration": duration, "plant": getattr(pl, "name", "custom"),
+                             "loop": "python" if compiled is None else "compiled"})
 
     start = time.perf_counter()
     if compiled is not None:
-        done, diverged = compiled(log, dt, divergence**2)
+        done, diverged = compiled(log, divergence**2)
         if diverged:
             raise SimulationError(f"the simulation diverged at t = {done * dt:.4f} s (non-finite or |qdot| > "
                                   f"{divergence})", results(done, time.perf_counter() - start))
         return results(steps, time.perf_counter() - start)
     # The log's columns as locals: a dictionary lookup per entry per step adds up at 1 kHz.
     (log_t, log_q, log_qdot, log_qhat, log_tau, log_x, log_xd, log_phi, log_norm, log_err, log_status, log_a1,
-     log_act, log_task) = (log[key] for key in ("t", "q", "qdot", "qhat_p", "tau_a", "x", "x_d", "phi",
-                                                 "tau_par_norm", "tangential_error", "status",
-                                                 "assumption1_margin", "actuation_margin", "task_margin"))
+     log_act, log_task) = log
     observe = getattr(pl, "observe", None)
     sensors = getattr(pl, "sensors", None)
     active, passive = mech.active, cm.passive
     divergence2 = divergence**2
+    status_code = {name: i for i, name in enumerate(STATUSES)}
     for i in range(steps):
         t = i * dt
         q, qdot = pl.state()
@@ -169,14 +171,14 @@ def simulate(
             raise SimulationError(f"the simulation diverged at t = {t:.4f} s (non-finite or |qdot| > {divergence})",
                                   results(i, time.perf_counter() - start))
         if measure == "full":
-            out = controller.step(t, q, qdot)
+            out = controller.torque(t, q, qdot)
         else:
             qa, va = sensors() if sensors is not None else (q[active], qdot[active])
             if encoder is not None:
                 qa, va = encoder.read(qa, va)
             out = controller.update(t, qa, va)
         tau = out.tau_a
-        if not math.isfinite(tau.dot(tau)):
+        if not np.all(np.isfinite(tau)):
             if bar:
                 bar.close()
             raise SimulationError(f"the controller produced a non-finite torque at t = {t:.4f} s",
@@ -195,7 +197,7 @@ def simulate(
         log_norm[i] = math.sqrt(out.tau_par.dot(out.tau_par))
         alloc = out.allocation
         log_err[i] = alloc.tangential_error if alloc else 0.0
-        log_status[i] = alloc.status if alloc else "baseline"
+        log_status[i] = status_code[out.status]
         log_a1[i] = out.assumption1_margin
         log_act[i] = out.actuation_margin
         log_task[i] = out.task_margin
@@ -208,56 +210,41 @@ def simulate(
     return results(steps, time.perf_counter() - start)
 
 
-_STATUS = np.array(["ok", "unreachable", "invalid"])
+def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, steps: int, dt: float):
+    """The whole loop as one compiled call (:func:`projctl._kernels.loop.native_simulate`),
+    where it applies: the internal RK4 plant with the compiled evaluator, a projected
+    controller with the fused step and the minimum-norm allocation without limits, exact
+    encoders and no progress bar. Same numbers as the Python loop (tested); None where it
+    does not apply."""
+    from .._kernels import loop as _loop
+    from ..control.laws import ProjectedController
 
-
-def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar):
-    """The whole loop as one compiled call (:func:`_kernels.native_simulate`), where it
-    applies: the internal RK4 plant and a projected controller with the fused step, the
-    minimum-norm allocation without limits, a target the kernel can evaluate (a Sinusoid or
-    a set point), exact encoders and no progress bar. Same numbers as the Python loop
-    (tested); None where it does not apply."""
-    from .. import _kernels as _K
-    from ..control.laws import SetpointController, TrackingController
-
-    if (type(pl) is not InternalPlant or pl.settings.adaptive or encoder is not None or measure != "active"
-            or bar is not None or not isinstance(controller, (TrackingController, SetpointController))
-            or controller.allocation != "min-norm" or controller.torque_limit is not None):
+    if (type(pl) is not InternalPlant or encoder is not None or measure != "active" or bar is not None
+            or not isinstance(controller, ProjectedController) or controller.allocation != "min-norm"
+            or controller.torque_limit is not None):
         return None
     cm = controller.mechanism
-    sizes = controller._fused_sizes()
-    rows = mech._task_rows.get(controller.task)
-    evp, ev = mech._native(), cm._native()
-    if sizes is None or rows is None or evp is None or ev is None or mech.n != cm.n:
+    fused = controller.compiled_step()
+    plant = pl.params(dt, controller.task)
+    if fused is None or plant is None or mech.plan.tasks.get(controller.task) is None or mech.n != cm.n:
         return None
-    if isinstance(controller, TrackingController):
-        if controller._sine is None:
-            return None
-        targets, sine = controller._sine, True
-    else:
-        zero = np.zeros(controller.k)
-        targets, sine = (controller.setpoint, zero, zero, zero), False
+    target = controller.compiled_target
+    if target is None:
+        # A Python trajectory: its values at the control instants, sampled once before the loop.
+        table = np.array([np.concatenate(controller.desired(i * dt)) for i in range(steps)])
+        target = table_target(table, 0.0, dt)
     est = controller.estimator
-    s = pl.settings
+    ctrl = ControllerParams(fused.handle, fused.plan, fused.sizes, controller.law_params, est.params, target)
 
-    def run(log: dict, dt: float, divergence2: float) -> tuple[int, bool]:
-        values = pl._values
+    def run(log: LogArrays, divergence2: float) -> tuple[int, bool]:
+        values = pl.values
         if values is None:
-            values = _K.native_values(evp, mech._plan, pl.q, len(mech._frames), mech._maps, mech._rows)
-        status = np.zeros(log["t"].size, dtype=np.int64)
-        psizes = (len(mech._frames), mech._closure_frames, mech._maps, mech._closure_maps, mech._rows, mech.r,
-                  rows[0], rows[1])
-        done, diverged, q, v, values, qhat, ff, t_last = _K.native_simulate(
-            evp, mech._plan, psizes, mech.active, s.alpha, s.beta, mech.rtol, dt / s.substeps, s.substeps, ev,
-            cm._plan, sizes, est.qhat, est._feedforward, est.method == "dynamic", est.K_w, targets, sine,
-            controller.Kp, controller.Kd, cm.active, cm.passive, controller._law, cm.rtol, controller.damping,
-            pl.q, pl.qdot, values, dt, divergence2, log["t"], log["q"], log["qdot"], log["qhat_p"], log["tau_a"],
-            log["x"], log["x_d"], log["phi"], log["tau_par_norm"], log["tangential_error"], status,
-            log["assumption1_margin"], log["actuation_margin"], log["task_margin"])
-        log["status"][:done] = _STATUS[status[:done]]
-        pl.q, pl.qdot, pl._values, pl._stage1 = q, v, values, None
+            values = mech.evaluator.values(pl.q)
+        start = LoopState(pl.q, pl.qdot, values, est.state)
+        done, diverged, end, t_last = _loop.native_simulate(plant, ctrl, start, dt, divergence2, log)
+        pl.set_state(end.q, end.qdot, end.values)
         if done > 0:
-            est.qhat, est._feedforward, est._t = qhat, ff, t_last
+            est.accept(t_last, end.estimator)
         return done, diverged
 
     return run

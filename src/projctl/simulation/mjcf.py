@@ -11,7 +11,7 @@ constraints:
 * a closure against a fixed world placement (e.g. the paper's slider) becomes a
   *carriage*: a body at the target with slide joints along the free translations and
   hinges about the free rotations, welded to the frame. This is the closed chain of
-  the real mechanism, e.g. a carriage on a rail welded to link 4 at B (notes.md).
+  the real mechanism, e.g. a carriage on a rail welded to link 4 at B (docs/theory.md).
 
 Motors (gear 1, no control limit) act on the active joints; joint position and velocity
 sensors sit on the active joints only. Equality constraints are soft in MuJoCo; the stiff
@@ -28,7 +28,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
-from ..mechanism import FrameMap, Mechanism
+from ..model.frames import FrameMap
+from ..model.mechanism import Mechanism
 
 CARRIAGE_MASS = 1e-3  # [kg]
 MIN_MASS = 1e-6  # [kg] given to massless intermediate bodies (MuJoCo needs mass on moving bodies)

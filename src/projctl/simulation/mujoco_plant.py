@@ -3,7 +3,7 @@ r"""MuJoCo as an independent plant, behind the same interface as the internal on
 The plant steps MuJoCo's own closed-chain dynamics (soft equality constraints) at its
 timestep, with the motor commands held over each control period. The controller reads
 the active joints' sensors only (:meth:`MujocoPlant.sensors`), taken between
-``mj_step1`` and ``mj_step2`` so that the loop has no one-step lag (notes.md).
+``mj_step1`` and ``mj_step2`` so that the loop has no one-step lag (docs/theory.md).
 
 MuJoCo is an optional dependency: ``pip install projctl[mujoco]``.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, ModelError
-from ..mechanism import Mechanism
+from ..model.mechanism import Mechanism
 from .mjcf import MjcfSettings, carriage_coordinates, closure_kind, to_mjcf
 
 

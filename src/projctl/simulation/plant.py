@@ -13,9 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .._kernels import dynamics as _dynamics
+from .._kernels import plant as _plant
+from .._kernels.layout import PlantParams
 from ..errors import InputError
-from ..mechanism import Mechanism, State
-from .. import _kernels as _K
+from ..model.mechanism import Mechanism
+from ..model.state import State
 
 
 @dataclass
@@ -50,65 +53,87 @@ class InternalPlant:
         self.qdot = np.zeros(mechanism.N)
         self._tau = np.zeros(mechanism.N)
         self._stage1: State | None = None
-        self._values: np.ndarray | None = None  # the frame-map values at (q, qdot), when known
+        self.values: np.ndarray | None = None
+        """The frame-map values at (q, q_dot) when the compiled period computed them, else None."""
+        self._params: PlantParams | None = None
+        self._params_key: tuple = ()
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
-        self.q = np.array(q, dtype=float)
-        self.qdot = np.array(qdot, dtype=float)
-        self._stage1 = None
-        self._values = None
+        self.set_state(np.array(q, dtype=float), np.array(qdot, dtype=float), None)
 
-    def _f(self, q: np.ndarray, qdot: np.ndarray, state=None) -> np.ndarray:
-        """q_dd of the constrained dynamics (Aghili 2005, see dynamics.py), one compiled call."""
+    def set_state(self, q: np.ndarray, qdot: np.ndarray, values: np.ndarray | None) -> None:
+        """Take (q, q_dot) [rad], [rad/s] and, when known, the frame-map values there."""
+        self.q, self.qdot, self.values = q, qdot, values
+        self._stage1 = None
+
+    def params(self, dt: float, task: str | None = None) -> PlantParams | None:
+        """The plant as the compiled kernels take it, for a control period dt [s] (and the rows
+        of ``task`` in its frame-map values); None where the compiled period does not apply
+        (adaptive integration, or the bindings evaluator)."""
+        key = (dt, task, self.settings.alpha, self.settings.beta, self.settings.substeps)
+        if self._params is None or self._params_key != key:
+            mech, s = self.mechanism, self.settings
+            handle = mech.evaluator.handle
+            if s.adaptive or handle is None:
+                return None
+            self._params = PlantParams(handle, mech.plan.kernel, mech.plan.sizes(task), mech.active, float(s.alpha),
+                                       float(s.beta), mech.rtol, dt / s.substeps, int(s.substeps))
+            self._params_key = key
+        return self._params
+
+    def qdd(self, q: np.ndarray, qdot: np.ndarray, state: State | None = None) -> np.ndarray:
+        """q_dd of the constrained dynamics (:mod:`.dynamics`) under the held torque, one compiled call."""
         s = self.settings
         if state is None:
-            return self.mechanism._constrained_qdd(q, qdot, self._tau, s.alpha, s.beta)
-        return _K.constrained_qdd(state.M, state.h, self._tau, state.A, state.Adot_qdot, state.phi, qdot, s.alpha,
-                                  s.beta, self.mechanism.rtol)
+            return self.mechanism.evaluator.qdd(q, qdot, self._tau, s.alpha, s.beta)
+        return _dynamics.constrained_qdd(state.M, state.h, self._tau, state.A, state.Adot_qdot, state.phi, qdot,
+                                         s.alpha, s.beta, self.mechanism.rtol)
+
+    def hold(self, tau_a: np.ndarray) -> None:
+        """Hold the motor torques tau_a [N m] (placed on the active joints)."""
+        self._tau = np.zeros(self.mechanism.N)
+        self._tau[self.mechanism.active] = tau_a
 
     def observe(self, task: str) -> tuple[np.ndarray, np.ndarray]:
         """x (of ``task``) and phi at the current state. On the Python path the evaluation
         is reused as the first RK4 stage of the next ``advance``; on the compiled path the
         values come from the placements the last ``advance`` computed at its end."""
         mech = self.mechanism
-        ev = mech._native()
-        rows = mech._task_rows.get(task)
-        if ev is not None and rows is not None:
-            val = self._values
+        ev = mech.evaluator
+        slot = mech.plan.tasks.get(task)
+        if ev.handle is not None and slot is not None:
+            val = self.values
             if val is None:
-                val = _K.native_values(ev, mech._plan, self.q, len(mech._frames), mech._maps, mech._rows)
-                self._values = val
-            return val[rows[0] : rows[1]], val[: mech.r]
-        st = mech._evaluate(self.q, self.qdot, True)
+                val = ev.values(self.q)
+                self.values = val
+            return val[slot.start : slot.stop], val[: mech.r]
+        st = mech.evaluate(self.q, self.qdot, True)
         self._stage1 = st
         return st.task(task).x, st.phi
 
     def advance(self, tau_a: np.ndarray, dt: float) -> None:
         mech = self.mechanism
         s = self.settings
-        ev = mech._native() if not s.adaptive else None
-        if ev is not None and type(tau_a) is np.ndarray and tau_a.dtype == np.float64 and tau_a.shape == (mech.n,):
+        params = self.params(dt)
+        if params is not None and type(tau_a) is np.ndarray and tau_a.dtype == np.float64 and tau_a.shape == (mech.n,):
             # The whole period in one compiled call (4 Pinocchio passes per substep); the
             # kernel places tau_a on the active joints and refuses a non-finite one.
-            out = _K.native_rk4(ev, mech._plan, self.q, self.qdot, len(mech._frames), mech._closure_frames,
-                                mech._maps, mech._closure_maps, mech._rows, mech.r, tau_a, mech.active, s.alpha,
-                                s.beta, mech.rtol, dt / s.substeps, s.substeps)
+            out = _plant.native_rk4(params, self.q, self.qdot, tau_a)
             if out.size == 0:
                 raise InputError("tau_a contains NaN or inf")
             N = mech.N
-            self._stage1 = None
-            self.q, self.qdot, self._values = out[:N], out[N : 2 * N], out[2 * N :]
+            self.set_state(out[:N], out[N : 2 * N], out[2 * N :])
             return
         self._tau = np.zeros(mech.N)
         self._tau[mech.active] = tau_a
         if not math.isfinite(self._tau.dot(self._tau)):
             raise InputError("tau_a contains NaN or inf")
-        self._values = None
+        self.values = None
         if s.adaptive:
             N = mech.N
 
             def rhs(_t, y):
-                return np.concatenate([y[N:], self._f(y[:N], y[N:])])
+                return np.concatenate([y[N:], self.qdd(y[:N], y[N:])])
 
             self._stage1 = None
             sol = solve_ivp(rhs, (0.0, dt), np.concatenate([self.q, self.qdot]), method="RK45",
@@ -120,15 +145,15 @@ class InternalPlant:
         first = self._stage1
         self._stage1 = None
         for _ in range(s.substeps):
-            a1 = self._f(q, v, first)
+            a1 = self.qdd(q, v, first)
             first = None
-            q2, v2 = _K.rk4_stage(q, v, v, a1, 0.5 * h)
-            a2 = self._f(q2, v2)
-            q3, v3 = _K.rk4_stage(q, v, v2, a2, 0.5 * h)
-            a3 = self._f(q3, v3)
-            q4, v4 = _K.rk4_stage(q, v, v3, a3, h)
-            a4 = self._f(q4, v4)
-            q, v = _K.rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h)
+            q2, v2 = _dynamics.rk4_stage(q, v, v, a1, 0.5 * h)
+            a2 = self.qdd(q2, v2)
+            q3, v3 = _dynamics.rk4_stage(q, v, v2, a2, 0.5 * h)
+            a3 = self.qdd(q3, v3)
+            q4, v4 = _dynamics.rk4_stage(q, v, v3, a3, h)
+            a4 = self.qdd(q4, v4)
+            q, v = _dynamics.rk4_final(q, v, v2, v3, v4, a1, a2, a3, a4, h)
         self.q, self.qdot = q, v
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:

@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ProjctlError
+from ..errors import ProjctlError
 
 
 def _load(name: str):
-    from . import mechanisms
-    from .files import load_robot
+    from .. import mechanisms
+    from ..model.files import load_robot
 
     if name in mechanisms.names():
         return mechanisms.load(name)
@@ -26,7 +26,7 @@ def _load(name: str):
 
 
 def cmd_mechanisms(args) -> int:
-    from . import mechanisms
+    from .. import mechanisms
 
     print(f"{'name':<15} {'N':>3} {'n':>3} {'r':>3} {'d':>3} {'n-d':>4}  description")
     for name in mechanisms.names():
@@ -37,7 +37,7 @@ def cmd_mechanisms(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .diagnostics import diagnose_path, diagnose_workspace, format_table
+    from ..model.diagnostics import diagnose_path, diagnose_workspace, format_table, undetermined_passive
 
     mech = _load(args.name)
     if args.log:
@@ -55,36 +55,20 @@ def cmd_check(args) -> int:
         d = rows[failed[0]]
         why = "underactuated (d > n)" if d.d > mech.n else "A_p loses column rank"
         print(f"Assumption 1 FAILS at {len(failed)} of {len(rows)} configurations: {why}; "
-              f"undetermined passive joints: {mech.undetermined_passive(mech.projection(rows[failed[0]].q))}")
+              f"undetermined passive joints: {undetermined_passive(mech, mech.projection(rows[failed[0]].q))}")
         return 1
     print(f"Assumption 1 holds at all {len(rows)} configurations "
           f"(smallest margin {min(r.assumption1_margin for r in rows):.4g})")
     return 0
 
 
-def default_task_motion(mech):
-    """(trajectory, setpoint, q0, qdot0) used by ``projctl simulate`` for a mechanism."""
-    from .control import Sinusoid
-    from .experiments.aghili import SETPOINT, desired_path
-    from .mechanisms import aghili_slider
-
-    if mech.name == "aghili-slider":
-        q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
-        return desired_path(), np.array(SETPOINT), q0, qd0
-    x0 = mech.task_value(mech.home)
-    amp = np.zeros_like(x0)
-    amp[: min(2, x0.size)] = 0.02  # [m]
-    # x_d = x0 + amp (1 - cos(omega t)): starts at the home point, at rest.
-    traj = Sinusoid(x0 + amp, -amp, np.linspace(np.pi, 1.5 * np.pi, x0.size), np.pi / 2)
-    return traj, x0 + amp, mech.home.copy(), np.zeros(mech.N)
-
-
 def cmd_simulate(args) -> int:
-    from .control import SetpointController, TrackingController
-    from .simulation import simulate
+    from ..control import SetpointController, TrackingController
+    from ..simulation import simulate
+    from .motions import default_motion
 
     mech = _load(args.name)
-    traj, setpoint, q0, qd0 = default_task_motion(mech)
+    traj, setpoint, q0, qd0 = default_motion(mech)
     ctrl: SetpointController | TrackingController
     if args.law == "setpoint":
         ctrl = SetpointController(mech, setpoint, Kp=args.kp or 150.0, Kd=args.kd or 60.0,

@@ -8,7 +8,7 @@ Median and spread (interquartile range) over repeated runs of:
 * the bare Pinocchio evaluation of the same quantities (the floor any implementation on
   Pinocchio pays): the Pinocchio calls alone, through the Python bindings and through the
   compiled evaluator (its two C++ passes, called once from compiled code);
-* the reference implementation (:mod:`projctl.reference`, a pinv per formula), in the
+* the reference implementation (:mod:`projctl.testing.reference`, a pinv per formula), in the
   same run;
 * one constrained forward-dynamics evaluation (the plant's right-hand side);
 * the paper experiment, 3 s at 1 kHz with the RK4 plant: wall time, real-time factor;
@@ -32,13 +32,14 @@ import numba as nb
 import numpy as np
 import pinocchio as pin
 
-from . import _kernels as _K
-from . import mechanisms, reference
-from .cli import default_task_motion
-from .control import TrackingController
-from .mechanism import FrameTask
-from .simulation import simulate
-from .simulation.plant import InternalPlant
+from .. import mechanisms
+from .._kernels import evaluator as _native_calls
+from ..control import TrackingController
+from ..model.frames import FrameTask
+from ..simulation import simulate
+from ..simulation.plant import InternalPlant
+from ..testing import reference
+from .motions import default_motion
 
 _LOCAL = pin.ReferenceFrame.LOCAL
 
@@ -127,17 +128,17 @@ def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
 
 @nb.njit(cache=True)
 def _native_floor(ev, q, qdot, closure_frames, frames):
-    _K.native_pass(ev, q, qdot, closure_frames, 1)
-    return _K.native_pass(ev, q, qdot, frames, 2)
+    _native_calls.native_pass(ev, q, qdot, closure_frames, 1)
+    return _native_calls.native_pass(ev, q, qdot, frames, 2)
 
 
 def bare_native(mech) -> Callable[[np.ndarray, np.ndarray], None] | None:
     """The same Pinocchio calls as :func:`bare_pinocchio` made by the compiled evaluator
     (both passes in one call from compiled code): the floor of the compiled path."""
-    ev = mech._native()
+    ev = mech.evaluator.handle
     if ev is None:
         return None
-    cf, nf = mech._closure_frames, len(mech._frames)
+    cf, nf = mech.plan.closure_frames, len(mech.plan.frame_ids)
     return lambda q, qdot: _native_floor(ev, q, qdot, cf, nf)
 
 
@@ -152,7 +153,7 @@ def _python_copy(mech):
 
 def _trajectory(mech, samples: int = 200):
     """Consistent states along the mechanism's default motion (from a short simulation)."""
-    traj, _, q0, qd0 = default_task_motion(mech)
+    traj, _, q0, qd0 = default_motion(mech)
     ctrl = TrackingController(mech, traj, 480, 45)
     res = simulate(mech, ctrl, samples / 1000.0, 1000.0, q0, qd0, measure="full")
     return traj, res
@@ -209,14 +210,12 @@ def control_step_benchmarks(repeats: int) -> dict:
 
     out["reference consistent min-norm"] = measure(ref_step, repeats)
     plant = InternalPlant(mech)
-    tau = np.zeros(mech.N)
-    tau[mech.active] = 0.5
-    plant._tau = tau
+    plant.hold(np.full(mech.n, 0.5))
 
     def fd_step():
         t, q, qdot = states[it["k"] % len(states)]
         it["k"] += 1
-        return plant._f(q, qdot)
+        return plant.qdd(q, qdot)
 
     out["forward dynamics"] = measure(fd_step, repeats)
     main = steps["update consistent min-norm"]
@@ -228,11 +227,10 @@ def control_step_benchmarks(repeats: int) -> dict:
 
 
 def experiment_benchmark(repeats: int) -> dict:
-    from .experiments.aghili import desired_path
-    from .mechanisms import aghili_slider
+    from .experiments.paper import desired_path
 
     mech = mechanisms.load("aghili-slider")
-    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    q0, qd0 = mech.initial_state()
     out = {}
     for label, m in (("", mech), ("python_", _python_copy(mech))):
         simulate(m, TrackingController(m, desired_path(), 480, 45), 0.1, 1000.0, q0, qd0)  # load the kernels
@@ -251,8 +249,8 @@ def experiment_benchmark(repeats: int) -> dict:
 
 def k_leg(k: int):
     """A generated planar mechanism: k RR legs joined at one point (N = 2k, r = 2(k-1), d = 2)."""
-    from .mechanism import Closure
-    from .mechanisms.planar import Link, PlanarBuilder, two_link_ik
+    from ..mechanisms.planar import Link, PlanarBuilder, two_link_ik
+    from ..model.frames import Closure
 
     b = PlanarBuilder()
     guess = []
@@ -265,7 +263,7 @@ def k_leg(k: int):
     closures = [Closure(f"p{i + 1}_tip", "p1_tip", translation=(0, 1)) for i in range(1, k)]
     mech = b.build([f"m{i + 1}" for i in range(k)], closures,
                    {"tip": FrameTask("p1_tip", translation=(0, 1))}, np.array(guess), name=f"{k}-leg")
-    mech.home = mech.project(np.array(guess))
+    mech.home = mech.project(np.array(guess)).q
     return mech
 
 
@@ -301,17 +299,16 @@ def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
 
 def memory_benchmark(duration: float = 60.0) -> dict:
     """Traced memory sampled once per simulated second of a long run (the log is preallocated)."""
-    from .experiments.aghili import desired_path
-    from .mechanisms import aghili_slider
+    from .experiments.paper import desired_path
 
     mech = mechanisms.load("aghili-slider")
-    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    q0, qd0 = mech.initial_state()
     samples = []
 
     class Probe(InternalPlant):
         def advance(self, tau_a, dt):
-            self._k = getattr(self, "_k", 0) + 1
-            if self._k % 1000 == 0:
+            self.count = getattr(self, "count", 0) + 1
+            if self.count % 1000 == 0:
                 samples.append(tracemalloc.get_traced_memory()[0])
             super().advance(tau_a, dt)
 
@@ -331,10 +328,9 @@ from numba.core.runtime import rtsys
 from projctl import mechanisms
 from projctl.control import TrackingController
 from projctl.simulation import simulate
-from projctl.experiments.aghili import desired_path
-from projctl.mechanisms import aghili_slider
+from projctl.apps.experiments.paper import desired_path
 mech = mechanisms.load("aghili-slider")
-q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+q0, qd0 = mech.initial_state()
 simulate(mech, TrackingController(mech, desired_path()), 0.1, q0=q0, qdot0=qd0)
 out = []
 for duration in (DURATION / 6, DURATION):

@@ -7,18 +7,15 @@ and derives from that single factorization everything the control law needs:
 * ``Z``: an orthonormal basis of null(A) (N x d), so that ``P = Z Z^T`` (eq. (5));
 * ``P1``, ``P2``: the columns of P for the active and passive coordinates (eq. (12));
 * ``B``: the orthogonal projector onto the actuator space (eq. (11));
-* ``Q = -A_p^+ A_a`` of eq. (3) (a left inverse when r > m, see notes.md);
+* ``Q = -A_p^+ A_a`` of eq. (3) (a left inverse when r > m, docs/theory.md);
 * the minimum-norm actuator torque ``tau_a = P1^+ tau_par`` of eq. (15), computed as
-  ``Z_a^+T (Z^T tau_par)`` with ``Z_a`` the active rows of Z (notes.md), and the
-  bounded allocations of eq. (16) (see :mod:`projctl.allocation`).
+  ``Z_a^+T (Z^T tau_par)`` with ``Z_a`` the active rows of Z (docs/theory.md), and the
+  bounded allocations of eq. (16) (see :mod:`projctl.core.allocation`).
 
-Rank tolerance
---------------
-A singular value ``s`` of A counts as nonzero when ``s > rtol * max(1, s_max)``,
-with ``s_max`` the largest singular value of A and ``rtol = 1e-9`` by default.
-The same threshold decides the rank of A_p (Assumption 1) and of Z_a
-(Proposition 2). Dependent constraint rows, as produced by a 6-D weld of a planar
-loop, are thus handled: ``rank`` may be smaller than ``r``.
+Every rank decision (of A, A_p for Assumption 1, Z_a for Proposition 2) follows the rule
+of :mod:`projctl.core.tolerance`: a singular value counts when it exceeds
+``rtol * max(1, s_max)`` of its own matrix. Dependent constraint rows, as produced by a
+6-D weld of a planar loop, are thus handled: ``rank`` may be smaller than ``r``.
 """
 
 from __future__ import annotations
@@ -28,11 +25,10 @@ from functools import cached_property
 
 import numpy as np
 
-from ._validation import as_matrix, as_vector, index_set
-from .allocation import Allocation, allocate
-from .errors import InputError
-
-DEFAULT_RTOL = 1e-9
+from ..errors import InputError
+from .allocation import Allocation, ThinSVD, allocate_reduced
+from .tolerance import DEFAULT_RTOL, rank, threshold
+from .validation import as_matrix, as_vector, index_set, positive_limits
 
 
 class Projection:
@@ -48,8 +44,7 @@ class Projection:
     """
 
     def __init__(self, A: np.ndarray, active: int | Sequence[int] | np.ndarray, *, rtol: float = DEFAULT_RTOL):
-        A = np.asarray(A, dtype=float)
-        if A.ndim == 1 and A.size == 0:
+        if isinstance(A, np.ndarray) and A.ndim == 1 and A.size == 0:
             raise InputError("A must be a 2-D r x N matrix; for no constraint pass np.zeros((0, N))")
         self.A = as_matrix("A", A)
         self.r, self.N = self.A.shape
@@ -70,9 +65,9 @@ class Projection:
             s, vt = np.zeros(0), np.eye(self.N)
         self.singular_values: np.ndarray = s
         """Singular values of A, in decreasing order."""
-        self.tol: float = self.rtol * max(1.0, float(s[0]) if s.size else 0.0)
-        """Absolute threshold below which a singular value counts as zero."""
-        self.rank: int = int(np.count_nonzero(s > self.tol))
+        self.tol: float = threshold(float(s[0]) if s.size else 0.0, self.rtol)
+        """Absolute threshold below which a singular value of A counts as zero."""
+        self.rank: int = rank(s, self.rtol)
         """Number r' of independent constraints (rank of A)."""
         self.Z: np.ndarray = vt[self.rank :].T.copy()
         """Orthonormal basis of null(A), N x d."""
@@ -128,11 +123,11 @@ class Projection:
 
     # ---------------------------------------------------------- Assumption 1
     @cached_property
-    def _A_p_svd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def A_p_svd(self) -> ThinSVD:
+        """The thin SVD of A_p (singular values in decreasing order)."""
         if self.m == 0 or self.r == 0:
-            return np.zeros((self.r, 0)), np.zeros(0), np.zeros((0, self.m))
-        u, s, vt = np.linalg.svd(self.A_p, full_matrices=False)
-        return u, s, vt
+            return ThinSVD(np.zeros((self.r, 0)), np.zeros(0), np.zeros((0, self.m)))
+        return ThinSVD(*np.linalg.svd(self.A_p, full_matrices=False))
 
     @cached_property
     def assumption1_margin(self) -> float:
@@ -143,7 +138,7 @@ class Projection:
         """
         if self.m == 0:
             return float("inf")
-        _, s, _ = self._A_p_svd
+        s = self.A_p_svd.s
         if s.size < self.m:
             return 0.0
         return float(s[-1])
@@ -151,13 +146,17 @@ class Projection:
     @property
     def assumption1(self) -> bool:
         """Assumption 1: A_p has full column rank, so q_p_dot is determined by q_a_dot (eq. (3))."""
-        return self.assumption1_margin > self.tol
+        if self.m == 0:
+            return True
+        return self.assumption1_margin > threshold(float(self.A_p_svd.s[0]) if self.A_p_svd.s.size else 0.0,
+                                                   self.rtol)
 
     @cached_property
-    def _Z_a_svd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def Z_a_svd(self) -> ThinSVD:
+        """The thin SVD of Z_a (singular values in decreasing order, all in [0, 1])."""
         if self.d == 0:
-            return np.zeros((self.n, 0)), np.zeros(0), np.zeros((0, 0))
-        return np.linalg.svd(self.Z_a, full_matrices=False)
+            return ThinSVD(np.zeros((self.n, 0)), np.zeros(0), np.zeros((0, 0)))
+        return ThinSVD(*np.linalg.svd(self.Z_a, full_matrices=False))
 
     @cached_property
     def actuation_margin(self) -> float:
@@ -166,7 +165,7 @@ class Projection:
         It equals the cosine of the largest principal angle between null(A) and the
         actuator space, so it lies in [0, 1]; ``inf`` when d = 0.
         """
-        _, s, _ = self._Z_a_svd
+        s = self.Z_a_svd.s
         if self.d == 0:
             return float("inf")
         if s.size < self.d:
@@ -176,7 +175,9 @@ class Projection:
     @property
     def proposition2(self) -> bool:
         """Proposition 2, eq. (32): range(P1) = null(A), i.e. every tangential torque is producible."""
-        return self.actuation_margin > self.tol
+        if self.d == 0:
+            return True
+        return self.actuation_margin > threshold(float(self.Z_a_svd.s[0]), self.rtol)
 
     @cached_property
     def Q(self) -> np.ndarray:
@@ -185,11 +186,11 @@ class Projection:
         A_p^+ is the pseudo-inverse (a left inverse when r > m and Assumption 1 holds),
         with the module's rank tolerance.
         """
-        u, s, vt = self._A_p_svd
+        u, s, vt = self.A_p_svd
         if s.size == 0:
             return np.zeros((self.m, self.n))
-        keep = s > self.tol
-        pinv = (vt[keep].T / s[keep]) @ u[:, keep].T
+        k = rank(s, self.rtol)
+        pinv = (vt[:k].T / s[:k]) @ u[:, :k].T
         return -pinv @ self.A_a
 
     # ------------------------------------------------------------ allocation
@@ -200,19 +201,10 @@ class Projection:
     def min_norm_torque(self, tau_par: np.ndarray) -> np.ndarray:
         r"""Eq. (15): tau_a = P1^+ tau_par, the minimum-norm actuator torque [N m], length n.
 
-        Computed as ``Z_a^{+T} Z^T tau_par`` (notes.md), which equals P1^+ tau_par for any
-        tau_par. When Proposition 2 fails it is the least-squares torque.
+        Computed as ``Z_a^{+T} Z^T tau_par`` (docs/theory.md), which equals P1^+ tau_par for
+        any tau_par. When Proposition 2 fails it is the least-squares torque.
         """
-        tau_par = as_vector("tau_par", tau_par, self.N)
-        return self._min_norm(self.Z.T @ tau_par)
-
-    def _min_norm(self, b: np.ndarray) -> np.ndarray:
-        """Minimum-norm least-squares solution of Z_a^T tau_a = b."""
-        u, s, vt = self._Z_a_svd
-        if s.size == 0:
-            return np.zeros(self.n)
-        keep = s > self.tol
-        return u[:, keep] @ ((vt[keep] @ b) / s[keep])
+        return self.actuator_torque(tau_par, method="min-norm").tau_a
 
     def actuator_torque(
         self,
@@ -239,7 +231,10 @@ class Projection:
             smallest tangential error, status ``"clipped"``.
         """
         tau_par = as_vector("tau_par", tau_par, self.N)
-        return allocate(self, tau_par, tau_max, method)
+        lim = None if tau_max is None else positive_limits("tau_max", tau_max, self.n)
+        b = self.Z.T @ tau_par
+        normal_norm = float(np.linalg.norm(tau_par - self.Z @ b))
+        return allocate_reduced(self.Z_a, b, self.rtol, lim, method, normal_norm, svd=self.Z_a_svd)
 
     # --------------------------------------------------------------- summary
     def summary(self) -> dict[str, float | int | bool]:

@@ -37,8 +37,9 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from .errors import AssemblyError, ModelError
-from .mechanism import Closure, FrameTask, JointTask, Mechanism, Task
+from ..errors import AssemblyError, ModelError
+from .frames import Closure, FrameTask, JointTask, Task
+from .mechanism import Mechanism
 
 
 def _closure_from_entry(entry: dict, index: int) -> Closure:
@@ -116,7 +117,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot") -
     mech = Mechanism(model, motors, closures, tasks, None if home is None else np.asarray(home, dtype=float),
                      name=name, torque_limit=description.get("torque_limit"))
     try:
-        mech.home = mech.project(mech.home)
+        mech.home = mech.project(mech.home).q
     except AssemblyError as exc:
         mech.assembly_note = f"the home pose could not be projected onto phi = 0: {exc}"
     return mech

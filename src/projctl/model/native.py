@@ -3,9 +3,9 @@ r"""The compiled evaluator: Pinocchio's C++ API behind a C interface that numba 
 Profiling the numba path (docs/performance.md) showed the Python bindings as the floor:
 each ``getFrameJacobian`` returns a fresh numpy array, and every call crosses the
 interpreter. ``_native/evaluator.cpp`` makes the same Pinocchio calls as
-:meth:`projctl.mechanism.Mechanism._evaluate` (computeAllTerms, updateFramePlacements,
+:class:`projctl.model.evaluator.BindingsEvaluator` (computeAllTerms, updateFramePlacements,
 LOCAL frame Jacobians and accelerations) and writes the results into preallocated
-buffers; the compiled kernels of :mod:`projctl._kernels` call it directly, so that a whole
+buffers; the compiled kernels of :mod:`projctl._kernels.evaluator` call it directly, so that a whole
 control step or a whole RK4 period is one call from Python.
 
 It is compiled on first use against the Pinocchio that is installed (its headers,
@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import NativeError
+from ..errors import NativeError
 
 SOURCE = Path(__file__).with_name("_native") / "evaluator.cpp"
 

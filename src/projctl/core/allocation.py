@@ -29,16 +29,14 @@ solver's primal tolerance, about 1e-9 N m) and is never NaN.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import NamedTuple
 
 import daqp
 import numpy as np
 
-from ._validation import positive_limits
-from .errors import InputError
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .projection import Projection
+from ..errors import InputError
+from . import status as _status
+from .tolerance import EXACT_RTOL, is_exact, rank
 
 METHODS = ("min-norm", "bounded", "min-max")
 _EQ = 5  # DAQP sense flag for an equality constraint
@@ -52,11 +50,8 @@ class Allocation:
     Attributes:
         tau_a: actuator torque [N m], length n; finite and within the limits when limits are given.
         method: the method used.
-        status: ``"ok"`` (produces P tau_par exactly, no limit active), ``"limited"``
-            (exact, some limit active), ``"clipped"`` (no torque within the limits
-            produces P tau_par; tau_a is the best bounded one), ``"unreachable"``
-            (Proposition 2 fails: part of P tau_par is outside range(P1)) or, from a
-            controller only, ``"invalid"`` (the law produced a non-finite torque; zero sent).
+        status: one of :data:`projctl.core.status.STATUSES`: ``"ok"``, ``"limited"``,
+            ``"clipped"``, ``"unreachable"`` or, from a controller only, ``"invalid"``.
         tangential_error: ||P1 tau_a - P tau_par|| [N m], the part of the demand not produced.
         demand: ||P tau_par|| [N m].
         normal_norm: ||tau_par - P tau_par|| [N m], a normal part that no torque can produce.
@@ -74,12 +69,33 @@ class Allocation:
     @property
     def clipped(self) -> bool:
         """True when the demand could not be met within the limits."""
-        return self.status == "clipped"
+        return self.status == _status.CLIPPED
 
     @property
     def relative_error(self) -> float:
         """tangential_error / demand (0 when the demand is 0)."""
         return self.tangential_error / self.demand if self.demand > 0 else 0.0
+
+
+class ThinSVD(NamedTuple):
+    """A thin SVD B = U diag(s) Vt, s in decreasing order."""
+
+    U: np.ndarray
+    s: np.ndarray
+    Vt: np.ndarray
+
+
+def min_norm_allocation(tau_a: np.ndarray, error: float, demand: float, normal_norm: float = 0.0) -> Allocation:
+    """The Allocation of the minimum-norm torque (15) without limits: ``"ok"`` when exact
+    (:func:`projctl.core.tolerance.is_exact`), else ``"unreachable"`` (Proposition 2 fails)."""
+    status = _status.OK if is_exact(error, demand) else _status.UNREACHABLE
+    return Allocation(tau_a, "min-norm", status, error, demand, normal_norm, float("nan"))
+
+
+def invalid_allocation(n: int, method: str) -> Allocation:
+    """What is sent when a law's torque is not finite: zero torque, status ``"invalid"``."""
+    nan = float("nan")
+    return Allocation(np.zeros(n), method, _status.INVALID, float("inf"), nan, nan, nan)
 
 
 def _solve(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray, sense: np.ndarray):
@@ -145,50 +161,45 @@ def _min_max(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray) -> tuple[float, np
     return s, (t if ok2 else x[:n]), True
 
 
-def allocate(proj: Projection, tau_par: np.ndarray, tau_max, method: str) -> Allocation:
-    """See :meth:`Projection.actuator_torque`; ``tau_par`` is already validated."""
-    lim = None if tau_max is None else positive_limits("tau_max", tau_max, proj.n)
-    b = proj.Z.T @ tau_par
-    normal_norm = float(np.linalg.norm(tau_par - proj.Z @ b))
-    return allocate_reduced(proj.Z_a, b, proj.tol, lim, method, normal_norm, svd=proj._Z_a_svd)
-
-
-def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, tol: float, lim: np.ndarray | None, method: str,
-                     normal_norm: float = 0.0, svd=None) -> Allocation:
+def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarray | None, method: str,
+                     normal_norm: float = 0.0, svd: ThinSVD | None = None) -> Allocation:
     r"""Allocation in the reduced form Z_a^T tau_a = b (b = Z^T tau_par), limits ``lim`` validated.
 
-    ``svd``: the thin SVD (U, s, Vt) of Z_a when already known.
+    ``rtol``: the rank tolerance (:mod:`projctl.core.tolerance`); ``svd``: the thin SVD of
+    Z_a when already known. See :meth:`projctl.core.projection.Projection.actuator_torque`.
     """
     if method == "auto":
         method = "min-norm" if lim is None else "bounded"
     if method not in METHODS:
         raise InputError(f"method must be one of {METHODS} or 'auto', got {method!r}")
+    if method == "bounded" and lim is None:
+        raise InputError("method='bounded' needs torque limits: pass tau_max (or use method='min-norm')")
     n = Z_a.shape[0]
     demand = float(np.linalg.norm(b))
     u, s, vt = svd if svd is not None else np.linalg.svd(Z_a, full_matrices=False)
-    keep = s > tol
-    u, s, vt = u[:, keep], s[keep], vt[keep]
+    k = rank(s, rtol)
+    u, s, vt = u[:, :k], s[:k], vt[:k]
     Aeq = np.ascontiguousarray(u.T)
     beq = (vt @ b) / s
     reach_err = float(np.linalg.norm(b - vt.T @ (vt @ b)))
-    unreachable = reach_err > 1e-9 * max(1.0, demand)
+    unreachable = not is_exact(reach_err, demand)
     if unreachable:
         b = vt.T @ (vt @ b)  # the producible part of the demand
 
     tau0 = u @ beq  # eq. (15)
-    status = "unreachable" if unreachable else "ok"
+    status = _status.UNREACHABLE if unreachable else _status.OK
 
     if method == "min-norm" or (lim is not None and np.all(np.abs(tau0) <= lim) and method == "bounded"):
         tau = tau0
         if lim is not None and np.any(np.abs(tau) > lim):
             tau = np.clip(tau, -lim, lim)
-            status = "clipped"
+            status = _status.CLIPPED
     elif method == "bounded":
         tau, feasible = _bounded_min_norm(Aeq, beq, lim)
         if feasible:
-            status = "unreachable" if unreachable else "limited"
+            status = _status.UNREACHABLE if unreachable else _status.LIMITED
         else:
-            status = "clipped"
+            status = _status.CLIPPED
             t1 = _bounded_least_squares(Z_a, b, lim)
             # Same tangential torque as t1 (U^T t1 fixes Z_a^T t1), smallest norm.
             tau, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
@@ -199,18 +210,18 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, tol: float, lim: np.ndarray
         level, tau, ok = _min_max(Aeq, beq, w)
         if not ok:
             tau = tau0
-        if lim is not None and level > 1.0 + 1e-9:
-            status = "clipped"
+        if lim is not None and level > 1.0 + EXACT_RTOL:
+            status = _status.CLIPPED
             t1 = _bounded_least_squares(Z_a, b, lim)
             tau, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
             if not ok:
                 tau = t1
-        elif lim is not None and level > 1.0 - 1e-9:
-            status = "unreachable" if unreachable else "limited"
+        elif lim is not None and level > 1.0 - EXACT_RTOL:
+            status = _status.UNREACHABLE if unreachable else _status.LIMITED
 
     if not np.all(np.isfinite(tau)):
         tau = np.zeros(n) if lim is None else np.clip(np.nan_to_num(tau0), -lim, lim)
-        status = "clipped"
+        status = _status.CLIPPED
     if lim is not None:
         tau = np.clip(tau, -lim, lim)
     # The produced error and the unproducible part are orthogonal (range(Z_a^T) and its complement).

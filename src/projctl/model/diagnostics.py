@@ -12,8 +12,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .errors import AssemblyError
+from ..errors import AssemblyError, AssumptionError, InputError
 from .mechanism import Mechanism
+from ..core.projection import Projection
+from ..core.tolerance import rank as numerical_rank
+from ..core.tolerance import smallest_singular_value
 
 
 @dataclass(frozen=True)
@@ -42,8 +45,7 @@ def diagnose(mech: Mechanism, q: np.ndarray, task: str | None = None) -> Diagnos
     task_margin = float("nan")
     if mech.tasks:
         L = state.task(task).Lambda
-        s = np.linalg.svd(L @ proj.P, compute_uv=False)
-        task_margin = float(s[L.shape[0] - 1]) if s.size >= L.shape[0] else 0.0
+        task_margin = smallest_singular_value(L @ proj.Z, L.shape[0])
     return Diagnosis(np.asarray(q, dtype=float).copy(), proj.r, proj.rank, proj.d, proj.redundancy,
                      proj.assumption1, proj.assumption1_margin, proj.actuation_margin, task_margin,
                      float(np.linalg.norm(state.phi)))
@@ -67,7 +69,7 @@ def sample_workspace(mech: Mechanism, samples: int = 20, step: float = 0.15, see
         xi = rng.standard_normal(proj.d)
         trial = q + step * proj.Z @ (xi / np.linalg.norm(xi))
         try:
-            trial = mech.project(trial)
+            trial = mech.project(trial).q
         except AssemblyError:
             continue
         q = trial
@@ -85,8 +87,6 @@ def diagnose_path(mech: Mechanism, qs: np.ndarray, every: int = 1) -> list[Diagn
     ``every``-th sample."""
     qs = np.asarray(qs, dtype=float)
     if qs.ndim != 2 or qs.shape[1] != mech.N:
-        from .errors import InputError
-
         raise InputError(f"qs must be a K x {mech.N} array of configurations, got shape {qs.shape}")
     return [diagnose(mech, q) for q in qs[:: max(1, int(every))]]
 
@@ -101,3 +101,26 @@ def format_table(rows: list[Diagnosis]) -> str:
             f"{d.assumption1_margin:>11.4g} {d.actuation_margin:>11.4g} {d.task_margin:>10.4g} {d.phi_norm:>9.2e}"
         )
     return "\n".join(lines)
+
+
+def undetermined_passive(mech: Mechanism, proj: Projection) -> list[str]:
+    """Passive joints that move without any active joint moving (the null space of A_p)."""
+    if proj.assumption1:
+        return []
+    _, s, vt = np.linalg.svd(proj.A_p, full_matrices=True)
+    rank = numerical_rank(s, proj.rtol)
+    null = vt[rank:]
+    involved = np.flatnonzero(np.abs(null).max(axis=0) > 1e-6)
+    return [mech.coordinate_names[mech.passive[i]] for i in involved]
+
+
+def require_assumption1(mech: Mechanism, proj: Projection, where: str) -> None:
+    """Raise :class:`~projctl.errors.AssumptionError` where Assumption 1 fails (A_p rank deficient)."""
+    if not proj.assumption1:
+        names = undetermined_passive(mech, proj)
+        kind = "underactuated: " if proj.d > mech.n else ""
+        raise AssumptionError(
+            f"{where}: {kind}Assumption 1 fails for {mech.name!r} (smallest singular value of A_p "
+            f"{proj.assumption1_margin:.3g}, d = {proj.d}, n = {mech.n}); the passive joints "
+            f"{names} are not determined by the active ones: add a closure or actuate one of them"
+        )

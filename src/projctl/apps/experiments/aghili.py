@@ -1,9 +1,9 @@
-r"""Reproduction of the paper's experiment (section VI) on the reconstruction of experiment.md.
+r"""Reproduction of the paper's experiment (section VI) on the reconstruction of docs/reproduction.md.
 
 Runs (all on the internal constrained plant at 1 kHz, zero-order hold, RK4):
 
 * ``paper``: law="paper" (eq. (18) as printed), minimum-norm allocation (15);
-* ``consistent``: law="consistent" (notes.md), minimum-norm allocation;
+* ``consistent``: law="consistent" (docs/theory.md), minimum-norm allocation;
 * ``bounded``: law="consistent", bounded allocation (16) with the 3.2 N m limit;
 * ``estimator``: law="consistent", controller sees only q_a, q_a_dot, passive estimate
   (28) started 5 degrees off;
@@ -21,29 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control import SetpointController, Sinusoid, TrackingController
-from ..control.baselines import unprojected_torque
-from ..mechanisms import aghili_slider
-from ..simulation import Results, simulate
-
-TORQUE_LIMIT = 3.2  # [N m], experiment.md
-SETPOINT = (-0.10, 0.12)  # [m]
-ESTIMATOR_OFFSET = np.deg2rad(5.0)
-KP, KD = 480.0, 45.0
-SETPOINT_KP, SETPOINT_KD = 150.0, 60.0  # [N/m], [N s/m]: well damped, peak torque under 3.2 N m
-SETTLE_THRESHOLD = 1e-4  # [rad]
-
-
-def desired_path() -> Sinusoid:
-    """x_d(t) = (-0.075 + 0.225 sin(pi t + pi/9), 0.12) [m]."""
-    return Sinusoid([-0.075, 0.12], [0.225, 0.0], np.pi, np.pi / 9)
-
-
-def nonredundant_instants(duration: float) -> np.ndarray:
-    """Times [s] where the path reaches x_A = 0.15 m, i.e. q1 = q4 = 0 (t = 7/18 + 2 k)."""
-    ts = 7.0 / 18.0 + 2.0 * np.arange(0, int(duration // 2) + 2)
-    return ts[ts <= duration]
-
+from ...control import SetpointController, TrackingController
+from ...control.baselines import unprojected_torque
+from ...mechanisms import aghili_slider
+from ...simulation import Results, simulate
+from .paper import (ESTIMATOR_OFFSET, KD, KP, SETPOINT, SETPOINT_KD, SETPOINT_KP, SETTLE_THRESHOLD, TORQUE_LIMIT,
+                    desired_path)
 
 @dataclass
 class Run:
@@ -53,9 +36,9 @@ class Run:
     metrics: dict
 
 
-def _run(name: str, duration: float, rate: float, progress: bool, plant: str = "internal") -> Run:
+def run_one(name: str, duration: float, rate: float, progress: bool, plant: str = "internal") -> Run:
     mech = aghili_slider.build()
-    q0, qd0 = mech.project(mech.home, np.array(aghili_slider.QDOT0))
+    q0, qd0 = mech.initial_state()
     qhat_p0 = None
     ctrl: TrackingController | SetpointController
     if name == "setpoint":
@@ -100,12 +83,12 @@ def _run(name: str, duration: float, rate: float, progress: bool, plant: str = "
 
 
 def unprojected_torques(res: Results, ctrl: TrackingController) -> np.ndarray:
-    """The "unprojected" torque (experiment.md) [N m] along the logged motion, (K, n)."""
+    """The "unprojected" torque (docs/reproduction.md) [N m] along the logged motion, (K, n)."""
     mech = ctrl.mechanism
     taus = np.zeros_like(res.tau_a)
     for i, (t, q, qdot) in enumerate(zip(res.t, res.q, res.qdot)):
         st = mech.evaluate(q, qdot)
-        qdd, _ = ctrl.acceleration(t, st)
+        qdd = ctrl.torque(t, q, qdot).qdd
         taus[i] = unprojected_torque(st, st.M @ qdd + st.h)
     return taus
 
@@ -134,7 +117,7 @@ def reproduce(out: str | Path = "results/aghili-slider", duration: float = 3.0, 
     for name in iterator:
         if bar is not None:
             bar.set_postfix_str(name)
-        runs[name] = _run(name, duration, rate, False, plant)
+        runs[name] = run_one(name, duration, rate, False, plant)
         runs[name].results.save_npz(out / f"{name}.npz")
     metrics = {
         "mechanism": "aghili-slider",

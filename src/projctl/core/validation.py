@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 
 def as_vector(name: str, value: object, size: int | None = None) -> np.ndarray:

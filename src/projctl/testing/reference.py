@@ -1,13 +1,13 @@
-r"""A straightforward reference implementation of one control step, as a reader of the paper
-would write it: a pseudo-inverse per formula, no shared factorization.
+r"""The numpy reference: one control step as a reader of the paper would write it, a
+pseudo-inverse per formula, no shared factorization, no compiled code.
 
-It is the yardstick of the benchmarks and of the tests of the optimised path: both must
-return the same torques. Not for use in a control loop.
+It is the oracle of the tests and the yardstick of the benchmarks: the product must
+return the same torques. Not for use in a control loop; the library never imports it.
 
     P = 1 - pinv(A) A                                          (5)
     P1 = P[:, active]                                          (12)
     qdd* = P pinv(Lambda P) (a* - Lambdadot qdot + Lambda pinv(A) Adot qdot) - pinv(A) Adot qdot
-    tau_par = P (h + M qdd*)                                   (consistent law, notes.md)
+    tau_par = P (h + M qdd*)                                   (consistent law, docs/theory.md)
     tau_par = P h + P M pinv(Lambda) (xdd_d - Lambdadot qdot + K_D e_dot + K_P e)   (18)
     tau_a = pinv(P1) tau_par                                   (15)
     qhat_p_dot = -pinv(A_p) A_a qdot_a - A_p^T K_w phi          (3), (28)
@@ -18,7 +18,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .mechanism import FrameMap, JointTask, Mechanism, State, TaskState
+from ..model.frames import FrameMap, JointTask
+from ..model.mechanism import Mechanism
+from ..model.state import State, TaskState
 
 RCOND = 1e-9
 _LOCAL = pin.ReferenceFrame.LOCAL

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .aghili import TORQUE_LIMIT, SETTLE_THRESHOLD, nonredundant_instants  # noqa: E402
+from .paper import SETTLE_THRESHOLD, TORQUE_LIMIT, nonredundant_instants  # noqa: E402
 
 MOTORS = ("motor 1", "motor 2", "motor 3")
 
@@ -60,7 +60,7 @@ def tracking(runs, out: Path, duration: float) -> list[Path]:
 def joints(runs, out: Path, duration: float) -> Path:
     r = runs["consistent"].results
     fig, ax = plt.subplots(figsize=(7, 3.8))
-    q = r.q  # continuous in time (no wrapping); q(0) of experiment.md lies in (-pi, pi]
+    q = r.q  # continuous in time (no wrapping); q(0) of the reconstruction lies in (-pi, pi]
     for i in range(q.shape[1]):
         ax.plot(r.t, q[:, i], label=f"q{i + 1}" + (" (passive)" if i == 3 else ""))
     _mark(ax, duration)
@@ -160,7 +160,7 @@ def setpoint(runs, out: Path) -> Path:
 
 def _animate_mujoco(mech, res, idx, path: Path, fps: int) -> bool:
     """MuJoCo offscreen frames into the GIF; False when no GL context is available."""
-    from ..simulation.mujoco_plant import MujocoPlant, render_gif
+    from ...simulation.mujoco_plant import MujocoPlant, render_gif
 
     return render_gif(MujocoPlant(mech), res.q[idx], path, fps)
 

@@ -1,0 +1,222 @@
+"""The interface between the Python layers and the compiled kernels, declared once.
+
+Everything that crosses into compiled code travels in these named tuples (numba passes
+them as typed tuples, so reading a field costs nothing), and the one packed result of a
+control step is laid out by :class:`StepLayout`. This module imports no numba: the
+Python side builds and reads these tuples without compiling anything. The compiled-core
+work replaces the kernels behind this interface, not the interface.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class FramePlan(NamedTuple):
+    """The frame maps flattened for the kernels (see :class:`projctl.model.plan.EvaluationPlan`).
+
+    Per map k: ``ints[k] = (ia, ib, nt, nr, row, rc0, rc1, rc2)`` (frame slots, ib = -1 for
+    a fixed world target; numbers of translation and rotation components; first row;
+    rotation components), ``S[k]`` the translation selection rows (R_ref^T rows), ``Rt[k]``,
+    ``pt[k]`` the target placement."""
+
+    ints: np.ndarray
+    S: np.ndarray
+    Rt: np.ndarray
+    pt: np.ndarray
+
+
+class PlanSizes(NamedTuple):
+    """Counts of an evaluation plan: the closures' frames and maps come first."""
+
+    closure_frames: int
+    frames: int
+    closure_maps: int
+    maps: int
+    r: int
+    rows: int
+    task_start: int  # the rows of the controlled task in the stacked map values
+    task_stop: int
+
+
+class EvaluatorHandle(NamedTuple):
+    """The compiled Pinocchio evaluator as the kernels see it: the address of the C function
+    ``projctl_evaluate``, the model handle, and the buffers it writes (M with both
+    triangles, nle = C q_dot + g, g, frame placements H, LOCAL Jacobians J, LOCAL
+    accelerations at zero q_dd)."""
+
+    address: int
+    handle: int
+    M: np.ndarray
+    nle: np.ndarray
+    g: np.ndarray
+    H: np.ndarray
+    J: np.ndarray
+    acc: np.ndarray
+
+
+LAW_PAPER, LAW_CONSISTENT, LAW_SETPOINT = 0, 1, 2
+
+
+class LawParams(NamedTuple):
+    """A control law: ``law`` one of LAW_PAPER (eq. (18) as printed), LAW_CONSISTENT, LAW_SETPOINT
+    (eq. (23)); gains Kp, Kd (k x k); the damping of the consistent law; the rank tolerance;
+    the active and passive coordinates."""
+
+    law: int
+    Kp: np.ndarray
+    Kd: np.ndarray
+    damping: float
+    rtol: float
+    active: np.ndarray
+    passive: np.ndarray
+
+
+class EstimatorParams(NamedTuple):
+    """The passive-joint estimator (28): K_w = W^T K W (r x r), and whether the feedback applies."""
+
+    Kw: np.ndarray
+    dynamic: bool
+
+
+class EstimatorState(NamedTuple):
+    """The estimate q_hat (N) and the feedforward q_p_dot of the previous sample (m)."""
+
+    qhat: np.ndarray
+    feedforward: np.ndarray
+
+
+TARGET_EXPLICIT, TARGET_SINE, TARGET_TABLE = 0, 1, 2
+
+
+class Target(NamedTuple):
+    """A desired task motion the kernels evaluate at t.
+
+    * TARGET_EXPLICIT: x_d = p0, xd_dot = p1, xdd_d = p2 (the values at this t);
+    * TARGET_SINE: x_d = p0 + p1 sin(p2 t + p3) per component;
+    * TARGET_TABLE: row i of ``table`` = [x_d, xd_dot, xdd_d] at t = t0 + i h (the control
+      instants of a sampled-data run), nearest row.
+    """
+
+    kind: int
+    p0: np.ndarray
+    p1: np.ndarray
+    p2: np.ndarray
+    p3: np.ndarray
+    table: np.ndarray
+    t0: float
+    h: float
+
+
+_EMPTY = np.zeros(0)
+_EMPTY_TABLE = np.zeros((0, 0))
+
+
+def explicit_target(x_d: np.ndarray, xd_dot: np.ndarray, xdd_d: np.ndarray) -> Target:
+    return Target(TARGET_EXPLICIT, x_d, xd_dot, xdd_d, _EMPTY, _EMPTY_TABLE, 0.0, 0.0)
+
+
+def sine_target(center: np.ndarray, amplitude: np.ndarray, omega: np.ndarray, phase: np.ndarray) -> Target:
+    return Target(TARGET_SINE, center, amplitude, omega, phase, _EMPTY_TABLE, 0.0, 0.0)
+
+
+def table_target(table: np.ndarray, t0: float, h: float) -> Target:
+    return Target(TARGET_TABLE, _EMPTY, _EMPTY, _EMPTY, _EMPTY, np.ascontiguousarray(table, dtype=float), t0, h)
+
+
+# The scalars of a control step, in the order the kernel writes them.
+SCALARS = ("rank", "assumption1_margin", "actuation_margin", "task_margin", "tangential_error", "demand")
+SC_RANK, SC_A1, SC_ACTUATION, SC_TASK, SC_ERROR, SC_DEMAND = range(len(SCALARS))
+
+
+class StepLayout(NamedTuple):
+    """Offsets of the fields in the packed result of one compiled control step; ``end`` is
+    its length. b = Z^T tau_par (d) and Z_a (n x d, row-major) have room for d = N; their
+    actual d is N - rank."""
+
+    qhat: int  # the estimator's q (a copy: the controller keeps it)
+    q: int
+    qdot: int
+    qdot_p: int  # the estimator's feedforward
+    phi: int
+    x: int
+    x_d: int
+    tau_par: int
+    tau_a: int  # the minimum-norm torque (15)
+    tau_perp: int
+    qdd: int
+    scalars: int
+    b: int
+    Z_a: int
+    end: int
+
+
+def step_layout(N: int, n: int, m: int, r: int, k: int) -> StepLayout:
+    """The layout for N coordinates, n motors, m passive joints, r closure rows, a task of size k."""
+    sizes = (N, N, N, m, r, k, k, N, n, N, N, len(SCALARS), N, n * N)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    return StepLayout(*(int(o) for o in offsets))
+
+
+class PlantParams(NamedTuple):
+    """The internal RK4 plant for the compiled loop: its evaluator and plan, the motors,
+    Baumgarte gains alpha, beta [1/s], the rank tolerance, the substep h [s] and count."""
+
+    ev: EvaluatorHandle
+    plan: FramePlan
+    sizes: PlanSizes
+    active: np.ndarray
+    alpha: float
+    beta: float
+    rtol: float
+    h: float
+    substeps: int
+
+
+class ControllerParams(NamedTuple):
+    """A fused projected controller for the compiled loop."""
+
+    ev: EvaluatorHandle
+    plan: FramePlan
+    sizes: PlanSizes
+    law: LawParams
+    estimator: EstimatorParams
+    target: Target
+
+
+class LoopState(NamedTuple):
+    """The state the compiled loop starts from and hands back."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+    values: np.ndarray  # the plant's frame-map values at q
+    estimator: EstimatorState
+
+
+LOG_FIELDS = ("t", "q", "qdot", "qhat_p", "tau_a", "x", "x_d", "phi", "tau_par_norm", "tangential_error", "status",
+              "assumption1_margin", "actuation_margin", "task_margin")
+
+
+class LogArrays(NamedTuple):
+    """The preallocated log of a run (one row per control step); ``status`` holds codes of
+    :data:`projctl.core.status.STATUSES`."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qhat_p: np.ndarray
+    tau_a: np.ndarray
+    x: np.ndarray
+    x_d: np.ndarray
+    phi: np.ndarray
+    tau_par_norm: np.ndarray
+    tangential_error: np.ndarray
+    status: np.ndarray
+    assumption1_margin: np.ndarray
+    actuation_margin: np.ndarray
+    task_margin: np.ndarray
+
+
+assert LogArrays._fields == LOG_FIELDS

@@ -1,0 +1,26 @@
+"""The status vocabulary of an allocation and a control step, declared once.
+
+The compiled kernels report a status as its index in :data:`STATUSES`.
+
+* ``"ok"``: the motors produce the tangential torque P tau_par exactly, no limit active;
+* ``"limited"``: exact, with some torque limit active;
+* ``"clipped"``: no torque within the limits produces P tau_par; the best bounded one is sent;
+* ``"unreachable"``: Proposition 2 fails: part of P tau_par lies outside range(P1);
+* ``"invalid"``: the law produced a non-finite torque; zero torque is sent;
+* ``"baseline"``: a baseline torque form (no projected allocation).
+"""
+
+from __future__ import annotations
+
+OK = "ok"
+UNREACHABLE = "unreachable"
+INVALID = "invalid"
+LIMITED = "limited"
+CLIPPED = "clipped"
+BASELINE = "baseline"
+
+STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE)
+"""Every status; the compiled kernels report the index of one (:data:`CODE`)."""
+
+CODE: dict[str, int] = {name: i for i, name in enumerate(STATUSES)}
+CODE_OK, CODE_UNREACHABLE, CODE_INVALID = CODE[OK], CODE[UNREACHABLE], CODE[INVALID]

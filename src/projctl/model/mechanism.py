@@ -1,0 +1,316 @@
+r"""The mechanism: a Pinocchio tree, its motors, loop closures and tasks (the paper's
+"model of the parallel mechanism in the form of a constrained multibody system").
+
+q in R^N are the coordinates of the open tree (one per 1-DoF joint), the actuated q_a
+(any order: the motor order) and the passive q_p the rest; the closures phi(q) = 0 give
+A = dphi/dq (eq. (2)), the tasks x(q) give Lambda = dx/dq (eq. (17)).
+
+Constructing a :class:`Mechanism` validates the description (joints, frames, components,
+limits) and builds its :class:`~.plan.EvaluationPlan`; it evaluates and compiles nothing.
+The first evaluation makes the evaluator (:mod:`.evaluator`) and checks, at the home pose,
+that the closures leave d > 0 degrees of freedom and that every task fits in them.
+:meth:`Mechanism.evaluate` is the one call a control step makes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..core.projection import Projection
+from ..core.tolerance import DEFAULT_RTOL
+from ..core.validation import as_vector, positive_limits
+from ..errors import InputError, ModelError
+from .frames import FrameMap, JointTask, Task
+from .plan import EvaluationPlan, build_plan
+from .state import ConsistentState, State, TaskState
+
+
+class Mechanism:
+    r"""A parallel mechanism: open tree (Pinocchio), actuated joints, closures, tasks.
+
+    Args:
+        model: Pinocchio model of the open tree; every joint must have one coordinate
+            (revolute or prismatic), so q and q_dot both lie in R^N.
+        active: actuated joints, by joint name or coordinate index, in motor order.
+        closures: the loop closures; their rows stack into phi (r = sum of sizes).
+        tasks: task maps by name; the first is the default task.
+        home: a configuration near the constraint manifold; None: the neutral one.
+        home_velocity: the velocity of :meth:`initial_state` [rad/s]; None: at rest.
+        name, description: labels.
+        torque_limit: optional motor limits [N m], a scalar or one per motor.
+        rtol: rank tolerance (:mod:`projctl.core.tolerance`).
+
+    The compiled evaluator (:mod:`projctl.model.native`), where available, takes a copy of
+    ``model`` at the first evaluation; after changing ``model`` in place, call
+    :meth:`use_native` again.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        active: Sequence[str | int],
+        closures: Sequence[FrameMap],
+        tasks: Mapping[str, Task] | None = None,
+        home: np.ndarray | None = None,
+        name: str = "mechanism",
+        description: str = "",
+        torque_limit: float | Sequence[float] | np.ndarray | None = None,
+        rtol: float = DEFAULT_RTOL,
+        home_velocity: np.ndarray | None = None,
+    ) -> None:
+        if not isinstance(model, pin.Model):
+            raise ModelError(f"model must be a pinocchio.Model, got {type(model).__name__}")
+        if model.nq != model.nv:
+            raise ModelError(
+                "every joint must have one coordinate (revolute or prismatic); model has "
+                f"nq = {model.nq} != nv = {model.nv}. Model spherical or universal joints as "
+                "chains of revolute joints."
+            )
+        for j in range(1, model.njoints):
+            if model.joints[j].nq != 1:
+                raise ModelError(
+                    f"joint {model.names[j]!r} has {model.joints[j].nq} coordinates; only 1-DoF joints are supported"
+                )
+        if not (0.0 < rtol < 1.0):
+            raise InputError(f"rtol must lie in (0, 1), got {rtol}")
+        self.model = model
+        self.params: object | None = None  # the Params of a built-in mechanism
+        self.assembly_note: str = ""  # why the home pose could not be made consistent, if so
+        self.name = name
+        self.description = description
+        self.rtol = float(rtol)
+        self.N: int = model.nv
+        self.coordinate_names: list[str] = [""] * self.N
+        for j in range(1, model.njoints):
+            self.coordinate_names[model.joints[j].idx_q] = model.names[j]
+        self.active = np.array([self._coordinate(a) for a in active], dtype=int)
+        if self.active.size == 0:
+            raise ModelError("active is empty: name at least one actuated joint")
+        if np.unique(self.active).size != self.active.size:
+            raise ModelError(f"active names a joint twice: {list(active)}")
+        mask = np.ones(self.N, dtype=bool)
+        mask[self.active] = False
+        self.passive = np.flatnonzero(mask)
+        self.n: int = self.active.size
+        self.m: int = self.passive.size
+        self.closures: list[FrameMap] = list(closures)
+        self.tasks: dict[str, Task] = dict(tasks or {})
+        frame_ids: dict[str, int] = {}
+        for c in self.closures:
+            self._frame_id(c.frame_a, c.label, frame_ids)
+            if c.frame_b is not None:
+                self._frame_id(c.frame_b, c.label, frame_ids)
+        for tname, t in self.tasks.items():
+            if isinstance(t, JointTask):
+                for coord in t.coordinates:
+                    if not 0 <= coord < self.N:
+                        raise ModelError(f"task {tname!r}: coordinate {coord} outside 0..{self.N - 1}")
+            else:
+                self._frame_id(t.frame_a, f"task {tname!r}", frame_ids)
+                if t.frame_b is not None:
+                    self._frame_id(t.frame_b, f"task {tname!r}", frame_ids)
+        self.r: int = sum(c.size for c in self.closures)
+        self.plan: EvaluationPlan = build_plan(frame_ids, self.closures, self.tasks)
+        """The flattened frame maps every evaluator reads."""
+        self.torque_limit = None if torque_limit is None else positive_limits("torque_limit", torque_limit, self.n)
+        self.home = pin.neutral(model) if home is None else as_vector("home", home, self.N)
+        self.home_velocity = np.zeros(self.N) if home_velocity is None else as_vector("home_velocity", home_velocity,
+                                                                                      self.N)
+        self._evaluator = None
+        self._native_wanted: bool | None = None  # None: as the environment says (PROJCTL_NATIVE)
+        self._shape = (self.N,)
+        self._zero = np.zeros(self.N)
+
+    # ------------------------------------------------------------- naming
+    def _coordinate(self, key: str | int) -> int:
+        if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+            if not 0 <= int(key) < self.N:
+                raise ModelError(f"active coordinate {key} outside 0..{self.N - 1}")
+            return int(key)
+        if not isinstance(key, str):
+            raise ModelError(f"active must name joints (str) or coordinate indices (int), got {key!r}")
+        if not self.model.existJointName(key):
+            raise ModelError(f"unknown joint {key!r}; the model's joints are {self.coordinate_names}")
+        return self.model.joints[self.model.getJointId(key)].idx_q
+
+    def _frame_id(self, frame: str, where: str, ids: dict[str, int]) -> int:
+        if frame not in ids:
+            if not self.model.existFrame(frame):
+                names = [f.name for f in self.model.frames]
+                raise ModelError(f"{where}: unknown frame {frame!r}; the model's frames are {names}")
+            ids[frame] = self.model.getFrameId(frame)
+        return ids[frame]
+
+    def task_name(self, name: str | None = None) -> str:
+        """The name of a task (``None``: the default, first one)."""
+        if not self.tasks:
+            raise ModelError(f"mechanism {self.name!r} has no task; give it one (the tasks argument, or the "
+                             "'tasks:' key of its robot.yaml)")
+        if name is None:
+            return next(iter(self.tasks))
+        if name not in self.tasks:
+            raise InputError(f"task must be one of {list(self.tasks)}, got {name!r}")
+        return name
+
+    @property
+    def active_names(self) -> list[str]:
+        return [self.coordinate_names[i] for i in self.active]
+
+    @property
+    def passive_names(self) -> list[str]:
+        return [self.coordinate_names[i] for i in self.passive]
+
+    # ------------------------------------------------------------ backend
+    @property
+    def evaluator(self):
+        """The evaluator (:mod:`.evaluator`), made on first use; the first use also checks the
+        degrees of freedom at the home pose (ModelError where d <= 0 or a task is too big)."""
+        if self._evaluator is None:
+            from . import native
+            from .evaluator import make_evaluator
+
+            wanted = native.enabled() if self._native_wanted is None else self._native_wanted
+            ev = make_evaluator(self.model, self.plan, self.rtol, wanted)
+            self._check_degrees_of_freedom(ev)
+            self._evaluator = ev
+        return self._evaluator
+
+    def _check_degrees_of_freedom(self, ev) -> None:
+        _, A = ev.maps(self.home, True, False)
+        proj = Projection(A, self.active, rtol=self.rtol)
+        if proj.d <= 0:
+            raise ModelError(
+                f"the closures of {self.name!r} leave d = {proj.d} degrees of freedom (N = {self.N}, "
+                f"rank A = {proj.rank}): remove a closure or components of one"
+            )
+        for tname, t in self.tasks.items():
+            if t.size > proj.d:
+                raise ModelError(
+                    f"task {tname!r} has {t.size} components but the mechanism has only d = {proj.d} "
+                    "degrees of freedom: select at most d components"
+                )
+
+    def use_native(self, enabled: bool = True) -> bool:
+        """Use the compiled evaluator (True) or the Python bindings (False) from now on.
+
+        Enabling (re)builds the evaluator from the current ``model``. Returns whether the
+        compiled one is in use: False if it is unavailable here (:func:`projctl.model.native.available`).
+        """
+        self._evaluator = None
+        self._native_wanted = bool(enabled)
+        return self.backend == "native"
+
+    @property
+    def backend(self) -> str:
+        """'native' (the compiled evaluator) or 'python' (Pinocchio's Python bindings)."""
+        return self.evaluator.backend
+
+    def __getstate__(self) -> dict:
+        # The C handle does not survive pickling; the copy makes its own on first use.
+        state = self.__dict__.copy()
+        state["_evaluator"] = None
+        return state
+
+    # --------------------------------------------------------- evaluation
+    def _check_state(self, q: object, qdot: object) -> tuple[np.ndarray, np.ndarray]:
+        # The fast path of the common case; as_vector gives the precise message otherwise.
+        if (type(q) is np.ndarray and type(qdot) is np.ndarray and q.dtype == np.float64
+                and qdot.dtype == np.float64 and q.shape == self._shape and qdot.shape == self._shape
+                and math.isfinite(q.dot(q) + qdot.dot(qdot))):
+            return q, qdot
+        return as_vector("q", q, self.N), as_vector("qdot", qdot, self.N)
+
+    def _joint_task(self, t: JointTask, q: np.ndarray) -> TaskState:
+        L = np.zeros((t.size, self.N))
+        L[np.arange(t.size), list(t.coordinates)] = 1.0
+        return TaskState(q[list(t.coordinates)].copy(), L, np.zeros(t.size))
+
+    def evaluate(self, q: np.ndarray, qdot: np.ndarray, tasks: bool = True) -> State:
+        r"""Evaluate everything a control step needs at (q, q_dot), in one Pinocchio pass.
+
+        ``pinocchio.computeAllTerms`` gives the kinematics with zero acceleration (so frame
+        accelerations are the drift terms Adot q_dot, Lambdadot q_dot), the joint Jacobians,
+        M, C q_dot + g and g; the frame Jacobians and accelerations are read for the frames
+        of the plan, and one compiled kernel turns them into phi, A, Adot q_dot and the
+        task terms. ``tasks=False`` skips the task maps (plants need none).
+        """
+        q, qdot = self._check_state(q, qdot)
+        M, Cqdot, g, val, jac, drift = self.evaluator.terms(q, qdot, tasks)
+        r = self.r
+        task_states: dict[str, TaskState] = {}
+        if tasks:
+            for name, t in self.tasks.items():
+                slot = self.plan.tasks[name]
+                if slot is None or isinstance(t, JointTask):
+                    task_states[name] = self._joint_task(t, q)  # type: ignore[arg-type]
+                else:
+                    task_states[name] = TaskState(val[slot.start : slot.stop], jac[slot.start : slot.stop],
+                                                  drift[slot.start : slot.stop])
+        return State(self, q, qdot, M, Cqdot, g, val[:r], jac[:r], drift[:r], task_states)
+
+    def constraints(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """phi(q) and A(q) only (kinematics and Jacobians, no dynamics)."""
+        q, _ = self._check_state(q, self._zero)
+        return self.evaluator.maps(q, True, False)
+
+    def phi(self, q: np.ndarray) -> np.ndarray:
+        """The closure residual phi(q) ([m] and [rad]), length r."""
+        q, _ = self._check_state(q, self._zero)
+        return self.evaluator.maps(q, False, False)[0]
+
+    def task_value(self, q: np.ndarray, name: str | None = None) -> np.ndarray:
+        """x(q) of a task."""
+        name = self.task_name(name)
+        q, _ = self._check_state(q, self._zero)
+        slot = self.plan.tasks[name]
+        task = self.tasks[name]
+        if slot is None or isinstance(task, JointTask):
+            return self._joint_task(task, q).x  # type: ignore[arg-type]
+        val, _ = self.evaluator.maps(q, False, True)
+        return val[slot.start : slot.stop].copy()
+
+    def frame_position(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """World position [m] of a frame."""
+        q = as_vector("q", q, self.N)
+        if not self.model.existFrame(frame):
+            raise InputError(f"frame must be a frame of the model, got {frame!r}")
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, q)
+        return data.oMf[self.model.getFrameId(frame)].translation.copy()
+
+    def projection(self, q: np.ndarray) -> Projection:
+        """The :class:`~projctl.core.projection.Projection` of A(q)."""
+        return Projection(self.constraints(q)[1], self.active, rtol=self.rtol)
+
+    # ------------------------------------------------------------ assembly
+    def assemble(self, q_a: np.ndarray, qdot_a: np.ndarray | None = None, guess: np.ndarray | None = None,
+                 **options: float) -> ConsistentState:
+        """The consistent state with these motor coordinates (see :func:`.assembly.assemble`)."""
+        from .assembly import assemble
+
+        return assemble(self, q_a, qdot_a, guess, **options)
+
+    def project(self, q: np.ndarray, qdot: np.ndarray | None = None, **options: float) -> ConsistentState:
+        """The nearest consistent state (see :func:`.assembly.project`)."""
+        from .assembly import project
+
+        return project(self, q, qdot, **options)
+
+    def initial_state(self) -> ConsistentState:
+        """The home pose with ``home_velocity``, projected onto the constraint manifold: the
+        state a run starts from by default (for the paper's mechanism, the initial state of
+        its experiment)."""
+        return self.project(self.home, self.home_velocity)
+
+    def perturbed(self, relative: float, seed: int = 0) -> Mechanism:
+        """A copy with perturbed inertial parameters (see :func:`.perturbation.perturbed`)."""
+        from .perturbation import perturbed
+
+        return perturbed(self, relative, seed)
+
+    def __repr__(self) -> str:
+        return f"Mechanism({self.name!r}, N={self.N}, n={self.n}, m={self.m}, r={self.r}, tasks={list(self.tasks)})"

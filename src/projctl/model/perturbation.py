@@ -1,0 +1,34 @@
+"""Model error: a mechanism whose inertial parameters differ from the plant's."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .mechanism import Mechanism
+
+
+def perturbed(mech: Mechanism, relative: float, seed: int = 0) -> Mechanism:
+    """A copy whose body masses and inertias are scaled by independent factors drawn
+    uniformly in [1 - relative, 1 + relative] (seeded): a controller model with parameter
+    mismatch. The kinematics, closures, tasks and home are the same."""
+    from .mechanism import Mechanism
+
+    if not 0.0 <= relative < 1.0:
+        raise InputError(f"relative must lie in [0, 1), got {relative}")
+    model = pin.Model(mech.model)
+    rng = np.random.default_rng(seed)
+    for i in range(1, model.njoints):
+        inertia = model.inertias[i]
+        f = 1.0 + relative * rng.uniform(-1.0, 1.0)
+        model.inertias[i] = pin.Inertia(inertia.mass * f, inertia.lever.copy(), inertia.inertia * f)
+    other = Mechanism(model, mech.active.tolist(), mech.closures, mech.tasks, mech.home, name=mech.name,
+                      description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
+                      home_velocity=mech.home_velocity)
+    other.params = mech.params
+    return other
