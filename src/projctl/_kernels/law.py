@@ -12,19 +12,34 @@ import numpy as np
 
 from ._jit import jit as _jit
 from .layout import LAW_CONSISTENT, LAW_PAPER, SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_RANK, SC_TASK, SCALARS
-from .linalg import _columns, _dot, _rows, mm, mtv, mv, null_space, pinv, pinv_apply, singular_value, svd_truncated
+from .linalg import (_cholesky, _cholesky_solve, _columns, _dot, _rows, mm, mtv, mv, null_space, pinv, pinv_apply,
+                     singular_value, svd_truncated)
 
 _N_SCALARS = len(SCALARS)
 
 
 @_jit
 def passive_velocity(A, qdot_a, active, passive, rtol):
-    """q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m), A_p^+ by the rank rule."""
+    """q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
+
+    Where A_p is well conditioned (the Cholesky factor of A_p^T A_p has no pivot below 1e-8
+    of the largest, so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative),
+    from the normal equations, which cost a fraction of an SVD; otherwise A_p^+ by the rank
+    rule (an SVD), so that near rank deficiency the decision is the one of
+    :attr:`projctl.core.projection.Projection.Q`."""
     m = passive.size
     if m == 0:
         return np.zeros(0)
     Ap = _columns(A, passive)
     Aq = mv(_columns(A, active), qdot_a)
+    G = mm(Ap.T.copy(), Ap)
+    L, ok = _cholesky(G, 1e-8)
+    if ok:
+        atb = mtv(Ap, Aq)
+        rhs = np.empty((m, 1))
+        for i in range(m):
+            rhs[i, 0] = -atb[i]
+        return _cholesky_solve(L, rhs)[:, 0].copy()
     U, s, Vt, _ = svd_truncated(Ap, rtol)
     return -mtv(Vt, mtv(U, Aq) / s)
 

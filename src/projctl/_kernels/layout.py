@@ -114,16 +114,24 @@ _EMPTY = np.zeros(0)
 _EMPTY_TABLE = np.zeros((0, 0))
 
 
+def _vec(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
 def explicit_target(x_d: np.ndarray, xd_dot: np.ndarray, xdd_d: np.ndarray) -> Target:
-    return Target(TARGET_EXPLICIT, x_d, xd_dot, xdd_d, _EMPTY, _EMPTY_TABLE, 0.0, 0.0)
+    """The values x_d, xd_dot, xdd_d at this instant."""
+    return Target(TARGET_EXPLICIT, _vec(x_d), _vec(xd_dot), _vec(xdd_d), _EMPTY, _EMPTY_TABLE, 0.0, 0.0)
 
 
 def sine_target(center: np.ndarray, amplitude: np.ndarray, omega: np.ndarray, phase: np.ndarray) -> Target:
-    return Target(TARGET_SINE, center, amplitude, omega, phase, _EMPTY_TABLE, 0.0, 0.0)
+    """x_d = center + amplitude sin(omega t + phase), per component."""
+    return Target(TARGET_SINE, _vec(center), _vec(amplitude), _vec(omega), _vec(phase), _EMPTY_TABLE, 0.0, 0.0)
 
 
 def table_target(table: np.ndarray, t0: float, h: float) -> Target:
-    return Target(TARGET_TABLE, _EMPTY, _EMPTY, _EMPTY, _EMPTY, np.ascontiguousarray(table, dtype=float), t0, h)
+    """Rows [x_d, xd_dot, xdd_d] at t = t0 + i h [s]."""
+    return Target(TARGET_TABLE, _EMPTY, _EMPTY, _EMPTY, _EMPTY, np.ascontiguousarray(table, dtype=np.float64),
+                  float(t0), float(h))
 
 
 # The scalars of a control step, in the order the kernel writes them.
@@ -195,10 +203,6 @@ class LoopState(NamedTuple):
     estimator: EstimatorState
 
 
-LOG_FIELDS = ("t", "q", "qdot", "qhat_p", "tau_a", "x", "x_d", "phi", "tau_par_norm", "tangential_error", "status",
-              "assumption1_margin", "actuation_margin", "task_margin")
-
-
 class LogArrays(NamedTuple):
     """The preallocated log of a run (one row per control step); ``status`` holds codes of
     :data:`projctl.core.status.STATUSES`."""
@@ -219,4 +223,4 @@ class LogArrays(NamedTuple):
     task_margin: np.ndarray
 
 
-assert LogArrays._fields == LOG_FIELDS
+LOG_FIELDS: tuple[str, ...] = LogArrays._fields

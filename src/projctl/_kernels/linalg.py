@@ -61,7 +61,7 @@ def mtv(A, x):
     return out
 
 
-JACOBI_MAX_COLS = 16  # above this, LAPACK's SVD is faster than the Jacobi sweeps
+JACOBI_MAX_COLS = 10  # above this, LAPACK's SVD is faster than the Jacobi sweeps (measured: 11 x 11 even, 15 x 15 1.5x)
 
 
 @_jit

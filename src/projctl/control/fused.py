@@ -7,13 +7,18 @@ packed result through its :class:`~projctl._kernels.layout.StepLayout`.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from .._kernels import step as _step
+from .._kernels._jit import entry_point
 from .._kernels.layout import (SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_RANK, SC_TASK, EstimatorState,
                                LawParams, Target, step_layout)
 from ..model.mechanism import Mechanism
 from .output import LawValues
+
+_new = tuple.__new__
 
 
 class FusedStep:
@@ -26,27 +31,43 @@ class FusedStep:
         self.handle = ev.handle
         self.plan = mechanism.plan.kernel
         self.sizes = mechanism.plan.sizes(task)
-        self.layout = step_layout(mechanism.N, mechanism.n, mechanism.m, mechanism.r, k)
+        self.layout = L = step_layout(mechanism.N, mechanism.n, mechanism.m, mechanism.r, k)
+        self._update = None
+        # The fields' slices, in LawValues' order, made once.
+        self._slices = tuple(slice(a, b) for a, b in (
+            (L.tau_par, L.tau_a), (L.tau_a, L.tau_perp), (L.tau_perp, L.qdd), (L.qdd, L.scalars), (L.x, L.x_d),
+            (L.x_d, L.tau_par), (L.q, L.qdot), (L.qdot, L.qdot_p), (L.phi, L.x)))
+        self._state_slices = (slice(L.qhat, L.q), slice(L.qdot_p, L.phi))
+        self._scalars = slice(L.scalars, L.b)
 
     def run(self, law: LawParams, Kw: np.ndarray, state: EstimatorState, target: Target, q_a: np.ndarray,
             qdot_a: np.ndarray, dt: float, correct: bool, t: float) -> np.ndarray:
-        """The packed result, or an empty array when the readings have the wrong length or are not finite."""
-        return _step.native_update(self.handle, self.plan, self.sizes, law, Kw, state, target, q_a, qdot_a, dt,
-                                   correct, t, self.layout)
+        """The packed result, or an empty array when the readings have the wrong length or are
+        not finite. ``q_a``, ``qdot_a``: float64 vectors (made contiguous here)."""
+        if not q_a.flags.c_contiguous:
+            q_a = np.ascontiguousarray(q_a)
+        if not qdot_a.flags.c_contiguous:
+            qdot_a = np.ascontiguousarray(qdot_a)
+        # (the compiled entry converts Python or numpy scalars to its float64 and boolean)
+        if self._update is None:
+            self._update = entry_point(_step.native_update, self.handle, self.plan, self.sizes, law, Kw, state,
+                                       target, q_a, qdot_a, float(dt), bool(correct), float(t), self.layout)
+        return self._update(self.handle, self.plan, self.sizes, law, Kw, state, target, q_a, qdot_a, dt, correct, t,
+                            self.layout)
 
     def decode(self, out: np.ndarray) -> tuple[EstimatorState, LawValues]:
         """The estimator's new state and the law's values, as views on the packed result."""
-        L = self.layout
-        sc = out[L.scalars : L.b].tolist()
-        mech = self.mechanism
-        n, N = mech.n, mech.N
+        sc = out[self._scalars].tolist()
+        s_par, s_min, s_perp, s_qdd, s_x, s_xd, s_q, s_qdot, s_phi = self._slices
+        # (tuple.__new__: the named tuples without their Python-level constructors, 0.3 us a step)
+        values = _new(LawValues, (out[s_par], out[s_min], out[s_perp], out[s_qdd], out[s_x], out[s_xd], out[s_q],
+                                  out[s_qdot], out[s_phi], sc[SC_ERROR], sc[SC_DEMAND], sc[SC_A1], sc[SC_ACTUATION],
+                                  sc[SC_TASK], partial(self._reduced, out, int(sc[SC_RANK]))))
+        s_qhat, s_ff = self._state_slices
+        return _new(EstimatorState, (out[s_qhat], out[s_ff])), values
 
-        def reduced() -> tuple[np.ndarray, np.ndarray]:
-            d = N - int(sc[SC_RANK])
-            return out[L.Z_a : L.Z_a + n * d].reshape(n, d), out[L.b : L.b + d]
-
-        values = LawValues(out[L.tau_par : L.tau_a], out[L.tau_a : L.tau_perp], out[L.tau_perp : L.qdd],
-                           out[L.qdd : L.scalars], out[L.x : L.x_d], out[L.x_d : L.tau_par], out[L.q : L.qdot],
-                           out[L.qdot : L.qdot_p], out[L.phi : L.x], sc[SC_ERROR], sc[SC_DEMAND], sc[SC_A1],
-                           sc[SC_ACTUATION], sc[SC_TASK], reduced)
-        return EstimatorState(out[L.qhat : L.q], out[L.qdot_p : L.phi]), values
+    def _reduced(self, out: np.ndarray, rank: int) -> tuple[np.ndarray, np.ndarray]:
+        """(Z_a, b) of the reduced allocation problem, from a packed result."""
+        L, n = self.layout, self.mechanism.n
+        d = self.mechanism.N - rank
+        return out[L.Z_a : L.Z_a + n * d].reshape(n, d), out[L.b : L.b + d]

@@ -150,8 +150,8 @@ class ProjectedController:
         """The law as the compiled kernels take it."""
         if self._law_params is None:
             mech = self.mechanism
-            self._law_params = LawParams(self._law_code, self._Kp, self._Kd, self._damping, mech.rtol, mech.active,
-                                         mech.passive)
+            self._law_params = LawParams(self._law_code, np.ascontiguousarray(self._Kp), np.ascontiguousarray(self._Kd),
+                                         self._damping, mech.rtol, mech.active, mech.passive)
         return self._law_params
 
     @property
@@ -264,8 +264,8 @@ class ProjectedController:
             fast_vector("q_a", q_a, n)
             fast_vector("qdot_a", qdot_a, n)
             raise InputError("q_a and qdot_a must be finite vectors of the motors' length")  # not reached
-        new_state, values = fused.decode(out)
-        est.accept(float(t), new_state)
+        est.state, values = fused.decode(out)
+        est.t = t
         return self._finish(values, None)
 
 

@@ -12,7 +12,7 @@ from ..core import status as _status
 from ..core.allocation import Allocation
 
 
-@dataclass
+@dataclass(slots=True)
 class ControlOutput:
     """One control step.
 

@@ -26,6 +26,7 @@ import pinocchio as pin
 from .._kernels import dynamics as _dynamics
 from .._kernels import evaluator as _native_calls
 from .._kernels import frame_maps as _frame_maps
+from .._kernels._jit import entry_point
 from .._kernels.layout import EvaluatorHandle
 from . import native
 from .plan import EvaluationPlan
@@ -149,25 +150,39 @@ class NativeEvaluator(_Counts):
         self.handle: EvaluatorHandle = EvaluatorHandle(self.native.address, self.native.handle, np.zeros((N, N)),
                                                        np.zeros(N), np.zeros(N), np.zeros((F, 4, 4)),
                                                        np.zeros((F, 6, N)), np.zeros((F, 6)))
+        self._entries: dict[str, object] = {}
+
+    def _call(self, kernel, *args):
+        """``kernel(*args)`` through its compiled entry (see :func:`projctl._kernels._jit.entry_point`)."""
+        entry = self._entries.get(kernel.__name__)
+        if entry is None:
+            entry = self._entries[kernel.__name__] = entry_point(kernel, *args)
+        return entry(*args)
 
     def terms(self, q: np.ndarray, qdot: np.ndarray, tasks: bool) -> Terms:
         frames, maps, rows = self.counts(tasks)
-        return Terms(*_native_calls.native_terms(self.handle, self.kernel, q, qdot, frames, maps, rows))
+        return Terms(*self._call(_native_calls.native_terms, self.handle, self.kernel, _c(q), _c(qdot), frames, maps,
+                                 rows))
 
     def maps(self, q: np.ndarray, jacobians: bool, tasks: bool) -> tuple[np.ndarray, np.ndarray]:
         frames, maps, rows = self.counts(tasks)
-        return _native_calls.native_maps(self.handle, self.kernel, q, frames, maps, rows,
-                                         MODE_JACOBIANS if jacobians else MODE_PLACEMENTS)
+        return self._call(_native_calls.native_maps, self.handle, self.kernel, _c(q), frames, maps, rows,
+                          MODE_JACOBIANS if jacobians else MODE_PLACEMENTS)
 
     def values(self, q: np.ndarray) -> np.ndarray:
         """The values of every frame map at q (placements only)."""
         frames, maps, rows = self.counts(True)
-        return _native_calls.native_values(self.handle, self.kernel, q, frames, maps, rows)
+        return self._call(_native_calls.native_values, self.handle, self.kernel, _c(q), frames, maps, rows)
 
     def qdd(self, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray, alpha: float, beta: float) -> np.ndarray:
         frames, maps, rows = self.counts(False)
-        return _native_calls.native_qdd(self.handle, self.kernel, q, qdot, frames, maps, rows, tau, alpha, beta,
-                                        self.rtol)
+        return self._call(_native_calls.native_qdd, self.handle, self.kernel, _c(q), _c(qdot), frames, maps, rows,
+                          _c(tau), float(alpha), float(beta), self.rtol)
+
+
+def _c(x: np.ndarray) -> np.ndarray:
+    """x as a C-contiguous float64 array (no copy when it is one): the type the compiled entries take."""
+    return x if x.flags.c_contiguous and x.dtype == np.float64 else np.ascontiguousarray(x, dtype=np.float64)
 
 
 def make_evaluator(model: pin.Model, plan: EvaluationPlan, rtol: float, native_wanted: bool) -> Evaluator:

@@ -15,6 +15,7 @@ from scipy.integrate import solve_ivp
 
 from .._kernels import dynamics as _dynamics
 from .._kernels import plant as _plant
+from .._kernels._jit import entry_point
 from .._kernels.layout import PlantParams
 from ..errors import InputError
 from ..model.mechanism import Mechanism
@@ -39,6 +40,10 @@ class PlantSettings:
     beta: float = 20.0
 
 
+def _c(x: np.ndarray) -> np.ndarray:
+    return x if x.flags.c_contiguous else np.ascontiguousarray(x)
+
+
 class InternalPlant:
     """The constrained tree of ``mechanism``, integrated with RK4 (or adaptively) between samples."""
 
@@ -57,6 +62,8 @@ class InternalPlant:
         """The frame-map values at (q, q_dot) when the compiled period computed them, else None."""
         self._params: PlantParams | None = None
         self._params_key: tuple = ()
+        self._rk4 = None
+        self._rk4_params: PlantParams | None = None
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
         self.set_state(np.array(q, dtype=float), np.array(qdot, dtype=float), None)
@@ -118,7 +125,10 @@ class InternalPlant:
         if params is not None and type(tau_a) is np.ndarray and tau_a.dtype == np.float64 and tau_a.shape == (mech.n,):
             # The whole period in one compiled call (4 Pinocchio passes per substep); the
             # kernel places tau_a on the active joints and refuses a non-finite one.
-            out = _plant.native_rk4(params, self.q, self.qdot, tau_a)
+            if self._rk4 is None or self._rk4_params is not params:
+                self._rk4 = entry_point(_plant.native_rk4, params, self.q, self.qdot, tau_a)
+                self._rk4_params = params
+            out = self._rk4(params, _c(self.q), _c(self.qdot), _c(tau_a))
             if out.size == 0:
                 raise InputError("tau_a contains NaN or inf")
             N = mech.N
