@@ -34,6 +34,7 @@ import pinocchio as pin
 
 from .. import mechanisms
 from .._kernels import evaluator as _native_calls
+from .._kernels._jit import entry_point
 from ..control import TrackingController
 from ..model.frames import FrameTask
 from ..simulation import simulate
@@ -139,7 +140,11 @@ def bare_native(mech) -> Callable[[np.ndarray, np.ndarray], None] | None:
     if ev is None:
         return None
     cf, nf = mech.plan.closure_frames, len(mech.plan.frame_ids)
-    return lambda q, qdot: _native_floor(ev, q, qdot, cf, nf)
+    # Through the compiled entry, as the library calls its kernels: numba's per-call typing of
+    # the evaluator's named tuple (0.7 us) is not part of the floor.
+    q0 = np.ascontiguousarray(mech.home)
+    floor = entry_point(_native_floor, ev, q0, q0, cf, nf)
+    return lambda q, qdot: floor(ev, q, qdot, cf, nf)
 
 
 def _python_copy(mech):
