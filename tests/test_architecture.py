@@ -54,6 +54,7 @@ def _imports(path: Path) -> list[tuple[str, int]]:
 
 
 FILES = sorted(p for p in PACKAGE.rglob("*.py") if p.relative_to(PACKAGE).parts[0] != "__init__.py")
+_ALL_MODULES = {_module_name(p) for p in PACKAGE.rglob("*.py")}
 
 
 @pytest.mark.parametrize("path", FILES, ids=[str(p.relative_to(PACKAGE)) for p in FILES])
@@ -105,3 +106,42 @@ def test_import_projctl_compiles_nothing():
     code = "import sys, projctl; projctl.Projection; assert 'numba' not in sys.modules; print('ok')"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
+
+
+def _top_level_imports(path: Path) -> set[str]:
+    """The projctl modules a file imports when it is imported (module level, outside
+    ``if TYPE_CHECKING``), relative ones resolved."""
+    tree = ast.parse(path.read_text())
+    here = _module_name(path).split(".")
+    package = here if path.name == "__init__.py" else here[:-1]
+    out = set()
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            base = package[: len(package) - node.level + 1] if node.level else []
+            mod = ".".join(base + ([node.module] if node.module else [])) if node.level else node.module or ""
+            subs = {f"{mod}.{a.name}" for a in node.names}
+            known = {s for s in subs if s in _ALL_MODULES}
+            # "from . import status" imports the submodule, not (for the cycle) the package
+            out.update(known if known else {mod})
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+    return {m for m in out if m.startswith("projctl")}
+
+
+def test_no_import_cycles():
+    modules = {_module_name(p): p for p in FILES}
+    graph = {name: {m for m in _top_level_imports(path) if m in modules and m != name}
+             for name, path in modules.items()}
+    done: set[str] = set()
+
+    def visit(node: str, stack: list[str]) -> None:
+        if node in stack:
+            pytest.fail("import cycle: " + " -> ".join(stack[stack.index(node):] + [node]))
+        if node in done:
+            return
+        for nxt in graph[node]:
+            visit(nxt, stack + [node])
+        done.add(node)
+
+    for name in graph:
+        visit(name, [])
