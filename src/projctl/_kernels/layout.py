@@ -192,6 +192,7 @@ class ControllerParams(NamedTuple):
     law: LawParams
     estimator: EstimatorParams
     target: Target
+    singular_margin: float  # a step with a margin below it is "near-singular"
 
 
 class LoopState(NamedTuple):

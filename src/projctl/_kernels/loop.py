@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..core.status import CODE_INVALID, CODE_OK, CODE_UNREACHABLE
+from ..core.status import CODE_INVALID, CODE_NEAR_SINGULAR, CODE_OK, CODE_UNREACHABLE
 from ._jit import jit as _jit
 from .layout import SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_TASK, EstimatorState, LoopState
 from .linalg import _dot, is_exact
@@ -26,8 +26,9 @@ def native_simulate(plant, ctrl, state, dt, divergence2, log):
     (:func:`~.step.update_step`, :func:`~.plant.rk4_period`): the encoders q_a, q_a_dot of
     the plant's active joints, the control step with the estimator, the log, the RK4 period
     with the torque held. The status of each step is the code of ``"ok"``,
-    ``"unreachable"`` or ``"invalid"`` (a non-finite law output: zero torque sent) in
-    :data:`projctl.core.status.STATUSES`.
+    ``"unreachable"``, ``"near-singular"`` or ``"invalid"`` (a non-finite law output: zero
+    torque sent) in :data:`projctl.core.status.STATUSES`, decided as
+    ``ProjectedController._finish`` decides it.
 
     Returns (steps done, diverged, the final LoopState, t of the last step).
     """
@@ -74,6 +75,9 @@ def native_simulate(plant, ctrl, state, dt, divergence2, log):
             tau_a = np.zeros(n)
             status = CODE_INVALID
             err = np.inf
+        elif (sc[SC_A1] < ctrl.singular_margin or sc[SC_ACTUATION] < ctrl.singular_margin
+              or sc[SC_TASK] < ctrl.singular_margin):
+            status = CODE_NEAR_SINGULAR
         log.t[i] = t
         log.q[i] = q
         log.qdot[i] = v

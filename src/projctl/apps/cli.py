@@ -21,7 +21,9 @@ def _load(name: str):
     path = Path(name)
     if path.exists():
         return load_robot(path)
-    raise ProjctlError(f"unknown mechanism {name!r}: use one of {mechanisms.names()} or a folder with robot.urdf "
+    from ..errors import InputError
+
+    raise InputError(f"unknown mechanism {name!r}: use one of {mechanisms.names()} or a folder with robot.urdf "
                        "and robot.yaml")
 
 
@@ -41,15 +43,14 @@ def cmd_check(args) -> int:
 
     mech = _load(args.name)
     if args.log:
-        with np.load(args.log) as log:
-            rows = diagnose_path(mech, log["q"], every=args.every)
+        rows = diagnose_path(mech, _read_log_q(args.log), every=args.every)
     else:
         rows = diagnose_workspace(mech, samples=args.samples, step=args.step, seed=args.seed)
     print(f"{mech.name}: N = {mech.N}, n = {mech.n} motors {mech.active_names}, m = {mech.m}, r = {mech.r}")
-    note = getattr(mech, "assembly_note", "")
-    if note:
-        print(f"note: {note}")
     print(format_table(rows))
+    if not args.log and len(rows) < args.samples:
+        print(f"{args.samples - len(rows)} of the {args.samples} samples asked for could not be assembled "
+              f"(the random walk found {len(rows)} consistent configurations)")
     failed = [i for i, r in enumerate(rows) if not r.assumption1]
     if failed:
         d = rows[failed[0]]
@@ -62,28 +63,50 @@ def cmd_check(args) -> int:
     return 0
 
 
+def _read_log_q(path: str) -> np.ndarray:
+    """The configurations of a simulation log (log.npz), or an InputError saying what is wrong."""
+    from ..errors import InputError
+
+    try:
+        with np.load(path, allow_pickle=False) as log:
+            if "q" not in log.files:
+                raise InputError(f"--log {path} has no 'q' array (it holds {log.files}); pass a log.npz written "
+                                 "by projctl simulate")
+            return np.array(log["q"])
+    except FileNotFoundError as exc:
+        raise InputError(f"--log {path}: no such file") from exc
+    except (OSError, ValueError, EOFError) as exc:
+        raise InputError(f"--log {path} is not a readable .npz log ({type(exc).__name__}: {exc})") from exc
+
+
 def cmd_simulate(args) -> int:
     from ..control import SetpointController, TrackingController
     from ..simulation import simulate
+    from ..simulation.storage import prepare_folder, write_text_atomic
     from .motions import default_motion
 
     mech = _load(args.name)
     traj, setpoint, q0, qd0 = default_motion(mech)
     ctrl: SetpointController | TrackingController
+    # An explicit --kp 0 means a zero gain, which is refused (gains must be positive), not
+    # "the default": only an absent option takes the default.
+    def gain(value: float | None, default: float) -> float:
+        return default if value is None else value
+
+    out = prepare_folder(args.out or f"results/simulate-{mech.name}", ["log.npz", "log.csv", "metrics.json"])
     if args.law == "setpoint":
-        ctrl = SetpointController(mech, setpoint, Kp=args.kp or 150.0, Kd=args.kd or 60.0,
+        ctrl = SetpointController(mech, setpoint, Kp=gain(args.kp, 150.0), Kd=gain(args.kd, 60.0),
                                   allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate)
         qd0 = np.zeros(mech.N)
     else:
-        ctrl = TrackingController(mech, traj, args.kp or 480.0, args.kd or 45.0, law=args.law,
+        ctrl = TrackingController(mech, traj, gain(args.kp, 480.0), gain(args.kd, 45.0), law=args.law,
                                   allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate)
     res = simulate(mech, ctrl, args.duration, args.rate, q0, qd0, plant=args.plant, progress=not args.quiet)
-    out = Path(args.out or f"results/simulate-{mech.name}")
     res.save_npz(out / "log.npz")
     res.save_csv(out / "log.csv")
     metrics = {**res.metrics(), "mechanism": mech.name, "law": args.law, "allocation": args.allocation,
                "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate, "plant": args.plant}
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
     error = (f"final error {metrics['tracking_error_final_m'] * 1e3:.4f} mm" if args.law == "setpoint" else
              f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm")
     print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
@@ -111,12 +134,16 @@ def cmd_bench(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="projctl", description="Projection-based control of parallel manipulators.")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    # --debug after the command too (SUPPRESS: the subcommand does not reset it to False)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     sub = p.add_subparsers(dest="command", required=True)
 
-    s = sub.add_parser("mechanisms", help="list the built-in mechanisms")
+    s = sub.add_parser("mechanisms", parents=[common], help="list the built-in mechanisms")
     s.set_defaults(func=cmd_mechanisms)
 
-    s = sub.add_parser("check", help="diagnostics over the workspace or along a log; exit 1 where Assumption 1 fails")
+    s = sub.add_parser("check", parents=[common], help="diagnostics over the workspace or along a log; exit 1 where Assumption 1 fails")
     s.add_argument("name", help="built-in name, or a folder with robot.urdf and robot.yaml")
     s.add_argument("--samples", type=int, default=12)
     s.add_argument("--step", type=float, default=0.15, help="random-walk step on the manifold [rad]")
@@ -125,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--every", type=int, default=100, help="with --log: every N-th sample")
     s.set_defaults(func=cmd_check)
 
-    s = sub.add_parser("simulate", help="run one closed-loop simulation")
+    s = sub.add_parser("simulate", parents=[common], help="run one closed-loop simulation")
     s.add_argument("name")
     s.add_argument("--law", choices=["paper", "consistent", "setpoint"], default="consistent")
     s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max"], default="min-norm")
@@ -139,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_simulate)
 
-    s = sub.add_parser("reproduce", help="reproduce the paper's experiment: figures and metrics")
+    s = sub.add_parser("reproduce", parents=[common], help="reproduce the paper's experiment: figures and metrics")
     s.add_argument("--out", default="results/aghili-slider")
     s.add_argument("--duration", type=float, default=3.0, help="[s]")
     s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
@@ -147,20 +174,44 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_reproduce)
 
-    s = sub.add_parser("bench", help="benchmarks of the control step and the simulation")
+    s = sub.add_parser("bench", parents=[common], help="benchmarks of the control step and the simulation")
     s.add_argument("--json", default=None, help="also write the results to this file")
     s.add_argument("--quick", action="store_true", help="fewer repetitions")
     s.set_defaults(func=cmd_bench)
     return p
 
 
+# Exit codes: 0 success, 1 a run that failed (or a check that found Assumption 1 failing),
+# 2 bad usage (an argument, a robot file or a log that cannot be used).
+EXIT_FAILED, EXIT_USAGE = 1, 2
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The command line; returns the exit code. Errors are one line on stderr (``--debug``
+    adds the traceback)."""
+    from ..errors import InputError, ModelError
+
     args = build_parser().parse_args(argv)
+    error: BaseException
     try:
         return int(args.func(args) or 0)
+    except (InputError, ModelError) as exc:
+        error, code, text = exc, EXIT_USAGE, str(exc)
     except ProjctlError as exc:
-        print(f"projctl: error: {exc}", file=sys.stderr)
-        return 2
+        error, code, text = exc, EXIT_FAILED, str(exc)
+    except OSError as exc:  # a full disk, a permission denied while writing the results
+        error, code, text = exc, EXIT_FAILED, f"{exc.strerror or exc}{f': {exc.filename}' if exc.filename else ''}"
+    except KeyboardInterrupt as exc:
+        error, code, text = exc, EXIT_FAILED, "interrupted"
+    except Exception as exc:  # a bug: say so in one line, the traceback with --debug
+        error, code = exc, EXIT_FAILED
+        text = f"internal error {type(exc).__name__}: {exc} (rerun with --debug for the traceback)"
+    if getattr(args, "debug", False):
+        import traceback
+
+        traceback.print_exception(error)
+    print(f"projctl: error: {' '.join(text.split())}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover

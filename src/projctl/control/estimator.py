@@ -18,6 +18,7 @@ step (k sigma_max(W A_p)^2 dt <= 1).
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -25,12 +26,13 @@ import numpy as np
 import scipy.linalg
 
 from .._kernels.layout import EstimatorParams, EstimatorState
-from ..core.validation import as_matrix, as_vector, gain_matrix
+from ..core.validation import as_matrix, as_number, as_vector, gain_matrix
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
 from ..model.mechanism import Mechanism
 
 METHODS = ("dynamic", "integrate", "assemble")
+_LOG = logging.getLogger("projctl")
 
 
 @dataclass
@@ -60,6 +62,14 @@ class PassiveJointEstimator:
         K: m x m positive-definite gain (default: see the module docstring).
         rate: the desired convergence rate [1/s] for the default K.
         dt: the control period [s], for the default K's stability cap.
+        max_gap: the largest time step [s] the estimate is integrated over (default 100 dt).
+            After a longer gap between two samples (a paused loop, a clock jump) the estimator
+            restarts from its estimate instead of integrating (3) across the gap; ``restarts``
+            counts those.
+
+    The clock: every sample's t [s] must be a finite number, not smaller than the last
+    accepted one (InputError otherwise, and the estimator is left as it was, ready for the
+    next good sample).
 
     Attributes:
         state: the :class:`~projctl._kernels.layout.EstimatorState` (q_hat, feedforward).
@@ -67,7 +77,13 @@ class PassiveJointEstimator:
     """
 
     def __init__(self, mechanism: Mechanism, method: str = "dynamic", W=None, K=None,
-                 rate: float = 200.0, dt: float = 1e-3) -> None:
+                 rate: float = 200.0, dt: float = 1e-3, max_gap: float | None = None) -> None:
+        if not isinstance(mechanism, Mechanism):
+            raise InputError(f"mechanism must be a projctl Mechanism, got {type(mechanism).__name__}")
+        rate = as_number("rate", rate, positive=True)
+        dt = as_number("dt", dt, positive=True)
+        self.max_gap = 100.0 * dt if max_gap is None else as_number("max_gap", max_gap, positive=True)
+        self.restarts = 0
         if method not in METHODS:
             raise InputError(f"estimator method must be one of {METHODS}, got {method!r}")
         self.mechanism = mechanism
@@ -104,6 +120,7 @@ class PassiveJointEstimator:
         qhat[mech.passive] = as_vector("qhat_p", qhat_p, mech.m)
         self.state = EstimatorState(qhat, np.zeros(mech.m))
         self.t = None
+        self.restarts = 0
 
     @property
     def qhat(self) -> np.ndarray:
@@ -115,17 +132,30 @@ class PassiveJointEstimator:
         return self.state.qhat[self.mechanism.passive].copy()
 
     def timing(self, t: float) -> Timing:
-        """The :class:`Timing` of a sample at t [s], without accepting it (see :meth:`accept`)."""
+        """The :class:`Timing` of a sample at t [s], without accepting it (see :meth:`accept`).
+
+        Raises:
+            InputError: t is not a finite number, or smaller than the last accepted sample's.
+        """
+        if not (isinstance(t, float) and t - t == 0.0):  # the common case: a finite float
+            t = as_number("t", t)
         if self.t is None:
             return Timing(0.0, False, EstimatorState(self.state.qhat, np.zeros(self.mechanism.m)))
         dt = t - self.t
         if dt < 0.0:
             raise InputError(f"t must not decrease between updates (got {t} after {self.t}); call reset()")
+        if dt > self.max_gap:
+            # Integrating (3) over a long gap would move the estimate by whatever the last
+            # velocity says: restart from the estimate instead.
+            self.restarts += 1
+            _LOG.warning("passive-joint estimator: %.3g s between samples (more than max_gap = %.3g s); "
+                         "restarting from the current estimate", dt, self.max_gap)
+            return Timing(0.0, False, EstimatorState(self.state.qhat, np.zeros(self.mechanism.m)))
         return Timing(dt, self.method == "dynamic" and dt > 0.0, self.state)
 
     def accept(self, t: float, state: EstimatorState) -> None:
-        """Take the state computed for the sample at t."""
-        self.t = t
+        """Take the state computed for the sample at t (checked by :meth:`timing`)."""
+        self.t = float(t)
         self.state = state
 
     def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> EstimatorOutput:

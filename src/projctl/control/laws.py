@@ -16,6 +16,7 @@ the refusal of a non-finite torque are written once.
 
 from __future__ import annotations
 
+import logging
 import math
 import numbers
 
@@ -28,7 +29,7 @@ from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, S
 from ..core import status as _status
 from ..core.allocation import Allocation, ThinSVD, allocate_reduced, invalid_allocation, min_norm_allocation
 from ..core.tolerance import is_exact
-from ..core.validation import as_vector, fast_vector, gain_matrix, positive_limits
+from ..core.validation import as_number, as_vector, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
 from ..model.mechanism import Mechanism
@@ -39,6 +40,13 @@ from .output import ControlOutput, LawValues
 from .trajectory import Trajectory
 
 _F64 = np.dtype(np.float64)
+_LOG = logging.getLogger("projctl")
+
+DEFAULT_SINGULAR_MARGIN = 1e-2
+"""The default ``singular_margin`` [the margins' units: m, rad, or none]: the built-ins stay above
+0.04 on their default paths; a mechanism much smaller or larger than a metre should set its own."""
+DEFAULT_MANIFOLD_TOLERANCE = 1e-6
+"""The default ``manifold_tolerance`` [m, rad] of ``torque``."""
 
 LAWS = ("paper", "consistent")
 ALLOCATIONS = ("min-norm", "bounded", "min-max")
@@ -57,6 +65,10 @@ class ProjectedController:
 
     def __init__(self, mechanism: Mechanism, task: str | None, allocation: str, torque_limit,
                  estimator: PassiveJointEstimator | str | None, rate: float) -> None:
+        self._warned_singular = False
+        self.singular_margin = DEFAULT_SINGULAR_MARGIN
+        self.singular_torque_cap = None
+        self.manifold_tolerance = DEFAULT_MANIFOLD_TOLERANCE
         if not isinstance(mechanism, Mechanism):
             raise InputError(f"mechanism must be a projctl Mechanism, got {type(mechanism).__name__}")
         self.mechanism = mechanism
@@ -146,6 +158,38 @@ class ProjectedController:
     _law_params: LawParams | None = None
 
     @property
+    def singular_margin(self) -> float:
+        """The margin below which a step is ``"near-singular"``: when sigma_min(A_p)
+        (Assumption 1), sigma_min(Z_a) (actuation) or sigma_min(Lambda P) (task) falls below it,
+        the law is leaving its domain (default 1e-2; 0 turns the status off)."""
+        return self._singular_margin
+
+    @singular_margin.setter
+    def singular_margin(self, value: float) -> None:
+        self._singular_margin = as_number("singular_margin", value, nonnegative=True)
+
+    @property
+    def singular_torque_cap(self) -> np.ndarray | None:
+        """Motor torque cap [N m] applied on near-singular steps (None: no cap; the damped
+        inverse, ``damping``, is the other remedy)."""
+        return self._singular_cap
+
+    @singular_torque_cap.setter
+    def singular_torque_cap(self, value) -> None:
+        self._singular_cap = None if value is None else positive_limits("singular_torque_cap", value,
+                                                                        self.mechanism.n)
+
+    @property
+    def manifold_tolerance(self) -> float:
+        """The largest ||phi(q)|| [m, rad] ``torque`` accepts: a state farther from the
+        constraint manifold is refused (project it with ``mechanism.project``)."""
+        return self._manifold_tolerance
+
+    @manifold_tolerance.setter
+    def manifold_tolerance(self, value: float) -> None:
+        self._manifold_tolerance = as_number("manifold_tolerance", value, positive=True)
+
+    @property
     def law_params(self) -> LawParams:
         """The law as the compiled kernels take it."""
         if self._law_params is None:
@@ -197,28 +241,50 @@ class ProjectedController:
             rtol = self.mechanism.rtol
             alloc = allocate_reduced(Za, b, rtol, lim, method, svd=ThinSVD(*_linalg.thin_svd(Za, rtol)))
             tau_a = alloc.tau_a
+        th = self._singular_margin
+        near = v.assumption1_margin < th or v.actuation_margin < th or v.task_margin < th
         if not math.isfinite(tau_a.dot(self._zero_n)):
             # Never send a NaN or an inf to a motor: zero torque, and say so. (The dot product
             # with zeros is NaN exactly when an entry is not finite, and cannot overflow: the
             # rule of the compiled loop, entry by entry.)
             alloc = invalid_allocation(self.mechanism.n, method)
             tau_a = alloc.tau_a
+        elif near:
+            if not self._warned_singular:
+                self._warned_singular = True
+                _LOG.warning("%s on %r: near a singularity (margins: Assumption 1 %.3g, actuation %.3g, task %.3g, "
+                             "below singular_margin %.3g); its torques may grow without bound",
+                             type(self).__name__, self.mechanism.name, v.assumption1_margin, v.actuation_margin,
+                             v.task_margin, th)
+            if self._singular_cap is not None:
+                tau_a = np.clip(tau_a, -self._singular_cap, self._singular_cap)
         tau_perp = v.tau_perp
         if tau_a is not tau0:  # a limited or baseline torque: its own normal component
             tau_perp = -v.tau_par
             tau_perp[self.mechanism.active] += tau_a
         return ControlOutput(tau_a, v.tau_par, tau_perp, alloc, v.x, v.x_d, v.q, v.qdot, v.phi, v.qdd,
-                             v.assumption1_margin, v.actuation_margin, v.task_margin)
+                             v.assumption1_margin, v.actuation_margin, v.task_margin, near)
 
     # ---------------------------------------------------------- entry points
     def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> ControlOutput:
-        """The control step from the full state (q, q_dot) [rad], [rad/s]; no estimator involved."""
+        """The control step from the full state (q, q_dot) [rad], [rad/s]; no estimator involved.
+
+        Raises:
+            InputError: t is not a finite number, or (q, q_dot) is not a finite state of the
+                mechanism's size.
+        """
+        t = as_number("t", t)
         state = self.mechanism.evaluate(q, qdot)
+        if state.phi.size and not math.sqrt(state.phi.dot(state.phi)) <= self._manifold_tolerance:
+            raise InputError(f"the state is off the constraint manifold (||phi|| = {np.linalg.norm(state.phi):.3g} > "
+                             f"manifold_tolerance = {self._manifold_tolerance:g}): pass mechanism.project(q, qdot)")
         return self._finish(self._law_values(t, state), state)
 
     def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
-        """Reset the passive-joint estimator (initial reading q_a, initial estimate qhat_p)."""
+        """Start an episode: reset the passive-joint estimator (initial reading q_a, initial
+        estimate qhat_p) and re-arm the near-singular warning."""
         self.estimator.reset(q_a, qhat_p)
+        self._warned_singular = False
 
     def compiled_step(self) -> FusedStep | None:
         """The compiled step where it applies (a frame task, the compiled evaluator, the
@@ -238,10 +304,15 @@ class ProjectedController:
         """A real-loop step: encoder readings of the active joints in [rad], [rad/s], motor
         torques out [N m], with the status and margins.
 
+        The clock: t [s] must be a finite number and must not decrease from one call to the
+        next; a gap longer than the estimator's ``max_gap`` (default 100 control periods)
+        restarts the estimator from its estimate rather than integrating across it. The
+        readings must be finite vectors of the motors' length. A rejected sample raises
+        InputError and leaves the controller as it was, ready for the next good sample.
+
         With the compiled evaluator the estimator step, the evaluation at the estimate and
         the law are one compiled call; the result is the same as ``estimator.update``
-        followed by :meth:`torque` (tested). A rejected reading raises InputError and
-        leaves the estimator as it was."""
+        followed by :meth:`torque` (tested)."""
         fused = self._fused if self._fused_for == (self.estimator, self.fused) else self.compiled_step()
         n = self.mechanism.n
         # (arrays made by cached compiled code carry an equal but distinct float64 dtype object)
@@ -253,7 +324,9 @@ class ProjectedController:
             qdot_a = fast_vector("qdot_a", qdot_a, n)
             if fused is None:
                 out = self.estimator.update(t, q_a, qdot_a)
-                return self.torque(t, out.q, out.qdot)
+                # (the estimate is off the manifold while it converges: no manifold check here)
+                state = self.mechanism.evaluate(out.q, out.qdot)
+                return self._finish(self._law_values(t, state), state)
         est = self.estimator
         dt, correct, state = est.timing(t)
         target = self._target
@@ -265,7 +338,7 @@ class ProjectedController:
             fast_vector("qdot_a", qdot_a, n)
             raise InputError("q_a and qdot_a must be finite vectors of the motors' length")  # not reached
         est.state, values = fused.decode(out)
-        est.t = t
+        est.t = float(t)
         return self._finish(values, None)
 
 

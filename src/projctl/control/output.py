@@ -28,6 +28,7 @@ class ControlOutput:
         qdd: the joint acceleration the law commands [rad/s^2] (zero for the set-point law).
         assumption1_margin, actuation_margin, task_margin: singular-value margins
             (sigma_min(A_p), sigma_min(Z_a), sigma_min(Lambda P)).
+        near_singular: a margin is below the controller's ``singular_margin``.
     """
 
     tau_a: np.ndarray
@@ -43,11 +44,16 @@ class ControlOutput:
     assumption1_margin: float
     actuation_margin: float
     task_margin: float
+    near_singular: bool = False
 
     @property
     def status(self) -> str:
-        """The step's status (:data:`projctl.core.status.STATUSES`)."""
-        return self.allocation.status if self.allocation is not None else _status.BASELINE
+        """The step's status (:data:`projctl.core.status.STATUSES`): ``"invalid"`` first, then
+        ``"near-singular"``, then the allocation's status (``"baseline"`` without one)."""
+        own = self.allocation.status if self.allocation is not None else _status.BASELINE
+        if self.near_singular and own != _status.INVALID:
+            return _status.NEAR_SINGULAR
+        return own
 
 
 class LawValues(NamedTuple):

@@ -7,7 +7,10 @@ The compiled kernels report a status as its index in :data:`STATUSES`.
 * ``"clipped"``: no torque within the limits produces P tau_par; the best bounded one is sent;
 * ``"unreachable"``: Proposition 2 fails: part of P tau_par lies outside range(P1);
 * ``"invalid"``: the law produced a non-finite torque; zero torque is sent;
-* ``"baseline"``: a baseline torque form (no projected allocation).
+* ``"baseline"``: a baseline torque form (no projected allocation);
+* ``"near-singular"`` (a control step only): a margin (Assumption 1, actuation, task) is below
+  the controller's ``singular_margin``: the law is leaving its domain, and its torques may
+  grow without bound. The allocation's own status is kept in ``ControlOutput.allocation``.
 """
 
 from __future__ import annotations
@@ -18,9 +21,11 @@ INVALID = "invalid"
 LIMITED = "limited"
 CLIPPED = "clipped"
 BASELINE = "baseline"
+NEAR_SINGULAR = "near-singular"
 
-STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE)
+STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE, NEAR_SINGULAR)
 """Every status; the compiled kernels report the index of one (:data:`CODE`)."""
 
 CODE: dict[str, int] = {name: i for i, name in enumerate(STATUSES)}
-CODE_OK, CODE_UNREACHABLE, CODE_INVALID = CODE[OK], CODE[UNREACHABLE], CODE[INVALID]
+CODE_OK, CODE_UNREACHABLE, CODE_INVALID, CODE_NEAR_SINGULAR = (CODE[OK], CODE[UNREACHABLE], CODE[INVALID],
+                                                           CODE[NEAR_SINGULAR])

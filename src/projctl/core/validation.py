@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -10,12 +11,39 @@ import numpy as np
 from ..errors import InputError
 
 
+def _float_array(name: str, value: object, what: str) -> np.ndarray:
+    """``value`` as a float array; InputError for text, ragged or complex input."""
+    if isinstance(value, (str, bytes)):
+        raise InputError(f"{name} must be a numeric {what}, got the text {value!r}")
+    try:
+        if np.iscomplexobj(value):
+            raise InputError(f"{name} must be real, got a complex {what}")
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"{name} must be a numeric {what}, got {type(value).__name__} ({exc})") from exc
+
+
+def as_number(name: str, value: object, *, positive: bool = False, nonnegative: bool = False,
+              finite: bool = True) -> float:
+    """``value`` as a float: a real number (not a bool or text), finite unless ``finite`` is False,
+    and > 0 or >= 0 when asked."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+    x = float(value)
+    if math.isnan(x) or (finite and math.isinf(x)):
+        raise InputError(f"{name} must be a finite number, got {x}")
+    if positive and not x > 0.0:
+        raise InputError(f"{name} must be positive, got {x}")
+    if nonnegative and not x >= 0.0:
+        raise InputError(f"{name} must be non-negative, got {x}")
+    return x
+
+
 def as_vector(name: str, value: object, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite 1-D float array, of length ``size`` when given."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a numeric vector, got {type(value).__name__}") from exc
+    arr = _float_array(name, value, "vector")
     if arr.ndim == 0 and size == 1:
         arr = arr.reshape(1)
     if arr.ndim != 1:
@@ -38,10 +66,7 @@ def fast_vector(name: str, value: object, size: int) -> np.ndarray:
 
 def as_matrix(name: str, value: object, rows: int | None = None, cols: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite 2-D float array with the given shape."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a numeric matrix, got {type(value).__name__}") from exc
+    arr = _float_array(name, value, "matrix")
     if arr.ndim != 2:
         raise InputError(f"{name} must be a 2-D matrix, got an array of shape {arr.shape}")
     if rows is not None and arr.shape[0] != rows:
@@ -55,7 +80,7 @@ def as_matrix(name: str, value: object, rows: int | None = None, cols: int | Non
 
 def gain_matrix(name: str, value: object, size: int) -> np.ndarray:
     """A symmetric positive-definite ``size x size`` gain from a scalar, a vector (diagonal) or a matrix."""
-    arr = np.asarray(value, dtype=float)
+    arr = _float_array(name, value, "gain (a positive number, a vector or a matrix)")
     if arr.ndim == 0:
         arr = float(arr) * np.eye(size)
     elif arr.ndim == 1:
@@ -97,7 +122,7 @@ def index_set(name: str, value: int | Sequence[int] | np.ndarray, size: int) -> 
 
 def positive_limits(name: str, value: object, size: int) -> np.ndarray:
     """Torque limits [N m]: a positive scalar (same for all) or a positive vector of length ``size``."""
-    arr = np.asarray(value, dtype=float)
+    arr = _float_array(name, value, "limit (a positive number or one per motor)")
     if arr.ndim == 0:
         arr = np.full(size, float(arr))
     arr = as_vector(name, arr, size)

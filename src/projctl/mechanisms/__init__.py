@@ -6,6 +6,7 @@ home pose (phi(home) = 0).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 
 from ..errors import InputError
@@ -28,10 +29,16 @@ def names() -> list[str]:
 
 
 def load(name: str, params=None) -> Mechanism:
-    """Build the built-in mechanism ``name`` (see :func:`names`), with optional ``Params``."""
-    if name not in BUILTINS:
+    """Build the built-in mechanism ``name`` (see :func:`names`), with optional ``Params``
+    (the ``Params`` dataclass of that built-in's module)."""
+    if not isinstance(name, str) or name not in BUILTINS:
         raise InputError(f"unknown mechanism {name!r}; choose one of {names()}")
-    return BUILTINS[name][0](params)
+    build = BUILTINS[name][0]
+    expected = sys.modules[build.__module__].Params
+    if params is not None and not isinstance(params, expected):
+        raise InputError(f"params of {name!r} must be a {expected.__module__}.Params or None, "
+                         f"got {type(params).__name__}")
+    return build(params)
 
 
 __all__ = ["BUILTINS", "Link", "PlanarBuilder", "load", "names"]

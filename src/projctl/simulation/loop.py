@@ -8,19 +8,23 @@ encoders of the active joints (optionally quantized and noisy) unless
 
 from __future__ import annotations
 
+import logging
 import math
+import numbers
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._kernels.layout import LOG_FIELDS, ControllerParams, LogArrays, LoopState, table_target
-from ..core.status import STATUSES
-from ..core.validation import as_vector
+from ..core.status import NEAR_SINGULAR, STATUSES
+from ..core.validation import as_number, as_vector
 from ..errors import InputError, SimulationError
 from ..model.mechanism import Mechanism
 from .plant import InternalPlant, PlantSettings
 from .results import Results
+
+_LOG = logging.getLogger("projctl")
 
 
 @dataclass
@@ -34,6 +38,10 @@ class Encoder:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        for name in ("resolution", "noise", "velocity_noise"):
+            setattr(self, name, as_number(f"encoder {name}", getattr(self, name), nonnegative=True))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral):
+            raise InputError(f"encoder seed must be an integer, got {self.seed!r}")
         self.rng = np.random.default_rng(self.seed)
 
     def read(self, q_a: np.ndarray, qdot_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -102,13 +110,31 @@ def simulate(
     Raises:
         SimulationError: NaN or divergence; ``exc.results`` holds the log up to there.
     """
-    if not rate > 0:
-        raise InputError(f"rate must be positive [Hz], got {rate}")
-    if not duration > 0:
-        raise InputError(f"duration must be positive [s], got {duration}")
+    from ..control.laws import ProjectedController
+
+    if not isinstance(mechanism, Mechanism):
+        raise InputError(f"mechanism must be a projctl Mechanism, got {type(mechanism).__name__}")
+    if not isinstance(controller, ProjectedController):
+        raise InputError(f"controller must be a TrackingController or SetpointController, got "
+                         f"{type(controller).__name__}")
+    rate = as_number("rate", rate, positive=True)
+    duration = as_number("duration", duration, positive=True)
+    divergence = as_number("divergence", divergence, positive=True)
+    if duration * rate < 1.0:
+        raise InputError(f"duration {duration} s is shorter than one control period (1/rate = {1.0 / rate:g} s): "
+                         "lengthen it or raise the rate")
+    if duration * rate > 1e9:
+        raise InputError(f"duration x rate = {duration * rate:.3g} control steps is too many for one run (at most 1e9)")
     if measure not in ("active", "full"):
         raise InputError(f"measure must be 'active' or 'full', got {measure!r}")
+    if encoder is not None and not isinstance(encoder, Encoder):
+        raise InputError(f"encoder must be an Encoder or None, got {type(encoder).__name__}")
     mech = mechanism
+    cm = controller.mechanism
+    if cm.N != mech.N or not np.array_equal(cm.active, mech.active):
+        raise InputError(f"the controller was built for {cm.name!r} (N = {cm.N}, motors {cm.active_names}), "
+                         f"not for the plant's {mech.name!r} (N = {mech.N}, motors {mech.active_names}); build it "
+                         "on this mechanism or on a copy of it (e.g. mechanism.perturbed(...))")
     q0 = mech.home.copy() if q0 is None else as_vector("q0", q0, mech.N)
     qdot0 = np.zeros(mech.N) if qdot0 is None else as_vector("qdot0", qdot0, mech.N)
     st0 = mech.evaluate(q0, qdot0, tasks=False)
@@ -121,7 +147,6 @@ def simulate(
     pl.reset(q0, qdot0)
     dt = 1.0 / rate
     steps = int(round(duration * rate)) + 1
-    cm = controller.mechanism
     qhat_p0 = q0[cm.passive] if qhat_p0 is None else as_vector("qhat_p0", qhat_p0, cm.m)
     controller.reset(q0[cm.active], qhat_p0)
     n, m, k, r = mech.n, cm.m, controller.k, mech.r
@@ -138,6 +163,7 @@ def simulate(
         bar = tqdm(total=steps, desc=f"simulate {mech.name}", unit="step", leave=False)
     compiled = _compiled_loop(mech, controller, pl, encoder, measure, bar, steps, dt)
     status_names = np.array(STATUSES)
+    status_code_near = STATUSES.index(NEAR_SINGULAR)
 
     def results(upto: int, wall: float) -> Results:
         columns = {name: getattr(log, name)[:upto].copy() for name in LOG_FIELDS}
@@ -149,6 +175,11 @@ def simulate(
     start = time.perf_counter()
     if compiled is not None:
         done, diverged = compiled(log, divergence**2)
+        near = np.flatnonzero(log.status[:done] == status_code_near)
+        if near.size:
+            _LOG.warning("%s on %r: near a singularity at t = %.4g s (%d steps), below singular_margin %.3g; its "
+                         "torques may grow without bound", type(controller).__name__, mech.name, near[0] * dt,
+                         near.size, controller.singular_margin)
         if diverged:
             raise SimulationError(f"the simulation diverged at t = {done * dt:.4f} s (non-finite or |qdot| > "
                                   f"{divergence})", results(done, time.perf_counter() - start))
@@ -221,7 +252,7 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
 
     if (type(pl) is not InternalPlant or encoder is not None or measure != "active" or bar is not None
             or not isinstance(controller, ProjectedController) or controller.allocation != "min-norm"
-            or controller.torque_limit is not None):
+            or controller.torque_limit is not None or controller.singular_torque_cap is not None):
         return None
     cm = controller.mechanism
     fused = controller.compiled_step()
@@ -234,7 +265,8 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
         table = np.array([np.concatenate(controller.desired(i * dt)) for i in range(steps)])
         target = table_target(table, 0.0, dt)
     est = controller.estimator
-    ctrl = ControllerParams(fused.handle, fused.plan, fused.sizes, controller.law_params, est.params, target)
+    ctrl = ControllerParams(fused.handle, fused.plan, fused.sizes, controller.law_params, est.params, target,
+                            controller.singular_margin)
 
     def run(log: LogArrays, divergence2: float) -> tuple[int, bool]:
         values = pl.values

@@ -8,6 +8,7 @@ A plant holds the true state and offers ``reset(q, qdot)``, ``advance(tau_a, dt)
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,7 @@ from .._kernels import dynamics as _dynamics
 from .._kernels import plant as _plant
 from .._kernels._jit import entry_point
 from .._kernels.layout import PlantParams
+from ..core.validation import as_number
 from ..errors import InputError
 from ..model.mechanism import Mechanism
 from ..model.state import State
@@ -39,6 +41,14 @@ class PlantSettings:
     alpha: float = 20.0
     beta: float = 20.0
 
+    def __post_init__(self) -> None:
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, numbers.Integral) or self.substeps < 1:
+            raise InputError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+        for name in ("rtol", "atol"):
+            as_number(name, getattr(self, name), positive=True)
+        for name in ("alpha", "beta"):
+            as_number(name, getattr(self, name), nonnegative=True)
+
 
 def _c(x: np.ndarray) -> np.ndarray:
     return x if x.flags.c_contiguous else np.ascontiguousarray(x)
@@ -51,9 +61,10 @@ class InternalPlant:
 
     def __init__(self, mechanism: Mechanism, settings: PlantSettings | None = None) -> None:
         self.mechanism = mechanism
+        if settings is not None and not isinstance(settings, PlantSettings):
+            raise InputError(f"settings must be a PlantSettings, got {type(settings).__name__}")
         self.settings = settings or PlantSettings()
-        if self.settings.substeps < 1:
-            raise InputError(f"substeps must be >= 1, got {self.settings.substeps}")
+        self.settings.__post_init__()  # (its fields may have been changed since it was made)
         self.q = mechanism.home.copy()
         self.qdot = np.zeros(mechanism.N)
         self._tau = np.zeros(mechanism.N)

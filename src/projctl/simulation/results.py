@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .storage import write_atomic, write_text_atomic
+
 
 @dataclass
 class Results:
@@ -90,16 +92,16 @@ class Results:
                                               "assumption1_margin", "actuation_margin", "task_margin")}
 
     def save_npz(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, mechanism=np.array(self.mechanism), passive=self.passive,
-                            **self.arrays())  # type: ignore[arg-type]
-        return path
+        """The log as a compressed .npz, written atomically (:mod:`.storage`)."""
+        def write(tmp: Path) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, mechanism=np.array(self.mechanism), passive=self.passive,
+                                    **self.arrays())  # type: ignore[arg-type]
+
+        return write_atomic(path, write)
 
     def save_csv(self, path: str | Path) -> Path:
-        """One row per sample; vector columns are flattened as name_0, name_1, ..."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        """One row per sample; vector columns are flattened as name_0, name_1, ... (written atomically)."""
         cols, data = [], []
         for k, v in self.arrays().items():
             v = np.asarray(v)
@@ -109,18 +111,17 @@ class Results:
             else:
                 cols += [f"{k}_{i}" for i in range(v.shape[1])]
                 data.append(v)
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(cols)
-            for row in zip(*[d for d in data]):
-                w.writerow([x for part in row for x in part])
-        return path
+        def write(tmp: Path) -> None:
+            with open(tmp, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(cols)
+                for row in zip(*[d for d in data]):
+                    w.writerow([x for part in row for x in part])
+
+        return write_atomic(path, write)
 
     def save_metrics(self, path: str | Path, extra: dict | None = None) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({**self.metrics(), **(extra or {})}, indent=2))
-        return path
+        return write_text_atomic(path, json.dumps({**self.metrics(), **(extra or {})}, indent=2))
 
     @staticmethod
     def load_npz(path: str | Path) -> dict[str, np.ndarray]:

@@ -25,6 +25,7 @@ from ...control import SetpointController, TrackingController
 from ...control.baselines import unprojected_torque
 from ...mechanisms import aghili_slider
 from ...simulation import Results, simulate
+from ...simulation.storage import prepare_folder, write_text_atomic
 from .paper import (ESTIMATOR_OFFSET, KD, KP, SETPOINT, SETPOINT_KD, SETPOINT_KP, SETTLE_THRESHOLD, TORQUE_LIMIT,
                     desired_path)
 
@@ -103,8 +104,10 @@ def reproduce(out: str | Path = "results/aghili-slider", duration: float = 3.0, 
 
     Returns the metrics dict (as written to metrics.json).
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    from .figures import FIGURES
+
+    # A folder never mixes two reproductions: the previous one's files go first.
+    out = prepare_folder(out, [*(f"{name}.npz" for name in RUNS), *FIGURES, "metrics.json"])
     start = time.perf_counter()
     runs: dict[str, Run] = {}
     iterator = RUNS
@@ -131,7 +134,7 @@ def reproduce(out: str | Path = "results/aghili-slider", duration: float = 3.0, 
 
         figs.write_all(runs, out, duration, animation=animation)
     metrics["wall_time_s"] = time.perf_counter() - start
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
     return metrics
 
 

@@ -10,14 +10,21 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ...simulation.storage import write_atomic  # noqa: E402
 from .paper import SETTLE_THRESHOLD, TORQUE_LIMIT, nonredundant_instants  # noqa: E402
 
 MOTORS = ("motor 1", "motor 2", "motor 3")
 
 
+FIGURES = ("fig4_tracking.png", "tracking_error.png", "fig5_joints.png", "fig6_torques_projected.png",
+           "fig7_torques_unprojected.png", "fig8_torque_norms.png", "bounded_allocation.png", "estimator.png",
+           "setpoint.png", "animation.gif")
+"""Every file :func:`write_all` may write."""
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return path
 
@@ -208,7 +215,7 @@ def animate(runs, out: Path, fps: int = 20) -> Path:
         return chain, pointA, trail, title
 
     anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=70)
+    write_atomic(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps), dpi=70))
     plt.close(fig)
     return path
 
