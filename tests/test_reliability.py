@@ -173,3 +173,24 @@ def test_torque_refuses_a_state_off_the_manifold(paper_setup):
         ctrl.torque(0.0, q0 + 0.3, qd0)
     q, qdot = mech.project(q0 + 0.3, qd0)
     assert np.all(np.isfinite(ctrl.torque(0.0, q, qdot).tau_a))
+
+
+def test_an_estimator_jump_is_reported_by_both_loops_and_cleared_by_reset():
+    from projctl.apps.motions import default_motion
+
+    mech = projctl.mechanisms.load("five-bar")
+    traj, _, q0, qd0 = default_motion(mech)
+    runs = {}
+    for offset_deg in (5.0, 150.0):
+        for progress in (False, True):
+            ctrl = projctl.TrackingController(mech, traj)
+            runs[offset_deg, progress] = res = projctl.simulate(
+                mech, ctrl, 0.2, q0=q0, qdot0=qd0, qhat_p0=q0[mech.passive] + np.deg2rad(offset_deg),
+                progress=progress)
+            assert ctrl.estimator.jumped == (offset_deg > 100)
+            ctrl.reset(q0[mech.active], q0[mech.passive])
+            assert not ctrl.estimator.jumped
+        assert list(runs[offset_deg, False].status) == list(runs[offset_deg, True].status)
+    assert set(runs[5.0, False].status) == {"ok"}  # a small initial error converges: no jump
+    jumped = runs[150.0, False].status
+    assert jumped[0] == "ok" and set(jumped[1:]) == {"estimator-jump"}  # sticky from the first correction on

@@ -56,6 +56,20 @@ def estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct, rtol):
 
 
 @_jit
+def jump_monitor(monitor, jumped, step, dt, threshold, time):
+    """The estimator's jump monitor after a feedback ``step`` (m): max |step_i| [rad] added to
+    the previous value forgotten at the rate 1/time [1/s]; ``jumped`` once it exceeds
+    ``threshold`` (sticky until a reset). A genuine motion moves the estimate through the
+    feedforward Q q_a_dot, not the feedback: a large feedback move means the estimate was far
+    off, possibly converging onto another assembly branch."""
+    size = 0.0
+    for i in range(step.size):
+        size = max(size, abs(step[i]))
+    monitor = monitor * math.exp(-dt / time) + size
+    return monitor, jumped or monitor > threshold
+
+
+@_jit
 def control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, law):
     r"""The tangential torque of a law and its minimum-norm allocation, from one SVD of A.
 

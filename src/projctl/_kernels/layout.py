@@ -75,17 +75,24 @@ class LawParams(NamedTuple):
 
 
 class EstimatorParams(NamedTuple):
-    """The passive-joint estimator (28): K_w = W^T K W (r x r), and whether the feedback applies."""
+    """The passive-joint estimator (28): K_w = W^T K W (r x r), whether the feedback applies, and
+    its jump monitor: the feedback's moves of the estimate [rad], summed with a forgetting time
+    ``jump_time`` [s], above ``jump_threshold`` [rad] mean the estimate jumped (a branch switch)."""
 
     Kw: np.ndarray
     dynamic: bool
+    jump_threshold: float
+    jump_time: float
 
 
 class EstimatorState(NamedTuple):
-    """The estimate q_hat (N) and the feedforward q_p_dot of the previous sample (m)."""
+    """The estimate q_hat (N), the feedforward q_p_dot of the previous sample (m), and the jump
+    monitor: its value [rad] and whether it has crossed the threshold since the last reset."""
 
     qhat: np.ndarray
     feedforward: np.ndarray
+    monitor: float
+    jumped: bool
 
 
 TARGET_EXPLICIT, TARGET_SINE, TARGET_TABLE = 0, 1, 2
@@ -135,8 +142,9 @@ def table_target(table: np.ndarray, t0: float, h: float) -> Target:
 
 
 # The scalars of a control step, in the order the kernel writes them.
-SCALARS = ("rank", "assumption1_margin", "actuation_margin", "task_margin", "tangential_error", "demand")
-SC_RANK, SC_A1, SC_ACTUATION, SC_TASK, SC_ERROR, SC_DEMAND = range(len(SCALARS))
+SCALARS = ("rank", "assumption1_margin", "actuation_margin", "task_margin", "tangential_error", "demand",
+           "estimator_monitor", "estimator_jumped")
+SC_RANK, SC_A1, SC_ACTUATION, SC_TASK, SC_ERROR, SC_DEMAND, SC_MONITOR, SC_JUMPED = range(len(SCALARS))
 
 
 class StepLayout(NamedTuple):

@@ -7,9 +7,10 @@ import math
 
 import numpy as np
 
-from ..core.status import CODE_INVALID, CODE_NEAR_SINGULAR, CODE_OK, CODE_UNREACHABLE
+from ..core.status import CODE_ESTIMATOR_JUMP, CODE_INVALID, CODE_NEAR_SINGULAR, CODE_OK, CODE_UNREACHABLE
 from ._jit import jit as _jit
-from .layout import SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_TASK, EstimatorState, LoopState
+from .layout import (SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_JUMPED, SC_MONITOR, SC_TASK, EstimatorState,
+                     LoopState)
 from .linalg import _dot, is_exact
 from .plant import rk4_period
 from .step import update_step
@@ -34,6 +35,7 @@ def native_simulate(plant, ctrl, state, dt, divergence2, log):
     """
     q, v, values = state.q, state.qdot, state.values
     qhat, feedforward = state.estimator.qhat, state.estimator.feedforward
+    monitor, jumped = state.estimator.monitor, state.estimator.jumped
     p_active = plant.active
     passive = ctrl.law.passive
     pr, pt0, pt1 = plant.sizes.r, plant.sizes.task_start, plant.sizes.task_stop
@@ -48,7 +50,7 @@ def native_simulate(plant, ctrl, state, dt, divergence2, log):
             speed2 += v[j] * v[j]
             size2 += q[j] * q[j]
         if not math.isfinite(size2 + speed2) or speed2 > divergence2:
-            return i, True, LoopState(q, v, values, EstimatorState(qhat, feedforward)), t_prev
+            return i, True, LoopState(q, v, values, EstimatorState(qhat, feedforward, monitor, jumped)), t_prev
         q_a = np.empty(n)
         qdot_a = np.empty(n)
         for j in range(n):
@@ -61,11 +63,12 @@ def native_simulate(plant, ctrl, state, dt, divergence2, log):
             step_dt = t - t_prev
         t_prev = t
         (qe, qdote, qdot_p, phi_c, x_c, xd, tau_par, tau_a, tau_perp, qdd, sc, b,
-         Za) = update_step(ctrl.ev, ctrl.plan, ctrl.sizes, ctrl.law, ctrl.estimator.Kw,
-                           EstimatorState(qhat, feedforward), ctrl.target, q_a, qdot_a, step_dt,
+         Za) = update_step(ctrl.ev, ctrl.plan, ctrl.sizes, ctrl.law, ctrl.estimator,
+                           EstimatorState(qhat, feedforward, monitor, jumped), ctrl.target, q_a, qdot_a, step_dt,
                            ctrl.estimator.dynamic and step_dt > 0.0, t, i)
         qhat = qe
         feedforward = qdot_p
+        monitor, jumped = sc[SC_MONITOR], sc[SC_JUMPED] > 0.5
         err = sc[SC_ERROR]
         status = CODE_OK if is_exact(err, sc[SC_DEMAND]) else CODE_UNREACHABLE
         finite = True
@@ -75,6 +78,8 @@ def native_simulate(plant, ctrl, state, dt, divergence2, log):
             tau_a = np.zeros(n)
             status = CODE_INVALID
             err = np.inf
+        elif jumped:
+            status = CODE_ESTIMATOR_JUMP
         elif (sc[SC_A1] < ctrl.singular_margin or sc[SC_ACTUATION] < ctrl.singular_margin
               or sc[SC_TASK] < ctrl.singular_margin):
             status = CODE_NEAR_SINGULAR
@@ -95,4 +100,4 @@ def native_simulate(plant, ctrl, state, dt, divergence2, log):
         log.task_margin[i] = sc[SC_TASK]
         if i < steps - 1:
             q, v, values = rk4_period(plant, q, v, tau_a)
-    return steps, False, LoopState(q, v, values, EstimatorState(qhat, feedforward)), t_prev
+    return steps, False, LoopState(q, v, values, EstimatorState(qhat, feedforward, monitor, jumped)), t_prev

@@ -39,9 +39,11 @@ def cmd_mechanisms(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from ..model.diagnostics import diagnose_path, diagnose_workspace, format_table, undetermined_passive
+    from ..model.diagnostics import (diagnose_path, diagnose_workspace, format_table, require_assembled_home,
+                                     undetermined_passive)
 
     mech = _load(args.name)
+    require_assembled_home(mech, "check")
     if args.log:
         rows = diagnose_path(mech, _read_log_q(args.log), every=args.every)
     else:

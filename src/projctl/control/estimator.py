@@ -62,6 +62,11 @@ class PassiveJointEstimator:
         K: m x m positive-definite gain (default: see the module docstring).
         rate: the desired convergence rate [1/s] for the default K.
         dt: the control period [s], for the default K's stability cap.
+        jump_threshold: the jump monitor's threshold [rad]: when the feedback of (28) has moved the
+            estimate by more than this (summed, forgotten over ``jump_time`` [s]), the estimate
+            was far off and may have settled on another assembly branch; ``jumped`` turns true
+            and the controller's status says ``"estimator-jump"`` until the next reset.
+        jump_time: the monitor's forgetting time [s].
         max_gap: the largest time step [s] the estimate is integrated over (default 100 dt).
             After a longer gap between two samples (a paused loop, a clock jump) the estimator
             restarts from its estimate instead of integrating (3) across the gap; ``restarts``
@@ -77,7 +82,8 @@ class PassiveJointEstimator:
     """
 
     def __init__(self, mechanism: Mechanism, method: str = "dynamic", W=None, K=None,
-                 rate: float = 200.0, dt: float = 1e-3, max_gap: float | None = None) -> None:
+                 rate: float = 200.0, dt: float = 1e-3, max_gap: float | None = None,
+                 jump_threshold: float = 0.5, jump_time: float = 0.05) -> None:
         if not isinstance(mechanism, Mechanism):
             raise InputError(f"mechanism must be a projctl Mechanism, got {type(mechanism).__name__}")
         rate = as_number("rate", rate, positive=True)
@@ -108,8 +114,10 @@ class PassiveJointEstimator:
             K = k * np.eye(m)
         self.K = gain_matrix("K", K, m) if m else np.zeros((0, 0))
         self.K_w = self.W.T @ self.K @ self.W
-        self.params = EstimatorParams(self.K_w, method == "dynamic")
-        self.state = EstimatorState(mech.home.copy(), np.zeros(m))
+        self.params = EstimatorParams(self.K_w, method == "dynamic",
+                                      as_number("jump_threshold", jump_threshold, positive=True),
+                                      as_number("jump_time", jump_time, positive=True))
+        self.state = EstimatorState(mech.home.copy(), np.zeros(m), 0.0, False)
         self.t: float | None = None
 
     def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
@@ -118,9 +126,14 @@ class PassiveJointEstimator:
         qhat = mech.home.copy()
         qhat[mech.active] = as_vector("q_a", q_a, mech.n)
         qhat[mech.passive] = as_vector("qhat_p", qhat_p, mech.m)
-        self.state = EstimatorState(qhat, np.zeros(mech.m))
+        self.state = EstimatorState(qhat, np.zeros(mech.m), 0.0, False)
         self.t = None
         self.restarts = 0
+
+    @property
+    def jumped(self) -> bool:
+        """Whether the estimate has jumped since the last reset (see ``jump_threshold``)."""
+        return self.state.jumped
 
     @property
     def qhat(self) -> np.ndarray:
@@ -139,8 +152,9 @@ class PassiveJointEstimator:
         """
         if not (isinstance(t, float) and t - t == 0.0):  # the common case: a finite float
             t = as_number("t", t)
+        st = self.state
         if self.t is None:
-            return Timing(0.0, False, EstimatorState(self.state.qhat, np.zeros(self.mechanism.m)))
+            return Timing(0.0, False, EstimatorState(st.qhat, np.zeros(self.mechanism.m), st.monitor, st.jumped))
         dt = t - self.t
         if dt < 0.0:
             raise InputError(f"t must not decrease between updates (got {t} after {self.t}); call reset()")
@@ -150,8 +164,8 @@ class PassiveJointEstimator:
             self.restarts += 1
             _LOG.warning("passive-joint estimator: %.3g s between samples (more than max_gap = %.3g s); "
                          "restarting from the current estimate", dt, self.max_gap)
-            return Timing(0.0, False, EstimatorState(self.state.qhat, np.zeros(self.mechanism.m)))
-        return Timing(dt, self.method == "dynamic" and dt > 0.0, self.state)
+            return Timing(0.0, False, EstimatorState(st.qhat, np.zeros(self.mechanism.m), st.monitor, st.jumped))
+        return Timing(dt, self.method == "dynamic" and dt > 0.0, st)
 
     def accept(self, t: float, state: EstimatorState) -> None:
         """Take the state computed for the sample at t (checked by :meth:`timing`)."""
@@ -173,24 +187,27 @@ class PassiveJointEstimator:
         handle = mech.evaluator.handle if self.method != "assemble" else None
         if handle is not None:
             plan = mech.plan
-            q, qdot, phi, qdot_p = _step.native_estimate(handle, plan.kernel, plan.closure_frames, plan.closure_maps,
-                                                         mech.r, state, self.K_w, q_a, qdot_a, dt, correct,
-                                                         mech.active, mech.passive, mech.rtol)
-            self.accept(t, EstimatorState(q, qdot_p))
+            q, qdot, phi, qdot_p, monitor, jumped = _step.native_estimate(
+                handle, plan.kernel, plan.closure_frames, plan.closure_maps, mech.r, state, self.params, q_a, qdot_a,
+                dt, correct, mech.active, mech.passive, mech.rtol)
+            self.accept(t, EstimatorState(q, qdot_p, monitor, jumped))
             return EstimatorOutput(q.copy(), qdot, phi)
         q = state.qhat.copy()
         q[mech.active] = q_a
+        q[mech.passive] += dt * state.feedforward  # the motion's prediction
+        predicted = q[mech.passive].copy()
         if self.method == "assemble":
             # Noisy readings of a redundant mechanism (r > m) are slightly inconsistent:
             # take the least-squares q_p; only a gross residual means failure.
             q = mech.assemble(q_a, guess=q, max_residual=1e-2).q
-        else:
-            q[mech.passive] += dt * state.feedforward
         phi, A = mech.constraints(q)
         step, qdot_p = _law.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active, mech.passive, correct,
                                            mech.rtol)
         q[mech.passive] += step
-        self.accept(t, EstimatorState(q, qdot_p))
+        # What moved the estimate beyond the motion's prediction: the feedback (or the assembly).
+        monitor, jumped = _law.jump_monitor(state.monitor, state.jumped, q[mech.passive] - predicted, dt,
+                                            self.params.jump_threshold, self.params.jump_time)
+        self.accept(t, EstimatorState(q, qdot_p, monitor, jumped))
         qdot = np.empty(mech.N)
         qdot[mech.active] = qdot_a
         qdot[mech.passive] = qdot_p

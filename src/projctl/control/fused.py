@@ -13,8 +13,8 @@ import numpy as np
 
 from .._kernels import step as _step
 from .._kernels._jit import entry_point
-from .._kernels.layout import (SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_RANK, SC_TASK, EstimatorState,
-                               LawParams, Target, step_layout)
+from .._kernels.layout import (SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_JUMPED, SC_MONITOR, SC_RANK, SC_TASK,
+                               EstimatorParams, EstimatorState, LawParams, Target, step_layout)
 from ..model.mechanism import Mechanism
 from .output import LawValues
 
@@ -40,7 +40,7 @@ class FusedStep:
         self._state_slices = (slice(L.qhat, L.q), slice(L.qdot_p, L.phi))
         self._scalars = slice(L.scalars, L.b)
 
-    def run(self, law: LawParams, Kw: np.ndarray, state: EstimatorState, target: Target, q_a: np.ndarray,
+    def run(self, law: LawParams, est: EstimatorParams, state: EstimatorState, target: Target, q_a: np.ndarray,
             qdot_a: np.ndarray, dt: float, correct: bool, t: float) -> np.ndarray:
         """The packed result, or an empty array when the readings have the wrong length or are
         not finite. ``q_a``, ``qdot_a``: float64 vectors (made contiguous here)."""
@@ -50,9 +50,9 @@ class FusedStep:
             qdot_a = np.ascontiguousarray(qdot_a)
         # (the compiled entry converts Python or numpy scalars to its float64 and boolean)
         if self._update is None:
-            self._update = entry_point(_step.native_update, self.handle, self.plan, self.sizes, law, Kw, state,
+            self._update = entry_point(_step.native_update, self.handle, self.plan, self.sizes, law, est, state,
                                        target, q_a, qdot_a, float(dt), bool(correct), float(t), self.layout)
-        return self._update(self.handle, self.plan, self.sizes, law, Kw, state, target, q_a, qdot_a, dt, correct, t,
+        return self._update(self.handle, self.plan, self.sizes, law, est, state, target, q_a, qdot_a, dt, correct, t,
                             self.layout)
 
     def decode(self, out: np.ndarray) -> tuple[EstimatorState, LawValues]:
@@ -62,9 +62,9 @@ class FusedStep:
         # (tuple.__new__: the named tuples without their Python-level constructors, 0.3 us a step)
         values = _new(LawValues, (out[s_par], out[s_min], out[s_perp], out[s_qdd], out[s_x], out[s_xd], out[s_q],
                                   out[s_qdot], out[s_phi], sc[SC_ERROR], sc[SC_DEMAND], sc[SC_A1], sc[SC_ACTUATION],
-                                  sc[SC_TASK], partial(self._reduced, out, int(sc[SC_RANK]))))
+                                  sc[SC_TASK], partial(self._reduced, out, int(sc[SC_RANK])), sc[SC_JUMPED] > 0.5))
         s_qhat, s_ff = self._state_slices
-        return _new(EstimatorState, (out[s_qhat], out[s_ff])), values
+        return _new(EstimatorState, (out[s_qhat], out[s_ff], sc[SC_MONITOR], sc[SC_JUMPED] > 0.5)), values
 
     def _reduced(self, out: np.ndarray, rank: int) -> tuple[np.ndarray, np.ndarray]:
         """(Z_a, b) of the reduced allocation problem, from a packed result."""

@@ -211,7 +211,7 @@ class ProjectedController:
         raise NotImplementedError
 
     # ------------------------------------------------------------ the law
-    def _law_values(self, t: float, state: State) -> LawValues:
+    def _law_values(self, t: float, state: State, jumped: bool = False) -> LawValues:
         xd, vd, ad = self.desired(t)
         ts = state.task(self.task)
         tau_par, tau0, Za, b, sc, tau_perp, qdd = _law.control_step(
@@ -219,7 +219,7 @@ class ProjectedController:
             xd, vd, ad, self.law_params)
         sc = sc.tolist()
         return LawValues(tau_par, tau0, tau_perp, qdd, ts.x, xd, state.q, state.qdot, state.phi, sc[SC_ERROR],
-                         sc[SC_DEMAND], sc[SC_A1], sc[SC_ACTUATION], sc[SC_TASK], lambda: (Za, b))
+                         sc[SC_DEMAND], sc[SC_A1], sc[SC_ACTUATION], sc[SC_TASK], lambda: (Za, b), jumped)
 
     def _finish(self, v: LawValues, state: State | None) -> ControlOutput:
         """The allocation of the law's tau_par, its status, and the refusal of a non-finite torque."""
@@ -263,7 +263,7 @@ class ProjectedController:
             tau_perp = -v.tau_par
             tau_perp[self.mechanism.active] += tau_a
         return ControlOutput(tau_a, v.tau_par, tau_perp, alloc, v.x, v.x_d, v.q, v.qdot, v.phi, v.qdd,
-                             v.assumption1_margin, v.actuation_margin, v.task_margin, near)
+                             v.assumption1_margin, v.actuation_margin, v.task_margin, near, v.estimator_jump)
 
     # ---------------------------------------------------------- entry points
     def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> ControlOutput:
@@ -326,13 +326,13 @@ class ProjectedController:
                 out = self.estimator.update(t, q_a, qdot_a)
                 # (the estimate is off the manifold while it converges: no manifold check here)
                 state = self.mechanism.evaluate(out.q, out.qdot)
-                return self._finish(self._law_values(t, state), state)
+                return self._finish(self._law_values(t, state, self.estimator.jumped), state)
         est = self.estimator
         dt, correct, state = est.timing(t)
         target = self._target
         if target is None:
             target = explicit_target(*self.desired(t))
-        out = fused.run(self.law_params, est.K_w, state, target, q_a, qdot_a, dt, correct, float(t))
+        out = fused.run(self.law_params, est.params, state, target, q_a, qdot_a, dt, correct, float(t))
         if out.size == 0:  # the readings have the wrong length or are not finite: say which
             fast_vector("q_a", q_a, n)
             fast_vector("qdot_a", qdot_a, n)

@@ -29,6 +29,8 @@ class ControlOutput:
         assumption1_margin, actuation_margin, task_margin: singular-value margins
             (sigma_min(A_p), sigma_min(Z_a), sigma_min(Lambda P)).
         near_singular: a margin is below the controller's ``singular_margin``.
+        estimator_jump: the passive-joint estimate has jumped since the last reset (see
+            :data:`projctl.core.status.ESTIMATOR_JUMP`).
     """
 
     tau_a: np.ndarray
@@ -45,13 +47,19 @@ class ControlOutput:
     actuation_margin: float
     task_margin: float
     near_singular: bool = False
+    estimator_jump: bool = False
 
     @property
     def status(self) -> str:
         """The step's status (:data:`projctl.core.status.STATUSES`): ``"invalid"`` first, then
-        ``"near-singular"``, then the allocation's status (``"baseline"`` without one)."""
+        ``"estimator-jump"``, ``"near-singular"``, then the allocation's status
+        (``"baseline"`` without one)."""
         own = self.allocation.status if self.allocation is not None else _status.BASELINE
-        if self.near_singular and own != _status.INVALID:
+        if own == _status.INVALID:
+            return own
+        if self.estimator_jump:
+            return _status.ESTIMATOR_JUMP
+        if self.near_singular:
             return _status.NEAR_SINGULAR
         return own
 
@@ -76,3 +84,4 @@ class LawValues(NamedTuple):
     actuation_margin: float
     task_margin: float
     reduced: Callable[[], tuple[np.ndarray, np.ndarray]]
+    estimator_jump: bool = False

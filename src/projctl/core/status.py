@@ -10,7 +10,11 @@ The compiled kernels report a status as its index in :data:`STATUSES`.
 * ``"baseline"``: a baseline torque form (no projected allocation);
 * ``"near-singular"`` (a control step only): a margin (Assumption 1, actuation, task) is below
   the controller's ``singular_margin``: the law is leaving its domain, and its torques may
-  grow without bound. The allocation's own status is kept in ``ControlOutput.allocation``.
+  grow without bound. The allocation's own status is kept in ``ControlOutput.allocation``;
+* ``"estimator-jump"`` (a control step only): the passive-joint estimate has moved by more
+  than the motion allows since the last reset (the feedback of (28) moved it by more than
+  the estimator's ``jump_threshold``): it may have settled on another assembly branch, and
+  the torques are computed for that configuration. Sticky until ``reset``.
 """
 
 from __future__ import annotations
@@ -22,10 +26,11 @@ LIMITED = "limited"
 CLIPPED = "clipped"
 BASELINE = "baseline"
 NEAR_SINGULAR = "near-singular"
+ESTIMATOR_JUMP = "estimator-jump"
 
-STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE, NEAR_SINGULAR)
+STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE, NEAR_SINGULAR, ESTIMATOR_JUMP)
 """Every status; the compiled kernels report the index of one (:data:`CODE`)."""
 
 CODE: dict[str, int] = {name: i for i, name in enumerate(STATUSES)}
-CODE_OK, CODE_UNREACHABLE, CODE_INVALID, CODE_NEAR_SINGULAR = (CODE[OK], CODE[UNREACHABLE], CODE[INVALID],
-                                                           CODE[NEAR_SINGULAR])
+CODE_OK, CODE_UNREACHABLE, CODE_INVALID = CODE[OK], CODE[UNREACHABLE], CODE[INVALID]
+CODE_NEAR_SINGULAR, CODE_ESTIMATOR_JUMP = CODE[NEAR_SINGULAR], CODE[ESTIMATOR_JUMP]

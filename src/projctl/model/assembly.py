@@ -16,9 +16,21 @@ if TYPE_CHECKING:  # pragma: no cover
     from .mechanism import Mechanism
 
 
+MAX_STEP = 0.1
+"""The largest move [rad or m] of the active coordinates per continuation step, and of the
+passive ones per Gauss-Newton iteration: small enough to stay on the guess's branch."""
+
+
 def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None, guess: np.ndarray | None = None,
              tol: float = 1e-12, max_residual: float = 1e-8, max_iter: int = 100) -> ConsistentState:
-    r"""Solve phi(q_a, q_p) = 0 for q_p by Gauss-Newton with a backtracking line search.
+    r"""Solve phi(q_a, q_p) = 0 for q_p: the assembly mode of the guess.
+
+    The active coordinates are moved from the guess's to q_a in steps of at most
+    :data:`MAX_STEP`, and at each step Gauss-Newton (steps capped at MAX_STEP, with a
+    backtracking line search) solves for q_p from the previous solution: the solution
+    follows the branch the guess lies on instead of jumping to another assembly mode
+    (the mirrored elbow of a five-bar, say). The angles of revolute passive joints are
+    returned within pi of the guess.
 
     When r > m (redundant actuation) q_a itself must be consistent: from a q_a slightly
     off the manifold (rounded encoder values) the least-squares q_p is returned when its
@@ -40,29 +52,21 @@ def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None,
         AssemblyError: no solution found from the guess, or A_p singular there.
     """
     q_a = as_vector("q_a", q_a, mech.n)
-    q = mech.home.copy() if guess is None else as_vector("guess", guess, mech.N).copy()
-    q[mech.active] = q_a
-    phi, A = mech.constraints(q)
-    cost = float(phi @ phi)
-    for _ in range(max_iter):
-        if np.sqrt(cost) < tol:
-            break
-        step = -lstsq(A[:, mech.passive], phi, mech.rtol)
-        if np.linalg.norm(step) < 1e-14 * (1.0 + np.linalg.norm(q)):
-            break  # a least-squares minimum (q_a off the manifold when r > m)
-        alpha = 1.0
-        while alpha > 1e-6:
-            trial = q.copy()
-            trial[mech.passive] += alpha * step
-            phi_t = mech.phi(trial)
-            if float(phi_t @ phi_t) < cost * (1.0 - 1e-4 * alpha) or float(phi_t @ phi_t) < tol**2:
-                break
-            alpha *= 0.5
-        else:
-            break
-        q = trial
+    start = mech.home.copy() if guess is None else as_vector("guess", guess, mech.N).copy()
+    q = start.copy()
+    a0 = start[mech.active].copy()
+    stages = max(1, int(np.ceil(float(np.abs(q_a - a0).max()) / MAX_STEP)))
+    for k in range(1, stages + 1):
+        q[mech.active] = a0 + (q_a - a0) * (k / stages)
+        q, cost = _gauss_newton(mech, q, tol if k == stages else max(tol, 1e-9), max_iter)
+    passive_rev = mech.revolute[mech.passive]
+    if passive_rev.any():  # angles within pi of the guess: the same configuration, no unwinding
+        dq = q[mech.passive] - start[mech.passive]
+        wrapped = np.where(passive_rev, (dq + np.pi) % (2 * np.pi) - np.pi, dq)
+        q[mech.passive] = start[mech.passive] + wrapped
         phi, A = mech.constraints(q)
         cost = float(phi @ phi)
+    phi, A = mech.constraints(q)
     if np.sqrt(cost) > max(tol, max_residual):
         raise AssemblyError(
             f"assembly of {mech.name!r} failed at q_a = {np.round(q_a, 6).tolist()}: "
@@ -84,6 +88,36 @@ def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None,
         qdot[mech.active] = qdot_a
         qdot[mech.passive] = proj.Q @ qdot_a
     return ConsistentState(q, qdot)
+
+
+def _gauss_newton(mech: Mechanism, q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float]:
+    """Gauss-Newton on the passive coordinates from q, steps capped at MAX_STEP, with a
+    backtracking line search; returns (q, ||phi||^2)."""
+    phi, A = mech.constraints(q)
+    cost = float(phi @ phi)
+    for _ in range(max_iter):
+        if np.sqrt(cost) < tol:
+            break
+        step = -lstsq(A[:, mech.passive], phi, mech.rtol)
+        size = float(np.abs(step).max())
+        if size < 1e-14 * (1.0 + float(np.abs(q).max())):
+            break  # a least-squares minimum (q_a off the manifold when r > m)
+        if size > MAX_STEP:
+            step *= MAX_STEP / size
+        alpha = 1.0
+        while alpha > 1e-6:
+            trial = q.copy()
+            trial[mech.passive] += alpha * step
+            phi_t = mech.phi(trial)
+            if float(phi_t @ phi_t) < cost * (1.0 - 1e-4 * alpha) or float(phi_t @ phi_t) < tol**2:
+                break
+            alpha *= 0.5
+        else:
+            break
+        q = trial
+        phi, A = mech.constraints(q)
+        cost = float(phi @ phi)
+    return q, cost
 
 
 def project(mech: Mechanism, q: np.ndarray, qdot: np.ndarray | None = None, tol: float = 1e-12,

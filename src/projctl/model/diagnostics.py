@@ -124,3 +124,25 @@ def require_assumption1(mech: Mechanism, proj: Projection, where: str) -> None:
             f"{proj.assumption1_margin:.3g}, d = {proj.d}, n = {mech.n}); the passive joints "
             f"{names} are not determined by the active ones: add a closure or actuate one of them"
         )
+
+
+def open_loops(mech: Mechanism, q: np.ndarray, tol: float = 1e-9) -> list[tuple[str, float]]:
+    """The closures not closed at q: (label, ||phi_closure||) for each residual above ``tol``."""
+    phi = mech.phi(q)
+    out, row = [], 0
+    for c in mech.closures:
+        res = float(np.linalg.norm(phi[row : row + c.size]))
+        row += c.size
+        if res > tol:
+            out.append((c.label, res))
+    return out
+
+
+def require_assembled_home(mech: Mechanism, where: str) -> None:
+    """Raise :class:`~projctl.errors.AssemblyError` where the home pose is off phi = 0, naming
+    the loops that stay open and by how much."""
+    loops = open_loops(mech, mech.home, 1e-8)
+    if loops:
+        listed = ", ".join(f"{label} ||phi|| = {res:.3g}" for label, res in loops)
+        raise AssemblyError(f"{where}: the home pose of {mech.name!r} is not assembled: open loops: {listed}; give a "
+                            "home near a consistent configuration (mechanism.project(q) or the robot file's 'home')")

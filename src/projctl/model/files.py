@@ -27,11 +27,17 @@ exactly what it means to the collection's own loader):
 ``joint_type`` conversions to a multi-coordinate joint (e.g. SPHERICAL) are refused
 with a clear error: projctl needs one coordinate per joint, so model such a joint
 as a chain of revolute joints in the URDF. A conversion to REVOLUTE is a no-op.
+
+Every error names the file and the key, and the line where the YAML parser gives one.
+A robot whose home pose cannot be assembled (phi = 0 not reached from it) is refused,
+with the loops that stay open and by how much.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -39,98 +45,255 @@ import yaml
 
 from ..errors import AssemblyError, ModelError
 from .frames import Closure, FrameTask, JointTask, Task
+from .diagnostics import open_loops
 from .mechanism import Mechanism
 
 
-def _closure_from_entry(entry: dict, index: int) -> Closure:
+class _Where:
+    """Names the file, a key and its line in error messages."""
+
+    def __init__(self, file: str, lines: Mapping[str, int]) -> None:
+        self.file = file
+        self.lines = lines
+
+    def __call__(self, key: str) -> str:
+        top = key.split("[")[0].split(".")[0]
+        line = self.lines.get(top)
+        return f"{self.file}:{line}: {key}" if line else f"{self.file}: {key}"
+
+
+def _parse_yaml(path: Path) -> tuple[dict, dict[str, int]]:
+    """The YAML mapping of a robot file and the line of each top-level key."""
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(f"{path}: cannot be read ({exc})") from exc
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ModelError(f"{where}: not valid YAML ({problem})") from exc
+    if data is None:
+        return {}, {}
+    if not isinstance(data, dict):
+        raise ModelError(f"{path}: the robot description must be a mapping of keys (closed_loop, name_mot, ...), "
+                         f"got a {type(data).__name__}")
+    lines = {}
+    if isinstance(node, yaml.MappingNode):
+        for key_node, _ in node.value:
+            lines[str(key_node.value)] = key_node.start_mark.line + 1
+    return data, lines
+
+
+def _seq(where: _Where, key: str, value: Any, kind: str = "list") -> list:
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise ModelError(f"{where(key)} must be a {kind}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _names(where: _Where, key: str, value: Any) -> list[str]:
+    """A list of names; a single name is a list of one (``name_mot: j1``)."""
+    if isinstance(value, str):
+        return [value]
+    items = _seq(where, key, value, "list of names")
+    for i, item in enumerate(items):
+        if not isinstance(item, str):
+            raise ModelError(f"{where(f'{key}[{i}]')} must be a name (text), got {item!r}")
+    return items
+
+
+def _components(where: _Where, key: str, value: Any, default: tuple[int, ...]) -> tuple[int, ...]:
+    if value is None:
+        return default
+    items = _seq(where, key, value, "list of axis indices (0, 1, 2)")
+    if not all(isinstance(c, int) and not isinstance(c, bool) for c in items):
+        raise ModelError(f"{where(key)} must list axis indices among 0, 1, 2, got {value!r}")
+    return tuple(items)
+
+
+def _vector(where: _Where, key: str, value: Any, size: int | None = None) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(f"{where(key)} must be a list of numbers, got {value!r}") from exc
+    if arr.ndim != 1 or (size is not None and arr.size != size) or not np.all(np.isfinite(arr)):
+        need = f"{size} finite numbers" if size else "a list of finite numbers"
+        raise ModelError(f"{where(key)} must be {need}, got {value!r}")
+    return arr
+
+
+def _closure_from_entry(where: _Where, entry: Any, index: int) -> Closure:
+    key = f"closures[{index}]"
     if not isinstance(entry, dict):
-        raise ModelError(f"closures[{index}] must be a mapping, got {entry!r}")
-    name = entry.get("name", f"closure {index}")
-    trans = tuple(entry.get("translation", (0, 1, 2)))
-    rot = tuple(entry.get("rotation", ()))
-    if "frames" in entry:
-        fa, fb = entry["frames"]
-        return Closure(fa, fb, translation=trans, rotation=rot, name=name)
-    if "frame" not in entry:
-        raise ModelError(f"closures[{index}] needs 'frames: [A, B]' or 'frame: A' (with an optional target)")
-    tgt = entry.get("target", {}) or {}
-    xyz = np.asarray(tgt.get("xyz", (0.0, 0.0, 0.0)), dtype=float)
-    rpy = np.asarray(tgt.get("rpy", (0.0, 0.0, 0.0)), dtype=float)
-    target = pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
-    return Closure(entry["frame"], None, translation=trans, rotation=rot, target=target, name=name)
+        raise ModelError(f"{where(key)} must be a mapping (frames: [A, B] or frame: A), got {entry!r}")
+    name = str(entry.get("name", f"closure {index}"))
+    trans = _components(where, f"{key}.translation", entry.get("translation"), (0, 1, 2))
+    rot = _components(where, f"{key}.rotation", entry.get("rotation"), ())
+    try:
+        if "frames" in entry:
+            frames = entry["frames"]
+            if not (isinstance(frames, list) and len(frames) == 2 and all(isinstance(f, str) for f in frames)):
+                raise ModelError(f"{where(key + '.frames')} must be two frame names [A, B], got {frames!r}")
+            return Closure(frames[0], frames[1], translation=trans, rotation=rot, name=name)
+        if "frame" not in entry:
+            raise ModelError(f"{where(key)} needs 'frames: [A, B]' or 'frame: A' (with an optional target)")
+        tgt = entry.get("target") or {}
+        if not isinstance(tgt, dict):
+            raise ModelError(f"{where(key + '.target')} must be a mapping {{xyz: [...], rpy: [...]}}, got {tgt!r}")
+        xyz = _vector(where, f"{key}.target.xyz", tgt.get("xyz", (0.0, 0.0, 0.0)), 3)
+        rpy = _vector(where, f"{key}.target.rpy", tgt.get("rpy", (0.0, 0.0, 0.0)), 3)
+        return Closure(str(entry["frame"]), None, translation=trans, rotation=rot,
+                       target=pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz), name=name)
+    except ModelError as exc:
+        if str(exc).startswith(where.file):
+            raise
+        raise ModelError(f"{where(key)}: {exc}") from exc
 
 
-def load_description(urdf: str | Path, description: dict, name: str = "robot") -> Mechanism:
-    """A :class:`Mechanism` from a URDF path and an already parsed YAML mapping."""
-    urdf = Path(urdf)
+def _build_model(urdf: Path) -> pin.Model:
     if not urdf.is_file():
         raise ModelError(f"URDF file not found: {urdf}")
-    model = pin.buildModelFromUrdf(str(urdf))
-    conv_types = [str(t).upper() for t in description.get("joint_type", []) or []]
-    for jname, jtype in zip(description.get("joint_name", []) or [], conv_types):
+    try:
+        return pin.buildModelFromUrdf(str(urdf))
+    except Exception as exc:  # Pinocchio's parser raises ValueError or RuntimeError with its own text
+        text = " ".join(str(exc).split())
+        raise ModelError(f"{urdf}: not a URDF Pinocchio can read ({type(exc).__name__}: {text[:300]})") from exc
+
+
+def _check_joints(urdf: Path, model: pin.Model) -> None:
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq != 1 or joint.nv != 1:
+            kind = joint.shortname()
+            hint = ("a URDF 'continuous' joint has two coordinates (cos, sin) in Pinocchio: declare it 'revolute' "
+                    "with wide limits" if ("RUB" in kind or "Unbounded" in kind) else
+                    "model it as a chain of one-coordinate (revolute or prismatic) joints")
+            raise ModelError(f"{urdf}: joint {model.names[j]!r} ({kind}) has nq = {joint.nq}, nv = {joint.nv}; projctl "
+                             f"needs one coordinate per joint: {hint}")
+
+
+def load_description(urdf: str | Path, description: dict, name: str = "robot", source: str = "description",
+                     lines: Mapping[str, int] | None = None) -> Mechanism:
+    """A :class:`Mechanism` from a URDF path and an already parsed YAML mapping.
+
+    ``source`` and ``lines`` (top-level key -> line) name the file in error messages.
+
+    Raises:
+        ModelError: the description is inconsistent (the message names the file and the key).
+        AssemblyError: the home pose cannot be assembled (the loops that stay open, and by how much).
+    """
+    where = _Where(source, lines or {})
+    if not isinstance(description, dict):
+        raise ModelError(f"{source}: the robot description must be a mapping, got {type(description).__name__}")
+    urdf = Path(urdf)
+    model = _build_model(urdf)
+    conv_names = _names(where, "joint_name", description.get("joint_name"))
+    conv_types = [str(t).upper() for t in _seq(where, "joint_type", description.get("joint_type"))]
+    if len(conv_names) != len(conv_types):
+        raise ModelError(f"{where('joint_type')} must have one entry per joint_name ({len(conv_names)}), "
+                         f"got {len(conv_types)}")
+    for jname, jtype in zip(conv_names, conv_types):
         if jtype not in ("REVOLUTE", "RZ", "RX", "RY"):
             raise ModelError(
-                f"joint_type conversion of {jname!r} to {jtype} is not supported: projctl needs one coordinate "
-                "per joint; model it as a chain of revolute joints in the URDF"
+                f"{where('joint_type')}: the conversion of {jname!r} to {jtype} is not supported: projctl needs one "
+                "coordinate per joint; model it as a chain of revolute joints in the URDF"
             )
+    _check_joints(urdf, model)
     if "gravity" in description:
-        model.gravity = pin.Motion(np.asarray(description["gravity"], dtype=float), np.zeros(3))
+        model.gravity = pin.Motion(_vector(where, "gravity", description["gravity"], 3), np.zeros(3))
 
-    pairs = description.get("closed_loop", []) or []
-    types = description.get("type", []) or []
+    pairs = _seq(where, "closed_loop", description.get("closed_loop"), "list of frame pairs")
+    types = _seq(where, "type", description.get("type"), "list of '3d' / '6d'")
     if len(types) != len(pairs):
-        raise ModelError(f"'type' must have one entry per 'closed_loop' pair ({len(pairs)}), got {len(types)}")
+        raise ModelError(f"{where('type')} must have one entry per 'closed_loop' pair ({len(pairs)}), got {len(types)}")
     closures: list[Closure] = []
     for k, (pair, kind) in enumerate(zip(pairs, types)):
+        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(f, str) for f in pair)):
+            raise ModelError(f"{where(f'closed_loop[{k}]')} must be a pair of frame names [A, B], got {pair!r}")
         kind = str(kind).lower()
         if kind not in ("3d", "6d"):
-            raise ModelError(f"closure type must be '3d' or '6d', got {kind!r} for pair {pair}")
+            raise ModelError(f"{where(f'type[{k}]')} must be '3d' or '6d', got {kind!r} (pair {pair})")
         closures.append(Closure(pair[0], pair[1], translation=(0, 1, 2),
                                 rotation=(0, 1, 2) if kind == "6d" else (), name=f"loop {k + 1} ({kind})"))
-    for k, entry in enumerate(description.get("closures", []) or []):
-        closures.append(_closure_from_entry(entry, k))
+    for k, entry in enumerate(_seq(where, "closures", description.get("closures"))):
+        closures.append(_closure_from_entry(where, entry, k))
 
     tasks: dict[str, Task] = {}
-    for tname, entry in (description.get("tasks", {}) or {}).items():
+    task_entries = description.get("tasks") or {}
+    if not isinstance(task_entries, dict):
+        raise ModelError(f"{where('tasks')} must be a mapping of task names, got {task_entries!r}")
+    for tname, entry in task_entries.items():
+        key = f"tasks.{tname}"
+        if not isinstance(entry, dict):
+            raise ModelError(f"{where(key)} must be a mapping (frame: F or joints: [...]), got {entry!r}")
         if "joints" in entry:
             ids = []
-            for j in entry["joints"]:
+            for j in _names(where, key + ".joints", entry["joints"]):
                 if not model.existJointName(j):
-                    raise ModelError(f"task {tname!r}: unknown joint {j!r}")
+                    raise ModelError(f"{where(key)}: unknown joint {j!r}")
                 ids.append(model.joints[model.getJointId(j)].idx_q)
-            tasks[tname] = JointTask(tuple(ids), name=tname)
+            tasks[str(tname)] = JointTask(tuple(ids), name=str(tname))
+        elif "frame" in entry:
+            try:
+                tasks[str(tname)] = FrameTask(str(entry["frame"]), None,
+                                              translation=_components(where, key + ".translation",
+                                                                      entry.get("translation"), (0, 1, 2)),
+                                              rotation=_components(where, key + ".rotation", entry.get("rotation"), ()),
+                                              name=str(tname))
+            except ModelError as exc:
+                raise ModelError(f"{where(key)}: {exc}") from exc
         else:
-            tasks[tname] = FrameTask(entry["frame"], None, translation=tuple(entry.get("translation", (0, 1, 2))),
-                                     rotation=tuple(entry.get("rotation", ())), name=tname)
+            raise ModelError(f"{where(key)} needs 'frame: F' (a frame point) or 'joints: [...]'")
 
-    motors = description.get("name_mot")
+    motors = _names(where, "name_mot", description.get("name_mot"))
     if not motors:
-        raise ModelError("the description needs 'name_mot', the list of actuated joints")
+        raise ModelError(f"{where('name_mot')}: the description needs 'name_mot', the list of actuated joints")
     home = description.get("home")
     if isinstance(home, dict):
         q = pin.neutral(model)
         for j, v in home.items():
-            if not model.existJointName(j):
-                raise ModelError(f"home: unknown joint {j!r}")
-            q[model.joints[model.getJointId(j)].idx_q] = float(v)
+            if not model.existJointName(str(j)):
+                raise ModelError(f"{where('home')}: unknown joint {j!r}")
+            q[model.joints[model.getJointId(str(j))].idx_q] = _vector(where, f"home.{j}", [v], 1)[0]
         home = q
-    mech = Mechanism(model, motors, closures, tasks, None if home is None else np.asarray(home, dtype=float),
-                     name=name, torque_limit=description.get("torque_limit"))
+    elif home is not None:
+        home = _vector(where, "home", home, model.nq)
+    limit = description.get("torque_limit")
+    if limit is not None and not isinstance(limit, (int, float, list)):
+        raise ModelError(f"{where('torque_limit')} must be a number or one per motor, got {limit!r}")
     try:
+        mech = Mechanism(model, motors, closures, tasks, home, name=name, torque_limit=limit)
         mech.home = mech.project(mech.home).q
     except AssemblyError as exc:
-        mech.assembly_note = f"the home pose could not be projected onto phi = 0: {exc}"
+        listed = ", ".join(f"{label} ||phi|| = {res:.3g}" for label, res in open_loops(mech, mech.home)) or "none"
+        raise AssemblyError(f"{source}: the home pose cannot be assembled: open loops: {listed}; give a 'home' "
+                            f"near a consistent configuration ({exc})") from exc
+    except ModelError as exc:
+        raise ModelError(f"{source}: {exc}") from exc
     return mech
 
 
 def load_robot(path: str | Path, name: str | None = None) -> Mechanism:
-    """Load a folder holding ``robot.urdf`` and ``robot.yaml`` (or a path to the YAML file)."""
+    """Load a folder holding ``robot.urdf`` and ``robot.yaml`` (or a path to the YAML file).
+
+    Raises:
+        ModelError: a file is missing, unreadable or inconsistent (named with the key and line).
+        AssemblyError: the home pose cannot be assembled.
+    """
+    if not isinstance(path, (str, Path)):
+        raise ModelError(f"path must be a folder or a robot.yaml path, got {type(path).__name__}")
     path = Path(path)
     folder = path if path.is_dir() else path.parent
     yml = path if path.is_file() else folder / "robot.yaml"
     if not yml.is_file():
         raise ModelError(f"no robot.yaml in {folder}")
-    with open(yml) as fh:
-        description = yaml.safe_load(fh) or {}
-    urdf = folder / description.get("urdf", "robot.urdf")
-    return load_description(urdf, description, name or folder.name)
+    description, lines = _parse_yaml(yml)
+    urdf_name = description.get("urdf", "robot.urdf")
+    if not isinstance(urdf_name, str):
+        raise ModelError(f"{_Where(str(yml), lines)('urdf')} must be a file name, got {urdf_name!r}")
+    return load_description(folder / urdf_name, description, name or folder.name, source=str(yml), lines=lines)

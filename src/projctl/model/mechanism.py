@@ -85,8 +85,11 @@ class Mechanism:
         self.rtol = float(rtol)
         self.N: int = model.nv
         self.coordinate_names: list[str] = [""] * self.N
+        self.revolute = np.zeros(self.N, dtype=bool)
+        """Which coordinates are angles of revolute joints (their values matter modulo 2 pi)."""
         for j in range(1, model.njoints):
             self.coordinate_names[model.joints[j].idx_q] = model.names[j]
+            self.revolute[model.joints[j].idx_q] = model.joints[j].shortname().startswith("JointModelR")
         self.active = np.array([self._coordinate(a) for a in active], dtype=int)
         if self.active.size == 0:
             raise ModelError("active is empty: name at least one actuated joint")
