@@ -51,3 +51,53 @@ def test_check_along_a_simulation_log(tmp_path, capsys):
     assert main(["check", "aghili-slider", "--log", str(out / "log.npz"), "--every", "100"]) == 0
     table = capsys.readouterr().out
     assert "Assumption 1 holds at all 4 configurations" in table
+
+
+@pytest.mark.parametrize("argv, code, message", [
+    (["simulate", "five-bar", "--duration", "inf", "--quiet"], 2, "duration must be a finite number"),
+    (["simulate", "five-bar", "--kp", "0", "--quiet"], 2, "Kp must be positive definite"),
+    (["check", "aghili-slider", "--log", "/no/such/log.npz"], 2, "no such file"),
+    (["check", "no-such-robot"], 2, "unknown mechanism"),
+])
+def test_errors_are_one_line_with_the_exit_code(capsys, argv, code, message):
+    assert main(argv) == code
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_out_naming_a_file_and_a_log_without_q(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert main(["simulate", "five-bar", "--out", str(afile), "--quiet"]) == 2
+    assert "is a file" in capsys.readouterr().err
+    import numpy as np
+
+    np.savez(tmp_path / "log.npz", t=np.zeros(3))
+    assert main(["check", "aghili-slider", "--log", str(tmp_path / "log.npz")]) == 2
+    assert "has no 'q' array" in capsys.readouterr().err
+
+
+def test_debug_shows_the_traceback(capsys):
+    assert main(["--debug", "simulate", "five-bar", "--duration", "inf", "--quiet"]) == 2
+    assert "Traceback" in capsys.readouterr().err
+    assert main(["simulate", "five-bar", "--duration", "inf", "--quiet", "--debug"]) == 2
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_check_refuses_a_robot_whose_home_is_not_assembled(tmp_path, capsys):
+    urdf = ('<robot name="r"><link name="base"/><link name="l1"><inertial><mass value="1"/>'
+            '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+            '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>'
+            '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+            '<link name="l2"><inertial><mass value="1"/>'
+            '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+            '<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/>'
+            '<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+            '<link name="tip"/><joint name="ft" type="fixed"><parent link="l2"/><child link="tip"/>'
+            '<origin xyz="0.3 0 0"/></joint></robot>')
+    (tmp_path / "robot.urdf").write_text(urdf)
+    (tmp_path / "robot.yaml").write_text("name_mot: [j1]\nclosures:\n  - {frame: tip, translation: [1], "
+                                         "target: {xyz: [0, 5, 0]}}\n")
+    assert main(["check", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert "cannot be assembled" in err and "||phi||" in err

@@ -263,3 +263,16 @@ def test_compiled_evaluation_equals_straightforward_one(name, off_manifold_state
             for attr in ("x", "Lambda", "Lambdadot_qdot"):
                 np.testing.assert_allclose(getattr(fast.tasks[tname], attr), getattr(ref.tasks[tname], attr),
                                            atol=1e-11, err_msg=f"{tname}.{attr}")
+
+
+def test_assemble_keeps_the_guess_branch_and_wraps_the_angles():
+    """A 0.8 rad move of the five-bar's motors from home: the passive angles stay on home's branch
+    and within pi of it (they came back unwrapped, 17 rad away, before)."""
+    mech = builtins.load("five-bar")
+    q_a = mech.home[mech.active] + np.array([-0.8, 0.4])
+    q = mech.assemble(q_a).q
+    assert np.linalg.norm(mech.phi(q)) < 1e-10
+    assert np.all(np.abs(q[mech.passive] - mech.home[mech.passive]) <= np.pi)
+    # The same branch: moving back along the same path returns to home exactly.
+    back = mech.assemble(mech.home[mech.active], guess=q).q
+    np.testing.assert_allclose(back, mech.home, atol=1e-8)

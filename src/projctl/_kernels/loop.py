@@ -71,7 +71,7 @@ def native_simulate(plant, ctrl, state, dt, divergence2, log):
         monitor, jumped = sc[SC_MONITOR], sc[SC_JUMPED] > 0.5
         err = sc[SC_ERROR]
         status = CODE_OK if is_exact(err, sc[SC_DEMAND]) else CODE_UNREACHABLE
-        finite = True
+        finite = math.isfinite(sc[SC_DEMAND])
         for j in range(n):
             finite = finite and math.isfinite(tau_a[j])
         if not finite:

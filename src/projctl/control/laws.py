@@ -243,10 +243,11 @@ class ProjectedController:
             tau_a = alloc.tau_a
         th = self._singular_margin
         near = v.assumption1_margin < th or v.actuation_margin < th or v.task_margin < th
-        if not math.isfinite(tau_a.dot(self._zero_n)):
-            # Never send a NaN or an inf to a motor: zero torque, and say so. (The dot product
-            # with zeros is NaN exactly when an entry is not finite, and cannot overflow: the
-            # rule of the compiled loop, entry by entry.)
+        if not (math.isfinite(tau_a.dot(self._zero_n)) and math.isfinite(v.demand)):
+            # Never send a NaN or an inf to a motor, nor the torque of a demand whose norm
+            # overflows: zero torque, and say so. (The dot product with zeros is NaN exactly
+            # when an entry is not finite, and cannot overflow: the rule of the compiled loop,
+            # entry by entry.)
             alloc = invalid_allocation(self.mechanism.n, method)
             tau_a = alloc.tau_a
         elif near:

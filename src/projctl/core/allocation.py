@@ -51,7 +51,8 @@ class Allocation:
         tau_a: actuator torque [N m], length n; finite and within the limits when limits are given.
         method: the method used.
         status: one of :data:`projctl.core.status.STATUSES`: ``"ok"``, ``"limited"``,
-            ``"clipped"``, ``"unreachable"`` or, from a controller only, ``"invalid"``.
+            ``"clipped"``, ``"unreachable"`` or ``"invalid"`` (the demand or its torque is not
+            finite: zero torque).
         tangential_error: ||P1 tau_a - P tau_par|| [N m], the part of the demand not produced.
         demand: ||P tau_par|| [N m].
         normal_norm: ||tau_par - P tau_par|| [N m], a normal part that no torque can produce.
@@ -219,12 +220,17 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
         elif lim is not None and level > 1.0 - EXACT_RTOL:
             status = _status.UNREACHABLE if unreachable else _status.LIMITED
 
-    if not np.all(np.isfinite(tau)):
-        tau = np.zeros(n) if lim is None else np.clip(np.nan_to_num(tau0), -lim, lim)
-        status = _status.CLIPPED
+    if not np.all(np.isfinite(tau)) or not np.isfinite(demand):
+        # A non-finite torque, or a demand whose norm overflows: nothing sensible to send.
+        # Within limits, the clipped finite part of (15); without, zero torque, "invalid".
+        if lim is None:
+            tau, status = np.zeros(n), _status.INVALID
+        else:
+            tau, status = np.clip(np.nan_to_num(tau0, posinf=0.0, neginf=0.0), -lim, lim), _status.CLIPPED
     if lim is not None:
         tau = np.clip(tau, -lim, lim)
     # The produced error and the unproducible part are orthogonal (range(Z_a^T) and its complement).
-    err = float(np.hypot(np.linalg.norm(Z_a.T @ tau - b), reach_err if unreachable else 0.0))
+    with np.errstate(over="ignore", invalid="ignore"):
+        err = float(np.hypot(np.linalg.norm(Z_a.T @ tau - b), reach_err if unreachable else 0.0))
     ratio = float(np.max(np.abs(tau) / lim)) if lim is not None else float("nan")
     return Allocation(tau, method, status, err, demand, normal_norm, ratio)
