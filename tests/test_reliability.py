@@ -194,3 +194,20 @@ def test_an_estimator_jump_is_reported_by_both_loops_and_cleared_by_reset():
     assert set(runs[5.0, False].status) == {"ok"}  # a small initial error converges: no jump
     jumped = runs[150.0, False].status
     assert jumped[0] == "ok" and set(jumped[1:]) == {"estimator-jump"}  # sticky from the first correction on
+
+
+def test_the_target_changed_between_steps_is_validated(paper_setup):
+    mech, path, q0, qd0 = paper_setup()
+    ctrl = projctl.TrackingController(mech, path)
+    with pytest.raises(InputError, match="trajectory"):
+        ctrl.trajectory = "the path"
+    with pytest.raises(InputError, match="x_d"):
+        ctrl.trajectory = lambda t: (np.zeros(3), np.zeros(2), np.zeros(2))  # the task has 2 components
+    assert ctrl.trajectory is path  # a refused target leaves the previous one
+    ctrl.trajectory = projctl.Constant([0.0, 0.12])
+    assert ctrl.compiled_target is not None and ctrl.torque(0.0, q0, qd0).x_d.tolist() == [0.0, 0.12]
+    reg = projctl.SetpointController(mech, [0.0, 0.12])
+    with pytest.raises(InputError, match="setpoint"):
+        reg.setpoint = [0.0, np.nan]
+    reg.setpoint = [0.01, 0.12]
+    assert reg.torque(0.0, q0, qd0).x_d.tolist() == [0.01, 0.12]

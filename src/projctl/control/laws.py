@@ -394,11 +394,26 @@ class TrackingController(ProjectedController):
         self.damping = damping
         self.Kp = Kp
         self.Kd = Kd
-        if not callable(trajectory):
-            raise InputError("trajectory must be a callable t -> (x_d, xd_dot, xdd_d)")
         self.trajectory = trajectory
-        self.desired(0.0)  # a wrong trajectory fails here, not in the loop
-        self._target = _checked_target(trajectory, self.k)
+
+    @property
+    def trajectory(self) -> Trajectory:
+        """The desired motion; setting it checks it as the constructor does."""
+        return self._trajectory
+
+    @trajectory.setter
+    def trajectory(self, trajectory: Trajectory) -> None:
+        if not callable(trajectory):
+            raise InputError(f"trajectory must be a callable t -> (x_d, xd_dot, xdd_d), got {type(trajectory).__name__}")
+        previous = getattr(self, "_trajectory", None)
+        self._trajectory = trajectory
+        try:
+            self.desired(0.0)  # a wrong trajectory fails here, not in the loop
+            self._target = _checked_target(trajectory, self.k)
+        except InputError:
+            if previous is not None:
+                self._trajectory = previous
+            raise
 
     @property
     def law(self) -> str:
@@ -412,7 +427,7 @@ class TrackingController(ProjectedController):
 
     def desired(self, t: float):
         try:
-            xd, vd, ad = self.trajectory(t)
+            xd, vd, ad = self._trajectory(t)
         except (TypeError, ValueError) as exc:
             raise InputError(f"trajectory(t) must return (x_d, xd_dot, xdd_d): {exc}") from exc
         k = self.k
@@ -460,11 +475,20 @@ class SetpointController(ProjectedController):
                  allocation: str = "min-norm", torque_limit=None,
                  estimator: PassiveJointEstimator | str | None = None, rate: float = 1000.0) -> None:
         super().__init__(mechanism, task, allocation, torque_limit, estimator, rate)
-        self.setpoint = as_vector("setpoint", np.atleast_1d(setpoint), self.k)
         self._zero_k = np.zeros(self.k)
+        self.setpoint = setpoint
         self.Kp = Kp
         self.Kd = Kd
-        self._target = explicit_target(self.setpoint, self._zero_k, self._zero_k)
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        """The set point x_d (k); setting it checks it as the constructor does."""
+        return self._setpoint
+
+    @setpoint.setter
+    def setpoint(self, value) -> None:
+        self._setpoint = as_vector("setpoint", np.atleast_1d(value), self.k)
+        self._target = explicit_target(self._setpoint, self._zero_k, self._zero_k)
 
     def desired(self, t: float):
-        return self.setpoint, self._zero_k, self._zero_k
+        return self._setpoint, self._zero_k, self._zero_k

@@ -64,16 +64,13 @@ class Mechanism:
     ) -> None:
         if not isinstance(model, pin.Model):
             raise ModelError(f"model must be a pinocchio.Model, got {type(model).__name__}")
-        if model.nq != model.nv:
-            raise ModelError(
-                "every joint must have one coordinate (revolute or prismatic); model has "
-                f"nq = {model.nq} != nv = {model.nv}. Model spherical or universal joints as "
-                "chains of revolute joints."
-            )
         for j in range(1, model.njoints):
-            if model.joints[j].nq != 1:
+            joint = model.joints[j]
+            if joint.nq != 1 or joint.nv != 1:
                 raise ModelError(
-                    f"joint {model.names[j]!r} has {model.joints[j].nq} coordinates; only 1-DoF joints are supported"
+                    f"joint {model.names[j]!r} ({joint.shortname()}) has nq = {joint.nq}, nv = {joint.nv}; projctl "
+                    "needs one coordinate per joint: model a spherical or universal joint as a chain of revolute "
+                    "joints, and declare a URDF 'continuous' joint as 'revolute'"
                 )
         if not (0.0 < rtol < 1.0):
             raise InputError(f"rtol must lie in (0, 1), got {rtol}")
