@@ -184,7 +184,7 @@ def test_an_estimator_jump_is_reported_by_both_loops_and_cleared_by_reset():
     for offset_deg in (5.0, 150.0):
         for progress in (False, True):
             ctrl = projctl.TrackingController(mech, traj)
-            runs[offset_deg, progress] = res = projctl.simulate(
+            runs[offset_deg, progress] = projctl.simulate(
                 mech, ctrl, 0.2, q0=q0, qdot0=qd0, qhat_p0=q0[mech.passive] + np.deg2rad(offset_deg),
                 progress=progress)
             assert ctrl.estimator.jumped == (offset_deg > 100)
