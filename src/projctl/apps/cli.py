@@ -134,6 +134,28 @@ def cmd_bench(args) -> int:
     return bench_main(json_path=args.json, quick=args.quick)
 
 
+def _count(text: str) -> int:
+    """An integer >= 1 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
+def _positive(text: str) -> float:
+    """A finite number > 0 (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite positive number, got {text}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="projctl", description="Projection-based control of parallel manipulators.")
     p.add_argument("--debug", action="store_true", help="show the traceback of an error")
@@ -147,11 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("check", parents=[common], help="diagnostics over the workspace or along a log; exit 1 where Assumption 1 fails")
     s.add_argument("name", help="built-in name, or a folder with robot.urdf and robot.yaml")
-    s.add_argument("--samples", type=int, default=12)
-    s.add_argument("--step", type=float, default=0.15, help="random-walk step on the manifold [rad]")
+    s.add_argument("--samples", type=_count, default=12)
+    s.add_argument("--step", type=_positive, default=0.15, help="random-walk step on the manifold [rad]")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--log", default=None, help="diagnose along a simulation log (log.npz) instead of the workspace")
-    s.add_argument("--every", type=int, default=100, help="with --log: every N-th sample")
+    s.add_argument("--every", type=_count, default=100, help="with --log: every N-th sample")
     s.set_defaults(func=cmd_check)
 
     s = sub.add_parser("simulate", parents=[common], help="run one closed-loop simulation")

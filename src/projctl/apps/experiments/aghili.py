@@ -24,6 +24,7 @@ import numpy as np
 from ...control import SetpointController, TrackingController
 from ...control.baselines import unprojected_torque
 from ...mechanisms import aghili_slider
+from ...core.validation import as_number
 from ...simulation import Results, simulate
 from ...simulation.storage import prepare_folder, write_text_atomic
 from .paper import (ESTIMATOR_OFFSET, KD, KP, SETPOINT, SETPOINT_KD, SETPOINT_KP, SETTLE_THRESHOLD, TORQUE_LIMIT,
@@ -106,6 +107,8 @@ def reproduce(out: str | Path = "results/aghili-slider", duration: float = 3.0, 
     """
     from .figures import FIGURES
 
+    duration = as_number("duration", duration, positive=True)  # before the previous results are cleared
+    rate = as_number("rate", rate, positive=True)
     # A folder never mixes two reproductions: the previous one's files go first.
     out = prepare_folder(out, [*(f"{name}.npz" for name in RUNS), *FIGURES, "metrics.json"])
     start = time.perf_counter()
