@@ -159,3 +159,37 @@ def test_robot_files(tmp_path_factory, content):
         projctl.load_robot(folder)
     except ProjctlError:
         pass
+
+
+@SETTINGS
+@given(q=vectors, qdot=st.one_of(st.none(), vectors), q_a=vectors)
+def test_project_and_assemble(setup, q, qdot, q_a):
+    mech = setup[0]
+    for call in (lambda: mech.project(q, qdot), lambda: mech.assemble(q_a, None if qdot is None else q_a)):
+        try:
+            state = call()
+        except ProjctlError:
+            continue
+        assert np.linalg.norm(mech.phi(state.q)) < 1e-8  # a consistent state, or an exception
+
+
+@SETTINGS
+@given(setpoint=junk, center=junk, amplitude=junk, x1=junk, duration=junk, name=junk, method=junk, K=junk)
+def test_other_constructors(setup, setpoint, center, amplitude, x1, duration, name, method, K):
+    mech, _, q0, qd0 = setup
+    calls = [
+        lambda: projctl.SetpointController(mech, setpoint).torque(0.0, q0, qd0).tau_a,
+        lambda: projctl.Sinusoid(center, amplitude, 1.0, 0.0)(0.5),
+        lambda: projctl.MinimumJerk(center, x1, duration)(0.2),
+        lambda: projctl.mechanisms.load(name),
+        lambda: projctl.PassiveJointEstimator(mech, method, K=K),
+        lambda: projctl.Encoder(resolution=duration, noise=amplitude),
+        lambda: projctl.PlantSettings(alpha=duration, substeps=name),
+    ]
+    for call in calls:
+        try:
+            out = call()
+        except ProjctlError:
+            continue
+        if isinstance(out, np.ndarray):
+            assert np.all(np.isfinite(out))

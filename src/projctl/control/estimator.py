@@ -26,7 +26,7 @@ import numpy as np
 import scipy.linalg
 
 from .._kernels.layout import EstimatorParams, EstimatorState
-from ..core.validation import as_matrix, as_number, as_vector, gain_matrix
+from ..core.validation import as_matrix, as_number, as_vector, choice, gain_matrix
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
 from ..model.mechanism import Mechanism
@@ -90,8 +90,7 @@ class PassiveJointEstimator:
         dt = as_number("dt", dt, positive=True)
         self.max_gap = 100.0 * dt if max_gap is None else as_number("max_gap", max_gap, positive=True)
         self.restarts = 0
-        if method not in METHODS:
-            raise InputError(f"estimator method must be one of {METHODS}, got {method!r}")
+        choice("estimator method", method, METHODS)
         self.mechanism = mechanism
         self.method = method
         mech = mechanism

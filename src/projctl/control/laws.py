@@ -29,7 +29,7 @@ from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, S
 from ..core import status as _status
 from ..core.allocation import Allocation, ThinSVD, allocate_reduced, invalid_allocation, min_norm_allocation
 from ..core.tolerance import is_exact
-from ..core.validation import as_number, as_vector, fast_vector, gain_matrix, positive_limits
+from ..core.validation import as_1d, as_number, as_vector, choice, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
 from ..model.mechanism import Mechanism
@@ -74,9 +74,7 @@ class ProjectedController:
         self.mechanism = mechanism
         self.task = mechanism.task_name(task)
         self.k = mechanism.tasks[self.task].size
-        if allocation not in ALLOCATIONS:
-            raise InputError(f"allocation must be one of {ALLOCATIONS}, got {allocation!r}")
-        self._allocation = allocation
+        self._allocation = choice("allocation", allocation, ALLOCATIONS)
         limit = torque_limit if torque_limit is not None else mechanism.torque_limit
         self._torque_limit = None if limit is None else positive_limits("torque_limit", limit, mechanism.n)
         if allocation == "bounded" and self._torque_limit is None:
@@ -149,8 +147,7 @@ class ProjectedController:
 
     @allocation.setter
     def allocation(self, value: str) -> None:
-        if value not in ALLOCATIONS:
-            raise InputError(f"allocation must be one of {ALLOCATIONS}, got {value!r}")
+        choice("allocation", value, ALLOCATIONS)
         if value == "bounded" and self._torque_limit is None:
             raise InputError("allocation='bounded' needs torque_limit; set torque_limit first")
         self._allocation = value
@@ -384,10 +381,8 @@ class TrackingController(ProjectedController):
                  form: str = "projected", estimator: PassiveJointEstimator | str | None = None,
                  rate: float = 1000.0, damping: float = 0.0) -> None:
         super().__init__(mechanism, task, allocation, torque_limit, estimator, rate)
-        if law not in LAWS:
-            raise InputError(f"law must be one of {LAWS}, got {law!r}")
-        if form not in FORMS:
-            raise InputError(f"form must be one of {FORMS}, got {form!r}")
+        choice("law", law, LAWS)
+        choice("form", form, FORMS)
         self._law_name = law
         self._law_code = LAW_PAPER if law == "paper" else LAW_CONSISTENT
         self._form = form
@@ -487,7 +482,7 @@ class SetpointController(ProjectedController):
 
     @setpoint.setter
     def setpoint(self, value) -> None:
-        self._setpoint = as_vector("setpoint", np.atleast_1d(value), self.k)
+        self._setpoint = as_1d("setpoint", value, self.k)
         self._target = explicit_target(self._setpoint, self._zero_k, self._zero_k)
 
     def desired(self, t: float):

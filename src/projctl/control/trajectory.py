@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from .._kernels import targets as _targets
 from .._kernels.layout import Target, explicit_target, sine_target
-from ..core.validation import as_vector
+from ..core.validation import as_1d, as_number, as_vector
 
 __all__ = ["Constant", "MinimumJerk", "Sinusoid", "Target", "Trajectory", "explicit_target", "sine_target"]
 
@@ -40,7 +40,7 @@ class Sinusoid:
     phase: npt.ArrayLike
 
     def __post_init__(self) -> None:
-        c = as_vector("center", np.atleast_1d(self.center))
+        c = as_1d("center", self.center)
         k = c.size
         for name in ("amplitude", "omega", "phase"):
             try:
@@ -71,7 +71,7 @@ class Constant:
     x: npt.ArrayLike
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "x", as_vector("x", np.atleast_1d(self.x)))
+        object.__setattr__(self, "x", as_1d("x", self.x))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         x = np.asarray(self.x)
@@ -91,7 +91,14 @@ class MinimumJerk:
     x1: npt.ArrayLike
     duration: float
 
+    def __post_init__(self) -> None:
+        x0 = as_1d("x0", self.x0)
+        object.__setattr__(self, "x0", x0)
+        object.__setattr__(self, "x1", as_1d("x1", self.x1, x0.size))
+        object.__setattr__(self, "duration", as_number("duration", self.duration, positive=True))
+
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = as_number("t", t)
         x0, x1 = np.asarray(self.x0, float), np.asarray(self.x1, float)
         s = min(max(t / self.duration, 0.0), 1.0)
         p = 10 * s**3 - 15 * s**4 + 6 * s**5

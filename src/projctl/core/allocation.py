@@ -37,6 +37,7 @@ import numpy as np
 from ..errors import InputError
 from . import status as _status
 from .tolerance import EXACT_RTOL, is_exact, rank
+from .validation import choice
 
 METHODS = ("min-norm", "bounded", "min-max")
 _EQ = 5  # DAQP sense flag for an equality constraint
@@ -169,10 +170,9 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
     ``rtol``: the rank tolerance (:mod:`projctl.core.tolerance`); ``svd``: the thin SVD of
     Z_a when already known. See :meth:`projctl.core.projection.Projection.actuator_torque`.
     """
+    choice("method", method, (*METHODS, "auto"))
     if method == "auto":
         method = "min-norm" if lim is None else "bounded"
-    if method not in METHODS:
-        raise InputError(f"method must be one of {METHODS} or 'auto', got {method!r}")
     if method == "bounded" and lim is None:
         raise InputError("method='bounded' needs torque limits: pass tau_max (or use method='min-norm')")
     n = Z_a.shape[0]

@@ -55,6 +55,19 @@ def as_vector(name: str, value: object, size: int | None = None) -> np.ndarray:
     return arr
 
 
+def choice(name: str, value: object, options: Sequence[str]) -> str:
+    """``value`` when it is one of the ``options`` (strings), else InputError listing them."""
+    if not isinstance(value, str) or value not in options:
+        raise InputError(f"{name} must be one of {list(options)}, got {value!r}")
+    return value
+
+
+def as_1d(name: str, value: object, size: int | None = None) -> np.ndarray:
+    """:func:`as_vector` that also takes a scalar as a vector of one."""
+    arr = _float_array(name, value, "vector or number")
+    return as_vector(name, arr.reshape(1) if arr.ndim == 0 else arr, size)
+
+
 def fast_vector(name: str, value: object, size: int) -> np.ndarray:
     """:func:`as_vector` with a fast path for the common case (a finite float64 array of the size),
     for the control loop."""

@@ -19,6 +19,7 @@ if TYPE_CHECKING:  # pragma: no cover
 MAX_STEP = 0.1
 """The largest move [rad or m] of the active coordinates per continuation step, and of the
 passive ones per Gauss-Newton iteration: small enough to stay on the guess's branch."""
+MAX_STAGES = 100
 
 
 def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None, guess: np.ndarray | None = None,
@@ -55,7 +56,8 @@ def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None,
     start = mech.home.copy() if guess is None else as_vector("guess", guess, mech.N).copy()
     q = start.copy()
     a0 = start[mech.active].copy()
-    stages = max(1, int(np.ceil(float(np.abs(q_a - a0).max()) / MAX_STEP)))
+    # (at most MAX_STAGES: a move of more than 10 rad is not a continuation any more)
+    stages = max(1, min(MAX_STAGES, int(np.ceil(float(np.abs(q_a - a0).max()) / MAX_STEP))))
     for k in range(1, stages + 1):
         q[mech.active] = a0 + (q_a - a0) * (k / stages)
         q, cost = _gauss_newton(mech, q, tol if k == stages else max(tol, 1e-9), max_iter)

@@ -22,7 +22,7 @@ import pinocchio as pin
 
 from ..core.projection import Projection
 from ..core.tolerance import DEFAULT_RTOL
-from ..core.validation import as_vector, positive_limits
+from ..core.validation import as_vector, choice, positive_limits
 from ..errors import InputError, ModelError
 from .frames import FrameMap, JointTask, Task
 from .plan import EvaluationPlan, build_plan
@@ -152,9 +152,7 @@ class Mechanism:
                              "'tasks:' key of its robot.yaml)")
         if name is None:
             return next(iter(self.tasks))
-        if name not in self.tasks:
-            raise InputError(f"task must be one of {list(self.tasks)}, got {name!r}")
-        return name
+        return choice("task", name, list(self.tasks))
 
     @property
     def active_names(self) -> list[str]:

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._kernels.layout import LOG_FIELDS, ControllerParams, LogArrays, LoopState, table_target
 from ..core.status import NEAR_SINGULAR, STATUSES
-from ..core.validation import as_number, as_vector
+from ..core.validation import as_number, as_vector, choice
 from ..errors import InputError, SimulationError
 from ..model.mechanism import Mechanism
 from .plant import InternalPlant, PlantSettings
@@ -53,9 +53,9 @@ class Encoder:
 
 
 def _make_plant(mechanism: Mechanism, plant, settings: PlantSettings | None, mjcf_settings=None):
-    if plant is None or plant == "internal":
+    if plant is None or (isinstance(plant, str) and plant == "internal"):
         return InternalPlant(mechanism, settings)
-    if plant == "mujoco":
+    if isinstance(plant, str) and plant == "mujoco":
         from .mujoco_plant import MujocoPlant
 
         return MujocoPlant(mechanism, settings=mjcf_settings)
@@ -125,8 +125,7 @@ def simulate(
                          "lengthen it or raise the rate")
     if duration * rate > 1e9:
         raise InputError(f"duration x rate = {duration * rate:.3g} control steps is too many for one run (at most 1e9)")
-    if measure not in ("active", "full"):
-        raise InputError(f"measure must be 'active' or 'full', got {measure!r}")
+    choice("measure", measure, ("active", "full"))
     if encoder is not None and not isinstance(encoder, Encoder):
         raise InputError(f"encoder must be an Encoder or None, got {type(encoder).__name__}")
     mech = mechanism
