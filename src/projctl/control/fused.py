@@ -7,6 +7,7 @@ packed result through its :class:`~projctl._kernels.layout.StepLayout`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 
 import numpy as np
@@ -32,7 +33,7 @@ class FusedStep:
         self.plan = mechanism.plan.kernel
         self.sizes = mechanism.plan.sizes(task)
         self.layout = L = step_layout(mechanism.N, mechanism.n, mechanism.m, mechanism.r, k)
-        self._update = None
+        self._update: Callable[..., np.ndarray] | None = None
         # The fields' slices, in LawValues' order, made once.
         self._slices = tuple(slice(a, b) for a, b in (
             (L.tau_par, L.tau_a), (L.tau_a, L.tau_perp), (L.tau_perp, L.qdd), (L.qdd, L.scalars), (L.x, L.x_d),

@@ -321,21 +321,21 @@ class ProjectedController:
             q_a = fast_vector("q_a", q_a, n)
             qdot_a = fast_vector("qdot_a", qdot_a, n)
             if fused is None:
-                out = self.estimator.update(t, q_a, qdot_a)
+                estimate = self.estimator.update(t, q_a, qdot_a)
                 # (the estimate is off the manifold while it converges: no manifold check here)
-                state = self.mechanism.evaluate(out.q, out.qdot)
-                return self._finish(self._law_values(t, state, self.estimator.jumped), state)
+                evaluated = self.mechanism.evaluate(estimate.q, estimate.qdot)
+                return self._finish(self._law_values(t, evaluated, self.estimator.jumped), evaluated)
         est = self.estimator
-        dt, correct, state = est.timing(t)
+        dt, correct, previous = est.timing(t)
         target = self._target
         if target is None:
             target = explicit_target(*self.desired(t))
-        out = fused.run(self.law_params, est.params, state, target, q_a, qdot_a, dt, correct, float(t))
-        if out.size == 0:  # the readings have the wrong length or are not finite: say which
+        packed = fused.run(self.law_params, est.params, previous, target, q_a, qdot_a, dt, correct, float(t))
+        if packed.size == 0:  # the readings have the wrong length or are not finite: say which
             fast_vector("q_a", q_a, n)
             fast_vector("qdot_a", qdot_a, n)
             raise InputError("q_a and qdot_a must be finite vectors of the motors' length")  # not reached
-        est.state, values = fused.decode(out)
+        est.state, values = fused.decode(packed)
         est.t = float(t)
         return self._finish(values, None)
 

@@ -196,6 +196,7 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
             tau = np.clip(tau, -lim, lim)
             status = _status.CLIPPED
     elif method == "bounded":
+        assert lim is not None  # "bounded" without limits is refused above
         tau, feasible = _bounded_min_norm(Aeq, beq, lim)
         if feasible:
             status = _status.UNREACHABLE if unreachable else _status.LIMITED

@@ -16,7 +16,7 @@ def _float_array(name: str, value: object, what: str) -> np.ndarray:
     if isinstance(value, (str, bytes)):
         raise InputError(f"{name} must be a numeric {what}, got the text {value!r}")
     try:
-        if np.iscomplexobj(value):
+        if np.iscomplexobj(value):  # type: ignore[arg-type]
             raise InputError(f"{name} must be real, got a complex {what}")
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -52,7 +52,10 @@ class Evaluator(Protocol):
     """What a mechanism needs from a backend."""
 
     backend: str
-    handle: EvaluatorHandle | None  # the compiled evaluator, for the fused paths (None: bindings)
+
+    @property
+    def handle(self) -> EvaluatorHandle | None:
+        """The compiled evaluator, for the fused paths (None: the bindings)."""
 
     def terms(self, q: np.ndarray, qdot: np.ndarray, tasks: bool) -> Terms: ...
 

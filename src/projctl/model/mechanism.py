@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -286,13 +287,13 @@ class Mechanism:
 
     # ------------------------------------------------------------ assembly
     def assemble(self, q_a: np.ndarray, qdot_a: np.ndarray | None = None, guess: np.ndarray | None = None,
-                 **options: float) -> ConsistentState:
+                 **options: Any) -> ConsistentState:
         """The consistent state with these motor coordinates (see :func:`.assembly.assemble`)."""
         from .assembly import assemble
 
         return assemble(self, q_a, qdot_a, guess, **options)
 
-    def project(self, q: np.ndarray, qdot: np.ndarray | None = None, **options: float) -> ConsistentState:
+    def project(self, q: np.ndarray, qdot: np.ndarray | None = None, **options: Any) -> ConsistentState:
         """The nearest consistent state (see :func:`.assembly.project`)."""
         from .assembly import project
 

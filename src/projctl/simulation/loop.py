@@ -12,7 +12,7 @@ import logging
 import math
 import numbers
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,6 +36,7 @@ class Encoder:
     noise: float = 0.0
     velocity_noise: float = 0.0
     seed: int = 0
+    rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("resolution", "noise", "velocity_noise"):

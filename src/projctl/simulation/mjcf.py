@@ -217,9 +217,9 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
     for k, c in enumerate(mech.closures):
         kind = closure_kind(mech, c)
         if kind == "connect":
-            equalities.append(f'    <connect name="closure{k}" site1={quoteattr(c.frame_a)} site2={quoteattr(c.frame_b)} {sol}/>')
+            equalities.append(f'    <connect name="closure{k}" site1={quoteattr(c.frame_a)} site2={quoteattr(str(c.frame_b))} {sol}/>')
         elif kind == "weld":
-            equalities.append(f'    <weld name="closure{k}" site1={quoteattr(c.frame_a)} site2={quoteattr(c.frame_b)} {sol}/>')
+            equalities.append(f'    <weld name="closure{k}" site1={quoteattr(c.frame_a)} site2={quoteattr(str(c.frame_b))} {sol}/>')
         else:
             free_t, free_r = _free_components(c, is_planar(mech))
             tgt = c.target

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,7 +74,7 @@ class InternalPlant:
         """The frame-map values at (q, q_dot) when the compiled period computed them, else None."""
         self._params: PlantParams | None = None
         self._params_key: tuple = ()
-        self._rk4 = None
+        self._rk4: Callable[..., np.ndarray] | None = None
         self._rk4_params: PlantParams | None = None
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:

@@ -38,7 +38,7 @@ def prepare_folder(folder: str | Path, previous: Iterable[str]) -> Path:
     return folder
 
 
-def write_atomic(path: str | Path, write: Callable[[Path], None]) -> Path:
+def write_atomic(path: str | Path, write: Callable[[Path], object]) -> Path:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``.
 
     The temporary file is removed when ``write`` fails; the exception propagates.

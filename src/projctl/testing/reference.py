@@ -56,7 +56,7 @@ def frame_map(mech: Mechanism, data: pin.Data, fm: FrameMap, qdot: np.ndarray):
         vals.append(sel @ (oMa.translation - oMb.translation))
         Jt = oMa.rotation @ Ja[:3]
         acc = pin.getFrameClassicalAcceleration(model, data, ia, _LWA).linear
-        if ib is not None:
+        if Jb is not None:
             Jt = Jt - oMb.rotation @ Jb[:3]
             acc = acc - pin.getFrameClassicalAcceleration(model, data, ib, _LWA).linear
         jacs.append(sel @ Jt)
@@ -68,11 +68,11 @@ def frame_map(mech: Mechanism, data: pin.Data, fm: FrameMap, qdot: np.ndarray):
         Jl = pin.Jlog3(E)
         alpha = pin.getFrameAcceleration(model, data, ia, _LOCAL).angular
         Jrel = Ja[3:].copy()
-        if ib is not None:
+        if Jb is not None:
             Jrel -= E.T @ Jb[3:]
             alpha = alpha - E.T @ pin.getFrameAcceleration(model, data, ib, _LOCAL).angular
         w = Jrel @ qdot
-        if ib is not None:
+        if Jb is not None:
             alpha = alpha + _skew(w) @ (E.T @ (Jb[3:] @ qdot))
         jacs.append((Jl @ Jrel)[rows])
         drifts.append((Jl @ alpha + _hlog3_term(E, w))[rows])
