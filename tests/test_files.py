@@ -89,3 +89,16 @@ def test_missing_files(tmp_path):
         load_robot(tmp_path)
     with pytest.raises(ModelError, match="path"):
         load_robot(3)
+
+
+def test_a_trajectory_in_the_robot_file_is_the_default_motion(tmp_path):
+    from projctl.apps.motions import default_motion
+    from projctl.control import Waypoints
+
+    text = GOOD + "trajectory: {waypoints: [[0.3], [0.35]], durations: [0.5]}\n"
+    mech = load_robot(_robot(tmp_path, text))
+    motion = default_motion(mech)
+    assert isinstance(motion.trajectory, Waypoints)
+    np.testing.assert_allclose(motion.setpoint, [0.35])
+    with pytest.raises(ModelError, match=r"robot.yaml:\d+: trajectory must be"):
+        load_robot(_robot(tmp_path, GOOD + "trajectory: 3\n"))

@@ -51,6 +51,8 @@ _LAZY = {
     "MinimumJerk": "projctl.control.trajectory",
     "Sinusoid": "projctl.control.trajectory",
     "Trajectory": "projctl.control.trajectory",
+    "Waypoints": "projctl.control.trajectory",
+    "SampledTrajectory": "projctl.control.trajectory",
     "Encoder": "projctl.simulation.loop",
     "simulate": "projctl.simulation.loop",
     "PlantSettings": "projctl.simulation.plant",
@@ -61,9 +63,9 @@ _SUBPACKAGES = ("core", "model", "mechanisms", "control", "simulation", "testing
 __all__ = [
     "Allocation", "AssemblyError", "AssumptionError", "Closure", "ConsistentState", "Constant", "ControlOutput",
     "Encoder", "FrameTask", "InputError", "JointTask", "Mechanism", "MinimumJerk", "ModelError", "NativeError",
-    "PassiveJointEstimator", "PlantSettings", "ProjctlError", "Projection", "Results", "SetpointController",
-    "SimulationError", "Sinusoid", "State", "TrackingController", "Trajectory", "load_robot", "mechanisms",
-    "simulate",
+    "PassiveJointEstimator", "PlantSettings", "ProjctlError", "Projection", "Results", "SampledTrajectory",
+    "SetpointController", "SimulationError", "Sinusoid", "State", "TrackingController", "Trajectory", "Waypoints",
+    "load_robot", "mechanisms", "simulate",
 ]
 assert set(__all__) == set(_LAZY) | {"mechanisms", "AssemblyError", "AssumptionError", "InputError", "ModelError",
                                      "NativeError", "ProjctlError", "SimulationError"}
@@ -88,7 +90,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .control.estimator import PassiveJointEstimator
     from .control.laws import SetpointController, TrackingController
     from .control.output import ControlOutput
-    from .control.trajectory import Constant, MinimumJerk, Sinusoid, Trajectory
+    from .control.trajectory import Constant, MinimumJerk, SampledTrajectory, Sinusoid, Trajectory, Waypoints
     from .core.allocation import Allocation
     from .core.projection import Projection
     from .model.files import load_robot

@@ -81,6 +81,23 @@ def _read_log_q(path: str) -> np.ndarray:
         raise InputError(f"--log {path} is not a readable .npz log ({type(exc).__name__}: {exc})") from exc
 
 
+def _read_trajectory(path: str):
+    """--trajectory: a CSV of samples, or a YAML file with waypoints and durations."""
+    from ..control.trajectory import trajectory_from_spec
+    from ..errors import InputError
+
+    p = Path(path)
+    if p.suffix.lower() in (".yaml", ".yml"):
+        import yaml
+
+        try:
+            spec = yaml.safe_load(p.read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise InputError(f"--trajectory {path}: {exc}") from exc
+        return trajectory_from_spec(spec, p.parent)
+    return trajectory_from_spec(str(p))
+
+
 def cmd_simulate(args) -> int:
     from ..control import SetpointController, TrackingController
     from ..simulation import simulate
@@ -89,6 +106,9 @@ def cmd_simulate(args) -> int:
 
     mech = _load(args.name)
     traj, setpoint, q0, qd0 = default_motion(mech)
+    if args.trajectory:
+        traj = _read_trajectory(args.trajectory)
+        setpoint = np.asarray(traj(1e9)[0])
     ctrl: SetpointController | TrackingController
     # An explicit --kp 0 means a zero gain, which is refused (gains must be positive), not
     # "the default": only an absent option takes the default.
@@ -186,6 +206,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--kp", type=float, default=None)
     s.add_argument("--kd", type=float, default=None)
     s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
+    s.add_argument("--trajectory", default=None,
+                   help="the desired motion of the task: a CSV of samples (a 't' column, then the components) or a "
+                        "YAML file with waypoints: and durations:")
     s.add_argument("--out", default=None, help="output folder (default results/simulate-NAME)")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_simulate)

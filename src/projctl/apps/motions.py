@@ -1,7 +1,8 @@
 """The motion an application runs on a mechanism when the user names none.
 
-For the paper's mechanism, the paper's path and set point from its initial state; for any
-other mechanism, a smooth 2 cm move of its task point from the home pose, at rest.
+The robot file's ``trajectory:`` when it has one; for the paper's mechanism, the paper's
+path and set point from its initial state; for any other mechanism, a smooth 2 cm move of
+its task point from the home pose, at rest.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..control.trajectory import Sinusoid, Trajectory
+from ..control.trajectory import Sinusoid, Trajectory, trajectory_from_spec
 from ..mechanisms import aghili_slider
 from ..model.mechanism import Mechanism
 
@@ -26,6 +27,10 @@ class Motion(NamedTuple):
 
 def default_motion(mech: Mechanism) -> Motion:
     """The :class:`Motion` for ``mech`` (see the module docstring)."""
+    if mech.trajectory_spec is not None:  # the robot file's own motion
+        spec, folder = mech.trajectory_spec
+        traj = trajectory_from_spec(spec, folder)
+        return Motion(traj, np.asarray(traj(1e9)[0]), mech.home.copy(), np.zeros(mech.N))
     if isinstance(mech.params, aghili_slider.Params):
         from .experiments.paper import SETPOINT, desired_path
 

@@ -5,20 +5,24 @@ from .baselines import reduced_torque, unprojected_torque
 from .estimator import PassiveJointEstimator
 from .laws import SetpointController, TrackingController
 from .output import ControlOutput
-from .trajectory import Constant, MinimumJerk, Sinusoid, Target, Trajectory, explicit_target, sine_target
+from .trajectory import (Constant, MinimumJerk, SampledTrajectory, Sinusoid, Target, Trajectory, Waypoints,
+                         explicit_target, sine_target, trajectory_from_spec)
 
 __all__ = [
     "Constant",
     "ControlOutput",
     "MinimumJerk",
+    "SampledTrajectory",
     "PassiveJointEstimator",
     "SetpointController",
     "Sinusoid",
     "Target",
     "Trajectory",
     "TrackingController",
+    "Waypoints",
     "reduced_torque",
     "explicit_target",
     "sine_target",
+    "trajectory_from_spec",
     "unprojected_torque",
 ]

@@ -29,7 +29,7 @@ from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, S
 from ..core import status as _status
 from ..core.allocation import Allocation, ThinSVD, allocate_reduced, invalid_allocation, min_norm_allocation
 from ..core.tolerance import is_exact
-from ..core.validation import as_1d, as_number, as_vector, choice, fast_vector, gain_matrix, positive_limits
+from ..core.validation import as_1d, as_number, choice, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
 from ..model.mechanism import Mechanism

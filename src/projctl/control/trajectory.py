@@ -11,6 +11,7 @@ once at the control instants before the loop.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -20,7 +21,8 @@ from .._kernels import targets as _targets
 from .._kernels.layout import Target, explicit_target, sine_target
 from ..core.validation import as_1d, as_number, as_vector
 
-__all__ = ["Constant", "MinimumJerk", "Sinusoid", "Target", "Trajectory", "explicit_target", "sine_target"]
+__all__ = ["Constant", "MinimumJerk", "SampledTrajectory", "Sinusoid", "Target", "Trajectory", "Waypoints",
+           "explicit_target", "sine_target", "trajectory_from_spec"]
 
 
 @runtime_checkable
@@ -106,3 +108,162 @@ class MinimumJerk:
         ddp = (60 * s - 180 * s**2 + 120 * s**3) / self.duration**2 if 0 < s < 1 else 0.0
         d = x1 - x0
         return x0 + p * d, dp * d, ddp * d
+
+
+def _quintic(p0, p1, v0, v1, a0, a1, T):
+    """Coefficients (6, k) of the quintic with these boundary values over [0, T]."""
+    T2, T3, T4, T5 = T * T, T**3, T**4, T**5
+    c0, c1, c2 = p0, v0, a0 / 2.0
+    # The three conditions at T solved in closed form (the standard quintic boundary problem).
+    c3 = (20 * (p1 - p0) - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T2) / (2 * T3)
+    c4 = (30 * (p0 - p1) + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T2) / (2 * T4)
+    c5 = (12 * (p1 - p0) - 6 * (v1 + v0) * T - (a0 - a1) * T2) / (2 * T5)
+    return np.array([c0, c1, c2, c3, c4, c5])
+
+
+class Waypoints:
+    """Quintic segments through task-space waypoints: position, velocity and acceleration
+    continuous, at rest at the first and last waypoint.
+
+    Args:
+        points: K x k waypoints x_0 ... x_{K-1} [m or rad].
+        durations: K - 1 segment durations [s], positive.
+        start: the time of the first waypoint [s]; before it the trajectory holds x_0, after
+            the last it holds x_{K-1}.
+
+    At an interior waypoint the velocity is the average slope of its two segments,
+    (x_{i+1} - x_{i-1}) / (T_i + T_{i+1}), and the acceleration is zero: each segment is then
+    the quintic with those boundary values, so the three are continuous everywhere.
+    """
+
+    def __init__(self, points: npt.ArrayLike, durations: npt.ArrayLike, start: float = 0.0) -> None:
+        from ..errors import InputError
+
+        try:
+            P = np.asarray(points, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"points must be a K x k array of waypoints ({exc})") from exc
+        if P.ndim == 1:
+            P = P.reshape(-1, 1)
+        if P.ndim != 2 or P.shape[0] < 2 or not np.all(np.isfinite(P)):
+            raise InputError(f"points must be at least two finite waypoints (a K x k array), got shape {P.shape}")
+        T = as_vector("durations", np.atleast_1d(np.asarray(durations, dtype=float)), P.shape[0] - 1)
+        if np.any(T <= 0):
+            raise InputError(f"durations must be positive [s], got {T.tolist()}")
+        self.points, self.durations, self.start = P, T, as_number("start", start)
+        K = P.shape[0]
+        V = np.zeros_like(P)
+        for i in range(1, K - 1):
+            V[i] = (P[i + 1] - P[i - 1]) / (T[i - 1] + T[i])
+        self._knots = self.start + np.concatenate([[0.0], np.cumsum(T)])
+        zero = np.zeros(P.shape[1])
+        self._coeffs = [_quintic(P[i], P[i + 1], V[i], V[i + 1], zero, zero, T[i]) for i in range(K - 1)]
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = as_number("t", t)
+        knots = self._knots
+        if t <= knots[0]:
+            z = np.zeros(self.points.shape[1])
+            return self.points[0].copy(), z, z.copy()
+        if t >= knots[-1]:
+            z = np.zeros(self.points.shape[1])
+            return self.points[-1].copy(), z, z.copy()
+        i = min(int(np.searchsorted(knots, t, side="right")) - 1, len(self._coeffs) - 1)
+        s = t - knots[i]
+        c = self._coeffs[i]
+        x = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))))
+        v = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))
+        a = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5]))
+        return x, v, a
+
+    @property
+    def duration(self) -> float:
+        """The time from the first waypoint to the last [s]."""
+        return float(self._knots[-1] - self._knots[0])
+
+
+class SampledTrajectory:
+    """A trajectory from samples x(t_i), interpolated by a cubic spline (scipy's, C2: position,
+    velocity and acceleration continuous; not-a-knot ends), held constant outside [t_0, t_end].
+
+    Args:
+        t: increasing sample times [s] (at least 4).
+        x: the samples, one row per time (len(t) x k).
+    """
+
+    def __init__(self, t: npt.ArrayLike, x: npt.ArrayLike) -> None:
+        from scipy.interpolate import CubicSpline
+
+        from ..errors import InputError
+
+        times = as_vector("t", t)
+        try:
+            X = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"x must be a numeric array of samples ({exc})") from exc
+        if X.ndim == 1:
+            X = X.reshape(-1, 1)
+        if times.size < 4 or X.shape[0] != times.size or not np.all(np.isfinite(X)):
+            raise InputError(f"need at least 4 finite samples, one row of x per time; got {times.size} times and "
+                             f"x of shape {X.shape}")
+        if np.any(np.diff(times) <= 0):
+            raise InputError("t must be strictly increasing")
+        self.t, self.x = times, X
+        self._spline = CubicSpline(times, X, axis=0)
+        self._d1, self._d2 = self._spline.derivative(1), self._spline.derivative(2)
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> SampledTrajectory:
+        """Read a CSV with a header: a column ``t`` [s] and the task's components in the other
+        columns, in order."""
+        import csv
+
+        from ..errors import InputError
+
+        path = Path(path)
+        try:
+            with open(path, newline="") as fh:
+                rows = list(csv.reader(fh))
+        except OSError as exc:
+            raise InputError(f"trajectory file {path}: {exc.strerror or exc}") from exc
+        if len(rows) < 2 or "t" not in [h.strip() for h in rows[0]]:
+            raise InputError(f"trajectory file {path}: needs a header with a 't' column and at least 4 rows")
+        header = [h.strip() for h in rows[0]]
+        it = header.index("t")
+        try:
+            data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
+        except ValueError as exc:
+            raise InputError(f"trajectory file {path}: every value must be a number ({exc})") from exc
+        if data.ndim != 2 or data.shape[1] != len(header):
+            raise InputError(f"trajectory file {path}: every row must have {len(header)} values")
+        return cls(data[:, it], np.delete(data, it, axis=1))
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = as_number("t", t)
+        if t <= self.t[0] or t >= self.t[-1]:
+            z = np.zeros(self.x.shape[1])
+            return (self.x[0] if t <= self.t[0] else self.x[-1]).copy(), z, z.copy()
+        return self._spline(t), self._d1(t), self._d2(t)
+
+
+def trajectory_from_spec(spec: object, base: Path | None = None) -> Trajectory:
+    """A trajectory from a robot file's ``trajectory:`` entry or the CLI's ``--trajectory``.
+
+    Accepted: a CSV path (``samples.csv``: a ``t`` column and the task's components), or a
+    mapping ``{csv: path}``, or ``{waypoints: [[...], ...], durations: [...], start: t0}``.
+    Relative paths are taken from ``base``.
+    """
+    from ..errors import InputError
+
+    if isinstance(spec, (str, Path)):
+        spec = {"csv": str(spec)}
+    if not isinstance(spec, dict):
+        raise InputError(f"trajectory must be a CSV path or a mapping (csv: or waypoints: + durations:), got {spec!r}")
+    if "csv" in spec:
+        path = Path(str(spec["csv"]))
+        return SampledTrajectory.from_csv(path if path.is_absolute() or base is None else base / path)
+    if "waypoints" in spec:
+        if "durations" not in spec:
+            raise InputError("trajectory: waypoints need durations (one per segment) [s]")
+        return Waypoints(spec["waypoints"], spec["durations"], spec.get("start", 0.0))
+    raise InputError(f"trajectory needs 'csv: PATH' or 'waypoints:' with 'durations:', got keys {list(spec)}")

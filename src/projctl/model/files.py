@@ -23,6 +23,8 @@ exactly what it means to the collection's own loader):
     gravity: [0, -9.81, 0]   # [m/s^2]; default: the URDF convention -9.81 along z
     home: [q1, q2, ...]      # or {joint_name: value}; default: the neutral pose, projected onto phi = 0
     torque_limit: 3.2        # [N m], scalar or one per motor
+    trajectory: path.csv     # the default motion of the first task: a CSV of samples (a 't' column,
+                             # then the components), or {waypoints: [[...], ...], durations: [...]}
 
 ``joint_type`` conversions to a multi-coordinate joint (e.g. SPHERICAL) are refused
 with a clear error: projctl needs one coordinate per joint, so model such a joint
@@ -266,6 +268,11 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     limit = description.get("torque_limit")
     if limit is not None and not isinstance(limit, (int, float, list)):
         raise ModelError(f"{where('torque_limit')} must be a number or one per motor, got {limit!r}")
+    trajectory = description.get("trajectory")
+    if trajectory is not None and not (isinstance(trajectory, str) or (isinstance(trajectory, dict) and (
+            "csv" in trajectory or ("waypoints" in trajectory and "durations" in trajectory)))):
+        raise ModelError(f"{where('trajectory')} must be a CSV path, {{csv: PATH}} or {{waypoints: [...], "
+                         f"durations: [...]}}, got {trajectory!r}")
     try:
         mech = Mechanism(model, motors, closures, tasks, home, name=name, torque_limit=limit)
         mech.home = mech.project(mech.home).q
@@ -275,6 +282,8 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
                             f"near a consistent configuration ({exc})") from exc
     except ModelError as exc:
         raise ModelError(f"{source}: {exc}") from exc
+    if trajectory is not None:
+        mech.trajectory_spec = (trajectory, urdf.parent)
     return mech
 
 

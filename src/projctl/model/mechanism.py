@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -77,6 +78,9 @@ class Mechanism:
             raise InputError(f"rtol must lie in (0, 1), got {rtol}")
         self.model = model
         self.params: object | None = None  # the Params of a built-in mechanism
+        self.trajectory_spec: tuple[object, Path] | None = None
+        """A robot file's ``trajectory:`` entry and its folder (see
+        :func:`projctl.control.trajectory.trajectory_from_spec`), or None."""
         self.assembly_note: str = ""  # why the home pose could not be made consistent, if so
         self.name = name
         self.description = description

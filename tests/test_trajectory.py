@@ -1,0 +1,97 @@
+"""Trajectories (projctl.control.trajectory): waypoints through quintic segments and sampled
+trajectories, checked by finite differences and closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import projctl
+from projctl import InputError
+from projctl.apps.cli import main
+from projctl.control.trajectory import SampledTrajectory, Waypoints, trajectory_from_spec
+
+H = 1e-6
+
+
+def _fd(traj, t):
+    """Central differences of x and x_dot at t."""
+    (xm, vm, _), (xp, vp, _) = traj(t - H), traj(t + H)
+    return (xp - xm) / (2 * H), (vp - vm) / (2 * H)
+
+
+def test_waypoints_pass_through_the_points_with_continuous_derivatives():
+    points = [[0.0, 0.0], [0.1, 0.05], [0.2, 0.0], [0.2, 0.1]]
+    w = Waypoints(points, [1.0, 0.5, 2.0], start=0.2)
+    knots = 0.2 + np.array([0.0, 1.0, 1.5, 3.5])
+    for knot, p in zip(knots, points):
+        np.testing.assert_allclose(w(knot)[0], p, atol=1e-12)
+    # At rest at both ends.
+    for t in (knots[0], knots[-1]):
+        np.testing.assert_allclose(w(t)[1], 0, atol=1e-12)
+        np.testing.assert_allclose(w(t)[2], 0, atol=1e-12)
+    # Continuity of x, x_dot, x_ddot across every interior knot.
+    for knot in knots[1:-1]:
+        for a, b in zip(w(knot - 1e-9), w(knot + 1e-9)):
+            np.testing.assert_allclose(a, b, atol=1e-6)
+    # x_dot and x_ddot are the derivatives of x (finite differences inside the segments).
+    for t in np.linspace(0.25, 3.65, 13):
+        dx, dv = _fd(w, t)
+        _, v, a = w(t)
+        np.testing.assert_allclose(dx, v, atol=1e-6)
+        np.testing.assert_allclose(dv, a, atol=1e-5)
+    assert w.duration == pytest.approx(3.5)
+
+
+def test_a_single_segment_is_the_minimum_jerk_move():
+    w = Waypoints([[0.0], [1.0]], [2.0])
+    mj = projctl.MinimumJerk([0.0], [1.0], 2.0)
+    for t in np.linspace(0, 2, 9):
+        for a, b in zip(w(t), mj(t)):
+            np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_sampled_trajectory_interpolates_a_smooth_motion(tmp_path):
+    t = np.linspace(0.0, 2.0, 201)
+    x = np.column_stack([np.sin(2 * t), np.cos(t)])
+    path = tmp_path / "samples.csv"
+    path.write_text("t,x,y\n" + "\n".join(f"{a},{b},{c}" for a, b, c in zip(t, *x.T)))
+    traj = SampledTrajectory.from_csv(path)
+    for s in (0.3, 1.0, 1.7):
+        xs, vs, as_ = traj(s)
+        np.testing.assert_allclose(xs, [np.sin(2 * s), np.cos(s)], atol=1e-7)
+        np.testing.assert_allclose(vs, [2 * np.cos(2 * s), -np.sin(s)], atol=1e-5)
+        np.testing.assert_allclose(as_, [-4 * np.sin(2 * s), -np.cos(s)], atol=1e-3)
+    np.testing.assert_allclose(traj(5.0)[0], x[-1])  # held after the last sample
+    np.testing.assert_allclose(traj(5.0)[1], 0.0)
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: Waypoints([[0.0, 0.0]], []), "two finite waypoints"),
+    (lambda: Waypoints([[0.0], [1.0]], [-1.0]), "durations must be positive"),
+    (lambda: Waypoints([[0.0], [1.0]], [1.0, 2.0]), "durations must have length 1"),
+    (lambda: SampledTrajectory([0, 1, 1, 2], [0, 1, 2, 3]), "strictly increasing"),
+    (lambda: SampledTrajectory([0, 1], [0, 1]), "at least 4"),
+    (lambda: trajectory_from_spec({"waypoints": [[0], [1]]}), "durations"),
+    (lambda: trajectory_from_spec(5), "CSV path or a mapping"),
+    (lambda: trajectory_from_spec("/no/such.csv"), "No such file"),
+])
+def test_bad_trajectories_are_refused(make, match):
+    with pytest.raises(InputError, match=match):
+        make()
+
+
+def test_cli_simulate_with_a_trajectory_file(tmp_path, capsys):
+    mech = projctl.mechanisms.load("five-bar")
+    x0 = mech.task_value(mech.home)
+    spec = tmp_path / "path.yaml"
+    spec.write_text(f"waypoints: [[{x0[0]}, {x0[1]}], [{x0[0] + 0.02}, {x0[1]}], [{x0[0] + 0.02}, {x0[1] + 0.01}]]\n"
+                    "durations: [0.2, 0.2]\n")
+    out = tmp_path / "run"
+    assert main(["simulate", "five-bar", "--trajectory", str(spec), "--duration", "0.5", "--out", str(out),
+                 "--quiet"]) == 0
+    log = projctl.Results.load_npz(out / "log.npz")
+    np.testing.assert_allclose(log["x_d"][-1], [x0[0] + 0.02, x0[1] + 0.01], atol=1e-12)
+    assert np.abs(log["x"] - log["x_d"]).max() < 1e-3  # tracked
+    capsys.readouterr()
+    assert main(["simulate", "five-bar", "--trajectory", str(tmp_path / "none.csv"), "--quiet"]) == 2
