@@ -13,6 +13,7 @@ Median and spread (interquartile range) over repeated runs of:
 * one constrained forward-dynamics evaluation (the plant's right-hand side);
 * the paper experiment, 3 s at 1 kHz with the RK4 plant: wall time, real-time factor;
 * scale: every built-in and a family of generated k-leg mechanisms of growing N and r;
+* tail latency: 10^5 consecutive ``update`` calls on the paper's path, garbage collector on and off;
 * memory over a 60 s simulation (traced allocations sampled every simulated second).
 
 Benchmarks are not tests: nothing here asserts a time.
@@ -363,6 +364,49 @@ def compiled_memory_benchmark(duration: float = 60.0) -> list[dict]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def latency_benchmark(calls: int = 100_000) -> dict:
+    """Per-call latency of ``update`` over ``calls`` consecutive calls on the paper's path (the
+    readings of a logged run, cycled, the estimator reset at each cycle's start), with the
+    garbage collector on and, in a second pass, off: median and tail percentiles [us]."""
+    import gc
+
+    from .experiments.paper import desired_path
+
+    mech = mechanisms.load("aghili-slider")
+    q0, qd0 = mech.initial_state()
+    ctrl = TrackingController(mech, desired_path(), 480, 45)
+    res = simulate(mech, ctrl, 3.0, 1000.0, q0, qd0, measure="full")
+    readings = [(float(t), q[mech.active].copy(), qd[mech.active].copy()) for t, q, qd in zip(res.t, res.q, res.qdot)]
+    out: dict = {"calls": calls}
+    for label, collect in (("gc_on", True), ("gc_off", False)):
+        ctrl = TrackingController(mech, desired_path(), 480, 45)
+        times = np.empty(calls)
+        clock = time.perf_counter_ns
+        was_enabled = gc.isenabled()
+        if not collect:
+            gc.disable()
+        try:
+            k = 0
+            for i in range(calls):
+                if k == len(readings):
+                    k = 0
+                if k == 0:
+                    ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+                t, qa, va = readings[k]
+                start = clock()
+                ctrl.update(t, qa, va)
+                times[i] = clock() - start
+                k += 1
+        finally:
+            if was_enabled:
+                gc.enable()
+        us = times / 1e3
+        p50, p99, p999, p9999 = np.percentile(us, [50, 99, 99.9, 99.99])
+        out[label] = {"median_us": float(p50), "p99_us": float(p99), "p99.9_us": float(p999),
+                      "p99.99_us": float(p9999), "max_us": float(us.max()), "p99.9_over_median": float(p999 / p50)}
+    return out
+
+
 def machine() -> dict:
     return {"python": platform.python_version(), "machine": platform.machine(), "processor": platform.processor(),
             "cpus": os.cpu_count(), "numpy": np.__version__, "pinocchio": pin.__version__, "numba": nb.__version__,
@@ -375,6 +419,7 @@ def run(quick: bool = False) -> dict:
     results["control"] = control_step_benchmarks(repeats)
     results["experiment"] = experiment_benchmark(1 if quick else 3)
     results["scale"] = scale_benchmarks(repeats, quick)
+    results["latency"] = latency_benchmark(20_000 if quick else 100_000)
     results["memory"] = memory_benchmark(10.0 if quick else 60.0)
     results["memory_compiled_loop"] = compiled_memory_benchmark(10.0 if quick else 60.0)
     paired_ratios = results["control"].pop("paired")
@@ -397,6 +442,14 @@ def format_report(r: dict) -> str:
     for row in r["scale"]:
         lines.append(f"{row['mechanism']:<15} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['update_us']:>12.1f} "
                      f"{row['bare_pinocchio_us']:>14.1f} {row['bare_compiled_us']:>14.1f}")
+    lat = r.get("latency")
+    if lat:
+        lines += ["", f"latency of update over {lat['calls']} consecutive calls [us]:   median     p99   p99.9  p99.99"
+                      "     max  p99.9/median"]
+        for label in ("gc_on", "gc_off"):
+            v = lat[label]
+            lines.append(f"  {'garbage collector ' + label[3:]:<40} {v['median_us']:7.1f} {v['p99_us']:7.1f} "
+                         f"{v['p99.9_us']:7.1f} {v['p99.99_us']:7.1f} {v['max_us']:7.0f}  {v['p99.9_over_median']:12.2f}")
     m = r["memory"]
     lines += ["", f"memory over {m['duration_s']:.0f} s: traced {m['traced_start_kB']:.0f} kB -> {m['traced_end_kB']:.0f} kB, "
                   f"growth {m['growth_bytes_per_step']:.3f} bytes/step"]

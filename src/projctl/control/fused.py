@@ -41,6 +41,15 @@ class FusedStep:
         self._state_slices = (slice(L.qhat, L.q), slice(L.qdot_p, L.phi))
         self._scalars = slice(L.scalars, L.b)
 
+    def prepare(self, law: LawParams, est: EstimatorParams, state: EstimatorState, target: Target) -> None:
+        """Compile (or load from the cache) the compiled step for these argument types now, so
+        that the first :meth:`run` does not pay for it."""
+        if self._update is None:
+            n = self.mechanism.n
+            reading = np.zeros(n)
+            self._update = entry_point(_step.native_update, self.handle, self.plan, self.sizes, law, est, state,
+                                       target, reading, reading, 0.0, False, 0.0, self.layout)
+
     def run(self, law: LawParams, est: EstimatorParams, state: EstimatorState, target: Target, q_a: np.ndarray,
             qdot_a: np.ndarray, dt: float, correct: bool, t: float) -> np.ndarray:
         """The packed result, or an empty array when the readings have the wrong length or are

@@ -284,6 +284,14 @@ class ProjectedController:
         self.estimator.reset(q_a, qhat_p)
         self._warned_singular = False
 
+    def _warm_up(self) -> None:
+        """Build the compiled step at construction (loading its machine code from the cache, or
+        compiling it once per machine), so that the first ``update`` in a 1 kHz loop does not."""
+        fused = self.compiled_step()
+        if fused is not None:
+            target = self._target if self._target is not None else explicit_target(*self.desired(0.0))
+            fused.prepare(self.law_params, self.estimator.params, self.estimator.timing(0.0).state, target)
+
     def compiled_step(self) -> FusedStep | None:
         """The compiled step where it applies (a frame task, the compiled evaluator, the
         controller's own estimator by eq. (28) or integration, the projected form); kept
@@ -390,6 +398,7 @@ class TrackingController(ProjectedController):
         self.Kp = Kp
         self.Kd = Kd
         self.trajectory = trajectory
+        self._warm_up()
 
     @property
     def trajectory(self) -> Trajectory:
@@ -474,6 +483,7 @@ class SetpointController(ProjectedController):
         self.setpoint = setpoint
         self.Kp = Kp
         self.Kd = Kd
+        self._warm_up()
 
     @property
     def setpoint(self) -> np.ndarray:
