@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._kernels.layout import LOG_FIELDS
 from .storage import write_atomic, write_text_atomic
 
 
@@ -87,9 +88,8 @@ class Results:
         return float(self.t[above[-1] + 1])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k) for k in ("t", "q", "qdot", "qhat_p", "tau_a", "x", "x_d", "phi",
-                                              "tau_par_norm", "tangential_error", "status",
-                                              "assumption1_margin", "actuation_margin", "task_margin")}
+        """The time series by name, in the log's order (:data:`projctl._kernels.layout.LOG_FIELDS`)."""
+        return {k: getattr(self, k) for k in LOG_FIELDS}
 
     def save_npz(self, path: str | Path) -> Path:
         """The log as a compressed .npz, written atomically (:mod:`.storage`)."""
