@@ -6,6 +6,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numba as nb
+import numpy as np
 
 jit = nb.njit(cache=True, nogil=True)
 """Compiled on first call, cached on disk beside the sources."""
@@ -22,3 +23,8 @@ def entry_point(kernel: Any, *args: object) -> Callable[..., Any]:
     it build their arguments themselves and check the user's readings first.
     """
     return kernel.compile(tuple(nb.typeof(a) for a in args))
+
+
+def contiguous(x: np.ndarray) -> np.ndarray:
+    """x as a C-contiguous float64 array (no copy when it is one): the type the compiled entries take."""
+    return x if x.flags.c_contiguous and x.dtype == np.float64 else np.ascontiguousarray(x, dtype=np.float64)

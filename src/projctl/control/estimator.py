@@ -153,7 +153,7 @@ class PassiveJointEstimator:
             t = as_number("t", t)
         st = self.state
         if self.t is None:
-            return Timing(0.0, False, EstimatorState(st.qhat, np.zeros(self.mechanism.m), st.monitor, st.jumped))
+            return self._restart(st)
         dt = t - self.t
         if dt < 0.0:
             raise InputError(f"t must not decrease between updates (got {t} after {self.t}); call reset()")
@@ -163,8 +163,12 @@ class PassiveJointEstimator:
             self.restarts += 1
             _LOG.warning("passive-joint estimator: %.3g s between samples (more than max_gap = %.3g s); "
                          "restarting from the current estimate", dt, self.max_gap)
-            return Timing(0.0, False, EstimatorState(st.qhat, np.zeros(self.mechanism.m), st.monitor, st.jumped))
+            return self._restart(st)
         return Timing(dt, self.method == "dynamic" and dt > 0.0, st)
+
+    def _restart(self, st: EstimatorState) -> Timing:
+        """The first sample's timing: no step, no feedback, the feedforward restarted."""
+        return Timing(0.0, False, EstimatorState(st.qhat, np.zeros(self.mechanism.m), st.monitor, st.jumped))
 
     def accept(self, t: float, state: EstimatorState) -> None:
         """Take the state computed for the sample at t (checked by :meth:`timing`)."""

@@ -13,7 +13,7 @@ from functools import partial
 import numpy as np
 
 from .._kernels import step as _step
-from .._kernels._jit import entry_point
+from .._kernels._jit import contiguous, entry_point
 from .._kernels.layout import (SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_JUMPED, SC_MONITOR, SC_RANK, SC_TASK,
                                EstimatorParams, EstimatorState, LawParams, Target, step_layout)
 from ..model.mechanism import Mechanism
@@ -54,16 +54,12 @@ class FusedStep:
             qdot_a: np.ndarray, dt: float, correct: bool, t: float) -> np.ndarray:
         """The packed result, or an empty array when the readings have the wrong length or are
         not finite. ``q_a``, ``qdot_a``: float64 vectors (made contiguous here)."""
-        if not q_a.flags.c_contiguous:
-            q_a = np.ascontiguousarray(q_a)
-        if not qdot_a.flags.c_contiguous:
-            qdot_a = np.ascontiguousarray(qdot_a)
-        # (the compiled entry converts Python or numpy scalars to its float64 and boolean)
         if self._update is None:
-            self._update = entry_point(_step.native_update, self.handle, self.plan, self.sizes, law, est, state,
-                                       target, q_a, qdot_a, float(dt), bool(correct), float(t), self.layout)
-        return self._update(self.handle, self.plan, self.sizes, law, est, state, target, q_a, qdot_a, dt, correct, t,
-                            self.layout)
+            self.prepare(law, est, state, target)
+        assert self._update is not None
+        # (the compiled entry converts Python or numpy scalars to its float64 and boolean)
+        return self._update(self.handle, self.plan, self.sizes, law, est, state, target, contiguous(q_a),
+                            contiguous(qdot_a), dt, correct, t, self.layout)
 
     def decode(self, out: np.ndarray) -> tuple[EstimatorState, LawValues]:
         """The estimator's new state and the law's values, as views on the packed result."""

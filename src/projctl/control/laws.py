@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import logging
 import math
-import numbers
 
 import numpy as np
 
@@ -53,10 +52,6 @@ ALLOCATIONS = ("min-norm", "bounded", "min-max")
 FORMS = ("projected", "unprojected", "reduced")
 
 
-def _is_number(value: object) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
 class ProjectedController:
     """The common part of the controllers: gains, allocation, estimator, the two entry points."""
 
@@ -80,8 +75,7 @@ class ProjectedController:
         if allocation == "bounded" and self._torque_limit is None:
             raise InputError("allocation='bounded' needs torque_limit (or a mechanism with torque limits)")
         require_assumption1(mechanism, mechanism.projection(mechanism.home), type(self).__name__)
-        if not (_is_number(rate) and math.isfinite(rate) and rate > 0):
-            raise InputError(f"rate must be a finite positive number [Hz], got {rate!r}")
+        rate = as_number("rate", rate, positive=True)
         if estimator is None or isinstance(estimator, str):
             estimator = PassiveJointEstimator(mechanism, estimator or "dynamic", dt=1.0 / rate)
         self.estimator = estimator
@@ -123,9 +117,7 @@ class ProjectedController:
 
     @damping.setter
     def damping(self, value: float) -> None:
-        if not (_is_number(value) and value >= 0.0 and math.isfinite(value)):
-            raise InputError(f"damping must be a finite non-negative number, got {value!r}")
-        self._damping = float(value)
+        self._damping = as_number("damping", value, nonnegative=True)
         self._law_params = None
 
     @property
@@ -319,7 +311,7 @@ class ProjectedController:
         With the compiled evaluator the estimator step, the evaluation at the estimate and
         the law are one compiled call; the result is the same as ``estimator.update``
         followed by :meth:`torque` (tested)."""
-        fused = self._fused if self._fused_for == (self.estimator, self.fused) else self.compiled_step()
+        fused = self.compiled_step()
         n = self.mechanism.n
         # (arrays made by cached compiled code carry an equal but distinct float64 dtype object)
         if fused is None or not (type(q_a) is np.ndarray and type(qdot_a) is np.ndarray

@@ -66,9 +66,8 @@ def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None,
         dq = q[mech.passive] - start[mech.passive]
         wrapped = np.where(passive_rev, (dq + np.pi) % (2 * np.pi) - np.pi, dq)
         q[mech.passive] = start[mech.passive] + wrapped
-        phi, A = mech.constraints(q)
-        cost = float(phi @ phi)
     phi, A = mech.constraints(q)
+    cost = float(phi @ phi)
     if np.sqrt(cost) > max(tol, max_residual):
         raise AssemblyError(
             f"assembly of {mech.name!r} failed at q_a = {np.round(q_a, 6).tolist()}: "

@@ -138,11 +138,16 @@ def open_loops(mech: Mechanism, q: np.ndarray, tol: float = 1e-9) -> list[tuple[
     return out
 
 
+def format_loops(loops: list[tuple[str, float]]) -> str:
+    """The loops of :func:`open_loops` as text ("none" when every loop is closed)."""
+    return ", ".join(f"{label} ||phi|| = {res:.3g}" for label, res in loops) or "none"
+
+
 def require_assembled_home(mech: Mechanism, where: str) -> None:
     """Raise :class:`~projctl.errors.AssemblyError` where the home pose is off phi = 0, naming
     the loops that stay open and by how much."""
     loops = open_loops(mech, mech.home, 1e-8)
     if loops:
-        listed = ", ".join(f"{label} ||phi|| = {res:.3g}" for label, res in loops)
-        raise AssemblyError(f"{where}: the home pose of {mech.name!r} is not assembled: open loops: {listed}; give a "
+        raise AssemblyError(f"{where}: the home pose of {mech.name!r} is not assembled: open loops: "
+                            f"{format_loops(loops)}; give a "
                             "home near a consistent configuration (mechanism.project(q) or the robot file's 'home')")

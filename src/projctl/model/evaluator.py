@@ -26,6 +26,7 @@ import pinocchio as pin
 from .._kernels import dynamics as _dynamics
 from .._kernels import evaluator as _native_calls
 from .._kernels import frame_maps as _frame_maps
+from .._kernels._jit import contiguous as _c
 from .._kernels._jit import entry_point
 from .._kernels.layout import EvaluatorHandle
 from . import native
@@ -181,11 +182,6 @@ class NativeEvaluator(_Counts):
         frames, maps, rows = self.counts(False)
         return self._call(_native_calls.native_qdd, self.handle, self.kernel, _c(q), _c(qdot), frames, maps, rows,
                           _c(tau), float(alpha), float(beta), self.rtol)
-
-
-def _c(x: np.ndarray) -> np.ndarray:
-    """x as a C-contiguous float64 array (no copy when it is one): the type the compiled entries take."""
-    return x if x.flags.c_contiguous and x.dtype == np.float64 else np.ascontiguousarray(x, dtype=np.float64)
 
 
 def make_evaluator(model: pin.Model, plan: EvaluationPlan, rtol: float, native_wanted: bool) -> Evaluator:

@@ -47,7 +47,7 @@ import yaml
 
 from ..errors import AssemblyError, ModelError
 from .frames import Closure, FrameTask, JointTask, Task
-from .diagnostics import open_loops
+from .diagnostics import format_loops, open_loops
 from .mechanism import Mechanism
 
 
@@ -277,8 +277,8 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         mech = Mechanism(model, motors, closures, tasks, home, name=name, torque_limit=limit)
         mech.home = mech.project(mech.home).q
     except AssemblyError as exc:
-        listed = ", ".join(f"{label} ||phi|| = {res:.3g}" for label, res in open_loops(mech, mech.home)) or "none"
-        raise AssemblyError(f"{source}: the home pose cannot be assembled: open loops: {listed}; give a 'home' "
+        raise AssemblyError(f"{source}: the home pose cannot be assembled: open loops: "
+                            f"{format_loops(open_loops(mech, mech.home))}; give a 'home' "
                             f"near a consistent configuration ({exc})") from exc
     except ModelError as exc:
         raise ModelError(f"{source}: {exc}") from exc

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._kernels.layout import LOG_FIELDS, ControllerParams, LogArrays, LoopState, table_target
-from ..core.status import NEAR_SINGULAR, STATUSES
+from ..core.status import CODE, NEAR_SINGULAR, STATUSES
 from ..core.validation import as_number, as_vector, choice
 from ..errors import InputError, SimulationError
 from ..model.mechanism import Mechanism
@@ -163,7 +163,6 @@ def simulate(
         bar = tqdm(total=steps, desc=f"simulate {mech.name}", unit="step", leave=False)
     compiled = _compiled_loop(mech, controller, pl, encoder, measure, bar, steps, dt)
     status_names = np.array(STATUSES)
-    status_code_near = STATUSES.index(NEAR_SINGULAR)
 
     def results(upto: int, wall: float) -> Results:
         columns = {name: getattr(log, name)[:upto].copy() for name in LOG_FIELDS}
@@ -175,7 +174,7 @@ def simulate(
     start = time.perf_counter()
     if compiled is not None:
         done, diverged = compiled(log, divergence**2)
-        near = np.flatnonzero(log.status[:done] == status_code_near)
+        near = np.flatnonzero(log.status[:done] == CODE[NEAR_SINGULAR])
         if near.size:
             _LOG.warning("%s on %r: near a singularity at t = %.4g s (%d steps), below singular_margin %.3g; its "
                          "torques may grow without bound", type(controller).__name__, mech.name, near[0] * dt,
@@ -191,7 +190,6 @@ def simulate(
     sensors = getattr(pl, "sensors", None)
     active, passive = mech.active, cm.passive
     divergence2 = divergence**2
-    status_code = {name: i for i, name in enumerate(STATUSES)}
     for i in range(steps):
         t = i * dt
         q, qdot = pl.state()
@@ -228,7 +226,7 @@ def simulate(
         log_norm[i] = math.sqrt(out.tau_par.dot(out.tau_par))
         alloc = out.allocation
         log_err[i] = alloc.tangential_error if alloc else 0.0
-        log_status[i] = status_code[out.status]
+        log_status[i] = CODE[out.status]
         log_a1[i] = out.assumption1_margin
         log_act[i] = out.actuation_margin
         log_task[i] = out.task_margin

@@ -17,6 +17,7 @@ from scipy.integrate import solve_ivp
 
 from .._kernels import dynamics as _dynamics
 from .._kernels import plant as _plant
+from .._kernels._jit import contiguous as _c
 from .._kernels._jit import entry_point
 from .._kernels.layout import PlantParams
 from ..core.validation import as_number
@@ -51,10 +52,6 @@ class PlantSettings:
             as_number(name, getattr(self, name), nonnegative=True)
 
 
-def _c(x: np.ndarray) -> np.ndarray:
-    return x if x.flags.c_contiguous else np.ascontiguousarray(x)
-
-
 class InternalPlant:
     """The constrained tree of ``mechanism``, integrated with RK4 (or adaptively) between samples."""
 
@@ -75,7 +72,6 @@ class InternalPlant:
         self._params: PlantParams | None = None
         self._params_key: tuple = ()
         self._rk4: Callable[..., np.ndarray] | None = None
-        self._rk4_params: PlantParams | None = None
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
         self.set_state(np.array(q, dtype=float), np.array(qdot, dtype=float), None)
@@ -137,17 +133,15 @@ class InternalPlant:
         if params is not None and type(tau_a) is np.ndarray and tau_a.dtype == np.float64 and tau_a.shape == (mech.n,):
             # The whole period in one compiled call (4 Pinocchio passes per substep); the
             # kernel places tau_a on the active joints and refuses a non-finite one.
-            if self._rk4 is None or self._rk4_params is not params:
-                self._rk4 = entry_point(_plant.native_rk4, params, self.q, self.qdot, tau_a)
-                self._rk4_params = params
+            if self._rk4 is None:  # (the entry depends on the arguments' types only)
+                self._rk4 = entry_point(_plant.native_rk4, params, _c(self.q), _c(self.qdot), _c(tau_a))
             out = self._rk4(params, _c(self.q), _c(self.qdot), _c(tau_a))
             if out.size == 0:
                 raise InputError("tau_a contains NaN or inf")
             N = mech.N
             self.set_state(out[:N], out[N : 2 * N], out[2 * N :])
             return
-        self._tau = np.zeros(mech.N)
-        self._tau[mech.active] = tau_a
+        self.hold(tau_a)
         if not math.isfinite(self._tau.dot(self._tau)):
             raise InputError("tau_a contains NaN or inf")
         self.values = None
