@@ -1,6 +1,6 @@
 """The layers of docs/architecture.md hold: every module imports only its own layer and those
 below it, the library never imports its applications, and a mechanism can be described,
-validated and printed without numba, a compiler or an evaluation."""
+validated and printed without loading the compiled core or evaluating anything."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "projctl"
 
 # The layers, bottom up (docs/architecture.md). A module may import its own layer and lower ones.
-LAYERS = ["errors", "core", "_kernels", "model", "mechanisms", "control", "simulation", "testing", "apps"]
+LAYERS = ["errors", "core", "_core", "_kernels", "model", "mechanisms", "control", "simulation", "testing", "apps"]
 LIBRARY = set(LAYERS[: LAYERS.index("simulation") + 1])
 
 
@@ -81,7 +81,7 @@ def test_every_module_is_in_the_architecture_page():
         assert f"`{rel}`" in page, f"docs/architecture.md does not describe {rel}"
 
 
-def test_a_mechanism_is_described_without_numba_or_evaluation():
+def test_a_mechanism_is_described_without_the_compiled_core_or_evaluation():
     code = """
 import sys
 import numpy as np
@@ -94,16 +94,15 @@ mech = b.build(["m1", "m2"], [Closure("p1_tip", "p2_tip", translation=(0, 1))],
                {"tip": FrameTask("p1_tip", translation=(0, 1))})
 print(repr(mech), mech.plan.sizes("tip"))
 assert mech._evaluator is None, "construction evaluated"
-assert "numba" not in sys.modules, "numba was imported"
-assert not any(m.startswith("projctl.model.native") for m in sys.modules), "the compiled evaluator was loaded"
+assert "projctl._core" not in sys.modules, "the compiled core was loaded"
 """
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "Mechanism('mechanism', N=4, n=2, m=2, r=2" in done.stdout
 
 
-def test_import_projctl_compiles_nothing():
-    code = "import sys, projctl; projctl.Projection; assert 'numba' not in sys.modules; print('ok')"
+def test_import_projctl_loads_nothing_compiled():
+    code = "import sys, projctl; projctl.Projection; assert 'projctl._core' not in sys.modules; print('ok')"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
 

@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 from projctl import Projection
-from projctl._kernels import law as kernel_law
-from projctl._kernels import linalg as kernel_linalg
-from projctl._kernels.layout import LAW_CONSISTENT, SC_A1, SC_ACTUATION, SC_RANK, LawParams
+from projctl import _core
+from projctl._kernels.layout import LAW_CONSISTENT, SC_A1, SC_ACTUATION, SC_RANK
 from projctl.core import tolerance
 
 RTOL = tolerance.DEFAULT_RTOL
@@ -30,16 +29,15 @@ def _kernel_step(A, active, passive):
     """The compiled control step on A (unit dynamics, a one-row task), its scalars."""
     N = A.shape[1]
     L = np.ones((1, N)) / math.sqrt(N)
-    law = LawParams(LAW_CONSISTENT, np.eye(1), np.eye(1), 0.0, RTOL, np.asarray(active), np.asarray(passive))
     z = np.zeros(1)
-    out = kernel_law.control_step(np.eye(N), np.zeros(N), np.zeros(N), A, np.zeros(A.shape[0]), np.zeros(N), L,
-                                  z, z, z, z, z, law)
+    out = _core.control_step(np.eye(N), np.zeros(N), np.zeros(N), A, np.zeros(A.shape[0]), np.zeros(N), L,
+                             z, z, z, z, z, LAW_CONSISTENT, np.eye(1), np.eye(1), 0.0, RTOL, list(active), list(passive))
     return out[4]
 
 
 @pytest.mark.parametrize("factor", FACTORS)
 def test_assumption1_margin_agrees_at_the_threshold(factor):
-    """A_p with sigma_min = factor x threshold: the kernel's margin (Jacobi SVD) and Projection's
+    """A_p with sigma_min = factor x threshold: the core's margin (Jacobi SVD) and Projection's
     (LAPACK SVD) agree to 1e-6 relative, and so do their decisions."""
     rng = np.random.default_rng(int(factor * 100))
     s_max = 1.5
@@ -61,7 +59,7 @@ def test_rank_of_A_agrees_at_the_threshold(factor):
     sigma = factor * tolerance.threshold(s_max, RTOL)
     A = _with_singular_values(rng, 3, 6, [s_max, 1.0, sigma])
     proj = Projection(A, [0, 1, 2, 3])
-    _, rank, _, _, _, _ = kernel_linalg.null_space(A, 6, RTOL)
+    _, rank, _, _, _ = _core.null_space(A, 6, RTOL)
     assert proj.rank == rank == (3 if factor > 1 else 2)
     assert _kernel_step(A, [0, 1, 2, 3], [4, 5])[SC_RANK] == proj.rank
 
@@ -80,7 +78,7 @@ def test_the_gram_route_would_misread_the_boundary():
     rng = np.random.default_rng(0)
     A_p = _with_singular_values(rng, 3, 3, [1.5, 0.7, 1e-10])
     gram = math.sqrt(max(np.linalg.eigvalsh(A_p.T @ A_p)[0], 0.0))
-    svd = kernel_linalg.singular_value(A_p, 3)
+    svd = _core.singular_values(A_p)[2]
     assert svd == pytest.approx(1e-10, rel=1e-6)
     assert abs(gram - 1e-10) > 1e-11  # the Gram route: 10% off or worse
 
@@ -90,7 +88,7 @@ def test_the_gram_route_would_misread_the_boundary():
 def test_exact_rule_is_the_same_compiled(error, demand):
     expected = error <= 1e-9 * max(1.0, demand) and math.isfinite(demand) and not math.isnan(error)
     assert tolerance.is_exact(error, demand) == expected
-    assert kernel_linalg.is_exact(error, demand) == expected
+    assert _core.is_exact(error, demand) == expected
 
 
 def test_rank_and_pinv_follow_the_rule():

@@ -25,7 +25,6 @@ from .errors import (
     AssumptionError,
     InputError,
     ModelError,
-    NativeError,
     ProjctlError,
     SimulationError,
 )
@@ -62,13 +61,13 @@ _SUBPACKAGES = ("core", "model", "mechanisms", "control", "simulation", "testing
 
 __all__ = [
     "Allocation", "AssemblyError", "AssumptionError", "Closure", "ConsistentState", "Constant", "ControlOutput",
-    "Encoder", "FrameTask", "InputError", "JointTask", "Mechanism", "MinimumJerk", "ModelError", "NativeError",
+    "Encoder", "FrameTask", "InputError", "JointTask", "Mechanism", "MinimumJerk", "ModelError",
     "PassiveJointEstimator", "PlantSettings", "ProjctlError", "Projection", "Results", "SampledTrajectory",
     "SetpointController", "SimulationError", "Sinusoid", "State", "TrackingController", "Trajectory", "Waypoints",
     "load_robot", "mechanisms", "simulate",
 ]
 assert set(__all__) == set(_LAZY) | {"mechanisms", "AssemblyError", "AssumptionError", "InputError", "ModelError",
-                                     "NativeError", "ProjctlError", "SimulationError"}
+                                     "ProjctlError", "SimulationError"}
 
 
 def __getattr__(name: str) -> Any:

@@ -37,7 +37,3 @@ class SimulationError(ProjctlError):
     def __init__(self, message: str, results: object | None = None) -> None:
         super().__init__(message)
         self.results = results
-
-
-class NativeError(ProjctlError):
-    """The compiled Pinocchio evaluator (:mod:`projctl.native`) could not be built or loaded."""

@@ -1,10 +1,9 @@
-"""The interface between the Python layers and the compiled kernels, declared once.
+"""The interface between the Python layers and the compiled core, declared once.
 
-Everything that crosses into compiled code travels in these named tuples (numba passes
-them as typed tuples, so reading a field costs nothing), and the one packed result of a
-control step is laid out by :class:`StepLayout`. This module imports no numba: the
-Python side builds and reads these tuples without compiling anything. The compiled-core
-work replaces the kernels behind this interface, not the interface.
+What a controller hands the compiled core (``projctl._core``, C++: ``cpp/``) travels in
+these named tuples, and the one packed result of a control step is laid out by
+:class:`StepLayout` (``cpp/python/module.cpp`` writes it in this order; the equality tests
+read every field). This module imports nothing compiled.
 """
 
 from __future__ import annotations
@@ -39,22 +38,6 @@ class PlanSizes(NamedTuple):
     rows: int
     task_start: int  # the rows of the controlled task in the stacked map values
     task_stop: int
-
-
-class EvaluatorHandle(NamedTuple):
-    """The compiled Pinocchio evaluator as the kernels see it: the address of the C function
-    ``projctl_evaluate``, the model handle, and the buffers it writes (M with both
-    triangles, nle = C q_dot + g, g, frame placements H, LOCAL Jacobians J, LOCAL
-    accelerations at zero q_dd)."""
-
-    address: int
-    handle: int
-    M: np.ndarray
-    nle: np.ndarray
-    g: np.ndarray
-    H: np.ndarray
-    J: np.ndarray
-    acc: np.ndarray
 
 
 LAW_PAPER, LAW_CONSISTENT, LAW_SETPOINT = 0, 1, 2
@@ -174,42 +157,6 @@ def step_layout(N: int, n: int, m: int, r: int, k: int) -> StepLayout:
     sizes = (N, N, N, m, r, k, k, N, n, N, N, len(SCALARS), N, n * N)
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
     return StepLayout(*(int(o) for o in offsets))
-
-
-class PlantParams(NamedTuple):
-    """The internal RK4 plant for the compiled loop: its evaluator and plan, the motors,
-    Baumgarte gains alpha, beta [1/s], the rank tolerance, the substep h [s] and count."""
-
-    ev: EvaluatorHandle
-    plan: FramePlan
-    sizes: PlanSizes
-    active: np.ndarray
-    alpha: float
-    beta: float
-    rtol: float
-    h: float
-    substeps: int
-
-
-class ControllerParams(NamedTuple):
-    """A fused projected controller for the compiled loop."""
-
-    ev: EvaluatorHandle
-    plan: FramePlan
-    sizes: PlanSizes
-    law: LawParams
-    estimator: EstimatorParams
-    target: Target
-    singular_margin: float  # a step with a margin below it is "near-singular"
-
-
-class LoopState(NamedTuple):
-    """The state the compiled loop starts from and hands back."""
-
-    q: np.ndarray
-    qdot: np.ndarray
-    values: np.ndarray  # the plant's frame-map values at q
-    estimator: EstimatorState
 
 
 class LogArrays(NamedTuple):

@@ -3,18 +3,19 @@
 Median and spread (interquartile range) over repeated runs of:
 
 * one control step (``update``: model evaluation, projection, allocation, estimator), per
-  law and allocation, on "aghili-slider", with the compiled evaluator (:mod:`projctl.native`)
-  and, for comparison, through Pinocchio's Python bindings;
+  law and allocation, on "aghili-slider";
 * the bare Pinocchio evaluation of the same quantities (the floor any implementation on
-  Pinocchio pays): the Pinocchio calls alone, through the Python bindings and through the
-  compiled evaluator (its two C++ passes, called once from compiled code);
+  Pinocchio pays): the Pinocchio calls alone, through the Python bindings and made in C++
+  (the compiled core's two passes, timed in a C++ loop);
 * the reference implementation (:mod:`projctl.testing.reference`, a pinv per formula), in the
   same run;
 * one constrained forward-dynamics evaluation (the plant's right-hand side);
-* the paper experiment, 3 s at 1 kHz with the RK4 plant: wall time, real-time factor;
+* the paper experiment, 3 s at 1 kHz with the RK4 plant: wall time, real-time factor, with the
+  built-in sinusoid, a user's Python callable and a spline through waypoints;
 * scale: every built-in and a family of generated k-leg mechanisms of growing N and r;
 * tail latency: 10^5 consecutive ``update`` calls on the paper's path, garbage collector on and off;
-* memory over a 60 s simulation (traced allocations sampled every simulated second).
+* memory over a 60 s simulation: traced Python allocations sampled every simulated second on
+  the Python loop, and the resident size of a process after runs of the compiled loop of two lengths.
 
 Benchmarks are not tests: nothing here asserts a time.
 """
@@ -29,13 +30,10 @@ import tracemalloc
 from collections.abc import Callable
 from functools import partial
 
-import numba as nb
 import numpy as np
 import pinocchio as pin
 
 from .. import mechanisms
-from .._kernels import evaluator as _native_calls
-from .._kernels._jit import entry_point
 from ..control import TrackingController
 from ..model.frames import FrameTask
 from ..simulation import simulate
@@ -128,33 +126,21 @@ def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
     return run
 
 
-@nb.njit(cache=True)
-def _native_floor(ev, q, qdot, closure_frames, frames):
-    _native_calls.native_pass(ev, q, qdot, closure_frames, 1)
-    return _native_calls.native_pass(ev, q, qdot, frames, 2)
+def bare_native(mech) -> Callable[[np.ndarray, np.ndarray], None]:
+    """The same Pinocchio calls as :func:`bare_pinocchio` made in C++ by the compiled core,
+    one call from Python per pass pair: use :func:`bare_native_us` for the pure C++ time."""
+    core = mech.evaluator.core
+    return lambda q, qdot: core.bare_seconds(q, qdot, 1)
 
 
-def bare_native(mech) -> Callable[[np.ndarray, np.ndarray], None] | None:
-    """The same Pinocchio calls as :func:`bare_pinocchio` made by the compiled evaluator
-    (both passes in one call from compiled code): the floor of the compiled path."""
-    ev = mech.evaluator.handle
-    if ev is None:
-        return None
-    cf, nf = mech.plan.closure_frames, len(mech.plan.frame_ids)
-    # Through the compiled entry, as the library calls its kernels: numba's per-call typing of
-    # the evaluator's named tuple (0.7 us) is not part of the floor.
-    q0 = np.ascontiguousarray(mech.home)
-    floor = entry_point(_native_floor, ev, q0, q0, cf, nf)
-    return lambda q, qdot: floor(ev, q, qdot, cf, nf)
-
-
-def _python_copy(mech):
-    """The mechanism again, evaluated through Pinocchio's Python bindings."""
-    import pickle
-
-    copy = pickle.loads(pickle.dumps(mech))
-    copy.use_native(False)
-    return copy
+def bare_native_us(mech, q: np.ndarray, qdot: np.ndarray, repeats: int, calls: int = 20_000) -> dict:
+    """The Pinocchio calls of one ``update`` made and timed in a C++ loop (no Python in
+    between): median and IQR over ``repeats`` batches of ``calls`` [us]."""
+    core = mech.evaluator.core
+    core.bare_seconds(q, qdot, calls // 10)
+    times = [core.bare_seconds(q, qdot, calls) * 1e6 for _ in range(repeats)]
+    q1, med, q3 = np.percentile(times, [25, 50, 75])
+    return {"median_us": float(med), "iqr_us": float(q3 - q1), "calls": calls * repeats}
 
 
 def _trajectory(mech, samples: int = 200):
@@ -167,7 +153,6 @@ def _trajectory(mech, samples: int = 200):
 
 def control_step_benchmarks(repeats: int) -> dict:
     mech = mechanisms.load("aghili-slider")
-    slow = _python_copy(mech)
     traj, res = _trajectory(mech)
     states = list(zip(res.t, res.q, res.qdot))
     # The encoder readings, made once: the step is timed, not the indexing of a log.
@@ -175,7 +160,6 @@ def control_step_benchmarks(repeats: int) -> dict:
     out: dict = {}
     steps: dict[str, Callable[[], object]] = {}
     cases = [(mech, law, alloc) for law in ("paper", "consistent") for alloc in ("min-norm", "bounded", "min-max")]
-    cases.append((slow, "consistent", "min-norm"))
     for m, law, alloc in cases:
         ctrl = TrackingController(m, traj, 480, 45, law=law, allocation=alloc,
                                   torque_limit=3.2 if alloc != "min-norm" else None)
@@ -189,21 +173,19 @@ def control_step_benchmarks(repeats: int) -> dict:
             it["k"] += 1
             return ctrl.update(*readings[k])
 
-        suffix = " (python bindings)" if m is slow else ""
-        out[f"update {law} {alloc}{suffix}"] = measure(step, repeats)
-        steps[f"update {law} {alloc}{suffix}"] = step
+        out[f"update {law} {alloc}"] = measure(step, repeats)
+        steps[f"update {law} {alloc}"] = step
     it = {"k": 0}
-    for label, bare in (("bare pinocchio", bare_pinocchio(mech)), ("bare pinocchio (compiled)", bare_native(mech))):
-        if bare is None:
-            continue
+    bare = bare_pinocchio(mech)
 
-        def bare_step(bare=bare):
-            _, q, qdot = states[it["k"] % len(states)]
-            it["k"] += 1
-            bare(q, qdot)
+    def bare_step():
+        _, q, qdot = states[it["k"] % len(states)]
+        it["k"] += 1
+        bare(q, qdot)
 
-        out[label] = measure(bare_step, repeats)
-        steps[label] = bare_step
+    out["bare pinocchio"] = measure(bare_step, repeats)
+    steps["bare pinocchio"] = bare_step
+    out["bare pinocchio (C++)"] = bare_native_us(mech, res.q[0], res.qdot[0], repeats)
     Kp, Kd = 480.0 * np.eye(2), 45.0 * np.eye(2)
 
     def ref_step():
@@ -227,24 +209,50 @@ def control_step_benchmarks(repeats: int) -> dict:
     main = steps["update consistent min-norm"]
     out["paired"] = {"update_over_bare": paired(main, steps["bare pinocchio"], 3 * repeats),
                      "reference_over_update": paired(ref_step, main, 3 * repeats)}
-    if "bare pinocchio (compiled)" in steps:
-        out["paired"]["update_over_bare_compiled"] = paired(main, steps["bare pinocchio (compiled)"], 3 * repeats)
+    out["paired"]["update_over_bare_cpp"] = paired_cpp(main, mech, res.q[0], res.qdot[0], 3 * repeats)
     return out
+
+
+def paired_cpp(fn: Callable[[], object], mech, q: np.ndarray, qdot: np.ndarray, rounds: int,
+               calls: int = 2000) -> dict:
+    """The ratio of ``fn``'s time per call to the C++ time of the same Pinocchio calls
+    (:func:`bare_native_us`), measured in alternating batches of one run."""
+    core = mech.evaluator.core
+    ta, tb = [], []
+    for _ in range(rounds):
+        start = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        ta.append((time.perf_counter() - start) / calls * 1e6)
+        tb.append(core.bare_seconds(q, qdot, calls) * 1e6)
+    ratios = np.array(ta) / np.array(tb)
+    q1, med, q3 = np.percentile(ratios, [25, 50, 75])
+    return {"ratio_median": float(med), "ratio_iqr": float(q3 - q1), "a_median_us": float(np.median(ta)),
+            "b_median_us": float(np.median(tb)), "rounds": rounds}
 
 
 def experiment_benchmark(repeats: int) -> dict:
     from .experiments.paper import desired_path
 
+    from ..control.trajectory import Waypoints
+
     mech = mechanisms.load("aghili-slider")
     q0, qd0 = mech.initial_state()
+    path = desired_path()
+
+    def user_callable(t):  # a user's own trajectory: a plain Python function, no compiled form
+        return path(t)
+
+    x0 = path(0.0)[0]
+    waypoints = Waypoints([x0, x0 + [0.05, 0.03], x0 + [-0.04, 0.05], x0], [1.0, 1.0, 1.0])
     out = {}
-    for label, m in (("", mech), ("python_", _python_copy(mech))):
-        simulate(m, TrackingController(m, desired_path(), 480, 45), 0.1, 1000.0, q0, qd0)  # load the kernels
+    for label, traj in (("", path), ("callable_", user_callable), ("waypoints_", waypoints)):
+        simulate(mech, TrackingController(mech, traj, 480, 45), 0.1, 1000.0, q0, qd0)
         walls = []
         for _ in range(repeats):
-            ctrl = TrackingController(m, desired_path(), 480, 45)
+            ctrl = TrackingController(mech, traj, 480, 45)
             t = time.perf_counter()
-            simulate(m, ctrl, 3.0, 1000.0, q0, qd0)
+            simulate(mech, ctrl, 3.0, 1000.0, q0, qd0)
             walls.append(time.perf_counter() - t)
         wall = float(np.median(walls))
         out.update({f"{label}wall_s": wall, f"{label}iqr_s": float(np.subtract(*np.percentile(walls, [75, 25]))),
@@ -294,12 +302,11 @@ def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
         bare = bare_pinocchio(mech)
         step_t = measure(step, repeats)
         bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
-        compiled = bare_native(mech)
-        compiled_t = measure(partial(compiled, res.q[0], res.qdot[0]), repeats) if compiled else None
+        ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
         rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                      "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
-                     "bare_pinocchio_us": bare_t["median_us"],
-                     "bare_compiled_us": compiled_t["median_us"] if compiled_t else float("nan")})
+                     "bare_pinocchio_us": bare_t["median_us"], "bare_cpp_us": ratio["b_median_us"],
+                     "update_over_bare_cpp": ratio["ratio_median"]})
     return rows
 
 
@@ -328,36 +335,43 @@ def memory_benchmark(duration: float = 60.0) -> dict:
             "growth_bytes_per_step": slope}
 
 
-_NRT_PROBE = """
-import json, numpy as np
-from numba.core.runtime import rtsys
+_RSS_PROBE = """
+import json
 from projctl import mechanisms
 from projctl.control import TrackingController
 from projctl.simulation import simulate
 from projctl.apps.experiments.paper import desired_path
+
+def rss_kB():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+
 mech = mechanisms.load("aghili-slider")
 q0, qd0 = mech.initial_state()
-simulate(mech, TrackingController(mech, desired_path()), 0.1, q0=q0, qdot0=qd0)
+simulate(mech, TrackingController(mech, desired_path()), 1.0, q0=q0, qdot0=qd0)
 out = []
-for duration in (DURATION / 6, DURATION):
-    a = rtsys.get_allocation_stats()
+for duration in (DURATION / 6, DURATION, DURATION):
+    before = rss_kB()
     r = simulate(mech, TrackingController(mech, desired_path()), duration, q0=q0, qdot0=qd0)
-    b = rtsys.get_allocation_stats()
-    out.append({"duration_s": duration, "loop": r.meta["loop"], "allocations": b.alloc - a.alloc,
-                "live_after": (b.alloc - b.free) - (a.alloc - a.free)})
+    after = rss_kB()
+    log_kB = sum(getattr(r, name).nbytes for name in ("t", "q", "qdot", "tau_a", "x", "x_d", "phi")) / 1e3
+    del r
+    out.append({"duration_s": duration, "loop": "compiled", "rss_before_kB": before, "rss_after_kB": after,
+                "rss_after_free_kB": rss_kB(), "log_kB": log_kB})
 print(json.dumps(out))
 """
 
 
 def compiled_memory_benchmark(duration: float = 60.0) -> list[dict]:
-    """The compiled loop's own allocations (numba's runtime, which tracemalloc does not see):
-    counted in a child process with NUMBA_NRT_STATS=1 over two run lengths; flat memory
-    means no allocation outlives its step (``live_after`` 0 whatever the duration)."""
+    """The compiled loop's memory (C++ allocations, which tracemalloc does not see): the
+    resident size of a child process before and after runs of two lengths, the log freed;
+    flat memory means the same resident size after a short and a long run."""
     import subprocess
     import sys
 
-    env = {**os.environ, "NUMBA_NRT_STATS": "1"}
-    done = subprocess.run([sys.executable, "-c", _NRT_PROBE.replace("DURATION", repr(duration))], env=env,
+    if not os.path.exists("/proc/self/status"):
+        return [{"error": "no /proc/self/status on this system: resident size not measured"}]
+    done = subprocess.run([sys.executable, "-c", _RSS_PROBE.replace("DURATION", repr(duration))],
                           capture_output=True, text=True, check=False)
     if done.returncode != 0:
         return [{"error": done.stderr[-500:]}]
@@ -409,8 +423,7 @@ def latency_benchmark(calls: int = 100_000) -> dict:
 
 def machine() -> dict:
     return {"python": platform.python_version(), "machine": platform.machine(), "processor": platform.processor(),
-            "cpus": os.cpu_count(), "numpy": np.__version__, "pinocchio": pin.__version__, "numba": nb.__version__,
-            "backend": mechanisms.load("five-bar").backend}
+            "cpus": os.cpu_count(), "numpy": np.__version__, "pinocchio": pin.__version__}
 
 
 def run(quick: bool = False) -> dict:
@@ -435,13 +448,13 @@ def format_report(r: dict) -> str:
         lines.append(f"{k:<36} {v['median_us']:>12.1f} {v['iqr_us']:>9.1f}")
     e = r["experiment"]
     lines += ["", f"paper experiment, 3 s at 1 kHz, RK4 plant: {e['wall_s']:.3f} s wall, "
-                  f"{e['real_time_factor']:.1f}x real time (Python bindings: {e['python_wall_s']:.3f} s, "
-                  f"{e['python_real_time_factor']:.1f}x)"]
+                  f"{e['real_time_factor']:.1f}x real time; a Python callable {e['callable_real_time_factor']:.1f}x, "
+                  f"waypoints {e['waypoints_real_time_factor']:.1f}x"]
     lines += ["", f"{'mechanism':<15} {'N':>3} {'n':>3} {'r':>3} {'update [us]':>12} {'bare pin [us]':>14} "
-                  f"{'compiled [us]':>14}"]
+                  f"{'C++ pin [us]':>14} {'update/C++':>10}"]
     for row in r["scale"]:
         lines.append(f"{row['mechanism']:<15} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['update_us']:>12.1f} "
-                     f"{row['bare_pinocchio_us']:>14.1f} {row['bare_compiled_us']:>14.1f}")
+                     f"{row['bare_pinocchio_us']:>14.1f} {row['bare_cpp_us']:>14.2f} {row['update_over_bare_cpp']:>10.2f}")
     lat = r.get("latency")
     if lat:
         lines += ["", f"latency of update over {lat['calls']} consecutive calls [us]:   median     p99   p99.9  p99.99"
@@ -457,8 +470,9 @@ def format_report(r: dict) -> str:
         if "error" in row:
             lines.append(f"compiled loop memory: {row['error']}")
         else:
-            lines.append(f"compiled loop over {row['duration_s']:.0f} s: {row['allocations']} numba allocations, "
-                         f"{row['live_after']} still live after the run")
+            lines.append(f"compiled loop over {row['duration_s']:.0f} s: resident {row['rss_before_kB']} kB -> "
+                         f"{row['rss_after_kB']} kB (log {row['log_kB']:.0f} kB), {row['rss_after_free_kB']} kB once "
+                         "the log is freed")
     lines += ["", "ratios from paired batches (median of the per-round ratios, IQR):"]
     for key, v in r["paired"].items():
         lines.append(f"  {key:<28} {v['ratio_median']:6.2f}  ({v['ratio_iqr']:.2f})")

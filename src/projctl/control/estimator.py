@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg
 
+from .. import _core
 from .._kernels.layout import EstimatorParams, EstimatorState
 from ..core.validation import as_matrix, as_number, as_vector, choice, gain_matrix
 from ..errors import InputError
@@ -182,19 +183,8 @@ class PassiveJointEstimator:
         the previous sample carries qhat_p over the period, then the feedback
         -A_p^T K_w phi is evaluated at the new reading. One kinematics pass per step.
         """
-        from .._kernels import law as _law
-        from .._kernels import step as _step
-
         mech = self.mechanism
         dt, correct, state = self.timing(t)
-        handle = mech.evaluator.handle if self.method != "assemble" else None
-        if handle is not None:
-            plan = mech.plan
-            q, qdot, phi, qdot_p, monitor, jumped = _step.native_estimate(
-                handle, plan.kernel, plan.closure_frames, plan.closure_maps, mech.r, state, self.params, q_a, qdot_a,
-                dt, correct, mech.active, mech.passive, mech.rtol)
-            self.accept(t, EstimatorState(q, qdot_p, monitor, jumped))
-            return EstimatorOutput(q.copy(), qdot, phi)
         q = state.qhat.copy()
         q[mech.active] = q_a
         q[mech.passive] += dt * state.feedforward  # the motion's prediction
@@ -204,11 +194,11 @@ class PassiveJointEstimator:
             # take the least-squares q_p; only a gross residual means failure.
             q = mech.assemble(q_a, guess=q, max_residual=1e-2).q
         phi, A = mech.constraints(q)
-        step, qdot_p = _law.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active, mech.passive, correct,
-                                           mech.rtol)
+        step, qdot_p = _core.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active.tolist(), mech.passive.tolist(),
+                                            bool(correct), mech.rtol)
         q[mech.passive] += step
         # What moved the estimate beyond the motion's prediction: the feedback (or the assembly).
-        monitor, jumped = _law.jump_monitor(state.monitor, state.jumped, q[mech.passive] - predicted, dt,
+        monitor, jumped = _core.jump_monitor(state.monitor, bool(state.jumped), q[mech.passive] - predicted, dt,
                                             self.params.jump_threshold, self.params.jump_time)
         self.accept(t, EstimatorState(q, qdot_p, monitor, jumped))
         qdot = np.empty(mech.N)

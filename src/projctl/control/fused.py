@@ -1,21 +1,20 @@
 """The compiled control step of a controller: estimator step, evaluation and law in one call.
 
-:class:`FusedStep` is the one place where a controller talks to the compiled kernels: it
-holds the named tuples the kernel takes (:mod:`projctl._kernels.layout`) and reads the
-packed result through its :class:`~projctl._kernels.layout.StepLayout`.
+:class:`FusedStep` is the one place where a controller talks to the compiled core
+(``projctl._core.Controller``): it hands it the law, the estimator and the target as they
+change (the named tuples of :mod:`projctl._kernels.layout`) and reads the packed result of a
+step through its :class:`~projctl._kernels.layout.StepLayout`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from functools import partial
 
 import numpy as np
 
-from .._kernels import step as _step
-from .._kernels._jit import contiguous, entry_point
+from .. import _core
 from .._kernels.layout import (SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR, SC_JUMPED, SC_MONITOR, SC_RANK, SC_TASK,
-                               EstimatorParams, EstimatorState, LawParams, Target, step_layout)
+                               TARGET_EXPLICIT, EstimatorParams, EstimatorState, LawParams, Target, step_layout)
 from ..model.mechanism import Mechanism
 from .output import LawValues
 
@@ -23,17 +22,19 @@ _new = tuple.__new__
 
 
 class FusedStep:
-    """The compiled ``update`` of one controller, for a frame task and the native evaluator."""
+    """The compiled ``update`` of one controller, for a frame task."""
 
     def __init__(self, mechanism: Mechanism, task: str, k: int) -> None:
-        ev = mechanism.evaluator
-        assert ev.handle is not None
         self.mechanism = mechanism
-        self.handle = ev.handle
-        self.plan = mechanism.plan.kernel
-        self.sizes = mechanism.plan.sizes(task)
+        slot = mechanism.plan.tasks[task]
+        assert slot is not None
+        self.core = _core.Controller(mechanism.evaluator.core, slot.start, slot.stop)
+        """The compiled controller (``projctl._core.Controller``), shared with the compiled loop."""
         self.layout = L = step_layout(mechanism.N, mechanism.n, mechanism.m, mechanism.r, k)
-        self._update: Callable[..., np.ndarray] | None = None
+        self._law: LawParams | None = None
+        self._est: EstimatorParams | None = None
+        self._target: Target | None = None
+        self._margin: float | None = None
         # The fields' slices, in LawValues' order, made once.
         self._slices = tuple(slice(a, b) for a, b in (
             (L.tau_par, L.tau_a), (L.tau_a, L.tau_perp), (L.tau_perp, L.qdd), (L.qdd, L.scalars), (L.x, L.x_d),
@@ -41,25 +42,37 @@ class FusedStep:
         self._state_slices = (slice(L.qhat, L.q), slice(L.qdot_p, L.phi))
         self._scalars = slice(L.scalars, L.b)
 
-    def prepare(self, law: LawParams, est: EstimatorParams, state: EstimatorState, target: Target) -> None:
-        """Compile (or load from the cache) the compiled step for these argument types now, so
-        that the first :meth:`run` does not pay for it."""
-        if self._update is None:
-            n = self.mechanism.n
-            reading = np.zeros(n)
-            self._update = entry_point(_step.native_update, self.handle, self.plan, self.sizes, law, est, state,
-                                       target, reading, reading, 0.0, False, 0.0, self.layout)
+    def prepare(self, law: LawParams, est: EstimatorParams, target: Target, singular_margin: float = 0.0) -> None:
+        """Hand the core what changed since the last step (compared by identity: the
+        controller makes new tuples when its settings change)."""
+        if law is not self._law:
+            self.core.set_law(law.law, law.Kp, law.Kd, law.damping, law.rtol, law.active.tolist(), law.passive.tolist())
+            self._law = law
+        if est is not self._est:
+            self.core.set_estimator(est.Kw, est.dynamic, est.jump_threshold, est.jump_time)
+            self._est = est
+        if target is not self._target:
+            self.core.set_target(target.kind, target.p0, target.p1, target.p2, target.p3, target.table, target.t0,
+                                 target.h)
+            self._target = target
+        if singular_margin != self._margin:
+            self.core.set_singular_margin(singular_margin)
+            self._margin = singular_margin
 
     def run(self, law: LawParams, est: EstimatorParams, state: EstimatorState, target: Target, q_a: np.ndarray,
             qdot_a: np.ndarray, dt: float, correct: bool, t: float) -> np.ndarray:
         """The packed result, or an empty array when the readings have the wrong length or are
-        not finite. ``q_a``, ``qdot_a``: float64 vectors (made contiguous here)."""
-        if self._update is None:
-            self.prepare(law, est, state, target)
-        assert self._update is not None
-        # (the compiled entry converts Python or numpy scalars to its float64 and boolean)
-        return self._update(self.handle, self.plan, self.sizes, law, est, state, target, contiguous(q_a),
-                            contiguous(qdot_a), dt, correct, t, self.layout)
+        not finite."""
+        if target.kind == TARGET_EXPLICIT:
+            if law is not self._law or est is not self._est:
+                self.prepare(law, est, target, self._margin or 0.0)
+            self._target = None  # the core now holds this instant's values
+            return self.core.update(state.qhat, state.feedforward, state.monitor, bool(state.jumped), q_a, qdot_a,
+                                    dt, bool(correct), t, target.p0, target.p1, target.p2)
+        if law is not self._law or est is not self._est or target is not self._target:
+            self.prepare(law, est, target, self._margin or 0.0)
+        return self.core.update(state.qhat, state.feedforward, state.monitor, bool(state.jumped), q_a, qdot_a, dt,
+                                bool(correct), t)
 
     def decode(self, out: np.ndarray) -> tuple[EstimatorState, LawValues]:
         """The estimator's new state and the law's values, as views on the packed result."""

@@ -21,8 +21,7 @@ import math
 
 import numpy as np
 
-from .._kernels import law as _law
-from .._kernels import linalg as _linalg
+from .. import _core
 from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR,
                                SC_TASK, LawParams, Target, explicit_target)
 from ..core import status as _status
@@ -203,9 +202,10 @@ class ProjectedController:
     def _law_values(self, t: float, state: State, jumped: bool = False) -> LawValues:
         xd, vd, ad = self.desired(t)
         ts = state.task(self.task)
-        tau_par, tau0, Za, b, sc, tau_perp, qdd = _law.control_step(
+        lp = self.law_params
+        tau_par, tau0, Za, b, sc, tau_perp, qdd = _core.control_step(
             state.M, state.h, state.g, state.A, state.Adot_qdot, state.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x,
-            xd, vd, ad, self.law_params)
+            xd, vd, ad, lp.law, lp.Kp, lp.Kd, lp.damping, lp.rtol, lp.active.tolist(), lp.passive.tolist())
         sc = sc.tolist()
         return LawValues(tau_par, tau0, tau_perp, qdd, ts.x, xd, state.q, state.qdot, state.phi, sc[SC_ERROR],
                          sc[SC_DEMAND], sc[SC_A1], sc[SC_ACTUATION], sc[SC_TASK], lambda: (Za, b), jumped)
@@ -228,7 +228,7 @@ class ProjectedController:
         else:
             Za, b = v.reduced()
             rtol = self.mechanism.rtol
-            alloc = allocate_reduced(Za, b, rtol, lim, method, svd=ThinSVD(*_linalg.thin_svd(Za, rtol)))
+            alloc = allocate_reduced(Za, b, rtol, lim, method, svd=ThinSVD(*_core.thin_svd(Za, rtol)))
             tau_a = alloc.tau_a
         th = self._singular_margin
         near = v.assumption1_margin < th or v.actuation_margin < th or v.task_margin < th
@@ -277,23 +277,22 @@ class ProjectedController:
         self._warned_singular = False
 
     def _warm_up(self) -> None:
-        """Build the compiled step at construction (loading its machine code from the cache, or
-        compiling it once per machine), so that the first ``update`` in a 1 kHz loop does not."""
+        """Build the compiled step and the evaluator at construction, so that the first
+        ``update`` in a 1 kHz loop does no setup."""
         fused = self.compiled_step()
         if fused is not None:
             target = self._target if self._target is not None else explicit_target(*self.desired(0.0))
-            fused.prepare(self.law_params, self.estimator.params, self.estimator.timing(0.0).state, target)
+            fused.prepare(self.law_params, self.estimator.params, target, self._singular_margin)
 
     def compiled_step(self) -> FusedStep | None:
-        """The compiled step where it applies (a frame task, the compiled evaluator, the
+        """The compiled step where it applies (a frame task, the
         controller's own estimator by eq. (28) or integration, the projected form); kept
         until the estimator or ``fused`` changes."""
         key = (self.estimator, self.fused)
         if self._fused_for != key:
             mech, est = self.mechanism, self.estimator
             ok = (self.fused and mech.plan.tasks.get(self.task) is not None and est.mechanism is mech
-                  and est.method != "assemble" and self._form == "projected"
-                  and mech.evaluator.handle is not None)
+                  and est.method != "assemble" and self._form == "projected")
             self._fused = FusedStep(mech, self.task, self.k) if ok else None
             self._fused_for = key
         return self._fused

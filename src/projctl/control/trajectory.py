@@ -17,7 +17,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from .._kernels import targets as _targets
+from .. import _core
 from .._kernels.layout import Target, explicit_target, sine_target
 from ..core.validation import as_1d, as_number, as_vector
 
@@ -53,8 +53,8 @@ class Sinusoid:
         object.__setattr__(self, "center", c)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # The kernel the compiled step evaluates: the same numbers on every path.
-        return _targets.sinusoid(self.center, self.amplitude, self.omega, self.phase, float(t))
+        # The function the compiled step evaluates: the same numbers on every path.
+        return _core.sine(self.center, self.amplitude, self.omega, self.phase, float(t))
 
     def compiled(self) -> Target:
         return sine_target(self.center, self.amplitude, self.omega, self.phase)  # type: ignore[arg-type]

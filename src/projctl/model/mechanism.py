@@ -46,9 +46,8 @@ class Mechanism:
         torque_limit: optional motor limits [N m], a scalar or one per motor.
         rtol: rank tolerance (:mod:`projctl.core.tolerance`).
 
-    The compiled evaluator (:mod:`projctl.model.native`), where available, takes a copy of
-    ``model`` at the first evaluation; after changing ``model`` in place, call
-    :meth:`use_native` again.
+    The evaluator (the compiled core, :mod:`.evaluator`) takes a copy of ``model`` at the
+    first evaluation; after changing ``model`` in place, call :meth:`reload`.
     """
 
     def __init__(
@@ -126,7 +125,6 @@ class Mechanism:
         self.home_velocity = np.zeros(self.N) if home_velocity is None else as_vector("home_velocity", home_velocity,
                                                                                       self.N)
         self._evaluator = None
-        self._native_wanted: bool | None = None  # None: as the environment says (PROJCTL_NATIVE)
         self._shape = (self.N,)
         self._zero = np.zeros(self.N)
 
@@ -173,11 +171,9 @@ class Mechanism:
         """The evaluator (:mod:`.evaluator`), made on first use; the first use also checks the
         degrees of freedom at the home pose (ModelError where d <= 0 or a task is too big)."""
         if self._evaluator is None:
-            from . import native
-            from .evaluator import make_evaluator
+            from .evaluator import Evaluator
 
-            wanted = native.enabled() if self._native_wanted is None else self._native_wanted
-            ev = make_evaluator(self.model, self.plan, self.rtol, wanted)
+            ev = Evaluator(self.model, self.plan, self.rtol)
             self._check_degrees_of_freedom(ev)
             self._evaluator = ev
         return self._evaluator
@@ -197,23 +193,12 @@ class Mechanism:
                     "degrees of freedom: select at most d components"
                 )
 
-    def use_native(self, enabled: bool = True) -> bool:
-        """Use the compiled evaluator (True) or the Python bindings (False) from now on.
-
-        Enabling (re)builds the evaluator from the current ``model``. Returns whether the
-        compiled one is in use: False if it is unavailable here (:func:`projctl.model.native.available`).
-        """
+    def reload(self) -> None:
+        """Take a fresh copy of ``model`` into the evaluator (after changing it in place)."""
         self._evaluator = None
-        self._native_wanted = bool(enabled)
-        return self.backend == "native"
-
-    @property
-    def backend(self) -> str:
-        """'native' (the compiled evaluator) or 'python' (Pinocchio's Python bindings)."""
-        return self.evaluator.backend
 
     def __getstate__(self) -> dict:
-        # The C handle does not survive pickling; the copy makes its own on first use.
+        # The compiled evaluator does not survive pickling; the copy makes its own on first use.
         state = self.__dict__.copy()
         state["_evaluator"] = None
         return state

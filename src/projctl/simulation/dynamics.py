@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._kernels import dynamics as _dynamics
+from .. import _core
 from ..model.state import State
 
 
@@ -26,5 +26,5 @@ def constrained_acceleration(state: State, tau: np.ndarray, alpha: float = 0.0, 
         alpha, beta: Baumgarte gains [1/s]; 0 for the exact acceleration.
     """
     tau = np.asarray(tau, dtype=float)
-    return _dynamics.constrained_qdd(state.M, state.h, tau, state.A, state.Adot_qdot, state.phi, state.qdot,
-                              float(alpha), float(beta), state.mechanism.rtol)
+    return _core.constrained_qdd(state.M, state.h, tau, state.A, state.Adot_qdot, state.phi, state.qdot,
+                                 float(alpha), float(beta), state.mechanism.rtol)

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._kernels.layout import LOG_FIELDS, ControllerParams, LogArrays, LoopState, table_target
+from .. import _core
+from .._kernels.layout import LOG_FIELDS, EstimatorState, LogArrays, table_target
 from ..core.status import CODE, NEAR_SINGULAR, STATUSES
 from ..core.validation import as_number, as_vector, choice
 from ..errors import InputError, SimulationError
@@ -240,12 +241,10 @@ def simulate(
 
 
 def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, steps: int, dt: float):
-    """The whole loop as one compiled call (:func:`projctl._kernels.loop.native_simulate`),
-    where it applies: the internal RK4 plant with the compiled evaluator, a projected
-    controller with the fused step and the minimum-norm allocation without limits, exact
-    encoders and no progress bar. Same numbers as the Python loop (tested); None where it
-    does not apply."""
-    from .._kernels import loop as _loop
+    """The whole loop as one compiled call (``projctl._core.simulate``), where it applies:
+    the internal RK4 plant, a projected controller with the compiled step and the
+    minimum-norm allocation without limits, exact encoders and no progress bar. Same numbers
+    as the Python loop (tested); None where it does not apply."""
     from ..control.laws import ProjectedController
 
     if (type(pl) is not InternalPlant or encoder is not None or measure != "active" or bar is not None
@@ -254,7 +253,7 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
         return None
     cm = controller.mechanism
     fused = controller.compiled_step()
-    plant = pl.params(dt, controller.task)
+    plant = pl.compiled(dt)
     if fused is None or plant is None or mech.plan.tasks.get(controller.task) is None or mech.n != cm.n:
         return None
     target = controller.compiled_target
@@ -263,18 +262,19 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
         table = np.array([np.concatenate(controller.desired(i * dt)) for i in range(steps)])
         target = table_target(table, 0.0, dt)
     est = controller.estimator
-    ctrl = ControllerParams(fused.handle, fused.plan, fused.sizes, controller.law_params, est.params, target,
-                            controller.singular_margin)
+    fused.prepare(controller.law_params, est.params, target, controller.singular_margin)
 
     def run(log: LogArrays, divergence2: float) -> tuple[int, bool]:
         values = pl.values
         if values is None:
             values = mech.evaluator.values(pl.q)
-        start = LoopState(pl.q, pl.qdot, values, est.state)
-        done, diverged, end, t_last = _loop.native_simulate(plant, ctrl, start, dt, divergence2, log)
-        pl.set_state(end.q, end.qdot, end.values)
+        st = est.state
+        (done, diverged, q, qdot, values, qhat, feedforward, monitor, jumped,
+         t_last) = _core.simulate(plant, fused.core, pl.q, pl.qdot, values, st.qhat, st.feedforward, st.monitor,
+                                  bool(st.jumped), dt, divergence2, tuple(log))
+        pl.set_state(q, qdot, values)
         if done > 0:
-            est.accept(t_last, end.estimator)
+            est.accept(t_last, EstimatorState(qhat, feedforward, monitor, jumped))
         return done, diverged
 
     return run

@@ -1,0 +1,128 @@
+// One whole control step (the estimator step, the evaluation at the estimate, the law),
+// its status, the sampled-data loop with the internal plant, and a stateful controller for
+// real-time loops written in C++.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "projctl/dynamics.hpp"
+#include "projctl/evaluator.hpp"
+#include "projctl/law.hpp"
+
+namespace projctl {
+
+/// The status codes, in the order of projctl.core.status.STATUSES.
+enum Status : int64_t {
+  kOk = 0,
+  kUnreachable = 1,
+  kInvalid = 2,
+  kLimited = 3,
+  kClipped = 4,
+  kBaseline = 5,
+  kNearSingular = 6,
+  kEstimatorJump = 7
+};
+
+/// Everything one control step computes.
+struct StepResult {
+  Vec q, qdot, qdot_p, phi, x, x_d;
+  LawResult law;
+};
+
+/// The compiled step of a projected controller for a frame task (rows [task_start, task_stop)
+/// of the plan's stacked values).
+class Controller {
+ public:
+  Controller(std::shared_ptr<Evaluator> ev, int task_start, int task_stop, LawParams law, EstimatorParams estimator,
+             double singular_margin);
+  void set_law(LawParams law) { law_ = std::move(law); }
+  void set_estimator(EstimatorParams estimator) { est_ = std::move(estimator); }
+  void set_singular_margin(double margin) { singular_margin_ = margin; }
+
+  /// One step from the estimator's state: predictor q_hat_p + dt Q q_a_dot of the previous
+  /// sample, phi and A at the reading, corrector -dt A_p^T K_w phi (when `correct`), then the
+  /// full evaluation at the estimate and the law toward `target` at t [s] (`row`: the control
+  /// step of a table target, -1 from t). `state` becomes the new estimator state.
+  void step(EstimatorState& state, const Vec& q_a, const Vec& qdot_a, double dt, bool correct, double t, long row,
+            const Target& target, StepResult& out);
+
+  /// The status of a minimum-norm step (the rule of ProjectedController._finish): "invalid"
+  /// with zero torque for a non-finite torque or demand, else "estimator-jump", then
+  /// "near-singular" for a margin below the singular margin, then "ok" / "unreachable" by the
+  /// exactness rule. `tau_a` and `error` are what the motors get and the tangential error.
+  int64_t status(const StepResult& r, bool jumped, Vec& tau_a, double& error) const;
+
+  const LawParams& law() const { return law_; }
+  const EstimatorParams& estimator() const { return est_; }
+  Evaluator& evaluator() { return *ev_; }
+  int task_start() const { return task_start_; }
+  int task_stop() const { return task_stop_; }
+  double singular_margin() const { return singular_margin_; }
+
+ private:
+  std::shared_ptr<Evaluator> ev_;
+  int task_start_, task_stop_;
+  LawParams law_;
+  EstimatorParams est_;
+  double singular_margin_;
+};
+
+/// The preallocated log of a run, row-major buffers of `steps` rows (see projctl.simulation).
+struct LogView {
+  int64_t steps = 0;
+  double *t = nullptr, *q = nullptr, *qdot = nullptr, *qhat_p = nullptr, *tau_a = nullptr, *x = nullptr,
+         *x_d = nullptr, *phi = nullptr, *tau_par_norm = nullptr, *tangential_error = nullptr;
+  int64_t* status = nullptr;
+  double *assumption1_margin = nullptr, *actuation_margin = nullptr, *task_margin = nullptr;
+};
+
+/// What a run hands back: steps done, whether it diverged, the final plant state and its
+/// frame-map values, the estimator's state and the time of the last step.
+struct LoopEnd {
+  int64_t done = 0;
+  bool diverged = false;
+  Vec q, qdot, values;
+  EstimatorState estimator;
+  double t_last = 0.0;
+};
+
+/// The sampled-data loop: encoders q_a, q_a_dot of the plant's active joints, the control
+/// step with the estimator, the log, one RK4 period with the torque held; `values`: the
+/// frame-map values at q. Stops, diverged, when the state is not finite or
+/// |q_dot|^2 > divergence2.
+LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Vec qdot, Vec values,
+                 EstimatorState estimator, double dt, double divergence2, const LogView& log);
+
+/// The motor command of one real-time step.
+struct Output {
+  Vec tau_a;  // [N m], zero on an invalid step
+  int64_t status = kOk;
+  double tangential_error = 0.0, assumption1_margin = 0.0, actuation_margin = 0.0, task_margin = 0.0;
+  Vec x, x_d, qhat;  // the task value and its target, the estimated full configuration
+};
+
+/// A stateful tracking controller for a C++ control loop: encoders in, motor torques out,
+/// with the estimator's clock (t must not decrease; a gap longer than max_gap restarts the
+/// estimator from its estimate). Bad readings throw std::invalid_argument and leave the
+/// controller as it was.
+class RealtimeController {
+ public:
+  RealtimeController(std::shared_ptr<Controller> ctrl, Target target, Vec qhat0, double max_gap);
+  /// Start an episode from the reading q_a and the passive estimate qhat_p.
+  void reset(const Vec& q_a, const Vec& qhat_p);
+  const Output& update(double t, const Vec& q_a, const Vec& qdot_a);
+  Controller& controller() { return *ctrl_; }
+
+ private:
+  std::shared_ptr<Controller> ctrl_;
+  Target target_;
+  EstimatorState state_;
+  bool started_ = false;
+  double t_ = 0.0, max_gap_;
+  StepResult work_;
+  Output out_;
+};
+
+}  // namespace projctl

@@ -1,0 +1,36 @@
+// A controller description: everything a C++ loop needs to run the same tracking controller
+// as Python, written by projctl (`projctl export`, projctl.control.description) and read here.
+//
+// A text file of named records, numbers in full precision (round-trip exact):
+//   projctl-description 1
+//   sizes <closure_frames> <frames> <closure_maps> <maps> <r> <rows>
+//   task <start> <stop>
+//   frames <F> <pinocchio frame ids...>
+//   maps <K>, then K lines: ia ib nt nr row rc0 rc1 rc2, S (9), Rt (9), pt (3)
+//   law <kind> <damping> <rtol>; Kp, Kd, Kw: <rows> <cols> <values, row-major>
+//   active, passive, home: <count> <values...>
+//   estimator <dynamic> <jump_threshold> <jump_time> <max_gap>
+//   singular_margin <value>; rate <Hz>
+//   target <kind> <t0> <h>; p0..p3: vectors; table: matrix
+//   model <bytes>, a newline, then Pinocchio's text serialization of the model.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "projctl/controller.hpp"
+
+namespace projctl {
+
+struct Description {
+  std::shared_ptr<Evaluator> evaluator;
+  std::shared_ptr<RealtimeController> controller;
+  double rate = 1000.0;  // [Hz]
+  Vec home;              // the mechanism's home configuration
+  std::vector<int> active, passive;
+};
+
+/// Read a description; throws std::runtime_error naming the record that is wrong.
+Description load_description(const std::string& path);
+
+}  // namespace projctl

@@ -1,0 +1,47 @@
+// The constrained forward dynamics of the closed chain and the internal RK4 plant.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "projctl/evaluator.hpp"
+
+namespace projctl {
+
+/// q_dd of M q_dd + h = tau + A^T lambda with A q_dd = b, b = -Adot q_dot - 2 alpha A q_dot
+/// - beta^2 phi (Baumgarte, alpha and beta [1/s]). Where A has full row rank, by the
+/// multipliers (Cholesky factorizations of M and of A M^-1 A^T); otherwise by the projection
+/// form of Aghili (2005), valid for any rank: M_c q_dd = P (tau - h) + M A^+ b,
+/// M_c = M + P M - (P M)^T. A non-finite state gives NaN (the loops report divergence).
+Vec constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi,
+                    const Vec& qdot, double alpha, double beta, double rtol);
+/// The projection form alone (any rank of A).
+Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot,
+                              const Vec& phi, const Vec& qdot, double alpha, double beta, double rtol);
+
+/// q_dd of the constrained dynamics at (q, q_dot) under tau (N), from one Pinocchio pass.
+Vec evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
+                 double rtol);
+
+/// The internal plant: the constrained tree integrated by classical RK4 (`substeps` steps
+/// of h [s] per control period), the motor torques held on the active joints.
+class Plant {
+ public:
+  Plant(std::shared_ptr<Evaluator> ev, std::vector<int> active, double alpha, double beta, double rtol, double h,
+        int substeps);
+  /// One control period from (q, v) under the held tau_a (n); q, v are advanced in place.
+  /// Returns false (q, v untouched) when tau_a is not finite.
+  bool period(Vec& q, Vec& v, const Vec& tau_a);
+  /// The values of every frame map at q (placements only): what a loop logs next.
+  Vec values(const Vec& q) { return ev_->values(q); }
+  const std::vector<int>& active() const { return active_; }
+  Evaluator& evaluator() { return *ev_; }
+
+ private:
+  std::shared_ptr<Evaluator> ev_;
+  std::vector<int> active_;
+  double alpha_, beta_, rtol_, h_;
+  int substeps_;
+};
+
+}  // namespace projctl

@@ -1,0 +1,98 @@
+// The one Pinocchio pass of a step and the frame maps read from it (closures, then tasks).
+//
+// A frame map is a selection of components of the pose of frame a relative to frame b
+// (or to a fixed world placement): translation rows S (p_a - p_b) with S the rows of
+// R_ref^T, and rotation components of log3(R_b^T R_a). Its Jacobian and its drift
+// d/dt(J) q_dot come from Pinocchio's LOCAL frame Jacobians and accelerations.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <pinocchio/multibody/data.hpp>
+#include <pinocchio/multibody/model.hpp>
+
+#include "projctl/linalg.hpp"
+
+namespace projctl {
+
+/// One frame map. ia, ib: frame slots in the plan (ib = -1: the fixed target Rt, pt); nt,
+/// nr: numbers of translation and rotation components; row: its first row in the stacked
+/// values; rc: the rotation components; S: the nt translation selection rows.
+struct FrameMap {
+  int ia = 0, ib = -1, nt = 0, nr = 0, row = 0;
+  std::array<int, 3> rc{0, 1, 2};
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d Rt = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d pt = Eigen::Vector3d::Zero();
+};
+
+/// Counts of an evaluation plan: the closures' frames and maps come first.
+struct PlanSizes {
+  int closure_frames = 0, frames = 0, closure_maps = 0, maps = 0, r = 0, rows = 0;
+};
+
+/// Evaluation depth of a pass.
+enum class Mode { Placements = 0, Jacobians = 1, All = 2 };
+
+/// One evaluation: M (N x N, symmetric), nle = C q_dot + g and g [N m], and the stacked
+/// frame-map values, Jacobians and drifts.
+struct Terms {
+  Mat M;
+  Vec nle, g, values, drift;
+  Mat jacobian;
+};
+
+class Evaluator {
+ public:
+  /// A copy of `model`, its Data, the Pinocchio frames the maps read (closures' first) and the maps.
+  Evaluator(const pinocchio::Model& model, std::vector<pinocchio::FrameIndex> frames, std::vector<FrameMap> maps,
+            PlanSizes sizes);
+  /// The same from Pinocchio's text serialization of the model (Model::saveToString).
+  static Evaluator from_text(const std::string& model_text, std::vector<pinocchio::FrameIndex> frames,
+                             std::vector<FrameMap> maps, PlanSizes sizes);
+
+  const pinocchio::Model& model() const { return model_; }
+  const PlanSizes& sizes() const { return sizes_; }
+  Eigen::Index nq() const { return model_.nq; }
+  Eigen::Index nv() const { return model_.nv; }
+
+  /// One Pinocchio pass at (q, v) for the first `frames` frames: placements; with
+  /// Mode::Jacobians also LOCAL frame Jacobians; with Mode::All also M, nle, g and the LOCAL
+  /// spatial accelerations at zero joint acceleration (computeAllTerms).
+  void pass(const Vec& q, const Vec& v, int frames, Mode mode);
+  /// The first `maps` frame maps (`rows` rows) from the last pass; derivatives 0: values,
+  /// 1: and Jacobians, 2: and drifts (the pass must have been that deep).
+  void frame_maps(int maps, int rows, const Vec& qdot, int derivatives, Vec& values, Mat& jacobian,
+                  Vec& drift) const;
+
+  /// The symmetric mass matrix of the last Mode::All pass, nle and g.
+  Mat mass_matrix() const;
+  const Vec& nle() const { return data_.nle; }
+  const Vec& g() const { return data_.g; }
+
+  /// M, C q_dot + g, g and the maps (all of them, or the closures only) at (q, q_dot).
+  Terms terms(const Vec& q, const Vec& qdot, bool tasks);
+  /// Values, and with `jacobians` their Jacobians, of all maps or of the closures at q.
+  void maps(const Vec& q, bool jacobians, bool tasks, Vec& values, Mat& jacobian);
+  /// The values of every map at q (placements only).
+  Vec values(const Vec& q);
+
+ private:
+  pinocchio::Model model_;
+  pinocchio::Data data_;
+  std::vector<pinocchio::FrameIndex> frames_;
+  std::vector<FrameMap> maps_;
+  PlanSizes sizes_;
+  std::vector<pinocchio::SE3> H_;
+  std::vector<pinocchio::Data::Matrix6x> J_;
+  std::vector<pinocchio::Motion> acc_;
+  Vec zero_;
+};
+
+/// (d/dt Jlog3(theta)) w along R_dot = R [w]x, with the series near theta = 0 where
+/// Pinocchio's Hlog3 divides by 1 - cos(theta).
+Eigen::Vector3d hlog3_term(const Eigen::Vector3d& theta, const Eigen::Vector3d& w);
+
+}  // namespace projctl

@@ -1,0 +1,90 @@
+// The control laws (eq. (18) as printed, the constraint-consistent form, the set-point
+// regulator (23)), the minimum-norm allocation (15) and the passive-joint estimator's step
+// (eq. (28)). See docs/theory.md for the equations; every rank decision is the rule of
+// projctl/tolerance.hpp.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "projctl/linalg.hpp"
+
+namespace projctl {
+
+enum LawKind { kLawPaper = 0, kLawConsistent = 1, kLawSetpoint = 2 };
+
+/// A control law: gains Kp, Kd (k x k), the damping of the consistent law's inverse of
+/// Lambda Z (0: exact), the rank tolerance, and the active / passive coordinates.
+struct LawParams {
+  int law = kLawConsistent;
+  Mat Kp, Kd;
+  double damping = 0.0;
+  double rtol = 1e-9;
+  std::vector<int> active, passive;
+};
+
+/// The estimator (28): K_w = W^T K W (r x r), whether the feedback applies, and the jump
+/// monitor's threshold [rad] and forgetting time [s].
+struct EstimatorParams {
+  Mat Kw;
+  bool dynamic = true;
+  double jump_threshold = 0.5;
+  double jump_time = 0.05;
+};
+
+/// The estimate q_hat (N), the feedforward q_p_dot of the previous sample (m), and the jump
+/// monitor (its value [rad], and whether it crossed the threshold since the last reset).
+struct EstimatorState {
+  Vec qhat, feedforward;
+  double monitor = 0.0;
+  bool jumped = false;
+};
+
+enum TargetKind { kTargetExplicit = 0, kTargetSine = 1, kTargetTable = 2 };
+
+/// A desired task motion: explicit values (x_d = p0, xd_dot = p1, xdd_d = p2); a sinusoid
+/// x_d = p0 + p1 sin(p2 t + p3) per component; or a table whose row i is
+/// [x_d, xd_dot, xdd_d] at t = t0 + i h [s] (nearest row).
+struct Target {
+  int kind = kTargetExplicit;
+  Vec p0, p1, p2, p3;
+  Mat table;
+  double t0 = 0.0, h = 0.0;
+};
+
+/// x_d, xd_dot, xdd_d of a target at t; `row`: the control step of a sampled-data run (-1: from t).
+void target_at(const Target& target, double t, long row, Vec& x_d, Vec& xd_dot, Vec& xdd_d);
+
+/// The scalars of a step, in this order.
+enum Scalar { kRank, kAssumption1, kActuation, kTask, kError, kDemand, kMonitor, kJumped, kScalars };
+
+/// The law's output: tau_par (N), the minimum-norm motor torque tau_a (n, eq. (15)),
+/// Z_a (n x d) and b = Z^T tau_par (d) of the reduced allocation problem, the scalars,
+/// tau_perp = [tau_a; 0] - tau_par and the commanded acceleration qdd.
+struct LawResult {
+  Vec tau_par, tau_a, b, tau_perp, qdd;
+  Mat Za;
+  std::array<double, kScalars> sc{};
+};
+
+/// The tangential torque of a law and its minimum-norm allocation, from one SVD of A (and
+/// one of Lambda Z, of Z_a and of A_p, for the law and the three margins).
+LawResult control_step(const Mat& M, const Vec& h, const Vec& g, const Mat& A, const Vec& Adot, const Vec& qdot,
+                       const Mat& L, const Vec& Ldot, const Vec& x, const Vec& xd, const Vec& vd, const Vec& ad,
+                       const LawParams& law);
+
+/// q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
+Vec passive_velocity(const Mat& A, const Vec& qdot_a, const std::vector<int>& active,
+                     const std::vector<int>& passive, double rtol);
+
+/// Eq. (28) at one sample: the feedback step -dt A_p^T K_w phi (when `correct`) and the
+/// feedforward of eq. (3).
+void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const Vec& qdot_a,
+                    const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
+                    Vec& step, Vec& qdot_p);
+
+/// The jump monitor after a feedback step: max |step_i| [rad] plus the previous value
+/// forgotten at the rate 1/time [1/s]; `jumped` once it exceeds the threshold (sticky).
+void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, double threshold, double time);
+
+}  // namespace projctl

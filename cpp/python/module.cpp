@@ -1,0 +1,384 @@
+// projctl._core: the compiled core (cpp/src) as the Python layers see it.
+//
+// Small arguments travel as Eigen vectors and matrices (nanobind copies numpy arrays into
+// them); the packed result of a control step is one new numpy array, laid out as
+// projctl._kernels.layout.StepLayout says, because handing one array back costs less than
+// a dozen.
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/shared_ptr.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include <chrono>
+#include <cstdint>
+#include <cstring>
+
+#include "projctl/controller.hpp"
+#include "projctl/description.hpp"
+#include "projctl/dynamics.hpp"
+#include "projctl/evaluator.hpp"
+#include "projctl/law.hpp"
+#include "projctl/tolerance.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using projctl::Mat;
+using projctl::Vec;
+
+namespace {
+
+using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using Array1 = nb::ndarray<nb::numpy, double, nb::ndim<1>>;
+using Ints = std::vector<int>;
+
+Array1 new_array(size_t size, double** data) {
+  double* buffer = new double[size > 0 ? size : 1];
+  nb::capsule owner(buffer, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  *data = buffer;
+  return Array1(buffer, {size}, owner);
+}
+
+Array1 empty_array() {
+  double* data;
+  return new_array(0, &data);
+}
+
+template <class V>
+double* put(double* out, const V& v) {
+  for (Eigen::Index i = 0; i < v.size(); ++i) out[i] = v(i);
+  return out + v.size();
+}
+
+std::vector<projctl::FrameMap> frame_maps(const Eigen::Matrix<int64_t, Eigen::Dynamic, Eigen::Dynamic>& ints,
+                                          const RowMat& S, const RowMat& Rt, const RowMat& pt) {
+  // ints: K x 8; S, Rt: K x 9 (row-major 3 x 3 each); pt: K x 3
+  std::vector<projctl::FrameMap> maps(static_cast<size_t>(ints.rows()));
+  for (Eigen::Index k = 0; k < ints.rows(); ++k) {
+    auto& mp = maps[static_cast<size_t>(k)];
+    mp.ia = static_cast<int>(ints(k, 0));
+    mp.ib = static_cast<int>(ints(k, 1));
+    mp.nt = static_cast<int>(ints(k, 2));
+    mp.nr = static_cast<int>(ints(k, 3));
+    mp.row = static_cast<int>(ints(k, 4));
+    for (int i = 0; i < 3; ++i) mp.rc[i] = static_cast<int>(ints(k, 5 + i));
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        mp.S(i, j) = S(k, 3 * i + j);
+        mp.Rt(i, j) = Rt(k, 3 * i + j);
+      }
+    mp.pt = pt.row(k).transpose();
+  }
+  return maps;
+}
+
+projctl::LawParams law_params(int law, const Mat& Kp, const Mat& Kd, double damping, double rtol, const Ints& active,
+                              const Ints& passive) {
+  projctl::LawParams p;
+  p.law = law;
+  p.Kp = Kp;
+  p.Kd = Kd;
+  p.damping = damping;
+  p.rtol = rtol;
+  p.active = active;
+  p.passive = passive;
+  return p;
+}
+
+projctl::EstimatorParams estimator_params(const Mat& Kw, bool dynamic, double jump_threshold, double jump_time) {
+  projctl::EstimatorParams p;
+  p.Kw = Kw;
+  p.dynamic = dynamic;
+  p.jump_threshold = jump_threshold;
+  p.jump_time = jump_time;
+  return p;
+}
+
+projctl::Target target(int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table,
+                       double t0, double h) {
+  projctl::Target t;
+  t.kind = kind;
+  t.p0 = p0;
+  t.p1 = p1;
+  t.p2 = p2;
+  t.p3 = p3;
+  t.table = table;
+  t.t0 = t0;
+  t.h = h;
+  return t;
+}
+
+/// The Python-side controller: the compiled step and the target it tracks.
+struct PyController {
+  std::shared_ptr<projctl::Controller> ctrl;
+  projctl::Target target;
+  projctl::StepResult result;
+  projctl::EstimatorState state;
+};
+
+size_t step_size(const projctl::Evaluator& ev, const projctl::Controller& c) {
+  const size_t N = static_cast<size_t>(ev.nv()), n = c.law().active.size(), m = c.law().passive.size();
+  const size_t r = static_cast<size_t>(ev.sizes().r), k = static_cast<size_t>(c.task_stop() - c.task_start());
+  return 3 * N + m + r + 2 * k + N + n + 2 * N + projctl::kScalars + N + n * N;
+}
+
+template <class T>
+T* data_of(nb::ndarray<T, nb::c_contig, nb::device::cpu>& a) {
+  return a.data();
+}
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+  m.doc() = "The compiled core of projctl (C++ against Pinocchio and Eigen).";
+  m.attr("DEFAULT_RTOL") = projctl::kDefaultRtol;
+  m.attr("EXACT_RTOL") = projctl::kExactRtol;
+  m.def("threshold", &projctl::threshold, "s_max"_a, "rtol"_a);
+  m.def("is_exact", &projctl::is_exact, "error"_a, "demand"_a);
+
+  nb::class_<projctl::Evaluator>(m, "Evaluator")
+      .def("__init__",
+           [](projctl::Evaluator* self, const std::string& model_text, const std::vector<int64_t>& frames,
+              const Eigen::Matrix<int64_t, Eigen::Dynamic, Eigen::Dynamic>& ints, const RowMat& S, const RowMat& Rt,
+              const RowMat& pt, const std::vector<int>& sizes) {
+             if (sizes.size() != 6) throw std::invalid_argument("sizes: six counts");
+             projctl::PlanSizes s{sizes[0], sizes[1], sizes[2], sizes[3], sizes[4], sizes[5]};
+             std::vector<pinocchio::FrameIndex> ids(frames.begin(), frames.end());
+             new (self) projctl::Evaluator(projctl::Evaluator::from_text(model_text, ids, frame_maps(ints, S, Rt, pt), s));
+           },
+           "model_text"_a, "frames"_a, "ints"_a, "S"_a, "Rt"_a, "pt"_a, "sizes"_a)
+      .def_prop_ro("nq", &projctl::Evaluator::nq)
+      .def_prop_ro("nv", &projctl::Evaluator::nv)
+      .def("terms",
+           [](projctl::Evaluator& ev, const Vec& q, const Vec& qdot, bool tasks) {
+             projctl::Terms t = ev.terms(q, qdot, tasks);
+             return nb::make_tuple(RowMat(t.M), Vec(t.nle - t.g), t.g, t.values, RowMat(t.jacobian), t.drift);
+           },
+           "q"_a, "qdot"_a, "tasks"_a)
+      .def("maps",
+           [](projctl::Evaluator& ev, const Vec& q, bool jacobians, bool tasks) {
+             Vec val;
+             Mat jac;
+             ev.maps(q, jacobians, tasks, val, jac);
+             return nb::make_tuple(val, RowMat(jac));
+           },
+           "q"_a, "jacobians"_a, "tasks"_a)
+      .def("values", &projctl::Evaluator::values, "q"_a)
+      .def("qdd", &projctl::evaluate_qdd, "q"_a, "qdot"_a, "tau"_a, "alpha"_a, "beta"_a, "rtol"_a)
+      .def("bare_seconds",
+           [](projctl::Evaluator& ev, const Vec& q, const Vec& v, int repeats) {
+             // The Pinocchio calls of one control step, timed in C++: the estimator's
+             // kinematics pass with the closures' Jacobians, then computeAllTerms with every
+             // frame's placement, LOCAL Jacobian and acceleration. The floor of `update`.
+             const auto& s = ev.sizes();
+             const Vec zero = Vec::Zero(ev.nv());
+             const auto start = std::chrono::steady_clock::now();
+             for (int i = 0; i < repeats; ++i) {
+               ev.pass(q, zero, s.closure_frames, projctl::Mode::Jacobians);
+               ev.pass(q, v, s.frames, projctl::Mode::All);
+             }
+             const std::chrono::duration<double> took = std::chrono::steady_clock::now() - start;
+             return took.count() / repeats;
+           },
+           "q"_a, "v"_a, "repeats"_a);
+
+  nb::class_<PyController>(m, "Controller")
+      .def("__init__",
+           [](PyController* self, std::shared_ptr<projctl::Evaluator> ev, int task_start, int task_stop) {
+             new (self) PyController();
+             self->ctrl = std::make_shared<projctl::Controller>(ev, task_start, task_stop, projctl::LawParams(),
+                                                                projctl::EstimatorParams(), 0.0);
+           },
+           "evaluator"_a, "task_start"_a, "task_stop"_a)
+      .def("set_law",
+           [](PyController& c, int law, const Mat& Kp, const Mat& Kd, double damping, double rtol, const Ints& active,
+              const Ints& passive) { c.ctrl->set_law(law_params(law, Kp, Kd, damping, rtol, active, passive)); },
+           "law"_a, "Kp"_a, "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a)
+      .def("set_estimator",
+           [](PyController& c, const Mat& Kw, bool dynamic, double threshold, double time) {
+             c.ctrl->set_estimator(estimator_params(Kw, dynamic, threshold, time));
+           },
+           "Kw"_a, "dynamic"_a, "jump_threshold"_a, "jump_time"_a)
+      .def("set_singular_margin", [](PyController& c, double v) { c.ctrl->set_singular_margin(v); }, "margin"_a)
+      .def("set_target",
+           [](PyController& c, int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table,
+              double t0, double h) { c.target = target(kind, p0, p1, p2, p3, table, t0, h); },
+           "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a)
+      .def("update",
+           [](PyController& c, const Vec& qhat, const Vec& feedforward, double monitor, bool jumped, const Vec& q_a,
+              const Vec& qdot_a, double dt, bool correct, double t, nb::object xd, nb::object vd,
+              nb::object ad) -> Array1 {
+             // The packed result of one step (an empty array for readings of the wrong
+             // length or not finite); xd, vd, ad: this instant's values of an explicit target.
+             const auto& law = c.ctrl->law();
+             const auto n = static_cast<Eigen::Index>(law.active.size());
+             if (q_a.size() != n || qdot_a.size() != n || !q_a.allFinite() || !qdot_a.allFinite()) return empty_array();
+             c.state.qhat = qhat;
+             c.state.feedforward = feedforward;
+             c.state.monitor = monitor;
+             c.state.jumped = jumped;
+             if (!xd.is_none()) {
+               c.target.kind = projctl::kTargetExplicit;
+               c.target.p0 = nb::cast<Vec>(xd);
+               c.target.p1 = nb::cast<Vec>(vd);
+               c.target.p2 = nb::cast<Vec>(ad);
+             }
+             projctl::StepResult& r = c.result;
+             c.ctrl->step(c.state, q_a, qdot_a, dt, correct, t, -1, c.target, r);
+             const auto& ev = c.ctrl->evaluator();
+             double* out;
+             Array1 arr = new_array(step_size(ev, *c.ctrl), &out);
+             double* p = put(out, r.q);  // the estimator's q_hat
+             p = put(p, r.q);
+             p = put(p, r.qdot);
+             p = put(p, r.qdot_p);
+             p = put(p, r.phi);
+             p = put(p, r.x);
+             p = put(p, r.x_d);
+             p = put(p, r.law.tau_par);
+             p = put(p, r.law.tau_a);
+             p = put(p, r.law.tau_perp);
+             p = put(p, r.law.qdd);
+             for (double s : r.law.sc) *p++ = s;
+             double* b = p;
+             p = put(p, r.law.b);
+             p = b + ev.nv();
+             const Mat& Za = r.law.Za;  // row-major n x d
+             for (Eigen::Index i = 0; i < Za.rows(); ++i)
+               for (Eigen::Index j = 0; j < Za.cols(); ++j) *p++ = Za(i, j);
+             return arr;
+           },
+           "qhat"_a, "feedforward"_a, "monitor"_a, "jumped"_a, "q_a"_a, "qdot_a"_a, "dt"_a, "correct"_a, "t"_a,
+           "xd"_a.none() = nb::none(), "vd"_a.none() = nb::none(), "ad"_a.none() = nb::none());
+
+  nb::class_<projctl::Plant>(m, "Plant")
+      .def("__init__",
+           [](projctl::Plant* self, std::shared_ptr<projctl::Evaluator> ev, const Ints& active, double alpha,
+              double beta, double rtol, double h, int substeps) {
+             new (self) projctl::Plant(ev, active, alpha, beta, rtol, h, substeps);
+           },
+           "evaluator"_a, "active"_a, "alpha"_a, "beta"_a, "rtol"_a, "h"_a, "substeps"_a)
+      .def("period",
+           [](projctl::Plant& p, const Vec& q0, const Vec& v0, const Vec& tau_a) -> Array1 {
+             // [q; q_dot; the values of every frame map at the final q], or empty when tau_a
+             // is not finite or not of the motors' length.
+             if (tau_a.size() != static_cast<Eigen::Index>(p.active().size())) return empty_array();
+             Vec q = q0, v = v0;
+             if (!p.period(q, v, tau_a)) return empty_array();
+             const Vec values = p.values(q);
+             double* out;
+             Array1 arr = new_array(static_cast<size_t>(q.size() + v.size() + values.size()), &out);
+             put(put(put(out, q), v), values);
+             return arr;
+           },
+           "q"_a, "qdot"_a, "tau_a"_a);
+
+  m.def(
+      "simulate",
+      [](projctl::Plant& plant, PyController& c, const Vec& q, const Vec& v, const Vec& values, const Vec& qhat,
+         const Vec& feedforward, double monitor, bool jumped, double dt, double divergence2, nb::tuple log) {
+        // log: the LogArrays fields, C-contiguous, float64 except status (int64)
+        using D = nb::ndarray<double, nb::c_contig, nb::device::cpu>;
+        using I = nb::ndarray<int64_t, nb::c_contig, nb::device::cpu>;
+        auto d = [&](size_t i) { return nb::cast<D>(log[i]); };
+        D t = d(0), lq = d(1), lv = d(2), lh = d(3), ltau = d(4), lx = d(5), lxd = d(6), lphi = d(7), ln = d(8),
+          le = d(9), la1 = d(11), lac = d(12), lta = d(13);
+        I ls = nb::cast<I>(log[10]);
+        projctl::LogView view;
+        view.steps = static_cast<int64_t>(t.shape(0));
+        view.t = t.data();
+        view.q = lq.data();
+        view.qdot = lv.data();
+        view.qhat_p = lh.data();
+        view.tau_a = ltau.data();
+        view.x = lx.data();
+        view.x_d = lxd.data();
+        view.phi = lphi.data();
+        view.tau_par_norm = ln.data();
+        view.tangential_error = le.data();
+        view.status = ls.data();
+        view.assumption1_margin = la1.data();
+        view.actuation_margin = lac.data();
+        view.task_margin = lta.data();
+        projctl::EstimatorState est;
+        est.qhat = qhat;
+        est.feedforward = feedforward;
+        est.monitor = monitor;
+        est.jumped = jumped;
+        projctl::LoopEnd end;
+        {
+          nb::gil_scoped_release release;
+          end = projctl::simulate(plant, *c.ctrl, c.target, q, v, values, est, dt, divergence2, view);
+        }
+        return nb::make_tuple(end.done, end.diverged, end.q, end.qdot, end.values, end.estimator.qhat,
+                              end.estimator.feedforward, end.estimator.monitor, end.estimator.jumped, end.t_last);
+      },
+      "plant"_a, "controller"_a, "q"_a, "qdot"_a, "values"_a, "qhat"_a, "feedforward"_a, "monitor"_a, "jumped"_a,
+      "dt"_a, "divergence2"_a, "log"_a);
+
+  m.def(
+      "control_step",
+      [](const Mat& M, const Vec& h, const Vec& g, const Mat& A, const Vec& Adot, const Vec& qdot, const Mat& L,
+         const Vec& Ldot, const Vec& x, const Vec& xd, const Vec& vd, const Vec& ad, int law, const Mat& Kp,
+         const Mat& Kd, double damping, double rtol, const Ints& active, const Ints& passive) {
+        const projctl::LawResult r = projctl::control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad,
+                                                           law_params(law, Kp, Kd, damping, rtol, active, passive));
+        Vec sc(projctl::kScalars);
+        for (int i = 0; i < projctl::kScalars; ++i) sc(i) = r.sc[static_cast<size_t>(i)];
+        return nb::make_tuple(r.tau_par, r.tau_a, RowMat(r.Za), r.b, sc, r.tau_perp, r.qdd);
+      },
+      "M"_a, "h"_a, "g"_a, "A"_a, "Adot"_a, "qdot"_a, "L"_a, "Ldot"_a, "x"_a, "xd"_a, "vd"_a, "ad"_a, "law"_a, "Kp"_a,
+      "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a);
+  m.def(
+      "estimator_step",
+      [](const Mat& A, const Vec& phi, const Mat& Kw, double dt, const Vec& qdot_a, const Ints& active,
+         const Ints& passive, bool correct, double rtol) {
+        Vec step, qdot_p;
+        projctl::estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct, rtol, step, qdot_p);
+        return nb::make_tuple(step, qdot_p);
+      },
+      "A"_a, "phi"_a, "Kw"_a, "dt"_a, "qdot_a"_a, "active"_a, "passive"_a, "correct"_a, "rtol"_a);
+  m.def(
+      "jump_monitor",
+      [](double monitor, bool jumped, const Vec& step, double dt, double threshold, double time) {
+        projctl::jump_monitor(monitor, jumped, step, dt, threshold, time);
+        return nb::make_tuple(monitor, jumped);
+      },
+      "monitor"_a, "jumped"_a, "step"_a, "dt"_a, "threshold"_a, "time"_a);
+  m.def("constrained_qdd", &projctl::constrained_qdd, "M"_a, "h"_a, "tau"_a, "A"_a, "Adot"_a, "phi"_a, "qdot"_a,
+        "alpha"_a, "beta"_a, "rtol"_a);
+  m.def("constrained_qdd_projected", &projctl::constrained_qdd_projected, "M"_a, "h"_a, "tau"_a, "A"_a, "Adot"_a,
+        "phi"_a, "qdot"_a, "alpha"_a, "beta"_a, "rtol"_a);
+  m.def(
+      "thin_svd",
+      [](const Mat& B, double rtol) {
+        const projctl::ThinSvd s = projctl::thin_svd(B, rtol);
+        return nb::make_tuple(RowMat(s.U), s.s, RowMat(s.V.transpose()));
+      },
+      "B"_a, "rtol"_a);
+  m.def(
+      "sine",
+      [](const Vec& center, const Vec& amplitude, const Vec& omega, const Vec& phase, double t) {
+        const projctl::Target tg = target(projctl::kTargetSine, center, amplitude, omega, phase, Mat(), 0.0, 0.0);
+        Vec x, v, a;
+        projctl::target_at(tg, t, -1, x, v, a);
+        return nb::make_tuple(x, v, a);
+      },
+      "center"_a, "amplitude"_a, "omega"_a, "phase"_a, "t"_a);
+  m.def(
+      "null_space",
+      [](const Mat& A, long N, double rtol) {
+        const projctl::NullSpace ns = projctl::null_space(A, N, rtol);
+        return nb::make_tuple(RowMat(ns.Z), ns.rank, RowMat(ns.U), ns.s, RowMat(ns.V.transpose()));
+      },
+      "A"_a, "N"_a, "rtol"_a);
+  m.def(
+      "singular_values", [](const Mat& B) { return Vec(projctl::thin_svd(B, 1.0).all); }, "B"_a);
+  m.def("hlog3_term", &projctl::hlog3_term, "theta"_a, "w"_a);
+  m.def("load_description_check", [](const std::string& path) {
+    projctl::Description d = projctl::load_description(path);
+    return d.controller->controller().evaluator().nv();
+  });
+}

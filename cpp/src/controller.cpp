@@ -1,0 +1,201 @@
+#include "projctl/controller.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "projctl/tolerance.hpp"
+
+namespace projctl {
+
+Controller::Controller(std::shared_ptr<Evaluator> ev, int task_start, int task_stop, LawParams law,
+                       EstimatorParams estimator, double singular_margin)
+    : ev_(std::move(ev)), task_start_(task_start), task_stop_(task_stop), law_(std::move(law)),
+      est_(std::move(estimator)), singular_margin_(singular_margin) {
+  if (task_start < 0 || task_stop < task_start || task_stop > ev_->sizes().rows)
+    throw std::invalid_argument("task rows out of the plan's range");
+}
+
+void Controller::step(EstimatorState& state, const Vec& q_a, const Vec& qdot_a, double dt, bool correct, double t,
+                      long row, const Target& target, StepResult& out) {
+  Evaluator& ev = *ev_;
+  const PlanSizes& s = ev.sizes();
+  const auto& active = law_.active;
+  const auto& passive = law_.passive;
+  Vec vd, ad;
+  target_at(target, t, row, out.x_d, vd, ad);
+  const Eigen::Index k_task = task_stop_ - task_start_;
+  if (out.x_d.size() != k_task || vd.size() != k_task || ad.size() != k_task ||
+      (target.kind == kTargetTable && target.table.rows() == 0))
+    throw std::invalid_argument("the target's values must have the task's size");
+  // The estimator (28): predictor, then the corrector at the predicted point.
+  Vec& q = out.q;
+  q = state.qhat;
+  for (size_t i = 0; i < active.size(); ++i) q(active[i]) = q_a(static_cast<Eigen::Index>(i));
+  for (size_t i = 0; i < passive.size(); ++i) q(passive[i]) += dt * state.feedforward(static_cast<Eigen::Index>(i));
+  Vec phi, unused;
+  Mat A;
+  Vec zero = Vec::Zero(ev.nv());
+  ev.pass(q, zero, s.closure_frames, Mode::Jacobians);
+  ev.frame_maps(s.closure_maps, s.r, zero, 1, phi, A, unused);
+  Vec step, qdot_p;
+  estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, step, qdot_p);
+  jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time);
+  out.qdot.resize(ev.nv());
+  for (size_t i = 0; i < active.size(); ++i) out.qdot(active[i]) = qdot_a(static_cast<Eigen::Index>(i));
+  for (size_t i = 0; i < passive.size(); ++i) {
+    q(passive[i]) += step(static_cast<Eigen::Index>(i));
+    out.qdot(passive[i]) = qdot_p(static_cast<Eigen::Index>(i));
+  }
+  state.qhat = q;
+  state.feedforward = qdot_p;
+  out.qdot_p = qdot_p;
+  // The full evaluation at the estimate, then the law.
+  ev.pass(q, out.qdot, s.frames, Mode::All);
+  Vec val, drift;
+  Mat jac;
+  ev.frame_maps(s.maps, s.rows, out.qdot, 2, val, jac, drift);
+  const int r = s.r, t0 = task_start_, k = task_stop_ - task_start_;
+  out.x = val.segment(t0, k);
+  out.phi = val.head(r);
+  out.law = control_step(ev.mass_matrix(), ev.nle(), ev.g(), jac.topRows(r), drift.head(r), out.qdot,
+                         jac.middleRows(t0, k), drift.segment(t0, k), out.x, out.x_d, vd, ad, law_);
+  out.law.sc[kMonitor] = state.monitor;
+  out.law.sc[kJumped] = state.jumped ? 1.0 : 0.0;
+}
+
+int64_t Controller::status(const StepResult& r, bool jumped, Vec& tau_a, double& error) const {
+  const auto& sc = r.law.sc;
+  tau_a = r.law.tau_a;
+  error = sc[kError];
+  int64_t code = is_exact(error, sc[kDemand]) ? kOk : kUnreachable;
+  if (!(tau_a.allFinite() && std::isfinite(sc[kDemand]))) {
+    // Never send a NaN or an inf to a motor: zero torque, and say so.
+    tau_a.setZero();
+    error = std::numeric_limits<double>::infinity();
+    return kInvalid;
+  }
+  if (jumped) return kEstimatorJump;
+  const double th = singular_margin_;
+  if (sc[kAssumption1] < th || sc[kActuation] < th || sc[kTask] < th) return kNearSingular;
+  return code;
+}
+
+namespace {
+
+template <class V>
+void put_row(double* base, int64_t i, const V& v) {
+  const Eigen::Index n = v.size();
+  for (Eigen::Index j = 0; j < n; ++j) base[i * n + j] = v(j);
+}
+
+}  // namespace
+
+LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Vec v, Vec values,
+                 EstimatorState est, double dt, double divergence2, const LogView& log) {
+  const auto& p_active = plant.active();
+  const auto& passive = ctrl.law().passive;
+  const int pr = plant.evaluator().sizes().r;
+  const int pt0 = ctrl.task_start(), k = ctrl.task_stop() - ctrl.task_start();
+  const Eigen::Index n = static_cast<Eigen::Index>(p_active.size());
+  LoopEnd end;
+  double t_prev = 0.0;
+  Vec q_a(n), qdot_a(n), tau_a;
+  StepResult r;
+  for (int64_t i = 0; i < log.steps; ++i) {
+    const double t = static_cast<double>(i) * dt;
+    const double speed2 = v.squaredNorm();
+    if (!std::isfinite(q.squaredNorm() + speed2) || speed2 > divergence2) {
+      end.done = i;
+      end.diverged = true;
+      break;
+    }
+    for (Eigen::Index j = 0; j < n; ++j) {
+      q_a(j) = q(p_active[static_cast<size_t>(j)]);
+      qdot_a(j) = v(p_active[static_cast<size_t>(j)]);
+    }
+    double step_dt = 0.0;
+    if (i == 0)
+      est.feedforward.setZero();
+    else
+      step_dt = t - t_prev;
+    t_prev = t;
+    ctrl.step(est, q_a, qdot_a, step_dt, ctrl.estimator().dynamic && step_dt > 0.0, t, static_cast<long>(i), target,
+              r);
+    double err;
+    const int64_t code = ctrl.status(r, est.jumped, tau_a, err);
+    log.t[i] = t;
+    put_row(log.q, i, q);
+    put_row(log.qdot, i, v);
+    for (size_t j = 0; j < passive.size(); ++j) log.qhat_p[i * static_cast<int64_t>(passive.size()) + j] = r.q(passive[j]);
+    put_row(log.tau_a, i, tau_a);
+    put_row(log.x, i, values.segment(pt0, k));
+    put_row(log.phi, i, values.head(pr));
+    put_row(log.x_d, i, r.x_d);
+    log.tau_par_norm[i] = r.law.tau_par.norm();
+    log.tangential_error[i] = err;
+    log.status[i] = code;
+    log.assumption1_margin[i] = r.law.sc[kAssumption1];
+    log.actuation_margin[i] = r.law.sc[kActuation];
+    log.task_margin[i] = r.law.sc[kTask];
+    if (i < log.steps - 1) {
+      plant.period(q, v, tau_a);
+      values = plant.values(q);
+    }
+    end.done = i + 1;
+  }
+  end.q = q;
+  end.qdot = v;
+  end.values = values;
+  end.estimator = est;
+  end.t_last = t_prev;
+  return end;
+}
+
+RealtimeController::RealtimeController(std::shared_ptr<Controller> ctrl, Target target, Vec qhat0, double max_gap)
+    : ctrl_(std::move(ctrl)), target_(std::move(target)), max_gap_(max_gap) {
+  state_.qhat = std::move(qhat0);
+  state_.feedforward = Vec::Zero(static_cast<Eigen::Index>(ctrl_->law().passive.size()));
+}
+
+void RealtimeController::reset(const Vec& q_a, const Vec& qhat_p) {
+  const auto& law = ctrl_->law();
+  if (q_a.size() != static_cast<Eigen::Index>(law.active.size()) ||
+      qhat_p.size() != static_cast<Eigen::Index>(law.passive.size()) || !q_a.allFinite() || !qhat_p.allFinite())
+    throw std::invalid_argument("reset: q_a and qhat_p must be finite vectors of the motors' and the passive joints' length");
+  for (size_t i = 0; i < law.active.size(); ++i) state_.qhat(law.active[i]) = q_a(static_cast<Eigen::Index>(i));
+  for (size_t i = 0; i < law.passive.size(); ++i) state_.qhat(law.passive[i]) = qhat_p(static_cast<Eigen::Index>(i));
+  state_.feedforward.setZero();
+  state_.monitor = 0.0;
+  state_.jumped = false;
+  started_ = false;
+}
+
+const Output& RealtimeController::update(double t, const Vec& q_a, const Vec& qdot_a) {
+  const auto n = static_cast<Eigen::Index>(ctrl_->law().active.size());
+  if (!std::isfinite(t)) throw std::invalid_argument("update: t must be a finite number");
+  if (q_a.size() != n || qdot_a.size() != n || !q_a.allFinite() || !qdot_a.allFinite())
+    throw std::invalid_argument("update: q_a and qdot_a must be finite vectors of the motors' length");
+  if (started_ && t < t_) throw std::invalid_argument("update: t must not decrease from one call to the next");
+  double dt = started_ ? t - t_ : 0.0;
+  EstimatorState state = state_;
+  if (!started_ || dt > max_gap_) {  // the first sample, or a restart after a long gap
+    dt = 0.0;
+    state.feedforward.setZero();
+  }
+  const bool correct = ctrl_->estimator().dynamic && dt > 0.0;
+  ctrl_->step(state, q_a, qdot_a, dt, correct, t, -1, target_, work_);
+  out_.status = ctrl_->status(work_, state.jumped, out_.tau_a, out_.tangential_error);
+  out_.assumption1_margin = work_.law.sc[kAssumption1];
+  out_.actuation_margin = work_.law.sc[kActuation];
+  out_.task_margin = work_.law.sc[kTask];
+  out_.x = work_.x;
+  out_.x_d = work_.x_d;
+  out_.qhat = work_.q;
+  state_ = std::move(state);
+  t_ = t;
+  started_ = true;
+  return out_;
+}
+
+}  // namespace projctl

@@ -1,0 +1,197 @@
+#include "projctl/evaluator.hpp"
+
+#include <pinocchio/algorithm/compute-all-terms.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/spatial.hpp>
+
+#include <cmath>
+#include <stdexcept>
+
+namespace projctl {
+
+namespace {
+
+// c(t) = 1/t^2 - (1 + cos t) / (2 t sin t) of Jlog3 = I + K/2 + c K^2, and c'(t).
+void jlog_coefficients(double t, double& c, double& cp) {
+  if (t < 1e-2) {
+    const double t2 = t * t;
+    c = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0;
+    cp = t / 360.0 + t2 * t / 7560.0;
+    return;
+  }
+  const double half = 0.5 * t;
+  const double cot = std::cos(half) / std::sin(half);
+  const double csc2 = 1.0 / (std::sin(half) * std::sin(half));
+  const double f = cot / (2.0 * t);
+  const double fp = (-t * csc2 - 2.0 * cot) / (4.0 * t * t);
+  c = 1.0 / (t * t) - f;
+  cp = -2.0 / (t * t * t) - fp;
+}
+
+}  // namespace
+
+Eigen::Vector3d hlog3_term(const Eigen::Vector3d& theta, const Eigen::Vector3d& w) {
+  // With theta_dot = Jlog3 w and K = [theta]x: d/dt Jlog3 = [theta_dot]x / 2
+  // + c ([theta_dot]x K + K [theta_dot]x) + c'(t) (theta . theta_dot / t) K^2.
+  const double t2 = theta.squaredNorm();
+  const double t = std::sqrt(t2);
+  double c, cp;
+  jlog_coefficients(t, c, cp);
+  const double tw = theta.dot(w);
+  const Eigen::Vector3d txw = theta.cross(w);
+  const Eigen::Vector3d td = w + 0.5 * txw + c * (theta * tw - t2 * w);
+  const Eigen::Vector3d tdxw = td.cross(w);
+  Eigen::Vector3d out = 0.5 * tdxw + c * (td.cross(txw) + theta.cross(tdxw));
+  if (t > 0.0) out += (cp * theta.dot(td) / t) * (theta * tw - t2 * w);
+  return out;
+}
+
+Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::FrameIndex> frames,
+                     std::vector<FrameMap> maps, PlanSizes sizes)
+    : model_(model), data_(model_), frames_(std::move(frames)), maps_(std::move(maps)), sizes_(sizes) {
+  for (auto f : frames_)
+    if (f >= static_cast<pinocchio::FrameIndex>(model_.nframes)) throw std::invalid_argument("frame index out of range");
+  for (const auto& mp : maps_) {
+    const int F = static_cast<int>(frames_.size());
+    if (mp.ia < 0 || mp.ia >= F || mp.ib >= F || mp.nt < 0 || mp.nt > 3 || mp.nr < 0 || mp.nr > 3 || mp.row < 0 ||
+        mp.row + mp.nt + mp.nr > sizes_.rows)
+      throw std::invalid_argument("frame map out of range");
+  }
+  if (sizes_.maps > static_cast<int>(maps_.size()) || sizes_.frames > static_cast<int>(frames_.size()) ||
+      sizes_.closure_maps > sizes_.maps || sizes_.closure_frames > sizes_.frames || sizes_.r > sizes_.rows)
+    throw std::invalid_argument("plan sizes inconsistent with its frames and maps");
+  H_.resize(frames_.size());
+  J_.assign(frames_.size(), pinocchio::Data::Matrix6x::Zero(6, model_.nv));
+  acc_.assign(frames_.size(), pinocchio::Motion::Zero());
+  zero_ = Vec::Zero(model_.nv);
+}
+
+void Evaluator::pass(const Vec& q, const Vec& v, int frames, Mode mode) {
+  if (mode == Mode::All) {
+    pinocchio::computeAllTerms(model_, data_, q, v);
+  } else if (mode == Mode::Jacobians) {
+    pinocchio::computeJointJacobians(model_, data_, q);
+  } else {
+    pinocchio::forwardKinematics(model_, data_, q);
+  }
+  for (int f = 0; f < frames; ++f) {
+    const auto fid = frames_[static_cast<size_t>(f)];
+    // Only the frames read (updateFramePlacements would place every frame).
+    H_[f] = pinocchio::updateFramePlacement(model_, data_, fid);
+    if (mode != Mode::Placements) {
+      J_[f].setZero();
+      pinocchio::getFrameJacobian(model_, data_, fid, pinocchio::LOCAL, J_[f]);
+    }
+    if (mode == Mode::All) acc_[f] = pinocchio::getFrameAcceleration(model_, data_, fid, pinocchio::LOCAL);
+  }
+}
+
+Mat Evaluator::mass_matrix() const {
+  Mat M = data_.M;
+  M.triangularView<Eigen::StrictlyLower>() = M.transpose();  // crba fills the upper triangle
+  return M;
+}
+
+void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives, Vec& val, Mat& jac,
+                           Vec& drift) const {
+  const Eigen::Index N = model_.nv;
+  val.setZero(rows);
+  if (derivatives >= 1) jac.setZero(rows, N);
+  if (derivatives >= 2) drift.setZero(rows);
+  Eigen::Matrix<double, 3, Eigen::Dynamic> Jrel(3, N);
+  for (int k = 0; k < maps; ++k) {
+    const FrameMap& mp = maps_[static_cast<size_t>(k)];
+    const bool has_b = mp.ib >= 0;
+    const Eigen::Matrix3d& Ra = H_[mp.ia].rotation();
+    const Eigen::Matrix3d& Rb = has_b ? H_[mp.ib].rotation() : mp.Rt;
+    const Eigen::Vector3d d = H_[mp.ia].translation() - (has_b ? H_[mp.ib].translation() : mp.pt);
+    for (int i = 0; i < mp.nt; ++i) val(mp.row + i) = mp.S.row(i).dot(d);
+    Eigen::Vector3d theta = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d E;
+    if (mp.nr > 0) {
+      E.noalias() = Rb.transpose() * Ra;
+      theta = pinocchio::log3(E);
+      for (int i = 0; i < mp.nr; ++i) val(mp.row + mp.nt + i) = theta(mp.rc[i]);
+    }
+    if (derivatives == 0) continue;
+    const auto& Ja = J_[mp.ia];
+    if (mp.nt > 0) {
+      Eigen::Vector3d ca = Eigen::Vector3d::Zero(), cb = Eigen::Vector3d::Zero();
+      if (derivatives == 2) {
+        // classical accelerations of the origins: a_lin + omega x v (LOCAL quantities)
+        const Eigen::Matrix<double, 6, 1> va = Ja * qdot;
+        ca = acc_[mp.ia].linear() + va.tail<3>().cross(va.head<3>());
+        if (has_b) {
+          const Eigen::Matrix<double, 6, 1> vb = J_[mp.ib] * qdot;
+          cb = acc_[mp.ib].linear() + vb.tail<3>().cross(vb.head<3>());
+        }
+      }
+      for (int i = 0; i < mp.nt; ++i) {
+        // row S_i (R_a J_a,lin - R_b J_b,lin) = w_a^T J_a,lin - w_b^T J_b,lin, w = R^T S_i^T
+        const Eigen::Vector3d wa = Ra.transpose() * mp.S.row(i).transpose();
+        jac.row(mp.row + i).noalias() = wa.transpose() * Ja.topRows<3>();
+        double dr = wa.dot(ca);
+        if (has_b) {
+          const Eigen::Vector3d wb = Rb.transpose() * mp.S.row(i).transpose();
+          jac.row(mp.row + i).noalias() -= wb.transpose() * J_[mp.ib].topRows<3>();
+          dr -= wb.dot(cb);
+        }
+        if (derivatives == 2) drift(mp.row + i) = dr;
+      }
+    }
+    if (mp.nr > 0) {
+      Eigen::Matrix3d Jl;
+      pinocchio::Jlog3(theta.norm(), theta, Jl);
+      Jrel = Ja.bottomRows<3>();
+      if (has_b) Jrel.noalias() -= E.transpose() * J_[mp.ib].bottomRows<3>();
+      for (int i = 0; i < mp.nr; ++i) jac.row(mp.row + mp.nt + i).noalias() = Jl.row(mp.rc[i]) * Jrel;
+      if (derivatives == 2) {
+        // relative angular acceleration in frame a: alpha_a - E^T alpha_b + w x (E^T omega_b)
+        const Eigen::Vector3d w = Jrel * qdot;
+        Eigen::Vector3d al = acc_[mp.ia].angular();
+        if (has_b) {
+          const Eigen::Vector3d eo = E.transpose() * (J_[mp.ib].bottomRows<3>() * qdot);
+          al -= E.transpose() * acc_[mp.ib].angular();
+          al += w.cross(eo);
+        }
+        const Eigen::Vector3d ht = hlog3_term(theta, w);
+        for (int i = 0; i < mp.nr; ++i) drift(mp.row + mp.nt + i) = Jl.row(mp.rc[i]).dot(al) + ht(mp.rc[i]);
+      }
+    }
+  }
+}
+
+Terms Evaluator::terms(const Vec& q, const Vec& qdot, bool tasks) {
+  const int frames = tasks ? sizes_.frames : sizes_.closure_frames;
+  const int maps = tasks ? sizes_.maps : sizes_.closure_maps;
+  const int rows = tasks ? sizes_.rows : sizes_.r;
+  pass(q, qdot, frames, Mode::All);
+  Terms out;
+  frame_maps(maps, rows, qdot, 2, out.values, out.jacobian, out.drift);
+  out.M = mass_matrix();
+  out.nle = data_.nle;
+  out.g = data_.g;
+  return out;
+}
+
+void Evaluator::maps(const Vec& q, bool jacobians, bool tasks, Vec& values, Mat& jacobian) {
+  const int frames = tasks ? sizes_.frames : sizes_.closure_frames;
+  const int maps = tasks ? sizes_.maps : sizes_.closure_maps;
+  const int rows = tasks ? sizes_.rows : sizes_.r;
+  pass(q, zero_, frames, jacobians ? Mode::Jacobians : Mode::Placements);
+  Vec unused;
+  frame_maps(maps, rows, zero_, jacobians ? 1 : 0, values, jacobian, unused);
+  if (!jacobians) jacobian.setZero(rows, model_.nv);
+}
+
+Vec Evaluator::values(const Vec& q) {
+  pass(q, zero_, sizes_.frames, Mode::Placements);
+  Vec val, unused;
+  Mat none;
+  frame_maps(sizes_.maps, sizes_.rows, zero_, 0, val, none, unused);
+  return val;
+}
+
+}  // namespace projctl
