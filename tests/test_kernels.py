@@ -26,13 +26,34 @@ def test_null_space_spans_scipy_null_space_and_gives_the_pseudoinverse(shape):
     A = rng.standard_normal(shape)
     if shape[0] >= 3:
         A[-1] = A[0] + A[1]  # a dependent row: rank deficiency
-    Z, rank, U, s, Vt = _core.null_space(A, shape[1], 1e-9)
+    Z, rank, Apinv = _core.null_space(A, shape[1], 1e-9)
     W = scipy.linalg.null_space(A, rcond=1e-9)
     assert rank == np.linalg.matrix_rank(A) and Z.shape[1] == W.shape[1]
     np.testing.assert_allclose(Z @ Z.T, W @ W.T, atol=1e-12)  # the same projector
     np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)
-    b = rng.standard_normal(shape[0])
-    np.testing.assert_allclose(Vt.T @ ((U.T @ b) / s), np.linalg.pinv(A, rcond=1e-9) @ b, atol=1e-11)
+    np.testing.assert_allclose(Apinv, np.linalg.pinv(A, rcond=1e-9), atol=1e-11)
+
+
+@pytest.mark.parametrize("shape", [(2, 4), (6, 9), (15, 21), (4, 2), (5, 5)])
+def test_null_space_of_full_and_nearly_deficient_rank_agree_with_the_svd_rule(shape):
+    """Full row rank (the QR route), a singular value just above and just below the rule's
+    threshold (the bound fails: the SVD route): the rank is the rule's, Z spans null(A)."""
+    rng = np.random.default_rng(sum(shape))
+    r, N = shape
+    U, _ = np.linalg.qr(rng.standard_normal((r, r)))
+    V, _ = np.linalg.qr(rng.standard_normal((N, N)))
+    for last in (0.3, 2.5e-9, 1.5e-9):
+        s = np.linspace(2.0, 0.5, min(r, N))
+        s[-1] = last
+        S = np.zeros((r, N))
+        S[np.arange(s.size), np.arange(s.size)] = s
+        A = U @ S @ V.T
+        Z, rank, Apinv = _core.null_space(A, N, 1e-9)
+        expected = int(np.sum(s > 1e-9 * max(1.0, s[0])))
+        assert rank == expected
+        assert Z.shape == (N, N - rank)
+        np.testing.assert_allclose(A @ Z, 0.0, atol=1e-8)
+        np.testing.assert_allclose(Z.T @ Z, np.eye(N - rank), atol=1e-12)
 
 
 @pytest.mark.parametrize("shape", [(3, 1), (2, 1), (3, 2), (6, 3), (1, 3), (14, 12)])

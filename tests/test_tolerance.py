@@ -59,7 +59,7 @@ def test_rank_of_A_agrees_at_the_threshold(factor):
     sigma = factor * tolerance.threshold(s_max, RTOL)
     A = _with_singular_values(rng, 3, 6, [s_max, 1.0, sigma])
     proj = Projection(A, [0, 1, 2, 3])
-    _, rank, _, _, _ = _core.null_space(A, 6, RTOL)
+    _, rank, _ = _core.null_space(A, 6, RTOL)
     assert proj.rank == rank == (3 if factor > 1 else 2)
     assert _kernel_step(A, [0, 1, 2, 3], [4, 5])[SC_RANK] == proj.rank
 

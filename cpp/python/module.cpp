@@ -371,11 +371,11 @@ NB_MODULE(_core, m) {
       "null_space",
       [](const Mat& A, long N, double rtol) {
         const projctl::NullSpace ns = projctl::null_space(A, N, rtol);
-        return nb::make_tuple(RowMat(ns.Z), ns.rank, RowMat(ns.U), ns.s, RowMat(ns.V.transpose()));
+        return nb::make_tuple(RowMat(ns.Z), ns.rank, RowMat(ns.Apinv));
       },
       "A"_a, "N"_a, "rtol"_a);
   m.def(
-      "singular_values", [](const Mat& B) { return Vec(projctl::thin_svd(B, 1.0).all); }, "B"_a);
+      "singular_values", [](const Mat& B) { return projctl::singular_values(B); }, "B"_a);
   m.def("hlog3_term", &projctl::hlog3_term, "theta"_a, "w"_a);
   m.def("load_description_check", [](const std::string& path) {
     projctl::Description d = projctl::load_description(path);

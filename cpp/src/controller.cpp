@@ -59,7 +59,7 @@ void Controller::step(EstimatorState& state, const Vec& q_a, const Vec& qdot_a, 
   out.x = val.segment(t0, k);
   out.phi = val.head(r);
   out.law = control_step(ev.mass_matrix(), ev.nle(), ev.g(), jac.topRows(r), drift.head(r), out.qdot,
-                         jac.middleRows(t0, k), drift.segment(t0, k), out.x, out.x_d, vd, ad, law_);
+                         jac.middleRows(t0, k), drift.segment(t0, k), out.x, out.x_d, vd, ad, law_, &work_);
   out.law.sc[kMonitor] = state.monitor;
   out.law.sc[kJumped] = state.jumped ? 1.0 : 0.0;
 }

@@ -37,7 +37,7 @@ Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const 
   Vec rhs = P * (tau - h);
   if (ns.rank > 0) {
     const Vec b = -Adot - 2.0 * alpha * (A * qdot) - beta * beta * phi;
-    rhs += M * pinv_apply(ns.U, ns.s, ns.V, b);
+    rhs += M * (ns.Apinv * b);
   }
   if (!rhs.allFinite() || !Mc.allFinite()) return Vec::Constant(N, std::numeric_limits<double>::quiet_NaN());
   return Mc.partialPivLu().solve(rhs);

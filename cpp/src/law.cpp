@@ -86,13 +86,13 @@ void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, dou
 
 LawResult control_step(const Mat& M, const Vec& h, const Vec& g, const Mat& A, const Vec& Adot, const Vec& qdot,
                        const Mat& L, const Vec& Ldot, const Vec& x, const Vec& xd, const Vec& vd, const Vec& ad,
-                       const LawParams& law) {
+                       const LawParams& law, LawWorkspace* ws) {
   const Eigen::Index N = qdot.size();
   const NullSpace ns = null_space(A, N, law.rtol);
   const Eigen::Index d = ns.Z.cols();
   const Eigen::Index k = L.rows();
   const Vec xdot = L * qdot;
-  const ThinSvd lz = thin_svd(L * ns.Z, law.rtol);
+  const ThinSvd lz = thin_svd(L * ns.Z, law.rtol, ws ? &ws->lz : nullptr);
   LawResult out;
   out.sc[kTask] = lz.all.size() >= k ? lz.all(k - 1) : 0.0;
   Vec tau;
@@ -103,7 +103,7 @@ LawResult control_step(const Mat& M, const Vec& h, const Vec& g, const Mat& A, c
   } else if (law.law == kLawConsistent) {
     // qdd* = Z (Lambda Z)^+ w - A^+ Adot q_dot,
     // w = a* - Lambdadot q_dot + Lambda A^+ Adot q_dot, a* = xdd_d + K_D (xd_dot - x_dot) + K_P (x_d - x)
-    const Vec drift = ns.rank > 0 ? pinv_apply(ns.U, ns.s, ns.V, Adot) : Vec::Zero(N);
+    const Vec drift = ns.Apinv * Adot;
     const Vec w = L * drift + ad - Ldot + law.Kd * (vd - xdot) + law.Kp * (xd - x);
     Vec u = lz.U.transpose() * w;
     for (Eigen::Index i = 0; i < u.size(); ++i) {
@@ -120,13 +120,14 @@ LawResult control_step(const Mat& M, const Vec& h, const Vec& g, const Mat& A, c
   out.tau_par = ns.Z * out.b;
   out.Za = rows_of(ns.Z, law.active);
   // tau_a = (Z_a^T)^+ b, the minimum-norm solution of Z_a^T tau_a = b (eq. (15))
-  const ThinSvd za = thin_svd(out.Za, law.rtol);
+  const ThinSvd za = thin_svd(out.Za, law.rtol, ws ? &ws->za : nullptr);
   out.tau_a = za.U * (za.V.transpose() * out.b).cwiseQuotient(za.s);
   const double err = (out.Za.transpose() * out.tau_a - out.b).norm();
   out.tau_perp = -out.tau_par;
   for (size_t i = 0; i < law.active.size(); ++i) out.tau_perp(law.active[i]) += out.tau_a(static_cast<Eigen::Index>(i));
   out.sc[kRank] = static_cast<double>(ns.rank);
-  out.sc[kAssumption1] = singular_value(columns(A, law.passive), static_cast<Eigen::Index>(law.passive.size()));
+  out.sc[kAssumption1] =
+      singular_value(columns(A, law.passive), static_cast<Eigen::Index>(law.passive.size()), ws ? &ws->ap : nullptr);
   out.sc[kActuation] = d > 0 ? (za.all.size() >= d ? za.all(d - 1) : 0.0) : std::numeric_limits<double>::infinity();
   out.sc[kError] = err;
   out.sc[kDemand] = out.b.norm();

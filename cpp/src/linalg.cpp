@@ -1,8 +1,12 @@
 #include "projctl/linalg.hpp"
 
-#include <Eigen/Cholesky>
-#include <Eigen/SVD>
+#include <Eigen/Householder>
+#include <Eigen/QR>
+#include <algorithm>
+#include <cmath>
 #include <limits>
+#include <numeric>
+#include <vector>
 
 #include "projctl/tolerance.hpp"
 
@@ -10,10 +14,109 @@ namespace projctl {
 
 namespace {
 
-// Up to this many columns the one-sided Jacobi SVD is used: faster than bidiagonalization
-// at these sizes, and accurate to high relative precision on tiny singular values, which
-// makes the rank decision reliable. Above it, Eigen's divide and conquer.
-constexpr Eigen::Index kJacobiMaxCols = 10;
+// Above this many columns a QR factorization first reduces B to its n x n triangular factor
+// (the same singular values), on which the Jacobi sweeps converge in fewer sweeps.
+constexpr Eigen::Index kPreconditionCols = 6;
+
+// One-sided (Hestenes) Jacobi on the columns of W (m x n, m >= n): rotations make the columns
+// orthogonal, W V = U diag(s). On return W holds U diag(s); V (if given) the rotations. For
+// the small matrices of a control step it is faster than bidiagonalization, and accurate to
+// high relative precision on tiny singular values, which makes the rank decision reliable.
+// V, where given, must hold the orthogonal matrix W was multiplied by (the identity for a cold
+// start); the rotations are applied to it.
+void hestenes(Mat& W, Mat* V) {
+  const Eigen::Index n = W.cols();
+  double fro2 = W.squaredNorm();
+  const double tiny = 1e-32 * fro2;  // columns below 1e-16 ||B|| are numerically zero: leave them
+  Vec d(n);
+  for (int sweep = 0; sweep < 60; ++sweep) {
+    for (Eigen::Index j = 0; j < n; ++j) d(j) = W.col(j).squaredNorm();
+    bool rotated = false;
+    for (Eigen::Index p = 0; p + 1 < n; ++p) {
+      for (Eigen::Index q = p + 1; q < n; ++q) {
+        const double alpha = d(p), beta = d(q);
+        if (alpha <= tiny || beta <= tiny) continue;
+        const double gamma = W.col(p).dot(W.col(q));
+        if (std::abs(gamma) <= 1e-15 * std::sqrt(alpha * beta)) continue;
+        rotated = true;
+        const double zeta = (beta - alpha) / (2.0 * gamma);
+        const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
+        const double c = 1.0 / std::sqrt(1.0 + t * t), s = c * t;
+        // [w_p, w_q] <- [c w_p - s w_q, s w_p + c w_q] (Eigen's vectorized plane rotation)
+        const Eigen::JacobiRotation<double> rot(c, s);
+        W.applyOnTheRight(p, q, rot);
+        if (V) V->applyOnTheRight(p, q, rot);
+        d(p) = alpha - t * gamma;
+        d(q) = beta + t * gamma;
+      }
+    }
+    if (!rotated) break;
+  }
+}
+
+// The thin SVD of B: U (m x kk), s (kk, decreasing), V (n x kk), kk = min(m, n). With `warm`
+// (the right singular vectors of the previous call on a matrix of the same shape, or empty),
+// the sweeps start from them: a control step's matrices move little from one sample to the
+// next, so one or two sweeps converge instead of eight. The result is the SVD to rounding
+// either way (Jacobi converges from any orthogonal start); `warm` is updated.
+void svd(const Mat& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm) {
+  const Eigen::Index m = B.rows(), n = B.cols();
+  if (m < n) {  // B^T = V S U^T
+    svd(B.transpose(), vectors, V, s, U, warm);
+    return;
+  }
+  Mat W, Vr;
+  const bool warm_start = warm && warm->rows() == n && warm->cols() == n;
+  if (warm_start) {
+    W.noalias() = B * (*warm);
+    Vr = *warm;
+    hestenes(W, &Vr);
+  } else if (n >= kPreconditionCols) {
+    // B P = Q R with column pivoting; the sweeps run on the columns of R^T, which are
+    // nearly orthogonal already (Drmac and Veselic): R^T = U' S V'^T, so B = (Q V') S (P U')^T.
+    Eigen::ColPivHouseholderQR<Mat> qr(B);
+    W = qr.matrixQR().topRows(n).triangularView<Eigen::Upper>().transpose();
+    const bool need = vectors || warm;
+    if (need) Vr.setIdentity(n, n);
+    hestenes(W, need ? &Vr : nullptr);
+    if (need) {
+      Mat Qv = Mat::Zero(m, n);
+      Qv.topRows(n) = Vr;
+      Qv.applyOnTheLeft(qr.householderQ());  // Q V' = U_B
+      Mat PU(n, n);
+      Vec norms(n);
+      for (Eigen::Index j = 0; j < n; ++j) {
+        norms(j) = W.col(j).norm();
+        PU.col(j) = norms(j) > 0.0 ? Vec(W.col(j) / norms(j)) : Vec::Zero(n);
+      }
+      Vr = qr.colsPermutation() * PU;  // P U' = V_B
+      W = Qv * norms.asDiagonal();     // U_B S
+    }
+  } else {
+    W = B;
+    if (vectors || warm) Vr.setIdentity(n, n);
+    hestenes(W, (vectors || warm) ? &Vr : nullptr);
+  }
+  Vec sv(n);
+  for (Eigen::Index j = 0; j < n; ++j) sv(j) = W.col(j).norm();
+  std::vector<Eigen::Index> order(static_cast<size_t>(n));
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return sv(a) > sv(b); });
+  s.resize(n);
+  for (Eigen::Index j = 0; j < n; ++j) s(j) = sv(order[static_cast<size_t>(j)]);
+  if (warm) {
+    warm->resize(n, n);
+    for (Eigen::Index jj = 0; jj < n; ++jj) warm->col(jj) = Vr.col(order[static_cast<size_t>(jj)]);
+  }
+  if (!vectors) return;
+  U = Mat::Zero(m, n);
+  V.resize(n, n);
+  for (Eigen::Index jj = 0; jj < n; ++jj) {
+    const Eigen::Index j = order[static_cast<size_t>(jj)];
+    V.col(jj) = Vr.col(j);
+    if (sv(j) > 0.0) U.col(jj) = W.col(j) / sv(j);
+  }
+}
 
 Eigen::Index count_rank(const Vec& s, double rtol) {
   if (s.size() == 0) return 0;
@@ -24,29 +127,18 @@ Eigen::Index count_rank(const Vec& s, double rtol) {
   return k;
 }
 
-template <class Svd>
-void take(const Svd& svd, double rtol, bool full_v, Mat& U, Vec& s, Mat& V, Vec& all, Eigen::Index& rank) {
-  all = svd.singularValues();
-  rank = count_rank(all, rtol);
-  U = svd.matrixU().leftCols(rank);
-  s = all.head(rank);
-  V = full_v ? Mat(svd.matrixV()) : Mat(svd.matrixV().leftCols(rank));
-}
-
-void decompose(const Mat& B, double rtol, bool full_v, Mat& U, Vec& s, Mat& V, Vec& all, Eigen::Index& rank) {
-  const unsigned options = Eigen::ComputeThinU | (full_v ? Eigen::ComputeFullV : Eigen::ComputeThinV);
-  if (B.cols() <= kJacobiMaxCols || B.rows() <= kJacobiMaxCols) {
-    Eigen::JacobiSVD<Mat> svd(B, options);
-    take(svd, rtol, full_v, U, s, V, all, rank);
-  } else {
-    Eigen::BDCSVD<Mat> svd(B, options);
-    take(svd, rtol, full_v, U, s, V, all, rank);
-  }
+// An orthonormal basis (N x (N - k)) of the complement of the k orthonormal columns of U.
+Mat complement(const Mat& U) {
+  const Eigen::Index N = U.rows(), k = U.cols();
+  if (k == 0) return Mat::Identity(N, N);
+  Eigen::HouseholderQR<Mat> qr(U);
+  const Mat Q = qr.householderQ();
+  return Q.rightCols(N - k);
 }
 
 }  // namespace
 
-ThinSvd thin_svd(const Mat& B, double rtol) {
+ThinSvd thin_svd(const Mat& B, double rtol, Mat* warm) {
   ThinSvd out;
   if (B.size() == 0) {
     out.U = Mat(B.rows(), 0);
@@ -55,24 +147,58 @@ ThinSvd thin_svd(const Mat& B, double rtol) {
     out.all = Vec(0);
     return out;
   }
-  decompose(B, rtol, false, out.U, out.s, out.V, out.all, out.rank);
+  Mat U, V;
+  svd(B, true, U, out.all, V, warm);
+  out.rank = count_rank(out.all, rtol);
+  out.U = U.leftCols(out.rank);
+  out.s = out.all.head(out.rank);
+  out.V = V.leftCols(out.rank);
   return out;
+}
+
+Vec singular_values(const Mat& B, Mat* warm) {
+  if (B.size() == 0) return Vec(0);
+  Mat U, V;
+  Vec s;
+  svd(B, false, U, s, V, warm);
+  return s;
 }
 
 NullSpace null_space(const Mat& A, Eigen::Index N, double rtol) {
   NullSpace out;
-  if (A.rows() == 0) {
+  const Eigen::Index r = A.rows();
+  if (r == 0) {
     out.Z = Mat::Identity(N, N);
-    out.U = Mat(0, 0);
-    out.s = Vec(0);
-    out.V = Mat(N, 0);
+    out.Apinv = Mat(N, 0);
     return out;
   }
-  Mat Vfull;
-  Vec all;
-  decompose(A, rtol, true, out.U, out.s, Vfull, all, out.rank);
-  out.V = Vfull.leftCols(out.rank);
-  out.Z = Vfull.rightCols(N - out.rank);
+  if (r <= N) {
+    Eigen::HouseholderQR<Mat> qr(A.transpose());
+    const Mat R = qr.matrixQR().topRows(r).triangularView<Eigen::Upper>();
+    const double upper = R.norm();
+    bool nonsingular = true;
+    for (Eigen::Index i = 0; i < r; ++i) nonsingular = nonsingular && qr.matrixQR()(i, i) != 0.0;
+    if (nonsingular) {
+      Mat Rinv = Mat::Identity(r, r);
+      R.triangularView<Eigen::Upper>().solveInPlace(Rinv);
+      const double lower = 1.0 / Rinv.norm();  // sigma_min(A) >= 1 / ||R^-1||_F
+      if (std::isfinite(lower) && lower > threshold(upper, rtol)) {  // ||R||_F >= sigma_max(A)
+        const Mat Q = qr.householderQ();
+        out.rank = r;
+        out.Z = Q.rightCols(N - r);
+        out.Apinv = Q.leftCols(r) * Rinv.transpose();  // A^+ = Q_1 R^-T
+        return out;
+      }
+    }
+  }
+  // Rank deficient or nearly so, or more rows than columns: the SVD decides. A^T = U S V^T.
+  Mat U, V;
+  Vec s;
+  svd(A.transpose(), true, U, s, V, nullptr);
+  out.rank = count_rank(s, rtol);
+  const Mat Ur = U.leftCols(out.rank);
+  out.Z = complement(Ur);
+  out.Apinv = Ur * s.head(out.rank).cwiseInverse().asDiagonal() * V.leftCols(out.rank).transpose();
   return out;
 }
 
@@ -81,14 +207,14 @@ Vec pinv_apply(const Mat& U, const Vec& s, const Mat& V, const Vec& b) {
 }
 
 Mat pinv(const Mat& B, double rtol) {
-  const ThinSvd svd = thin_svd(B, rtol);
+  const ThinSvd svd = thin_svd(B, rtol, nullptr);
   return svd.V * svd.s.cwiseInverse().asDiagonal() * svd.U.transpose();
 }
 
-double singular_value(const Mat& B, Eigen::Index index) {
+double singular_value(const Mat& B, Eigen::Index index, Mat* warm) {
   if (index == 0) return std::numeric_limits<double>::infinity();
   if (std::min(B.rows(), B.cols()) < index) return 0.0;
-  return thin_svd(B, 1.0).all(index - 1);
+  return singular_values(B, warm)(index - 1);
 }
 
 bool cholesky(const Mat& S, double rel, Mat& L) {

@@ -67,6 +67,7 @@ class Controller {
   LawParams law_;
   EstimatorParams est_;
   double singular_margin_;
+  LawWorkspace work_;
 };
 
 /// The preallocated log of a run, row-major buffers of `steps` rows (see projctl.simulation).

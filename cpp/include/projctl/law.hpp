@@ -67,11 +67,17 @@ struct LawResult {
   std::array<double, kScalars> sc{};
 };
 
-/// The tangential torque of a law and its minimum-norm allocation, from one SVD of A (and
-/// one of Lambda Z, of Z_a and of A_p, for the law and the three margins).
+/// The warm starts of a controller's SVDs (of Lambda Z, Z_a and A_p), kept between steps.
+struct LawWorkspace {
+  Mat lz, za, ap;
+};
+
+/// The tangential torque of a law and its minimum-norm allocation, from one factorization of
+/// A (and SVDs of Lambda Z, of Z_a and of A_p, for the law and the three margins; warm-started
+/// from `ws` where given).
 LawResult control_step(const Mat& M, const Vec& h, const Vec& g, const Mat& A, const Vec& Adot, const Vec& qdot,
                        const Mat& L, const Vec& Ldot, const Vec& x, const Vec& xd, const Vec& vd, const Vec& ad,
-                       const LawParams& law);
+                       const LawParams& law, LawWorkspace* ws = nullptr);
 
 /// q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
 Vec passive_velocity(const Mat& A, const Vec& qdot_a, const std::vector<int>& active,

@@ -19,17 +19,26 @@ struct ThinSvd {
   Eigen::Index rank = 0;
 };
 
-/// The null space of A (r x N) and the rank part of its SVD, from one SVD: Z (N x (N - rank))
-/// is an orthonormal basis of null(A); A = U diag(s) V^T over the rank.
+/// The null space of A (r x N) and its pseudo-inverse: Z (N x (N - rank)) an orthonormal
+/// basis of null(A), A^+ (N x r).
 struct NullSpace {
   Mat Z;
   Eigen::Index rank = 0;
-  Mat U;
-  Vec s;
-  Mat V;
+  Mat Apinv;
 };
 
-ThinSvd thin_svd(const Mat& B, double rtol);
+/// `warm`, where given: the right singular vectors of the previous call on a matrix of the
+/// same shape (or empty), to start the Jacobi sweeps from; updated. A control step's matrices
+/// move little between samples, so the sweeps converge in one or two instead of eight; the
+/// result is the SVD to rounding either way.
+ThinSvd thin_svd(const Mat& B, double rtol, Mat* warm = nullptr);
+/// Every singular value of B, decreasing (no vectors).
+Vec singular_values(const Mat& B, Mat* warm = nullptr);
+
+/// The null space and pseudo-inverse of A with the rank rule. Where a certified bound proves
+/// full row rank (sigma_min(A) >= 1 / ||R^-1||_F > rtol max(1, ||A||_F) >= the rule's
+/// threshold, R from the QR factorization A^T = Q R), from that QR; otherwise from an SVD.
+/// Both give the same rank, projector Z Z^T and A^+ (tested).
 NullSpace null_space(const Mat& A, Eigen::Index N, double rtol);
 
 /// A^+ b from the rank part of the SVD of A: V diag(1/s) U^T b.
@@ -39,7 +48,7 @@ Mat pinv(const Mat& B, double rtol);
 
 /// The index-th singular value of B counting from 1 (its smallest when index = cols):
 /// inf for index 0, 0 when B has fewer than `index` singular values.
-double singular_value(const Mat& B, Eigen::Index index);
+double singular_value(const Mat& B, Eigen::Index index, Mat* warm = nullptr);
 
 /// Lower Cholesky factor L of a symmetric S; false when a squared pivot falls below
 /// rel times the largest diagonal entry (S singular or nearly so at that scale).
