@@ -28,6 +28,9 @@ execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir OUTPUT_VA
                 OUTPUT_STRIP_TRAILING_WHITESPACE)
 find_package(nanobind CONFIG REQUIRED)
 
+# Everything lands inside the Python package: site-packages/projctl/{_core, lib, include}.
+set(PROJCTL_DEST projctl)
+
 add_library(projctl_core SHARED
   cpp/src/linalg.cpp
   cpp/src/evaluator.cpp
@@ -38,7 +41,7 @@ add_library(projctl_core SHARED
   cpp/src/description.cpp)
 add_library(projctl::core ALIAS projctl_core)
 target_include_directories(projctl_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
-                                               $<INSTALL_INTERFACE:include>)
+                                               $<INSTALL_INTERFACE:${PROJCTL_DEST}/include>)
 target_link_libraries(projctl_core PUBLIC pinocchio::pinocchio_default)
 target_compile_options(projctl_core PRIVATE -Wall -Wextra)
 set_target_properties(projctl_core PROPERTIES EXPORT_NAME core
@@ -49,11 +52,8 @@ nanobind_add_module(_core NB_STATIC cpp/python/module.cpp)
 target_link_libraries(_core PRIVATE projctl_core)
 set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib;$ORIGIN/../cmeel.prefix/lib")
 
-# Everything lands inside the Python package: site-packages/projctl/{_core, lib, include}.
-set(PROJCTL_DEST projctl)
 install(TARGETS _core LIBRARY DESTINATION ${PROJCTL_DEST})
-install(TARGETS projctl_core EXPORT projctlTargets LIBRARY DESTINATION ${PROJCTL_DEST}/lib
-        INCLUDES DESTINATION ${PROJCTL_DEST}/include)
+install(TARGETS projctl_core EXPORT projctlTargets LIBRARY DESTINATION ${PROJCTL_DEST}/lib)
 install(DIRECTORY cpp/include/ DESTINATION ${PROJCTL_DEST}/include)
 install(EXPORT projctlTargets NAMESPACE projctl:: DESTINATION ${PROJCTL_DEST}/lib/cmake/projctl)
 include(CMakePackageConfigHelpers)

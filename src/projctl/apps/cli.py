@@ -138,6 +138,29 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from ..control import TrackingController
+    from ..control.description import write_description
+    from .motions import default_motion
+
+    mech = _load(args.name)
+    traj = default_motion(mech)[0]
+    if args.trajectory:
+        traj = _read_trajectory(args.trajectory)
+    ctrl = TrackingController(mech, traj, args.kp, args.kd, law=args.law, rate=args.rate)
+    path = write_description(ctrl, args.out, duration=args.duration)
+    print(f"{mech.name}: controller description written to {path} (run it with the C++ example: "
+          f"`projctl cmake-dir` gives the CMake config)")
+    return 0
+
+
+def cmd_cmake_dir(args) -> int:
+    from .. import cmake_dir
+
+    print(cmake_dir())
+    return 0
+
+
 def cmd_reproduce(args) -> int:
     from .experiments import reproduce, summary_table
 
@@ -220,6 +243,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-animation", action="store_true")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_reproduce)
+
+    s = sub.add_parser("export", parents=[common],
+                       help="write a tracking controller's description for a C++ control loop")
+    s.add_argument("name")
+    s.add_argument("out", help="the description file to write")
+    s.add_argument("--law", choices=["paper", "consistent"], default="consistent")
+    s.add_argument("--rate", type=_positive, default=1000.0, help="control rate [Hz]")
+    s.add_argument("--kp", type=_positive, default=480.0)
+    s.add_argument("--kd", type=_positive, default=45.0)
+    s.add_argument("--trajectory", default=None, help="as for simulate (default: the mechanism's default motion)")
+    s.add_argument("--duration", type=_positive, default=10.0,
+                   help="[s] of samples for a trajectory without a compiled form")
+    s.set_defaults(func=cmd_export)
+
+    s = sub.add_parser("cmake-dir", parents=[common],
+                       help="print the folder of projctl's CMake config (for find_package(projctl) in C++)")
+    s.set_defaults(func=cmd_cmake_dir)
 
     s = sub.add_parser("bench", parents=[common], help="benchmarks of the control step and the simulation")
     s.add_argument("--json", default=None, help="also write the results to this file")

@@ -75,6 +75,8 @@ class ProjectedController:
             raise InputError("allocation='bounded' needs torque_limit (or a mechanism with torque limits)")
         require_assumption1(mechanism, mechanism.projection(mechanism.home), type(self).__name__)
         rate = as_number("rate", rate, positive=True)
+        self.rate = rate
+        """The control rate [Hz] the controller was built for."""
         if estimator is None or isinstance(estimator, str):
             estimator = PassiveJointEstimator(mechanism, estimator or "dynamic", dt=1.0 / rate)
         self.estimator = estimator

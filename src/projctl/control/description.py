@@ -1,0 +1,110 @@
+r"""Controller descriptions for C++ control loops (``projctl export``).
+
+A description is one text file holding everything the compiled core needs to run the same
+tracking controller without Python: the Pinocchio model (its own text serialization), the
+evaluation plan of the closures and the task, the law and its gains, the passive-joint
+estimator and the desired motion. ``cpp/include/projctl/description.hpp`` states the format
+and ``projctl::load_description`` reads it; ``examples/cpp/track.cpp`` runs it in a loop.
+
+A trajectory with a compiled form (``Sinusoid``, ``Constant``) travels as that form; any
+other (a Python callable, ``Waypoints``, ``SampledTrajectory``) as its samples on the
+control grid over ``duration`` [s] (the controller holds the last sample afterwards).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .._kernels.layout import TARGET_TABLE, table_target
+from ..errors import InputError
+from .laws import TrackingController
+
+VERSION = 1
+
+
+def _numbers(values) -> str:
+    return " ".join(repr(float(v)) for v in np.ravel(values))
+
+
+def _vector(name: str, v) -> str:
+    v = np.ravel(np.asarray(v, dtype=float))
+    return f"{name} {v.size} {_numbers(v)}".rstrip()
+
+
+def _matrix(name: str, M) -> str:
+    M = np.atleast_2d(np.asarray(M, dtype=float))
+    if M.size == 0:
+        return f"{name} {M.shape[0] if M.ndim == 2 else 0} {M.shape[1] if M.ndim == 2 else 0}"
+    return f"{name} {M.shape[0]} {M.shape[1]} {_numbers(M)}"
+
+
+def description_text(controller: TrackingController, duration: float = 10.0) -> str:
+    """The description of ``controller`` (see the module docstring).
+
+    Raises:
+        InputError: the controller's step is not the compiled one (a joint task, the
+            "assemble" estimator, a baseline form), or its allocation is not the
+            minimum-norm one (the C++ controller allocates by eq. (15) only).
+    """
+    if not isinstance(controller, TrackingController):
+        raise InputError(f"controller must be a TrackingController, got {type(controller).__name__}")
+    fused = controller.compiled_step()
+    if fused is None:
+        raise InputError("this controller has no compiled step (a frame task, the dynamic or integrating "
+                         "estimator and the projected form are needed): it cannot run in C++")
+    if controller.allocation != "min-norm" or controller.torque_limit is not None:
+        raise InputError("the C++ controller allocates the minimum-norm torque (eq. (15)) without limits: "
+                         "use allocation='min-norm' and no torque_limit")
+    if not duration > 0.0:
+        raise InputError(f"duration must be positive [s], got {duration!r}")
+    mech = controller.mechanism
+    plan = mech.plan
+    slot = plan.tasks[controller.task]
+    assert slot is not None
+    est = controller.estimator
+    law = controller.law_params
+    rate = controller.rate
+    target = controller.compiled_target
+    if target is None:
+        steps = int(round(duration * rate)) + 1
+        table = np.array([np.concatenate(controller.desired(i / rate)) for i in range(steps)])
+        target = table_target(table, 0.0, 1.0 / rate)
+    ints, S, Rt, pt = plan.kernel
+    lines = [f"projctl-description {VERSION}",
+             f"sizes {plan.closure_frames} {len(plan.frame_ids)} {plan.closure_maps} {plan.maps} {plan.r} {plan.rows}",
+             f"task {slot.start} {slot.stop}",
+             f"frames {len(plan.frame_ids)} " + " ".join(str(f) for f in plan.frame_ids),
+             f"maps {plan.maps}"]
+    for k in range(plan.maps):
+        lines.append(" ".join(str(int(i)) for i in ints[k]) + " " + _numbers(S[k]) + " " + _numbers(Rt[k]) + " "
+                     + _numbers(pt[k]))
+    lines += [f"law {law.law} {float(law.damping)!r} {float(law.rtol)!r}", _matrix("Kp", law.Kp), _matrix("Kd", law.Kd),
+              _vector("active", law.active), _vector("passive", law.passive), _matrix("Kw", est.params.Kw),
+              f"estimator {int(est.params.dynamic)} {float(est.params.jump_threshold)!r} "
+              f"{float(est.params.jump_time)!r} {float(est.max_gap)!r}",
+              f"singular_margin {float(controller.singular_margin)!r}", f"rate {float(rate)!r}",
+              _vector("home", mech.home),
+              f"target {target.kind} {float(target.t0)!r} {float(target.h)!r}",
+              _vector("p0", target.p0), _vector("p1", target.p1), _vector("p2", target.p2), _vector("p3", target.p3),
+              _matrix("table", target.table if target.kind == TARGET_TABLE else np.zeros((0, 0)))]
+    model = mech.model.saveToString()
+    return "\n".join(lines) + f"\nmodel {len(model.encode())}\n" + model
+
+
+def write_description(controller: TrackingController, path: str | Path, duration: float = 10.0) -> Path:
+    """Write :func:`description_text` to ``path`` (atomically); returns the path."""
+    path = Path(path)
+    text = description_text(controller, duration)
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

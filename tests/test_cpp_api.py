@@ -1,0 +1,100 @@
+"""The C++ entry point: the example program (examples/cpp/track.cpp, installed with the
+package) compiled against the installed library and CMake config, run on a logged path, gives
+the Python controller's torques and statuses."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import projctl
+from projctl import TrackingController, mechanisms
+from projctl.apps.experiments.paper import desired_path
+from projctl.control.description import description_text, write_description
+from projctl.core.status import CODE
+from projctl.errors import InputError
+
+EXAMPLE = Path(projctl.cmake_dir()).parents[2] / "examples" / "cpp"
+
+
+def _tool(name: str) -> str | None:
+    """A build tool on PATH or beside this Python (the test extras install cmake and ninja)."""
+    return shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
+
+
+@pytest.fixture(scope="module")
+def track(tmp_path_factory) -> Path:
+    cmake = _tool("cmake")
+    if cmake is None:
+        pytest.skip("no cmake on this machine (pip install '.[test]' brings one)")
+    build = tmp_path_factory.mktemp("track-build")
+    generator = ["-G", "Ninja", f"-DCMAKE_MAKE_PROGRAM={_tool('ninja')}"] if _tool("ninja") else []
+    configure = subprocess.run([cmake, "-S", str(EXAMPLE), "-B", str(build), *generator, "-DCMAKE_BUILD_TYPE=Release",
+                                f"-DCMAKE_PREFIX_PATH={projctl.cmake_dir()}"], capture_output=True, text=True)
+    assert configure.returncode == 0, configure.stdout[-3000:] + configure.stderr[-3000:]
+    done = subprocess.run([cmake, "--build", str(build)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return build / "track"
+
+
+def _logged_path(mech, ctrl, duration):
+    q0, qd0 = mech.initial_state()
+    res = projctl.simulate(mech, ctrl, duration, 1000.0, q0, qd0)
+    return res.t, res.q[:, mech.active], res.qdot[:, mech.active]
+
+
+def _compare(track: Path, tmp_path: Path, mech, make_controller, duration: float) -> None:
+    t, qa, va = _logged_path(mech, make_controller(), duration)
+    ctrl = make_controller()
+    description = write_description(ctrl, tmp_path / "controller.txt", duration=duration)
+    readings = tmp_path / "readings.csv"
+    np.savetxt(readings, np.column_stack([t, qa, va]), delimiter=",", fmt="%.17g")
+    ctrl.reset(qa[0], mech.initial_state()[0][mech.passive])
+    expected = [ctrl.update(float(ti), a, v) for ti, a, v in zip(t, qa, va)]
+    done = subprocess.run([str(track), str(description), str(readings)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    rows = np.loadtxt(done.stdout.splitlines(), delimiter=",", ndmin=2)
+    assert rows.shape == (t.size, 2 + mech.n)
+    np.testing.assert_array_equal(rows[:, 0], t)
+    assert [CODE[o.status] for o in expected] == rows[:, 1].astype(int).tolist()
+    tau = np.array([o.tau_a for o in expected])
+    # The same compiled code on the same readings: equal to rounding (1e-9 N m relative to the
+    # torque's scale leaves room for a different compiler's contraction of products).
+    np.testing.assert_allclose(rows[:, 2:], tau, rtol=0, atol=1e-9 * max(1.0, float(np.abs(tau).max())))
+
+
+def test_the_cpp_example_tracks_the_paper_path_as_python_does(track, tmp_path):
+    mech = mechanisms.load("aghili-slider")
+    _compare(track, tmp_path, mech, lambda: TrackingController(mech, desired_path(), 480, 45), 0.3)
+
+
+def test_the_cpp_example_follows_a_sampled_python_trajectory(track, tmp_path):
+    mech = mechanisms.load("five-bar")
+    x0 = mech.task_value(mech.initial_state()[0], mech.task_name(None))
+
+    def circle(t):  # a user's trajectory without a compiled form: exported as samples
+        w = 2.0
+        c, s = np.cos(w * t), np.sin(w * t)
+        return (x0 + 0.01 * np.array([c - 1.0, s]), 0.01 * w * np.array([-s, c]), -0.01 * w * w * np.array([c, s]))
+
+    _compare(track, tmp_path, mech, lambda: TrackingController(mech, circle, 400, 40), 0.2)
+
+
+def test_the_example_refuses_a_bad_description_in_one_line(track, tmp_path):
+    bad = tmp_path / "bad.txt"
+    bad.write_text("projctl-description 1\nsizes 1 2\n")
+    done = subprocess.run([str(track), str(bad)], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 1 and done.stderr.startswith("track: ") and "sizes" in done.stderr
+
+
+def test_export_refuses_what_cpp_cannot_run():
+    mech = mechanisms.load("aghili-slider")
+    with pytest.raises(InputError, match="minimum-norm"):
+        description_text(TrackingController(mech, desired_path(), allocation="bounded", torque_limit=5.0))
+    with pytest.raises(InputError, match="TrackingController"):
+        description_text("not a controller")  # type: ignore[arg-type]
