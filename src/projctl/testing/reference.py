@@ -9,7 +9,9 @@ return the same torques. Not for use in a control loop; the library never import
     qdd* = P pinv(Lambda P) (a* - Lambdadot qdot + Lambda pinv(A) Adot qdot) - pinv(A) Adot qdot
     tau_par = P (h + M qdd*)                                   (consistent law, docs/theory.md)
     tau_par = P h + P M pinv(Lambda) (xdd_d - Lambdadot qdot + K_D e_dot + K_P e)   (18)
+    tau_par = P (g - Lambda^T (K_D x_dot + K_P (x - x_d)))     (23)
     tau_a = pinv(P1) tau_par                                   (15)
+    margins: sigma_m(A_p), sigma_d(P1 restricted), sigma_k(Lambda P) from numpy SVDs
     qhat_p_dot = -pinv(A_p) A_a qdot_a - A_p^T K_w phi          (3), (28)
 """
 
@@ -122,6 +124,36 @@ def tracking_torque(state: State, task: str | None, x_d, xd_dot, xdd_d, Kp, Kd, 
         qdd = P @ np.linalg.pinv(L @ P, rcond=RCOND) @ (a_star - ts.Lambdadot_qdot + L @ drift) - drift
         tau_par = P @ (h + M @ qdd)
     return np.linalg.pinv(P1, rcond=RCOND) @ tau_par
+
+
+def setpoint_torque(state: State, task: str | None, x_d, Kp, Kd) -> np.ndarray:
+    """tau_a [N m] of the set-point regulator (23) with the minimum-norm allocation."""
+    mech = state.mechanism
+    P = np.eye(mech.N) - np.linalg.pinv(state.A, rcond=RCOND) @ state.A
+    ts = state.task(task)
+    tau_par = P @ (state.g - ts.Lambda.T @ (Kd @ (ts.Lambda @ state.qdot) + Kp @ (ts.x - x_d)))
+    return np.linalg.pinv(P[:, mech.active], rcond=RCOND) @ tau_par
+
+
+def margins(state: State, task: str | None = None) -> tuple[float, float, float]:
+    """(Assumption 1, actuation, task) margins from numpy SVDs: sigma_m(A_p); sigma_d of the
+    motors' rows of an orthonormal basis of null(A) (from ``scipy.linalg.null_space``); sigma_k
+    of Lambda times that basis. The singular values do not depend on the basis chosen."""
+    import scipy.linalg
+
+    mech = state.mechanism
+    A = state.A
+    m = mech.m
+    sv = np.linalg.svd(A[:, mech.passive], compute_uv=False) if A.size else np.zeros(0)
+    a1 = np.inf if m == 0 else (float(sv[m - 1]) if sv.size >= m else 0.0)
+    Z = scipy.linalg.null_space(A, rcond=RCOND) if A.shape[0] else np.eye(mech.N)
+    d = Z.shape[1]
+    sa = np.linalg.svd(Z[mech.active], compute_uv=False)
+    act = float(sa[d - 1]) if sa.size >= d else 0.0
+    L = state.task(task).Lambda
+    k = L.shape[0]
+    sl = np.linalg.svd(L @ Z, compute_uv=False)
+    return a1, act, float(sl[k - 1]) if sl.size >= k else 0.0
 
 
 def passive_velocity(state: State, qdot_a: np.ndarray) -> np.ndarray:

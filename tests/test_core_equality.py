@@ -1,0 +1,124 @@
+r"""The compiled core against the numpy reference (:mod:`projctl.testing.reference`) on every
+built-in: random consistent states and states along a closed-loop path, each law, the
+allocations and the status.
+
+Tolerances, and why:
+
+* torques and tangential torques: 1e-9 relative to the largest torque of the state (and at
+  least 1e-9 N m). Both sides evaluate the same formulas in double precision; they differ in
+  the factorizations (QR and one-sided Jacobi against LAPACK's pinv) and so in rounding, which
+  the condition numbers of the small matrices here (below 1e4 on these paths) amplify to at
+  most ~1e-12 relative. 1e-9 leaves three orders of margin and still catches a wrong formula,
+  which shows at 1e-3 or worse.
+* margins (singular values): 1e-9 relative, for the same reason; singular values are
+  perfectly conditioned (Weyl: a perturbation E moves them by at most ||E||).
+* the reduced allocation problem (Z_a, b) depends on the null-space basis, which the two
+  sides choose differently: the basis-free quantities Z_a Z_a^T = P[a, a] and Z_a b = P[a] tau
+  are compared, at 1e-9.
+* the status: exactly equal, from the reference's own tangential error and the exactness rule.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import projctl
+from projctl import mechanisms
+from projctl.apps.motions import default_motion
+from projctl.core.tolerance import is_exact
+from projctl.testing import reference
+
+BUILTINS = ["aghili-slider", "five-bar", "three-leg", "delta", "stewart"]
+RTOL = 1e-9
+
+
+def _close(actual, expected, scale=None):
+    scale = max(1.0, float(np.abs(expected).max()) if scale is None else scale)
+    np.testing.assert_allclose(actual, expected, rtol=0, atol=RTOL * scale)
+
+
+def _states(mech, seeds=3):
+    """Random consistent states near home, then states of a short closed-loop run."""
+    rng = np.random.default_rng(20)
+    proj = mech.projection(mech.home)
+    out = []
+    for _ in range(seeds):
+        q = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d)).q
+        out.append(mech.project(q, rng.standard_normal(mech.N)))
+    traj, _, q0, qd0 = default_motion(mech)
+    res = projctl.simulate(mech, projctl.TrackingController(mech, traj, 300, 30), 0.05, 1000.0, q0, qd0)
+    out += [(res.q[i], res.qdot[i]) for i in (10, 30, 50)]
+    return out
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+@pytest.mark.parametrize("law", ["paper", "consistent", "setpoint"])
+def test_torque_margins_and_status_equal_the_reference(name, law):
+    mech = mechanisms.load(name)
+    x0 = mech.task_value(mech.home)
+    k = x0.size
+    Kp, Kd = 300.0 * np.eye(k), 30.0 * np.eye(k)
+    traj = projctl.Sinusoid(x0, 0.01, 2.0, 0.3)
+    if law == "setpoint":
+        ctrl = projctl.SetpointController(mech, x0 + 0.01, Kp, Kd)
+    else:
+        ctrl = projctl.TrackingController(mech, traj, Kp, Kd, law=law)
+    for i, (q, qdot) in enumerate(_states(mech)):
+        t = 0.1 * i
+        st = reference.evaluate(mech, q, qdot)
+        if law == "setpoint":
+            ref = reference.setpoint_torque(st, None, x0 + 0.01, Kp, Kd)
+        else:
+            ref = reference.tracking_torque(st, None, *traj(t), Kp, Kd, law)
+        out = ctrl.torque(t, q, qdot)
+        _close(out.tau_a, ref)
+        P = np.eye(mech.N) - np.linalg.pinv(st.A, rcond=reference.RCOND) @ st.A
+        _close(P @ out.tau_par, out.tau_par)  # tangential: P tau_par = tau_par
+        err = float(np.linalg.norm(P[:, mech.active] @ ref - out.tau_par))
+        assert out.status == ("ok" if is_exact(err, float(np.linalg.norm(out.tau_par))) else "unreachable") or \
+            out.status == "near-singular"
+        a1, act, task = reference.margins(st)
+        for got, want in ((out.assumption1_margin, a1), (out.actuation_margin, act), (out.task_margin, task)):
+            assert got == pytest.approx(want, rel=RTOL, abs=1e-14)
+        near = min(a1, act, task) < ctrl.singular_margin
+        assert (out.status == "near-singular") == near
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_the_reduced_allocation_problem_is_the_references(name):
+    mech = mechanisms.load(name)
+    x0 = mech.task_value(mech.home)
+    traj = projctl.Sinusoid(x0, 0.01, 2.0, 0.3)
+    ctrl = projctl.TrackingController(mech, traj, 300, 30)
+    for q, qdot in _states(mech, seeds=2):
+        st = reference.evaluate(mech, q, qdot)
+        values = ctrl._law_values(0.2, st)
+        Za, b = values.reduced()
+        P = np.eye(mech.N) - np.linalg.pinv(st.A, rcond=reference.RCOND) @ st.A
+        a = mech.active
+        _close(Za @ Za.T, P[np.ix_(a, a)])
+        _close(Za @ b, (P @ values.tau_par)[a])
+        # bounded allocation with every limit active: the box's corner nearest the min-norm torque
+        lim = 0.5 * np.maximum(np.abs(values.tau_min_norm), 1e-3)
+        bounded = projctl.TrackingController(mech, traj, 300, 30, allocation="bounded", torque_limit=lim)
+        out = bounded.torque(0.2, q, qdot)
+        assert np.all(np.abs(out.tau_a) <= lim * (1 + 1e-12))
+        assert out.status in ("limited", "clipped", "near-singular")
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_the_compiled_update_estimates_the_references_passive_velocity(name):
+    mech = mechanisms.load(name)
+    x0 = mech.task_value(mech.home)
+    ctrl = projctl.TrackingController(mech, projctl.Sinusoid(x0, 0.01, 2.0, 0.3), 300, 30)
+    for q, qdot in _states(mech, seeds=2):
+        ctrl.reset(q[mech.active], q[mech.passive])
+        out = ctrl.update(0.0, q[mech.active], qdot[mech.active])  # the first sample: no feedback step
+        st = reference.evaluate(mech, q, qdot)
+        _close(out.q, q)
+        _close(out.qdot[mech.passive], reference.passive_velocity(st, qdot[mech.active]),
+               scale=float(np.abs(qdot).max()))
+        ref = reference.tracking_torque(st, None, *ctrl.trajectory(0.0), 300 * np.eye(x0.size),
+                                        30 * np.eye(x0.size), "consistent")
+        _close(out.tau_a, ref)
