@@ -19,7 +19,7 @@ from projctl.control.description import description_text, write_description
 from projctl.core.status import CODE
 from projctl.errors import InputError
 
-EXAMPLE = Path(projctl.cmake_dir()).parents[2] / "examples" / "cpp"
+EXAMPLE = Path(projctl.cmake_dir()).parents[2] / "examples" / "cpp"  # installed with the package
 
 
 def _tool(name: str) -> str | None:

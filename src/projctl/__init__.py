@@ -36,13 +36,10 @@ def cmake_dir() -> str:
     """The folder of projctl's CMake config, for ``find_package(projctl)`` in a C++ project
     (``-DCMAKE_PREFIX_PATH=$(projctl cmake-dir)``): the compiled core's library and headers,
     installed with the package."""
-    import importlib.util
-    from pathlib import Path
+    from ._kernels.install import cmake_dir as _cmake_dir
 
-    spec = importlib.util.find_spec("projctl._core")
-    if spec is None or spec.origin is None:
-        raise ProjctlError("the compiled core (projctl._core) is not installed: reinstall projctl with pip")
-    return str(Path(spec.origin).parent / "lib" / "cmake" / "projctl")
+    return _cmake_dir()
+
 
 # name -> the module that defines it
 _LAZY = {

@@ -155,7 +155,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_cmake_dir(args) -> int:
-    from .. import cmake_dir
+    from .._kernels.install import cmake_dir
 
     print(cmake_dir())
     return 0
