@@ -166,7 +166,10 @@ NB_MODULE(_core, m) {
            },
            "q"_a, "jacobians"_a, "tasks"_a)
       .def("values", &projctl::Evaluator::values, "q"_a)
-      .def("qdd", &projctl::evaluate_qdd, "q"_a, "qdot"_a, "tau"_a, "alpha"_a, "beta"_a, "rtol"_a)
+      .def("qdd",
+           [](projctl::Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
+              double rtol) { return projctl::evaluate_qdd(ev, q, qdot, tau, alpha, beta, rtol); },
+           "q"_a, "qdot"_a, "tau"_a, "alpha"_a, "beta"_a, "rtol"_a)
       .def("bare_seconds",
            [](projctl::Evaluator& ev, const Vec& q, const Vec& v, int repeats) {
              // The Pinocchio calls of one control step, timed in C++: the estimator's
@@ -177,7 +180,7 @@ NB_MODULE(_core, m) {
              const auto start = std::chrono::steady_clock::now();
              for (int i = 0; i < repeats; ++i) {
                ev.pass(q, zero, s.closure_frames, projctl::Mode::Jacobians);
-               ev.pass(q, v, s.frames, projctl::Mode::All);
+               ev.pass(q, v, s.frames, projctl::Mode::Dynamics);
              }
              const std::chrono::duration<double> took = std::chrono::steady_clock::now() - start;
              return took.count() / repeats;
@@ -347,7 +350,12 @@ NB_MODULE(_core, m) {
         return nb::make_tuple(monitor, jumped);
       },
       "monitor"_a, "jumped"_a, "step"_a, "dt"_a, "threshold"_a, "time"_a);
-  m.def("constrained_qdd", &projctl::constrained_qdd, "M"_a, "h"_a, "tau"_a, "A"_a, "Adot"_a, "phi"_a, "qdot"_a,
+  m.def("constrained_qdd",
+        [](const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi, const Vec& qdot,
+           double alpha, double beta, double rtol) {
+          return projctl::constrained_qdd(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol);
+        },
+        "M"_a, "h"_a, "tau"_a, "A"_a, "Adot"_a, "phi"_a, "qdot"_a,
         "alpha"_a, "beta"_a, "rtol"_a);
   m.def("constrained_qdd_projected", &projctl::constrained_qdd_projected, "M"_a, "h"_a, "tau"_a, "A"_a, "Adot"_a,
         "phi"_a, "qdot"_a, "alpha"_a, "beta"_a, "rtol"_a);

@@ -22,7 +22,8 @@ void Controller::step(EstimatorState& state, const Vec& q_a, const Vec& qdot_a, 
   const PlanSizes& s = ev.sizes();
   const auto& active = law_.active;
   const auto& passive = law_.passive;
-  Vec vd, ad;
+  Vec& vd = vd_;
+  Vec& ad = ad_;
   target_at(target, t, row, out.x_d, vd, ad);
   const Eigen::Index k_task = task_stop_ - task_start_;
   if (out.x_d.size() != k_task || vd.size() != k_task || ad.size() != k_task ||
@@ -33,12 +34,13 @@ void Controller::step(EstimatorState& state, const Vec& q_a, const Vec& qdot_a, 
   q = state.qhat;
   for (size_t i = 0; i < active.size(); ++i) q(active[i]) = q_a(static_cast<Eigen::Index>(i));
   for (size_t i = 0; i < passive.size(); ++i) q(passive[i]) += dt * state.feedforward(static_cast<Eigen::Index>(i));
-  Vec phi, unused;
-  Mat A;
-  Vec zero = Vec::Zero(ev.nv());
-  ev.pass(q, zero, s.closure_frames, Mode::Jacobians);
-  ev.frame_maps(s.closure_maps, s.r, zero, 1, phi, A, unused);
-  Vec step, qdot_p;
+  Vec& phi = phi_;
+  Mat& A = A_;
+  Vec& step = step_;
+  zero_.setZero(ev.nv());
+  ev.pass(q, zero_, s.closure_frames, Mode::Jacobians);
+  ev.frame_maps(s.closure_maps, s.r, zero_, 1, phi, A, unused_);
+  Vec qdot_p;
   estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, step, qdot_p);
   jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time);
   out.qdot.resize(ev.nv());
@@ -51,9 +53,10 @@ void Controller::step(EstimatorState& state, const Vec& q_a, const Vec& qdot_a, 
   state.feedforward = qdot_p;
   out.qdot_p = qdot_p;
   // The full evaluation at the estimate, then the law.
-  ev.pass(q, out.qdot, s.frames, Mode::All);
-  Vec val, drift;
-  Mat jac;
+  ev.pass(q, out.qdot, s.frames, law_.law == kLawSetpoint ? Mode::All : Mode::Dynamics);
+  Vec& val = val_;
+  Vec& drift = drift_;
+  Mat& jac = jac_;
   ev.frame_maps(s.maps, s.rows, out.qdot, 2, val, jac, drift);
   const int r = s.r, t0 = task_start_, k = task_stop_ - task_start_;
   out.x = val.segment(t0, k);

@@ -9,22 +9,37 @@
 
 namespace projctl {
 
+void constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi,
+                     const Vec& qdot, double alpha, double beta, double rtol, DynamicsWork& w, Vec& qdd) {
+  const Eigen::Index N = qdot.size(), r = A.rows();
+  if (cholesky(M, 1e-14, w.LM)) {
+    w.W.resize(N, r + 1);  // M^-1 [A^T, tau - h]
+    w.W.leftCols(r) = A.transpose();
+    w.W.col(r) = tau - h;
+    cholesky_solve_in_place(w.LM, w.W);
+    if (r == 0) {
+      qdd = w.W.col(0);
+      return;
+    }
+    w.S.noalias() = A * w.W.leftCols(r);
+    w.rhs = -Adot - beta * beta * phi;
+    w.rhs.noalias() -= A * (2.0 * alpha * qdot + w.W.col(r));
+    if (cholesky(w.S, 1e-10, w.LS)) {
+      cholesky_solve_in_place(w.LS, w.rhs);
+      qdd = w.W.col(r);
+      qdd.noalias() += w.W.leftCols(r) * w.rhs;
+      return;
+    }
+  }
+  qdd = constrained_qdd_projected(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol);
+}
+
 Vec constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi,
                     const Vec& qdot, double alpha, double beta, double rtol) {
-  const Eigen::Index N = qdot.size(), r = A.rows();
-  Mat LM;
-  if (cholesky(M, 1e-14, LM)) {
-    Mat W(N, r + 1);  // M^-1 [A^T, tau - h]
-    W.leftCols(r) = A.transpose();
-    W.col(r) = tau - h;
-    W = cholesky_solve(LM, W);
-    if (r == 0) return W.col(0);
-    const Mat S = A * W.leftCols(r);
-    const Vec rhs = -Adot - beta * beta * phi - A * (2.0 * alpha * qdot + W.col(r));
-    Mat LS;
-    if (cholesky(S, 1e-10, LS)) return W.col(r) + W.leftCols(r) * cholesky_solve(LS, rhs);
-  }
-  return constrained_qdd_projected(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol);
+  DynamicsWork work;
+  Vec qdd;
+  constrained_qdd(M, h, tau, A, Adot, phi, qdot, alpha, beta, rtol, work, qdd);
+  return qdd;
 }
 
 Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot,
@@ -43,14 +58,20 @@ Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const 
   return Mc.partialPivLu().solve(rhs);
 }
 
+void evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
+                  double rtol, DynamicsWork& w, Vec& qdd) {
+  const PlanSizes& s = ev.sizes();
+  ev.pass(q, qdot, s.closure_frames, Mode::Dynamics);
+  ev.frame_maps(s.closure_maps, s.r, qdot, 2, w.phi, w.A, w.drift);
+  constrained_qdd(ev.mass_matrix(), ev.nle(), tau, w.A, w.drift, w.phi, qdot, alpha, beta, rtol, w, qdd);
+}
+
 Vec evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
                  double rtol) {
-  const PlanSizes& s = ev.sizes();
-  ev.pass(q, qdot, s.closure_frames, Mode::All);
-  Vec phi, drift;
-  Mat A;
-  ev.frame_maps(s.closure_maps, s.r, qdot, 2, phi, A, drift);
-  return constrained_qdd(ev.mass_matrix(), ev.nle(), tau, A, drift, phi, qdot, alpha, beta, rtol);
+  DynamicsWork work;
+  Vec qdd;
+  evaluate_qdd(ev, q, qdot, tau, alpha, beta, rtol, work, qdd);
+  return qdd;
 }
 
 Plant::Plant(std::shared_ptr<Evaluator> ev, std::vector<int> active, double alpha, double beta, double rtol,
@@ -60,27 +81,33 @@ Plant::Plant(std::shared_ptr<Evaluator> ev, std::vector<int> active, double alph
 
 bool Plant::period(Vec& q, Vec& v, const Vec& tau_a) {
   if (!tau_a.allFinite()) return false;
-  Vec tau = Vec::Zero(ev_->nv());
-  for (size_t i = 0; i < active_.size(); ++i) tau(active_[i]) = tau_a(static_cast<Eigen::Index>(i));
+  tau_.setZero(ev_->nv());
+  for (size_t i = 0; i < active_.size(); ++i) tau_(active_[i]) = tau_a(static_cast<Eigen::Index>(i));
   const auto& model = ev_->model();
   const double h = h_;
-  Vec q2(q.size()), q3(q.size()), q4(q.size());
+  Evaluator& ev = *ev_;
+  q2_.resize(q.size());  // (pinocchio::integrate writes into sized outputs)
+  q3_.resize(q.size());
+  q4_.resize(q.size());
   for (int s = 0; s < substeps_; ++s) {
     // Configurations move by pinocchio::integrate (plain addition for revolute and prismatic joints).
-    const Vec a1 = evaluate_qdd(*ev_, q, v, tau, alpha_, beta_, rtol_);
-    pinocchio::integrate(model, q, 0.5 * h * v, q2);
-    const Vec v2 = v + 0.5 * h * a1;
-    const Vec a2 = evaluate_qdd(*ev_, q2, v2, tau, alpha_, beta_, rtol_);
-    pinocchio::integrate(model, q, 0.5 * h * v2, q3);
-    const Vec v3 = v + 0.5 * h * a2;
-    const Vec a3 = evaluate_qdd(*ev_, q3, v3, tau, alpha_, beta_, rtol_);
-    pinocchio::integrate(model, q, h * v3, q4);
-    const Vec v4 = v + h * a3;
-    const Vec a4 = evaluate_qdd(*ev_, q4, v4, tau, alpha_, beta_, rtol_);
-    const Vec dq = h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4);
-    pinocchio::integrate(model, q, dq, q2);
-    q = q2;
-    v += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+    evaluate_qdd(ev, q, v, tau_, alpha_, beta_, rtol_, work_, a1_);
+    dq_ = 0.5 * h * v;
+    pinocchio::integrate(model, q, dq_, q2_);
+    v2_ = v + 0.5 * h * a1_;
+    evaluate_qdd(ev, q2_, v2_, tau_, alpha_, beta_, rtol_, work_, a2_);
+    dq_ = 0.5 * h * v2_;
+    pinocchio::integrate(model, q, dq_, q3_);
+    v3_ = v + 0.5 * h * a2_;
+    evaluate_qdd(ev, q3_, v3_, tau_, alpha_, beta_, rtol_, work_, a3_);
+    dq_ = h * v3_;
+    pinocchio::integrate(model, q, dq_, q4_);
+    v4_ = v + h * a3_;
+    evaluate_qdd(ev, q4_, v4_, tau_, alpha_, beta_, rtol_, work_, a4_);
+    dq_ = h / 6.0 * (v + 2.0 * v2_ + 2.0 * v3_ + v4_);
+    pinocchio::integrate(model, q, dq_, q2_);
+    q = q2_;
+    v += h / 6.0 * (a1_ + 2.0 * a2_ + 2.0 * a3_ + a4_);
   }
   return true;
 }

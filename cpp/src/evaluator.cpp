@@ -1,6 +1,7 @@
 #include "projctl/evaluator.hpp"
 
-#include <pinocchio/algorithm/compute-all-terms.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
@@ -69,8 +70,18 @@ Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::Frame
 }
 
 void Evaluator::pass(const Vec& q, const Vec& v, int frames, Mode mode) {
-  if (mode == Mode::All) {
-    pinocchio::computeAllTerms(model_, data_, q, v);
+  if (mode == Mode::Dynamics || mode == Mode::All) {
+    // crba in the WORLD convention also places the joints and fills their Jacobians (what
+    // computeJointJacobians does); nonLinearEffects gives nle, the joint velocities and the
+    // accelerations at zero q_dd with gravity, a_gf. Without gravity, a = a_gf + X_i g (the
+    // recursion of a_gf starts from -g at the root and transports it to joint i).
+    pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
+    pinocchio::nonLinearEffects(model_, data_, q, v);
+    for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(model_.njoints); ++i)
+      data_.a[i] = data_.a_gf[i] + data_.oMi[i].actInv(model_.gravity);
+    if (mode == Mode::All) pinocchio::computeGeneralizedGravity(model_, data_, q);
+    M_ = data_.M;
+    M_.triangularView<Eigen::StrictlyLower>() = M_.transpose();  // crba fills the upper triangle
   } else if (mode == Mode::Jacobians) {
     pinocchio::computeJointJacobians(model_, data_, q);
   } else {
@@ -84,14 +95,9 @@ void Evaluator::pass(const Vec& q, const Vec& v, int frames, Mode mode) {
       J_[f].setZero();
       pinocchio::getFrameJacobian(model_, data_, fid, pinocchio::LOCAL, J_[f]);
     }
-    if (mode == Mode::All) acc_[f] = pinocchio::getFrameAcceleration(model_, data_, fid, pinocchio::LOCAL);
+    if (mode == Mode::Dynamics || mode == Mode::All)
+      acc_[f] = pinocchio::getFrameAcceleration(model_, data_, fid, pinocchio::LOCAL);
   }
-}
-
-Mat Evaluator::mass_matrix() const {
-  Mat M = data_.M;
-  M.triangularView<Eigen::StrictlyLower>() = M.transpose();  // crba fills the upper triangle
-  return M;
 }
 
 void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives, Vec& val, Mat& jac,

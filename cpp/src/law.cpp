@@ -8,7 +8,7 @@ namespace projctl {
 
 namespace {
 
-Mat columns(const Mat& A, const std::vector<int>& cols) {
+Mat columns(const MatRef& A, const std::vector<int>& cols) {
   Mat out(A.rows(), static_cast<Eigen::Index>(cols.size()));
   for (size_t j = 0; j < cols.size(); ++j) out.col(static_cast<Eigen::Index>(j)) = A.col(cols[j]);
   return out;
@@ -84,8 +84,9 @@ void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, dou
   jumped = jumped || monitor > threshold;
 }
 
-LawResult control_step(const Mat& M, const Vec& h, const Vec& g, const Mat& A, const Vec& Adot, const Vec& qdot,
-                       const Mat& L, const Vec& Ldot, const Vec& x, const Vec& xd, const Vec& vd, const Vec& ad,
+LawResult control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
+                       const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
+                       const VecRef& vd, const VecRef& ad,
                        const LawParams& law, LawWorkspace* ws) {
   const Eigen::Index N = qdot.size();
   const NullSpace ns = null_space(A, N, law.rtol);

@@ -164,7 +164,7 @@ Vec singular_values(const Mat& B, Mat* warm) {
   return s;
 }
 
-NullSpace null_space(const Mat& A, Eigen::Index N, double rtol) {
+NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
   NullSpace out;
   const Eigen::Index r = A.rows();
   if (r == 0) {
@@ -232,8 +232,7 @@ bool cholesky(const Mat& S, double rel, Mat& L) {
 }
 
 Mat cholesky_solve(const Mat& L, Mat B) {
-  L.triangularView<Eigen::Lower>().solveInPlace(B);
-  L.transpose().triangularView<Eigen::Upper>().solveInPlace(B);
+  cholesky_solve_in_place(L, B);
   return B;
 }
 

@@ -68,6 +68,9 @@ class Controller {
   EstimatorParams est_;
   double singular_margin_;
   LawWorkspace work_;
+  // buffers of a step, kept so that a warm step allocates less
+  Vec zero_, phi_, unused_, step_, val_, drift_, vd_, ad_;
+  Mat A_, jac_;
 };
 
 /// The preallocated log of a run, row-major buffers of `steps` rows (see projctl.simulation).

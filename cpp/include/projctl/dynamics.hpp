@@ -15,6 +15,14 @@ namespace projctl {
 /// M_c = M + P M - (P M)^T. A non-finite state gives NaN (the loops report divergence).
 Vec constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi,
                     const Vec& qdot, double alpha, double beta, double rtol);
+/// Buffers of constrained_qdd, kept by a plant so that its periods allocate nothing once warm.
+struct DynamicsWork {
+  Mat LM, W, S, LS, A;
+  Vec phi, drift, rhs, qdd;
+};
+/// The same, into `qdd`, with the buffers of `work`.
+void constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi,
+                     const Vec& qdot, double alpha, double beta, double rtol, DynamicsWork& work, Vec& qdd);
 /// The projection form alone (any rank of A).
 Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot,
                               const Vec& phi, const Vec& qdot, double alpha, double beta, double rtol);
@@ -22,6 +30,9 @@ Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const 
 /// q_dd of the constrained dynamics at (q, q_dot) under tau (N), from one Pinocchio pass.
 Vec evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
                  double rtol);
+/// The same, into `qdd`, with the buffers of `work`.
+void evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
+                  double rtol, DynamicsWork& work, Vec& qdd);
 
 /// The internal plant: the constrained tree integrated by classical RK4 (`substeps` steps
 /// of h [s] per control period), the motor torques held on the active joints.
@@ -42,6 +53,8 @@ class Plant {
   std::vector<int> active_;
   double alpha_, beta_, rtol_, h_;
   int substeps_;
+  DynamicsWork work_;
+  Vec tau_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, q2_, q3_, q4_, dq_;
 };
 
 }  // namespace projctl

@@ -33,8 +33,9 @@ struct PlanSizes {
   int closure_frames = 0, frames = 0, closure_maps = 0, maps = 0, r = 0, rows = 0;
 };
 
-/// Evaluation depth of a pass.
-enum class Mode { Placements = 0, Jacobians = 1, All = 2 };
+/// Evaluation depth of a pass: placements; and LOCAL frame Jacobians; and M, nle and the LOCAL
+/// frame accelerations at zero joint acceleration (Dynamics); and g (All).
+enum class Mode { Placements = 0, Jacobians = 1, Dynamics = 2, All = 3 };
 
 /// One evaluation: M (N x N, symmetric), nle = C q_dot + g and g [N m], and the stacked
 /// frame-map values, Jacobians and drifts.
@@ -58,17 +59,18 @@ class Evaluator {
   Eigen::Index nq() const { return model_.nq; }
   Eigen::Index nv() const { return model_.nv; }
 
-  /// One Pinocchio pass at (q, v) for the first `frames` frames: placements; with
-  /// Mode::Jacobians also LOCAL frame Jacobians; with Mode::All also M, nle, g and the LOCAL
-  /// spatial accelerations at zero joint acceleration (computeAllTerms).
+  /// One Pinocchio pass at (q, v) for the first `frames` frames (see Mode). Mode::Dynamics makes
+  /// crba (WORLD convention: it also places the joints and fills their Jacobians) and
+  /// nonLinearEffects: half the cost of computeAllTerms, which also computes what a step does
+  /// not read.
   void pass(const Vec& q, const Vec& v, int frames, Mode mode);
   /// The first `maps` frame maps (`rows` rows) from the last pass; derivatives 0: values,
   /// 1: and Jacobians, 2: and drifts (the pass must have been that deep).
   void frame_maps(int maps, int rows, const Vec& qdot, int derivatives, Vec& values, Mat& jacobian,
                   Vec& drift) const;
 
-  /// The symmetric mass matrix of the last Mode::All pass, nle and g.
-  Mat mass_matrix() const;
+  /// The symmetric mass matrix of the last Mode::Dynamics pass, nle and (Mode::All) g.
+  const Mat& mass_matrix() const { return M_; }
   const Vec& nle() const { return data_.nle; }
   const Vec& g() const { return data_.g; }
 
@@ -89,6 +91,7 @@ class Evaluator {
   std::vector<pinocchio::Data::Matrix6x> J_;
   std::vector<pinocchio::Motion> acc_;
   Vec zero_;
+  Mat M_;
 };
 
 /// (d/dt Jlog3(theta)) w along R_dot = R [w]x, with the series near theta = 0 where

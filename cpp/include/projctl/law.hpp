@@ -75,8 +75,9 @@ struct LawWorkspace {
 /// The tangential torque of a law and its minimum-norm allocation, from one factorization of
 /// A (and SVDs of Lambda Z, of Z_a and of A_p, for the law and the three margins; warm-started
 /// from `ws` where given).
-LawResult control_step(const Mat& M, const Vec& h, const Vec& g, const Mat& A, const Vec& Adot, const Vec& qdot,
-                       const Mat& L, const Vec& Ldot, const Vec& x, const Vec& xd, const Vec& vd, const Vec& ad,
+LawResult control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
+                       const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
+                       const VecRef& vd, const VecRef& ad,
                        const LawParams& law, LawWorkspace* ws = nullptr);
 
 /// q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).

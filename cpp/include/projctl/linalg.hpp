@@ -8,6 +8,9 @@ namespace projctl {
 
 using Mat = Eigen::MatrixXd;
 using Vec = Eigen::VectorXd;
+/// Read-only views: a block of a larger matrix or vector passes without a copy.
+using MatRef = Eigen::Ref<const Mat>;
+using VecRef = Eigen::Ref<const Vec>;
 
 /// The thin SVD B = U diag(s) V^T truncated by the rank rule (s > rtol max(1, s_max)),
 /// with every singular value in `all` (min(rows, cols), decreasing).
@@ -39,7 +42,7 @@ Vec singular_values(const Mat& B, Mat* warm = nullptr);
 /// full row rank (sigma_min(A) >= 1 / ||R^-1||_F > rtol max(1, ||A||_F) >= the rule's
 /// threshold, R from the QR factorization A^T = Q R), from that QR; otherwise from an SVD.
 /// Both give the same rank, projector Z Z^T and A^+ (tested).
-NullSpace null_space(const Mat& A, Eigen::Index N, double rtol);
+NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol);
 
 /// A^+ b from the rank part of the SVD of A: V diag(1/s) U^T b.
 Vec pinv_apply(const Mat& U, const Vec& s, const Mat& V, const Vec& b);
@@ -55,5 +58,11 @@ double singular_value(const Mat& B, Eigen::Index index, Mat* warm = nullptr);
 bool cholesky(const Mat& S, double rel, Mat& L);
 /// (L L^T)^-1 B.
 Mat cholesky_solve(const Mat& L, Mat B);
+/// B <- (L L^T)^-1 B, in place.
+template <class Derived>
+void cholesky_solve_in_place(const Mat& L, Eigen::MatrixBase<Derived>& B) {
+  L.triangularView<Eigen::Lower>().solveInPlace(B);
+  L.transpose().triangularView<Eigen::Upper>().solveInPlace(B);
+}
 
 }  // namespace projctl
