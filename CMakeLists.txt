@@ -43,7 +43,8 @@ add_library(projctl::core ALIAS projctl_core)
 target_include_directories(projctl_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
                                                $<INSTALL_INTERFACE:${PROJCTL_DEST}/include>)
 target_link_libraries(projctl_core PUBLIC pinocchio::pinocchio_default)
-target_compile_options(projctl_core PRIVATE -Wall -Wextra)
+# -fno-math-errno: sqrt and friends inline (no errno to set); the results are unchanged.
+target_compile_options(projctl_core PRIVATE -Wall -Wextra -fno-math-errno)
 set_target_properties(projctl_core PROPERTIES EXPORT_NAME core
   # installed in site-packages/projctl/lib; Pinocchio's libraries in site-packages/cmeel.prefix/lib
   INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib")

@@ -31,6 +31,21 @@ void jlog_coefficients(double t, double& c, double& cp) {
   cp = -2.0 / (t * t * t) - fp;
 }
 
+// Jlog3(theta) = I + K / 2 + c(t) K^2, K = [theta]x (Pinocchio's Jlog3, with the c(t) that
+// hlog3_term also needs: one sin/cos pair per rotation map instead of two).
+Eigen::Matrix3d jlog3(const Eigen::Vector3d& theta, double c) {
+  const double t2 = theta.squaredNorm();
+  Eigen::Matrix3d J = c * theta * theta.transpose();
+  J.diagonal().array() += 1.0 - c * t2;
+  J(0, 1) -= 0.5 * theta(2);
+  J(0, 2) += 0.5 * theta(1);
+  J(1, 0) += 0.5 * theta(2);
+  J(1, 2) -= 0.5 * theta(0);
+  J(2, 0) -= 0.5 * theta(1);
+  J(2, 1) += 0.5 * theta(0);
+  return J;
+}
+
 }  // namespace
 
 Eigen::Vector3d hlog3_term(const Eigen::Vector3d& theta, const Eigen::Vector3d& w) {
@@ -75,10 +90,16 @@ void Evaluator::pass(const Vec& q, const Vec& v, int frames, Mode mode) {
     // computeJointJacobians does); nonLinearEffects gives nle, the joint velocities and the
     // accelerations at zero q_dd with gravity, a_gf. Without gravity, a = a_gf + X_i g (the
     // recursion of a_gf starts from -g at the root and transports it to joint i).
+    // Only the joints carrying a frame read need a; gravity is a pure linear motion, so
+    // X_i g = (R_i^T g, 0).
     pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
     pinocchio::nonLinearEffects(model_, data_, q, v);
-    for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(model_.njoints); ++i)
-      data_.a[i] = data_.a_gf[i] + data_.oMi[i].actInv(model_.gravity);
+    for (int f = 0; f < frames; ++f) {
+      const pinocchio::JointIndex i = model_.frames[frames_[static_cast<size_t>(f)]].parentJoint;
+      if (i == 0) continue;
+      data_.a[i].angular() = data_.a_gf[i].angular();
+      data_.a[i].linear().noalias() = data_.a_gf[i].linear() + data_.oMi[i].rotation().transpose() * model_.gravity.linear();
+    }
     if (mode == Mode::All) pinocchio::computeGeneralizedGravity(model_, data_, q);
     M_ = data_.M;
     M_.triangularView<Eigen::StrictlyLower>() = M_.transpose();  // crba fills the upper triangle
@@ -148,8 +169,9 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
       }
     }
     if (mp.nr > 0) {
-      Eigen::Matrix3d Jl;
-      pinocchio::Jlog3(theta.norm(), theta, Jl);
+      double c, cp;
+      jlog_coefficients(theta.norm(), c, cp);
+      const Eigen::Matrix3d Jl = jlog3(theta, c);
       Jrel = Ja.bottomRows<3>();
       if (has_b) Jrel.noalias() -= E.transpose() * J_[mp.ib].bottomRows<3>();
       for (int i = 0; i < mp.nr; ++i) jac.row(mp.row + mp.nt + i).noalias() = Jl.row(mp.rc[i]) * Jrel;
