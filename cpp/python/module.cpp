@@ -32,6 +32,11 @@ namespace {
 
 using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using Array1 = nb::ndarray<nb::numpy, double, nb::ndim<1>>;
+// A float64 vector argument read in place (nanobind converts other arrays first).
+using In1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Out1 = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+Eigen::Map<const Vec> view(const In1& a) { return Eigen::Map<const Vec>(a.data(), static_cast<Eigen::Index>(a.shape(0))); }
 using Ints = std::vector<int>;
 
 Array1 new_array(size_t size, double** data) {
@@ -210,30 +215,32 @@ NB_MODULE(_core, m) {
               double t0, double h) { c.target = target(kind, p0, p1, p2, p3, table, t0, h); },
            "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a)
       .def("update",
-           [](PyController& c, const Vec& qhat, const Vec& feedforward, double monitor, bool jumped, const Vec& q_a,
-              const Vec& qdot_a, double dt, bool correct, double t, nb::object xd, nb::object vd,
-              nb::object ad) -> Array1 {
-             // The packed result of one step (an empty array for readings of the wrong
-             // length or not finite); xd, vd, ad: this instant's values of an explicit target.
+           [](PyController& c, const In1& qhat, const In1& feedforward, double monitor, bool jumped, const In1& qa,
+              const In1& qdota, double dt, bool correct, double t, Out1 out, nb::object xd, nb::object vd,
+              nb::object ad) -> bool {
+             // One step into `out` (the packed result, StepLayout's length); false, `out`
+             // untouched, for readings of the wrong length or not finite. xd, vd, ad: this
+             // instant's values of an explicit target. (Writing into an array Python made
+             // costs less than handing a new one back.)
+             const auto q_a = view(qa), qdot_a = view(qdota);
              const auto& law = c.ctrl->law();
              const auto n = static_cast<Eigen::Index>(law.active.size());
-             if (q_a.size() != n || qdot_a.size() != n || !q_a.allFinite() || !qdot_a.allFinite()) return empty_array();
-             c.state.qhat = qhat;
-             c.state.feedforward = feedforward;
+             if (q_a.size() != n || qdot_a.size() != n || !q_a.allFinite() || !qdot_a.allFinite()) return false;
+             const auto& ev = c.ctrl->evaluator();
+             if (out.shape(0) != step_size(ev, *c.ctrl)) throw std::invalid_argument("out: not the step layout's length");
+             c.state.qhat = view(qhat);
+             c.state.feedforward = view(feedforward);
              c.state.monitor = monitor;
              c.state.jumped = jumped;
              if (!xd.is_none()) {
                c.target.kind = projctl::kTargetExplicit;
-               c.target.p0 = nb::cast<Vec>(xd);
-               c.target.p1 = nb::cast<Vec>(vd);
-               c.target.p2 = nb::cast<Vec>(ad);
+               c.target.p0 = view(nb::cast<In1>(xd));
+               c.target.p1 = view(nb::cast<In1>(vd));
+               c.target.p2 = view(nb::cast<In1>(ad));
              }
              projctl::StepResult& r = c.result;
              c.ctrl->step(c.state, q_a, qdot_a, dt, correct, t, -1, c.target, r);
-             const auto& ev = c.ctrl->evaluator();
-             double* out;
-             Array1 arr = new_array(step_size(ev, *c.ctrl), &out);
-             double* p = put(out, r.q);  // the estimator's q_hat
+             double* p = put(out.data(), r.q);  // the estimator's q_hat
              p = put(p, r.q);
              p = put(p, r.qdot);
              p = put(p, r.qdot_p);
@@ -251,10 +258,10 @@ NB_MODULE(_core, m) {
              const Mat& Za = r.law.Za;  // row-major n x d
              for (Eigen::Index i = 0; i < Za.rows(); ++i)
                for (Eigen::Index j = 0; j < Za.cols(); ++j) *p++ = Za(i, j);
-             return arr;
+             return true;
            },
            "qhat"_a, "feedforward"_a, "monitor"_a, "jumped"_a, "q_a"_a, "qdot_a"_a, "dt"_a, "correct"_a, "t"_a,
-           "xd"_a.none() = nb::none(), "vd"_a.none() = nb::none(), "ad"_a.none() = nb::none());
+           "out"_a, "xd"_a.none() = nb::none(), "vd"_a.none() = nb::none(), "ad"_a.none() = nb::none());
 
   nb::class_<projctl::Plant>(m, "Plant")
       .def("__init__",

@@ -16,7 +16,7 @@ Controller::Controller(std::shared_ptr<Evaluator> ev, int task_start, int task_s
     throw std::invalid_argument("task rows out of the plan's range");
 }
 
-void Controller::step(EstimatorState& state, const Vec& q_a, const Vec& qdot_a, double dt, bool correct, double t,
+void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qdot_a, double dt, bool correct, double t,
                       long row, const Target& target, StepResult& out) {
   Evaluator& ev = *ev_;
   const PlanSizes& s = ev.sizes();

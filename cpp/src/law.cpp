@@ -51,7 +51,7 @@ void target_at(const Target& target, double t, long row, Vec& x, Vec& v, Vec& a)
   a = target.table.row(i).segment(2 * k, k).transpose();
 }
 
-Vec passive_velocity(const Mat& A, const Vec& qdot_a, const std::vector<int>& active,
+Vec passive_velocity(const Mat& A, const VecRef& qdot_a, const std::vector<int>& active,
                      const std::vector<int>& passive, double rtol) {
   const Eigen::Index m = static_cast<Eigen::Index>(passive.size());
   if (m == 0) return Vec(0);
@@ -66,7 +66,7 @@ Vec passive_velocity(const Mat& A, const Vec& qdot_a, const std::vector<int>& ac
   return -pinv_apply(svd.U, svd.s, svd.V, Aq);
 }
 
-void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const Vec& qdot_a,
+void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     Vec& step, Vec& qdot_p) {
   if (correct)

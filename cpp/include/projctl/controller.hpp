@@ -45,7 +45,7 @@ class Controller {
   /// sample, phi and A at the reading, corrector -dt A_p^T K_w phi (when `correct`), then the
   /// full evaluation at the estimate and the law toward `target` at t [s] (`row`: the control
   /// step of a table target, -1 from t). `state` becomes the new estimator state.
-  void step(EstimatorState& state, const Vec& q_a, const Vec& qdot_a, double dt, bool correct, double t, long row,
+  void step(EstimatorState& state, const VecRef& q_a, const VecRef& qdot_a, double dt, bool correct, double t, long row,
             const Target& target, StepResult& out);
 
   /// The status of a minimum-norm step (the rule of ProjectedController._finish): "invalid"

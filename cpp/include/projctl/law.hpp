@@ -81,12 +81,12 @@ LawResult control_step(const MatRef& M, const VecRef& h, const VecRef& g, const 
                        const LawParams& law, LawWorkspace* ws = nullptr);
 
 /// q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
-Vec passive_velocity(const Mat& A, const Vec& qdot_a, const std::vector<int>& active,
+Vec passive_velocity(const Mat& A, const VecRef& qdot_a, const std::vector<int>& active,
                      const std::vector<int>& passive, double rtol);
 
 /// Eq. (28) at one sample: the feedback step -dt A_p^T K_w phi (when `correct`) and the
 /// feedforward of eq. (3).
-void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const Vec& qdot_a,
+void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     Vec& step, Vec& qdot_p);
 

@@ -19,6 +19,8 @@ from ..model.mechanism import Mechanism
 from .output import LawValues
 
 _new = tuple.__new__
+_empty = np.empty
+_NOTHING = np.empty(0)
 
 
 class FusedStep:
@@ -63,16 +65,19 @@ class FusedStep:
             qdot_a: np.ndarray, dt: float, correct: bool, t: float) -> np.ndarray:
         """The packed result, or an empty array when the readings have the wrong length or are
         not finite."""
+        out = _empty(self.layout.end)
         if target.kind == TARGET_EXPLICIT:
             if law is not self._law or est is not self._est:
                 self.prepare(law, est, target, self._margin or 0.0)
             self._target = None  # the core now holds this instant's values
-            return self.core.update(state.qhat, state.feedforward, state.monitor, bool(state.jumped), q_a, qdot_a,
-                                    dt, bool(correct), t, target.p0, target.p1, target.p2)
-        if law is not self._law or est is not self._est or target is not self._target:
-            self.prepare(law, est, target, self._margin or 0.0)
-        return self.core.update(state.qhat, state.feedforward, state.monitor, bool(state.jumped), q_a, qdot_a, dt,
-                                bool(correct), t)
+            ok = self.core.update(state.qhat, state.feedforward, state.monitor, bool(state.jumped), q_a, qdot_a, dt,
+                                  bool(correct), t, out, target.p0, target.p1, target.p2)
+        else:
+            if law is not self._law or est is not self._est or target is not self._target:
+                self.prepare(law, est, target, self._margin or 0.0)
+            ok = self.core.update(state.qhat, state.feedforward, state.monitor, bool(state.jumped), q_a, qdot_a, dt,
+                                  bool(correct), t, out)
+        return out if ok else _NOTHING
 
     def decode(self, out: np.ndarray) -> tuple[EstimatorState, LawValues]:
         """The estimator's new state and the law's values, as views on the packed result."""
