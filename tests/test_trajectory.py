@@ -95,3 +95,36 @@ def test_cli_simulate_with_a_trajectory_file(tmp_path, capsys):
     assert np.abs(log["x"] - log["x_d"]).max() < 1e-3  # tracked
     capsys.readouterr()
     assert main(["simulate", "five-bar", "--trajectory", str(tmp_path / "none.csv"), "--quiet"]) == 2
+
+
+def test_vectorised_samples_equal_the_pointwise_values():
+    """``sample`` (one vectorised call, used before a compiled run) against ``__call__`` at
+    every time, inside, at and beyond the ends."""
+    import numpy as np
+
+    from projctl.control.trajectory import MinimumJerk, SampledTrajectory, Waypoints, sample_on_grid
+
+    t = np.linspace(-0.5, 4.0, 451)
+    trajs = [MinimumJerk([0.0, 1.0], [0.5, -1.0], 2.0),
+             Waypoints([[0.0, 0.0], [0.1, 0.2], [0.3, -0.1], [0.2, 0.0]], [1.0, 0.5, 1.5], start=0.2),
+             SampledTrajectory(np.linspace(0, 3, 13), np.c_[np.sin(np.linspace(0, 3, 13)), np.linspace(0, 1, 13)])]
+    for traj in trajs:
+        table = sample_on_grid(traj, t, 2)
+        expected = np.array([np.concatenate(traj(float(ti))) for ti in t])
+        np.testing.assert_allclose(table, expected, rtol=1e-12, atol=1e-12)
+        plain = sample_on_grid(lambda ti, traj=traj: traj(ti), t, 2)  # no sample method: one call per time
+        np.testing.assert_array_equal(plain, expected)
+
+
+def test_a_trajectory_sampled_for_a_run_is_checked():
+    import numpy as np
+    import pytest
+
+    from projctl.control.trajectory import sample_on_grid
+    from projctl.errors import InputError
+
+    t = np.linspace(0.0, 1.0, 11)
+    with pytest.raises(InputError, match="not finite at t = 0.5"):
+        sample_on_grid(lambda s: (np.array([np.nan if s == 0.5 else 0.0]), np.zeros(1), np.zeros(1)), t, 1)
+    with pytest.raises(InputError, match="size 2"):
+        sample_on_grid(lambda s: (np.zeros(3), np.zeros(3), np.zeros(3)), t, 2)

@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from .. import mechanisms
 from ..control import TrackingController
+from ..control.trajectory import Constant
 from ..model.frames import FrameTask
 from ..simulation import simulate
 from ..simulation.plant import InternalPlant
@@ -243,8 +244,8 @@ def experiment_benchmark(repeats: int) -> dict:
     def user_callable(t):  # a user's own trajectory: a plain Python function, no compiled form
         return path(t)
 
-    x0 = path(0.0)[0]
-    waypoints = Waypoints([x0, x0 + [0.05, 0.03], x0 + [-0.04, 0.05], x0], [1.0, 1.0, 1.0])
+    # a spline through points of the paper's path (inside the workspace), quintic segments
+    waypoints = Waypoints([path(t)[0] for t in (0.0, 0.75, 1.5, 2.25, 3.0)], [0.75] * 4)
     out = {}
     for label, traj in (("", path), ("callable_", user_callable), ("waypoints_", waypoints)):
         simulate(mech, TrackingController(mech, traj, 480, 45), 0.1, 1000.0, q0, qd0)
@@ -281,12 +282,63 @@ def k_leg(k: int):
     return mech
 
 
-def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
+SHARED_MODELS = os.environ.get("PROJCTL_MODELS", os.path.join("..", "shared", "models"))
+"""Where the third-party robots are looked for (a folder of robot folders)."""
+
+
+def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
+    """The robots of ``folder`` that load, each given a frame task where its file has none (a
+    point of its first closure, as many translation components as it has degrees of freedom,
+    up to 3), and why the others are left out."""
+    from ..errors import ProjctlError
+    from ..model.files import load_robot
+    from ..model.mechanism import Mechanism
+
+    mechs, skipped = [], {}
+    if not os.path.isdir(folder):
+        return mechs, {"(all)": f"no folder {folder}"}
+    for name in sorted(os.listdir(folder)):
+        path = os.path.join(folder, name)
+        if not os.path.isdir(path):
+            continue
+        try:
+            mech = load_robot(path)
+            if not mech.tasks and mech.closures:
+                # the translation components with the largest task margin at home
+                from itertools import combinations
+
+                d = mech.projection(mech.home).d
+                best = None
+                for axes in combinations(range(3), min(3, d)):
+                    task = FrameTask(mech.closures[0].frame_a, None, translation=axes, name="bench")
+                    cand = Mechanism(mech.model, list(mech.active), mech.closures, {"bench": task}, mech.home,
+                                     name=name)
+                    x0 = cand.task_value(cand.home)
+                    out = TrackingController(cand, Constant(x0), 480, 45).torque(0.0, cand.home, np.zeros(cand.N))
+                    if best is None or out.task_margin > best[0]:
+                        best = (out.task_margin, cand)
+                assert best is not None
+                mech = best[1]
+            traj, _, q0, _ = default_motion(mech)
+            TrackingController(mech, traj, 480, 45).torque(0.0, q0, np.zeros(mech.N))
+            mechs.append(mech)
+        except (ProjctlError, ValueError) as exc:
+            skipped[name] = " ".join(str(exc).split())[:160]
+    return mechs, skipped
+
+
+def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, str]]:
     mechs = [mechanisms.load(n) for n in mechanisms.names()]
     mechs += [k_leg(k) for k in ((2, 4, 8) if quick else (2, 3, 4, 6, 8, 12, 16))]
+    shared, skipped = shared_robots()
+    mechs += shared
     rows = []
     for mech in mechs:
-        traj, res = _trajectory(mech, 50)
+        try:
+            traj, res = _trajectory(mech, 50)
+        except Exception as exc:  # a shared robot that loads but does not run: say so, go on
+            skipped[mech.name] = f"{type(exc).__name__}: " + " ".join(str(exc).split())[:160]
+            continue
         ctrl = TrackingController(mech, traj, 480, 45)
         it = {"k": 0}
         ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
@@ -306,8 +358,8 @@ def scale_benchmarks(repeats: int, quick: bool) -> list[dict]:
         rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                      "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
                      "bare_pinocchio_us": bare_t["median_us"], "bare_cpp_us": ratio["b_median_us"],
-                     "update_over_bare_cpp": ratio["ratio_median"]})
-    return rows
+                     "update_over_bare_cpp": ratio["ratio_median"], "shared": mech in shared})
+    return rows, skipped
 
 
 def memory_benchmark(duration: float = 60.0) -> dict:
@@ -431,7 +483,7 @@ def run(quick: bool = False) -> dict:
     results: dict = {"machine": machine()}
     results["control"] = control_step_benchmarks(repeats)
     results["experiment"] = experiment_benchmark(1 if quick else 3)
-    results["scale"] = scale_benchmarks(repeats, quick)
+    results["scale"], results["scale_skipped"] = scale_benchmarks(repeats, quick)
     results["latency"] = latency_benchmark(20_000 if quick else 100_000)
     results["memory"] = memory_benchmark(10.0 if quick else 60.0)
     results["memory_compiled_loop"] = compiled_memory_benchmark(10.0 if quick else 60.0)
@@ -455,6 +507,8 @@ def format_report(r: dict) -> str:
     for row in r["scale"]:
         lines.append(f"{row['mechanism']:<15} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['update_us']:>12.1f} "
                      f"{row['bare_pinocchio_us']:>14.1f} {row['bare_cpp_us']:>14.2f} {row['update_over_bare_cpp']:>10.2f}")
+    for name, why in r.get("scale_skipped", {}).items():
+        lines.append(f"  (not timed: {name}: {why})")
     lat = r.get("latency")
     if lat:
         lines += ["", f"latency of update over {lat['calls']} consecutive calls [us]:   median     p99   p99.9  p99.99"

@@ -22,6 +22,7 @@ import numpy as np
 from .._kernels.layout import TARGET_TABLE, table_target
 from ..errors import InputError
 from .laws import TrackingController
+from .trajectory import sample_on_grid
 
 VERSION = 1
 
@@ -71,7 +72,7 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
     target = controller.compiled_target
     if target is None:
         steps = int(round(duration * rate)) + 1
-        table = np.array([np.concatenate(controller.desired(i / rate)) for i in range(steps)])
+        table = sample_on_grid(controller.trajectory, np.arange(steps) / rate, controller.k)
         target = table_target(table, 0.0, 1.0 / rate)
     ints, S, Rt, pt = plan.kernel
     lines = [f"projctl-description {VERSION}",

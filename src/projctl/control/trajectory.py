@@ -109,6 +109,16 @@ class MinimumJerk:
         d = x1 - x0
         return x0 + p * d, dp * d, ddp * d
 
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x_d, xd_dot, xdd_d at every time of ``t`` (one row each), in one vectorised call."""
+        s = np.clip(np.asarray(t, dtype=float) / self.duration, 0.0, 1.0)[:, None]
+        inside = (s > 0) & (s < 1)
+        d = np.asarray(self.x1, float) - np.asarray(self.x0, float)
+        p = 10 * s**3 - 15 * s**4 + 6 * s**5
+        dp = np.where(inside, (30 * s**2 - 60 * s**3 + 30 * s**4) / self.duration, 0.0)
+        ddp = np.where(inside, (60 * s - 180 * s**2 + 120 * s**3) / self.duration**2, 0.0)
+        return np.asarray(self.x0, float) + p * d, dp * d, ddp * d
+
 
 def _quintic(p0, p1, v0, v1, a0, a1, T):
     """Coefficients (6, k) of the quintic with these boundary values over [0, T]."""
@@ -174,6 +184,23 @@ class Waypoints:
         x = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))))
         v = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))
         a = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5]))
+        return x, v, a
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x_d, xd_dot, xdd_d at every time of ``t`` (one row each), in one vectorised call."""
+        t = np.asarray(t, dtype=float)
+        knots = self._knots
+        C = np.array(self._coeffs)  # segments x 6 x k
+        i = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(self._coeffs) - 1)
+        s = np.clip(t - knots[i], 0.0, self.durations[i])[:, None]
+        c = C[i]  # len(t) x 6 x k
+        x = c[:, 0] + s * (c[:, 1] + s * (c[:, 2] + s * (c[:, 3] + s * (c[:, 4] + s * c[:, 5]))))
+        v = c[:, 1] + s * (2 * c[:, 2] + s * (3 * c[:, 3] + s * (4 * c[:, 4] + s * 5 * c[:, 5])))
+        a = 2 * c[:, 2] + s * (6 * c[:, 3] + s * (12 * c[:, 4] + s * 20 * c[:, 5]))
+        before, after = t <= knots[0], t >= knots[-1]
+        x[before], x[after] = self.points[0], self.points[-1]
+        v[before | after] = 0.0
+        a[before | after] = 0.0
         return x, v, a
 
     @property
@@ -244,6 +271,45 @@ class SampledTrajectory:
             z = np.zeros(self.x.shape[1])
             return (self.x[0] if t <= self.t[0] else self.x[-1]).copy(), z, z.copy()
         return self._spline(t), self._d1(t), self._d2(t)
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x_d, xd_dot, xdd_d at every time of ``t`` (one row each), in one vectorised call."""
+        t = np.asarray(t, dtype=float)
+        x, v, a = self._spline(t), self._d1(t), self._d2(t)
+        before, after = t <= self.t[0], t >= self.t[-1]
+        x[before], x[after] = self.x[0], self.x[-1]
+        v[before | after] = 0.0
+        a[before | after] = 0.0
+        return x, v, a
+
+
+def sample_on_grid(trajectory: Trajectory, t: np.ndarray, k: int) -> np.ndarray:
+    """The rows [x_d, xd_dot, xdd_d] (len(t) x 3k) of a trajectory at the times ``t`` [s]: one
+    vectorised call where it has a ``sample`` method, else one call per time; checked once.
+
+    Raises:
+        InputError: a value of the wrong size, or not finite (the first such time is named).
+    """
+    from ..errors import InputError
+
+    sample = getattr(trajectory, "sample", None)
+    try:
+        if callable(sample):
+            parts = [np.asarray(p, dtype=float) for p in sample(t)]
+        else:
+            rows = [trajectory(float(ti)) for ti in t]
+            parts = [np.asarray([row[j] for row in rows], dtype=float) for j in range(3)]
+        parts = [p.reshape(len(t), -1) for p in parts]
+    except (TypeError, ValueError, IndexError) as exc:
+        raise InputError(f"trajectory(t) must return (x_d, xd_dot, xdd_d) of the task's size {k}: {exc}") from exc
+    if any(p.shape[1] != k for p in parts):
+        raise InputError(f"trajectory(t) must return (x_d, xd_dot, xdd_d) of the task's size {k}, got "
+                         f"{[p.shape[1] for p in parts]} components")
+    table = np.hstack(parts)
+    bad = ~np.isfinite(table).all(axis=1)
+    if bad.any():
+        raise InputError(f"trajectory(t) is not finite at t = {t[np.argmax(bad)]:g} s")
+    return table
 
 
 def trajectory_from_spec(spec: object, base: Path | None = None) -> Trajectory:

@@ -258,8 +258,11 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
         return None
     target = controller.compiled_target
     if target is None:
-        # A Python trajectory: its values at the control instants, sampled once before the loop.
-        table = np.array([np.concatenate(controller.desired(i * dt)) for i in range(steps)])
+        # A Python trajectory: its values at the control instants, sampled once before the loop
+        # (in one vectorised call where the trajectory can).
+        from ..control.trajectory import sample_on_grid
+
+        table = sample_on_grid(controller.trajectory, np.arange(steps) * dt, controller.k)
         target = table_target(table, 0.0, dt)
     est = controller.estimator
     fused.prepare(controller.law_params, est.params, target, controller.singular_margin)
