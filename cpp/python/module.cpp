@@ -391,6 +391,16 @@ NB_MODULE(_core, m) {
       "A"_a, "N"_a, "rtol"_a);
   m.def(
       "singular_values", [](const Mat& B) { return projctl::singular_values(B); }, "B"_a);
+  m.def(
+      "busy",
+      [](long iterations) {
+        // Fixed arithmetic and nothing else (no allocation, no memory traffic): the tail of its
+        // timings is the machine's (interrupts, other tenants), the floor of any call's tail.
+        double x = 1.0;
+        for (long k = 0; k < iterations; ++k) x = x * 1.0000001 + 1e-9;
+        return x;
+      },
+      "iterations"_a);
   m.def("hlog3_term", &projctl::hlog3_term, "theta"_a, "w"_a);
   m.def("load_description_check", [](const std::string& path) {
     projctl::Description d = projctl::load_description(path);

@@ -466,11 +466,31 @@ def latency_benchmark(calls: int = 100_000) -> dict:
         finally:
             if was_enabled:
                 gc.enable()
-        us = times / 1e3
-        p50, p99, p999, p9999 = np.percentile(us, [50, 99, 99.9, 99.99])
-        out[label] = {"median_us": float(p50), "p99_us": float(p99), "p99.9_us": float(p999),
-                      "p99.99_us": float(p9999), "max_us": float(us.max()), "p99.9_over_median": float(p999 / p50)}
+        out[label] = _percentiles(times / 1e3)
+    # The machine's own tail, timed the same way: a call doing fixed arithmetic in C++ for about
+    # the update's median. Its p99.9 / median is the floor of any call's on this machine.
+    from .. import _core
+
+    iterations = 1000
+    while True:
+        start = clock()
+        _core.busy(iterations)
+        if (clock() - start) / 1e3 >= out["gc_on"]["median_us"]:
+            break
+        iterations = int(iterations * 1.3) + 1
+    times = np.empty(calls)
+    for i in range(calls):
+        start = clock()
+        _core.busy(iterations)
+        times[i] = clock() - start
+    out["fixed_work"] = _percentiles(times / 1e3)
     return out
+
+
+def _percentiles(us: np.ndarray) -> dict:
+    p50, p99, p999, p9999 = np.percentile(us, [50, 99, 99.9, 99.99])
+    return {"median_us": float(p50), "p99_us": float(p99), "p99.9_us": float(p999), "p99.99_us": float(p9999),
+            "max_us": float(us.max()), "p99.9_over_median": float(p999 / p50)}
 
 
 def machine() -> dict:
@@ -513,9 +533,10 @@ def format_report(r: dict) -> str:
     if lat:
         lines += ["", f"latency of update over {lat['calls']} consecutive calls [us]:   median     p99   p99.9  p99.99"
                       "     max  p99.9/median"]
-        for label in ("gc_on", "gc_off"):
+        for label in ("gc_on", "gc_off", "fixed_work"):
             v = lat[label]
-            lines.append(f"  {'garbage collector ' + label[3:]:<40} {v['median_us']:7.1f} {v['p99_us']:7.1f} "
+            name = "fixed C++ work (the machine's tail)" if label == "fixed_work" else "garbage collector " + label[3:]
+            lines.append(f"  {name:<40} {v['median_us']:7.1f} {v['p99_us']:7.1f} "
                          f"{v['p99.9_us']:7.1f} {v['p99.99_us']:7.1f} {v['max_us']:7.0f}  {v['p99.9_over_median']:12.2f}")
     m = r["memory"]
     lines += ["", f"memory over {m['duration_s']:.0f} s: traced {m['traced_start_kB']:.0f} kB -> {m['traced_end_kB']:.0f} kB, "
