@@ -402,8 +402,19 @@ NB_MODULE(_core, m) {
       },
       "iterations"_a);
   m.def("hlog3_term", &projctl::hlog3_term, "theta"_a, "w"_a);
-  m.def("load_description_check", [](const std::string& path) {
-    projctl::Description d = projctl::load_description(path);
-    return d.controller->controller().evaluator().nv();
-  });
+  m.def(
+      "realtime_seconds",
+      [](const std::string& path, const Vec& q_a, const Vec& qdot_a, int calls) {
+        // The C++ API's update, timed in a C++ loop on a description: what a C++ control loop
+        // pays per step (the readings held; the clock advancing at the description's rate).
+        projctl::Description d = projctl::load_description(path);
+        projctl::RealtimeController& rc = *d.controller;
+        double t = 0.0;
+        for (int i = 0; i < calls / 10 + 1; ++i) rc.update(t += 1.0 / d.rate, q_a, qdot_a);
+        const auto start = std::chrono::steady_clock::now();
+        for (int i = 0; i < calls; ++i) rc.update(t += 1.0 / d.rate, q_a, qdot_a);
+        const std::chrono::duration<double> took = std::chrono::steady_clock::now() - start;
+        return took.count() / calls;
+      },
+      "path"_a, "q_a"_a, "qdot_a"_a, "calls"_a);
 }

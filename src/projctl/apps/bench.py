@@ -355,11 +355,28 @@ def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, s
         step_t = measure(step, repeats)
         bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
         ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
+        cpp = cpp_update_us(mech, traj, res, repeats)
         rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                      "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
                      "bare_pinocchio_us": bare_t["median_us"], "bare_cpp_us": ratio["b_median_us"],
-                     "update_over_bare_cpp": ratio["ratio_median"], "shared": mech in shared})
+                     "update_over_bare_cpp": ratio["ratio_median"], "cpp_update_us": cpp,
+                     "cpp_update_over_bare_cpp": cpp / ratio["b_median_us"], "shared": mech in shared})
     return rows, skipped
+
+
+def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> float:
+    """The C++ API's ``update`` (``projctl::RealtimeController``, as a C++ control loop calls it)
+    on this mechanism's controller, timed in a C++ loop: the median over ``repeats`` batches [us]."""
+    import tempfile
+
+    from .. import _core
+    from ..control.description import write_description
+
+    ctrl = TrackingController(mech, traj, 480, 45)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_description(ctrl, os.path.join(tmp, "controller.txt"), duration=1.0)
+        qa, va = res.q[1, mech.active].copy(), res.qdot[1, mech.active].copy()
+        return float(np.median([_core.realtime_seconds(str(path), qa, va, calls) * 1e6 for _ in range(repeats)]))
 
 
 def memory_benchmark(duration: float = 60.0) -> dict:
@@ -523,10 +540,11 @@ def format_report(r: dict) -> str:
                   f"{e['real_time_factor']:.1f}x real time; a Python callable {e['callable_real_time_factor']:.1f}x, "
                   f"waypoints {e['waypoints_real_time_factor']:.1f}x"]
     lines += ["", f"{'mechanism':<15} {'N':>3} {'n':>3} {'r':>3} {'update [us]':>12} {'bare pin [us]':>14} "
-                  f"{'C++ pin [us]':>14} {'update/C++':>10}"]
+                  f"{'C++ pin [us]':>14} {'update/C++':>10} {'C++ update':>11} {'ratio':>6}"]
     for row in r["scale"]:
         lines.append(f"{row['mechanism']:<15} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['update_us']:>12.1f} "
-                     f"{row['bare_pinocchio_us']:>14.1f} {row['bare_cpp_us']:>14.2f} {row['update_over_bare_cpp']:>10.2f}")
+                     f"{row['bare_pinocchio_us']:>14.1f} {row['bare_cpp_us']:>14.2f} {row['update_over_bare_cpp']:>10.2f} "
+                     f"{row['cpp_update_us']:>11.2f} {row['cpp_update_over_bare_cpp']:>6.2f}")
     for name, why in r.get("scale_skipped", {}).items():
         lines.append(f"  (not timed: {name}: {why})")
     lat = r.get("latency")
