@@ -101,3 +101,28 @@ def test_check_refuses_a_robot_whose_home_is_not_assembled(tmp_path, capsys):
     assert main(["check", str(tmp_path)]) == 1
     err = capsys.readouterr().err
     assert "cannot be assembled" in err and "||phi||" in err
+
+
+def test_export_writes_a_description_the_core_reads(tmp_path, capsys):
+    from projctl import _core
+
+    out = tmp_path / "controller.txt"
+    assert main(["export", "five-bar", str(out), "--kp", "300", "--kd", "30"]) == 0
+    assert "description written" in capsys.readouterr().out
+    assert out.read_text().startswith("projctl-description 1\n")
+    assert _core.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
+
+
+def test_export_refuses_bad_options_in_one_line(tmp_path, capsys):
+    assert main(["export", "no-such-robot", str(tmp_path / "c.txt")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("projctl: error:") and len(err.strip().splitlines()) == 1
+
+
+def test_cmake_dir_points_at_the_installed_config(capsys):
+    from pathlib import Path
+
+    assert main(["cmake-dir"]) == 0
+    folder = Path(capsys.readouterr().out.strip())
+    assert (folder / "projctlConfig.cmake").is_file()
+    assert (folder.parents[2] / "include" / "projctl" / "controller.hpp").is_file()

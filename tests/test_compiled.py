@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import projctl
+
 import projctl.mechanisms as builtins
 from projctl import _core
 from projctl.control import PassiveJointEstimator, SetpointController, Sinusoid, TrackingController

@@ -97,3 +97,17 @@ def test_the_rank_rule_is_the_one_of_core_tolerance():
         for demand in values:
             assert _core.is_exact(error, demand) == tolerance.is_exact(error, demand)
     assert (_core.DEFAULT_RTOL, _core.EXACT_RTOL) == (tolerance.DEFAULT_RTOL, tolerance.EXACT_RTOL)
+
+
+def test_the_type_stub_is_the_modules(tmp_path):
+    """src/projctl/_core.pyi (for type checkers) is what nanobind's stub generator writes for
+    the installed module: regenerate it with
+    ``python -m nanobind.stubgen -m projctl._core -o src/projctl/_core.pyi`` after changing
+    cpp/python/module.cpp."""
+    from pathlib import Path
+
+    stubgen = pytest.importorskip("nanobind.stubgen", reason="nanobind (a test extra) is not installed")
+    out = tmp_path / "_core.pyi"
+    stubgen.main(["-m", "projctl._core", "-o", str(out), "-q"])
+    committed = Path(__file__).resolve().parents[1] / "src" / "projctl" / "_core.pyi"
+    assert out.read_text() == committed.read_text(), "src/projctl/_core.pyi is stale: regenerate it"

@@ -403,6 +403,14 @@ NB_MODULE(_core, m) {
       "iterations"_a);
   m.def("hlog3_term", &projctl::hlog3_term, "theta"_a, "w"_a);
   m.def(
+      "description_info",
+      [](const std::string& path) {
+        // (nq, nv, motors, passive joints, rate [Hz]) of a description, read by the C++ loader.
+        const projctl::Description d = projctl::load_description(path);
+        return nb::make_tuple(d.evaluator->nq(), d.evaluator->nv(), d.active.size(), d.passive.size(), d.rate);
+      },
+      "path"_a);
+  m.def(
       "realtime_seconds",
       [](const std::string& path, const Vec& q_a, const Vec& qdot_a, int calls) {
         // The C++ API's update, timed in a C++ loop on a description: what a C++ control loop

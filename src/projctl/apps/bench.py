@@ -294,7 +294,8 @@ def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
     from ..model.files import load_robot
     from ..model.mechanism import Mechanism
 
-    mechs, skipped = [], {}
+    mechs: list = []
+    skipped: dict[str, str] = {}
     if not os.path.isdir(folder):
         return mechs, {"(all)": f"no folder {folder}"}
     for name in sorted(os.listdir(folder)):

@@ -54,7 +54,7 @@ class Sinusoid:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # The function the compiled step evaluates: the same numbers on every path.
-        return _core.sine(self.center, self.amplitude, self.omega, self.phase, float(t))
+        return _core.sine(self.center, self.amplitude, self.omega, self.phase, float(t))  # type: ignore[arg-type]
 
     def compiled(self) -> Target:
         return sine_target(self.center, self.amplitude, self.omega, self.phase)  # type: ignore[arg-type]

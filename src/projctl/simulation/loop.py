@@ -262,7 +262,7 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
         # (in one vectorised call where the trajectory can).
         from ..control.trajectory import sample_on_grid
 
-        table = sample_on_grid(controller.trajectory, np.arange(steps) * dt, controller.k)
+        table = sample_on_grid(getattr(controller, "trajectory"), np.arange(steps) * dt, controller.k)
         target = table_target(table, 0.0, dt)
     est = controller.estimator
     fused.prepare(controller.law_params, est.params, target, controller.singular_margin)
