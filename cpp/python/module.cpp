@@ -79,40 +79,19 @@ std::vector<projctl::FrameMap> frame_maps(const Eigen::Matrix<int64_t, Eigen::Dy
   return maps;
 }
 
+// (aggregate initialization, in the structs' field order)
 projctl::LawParams law_params(int law, const Mat& Kp, const Mat& Kd, double damping, double rtol, const Ints& active,
                               const Ints& passive) {
-  projctl::LawParams p;
-  p.law = law;
-  p.Kp = Kp;
-  p.Kd = Kd;
-  p.damping = damping;
-  p.rtol = rtol;
-  p.active = active;
-  p.passive = passive;
-  return p;
+  return projctl::LawParams{law, Kp, Kd, damping, rtol, active, passive};
 }
 
 projctl::EstimatorParams estimator_params(const Mat& Kw, bool dynamic, double jump_threshold, double jump_time) {
-  projctl::EstimatorParams p;
-  p.Kw = Kw;
-  p.dynamic = dynamic;
-  p.jump_threshold = jump_threshold;
-  p.jump_time = jump_time;
-  return p;
+  return projctl::EstimatorParams{Kw, dynamic, jump_threshold, jump_time};
 }
 
 projctl::Target target(int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table,
                        double t0, double h) {
-  projctl::Target t;
-  t.kind = kind;
-  t.p0 = p0;
-  t.p1 = p1;
-  t.p2 = p2;
-  t.p3 = p3;
-  t.table = table;
-  t.t0 = t0;
-  t.h = h;
-  return t;
+  return projctl::Target{kind, p0, p1, p2, p3, table, t0, h};
 }
 
 /// The Python-side controller: the compiled step and the target it tracks.
