@@ -111,6 +111,7 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
     if (!std::isfinite(q.squaredNorm() + speed2) || speed2 > divergence2) {
       end.done = i;
       end.diverged = true;
+      values = plant.values(q);
       break;
     }
     for (Eigen::Index j = 0; j < n; ++j) {
@@ -132,6 +133,11 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
     put_row(log.qdot, i, v);
     for (size_t j = 0; j < passive.size(); ++j) log.qhat_p[i * static_cast<int64_t>(passive.size()) + j] = r.q(passive[j]);
     put_row(log.tau_a, i, tau_a);
+    // The period's first stage evaluates every frame map at this step's q: the values logged.
+    if (i < log.steps - 1)
+      plant.period(q, v, tau_a, &values);
+    else
+      values = plant.values(q);
     put_row(log.x, i, values.segment(pt0, k));
     put_row(log.phi, i, values.head(pr));
     put_row(log.x_d, i, r.x_d);
@@ -141,10 +147,6 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
     log.assumption1_margin[i] = r.law.sc[kAssumption1];
     log.actuation_margin[i] = r.law.sc[kActuation];
     log.task_margin[i] = r.law.sc[kTask];
-    if (i < log.steps - 1) {
-      plant.period(q, v, tau_a);
-      values = plant.values(q);
-    }
     end.done = i + 1;
   }
   end.q = q;

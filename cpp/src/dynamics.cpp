@@ -9,7 +9,7 @@
 
 namespace projctl {
 
-void constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi,
+void constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const MatRef& A, const VecRef& Adot, const VecRef& phi,
                      const Vec& qdot, double alpha, double beta, double rtol, DynamicsWork& w, Vec& qdd) {
   const Eigen::Index N = qdot.size(), r = A.rows();
   if (cholesky(M, 1e-14, w.LM)) {
@@ -42,8 +42,8 @@ Vec constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, co
   return qdd;
 }
 
-Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot,
-                              const Vec& phi, const Vec& qdot, double alpha, double beta, double rtol) {
+Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const MatRef& A, const VecRef& Adot,
+                              const VecRef& phi, const Vec& qdot, double alpha, double beta, double rtol) {
   const Eigen::Index N = qdot.size();
   const NullSpace ns = null_space(A, N, rtol);
   const Mat P = ns.Z * ns.Z.transpose();
@@ -59,11 +59,18 @@ Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const 
 }
 
 void evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
-                  double rtol, DynamicsWork& w, Vec& qdd) {
+                  double rtol, DynamicsWork& w, Vec& qdd, Vec* values) {
   const PlanSizes& s = ev.sizes();
-  ev.pass(q, qdot, s.closure_frames, Mode::Dynamics);
-  ev.frame_maps(s.closure_maps, s.r, qdot, 2, w.phi, w.A, w.drift);
-  constrained_qdd(ev.mass_matrix(), ev.nle(), tau, w.A, w.drift, w.phi, qdot, alpha, beta, rtol, w, qdd);
+  if (values) {  // every frame and map: the closures' rows come first
+    ev.pass(q, qdot, s.frames, Mode::Dynamics);
+    ev.frame_maps(s.maps, s.rows, qdot, 2, w.phi, w.A, w.drift);
+    *values = w.phi;
+  } else {
+    ev.pass(q, qdot, s.closure_frames, Mode::Dynamics);
+    ev.frame_maps(s.closure_maps, s.r, qdot, 2, w.phi, w.A, w.drift);
+  }
+  constrained_qdd(ev.mass_matrix(), ev.nle(), tau, w.A.topRows(s.r), w.drift.head(s.r), w.phi.head(s.r), qdot, alpha,
+                  beta, rtol, w, qdd);
 }
 
 Vec evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
@@ -79,7 +86,7 @@ Plant::Plant(std::shared_ptr<Evaluator> ev, std::vector<int> active, double alph
     : ev_(std::move(ev)), active_(std::move(active)), alpha_(alpha), beta_(beta), rtol_(rtol), h_(h),
       substeps_(substeps) {}
 
-bool Plant::period(Vec& q, Vec& v, const Vec& tau_a) {
+bool Plant::period(Vec& q, Vec& v, const Vec& tau_a, Vec* start_values) {
   if (!tau_a.allFinite()) return false;
   tau_.setZero(ev_->nv());
   for (size_t i = 0; i < active_.size(); ++i) tau_(active_[i]) = tau_a(static_cast<Eigen::Index>(i));
@@ -91,7 +98,7 @@ bool Plant::period(Vec& q, Vec& v, const Vec& tau_a) {
   q4_.resize(q.size());
   for (int s = 0; s < substeps_; ++s) {
     // Configurations move by pinocchio::integrate (plain addition for revolute and prismatic joints).
-    evaluate_qdd(ev, q, v, tau_, alpha_, beta_, rtol_, work_, a1_);
+    evaluate_qdd(ev, q, v, tau_, alpha_, beta_, rtol_, work_, a1_, s == 0 ? start_values : nullptr);
     dq_ = 0.5 * h * v;
     pinocchio::integrate(model, q, dq_, q2_);
     v2_ = v + 0.5 * h * a1_;

@@ -21,18 +21,19 @@ struct DynamicsWork {
   Vec phi, drift, rhs, qdd;
 };
 /// The same, into `qdd`, with the buffers of `work`.
-void constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi,
+void constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const MatRef& A, const VecRef& Adot, const VecRef& phi,
                      const Vec& qdot, double alpha, double beta, double rtol, DynamicsWork& work, Vec& qdd);
 /// The projection form alone (any rank of A).
-Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot,
-                              const Vec& phi, const Vec& qdot, double alpha, double beta, double rtol);
+Vec constrained_qdd_projected(const Mat& M, const Vec& h, const Vec& tau, const MatRef& A, const VecRef& Adot,
+                              const VecRef& phi, const Vec& qdot, double alpha, double beta, double rtol);
 
 /// q_dd of the constrained dynamics at (q, q_dot) under tau (N), from one Pinocchio pass.
 Vec evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
                  double rtol);
-/// The same, into `qdd`, with the buffers of `work`.
+/// The same, into `qdd`, with the buffers of `work`; with `values`, the pass also reads the
+/// task frames and `values` receives every frame map's value at q.
 void evaluate_qdd(Evaluator& ev, const Vec& q, const Vec& qdot, const Vec& tau, double alpha, double beta,
-                  double rtol, DynamicsWork& work, Vec& qdd);
+                  double rtol, DynamicsWork& work, Vec& qdd, Vec* values = nullptr);
 
 /// The internal plant: the constrained tree integrated by classical RK4 (`substeps` steps
 /// of h [s] per control period), the motor torques held on the active joints.
@@ -41,8 +42,10 @@ class Plant {
   Plant(std::shared_ptr<Evaluator> ev, std::vector<int> active, double alpha, double beta, double rtol, double h,
         int substeps);
   /// One control period from (q, v) under the held tau_a (n); q, v are advanced in place.
-  /// Returns false (q, v untouched) when tau_a is not finite.
-  bool period(Vec& q, Vec& v, const Vec& tau_a);
+  /// Returns false (q, v untouched) when tau_a is not finite. With `start_values`, it receives
+  /// every frame map's value at the starting q, read by the first stage's pass (what a loop
+  /// logs for this step, without a pass of its own).
+  bool period(Vec& q, Vec& v, const Vec& tau_a, Vec* start_values = nullptr);
   /// The values of every frame map at q (placements only): what a loop logs next.
   Vec values(const Vec& q) { return ev_->values(q); }
   const std::vector<int>& active() const { return active_; }
