@@ -23,7 +23,8 @@ void constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const MatRef& A
     }
     w.S.noalias() = A * w.W.leftCols(r);
     w.rhs = -Adot - beta * beta * phi;
-    w.rhs.noalias() -= A * (2.0 * alpha * qdot + w.W.col(r));
+    w.tmp = 2.0 * alpha * qdot + w.W.col(r);
+    w.rhs.noalias() -= A * w.tmp;
     if (cholesky(w.S, 1e-10, w.LS)) {
       cholesky_solve_in_place(w.LS, w.rhs);
       qdd = w.W.col(r);

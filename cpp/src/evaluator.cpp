@@ -127,7 +127,8 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
   val.setZero(rows);
   if (derivatives >= 1) jac.setZero(rows, N);
   if (derivatives >= 2) drift.setZero(rows);
-  Eigen::Matrix<double, 3, Eigen::Dynamic> Jrel(3, N);
+  auto& Jrel = Jrel_;
+  Jrel.resize(3, N);
   for (int k = 0; k < maps; ++k) {
     const FrameMap& mp = maps_[static_cast<size_t>(k)];
     const bool has_b = mp.ib >= 0;

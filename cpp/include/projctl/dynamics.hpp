@@ -18,7 +18,7 @@ Vec constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const Mat& A, co
 /// Buffers of constrained_qdd, kept by a plant so that its periods allocate nothing once warm.
 struct DynamicsWork {
   Mat LM, W, S, LS, A;
-  Vec phi, drift, rhs, qdd;
+  Vec phi, drift, rhs, qdd, tmp;
 };
 /// The same, into `qdd`, with the buffers of `work`.
 void constrained_qdd(const Mat& M, const Vec& h, const Vec& tau, const MatRef& A, const VecRef& Adot, const VecRef& phi,

@@ -92,6 +92,7 @@ class Evaluator {
   std::vector<pinocchio::Motion> acc_;
   Vec zero_;
   Mat M_;
+  mutable Eigen::Matrix<double, 3, Eigen::Dynamic> Jrel_;  // scratch of frame_maps
 };
 
 /// (d/dt Jlog3(theta)) w along R_dot = R [w]x, with the series near theta = 0 where
