@@ -40,8 +40,8 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   zero_.setZero(ev.nv());
   ev.pass(q, zero_, s.closure_frames, Mode::Jacobians);
   ev.frame_maps(s.closure_maps, s.r, zero_, 1, phi, A, unused_);
-  Vec qdot_p;
-  estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, step, qdot_p);
+  Vec& qdot_p = qdot_p_;
+  estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, est_work_, step, qdot_p);
   jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time);
   out.qdot.resize(ev.nv());
   for (size_t i = 0; i < active.size(); ++i) out.qdot(active[i]) = qdot_a(static_cast<Eigen::Index>(i));
@@ -61,8 +61,8 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   const int r = s.r, t0 = task_start_, k = task_stop_ - task_start_;
   out.x = val.segment(t0, k);
   out.phi = val.head(r);
-  out.law = control_step(ev.mass_matrix(), ev.nle(), ev.g(), jac.topRows(r), drift.head(r), out.qdot,
-                         jac.middleRows(t0, k), drift.segment(t0, k), out.x, out.x_d, vd, ad, law_, &work_);
+  control_step(ev.mass_matrix(), ev.nle(), ev.g(), jac.topRows(r), drift.head(r), out.qdot, jac.middleRows(t0, k),
+               drift.segment(t0, k), out.x, out.x_d, vd, ad, law_, work_, out.law);
   out.law.sc[kMonitor] = state.monitor;
   out.law.sc[kJumped] = state.jumped ? 1.0 : 0.0;
 }
@@ -183,7 +183,8 @@ const Output& RealtimeController::update(double t, const Vec& q_a, const Vec& qd
     throw std::invalid_argument("update: q_a and qdot_a must be finite vectors of the motors' length");
   if (started_ && t < t_) throw std::invalid_argument("update: t must not decrease from one call to the next");
   double dt = started_ ? t - t_ : 0.0;
-  EstimatorState state = state_;
+  EstimatorState& state = trial_;
+  state = state_;  // (into kept storage: the step works on a copy until it succeeds)
   if (!started_ || dt > max_gap_) {  // the first sample, or a restart after a long gap
     dt = 0.0;
     state.feedforward.setZero();
@@ -197,7 +198,7 @@ const Output& RealtimeController::update(double t, const Vec& q_a, const Vec& qd
   out_.x = work_.x;
   out_.x_d = work_.x_d;
   out_.qhat = work_.q;
-  state_ = std::move(state);
+  std::swap(state_, trial_);
   t_ = t;
   started_ = true;
   return out_;

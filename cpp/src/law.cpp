@@ -8,18 +8,6 @@ namespace projctl {
 
 namespace {
 
-Mat columns(const MatRef& A, const std::vector<int>& cols) {
-  Mat out(A.rows(), static_cast<Eigen::Index>(cols.size()));
-  for (size_t j = 0; j < cols.size(); ++j) out.col(static_cast<Eigen::Index>(j)) = A.col(cols[j]);
-  return out;
-}
-
-Mat rows_of(const Mat& A, const std::vector<int>& rows) {
-  Mat out(static_cast<Eigen::Index>(rows.size()), A.cols());
-  for (size_t i = 0; i < rows.size(); ++i) out.row(static_cast<Eigen::Index>(i)) = A.row(rows[i]);
-  return out;
-}
-
 }  // namespace
 
 void target_at(const Target& target, double t, long row, Vec& x, Vec& v, Vec& a) {
@@ -51,29 +39,69 @@ void target_at(const Target& target, double t, long row, Vec& x, Vec& v, Vec& a)
   a = target.table.row(i).segment(2 * k, k).transpose();
 }
 
-Vec passive_velocity(const Mat& A, const VecRef& qdot_a, const std::vector<int>& active,
-                     const std::vector<int>& passive, double rtol) {
-  const Eigen::Index m = static_cast<Eigen::Index>(passive.size());
-  if (m == 0) return Vec(0);
-  const Mat Ap = columns(A, passive);
-  const Vec Aq = columns(A, active) * qdot_a;
+namespace {
+
+void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) {
+  Ap.resize(A.rows(), static_cast<Eigen::Index>(passive.size()));
+  for (size_t j = 0; j < passive.size(); ++j) Ap.col(static_cast<Eigen::Index>(j)) = A.col(passive[j]);
+}
+
+// q_p_dot of eq. (3) from A_p (already in w.Ap).
+void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vector<int>& active, double rtol,
+                           EstimatorWork& w, Vec& out) {
+  const Eigen::Index m = w.Ap.cols();
+  if (m == 0) {
+    out.resize(0);
+    return;
+  }
+  w.Aq.setZero(A.rows());
+  for (size_t i = 0; i < active.size(); ++i) w.Aq += A.col(active[i]) * qdot_a(static_cast<Eigen::Index>(i));
   // Where A_p is well conditioned (no Cholesky pivot of A_p^T A_p below 1e-8 of the largest,
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
-  Mat L;
-  if (cholesky(Ap.transpose() * Ap, 1e-8, L)) return -cholesky_solve(L, Ap.transpose() * Aq);
-  const ThinSvd svd = thin_svd(Ap, rtol);
-  return -pinv_apply(svd.U, svd.s, svd.V, Aq);
+  w.G.noalias() = w.Ap.transpose() * w.Ap;
+  if (cholesky(w.G, 1e-8, w.L)) {
+    out.noalias() = w.Ap.transpose() * w.Aq;
+    cholesky_solve_in_place(w.L, out);
+    out = -out;
+    return;
+  }
+  thin_svd(w.Ap, rtol, nullptr, w.svd, w.aps);
+  w.u.noalias() = w.aps.U.transpose() * w.Aq;
+  w.u.array() /= w.aps.s.array();
+  out.noalias() = -(w.aps.V * w.u);
+}
+
+}  // namespace
+
+Vec passive_velocity(const Mat& A, const VecRef& qdot_a, const std::vector<int>& active,
+                     const std::vector<int>& passive, double rtol) {
+  EstimatorWork w;
+  passive_columns(A, passive, w.Ap);
+  Vec out;
+  passive_velocity_from(A, qdot_a, active, rtol, w, out);
+  return out;
+}
+
+void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
+                    const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
+                    EstimatorWork& w, Vec& step, Vec& qdot_p) {
+  passive_columns(A, passive, w.Ap);
+  if (correct) {
+    w.kwphi.noalias() = Kw * phi;
+    step.noalias() = w.Ap.transpose() * w.kwphi;
+    step *= -dt;
+  } else {
+    step.setZero(static_cast<Eigen::Index>(passive.size()));
+  }
+  passive_velocity_from(A, qdot_a, active, rtol, w, qdot_p);
 }
 
 void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     Vec& step, Vec& qdot_p) {
-  if (correct)
-    step = -dt * (columns(A, passive).transpose() * (Kw * phi));
-  else
-    step = Vec::Zero(static_cast<Eigen::Index>(passive.size()));
-  qdot_p = passive_velocity(A, qdot_a, active, passive, rtol);
+  EstimatorWork w;
+  estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct, rtol, w, step, qdot_p);
 }
 
 void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, double threshold, double time) {
@@ -84,54 +112,91 @@ void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, dou
   jumped = jumped || monitor > threshold;
 }
 
-LawResult control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
-                       const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
-                       const VecRef& vd, const VecRef& ad,
-                       const LawParams& law, LawWorkspace* ws) {
+void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
+                  const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
+                  const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out) {
   const Eigen::Index N = qdot.size();
-  const NullSpace ns = null_space(A, N, law.rtol);
+  null_space(A, N, law.rtol, ws.nsw, ws.ns);
+  const NullSpace& ns = ws.ns;
   const Eigen::Index d = ns.Z.cols();
   const Eigen::Index k = L.rows();
-  const Vec xdot = L * qdot;
-  const ThinSvd lz = thin_svd(L * ns.Z, law.rtol, ws ? &ws->lz : nullptr);
-  LawResult out;
+  ws.xdot.noalias() = L * qdot;
+  ws.LZ.noalias() = L * ns.Z;
+  thin_svd(ws.LZ, law.rtol, &ws.lz, ws.svd_lz, ws.lzs);
+  const ThinSvd& lz = ws.lzs;
   out.sc[kTask] = lz.all.size() >= k ? lz.all(k - 1) : 0.0;
-  Vec tau;
+  // a* - xdd_d = K_D (xd_dot - x_dot) + K_P (x_d - x), into ws.w
+  auto feedback = [&]() {
+    ws.ek = vd - ws.xdot;
+    ws.w.noalias() = law.Kd * ws.ek;
+    ws.ek = xd - x;
+    ws.w.noalias() += law.Kp * ws.ek;
+  };
   if (law.law == kLawPaper) {
-    const Vec bracket = ad - Ldot + law.Kd * (vd - xdot) + law.Kp * (xd - x);
-    out.qdd = pinv(L, law.rtol) * bracket;
-    tau = h + M * out.qdd;
+    // qdd = Lambda^+ (xdd_d - Lambdadot q_dot + K_D e_dot + K_P e), tau = h + M qdd
+    feedback();
+    ws.w += ad - Ldot;
+    thin_svd(L, law.rtol, nullptr, ws.svd_l, ws.ls);
+    ws.u.noalias() = ws.ls.U.transpose() * ws.w;
+    ws.u.array() /= ws.ls.s.array();
+    out.qdd.noalias() = ws.ls.V * ws.u;
+    ws.tau = h;
+    ws.tau.noalias() += M * out.qdd;
   } else if (law.law == kLawConsistent) {
     // qdd* = Z (Lambda Z)^+ w - A^+ Adot q_dot,
     // w = a* - Lambdadot q_dot + Lambda A^+ Adot q_dot, a* = xdd_d + K_D (xd_dot - x_dot) + K_P (x_d - x)
-    const Vec drift = ns.Apinv * Adot;
-    const Vec w = L * drift + ad - Ldot + law.Kd * (vd - xdot) + law.Kp * (xd - x);
-    Vec u = lz.U.transpose() * w;
-    for (Eigen::Index i = 0; i < u.size(); ++i) {
+    ws.drift.noalias() = ns.Apinv * Adot;
+    feedback();
+    ws.w += ad - Ldot;
+    ws.w.noalias() += L * ws.drift;
+    ws.u.noalias() = lz.U.transpose() * ws.w;
+    for (Eigen::Index i = 0; i < ws.u.size(); ++i) {
       const double s = lz.s(i);
-      u(i) *= law.damping > 0.0 ? s / (s * s + law.damping * law.damping) : 1.0 / s;
+      ws.u(i) *= law.damping > 0.0 ? s / (s * s + law.damping * law.damping) : 1.0 / s;
     }
-    out.qdd = ns.Z * (lz.V * u) - drift;
-    tau = M * out.qdd + h;
+    ws.zu.noalias() = lz.V * ws.u;
+    out.qdd.noalias() = ns.Z * ws.zu;
+    out.qdd -= ws.drift;
+    ws.tau = h;
+    ws.tau.noalias() += M * out.qdd;
   } else {
-    out.qdd = Vec::Zero(N);
-    tau = g - L.transpose() * (law.Kd * xdot + law.Kp * (x - xd));
+    // tau = g - Lambda^T (K_D x_dot + K_P (x - x_d)), eq. (23)
+    out.qdd.setZero(N);
+    ws.ek = x - xd;
+    ws.sp.noalias() = law.Kp * ws.ek;
+    ws.sp.noalias() += law.Kd * ws.xdot;
+    ws.tau = g;
+    ws.tau.noalias() -= L.transpose() * ws.sp;
   }
-  out.b = ns.Z.transpose() * tau;
-  out.tau_par = ns.Z * out.b;
-  out.Za = rows_of(ns.Z, law.active);
+  out.b.noalias() = ns.Z.transpose() * ws.tau;
+  out.tau_par.noalias() = ns.Z * out.b;
+  const Eigen::Index n = static_cast<Eigen::Index>(law.active.size());
+  out.Za.resize(n, d);
+  for (Eigen::Index i = 0; i < n; ++i) out.Za.row(i) = ns.Z.row(law.active[static_cast<size_t>(i)]);
   // tau_a = (Z_a^T)^+ b, the minimum-norm solution of Z_a^T tau_a = b (eq. (15))
-  const ThinSvd za = thin_svd(out.Za, law.rtol, ws ? &ws->za : nullptr);
-  out.tau_a = za.U * (za.V.transpose() * out.b).cwiseQuotient(za.s);
-  const double err = (out.Za.transpose() * out.tau_a - out.b).norm();
+  thin_svd(out.Za, law.rtol, &ws.za, ws.svd_za, ws.zas);
+  const ThinSvd& za = ws.zas;
+  ws.tb.noalias() = za.V.transpose() * out.b;
+  ws.tb.array() /= za.s.array();
+  out.tau_a.noalias() = za.U * ws.tb;
+  ws.res.noalias() = out.Za.transpose() * out.tau_a;
+  ws.res -= out.b;
   out.tau_perp = -out.tau_par;
-  for (size_t i = 0; i < law.active.size(); ++i) out.tau_perp(law.active[i]) += out.tau_a(static_cast<Eigen::Index>(i));
+  for (Eigen::Index i = 0; i < n; ++i) out.tau_perp(law.active[static_cast<size_t>(i)]) += out.tau_a(i);
   out.sc[kRank] = static_cast<double>(ns.rank);
-  out.sc[kAssumption1] =
-      singular_value(columns(A, law.passive), static_cast<Eigen::Index>(law.passive.size()), ws ? &ws->ap : nullptr);
+  passive_columns(A, law.passive, ws.Ap);
+  out.sc[kAssumption1] = singular_value(ws.Ap, ws.Ap.cols(), &ws.ap, ws.svd_ap);
   out.sc[kActuation] = d > 0 ? (za.all.size() >= d ? za.all(d - 1) : 0.0) : std::numeric_limits<double>::infinity();
-  out.sc[kError] = err;
+  out.sc[kError] = ws.res.norm();
   out.sc[kDemand] = out.b.norm();
+}
+
+LawResult control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
+                       const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
+                       const VecRef& vd, const VecRef& ad, const LawParams& law) {
+  LawWorkspace ws;
+  LawResult out;
+  control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, law, ws, out);
   return out;
 }
 

@@ -24,11 +24,11 @@ constexpr Eigen::Index kPreconditionCols = 6;
 // high relative precision on tiny singular values, which makes the rank decision reliable.
 // V, where given, must hold the orthogonal matrix W was multiplied by (the identity for a cold
 // start); the rotations are applied to it.
-void hestenes(Mat& W, Mat* V) {
+void hestenes(Mat& W, Mat* V, Vec& d) {
   const Eigen::Index n = W.cols();
   double fro2 = W.squaredNorm();
   const double tiny = 1e-32 * fro2;  // columns below 1e-16 ||B|| are numerically zero: leave them
-  Vec d(n);
+  d.resize(n);
   for (int sweep = 0; sweep < 60; ++sweep) {
     for (Eigen::Index j = 0; j < n; ++j) d(j) = W.col(j).squaredNorm();
     bool rotated = false;
@@ -54,67 +54,78 @@ void hestenes(Mat& W, Mat* V) {
   }
 }
 
+void svd_tall(const MatRef& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm, SvdWork& w) {
+  const Eigen::Index m = B.rows(), n = B.cols();
+  const bool warm_start = warm && warm->rows() == n && warm->cols() == n;
+  const bool need = vectors || warm;
+  if (warm_start) {
+    w.W.noalias() = B * (*warm);
+    w.Vr = *warm;
+    hestenes(w.W, &w.Vr, w.d);
+  } else if (n >= kPreconditionCols) {
+    // B P = Q R with column pivoting; the sweeps run on the columns of R^T, which are
+    // nearly orthogonal already (Drmac and Veselic): R^T = U' S V'^T, so B = (Q V') S (P U')^T.
+    w.qr.compute(B);
+    w.W = w.qr.matrixQR().topRows(n).triangularView<Eigen::Upper>().transpose();
+    if (need) w.Vr.setIdentity(n, n);
+    hestenes(w.W, need ? &w.Vr : nullptr, w.d);
+    if (need) {
+      w.Qv.setZero(m, n);
+      w.Qv.topRows(n) = w.Vr;
+      w.Qv.applyOnTheLeft(w.qr.householderQ());  // Q V' = U_B
+      w.PU.resize(n, n);
+      w.norms.resize(n);
+      for (Eigen::Index j = 0; j < n; ++j) {
+        w.norms(j) = w.W.col(j).norm();
+        if (w.norms(j) > 0.0)
+          w.PU.col(j) = w.W.col(j) / w.norms(j);
+        else
+          w.PU.col(j).setZero();
+      }
+      w.Vr = w.qr.colsPermutation() * w.PU;  // P U' = V_B
+      w.W.noalias() = w.Qv * w.norms.asDiagonal();  // U_B S
+    }
+  } else {
+    w.W = B;
+    if (need) w.Vr.setIdentity(n, n);
+    hestenes(w.W, need ? &w.Vr : nullptr, w.d);
+  }
+  w.sv.resize(n);
+  for (Eigen::Index j = 0; j < n; ++j) w.sv(j) = w.W.col(j).norm();
+  w.order.resize(static_cast<size_t>(n));
+  std::iota(w.order.begin(), w.order.end(), 0);
+  const Vec& sv = w.sv;
+  std::stable_sort(w.order.begin(), w.order.end(), [&](Eigen::Index a, Eigen::Index b) { return sv(a) > sv(b); });
+  s.resize(n);
+  for (Eigen::Index j = 0; j < n; ++j) s(j) = sv(w.order[static_cast<size_t>(j)]);
+  if (warm) {
+    warm->resize(n, n);
+    for (Eigen::Index jj = 0; jj < n; ++jj) warm->col(jj) = w.Vr.col(w.order[static_cast<size_t>(jj)]);
+  }
+  if (!vectors) return;
+  U.resize(m, n);
+  V.resize(n, n);
+  for (Eigen::Index jj = 0; jj < n; ++jj) {
+    const Eigen::Index j = w.order[static_cast<size_t>(jj)];
+    V.col(jj) = w.Vr.col(j);
+    if (sv(j) > 0.0)
+      U.col(jj) = w.W.col(j) / sv(j);
+    else
+      U.col(jj).setZero();
+  }
+}
+
 // The thin SVD of B: U (m x kk), s (kk, decreasing), V (n x kk), kk = min(m, n). With `warm`
 // (the right singular vectors of the previous call on a matrix of the same shape, or empty),
 // the sweeps start from them: a control step's matrices move little from one sample to the
 // next, so one or two sweeps converge instead of eight. The result is the SVD to rounding
 // either way (Jacobi converges from any orthogonal start); `warm` is updated.
-void svd(const Mat& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm) {
-  const Eigen::Index m = B.rows(), n = B.cols();
-  if (m < n) {  // B^T = V S U^T
-    svd(B.transpose(), vectors, V, s, U, warm);
-    return;
-  }
-  Mat W, Vr;
-  const bool warm_start = warm && warm->rows() == n && warm->cols() == n;
-  if (warm_start) {
-    W.noalias() = B * (*warm);
-    Vr = *warm;
-    hestenes(W, &Vr);
-  } else if (n >= kPreconditionCols) {
-    // B P = Q R with column pivoting; the sweeps run on the columns of R^T, which are
-    // nearly orthogonal already (Drmac and Veselic): R^T = U' S V'^T, so B = (Q V') S (P U')^T.
-    Eigen::ColPivHouseholderQR<Mat> qr(B);
-    W = qr.matrixQR().topRows(n).triangularView<Eigen::Upper>().transpose();
-    const bool need = vectors || warm;
-    if (need) Vr.setIdentity(n, n);
-    hestenes(W, need ? &Vr : nullptr);
-    if (need) {
-      Mat Qv = Mat::Zero(m, n);
-      Qv.topRows(n) = Vr;
-      Qv.applyOnTheLeft(qr.householderQ());  // Q V' = U_B
-      Mat PU(n, n);
-      Vec norms(n);
-      for (Eigen::Index j = 0; j < n; ++j) {
-        norms(j) = W.col(j).norm();
-        PU.col(j) = norms(j) > 0.0 ? Vec(W.col(j) / norms(j)) : Vec::Zero(n);
-      }
-      Vr = qr.colsPermutation() * PU;  // P U' = V_B
-      W = Qv * norms.asDiagonal();     // U_B S
-    }
+void svd(const MatRef& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm, SvdWork& w) {
+  if (B.rows() < B.cols()) {  // B^T = V S U^T
+    w.Bt = B.transpose();
+    svd_tall(w.Bt, vectors, V, s, U, warm, w);
   } else {
-    W = B;
-    if (vectors || warm) Vr.setIdentity(n, n);
-    hestenes(W, (vectors || warm) ? &Vr : nullptr);
-  }
-  Vec sv(n);
-  for (Eigen::Index j = 0; j < n; ++j) sv(j) = W.col(j).norm();
-  std::vector<Eigen::Index> order(static_cast<size_t>(n));
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return sv(a) > sv(b); });
-  s.resize(n);
-  for (Eigen::Index j = 0; j < n; ++j) s(j) = sv(order[static_cast<size_t>(j)]);
-  if (warm) {
-    warm->resize(n, n);
-    for (Eigen::Index jj = 0; jj < n; ++jj) warm->col(jj) = Vr.col(order[static_cast<size_t>(jj)]);
-  }
-  if (!vectors) return;
-  U = Mat::Zero(m, n);
-  V.resize(n, n);
-  for (Eigen::Index jj = 0; jj < n; ++jj) {
-    const Eigen::Index j = order[static_cast<size_t>(jj)];
-    V.col(jj) = Vr.col(j);
-    if (sv(j) > 0.0) U.col(jj) = W.col(j) / sv(j);
+    svd_tall(B, vectors, U, s, V, warm, w);
   }
 }
 
@@ -138,67 +149,85 @@ Mat complement(const Mat& U) {
 
 }  // namespace
 
-ThinSvd thin_svd(const Mat& B, double rtol, Mat* warm) {
-  ThinSvd out;
+void thin_svd(const MatRef& B, double rtol, Mat* warm, SvdWork& w, ThinSvd& out) {
   if (B.size() == 0) {
-    out.U = Mat(B.rows(), 0);
-    out.s = Vec(0);
-    out.V = Mat(B.cols(), 0);
-    out.all = Vec(0);
-    return out;
+    out.U.resize(B.rows(), 0);
+    out.s.resize(0);
+    out.V.resize(B.cols(), 0);
+    out.all.resize(0);
+    out.rank = 0;
+    return;
   }
-  Mat U, V;
-  svd(B, true, U, out.all, V, warm);
+  svd(B, true, w.U, out.all, w.V, warm, w);
   out.rank = count_rank(out.all, rtol);
-  out.U = U.leftCols(out.rank);
+  out.U = w.U.leftCols(out.rank);
   out.s = out.all.head(out.rank);
-  out.V = V.leftCols(out.rank);
+  out.V = w.V.leftCols(out.rank);
+}
+
+ThinSvd thin_svd(const Mat& B, double rtol, Mat* warm) {
+  SvdWork work;
+  ThinSvd out;
+  thin_svd(B, rtol, warm, work, out);
   return out;
 }
 
+void singular_values(const MatRef& B, Mat* warm, SvdWork& w, Vec& s) {
+  if (B.size() == 0) {
+    s.resize(0);
+    return;
+  }
+  svd(B, false, w.U, s, w.V, warm, w);
+}
+
 Vec singular_values(const Mat& B, Mat* warm) {
-  if (B.size() == 0) return Vec(0);
-  Mat U, V;
+  SvdWork work;
   Vec s;
-  svd(B, false, U, s, V, warm);
+  singular_values(B, warm, work, s);
   return s;
 }
 
-NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
-  NullSpace out;
+void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out) {
   const Eigen::Index r = A.rows();
   if (r == 0) {
-    out.Z = Mat::Identity(N, N);
-    out.Apinv = Mat(N, 0);
-    return out;
+    out.Z.setIdentity(N, N);
+    out.Apinv.resize(N, 0);
+    out.rank = 0;
+    return;
   }
   if (r <= N) {
-    Eigen::HouseholderQR<Mat> qr(A.transpose());
-    const Mat R = qr.matrixQR().topRows(r).triangularView<Eigen::Upper>();
-    const double upper = R.norm();
+    w.qr.compute(A.transpose());
+    w.R = w.qr.matrixQR().topRows(r).triangularView<Eigen::Upper>();
+    const double upper = w.R.norm();
     bool nonsingular = true;
-    for (Eigen::Index i = 0; i < r; ++i) nonsingular = nonsingular && qr.matrixQR()(i, i) != 0.0;
+    for (Eigen::Index i = 0; i < r; ++i) nonsingular = nonsingular && w.R(i, i) != 0.0;
     if (nonsingular) {
-      Mat Rinv = Mat::Identity(r, r);
-      R.triangularView<Eigen::Upper>().solveInPlace(Rinv);
-      const double lower = 1.0 / Rinv.norm();  // sigma_min(A) >= 1 / ||R^-1||_F
+      w.Rinv.setIdentity(r, r);
+      w.R.triangularView<Eigen::Upper>().solveInPlace(w.Rinv);
+      const double lower = 1.0 / w.Rinv.norm();  // sigma_min(A) >= 1 / ||R^-1||_F
       if (std::isfinite(lower) && lower > threshold(upper, rtol)) {  // ||R||_F >= sigma_max(A)
-        const Mat Q = qr.householderQ();
+        w.Q = w.qr.householderQ();
         out.rank = r;
-        out.Z = Q.rightCols(N - r);
-        out.Apinv = Q.leftCols(r) * Rinv.transpose();  // A^+ = Q_1 R^-T
-        return out;
+        out.Z = w.Q.rightCols(N - r);
+        out.Apinv.noalias() = w.Q.leftCols(r) * w.Rinv.transpose();  // A^+ = Q_1 R^-T
+        return;
       }
     }
   }
   // Rank deficient or nearly so, or more rows than columns: the SVD decides. A^T = U S V^T.
   Mat U, V;
   Vec s;
-  svd(A.transpose(), true, U, s, V, nullptr);
+  svd(A.transpose(), true, U, s, V, nullptr, w.svd);
   out.rank = count_rank(s, rtol);
   const Mat Ur = U.leftCols(out.rank);
   out.Z = complement(Ur);
   out.Apinv = Ur * s.head(out.rank).cwiseInverse().asDiagonal() * V.leftCols(out.rank).transpose();
+}
+
+NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
+  NullSpaceWork work;
+  NullSpace out;
+  null_space(A, N, rtol, work, out);
   return out;
 }
 
@@ -211,10 +240,16 @@ Mat pinv(const Mat& B, double rtol) {
   return svd.V * svd.s.cwiseInverse().asDiagonal() * svd.U.transpose();
 }
 
-double singular_value(const Mat& B, Eigen::Index index, Mat* warm) {
+double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& work) {
   if (index == 0) return std::numeric_limits<double>::infinity();
   if (std::min(B.rows(), B.cols()) < index) return 0.0;
-  return singular_values(B, warm)(index - 1);
+  singular_values(B, warm, work, work.values);
+  return work.values(index - 1);
+}
+
+double singular_value(const Mat& B, Eigen::Index index, Mat* warm) {
+  SvdWork work;
+  return singular_value(B, index, warm, work);
 }
 
 bool cholesky(const Mat& S, double rel, Mat& L) {

@@ -68,8 +68,9 @@ class Controller {
   EstimatorParams est_;
   double singular_margin_;
   LawWorkspace work_;
+  EstimatorWork est_work_;
   // buffers of a step, kept so that a warm step allocates less
-  Vec zero_, phi_, unused_, step_, val_, drift_, vd_, ad_;
+  Vec zero_, phi_, unused_, step_, qdot_p_, val_, drift_, vd_, ad_;
   Mat A_, jac_;
 };
 
@@ -122,7 +123,7 @@ class RealtimeController {
  private:
   std::shared_ptr<Controller> ctrl_;
   Target target_;
-  EstimatorState state_;
+  EstimatorState state_, trial_;
   bool started_ = false;
   double t_ = 0.0, max_gap_;
   StepResult work_;

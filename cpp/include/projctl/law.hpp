@@ -67,9 +67,24 @@ struct LawResult {
   std::array<double, kScalars> sc{};
 };
 
-/// The warm starts of a controller's SVDs (of Lambda Z, Z_a and A_p), kept between steps.
+/// What a controller keeps between steps: the warm starts of its SVDs (of Lambda Z, Z_a and
+/// A_p) and the buffers of a step, so that a warm step allocates little.
 struct LawWorkspace {
-  Mat lz, za, ap;
+  Mat lz, za, ap;  // warm starts
+  NullSpaceWork nsw;
+  NullSpace ns;
+  SvdWork svd_lz, svd_za, svd_ap, svd_l;
+  ThinSvd lzs, zas, ls;
+  Mat LZ, Ap;
+  Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp;
+};
+
+/// The buffers of the estimator's step.
+struct EstimatorWork {
+  Mat Ap, G, L;
+  Vec Aq, kwphi, u;
+  SvdWork svd;
+  ThinSvd aps;
 };
 
 /// The tangential torque of a law and its minimum-norm allocation, from one factorization of
@@ -77,8 +92,11 @@ struct LawWorkspace {
 /// from `ws` where given).
 LawResult control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
                        const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
-                       const VecRef& vd, const VecRef& ad,
-                       const LawParams& law, LawWorkspace* ws = nullptr);
+                       const VecRef& vd, const VecRef& ad, const LawParams& law);
+/// The same into `out`, warm-started from and buffered in `ws`.
+void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
+                  const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
+                  const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out);
 
 /// q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
 Vec passive_velocity(const Mat& A, const VecRef& qdot_a, const std::vector<int>& active,
@@ -89,6 +107,10 @@ Vec passive_velocity(const Mat& A, const VecRef& qdot_a, const std::vector<int>&
 void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     Vec& step, Vec& qdot_p);
+/// The same with the buffers of `work`.
+void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
+                    const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
+                    EstimatorWork& work, Vec& step, Vec& qdot_p);
 
 /// The jump monitor after a feedback step: max |step_i| [rad] plus the previous value
 /// forgotten at the rate 1/time [1/s]; `jumped` once it exceeds the threshold (sticky).

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/QR>
+#include <vector>
 
 namespace projctl {
 
@@ -30,19 +32,41 @@ struct NullSpace {
   Mat Apinv;
 };
 
+/// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
+/// a warm call allocates nothing.
+struct SvdWork {
+  Mat Bt, W, Vr, Qv, PU, U, V;
+  Vec sv, norms, d, values;
+  std::vector<Eigen::Index> order;
+  Eigen::ColPivHouseholderQR<Mat> qr;
+};
+
+/// The buffers of a null-space computation (see null_space).
+struct NullSpaceWork {
+  Eigen::HouseholderQR<Mat> qr;
+  Mat R, Rinv, Q;
+  SvdWork svd;
+};
+
 /// `warm`, where given: the right singular vectors of the previous call on a matrix of the
 /// same shape (or empty), to start the Jacobi sweeps from; updated. A control step's matrices
 /// move little between samples, so the sweeps converge in one or two instead of eight; the
 /// result is the SVD to rounding either way.
 ThinSvd thin_svd(const Mat& B, double rtol, Mat* warm = nullptr);
+/// The same into `out`, with the buffers of `work`.
+void thin_svd(const MatRef& B, double rtol, Mat* warm, SvdWork& work, ThinSvd& out);
 /// Every singular value of B, decreasing (no vectors).
 Vec singular_values(const Mat& B, Mat* warm = nullptr);
+/// The same into `s`, with the buffers of `work`.
+void singular_values(const MatRef& B, Mat* warm, SvdWork& work, Vec& s);
 
 /// The null space and pseudo-inverse of A with the rank rule. Where a certified bound proves
 /// full row rank (sigma_min(A) >= 1 / ||R^-1||_F > rtol max(1, ||A||_F) >= the rule's
 /// threshold, R from the QR factorization A^T = Q R), from that QR; otherwise from an SVD.
 /// Both give the same rank, projector Z Z^T and A^+ (tested).
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol);
+/// The same into `out`, with the buffers of `work`.
+void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out);
 
 /// A^+ b from the rank part of the SVD of A: V diag(1/s) U^T b.
 Vec pinv_apply(const Mat& U, const Vec& s, const Mat& V, const Vec& b);
@@ -52,6 +76,8 @@ Mat pinv(const Mat& B, double rtol);
 /// The index-th singular value of B counting from 1 (its smallest when index = cols):
 /// inf for index 0, 0 when B has fewer than `index` singular values.
 double singular_value(const Mat& B, Eigen::Index index, Mat* warm = nullptr);
+/// The same with the buffers of `work`.
+double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& work);
 
 /// Lower Cholesky factor L of a symmetric S; false when a squared pivot falls below
 /// rel times the largest diagonal entry (S singular or nearly so at that scale).
