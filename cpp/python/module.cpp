@@ -193,24 +193,30 @@ NB_MODULE(_core, m) {
            [](PyController& c, int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table,
               double t0, double h) { c.target = target(kind, p0, p1, p2, p3, table, t0, h); },
            "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a)
+      .def("set_state",
+           [](PyController& c, const In1& qhat, const In1& feedforward, double monitor, bool jumped) {
+             // The estimator's state the next update starts from (update keeps it otherwise:
+             // the state it leaves is the one it returns).
+             c.state.qhat = view(qhat);
+             c.state.feedforward = view(feedforward);
+             c.state.monitor = monitor;
+             c.state.jumped = jumped;
+           },
+           "qhat"_a, "feedforward"_a, "monitor"_a, "jumped"_a)
       .def("update",
-           [](PyController& c, const In1& qhat, const In1& feedforward, double monitor, bool jumped, const In1& qa,
-              const In1& qdota, double dt, bool correct, double t, Out1 out, nb::object xd, nb::object vd,
-              nb::object ad) -> bool {
-             // One step into `out` (the packed result, StepLayout's length); false, `out`
-             // untouched, for readings of the wrong length or not finite. xd, vd, ad: this
-             // instant's values of an explicit target. (Writing into an array Python made
-             // costs less than handing a new one back.)
+           [](PyController& c, const In1& qa, const In1& qdota, double dt, bool correct, double t, Out1 out,
+              nb::object xd, nb::object vd, nb::object ad) -> bool {
+             // One step from the kept estimator state into `out` (the packed result,
+             // StepLayout's length); false, `out` and the state untouched, for readings of the
+             // wrong length or not finite. xd, vd, ad: this instant's values of an explicit
+             // target. (Writing into an array Python made costs less than handing a new one back.)
              const auto q_a = view(qa), qdot_a = view(qdota);
              const auto& law = c.ctrl->law();
              const auto n = static_cast<Eigen::Index>(law.active.size());
              if (q_a.size() != n || qdot_a.size() != n || !q_a.allFinite() || !qdot_a.allFinite()) return false;
              const auto& ev = c.ctrl->evaluator();
              if (out.shape(0) != step_size(ev, *c.ctrl)) throw std::invalid_argument("out: not the step layout's length");
-             c.state.qhat = view(qhat);
-             c.state.feedforward = view(feedforward);
-             c.state.monitor = monitor;
-             c.state.jumped = jumped;
+             if (c.state.qhat.size() != ev.nv()) throw std::invalid_argument("update: set_state first");
              if (!xd.is_none()) {
                c.target.kind = projctl::kTargetExplicit;
                c.target.p0 = view(nb::cast<In1>(xd));
@@ -239,8 +245,8 @@ NB_MODULE(_core, m) {
                for (Eigen::Index j = 0; j < Za.cols(); ++j) *p++ = Za(i, j);
              return true;
            },
-           "qhat"_a, "feedforward"_a, "monitor"_a, "jumped"_a, "q_a"_a, "qdot_a"_a, "dt"_a, "correct"_a, "t"_a,
-           "out"_a, "xd"_a.none() = nb::none(), "vd"_a.none() = nb::none(), "ad"_a.none() = nb::none());
+           "q_a"_a, "qdot_a"_a, "dt"_a, "correct"_a, "t"_a, "out"_a, "xd"_a.none() = nb::none(),
+           "vd"_a.none() = nb::none(), "ad"_a.none() = nb::none());
 
   nb::class_<projctl::Plant>(m, "Plant")
       .def("__init__",

@@ -37,6 +37,7 @@ class FusedStep:
         self._est: EstimatorParams | None = None
         self._target: Target | None = None
         self._margin: float | None = None
+        self._state: EstimatorState | None = None  # the state the core holds (its last step's)
         # The fields' slices, in LawValues' order, made once.
         self._slices = tuple(slice(a, b) for a, b in (
             (L.tau_par, L.tau_a), (L.tau_a, L.tau_perp), (L.tau_perp, L.qdd), (L.qdd, L.scalars), (L.x, L.x_d),
@@ -66,18 +67,22 @@ class FusedStep:
         """The packed result, or an empty array when the readings have the wrong length or are
         not finite."""
         out = _empty(self.layout.end)
+        if state is not self._state:  # a reset, a restart or another run's state: hand it over
+            self.core.set_state(state.qhat, state.feedforward, state.monitor, bool(state.jumped))
+            self._state = state
         if target.kind == TARGET_EXPLICIT:
             if law is not self._law or est is not self._est:
                 self.prepare(law, est, target, self._margin or 0.0)
             self._target = None  # the core now holds this instant's values
-            ok = self.core.update(state.qhat, state.feedforward, state.monitor, bool(state.jumped), q_a, qdot_a, dt,
-                                  bool(correct), t, out, target.p0, target.p1, target.p2)
+            ok = self.core.update(q_a, qdot_a, dt, bool(correct), t, out, target.p0, target.p1, target.p2)
         else:
             if law is not self._law or est is not self._est or target is not self._target:
                 self.prepare(law, est, target, self._margin or 0.0)
-            ok = self.core.update(state.qhat, state.feedforward, state.monitor, bool(state.jumped), q_a, qdot_a, dt,
-                                  bool(correct), t, out)
-        return out if ok else _NOTHING
+            ok = self.core.update(q_a, qdot_a, dt, bool(correct), t, out)
+        if not ok:
+            return _NOTHING
+        self._state = None  # the core's state moved on: it is the one decode returns
+        return out
 
     def decode(self, out: np.ndarray) -> tuple[EstimatorState, LawValues]:
         """The estimator's new state and the law's values, as views on the packed result."""
@@ -88,7 +93,8 @@ class FusedStep:
                                   out[s_qdot], out[s_phi], sc[SC_ERROR], sc[SC_DEMAND], sc[SC_A1], sc[SC_ACTUATION],
                                   sc[SC_TASK], partial(self._reduced, out, int(sc[SC_RANK])), sc[SC_JUMPED] > 0.5))
         s_qhat, s_ff = self._state_slices
-        return _new(EstimatorState, (out[s_qhat], out[s_ff], sc[SC_MONITOR], sc[SC_JUMPED] > 0.5)), values
+        state = self._state = _new(EstimatorState, (out[s_qhat], out[s_ff], sc[SC_MONITOR], sc[SC_JUMPED] > 0.5))
+        return state, values
 
     def _reduced(self, out: np.ndarray, rank: int) -> tuple[np.ndarray, np.ndarray]:
         """(Z_a, b) of the reduced allocation problem, from a packed result."""
