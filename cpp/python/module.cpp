@@ -272,7 +272,7 @@ NB_MODULE(_core, m) {
 
   m.def(
       "simulate",
-      [](projctl::Plant& plant, PyController& c, const Vec& q, const Vec& v, const Vec& values, const Vec& qhat,
+      [](projctl::Plant& plant, PyController& c, const Vec& q, const Vec& v, const Vec& qhat,
          const Vec& feedforward, double monitor, bool jumped, double dt, double divergence2, nb::tuple log) {
         // log: the LogArrays fields, C-contiguous, float64 except status (int64)
         using D = nb::ndarray<double, nb::c_contig, nb::device::cpu>;
@@ -305,12 +305,12 @@ NB_MODULE(_core, m) {
         projctl::LoopEnd end;
         {
           nb::gil_scoped_release release;
-          end = projctl::simulate(plant, *c.ctrl, c.target, q, v, values, est, dt, divergence2, view);
+          end = projctl::simulate(plant, *c.ctrl, c.target, q, v, est, dt, divergence2, view);
         }
         return nb::make_tuple(end.done, end.diverged, end.q, end.qdot, end.values, end.estimator.qhat,
                               end.estimator.feedforward, end.estimator.monitor, end.estimator.jumped, end.t_last);
       },
-      "plant"_a, "controller"_a, "q"_a, "qdot"_a, "values"_a, "qhat"_a, "feedforward"_a, "monitor"_a, "jumped"_a,
+      "plant"_a, "controller"_a, "q"_a, "qdot"_a, "qhat"_a, "feedforward"_a, "monitor"_a, "jumped"_a,
       "dt"_a, "divergence2"_a, "log"_a);
 
   m.def(

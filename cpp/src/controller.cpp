@@ -94,7 +94,7 @@ void put_row(double* base, int64_t i, const V& v) {
 
 }  // namespace
 
-LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Vec v, Vec values,
+LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Vec v,
                  EstimatorState est, double dt, double divergence2, const LogView& log) {
   const auto& p_active = plant.active();
   const auto& passive = ctrl.law().passive;
@@ -103,7 +103,7 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
   const Eigen::Index n = static_cast<Eigen::Index>(p_active.size());
   LoopEnd end;
   double t_prev = 0.0;
-  Vec q_a(n), qdot_a(n), tau_a;
+  Vec q_a(n), qdot_a(n), tau_a, values;
   StepResult r;
   for (int64_t i = 0; i < log.steps; ++i) {
     const double t = static_cast<double>(i) * dt;

@@ -94,10 +94,10 @@ struct LoopEnd {
 };
 
 /// The sampled-data loop: encoders q_a, q_a_dot of the plant's active joints, the control
-/// step with the estimator, the log, one RK4 period with the torque held; `values`: the
-/// frame-map values at q. Stops, diverged, when the state is not finite or
+/// step with the estimator, the log, one RK4 period with the torque held (whose first stage's
+/// pass gives the frame-map values logged). Stops, diverged, when the state is not finite or
 /// |q_dot|^2 > divergence2.
-LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Vec qdot, Vec values,
+LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Vec qdot,
                  EstimatorState estimator, double dt, double divergence2, const LogView& log);
 
 /// The motor command of one real-time step.

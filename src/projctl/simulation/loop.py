@@ -268,12 +268,9 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
     fused.prepare(controller.law_params, est.params, target, controller.singular_margin)
 
     def run(log: LogArrays, divergence2: float) -> tuple[int, bool]:
-        values = pl.values
-        if values is None:
-            values = mech.evaluator.values(pl.q)
         st = est.state
         (done, diverged, q, qdot, values, qhat, feedforward, monitor, jumped,
-         t_last) = _core.simulate(plant, fused.core, pl.q, pl.qdot, values, st.qhat, st.feedforward, st.monitor,
+         t_last) = _core.simulate(plant, fused.core, pl.q, pl.qdot, st.qhat, st.feedforward, st.monitor,
                                   bool(st.jumped), dt, divergence2, tuple(log))
         pl.set_state(q, qdot, values)
         if done > 0:
