@@ -7,7 +7,9 @@ the placements of the frames read, their LOCAL Jacobians and accelerations); the
 their Jacobians and drifts are computed from it in the same call. Its :attr:`~Evaluator.core`
 is what the compiled controller, plant and loop share.
 
-It is made by a mechanism on its first evaluation, never at its construction.
+It is made by a mechanism on its first evaluation, never at its construction. It holds one
+Pinocchio Data, which every evaluation overwrites: use one mechanism per thread (a pickled copy
+makes its own evaluator), as the compiled loop releases the interpreter while it runs.
 """
 
 from __future__ import annotations
