@@ -386,7 +386,6 @@ NB_MODULE(_core, m) {
         return x;
       },
       "iterations"_a);
-  m.def("hlog3_term", &projctl::hlog3_term, "theta"_a, "w"_a);
   m.def(
       "description_info",
       [](const std::string& path) {

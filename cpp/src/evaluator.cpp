@@ -46,8 +46,8 @@ Eigen::Matrix3d jlog3(const Eigen::Vector3d& theta, double c) {
   return J;
 }
 
-}  // namespace
-
+// (d/dt Jlog3(theta)) w along R_dot = R [w]x, with the series near theta = 0 where
+// Pinocchio's Hlog3 divides by 1 - cos(theta).
 Eigen::Vector3d hlog3_term(const Eigen::Vector3d& theta, const Eigen::Vector3d& w) {
   // With theta_dot = Jlog3 w and K = [theta]x: d/dt Jlog3 = [theta_dot]x / 2
   // + c ([theta_dot]x K + K [theta_dot]x) + c'(t) (theta . theta_dot / t) K^2.
@@ -63,6 +63,8 @@ Eigen::Vector3d hlog3_term(const Eigen::Vector3d& theta, const Eigen::Vector3d& 
   if (t > 0.0) out += (cp * theta.dot(td) / t) * (theta * tw - t2 * w);
   return out;
 }
+
+}  // namespace
 
 Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::FrameIndex> frames,
                      std::vector<FrameMap> maps, PlanSizes sizes)

@@ -74,15 +74,6 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
 
 }  // namespace
 
-Vec passive_velocity(const Mat& A, const VecRef& qdot_a, const std::vector<int>& active,
-                     const std::vector<int>& passive, double rtol) {
-  EstimatorWork w;
-  passive_columns(A, passive, w.Ap);
-  Vec out;
-  passive_velocity_from(A, qdot_a, active, rtol, w, out);
-  return out;
-}
-
 void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     EstimatorWork& w, Vec& step, Vec& qdot_p) {

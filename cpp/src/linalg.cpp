@@ -231,25 +231,11 @@ NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
   return out;
 }
 
-Vec pinv_apply(const Mat& U, const Vec& s, const Mat& V, const Vec& b) {
-  return V * (U.transpose() * b).cwiseQuotient(s);
-}
-
-Mat pinv(const Mat& B, double rtol) {
-  const ThinSvd svd = thin_svd(B, rtol, nullptr);
-  return svd.V * svd.s.cwiseInverse().asDiagonal() * svd.U.transpose();
-}
-
 double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& work) {
   if (index == 0) return std::numeric_limits<double>::infinity();
   if (std::min(B.rows(), B.cols()) < index) return 0.0;
   singular_values(B, warm, work, work.values);
   return work.values(index - 1);
-}
-
-double singular_value(const Mat& B, Eigen::Index index, Mat* warm) {
-  SvdWork work;
-  return singular_value(B, index, warm, work);
 }
 
 bool cholesky(const Mat& S, double rel, Mat& L) {
@@ -264,11 +250,6 @@ bool cholesky(const Mat& S, double rel, Mat& L) {
     for (Eigen::Index i = j + 1; i < n; ++i) L(i, j) = (S(i, j) - L.row(i).head(j).dot(L.row(j).head(j))) / d;
   }
   return true;
-}
-
-Mat cholesky_solve(const Mat& L, Mat B) {
-  cholesky_solve_in_place(L, B);
-  return B;
 }
 
 }  // namespace projctl

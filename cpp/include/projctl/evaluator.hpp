@@ -95,8 +95,4 @@ class Evaluator {
   mutable Eigen::Matrix<double, 3, Eigen::Dynamic> Jrel_;  // scratch of frame_maps
 };
 
-/// (d/dt Jlog3(theta)) w along R_dot = R [w]x, with the series near theta = 0 where
-/// Pinocchio's Hlog3 divides by 1 - cos(theta).
-Eigen::Vector3d hlog3_term(const Eigen::Vector3d& theta, const Eigen::Vector3d& w);
-
 }  // namespace projctl

@@ -98,12 +98,8 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
                   const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
                   const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out);
 
-/// q_p_dot = -A_p^+ A_a q_a_dot, eq. (3) (least squares when r > m).
-Vec passive_velocity(const Mat& A, const VecRef& qdot_a, const std::vector<int>& active,
-                     const std::vector<int>& passive, double rtol);
-
 /// Eq. (28) at one sample: the feedback step -dt A_p^T K_w phi (when `correct`) and the
-/// feedforward of eq. (3).
+/// feedforward q_p_dot = -A_p^+ A_a q_a_dot of eq. (3) (least squares when r > m).
 void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     Vec& step, Vec& qdot_p);

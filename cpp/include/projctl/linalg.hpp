@@ -68,22 +68,14 @@ NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol);
 /// The same into `out`, with the buffers of `work`.
 void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out);
 
-/// A^+ b from the rank part of the SVD of A: V diag(1/s) U^T b.
-Vec pinv_apply(const Mat& U, const Vec& s, const Mat& V, const Vec& b);
-/// B^+ with the rank rule.
-Mat pinv(const Mat& B, double rtol);
 
 /// The index-th singular value of B counting from 1 (its smallest when index = cols):
 /// inf for index 0, 0 when B has fewer than `index` singular values.
-double singular_value(const Mat& B, Eigen::Index index, Mat* warm = nullptr);
-/// The same with the buffers of `work`.
 double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& work);
 
 /// Lower Cholesky factor L of a symmetric S; false when a squared pivot falls below
 /// rel times the largest diagonal entry (S singular or nearly so at that scale).
 bool cholesky(const Mat& S, double rel, Mat& L);
-/// (L L^T)^-1 B.
-Mat cholesky_solve(const Mat& L, Mat B);
 /// B <- (L L^T)^-1 B, in place.
 template <class Derived>
 void cholesky_solve_in_place(const Mat& L, Eigen::MatrixBase<Derived>& B) {

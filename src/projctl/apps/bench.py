@@ -127,13 +127,6 @@ def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
     return run
 
 
-def bare_native(mech) -> Callable[[np.ndarray, np.ndarray], None]:
-    """The same Pinocchio calls as :func:`bare_pinocchio` made in C++ by the compiled core,
-    one call from Python per pass pair: use :func:`bare_native_us` for the pure C++ time."""
-    core = mech.evaluator.core
-    return lambda q, qdot: core.bare_seconds(q, qdot, 1)
-
-
 def bare_native_us(mech, q: np.ndarray, qdot: np.ndarray, repeats: int, calls: int = 20_000) -> dict:
     """The Pinocchio calls of one ``update`` made and timed in a C++ loop (no Python in
     between): median and IQR over ``repeats`` batches of ``calls`` [us]."""
