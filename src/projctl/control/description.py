@@ -64,8 +64,7 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
         raise InputError(f"duration must be positive [s], got {duration!r}")
     mech = controller.mechanism
     plan = mech.plan
-    slot = plan.tasks[controller.task]
-    assert slot is not None
+    sizes = plan.sizes(controller.task)
     est = controller.estimator
     law = controller.law_params
     rate = controller.rate
@@ -76,8 +75,8 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
         target = table_target(table, 0.0, 1.0 / rate)
     ints, S, Rt, pt = plan.kernel
     lines = [f"projctl-description {VERSION}",
-             f"sizes {plan.closure_frames} {len(plan.frame_ids)} {plan.closure_maps} {plan.maps} {plan.r} {plan.rows}",
-             f"task {slot.start} {slot.stop}",
+             "sizes " + " ".join(str(v) for v in sizes[:6]),
+             f"task {sizes.task_start} {sizes.task_stop}",
              f"frames {len(plan.frame_ids)} " + " ".join(str(f) for f in plan.frame_ids),
              f"maps {plan.maps}"]
     for k in range(plan.maps):

@@ -40,11 +40,11 @@ class Evaluator:
 
     def __init__(self, model: pin.Model, plan: EvaluationPlan, rtol: float) -> None:
         ints, S, Rt, pt = plan.kernel
-        K = plan.maps  # (the plan's arrays keep one row even without maps)
-        sizes = [plan.closure_frames, len(plan.frame_ids), plan.closure_maps, plan.maps, plan.r, plan.rows]
+        K = plan.maps
+        counts = list(plan.sizes())[:6]  # the task-free counts, in the order of projctl::PlanSizes
         self.rtol = rtol
-        self.core = _core.Evaluator(model.saveToString(), list(plan.frame_ids), ints[:K],
-                                    S[:K].reshape(K, 9), Rt[:K].reshape(K, 9), pt[:K], sizes)
+        self.core = _core.Evaluator(model.saveToString(), list(plan.frame_ids), ints, S.reshape(K, 9),
+                                    Rt.reshape(K, 9), pt, counts)
         """The compiled evaluator (``projctl._core.Evaluator``) the compiled paths share."""
 
     def terms(self, q: np.ndarray, qdot: np.ndarray, tasks: bool) -> Terms:

@@ -83,7 +83,7 @@ def build_plan(frame_id: Mapping[str, int], closures: Sequence[FrameMap], tasks:
             maps.append(t)
             task_slots[name] = TaskSlot(row, row + t.size, len(maps))
             row += t.size
-    K = max(len(maps), 1)
+    K = len(maps)
     ints = np.zeros((K, 8), dtype=np.int64)
     S = np.zeros((K, 3, 3))
     Rt = np.zeros((K, 3, 3))
