@@ -120,6 +120,17 @@ class MinimumJerk:
         return np.asarray(self.x0, float) + p * d, dp * d, ddp * d
 
 
+def _rows(name: str, value: npt.ArrayLike, what: str) -> np.ndarray:
+    """``value`` as a float array of rows (a 1-D array is one component per row), or InputError."""
+    from ..errors import InputError
+
+    try:
+        X = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be {what} ({exc})") from exc
+    return X.reshape(-1, 1) if X.ndim == 1 else X
+
+
 def _quintic(p0, p1, v0, v1, a0, a1, T):
     """Coefficients (6, k) of the quintic with these boundary values over [0, T]."""
     T2, T3, T4, T5 = T * T, T**3, T**4, T**5
@@ -149,12 +160,7 @@ class Waypoints:
     def __init__(self, points: npt.ArrayLike, durations: npt.ArrayLike, start: float = 0.0) -> None:
         from ..errors import InputError
 
-        try:
-            P = np.asarray(points, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"points must be a K x k array of waypoints ({exc})") from exc
-        if P.ndim == 1:
-            P = P.reshape(-1, 1)
+        P = _rows("points", points, "a K x k array of waypoints")
         if P.ndim != 2 or P.shape[0] < 2 or not np.all(np.isfinite(P)):
             raise InputError(f"points must be at least two finite waypoints (a K x k array), got shape {P.shape}")
         T = as_vector("durations", np.atleast_1d(np.asarray(durations, dtype=float)), P.shape[0] - 1)
@@ -224,12 +230,7 @@ class SampledTrajectory:
         from ..errors import InputError
 
         times = as_vector("t", t)
-        try:
-            X = np.asarray(x, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"x must be a numeric array of samples ({exc})") from exc
-        if X.ndim == 1:
-            X = X.reshape(-1, 1)
+        X = _rows("x", x, "a numeric array of samples")
         if times.size < 4 or X.shape[0] != times.size or not np.all(np.isfinite(X)):
             raise InputError(f"need at least 4 finite samples, one row of x per time; got {times.size} times and "
                              f"x of shape {X.shape}")
