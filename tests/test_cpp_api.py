@@ -15,9 +15,10 @@ import pytest
 import projctl
 from projctl import TrackingController, mechanisms
 from projctl.apps.experiments.paper import desired_path
-from projctl.control.description import description_text, write_description
+from projctl.control.description import description_text
 from projctl.core.status import CODE
 from projctl.errors import InputError
+from projctl.simulation.storage import write_text_atomic
 
 EXAMPLE = Path(projctl.cmake_dir()).parents[2] / "examples" / "cpp"  # installed with the package
 
@@ -51,7 +52,7 @@ def _logged_path(mech, ctrl, duration):
 def _compare(track: Path, tmp_path: Path, mech, make_controller, duration: float) -> None:
     t, qa, va = _logged_path(mech, make_controller(), duration)
     ctrl = make_controller()
-    description = write_description(ctrl, tmp_path / "controller.txt", duration=duration)
+    description = write_text_atomic(tmp_path / "controller.txt", description_text(ctrl, duration=duration))
     readings = tmp_path / "readings.csv"
     np.savetxt(readings, np.column_stack([t, qa, va]), delimiter=",", fmt="%.17g")
     ctrl.reset(qa[0], mech.initial_state()[0][mech.passive])

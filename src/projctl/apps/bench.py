@@ -364,11 +364,12 @@ def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> float:
     import tempfile
 
     from .. import _core
-    from ..control.description import write_description
+    from ..control.description import description_text
+    from ..simulation.storage import write_text_atomic
 
     ctrl = TrackingController(mech, traj, 480, 45)
     with tempfile.TemporaryDirectory() as tmp:
-        path = write_description(ctrl, os.path.join(tmp, "controller.txt"), duration=1.0)
+        path = write_text_atomic(os.path.join(tmp, "controller.txt"), description_text(ctrl, duration=1.0))
         qa, va = res.q[1, mech.active].copy(), res.qdot[1, mech.active].copy()
         return float(np.median([_core.realtime_seconds(str(path), qa, va, calls) * 1e6 for _ in range(repeats)]))
 

@@ -140,7 +140,8 @@ def cmd_simulate(args) -> int:
 
 def cmd_export(args) -> int:
     from ..control import TrackingController
-    from ..control.description import write_description
+    from ..control.description import description_text
+    from ..simulation.storage import write_text_atomic
     from .motions import default_motion
 
     mech = _load(args.name)
@@ -148,7 +149,7 @@ def cmd_export(args) -> int:
     if args.trajectory:
         traj = _read_trajectory(args.trajectory)
     ctrl = TrackingController(mech, traj, args.kp, args.kd, law=args.law, rate=args.rate)
-    path = write_description(ctrl, args.out, duration=args.duration)
+    path = write_text_atomic(args.out, description_text(ctrl, duration=args.duration))
     print(f"{mech.name}: controller description written to {path} (run it with the C++ example: "
           f"`projctl cmake-dir` gives the CMake config)")
     return 0

@@ -6,16 +6,13 @@ evaluation plan of the closures and the task, the law and its gains, the passive
 estimator and the desired motion. ``cpp/include/projctl/description.hpp`` states the format
 and ``projctl::load_description`` reads it; ``examples/cpp/track.cpp`` runs it in a loop.
 
-A trajectory with a compiled form (``Sinusoid``, ``Constant``) travels as that form; any
+Write one with ``projctl.simulation.storage.write_text_atomic(path, description_text(ctrl))``
+(``projctl export`` does). A trajectory with a compiled form (``Sinusoid``, ``Constant``) travels as that form; any
 other (a Python callable, ``Waypoints``, ``SampledTrajectory``) as its samples on the
 control grid over ``duration`` [s] (the controller holds the last sample afterwards).
 """
 
 from __future__ import annotations
-
-import os
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
@@ -93,18 +90,3 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
               _matrix("table", target.table if target.kind == TARGET_TABLE else np.zeros((0, 0)))]
     model = mech.model.saveToString()
     return "\n".join(lines) + f"\nmodel {len(model.encode())}\n" + model
-
-
-def write_description(controller: TrackingController, path: str | Path, duration: float = 10.0) -> Path:
-    """Write :func:`description_text` to ``path`` (atomically); returns the path."""
-    path = Path(path)
-    text = description_text(controller, duration)
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
