@@ -264,7 +264,10 @@ class SampledTrajectory:
             raise InputError(f"trajectory file {path}: every value must be a number ({exc})") from exc
         if data.ndim != 2 or data.shape[1] != len(header):
             raise InputError(f"trajectory file {path}: every row must have {len(header)} values")
-        return cls(data[:, it], np.delete(data, it, axis=1))
+        try:
+            return cls(data[:, it], np.delete(data, it, axis=1))
+        except InputError as exc:
+            raise InputError(f"trajectory file {path}: {exc}") from exc
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = as_number("t", t)
