@@ -93,6 +93,15 @@ def test_the_example_refuses_a_bad_description_in_one_line(track, tmp_path):
     assert done.returncode == 1 and done.stderr.startswith("track: ") and "sizes" in done.stderr
 
 
+def test_the_example_names_a_bad_reading(track, tmp_path):
+    mech = mechanisms.load("aghili-slider")
+    description = write_text_atomic(tmp_path / "c.txt", description_text(TrackingController(mech, desired_path())))
+    readings = tmp_path / "readings.csv"
+    readings.write_text("0,1,2,3,0,0,0\n0.001,1,2,x,0,0,0\n")
+    done = subprocess.run([str(track), str(description), str(readings)], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 1 and f"{readings}:2: 'x' is not a number" in done.stderr
+
+
 def test_export_refuses_what_cpp_cannot_run():
     mech = mechanisms.load("aghili-slider")
     with pytest.raises(InputError, match="minimum-norm"):

@@ -35,15 +35,24 @@ int main(int argc, char** argv) {
       std::ifstream in(argv[2]);
       if (!in) throw std::runtime_error(std::string(argv[2]) + ": cannot open the readings");
       std::string line;
-      while (std::getline(in, line)) {
+      for (int number = 1; std::getline(in, line); ++number) {
         if (line.empty() || line[0] == '#') continue;
+        const std::string where = std::string(argv[2]) + ":" + std::to_string(number) + ": ";
         std::stringstream ss(line);
         std::vector<double> row;
         std::string cell;
-        while (std::getline(ss, cell, ',')) row.push_back(std::stod(cell));
+        while (std::getline(ss, cell, ',')) {
+          size_t used = 0;
+          try {
+            row.push_back(std::stod(cell, &used));
+          } catch (const std::exception&) {
+            used = 0;
+          }
+          if (used == 0) throw std::runtime_error(where + "'" + cell + "' is not a number");
+        }
         if (static_cast<Eigen::Index>(row.size()) != 1 + 2 * n)
-          throw std::runtime_error(std::string(argv[2]) + ": each line needs t, q_a and qdot_a (" +
-                                   std::to_string(1 + 2 * n) + " numbers)");
+          throw std::runtime_error(where + "each line needs t, q_a and qdot_a (" + std::to_string(1 + 2 * n) +
+                                   " numbers)");
         rows.push_back(row);
       }
     } else {
@@ -55,12 +64,22 @@ int main(int argc, char** argv) {
       }
     }
     projctl::Vec q_a(n), qdot_a(n);
-    for (const auto& row : rows) {
+    for (size_t i = 0; i < rows.size(); ++i) {
+      const auto& row = rows[i];
       for (Eigen::Index j = 0; j < n; ++j) {
         q_a(j) = row[static_cast<size_t>(1 + j)];
         qdot_a(j) = row[static_cast<size_t>(1 + n + j)];
       }
-      const projctl::Output& out = ctrl.update(row[0], q_a, qdot_a);
+      const projctl::Output* result = nullptr;
+      try {
+        result = &ctrl.update(row[0], q_a, qdot_a);
+      } catch (const std::invalid_argument& exc) {
+        // A rejected sample leaves the controller as it was: a real loop would hold its last
+        // command and go on; this example says which sample and stops.
+        throw std::runtime_error("sample " + std::to_string(i + 1) + " (t = " + std::to_string(row[0]) +
+                                 "): " + exc.what());
+      }
+      const projctl::Output& out = *result;
       std::printf("%.17g,%lld", row[0], static_cast<long long>(out.status));
       for (Eigen::Index j = 0; j < n; ++j) std::printf(",%.17g", out.tau_a(j));
       std::printf("\n");
