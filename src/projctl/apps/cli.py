@@ -118,11 +118,13 @@ def cmd_simulate(args) -> int:
     out = prepare_folder(args.out or f"results/simulate-{mech.name}", ["log.npz", "log.csv", "metrics.json"])
     if args.law == "setpoint":
         ctrl = SetpointController(mech, setpoint, Kp=gain(args.kp, 150.0), Kd=gain(args.kd, 60.0),
-                                  allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate)
+                                  allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
+                                  weights=args.weights)
         qd0 = np.zeros(mech.N)
     else:
         ctrl = TrackingController(mech, traj, gain(args.kp, 480.0), gain(args.kd, 45.0), law=args.law,
-                                  allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate)
+                                  allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
+                                  weights=args.weights)
     res = simulate(mech, ctrl, args.duration, args.rate, q0, qd0, plant=args.plant, progress=not args.quiet)
     res.save_npz(out / "log.npz")
     res.save_csv(out / "log.csv")
@@ -136,6 +138,27 @@ def cmd_simulate(args) -> int:
           f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m (N), {metrics['wall_time_s']:.2f} s wall")
     print(f"log and metrics.json written to {out}/")
     return 0
+
+
+def cmd_backlash(args) -> int:
+    from .experiments.redundancy import backlash_study, summary, write_study
+
+    mech = _load(args.name)
+    traj = _read_trajectory(args.trajectory) if args.trajectory else None
+    study = backlash_study(mech, args.band, duration=args.duration, torque_limit=args.torque_limit, trajectory=traj)
+    out = args.out or f"results/backlash-{mech.name}"
+    write_study(study, out)
+    print(summary(study))
+    print(f"backlash.json and figures written to {out}/")
+    return 0
+
+
+def _weights(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    return values
 
 
 def cmd_export(args) -> int:
@@ -223,8 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", parents=[common], help="run one closed-loop simulation")
     s.add_argument("name")
     s.add_argument("--law", choices=["paper", "consistent", "setpoint"], default="consistent")
-    s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max"], default="min-norm")
+    s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max", "weighted"], default="min-norm")
     s.add_argument("--torque-limit", type=float, default=None, help="[N m], all motors")
+    s.add_argument("--weights", type=_weights, default=None,
+                   help="--allocation weighted: one weight per motor, comma-separated (default all 1)")
     s.add_argument("--duration", type=float, default=3.0, help="[s]")
     s.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     s.add_argument("--kp", type=float, default=None)
@@ -244,6 +269,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-animation", action="store_true")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_reproduce)
+
+    s = sub.add_parser("backlash", parents=[common],
+                       help="backlash study of a redundant mechanism: minimum norm against preload on its default path")
+    s.add_argument("name")
+    s.add_argument("--band", type=_positive, default=0.1, help="backlash band half-width = preload floor [N m]")
+    s.add_argument("--duration", type=_positive, default=None, help="[s] (default: the path's length)")
+    s.add_argument("--torque-limit", type=_positive, default=None,
+                   help="[N m], all motors (default: the mechanism's, else twice the minimum-norm peak)")
+    s.add_argument("--trajectory", default=None,
+                   help="the path: a CSV of samples or a YAML file with waypoints and durations (default: the "
+                        "mechanism's default motion)")
+    s.add_argument("--out", default=None, help="output folder (default results/backlash-NAME)")
+    s.set_defaults(func=cmd_backlash)
 
     s = sub.add_parser("export", parents=[common],
                        help="write a tracking controller's description for a C++ control loop")

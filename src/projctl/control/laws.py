@@ -25,7 +25,8 @@ from .. import _core
 from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR,
                                SC_TASK, LawParams, Target, explicit_target)
 from ..core import status as _status
-from ..core.allocation import Allocation, ThinSVD, allocate_reduced, invalid_allocation, min_norm_allocation
+from ..core.allocation import (Allocation, AllocationOptions, Preload, ThinSVD, WarmStart, allocate_reduced,
+                               invalid_allocation, min_norm_allocation)
 from ..core.tolerance import is_exact
 from ..core.validation import as_1d, as_number, choice, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
@@ -35,6 +36,7 @@ from ..model.state import State
 from .estimator import PassiveJointEstimator
 from .fused import FusedStep
 from .output import ControlOutput, LawValues
+from .preload import PreloadSchedule
 from .trajectory import Trajectory
 
 _F64 = np.dtype(np.float64)
@@ -47,7 +49,7 @@ DEFAULT_MANIFOLD_TOLERANCE = 1e-6
 """The default ``manifold_tolerance`` [m, rad] of ``torque``."""
 
 LAWS = ("paper", "consistent")
-ALLOCATIONS = ("min-norm", "bounded", "min-max")
+ALLOCATIONS = ("min-norm", "bounded", "min-max", "weighted", "preload")
 FORMS = ("projected", "unprojected", "reduced")
 
 
@@ -58,7 +60,8 @@ class ProjectedController:
     _form = "projected"
 
     def __init__(self, mechanism: Mechanism, task: str | None, allocation: str, torque_limit,
-                 estimator: PassiveJointEstimator | str | None, rate: float) -> None:
+                 estimator: PassiveJointEstimator | str | None, rate: float, weights=None, preload=None,
+                 internal_preload=None) -> None:
         self._warned_singular = False
         self.singular_margin = DEFAULT_SINGULAR_MARGIN
         self.singular_torque_cap = None
@@ -86,6 +89,22 @@ class ProjectedController:
         self._target: Target | None = None  # the compiled form of the desired motion, if any
         self._fused: FusedStep | None = None
         self._fused_for: tuple | None = None
+        self._weights: np.ndarray | None = None
+        self._preload: Preload | None = None
+        self._schedule: PreloadSchedule | None = None
+        self._internal: np.ndarray | None = None
+        self._options: AllocationOptions | None = None
+        self._warm = WarmStart()
+        self.weights = weights
+        self.internal_preload = internal_preload
+        if preload is not None:
+            self.preload = preload
+        if self._allocation == "preload" and self._torque_limit is None:
+            raise InputError("allocation='preload' needs torque_limit (or a mechanism with torque limits): a floor "
+                             "without a limit can ask for an unbounded internal torque")
+        if self._allocation == "preload" and self._preload is None:
+            raise InputError("allocation='preload' needs preload=(signs, floor): a sign (+1 or -1) per motor and "
+                             "a floor [N m] (see projctl.simulation.backlash.plan_preload)")
         self.fused = True
         """Take the compiled step in ``update`` where it applies (False: the estimator's
         ``update`` followed by :meth:`torque`, which give the same numbers)."""
@@ -129,13 +148,18 @@ class ProjectedController:
     @torque_limit.setter
     def torque_limit(self, value) -> None:
         limit = None if value is None else positive_limits("torque_limit", value, self.mechanism.n)
-        if limit is None and self._allocation == "bounded":
-            raise InputError("allocation='bounded' needs torque_limit; set allocation first")
+        if limit is None and self._allocation in ("bounded", "preload"):
+            raise InputError(f"allocation={self._allocation!r} needs torque_limit; set allocation first")
+        if self._preload is not None and limit is not None and bool(np.any(self._preload.floor >= limit)):
+            raise InputError(f"torque_limit {limit.tolist()} [N m] must exceed the preload floor "
+                             f"{self._preload.floor.tolist()}: lower the floor first")
         self._torque_limit = limit
+        self._warm.clear()
 
     @property
     def allocation(self) -> str:
-        """The allocation method: "min-norm", "bounded" or "min-max"."""
+        """The allocation method: "min-norm", "bounded", "min-max", "weighted" or "preload"
+        (:mod:`projctl.core.allocation`)."""
         return self._allocation
 
     @allocation.setter
@@ -143,7 +167,85 @@ class ProjectedController:
         choice("allocation", value, ALLOCATIONS)
         if value == "bounded" and self._torque_limit is None:
             raise InputError("allocation='bounded' needs torque_limit; set torque_limit first")
+        if value == "preload" and self._torque_limit is None:
+            raise InputError("allocation='preload' needs torque_limit; set torque_limit first")
+        if value == "preload" and self._preload is None:
+            raise InputError("allocation='preload' needs a preload; set preload = (signs, floor) first")
         self._allocation = value
+        self._warm.clear()
+
+    @property
+    def weights(self) -> np.ndarray | None:
+        """w [1/(N m)^2], one positive weight per motor, of the ``weighted`` and ``preload``
+        allocations' norm sum_i w_i tau_a,i^2 (None: all 1)."""
+        return self._weights
+
+    @weights.setter
+    def weights(self, value) -> None:
+        self._weights = None if value is None else positive_limits("weights", value, self.mechanism.n)
+        self._update_options()
+
+    @property
+    def preload(self) -> Preload | PreloadSchedule | None:
+        """The ``preload`` allocation's sign pattern and floor: a :class:`Preload`, a pair
+        (signs, floor [N m]), or a :class:`~.preload.PreloadSchedule` of patterns by time (see
+        :func:`projctl.simulation.backlash.plan_preload`). Every motor torque keeps sign
+        sigma_i and |tau_a,i| >= floor_i wherever the limits allow."""
+        if self._schedule is not None and len(self._schedule.preloads) > 1:
+            return self._schedule
+        return self._preload
+
+    @preload.setter
+    def preload(self, value) -> None:
+        n, lim = self.mechanism.n, self._torque_limit
+        if value is None:
+            if self._allocation == "preload":
+                raise InputError("allocation='preload' needs a preload; set allocation first")
+            schedule = None
+        elif isinstance(value, PreloadSchedule):
+            schedule = PreloadSchedule.checked(value.starts, value.signs, value.preloads[0].floor, n, lim)
+        elif isinstance(value, Preload):
+            schedule = PreloadSchedule.constant(Preload.checked(value.signs, value.floor, n, lim))
+        elif isinstance(value, (tuple, list)) and len(value) == 2:
+            schedule = PreloadSchedule.constant(Preload.checked(value[0], value[1], n, lim))
+        else:
+            raise InputError(f"preload must be a projctl Preload, a PreloadSchedule or a pair (signs, floor), "
+                             f"got {value!r}")
+        self._schedule = schedule
+        self._preload = None if schedule is None else schedule.preloads[0]
+        self._update_options()
+
+    def _preload_at(self, t: float) -> None:
+        """Put the schedule's pattern in force at t [s] (a no-op for a single pattern)."""
+        sched = self._schedule
+        # (a clock that is not a finite number is refused later, by the entry point's own check)
+        if sched is not None and len(sched.preloads) > 1 and isinstance(t, (int, float)) and math.isfinite(t):
+            p = sched.at(t)
+            if p is not self._preload:
+                self._preload = p
+                self._options = AllocationOptions(self._weights, p, self._internal)
+
+    @property
+    def internal_preload(self) -> np.ndarray | None:
+        """xi [N m], a motor torque whose internal part (its component in null(P1)) is added
+        to every allocation but min-max: the motion is unchanged (None: no internal preload)."""
+        return self._internal
+
+    @internal_preload.setter
+    def internal_preload(self, value) -> None:
+        self._internal = None if value is None else as_1d("internal_preload", value, self.mechanism.n)
+        self._update_options()
+
+    def _update_options(self) -> None:
+        none = self._weights is None and self._preload is None and self._internal is None
+        self._options = None if none else AllocationOptions(self._weights, self._preload, self._internal)
+        self._warm.clear()
+
+    @property
+    def compiled_allocation(self) -> bool:
+        """Whether the allocation is the plain minimum-norm torque (15) the compiled loop makes."""
+        return (self._allocation == "min-norm" and self._torque_limit is None and self._options is None
+                and self._singular_cap is None)
 
     _law_params: LawParams | None = None
 
@@ -221,16 +323,18 @@ class ProjectedController:
         if self._form != "projected":
             assert state is not None  # the baseline forms never take the fused path
             tau_a, alloc = self._baseline_torque(state, v.qdd), None
-        elif method == "min-norm" and lim is None:
+        elif method == "min-norm" and lim is None and self._options is None:
             tau_a, alloc = tau0, min_norm_allocation(tau0, v.error, v.demand)
-        elif method == "bounded" and is_exact(v.error, v.demand) and bool(np.all(np.abs(tau0) <= lim)):
+        elif (method == "bounded" and self._options is None and is_exact(v.error, v.demand)
+              and bool(np.all(np.abs(tau0) <= lim))):
             # No limit active: the QP's solution is the minimum-norm torque (eq. (16) -> (15)).
             tau_a = tau0
             alloc = Allocation(tau0, "bounded", _status.OK, v.error, v.demand, 0.0, float(np.max(np.abs(tau0) / lim)))
         else:
             Za, b = v.reduced()
             rtol = self.mechanism.rtol
-            alloc = allocate_reduced(Za, b, rtol, lim, method, svd=ThinSVD(*_core.thin_svd(Za, rtol)))
+            alloc = allocate_reduced(Za, b, rtol, lim, method, svd=ThinSVD(*_core.thin_svd(Za, rtol)),
+                                     options=self._options, warm=self._warm)
             tau_a = alloc.tau_a
         th = self._singular_margin
         near = v.assumption1_margin < th or v.actuation_margin < th or v.task_margin < th
@@ -266,6 +370,7 @@ class ProjectedController:
                 mechanism's size.
         """
         t = as_number("t", t)
+        self._preload_at(t)
         state = self.mechanism.evaluate(q, qdot)
         if state.phi.size and not math.sqrt(state.phi.dot(state.phi)) <= self._manifold_tolerance:
             raise InputError(f"the state is off the constraint manifold (||phi|| = {np.linalg.norm(state.phi):.3g} > "
@@ -274,9 +379,10 @@ class ProjectedController:
 
     def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
         """Start an episode: reset the passive-joint estimator (initial reading q_a, initial
-        estimate qhat_p) and re-arm the near-singular warning."""
+        estimate qhat_p), re-arm the near-singular warning and forget the QPs' warm start."""
         self.estimator.reset(q_a, qhat_p)
         self._warned_singular = False
+        self._warm.clear()
 
     def _warm_up(self) -> None:
         """Build the compiled step and the evaluator at construction, so that the first
@@ -314,6 +420,8 @@ class ProjectedController:
         followed by :meth:`torque` (tested)."""
         fused = self.compiled_step()
         n = self.mechanism.n
+        if self._schedule is not None:
+            self._preload_at(t)
         # (arrays made by cached compiled code carry an equal but distinct float64 dtype object)
         if fused is None or not (type(q_a) is np.ndarray and type(qdot_a) is np.ndarray
                                  and (q_a.dtype is _F64 or q_a.dtype == _F64)
@@ -363,8 +471,12 @@ class TrackingController(ProjectedController):
             of the task's size k, optionally with a compiled form.
         Kp, Kd: positive-definite k x k gains (scalars or diagonals accepted) [1/s^2], [1/s].
         law: "paper" or "consistent".
-        allocation: "min-norm", "bounded" or "min-max".
+        allocation: "min-norm", "bounded", "min-max", "weighted" or "preload"
+            (:mod:`projctl.core.allocation`).
         torque_limit: motor limits [N m] for the bounded / min-max allocations.
+        weights, preload, internal_preload: the ``weighted`` and ``preload`` allocations'
+            weights and (signs, floor [N m]), and a motor torque xi [N m] whose internal part
+            is added (see the properties of the same names).
         form: "projected" (the paper's torque), or a baseline producing the same motion:
             "unprojected" (tree inverse dynamics, passive torque removed by the
             smallest constraint force, docs/reproduction.md) or "reduced" (D'Alembert /
@@ -380,8 +492,10 @@ class TrackingController(ProjectedController):
     def __init__(self, mechanism: Mechanism, trajectory: Trajectory, Kp=480.0, Kd=45.0, law: str = "consistent",
                  task: str | None = None, allocation: str = "min-norm", torque_limit=None,
                  form: str = "projected", estimator: PassiveJointEstimator | str | None = None,
-                 rate: float = 1000.0, damping: float = 0.0) -> None:
-        super().__init__(mechanism, task, allocation, torque_limit, estimator, rate)
+                 rate: float = 1000.0, damping: float = 0.0, *, weights=None, preload=None,
+                 internal_preload=None) -> None:
+        super().__init__(mechanism, task, allocation, torque_limit, estimator, rate, weights, preload,
+                         internal_preload)
         choice("law", law, LAWS)
         choice("form", form, FORMS)
         self._law_name = law
@@ -470,8 +584,10 @@ class SetpointController(ProjectedController):
 
     def __init__(self, mechanism: Mechanism, setpoint, Kp=50.0, Kd=5.0, task: str | None = None,
                  allocation: str = "min-norm", torque_limit=None,
-                 estimator: PassiveJointEstimator | str | None = None, rate: float = 1000.0) -> None:
-        super().__init__(mechanism, task, allocation, torque_limit, estimator, rate)
+                 estimator: PassiveJointEstimator | str | None = None, rate: float = 1000.0, *, weights=None,
+                 preload=None, internal_preload=None) -> None:
+        super().__init__(mechanism, task, allocation, torque_limit, estimator, rate, weights, preload,
+                         internal_preload)
         self._zero_k = np.zeros(self.k)
         self.setpoint = setpoint
         self.Kp = Kp

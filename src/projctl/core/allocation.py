@@ -22,13 +22,36 @@ Methods
   without limits), then the smallest norm at that level. It spreads the load
   evenly, which keeps headroom on every motor near the limits.
 
+* ``weighted``: min (tau_a - xi)^T W (tau_a - xi) s.t. P1 tau_a = tau_par (and
+  |tau_a| <= tau_max with limits), W = diag(w) > 0: the load shared by motor size
+  (w_i = 1 / tau_max,i^2 spreads it in proportion to the limits). Without a binding
+  limit it is the closed form tau_a = xi + W^-1 U (U^T W^-1 U)^-1 (U^T S^-1 V^T b - U^T xi).
+* ``preload``: the same objective s.t. P1 tau_a = tau_par, sigma_i tau_a,i >= tau_min,i
+  and |tau_a,i| <= tau_max,i: every motor keeps the sign sigma_i with a magnitude of at
+  least tau_min,i (A. Mueller's internal preload, for backlash avoidance: a geared motor
+  whose torque never enters (-tau_min, tau_min) never crosses its backlash). When no torque
+  within the limits keeps every floor, the motion and the limits come first: the torque
+  that produces P tau_par within the limits with the smallest total floor violation
+  sum_i max(0, tau_min,i - sigma_i tau_a,i) is sent, status ``"preload-unmet"``; when not even the
+  motion fits the limits, the ``bounded`` fallback (status ``"clipped"``).
+
+Every method but min-max accepts a motor torque xi [N m] (:attr:`AllocationOptions.internal`):
+only its internal part, its component in null(P1), is added, so the motion is unchanged
+(with W = 1 and no binding bound: tau_a = P1^+ tau_par + (1 - U U^T) xi). The solutions
+differ from eq. (15) only by internal torques tau_a - P1^+ tau_par in null(P1) = null(U^T),
+the n - d dimensional family of the redundancy.
+
+The QPs are solved by DAQP, warm-started from the previous step's multipliers
+(:class:`WarmStart`): a controller's problems move little from one sample to the next, so
+the previous active set is usually the new one.
+
 With limits the returned torque never exceeds them (a final clip removes the
 solver's primal tolerance, about 1e-9 N m) and is never NaN.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import daqp
@@ -37,11 +60,74 @@ import numpy as np
 from ..errors import InputError
 from . import status as _status
 from .tolerance import EXACT_RTOL, is_exact, rank
-from .validation import choice
+from .validation import as_1d, as_number, choice
 
-METHODS = ("min-norm", "bounded", "min-max")
+METHODS = ("min-norm", "bounded", "min-max", "weighted", "preload")
 _EQ = 5  # DAQP sense flag for an equality constraint
 _LP_REG = 1e-9  # proximal weight that makes the min-max LP a strictly convex QP
+_INF = 1e30  # DAQP's "no bound"
+_PRIMAL_TOL = 1e-10  # [N m]: DAQP's default 1e-6 would let a torque sit that far outside a floor or a limit
+
+
+@dataclass(frozen=True)
+class Preload:
+    r"""The sign pattern and the floor of a preloaded allocation: sigma_i tau_a,i >= tau_min,i.
+
+    Attributes:
+        signs: sigma, +1 or -1 per motor.
+        floor: tau_min [N m] per motor, >= 0 (the half-width of a backlash band, or more).
+    """
+
+    signs: np.ndarray
+    floor: np.ndarray
+
+    @classmethod
+    def checked(cls, signs: object, floor: object, n: int, limit: np.ndarray | None = None) -> Preload:
+        """A validated Preload for n motors (floors below the limits ``limit`` [N m], if any)."""
+        s = as_1d("preload signs", signs, n)
+        if not np.all((s == 1.0) | (s == -1.0)):
+            raise InputError(f"preload signs must be +1 or -1, one per motor, got {s.tolist()}")
+        f = (np.full(n, as_number("preload floor", floor, nonnegative=True)) if np.ndim(floor) == 0  # type: ignore[arg-type]
+             else as_1d("preload floor", floor, n))
+        if not np.all(np.isfinite(f)) or np.any(f < 0):
+            raise InputError(f"preload floor must be finite and >= 0 [N m], got {np.asarray(f).tolist()}")
+        if limit is not None and np.any(f >= limit):
+            raise InputError(f"preload floor {np.asarray(f).tolist()} must lie below the torque limits "
+                             f"{limit.tolist()} [N m]: lower the floor or raise torque_limit")
+        return cls(s.copy(), np.array(f, dtype=float))
+
+    def bounds(self, lim: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) [N m] of each motor torque: [tau_min, tau_max] or [-tau_max, -tau_min]."""
+        top = np.full(self.signs.size, _INF) if lim is None else lim
+        pos = self.signs > 0
+        return np.where(pos, self.floor, -top), np.where(pos, top, -self.floor)
+
+
+@dataclass(frozen=True)
+class AllocationOptions:
+    """What the ``weighted`` and ``preload`` allocations read, and the internal preload.
+
+    Attributes:
+        weights: w [1/(N m)^2], one positive weight per motor (None: all 1); read by
+            ``weighted`` and ``preload``.
+        preload: the sign pattern and floor of ``preload``.
+        internal: xi [N m], a motor torque whose internal part (in null(P1)) is added; None: 0.
+    """
+
+    weights: np.ndarray | None = None
+    preload: Preload | None = None
+    internal: np.ndarray | None = None
+
+
+@dataclass
+class WarmStart:
+    """The multipliers of the previous step's QPs, by problem, that start DAQP's next solve
+    (its ``dual_start``: the active set of the last solution). One per controller."""
+
+    duals: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def clear(self) -> None:
+        self.duals.clear()
 
 
 @dataclass(slots=True)
@@ -100,25 +186,132 @@ def invalid_allocation(n: int, method: str) -> Allocation:
     return Allocation(np.zeros(n), method, _status.INVALID, float("inf"), nan, nan, nan)
 
 
-def _solve(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray, sense: np.ndarray):
-    x, _, exitflag, _ = daqp.solve(
+def _solve(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray, sense: np.ndarray,
+           warm: WarmStart | None = None, key: str = ""):
+    start = warm.duals.get(key) if warm is not None else None
+    if start is not None and start.size != bu.size:
+        start = None
+    x, _, exitflag, info = daqp.solve(
         np.ascontiguousarray(H), np.ascontiguousarray(f), np.ascontiguousarray(A),
-        np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense,
+        np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense, primal_tol=_PRIMAL_TOL,
+        **({} if start is None else {"dual_start": start}),
     )
     ok = exitflag in (1, 2) and np.all(np.isfinite(x))
+    if warm is not None:
+        if ok:
+            warm.duals[key] = np.array(info["lam"], dtype=float)
+        else:
+            warm.duals.pop(key, None)
     return np.asarray(x, dtype=float), ok
 
 
-def _bounded_min_norm(Aeq: np.ndarray, beq: np.ndarray, lim: np.ndarray):
-    """min ||t||^2 s.t. Aeq t = beq, |t| <= lim. Returns (t, feasible)."""
-    n = lim.size
+def _box_qp(Aeq: np.ndarray, beq: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray | None = None,
+            ref: np.ndarray | None = None, warm: WarmStart | None = None, key: str = "box"):
+    """min (t - ref)^T W (t - ref) s.t. Aeq t = beq, lo <= t <= hi. Returns (t, feasible)."""
+    n = lo.size
     k = beq.size
-    H = np.eye(n)
-    A = np.vstack([np.eye(n), Aeq])
-    bu = np.concatenate([lim, beq])
-    bl = np.concatenate([-lim, beq])
+    wv = np.ones(n) if w is None else w
+    H = np.diag(wv)
+    f = np.zeros(n) if ref is None else -wv * ref
+    bu = np.concatenate([hi, beq])
+    bl = np.concatenate([lo, beq])
     sense = np.array([0] * n + [_EQ] * k, dtype=np.int32)
-    return _solve(H, np.zeros(n), A, bu, bl, sense)
+    t, ok = _solve(H, f, Aeq, bu, bl, sense, warm, key)
+    return (_polish(Aeq, beq, t, lo, hi, w, ref) if ok else t), ok
+
+
+def _polish(Aeq: np.ndarray, beq: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+            w: np.ndarray | None = None, ref: np.ndarray | None = None, objective: bool = True) -> np.ndarray:
+    """The solver's solution made exact on its active set. DAQP meets the equalities and the
+    optimality conditions to its tolerances (about 1e-7 here); the motion must be produced to
+    rounding. With the bounds the solution reaches held, the free coordinates F solve
+    min (t_F - ref_F)^T W_F (t_F - ref_F) s.t. Aeq_F t_F = beq - Aeq_B t_B in closed form (without
+    ``objective``: the smallest change of t_F that meets the equalities); a free coordinate
+    that this takes out of its box joins the bounds and the step is repeated."""
+    t = np.clip(t, lo, hi)
+    if not beq.size:
+        return t
+    given = t
+    # A coordinate within the solver's primal tolerance of a bound is on it; at least as many
+    # coordinates as equalities stay free (the nearest to their bounds join them first).
+    gap = np.minimum(t - lo, hi - t) / np.maximum(1.0, np.abs(t))
+    near = gap <= 1e-6
+    keep = np.argsort(gap)[::-1][: beq.size]
+    near[keep[gap[keep] > 1e-12]] = False
+    at_lo, at_hi = near & (t - lo <= hi - t), near & (t - lo > hi - t)
+    wv = np.ones(t.size) if w is None else w
+    rv = np.zeros(t.size) if ref is None else ref
+    for _ in range(t.size + 1):
+        free = ~(at_lo | at_hi)
+        t = np.where(at_lo, lo, np.where(at_hi, hi, t))
+        if not free.any():
+            break
+        F = Aeq[:, free]
+        cand = t.copy()
+        if objective:
+            rhs = beq - Aeq[:, ~free] @ t[~free]
+            G = (F / wv[free]) @ F.T
+            step = np.linalg.lstsq(G, rhs - F @ rv[free], rcond=None)[0]
+            cand[free] = rv[free] + (F.T @ step) / wv[free]
+        else:
+            cand[free] += np.linalg.lstsq(F, beq - Aeq @ t, rcond=None)[0]
+        below, above = free & (cand < lo), free & (cand > hi)
+        if not (below.any() or above.any()):
+            t = cand
+            break
+        at_lo, at_hi = at_lo | below, at_hi | above
+    t = np.clip(t, lo, hi)
+    # Never worse than what the solver gave: the equalities decide.
+    return t if np.abs(Aeq @ t - beq).max() <= np.abs(Aeq @ given - beq).max() else given
+
+
+def _bounded_min_norm(Aeq: np.ndarray, beq: np.ndarray, lim: np.ndarray, w: np.ndarray | None = None,
+                      ref: np.ndarray | None = None, warm: WarmStart | None = None):
+    """min ||t - ref||_W^2 s.t. Aeq t = beq, |t| <= lim. Returns (t, feasible)."""
+    return _box_qp(Aeq, beq, -lim, lim, w, ref, warm, "bounded")
+
+
+def _closest(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray | None, ref: np.ndarray | None) -> np.ndarray:
+    """argmin (t - ref)^T W (t - ref) s.t. Aeq t = beq (Aeq with orthonormal rows), closed form
+    t = ref + W^-1 Aeq^T (Aeq W^-1 Aeq^T)^-1 (beq - Aeq ref)."""
+    r = beq if ref is None else beq - Aeq @ ref
+    if w is None:
+        t = Aeq.T @ r
+    else:
+        winv = 1.0 / w
+        G = (Aeq * winv) @ Aeq.T
+        t = winv * (Aeq.T @ np.linalg.solve(G, r)) if r.size else np.zeros(w.size)
+    return t if ref is None else t + ref
+
+
+def _soft_preload(Aeq: np.ndarray, beq: np.ndarray, pre: Preload, lim: np.ndarray | None,
+                  w: np.ndarray | None, ref: np.ndarray | None, warm: WarmStart | None) -> tuple[np.ndarray, bool]:
+    """The torque that produces the motion within the limits with the smallest total floor
+    violation sum_i max(0, tau_min,i - sigma_i t_i) (an LP: it leaves as few motors as it can
+    inside their floors), and among those the closest to ref in W: two solves."""
+    n = pre.signs.size
+    k = beq.size
+    top = np.full(n, _INF) if lim is None else lim
+    wv = np.ones(n) if w is None else w
+    # Stage 1, variables (t, s): min 1^T s (+ a proximal eps for a strictly convex QP),
+    # sigma t + s >= floor, s >= 0.
+    H = np.diag(np.concatenate([_LP_REG * wv, np.full(n, _LP_REG)]))
+    f = np.concatenate([np.zeros(n) if ref is None else -_LP_REG * wv * ref, np.ones(n)])
+    A = np.vstack([np.hstack([Aeq, np.zeros((k, n))]), np.hstack([np.diag(pre.signs), np.eye(n)])])
+    bu = np.concatenate([top, np.full(n, _INF), beq, np.full(n, _INF)])
+    bl = np.concatenate([-top, np.zeros(n), beq, pre.floor])
+    sense = np.array([0] * (2 * n) + [_EQ] * k + [0] * n, dtype=np.int32)
+    x, ok = _solve(H, f, A, bu, bl, sense, warm, "soft")
+    if not ok:
+        return np.zeros(n), False
+    # Stage 2: the floors met as far as stage 1 met them (less the solver's primal tolerance,
+    # so that the problem stays feasible), closest to ref.
+    t1 = _polish(Aeq, beq, x[:n], -top, top, objective=False)
+    # (a reached floor may be negative: a motor that had to take the other sign; t1 meets them all)
+    reached = np.minimum(pre.floor, pre.signs * t1) - 1e-9 * np.maximum(1.0, pre.floor)
+    lo, hi = Preload(pre.signs, reached).bounds(lim)
+    t, ok2 = _box_qp(Aeq, beq, lo, hi, w, ref, warm, "polish")
+    return (t if ok2 else t1), True
 
 
 def _bounded_least_squares(Z_a: np.ndarray, b: np.ndarray, lim: np.ndarray) -> np.ndarray:
@@ -163,63 +356,116 @@ def _min_max(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray) -> tuple[float, np
     return s, (t if ok2 else x[:n]), True
 
 
+def reduced_constraints(Z_a: np.ndarray, b: np.ndarray, rtol: float,
+                        svd: ThinSVD | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    r"""The motion's equality constraints on tau_a, well conditioned: U^T tau_a = S^-1 V^T b.
+
+    With the thin SVD Z_a = U S V^T truncated at its rank (the rank rule), returns
+    (Aeq = U^T, beq = S^-1 V^T b, the producible part V V^T b of b, ||b - V V^T b||): every
+    torque with Aeq tau_a = beq produces the producible part of P tau_par exactly.
+    """
+    u, s, vt = svd if svd is not None else np.linalg.svd(Z_a, full_matrices=False)
+    k = rank(s, rtol)
+    u, s, vt = u[:, :k], s[:k], vt[:k]
+    produced = vt.T @ (vt @ b)
+    return np.ascontiguousarray(u.T), (vt @ b) / s, produced, float(np.linalg.norm(b - produced))
+
+
+def preload_feasible(Aeq: np.ndarray, beq: np.ndarray, preload: Preload,
+                     lim: np.ndarray | None) -> tuple[bool, np.ndarray]:
+    """Whether some torque with Aeq tau_a = beq keeps every sign and floor of ``preload`` within
+    ``lim`` (:func:`reduced_constraints`), and the smallest such torque [N m] (zeros if none)."""
+    lo, hi = preload.bounds(lim)
+    t, ok = _box_qp(Aeq, beq, lo, hi)
+    return ok, (np.clip(t, lo, hi) if ok else np.zeros(lo.size))
+
+
 def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarray | None, method: str,
-                     normal_norm: float = 0.0, svd: ThinSVD | None = None) -> Allocation:
+                     normal_norm: float = 0.0, svd: ThinSVD | None = None, options: AllocationOptions | None = None,
+                     warm: WarmStart | None = None) -> Allocation:
     r"""Allocation in the reduced form Z_a^T tau_a = b (b = Z^T tau_par), limits ``lim`` validated.
 
     ``rtol``: the rank tolerance (:mod:`projctl.core.tolerance`); ``svd``: the thin SVD of
-    Z_a when already known. See :meth:`projctl.core.projection.Projection.actuator_torque`.
+    Z_a when already known; ``options``: weights, preload and internal preload (see the
+    module docstring); ``warm``: the previous step's multipliers. See
+    :meth:`projctl.core.projection.Projection.actuator_torque`.
     """
     choice("method", method, (*METHODS, "auto"))
     if method == "auto":
         method = "min-norm" if lim is None else "bounded"
     if method == "bounded" and lim is None:
         raise InputError("method='bounded' needs torque limits: pass tau_max (or use method='min-norm')")
+    opts = options if options is not None else AllocationOptions()
+    if method == "preload" and lim is None:
+        raise InputError("method='preload' needs torque limits: pass tau_max (a floor without a limit can ask "
+                         "for an unbounded internal torque where a motor barely moves the internal motion)")
+    if method == "preload" and opts.preload is None:
+        raise InputError("method='preload' needs a preload (signs and floor): pass options=AllocationOptions("
+                         "preload=Preload.checked(signs, floor, n))")
     n = Z_a.shape[0]
     demand = float(np.linalg.norm(b))
-    u, s, vt = svd if svd is not None else np.linalg.svd(Z_a, full_matrices=False)
-    k = rank(s, rtol)
-    u, s, vt = u[:, :k], s[:k], vt[:k]
-    Aeq = np.ascontiguousarray(u.T)
-    beq = (vt @ b) / s
-    reach_err = float(np.linalg.norm(b - vt.T @ (vt @ b)))
+    Aeq, beq, produced, reach_err = reduced_constraints(Z_a, b, rtol, svd)
     unreachable = not is_exact(reach_err, demand)
     if unreachable:
-        b = vt.T @ (vt @ b)  # the producible part of the demand
+        b = produced  # the producible part of the demand
 
-    tau0 = u @ beq  # eq. (15)
+    tau0 = Aeq.T @ beq  # eq. (15)
     status = _status.UNREACHABLE if unreachable else _status.OK
+    exact = _status.UNREACHABLE if unreachable else None  # the status of an exact torque, if not its own
+    w = opts.weights if method in ("weighted", "preload") else None
+    ref = opts.internal if method != "min-max" else None
+    # The closest torque to xi in W that produces the motion (eq. (15) when W = 1, xi = 0).
+    tau_c = tau0 if w is None and ref is None else _closest(Aeq, beq, w, ref)
 
-    if method == "min-norm" or (lim is not None and np.all(np.abs(tau0) <= lim) and method == "bounded"):
-        tau = tau0
+    def fallback() -> np.ndarray:
+        # Bounded, and the motion does not fit the limits: the bounded torque of smallest
+        # tangential error, and among those the smallest norm (same tangential torque as t1).
+        assert lim is not None
+        t1 = _bounded_least_squares(Z_a, b, lim)
+        t, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
+        return t if ok else t1
+
+    if method == "min-norm":
+        tau = tau_c
         if lim is not None and np.any(np.abs(tau) > lim):
             tau = np.clip(tau, -lim, lim)
             status = _status.CLIPPED
-    elif method == "bounded":
-        assert lim is not None  # "bounded" without limits is refused above
-        tau, feasible = _bounded_min_norm(Aeq, beq, lim)
-        if feasible:
-            status = _status.UNREACHABLE if unreachable else _status.LIMITED
+    elif method in ("bounded", "weighted"):
+        if lim is None or bool(np.all(np.abs(tau_c) <= lim)):
+            tau = tau_c
         else:
-            status = _status.CLIPPED
-            t1 = _bounded_least_squares(Z_a, b, lim)
-            # Same tangential torque as t1 (U^T t1 fixes Z_a^T t1), smallest norm.
-            tau, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
-            if not ok:
-                tau = t1
+            tau, feasible = _bounded_min_norm(Aeq, beq, lim, w, ref, warm)
+            if feasible:
+                status = exact or _status.LIMITED
+            else:
+                status, tau = _status.CLIPPED, fallback()
+    elif method == "preload":
+        assert opts.preload is not None
+        lo, hi = opts.preload.bounds(lim)
+        if bool(np.all((tau_c >= lo) & (tau_c <= hi))):
+            tau = tau_c
+        else:
+            tau, feasible = _box_qp(Aeq, beq, lo, hi, w, ref, warm, "preload")
+            if feasible:
+                tau = np.clip(tau, lo, hi)  # the solver's primal tolerance off the floors (about 1e-9 N m)
+            else:
+                tau, feasible = _soft_preload(Aeq, beq, opts.preload, lim, w, ref, warm)
+                if feasible:
+                    status = exact or _status.PRELOAD_UNMET
+                else:
+                    status, tau = (_status.CLIPPED, fallback()) if lim is not None else (status, tau_c)
+        if status in (_status.OK, _status.UNREACHABLE) and lim is not None and bool(
+                np.any(np.abs(tau) >= lim * (1.0 - EXACT_RTOL))):
+            status = exact or _status.LIMITED
     else:  # min-max
-        w = np.ones(n) if lim is None else lim
-        level, tau, ok = _min_max(Aeq, beq, w)
+        wl = np.ones(n) if lim is None else lim
+        level, tau, ok = _min_max(Aeq, beq, wl)
         if not ok:
             tau = tau0
         if lim is not None and level > 1.0 + EXACT_RTOL:
-            status = _status.CLIPPED
-            t1 = _bounded_least_squares(Z_a, b, lim)
-            tau, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
-            if not ok:
-                tau = t1
+            status, tau = _status.CLIPPED, fallback()
         elif lim is not None and level > 1.0 - EXACT_RTOL:
-            status = _status.UNREACHABLE if unreachable else _status.LIMITED
+            status = exact or _status.LIMITED
 
     if not np.all(np.isfinite(tau)) or not np.isfinite(demand):
         # A non-finite torque, or a demand whose norm overflows: nothing sensible to send.

@@ -26,8 +26,8 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InputError
-from .allocation import Allocation, ThinSVD, allocate_reduced
-from .tolerance import DEFAULT_RTOL, rank, threshold
+from .allocation import Allocation, AllocationOptions, ThinSVD, WarmStart, allocate_reduced
+from .tolerance import DEFAULT_RTOL, pinv, rank, threshold
 from .validation import as_matrix, as_vector, index_set, positive_limits
 
 
@@ -193,6 +193,40 @@ class Projection:
         pinv = (vt[:k].T / s[:k]) @ u[:, :k].T
         return -pinv @ self.A_a
 
+    # ------------------------------------------------------- redundancy
+    @cached_property
+    def internal_basis(self) -> np.ndarray:
+        r"""N: an orthonormal basis of null(P1), n x (n - rank Z_a), the internal motor torques.
+
+        Every motor torque that produces tau_par is tau_a = P1^+ tau_par + N xi (the paper's
+        eq. (15) plus an internal torque, "preload", that moves nothing). Since P1 = Z Z_a^T
+        with Z orthonormal, null(P1) = null(Z_a^T): N is the trailing left singular vectors of
+        the full SVD of Z_a, the same factorization (of A, then Z_a) that gives P1 and eq. (15).
+        n - d columns when Proposition 2 holds; none when n = d. The basis is unique only up
+        to an orthogonal change (for one column: its sign); N N^T is unique.
+        """
+        if self.d == 0:
+            return np.eye(self.n)
+        u, s, _ = np.linalg.svd(self.Z_a, full_matrices=True)
+        k = rank(s, self.rtol)
+        return u[:, k:].copy()
+
+    @cached_property
+    def internal_forces(self) -> np.ndarray:
+        r"""The constraint forces of each internal torque, r x (columns of N), in the units of
+        the closure rows ([N] for a translation row, [N m] for a rotation row).
+
+        An internal torque N xi is a generalized force [N xi; 0] (active entries) with no
+        tangential part, so the closures balance it: A^T lambda = [N xi; 0] has an exact
+        solution, lambda = (A^T)^+ [N; 0] xi (eq. (2)'s multipliers). Its columns say which
+        loops carry the preload and how much, per unit of xi.
+        """
+        E = np.zeros((self.N, self.internal_basis.shape[1]))
+        E[self.active] = self.internal_basis
+        if self.r == 0:
+            return np.zeros((0, E.shape[1]))
+        return pinv(self.A.T, self.rtol) @ E
+
     # ------------------------------------------------------------ allocation
     def tangential(self, tau: np.ndarray) -> np.ndarray:
         """tau_par = P tau, the tangential component of a generalized force (eq. (8))."""
@@ -211,6 +245,8 @@ class Projection:
         tau_par: np.ndarray,
         tau_max: float | np.ndarray | None = None,
         method: str = "auto",
+        options: AllocationOptions | None = None,
+        warm: WarmStart | None = None,
     ) -> Allocation:
         r"""Actuator torque that produces the tangential torque ``tau_par``.
 
@@ -223,7 +259,12 @@ class Projection:
             method: ``"min-norm"`` (eq. (15), ignores limits but reports a violation),
                 ``"bounded"`` (eq. (16): min ||tau_a|| s.t. P1 tau_a = tau_par, |tau_a| <= tau_max),
                 ``"min-max"`` (min max_i |tau_a,i| / tau_max,i s.t. P1 tau_a = tau_par),
+                ``"weighted"`` (min (tau_a - xi)^T W (tau_a - xi) s.t. P1 tau_a = tau_par, within the
+                limits), ``"preload"`` (the same, every motor keeping a sign and a floor),
                 or ``"auto"``: min-norm without limits, bounded with them.
+            options: the weights, the preload and the internal preload xi of
+                :class:`~projctl.core.allocation.AllocationOptions`.
+            warm: the multipliers of the previous solve (a :class:`WarmStart`), or None.
 
         Returns:
             An :class:`Allocation`. With limits, the torque never exceeds them: when
@@ -234,7 +275,8 @@ class Projection:
         lim = None if tau_max is None else positive_limits("tau_max", tau_max, self.n)
         b = self.Z.T @ tau_par
         normal_norm = float(np.linalg.norm(tau_par - self.Z @ b))
-        return allocate_reduced(self.Z_a, b, self.rtol, lim, method, normal_norm, svd=self.Z_a_svd)
+        return allocate_reduced(self.Z_a, b, self.rtol, lim, method, normal_norm, svd=self.Z_a_svd, options=options,
+                                warm=warm)
 
     # --------------------------------------------------------------- summary
     def summary(self) -> dict[str, float | int | bool]:

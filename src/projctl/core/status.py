@@ -7,6 +7,8 @@ The compiled kernels report a status as its index in :data:`STATUSES`.
 * ``"clipped"``: no torque within the limits produces P tau_par; the best bounded one is sent;
 * ``"unreachable"``: Proposition 2 fails: part of P tau_par lies outside range(P1);
 * ``"invalid"``: the law produced a non-finite torque; zero torque is sent;
+* ``"preload-unmet"``: the ``preload`` allocation produces P tau_par within the limits, but no
+  such torque keeps every motor's sign and floor: the one of smallest floor violation is sent;
 * ``"baseline"``: a baseline torque form (no projected allocation);
 * ``"near-singular"`` (a control step only): a margin (Assumption 1, actuation, task) is below
   the controller's ``singular_margin``: the law is leaving its domain, and its torques may
@@ -27,8 +29,10 @@ CLIPPED = "clipped"
 BASELINE = "baseline"
 NEAR_SINGULAR = "near-singular"
 ESTIMATOR_JUMP = "estimator-jump"
+PRELOAD_UNMET = "preload-unmet"
 
-STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE, NEAR_SINGULAR, ESTIMATOR_JUMP)
+STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE, NEAR_SINGULAR, ESTIMATOR_JUMP,
+                             PRELOAD_UNMET)
 """Every status; the compiled kernels report the index of one (:data:`CODE`)."""
 
 CODE: dict[str, int] = {name: i for i, name in enumerate(STATUSES)}

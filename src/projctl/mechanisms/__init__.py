@@ -11,13 +11,14 @@ from collections.abc import Callable
 
 from ..errors import InputError
 from ..model.mechanism import Mechanism
-from . import aghili_slider, delta, five_bar, stewart, three_leg
+from . import aghili_slider, delta, five_bar, four_rrr, stewart, three_leg
 from .planar import Link, PlanarBuilder
 
 BUILTINS: dict[str, tuple[Callable[..., Mechanism], str]] = {
     "aghili-slider": (aghili_slider.build, "the paper's four-link mechanism with a slider (n=3, d=2)"),
     "five-bar": (five_bar.build, "planar five-bar linkage (n=2, d=2)"),
     "three-leg": (three_leg.build, "three RR legs joined at one point, redundant (n=3, d=2)"),
+    "four-rrr": (four_rrr.build, "planar 4RRR platform, redundant (n=4, d=3)"),
     "delta": (delta.build, "spatial Delta-type robot, universal elbows (n=3, d=3)"),
     "stewart": (stewart.build, "6-6 Gough-Stewart platform, prismatic motors (n=6, d=6)"),
 }

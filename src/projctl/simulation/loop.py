@@ -82,6 +82,7 @@ def simulate(
     qhat_p0: np.ndarray | None = None,
     progress: bool = False,
     divergence: float = 1e4,
+    transmission=None,
 ) -> Results:
     r"""Run the controller against a plant of ``mechanism`` for ``duration`` [s].
 
@@ -102,6 +103,10 @@ def simulate(
         qhat_p0: the estimator's initial passive estimate; None: the true q_p(0).
         progress: show a progress bar.
         divergence: |q_dot| above this [rad/s] stops the run as diverged.
+        transmission: a model of the motors' transmission between the controller and the
+            plant, with ``apply(tau_a) -> tau_a`` [N m] (e.g. a backlash
+            :class:`~projctl.simulation.backlash.DeadZone`); None: the torque is applied as sent.
+            The log keeps the commanded torque.
 
     The common case (the internal RK4 plant, a projected controller whose step is fused,
     the minimum-norm allocation without limits, exact encoders, no progress bar) runs as
@@ -130,6 +135,9 @@ def simulate(
     choice("measure", measure, ("active", "full"))
     if encoder is not None and not isinstance(encoder, Encoder):
         raise InputError(f"encoder must be an Encoder or None, got {type(encoder).__name__}")
+    if transmission is not None and not callable(getattr(transmission, "apply", None)):
+        raise InputError(f"transmission must have an apply(tau_a) method (e.g. a DeadZone), got "
+                         f"{type(transmission).__name__}")
     mech = mechanism
     cm = controller.mechanism
     if cm.N != mech.N or not np.array_equal(cm.active, mech.active):
@@ -162,7 +170,8 @@ def simulate(
         from tqdm import tqdm
 
         bar = tqdm(total=steps, desc=f"simulate {mech.name}", unit="step", leave=False)
-    compiled = _compiled_loop(mech, controller, pl, encoder, measure, bar, steps, dt)
+    compiled = None if transmission is not None else _compiled_loop(mech, controller, pl, encoder, measure, bar,
+                                                                     steps, dt)
     status_names = np.array(STATUSES)
 
     def results(upto: int, wall: float) -> Results:
@@ -232,7 +241,7 @@ def simulate(
         log_act[i] = out.actuation_margin
         log_task[i] = out.task_margin
         if i < steps - 1:
-            pl.advance(tau, dt)
+            pl.advance(tau if transmission is None else transmission.apply(tau), dt)
         if bar:
             bar.update()
     if bar:
@@ -248,8 +257,7 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
     from ..control.laws import ProjectedController
 
     if (type(pl) is not InternalPlant or encoder is not None or measure != "active" or bar is not None
-            or not isinstance(controller, ProjectedController) or controller.allocation != "min-norm"
-            or controller.torque_limit is not None or controller.singular_torque_cap is not None):
+            or not isinstance(controller, ProjectedController) or not controller.compiled_allocation):
         return None
     cm = controller.mechanism
     fused = controller.compiled_step()

@@ -1,0 +1,230 @@
+"""The allocations of redundant actuation (core/allocation.py, core/projection.py): weighted
+minimum norm, preload, the internal preload, the internal basis N and its constraint forces.
+Each is checked against optimality conditions written out here and against scipy's solvers
+on the same problem, never against the solver's own success flag."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.optimize
+
+from projctl import InputError, Projection
+from projctl.core.allocation import AllocationOptions, Preload, WarmStart, allocate_reduced, reduced_constraints
+
+
+def _case(seed: int, redundancy: int = 2):
+    """A random Jacobian with N = 7, r = 3 (d = 4) and n = 4 + redundancy motors, and a tangential torque."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((3, 7))
+    p = Projection(A, list(range(4 + redundancy)))
+    tau_par = p.P @ rng.standard_normal(7)
+    return p, tau_par, rng
+
+
+def _full(p: Projection, tau_a: np.ndarray) -> np.ndarray:
+    out = np.zeros(p.N)
+    out[p.active] = tau_a
+    return out
+
+
+def _assert_box_kkt(Z_a, b, lo, hi, W, ref, t, atol=1e-7):
+    r"""KKT of min 1/2 (t - ref)^T W (t - ref) s.t. Z_a^T t = b, lo <= t <= hi (convex: sufficient).
+
+    Stationarity W (t - ref) - Z_a nu + lam_u - lam_l = 0 with lam >= 0 only on reached bounds:
+    on free coordinates g = Z_a nu; on an upper bound g - Z_a nu <= 0; on a lower one >= 0."""
+    np.testing.assert_allclose(Z_a.T @ t, b, atol=1e-8)
+    assert np.all(t >= lo - 1e-9) and np.all(t <= hi + 1e-9)
+    g = W @ (t - ref)
+    scale = max(1.0, float(np.abs(g).max()))
+    upper = t >= hi - 1e-7 * np.maximum(1.0, np.abs(hi))
+    lower = t <= lo + 1e-7 * np.maximum(1.0, np.abs(lo))
+    free = ~(upper | lower)
+    nu = np.linalg.lstsq(Z_a[free], g[free], rcond=None)[0] if free.any() else np.linalg.lstsq(Z_a, g, rcond=None)[0]
+    resid = g - Z_a @ nu
+    np.testing.assert_allclose(resid[free], 0.0, atol=atol * scale)
+    assert np.all(resid[upper & ~lower] <= atol * scale), resid
+    assert np.all(resid[lower & ~upper] >= -atol * scale), resid
+
+
+def test_internal_basis_spans_the_null_space_of_P1():
+    for seed in range(6):
+        p, tau_par, rng = _case(seed)
+        N = p.internal_basis
+        assert N.shape == (p.n, p.n - p.d) == (p.n, scipy.linalg.null_space(p.P1).shape[1])
+        np.testing.assert_allclose(N.T @ N, np.eye(N.shape[1]), atol=1e-12)
+        np.testing.assert_allclose(p.P1 @ N, 0.0, atol=1e-12)
+        # Every member of the family produces the same tangential torque.
+        tau0 = p.min_norm_torque(tau_par)
+        xi = rng.standard_normal(N.shape[1])
+        np.testing.assert_allclose(p.P1 @ (tau0 + N @ xi), tau_par, atol=1e-10)
+
+
+def test_internal_forces_balance_the_internal_torques():
+    for seed in range(6):
+        p, _, _ = _case(seed)
+        lam = p.internal_forces
+        E = np.zeros((p.N, p.internal_basis.shape[1]))
+        E[p.active] = p.internal_basis
+        # A^T lambda = [N; 0]: the closures carry the internal torque (eq. (2)'s multipliers).
+        np.testing.assert_allclose(p.A.T @ lam, E, atol=1e-10)
+
+
+def test_no_redundancy_has_no_internal_torque():
+    rng = np.random.default_rng(3)
+    p = Projection(rng.standard_normal((3, 7)), 4)  # n = d = 4
+    assert p.internal_basis.shape == (4, 0)
+    assert p.internal_forces.shape == (3, 0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_weighted_minimum_norm_is_optimal(seed):
+    p, tau_par, rng = _case(seed)
+    w = rng.uniform(0.2, 5.0, p.n)
+    a = p.actuator_torque(tau_par, method="weighted", options=AllocationOptions(weights=w))
+    assert a.status == "ok"
+    np.testing.assert_allclose(p.P1 @ a.tau_a, tau_par, atol=1e-10)
+    # Optimality: W tau_a is orthogonal to every internal torque (the gradient lies in range(Z_a)).
+    np.testing.assert_allclose(p.internal_basis.T @ (w * a.tau_a), 0.0, atol=1e-9)
+    # scipy's SLSQP on the same problem reaches the same cost.
+    # (P1 t = tau_par written as its d independent rows Z_a^T t = Z^T tau_par, P1 = Z Z_a^T.)
+    b = p.Z.T @ tau_par
+    res = scipy.optimize.minimize(lambda t: t @ (w * t), np.zeros(p.n), jac=lambda t: 2 * w * t,
+                                  constraints=[{"type": "eq", "fun": lambda t: p.Z_a.T @ t - b,
+                                                "jac": lambda t: p.Z_a.T}], method="SLSQP",
+                                  options={"ftol": 1e-14, "maxiter": 500})
+    assert a.tau_a @ (w * a.tau_a) <= res.fun * (1 + 1e-7) + 1e-12
+    np.testing.assert_allclose(a.tau_a, res.x, atol=1e-5)
+    # Weights 1: eq. (15).
+    one = p.actuator_torque(tau_par, method="weighted")
+    np.testing.assert_allclose(one.tau_a, p.min_norm_torque(tau_par), atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_weighted_within_limits_meets_its_kkt_conditions(seed):
+    p, tau_par, rng = _case(seed)
+    w = rng.uniform(0.2, 5.0, p.n)
+    free = p.actuator_torque(tau_par, method="weighted", options=AllocationOptions(weights=w)).tau_a
+    lim = 0.8 * np.abs(free).max() * np.ones(p.n)
+    a = p.actuator_torque(tau_par, tau_max=lim, method="weighted", options=AllocationOptions(weights=w))
+    b = p.Z.T @ tau_par
+    if a.status == "limited":
+        _assert_box_kkt(p.Z_a, b, -lim, lim, np.diag(w), np.zeros(p.n), a.tau_a)
+    else:
+        assert a.status == "clipped"
+    assert np.all(np.abs(a.tau_a) <= lim)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_preload_keeps_signs_and_floors_or_says_why(seed):
+    p, tau_par, rng = _case(seed, redundancy=1 + seed % 2)
+    n = p.n
+    tau0 = p.min_norm_torque(tau_par)
+    lim = np.full(n, 1.5 * np.abs(tau0).max() + 0.1)
+    floor = rng.uniform(0.05, 0.3, n) * np.abs(tau0).max()
+    signs = np.where(rng.random(n) < 0.5, 1.0, -1.0)
+    pre = Preload.checked(signs, floor, n, lim)
+    lo, hi = pre.bounds(lim)
+    b = p.Z.T @ tau_par
+    a = p.actuator_torque(tau_par, tau_max=lim, method="preload", options=AllocationOptions(preload=pre))
+    assert np.all(np.abs(a.tau_a) <= lim)
+    # The oracle of feasibility: the smallest total floor violation, by scipy's HiGHS.
+    c = np.r_[np.zeros(n), np.ones(n)]
+    A_eq = np.hstack([p.Z_a.T, np.zeros((p.d, n))])
+    A_ub = np.hstack([-np.diag(signs), -np.eye(n)])  # -(sigma t + s) <= -floor
+    lp = scipy.optimize.linprog(c, A_ub=A_ub, b_ub=-floor, A_eq=A_eq, b_eq=b,
+                                bounds=[(-L, L) for L in lim] + [(0, None)] * n, method="highs")
+    assert lp.status == 0
+    violation = np.maximum(floor - signs * a.tau_a, 0.0).sum()
+    if lp.fun <= 1e-9:
+        assert a.status in ("ok", "limited")
+        _assert_box_kkt(p.Z_a, b, lo, hi, np.eye(n), np.zeros(n), a.tau_a)
+    else:
+        assert a.status == "preload-unmet"
+        assert violation == pytest.approx(lp.fun, rel=1e-6, abs=1e-8)
+    # Whatever the preload, the motion is produced exactly: P1 tau_a = tau_par.
+    np.testing.assert_allclose(p.P1 @ a.tau_a, tau_par, atol=1e-8)
+
+
+def test_preload_on_a_demand_beyond_the_limits_is_the_bounded_fallback():
+    p, tau_par, _ = _case(1)
+    tau0 = p.min_norm_torque(tau_par)
+    lim = np.full(p.n, 0.2 * np.abs(tau0).min() + 1e-3)
+    pre = Preload.checked(np.ones(p.n), 0.1 * lim, p.n, lim)
+    a = p.actuator_torque(tau_par, tau_max=lim, method="preload", options=AllocationOptions(preload=pre))
+    bounded = p.actuator_torque(tau_par, tau_max=lim, method="bounded")
+    assert a.status == bounded.status == "clipped"
+    assert np.all(np.abs(a.tau_a) <= lim)
+    assert a.tangential_error == pytest.approx(bounded.tangential_error, rel=1e-6, abs=1e-9)
+
+
+def test_internal_preload_adds_only_its_internal_part():
+    p, tau_par, rng = _case(4)
+    xi = rng.standard_normal(p.n)
+    a = p.actuator_torque(tau_par, method="min-norm", options=AllocationOptions(internal=xi))
+    N = p.internal_basis
+    # The closed form: tau0 + N N^T xi (basis free).
+    np.testing.assert_allclose(a.tau_a, p.min_norm_torque(tau_par) + N @ (N.T @ xi), atol=1e-10)
+    np.testing.assert_allclose(p.P1 @ a.tau_a, tau_par, atol=1e-10)
+    # With weights, the torque is the W-closest to xi that produces the motion: its KKT.
+    w = rng.uniform(0.5, 2.0, p.n)
+    aw = p.actuator_torque(tau_par, method="weighted", options=AllocationOptions(weights=w, internal=xi))
+    np.testing.assert_allclose(N.T @ (w * (aw.tau_a - xi)), 0.0, atol=1e-9)
+    np.testing.assert_allclose(p.P1 @ aw.tau_a, tau_par, atol=1e-10)
+
+
+def test_warm_start_gives_the_cold_solution():
+    p, tau_par, rng = _case(2)
+    tau0 = p.min_norm_torque(tau_par)
+    lim = np.full(p.n, 1.2 * np.abs(tau0).max())
+    pre = Preload.checked(np.sign(tau0 + 1e-12), 0.3 * np.abs(tau0).max(), p.n, lim)
+    opts = AllocationOptions(preload=pre)
+    warm = WarmStart()
+    b0 = p.Z.T @ tau_par
+    for k in range(30):  # a slowly moving demand, as along a path
+        b = b0 * (1.0 + 0.02 * np.sin(0.3 * k))
+        a_warm = allocate_reduced(p.Z_a, b, p.rtol, lim, "preload", options=opts, warm=warm)
+        a_cold = allocate_reduced(p.Z_a, b, p.rtol, lim, "preload", options=opts)
+        assert a_warm.status == a_cold.status
+        # Both optimal (KKT), and equal within the QP's tolerances (DAQP's about 1e-7 here).
+        lo, hi = pre.bounds(lim)
+        for a in (a_warm, a_cold):
+            if a.status in ("ok", "limited"):
+                _assert_box_kkt(p.Z_a, b, lo, hi, np.eye(p.n), np.zeros(p.n), a.tau_a, atol=1e-6)
+            np.testing.assert_allclose(p.Z_a.T @ a.tau_a, b, atol=1e-10)
+        np.testing.assert_allclose(a_warm.tau_a, a_cold.tau_a, atol=1e-6)
+    assert warm.duals  # the multipliers were kept
+
+
+def test_reduced_constraints_describe_the_motion():
+    p, tau_par, _ = _case(0)
+    Aeq, beq, produced, err = reduced_constraints(p.Z_a, p.Z.T @ tau_par, p.rtol)
+    np.testing.assert_allclose(Aeq @ Aeq.T, np.eye(Aeq.shape[0]), atol=1e-12)
+    # Any t with Aeq t = beq produces tau_par: the minimum-norm one and one shifted internally.
+    t = Aeq.T @ beq
+    np.testing.assert_allclose(p.P1 @ t, tau_par, atol=1e-10)
+    np.testing.assert_allclose(p.P1 @ (t + p.internal_basis[:, 0]), tau_par, atol=1e-10)
+    assert err < 1e-12
+
+
+@pytest.mark.parametrize("signs, floor, limit, match", [
+    ([1, 0, 1, 1, 1, 1], 0.1, None, "signs must be"),
+    ([1, 1, 1], 0.1, None, "preload signs"),
+    ([1] * 6, -0.1, None, "preload floor"),
+    ([1] * 6, [0.1] * 5, None, "preload floor"),
+    ([1] * 6, 2.0, np.ones(6), "below the torque limits"),
+    ([1] * 6, "x", None, "preload floor"),
+])
+def test_bad_preload(signs, floor, limit, match):
+    with pytest.raises(InputError, match=match):
+        Preload.checked(signs, floor, 6, limit)
+
+
+def test_preload_needs_limits_and_a_pattern():
+    p, tau_par, _ = _case(0)
+    with pytest.raises(InputError, match="needs torque limits"):
+        pre = Preload.checked([1] * 6, 0.1, 6)
+        p.actuator_torque(tau_par, method="preload", options=AllocationOptions(preload=pre))
+    with pytest.raises(InputError, match="needs a preload"):
+        p.actuator_torque(tau_par, tau_max=5.0, method="preload")
