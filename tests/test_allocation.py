@@ -11,7 +11,7 @@ import scipy.linalg
 import scipy.optimize
 
 from projctl import InputError, Projection
-from projctl.core.allocation import AllocationOptions, Preload, WarmStart, allocate_reduced, reduced_constraints
+from projctl.core.allocation import AllocationOptions, Preload, WarmStart, allocate_reduced, reduced_problem
 
 
 def _case(seed: int, redundancy: int = 2):
@@ -144,7 +144,7 @@ def test_preload_keeps_signs_and_floors_or_says_why(seed):
         assert a.status == "preload-unmet"
         assert violation == pytest.approx(lp.fun, rel=1e-6, abs=1e-8)
     # Whatever the preload, the motion is produced exactly: P1 tau_a = tau_par.
-    np.testing.assert_allclose(p.P1 @ a.tau_a, tau_par, atol=1e-8)
+    np.testing.assert_allclose(p.P1 @ a.tau_a, tau_par, atol=1e-10)
 
 
 def test_preload_on_a_demand_beyond_the_limits_is_the_bounded_fallback():
@@ -197,14 +197,18 @@ def test_warm_start_gives_the_cold_solution():
     assert warm.duals  # the multipliers were kept
 
 
-def test_reduced_constraints_describe_the_motion():
-    p, tau_par, _ = _case(0)
-    Aeq, beq, produced, err = reduced_constraints(p.Z_a, p.Z.T @ tau_par, p.rtol)
-    np.testing.assert_allclose(Aeq @ Aeq.T, np.eye(Aeq.shape[0]), atol=1e-12)
-    # Any t with Aeq t = beq produces tau_par: the minimum-norm one and one shifted internally.
-    t = Aeq.T @ beq
-    np.testing.assert_allclose(p.P1 @ t, tau_par, atol=1e-10)
-    np.testing.assert_allclose(p.P1 @ (t + p.internal_basis[:, 0]), tau_par, atol=1e-10)
+def test_reduced_problem_describes_the_motion():
+    p, tau_par, rng = _case(0)
+    red, produced, err = reduced_problem(p.Z_a, p.Z.T @ tau_par, p.rtol)
+    np.testing.assert_allclose(red.U.T @ red.U, np.eye(red.U.shape[1]), atol=1e-12)
+    np.testing.assert_allclose(red.N.T @ red.N, np.eye(red.N.shape[1]), atol=1e-12)
+    np.testing.assert_allclose(red.U.T @ red.N, 0.0, atol=1e-12)
+    # N spans null(P1), as the Projection's own basis does (N N^T is basis free).
+    np.testing.assert_allclose(red.N @ red.N.T, p.internal_basis @ p.internal_basis.T, atol=1e-12)
+    # Every tau0 + N xi produces tau_par.
+    np.testing.assert_allclose(p.P1 @ red.tau0, tau_par, atol=1e-10)
+    xi = rng.standard_normal(red.N.shape[1])
+    np.testing.assert_allclose(p.P1 @ (red.tau0 + red.N @ xi), tau_par, atol=1e-10)
     assert err < 1e-12
 
 
@@ -228,3 +232,28 @@ def test_preload_needs_limits_and_a_pattern():
         p.actuator_torque(tau_par, method="preload", options=AllocationOptions(preload=pre))
     with pytest.raises(InputError, match="needs a preload"):
         p.actuator_torque(tau_par, tau_max=5.0, method="preload")
+
+
+def test_one_internal_direction_closed_form_equals_daqp():
+    """Redundancy one is solved in closed form (an interval on a line); DAQP on the same QP is
+    the second formulation."""
+    from projctl.core import allocation as al
+
+    for seed in range(20):
+        p, tau_par, rng = _case(seed, redundancy=1)
+        red = reduced_problem(p.Z_a, p.Z.T @ tau_par, p.rtol)[0]
+        assert red.N.shape[1] == 1
+        lim = np.full(p.n, 1.3 * np.abs(red.tau0).max())
+        pre = Preload.checked(np.where(rng.random(p.n) < 0.5, 1.0, -1.0), 0.05 * lim[0], p.n, lim)
+        lo, hi = pre.bounds(lim)
+        w = rng.uniform(0.5, 2.0, p.n) if seed % 2 else None
+        ref = rng.standard_normal(p.n) if seed % 3 == 0 else None
+        t_line, ok_line = al._internal_line(red.N[:, 0], red.tau0, lo, hi, w, ref)
+        # DAQP on the same problem, in the variable xi.
+        wv = np.ones(p.n) if w is None else w
+        WN = red.N * wv[:, None]
+        f = WN.T @ (red.tau0 if ref is None else red.tau0 - ref)
+        xi, ok = al._solve(red.N.T @ WN, f, red.N, hi - red.tau0, lo - red.tau0, np.zeros(p.n, dtype=np.int32))
+        assert ok_line == ok
+        if ok:
+            np.testing.assert_allclose(t_line, np.clip(red.tau0 + red.N @ xi, lo, hi), atol=1e-8)

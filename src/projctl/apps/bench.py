@@ -207,6 +207,47 @@ def control_step_benchmarks(repeats: int) -> dict:
     return out
 
 
+def redundancy_benchmarks(repeats: int) -> dict:
+    """The allocations of redundant actuation on the 4RRR's default path (n = 4, d = 3): the
+    update with the bounded allocation when no limit binds (no QP), when its limit binds (the
+    QP of (16)), weighted and preload (its QP every step: the floors always bind), paired."""
+    from ..simulation.backlash import plan_preload
+
+    mech = mechanisms.load("four-rrr")
+    motion = default_motion(mech)
+    base = TrackingController(mech, motion.trajectory, 400.0, 40.0)
+    res = simulate(mech, base, 3.0, 1000.0, motion.q0, motion.qdot0)
+    plan = plan_preload(base, res, 0.1, samples=300)
+    readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in zip(res.t, res.q, res.qdot)]
+    settings = {
+        "bounded, no limit binding": {"allocation": "bounded"},
+        "bounded, limit binding": {"allocation": "bounded", "torque_limit": 0.6},
+        "weighted": {"allocation": "weighted", "weights": [1.0, 2.0, 1.0, 2.0]},
+        "preload": {"allocation": "preload", "preload": plan.schedule},
+    }
+    steps: dict[str, Callable[[], object]] = {}
+    out: dict = {}
+    for name, kw in settings.items():
+        ctrl = TrackingController(mech, motion.trajectory, 400.0, 40.0, **kw)
+        it = {"k": 0}
+
+        def step(ctrl=ctrl, it=it):
+            k = it["k"] % len(readings)
+            if k == 0:
+                ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+            it["k"] += 1
+            return ctrl.update(*readings[k])
+
+        steps[name] = step
+        out[f"update four-rrr {name}"] = measure(step, repeats)
+    out["paired"] = {
+        "preload_over_bounded_binding": paired(steps["preload"], steps["bounded, limit binding"], 3 * repeats),
+        "weighted_over_bounded_binding": paired(steps["weighted"], steps["bounded, limit binding"], 3 * repeats),
+        "preload_over_bounded_free": paired(steps["preload"], steps["bounded, no limit binding"], 3 * repeats),
+    }
+    return out
+
+
 def paired_cpp(fn: Callable[[], object], mech, q: np.ndarray, qdot: np.ndarray, rounds: int,
                calls: int = 2000) -> dict:
     """The ratio of ``fn``'s time per call to the C++ time of the same Pinocchio calls
@@ -514,6 +555,9 @@ def run(quick: bool = False) -> dict:
     repeats = 3 if quick else 7
     results: dict = {"machine": machine()}
     results["control"] = control_step_benchmarks(repeats)
+    redundancy = redundancy_benchmarks(repeats)
+    results["control"]["paired"].update(redundancy.pop("paired"))
+    results["control"].update(redundancy)
     results["experiment"] = experiment_benchmark(1 if quick else 3)
     results["scale"], results["scale_skipped"] = scale_benchmarks(repeats, quick)
     results["latency"] = latency_benchmark(20_000 if quick else 100_000)

@@ -51,6 +51,7 @@ solver's primal tolerance, about 1e-9 N m) and is never NaN.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -196,121 +197,121 @@ def _solve(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.n
         np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense, primal_tol=_PRIMAL_TOL,
         **({} if start is None else {"dual_start": start}),
     )
-    ok = exitflag in (1, 2) and np.all(np.isfinite(x))
+    x = np.asarray(x, dtype=float)
+    # (a dot product with zeros is NaN exactly when an entry is not finite)
+    ok = exitflag in (1, 2) and math.isfinite(x.dot(np.zeros(x.size)))
     if warm is not None:
         if ok:
             warm.duals[key] = np.array(info["lam"], dtype=float)
         else:
             warm.duals.pop(key, None)
-    return np.asarray(x, dtype=float), ok
+    return x, ok
 
 
-def _box_qp(Aeq: np.ndarray, beq: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray | None = None,
-            ref: np.ndarray | None = None, warm: WarmStart | None = None, key: str = "box"):
-    """min (t - ref)^T W (t - ref) s.t. Aeq t = beq, lo <= t <= hi. Returns (t, feasible)."""
-    n = lo.size
-    k = beq.size
-    wv = np.ones(n) if w is None else w
-    H = np.diag(wv)
-    f = np.zeros(n) if ref is None else -wv * ref
-    bu = np.concatenate([hi, beq])
-    bl = np.concatenate([lo, beq])
-    sense = np.array([0] * n + [_EQ] * k, dtype=np.int32)
-    t, ok = _solve(H, f, Aeq, bu, bl, sense, warm, key)
-    return (_polish(Aeq, beq, t, lo, hi, w, ref) if ok else t), ok
+class Reduced(NamedTuple):
+    r"""The motion's constraint on tau_a, in two forms built from one thin SVD Z_a = U S V^T:
+
+        U^T tau_a = beq (beq = S^-1 V^T b),   or   tau_a = tau0 + N xi,
+
+    tau0 = U beq the minimum-norm torque (15), N the orthonormal complement of range(U), which
+    is null(P1): the internal torques. Every allocation below searches over xi, so the motion
+    is produced to rounding whatever the solver's tolerance."""
+
+    U: np.ndarray
+    beq: np.ndarray
+    tau0: np.ndarray
+    N: np.ndarray
 
 
-def _polish(Aeq: np.ndarray, beq: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-            w: np.ndarray | None = None, ref: np.ndarray | None = None, objective: bool = True) -> np.ndarray:
-    """The solver's solution made exact on its active set. DAQP meets the equalities and the
-    optimality conditions to its tolerances (about 1e-7 here); the motion must be produced to
-    rounding. With the bounds the solution reaches held, the free coordinates F solve
-    min (t_F - ref_F)^T W_F (t_F - ref_F) s.t. Aeq_F t_F = beq - Aeq_B t_B in closed form (without
-    ``objective``: the smallest change of t_F that meets the equalities); a free coordinate
-    that this takes out of its box joins the bounds and the step is repeated."""
-    t = np.clip(t, lo, hi)
-    if not beq.size:
-        return t
-    given = t
-    # A coordinate within the solver's primal tolerance of a bound is on it; at least as many
-    # coordinates as equalities stay free (the nearest to their bounds join them first).
-    gap = np.minimum(t - lo, hi - t) / np.maximum(1.0, np.abs(t))
-    near = gap <= 1e-6
-    keep = np.argsort(gap)[::-1][: beq.size]
-    near[keep[gap[keep] > 1e-12]] = False
-    at_lo, at_hi = near & (t - lo <= hi - t), near & (t - lo > hi - t)
-    wv = np.ones(t.size) if w is None else w
-    rv = np.zeros(t.size) if ref is None else ref
-    for _ in range(t.size + 1):
-        free = ~(at_lo | at_hi)
-        t = np.where(at_lo, lo, np.where(at_hi, hi, t))
-        if not free.any():
-            break
-        F = Aeq[:, free]
-        cand = t.copy()
-        if objective:
-            rhs = beq - Aeq[:, ~free] @ t[~free]
-            G = (F / wv[free]) @ F.T
-            step = np.linalg.lstsq(G, rhs - F @ rv[free], rcond=None)[0]
-            cand[free] = rv[free] + (F.T @ step) / wv[free]
-        else:
-            cand[free] += np.linalg.lstsq(F, beq - Aeq @ t, rcond=None)[0]
-        below, above = free & (cand < lo), free & (cand > hi)
-        if not (below.any() or above.any()):
-            t = cand
-            break
-        at_lo, at_hi = at_lo | below, at_hi | above
-    t = np.clip(t, lo, hi)
-    # Never worse than what the solver gave: the equalities decide.
-    return t if np.abs(Aeq @ t - beq).max() <= np.abs(Aeq @ given - beq).max() else given
+def _internal_qp(red: Reduced, base: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray | None = None,
+                 ref: np.ndarray | None = None, warm: WarmStart | None = None, key: str = "box"):
+    """min (t - ref)^T W (t - ref) over t = base + N xi with lo <= t <= hi. Returns (t, feasible).
+
+    ``base`` produces the motion (U^T base = beq); so does every t. H = N^T W N is positive
+    definite (N has orthonormal columns, W > 0)."""
+    N = red.N
+    if N.shape[1] == 0:
+        return base.copy(), bool(np.all(base >= lo) and np.all(base <= hi))
+    if N.shape[1] == 1:
+        return _internal_line(N[:, 0], base, lo, hi, w, ref)
+    wv = np.ones(base.size) if w is None else w
+    WN = N * wv[:, None]
+    H = N.T @ WN
+    f = WN.T @ (base if ref is None else base - ref)
+    sense = np.zeros(base.size, dtype=np.int32)
+    xi, ok = _solve(H, f, N, hi - base, lo - base, sense, warm, key)
+    # (the bounds hold to DAQP's primal tolerance, 1e-10: the clip costs the motion no more)
+    return (np.clip(base + N @ xi, lo, hi) if ok else base.copy()), ok
 
 
-def _bounded_min_norm(Aeq: np.ndarray, beq: np.ndarray, lim: np.ndarray, w: np.ndarray | None = None,
+def _internal_line(v: np.ndarray, base: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray | None,
+                   ref: np.ndarray | None) -> tuple[np.ndarray, bool]:
+    """:func:`_internal_qp` for one internal direction v (redundancy one), in closed form: the
+    bounds cut the line base + v xi to an interval [xi_lo, xi_hi] (empty: infeasible), and the
+    convex quadratic in xi is minimised there at its clamped stationary point
+    xi* = -v^T W (base - ref) / (v^T W v). DAQP solves the same problem (tested equal)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = (lo - base) / v, (hi - base) / v
+    moving = v != 0.0
+    fixed_ok = bool(np.all((base[~moving] >= lo[~moving]) & (base[~moving] <= hi[~moving])))
+    xi_lo = float(np.minimum(a, b)[moving].max()) if moving.any() else -math.inf
+    xi_hi = float(np.maximum(a, b)[moving].min()) if moving.any() else math.inf
+    if not fixed_ok or xi_lo > xi_hi:
+        return base.copy(), False
+    wv = v if w is None else w * v
+    d = base if ref is None else base - ref
+    xi = min(max(-float(wv.dot(d)) / float(wv.dot(v)), xi_lo), xi_hi)
+    return np.clip(base + v * xi, lo, hi), True
+
+
+def _bounded_min_norm(red: Reduced, base: np.ndarray, lim: np.ndarray, w: np.ndarray | None = None,
                       ref: np.ndarray | None = None, warm: WarmStart | None = None):
-    """min ||t - ref||_W^2 s.t. Aeq t = beq, |t| <= lim. Returns (t, feasible)."""
-    return _box_qp(Aeq, beq, -lim, lim, w, ref, warm, "bounded")
+    """min ||t - ref||_W^2 over the torques of base's motion with |t| <= lim. Returns (t, feasible)."""
+    return _internal_qp(red, base, -lim, lim, w, ref, warm, "bounded")
 
 
-def _closest(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray | None, ref: np.ndarray | None) -> np.ndarray:
-    """argmin (t - ref)^T W (t - ref) s.t. Aeq t = beq (Aeq with orthonormal rows), closed form
-    t = ref + W^-1 Aeq^T (Aeq W^-1 Aeq^T)^-1 (beq - Aeq ref)."""
-    r = beq if ref is None else beq - Aeq @ ref
+def _closest(red: Reduced, w: np.ndarray | None, ref: np.ndarray | None) -> np.ndarray:
+    """argmin (t - ref)^T W (t - ref) over t = tau0 + N xi, closed form:
+    xi = -(N^T W N)^-1 N^T W (tau0 - ref)."""
+    N, tau0 = red.N, red.tau0
+    if N.shape[1] == 0 or (w is None and ref is None):
+        return tau0.copy()
     if w is None:
-        t = Aeq.T @ r
-    else:
-        winv = 1.0 / w
-        G = (Aeq * winv) @ Aeq.T
-        t = winv * (Aeq.T @ np.linalg.solve(G, r)) if r.size else np.zeros(w.size)
-    return t if ref is None else t + ref
+        assert ref is not None
+        return tau0 + N @ (N.T @ ref)  # N^T tau0 = 0
+    WN = N * w[:, None]
+    d = tau0 if ref is None else tau0 - ref
+    return tau0 - N @ np.linalg.solve(N.T @ WN, WN.T @ d)
 
 
-def _soft_preload(Aeq: np.ndarray, beq: np.ndarray, pre: Preload, lim: np.ndarray | None,
-                  w: np.ndarray | None, ref: np.ndarray | None, warm: WarmStart | None) -> tuple[np.ndarray, bool]:
+def _soft_preload(red: Reduced, pre: Preload, lim: np.ndarray | None, w: np.ndarray | None,
+                  ref: np.ndarray | None, warm: WarmStart | None) -> tuple[np.ndarray, bool]:
     """The torque that produces the motion within the limits with the smallest total floor
     violation sum_i max(0, tau_min,i - sigma_i t_i) (an LP: it leaves as few motors as it can
     inside their floors), and among those the closest to ref in W: two solves."""
-    n = pre.signs.size
-    k = beq.size
+    N, tau0 = red.N, red.tau0
+    n, p = N.shape
     top = np.full(n, _INF) if lim is None else lim
-    wv = np.ones(n) if w is None else w
-    # Stage 1, variables (t, s): min 1^T s (+ a proximal eps for a strictly convex QP),
-    # sigma t + s >= floor, s >= 0.
-    H = np.diag(np.concatenate([_LP_REG * wv, np.full(n, _LP_REG)]))
-    f = np.concatenate([np.zeros(n) if ref is None else -_LP_REG * wv * ref, np.ones(n)])
-    A = np.vstack([np.hstack([Aeq, np.zeros((k, n))]), np.hstack([np.diag(pre.signs), np.eye(n)])])
-    bu = np.concatenate([top, np.full(n, _INF), beq, np.full(n, _INF)])
-    bl = np.concatenate([-top, np.zeros(n), beq, pre.floor])
-    sense = np.array([0] * (2 * n) + [_EQ] * k + [0] * n, dtype=np.int32)
-    x, ok = _solve(H, f, A, bu, bl, sense, warm, "soft")
+    if p == 0:
+        return tau0.copy(), bool(np.all(np.abs(tau0) <= top))
+    # Stage 1, variables (xi, s): min 1^T s (+ a proximal eps for a strictly convex QP),
+    # -top <= tau0 + N xi <= top, sigma (tau0 + N xi) + s >= floor, s >= 0.
+    H = _LP_REG * np.eye(p + n)
+    f = np.concatenate([np.zeros(p), np.ones(n)])
+    A = np.vstack([np.hstack([np.zeros((n, p)), np.eye(n)]),
+                   np.hstack([N, np.zeros((n, n))]),
+                   np.hstack([pre.signs[:, None] * N, np.eye(n)])])
+    bu = np.concatenate([np.full(n, _INF), top - tau0, np.full(n, _INF)])
+    bl = np.concatenate([np.zeros(n), -top - tau0, pre.floor - pre.signs * tau0])
+    x, ok = _solve(H, f, A, bu, bl, np.zeros(3 * n, dtype=np.int32), warm, "soft")
     if not ok:
-        return np.zeros(n), False
-    # Stage 2: the floors met as far as stage 1 met them (less the solver's primal tolerance,
-    # so that the problem stays feasible), closest to ref.
-    t1 = _polish(Aeq, beq, x[:n], -top, top, objective=False)
-    # (a reached floor may be negative: a motor that had to take the other sign; t1 meets them all)
+        return tau0.copy(), False
+    t1 = np.clip(tau0 + N @ x[:p], -top, top)
+    # Stage 2: the floors met as far as stage 1 met them (less a hair, for a feasible problem;
+    # a reached floor may be negative: a motor that had to take the other sign), closest to ref.
     reached = np.minimum(pre.floor, pre.signs * t1) - 1e-9 * np.maximum(1.0, pre.floor)
     lo, hi = Preload(pre.signs, reached).bounds(lim)
-    t, ok2 = _box_qp(Aeq, beq, lo, hi, w, ref, warm, "polish")
+    t, ok2 = _internal_qp(red, tau0, lo, hi, w, ref, warm, "polish")
     return (t if ok2 else t1), True
 
 
@@ -331,8 +332,9 @@ def _bounded_least_squares(Z_a: np.ndarray, b: np.ndarray, lim: np.ndarray) -> n
     return t
 
 
-def _min_max(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray) -> tuple[float, np.ndarray, bool]:
-    """min s s.t. |t_i| <= s w_i, Aeq t = beq. Returns (s, t, ok)."""
+def _min_max(red: Reduced, w: np.ndarray) -> tuple[float, np.ndarray, bool]:
+    """min s s.t. |t_i| <= s w_i, U^T t = beq. Returns (s, t, ok)."""
+    Aeq, beq = red.U.T, red.beq
     n = w.size
     k = beq.size
     H = _LP_REG * np.eye(n + 1)
@@ -352,32 +354,44 @@ def _min_max(Aeq: np.ndarray, beq: np.ndarray, w: np.ndarray) -> tuple[float, np
         return float("inf"), np.zeros(n), False
     # Polish: the smallest-norm torque at (just above) the optimal level.
     s = float(np.max(np.abs(x[:n]) / np.asarray(w, dtype=float)))
-    t, ok2 = _bounded_min_norm(Aeq, beq, w * s * (1.0 + 1e-9) + 1e-12)
+    t, ok2 = _bounded_min_norm(red, red.tau0, w * s * (1.0 + 1e-9) + 1e-12)
     return s, (t if ok2 else x[:n]), True
 
 
-def reduced_constraints(Z_a: np.ndarray, b: np.ndarray, rtol: float,
-                        svd: ThinSVD | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    r"""The motion's equality constraints on tau_a, well conditioned: U^T tau_a = S^-1 V^T b.
-
-    With the thin SVD Z_a = U S V^T truncated at its rank (the rank rule), returns
-    (Aeq = U^T, beq = S^-1 V^T b, the producible part V V^T b of b, ||b - V V^T b||): every
-    torque with Aeq tau_a = beq produces the producible part of P tau_par exactly.
-    """
+def reduced_problem(Z_a: np.ndarray, b: np.ndarray, rtol: float,
+                    svd: ThinSVD | None = None) -> tuple[Reduced, np.ndarray, float]:
+    r"""The :class:`Reduced` form of Z_a^T tau_a = b, with the producible part V V^T b of b and
+    ||b - V V^T b|| (the rank of Z_a by the rank rule)."""
     u, s, vt = svd if svd is not None else np.linalg.svd(Z_a, full_matrices=False)
     k = rank(s, rtol)
     u, s, vt = u[:, :k], s[:k], vt[:k]
     produced = vt.T @ (vt @ b)
-    return np.ascontiguousarray(u.T), (vt @ b) / s, produced, float(np.linalg.norm(b - produced))
+    beq = (vt @ b) / s
+    n = Z_a.shape[0]
+    # N spans the range of the projector 1 - U U^T (= N N^T): for one internal direction its
+    # largest column, normalised; for more, its eigenvectors of eigenvalue one.
+    if k == 0:
+        N = np.eye(n)
+    elif k == n:
+        N = np.zeros((n, 0))
+    else:
+        if k == n - 1:
+            j = int(np.argmin(np.einsum("ij,ij->i", u, u)))  # the largest diagonal entry of 1 - U U^T
+            col = -(u @ u[j])
+            col[j] += 1.0
+            N = (col / math.sqrt(col[j]))[:, None]
+        else:
+            N = np.ascontiguousarray(np.linalg.eigh(np.eye(n) - u @ u.T)[1][:, k:])
+    r = b - produced
+    return Reduced(np.ascontiguousarray(u), beq, u @ beq, N), produced, math.sqrt(r.dot(r))
 
 
-def preload_feasible(Aeq: np.ndarray, beq: np.ndarray, preload: Preload,
-                     lim: np.ndarray | None) -> tuple[bool, np.ndarray]:
-    """Whether some torque with Aeq tau_a = beq keeps every sign and floor of ``preload`` within
-    ``lim`` (:func:`reduced_constraints`), and the smallest such torque [N m] (zeros if none)."""
+def preload_feasible(red: Reduced, preload: Preload, lim: np.ndarray | None) -> tuple[bool, np.ndarray]:
+    """Whether some torque of the motion ``red`` keeps every sign and floor of ``preload``
+    within ``lim``, and the smallest such torque [N m] (the minimum-norm one if none)."""
     lo, hi = preload.bounds(lim)
-    t, ok = _box_qp(Aeq, beq, lo, hi)
-    return ok, (np.clip(t, lo, hi) if ok else np.zeros(lo.size))
+    t, ok = _internal_qp(red, red.tau0, lo, hi)
+    return ok, t
 
 
 def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarray | None, method: str,
@@ -403,26 +417,26 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
         raise InputError("method='preload' needs a preload (signs and floor): pass options=AllocationOptions("
                          "preload=Preload.checked(signs, floor, n))")
     n = Z_a.shape[0]
-    demand = float(np.linalg.norm(b))
-    Aeq, beq, produced, reach_err = reduced_constraints(Z_a, b, rtol, svd)
+    demand = math.sqrt(b.dot(b))
+    red, produced, reach_err = reduced_problem(Z_a, b, rtol, svd)
     unreachable = not is_exact(reach_err, demand)
     if unreachable:
         b = produced  # the producible part of the demand
 
-    tau0 = Aeq.T @ beq  # eq. (15)
+    tau0 = red.tau0  # eq. (15)
     status = _status.UNREACHABLE if unreachable else _status.OK
     exact = _status.UNREACHABLE if unreachable else None  # the status of an exact torque, if not its own
     w = opts.weights if method in ("weighted", "preload") else None
     ref = opts.internal if method != "min-max" else None
     # The closest torque to xi in W that produces the motion (eq. (15) when W = 1, xi = 0).
-    tau_c = tau0 if w is None and ref is None else _closest(Aeq, beq, w, ref)
+    tau_c = tau0 if w is None and ref is None else _closest(red, w, ref)
 
     def fallback() -> np.ndarray:
         # Bounded, and the motion does not fit the limits: the bounded torque of smallest
         # tangential error, and among those the smallest norm (same tangential torque as t1).
         assert lim is not None
         t1 = _bounded_least_squares(Z_a, b, lim)
-        t, ok = _bounded_min_norm(Aeq, Aeq @ t1, lim)
+        t, ok = _bounded_min_norm(red, red.U @ (red.U.T @ t1), lim)
         return t if ok else t1
 
     if method == "min-norm":
@@ -434,7 +448,7 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
         if lim is None or bool(np.all(np.abs(tau_c) <= lim)):
             tau = tau_c
         else:
-            tau, feasible = _bounded_min_norm(Aeq, beq, lim, w, ref, warm)
+            tau, feasible = _bounded_min_norm(red, tau0, lim, w, ref, warm)
             if feasible:
                 status = exact or _status.LIMITED
             else:
@@ -442,14 +456,12 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
     elif method == "preload":
         assert opts.preload is not None
         lo, hi = opts.preload.bounds(lim)
-        if bool(np.all((tau_c >= lo) & (tau_c <= hi))):
+        if (tau_c - lo).min() >= 0.0 and (hi - tau_c).min() >= 0.0:
             tau = tau_c
         else:
-            tau, feasible = _box_qp(Aeq, beq, lo, hi, w, ref, warm, "preload")
-            if feasible:
-                tau = np.clip(tau, lo, hi)  # the solver's primal tolerance off the floors (about 1e-9 N m)
-            else:
-                tau, feasible = _soft_preload(Aeq, beq, opts.preload, lim, w, ref, warm)
+            tau, feasible = _internal_qp(red, tau0, lo, hi, w, ref, warm, "preload")
+            if not feasible:
+                tau, feasible = _soft_preload(red, opts.preload, lim, w, ref, warm)
                 if feasible:
                     status = exact or _status.PRELOAD_UNMET
                 else:
@@ -459,7 +471,7 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
             status = exact or _status.LIMITED
     else:  # min-max
         wl = np.ones(n) if lim is None else lim
-        level, tau, ok = _min_max(Aeq, beq, wl)
+        level, tau, ok = _min_max(red, wl)
         if not ok:
             tau = tau0
         if lim is not None and level > 1.0 + EXACT_RTOL:
@@ -467,7 +479,7 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
         elif lim is not None and level > 1.0 - EXACT_RTOL:
             status = exact or _status.LIMITED
 
-    if not np.all(np.isfinite(tau)) or not np.isfinite(demand):
+    if not (math.isfinite(tau.dot(np.zeros(n))) and math.isfinite(demand)):
         # A non-finite torque, or a demand whose norm overflows: nothing sensible to send.
         # Within limits, the clipped finite part of (15); without, zero torque, "invalid".
         if lim is None:
@@ -477,7 +489,8 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
     if lim is not None:
         tau = np.clip(tau, -lim, lim)
     # The produced error and the unproducible part are orthogonal (range(Z_a^T) and its complement).
-    with np.errstate(over="ignore", invalid="ignore"):
-        err = float(np.hypot(np.linalg.norm(Z_a.T @ tau - b), reach_err if unreachable else 0.0))
-    ratio = float(np.max(np.abs(tau) / lim)) if lim is not None else float("nan")
+    # (BLAS dot products raise no floating-point warnings: an overflow reads inf)
+    r = Z_a.T @ tau - b
+    err = math.hypot(math.sqrt(r.dot(r)), reach_err if unreachable else 0.0)
+    ratio = float((np.abs(tau) / lim).max()) if lim is not None else float("nan")
     return Allocation(tau, method, status, err, demand, normal_norm, ratio)

@@ -49,12 +49,7 @@ def rank(s: np.ndarray, rtol: float = DEFAULT_RTOL) -> int:
     """The numerical rank from singular values ``s`` in decreasing order (see the module docstring)."""
     if s.size == 0:
         return 0
-    tol = threshold(float(s[0]), rtol)
-    count = 0
-    for value in s:
-        if value > tol:
-            count += 1
-    return count
+    return int(np.count_nonzero(s > threshold(float(s[0]), rtol)))
 
 
 def is_exact(error: float, demand: float) -> bool:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.preload import PreloadSchedule
-from ..core.allocation import Preload, preload_feasible, reduced_constraints
+from ..core.allocation import Preload, preload_feasible, reduced_problem
 from ..core.validation import as_number
 from ..errors import InputError
 from .results import Results
@@ -120,8 +120,8 @@ def plan_preload(controller, results: Results, floor: float | np.ndarray, sample
     allocation: the motion does not depend on it). At every logged step (or ``samples`` evenly
     spaced ones: faster, but a step between two samples may then find its pattern infeasible) the
     controller's law is evaluated at the logged state (``controller.torque``), giving the
-    motion's constraints U^T tau_a = S^-1 V^T b of that step
-    (:func:`~projctl.core.allocation.reduced_constraints`). A pattern is feasible at a step
+    motion's torques tau_a = tau0 + N xi of that step
+    (:func:`~projctl.core.allocation.reduced_problem`). A pattern is feasible at a step
     when some torque satisfying them keeps every sign and floor within the limits
     (:func:`~projctl.core.allocation.preload_feasible`).
 
@@ -160,15 +160,14 @@ def plan_preload(controller, results: Results, floor: float | np.ndarray, sample
         q, qdot = results.q[i], results.qdot[i]
         out = controller.torque(float(results.t[i]), q, qdot)
         proj = mech.projection(q)
-        Aeq, beq, _, _ = reduced_constraints(proj.Z_a, proj.Z.T @ out.tau_par, proj.rtol, proj.Z_a_svd)
-        problems.append((Aeq, beq))
+        problems.append(reduced_problem(proj.Z_a, proj.Z.T @ out.tau_par, proj.rtol, proj.Z_a_svd)[0])
 
     def evaluate(signs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pre = Preload.checked(signs, floor, n, lim)
         ok = np.zeros(len(problems), dtype=bool)
         cost = np.zeros(len(problems))
-        for j, (Aeq, beq) in enumerate(problems):
-            ok[j], tau = preload_feasible(Aeq, beq, pre, lim)
+        for j, red in enumerate(problems):
+            ok[j], tau = preload_feasible(red, pre, lim)
             cost[j] = float(tau @ tau)
         return ok, cost
 
@@ -186,7 +185,7 @@ def plan_preload(controller, results: Results, floor: float | np.ndarray, sample
         search, tried = "exhaustive", len(patterns)
     else:
         S = len(problems)
-        majority = np.sign(np.sum([Aeq.T @ beq for Aeq, beq in problems], axis=0) / max(S, 1))
+        majority = np.sign(np.sum([red.tau0 for red in problems], axis=0) / max(S, 1))
         majority[majority == 0] = 1.0
         best_ok, best_cost = evaluate(majority)
         best, tried = majority, 1
