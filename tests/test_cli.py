@@ -117,6 +117,11 @@ def test_export_refuses_bad_options_in_one_line(tmp_path, capsys):
     assert main(["export", "no-such-robot", str(tmp_path / "c.txt")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("projctl: error:") and len(err.strip().splitlines()) == 1
+    # A mechanism with declared torque limits is not exported to the limit-free C++ controller.
+    assert main(["export", "four-rrr", str(tmp_path / "c.txt")]) == 2
+    err = capsys.readouterr().err
+    assert "torque limits [5.0, 5.0, 5.0, 5.0]" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "c.txt").exists()
 
 
 def test_cmake_dir_points_at_the_installed_config(capsys):
@@ -126,3 +131,39 @@ def test_cmake_dir_points_at_the_installed_config(capsys):
     folder = Path(capsys.readouterr().out.strip())
     assert (folder / "projctlConfig.cmake").is_file()
     assert (folder.parents[2] / "include" / "projctl" / "controller.hpp").is_file()
+
+
+def test_backlash_study_writes_its_table_and_figures(tmp_path, capsys):
+    out = tmp_path / "bl"
+    assert main(["backlash", "three-leg", "--band", "0.05", "--trajectory", "examples/three_leg_swing.yaml",
+                 "--duration", "1.0", "--out", str(out)]) == 0
+    data = json.loads((out / "backlash.json").read_text())
+    runs = data["runs"]
+    # The preload keeps every motor out of the band where the plan says it can.
+    if data["plan"]["backlash_free"]:
+        assert runs["preload"]["zero_crossings"] == [0, 0, 0]
+        assert max(runs["preload"]["time_in_band_s"]) == 0.0
+    assert sum(runs["preload"]["zero_crossings"]) <= sum(runs["min-norm"]["zero_crossings"])
+    for name in ("backlash_torques.png", "backlash_tracking.png"):
+        assert (out / name).stat().st_size > 10_000
+    assert "crossings" in capsys.readouterr().out
+
+
+def test_backlash_refuses_a_mechanism_without_redundancy(capsys):
+    assert main(["backlash", "five-bar"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no actuation redundancy" in err
+
+
+def test_simulate_with_weights(tmp_path, capsys):
+    out = tmp_path / "w"
+    assert main(["simulate", "three-leg", "--duration", "0.1", "--allocation", "weighted", "--weights", "1,4,1",
+                 "--out", str(out), "--quiet"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["allocation"] == "weighted"
+    with pytest.raises(SystemExit) as exc:  # argparse's own usage error
+        main(["simulate", "three-leg", "--allocation", "weighted", "--weights", "1,x"])
+    assert exc.value.code == 2
+    capsys.readouterr()
+    assert main(["simulate", "three-leg", "--allocation", "weighted", "--weights", "1,2", "--quiet",
+                 "--out", str(out)]) == 2
+    assert "weights" in capsys.readouterr().err

@@ -276,3 +276,35 @@ def test_assemble_keeps_the_guess_branch_and_wraps_the_angles():
     # The same branch: moving back along the same path returns to home exactly.
     back = mech.assemble(mech.home[mech.active], guess=q).q
     np.testing.assert_allclose(back, mech.home, atol=1e-8)
+
+
+def test_four_rrr_geometry():
+    """The 4RRR: N = 9 (leg 1 carries the platform), three point closures, four motors, d = 3;
+    closed at home, with the platform's centre at the origin and its frame aligned with the world."""
+    mech = projctl.mechanisms.load("four-rrr")
+    assert (mech.N, mech.n, mech.m, mech.r) == (9, 4, 5, 6)
+    proj = mech.projection(mech.home)
+    assert (proj.d, proj.redundancy) == (3, 1)
+    assert np.linalg.norm(mech.phi(mech.home)) < 1e-12
+    np.testing.assert_allclose(mech.task_value(mech.home), [0.0, 0.0, 0.0], atol=1e-12)
+    # The attachment points lie on a circle of the platform radius about the centre, 90 deg apart.
+    r = mech.params.platform_radius
+    pts = [mech.frame_position(mech.home, f"p{j}_tip") for j in (1, 2, 3, 4)]
+    for a, b in zip(pts, pts[1:] + pts[:1]):
+        assert np.linalg.norm(a) == pytest.approx(r, abs=1e-12)
+        assert np.linalg.norm(a - b) == pytest.approx(r * np.sqrt(2.0), abs=1e-12)
+    assert proj.assumption1_margin > 0.05 and proj.actuation_margin > 0.1
+
+
+def test_internal_forces_are_named_and_balance_the_internal_torques():
+    mech = projctl.mechanisms.load("four-rrr")
+    (entry,) = mech.internal_forces(mech.home)  # redundancy one
+    motors = np.array([entry[f"motor {name}"] for name in mech.active_names])
+    lam = np.array([entry[f"closure {lab}"] for lab in mech.constraint_labels])
+    assert len(mech.constraint_labels) == mech.r
+    st = mech.evaluate(mech.home, np.zeros(mech.N), tasks=False)
+    tau = np.zeros(mech.N)
+    tau[mech.active] = motors
+    np.testing.assert_allclose(st.A.T @ lam, tau, atol=1e-10)  # the closures carry it
+    np.testing.assert_allclose(np.linalg.norm(motors), 1.0, atol=1e-12)
+    assert projctl.mechanisms.load("five-bar").internal_forces(projctl.mechanisms.load("five-bar").home) == []

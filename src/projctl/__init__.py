@@ -44,6 +44,11 @@ def cmake_dir() -> str:
 # name -> the module that defines it
 _LAZY = {
     "Allocation": "projctl.core.allocation",
+    "AllocationOptions": "projctl.core.allocation",
+    "Preload": "projctl.core.allocation",
+    "PreloadSchedule": "projctl.control.preload",
+    "DeadZone": "projctl.simulation.backlash",
+    "plan_preload": "projctl.simulation.backlash",
     "Projection": "projctl.core.projection",
     "Closure": "projctl.model.frames",
     "FrameTask": "projctl.model.frames",
@@ -70,11 +75,11 @@ _LAZY = {
 _SUBPACKAGES = ("core", "model", "mechanisms", "control", "simulation", "testing", "apps")
 
 __all__ = [
-    "Allocation", "AssemblyError", "AssumptionError", "Closure", "ConsistentState", "Constant", "ControlOutput",
-    "Encoder", "FrameTask", "InputError", "JointTask", "Mechanism", "MinimumJerk", "ModelError",
-    "PassiveJointEstimator", "PlantSettings", "ProjctlError", "Projection", "Results", "SampledTrajectory",
-    "SetpointController", "SimulationError", "Sinusoid", "State", "TrackingController", "Trajectory", "Waypoints",
-    "load_robot", "mechanisms", "simulate",
+    "Allocation", "AllocationOptions", "AssemblyError", "AssumptionError", "Closure", "ConsistentState", "Constant",
+    "ControlOutput", "DeadZone", "Encoder", "FrameTask", "InputError", "JointTask", "Mechanism", "MinimumJerk",
+    "ModelError", "PassiveJointEstimator", "PlantSettings", "Preload", "PreloadSchedule", "ProjctlError", "Projection",
+    "Results", "SampledTrajectory", "SetpointController", "SimulationError", "Sinusoid", "State", "TrackingController",
+    "Trajectory", "Waypoints", "load_robot", "mechanisms", "plan_preload", "simulate",
 ]
 assert set(__all__) == set(_LAZY) | {"mechanisms", "AssemblyError", "AssumptionError", "InputError", "ModelError",
                                      "ProjctlError", "SimulationError"}

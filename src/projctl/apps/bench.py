@@ -28,6 +28,7 @@ import platform
 import time
 import tracemalloc
 from collections.abc import Callable
+from typing import Any
 from functools import partial
 
 import numpy as np
@@ -219,7 +220,7 @@ def redundancy_benchmarks(repeats: int) -> dict:
     res = simulate(mech, base, 3.0, 1000.0, motion.q0, motion.qdot0)
     plan = plan_preload(base, res, 0.1, samples=300)
     readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in zip(res.t, res.q, res.qdot)]
-    settings = {
+    settings: dict[str, dict[str, Any]] = {
         "bounded, no limit binding": {"allocation": "bounded"},
         "bounded, limit binding": {"allocation": "bounded", "torque_limit": 0.6},
         "weighted": {"allocation": "weighted", "weights": [1.0, 2.0, 1.0, 2.0]},
@@ -364,6 +365,10 @@ def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
 
 def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, str]]:
     mechs = [mechanisms.load(n) for n in mechanisms.names()]
+    for mech in mechs:
+        # The minimum-norm step (15) is what is compared with its Pinocchio calls, in Python and
+        # in C++ (whose controller has no limits): a built-in's own limits are set aside here.
+        mech.torque_limit = None
     mechs += [k_leg(k) for k in ((2, 4, 8) if quick else (2, 3, 4, 6, 8, 12, 16))]
     shared, skipped = shared_robots()
     mechs += shared

@@ -145,7 +145,8 @@ def cmd_backlash(args) -> int:
 
     mech = _load(args.name)
     traj = _read_trajectory(args.trajectory) if args.trajectory else None
-    study = backlash_study(mech, args.band, duration=args.duration, torque_limit=args.torque_limit, trajectory=traj)
+    study = backlash_study(mech, args.band, duration=args.duration, torque_limit=args.torque_limit, trajectory=traj,
+                           plant=args.plant)
     out = args.out or f"results/backlash-{mech.name}"
     write_study(study, out)
     print(summary(study))
@@ -280,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", default=None,
                    help="the path: a CSV of samples or a YAML file with waypoints and durations (default: the "
                         "mechanism's default motion)")
+    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
     s.add_argument("--out", default=None, help="output folder (default results/backlash-NAME)")
     s.set_defaults(func=cmd_backlash)
 

@@ -5,6 +5,7 @@ from .baselines import reduced_torque, unprojected_torque
 from .estimator import PassiveJointEstimator
 from .laws import SetpointController, TrackingController
 from .output import ControlOutput
+from .preload import PreloadSchedule
 from .trajectory import (Constant, MinimumJerk, SampledTrajectory, Sinusoid, Target, Trajectory, Waypoints,
                          explicit_target, sine_target, trajectory_from_spec)
 
@@ -14,6 +15,7 @@ __all__ = [
     "MinimumJerk",
     "SampledTrajectory",
     "PassiveJointEstimator",
+    "PreloadSchedule",
     "SetpointController",
     "Sinusoid",
     "Target",

@@ -54,9 +54,15 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
     if fused is None:
         raise InputError("this controller has no compiled step (a frame task, the dynamic or integrating "
                          "estimator and the projected form are needed): it cannot run in C++")
-    if controller.allocation != "min-norm" or controller.torque_limit is not None:
-        raise InputError("the C++ controller allocates the minimum-norm torque (eq. (15)) without limits: "
-                         "use allocation='min-norm' and no torque_limit")
+    if controller.torque_limit is not None:
+        # Never drop a declared limit silently: a C++ loop would send what Python would clip.
+        raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)) without limits, and "
+                         f"this controller has torque limits {controller.torque_limit.tolist()} N m (its own or "
+                         f"{controller.mechanism.name!r}'s): it cannot run in C++ without exceeding them")
+    if not controller.compiled_allocation:
+        raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)), not "
+                         f"{controller.allocation!r} (nor weights, a preload or a torque cap): use "
+                         "allocation='min-norm'")
     if not duration > 0.0:
         raise InputError(f"duration must be positive [s], got {duration!r}")
     mech = controller.mechanism

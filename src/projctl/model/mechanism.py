@@ -270,6 +270,30 @@ class Mechanism:
         pin.framesForwardKinematics(self.model, data, q)
         return data.oMf[self.model.getFrameId(frame)].translation.copy()
 
+    @property
+    def constraint_labels(self) -> list[str]:
+        """One label per row of phi (and of A): the closure's name and its component, e.g.
+        ``"leg 2 closes: x"`` [m] or ``"slider: rz"`` [rad] (translations first, as stacked)."""
+        out = []
+        for c in self.closures:
+            out += [f"{c.label}: {'xyz'[i]}" for i in c.translation]
+            out += [f"{c.label}: r{'xyz'[i]}" for i in c.rotation]
+        return out
+
+    def internal_forces(self, q: np.ndarray) -> list[dict[str, float]]:
+        """The internal torques of the redundancy at q, in physical terms: for each column of
+        N (:attr:`projctl.core.projection.Projection.internal_basis`), the motor torques
+        [N m] by motor name and the closure forces [N] and moments [N m] that balance them,
+        by :attr:`constraint_labels` row. Empty when n = d."""
+        proj = self.projection(q)
+        labels = self.constraint_labels
+        out = []
+        for j in range(proj.internal_basis.shape[1]):
+            entry = {f"motor {name}": float(v) for name, v in zip(self.active_names, proj.internal_basis[:, j])}
+            entry.update({f"closure {lab}": float(v) for lab, v in zip(labels, proj.internal_forces[:, j])})
+            out.append(entry)
+        return out
+
     def projection(self, q: np.ndarray) -> Projection:
         """The :class:`~projctl.core.projection.Projection` of A(q)."""
         return Projection(self.constraints(q)[1], self.active, rtol=self.rtol)

@@ -1,6 +1,6 @@
 r"""The backlash study of ``projctl backlash``: minimum norm against preload on one path.
 
-Four runs of the mechanism's default motion on the internal plant at 1 kHz, the same
+Four runs of the mechanism's default motion at 1 kHz, on the internal plant or MuJoCo, the same
 tracking controller (law "consistent", Kp = 400, Kd = 40, the estimator of (28)):
 
 * ``min-norm``: the minimum-norm torque (15), within the limits;
@@ -57,6 +57,7 @@ class BacklashStudy:
     limit_source: str
     duration: float
     plan: PreloadPlan
+    plant: str = "internal"
     metrics: dict[str, dict] = field(default_factory=dict)
     runs: dict[str, Results] = field(default_factory=dict)
 
@@ -75,7 +76,7 @@ def _measures(res: Results, band: float, dt: float) -> dict:
 
 
 def backlash_study(mech: Mechanism, band: float, duration: float | None = None, torque_limit=None,
-                   rate: float = 1000.0, trajectory=None) -> BacklashStudy:
+                   rate: float = 1000.0, trajectory=None, plant: str = "internal") -> BacklashStudy:
     """Run the four runs of the module docstring on ``mech``'s default motion.
 
     Args:
@@ -84,6 +85,7 @@ def backlash_study(mech: Mechanism, band: float, duration: float | None = None, 
         torque_limit: [N m]; None: the mechanism's, else twice each motor's minimum-norm peak.
         trajectory: the path (a Trajectory), started from the home pose at rest; None: the
             mechanism's default motion.
+        plant: "internal" or "mujoco" (the plan is made from the run on that plant).
     """
     band = as_number("band", band, positive=True)
     if mech.n <= mech.projection(mech.home).d:
@@ -103,7 +105,7 @@ def backlash_study(mech: Mechanism, band: float, duration: float | None = None, 
                                   preload=preload, rate=rate)
 
     def run(ctrl: TrackingController, transmission=None) -> Results:
-        return simulate(mech, ctrl, duration, rate, motion.q0, motion.qdot0, transmission=transmission)
+        return simulate(mech, ctrl, duration, rate, motion.q0, motion.qdot0, plant=plant, transmission=transmission)
 
     if torque_limit is not None:
         limit, source = torque_limit, "given"
@@ -121,7 +123,7 @@ def backlash_study(mech: Mechanism, band: float, duration: float | None = None, 
     runs["min-norm, backlash"] = run(controller("min-norm", limit), dead)
     runs["preload, backlash"] = run(controller("preload", limit, plan.schedule), dead)
     assert base.torque_limit is not None  # set above
-    study = BacklashStudy(mech.name, band, base.torque_limit.tolist(), source, duration, plan)
+    study = BacklashStudy(mech.name, band, base.torque_limit.tolist(), source, duration, plan, plant)
     study.runs = runs
     study.metrics = {name: _measures(res, band, dt) for name, res in runs.items()}
     return study
@@ -132,7 +134,7 @@ def to_json(study: BacklashStudy) -> dict:
     p = study.plan
     return {
         "mechanism": study.mechanism, "band_Nm": study.band, "torque_limit_Nm": study.torque_limit,
-        "torque_limit_source": study.limit_source, "duration_s": study.duration,
+        "torque_limit_source": study.limit_source, "duration_s": study.duration, "plant": study.plant,
         "plan": {"starts_s": list(p.schedule.starts), "signs": p.schedule.signs.tolist(),
                  "feasible_fraction": p.feasible_fraction, "planned_crossings": p.crossings.tolist(),
                  "backlash_free": p.backlash_free, "search": p.search},
@@ -142,8 +144,8 @@ def to_json(study: BacklashStudy) -> dict:
 
 def summary(study: BacklashStudy) -> str:
     """A table of the study, for the terminal."""
-    lines = [f"{study.mechanism}: band ±{study.band:g} N m, limits {np.round(study.torque_limit, 3).tolist()} N m "
-             f"({study.limit_source}), {study.duration:g} s",
+    lines = [f"{study.mechanism} on the {study.plant} plant: band ±{study.band:g} N m, limits "
+             f"{np.round(study.torque_limit, 3).tolist()} N m ({study.limit_source}), {study.duration:g} s",
              f"plan: {len(study.plan.schedule.preloads)} sign pattern(s), feasible at "
              f"{100 * study.plan.feasible_fraction:.1f} % of the sampled steps, planned crossings "
              f"{study.plan.crossings.tolist()}" + (" (backlash-free)" if study.plan.backlash_free else ""),
