@@ -250,13 +250,19 @@ def _internal_line(v: np.ndarray, base: np.ndarray, lo: np.ndarray, hi: np.ndarr
     bounds cut the line base + v xi to an interval [xi_lo, xi_hi] (empty: infeasible), and the
     convex quadratic in xi is minimised there at its clamped stationary point
     xi* = -v^T W (base - ref) / (v^T W v). DAQP solves the same problem (tested equal)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a, b = (lo - base) / v, (hi - base) / v
-    moving = v != 0.0
-    fixed_ok = bool(np.all((base[~moving] >= lo[~moving]) & (base[~moving] <= hi[~moving])))
-    xi_lo = float(np.minimum(a, b)[moving].max()) if moving.any() else -math.inf
-    xi_hi = float(np.maximum(a, b)[moving].min()) if moving.any() else math.inf
-    if not fixed_ok or xi_lo > xi_hi:
+    if not np.all(v):  # a motor the internal torque does not move: its torque must already fit
+        moving = v != 0.0
+        fixed = ~moving
+        if np.any(base[fixed] < lo[fixed]) or np.any(base[fixed] > hi[fixed]):
+            return base.copy(), False
+        v_m, lo_m, hi_m, base_m = v[moving], lo[moving], hi[moving], base[moving]
+    else:
+        v_m, lo_m, hi_m, base_m = v, lo, hi, base
+    a = (lo_m - base_m) / v_m
+    c = (hi_m - base_m) / v_m
+    xi_lo = float(np.minimum(a, c).max())
+    xi_hi = float(np.maximum(a, c).min())
+    if xi_lo > xi_hi:
         return base.copy(), False
     wv = v if w is None else w * v
     d = base if ref is None else base - ref
@@ -364,9 +370,11 @@ def reduced_problem(Z_a: np.ndarray, b: np.ndarray, rtol: float,
     ||b - V V^T b|| (the rank of Z_a by the rank rule)."""
     u, s, vt = svd if svd is not None else np.linalg.svd(Z_a, full_matrices=False)
     k = rank(s, rtol)
-    u, s, vt = u[:, :k], s[:k], vt[:k]
-    produced = vt.T @ (vt @ b)
-    beq = (vt @ b) / s
+    if k < s.size:
+        u, s, vt = u[:, :k], s[:k], vt[:k]
+    vb = vt @ b
+    produced = vt.T @ vb
+    beq = vb / s
     n = Z_a.shape[0]
     # N spans the range of the projector 1 - U U^T (= N N^T): for one internal direction its
     # largest column, normalised; for more, its eigenvectors of eigenvalue one.
@@ -383,7 +391,7 @@ def reduced_problem(Z_a: np.ndarray, b: np.ndarray, rtol: float,
         else:
             N = np.ascontiguousarray(np.linalg.eigh(np.eye(n) - u @ u.T)[1][:, k:])
     r = b - produced
-    return Reduced(np.ascontiguousarray(u), beq, u @ beq, N), produced, math.sqrt(r.dot(r))
+    return Reduced(u, beq, u @ beq, N), produced, math.sqrt(r.dot(r))
 
 
 def preload_feasible(red: Reduced, preload: Preload, lim: np.ndarray | None) -> tuple[bool, np.ndarray]:
