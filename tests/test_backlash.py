@@ -155,7 +155,8 @@ def test_controller_preload_settings_are_checked():
         TrackingController(mech, traj, allocation="preload", torque_limit=3.0)
     with pytest.raises(InputError, match="below the torque limits"):
         TrackingController(mech, traj, allocation="preload", torque_limit=3.0, preload=([1, 1, 1], 4.0))
-    c = TrackingController(mech, traj, allocation="preload", torque_limit=3.0, preload=Preload.checked([1, -1, 1], 0.1, 3))
+    c = TrackingController(mech, traj, allocation="preload", torque_limit=3.0,
+                           preload=Preload.checked([1, -1, 1], 0.1, 3))
     with pytest.raises(InputError, match="must exceed the preload floor"):
         c.torque_limit = 0.05
     with pytest.raises(InputError, match="weights"):

@@ -99,6 +99,7 @@ def _read_trajectory(path: str):
 
 
 def cmd_simulate(args) -> int:
+    from .. import mechanisms
     from ..control import SetpointController, TrackingController
     from ..simulation import simulate
     from ..simulation.storage import prepare_folder, write_text_atomic
@@ -115,7 +116,8 @@ def cmd_simulate(args) -> int:
     def gain(value: float | None, default: float) -> float:
         return default if value is None else value
 
-    out = prepare_folder(args.out or f"results/simulate-{mech.name}", ["log.npz", "log.csv", "metrics.json"])
+    out = prepare_folder(args.out or f"results/simulate-{mech.name}", ["log.npz", "log.csv", "metrics.json",
+                                                                       "replay.html"])
     if args.law == "setpoint":
         ctrl = SetpointController(mech, setpoint, Kp=gain(args.kp, 150.0), Kd=gain(args.kd, 60.0),
                                   allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
@@ -128,15 +130,21 @@ def cmd_simulate(args) -> int:
     res = simulate(mech, ctrl, args.duration, args.rate, q0, qd0, plant=args.plant, progress=not args.quiet)
     res.save_npz(out / "log.npz")
     res.save_csv(out / "log.csv")
-    metrics = {**res.metrics(), "mechanism": mech.name, "law": args.law, "allocation": args.allocation,
-               "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate, "plant": args.plant}
+    source = args.name if args.name in mechanisms.names() else str(Path(args.name).resolve())
+    metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
+               "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
+               "plant": args.plant}
     write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
+    if args.html:
+        from .replay import view
+
+        view(out)
     error = (f"final error {metrics['tracking_error_final_m'] * 1e3:.4f} mm" if args.law == "setpoint" else
              f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm")
     print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
           f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor torque (force) "
           f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m (N), {metrics['wall_time_s']:.2f} s wall")
-    print(f"log and metrics.json written to {out}/")
+    print(f"log and metrics.json{' and replay.html' if args.html else ''} written to {out}/")
     return 0
 
 
@@ -192,7 +200,20 @@ def cmd_reproduce(args) -> int:
     metrics = reproduce(args.out, duration=args.duration, progress=not args.quiet,
                         animation=not args.no_animation, plant=args.plant)
     print(summary_table(metrics))
-    print(f"figures, logs and metrics.json written to {args.out}/")
+    if args.html:
+        from .replay import view
+
+        view(args.out)
+    print(f"figures, logs and metrics.json{', a replay page per run and index.html' if args.html else ''} "
+          f"written to {args.out}/")
+    return 0
+
+
+def cmd_view(args) -> int:
+    from .replay import view
+
+    pages = view(args.run_dir)
+    print(f"{len(pages)} page(s) written: {', '.join(str(p) for p in pages)}")
     return 0
 
 
@@ -260,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the desired motion of the task: a CSV of samples (a 't' column, then the components) or a "
                         "YAML file with waypoints: and durations:")
     s.add_argument("--out", default=None, help="output folder (default results/simulate-NAME)")
+    s.add_argument("--html", action="store_true", help="also write replay.html, the run's 3-D replay (projctl view)")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_simulate)
 
@@ -268,6 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=3.0, help="[s]")
     s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
     s.add_argument("--no-animation", action="store_true")
+    s.add_argument("--html", action="store_true", help="also write a 3-D replay page per run and index.html")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_reproduce)
 
@@ -284,6 +307,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
     s.add_argument("--out", default=None, help="output folder (default results/backlash-NAME)")
     s.set_defaults(func=cmd_backlash)
+
+    s = sub.add_parser("view", parents=[common],
+                       help="write a run folder's 3-D replay as one self-contained HTML page (opens offline)")
+    s.add_argument("run_dir", help="a folder written by projctl simulate or reproduce")
+    s.set_defaults(func=cmd_view)
 
     s = sub.add_parser("export", parents=[common],
                        help="write a tracking controller's description for a C++ control loop")

@@ -284,6 +284,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         raise ModelError(f"{source}: {exc}") from exc
     if trajectory is not None:
         mech.trajectory_spec = (trajectory, urdf.parent)
+    mech.urdf = urdf.resolve()
     return mech
 
 

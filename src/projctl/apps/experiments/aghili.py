@@ -110,7 +110,8 @@ def reproduce(out: str | Path = "results/aghili-slider", duration: float = 3.0, 
     duration = as_number("duration", duration, positive=True)  # before the previous results are cleared
     rate = as_number("rate", rate, positive=True)
     # A folder never mixes two reproductions: the previous one's files go first.
-    out = prepare_folder(out, [*(f"{name}.npz" for name in RUNS), *FIGURES, "metrics.json"])
+    out = prepare_folder(out, [*(f"{name}.npz" for name in RUNS), *(f"{name}.html" for name in RUNS), *FIGURES,
+                               "metrics.json", "index.html"])
     start = time.perf_counter()
     runs: dict[str, Run] = {}
     iterator = RUNS

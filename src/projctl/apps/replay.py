@@ -1,0 +1,594 @@
+r"""A run's 3-D replay in one self-contained HTML page (``projctl view``, ``--html``).
+
+The scene is built with meshcat, the Pinocchio ecosystem's viewer, through its own Python API
+(``meshcat.Visualizer``, its geometries and its ``Animation``), recorded in-process instead
+of sent to a server: :class:`_RecordingWindow` keeps the viewer's commands as meshcat's
+server does, and the page carries meshcat's viewer script and those commands inline, as
+meshcat's ``static_html`` does. Nothing is fetched when the page opens, and nothing needs to
+be started to write it.
+
+The page shows:
+* the logged motion, with meshcat's play and pause controls and its time slider;
+* the bodies: the URDF's visual geometry where the robot file has it (boxes, cylinders,
+  spheres, meshes that are present), else capsules between the joints. Motors are orange,
+  passive joints blue;
+* the closure frames (green: frame a, red: frame b) and the task frame (violet) with its
+  path (violet) and desired path (grey) where the task is a translation;
+* beside it, the run's figures (tracking, motor torques with limits, the margins with the
+  near-singular stretches shaded), its metrics and its verdicts.
+
+The motion is shown at up to :data:`FPS` frames per second and :data:`MAX_FRAMES` frames; a
+longer run is subsampled further, and the page says so.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+from ..control.laws import DEFAULT_SINGULAR_MARGIN  # noqa: E402
+from ..errors import InputError  # noqa: E402
+from ..model.frames import FrameTask  # noqa: E402
+from ..model.mechanism import Mechanism  # noqa: E402
+from ..simulation.storage import write_text_atomic  # noqa: E402
+
+FPS = 30
+"""Frames per second of the replay."""
+MAX_FRAMES = 900
+"""The most frames a page holds (30 s at :data:`FPS`); a longer run is shown at a lower rate."""
+
+_ORANGE, _BLUE, _GREY, _GREEN, _RED, _VIOLET = 0xE6862E, 0x3A78C2, 0x9A9A9A, 0x2CA02C, 0xD62728, 0x8E44AD
+
+
+class _RecordingWindow:
+    """What meshcat's ``Visualizer`` sends to, kept in memory as meshcat's server keeps it: the
+    scene tree's latest object, properties, transform and animation per path."""
+
+    def __init__(self) -> None:
+        from meshcat.servers.tree import SceneTree
+
+        self.tree = SceneTree()
+
+    def send(self, command) -> None:
+        import umsgpack
+        from meshcat.servers.tree import SceneTree, find_node
+
+        data = command.lower()
+        kind, path = data["type"], [p for p in data["path"].split("/") if p]
+        packed = umsgpack.packb(data)
+        if kind == "delete":
+            if path:
+                parent = find_node(self.tree, path[:-1])
+                parent.pop(path[-1], None)
+            else:
+                self.tree = SceneTree()
+            return
+        node = find_node(self.tree, path)
+        if kind == "set_transform":
+            node.transform = packed
+        elif kind == "set_object":
+            node.object, node.properties = packed, []
+        elif kind == "set_property":
+            node.properties.append(packed)
+        elif kind == "set_animation":
+            node.animation = packed
+
+    def commands(self) -> list[bytes]:
+        """The commands that rebuild the scene, in meshcat's order (objects, properties,
+        transforms, animations, walking the tree)."""
+        from meshcat.servers.tree import walk
+
+        out: list[bytes] = []
+        for node in walk(self.tree):
+            if node.object is not None:
+                out.append(node.object)
+            out += node.properties
+            if node.transform is not None:
+                out.append(node.transform)
+            if node.animation is not None:
+                out.append(node.animation)
+        return out
+
+
+def _viewer_script() -> str:
+    """meshcat's viewer, as its package ships it (what its server serves and ``static_html`` inlines)."""
+    import meshcat
+
+    return (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
+
+
+def _segment(p: np.ndarray) -> np.ndarray:
+    """The transform placing meshcat's cylinder (along y, centred) on the segment 0 -> p."""
+    length = float(np.linalg.norm(p))
+    T = np.eye(4)
+    T[:3, 3] = 0.5 * p
+    y = np.array([0.0, 1.0, 0.0])
+    d = p / length
+    axis = np.cross(y, d)
+    s, c = float(np.linalg.norm(axis)), float(y @ d)
+    if s < 1e-12:
+        R = np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    else:
+        R = pin.AngleAxis(math.atan2(s, c), axis / s).matrix()
+    T[:3, :3] = R
+    return T
+
+
+def _placement(M: pin.SE3) -> np.ndarray:
+    return np.asarray(M.homogeneous)
+
+
+def _visual_geometry(mech: Mechanism):
+    """The URDF's visual GeometryModel, or (None, why not)."""
+    if mech.urdf is None:
+        return None, "no URDF: bodies drawn as capsules between the joints"
+    try:
+        geom = pin.buildGeomFromUrdf(mech.model, str(mech.urdf), pin.GeometryType.VISUAL, [str(mech.urdf.parent)])
+    except Exception as exc:  # missing meshes, unreadable files: say so, draw capsules
+        why = " ".join(str(exc).split())[:100]
+        return None, f"the URDF's visual geometry cannot be read ({type(exc).__name__}: {why}): capsules drawn"
+    if geom.ngeoms == 0:
+        return None, "the URDF has no visual geometry: bodies drawn as capsules between the joints"
+    return geom, "bodies from the URDF's visual geometry"
+
+
+def _meshcat_geometry(obj):
+    """meshcat geometry for a Pinocchio visual object (None where it has no counterpart)."""
+    import meshcat.geometry as g
+
+    shape = obj.geometry
+    kind = type(shape).__name__
+    if kind == "Box":
+        return g.Box(list(2.0 * np.asarray(shape.halfSide))), np.eye(4)
+    if kind == "Sphere":
+        return g.Sphere(float(shape.radius)), np.eye(4)
+    if kind in ("Cylinder", "Capsule"):
+        # Pinocchio's cylinders lie along z, meshcat's along y.
+        R = np.eye(4)
+        R[:3, :3] = pin.utils.rotate("x", math.pi / 2)
+        return g.Cylinder(2.0 * float(shape.halfLength), float(shape.radius)), R
+    path = Path(getattr(obj, "meshPath", "") or "")
+    if path.is_file():
+        suffix = path.suffix.lower()
+        loaders = {".stl": g.StlMeshGeometry, ".obj": g.ObjMeshGeometry, ".dae": g.DaeMeshGeometry}
+        if suffix in loaders:
+            S = np.eye(4)
+            S[:3, :3] = np.diag(np.asarray(obj.meshScale, dtype=float))
+            return loaders[suffix].from_file(str(path)), S
+    return None
+
+
+def _scene(mech: Mechanism, q_frames: np.ndarray, q_log: np.ndarray, x_d: np.ndarray, task: str | None,
+           frame_times: np.ndarray, fps: float) -> tuple[list[bytes], str]:
+    """The meshcat commands of the scene and its animation, and a note on how bodies are drawn."""
+    import warnings
+
+    with warnings.catch_warnings():  # meshcat's server module, imported with it, uses a deprecated pyzmq API
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+    import meshcat.geometry as g
+    from meshcat.animation import Animation
+
+    model = mech.model
+    data = model.createData()
+    win = _RecordingWindow()
+    vis = meshcat.Visualizer(window=win)
+    # The scale of the drawing: the spread of the joints and frames at home.
+    pin.framesForwardKinematics(model, data, mech.home)
+    points = np.array([data.oMi[j].translation for j in range(model.njoints)]
+                      + [data.oMf[f].translation for f in range(model.nframes)])
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    extent = max(float(np.linalg.norm(hi - lo)), 1e-3)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.01 * extent, 1e-4)
+    root = vis["projctl"]
+    shift = np.eye(4)
+    shift[:3, 3] = -centre
+    root.set_transform(shift)
+    grey = g.MeshLambertMaterial(color=_GREY)
+    active = set(int(model.joints[model.getJointId(n)].idx_q) for n in mech.active_names)
+    geom, note = _visual_geometry(mech)
+    frames_of_interest: dict[int, int] = {}  # frame id -> colour
+    for c in mech.closures:
+        frames_of_interest[model.getFrameId(c.frame_a)] = _GREEN
+        if c.frame_b is not None:
+            frames_of_interest[model.getFrameId(c.frame_b)] = _RED
+    task_map = mech.tasks.get(task) if task else None
+    task_frame = model.getFrameId(task_map.frame_a) if isinstance(task_map, FrameTask) else None
+    if task_frame is not None:
+        frames_of_interest[task_frame] = _VIOLET
+    for j in range(1, model.njoints):
+        body = root["bodies"][f"{j:03d}_{model.names[j]}"]
+        colour = _ORANGE if int(model.joints[j].idx_q) in active else _BLUE
+        body["joint"].set_object(g.Sphere(2.2 * radius), g.MeshLambertMaterial(color=colour))
+        if geom is None:
+            ends = [model.jointPlacements[c].translation for c in range(1, model.njoints) if model.parents[c] == j]
+            ends += [model.frames[f].placement.translation for f in range(model.nframes)
+                     if model.frames[f].parentJoint == j and model.frames[f].type == pin.FrameType.OP_FRAME]
+            for k, p in enumerate(ends):
+                p = np.asarray(p, dtype=float)
+                if np.linalg.norm(p) > 1e-6:
+                    body[f"link{k}"].set_object(g.Cylinder(float(np.linalg.norm(p)), radius), grey)
+                    body[f"link{k}"].set_transform(_segment(p))
+                    body[f"end{k}"].set_object(g.Sphere(radius), grey)
+                    tip = np.eye(4)
+                    tip[:3, 3] = p
+                    body[f"end{k}"].set_transform(tip)
+        for f, fcolour in frames_of_interest.items():
+            if model.frames[f].parentJoint == j:
+                marker = body[f"frame_{model.frames[f].name}"]
+                marker.set_object(g.Sphere(1.6 * radius), g.MeshLambertMaterial(color=fcolour))
+                marker.set_transform(_placement(model.frames[f].placement))
+    if geom is not None:
+        for k, obj in enumerate(geom.geometryObjects):
+            shape = _meshcat_geometry(obj)
+            if shape is None or obj.parentJoint == 0:
+                continue
+            geometry, local = shape
+            j = obj.parentJoint
+            node = root["bodies"][f"{j:03d}_{model.names[j]}"][f"visual{k}"]
+            node.set_object(geometry, g.MeshLambertMaterial(color=_GREY, opacity=0.9))
+            node.set_transform(_placement(obj.placement) @ local)
+    # Fixed joints' parents: a grey marker at each joint on the ground.
+    for j in range(1, model.njoints):
+        if model.parents[j] == 0:
+            base = root["ground"][f"{j:03d}"]
+            base.set_object(g.Box([3 * radius, 3 * radius, 3 * radius]), grey)
+            base.set_transform(_placement(model.jointPlacements[j]))
+    # The task frame's path, and the desired path where the task is a translation in world axes.
+    if task_frame is not None:
+        path = []
+        for q in q_log:
+            pin.framesForwardKinematics(model, data, q)
+            path.append(data.oMf[task_frame].translation.copy())
+        path_arr = np.array(path)
+        root["paths"]["actual"].set_object(g.Line(g.PointsGeometry(path_arr.T.astype(np.float32)),
+                                                 g.LineBasicMaterial(color=_VIOLET, linewidth=2)))
+        assert isinstance(task_map, FrameTask)
+        if task_map.translation and task_map.frame_b is None and x_d.shape[0] == path_arr.shape[0]:
+            R, p0 = task_map.axes, task_map.target.translation
+            local = (path_arr - p0) @ R  # R^T (p - p0), row-wise
+            for i, comp in enumerate(task_map.translation):
+                local[:, comp] = x_d[:, i]
+            desired = local @ R.T + p0
+            root["paths"]["desired"].set_object(g.Line(g.PointsGeometry(desired.T.astype(np.float32)),
+                                                      g.LineBasicMaterial(color=0x555555, linewidth=1)))
+    # A prismatic joint's travel: a segment from where it sits at zero to where it is, in the
+    # world, whose length follows the joint (a unit cylinder scaled along its axis).
+    sliders = [j for j in range(1, model.njoints) if model.joints[j].shortname().startswith("JointModelP")]
+    for j in sliders:
+        colour = _ORANGE if int(model.joints[j].idx_q) in active else _GREY
+        root["slides"][f"{j:03d}"].set_object(g.Cylinder(1.0, 1.3 * radius), g.MeshLambertMaterial(color=colour))
+
+    def slide(j: int) -> tuple[np.ndarray, float]:
+        a = (data.oMi[model.parents[j]] * model.jointPlacements[j]).translation
+        b = data.oMi[j].translation
+        length = float(np.linalg.norm(b - a))
+        T = _segment(b - a) if length > 1e-9 else np.eye(4)
+        T[:3, 3] = 0.5 * (a + b)
+        return T, max(length, 1e-9)
+
+    # The animation: each body's placement at each frame.
+    anim = Animation(default_framerate=fps)
+    for i, q in enumerate(q_frames):
+        pin.forwardKinematics(model, data, q)
+        with anim.at_frame(vis, i) as frame:
+            for j in range(1, model.njoints):
+                frame["projctl"]["bodies"][f"{j:03d}_{model.names[j]}"].set_transform(_placement(data.oMi[j]))
+            for j in sliders:
+                T, length = slide(j)
+                node = frame["projctl"]["slides"][f"{j:03d}"]
+                node.set_transform(T)
+                node.set_property("scale", "vector3", [1.0, length, 1.0])
+    # The first pose without the animation too (what a page shows before it plays).
+    pin.forwardKinematics(model, data, q_frames[0])
+    for j in range(1, model.njoints):
+        root["bodies"][f"{j:03d}_{model.names[j]}"].set_transform(_placement(data.oMi[j]))
+    for j in sliders:
+        T, length = slide(j)
+        root["slides"][f"{j:03d}"].set_transform(T @ np.diag([1.0, length, 1.0, 1.0]))
+    vis.set_animation(anim, play=True, repetitions=1000)
+    # The camera: the mechanism centred, seen from a corner (meshcat's camera frame is y-up).
+    d = 0.75 * extent
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [d, 0.7 * d, d])
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    del frame_times
+    return win.commands(), note
+
+
+def _figure_png(fig) -> str:
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=80)
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _near_spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    spans, start = [], None
+    for ti, m in zip(t, mask):
+        if m and start is None:
+            start = ti
+        elif not m and start is not None:
+            spans.append((start, ti))
+            start = None
+    if start is not None:
+        spans.append((start, t[-1]))
+    return spans
+
+
+def _figures(log: dict, limit: np.ndarray | None, margin: float) -> list[tuple[str, str]]:
+    t = log["t"]
+    status = np.asarray(log["status"]).astype(str)
+    spans = _near_spans(t, status == "near-singular")
+    out = []
+    fig, axes = plt.subplots(2, 1, figsize=(6, 4.2), sharex=True)
+    x, xd = log["x"], log["x_d"]
+    for i in range(x.shape[1]):
+        axes[0].plot(t, x[:, i], lw=1.2, label=f"x{i}")
+        axes[0].plot(t, xd[:, i], "k--", lw=0.8)
+    axes[0].set_ylabel("task x, x_d (dashed)")
+    if x.shape[1]:
+        axes[0].legend(fontsize=7, ncol=4)
+    axes[1].semilogy(t, np.maximum(np.linalg.norm(x - xd, axis=1), 1e-12), lw=1.0)
+    axes[1].set_ylabel("||x - x_d||")
+    axes[1].set_xlabel("t [s]")
+    axes[0].set_title("Does it track? The task and its error")
+    out.append(("tracking", _figure_png(fig)))
+    fig, ax = plt.subplots(figsize=(6, 3))
+    tau = log["tau_a"]
+    for i in range(tau.shape[1]):
+        line, = ax.plot(t, tau[:, i], lw=1.0, label=f"motor {i + 1}")
+        if limit is not None:
+            ax.axhline(float(limit[i]), color=line.get_color(), ls=":", lw=0.8)
+            ax.axhline(-float(limit[i]), color=line.get_color(), ls=":", lw=0.8)
+    ax.set_title("Are the motors within their limits (dotted)?")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tau_a [N m]")
+    ax.legend(fontsize=7, ncol=4)
+    out.append(("torques", _figure_png(fig)))
+    fig, ax = plt.subplots(figsize=(6, 3))
+    for key, label in (("assumption1_margin", "Assumption 1, sigma_min(A_p)"),
+                       ("actuation_margin", "actuation, sigma_min(Z_a)"), ("task_margin", "task, sigma_min(Lambda P)")):
+        values = np.asarray(log[key], dtype=float)
+        ax.semilogy(t, np.where(np.isfinite(values), np.maximum(values, 1e-16), np.nan), lw=1.0, label=label)
+    ax.axhline(margin, color="k", ls=":", lw=0.8, label=f"singular_margin {margin:g}")
+    for a, b in spans:
+        ax.axvspan(a, b, color="tab:red", alpha=0.2, lw=0)
+    ax.set_title("How close to a singularity? (near-singular stretches shaded)")
+    ax.set_xlabel("t [s]")
+    ax.legend(fontsize=7)
+    out.append(("margins", _figure_png(fig)))
+    return out
+
+
+def _verdicts(log: dict, margin: float) -> list[str]:
+    t = log["t"]
+    status = np.asarray(log["status"]).astype(str)
+    out = []
+    names, counts = np.unique(status, return_counts=True)
+    out.append("step statuses: " + ", ".join(f"{n} {c}" for n, c in zip(names, counts)))
+    for key, label in (("assumption1_margin", "Assumption 1 margin"), ("actuation_margin", "actuation margin"),
+                       ("task_margin", "task margin")):
+        v = np.asarray(log[key], dtype=float)
+        finite = np.isfinite(v)
+        if finite.any():
+            i = int(np.argmin(np.where(finite, v, np.inf)))
+            out.append(f"smallest {label}: {v[i]:.3g} at t = {t[i]:.3f} s"
+                       + (" (below singular_margin)" if v[i] < margin else ""))
+    spans = _near_spans(t, status == "near-singular")
+    out.append("near-singular: " + ("never" if not spans else
+                                    ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in spans[:10])))
+    phi = np.asarray(log["phi"])
+    out.append(f"largest closure residual |phi|: {np.abs(phi).max() if phi.size else 0.0:.2e}")
+    return out
+
+
+def _metrics_rows(metrics: dict) -> str:
+    rows = []
+    for k, v in metrics.items():
+        if isinstance(v, dict):
+            continue
+        if isinstance(v, float):
+            text = f"{v:.6g}"
+        elif isinstance(v, list):
+            text = ", ".join(f"{x:.4g}" if isinstance(x, float) else str(x) for x in v)
+        else:
+            text = str(v)
+        rows.append(f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(text)}</td></tr>")
+    return "\n".join(rows)
+
+
+def replay_page(mech: Mechanism, log: dict, metrics: dict | None = None, title: str | None = None,
+                task: str | None = None, limit: np.ndarray | None = None,
+                singular_margin: float = DEFAULT_SINGULAR_MARGIN) -> str:
+    """The HTML of a run's replay (see the module docstring).
+
+    Args:
+        mech: the mechanism of the run (its model draws the bodies).
+        log: the run's arrays, as :meth:`projctl.simulation.Results.load_npz` returns them.
+        metrics: the run's metrics (a table beside the replay).
+        task: the task whose frame and path are drawn (default: the mechanism's first).
+        limit: the motor limits [N m] drawn on the torque figure.
+    """
+    q = np.asarray(log.get("q"))
+    t = np.asarray(log.get("t"))
+    if q.ndim != 2 or q.shape[1] != mech.N or t.shape[0] != q.shape[0] or t.size == 0:
+        raise InputError(f"the log does not belong to {mech.name!r}: its q is {q.shape}, the mechanism has "
+                         f"N = {mech.N} coordinates")
+    duration = float(t[-1] - t[0])
+    frames = min(MAX_FRAMES, max(2, int(round(duration * FPS)) + 1))
+    fps = FPS if frames < MAX_FRAMES else max((frames - 1) / max(duration, 1e-9), 1e-3)
+    idx = np.unique(np.linspace(0, t.size - 1, frames).round().astype(int))
+    path_idx = np.unique(np.linspace(0, t.size - 1, min(t.size, 2000)).round().astype(int))
+    task = task or (next(iter(mech.tasks)) if mech.tasks else None)
+    x_d = np.asarray(log.get("x_d", np.zeros((t.size, 0))))
+    commands, note = _scene(mech, q[idx], q[path_idx], x_d[path_idx] if x_d.ndim == 2 else x_d, task, t[idx], fps)
+    shown = (f"{t.size} logged samples shown as {idx.size} frames at {fps:.3g} frames per second"
+             + (" (subsampled: the run is longer than the page holds)" if frames == MAX_FRAMES else ""))
+    figures = _figures(log, limit, singular_margin)
+    verdicts = _verdicts(log, singular_margin)
+    name = title or mech.name
+    blobs = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)
+    figs = "\n".join(f'<img alt="{key}" src="data:image/png;base64,{png}">' for key, png in figures)
+    return f"""<!DOCTYPE html>
+<html>
+<head><meta charset="utf-8"><title>{html.escape(name)}: projctl replay</title>
+<style>
+body {{ margin: 0; font-family: sans-serif; font-size: 13px; }}
+#meshcat-pane {{ position: fixed; left: 0; top: 0; width: 62vw; height: 100vh; overflow: hidden; }}
+#side {{ position: fixed; right: 0; top: 0; width: 38vw; height: 100vh; overflow-y: auto; padding: 8px 12px;
+        box-sizing: border-box; background: #fafafa; border-left: 1px solid #ddd; }}
+#side img {{ width: 100%; }}
+table {{ border-collapse: collapse; }} td {{ border-bottom: 1px solid #e4e4e4; padding: 1px 6px; }}
+</style></head>
+<body>
+<div id="meshcat-pane"></div>
+<div id="side">
+<h2>{html.escape(name)}</h2>
+<p>{html.escape(shown)}. {html.escape(note)}. Orange: motors; blue: passive joints; green and red: the closure
+frames; violet: the task frame and its path (grey: the desired path). Play, pause and the time slider:
+the Animations panel of the controls.</p>
+<h3>Verdicts</h3><ul>{"".join(f"<li>{html.escape(v)}</li>" for v in verdicts)}</ul>
+{figs}
+<h3>Metrics</h3><table>{_metrics_rows(metrics or {})}</table>
+</div>
+<script>{_viewer_script()}</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+var commands = [{blobs}];
+for (const c of commands) {{
+  const bytes = Uint8Array.from(atob(c), ch => ch.charCodeAt(0));
+  viewer.handle_command_bytearray(bytes);
+}}
+</script>
+</body>
+</html>
+"""
+
+
+def write_replay(mech: Mechanism, log: dict, path: str | Path, **options) -> Path:
+    """Write :func:`replay_page` to ``path`` (atomically)."""
+    return write_text_atomic(path, replay_page(mech, log, **options))
+
+
+def _mechanism_of(metrics: dict, folder: Path) -> Mechanism:
+    from .. import mechanisms
+    from ..model.files import load_robot
+
+    source = metrics.get("source") or metrics.get("mechanism")
+    if isinstance(source, str) and source in mechanisms.names():
+        return mechanisms.load(source)
+    if isinstance(source, str) and Path(source).is_dir():
+        return load_robot(source)
+    raise InputError(f"{folder}/metrics.json names the mechanism {source!r}, which is neither a built-in nor a robot "
+                     "folder that exists here")
+
+
+def view(run_dir: str | Path) -> list[Path]:
+    """Write the replay page(s) of a run folder: ``replay.html`` for a ``projctl simulate`` folder;
+    one page per run and an ``index.html`` for a ``projctl reproduce`` folder."""
+    from ..simulation.results import Results
+
+    folder = Path(run_dir)
+    meta = folder / "metrics.json"
+    if not meta.is_file():
+        raise InputError(f"{folder} has no metrics.json: name a folder written by projctl simulate or reproduce")
+    try:
+        metrics = json.loads(meta.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{meta} is not readable JSON ({exc})") from exc
+    mech = _mechanism_of(metrics, folder)
+    if "runs" in metrics and isinstance(metrics["runs"], dict):
+        pages = []
+        links = []
+        for name, run_metrics in metrics["runs"].items():
+            log_path = folder / f"{name}.npz"
+            if not log_path.is_file():
+                continue
+            log = Results.load_npz(log_path)
+            page = write_replay(mech, log, folder / f"{name}.html", metrics=run_metrics,
+                                title=f"{mech.name}: run {name}", limit=_limit(run_metrics, mech))
+            pages.append(page)
+            links.append(f'<li><a href="{html.escape(page.name)}">{html.escape(name)}</a></li>')
+        index = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>projctl runs</title></head><body>"
+                 f"<h2>{html.escape(mech.name)}: the runs</h2><ul>{''.join(links)}</ul></body></html>")
+        return [*pages, write_text_atomic(folder / "index.html", index)]
+    log_path = folder / "log.npz"
+    if not log_path.is_file():
+        raise InputError(f"{folder} has no log.npz: name a folder written by projctl simulate")
+    return [write_replay(mech, Results.load_npz(log_path), folder / "replay.html", metrics=metrics,
+                         title=f"{mech.name}: {metrics.get('law', '')} law, {metrics.get('allocation', '')}",
+                         limit=_limit(metrics, mech))]
+
+
+def _limit(metrics: dict, mech: Mechanism) -> np.ndarray | None:
+    """The run's motor limits [N m]: its metrics' ``torque_limit_Nm``, else the mechanism's."""
+    value = metrics.get("torque_limit_Nm")
+    if value is None:
+        return mech.torque_limit
+    try:
+        return np.broadcast_to(np.asarray(value, dtype=float), (mech.n,)).copy()
+    except ValueError:
+        return mech.torque_limit
+
+
+CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+"""The headless browsers :func:`screenshot` looks for, in order."""
+
+
+def find_browser() -> str | None:
+    """The path of a Chromium-family browser on this machine, or None."""
+    import shutil
+
+    for name in CHROMIUM_NAMES:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def screenshot(page: str | Path, png: str | Path, after_ms: int = 1000, size: tuple[int, int] = (1200, 700),
+               net_log: str | Path | None = None, timeout: float = 120.0) -> Path:
+    """A screenshot of ``page`` in headless Chromium, ``after_ms`` [ms] of the page's (virtual)
+    time after it loads: the animation has played that long. WebGL runs on SwiftShader (no GPU
+    needed). ``net_log``: where Chromium writes its network log (every request it made).
+
+    Raises:
+        InputError: no Chromium-family browser is installed, or it wrote no screenshot.
+    """
+    import subprocess
+
+    browser = find_browser()
+    if browser is None:
+        raise InputError(f"no headless browser found (looked for {', '.join(CHROMIUM_NAMES)}); on Debian: "
+                         "apt-get install chromium")
+    png = Path(png).resolve()
+    args = [browser, "--headless", "--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+            "--hide-scrollbars", "--mute-audio", f"--window-size={size[0]},{size[1]}",
+            # The browser's own traffic (updates, time sync, dictionaries) is switched off, so that
+            # a network log shows only what the page asks for.
+            "--disable-background-networking", "--disable-component-update", "--disable-sync",
+            "--disable-default-apps", "--disable-domain-reliability", "--no-first-run",
+            "--disable-client-side-phishing-detection", "--disable-features=Translate,OptimizationHints,SpellCheck",
+            "--host-resolver-rules=MAP * ~NOTFOUND",  # and no name resolves: nothing can leave
+            f"--virtual-time-budget={int(after_ms)}", f"--screenshot={png}"]
+    if net_log is not None:
+        args.append(f"--log-net-log={Path(net_log).resolve()}")
+    args.append(Path(page).resolve().as_uri())
+    subprocess.run(args, capture_output=True, timeout=timeout, check=False)
+    if not png.is_file():
+        raise InputError(f"{browser} wrote no screenshot of {page}")
+    return png
