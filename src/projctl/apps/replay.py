@@ -134,7 +134,8 @@ def _visual_geometry(mech: Mechanism):
     if mech.urdf is None:
         return None, "no URDF: bodies drawn as capsules between the joints"
     try:
-        geom = pin.buildGeomFromUrdf(mech.model, str(mech.urdf), pin.GeometryType.VISUAL, [str(mech.urdf.parent)])
+        geom = pin.buildGeomFromUrdf(mech.model, str(mech.urdf), pin.GeometryType.VISUAL,
+                                     package_dirs=[str(mech.urdf.parent)])
     except Exception as exc:  # missing meshes, unreadable files: say so, draw capsules
         why = " ".join(str(exc).split())[:100]
         return None, f"the URDF's visual geometry cannot be read ({type(exc).__name__}: {why}): capsules drawn"
