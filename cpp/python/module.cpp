@@ -268,7 +268,8 @@ NB_MODULE(_core, m) {
              put(put(put(out, q), v), values);
              return arr;
            },
-           "q"_a, "qdot"_a, "tau_a"_a);
+           "q"_a, "qdot"_a, "tau_a"_a)
+      .def("set_friction", &projctl::Plant::set_friction, "viscous"_a, "coulomb"_a, "coulomb_velocity"_a);
 
   m.def(
       "simulate",

@@ -87,6 +87,20 @@ Plant::Plant(std::shared_ptr<Evaluator> ev, std::vector<int> active, double alph
     : ev_(std::move(ev)), active_(std::move(active)), alpha_(alpha), beta_(beta), rtol_(rtol), h_(h),
       substeps_(substeps) {}
 
+void Plant::set_friction(const Vec& viscous, const Vec& coulomb, double coulomb_velocity) {
+  viscous_ = viscous;
+  coulomb_ = coulomb;
+  coulomb_velocity_ = coulomb_velocity;
+}
+
+const Vec& Plant::stage_torque(const Vec& v) {
+  if (viscous_.size() == 0 && coulomb_.size() == 0) return tau_;
+  stage_tau_ = tau_;
+  if (viscous_.size()) stage_tau_.array() -= viscous_.array() * v.array();
+  if (coulomb_.size()) stage_tau_.array() -= coulomb_.array() * (v.array() / coulomb_velocity_).tanh();
+  return stage_tau_;
+}
+
 bool Plant::period(Vec& q, Vec& v, const Vec& tau_a, Vec* start_values) {
   if (!tau_a.allFinite()) return false;
   tau_.setZero(ev_->nv());
@@ -99,19 +113,19 @@ bool Plant::period(Vec& q, Vec& v, const Vec& tau_a, Vec* start_values) {
   q4_.resize(q.size());
   for (int s = 0; s < substeps_; ++s) {
     // Configurations move by pinocchio::integrate (plain addition for revolute and prismatic joints).
-    evaluate_qdd(ev, q, v, tau_, alpha_, beta_, rtol_, work_, a1_, s == 0 ? start_values : nullptr);
+    evaluate_qdd(ev, q, v, stage_torque(v), alpha_, beta_, rtol_, work_, a1_, s == 0 ? start_values : nullptr);
     dq_ = 0.5 * h * v;
     pinocchio::integrate(model, q, dq_, q2_);
     v2_ = v + 0.5 * h * a1_;
-    evaluate_qdd(ev, q2_, v2_, tau_, alpha_, beta_, rtol_, work_, a2_);
+    evaluate_qdd(ev, q2_, v2_, stage_torque(v2_), alpha_, beta_, rtol_, work_, a2_);
     dq_ = 0.5 * h * v2_;
     pinocchio::integrate(model, q, dq_, q3_);
     v3_ = v + 0.5 * h * a2_;
-    evaluate_qdd(ev, q3_, v3_, tau_, alpha_, beta_, rtol_, work_, a3_);
+    evaluate_qdd(ev, q3_, v3_, stage_torque(v3_), alpha_, beta_, rtol_, work_, a3_);
     dq_ = h * v3_;
     pinocchio::integrate(model, q, dq_, q4_);
     v4_ = v + h * a3_;
-    evaluate_qdd(ev, q4_, v4_, tau_, alpha_, beta_, rtol_, work_, a4_);
+    evaluate_qdd(ev, q4_, v4_, stage_torque(v4_), alpha_, beta_, rtol_, work_, a4_);
     dq_ = h / 6.0 * (v + 2.0 * v2_ + 2.0 * v3_ + v4_);
     pinocchio::integrate(model, q, dq_, q2_);
     q = q2_;

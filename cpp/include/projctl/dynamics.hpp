@@ -48,6 +48,10 @@ class Plant {
   bool period(Vec& q, Vec& v, const Vec& tau_a, Vec* start_values = nullptr);
   /// The values of every frame map at q (placements only): what a loop logs next.
   Vec values(const Vec& q) { return ev_->values(q); }
+  /// Joint friction of the plant (N each, or empty for none): a generalized force
+  /// -viscous .* v - coulomb .* tanh(v / coulomb_velocity) [N m] added at every RK4 stage
+  /// (a smooth Coulomb law: its slope at rest is coulomb / coulomb_velocity).
+  void set_friction(const Vec& viscous, const Vec& coulomb, double coulomb_velocity);
   const std::vector<int>& active() const { return active_; }
   Evaluator& evaluator() { return *ev_; }
 
@@ -58,6 +62,10 @@ class Plant {
   int substeps_;
   DynamicsWork work_;
   Vec tau_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, q2_, q3_, q4_, dq_;
+  Vec viscous_, coulomb_, stage_tau_;
+  double coulomb_velocity_ = 1e-3;
+  /// The held torque plus the friction at velocity v (the held torque itself without friction).
+  const Vec& stage_torque(const Vec& v);
 };
 
 }  // namespace projctl

@@ -162,6 +162,27 @@ def cmd_backlash(args) -> int:
     return 0
 
 
+def cmd_study(args) -> int:
+    from .studies import load, run_study
+    from .studies.report import write_report
+
+    spec = load(args.study)
+    out = args.out or f"results/study-{spec.name}"
+    run_study(spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
+    summary = write_report(spec, out, csv=args.csv)
+    width = max(len(c.name) for c in spec.controllers)
+    print(f"{spec.name}: {summary['trials']} trials; median / 90th percentile of the max tracking error [mm]")
+    for scenario, entry in summary["scenarios"].items():
+        cells = [f"{name:>{width}} {_mm(v['error_median_m'])} / {_mm(v['error_p90_m'])}" for name, v in entry.items()]
+        print(f"  {scenario:<16} " + "   ".join(cells))
+    print(f"table (trials/*.parquet{', trials.csv' if args.csv else ''}), summary.json and figures written to {out}/")
+    return 0
+
+
+def _mm(value) -> str:
+    return f"{value * 1e3:7.3f}" if isinstance(value, float) else "      -"
+
+
 def _weights(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",")]
@@ -307,6 +328,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
     s.add_argument("--out", default=None, help="output folder (default results/backlash-NAME)")
     s.set_defaults(func=cmd_backlash)
+
+    s = sub.add_parser("study", parents=[common],
+                       help="run a study (many closed-loop runs under drawn conditions) on Dask")
+    s.add_argument("study", help="a study YAML file, or a built-in: aghili-robustness, aghili-robustness-mujoco, "
+                                 "aghili-gains")
+    s.add_argument("--out", default=None, help="output folder (default results/study-NAME); rerun to resume")
+    s.add_argument("--scheduler", default=None,
+                   help="address of an existing Dask scheduler (default $PROJCTL_SCHEDULER, else a local cluster)")
+    s.add_argument("--workers", type=_count, default=None, help="local cluster: worker processes (default: cores)")
+    s.add_argument("--csv", action="store_true", help="also write trials.csv")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_study)
 
     s = sub.add_parser("view", parents=[common],
                        help="write a run folder's 3-D replay as one self-contained HTML page (opens offline)")

@@ -320,11 +320,11 @@ class Mechanism:
         its experiment)."""
         return self.project(self.home, self.home_velocity)
 
-    def perturbed(self, relative: float, seed: int = 0) -> Mechanism:
+    def perturbed(self, relative: float, seed: int = 0, com: float = 0.0) -> Mechanism:
         """A copy with perturbed inertial parameters (see :func:`.perturbation.perturbed`)."""
         from .perturbation import perturbed
 
-        return perturbed(self, relative, seed)
+        return perturbed(self, relative, seed, com)
 
     def __repr__(self) -> str:
         return f"Mechanism({self.name!r}, N={self.N}, n={self.n}, m={self.m}, r={self.r}, tasks={list(self.tasks)})"

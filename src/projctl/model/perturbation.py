@@ -13,20 +13,24 @@ if TYPE_CHECKING:  # pragma: no cover
     from .mechanism import Mechanism
 
 
-def perturbed(mech: Mechanism, relative: float, seed: int = 0) -> Mechanism:
+def perturbed(mech: Mechanism, relative: float, seed: int = 0, com: float = 0.0) -> Mechanism:
     """A copy whose body masses and inertias are scaled by independent factors drawn
-    uniformly in [1 - relative, 1 + relative] (seeded): a controller model with parameter
-    mismatch. The kinematics, closures, tasks and home are the same."""
+    uniformly in [1 - relative, 1 + relative] (seeded), and whose centres of mass move by
+    independent offsets drawn uniformly in [-com, com]^3 [m]: a controller model with
+    parameter mismatch. The kinematics, closures, tasks and home are the same."""
     from .mechanism import Mechanism
 
     if not 0.0 <= relative < 1.0:
         raise InputError(f"relative must lie in [0, 1), got {relative}")
+    if not 0.0 <= com < float("inf"):
+        raise InputError(f"com must be a finite offset >= 0 [m], got {com}")
     model = pin.Model(mech.model)
     rng = np.random.default_rng(seed)
     for i in range(1, model.njoints):
         inertia = model.inertias[i]
         f = 1.0 + relative * rng.uniform(-1.0, 1.0)
-        model.inertias[i] = pin.Inertia(inertia.mass * f, inertia.lever.copy(), inertia.inertia * f)
+        lever = inertia.lever.copy() + (com * rng.uniform(-1.0, 1.0, 3) if com else 0.0)
+        model.inertias[i] = pin.Inertia(inertia.mass * f, lever, inertia.inertia * f)
     other = Mechanism(model, mech.active.tolist(), mech.closures, mech.tasks, mech.home, name=mech.name,
                       description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
                       home_velocity=mech.home_velocity)

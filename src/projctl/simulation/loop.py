@@ -31,27 +31,55 @@ _LOG = logging.getLogger("projctl")
 @dataclass
 class Encoder:
     """Encoder model of the active joints: quantization step [rad], white noise std [rad] and
-    [rad/s], and a seed for reproducibility."""
+    [rad/s], and a seed for reproducibility.
+
+    ``velocity``: "measured" (the true velocity, plus ``velocity_noise``: a velocity sensor) or
+    "differentiate" (what a drive without one computes: the backward difference of the
+    quantized, noisy positions, (q_k - q_{k-1}) / dt, through a first-order low-pass filter
+    of cutoff ``velocity_filter_hz`` [Hz], v_f += (1 - exp(-2 pi f dt)) (v - v_f); no filter
+    when it is 0). The filter starts from the initial velocity."""
 
     resolution: float = 0.0
     noise: float = 0.0
     velocity_noise: float = 0.0
     seed: int = 0
+    velocity: str = "measured"
+    velocity_filter_hz: float = 0.0
     rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name in ("resolution", "noise", "velocity_noise"):
+        for name in ("resolution", "noise", "velocity_noise", "velocity_filter_hz"):
             setattr(self, name, as_number(f"encoder {name}", getattr(self, name), nonnegative=True))
         if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral):
             raise InputError(f"encoder seed must be an integer, got {self.seed!r}")
+        choice("encoder velocity", self.velocity, ("measured", "differentiate"))
         self.rng = np.random.default_rng(self.seed)
+        self._previous: np.ndarray | None = None
+        self._filtered: np.ndarray | None = None
+        self._dt = 0.0
+
+    def reset(self, q_a: np.ndarray, qdot_a: np.ndarray, dt: float) -> None:
+        """Start a run at the readings' initial state, sampled every dt [s] (the seed restarts too)."""
+        self.rng = np.random.default_rng(self.seed)
+        self._dt = float(dt)
+        self._previous = None
+        self._filtered = np.array(qdot_a, dtype=float)
 
     def read(self, q_a: np.ndarray, qdot_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = q_a + (self.rng.normal(0.0, self.noise, q_a.size) if self.noise else 0.0)
-        v = qdot_a + (self.rng.normal(0.0, self.velocity_noise, q_a.size) if self.velocity_noise else 0.0)
         if self.resolution:
             q = np.round(q / self.resolution) * self.resolution
-        return q, v
+        if self.velocity == "measured" or self._dt <= 0.0:
+            v = qdot_a + (self.rng.normal(0.0, self.velocity_noise, q_a.size) if self.velocity_noise else 0.0)
+            return q, v
+        raw = self._filtered if self._previous is None else (q - self._previous) / self._dt
+        self._previous = q
+        if self.velocity_filter_hz > 0.0 and self._filtered is not None:
+            gain = 1.0 - math.exp(-2.0 * math.pi * self.velocity_filter_hz * self._dt)
+            self._filtered = self._filtered + gain * (raw - self._filtered)
+        else:
+            self._filtered = raw
+        return q, np.array(self._filtered)
 
 
 def _make_plant(mechanism: Mechanism, plant, settings: PlantSettings | None, mjcf_settings=None):
@@ -158,6 +186,11 @@ def simulate(
     steps = int(round(duration * rate)) + 1
     qhat_p0 = q0[cm.passive] if qhat_p0 is None else as_vector("qhat_p0", qhat_p0, cm.m)
     controller.reset(q0[cm.active], qhat_p0)
+    if encoder is not None:
+        encoder.reset(q0[mech.active], qdot0[mech.active], dt)
+    reset = getattr(transmission, "reset", None)
+    if callable(reset):
+        reset(mech.n)
     n, m, k, r = mech.n, cm.m, controller.k, mech.r
     log = LogArrays(np.zeros(steps), np.zeros((steps, mech.N)), np.zeros((steps, mech.N)), np.zeros((steps, m)),
                     np.zeros((steps, n)), np.zeros((steps, k)), np.zeros((steps, k)), np.zeros((steps, r)),

@@ -43,6 +43,10 @@ class MjcfSettings:
     Measured on the paper's experiment at 1 kHz: timestep 0.25 ms keeps the closure
     residual near 1e-7 and x_A within 0.01 mm of the internal plant; 1 ms gives 7e-6 and
     0.17 mm, at the same wall time (the controller dominates).
+
+    ``joint_damping`` [N m s/rad], ``joint_frictionloss`` [N m] and ``joint_armature``
+    [kg m^2] are MuJoCo's joint attributes, on every joint: a plant the controller's model
+    does not know (0: none).
     """
 
     timestep: float = 2.5e-4
@@ -50,6 +54,9 @@ class MjcfSettings:
     solref: tuple[float, float] = (5e-4, 1.0)
     solimp: tuple[float, float, float] = (0.9999, 0.9999, 0.001)
     diagexact: bool = True
+    joint_damping: float = 0.0
+    joint_frictionloss: float = 0.0
+    joint_armature: float = 0.0
 
 
 def _fmt(v) -> str:
@@ -61,7 +68,7 @@ def _quat(R: np.ndarray) -> str:
     return _fmt([q.w, q.x, q.y, q.z])
 
 
-def _joint_xml(model: pin.Model, j: int) -> str:
+def _joint_xml(model: pin.Model, j: int, s: MjcfSettings) -> str:
     joint = model.joints[j]
     short = joint.shortname()
     name = quoteattr(model.names[j])
@@ -76,7 +83,8 @@ def _joint_xml(model: pin.Model, j: int) -> str:
         kind, axis = "slide", joint.extract().axis
     else:
         raise ModelError(f"joint {model.names[j]!r} of type {short} has no MJCF counterpart here")
-    return f'<joint name={name} type="{kind}" axis="{_fmt(axis)}" limited="false" damping="0" armature="0"/>'
+    return (f'<joint name={name} type="{kind}" axis="{_fmt(axis)}" limited="false" damping="{s.joint_damping:.17g}" '
+            f'frictionloss="{s.joint_frictionloss:.17g}" armature="{s.joint_armature:.17g}"/>')
 
 
 def _inertial_xml(inertia: pin.Inertia) -> str:
@@ -183,7 +191,7 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
         P = model.jointPlacements[j]
         out = [f'{indent}<body name={quoteattr("body_" + model.names[j])} pos="{_fmt(P.translation)}" '
                f'quat="{_quat(P.rotation)}">',
-               f"{indent}  {_joint_xml(model, j)}",
+               f"{indent}  {_joint_xml(model, j, s)}",
                f"{indent}  {_inertial_xml(model.inertias[j])}"]
         link = [k for k in children.get(j, [])]
         # a thin capsule towards each child joint (or tip site), for rendering only

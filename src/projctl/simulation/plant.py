@@ -29,6 +29,11 @@ class PlantSettings:
         substeps: RK4 steps per control period.
         adaptive: integrate each period with scipy's RK45 (rtol, atol) instead of RK4.
         alpha, beta: Baumgarte drift stabilisation gains [1/s].
+        viscous: joint viscous friction b [N m s/rad] (N m s per m for a prismatic joint), a
+            scalar for every joint or one per coordinate; plant-only (the controller's model has none).
+        coulomb: joint Coulomb friction c [N m] (N), a scalar or one per coordinate, smoothed:
+            tau_f = -b q_dot - c tanh(q_dot / coulomb_velocity), added at every integration stage.
+        coulomb_velocity: the smoothing velocity of the Coulomb law [rad/s].
     """
 
     substeps: int = 1
@@ -37,6 +42,9 @@ class PlantSettings:
     atol: float = 1e-10
     alpha: float = 20.0
     beta: float = 20.0
+    viscous: float | tuple[float, ...] = 0.0
+    coulomb: float | tuple[float, ...] = 0.0
+    coulomb_velocity: float = 1e-2
 
     def __post_init__(self) -> None:
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, numbers.Integral) or self.substeps < 1:
@@ -45,6 +53,23 @@ class PlantSettings:
             as_number(name, getattr(self, name), positive=True)
         for name in ("alpha", "beta"):
             as_number(name, getattr(self, name), nonnegative=True)
+        as_number("coulomb_velocity", self.coulomb_velocity, positive=True)
+        for name in ("viscous", "coulomb"):
+            values = np.atleast_1d(np.asarray(getattr(self, name), dtype=float)) if not isinstance(
+                getattr(self, name), str) else np.array([np.nan])
+            if values.ndim != 1 or not np.all(np.isfinite(values)) or np.any(values < 0):
+                raise InputError(f"{name} friction must be finite and >= 0 (a scalar or one per coordinate), got "
+                                 f"{getattr(self, name)!r}")
+
+    def friction(self, N: int) -> tuple[np.ndarray, np.ndarray]:
+        """(viscous, coulomb) per coordinate for a tree of N coordinates."""
+        out = []
+        for name in ("viscous", "coulomb"):
+            v = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if v.size not in (1, N):
+                raise InputError(f"{name} friction has {v.size} entries for {N} coordinates: give one or {N}")
+            out.append(np.broadcast_to(v, (N,)).copy())
+        return out[0], out[1]
 
 
 class InternalPlant:
@@ -79,20 +104,27 @@ class InternalPlant:
         s = self.settings
         if s.adaptive:
             return None
-        key = (dt, s.alpha, s.beta, s.substeps)
+        viscous, coulomb = s.friction(self.mechanism.N)
+        key = (dt, s.alpha, s.beta, s.substeps, tuple(viscous), tuple(coulomb), s.coulomb_velocity)
         if self._core is None or self._core_key != key:
             mech = self.mechanism
             self._core = _core.Plant(mech.evaluator.core, mech.active.tolist(), float(s.alpha), float(s.beta),
                                      mech.rtol, dt / s.substeps, int(s.substeps))
+            if viscous.any() or coulomb.any():
+                self._core.set_friction(viscous, coulomb, float(s.coulomb_velocity))
             self._core_key = key
         return self._core
 
     def qdd(self, q: np.ndarray, qdot: np.ndarray, state: State | None = None) -> np.ndarray:
         """q_dd of the constrained dynamics (:mod:`.dynamics`) under the held torque, one compiled call."""
         s = self.settings
+        tau = self._tau
+        if s.viscous is not None and (np.any(s.viscous) or np.any(s.coulomb)):
+            viscous, coulomb = s.friction(self.mechanism.N)
+            tau = tau - viscous * qdot - coulomb * np.tanh(qdot / s.coulomb_velocity)
         if state is None:
-            return self.mechanism.evaluator.qdd(q, qdot, self._tau, s.alpha, s.beta)
-        return _core.constrained_qdd(state.M, state.h, self._tau, state.A, state.Adot_qdot, state.phi, qdot,
+            return self.mechanism.evaluator.qdd(q, qdot, tau, s.alpha, s.beta)
+        return _core.constrained_qdd(state.M, state.h, tau, state.A, state.Adot_qdot, state.phi, qdot,
                                      float(s.alpha), float(s.beta), self.mechanism.rtol)
 
     def hold(self, tau_a: np.ndarray) -> None:

@@ -1,0 +1,155 @@
+r"""Running a study on Dask: batches of trials, resumable, the same numbers on any cluster.
+
+* **Engine.** With no scheduler, a ``distributed.LocalCluster`` of one single-threaded worker
+  process per core (``workers=``) is started and closed around the study. With
+  ``scheduler=ADDRESS`` (or the ``PROJCTL_SCHEDULER`` environment variable) the study runs on
+  that existing cluster; its workers must have projctl installed.
+* **Batches.** Trials go to the workers in batches (a Dask task each) of about
+  ``total / (8 x workers)`` trials, at most :data:`MAX_BATCH`, so the scheduler's overhead
+  (a few ms a task) stays small against the work (a trial is tens of ms to seconds).
+* **Seeds.** Every trial's draws are made before it is sent, from the study's seed and the
+  trial's indices (:meth:`.spec.StudySpec.trials`): a trial gives the same numbers wherever
+  and whenever it runs.
+* **Storage and resuming.** Each finished batch is written at once as one Parquet file of
+  ``OUT/trials/`` (a partitioned table: ``pyarrow.dataset`` reads the folder as one), so the
+  client never holds more than a batch and an interrupted study loses at most the batches
+  in flight. Run again, a study skips every trial already in ``OUT/trials/``.
+* **Failures.** A batch whose worker dies is retried on another (``retries``); a trial that
+  raises cannot lose its batch, since a trial returns a row with status "failed" instead.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ...errors import InputError
+from ...simulation.storage import write_atomic, write_text_atomic
+from .spec import StudySpec
+from .trial import run_batch
+
+MAX_BATCH = 64
+"""The most trials in one task."""
+SCHEDULER_ENV = "PROJCTL_SCHEDULER"
+
+
+def _done_trials(folder: Path) -> set[int]:
+    import pyarrow.parquet as pq
+
+    done: set[int] = set()
+    for part in sorted(folder.glob("part-*.parquet")):
+        try:
+            done.update(int(t) for t in pq.read_table(part, columns=["trial"]).column("trial").to_pylist())
+        except Exception:  # a part that did not finish writing cannot exist (atomic), but a foreign file may
+            continue
+    return done
+
+
+def _write_part(folder: Path, rows: list[dict[str, Any]]) -> Path:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    first = min(int(r["trial"]) for r in rows)
+    table = pa.Table.from_pylist(rows)
+    return write_atomic(folder / f"part-{first:08d}.parquet", lambda tmp: pq.write_table(table, tmp))
+
+
+def batches_of(trials: list[dict], workers: int, batch: int | None = None) -> list[list[dict]]:
+    """``trials`` cut into tasks (see the module docstring)."""
+    if not trials:
+        return []
+    size = batch or max(1, min(MAX_BATCH, math.ceil(len(trials) / (8 * max(1, workers)))))
+    return [trials[i : i + size] for i in range(0, len(trials), size)]
+
+
+def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, workers: int | None = None,
+              progress: bool = True, batch: int | None = None, retries: int = 3,
+              on_batch: Callable[[int], None] | None = None, client=None) -> Path:
+    """Run the trials of ``spec`` not yet in ``OUT/trials/``, then write the table, the
+    summary and the figures (:mod:`.report`). Returns ``OUT``.
+
+    Args:
+        scheduler: the address of an existing Dask scheduler (default: ``$PROJCTL_SCHEDULER``,
+            else a local cluster of ``workers`` processes, default one per core).
+        batch: trials per task (default: see the module docstring).
+        on_batch: called with the number of batches done after each one is stored (a hook for
+            progress reports and for tests that interrupt a study).
+        client: an existing ``distributed.Client`` to use (it is not closed).
+    """
+    from distributed import Client, LocalCluster, as_completed
+
+    from .report import write_report
+
+    out = Path(out)
+    parts = out / "trials"
+    try:
+        parts.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot write the study into {out}: {exc.strerror or exc}") from exc
+    write_text_atomic(out / "study.json", json.dumps(_describe(spec), indent=2))
+    trials = spec.trials()
+    done = _done_trials(parts)
+    todo = [t for t in trials if t["trial"] not in done]
+    scheduler = scheduler or os.environ.get(SCHEDULER_ENV) or None
+    own_cluster = own_client = None
+    if todo:
+        if client is None:
+            if scheduler:
+                client = own_client = Client(scheduler, timeout="30s")
+            else:
+                n = workers or os.cpu_count() or 1
+                own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=40)
+                client = own_client = Client(own_cluster)
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
+        tasks = batches_of(todo, n_workers, batch)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(trials), initial=len(done), desc=f"study {spec.name}", unit="trial")
+        try:
+            futures = client.map(run_batch, [spec] * len(tasks), tasks, retries=retries, pure=False)
+            finished = 0
+            for future in as_completed(futures):
+                rows = future.result()
+                _write_part(parts, rows)
+                finished += 1
+                if bar is not None:
+                    bar.update(len(rows))
+                if on_batch is not None:
+                    on_batch(finished)
+        finally:
+            if bar is not None:
+                bar.close()
+            if own_client is not None:
+                own_client.close()
+            if own_cluster is not None:
+                own_cluster.close()
+    write_report(spec, out)
+    return out
+
+
+def read_table(out: str | Path):
+    """The study's table (one row per trial), as a pyarrow Table sorted by trial."""
+    import pyarrow.dataset as ds
+
+    folder = Path(out) / "trials"
+    if not folder.is_dir() or not any(folder.glob("part-*.parquet")):
+        raise InputError(f"{out} holds no finished trial (no {folder}/part-*.parquet)")
+    table = ds.dataset(str(folder), format="parquet").to_table()
+    return table.sort_by("trial")
+
+
+def _describe(spec: StudySpec) -> dict:
+    from dataclasses import asdict
+
+    d = asdict(spec)
+    d["trials"] = len(spec.controllers) * len(spec.scenarios) * len(spec.grid()) * spec.draws
+    d["written"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+    return d

@@ -1,0 +1,144 @@
+r"""One trial of a study: a closed-loop run under the trial's drawn conditions, and its row.
+
+What each parameter does (:data:`.spec.PARAMETERS`):
+
+* the controller's model: ``mass_error`` and ``com_error`` perturb a copy of the mechanism
+  (:meth:`projctl.model.mechanism.Mechanism.perturbed`); the plant keeps the true one;
+* the plant: ``viscous`` and ``coulomb`` joint friction (:class:`~projctl.simulation.plant.PlantSettings`,
+  or MuJoCo's joint damping and frictionloss), and on MuJoCo the joints' ``armature``;
+* the drives: ``torque_constant_error``, ``torque_noise`` and ``delay``
+  (:class:`~projctl.simulation.actuators.Actuators`);
+* the sensors: ``encoder_bits`` (resolution 2 pi / 2^bits), ``encoder_noise``, and velocities
+  differentiated from the quantized positions through a first-order filter of
+  ``velocity_filter_hz`` (default 200 Hz) unless the study declares ``velocity: measured``
+  (:class:`~projctl.simulation.loop.Encoder`);
+* the loop: ``rate``, ``torque_limit``, the initial error of the passive estimate
+  ``estimator_error`` (per joint, normal), and the gains ``kp``, ``kd``.
+
+A trial's row: its parameters and seed, the metrics of :meth:`projctl.simulation.Results.metrics`,
+and a status: "ok", "diverged", "clipped" (a limit clipped some step), "near-singular", or
+"failed" (the trial could not be set up; the reason in ``error``).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DEFAULT_FILTER_HZ = 200.0
+"""The drive's velocity filter when a study differentiates positions and names no cutoff [Hz]."""
+DEFAULT_KP, DEFAULT_KD = 480.0, 45.0
+
+
+@functools.lru_cache(maxsize=8)
+def _mechanism(source: str, folder: str):
+    from ... import mechanisms
+    from ...model.files import load_robot
+
+    if source in mechanisms.names():
+        return mechanisms.load(source)
+    path = Path(source)
+    return load_robot(path if path.is_absolute() else Path(folder) / path)
+
+
+def _motion(mech, motion: str):
+    from ..motions import default_motion
+
+    if motion == "paper" and mech.name == "aghili-slider":
+        from ..experiments.paper import desired_path
+
+        q0, qd0 = mech.initial_state()
+        return desired_path(), q0, qd0
+    m = default_motion(mech)
+    return m.trajectory, m.q0, m.qdot0
+
+
+def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
+    """Run one trial of ``spec`` (a :class:`.spec.StudySpec`); the row, never an exception."""
+    from ...control import TrackingController
+    from ...errors import ProjctlError, SimulationError
+    from ...simulation import simulate
+    from ...simulation.actuators import Actuators
+    from ...simulation.loop import Encoder
+    from ...simulation.plant import PlantSettings
+
+    row = dict(trial)
+    start = time.perf_counter()
+    try:
+        mech = _mechanism(spec.mechanism, spec.folder)
+        controller_spec = next(c for c in spec.controllers if c.name == trial["controller"])
+        seed = int(trial["seed"])
+        rng = np.random.default_rng(seed)
+        model = mech
+        if trial["mass_error"] or trial["com_error"]:
+            model = mech.perturbed(float(trial["mass_error"]), seed=seed, com=float(trial["com_error"]))
+        traj, q0, qd0 = _motion(mech, spec.motion)
+        rate = float(trial.get("rate", spec.rate))
+        limit = trial.get("torque_limit")
+        ctrl = TrackingController(model, traj, float(trial.get("kp", DEFAULT_KP)) * 1.0,
+                                  float(trial.get("kd", DEFAULT_KD)) * 1.0, law=controller_spec.law,
+                                  allocation=controller_spec.allocation if limit is not None else "min-norm",
+                                  torque_limit=limit, form=controller_spec.form, rate=rate)
+        bits = int(trial["encoder_bits"])
+        encoder = None
+        velocity = trial.get("velocity", spec.velocity)
+        if bits or trial["encoder_noise"] or velocity == "differentiate":
+            encoder = Encoder(resolution=2.0 * math.pi / 2**bits if bits else 0.0, noise=float(trial["encoder_noise"]),
+                              seed=seed + 1, velocity=velocity,
+                              velocity_filter_hz=float(trial["velocity_filter_hz"]) or DEFAULT_FILTER_HZ)
+        kappa = float(trial["torque_constant_error"])
+        actuators = None
+        if kappa or trial["torque_noise"] or trial["delay"]:
+            actuators = Actuators(tuple(kappa * rng.uniform(-1.0, 1.0, mech.n)), int(trial["delay"]),
+                                  float(trial["torque_noise"]), seed=seed + 2)
+        settings = PlantSettings(viscous=float(trial["viscous"]), coulomb=float(trial["coulomb"]))
+        qhat_p0 = None
+        if trial["estimator_error"]:
+            qhat_p0 = q0[mech.passive] + rng.normal(0.0, float(trial["estimator_error"]), mech.m)
+        plant: Any = "internal"
+        mjcf_settings = None
+        if spec.plant == "mujoco":
+            from ...simulation.mjcf import MjcfSettings
+
+            plant = "mujoco"
+            mjcf_settings = MjcfSettings(joint_damping=float(trial["viscous"]),
+                                         joint_frictionloss=float(trial["coulomb"]),
+                                         joint_armature=float(trial["armature"]))
+        try:
+            res = simulate(mech, ctrl, spec.duration, rate, q0, qd0, plant=plant, settings=settings,
+                           mjcf_settings=mjcf_settings, encoder=encoder, qhat_p0=qhat_p0, transmission=actuators)
+            status = "ok"
+        except SimulationError as exc:
+            res, status = exc.results, "diverged"
+        metrics = res.metrics() if res is not None and len(res) else {}
+        if status == "ok":
+            statuses = set(np.asarray(res.status).astype(str).tolist())
+            status = "clipped" if "clipped" in statuses else "near-singular" if "near-singular" in statuses else "ok"
+        for key, value in metrics.items():
+            if isinstance(value, list):
+                row[f"{key}_max"] = float(max(value)) if value else float("nan")
+            elif isinstance(value, (int, float)):
+                row[key] = float(value)
+        row["status"], row["error"] = status, ""
+    except (ProjctlError, ValueError) as exc:
+        row["status"], row["error"] = "failed", " ".join(str(exc).split())[:300]
+    row["trial_wall_s"] = time.perf_counter() - start
+    return row
+
+
+def run_batch(spec, trials: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Run a batch of trials (a Dask task) and return their rows. The controllers' warnings
+    (a near-singular step, once per run) are held back: each row's status records them."""
+    log = logging.getLogger("projctl")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        return [run_trial(spec, t) for t in trials]
+    finally:
+        log.setLevel(level)

@@ -1,0 +1,201 @@
+"""Studies on Dask (apps/studies): the description, the trials' seeds, and the runner on an
+in-process cluster, on a real scheduler with worker processes, through a dead worker and an
+interruption."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed", reason="the studies extra (dask[distributed]) is not installed")
+pytest.importorskip("pyarrow", reason="the studies extra (pyarrow) is not installed")
+
+from projctl import InputError  # noqa: E402
+from projctl.apps.studies import parse, read_table, run_study  # noqa: E402
+from projctl.apps.studies.trial import run_trial  # noqa: E402
+
+SMALL = {
+    "name": "small", "mechanism": "aghili-slider", "motion": "paper", "duration": 0.05, "seed": 11, "draws": 3,
+    "controllers": [{"name": "printed", "law": "paper"}, {"name": "consistent", "law": "consistent"}],
+    "scenarios": [{"name": "ideal", "velocity": "measured"},
+                  {"name": "rough", "vary": {"viscous": {"uniform": [0.0, 0.05]}, "encoder_bits": 12,
+                                             "mass_error": 0.1, "delay": 1}}],
+}
+
+
+def _rows(table) -> dict[int, dict]:
+    rows = table.to_pylist()
+    return {r["trial"]: r for r in rows}
+
+
+def _comparable(row: dict) -> dict:
+    return {k: v for k, v in row.items() if k not in ("trial_wall_s", "wall_time_s")}
+
+
+def test_description_errors_name_the_key():
+    for bad, match in [({**SMALL, "colour": 1}, "unknown keys"),
+                       ({**SMALL, "scenarios": [{"name": "x", "vary": {"gravity": 1}}]}, "unknown parameter"),
+                       ({**SMALL, "scenarios": [{"name": "x", "vary": {"viscous": {"gauss": [0, 1]}}}]}, "distribution"),
+                       ({**SMALL, "controllers": [{"name": "a", "law": "magic"}]}, "law"),
+                       ({**SMALL, "draws": 0}, "draws"),
+                       ({k: v for k, v in SMALL.items() if k != "mechanism"}, "mechanism")]:
+        with pytest.raises(InputError, match=match):
+            parse(bad)
+
+
+def test_trials_are_seeded_by_their_indices_and_paired_across_controllers():
+    spec = parse(SMALL)
+    trials = spec.trials()
+    assert len(trials) == 2 * 3 * 2
+    again = parse(SMALL).trials()
+    assert trials == again  # the same on any machine
+    by_draw: dict = {}
+    for t in trials:
+        by_draw.setdefault((t["scenario"], t["draw"]), []).append(t)
+    for group in by_draw.values():  # every controller meets the same draw
+        assert len({(t["seed"], t["viscous"]) for t in group}) == 1
+    # A different study seed draws differently.
+    other = parse({**SMALL, "seed": 12}).trials()
+    assert [t["viscous"] for t in other if t["scenario"] == "rough"] != \
+        [t["viscous"] for t in trials if t["scenario"] == "rough"]
+
+
+def test_a_trial_applies_its_conditions():
+    spec = parse(SMALL)
+    trials = spec.trials()
+    ideal = next(t for t in trials if t["scenario"] == "ideal" and t["controller"] == "consistent")
+    rough = next(t for t in trials if t["scenario"] == "rough" and t["controller"] == "consistent")
+    a, b = run_trial(spec, ideal), run_trial(spec, rough)
+    assert a["status"] == b["status"] == "ok"
+    assert b["tracking_error_max_m"] > a["tracking_error_max_m"]
+    again = run_trial(spec, rough)
+    assert _comparable(again) == _comparable(b)  # deterministic
+
+
+@pytest.fixture(scope="module")
+def local_table(tmp_path_factory):
+    from distributed import Client, LocalCluster
+
+    out = tmp_path_factory.mktemp("local")
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        run_study(parse(SMALL), out, client=client, progress=False, batch=2)
+    return read_table(out), out
+
+
+def test_in_process_cluster_runs_every_trial_once(local_table):
+    table, out = local_table
+    trials = table.column("trial").to_pylist()
+    assert sorted(trials) == list(range(12))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["trials"] == 12 and set(summary["scenarios"]) == {"ideal", "rough"}
+    assert (out / "errors.png").stat().st_size > 5_000 and (out / "sensitivity.png").is_file()
+    # The rows are what a direct call gives: the cluster changes nothing.
+    spec = parse(SMALL)
+    direct = run_trial(spec, spec.trials()[7])
+    assert _comparable(_rows(table)[7]) == _comparable(direct)
+
+
+def _start_cluster(tmp_path, workers: int = 2):
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                               "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)]
+    for _ in range(200):
+        if sched_file.is_file() and sched_file.stat().st_size:
+            break
+        time.sleep(0.1)
+    address = json.loads(sched_file.read_text())["address"]
+    for _ in range(workers):
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                                       "--no-dashboard", "--no-nanny"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env))
+    from distributed import Client
+
+    with Client(address, timeout="30s") as client:
+        client.wait_for_workers(workers, timeout=60)
+    return address, procs
+
+
+def _stop(procs):
+    for p in procs[::-1]:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def test_a_real_scheduler_gives_the_local_numbers_and_survives_a_dead_worker(local_table, tmp_path):
+    address, procs = _start_cluster(tmp_path)
+    try:
+        out = tmp_path / "remote"
+        killed = []
+
+        def kill_one(done: int) -> None:
+            if done == 1 and not killed:  # after the first batch: one worker dies, its batch is retried
+                procs[1].kill()
+                killed.append(True)
+
+        run_study(parse(SMALL), out, scheduler=address, progress=False, batch=2, on_batch=kill_one)
+        assert killed
+        remote = read_table(out)
+    finally:
+        _stop(procs)
+    trials = remote.column("trial").to_pylist()
+    assert sorted(trials) == list(range(12))  # every trial exactly once
+    local = _rows(local_table[0])
+    for t, row in _rows(remote).items():
+        assert _comparable(row) == _comparable(local[t])  # identical to the local run, same seeds
+
+
+def test_an_interrupted_study_resumes_where_it_stopped(tmp_path):
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "resume"
+    spec = parse(SMALL)
+
+    def interrupt(done: int) -> None:
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        with pytest.raises(KeyboardInterrupt):
+            run_study(spec, out, client=client, progress=False, batch=2, on_batch=interrupt)
+        first = {p.name: p.stat().st_mtime_ns for p in (out / "trials").glob("part-*.parquet")}
+        assert len(first) == 2
+        counted = []
+        run_study(spec, out, client=client, progress=False, batch=2, on_batch=counted.append)
+    assert len(counted) == 4  # only the 8 trials left, in batches of 2
+    after = {p.name: p.stat().st_mtime_ns for p in (out / "trials").glob("part-*.parquet")}
+    assert all(after[name] == t for name, t in first.items())  # the first run's parts untouched
+    assert sorted(read_table(out).column("trial").to_pylist()) == list(range(12))
+
+
+def test_study_command_line(tmp_path, capsys):
+    from projctl.apps.cli import main
+
+    path = tmp_path / "s.yaml"
+    import yaml
+
+    path.write_text(yaml.safe_dump({**SMALL, "draws": 1}))
+    out = tmp_path / "cli"
+    assert main(["study", str(path), "--out", str(out), "--workers", "1", "--csv", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "median / 90th percentile" in text and "ideal" in text
+    lines = (out / "trials.csv").read_text().splitlines()
+    assert len(lines) == 1 + 4
+    assert main(["study", "no-such-study"]) == 2
+    assert "no study" in capsys.readouterr().err
+    np.testing.assert_equal(json.loads((out / "summary.json").read_text())["trials"], 4)
