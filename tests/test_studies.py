@@ -42,7 +42,8 @@ def _comparable(row: dict) -> dict:
 def test_description_errors_name_the_key():
     for bad, match in [({**SMALL, "colour": 1}, "unknown keys"),
                        ({**SMALL, "scenarios": [{"name": "x", "vary": {"gravity": 1}}]}, "unknown parameter"),
-                       ({**SMALL, "scenarios": [{"name": "x", "vary": {"viscous": {"gauss": [0, 1]}}}]}, "distribution"),
+                       ({**SMALL, "scenarios": [{"name": "x", "vary": {"viscous": {"gauss": [0, 1]}}}]},
+                        "distribution"),
                        ({**SMALL, "controllers": [{"name": "a", "law": "magic"}]}, "law"),
                        ({**SMALL, "draws": 0}, "draws"),
                        ({k: v for k, v in SMALL.items() if k != "mechanism"}, "mechanism")]:
@@ -136,25 +137,33 @@ def _stop(procs):
             p.kill()
 
 
-def test_a_real_scheduler_gives_the_local_numbers_and_survives_a_dead_worker(local_table, tmp_path):
+def test_a_real_scheduler_gives_the_local_numbers_and_survives_a_dead_worker(tmp_path):
+    from distributed import Client, LocalCluster
+
+    # Trials long enough (0.4 s of motion) that batches are still running when a worker dies.
+    spec = parse({**SMALL, "duration": 0.4})
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        run_study(spec, tmp_path / "local", client=client, progress=False, batch=2)
+    local = _rows(read_table(tmp_path / "local"))
     address, procs = _start_cluster(tmp_path)
     try:
         out = tmp_path / "remote"
         killed = []
 
         def kill_one(done: int) -> None:
-            if done == 1 and not killed:  # after the first batch: one worker dies, its batch is retried
+            if done == 1 and not killed:  # after the first batch: one worker dies with its batch
                 procs[1].kill()
+                procs[1].wait(timeout=10)
                 killed.append(True)
 
-        run_study(parse(SMALL), out, scheduler=address, progress=False, batch=2, on_batch=kill_one)
-        assert killed
+        run_study(spec, out, scheduler=address, progress=False, batch=2, on_batch=kill_one)
+        assert killed and procs[1].poll() is not None
         remote = read_table(out)
     finally:
         _stop(procs)
     trials = remote.column("trial").to_pylist()
-    assert sorted(trials) == list(range(12))  # every trial exactly once
-    local = _rows(local_table[0])
+    assert sorted(trials) == list(range(12))  # every trial exactly once, the lost batch retried
     for t, row in _rows(remote).items():
         assert _comparable(row) == _comparable(local[t])  # identical to the local run, same seeds
 

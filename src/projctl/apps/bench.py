@@ -22,6 +22,7 @@ Benchmarks are not tests: nothing here asserts a time.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -246,6 +247,69 @@ def redundancy_benchmarks(repeats: int) -> dict:
         "weighted_over_bounded_binding": paired(steps["weighted"], steps["bounded, limit binding"], 3 * repeats),
         "preload_over_bounded_free": paired(steps["preload"], steps["bounded, no limit binding"], 3 * repeats),
     }
+    return out
+
+
+def study_benchmark(quick: bool) -> dict:
+    """The study machinery on the paper's experiment (3 s at 1 kHz, consistent law, ideal
+    conditions: the compiled loop, the shortest trial and so the hardest case for overhead):
+    trials per second per core, the study's time per trial against the same runs made by bare
+    ``simulate`` calls in a loop, and the speed-up from one to two local workers (clusters
+    started and warmed before the clock; the summary and figures, written once per study, left
+    out)."""
+    import tempfile
+
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        return {"error": "dask[distributed] is not installed (pip install 'projctl[studies]')"}
+    from .experiments.paper import desired_path
+    from .studies import parse, run_study
+
+    draws = 16 if quick else 48
+    spec_data = {"name": "bench", "mechanism": "aghili-slider", "motion": "paper", "duration": 3.0, "seed": 1,
+                 "draws": draws, "controllers": [{"name": "consistent", "law": "consistent"}],
+                 "scenarios": [{"name": "ideal", "velocity": "measured"}]}
+    spec = parse(spec_data)
+    mech = mechanisms.load("aghili-slider")
+    q0, qd0 = mech.initial_state()
+
+    def bare() -> float:
+        start = time.perf_counter()
+        for _ in spec.trials():
+            simulate(mech, TrackingController(mech, desired_path(), 480.0, 45.0), 3.0, 1000.0, q0, qd0)
+        return time.perf_counter() - start
+
+    # Both clusters stay up, and the three measurements alternate over the rounds (the medians
+    # are taken): the machine's speed drifts, as for the paired ratios above.
+    rounds = 1 if quick else 3
+    times: dict[str, list[float]] = {"bare": [], "1": [], "2": []}
+    with contextlib.ExitStack() as stack:
+        clients = {}
+        for workers in (1, 2):
+            cluster = stack.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                       dashboard_address=None, silence_logs=40))
+            client = stack.enter_context(Client(cluster))
+            client.wait_for_workers(workers)
+            # A warm-up study first: each worker imports projctl and builds the mechanism once.
+            warm = parse({**spec_data, "draws": 2 * workers, "seed": 99})
+            with tempfile.TemporaryDirectory() as tmp:
+                run_study(warm, tmp, client=client, progress=False, report=False, batch=1)
+            clients[workers] = client
+        for _ in range(rounds):
+            times["bare"].append(bare())
+            for workers, client in clients.items():
+                with tempfile.TemporaryDirectory() as tmp:
+                    start = time.perf_counter()
+                    run_study(spec, tmp, client=client, progress=False, report=False)
+                    times[str(workers)].append(time.perf_counter() - start)
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    out: dict = {"trials": draws, "rounds": rounds, "bare_simulate_s": med["bare"] / draws,
+                 "study_1_workers_s": med["1"], "study_2_workers_s": med["2"]}
+    per_trial = out["study_1_workers_s"] / draws
+    out["trials_per_second_per_core"] = 1.0 / per_trial
+    out["overhead_per_trial"] = per_trial / out["bare_simulate_s"] - 1.0
+    out["speedup_1_to_2_workers"] = out["study_1_workers_s"] / out["study_2_workers_s"]
     return out
 
 
@@ -568,6 +632,7 @@ def run(quick: bool = False) -> dict:
     results["latency"] = latency_benchmark(20_000 if quick else 100_000)
     results["memory"] = memory_benchmark(10.0 if quick else 60.0)
     results["memory_compiled_loop"] = compiled_memory_benchmark(10.0 if quick else 60.0)
+    results["study"] = study_benchmark(quick)
     paired_ratios = results["control"].pop("paired")
     results["paired"] = paired_ratios
     results["ratios"] = {key: v["ratio_median"] for key, v in paired_ratios.items()}
@@ -610,6 +675,14 @@ def format_report(r: dict) -> str:
             lines.append(f"compiled loop over {row['duration_s']:.0f} s: resident {row['rss_before_kB']} kB -> "
                          f"{row['rss_after_kB']} kB (log {row['log_kB']:.0f} kB), {row['rss_after_free_kB']} kB once "
                          "the log is freed")
+    st = r.get("study", {})
+    if "error" in st:
+        lines += ["", f"study: {st['error']}"]
+    elif st:
+        lines += ["", f"study of {st['trials']} paper experiments: {st['trials_per_second_per_core']:.1f} trials/s per "
+                      f"core, overhead {100 * st['overhead_per_trial']:.1f} % a trial against bare simulate "
+                      f"({st['bare_simulate_s'] * 1e3:.1f} ms), speed-up 1 -> 2 workers "
+                      f"{st['speedup_1_to_2_workers']:.2f}x"]
     lines += ["", "ratios from paired batches (median of the per-round ratios, IQR):"]
     for key, v in r["paired"].items():
         lines.append(f"  {key:<28} {v['ratio_median']:6.2f}  ({v['ratio_iqr']:.2f})")

@@ -50,8 +50,8 @@ class Actuators:
                              f"{self.torque_constant_error!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral):
             raise InputError(f"actuator seed must be an integer, got {self.seed!r}")
-        self._rng = np.random.default_rng(self.seed)
-        self._gain = 1.0 + kappa
+        self._rng: np.random.Generator = np.random.default_rng(self.seed)
+        self._gain: np.ndarray = 1.0 + kappa
 
     def reset(self, n: int) -> None:
         """Start a run of n motors: an empty delay line, the noise restarted."""

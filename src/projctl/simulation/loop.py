@@ -56,7 +56,7 @@ class Encoder:
         self.rng = np.random.default_rng(self.seed)
         self._previous: np.ndarray | None = None
         self._filtered: np.ndarray | None = None
-        self._dt = 0.0
+        self._dt: float = 0.0
 
     def reset(self, q_a: np.ndarray, qdot_a: np.ndarray, dt: float) -> None:
         """Start a run at the readings' initial state, sampled every dt [s] (the seed restarts too)."""

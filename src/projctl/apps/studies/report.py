@@ -1,12 +1,13 @@
 r"""What a study's table says: ``summary.json`` and its figures.
 
 * ``summary.json``: for each scenario and controller, the trials, their statuses, and the
-  tracking error's median, 90th percentile and maximum [m]; the sensitivity of each
-  controller's error to each varied parameter (Spearman's rank correlation over all trials).
+  tracking error's median, 90th percentile and maximum [m]; each scenario's effect (its
+  median error over the first scenario's, the baseline); and, within each scenario, the
+  sensitivity of the error to each parameter drawn there (Spearman's rank correlation).
 * ``errors.png``: the distribution of the tracking error per controller, one panel per
-  scenario ("How does each controller's error spread under ...?").
-* ``sensitivity.png``: a tornado chart of the rank correlations ("Which parameter moves the
-  error most?").
+  scenario ("How does each controller's error spread under each condition?").
+* ``sensitivity.png``: a tornado chart of the scenarios' effects ("Which condition moves each
+  controller's error most?").
 * ``sweep.png``, for a sweep of two parameters: heat maps of the median error and of the peak
   torque over the grid, the points whose trials all keep the error under ``ERROR_BOUND``
   and never clip marked ("Which gains keep the error under 1 mm?").
@@ -49,8 +50,7 @@ def summarize(spec: StudySpec, table) -> dict:
     c = _columns(table)
     err = np.array([np.nan if v is None else float(v) for v in c.get(ERROR, np.full(table.num_rows, np.nan))])
     out: dict = {"study": spec.name, "trials": int(table.num_rows), "error_metric": ERROR, "scenarios": {},
-                 "sensitivity": {}}
-    varied = sorted({k for s in spec.scenarios for k in s.vary} | set(spec.sweep))
+                 "effects": {}, "sensitivity": {}}
     for scenario in spec.scenarios:
         entry = {}
         for ctrl in spec.controllers:
@@ -65,10 +65,22 @@ def summarize(spec: StudySpec, table) -> dict:
                 "error_max_m": float(np.max(finite)) if finite.size else None,
             }
         out["scenarios"][scenario.name] = entry
+    base = spec.scenarios[0].name
     for ctrl in spec.controllers:
-        m = c["controller"] == ctrl.name
-        out["sensitivity"][ctrl.name] = {
-            p: _spearman(np.array([float(v) for v in c[p][m]]), err[m]) for p in varied if p in c}
+        # Each scenario's effect: its median error over the first scenario's (the baseline).
+        b = out["scenarios"][base][ctrl.name]["error_median_m"]
+        out["effects"][ctrl.name] = {
+            sc.name: (out["scenarios"][sc.name][ctrl.name]["error_median_m"] / b
+                      if b and out["scenarios"][sc.name][ctrl.name]["error_median_m"] is not None else None)
+            for sc in spec.scenarios[1:]}
+        # Within a scenario, how the error ranks with each parameter drawn there.
+        sens: dict = {}
+        for sc in spec.scenarios:
+            m = (c["controller"] == ctrl.name) & (c["scenario"] == sc.name)
+            drawn = [p for p, v in sc.vary.items() if isinstance(v, dict)] + list(spec.sweep)
+            if drawn:
+                sens[sc.name] = {p: _spearman(np.array([float(v) for v in c[p][m]]), err[m]) for p in drawn if p in c}
+        out["sensitivity"][ctrl.name] = sens
     return out
 
 
@@ -94,19 +106,22 @@ def _violins(spec: StudySpec, table, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _tornado(summary: dict, path: Path) -> Path:
-    sens = summary["sensitivity"]
-    params = sorted({p for d in sens.values() for p in d}, key=lambda p: -max(abs(d.get(p, 0.0)) for d in sens.values()))
-    fig, ax = plt.subplots(figsize=(6.5, 0.45 * max(len(params), 2) + 1.4))
-    height = 0.8 / max(1, len(sens))
-    for i, (ctrl, d) in enumerate(sens.items()):
-        ax.barh(np.arange(len(params)) + i * height, [d.get(p, 0.0) for p in params], height=height, label=ctrl)
-    ax.set_yticks(np.arange(len(params)) + 0.4 - height / 2, params, fontsize=8)
+def _tornado(spec: StudySpec, summary: dict, path: Path) -> Path | None:
+    effects = summary["effects"]
+    names = [sc.name for sc in spec.scenarios[1:]]
+    if not names:
+        return None
+    order = sorted(names, key=lambda n: -max(abs(np.log10(d[n])) if d.get(n) else 0.0 for d in effects.values()))
+    fig, ax = plt.subplots(figsize=(7, 0.5 * max(len(order), 2) + 1.5))
+    height = 0.8 / max(1, len(effects))
+    for i, (ctrl, d) in enumerate(effects.items()):
+        ax.barh(np.arange(len(order)) + i * height, [np.log10(d[n]) if d.get(n) else 0.0 for n in order],
+                height=height, label=ctrl)
+    ax.set_yticks(np.arange(len(order)) + 0.4 - height / 2, order, fontsize=8)
     ax.invert_yaxis()
     ax.axvline(0.0, color="k", lw=0.6)
-    ax.set_xlim(-1, 1)
-    ax.set_xlabel("Spearman rank correlation with the max tracking error")
-    ax.set_title("Which parameter moves the error most?", fontsize=10)
+    ax.set_xlabel(f"log10 (median max error / the {spec.scenarios[0].name} scenario's)")
+    ax.set_title("Which condition moves each controller's error most?", fontsize=10)
     ax.legend(fontsize=8)
     return _save(fig, path)
 
@@ -160,12 +175,11 @@ def write_report(spec: StudySpec, out: str | Path, csv: bool = False) -> dict:
     out = Path(out)
     table = read_table(out)
     summary = summarize(spec, table)
-    summary["parameters"] = {p: PARAMETERS[p] for p in sorted(summary["sensitivity"].get(
-        spec.controllers[0].name, {}))}
+    summary["parameters"] = {p: PARAMETERS[p] for p in sorted({p for sc in spec.scenarios for p in sc.vary}
+                                                                | set(spec.sweep) | set(spec.fixed))}
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))
     _violins(spec, table, out / "errors.png")
-    if any(summary["sensitivity"].values()):
-        _tornado(summary, out / "sensitivity.png")
+    _tornado(spec, summary, out / "sensitivity.png")
     _sweep(spec, table, out / "sweep.png")
     if csv:
         import pyarrow.csv as pcsv

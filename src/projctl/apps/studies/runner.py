@@ -5,8 +5,9 @@ r"""Running a study on Dask: batches of trials, resumable, the same numbers on a
   ``scheduler=ADDRESS`` (or the ``PROJCTL_SCHEDULER`` environment variable) the study runs on
   that existing cluster; its workers must have projctl installed.
 * **Batches.** Trials go to the workers in batches (a Dask task each) of about
-  ``total / (8 x workers)`` trials, at most :data:`MAX_BATCH`, so the scheduler's overhead
-  (a few ms a task) stays small against the work (a trial is tens of ms to seconds).
+  ``total / (4 x workers)`` trials, at most :data:`MAX_BATCH`: four tasks a worker balance the
+  load, and the scheduler's overhead (a few ms a task) stays small against the work (a
+  trial is tens of ms to seconds).
 * **Seeds.** Every trial's draws are made before it is sent, from the study's seed and the
   trial's indices (:meth:`.spec.StudySpec.trials`): a trial gives the same numbers wherever
   and whenever it runs.
@@ -63,13 +64,13 @@ def batches_of(trials: list[dict], workers: int, batch: int | None = None) -> li
     """``trials`` cut into tasks (see the module docstring)."""
     if not trials:
         return []
-    size = batch or max(1, min(MAX_BATCH, math.ceil(len(trials) / (8 * max(1, workers)))))
+    size = batch or max(1, min(MAX_BATCH, math.ceil(len(trials) / (4 * max(1, workers)))))
     return [trials[i : i + size] for i in range(0, len(trials), size)]
 
 
 def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, workers: int | None = None,
               progress: bool = True, batch: int | None = None, retries: int = 3,
-              on_batch: Callable[[int], None] | None = None, client=None) -> Path:
+              on_batch: Callable[[int], None] | None = None, client=None, report: bool = True) -> Path:
     """Run the trials of ``spec`` not yet in ``OUT/trials/``, then write the table, the
     summary and the figures (:mod:`.report`). Returns ``OUT``.
 
@@ -80,8 +81,13 @@ def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, wo
         on_batch: called with the number of batches done after each one is stored (a hook for
             progress reports and for tests that interrupt a study).
         client: an existing ``distributed.Client`` to use (it is not closed).
+        report: write the summary and the figures at the end (:func:`.report.write_report`).
     """
-    from distributed import Client, LocalCluster, as_completed
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:
+        raise InputError("studies run on Dask, which is not installed: pip install 'projctl[studies]' "
+                         "(dask[distributed] and pyarrow)") from exc
 
     from .report import write_report
 
@@ -131,7 +137,8 @@ def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, wo
                 own_client.close()
             if own_cluster is not None:
                 own_cluster.close()
-    write_report(spec, out)
+    if report:
+        write_report(spec, out)
     return out
 
 

@@ -42,7 +42,8 @@ import numpy as np
 from ...errors import InputError
 
 PARAMETERS: dict[str, str] = {
-    "mass_error": "relative error of every body's mass and inertia in the controller's model (drawn per body within +-value)",
+    "mass_error": ("relative error of every body's mass and inertia in the controller's model (drawn per body "
+                   "within +-value)"),
     "com_error": "offset of every body's centre of mass in the controller's model, within +-value per axis [m]",
     "viscous": "the plant's viscous friction on every joint [N m s/rad]",
     "coulomb": "the plant's Coulomb friction on every joint [N m]",
@@ -120,7 +121,7 @@ class StudySpec:
     def trials(self) -> list[dict[str, Any]]:
         """Every trial, in a fixed order: its id, scenario, grid point, draw, controller and the
         parameter values drawn for it."""
-        out = []
+        out: list[dict[str, Any]] = []
         grid = self.grid()
         for si, scenario in enumerate(self.scenarios):
             for gi, point in enumerate(grid):
@@ -244,7 +245,8 @@ def parse(data: dict, folder: str | Path = ".", source: str = "study") -> StudyS
     if data.get("velocity", "differentiate") not in ("differentiate", "measured"):
         raise InputError(f"{source}: velocity must be differentiate or measured, got {data.get('velocity')!r}")
     return StudySpec(str(data.get("name", "study")), str(data["mechanism"]), str(data.get("motion", "paper")),
-                     float(data.get("duration", 3.0)), float(data.get("rate", 1000.0)), str(data.get("plant", "internal")),
+                     float(data.get("duration", 3.0)), float(data.get("rate", 1000.0)),
+                     str(data.get("plant", "internal")),
                      int(seed), int(draws), str(data.get("velocity", "differentiate")), tuple(controllers),
                      tuple(scenarios), dict(fixed), dict(sweep), str(Path(folder).resolve()))
 

@@ -22,9 +22,9 @@ and a status: "ok", "diverged", "clipped" (a limit clipped some step), "near-sin
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -36,15 +36,26 @@ DEFAULT_FILTER_HZ = 200.0
 DEFAULT_KP, DEFAULT_KD = 480.0, 45.0
 
 
-@functools.lru_cache(maxsize=8)
+_CACHE = threading.local()
+
+
 def _mechanism(source: str, folder: str):
+    """The study's mechanism, built once per worker thread: a mechanism's compiled evaluator
+    keeps work buffers, so two threads of one worker must not share it."""
     from ... import mechanisms
     from ...model.files import load_robot
 
-    if source in mechanisms.names():
-        return mechanisms.load(source)
-    path = Path(source)
-    return load_robot(path if path.is_absolute() else Path(folder) / path)
+    cache = getattr(_CACHE, "mechanisms", None)
+    if cache is None:
+        cache = _CACHE.mechanisms = {}
+    key = (source, folder)
+    if key not in cache:
+        if source in mechanisms.names():
+            cache[key] = mechanisms.load(source)
+        else:
+            path = Path(source)
+            cache[key] = load_robot(path if path.is_absolute() else Path(folder) / path)
+    return cache[key]
 
 
 def _motion(mech, motion: str):
@@ -110,12 +121,13 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
             mjcf_settings = MjcfSettings(joint_damping=float(trial["viscous"]),
                                          joint_frictionloss=float(trial["coulomb"]),
                                          joint_armature=float(trial["armature"]))
+        res: Any
         try:
             res = simulate(mech, ctrl, spec.duration, rate, q0, qd0, plant=plant, settings=settings,
                            mjcf_settings=mjcf_settings, encoder=encoder, qhat_p0=qhat_p0, transmission=actuators)
             status = "ok"
         except SimulationError as exc:
-            res, status = exc.results, "diverged"
+            res, status = getattr(exc, "results", None), "diverged"
         metrics = res.metrics() if res is not None and len(res) else {}
         if status == "ok":
             statuses = set(np.asarray(res.status).astype(str).tolist())
