@@ -208,3 +208,16 @@ def test_study_command_line(tmp_path, capsys):
     assert main(["study", "no-such-study"]) == 2
     assert "no study" in capsys.readouterr().err
     np.testing.assert_equal(json.loads((out / "summary.json").read_text())["trials"], 4)
+
+
+def test_geometry_error_changes_the_controllers_model_only():
+    spec = parse({**SMALL, "scenarios": [{"name": "geometry", "velocity": "measured",
+                                          "vary": {"geometry_error": 0.02}}]})
+    trial = next(t for t in spec.trials() if t["controller"] == "consistent")
+    ideal = next(t for t in parse(SMALL).trials() if t["scenario"] == "ideal" and t["controller"] == "consistent")
+    a, b = run_trial(spec, trial), run_trial(parse(SMALL), ideal)
+    assert a["status"] in ("ok", "near-singular", "clipped") and a["error"] == ""
+    assert a["tracking_error_max_m"] > 2 * b["tracking_error_max_m"]
+    robot = parse({**SMALL, "mechanism": "/no/such/robot", "scenarios": [{"name": "g", "vary": {"geometry_error": 0.1}}]})
+    row = run_trial(robot, robot.trials()[0])
+    assert row["status"] == "failed" and row["error"]

@@ -45,6 +45,8 @@ PARAMETERS: dict[str, str] = {
     "mass_error": ("relative error of every body's mass and inertia in the controller's model (drawn per body "
                    "within +-value)"),
     "com_error": "offset of every body's centre of mass in the controller's model, within +-value per axis [m]",
+    "geometry_error": ("relative error of every link length in the controller's model, within +-value (a built-in "
+                       "mechanism whose parameters have links)"),
     "viscous": "the plant's viscous friction on every joint [N m s/rad]",
     "coulomb": "the plant's Coulomb friction on every joint [N m]",
     "armature": "the MuJoCo plant's joint armature, every joint [kg m^2] (plant: mujoco only)",
@@ -63,7 +65,7 @@ PARAMETERS: dict[str, str] = {
 """What a study may vary, with its meaning and unit."""
 
 INTEGER = ("encoder_bits", "delay")
-DEFAULTS: dict[str, float] = {"mass_error": 0.0, "com_error": 0.0, "viscous": 0.0, "coulomb": 0.0, "armature": 0.0,
+DEFAULTS: dict[str, float] = {"mass_error": 0.0, "com_error": 0.0, "geometry_error": 0.0, "viscous": 0.0, "coulomb": 0.0, "armature": 0.0,
                               "torque_constant_error": 0.0, "torque_noise": 0.0, "encoder_bits": 0,
                               "encoder_noise": 0.0, "velocity_filter_hz": 0.0, "delay": 0, "estimator_error": 0.0}
 LAWS = ("paper", "consistent")

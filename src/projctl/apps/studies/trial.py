@@ -3,7 +3,8 @@ r"""One trial of a study: a closed-loop run under the trial's drawn conditions, 
 What each parameter does (:data:`.spec.PARAMETERS`):
 
 * the controller's model: ``mass_error`` and ``com_error`` perturb a copy of the mechanism
-  (:meth:`projctl.model.mechanism.Mechanism.perturbed`); the plant keeps the true one;
+  (:meth:`projctl.model.mechanism.Mechanism.perturbed`), ``geometry_error`` rebuilds a
+  built-in with its links' lengths perturbed; the plant keeps the true one;
 * the plant: ``viscous`` and ``coulomb`` joint friction (:class:`~projctl.simulation.plant.PlantSettings`,
   or MuJoCo's joint damping and frictionloss), and on MuJoCo the joints' ``armature``;
 * the drives: ``torque_constant_error``, ``torque_noise`` and ``delay``
@@ -58,6 +59,34 @@ def _mechanism(source: str, folder: str):
     return cache[key]
 
 
+def _geometry_error(source: str, mech, relative: float, rng: np.random.Generator):
+    """The built-in rebuilt with every link length of its parameters scaled by 1 + e, e drawn
+    uniformly within +-relative (the controller's model; the plant keeps the true one)."""
+    import dataclasses
+
+    from ... import mechanisms
+    from ...errors import InputError
+    from ...mechanisms.planar import Link
+
+    params = mech.params
+    if source not in mechanisms.names() or params is None or not dataclasses.is_dataclass(params):
+        raise InputError("geometry_error needs a built-in mechanism whose parameters have links")
+
+    def scaled(link: Link) -> Link:
+        return dataclasses.replace(link, length=link.length * (1.0 + relative * rng.uniform(-1.0, 1.0)))
+
+    changes = {}
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        if isinstance(value, Link):
+            changes[f.name] = scaled(value)
+        elif isinstance(value, tuple) and value and all(isinstance(v, Link) for v in value):
+            changes[f.name] = tuple(scaled(v) for v in value)
+    if not changes:
+        raise InputError(f"geometry_error: the parameters of {source!r} have no links to perturb")
+    return mechanisms.load(source, dataclasses.replace(params, **changes))
+
+
 def _motion(mech, motion: str):
     from ..motions import default_motion
 
@@ -87,8 +116,10 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
         seed = int(trial["seed"])
         rng = np.random.default_rng(seed)
         model = mech
+        if trial.get("geometry_error"):
+            model = _geometry_error(spec.mechanism, mech, float(trial["geometry_error"]), rng)
         if trial["mass_error"] or trial["com_error"]:
-            model = mech.perturbed(float(trial["mass_error"]), seed=seed, com=float(trial["com_error"]))
+            model = model.perturbed(float(trial["mass_error"]), seed=seed, com=float(trial["com_error"]))
         traj, q0, qd0 = _motion(mech, spec.motion)
         rate = float(trial.get("rate", spec.rate))
         limit = trial.get("torque_limit")
