@@ -218,6 +218,7 @@ def test_geometry_error_changes_the_controllers_model_only():
     a, b = run_trial(spec, trial), run_trial(parse(SMALL), ideal)
     assert a["status"] in ("ok", "near-singular", "clipped") and a["error"] == ""
     assert a["tracking_error_max_m"] > 2 * b["tracking_error_max_m"]
-    robot = parse({**SMALL, "mechanism": "/no/such/robot", "scenarios": [{"name": "g", "vary": {"geometry_error": 0.1}}]})
+    robot = parse({**SMALL, "mechanism": "/no/such/robot",
+                   "scenarios": [{"name": "g", "vary": {"geometry_error": 0.1}}]})
     row = run_trial(robot, robot.trials()[0])
     assert row["status"] == "failed" and row["error"]

@@ -65,7 +65,8 @@ PARAMETERS: dict[str, str] = {
 """What a study may vary, with its meaning and unit."""
 
 INTEGER = ("encoder_bits", "delay")
-DEFAULTS: dict[str, float] = {"mass_error": 0.0, "com_error": 0.0, "geometry_error": 0.0, "viscous": 0.0, "coulomb": 0.0, "armature": 0.0,
+DEFAULTS: dict[str, float] = {"mass_error": 0.0, "com_error": 0.0, "geometry_error": 0.0, "viscous": 0.0,
+                              "coulomb": 0.0, "armature": 0.0,
                               "torque_constant_error": 0.0, "torque_noise": 0.0, "encoder_bits": 0,
                               "encoder_noise": 0.0, "velocity_filter_hz": 0.0, "delay": 0, "estimator_error": 0.0}
 LAWS = ("paper", "consistent")

@@ -75,7 +75,7 @@ def _geometry_error(source: str, mech, relative: float, rng: np.random.Generator
     def scaled(link: Link) -> Link:
         return dataclasses.replace(link, length=link.length * (1.0 + relative * rng.uniform(-1.0, 1.0)))
 
-    changes = {}
+    changes: dict[str, Any] = {}
     for f in dataclasses.fields(params):
         value = getattr(params, f.name)
         if isinstance(value, Link):
@@ -84,7 +84,7 @@ def _geometry_error(source: str, mech, relative: float, rng: np.random.Generator
             changes[f.name] = tuple(scaled(v) for v in value)
     if not changes:
         raise InputError(f"geometry_error: the parameters of {source!r} have no links to perturb")
-    return mechanisms.load(source, dataclasses.replace(params, **changes))
+    return mechanisms.load(source, dataclasses.replace(params, **changes))  # type: ignore[type-var]
 
 
 def _motion(mech, motion: str):
