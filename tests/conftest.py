@@ -97,3 +97,47 @@ def on_manifold_state() -> Callable[[Mechanism, int], tuple[np.ndarray, np.ndarr
 @pytest.fixture(scope="session")
 def paper_setup():
     return _paper_setup
+
+
+def _write_slider_robot(folder: Path, visuals: bool = False) -> Path:
+    """The paper's mechanism written as URDF + YAML (projctl's extensions: closures, tasks, home)
+    into ``folder``; with ``visuals``, its links carry box and cylinder visual geometry."""
+    from projctl.mechanisms import aghili_slider
+
+    links = aghili_slider.TABLE_I
+    joints, bodies = [], []
+    for i, link in enumerate(links, start=1):
+        origin = 0.0 if i == 1 else links[i - 2].length
+        parent = "base" if i == 1 else f"link{i - 1}"
+        shape = (f'<box size="{link.length} 0.02 0.02"/>' if i % 2 else
+                 f'<cylinder radius="0.01" length="{link.length}"/>')
+        visual = (f'<visual><origin xyz="{link.length / 2} 0 0" rpy="0 1.5708 0"/><geometry>{shape}</geometry>'
+                  '</visual>') if visuals else ""
+        bodies.append(f'<link name="link{i}">{visual}<inertial><origin xyz="{link.com_x} 0 0"/>'
+                      f'<mass value="{link.mass}"/>'
+                      f'<inertia ixx="{link.izz}" iyy="{link.izz}" izz="{link.izz}" ixy="0" ixz="0" iyz="0"/>'
+                      '</inertial></link>')
+        joints.append(f'<joint name="q{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>'
+                      f'<origin xyz="{origin} 0 0"/><axis xyz="0 0 1"/>'
+                      '<limit lower="-10" upper="10" effort="10" velocity="10"/></joint>')
+    a = np.hypot(0.15, 0.12)
+    urdf = ('<robot name="slider"><link name="base"/>' + "".join(bodies) + "".join(joints)
+            + '<link name="A"/><joint name="fA" type="fixed"><parent link="link2"/><child link="A"/>'
+            f'<origin xyz="{a} 0 0"/></joint>'
+            + '<link name="B"/><joint name="fB" type="fixed"><parent link="link4"/><child link="B"/>'
+            '<origin xyz="0.05 0 0"/></joint></robot>')
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "robot.urdf").write_text(urdf)
+    (folder / "robot.yaml").write_text(
+        "closed_loop: []\ntype: []\nname_mot: [q1, q2, q3]\ngravity: [0, -9.81, 0]\n"
+        "closures:\n  - frame: B\n    translation: [1]\n    rotation: [2]\n"
+        f"    target: {{xyz: [0, {aghili_slider.Y_S}, 0], rpy: [0, 0, {aghili_slider.THETA_S}]}}\n"
+        "tasks:\n  A: {frame: A, translation: [0, 1]}\n"
+        f"home: {list(aghili_slider.Q0)}\n")
+    return folder
+
+
+@pytest.fixture(scope="session")
+def slider_robot_files() -> Callable[..., Path]:
+    """Write the paper's mechanism as robot files: ``slider_robot_files(folder, visuals=False)``."""
+    return _write_slider_robot

@@ -129,34 +129,10 @@ def test_assembly_failure_is_clear():
         mech.assemble(np.array([np.pi, 0.0]))  # legs point away from each other: out of reach
 
 
-def test_file_route_equals_code_route(tmp_path, off_manifold_state):
+def test_file_route_equals_code_route(tmp_path, off_manifold_state, slider_robot_files):
     """The paper mechanism written as URDF + YAML (our extension) gives the same numbers."""
     mech = builtins.load("aghili-slider")
-    links = aghili_slider.TABLE_I
-    joints, bodies = [], []
-    for i, link in enumerate(links, start=1):
-        origin = 0.0 if i == 1 else links[i - 2].length
-        parent = "base" if i == 1 else f"link{i - 1}"
-        bodies.append(f'<link name="link{i}"><inertial><origin xyz="{link.com_x} 0 0"/><mass value="{link.mass}"/>'
-                      f'<inertia ixx="{link.izz}" iyy="{link.izz}" izz="{link.izz}" ixy="0" ixz="0" iyz="0"/>'
-                      '</inertial></link>')
-        joints.append(f'<joint name="q{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>'
-                      f'<origin xyz="{origin} 0 0"/><axis xyz="0 0 1"/><limit lower="-10" upper="10" effort="10" velocity="10"/></joint>')
-    a = np.hypot(0.15, 0.12)
-    urdf = ('<robot name="slider"><link name="base"/>' + "".join(bodies) + "".join(joints)
-            + '<link name="A"/><joint name="fA" type="fixed"><parent link="link2"/><child link="A"/>'
-            f'<origin xyz="{a} 0 0"/></joint>'
-            + '<link name="B"/><joint name="fB" type="fixed"><parent link="link4"/><child link="B"/>'
-            '<origin xyz="0.05 0 0"/></joint></robot>')
-    (tmp_path / "robot.urdf").write_text(urdf)
-    (tmp_path / "robot.yaml").write_text(
-        "closed_loop: []\ntype: []\nname_mot: [q1, q2, q3]\n"
-        "gravity: [0, -9.81, 0]\n"
-        f"closures:\n  - frame: B\n    translation: [1]\n    rotation: [2]\n"
-        f"    target: {{xyz: [0, {aghili_slider.Y_S}, 0], rpy: [0, 0, {aghili_slider.THETA_S}]}}\n"
-        "tasks:\n  A: {frame: A, translation: [0, 1]}\n"
-        f"home: {list(aghili_slider.Q0)}\n"
-    )
+    slider_robot_files(tmp_path)
     fm = load_robot(tmp_path)
     q, qdot = off_manifold_state(mech, 4)
     s1, s2 = mech.evaluate(q, qdot), fm.evaluate(q, qdot)

@@ -116,45 +116,14 @@ def test_reproduce_writes_a_page_per_run_and_an_index(tmp_path, capsys):
     assert not (out / "index.html").exists()
 
 
-def test_a_robot_file_with_visual_geometry_is_drawn_from_it(tmp_path):
+def test_a_robot_file_with_visual_geometry_is_drawn_from_it(tmp_path, slider_robot_files):
     """The paper's mechanism as URDF + YAML, its links given box and cylinder visuals: the page
     draws those (and says so), and `projctl view` finds the robot folder again from the log."""
     import base64 as b64
 
     import umsgpack
 
-    from projctl.mechanisms import aghili_slider
-
-    links = aghili_slider.TABLE_I
-    joints, bodies = [], []
-    for i, link in enumerate(links, start=1):
-        origin = 0.0 if i == 1 else links[i - 2].length
-        parent = "base" if i == 1 else f"link{i - 1}"
-        shape = (f'<box size="{link.length} 0.02 0.02"/>' if i % 2 else
-                 f'<cylinder radius="0.01" length="{link.length}"/>')
-        bodies.append(f'<link name="link{i}"><visual><origin xyz="{link.length / 2} 0 0" rpy="0 1.5708 0"/>'
-                      f'<geometry>{shape}</geometry></visual>'
-                      f'<inertial><origin xyz="{link.com_x} 0 0"/><mass value="{link.mass}"/>'
-                      f'<inertia ixx="{link.izz}" iyy="{link.izz}" izz="{link.izz}" ixy="0" ixz="0" iyz="0"/>'
-                      '</inertial></link>')
-        joints.append(f'<joint name="q{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>'
-                      f'<origin xyz="{origin} 0 0"/><axis xyz="0 0 1"/>'
-                      '<limit lower="-10" upper="10" effort="10" velocity="10"/></joint>')
-    a = np.hypot(0.15, 0.12)
-    urdf = ('<robot name="slider"><link name="base"/>' + "".join(bodies) + "".join(joints)
-            + '<link name="A"/><joint name="fA" type="fixed"><parent link="link2"/><child link="A"/>'
-            f'<origin xyz="{a} 0 0"/></joint>'
-            + '<link name="B"/><joint name="fB" type="fixed"><parent link="link4"/><child link="B"/>'
-            '<origin xyz="0.05 0 0"/></joint></robot>')
-    robot = tmp_path / "slider"
-    robot.mkdir()
-    (robot / "robot.urdf").write_text(urdf)
-    (robot / "robot.yaml").write_text(
-        "closed_loop: []\ntype: []\nname_mot: [q1, q2, q3]\ngravity: [0, -9.81, 0]\n"
-        "closures:\n  - frame: B\n    translation: [1]\n    rotation: [2]\n"
-        f"    target: {{xyz: [0, {aghili_slider.Y_S}, 0], rpy: [0, 0, {aghili_slider.THETA_S}]}}\n"
-        "tasks:\n  A: {frame: A, translation: [0, 1]}\n"
-        f"home: {list(aghili_slider.Q0)}\n")
+    robot = slider_robot_files(tmp_path / "slider", visuals=True)
     out = tmp_path / "run"
     assert main(["simulate", str(robot), "--duration", "0.3", "--out", str(out), "--quiet"]) == 0
     (page_path,) = view(out)  # the folder is found from the log's metrics

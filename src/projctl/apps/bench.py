@@ -147,6 +147,22 @@ def _trajectory(mech, samples: int = 200):
     return traj, res
 
 
+def _update_step(ctrl, res, readings) -> Callable[[], object]:
+    """One ``update`` per call along a logged path (``readings``: (t, q_a, qdot_a) per step),
+    the controller reset to the log's first state each time the path starts over."""
+    mech = ctrl.mechanism
+    it = {"k": 0}
+
+    def step():
+        k = it["k"] % len(readings)
+        if k == 0:
+            ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+        it["k"] += 1
+        return ctrl.update(*readings[k])
+
+    return step
+
+
 def control_step_benchmarks(repeats: int) -> dict:
     mech = mechanisms.load("aghili-slider")
     traj, res = _trajectory(mech)
@@ -159,16 +175,8 @@ def control_step_benchmarks(repeats: int) -> dict:
     for m, law, alloc in cases:
         ctrl = TrackingController(m, traj, 480, 45, law=law, allocation=alloc,
                                   torque_limit=3.2 if alloc != "min-norm" else None)
-        it = {"k": 0}
         ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
-
-        def step(ctrl=ctrl, it=it):
-            k = it["k"] % len(readings)
-            if k == 0:
-                ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
-            it["k"] += 1
-            return ctrl.update(*readings[k])
-
+        step = _update_step(ctrl, res, readings)
         out[f"update {law} {alloc}"] = measure(step, repeats)
         steps[f"update {law} {alloc}"] = step
     it = {"k": 0}
@@ -231,16 +239,7 @@ def redundancy_benchmarks(repeats: int) -> dict:
     out: dict = {}
     for name, kw in settings.items():
         ctrl = TrackingController(mech, motion.trajectory, 400.0, 40.0, **kw)
-        it = {"k": 0}
-
-        def step(ctrl=ctrl, it=it):
-            k = it["k"] % len(readings)
-            if k == 0:
-                ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
-            it["k"] += 1
-            return ctrl.update(*readings[k])
-
-        steps[name] = step
+        steps[name] = step = _update_step(ctrl, res, readings)
         out[f"update four-rrr {name}"] = measure(step, repeats)
     out["paired"] = {
         "preload_over_bounded_binding": paired(steps["preload"], steps["bounded, limit binding"], 3 * repeats),
@@ -444,16 +443,9 @@ def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, s
             skipped[mech.name] = f"{type(exc).__name__}: " + " ".join(str(exc).split())[:160]
             continue
         ctrl = TrackingController(mech, traj, 480, 45)
-        it = {"k": 0}
         ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
         readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in zip(res.t, res.q, res.qdot)]
-
-        def step(ctrl=ctrl, it=it, res=res, mech=mech, readings=readings):
-            k = it["k"] % len(readings)
-            if k == 0:
-                ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
-            it["k"] += 1
-            return ctrl.update(*readings[k])
+        step = _update_step(ctrl, res, readings)
 
         bare = bare_pinocchio(mech)
         step_t = measure(step, repeats)
