@@ -138,34 +138,48 @@ def _stop(procs):
 
 
 def test_a_real_scheduler_gives_the_local_numbers_and_survives_a_dead_worker(tmp_path):
+    import yaml
     from distributed import Client, LocalCluster
 
+    from projctl.apps.cli import main
+
     # Trials long enough (0.4 s of motion) that batches are still running when a worker dies.
-    spec = parse({**SMALL, "duration": 0.4})
+    data = {**SMALL, "duration": 0.4}
+    spec = parse(data)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         run_study(spec, tmp_path / "local", client=client, progress=False, batch=2)
     local = _rows(read_table(tmp_path / "local"))
+    study_file = tmp_path / "study.yaml"
+    study_file.write_text(yaml.safe_dump(data))
     address, procs = _start_cluster(tmp_path)
     try:
+        # The command line on the remote cluster: the same rows as the local run, same seeds.
+        assert main(["study", str(study_file), "--scheduler", address, "--out", str(tmp_path / "cli"),
+                     "--quiet"]) == 0
+        remote = _rows(read_table(tmp_path / "cli"))
+        assert sorted(remote) == list(range(12))
+        for t, row in remote.items():
+            assert _comparable(row) == _comparable(local[t])
+        # Again, and one worker dies after the first batch: its batch is retried on the other.
         out = tmp_path / "remote"
         killed = []
 
         def kill_one(done: int) -> None:
-            if done == 1 and not killed:  # after the first batch: one worker dies with its batch
+            if done == 1 and not killed:
                 procs[1].kill()
                 procs[1].wait(timeout=10)
                 killed.append(True)
 
         run_study(spec, out, scheduler=address, progress=False, batch=2, on_batch=kill_one)
         assert killed and procs[1].poll() is not None
-        remote = read_table(out)
+        survived = read_table(out)
     finally:
         _stop(procs)
-    trials = remote.column("trial").to_pylist()
-    assert sorted(trials) == list(range(12))  # every trial exactly once, the lost batch retried
-    for t, row in _rows(remote).items():
-        assert _comparable(row) == _comparable(local[t])  # identical to the local run, same seeds
+    trials = survived.column("trial").to_pylist()
+    assert sorted(trials) == list(range(12))  # every trial exactly once
+    for t, row in _rows(survived).items():
+        assert _comparable(row) == _comparable(local[t])
 
 
 def test_an_interrupted_study_resumes_where_it_stopped(tmp_path):

@@ -7,7 +7,9 @@ r"""What a study's table says: ``summary.json`` and its figures.
 * ``errors.png``: the distribution of the tracking error per controller, one panel per
   scenario ("How does each controller's error spread under each condition?").
 * ``sensitivity.png``: a tornado chart of the scenarios' effects ("Which condition moves each
-  controller's error most?").
+  controller's error most?") and, beside it, the rank correlations of the error with the
+  parameters drawn in the scenario that draws the most ("which drawn parameter moves the error
+  most?").
 * ``sweep.png``, for a sweep of two parameters: heat maps of the median error and of the peak
   torque over the grid, the points whose trials all keep the error under ``ERROR_BOUND``
   and never clip marked ("Which gains keep the error under 1 mm?").
@@ -107,22 +109,45 @@ def _violins(spec: StudySpec, table, path: Path) -> Path:
 
 
 def _tornado(spec: StudySpec, summary: dict, path: Path) -> Path | None:
+    """Left: each scenario's effect on the median error (against the first scenario). Right,
+    where a scenario draws parameters: the rank correlation of the error with each of them in
+    the scenario that draws the most."""
     effects = summary["effects"]
     names = [sc.name for sc in spec.scenarios[1:]]
-    if not names:
+    drawn = max(spec.scenarios, key=lambda sc: sum(isinstance(v, dict) for v in sc.vary.values()))
+    params = [p for p, v in drawn.vary.items() if isinstance(v, dict)]
+    if not names and not params:
         return None
-    order = sorted(names, key=lambda n: -max(abs(np.log10(d[n])) if d.get(n) else 0.0 for d in effects.values()))
-    fig, ax = plt.subplots(figsize=(7, 0.5 * max(len(order), 2) + 1.5))
+    panels = int(bool(names)) + int(bool(params))
+    fig, axes = plt.subplots(1, panels, figsize=(6.5 * panels, 0.5 * max(len(names), len(params), 2) + 1.6),
+                             squeeze=False)
     height = 0.8 / max(1, len(effects))
-    for i, (ctrl, d) in enumerate(effects.items()):
-        ax.barh(np.arange(len(order)) + i * height, [np.log10(d[n]) if d.get(n) else 0.0 for n in order],
-                height=height, label=ctrl)
-    ax.set_yticks(np.arange(len(order)) + 0.4 - height / 2, order, fontsize=8)
-    ax.invert_yaxis()
-    ax.axvline(0.0, color="k", lw=0.6)
-    ax.set_xlabel(f"log10 (median max error / the {spec.scenarios[0].name} scenario's)")
-    ax.set_title("Which condition moves each controller's error most?", fontsize=10)
-    ax.legend(fontsize=8)
+    col = 0
+    if names:
+        ax = axes[0, col]
+        order = sorted(names, key=lambda n: -max(abs(np.log10(d[n])) if d.get(n) else 0.0 for d in effects.values()))
+        for i, (ctrl, d) in enumerate(effects.items()):
+            ax.barh(np.arange(len(order)) + i * height, [np.log10(d[n]) if d.get(n) else 0.0 for n in order],
+                    height=height, label=ctrl)
+        ax.set_yticks(np.arange(len(order)) + 0.4 - height / 2, order, fontsize=8)
+        ax.invert_yaxis()
+        ax.axvline(0.0, color="k", lw=0.6)
+        ax.set_xlabel(f"log10 (median max error / the {spec.scenarios[0].name} scenario's)")
+        ax.set_title("Which condition moves each controller's error most?", fontsize=10)
+        ax.legend(fontsize=8)
+        col += 1
+    if params:
+        ax = axes[0, col]
+        sens = summary["sensitivity"]
+        for i, ctrl in enumerate(effects):
+            values = [sens.get(ctrl, {}).get(drawn.name, {}).get(p, 0.0) for p in params]
+            ax.barh(np.arange(len(params)) + i * height, values, height=height, label=ctrl)
+        ax.set_yticks(np.arange(len(params)) + 0.4 - height / 2, params, fontsize=8)
+        ax.invert_yaxis()
+        ax.axvline(0.0, color="k", lw=0.6)
+        ax.set_xlim(-1, 1)
+        ax.set_xlabel("Spearman rank correlation with the max tracking error")
+        ax.set_title(f"Within '{drawn.name}': which drawn parameter moves the error most?", fontsize=10)
     return _save(fig, path)
 
 
