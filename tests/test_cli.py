@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from projctl.apps.cli import main
@@ -35,6 +36,11 @@ def test_simulate_writes_log_and_metrics(tmp_path, capsys):
     m = json.loads((out / "metrics.json").read_text())
     assert m["mechanism"] == "five-bar" and max(m["torque_peak_Nm"]) <= 2.0
     assert (out / "log.npz").exists() and (out / "log.csv").exists()
+    from PIL import Image
+
+    for name in ("tracking", "torques", "margins"):  # the figures a user looks at first
+        with Image.open(out / f"{name}.png") as img:
+            assert img.size[0] > 300 and len(np.unique(np.asarray(img.convert("L")))) > 10
 
 
 def test_bad_name_is_a_clear_error(capsys):

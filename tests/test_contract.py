@@ -147,6 +147,7 @@ yaml_values = st.recursive(st.one_of(st.none(), st.booleans(), st.integers(-3, 3
                                                                    max_size=2)), max_leaves=6)
 
 
+@pytest.mark.filterwarnings("ignore:.*keys projctl does not read")  # drawn keys may be misplaced ones
 @settings(max_examples=60, deadline=None)
 @given(content=st.one_of(st.dictionaries(st.sampled_from(KEYS), yaml_values, max_size=5),
                          yaml_values, st.text(max_size=20)))

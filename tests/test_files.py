@@ -102,3 +102,77 @@ def test_a_trajectory_in_the_robot_file_is_the_default_motion(tmp_path):
     np.testing.assert_allclose(motion.setpoint, [0.35])
     with pytest.raises(ModelError, match=r"robot.yaml:\d+: trajectory must be"):
         load_robot(_robot(tmp_path, GOOD + "trajectory: 3\n"))
+
+
+# A three-joint planar arm closed at its tip by a point closure on a vertical line (d = 2).
+URDF3 = ('<robot name="r3"><link name="base"/>'
+         + "".join(f'<link name="l{i}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" '
+                   'ixy="0" ixz="0" iyz="0"/></inertial></link>' for i in (1, 2, 3))
+         + '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>'
+           '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+           '<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/>'
+           '<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+           '<joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.25 0 0"/>'
+           '<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+           '<link name="tip"/><joint name="ft" type="fixed"><parent link="l3"/><child link="tip"/>'
+           '<origin xyz="0.2 0 0"/></joint></robot>')
+
+
+def test_fixed_conversion_locks_the_joint_at_its_neutral_value(tmp_path):
+    """joint_type FIXED: the tip of the reduced arm is where the full arm puts it with that
+    joint at 0 (pinocchio's forward kinematics of the unreduced model: a second formulation)."""
+    import pinocchio as pin
+
+    text = ("name_mot: [j1]\njoint_name: [j2]\njoint_type: [FIXED]\n"
+            "tasks:\n  x: {frame: tip, translation: [0, 1]}\nhome: [0.4, 0.3]\n")
+    mech = load_robot(_robot(tmp_path, text, urdf=URDF3))
+    assert mech.N == 2 and "j2" not in mech.coordinate_names
+    full = pin.buildModelFromUrdf(str(tmp_path / "robot.urdf"))
+    data = full.createData()
+    q = np.array([0.4, 0.0, 0.3])  # j2 locked at 0
+    pin.framesForwardKinematics(full, data, q)
+    np.testing.assert_allclose(mech.frame_position(np.array([0.4, 0.3]), "tip"),
+                               data.oMf[full.getFrameId("tip")].translation, atol=1e-12)
+    with pytest.raises(ModelError, match=r"motors \['j1'\] are converted to FIXED"):
+        load_robot(_robot(tmp_path, "name_mot: [j1]\njoint_name: [j1]\njoint_type: [FIXED]\n", urdf=URDF3))
+    with pytest.raises(ModelError, match="joint_name: unknown joint 'nope'"):
+        load_robot(_robot(tmp_path, "name_mot: [j1]\njoint_name: [nope]\njoint_type: [FIXED]\n", urdf=URDF3))
+
+
+def test_unknown_keys_are_named_in_a_warning(tmp_path):
+    with pytest.warns(UserWarning, match=r"keys projctl does not read, ignored: \['colour', 'taks'\]"):
+        load_robot(_robot(tmp_path, GOOD + "taks: {}\ncolour: red\n"))
+
+
+def test_without_tasks_the_motors_are_the_task(tmp_path):
+    # Two motors on the three-joint arm closed by a vertical line at its tip: d = 2 = n.
+    text = ("name_mot: [j1, j2]\nclosures:\n  - frame: tip\n    translation: [0]\n"
+            "    target: {xyz: [0.5, 0, 0]}\nhome: [0.3, -0.5, 0.4]\n")
+    mech = load_robot(_robot(tmp_path, text, urdf=URDF3))
+    task = mech.tasks["motors"]
+    assert list(mech.tasks) == ["motors"] and task.coordinates == tuple(int(c) for c in mech.active)
+    np.testing.assert_allclose(mech.task_value(mech.home), mech.home[mech.active], atol=0)
+    # Three motors for two degrees of freedom: the two whose rows of Z are best conditioned.
+    three = load_robot(_robot(tmp_path, text.replace("[j1, j2]", "[j1, j2, j3]"), urdf=URDF3))
+    proj = three.projection(three.home)
+    chosen = list(three.tasks["motors"].coordinates)
+    assert len(chosen) == proj.d == 2
+    sigma = {tuple(c): np.linalg.svd(proj.Z[list(c)], compute_uv=False)[-1]
+             for c in ([0, 1], [0, 2], [1, 2])}
+    assert np.linalg.svd(proj.Z[chosen], compute_uv=False)[-1] == pytest.approx(max(sigma.values()))
+
+
+def test_a_shared_robot_with_fixed_joints_runs_end_to_end(models_dir, tmp_path, capsys):
+    """digit_like_2legs_6D: six FIXED conversions, no tasks in its file: it loads, passes
+    Assumption 1 and runs a closed loop on its motors unedited."""
+    from projctl.apps.cli import main
+
+    mech = load_robot(models_dir / "digit_like_2legs_6D")
+    proj = mech.projection(mech.home)
+    assert (mech.N, mech.n, proj.d) == (48, 12, 12) and proj.assumption1
+    assert main(["simulate", str(models_dir / "digit_like_2legs_6D"), "--duration", "0.2", "--out",
+                 str(tmp_path / "digit"), "--quiet"]) == 0
+    import json
+
+    m = json.loads((tmp_path / "digit" / "metrics.json").read_text())
+    assert m["constraint_violation_max"] < 1e-8 and m["tracking_error_max_m"] < 1e-3

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from pathlib import Path
@@ -117,7 +118,8 @@ def cmd_simulate(args) -> int:
         return default if value is None else value
 
     out = prepare_folder(args.out or f"results/simulate-{mech.name}", ["log.npz", "log.csv", "metrics.json",
-                                                                       "replay.html"])
+                                                                       "replay.html", "tracking.png", "torques.png",
+                                                                       "margins.png"])
     if args.law == "setpoint":
         ctrl = SetpointController(mech, setpoint, Kp=gain(args.kp, 150.0), Kd=gain(args.kd, 60.0),
                                   allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
@@ -135,16 +137,20 @@ def cmd_simulate(args) -> int:
                "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
                "plant": args.plant}
     write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
-    if args.html:
-        from .replay import view
+    from ..simulation.storage import write_atomic
+    from .replay import run_figures, view
 
+    for name, png in run_figures(res.arrays(), ctrl.torque_limit, ctrl.singular_margin):
+        write_atomic(out / f"{name}.png", functools.partial(Path.write_bytes, data=png))
+    if args.html:
         view(out)
     error = (f"final error {metrics['tracking_error_final_m'] * 1e3:.4f} mm" if args.law == "setpoint" else
              f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm")
     print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
           f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor torque (force) "
           f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m (N), {metrics['wall_time_s']:.2f} s wall")
-    print(f"log and metrics.json{' and replay.html' if args.html else ''} written to {out}/")
+    print(f"log, metrics.json, figures (tracking, torques, margins){' and replay.html' if args.html else ''} "
+          f"written to {out}/")
     return 0
 
 

@@ -309,12 +309,12 @@ def _scene(mech: Mechanism, q_frames: np.ndarray, q_log: np.ndarray, x_d: np.nda
     return win.commands(), note
 
 
-def _figure_png(fig) -> str:
+def _figure_png(fig) -> bytes:
     buf = io.BytesIO()
     fig.tight_layout()
     fig.savefig(buf, format="png", dpi=80)
     plt.close(fig)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
+    return buf.getvalue()
 
 
 def _near_spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -330,7 +330,15 @@ def _near_spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     return spans
 
 
-def _figures(log: dict, limit: np.ndarray | None, margin: float) -> list[tuple[str, str]]:
+def run_figures(log: dict, limit: np.ndarray | None,
+                margin: float = DEFAULT_SINGULAR_MARGIN) -> list[tuple[str, bytes]]:
+    """The figures a user looks at first, as PNG bytes by name: ``tracking`` (the task and its
+    error), ``torques`` (the motor torques with their limits), ``margins`` (the three margins
+    along the run, near-singular stretches shaded). ``projctl simulate`` writes them."""
+    return _figures(log, limit, margin)
+
+
+def _figures(log: dict, limit: np.ndarray | None, margin: float) -> list[tuple[str, bytes]]:
     t = log["t"]
     status = np.asarray(log["status"]).astype(str)
     spans = _near_spans(t, status == "near-singular")
@@ -443,7 +451,8 @@ def replay_page(mech: Mechanism, log: dict, metrics: dict | None = None, title: 
     verdicts = _verdicts(log, singular_margin)
     name = title or mech.name
     blobs = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)
-    figs = "\n".join(f'<img alt="{key}" src="data:image/png;base64,{png}">' for key, png in figures)
+    figs = "\n".join(f'<img alt="{key}" src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}">'
+                     for key, png in figures)
     return f"""<!DOCTYPE html>
 <html>
 <head><meta charset="utf-8"><title>{html.escape(name)}: projctl replay</title>

@@ -26,9 +26,15 @@ exactly what it means to the collection's own loader):
     trajectory: path.csv     # the default motion of the first task: a CSV of samples (a 't' column,
                              # then the components), or {waypoints: [[...], ...], durations: [...]}
 
-``joint_type`` conversions to a multi-coordinate joint (e.g. SPHERICAL) are refused
-with a clear error: projctl needs one coordinate per joint, so model such a joint
-as a chain of revolute joints in the URDF. A conversion to REVOLUTE is a no-op.
+``joint_type``: ``FIXED`` locks the joint at its neutral value (Pinocchio's reduced model;
+its frames stay, on the body it is welded to), as the collection's loader does; a
+conversion to REVOLUTE is a no-op. Conversions to a multi-coordinate joint (SPHERICAL,
+UJOINT_*) are refused with a clear error for now: projctl needs one coordinate per joint,
+so model such a joint as a chain of revolute joints in the URDF.
+
+Without ``tasks:`` the task is the motor coordinates, x = q_a (task "motors"); with more
+motors than degrees of freedom, the d of them that determine the motion best at home.
+Keys projctl does not read are ignored with a warning that names them.
 
 Every error names the file and the key, and the line where the YAML parser gives one.
 A robot whose home pose cannot be assembled (phi = 0 not reached from it) is refused,
@@ -37,6 +43,9 @@ with the loops that stay open and by how much.
 
 from __future__ import annotations
 
+import itertools
+import math
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -49,6 +58,11 @@ from ..errors import AssemblyError, ModelError
 from .frames import Closure, FrameTask, JointTask, Task
 from .diagnostics import format_loops, open_loops
 from .mechanism import Mechanism
+
+
+KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
+        "torque_limit", "trajectory", "urdf")
+"""Every key of robot.yaml that projctl reads (docs/robot-files.md)."""
 
 
 class _Where:
@@ -193,18 +207,36 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     if not isinstance(description, dict):
         raise ModelError(f"{source}: the robot description must be a mapping, got {type(description).__name__}")
     urdf = Path(urdf)
+    unknown = sorted(set(map(str, description)) - set(KEYS))
+    if unknown:
+        warnings.warn(f"{source}: keys projctl does not read, ignored: {unknown} (docs/robot-files.md lists the "
+                      f"keys)", stacklevel=2)
     model = _build_model(urdf)
     conv_names = _names(where, "joint_name", description.get("joint_name"))
     conv_types = [str(t).upper() for t in _seq(where, "joint_type", description.get("joint_type"))]
     if len(conv_names) != len(conv_types):
         raise ModelError(f"{where('joint_type')} must have one entry per joint_name ({len(conv_names)}), "
                          f"got {len(conv_types)}")
+    fixed = []
     for jname, jtype in zip(conv_names, conv_types):
-        if jtype not in ("REVOLUTE", "RZ", "RX", "RY"):
+        if not model.existJointName(jname):
+            raise ModelError(f"{where('joint_name')}: unknown joint {jname!r}")
+        if jtype == "FIXED":
+            fixed.append(model.getJointId(jname))
+        elif jtype not in ("REVOLUTE", "RZ", "RX", "RY"):
             raise ModelError(
-                f"{where('joint_type')}: the conversion of {jname!r} to {jtype} is not supported: projctl needs one "
-                "coordinate per joint; model it as a chain of revolute joints in the URDF"
+                f"{where('joint_type')}: the conversion of {jname!r} to {jtype} is not supported yet: projctl needs "
+                "one coordinate per joint; model it as a chain of revolute joints in the URDF"
             )
+    if fixed:
+        # FIXED: the joint is locked at its neutral value, as the collection's loader does; its
+        # frames stay, on the body it is welded to.
+        motors_named = set(map(str, description.get("name_mot") or []))
+        locked = sorted(motors_named & {model.names[j] for j in fixed})
+        if locked:
+            raise ModelError(f"{where('joint_type')}: the motors {locked} are converted to FIXED: a motor cannot "
+                             "be locked; remove them from name_mot or from joint_name")
+        model = pin.buildReducedModel(model, fixed, pin.neutral(model))
     _check_joints(urdf, model)
     if "gravity" in description:
         model.gravity = pin.Motion(_vector(where, "gravity", description["gravity"], 3), np.zeros(3))
@@ -255,6 +287,9 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     motors = _names(where, "name_mot", description.get("name_mot"))
     if not motors:
         raise ModelError(f"{where('name_mot')}: the description needs 'name_mot', the list of actuated joints")
+    for m in motors:
+        if not model.existJointName(m):
+            raise ModelError(f"{where('name_mot')}: unknown joint {m!r}")
     home = description.get("home")
     if isinstance(home, dict):
         q = pin.neutral(model)
@@ -276,6 +311,8 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     try:
         mech = Mechanism(model, motors, closures, tasks, home, name=name, torque_limit=limit)
         mech.home = mech.project(mech.home).q
+        if not tasks:
+            mech = Mechanism(model, motors, closures, _default_task(mech), mech.home, name=name, torque_limit=limit)
     except AssemblyError as exc:
         raise AssemblyError(f"{source}: the home pose cannot be assembled: open loops: "
                             f"{format_loops(open_loops(mech, mech.home))}; give a 'home' "
@@ -286,6 +323,21 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         mech.trajectory_spec = (trajectory, urdf.parent)
     mech.urdf = urdf.resolve()
     return mech
+
+
+def _default_task(mech: Mechanism) -> dict[str, Task]:
+    """The task of a robot file without ``tasks:``: the motor coordinates, x = q_a. With more
+    motors than degrees of freedom (n > d), the d of them that determine the motion best (the
+    largest smallest singular value of their rows of the null-space basis Z at home)."""
+    proj = mech.projection(mech.home)
+    coords = [int(c) for c in mech.active]
+    if len(coords) > proj.d > 0:
+        rows = proj.Z[coords]
+        picks = (itertools.combinations(range(len(coords)), proj.d) if math.comb(len(coords), proj.d) <= 5000
+                 else [tuple(range(proj.d))])
+        best = max(picks, key=lambda c: np.linalg.svd(rows[list(c)], compute_uv=False)[-1])
+        coords = [coords[i] for i in best]
+    return {"motors": JointTask(tuple(coords), name="motors")}
 
 
 def load_robot(path: str | Path, name: str | None = None) -> Mechanism:
