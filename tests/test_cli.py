@@ -23,9 +23,18 @@ def test_check_passes(capsys):
     assert "Assumption 1 holds" in capsys.readouterr().out
 
 
-def test_check_fails_on_an_underactuated_robot(capsys, models_dir):
-    assert main(["check", str(models_dir / "robot_delta"), "--samples", "2"]) == 1
+def test_check_fails_on_an_underactuated_robot(capsys, models_dir, tmp_path):
+    # The robot as published, its rods' idle spins kept ('idle: keep'): underactuated.
+    keep = tmp_path / "robot_delta"
+    keep.mkdir()
+    (keep / "robot.urdf").write_text((models_dir / "robot_delta" / "robot.urdf").read_text())
+    (keep / "robot.yaml").write_text((models_dir / "robot_delta" / "robot.yaml").read_text() + "\nidle: keep\n")
+    assert main(["check", str(keep), "--samples", "2"]) == 1
     assert "underactuated" in capsys.readouterr().out
+    # By default one joint per spin is locked, and Assumption 1 holds.
+    assert main(["check", str(models_dir / "robot_delta"), "--samples", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "idle motions: 3, handled by locking" in out and "Assumption 1 holds" in out
 
 
 def test_simulate_writes_log_and_metrics(tmp_path, capsys):

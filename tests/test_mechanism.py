@@ -154,7 +154,7 @@ def test_file_route_equals_code_route(tmp_path, off_manifold_state, slider_robot
     ],
 )
 def test_real_models_load_and_diagnose(folder, d, n, underactuated, dependent_rows, models_dir):
-    mech = load_robot(models_dir / folder)
+    mech = load_robot(models_dir / folder, idle="keep")  # as published: the rods' spins kept
     assert np.linalg.norm(mech.phi(mech.home)) < 1e-9, mech.assembly_note
     proj = mech.projection(mech.home)
     # Independent rank count of A at home.
@@ -284,3 +284,68 @@ def test_internal_forces_are_named_and_balance_the_internal_torques():
     np.testing.assert_allclose(st.A.T @ lam, tau, atol=1e-10)  # the closures carry it
     np.testing.assert_allclose(np.linalg.norm(motors), 1.0, atol=1e-12)
     assert projctl.mechanisms.load("five-bar").internal_forces(projctl.mechanisms.load("five-bar").home) == []
+
+
+@pytest.mark.parametrize("folder, idle", [("5bar_linkage", 1), ("robot_delta", 3), ("cassie_like", 2),
+                                          ("digit_like", 3), ("talos_like", 1), ("5bar_linkage_iso3d", 0)])
+def test_idle_motions_are_locked_and_the_robot_is_controllable(folder, idle, models_dir):
+    """The collection's rods spin about their own axes; one locked joint per spin leaves d = n
+    (an independent rank count of A), and Assumption 1 holds."""
+    from projctl.model.idle import idle_motions
+
+    kept = load_robot(models_dir / folder, idle="keep")
+    motions = idle_motions(kept)
+    assert len(motions) == idle
+    for m in motions:  # each keeps the loops closed and moves no motor
+        st = kept.evaluate(kept.home, np.zeros(kept.N), tasks=False)
+        np.testing.assert_allclose(st.A @ m.velocity, 0.0, atol=1e-9)
+        np.testing.assert_allclose(m.velocity[kept.active], 0.0, atol=1e-12)
+        assert m.joints and m.description.startswith("idle spin")
+    mech = load_robot(models_dir / folder)
+    assert len(mech.locked_idle) == idle and mech.N == kept.N - idle
+    proj = mech.projection(mech.home)
+    assert proj.d == mech.N - np.linalg.matrix_rank(proj.A, tol=1e-8) == mech.n
+    assert proj.assumption1
+    assert np.linalg.norm(mech.phi(mech.home)) < 1e-9
+
+
+def test_a_rod_spinning_about_its_axis_is_idle(tmp_path):
+    """A motor arm whose tip carries a rod on a three-axis joint, the rod's end held at a point
+    of the motor's axis: the arm turns (a cone), and the rod can spin about its own axis, which
+    moves nothing. That spin is found and named, its angular velocity lies along the rod, and
+    locking one joint leaves d = n; the motor's own motion is not idle."""
+    from projctl.model.idle import idle_motions
+
+    h = float(np.sqrt(0.4**2 - 0.3**2))
+    inertia = ('<inertial><mass value="0.5"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+               '</inertial>')
+    joint = ('<joint name="{n}" type="revolute"><parent link="{p}"/><child link="{c}"/><origin xyz="{o}"/>'
+             '<axis xyz="{a}"/><limit lower="-10" upper="10" effort="10" velocity="10"/></joint>')
+    urdf = ('<robot name="cone"><link name="base"/>' + "".join(f'<link name="{k}">{inertia}</link>' for k in
+                                                              ("arm", "s0", "s1", "rod"))
+            + joint.format(n="motor", p="base", c="arm", o="0 0 0", a="0 0 1")
+            + joint.format(n="sx", p="arm", c="s0", o="0.3 0 0", a="1 0 0")
+            + joint.format(n="sy", p="s0", c="s1", o="0 0 0", a="0 1 0")
+            + joint.format(n="sz", p="s1", c="rod", o="0 0 0", a="0 0 1")
+            + '<link name="rod_end"/><joint name="fe" type="fixed"><parent link="rod"/><child link="rod_end"/>'
+              '<origin xyz="0 0 0.4"/></joint></robot>')
+    alpha = float(np.arctan2(-0.3, h))  # about y, taking z onto the rod, from the tip to (0, 0, h)
+    (tmp_path / "robot.urdf").write_text(urdf)
+    (tmp_path / "robot.yaml").write_text(
+        "name_mot: [motor]\nclosures:\n  - frame: rod_end\n    translation: [0, 1, 2]\n"
+        f"    target: {{xyz: [0, 0, {h}]}}\nhome: [0.0, 0.0, {alpha}, 0.3]\n")
+    kept = load_robot(tmp_path, idle="keep")
+    proj = kept.projection(kept.home)
+    assert (proj.d, kept.n) == (2, 1) and not proj.assumption1  # the cone and the spin, one motor
+    (spin,) = idle_motions(kept)
+    model, data = kept.model, kept.model.createData()
+    pin.computeJointJacobians(model, data, kept.home)
+    pin.updateFramePlacements(model, data)
+    rod_joint = model.getJointId("sz")
+    w = pin.getJointJacobian(model, data, rod_joint, pin.LOCAL_WORLD_ALIGNED)[3:] @ spin.velocity
+    rod = data.oMf[model.getFrameId("rod_end")].translation - data.oMi[rod_joint].translation
+    assert np.linalg.norm(np.cross(w, rod)) < 1e-8 * np.linalg.norm(w) * np.linalg.norm(rod)
+    locked = load_robot(tmp_path)  # the default: one joint per idle motion locked at home
+    assert len(locked.locked_idle) == 1
+    lp = locked.projection(locked.home)
+    assert (lp.d, locked.n) == (1, 1) and lp.assumption1

@@ -50,6 +50,9 @@ def cmd_check(args) -> int:
     else:
         rows = diagnose_workspace(mech, samples=args.samples, step=args.step, seed=args.seed)
     print(f"{mech.name}: N = {mech.N}, n = {mech.n} motors {mech.active_names}, m = {mech.m}, r = {mech.r}")
+    if mech.locked_idle:
+        print(f"idle motions: {len(mech.locked_idle)}, handled by locking {mech.locked_idle} at home "
+              "(robot.yaml 'idle: keep' keeps them)")
     print(format_table(rows))
     if not args.log and len(rows) < args.samples:
         print(f"{args.samples - len(rows)} of the {args.samples} samples asked for could not be assembled "

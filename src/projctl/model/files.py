@@ -36,6 +36,11 @@ Without ``tasks:`` the task is the motor coordinates, x = q_a (task "motors"); w
 motors than degrees of freedom, the d of them that determine the motion best at home.
 Keys projctl does not read are ignored with a warning that names them.
 
+Idle motions (a rod spinning about its own axis between two 3-axis joints: it moves no motor
+and no point of the mechanism, :mod:`.idle`) are removed by default, one passive joint per
+idle motion locked at its home value (``mech.locked_idle`` names them); ``idle: keep`` in the
+file, or ``load_robot(..., idle="keep")``, keeps them.
+
 Every error names the file and the key, and the line where the YAML parser gives one.
 A robot whose home pose cannot be assembled (phi = 0 not reached from it) is refused,
 with the loops that stay open and by how much.
@@ -61,7 +66,7 @@ from .mechanism import Mechanism
 
 
 KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
-        "torque_limit", "trajectory", "urdf")
+        "torque_limit", "trajectory", "urdf", "idle")
 """Every key of robot.yaml that projctl reads (docs/robot-files.md)."""
 
 
@@ -194,10 +199,12 @@ def _check_joints(urdf: Path, model: pin.Model) -> None:
 
 
 def load_description(urdf: str | Path, description: dict, name: str = "robot", source: str = "description",
-                     lines: Mapping[str, int] | None = None) -> Mechanism:
+                     lines: Mapping[str, int] | None = None, idle: str | None = None) -> Mechanism:
     """A :class:`Mechanism` from a URDF path and an already parsed YAML mapping.
 
-    ``source`` and ``lines`` (top-level key -> line) name the file in error messages.
+    ``source`` and ``lines`` (top-level key -> line) name the file in error messages. ``idle``:
+    "lock" or "keep" the idle motions (:mod:`.idle`); None: the file's ``idle:`` key, default
+    "lock".
 
     Raises:
         ModelError: the description is inconsistent (the message names the file and the key).
@@ -308,11 +315,22 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
             "csv" in trajectory or ("waypoints" in trajectory and "durations" in trajectory)))):
         raise ModelError(f"{where('trajectory')} must be a CSV path, {{csv: PATH}} or {{waypoints: [...], "
                          f"durations: [...]}}, got {trajectory!r}")
+    idle_mode = idle if idle is not None else str(description.get("idle", "lock"))
+    if idle_mode not in ("lock", "keep"):
+        raise ModelError(f"{where('idle')} must be 'lock' (one joint per idle motion locked at home, the default) "
+                         f"or 'keep', got {idle_mode!r}")
     try:
         mech = Mechanism(model, motors, closures, tasks, home, name=name, torque_limit=limit)
         mech.home = mech.project(mech.home).q
+        if idle_mode == "lock":
+            from .idle import lock_idle
+
+            mech = lock_idle(mech)
         if not tasks:
-            mech = Mechanism(model, motors, closures, _default_task(mech), mech.home, name=name, torque_limit=limit)
+            locked = mech.locked_idle
+            mech = Mechanism(mech.model, motors, closures, _default_task(mech), mech.home, name=name,
+                             torque_limit=limit)
+            mech.locked_idle = locked
     except AssemblyError as exc:
         raise AssemblyError(f"{source}: the home pose cannot be assembled: open loops: "
                             f"{format_loops(open_loops(mech, mech.home))}; give a 'home' "
@@ -340,7 +358,7 @@ def _default_task(mech: Mechanism) -> dict[str, Task]:
     return {"motors": JointTask(tuple(coords), name="motors")}
 
 
-def load_robot(path: str | Path, name: str | None = None) -> Mechanism:
+def load_robot(path: str | Path, name: str | None = None, idle: str | None = None) -> Mechanism:
     """Load a folder holding ``robot.urdf`` and ``robot.yaml`` (or a path to the YAML file).
 
     Raises:
@@ -358,4 +376,5 @@ def load_robot(path: str | Path, name: str | None = None) -> Mechanism:
     urdf_name = description.get("urdf", "robot.urdf")
     if not isinstance(urdf_name, str):
         raise ModelError(f"{_Where(str(yml), lines)('urdf')} must be a file name, got {urdf_name!r}")
-    return load_description(folder / urdf_name, description, name or folder.name, source=str(yml), lines=lines)
+    return load_description(folder / urdf_name, description, name or folder.name, source=str(yml), lines=lines,
+                            idle=idle)

@@ -77,6 +77,8 @@ class Mechanism:
             raise InputError(f"rtol must lie in (0, 1), got {rtol}")
         self.model = model
         self.params: object | None = None  # the Params of a built-in mechanism
+        self.locked_idle: list[str] = []
+        """The joints locked to remove idle motions (:mod:`.idle`), if any."""
         self.urdf: Path | None = None
         """The URDF the mechanism was loaded from (its visual geometry, for a replay), or None."""
         self.trajectory_spec: tuple[object, Path] | None = None
