@@ -176,3 +176,21 @@ def test_a_shared_robot_with_fixed_joints_runs_end_to_end(models_dir, tmp_path, 
 
     m = json.loads((tmp_path / "digit" / "metrics.json").read_text())
     assert m["constraint_violation_max"] < 1e-8 and m["tracking_error_max_m"] < 1e-3
+
+
+@pytest.mark.parametrize("folder", ["5bar_linkage_iso3d", "5bar_linkage_iso6d", "digit_like_2legs_6D", "cassie_like",
+                                    "digit_like", "talos_like"])
+def test_shared_robots_run_unedited(folder, models_dir):
+    """Load (idle spins locked), then a closed loop on the motors: on the manifold, finite
+    torques, tracking to a fraction of a milliradian."""
+    import projctl
+    from projctl.apps.motions import default_motion
+
+    mech = load_robot(models_dir / folder)
+    assert mech.projection(mech.home).assumption1
+    motion = default_motion(mech)
+    res = projctl.simulate(mech, projctl.TrackingController(mech, motion.trajectory), 0.2, q0=motion.q0,
+                           qdot0=motion.qdot0)
+    assert np.abs(res.phi).max() <= 1e-8
+    assert np.all(np.isfinite(res.tau_a))
+    assert np.linalg.norm(res.x - res.x_d, axis=1).max() < 1e-4
