@@ -194,3 +194,16 @@ def test_shared_robots_run_unedited(folder, models_dir):
     assert np.abs(res.phi).max() <= 1e-8
     assert np.all(np.isfinite(res.tau_a))
     assert np.linalg.norm(res.x - res.x_d, axis=1).max() < 1e-4
+
+
+def test_a_home_moved_far_is_reported_with_its_largest_joint_change(tmp_path):
+    far = GOOD.replace("home: [0.5, 1.0]", "home: [-2.0, 2.5]")
+    with pytest.warns(UserWarning, match=r"moved the home pose by up to [0-9.]+ \(joint 'j\d'\)"):
+        mech = load_robot(_robot(tmp_path, far))
+    joint, shift = mech.home_shift
+    given = np.array([-2.0, 2.5])
+    delta = np.arctan2(np.sin(mech.home - given), np.cos(mech.home - given))  # both revolute
+    assert shift == pytest.approx(np.abs(delta).max()) and shift > 0.5
+    assert joint == mech.coordinate_names[int(np.argmax(np.abs(delta)))]
+    near = load_robot(_robot(tmp_path, GOOD))
+    assert near.home_shift[1] < 0.5

@@ -6,6 +6,7 @@ import argparse
 import functools
 import json
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +54,9 @@ def cmd_check(args) -> int:
     if mech.locked_idle:
         print(f"idle motions: {len(mech.locked_idle)}, handled by locking {mech.locked_idle} at home "
               "(robot.yaml 'idle: keep' keeps them)")
+    joint, shift = mech.home_shift
+    if shift > 1e-6:
+        print(f"home: closing the loops moved it from the file's pose by up to {shift:.3g} (joint {joint!r})")
     print(format_table(rows))
     if not args.log and len(rows) < args.samples:
         print(f"{args.samples - len(rows)} of the {args.samples} samples asked for could not be assembled "
@@ -390,6 +394,9 @@ def main(argv: list[str] | None = None) -> int:
     from ..errors import InputError, ModelError
 
     args = build_parser().parse_args(argv)
+    # A warning is one line too (a robot file's unread key, a home pose that moved far).
+    warnings.showwarning = lambda message, category, filename, lineno, file=None, line=None: print(
+        f"projctl: warning: {' '.join(str(message).split())}", file=sys.stderr)
     error: BaseException
     try:
         return int(args.func(args) or 0)

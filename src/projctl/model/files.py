@@ -68,6 +68,9 @@ from .mechanism import Mechanism
 KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
         "torque_limit", "trajectory", "urdf", "idle")
 """Every key of robot.yaml that projctl reads (docs/robot-files.md)."""
+HOME_SHIFT_WARN = 0.5
+"""[rad or m]: a home pose that closing the loops moves farther than this (the largest joint
+change) is reported with a warning: it may have landed in another assembly mode."""
 
 
 class _Where:
@@ -321,7 +324,18 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
                          f"or 'keep', got {idle_mode!r}")
     try:
         mech = Mechanism(model, motors, closures, tasks, home, name=name, torque_limit=limit)
+        given = mech.home.copy()
         mech.home = mech.project(mech.home).q
+        delta = mech.home - given
+        rev = mech.revolute
+        delta[rev] = np.arctan2(np.sin(delta[rev]), np.cos(delta[rev]))  # angles count modulo 2 pi
+        shift = np.abs(delta)
+        worst = int(np.argmax(shift)) if shift.size else 0
+        home_shift = (mech.coordinate_names[worst], float(shift[worst])) if shift.size else ("", 0.0)
+        if home_shift[1] > HOME_SHIFT_WARN:
+            warnings.warn(f"{source}: closing the loops moved the home pose by up to {home_shift[1]:.3g} (joint "
+                          f"{home_shift[0]!r}) from the file's {'home' if home is not None else 'neutral pose'}: give "
+                          "a 'home' near the assembly you mean", stacklevel=2)
         if idle_mode == "lock":
             from .idle import lock_idle
 
@@ -331,6 +345,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
             mech = Mechanism(mech.model, motors, closures, _default_task(mech), mech.home, name=name,
                              torque_limit=limit)
             mech.locked_idle = locked
+        mech.home_shift = home_shift
     except AssemblyError as exc:
         raise AssemblyError(f"{source}: the home pose cannot be assembled: open loops: "
                             f"{format_loops(open_loops(mech, mech.home))}; give a 'home' "

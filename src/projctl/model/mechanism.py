@@ -77,6 +77,8 @@ class Mechanism:
             raise InputError(f"rtol must lie in (0, 1), got {rtol}")
         self.model = model
         self.params: object | None = None  # the Params of a built-in mechanism
+        self.home_shift: tuple[str, float] = ("", 0.0)
+        """The joint that closing the loops moved most from the robot file's home, and by how much."""
         self.locked_idle: list[str] = []
         """The joints locked to remove idle motions (:mod:`.idle`), if any."""
         self.urdf: Path | None = None
