@@ -20,7 +20,8 @@ def test_mechanisms_lists_builtins(capsys):
 
 def test_check_passes(capsys):
     assert main(["check", "aghili-slider", "--samples", "3"]) == 0
-    assert "Assumption 1 holds" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "Assumption 1 holds" in out and "verdict: assembled and controllable" in out
 
 
 def test_check_fails_on_an_underactuated_robot(capsys, models_dir, tmp_path):
@@ -30,7 +31,8 @@ def test_check_fails_on_an_underactuated_robot(capsys, models_dir, tmp_path):
     (keep / "robot.urdf").write_text((models_dir / "robot_delta" / "robot.urdf").read_text())
     (keep / "robot.yaml").write_text((models_dir / "robot_delta" / "robot.yaml").read_text() + "\nidle: keep\n")
     assert main(["check", str(keep), "--samples", "2"]) == 1
-    assert "underactuated" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "underactuated" in out and "verdict: underactuated (d = 5 > n = 2" in out
     # By default one joint per spin is locked, and Assumption 1 holds.
     assert main(["check", str(models_dir / "robot_delta"), "--samples", "2"]) == 0
     out = capsys.readouterr().out

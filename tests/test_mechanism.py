@@ -349,3 +349,17 @@ def test_a_rod_spinning_about_its_axis_is_idle(tmp_path):
     assert len(locked.locked_idle) == 1
     lp = locked.projection(locked.home)
     assert (lp.d, locked.n) == (1, 1) and lp.assumption1
+
+
+@pytest.mark.parametrize("folder, expected", [("5bar_linkage", "idle motions (handled)"),
+                                              ("5bar_linkage_iso3d", "assembled and controllable"),
+                                              ("robot_delta", "near singular")])
+def test_check_verdicts(folder, expected, models_dir):
+    from projctl.model.diagnostics import diagnose_workspace, verdict
+
+    mech = load_robot(models_dir / folder)
+    kind, detail = verdict(mech, diagnose_workspace(mech, samples=3))
+    assert kind == expected and detail
+    kept = load_robot(models_dir / folder, idle="keep")
+    if kept.locked_idle == [] and mech.locked_idle:
+        assert verdict(kept, diagnose_workspace(kept, samples=2))[0] == "underactuated"

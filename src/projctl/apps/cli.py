@@ -42,7 +42,7 @@ def cmd_mechanisms(args) -> int:
 
 def cmd_check(args) -> int:
     from ..model.diagnostics import (diagnose_path, diagnose_workspace, format_table, require_assembled_home,
-                                     undetermined_passive)
+                                     undetermined_passive, verdict)
 
     mech = _load(args.name)
     require_assembled_home(mech, "check")
@@ -61,6 +61,8 @@ def cmd_check(args) -> int:
     if not args.log and len(rows) < args.samples:
         print(f"{args.samples - len(rows)} of the {args.samples} samples asked for could not be assembled "
               f"(the random walk found {len(rows)} consistent configurations)")
+    kind, detail = verdict(mech, rows)
+    print(f"verdict: {kind} ({detail})")
     failed = [i for i, r in enumerate(rows) if not r.assumption1]
     if failed:
         d = rows[failed[0]]

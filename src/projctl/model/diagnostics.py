@@ -114,6 +114,34 @@ def undetermined_passive(mech: Mechanism, proj: Projection) -> list[str]:
     return [mech.coordinate_names[mech.passive[i]] for i in involved]
 
 
+VERDICTS = ("assembled and controllable", "idle motions (handled)", "underactuated", "near singular")
+"""What ``projctl check`` concludes about a mechanism that assembles (one that does not is
+refused at load, the open loops named)."""
+
+
+def verdict(mech: Mechanism, rows: list[Diagnosis], singular_margin: float = 1e-2) -> tuple[str, str]:
+    """The verdict of :data:`VERDICTS` over diagnosed configurations, and its detail.
+
+    "underactuated" where Assumption 1 fails somewhere with d > n (the undetermined joints
+    named); "near singular" where a margin falls below ``singular_margin`` (or A_p loses rank
+    with d <= n); else "idle motions (handled)" when joints were locked for idle motions
+    (:mod:`.idle`), else "assembled and controllable"."""
+    if not rows:
+        return "near singular", "no configuration could be diagnosed"
+    failed = [r for r in rows if not r.assumption1]
+    if failed and failed[0].d > mech.n:
+        names = undetermined_passive(mech, mech.projection(failed[0].q))
+        return "underactuated", f"d = {failed[0].d} > n = {mech.n}; undetermined passive joints {names[:6]}"
+    worst = min(rows, key=lambda r: min(r.assumption1_margin, r.actuation_margin))
+    low = min(worst.assumption1_margin, worst.actuation_margin)
+    if failed or low < singular_margin:
+        return "near singular", (f"smallest margin {low:.3g} (Assumption 1 {worst.assumption1_margin:.3g}, "
+                                 f"actuation {worst.actuation_margin:.3g}) below {singular_margin:g}")
+    if mech.locked_idle:
+        return "idle motions (handled)", f"{len(mech.locked_idle)} locked: {mech.locked_idle}"
+    return "assembled and controllable", f"smallest margin {low:.3g}"
+
+
 def require_assumption1(mech: Mechanism, proj: Projection, where: str) -> None:
     """Raise :class:`~projctl.errors.AssumptionError` where Assumption 1 fails (A_p rank deficient)."""
     if not proj.assumption1:
