@@ -184,3 +184,15 @@ def test_simulate_with_weights(tmp_path, capsys):
     assert main(["simulate", "three-leg", "--allocation", "weighted", "--weights", "1,2", "--quiet",
                  "--out", str(out)]) == 2
     assert "weights" in capsys.readouterr().err
+
+
+def test_check_samples_the_reachable_workspace_and_draws_it(tmp_path, capsys):
+    plot = tmp_path / "margins.png"
+    assert main(["check", "five-bar", "--samples", "60", "--plot", str(plot), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "60 motor positions drawn: controllable" in out and "out of reach" in out
+    assert "smallest Assumption 1 margin" in out and "verdict: assembled and controllable" in out
+    from PIL import Image
+
+    with Image.open(plot) as img:
+        assert img.size[0] > 300 and len(np.unique(np.asarray(img.convert("L")))) > 10

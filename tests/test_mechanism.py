@@ -363,3 +363,21 @@ def test_check_verdicts(folder, expected, models_dir):
     kept = load_robot(models_dir / folder, idle="keep")
     if kept.locked_idle == [] and mech.locked_idle:
         assert verdict(kept, diagnose_workspace(kept, samples=2))[0] == "underactuated"
+
+
+def test_the_reachable_workspace_is_spread_and_closed():
+    """Motor positions drawn over the workspace, a tree grown from home in steps the
+    continuation can follow: every configuration closes the loop, the motors span the range
+    drawn (not a cloud around home, as the random walk's were), and a seed repeats it."""
+    from projctl.model.diagnostics import MOTOR_SPAN, sample_reachable
+
+    mech = builtins.load("five-bar")
+    qs, dropped = sample_reachable(mech, samples=80, seed=3)
+    assert len(qs) + dropped == 80 and len(qs) > 40
+    np.testing.assert_array_equal(qs[0], mech.home)
+    for q in qs:
+        assert np.linalg.norm(mech.phi(q)) < 1e-8
+    spread = np.ptp(np.array([q[mech.active] for q in qs]), axis=0)
+    assert np.all(spread > 0.6 * 2 * MOTOR_SPAN)
+    again, _ = sample_reachable(mech, samples=80, seed=3)
+    np.testing.assert_array_equal(np.array(again), np.array(qs))

@@ -41,15 +41,20 @@ def cmd_mechanisms(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from ..model.diagnostics import (diagnose_path, diagnose_workspace, format_table, require_assembled_home,
-                                     undetermined_passive, verdict)
+    from ..model.diagnostics import (diagnose, diagnose_path, diagnose_workspace, format_table,
+                                     require_assembled_home, sample_reachable, sample_verdict, undetermined_passive,
+                                     verdict)
 
     mech = _load(args.name)
     require_assembled_home(mech, "check")
+    unreachable = 0
     if args.log:
         rows = diagnose_path(mech, _read_log_q(args.log), every=args.every)
-    else:
+    elif args.walk:
         rows = diagnose_workspace(mech, samples=args.samples, step=args.step, seed=args.seed)
+    else:
+        qs, unreachable = sample_reachable(mech, args.samples, args.seed, progress=not args.quiet)
+        rows = [diagnose(mech, q) for q in qs]
     print(f"{mech.name}: N = {mech.N}, n = {mech.n} motors {mech.active_names}, m = {mech.m}, r = {mech.r}")
     if mech.locked_idle:
         print(f"idle motions: {len(mech.locked_idle)}, handled by locking {mech.locked_idle} at home "
@@ -57,10 +62,21 @@ def cmd_check(args) -> int:
     joint, shift = mech.home_shift
     if shift > 1e-6:
         print(f"home: closing the loops moved it from the file's pose by up to {shift:.3g} (joint {joint!r})")
-    print(format_table(rows))
-    if not args.log and len(rows) < args.samples:
-        print(f"{args.samples - len(rows)} of the {args.samples} samples asked for could not be assembled "
-              f"(the random walk found {len(rows)} consistent configurations)")
+    if len(rows) <= 20:
+        print(format_table(rows))
+    else:
+        kinds = [sample_verdict(mech, r) for r in rows]
+        total = len(rows) + unreachable
+        shares = {k: kinds.count(k) for k in ("controllable", "near singular", "underactuated")}
+        print(f"{total} motor positions drawn: " + ", ".join(f"{k} {100 * v / total:.1f} %" for k, v in shares.items())
+              + f", out of reach {100 * unreachable / total:.1f} %")
+        for key, label in (("assumption1_margin", "Assumption 1"), ("actuation_margin", "actuation")):
+            worst = min(rows, key=lambda r: getattr(r, key))
+            where = np.round(mech.task_value(worst.q), 4).tolist() if mech.tasks else []
+            print(f"  smallest {label} margin {getattr(worst, key):.3g} at task point {where}")
+    if args.plot:
+        _plot_margins(mech, rows, args.plot)
+        print(f"margins over the sampled workspace drawn in {args.plot}")
     kind, detail = verdict(mech, rows)
     print(f"verdict: {kind} ({detail})")
     failed = [i for i, r in enumerate(rows) if not r.assumption1]
@@ -73,6 +89,39 @@ def cmd_check(args) -> int:
     print(f"Assumption 1 holds at all {len(rows)} configurations "
           f"(smallest margin {min(r.assumption1_margin for r in rows):.4g})")
     return 0
+
+
+def _plot_margins(mech, rows, path, task: str | None = None):
+    """A picture of the Assumption 1 margin over the sampled workspace: the task's first two
+    components for a planar mechanism (a map over the task plane), a 3-D scatter of its first
+    three for a spatial one; colour: log10 of the margin. Written to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..simulation.storage import write_atomic
+
+    xs = np.array([mech.task_value(r.q, task) for r in rows])
+    margin = np.log10(np.maximum([r.assumption1_margin for r in rows], 1e-16))
+    k = xs.shape[1] if xs.ndim == 2 else 0
+    fig = plt.figure(figsize=(6.4, 5.0))
+    if k >= 3 and np.ptp(xs[:, 2]) > 1e-9 * max(1.0, float(np.ptp(xs))):
+        ax = fig.add_subplot(projection="3d")
+        sc = ax.scatter(xs[:, 0], xs[:, 1], xs[:, 2], c=margin, cmap="viridis", s=12)
+        ax.set_zlabel("x2")
+    else:
+        ax = fig.add_subplot()
+        sc = ax.scatter(xs[:, 0], xs[:, 1] if k > 1 else np.zeros(len(xs)), c=margin, cmap="viridis", s=14)
+        ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x0")
+    ax.set_ylabel("x1")
+    fig.colorbar(sc, ax=ax, label="log10 Assumption 1 margin, sigma_min(A_p)")
+    ax.set_title(f"{mech.name}: where is the workspace close to a singularity? ({len(rows)} samples)", fontsize=9)
+    fig.tight_layout()
+    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
+    plt.close(fig)
+    return path
 
 
 def _read_log_q(path: str) -> np.ndarray:
@@ -294,8 +343,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("check", parents=[common], help="diagnostics over the workspace or along a log; exit 1 where Assumption 1 fails")
     s.add_argument("name", help="built-in name, or a folder with robot.urdf and robot.yaml")
-    s.add_argument("--samples", type=_count, default=12)
-    s.add_argument("--step", type=_positive, default=0.15, help="random-walk step on the manifold [rad]")
+    s.add_argument("--samples", type=_count, default=200,
+                   help="motor positions drawn over the reachable workspace (within the joint limits)")
+    s.add_argument("--walk", action="store_true", help="sample by a random walk from home instead")
+    s.add_argument("--step", type=_positive, default=0.15, help="--walk: the step on the manifold [rad]")
+    s.add_argument("--plot", default=None, help="draw the margins over the sampled workspace into this PNG")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--log", default=None, help="diagnose along a simulation log (log.npz) instead of the workspace")
     s.add_argument("--every", type=_count, default=100, help="with --log: every N-th sample")

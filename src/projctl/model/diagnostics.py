@@ -77,6 +77,62 @@ def sample_workspace(mech: Mechanism, samples: int = 20, step: float = 0.15, see
     return out
 
 
+MOTOR_SPAN = 0.5 * np.pi
+"""[rad] (or [m] / 5 for a prismatic motor): the range drawn about home for a motor whose URDF
+limits are absent or infinite."""
+TREE_STEP = 0.2
+"""[rad] (or [m]): the largest move of a motor in one step of :func:`sample_reachable`'s tree."""
+
+
+def sample_reachable(mech: Mechanism, samples: int = 200, seed: int = 0, progress: bool = False
+                     ) -> tuple[list[np.ndarray], int]:
+    """Configurations spread over the reachable workspace, in the home's assembly mode.
+
+    A tree grown from home, as a rapidly-exploring random tree: the motors are drawn uniformly
+    within their joint limits (or :data:`MOTOR_SPAN` about home where the model has none); the
+    nearest configuration found so far moves toward the draw by at most :data:`TREE_STEP` per
+    motor, and is assembled there. A step whose passive joints land far from their linear
+    prediction q_p + Q dq_a (eq. (3)) has jumped to another assembly mode through a singularity,
+    and is dropped. Returns the configurations (home first) and the number of draws that could
+    not be assembled or were dropped."""
+    rng = np.random.default_rng(seed)
+    model = mech.model
+    lo = np.array(model.lowerPositionLimit, dtype=float)[mech.active]
+    hi = np.array(model.upperPositionLimit, dtype=float)[mech.active]
+    home_a = mech.home[mech.active]
+    span = np.where(mech.revolute[mech.active], MOTOR_SPAN, MOTOR_SPAN / 5.0)
+    bad = ~(np.isfinite(lo) & np.isfinite(hi)) | (np.abs(lo) > 1e6) | (np.abs(hi) > 1e6) | (hi <= lo)
+    lo = np.where(bad, home_a - span, lo)
+    hi = np.where(bad, home_a + span, hi)
+    found = [mech.home.copy()]
+    failed = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=samples, desc=f"check {mech.name}", unit="sample", leave=False)
+    for _ in range(max(0, samples - 1)):
+        target = rng.uniform(lo, hi)
+        actives = np.array([q[mech.active] for q in found])
+        guess = found[int(np.argmin(np.linalg.norm(actives - target, axis=1)))]
+        dq_a = np.clip(target - guess[mech.active], -TREE_STEP, TREE_STEP)
+        try:
+            q = mech.assemble(guess[mech.active] + dq_a, guess=guess).q
+            predicted = guess[mech.passive] + mech.projection(guess).Q @ dq_a
+            jump = np.linalg.norm(q[mech.passive] - predicted)
+            if jump > 0.5 * np.linalg.norm(dq_a) * (1.0 + np.linalg.norm(mech.projection(guess).Q, 2)):
+                failed += 1
+            else:
+                found.append(q)
+        except AssemblyError:
+            failed += 1
+        if bar is not None:
+            bar.update()
+    if bar is not None:
+        bar.close()
+    return found, failed
+
+
 def diagnose_workspace(mech: Mechanism, samples: int = 20, step: float = 0.15, seed: int = 0) -> list[Diagnosis]:
     """:func:`diagnose` at each configuration of :func:`sample_workspace`."""
     return [diagnose(mech, q) for q in sample_workspace(mech, samples, step, seed)]
@@ -140,6 +196,14 @@ def verdict(mech: Mechanism, rows: list[Diagnosis], singular_margin: float = 1e-
     if mech.locked_idle:
         return "idle motions (handled)", f"{len(mech.locked_idle)} locked: {mech.locked_idle}"
     return "assembled and controllable", f"smallest margin {low:.3g}"
+
+
+def sample_verdict(mech: Mechanism, row: Diagnosis, singular_margin: float = 1e-2) -> str:
+    """One configuration's verdict: "underactuated", "near singular" or "controllable"."""
+    if not row.assumption1:
+        return "underactuated" if row.d > mech.n else "near singular"
+    low = min(row.assumption1_margin, row.actuation_margin)
+    return "near singular" if low < singular_margin else "controllable"
 
 
 def require_assumption1(mech: Mechanism, proj: Projection, where: str) -> None:
