@@ -90,6 +90,8 @@ class InternalPlant:
         """The frame-map values at (q, q_dot) when the compiled period computed them, else None."""
         self._core: _core.Plant | None = None
         self._core_key: tuple = ()
+        self._friction_key: tuple | None = None
+        self._friction: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
         self.set_state(np.array(q, dtype=float), np.array(qdot, dtype=float), None)
@@ -104,14 +106,14 @@ class InternalPlant:
         s = self.settings
         if s.adaptive:
             return None
-        viscous, coulomb = s.friction(self.mechanism.N)
-        key = (dt, s.alpha, s.beta, s.substeps, tuple(viscous), tuple(coulomb), s.coulomb_velocity)
+        friction = self.friction()
+        key = (dt, s.alpha, s.beta, s.substeps, self._friction_key)
         if self._core is None or self._core_key != key:
             mech = self.mechanism
             self._core = _core.Plant(mech.evaluator.core, mech.active.tolist(), float(s.alpha), float(s.beta),
                                      mech.rtol, dt / s.substeps, int(s.substeps))
-            if viscous.any() or coulomb.any():
-                self._core.set_friction(viscous, coulomb, float(s.coulomb_velocity))
+            if friction is not None:
+                self._core.set_friction(friction[0], friction[1], float(s.coulomb_velocity))
             self._core_key = key
         return self._core
 
@@ -119,13 +121,28 @@ class InternalPlant:
         """q_dd of the constrained dynamics (:mod:`.dynamics`) under the held torque, one compiled call."""
         s = self.settings
         tau = self._tau
-        if s.viscous is not None and (np.any(s.viscous) or np.any(s.coulomb)):
-            viscous, coulomb = s.friction(self.mechanism.N)
-            tau = tau - viscous * qdot - coulomb * np.tanh(qdot / s.coulomb_velocity)
+        friction = self.friction()
+        if friction is not None:
+            tau = tau - friction[0] * qdot - friction[1] * np.tanh(qdot / s.coulomb_velocity)
         if state is None:
             return self.mechanism.evaluator.qdd(q, qdot, tau, s.alpha, s.beta)
         return _core.constrained_qdd(state.M, state.h, tau, state.A, state.Adot_qdot, state.phi, qdot,
                                      float(s.alpha), float(s.beta), self.mechanism.rtol)
+
+    def friction(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The settings' (viscous, coulomb) friction per coordinate, or None without friction;
+        remade only when the settings' values change (this is read at every period)."""
+        s = self.settings
+        key = (s.viscous, s.coulomb, s.coulomb_velocity)
+        try:
+            same = key == self._friction_key
+        except ValueError:  # arrays set in place of the documented floats or tuples
+            same = False
+        if not same:
+            viscous, coulomb = s.friction(self.mechanism.N)
+            self._friction = (viscous, coulomb) if (viscous.any() or coulomb.any()) else None
+            self._friction_key = tuple(tuple(np.ravel(v).tolist()) if np.ndim(v) else v for v in key)
+        return self._friction
 
     def hold(self, tau_a: np.ndarray) -> None:
         """Hold the motor torques tau_a [N m] (placed on the active joints)."""
