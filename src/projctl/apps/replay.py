@@ -171,7 +171,7 @@ def _meshcat_geometry(obj):
 
 
 def _scene(mech: Mechanism, q_frames: np.ndarray, q_log: np.ndarray, x_d: np.ndarray, task: str | None,
-           frame_times: np.ndarray, fps: float) -> tuple[list[bytes], str]:
+           fps: float) -> tuple[list[bytes], str]:
     """The meshcat commands of the scene and its animation, and a note on how bodies are drawn."""
     import warnings
 
@@ -305,7 +305,6 @@ def _scene(mech: Mechanism, q_frames: np.ndarray, q_log: np.ndarray, x_d: np.nda
     vis["/Cameras/default/rotated/<object>"].set_property("position", [d, 0.7 * d, d])
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
-    del frame_times
     return win.commands(), note
 
 
@@ -335,10 +334,6 @@ def run_figures(log: dict, limit: np.ndarray | None,
     """The figures a user looks at first, as PNG bytes by name: ``tracking`` (the task and its
     error), ``torques`` (the motor torques with their limits), ``margins`` (the three margins
     along the run, near-singular stretches shaded). ``projctl simulate`` writes them."""
-    return _figures(log, limit, margin)
-
-
-def _figures(log: dict, limit: np.ndarray | None, margin: float) -> list[tuple[str, bytes]]:
     t = log["t"]
     status = np.asarray(log["status"]).astype(str)
     spans = _near_spans(t, status == "near-singular")
@@ -444,10 +439,10 @@ def replay_page(mech: Mechanism, log: dict, metrics: dict | None = None, title: 
     path_idx = np.unique(np.linspace(0, t.size - 1, min(t.size, 2000)).round().astype(int))
     task = task or (next(iter(mech.tasks)) if mech.tasks else None)
     x_d = np.asarray(log.get("x_d", np.zeros((t.size, 0))))
-    commands, note = _scene(mech, q[idx], q[path_idx], x_d[path_idx] if x_d.ndim == 2 else x_d, task, t[idx], fps)
+    commands, note = _scene(mech, q[idx], q[path_idx], x_d[path_idx] if x_d.ndim == 2 else x_d, task, fps)
     shown = (f"{t.size} logged samples shown as {idx.size} frames at {fps:.3g} frames per second"
              + (" (subsampled: the run is longer than the page holds)" if frames == MAX_FRAMES else ""))
-    figures = _figures(log, limit, singular_margin)
+    figures = run_figures(log, limit, singular_margin)
     verdicts = _verdicts(log, singular_margin)
     name = title or mech.name
     blobs = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)

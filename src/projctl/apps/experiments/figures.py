@@ -22,9 +22,10 @@ FIGURES = ("fig4_tracking.png", "tracking_error.png", "fig5_joints.png", "fig6_t
 """Every file :func:`write_all` may write."""
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path, dpi: int = 110) -> Path:
+    """Lay out ``fig``, write it to ``path`` as PNG atomically, and close it."""
     fig.tight_layout()
-    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
     plt.close(fig)
     return path
 
@@ -49,7 +50,7 @@ def tracking(runs, out: Path, duration: float) -> list[Path]:
     axes[0].legend(loc="upper right", fontsize=8)
     axes[1].set_xlabel("t [s]")
     fig.suptitle("Task-space tracking (Fig. 4)")
-    paths.append(_save(fig, out / "fig4_tracking.png"))
+    paths.append(save_figure(fig, out / "fig4_tracking.png"))
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.semilogy(p.t, np.maximum(p.tracking_error, 1e-12) * 1e3, label='law "paper" (18)')
@@ -60,7 +61,7 @@ def tracking(runs, out: Path, duration: float) -> list[Path]:
     ax.set_title("Tracking error")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    paths.append(_save(fig, out / "tracking_error.png"))
+    paths.append(save_figure(fig, out / "tracking_error.png"))
     return paths
 
 
@@ -76,7 +77,7 @@ def joints(runs, out: Path, duration: float) -> Path:
     ax.set_title("Joint angles (Fig. 5)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=3)
-    return _save(fig, out / "fig5_joints.png")
+    return save_figure(fig, out / "fig5_joints.png")
 
 
 def torques(runs, out: Path, duration: float) -> list[Path]:
@@ -96,7 +97,7 @@ def torques(runs, out: Path, duration: float) -> list[Path]:
         ax.set_title(title)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        paths.append(_save(fig, out / fname))
+        paths.append(save_figure(fig, out / fname))
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(t, np.linalg.norm(un, axis=1), label="unprojected")
     ax.plot(t, np.linalg.norm(tau, axis=1), label="projected, minimum norm (15)")
@@ -106,7 +107,7 @@ def torques(runs, out: Path, duration: float) -> list[Path]:
     ax.set_title("Euclidean norm of joint torques (Fig. 8)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    paths.append(_save(fig, out / "fig8_torque_norms.png"))
+    paths.append(save_figure(fig, out / "fig8_torque_norms.png"))
     return paths
 
 
@@ -129,7 +130,7 @@ def bounded(runs, out: Path, duration: float) -> Path:
     axes[1].set_xlabel("t [s]")
     axes[1].grid(alpha=0.3, which="both")
     axes[1].legend(fontsize=8)
-    return _save(fig, out / "bounded_allocation.png")
+    return save_figure(fig, out / "bounded_allocation.png")
 
 
 def estimator(runs, out: Path) -> Path:
@@ -143,7 +144,7 @@ def estimator(runs, out: Path) -> Path:
     ax.set_title("Passive-joint estimator (28), started 5 deg off")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    return _save(fig, out / "estimator.png")
+    return save_figure(fig, out / "estimator.png")
 
 
 def setpoint(runs, out: Path) -> Path:
@@ -162,7 +163,7 @@ def setpoint(runs, out: Path) -> Path:
     axes[1].set_xlabel("t [s]")
     axes[1].grid(alpha=0.3, which="both")
     axes[1].legend(fontsize=8)
-    return _save(fig, out / "setpoint.png")
+    return save_figure(fig, out / "setpoint.png")
 
 
 def _animate_mujoco(mech, res, idx, path: Path, fps: int) -> bool:

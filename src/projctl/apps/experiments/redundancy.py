@@ -31,8 +31,9 @@ from ...errors import InputError  # noqa: E402
 from ...model.mechanism import Mechanism  # noqa: E402
 from ...simulation import Results, simulate  # noqa: E402
 from ...simulation.backlash import DeadZone, PreloadPlan, plan_preload, time_in_band, zero_crossings  # noqa: E402
-from ...simulation.storage import prepare_folder, write_atomic, write_text_atomic  # noqa: E402
+from ...simulation.storage import prepare_folder, write_text_atomic  # noqa: E402
 from ..motions import default_motion  # noqa: E402
+from .figures import save_figure  # noqa: E402
 
 KP, KD = 400.0, 40.0
 FILES = ("backlash.json", "backlash_torques.png", "backlash_tracking.png")
@@ -173,7 +174,7 @@ def figures(study: BacklashStudy, out: Path) -> list[Path]:
     axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
     axes[0, 0].set_title(f"{study.mechanism}: motor torques, minimum norm against preload")
     axes[-1, 0].set_xlabel("t [s]")
-    paths.append(_save(fig, out / "backlash_torques.png"))
+    paths.append(save_figure(fig, out / "backlash_torques.png"))
     fig, ax = plt.subplots(figsize=(8, 3.2))
     for name, style in (("min-norm", "tab:blue"), ("preload", "tab:green")):
         for suffix, ls in (("", "-"), (", backlash", "--")):
@@ -184,15 +185,8 @@ def figures(study: BacklashStudy, out: Path) -> list[Path]:
     ax.set_ylabel("||x - x_d|| [m, rad]")
     ax.set_title("tracking error, without and with the backlash dead zone in the plant")
     ax.legend(fontsize=8)
-    paths.append(_save(fig, out / "backlash_tracking.png"))
+    paths.append(save_figure(fig, out / "backlash_tracking.png"))
     return paths
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    plt.close(fig)
-    return path
 
 
 def write_study(study: BacklashStudy, out: str | Path) -> list[Path]:

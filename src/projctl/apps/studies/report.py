@@ -27,6 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ...simulation.storage import write_atomic, write_text_atomic  # noqa: E402
+from ..experiments.figures import save_figure  # noqa: E402
 from .spec import PARAMETERS, StudySpec  # noqa: E402
 
 ERROR_BOUND = 1e-3
@@ -105,7 +106,7 @@ def _violins(spec: StudySpec, table, path: Path) -> Path:
         ax.set_title(scenario.name, fontsize=9)
     axes[0, 0].set_ylabel("log10 max tracking error [m]")
     fig.suptitle(f"{spec.name}: how does each controller's error spread under each condition?", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=100)
 
 
 def _tornado(spec: StudySpec, summary: dict, path: Path) -> Path | None:
@@ -148,7 +149,7 @@ def _tornado(spec: StudySpec, summary: dict, path: Path) -> Path | None:
         ax.set_xlim(-1, 1)
         ax.set_xlabel("Spearman rank correlation with the max tracking error")
         ax.set_title(f"Within '{drawn.name}': which drawn parameter moves the error most?", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=100)
 
 
 def _sweep(spec: StudySpec, table, path: Path) -> Path | None:
@@ -183,14 +184,7 @@ def _sweep(spec: StudySpec, table, path: Path) -> Path | None:
             ax.set_title(f"{ctrl.name}: {label.split(' [')[0]}", fontsize=9)
     fig.suptitle(f"Which {pa}, {pb} keep the error under {ERROR_BOUND * 1e3:g} mm without clipping (circled)?",
                  fontsize=10)
-    return _save(fig, path)
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def write_report(spec: StudySpec, out: str | Path, csv: bool = False) -> dict:
