@@ -118,9 +118,9 @@ def sample_reachable(mech: Mechanism, samples: int = 200, seed: int = 0, progres
         dq_a = np.clip(target - guess[mech.active], -TREE_STEP, TREE_STEP)
         try:
             q = mech.assemble(guess[mech.active] + dq_a, guess=guess).q
-            predicted = guess[mech.passive] + mech.projection(guess).Q @ dq_a
-            jump = np.linalg.norm(q[mech.passive] - predicted)
-            if jump > 0.5 * np.linalg.norm(dq_a) * (1.0 + np.linalg.norm(mech.projection(guess).Q, 2)):
+            Q = mech.projection(guess).Q
+            jump = np.linalg.norm(q[mech.passive] - guess[mech.passive] - Q @ dq_a)
+            if jump > 0.5 * np.linalg.norm(dq_a) * (1.0 + np.linalg.norm(Q, 2)):
                 failed += 1
             else:
                 found.append(q)
@@ -178,19 +178,19 @@ refused at load, the open loops named)."""
 def verdict(mech: Mechanism, rows: list[Diagnosis], singular_margin: float = 1e-2) -> tuple[str, str]:
     """The verdict of :data:`VERDICTS` over diagnosed configurations, and its detail.
 
-    "underactuated" where Assumption 1 fails somewhere with d > n (the undetermined joints
-    named); "near singular" where a margin falls below ``singular_margin`` (or A_p loses rank
-    with d <= n); else "idle motions (handled)" when joints were locked for idle motions
-    (:mod:`.idle`), else "assembled and controllable"."""
+    "underactuated" where some configuration is (:func:`sample_verdict`; the undetermined
+    joints named); "near singular" where some configuration is; else "idle motions (handled)"
+    when joints were locked for idle motions (:mod:`.idle`), else "assembled and controllable"."""
     if not rows:
         return "near singular", "no configuration could be diagnosed"
-    failed = [r for r in rows if not r.assumption1]
-    if failed and failed[0].d > mech.n:
-        names = undetermined_passive(mech, mech.projection(failed[0].q))
-        return "underactuated", f"d = {failed[0].d} > n = {mech.n}; undetermined passive joints {names[:6]}"
+    kinds = [sample_verdict(mech, r, singular_margin) for r in rows]
+    if "underactuated" in kinds:
+        first = rows[kinds.index("underactuated")]
+        names = undetermined_passive(mech, mech.projection(first.q))
+        return "underactuated", f"d = {first.d} > n = {mech.n}; undetermined passive joints {names[:6]}"
     worst = min(rows, key=lambda r: min(r.assumption1_margin, r.actuation_margin))
     low = min(worst.assumption1_margin, worst.actuation_margin)
-    if failed or low < singular_margin:
+    if "near singular" in kinds:
         return "near singular", (f"smallest margin {low:.3g} (Assumption 1 {worst.assumption1_margin:.3g}, "
                                  f"actuation {worst.actuation_margin:.3g}) below {singular_margin:g}")
     if mech.locked_idle:
