@@ -290,29 +290,28 @@ def _closest(red: Reduced, w: np.ndarray | None, ref: np.ndarray | None) -> np.n
     return tau0 - N @ np.linalg.solve(N.T @ WN, WN.T @ d)
 
 
-def _soft_preload(red: Reduced, pre: Preload, lim: np.ndarray | None, w: np.ndarray | None,
+def _soft_preload(red: Reduced, pre: Preload, lim: np.ndarray, w: np.ndarray | None,
                   ref: np.ndarray | None, warm: WarmStart | None) -> tuple[np.ndarray, bool]:
     """The torque that produces the motion within the limits with the smallest total floor
     violation sum_i max(0, tau_min,i - sigma_i t_i) (an LP: it leaves as few motors as it can
     inside their floors), and among those the closest to ref in W: two solves."""
     N, tau0 = red.N, red.tau0
     n, p = N.shape
-    top = np.full(n, _INF) if lim is None else lim
     if p == 0:
-        return tau0.copy(), bool(np.all(np.abs(tau0) <= top))
+        return tau0.copy(), bool(np.all(np.abs(tau0) <= lim))
     # Stage 1, variables (xi, s): min 1^T s (+ a proximal eps for a strictly convex QP),
-    # -top <= tau0 + N xi <= top, sigma (tau0 + N xi) + s >= floor, s >= 0.
+    # -lim <= tau0 + N xi <= lim, sigma (tau0 + N xi) + s >= floor, s >= 0.
     H = _LP_REG * np.eye(p + n)
     f = np.concatenate([np.zeros(p), np.ones(n)])
     A = np.vstack([np.hstack([np.zeros((n, p)), np.eye(n)]),
                    np.hstack([N, np.zeros((n, n))]),
                    np.hstack([pre.signs[:, None] * N, np.eye(n)])])
-    bu = np.concatenate([np.full(n, _INF), top - tau0, np.full(n, _INF)])
-    bl = np.concatenate([np.zeros(n), -top - tau0, pre.floor - pre.signs * tau0])
+    bu = np.concatenate([np.full(n, _INF), lim - tau0, np.full(n, _INF)])
+    bl = np.concatenate([np.zeros(n), -lim - tau0, pre.floor - pre.signs * tau0])
     x, ok = _solve(H, f, A, bu, bl, np.zeros(3 * n, dtype=np.int32), warm, "soft")
     if not ok:
         return tau0.copy(), False
-    t1 = np.clip(tau0 + N @ x[:p], -top, top)
+    t1 = np.clip(tau0 + N @ x[:p], -lim, lim)
     # Stage 2: the floors met as far as stage 1 met them (less a hair, for a feasible problem;
     # a reached floor may be negative: a motor that had to take the other sign), closest to ref.
     reached = np.minimum(pre.floor, pre.signs * t1) - 1e-9 * np.maximum(1.0, pre.floor)
@@ -462,7 +461,7 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
             else:
                 status, tau = _status.CLIPPED, fallback()
     elif method == "preload":
-        assert opts.preload is not None
+        assert opts.preload is not None and lim is not None  # both refused above when absent
         lo, hi = opts.preload.bounds(lim)
         if (tau_c - lo).min() >= 0.0 and (hi - tau_c).min() >= 0.0:
             tau = tau_c
@@ -473,9 +472,8 @@ def allocate_reduced(Z_a: np.ndarray, b: np.ndarray, rtol: float, lim: np.ndarra
                 if feasible:
                     status = exact or _status.PRELOAD_UNMET
                 else:
-                    status, tau = (_status.CLIPPED, fallback()) if lim is not None else (status, tau_c)
-        if status in (_status.OK, _status.UNREACHABLE) and lim is not None and bool(
-                np.any(np.abs(tau) >= lim * (1.0 - EXACT_RTOL))):
+                    status, tau = _status.CLIPPED, fallback()
+        if status in (_status.OK, _status.UNREACHABLE) and bool(np.any(np.abs(tau) >= lim * (1.0 - EXACT_RTOL))):
             status = exact or _status.LIMITED
     else:  # min-max
         wl = np.ones(n) if lim is None else lim
