@@ -29,6 +29,7 @@ import pinocchio as pin
 
 from ..core.tolerance import rank
 from ..errors import ModelError
+from .frames import FrameTask, JointTask
 from .mechanism import Mechanism
 
 
@@ -56,8 +57,6 @@ def _point_jacobians(mech: Mechanism, q: np.ndarray) -> np.ndarray:
     """The translational Jacobians of every joint origin and of the frames the description
     names (closures and tasks): the points that matter. (A URDF's other frames, of links and
     visuals, may sit off a rod's axis and turn with it.)"""
-    from .frames import FrameTask
-
     model = mech.model
     data = model.createData()
     pin.computeJointJacobians(model, data, q)
@@ -142,8 +141,6 @@ def lock_joints(mech: Mechanism, joints: list[str], q: np.ndarray | None = None)
                          f"parent frame, as its URDF parser makes them ({exc})") from exc
     keep = [i for i in range(mech.N) if mech.coordinate_names[i] not in set(joints)]
     tasks = dict(mech.tasks)
-    from .frames import JointTask
-
     index = {old: new for new, old in enumerate(keep)}
     for name, task in list(tasks.items()):
         if isinstance(task, JointTask):
