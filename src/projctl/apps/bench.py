@@ -402,7 +402,8 @@ def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
             continue
         try:
             mech = load_robot(path)
-            if not mech.tasks and mech.closures:
+            if mech.plan.tasks.get(mech.task_name()) is None and mech.closures:
+                # (a joint task, such as a file's default "motors" one, has no compiled step yet)
                 # the translation components with the largest task margin at home
                 from itertools import combinations
 
@@ -427,6 +428,8 @@ def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
 
 
 def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, str]]:
+    from ..errors import ProjctlError
+
     mechs = [mechanisms.load(n) for n in mechanisms.names()]
     for mech in mechs:
         # The minimum-norm step (15) is what is compared with its Pinocchio calls, in Python and
@@ -451,7 +454,11 @@ def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, s
         step_t = measure(step, repeats)
         bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
         ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
-        cpp = cpp_update_us(mech, traj, res, repeats)
+        try:
+            cpp = cpp_update_us(mech, traj, res, repeats)
+        except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
+            skipped[mech.name] = " ".join(str(exc).split())[:160]
+            continue
         rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                      "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
                      "bare_pinocchio_us": bare_t["median_us"], "bare_cpp_us": ratio["b_median_us"],
