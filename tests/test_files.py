@@ -49,7 +49,8 @@ def test_a_good_file_loads(tmp_path):
     ("name_mot: [j1]\nhome: [1, 2, 3]\n", "home must be 2 finite numbers"),
     ("name_mot: [j1]\nclosures:\n  - frame: nowhere\n", "unknown frame 'nowhere'"),
     ("name_mot: [j9]\n", "unknown joint 'j9'"),
-    ("name_mot: [j1]\njoint_name: [j2]\njoint_type: [SPHERICAL]\n", "SPHERICAL"),
+    ("name_mot: [j1]\njoint_name: [j2]\njoint_type: [HELICAL]\n", r"robot.yaml:\d+: joint_type: unknown joint type 'HELICAL'"),
+    ("name_mot: [j1]\njoint_name: [j1]\njoint_type: [SPHERICAL]\n", r"motors \['j1'\] are converted to multi-axis"),
 ])
 def test_broken_descriptions_name_the_file_and_key(tmp_path, text, match):
     with pytest.raises(ModelError, match=match) as info:
@@ -69,9 +70,15 @@ def test_a_broken_urdf_is_a_model_error(tmp_path, urdf, match):
         load_robot(_robot(tmp_path, GOOD, urdf=urdf))
 
 
-def test_a_continuous_joint_is_named_with_the_fix(tmp_path):
-    with pytest.raises(ModelError, match="joint 'j1'.*continuous.*revolute"):
-        load_robot(_robot(tmp_path, GOOD, type1="continuous"))
+def test_a_continuous_joint_is_one_angle(tmp_path):
+    """A URDF 'continuous' joint (Pinocchio: cos and sin, nq = 2, nv = 1) is the angle of a
+    revolute joint: the tip is where the revolute arm puts it (the same file with 'revolute')."""
+    cont = load_robot(_robot(tmp_path, GOOD, type1="continuous"))
+    rev = load_robot(_robot(tmp_path, GOOD))
+    assert cont.N == rev.N == 2 and cont.model.nq == 2 and cont.revolute.all()
+    assert cont.chart is not None and cont.chart.changed[0].kind == "JointModelRUBZ"
+    q = np.array([2.5, -1.0])
+    np.testing.assert_allclose(cont.frame_position(q, "tip"), rev.frame_position(q, "tip"), atol=1e-15)
 
 
 def test_a_home_pose_that_cannot_be_assembled_is_refused(tmp_path):
@@ -135,8 +142,11 @@ def test_fixed_conversion_locks_the_joint_at_its_neutral_value(tmp_path):
                                data.oMf[full.getFrameId("tip")].translation, atol=1e-12)
     with pytest.raises(ModelError, match=r"motors \['j1'\] are converted to FIXED"):
         load_robot(_robot(tmp_path, "name_mot: [j1]\njoint_name: [j1]\njoint_type: [FIXED]\n", urdf=URDF3))
-    with pytest.raises(ModelError, match="joint_name: unknown joint 'nope'"):
-        load_robot(_robot(tmp_path, "name_mot: [j1]\njoint_name: [nope]\njoint_type: [FIXED]\n", urdf=URDF3))
+    # The collection's loader passes over a name the URDF does not have; projctl too, with a warning.
+    with pytest.warns(UserWarning, match=r"joint_name: the URDF has no joint 'nope'; its conversion to FIXED is "
+                                         "ignored"):
+        load_robot(_robot(tmp_path, "name_mot: [j1]\njoint_name: [nope]\njoint_type: [FIXED]\n"
+                          "tasks:\n  x: {frame: tip, translation: [0, 1]}\nhome: [0.4, 0.3, 0.3]\n", urdf=URDF3))
 
 
 def test_unknown_keys_are_named_in_a_warning(tmp_path):

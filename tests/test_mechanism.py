@@ -208,9 +208,9 @@ def test_unsupported_conversion(tmp_path):
     urdf.write_text('<robot name="r"><link name="base"/><link name="l"/><joint name="x" type="revolute">'
                     '<parent link="base"/><child link="l"/><axis xyz="0 0 1"/>'
                     '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
-    with pytest.raises(ModelError, match="SPHERICAL"):
+    with pytest.raises(ModelError, match=r"motors \['x'\] are converted to multi-axis joints"):
         load_description(urdf,
-                         {"closed_loop": [], "type": [], "name_mot": ["mot1"], "joint_name": ["x"],
+                         {"closed_loop": [], "type": [], "name_mot": ["x"], "joint_name": ["x"],
                           "joint_type": ["SPHERICAL"]})
 
 

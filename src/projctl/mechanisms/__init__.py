@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 from ..errors import InputError
 from ..model.mechanism import Mechanism
-from . import aghili_slider, delta, five_bar, four_rrr, stewart, three_leg
+from . import aghili_slider, delta, delta_parallelogram, five_bar, four_rrr, stewart, three_leg
 from .planar import Link, PlanarBuilder
 
 BUILTINS: dict[str, tuple[Callable[..., Mechanism], str]] = {
@@ -20,7 +20,9 @@ BUILTINS: dict[str, tuple[Callable[..., Mechanism], str]] = {
     "three-leg": (three_leg.build, "three RR legs joined at one point, redundant (n=3, d=2)"),
     "four-rrr": (four_rrr.build, "planar 4RRR platform, redundant (n=4, d=3)"),
     "delta": (delta.build, "spatial Delta-type robot, universal elbows (n=3, d=3)"),
-    "stewart": (stewart.build, "6-6 Gough-Stewart platform, prismatic motors (n=6, d=6)"),
+    "delta-parallelogram": (delta_parallelogram.build,
+                            "Delta robot with ball-jointed parallelograms, idle spins locked (n=3, d=3)"),
+    "stewart": (stewart.build, "6-UPS Gough-Stewart platform, universal and spherical joints (n=6, d=6)"),
 }
 
 

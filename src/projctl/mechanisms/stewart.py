@@ -1,10 +1,12 @@
 r"""A 6-6 Gough-Stewart platform: six prismatic motors, passive universal and spherical joints.
 
-Leg i: a universal joint at the base point B_i (revolute about x, then y), a
-prismatic motor along the leg (its coordinate is the leg length [m]); leg 1 carries
-the platform through a spherical joint at the platform point P_1 (three revolutes, x,
-y, z); the tips of legs 2-6 close on the platform points P_2..P_6 (3-D point
-closures). N = 21, n = 6, m = 15, r = 15, d = 6. Gravity -9.81 m/s^2 along z.
+Leg i: a universal joint at the base point B_i (Pinocchio's ``JointModelUniversal``, about
+x, then y), a prismatic motor along the leg (its coordinate is the leg length [m]); leg 1
+carries the platform through a spherical joint at the platform point P_1 (Pinocchio's
+quaternion ``JointModelSpherical``, which :mod:`projctl.model.joints` writes as the angles
+z, y, x, zero at home); the tips of legs 2-6 close on the platform points P_2..P_6 (3-D
+point closures, the other spherical joints). N = 21, n = 6, m = 15, r = 15, d = 6.
+Gravity -9.81 m/s^2 along z.
 Task: the platform pose (position [m] and rotation vector log3(R) [rad]).
 
 Base points at radius ``base_radius`` and angles ``base_angles``; platform points at
@@ -61,18 +63,16 @@ def build(params: Params | None = None) -> Mechanism:
         u = u / length
         beta = math.asin(u[0])
         alpha = math.atan2(-u[1], u[2])
-        jx = model.addJoint(0, pin.JointModelRX(), pin.SE3(np.eye(3), B[i]), f"u{leg}_x")
-        jy = model.addJoint(jx, pin.JointModelRY(), pin.SE3.Identity(), f"u{leg}_y")
-        model.appendBodyToJoint(jy, _rod(p.lower_mass, 0.2), pin.SE3.Identity())
-        jp = model.addJoint(jy, pin.JointModelPZ(), pin.SE3.Identity(), f"leg{leg}")
+        ju = model.addJoint(0, pin.JointModelUniversal(np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])),
+                            pin.SE3(np.eye(3), B[i]), f"u{leg}")
+        model.appendBodyToJoint(ju, _rod(p.lower_mass, 0.2), pin.SE3.Identity())
+        jp = model.addJoint(ju, pin.JointModelPZ(), pin.SE3.Identity(), f"leg{leg}")
         model.appendBodyToJoint(jp, _rod(p.upper_mass, -0.2), pin.SE3.Identity())
         guess += [alpha, beta, length]
         if leg == 1:
             # Spherical joint at P_1, its zero chosen so that the platform is level at home.
             R_leg = pin.utils.rotate("x", alpha) @ pin.utils.rotate("y", beta)
-            s1 = model.addJoint(jp, pin.JointModelRX(), pin.SE3(R_leg.T, np.zeros(3)), "s1_x")
-            s2 = model.addJoint(s1, pin.JointModelRY(), pin.SE3.Identity(), "s1_y")
-            s3 = model.addJoint(s2, pin.JointModelRZ(), pin.SE3.Identity(), "s1_z")
+            s3 = model.addJoint(jp, pin.JointModelSpherical(), pin.SE3(R_leg.T, np.zeros(3)), "s1")
             p1_local = P[0] - np.array([0.0, 0.0, p.height])  # P_1 from the platform centre
             centre = pin.SE3(np.eye(3), -p1_local)
             model.appendBodyToJoint(s3, pin.Inertia(p.platform_mass, -p1_local, np.diag(p.platform_inertia)),
@@ -84,7 +84,7 @@ def build(params: Params | None = None) -> Mechanism:
             guess += [0.0, 0.0, 0.0]
         else:
             model.addFrame(pin.Frame(f"tip{leg}", jp, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
-    home_guess = np.array(guess)
+    home_guess = np.array(guess)  # in projctl's coordinates: the ball's angles z, y, x
     mech = Mechanism(
         model,
         active=[f"leg{i}" for i in range(1, 7)],

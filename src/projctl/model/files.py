@@ -48,6 +48,7 @@ with the loops that stay open and by how much.
 
 from __future__ import annotations
 
+import difflib
 import itertools
 import math
 import warnings
@@ -62,6 +63,7 @@ import yaml
 from ..errors import AssemblyError, ModelError
 from .frames import Closure, FrameTask, JointTask, Task
 from .diagnostics import format_loops, open_loops
+from .joints import CONVERSIONS, needs_rewrite, one_coordinate_model
 from .mechanism import Mechanism
 
 
@@ -189,18 +191,6 @@ def _build_model(urdf: Path) -> pin.Model:
         raise ModelError(f"{urdf}: not a URDF Pinocchio can read ({type(exc).__name__}: {text[:300]})") from exc
 
 
-def _check_joints(urdf: Path, model: pin.Model) -> None:
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        if joint.nq != 1 or joint.nv != 1:
-            kind = joint.shortname()
-            hint = ("a URDF 'continuous' joint has two coordinates (cos, sin) in Pinocchio: declare it 'revolute' "
-                    "with wide limits" if ("RUB" in kind or "Unbounded" in kind) else
-                    "model it as a chain of one-coordinate (revolute or prismatic) joints")
-            raise ModelError(f"{urdf}: joint {model.names[j]!r} ({kind}) has nq = {joint.nq}, nv = {joint.nv}; projctl "
-                             f"needs one coordinate per joint: {hint}")
-
-
 def load_description(urdf: str | Path, description: dict, name: str = "robot", source: str = "description",
                      lines: Mapping[str, int] | None = None, idle: str | None = None) -> Mechanism:
     """A :class:`Mechanism` from a URDF path and an already parsed YAML mapping.
@@ -228,26 +218,42 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         raise ModelError(f"{where('joint_type')} must have one entry per joint_name ({len(conv_names)}), "
                          f"got {len(conv_types)}")
     fixed = []
+    conversions: dict[str, str] = {}
     for jname, jtype in zip(conv_names, conv_types):
+        if jtype not in CONVERSIONS:
+            raise ModelError(f"{where('joint_type')}: unknown joint type {jtype!r} for {jname!r}; the format "
+                             f"knows {list(CONVERSIONS)}")
         if not model.existJointName(jname):
-            raise ModelError(f"{where('joint_name')}: unknown joint {jname!r}")
+            # The collection's loader converts the joints it finds and passes over the others;
+            # so does projctl, but not silently.
+            near = difflib.get_close_matches(jname, list(model.names), n=1)
+            warnings.warn(f"{where('joint_name')}: the URDF has no joint {jname!r}"
+                          f"{f' (did you mean {near[0]!r}?)' if near else ''}; its conversion to {jtype} is "
+                          "ignored", stacklevel=2)
+            continue
         if jtype == "FIXED":
             fixed.append(model.getJointId(jname))
-        elif jtype not in ("REVOLUTE", "RZ", "RX", "RY"):
-            raise ModelError(
-                f"{where('joint_type')}: the conversion of {jname!r} to {jtype} is not supported yet: projctl needs "
-                "one coordinate per joint; model it as a chain of revolute joints in the URDF"
-            )
+        elif jtype != "REVOLUTE":
+            conversions[jname] = jtype
+    motors_named = set(map(str, description.get("name_mot") or []))
+    converted = sorted(motors_named & set(conversions))
+    if converted:
+        raise ModelError(f"{where('joint_type')}: the motors {converted} are converted to multi-axis joints: a "
+                         "motor drives one axis; remove them from name_mot or from joint_name")
     if fixed:
         # FIXED: the joint is locked at its neutral value, as the collection's loader does; its
         # frames stay, on the body it is welded to.
-        motors_named = set(map(str, description.get("name_mot") or []))
         locked = sorted(motors_named & {model.names[j] for j in fixed})
         if locked:
             raise ModelError(f"{where('joint_type')}: the motors {locked} are converted to FIXED: a motor cannot "
                              "be locked; remove them from name_mot or from joint_name")
         model = pin.buildReducedModel(model, fixed, pin.neutral(model))
-    _check_joints(urdf, model)
+    chart = None
+    if conversions or needs_rewrite(model):
+        try:
+            model, chart = one_coordinate_model(model, conversions)
+        except ModelError as exc:
+            raise ModelError(f"{where('joint_type') if conversions else urdf}: {exc}") from exc
     if "gravity" in description:
         model.gravity = pin.Motion(_vector(where, "gravity", description["gravity"], 3), np.zeros(3))
 
@@ -346,6 +352,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
                              torque_limit=limit)
             mech.locked_idle = locked
         mech.home_shift = home_shift
+        mech.chart = chart
     except AssemblyError as exc:
         raise AssemblyError(f"{source}: the home pose cannot be assembled: open loops: "
                             f"{format_loops(open_loops(mech, mech.home))}; give a 'home' "

@@ -149,6 +149,7 @@ def lock_joints(mech: Mechanism, joints: list[str], q: np.ndarray | None = None)
                       description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol)
     other.params, other.urdf, other.trajectory_spec = mech.params, mech.urdf, mech.trajectory_spec
     other.locked_idle = list(joints)
+    other.chart = mech.chart
     return other
 
 

@@ -27,6 +27,7 @@ from ..core.tolerance import DEFAULT_RTOL
 from ..core.validation import as_vector, choice, positive_limits
 from ..errors import InputError, ModelError
 from .frames import FrameMap, JointTask, Task
+from .joints import JointChart, needs_rewrite, one_coordinate_model
 from .plan import EvaluationPlan, build_plan
 from .state import ConsistentState, State, TaskState
 
@@ -35,12 +36,15 @@ class Mechanism:
     r"""A parallel mechanism: open tree (Pinocchio), actuated joints, closures, tasks.
 
     Args:
-        model: Pinocchio model of the open tree; every joint must have one coordinate
-            (revolute or prismatic), so q and q_dot both lie in R^N.
+        model: Pinocchio model of the open tree (fixed base). A joint other than a one-axis
+            revolute or prismatic one (continuous, universal, planar, spherical) is rewritten
+            as one-axis joints (:mod:`.joints`, recorded in :attr:`chart`), so that q and q_dot
+            both lie in R^N with q_dot = dq/dt; ``mech.model`` is then the rewritten model.
         active: actuated joints, by joint name or coordinate index, in motor order.
         closures: the loop closures; their rows stack into phi (r = sum of sizes).
         tasks: task maps by name; the first is the default task.
-        home: a configuration near the constraint manifold; None: the neutral one.
+        home: a configuration near the constraint manifold (of ``mech.model``, or of the
+            original model, converted by the chart); None: the neutral one.
         home_velocity: the velocity of :meth:`initial_state` [rad/s]; None: at rest.
         name, description: labels.
         torque_limit: optional motor limits [N m], a scalar or one per motor.
@@ -65,14 +69,14 @@ class Mechanism:
     ) -> None:
         if not isinstance(model, pin.Model):
             raise ModelError(f"model must be a pinocchio.Model, got {type(model).__name__}")
-        for j in range(1, model.njoints):
-            joint = model.joints[j]
-            if joint.nq != 1 or joint.nv != 1:
-                raise ModelError(
-                    f"joint {model.names[j]!r} ({joint.shortname()}) has nq = {joint.nq}, nv = {joint.nv}; projctl "
-                    "needs one coordinate per joint: model a spherical or universal joint as a chain of revolute "
-                    "joints, and declare a URDF 'continuous' joint as 'revolute'"
-                )
+        self.chart: JointChart | None = None
+        """How the joints of a model with other than one-axis joints were rewritten
+        (:mod:`.joints`), or None when every joint already was one."""
+        if needs_rewrite(model):
+            original_nq = model.nq
+            model, self.chart = one_coordinate_model(model)
+            if home is not None and np.size(home) == original_nq and original_nq != model.nq:
+                home = self.chart.configuration(np.asarray(home, dtype=float))
         if not (0.0 < rtol < 1.0):
             raise InputError(f"rtol must lie in (0, 1), got {rtol}")
         self.model = model
@@ -143,6 +147,10 @@ class Mechanism:
         if not isinstance(key, str):
             raise ModelError(f"active must name joints (str) or coordinate indices (int), got {key!r}")
         if not self.model.existJointName(key):
+            rewritten = [rw for rw in (self.chart.rewrites if self.chart else ()) if rw.name == key]
+            if rewritten:
+                raise ModelError(f"active joint {key!r} is a {rewritten[0].kind}, rewritten as the one-axis joints "
+                                 f"{list(rewritten[0].names)}: a motor drives one axis; name one of them")
             raise ModelError(f"unknown joint {key!r}; the model's joints are {self.coordinate_names}")
         return self.model.joints[self.model.getJointId(key)].idx_q
 

@@ -191,8 +191,16 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
         P = model.jointPlacements[j]
         out = [f'{indent}<body name={quoteattr("body_" + model.names[j])} pos="{_fmt(P.translation)}" '
                f'quat="{_quat(P.rotation)}">',
-               f"{indent}  {_joint_xml(model, j, s)}",
-               f"{indent}  {_inertial_xml(model.inertias[j])}"]
+               f"{indent}  {_joint_xml(model, j, s)}"]
+        # A massless body whose one child joint sits at its origin, unrotated (a ball or universal
+        # joint written as one-axis joints, :mod:`projctl.model.joints`): MuJoCo composes several
+        # joints of one body in order, about axes of the body's frame, which is the same chain
+        # without a body of invented mass between.
+        while (float(model.inertias[j].mass) == 0.0 and len(children.get(j, [])) == 1 and j not in sites
+               and model.jointPlacements[children[j][0]].isIdentity(1e-15)):
+            j = children[j][0]
+            out.append(f"{indent}  {_joint_xml(model, j, s)}")
+        out.append(f"{indent}  {_inertial_xml(model.inertias[j])}")
         link = [k for k in children.get(j, [])]
         # a thin capsule towards each child joint (or tip site), for rendering only
         ends = [model.jointPlacements[k].translation for k in link]
