@@ -116,8 +116,10 @@ def test_check_refuses_a_robot_whose_home_is_not_assembled(tmp_path, capsys):
     (tmp_path / "robot.yaml").write_text("name_mot: [j1]\nclosures:\n  - {frame: tip, translation: [1], "
                                          "target: {xyz: [0, 5, 0]}}\n")
     assert main(["check", str(tmp_path)]) == 1
-    err = capsys.readouterr().err
-    assert "cannot be assembled" in err and "||phi||" in err
+    out = capsys.readouterr().out
+    # The verdict, the loop that stays open and by how much, and why (no weld to loosen: lengths).
+    assert out.startswith("verdict: cannot be assembled") and "closure 0 ||phi|| = 4.4" in out
+    assert "the geometry does not close" in out
 
 
 def test_export_writes_a_description_the_core_reads(tmp_path, capsys):

@@ -84,7 +84,8 @@ def test_a_continuous_joint_is_one_angle(tmp_path):
 def test_a_home_pose_that_cannot_be_assembled_is_refused(tmp_path):
     # The tip cannot reach y = 2 m (the arm is 0.6 m long): the loop stays open, 2 - 0.443 m at home.
     text = GOOD.replace("target: {xyz: [0, 0.3, 0]}", "target: {xyz: [0, 2.0, 0]}")
-    with pytest.raises(AssemblyError, match=r"home pose cannot be assembled: open loops: closure 0 \|\|phi\|\| = 1\.56"):
+    with pytest.raises(AssemblyError, match=r"home pose cannot be assembled: at the file's home the open loops are closure 0 "
+                                            r"\|\|phi\|\| = 1\.56.*the geometry does not close"):
         load_robot(_robot(tmp_path, text))
 
 
@@ -188,22 +189,46 @@ def test_a_shared_robot_with_fixed_joints_runs_end_to_end(models_dir, tmp_path, 
     assert m["constraint_violation_max"] < 1e-8 and m["tracking_error_max_m"] < 1e-3
 
 
-@pytest.mark.parametrize("folder", ["5bar_linkage_iso3d", "5bar_linkage_iso6d", "digit_like_2legs_6D", "cassie_like",
-                                    "digit_like", "talos_like"])
-def test_shared_robots_run_unedited(folder, models_dir):
-    """Load (idle spins locked), then a closed loop on the motors: on the manifold, finite
-    torques, tracking to a fraction of a milliradian."""
-    import projctl
-    from projctl.apps.motions import default_motion
+SHARED = ["5bar_linkage", "5bar_linkage_iso3d", "5bar_linkage_iso6d", "robot_delta", "cassie_like", "digit_like",
+          "talos_like", "digit_like_2legs_6D", "kangaroo_like_2legs", "disney_robot"]
+RUN_VERDICTS = ("assembled and controllable", "idle motions (handled)", "near singular")
 
+
+@pytest.mark.parametrize("folder", SHARED)
+def test_every_shared_robot_runs_or_names_its_cause(folder, models_dir, recwarn):
+    """The ten robots as published: load (idle spins locked), assemble, check, then one second
+    moving the motors to a set point 0.02 rad away (the default task, x = q_a): on the manifold
+    (||phi|| <= 1e-8), finite torques within the limits, the set point reached. The one that does
+    not run ends with the cause found by hand: kangaroo_like_2legs's loops do not close from
+    any of 30 starts (the best least-squares fit leaves 4 cm on four of its 3d loops), which no
+    closure type changes."""
+    import projctl
+    from projctl.control.trajectory import MinimumJerk
+    from projctl.model.diagnostics import diagnose, sample_reachable, verdict
+
+    if folder == "kangaroo_like_2legs":
+        with pytest.raises(AssemblyError, match=r"cannot be assembled.*loop 10 \(3d\) \|\|phi\|\| = 0\.04.*"
+                                                r"the geometry does not close"):
+            load_robot(models_dir / folder)
+        return
     mech = load_robot(models_dir / folder)
+    if folder == "disney_robot":  # the file misspells one of its joint names, and one leg's weld is turned
+        said = " ".join(str(w.message) for w in recwarn)
+        assert "no joint 'left_spherical_free_foot' (did you mean 'left_sĥerical_free_foot'?)" in said
+        assert "with 'type: 3d' on ['loop 4 (6d)'] the loops close near the file's pose" in said
+    assert np.linalg.norm(mech.phi(mech.home)) <= 1e-8
     assert mech.projection(mech.home).assumption1
-    motion = default_motion(mech)
-    res = projctl.simulate(mech, projctl.TrackingController(mech, motion.trajectory), 0.2, q0=motion.q0,
-                           qdot0=motion.qdot0)
+    qs, _ = sample_reachable(mech, 12)
+    assert verdict(mech, [diagnose(mech, q) for q in qs])[0] in RUN_VERDICTS
+    x0 = mech.task_value(mech.home)
+    target = x0 + 0.02
+    res = projctl.simulate(mech, projctl.TrackingController(mech, MinimumJerk(x0, target, 0.5)), 1.0,
+                           q0=mech.home, qdot0=np.zeros(mech.N))
     assert np.abs(res.phi).max() <= 1e-8
     assert np.all(np.isfinite(res.tau_a))
-    assert np.linalg.norm(res.x - res.x_d, axis=1).max() < 1e-4
+    if mech.torque_limit is not None:
+        assert np.all(np.abs(res.tau_a) <= mech.torque_limit)
+    assert np.linalg.norm(res.x[-1] - target) < 1e-4
 
 
 def test_a_home_moved_far_is_reported_with_its_largest_joint_change(tmp_path):

@@ -45,7 +45,13 @@ def cmd_check(args) -> int:
                                      require_assembled_home, sample_reachable, sample_verdict, undetermined_passive,
                                      verdict)
 
-    mech = _load(args.name)
+    from ..errors import AssemblyError
+
+    try:
+        mech = _load(args.name)
+    except AssemblyError as exc:  # the verdict of a robot file whose loops do not close
+        print(f"verdict: cannot be assembled ({exc})")
+        return 1
     require_assembled_home(mech, "check")
     unreachable = 0
     if args.log:
@@ -61,7 +67,8 @@ def cmd_check(args) -> int:
               "(robot.yaml 'idle: keep' keeps them)")
     joint, shift = mech.home_shift
     if shift > 1e-6:
-        print(f"home: closing the loops moved it from the file's pose by up to {shift:.3g} (joint {joint!r})")
+        print(f"home: closing the loops moved it from the file's pose by up to {shift:.3g} (joint {joint!r})"
+              + (f"; {mech.assembly_note}" if mech.assembly_note else ""))
     if len(rows) <= 20:
         print(format_table(rows))
     else:

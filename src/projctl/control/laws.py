@@ -27,7 +27,7 @@ from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, S
 from ..core import status as _status
 from ..core.allocation import (Allocation, AllocationOptions, Preload, ThinSVD, WarmStart, allocate_reduced,
                                invalid_allocation, min_norm_allocation)
-from ..core.tolerance import is_exact
+from ..core.tolerance import SINGULAR_MARGIN, is_exact
 from ..core.validation import as_1d, as_number, choice, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
@@ -42,9 +42,8 @@ from .trajectory import Trajectory
 _F64 = np.dtype(np.float64)
 _LOG = logging.getLogger("projctl")
 
-DEFAULT_SINGULAR_MARGIN = 1e-2
-"""The default ``singular_margin`` [the margins' units: m, rad, or none]: the built-ins stay above
-0.04 on their default paths; a mechanism much smaller or larger than a metre should set its own."""
+DEFAULT_SINGULAR_MARGIN = SINGULAR_MARGIN
+"""The default ``singular_margin`` (:data:`projctl.core.tolerance.SINGULAR_MARGIN`)."""
 DEFAULT_MANIFOLD_TOLERANCE = 1e-6
 """The default ``manifold_tolerance`` [m, rad] of ``torque``."""
 

@@ -38,6 +38,11 @@ DEFAULT_RTOL = 1e-9
 
 EXACT_RTOL = 1e-9
 """The relative tangential error below which an allocation is exact."""
+SINGULAR_MARGIN = 1e-2
+"""The margin (Assumption 1, actuation, task: smallest singular values, in the units of their
+rows, m or rad) below which a state counts as near singular, by default: the controllers'
+``singular_margin`` and the verdicts of ``projctl check``. The built-ins stay above 0.04 on their
+default paths; a mechanism much smaller or larger than a metre should set its own."""
 
 
 def threshold(s_max: float, rtol: float = DEFAULT_RTOL) -> float:

@@ -121,26 +121,111 @@ def _gauss_newton(mech: Mechanism, q: np.ndarray, tol: float, max_iter: int) -> 
     return q, cost
 
 
+STARTS = 8
+"""The extra starts of :func:`project` when Gauss-Newton from the guess does not close the loops."""
+SPREAD = (0.5, 0.05)
+"""How far [rad, m] an extra start of :func:`project` is drawn from the guess, for a revolute and
+for a prismatic coordinate."""
+
+
 def project(mech: Mechanism, q: np.ndarray, qdot: np.ndarray | None = None, tol: float = 1e-12,
-            max_iter: int = 100) -> ConsistentState:
-    r"""The nearest consistent state: q by minimum-norm Gauss-Newton on all coordinates,
-    q_dot by P q_dot (the closest velocity in the tangent space; zero when ``qdot`` is None).
+            max_iter: int = 100, starts: int = STARTS, seed: int = 0) -> ConsistentState:
+    r"""The nearest consistent state: q on phi(q) = 0 near the guess, q_dot by P q_dot (the
+    closest velocity in the tangent space; zero when ``qdot`` is None).
+
+    Minimum-norm Gauss-Newton on all coordinates from q first (the nearest point, for a guess
+    near the manifold). Where that does not close the loops (a guess far from closed, a
+    Jacobian that loses rank on the way), Levenberg-Marquardt (MINPACK, ``scipy.optimize``)
+    from q and from ``starts`` more guesses drawn around it (:data:`SPREAD`, seeded), each
+    finished by Gauss-Newton; of those that close, the one nearest q (angles modulo 2 pi):
+    the assembly mode of the guess where there are several.
 
     Raises:
-        AssemblyError: the iteration does not reach ||phi|| <= max(tol, 1e-9).
+        AssemblyError: no start reaches ||phi|| <= max(tol, 1e-9); the message names the loops
+            that stay open at the best least-squares fit, and by how much.
     """
     q = as_vector("q", q, mech.N).copy()
+    best, cost = _min_norm_newton(mech, q, tol, max_iter)
+    accept = max(tol, 1e-9)
+    if cost > accept:
+        best, cost = _several_starts(mech, q, tol, max_iter, starts, seed)
+    if cost > accept:
+        from .diagnostics import format_loops, open_loops
+
+        raise AssemblyError(f"projection onto the constraint manifold of {mech.name!r} did not converge from "
+                            f"{starts + 1} starts: at the best least-squares fit (||phi|| = {cost:.3g}) the open loops "
+                            f"are {format_loops(open_loops(mech, best, 1e-6))}")
+    _, A = mech.constraints(best)
+    if qdot is None:
+        return ConsistentState(best, np.zeros(mech.N))
+    qdot = as_vector("qdot", qdot, mech.N)
+    return ConsistentState(best, Projection(A, mech.active, rtol=mech.rtol).tangential(qdot))
+
+
+def _min_norm_newton(mech: Mechanism, q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float]:
+    """Minimum-norm Gauss-Newton on all coordinates; (q, ||phi||)."""
+    q = q.copy()
     for _ in range(max_iter):
         phi, A = mech.constraints(q)
-        if np.linalg.norm(phi) < tol:
+        if not np.all(np.isfinite(phi)) or np.linalg.norm(phi) < tol:
             break
         q -= lstsq(A, phi, mech.rtol)
-    else:
-        phi, A = mech.constraints(q)
-    if np.linalg.norm(phi) > max(tol, 1e-9):
-        raise AssemblyError(f"projection onto the constraint manifold of {mech.name!r} did not converge "
-                            f"(||phi|| = {np.linalg.norm(phi):.3g})")
-    if qdot is None:
-        return ConsistentState(q, np.zeros(mech.N))
-    qdot = as_vector("qdot", qdot, mech.N)
-    return ConsistentState(q, Projection(A, mech.active, rtol=mech.rtol).tangential(qdot))
+    phi = mech.phi(q)
+    return q, float(np.linalg.norm(phi)) if np.all(np.isfinite(phi)) else np.inf
+
+
+def _several_starts(mech: Mechanism, q0: np.ndarray, tol: float, max_iter: int, starts: int,
+                    seed: int) -> tuple[np.ndarray, float]:
+    from scipy.optimize import least_squares
+
+    rng = np.random.default_rng(seed)
+    pad = np.zeros(max(0, mech.N - mech.r))
+    pad_jac = np.zeros((pad.size, mech.N))
+    spread = np.where(mech.revolute, SPREAD[0], SPREAD[1])
+    closed: list[np.ndarray] = []
+    best, best_cost = q0, np.inf
+    for k in range(starts + 1):
+        start = q0 if k == 0 else q0 + rng.uniform(-1.0, 1.0, mech.N) * spread
+        # MINPACK's lm wants at least as many residuals as unknowns: zero rows pad phi.
+        fit = least_squares(lambda x: np.concatenate([mech.phi(x), pad]), start,
+                            jac=lambda x: np.vstack([mech.constraints(x)[1], pad_jac]), method="lm", xtol=1e-15,
+                            ftol=1e-15, gtol=1e-15, max_nfev=100 * (mech.N + 1))
+        fit.fun = fit.fun[: mech.r]
+        q, cost = _min_norm_newton(mech, fit.x, tol, max_iter)
+        if cost > float(np.linalg.norm(fit.fun)):
+            q, cost = fit.x, float(np.linalg.norm(fit.fun))
+        if cost <= max(tol, 1e-9):
+            closed.append(q)
+        if cost < best_cost:
+            best, best_cost = q, cost
+    if closed:
+        def distance(x: np.ndarray) -> float:
+            d = x - q0
+            d[mech.revolute] = np.arctan2(np.sin(d[mech.revolute]), np.cos(d[mech.revolute]))
+            return float(np.linalg.norm(d))
+
+        nearest = min(closed, key=distance)
+        return nearest, float(np.linalg.norm(mech.phi(nearest)))
+    return best, best_cost
+
+
+def assemblies(mech: Mechanism, q: np.ndarray, starts: int = 16, spread: float = np.pi, seed: int = 0,
+               tol: float = 1e-12) -> list[np.ndarray]:
+    """Closed configurations (phi = 0) found from ``starts`` guesses drawn around q (each
+    revolute coordinate within +-``spread`` [rad], each prismatic one within +-SPREAD[1] [m],
+    seeded), by minimum-norm Gauss-Newton then, where that does not close, Levenberg-Marquardt:
+    a sample of the assembly modes near q, without repeats (1e-6 apart at least)."""
+    q = as_vector("q", q, mech.N)
+    rng = np.random.default_rng(seed)
+    width = np.where(mech.revolute, spread, SPREAD[1])
+    found: list[np.ndarray] = []
+    for _ in range(starts):
+        start = q + rng.uniform(-1.0, 1.0, mech.N) * width
+        x, cost = _min_norm_newton(mech, start, tol, 100)
+        if cost > max(tol, 1e-9):
+            x, cost = _several_starts(mech, start, tol, 100, 0, 0)
+        d = x - q  # angles within pi of q: the same configuration, not unwound
+        x = np.where(mech.revolute, q + np.arctan2(np.sin(d), np.cos(d)), x)
+        if cost <= max(tol, 1e-9) and all(np.abs(x - y).max() > 1e-6 for y in found):
+            found.append(x)
+    return found

@@ -12,11 +12,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..errors import AssemblyError, AssumptionError, InputError
-from .mechanism import Mechanism
 from ..core.projection import Projection
 from ..core.tolerance import rank as numerical_rank
-from ..core.tolerance import smallest_singular_value
+from ..core.tolerance import SINGULAR_MARGIN, smallest_singular_value
+from ..errors import AssemblyError, AssumptionError, InputError
+from .frames import Closure
+from .mechanism import Mechanism
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,8 @@ def sample_reachable(mech: Mechanism, samples: int = 200, seed: int = 0, progres
     A tree grown from home, as a rapidly-exploring random tree: the motors are drawn uniformly
     within their joint limits (or :data:`MOTOR_SPAN` about home where the model has none); the
     nearest configuration found so far moves toward the draw by at most :data:`TREE_STEP` per
-    motor, and is assembled there. A step whose passive joints land far from their linear
+    motor, and is assembled there (with more motors than degrees of freedom, along the motion
+    of the manifold nearest the draw, then projected). A step whose passive joints land far from their linear
     prediction q_p + Q dq_a (eq. (3)) has jumped to another assembly mode through a singularity,
     and is dropped. Returns the configurations (home first) and the number of draws that could
     not be assembled or were dropped."""
@@ -117,8 +119,16 @@ def sample_reachable(mech: Mechanism, samples: int = 200, seed: int = 0, progres
         guess = found[int(np.argmin(np.linalg.norm(actives - target, axis=1)))]
         dq_a = np.clip(target - guess[mech.active], -TREE_STEP, TREE_STEP)
         try:
-            q = mech.assemble(guess[mech.active] + dq_a, guess=guess).q
-            Q = mech.projection(guess).Q
+            proj = mech.projection(guess)
+            if proj.d < mech.n:
+                # Redundant actuation: the motors move only along the manifold (q_dot = Z xi),
+                # so the step is the motion nearest the draw, then projected onto phi = 0.
+                xi = np.linalg.lstsq(proj.Z[mech.active], dq_a, rcond=None)[0]
+                q = mech.project(guess + proj.Z @ xi).q
+                dq_a = q[mech.active] - guess[mech.active]
+            else:
+                q = mech.assemble(guess[mech.active] + dq_a, guess=guess).q
+            Q = proj.Q
             jump = np.linalg.norm(q[mech.passive] - guess[mech.passive] - Q @ dq_a)
             if jump > 0.5 * np.linalg.norm(dq_a) * (1.0 + np.linalg.norm(Q, 2)):
                 failed += 1
@@ -170,12 +180,14 @@ def undetermined_passive(mech: Mechanism, proj: Projection) -> list[str]:
     return [mech.coordinate_names[mech.passive[i]] for i in involved]
 
 
-VERDICTS = ("assembled and controllable", "idle motions (handled)", "underactuated", "near singular")
-"""What ``projctl check`` concludes about a mechanism that assembles (one that does not is
-refused at load, the open loops named)."""
+VERDICTS = ("assembled and controllable", "idle motions (handled)", "underactuated", "near singular",
+            "cannot be assembled")
+"""What ``projctl check`` concludes. The first four are judged over sampled configurations
+(:func:`verdict`); "cannot be assembled" is a robot whose home pose does not close (refused at
+load, its open loops named, with :func:`closure_hints`)."""
 
 
-def verdict(mech: Mechanism, rows: list[Diagnosis], singular_margin: float = 1e-2) -> tuple[str, str]:
+def verdict(mech: Mechanism, rows: list[Diagnosis], singular_margin: float = SINGULAR_MARGIN) -> tuple[str, str]:
     """The verdict of :data:`VERDICTS` over diagnosed configurations, and its detail.
 
     "underactuated" where some configuration is (:func:`sample_verdict`; the undetermined
@@ -198,7 +210,7 @@ def verdict(mech: Mechanism, rows: list[Diagnosis], singular_margin: float = 1e-
     return "assembled and controllable", f"smallest margin {low:.3g}"
 
 
-def sample_verdict(mech: Mechanism, row: Diagnosis, singular_margin: float = 1e-2) -> str:
+def sample_verdict(mech: Mechanism, row: Diagnosis, singular_margin: float = SINGULAR_MARGIN) -> str:
     """One configuration's verdict: "underactuated", "near singular" or "controllable"."""
     if not row.assumption1:
         return "underactuated" if row.d > mech.n else "near singular"
@@ -228,6 +240,57 @@ def open_loops(mech: Mechanism, q: np.ndarray, tol: float = 1e-9) -> list[tuple[
         if res > tol:
             out.append((c.label, res))
     return out
+
+
+TURNED = 0.1
+"""A weld (6d) closure whose frames are turned more than this [rad] from each other at a
+robot file's pose is tried as a point (3d) closure by :func:`closure_hints`."""
+
+
+def _joint_change(mech: Mechanism, a: np.ndarray, b: np.ndarray) -> float:
+    d = a - b
+    d[mech.revolute] = np.arctan2(np.sin(d[mech.revolute]), np.cos(d[mech.revolute]))  # angles modulo 2 pi
+    return float(np.abs(d).max()) if d.size else 0.0
+
+
+def closure_hints(mech: Mechanism, q: np.ndarray, assembled: bool, far: float = 0.5) -> list[str]:
+    """What to change in a robot file whose loops are far from closed at the file's pose q.
+
+    The weld (6d) closures in question are tried as point (3d) closures (the frames' origins
+    coincide, their orientations free), from q:
+
+    * ``assembled`` (the loops were closed, but by moving some joint more than ``far``): the
+      welds turned more than :data:`TURNED` at q. When as points they close with every joint
+      within ``far`` of q, the hint says so: the frames are turned, not apart.
+    * not assembled: the open welds. Either as points the home assembles, or the geometry
+      itself does not close (lengths or positions of the frames), not the closure type.
+    """
+    phi = mech.phi(q)
+    chosen, row = [], 0
+    for c in mech.closures:
+        part = phi[row : row + c.size]
+        row += c.size
+        if c.size == 6 and len(c.translation) == 3:
+            if (assembled and float(np.linalg.norm(part[3:])) > TURNED) or (
+                    not assembled and float(np.linalg.norm(part)) > 1e-6):
+                chosen.append(c.label)
+    if not chosen:
+        return [] if assembled else ["no weld (6d) closure is open: the geometry does not close (lengths or positions "
+                                     "of the closure frames)"]
+    relaxed = [Closure(c.frame_a, c.frame_b, name=c.label) if c.label in chosen else c for c in mech.closures]
+    point = Mechanism(mech.model, mech.active_names, relaxed, {}, q, name=mech.name, rtol=mech.rtol)
+    try:
+        closed = point.project(q, starts=2).q
+    except AssemblyError:
+        if assembled:
+            return []
+        return ["with the open weld closures as points (3d) the loops still stay open: the geometry does not close "
+                "(lengths or positions of the closure frames), not the closure type"]
+    change = _joint_change(mech, closed, q)
+    if assembled and change > far:
+        return []
+    return [f"with 'type: 3d' on {chosen} the loops close near the file's pose (largest joint change {change:.3g}): "
+            "those frames are turned, not apart"]
 
 
 def format_loops(loops: list[tuple[str, float]]) -> str:

@@ -62,7 +62,9 @@ import yaml
 
 from ..errors import AssemblyError, ModelError
 from .frames import Closure, FrameTask, JointTask, Task
-from .diagnostics import format_loops, open_loops
+from ..core.tolerance import SINGULAR_MARGIN
+from .assembly import assemblies
+from .diagnostics import closure_hints, format_loops, open_loops
 from .joints import CONVERSIONS, needs_rewrite, one_coordinate_model
 from .mechanism import Mechanism
 
@@ -332,36 +334,95 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         mech = Mechanism(model, motors, closures, tasks, home, name=name, torque_limit=limit)
         given = mech.home.copy()
         mech.home = mech.project(mech.home).q
-        delta = mech.home - given
-        rev = mech.revolute
-        delta[rev] = np.arctan2(np.sin(delta[rev]), np.cos(delta[rev]))  # angles count modulo 2 pi
-        shift = np.abs(delta)
-        worst = int(np.argmax(shift)) if shift.size else 0
-        home_shift = (mech.coordinate_names[worst], float(shift[worst])) if shift.size else ("", 0.0)
-        if home_shift[1] > HOME_SHIFT_WARN:
+        notes: list[str] = []
+        if _largest_change(mech, mech.home, given)[1] > HOME_SHIFT_WARN:
+            notes += closure_hints(mech, given, assembled=True, far=HOME_SHIFT_WARN)
+        kept = _finish(mech, idle_mode)
+        margin = kept.projection(kept.home).assumption1_margin
+        if home is None and idle_mode == "lock" and margin < SINGULAR_MARGIN:
+            # No home in the file, and the assembly nearest its neutral pose is near singular (idle
+            # motions locked: with them kept, A_p is singular by construction):
+            # the best-conditioned assembly found nearby instead, said so.
+            # Of those clear of the singularities the nearest (over the joints that stay, idle
+            # spins aside), else the best-conditioned.
+            scored = []
+            for spread in HOME_SPREADS:
+                for q in assemblies(mech, given, starts=HOME_STARTS, spread=spread):
+                    trial = Mechanism(mech.model, motors, closures, tasks, q, name=name, torque_limit=limit)
+                    try:
+                        finished = _finish(trial, idle_mode)
+                    except ModelError:
+                        continue
+                    keep = [mech.coordinate_names.index(c) for c in finished.coordinate_names]
+                    change = _largest_change(mech, q, given, keep)[1]
+                    scored.append((finished.projection(finished.home).assumption1_margin, change, q, finished))
+            clear = [item for item in scored if item[0] >= SINGULAR_MARGIN]
+            best = (min(clear, key=lambda item: item[1]) if clear
+                    else max(scored, key=lambda item: item[0], default=None))
+            if best is not None and best[0] >= 10.0 * margin:
+                which = "nearest clear of singularities" if clear else "best-conditioned"
+                notes.append(f"the assembly nearest the file's neutral pose is near singular (Assumption 1 margin "
+                             f"{margin:.3g}); projctl took the {which} of {len(scored)} assemblies found around it "
+                             f"(margin {best[0]:.3g}, largest joint change {best[1]:.3g}): give a 'home' to choose one")
+                mech.home, kept = best[2], best[3]
+        home_shift = _largest_change(mech, mech.home, given)
+        if home_shift[1] > HOME_SHIFT_WARN or notes:
             warnings.warn(f"{source}: closing the loops moved the home pose by up to {home_shift[1]:.3g} (joint "
                           f"{home_shift[0]!r}) from the file's {'home' if home is not None else 'neutral pose'}: give "
-                          "a 'home' near the assembly you mean", stacklevel=2)
-        if idle_mode == "lock":
-            from .idle import lock_idle
-
-            mech = lock_idle(mech)
+                          "a 'home' near the assembly you mean" + "".join(f"; {h}" for h in notes), stacklevel=2)
+        mech = kept
         if not tasks:
-            locked = mech.locked_idle
+            locked_joints = mech.locked_idle
             mech = Mechanism(mech.model, motors, closures, _default_task(mech), mech.home, name=name,
                              torque_limit=limit)
-            mech.locked_idle = locked
+            mech.locked_idle = locked_joints
         mech.home_shift = home_shift
         mech.chart = chart
+        mech.assembly_note = "; ".join(notes)
     except AssemblyError as exc:
-        raise AssemblyError(f"{source}: the home pose cannot be assembled: open loops: "
-                            f"{format_loops(open_loops(mech, mech.home))}; give a 'home' "
-                            f"near a consistent configuration ({exc})") from exc
+        hints = closure_hints(mech, mech.home, assembled=False)
+        raise AssemblyError(f"{source}: the home pose cannot be assembled: at the file's "
+                            f"{'home' if home is not None else 'neutral pose'} the open loops are "
+                            f"{format_loops(open_loops(mech, mech.home))}; {exc}"
+                            + "".join(f"; {h}" for h in hints) + "; give a 'home' near a consistent configuration"
+                            ) from exc
     except ModelError as exc:
         raise ModelError(f"{source}: {exc}") from exc
     if trajectory is not None:
         mech.trajectory_spec = (trajectory, urdf.parent)
     mech.urdf = urdf.resolve()
+    return mech
+
+
+HOME_STARTS = 8
+HOME_SPREADS = (0.5, 1.5, 3.0)
+"""When the assembly nearest a robot file's neutral pose is near singular, HOME_STARTS guesses
+are drawn around it at each of these spreads [rad] (:func:`projctl.model.assembly.assemblies`)."""
+
+
+def _largest_change(mech: Mechanism, q: np.ndarray, given: np.ndarray,
+                    among: list[int] | None = None) -> tuple[str, float]:
+    """The joint (of ``among``; None: all) that moves most from ``given`` to q, and by how much
+    (angles modulo 2 pi)."""
+    delta = q - given
+    rev = mech.revolute
+    delta[rev] = np.arctan2(np.sin(delta[rev]), np.cos(delta[rev]))
+    if among is not None:
+        mask = np.zeros(delta.size, dtype=bool)
+        mask[among] = True
+        delta[~mask] = 0.0
+    if not delta.size:
+        return ("", 0.0)
+    worst = int(np.argmax(np.abs(delta)))
+    return mech.coordinate_names[worst], float(abs(delta[worst]))
+
+
+def _finish(mech: Mechanism, idle_mode: str) -> Mechanism:
+    """The mechanism with its idle motions locked at home ("lock"), or itself ("keep")."""
+    if idle_mode == "lock":
+        from .idle import lock_idle
+
+        return lock_idle(mech)
     return mech
 
 
