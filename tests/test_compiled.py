@@ -250,3 +250,32 @@ def test_compiled_loop_reports_divergence_like_the_python_loop():
     assert [r.meta["loop"] for r in stops] == ["compiled", "python"]
     assert len(stops[0]) == len(stops[1]) > 0
     np.testing.assert_allclose(stops[0].q, stops[1].q, rtol=1e-8, atol=1e-10)
+
+
+def test_a_joint_task_takes_the_compiled_step(off_manifold_state):
+    """x = q_a (a robot file's default task) as coordinate maps of the plan: the evaluated task
+    is the selection of the motor coordinates (the reference's own joint task), and the
+    compiled step gives the Python step's torques."""
+    from projctl.control import Constant
+    from projctl.model.frames import JointTask
+
+    five = builtins.load("five-bar")
+    mech = Mechanism(five.model, list(five.active), five.closures, {"motors": JointTask(tuple(five.active))},
+                     five.home, name="five-bar, motors")
+    q, qdot = off_manifold_state(mech, 1)
+    ours, ref = mech.evaluate(q, qdot).task("motors"), reference.evaluate(mech, q, qdot).task("motors")
+    np.testing.assert_array_equal(ours.x, ref.x)
+    np.testing.assert_array_equal(ours.Lambda, ref.Lambda)
+    np.testing.assert_array_equal(ours.Lambdadot_qdot, np.zeros(mech.n))
+    x0 = mech.task_value(mech.home)
+    fused = TrackingController(mech, Constant(x0 + 0.01), 400, 40)
+    plain = TrackingController(mech, Constant(x0 + 0.01), 400, 40)
+    plain.fused = False
+    assert fused.compiled_step() is not None and plain.compiled_step() is None
+    rng = np.random.default_rng(2)
+    for i in range(20):
+        qa = mech.home[mech.active] + 0.01 * rng.standard_normal(mech.n)
+        va = 0.1 * rng.standard_normal(mech.n)
+        a, b = fused.update(i * 1e-3, qa, va), plain.update(i * 1e-3, qa, va)
+        np.testing.assert_allclose(a.tau_a, b.tau_a, rtol=1e-10, atol=1e-11)
+        assert a.status == b.status

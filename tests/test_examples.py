@@ -78,4 +78,4 @@ def test_real_models_goes_on_past_a_broken_robot(monkeypatch, tmp_path):
     (good / "robot.yaml").write_text("name_mot: [j1]\nclosed_loop: []\ntype: []\n")
     g = _run("real_models", monkeypatch, str(tmp_path))
     assert list(g["refused"]) == ["broken"] and "not found" in g["refused"]["broken"]
-    assert list(g["loaded"]) == ["good"] and g["loaded"]["good"].d == 1
+    assert list(g["loaded"]) == ["good"] and g["loaded"]["good"] == "assembled and controllable"

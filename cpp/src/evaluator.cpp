@@ -73,6 +73,11 @@ Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::Frame
     if (f >= static_cast<pinocchio::FrameIndex>(model_.nframes)) throw std::invalid_argument("frame index out of range");
   for (const auto& mp : maps_) {
     const int F = static_cast<int>(frames_.size());
+    if (mp.ia == kCoordinateMap) {
+      if (mp.nt != 1 || mp.nr != 0 || mp.rc[0] < 0 || mp.rc[0] >= model_.nv || mp.row < 0 || mp.row + 1 > sizes_.rows)
+        throw std::invalid_argument("coordinate map out of range");
+      continue;
+    }
     if (mp.ia < 0 || mp.ia >= F || mp.ib >= F || mp.nt < 0 || mp.nt > 3 || mp.nr < 0 || mp.nr > 3 || mp.row < 0 ||
         mp.row + mp.nt + mp.nr > sizes_.rows)
       throw std::invalid_argument("frame map out of range");
@@ -87,6 +92,7 @@ Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::Frame
 }
 
 void Evaluator::pass(const Vec& q, const Vec& v, int frames, Mode mode) {
+  q_ = q;
   if (mode == Mode::Dynamics || mode == Mode::All) {
     // crba in the WORLD convention also places the joints and fills their Jacobians (what
     // computeJointJacobians does); nonLinearEffects gives nle, the joint velocities and the
@@ -133,6 +139,11 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
   Jrel.resize(3, N);
   for (int k = 0; k < maps; ++k) {
     const FrameMap& mp = maps_[static_cast<size_t>(k)];
+    if (mp.ia == kCoordinateMap) {  // x = q[i]: Jacobian e_i, no drift (the rows were zeroed)
+      val(mp.row) = q_(mp.rc[0]);
+      if (derivatives >= 1) jac(mp.row, mp.rc[0]) = 1.0;
+      continue;
+    }
     const bool has_b = mp.ib >= 0;
     const Eigen::Matrix3d& Ra = H_[mp.ia].rotation();
     const Eigen::Matrix3d& Rb = has_b ? H_[mp.ib].rotation() : mp.Rt;

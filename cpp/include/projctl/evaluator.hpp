@@ -20,6 +20,10 @@ namespace projctl {
 /// One frame map. ia, ib: frame slots in the plan (ib = -1: the fixed target Rt, pt); nt,
 /// nr: numbers of translation and rotation components; row: its first row in the stacked
 /// values; rc: the rotation components; S: the nt translation selection rows.
+/// ia = kCoordinateMap: not a frame map but one joint coordinate, x = q[rc[0]] (one row,
+/// nt = 1, nr = 0; Jacobian row e_rc[0], no drift): a joint task such as x = q_a.
+constexpr int kCoordinateMap = -2;
+
 struct FrameMap {
   int ia = 0, ib = -1, nt = 0, nr = 0, row = 0;
   std::array<int, 3> rc{0, 1, 2};
@@ -91,6 +95,7 @@ class Evaluator {
   std::vector<pinocchio::Data::Matrix6x> J_;
   std::vector<pinocchio::Motion> acc_;
   Vec zero_;
+  Vec q_;  // the configuration of the last pass (the coordinate maps read it)
   Mat M_;
   mutable Eigen::Matrix<double, 3, Eigen::Dynamic> Jrel_;  // scratch of frame_maps
 };

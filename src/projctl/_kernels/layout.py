@@ -13,13 +13,18 @@ from typing import NamedTuple
 import numpy as np
 
 
+COORDINATE_MAP = -2
+"""``ia`` of a coordinate map, x = q[rc0] (a joint task's row; ``kCoordinateMap`` in C++)."""
+
+
 class FramePlan(NamedTuple):
     """The frame maps flattened for the kernels (see :class:`projctl.model.plan.EvaluationPlan`).
 
     Per map k: ``ints[k] = (ia, ib, nt, nr, row, rc0, rc1, rc2)`` (frame slots, ib = -1 for
     a fixed world target; numbers of translation and rotation components; first row;
     rotation components), ``S[k]`` the translation selection rows (R_ref^T rows), ``Rt[k]``,
-    ``pt[k]`` the target placement."""
+    ``pt[k]`` the target placement. A coordinate map (ia = :data:`COORDINATE_MAP`) is the one
+    row x = q[rc0]."""
 
     ints: np.ndarray
     S: np.ndarray

@@ -37,7 +37,6 @@ import pinocchio as pin
 
 from .. import mechanisms
 from ..control import TrackingController
-from ..control.trajectory import Constant
 from ..model.frames import FrameTask
 from ..simulation import simulate
 from ..simulation.plant import InternalPlant
@@ -385,12 +384,10 @@ SHARED_MODELS = os.environ.get("PROJCTL_MODELS", os.path.join("..", "shared", "m
 
 
 def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
-    """The robots of ``folder`` that load, each given a frame task where its file has none (a
-    point of its first closure, as many translation components as it has degrees of freedom,
-    up to 3), and why the others are left out."""
+    """The robots of ``folder`` that load, on their own task (a file without one: the motors,
+    x = q_a), and why the others are left out."""
     from ..errors import ProjctlError
     from ..model.files import load_robot
-    from ..model.mechanism import Mechanism
 
     mechs: list = []
     skipped: dict[str, str] = {}
@@ -402,23 +399,6 @@ def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
             continue
         try:
             mech = load_robot(path)
-            if mech.plan.tasks.get(mech.task_name()) is None and mech.closures:
-                # (a joint task, such as a file's default "motors" one, has no compiled step yet)
-                # the translation components with the largest task margin at home
-                from itertools import combinations
-
-                d = mech.projection(mech.home).d
-                best = None
-                for axes in combinations(range(3), min(3, d)):
-                    task = FrameTask(mech.closures[0].frame_a, None, translation=axes, name="bench")
-                    cand = Mechanism(mech.model, list(mech.active), mech.closures, {"bench": task}, mech.home,
-                                     name=name)
-                    x0 = cand.task_value(cand.home)
-                    out = TrackingController(cand, Constant(x0), 480, 45).torque(0.0, cand.home, np.zeros(cand.N))
-                    if best is None or out.task_margin > best[0]:
-                        best = (out.task_margin, cand)
-                assert best is not None
-                mech = best[1]
             traj, _, q0, _ = default_motion(mech)
             TrackingController(mech, traj, 480, 45).torque(0.0, q0, np.zeros(mech.N))
             mechs.append(mech)

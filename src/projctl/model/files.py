@@ -28,9 +28,10 @@ exactly what it means to the collection's own loader):
 
 ``joint_type``: ``FIXED`` locks the joint at its neutral value (Pinocchio's reduced model;
 its frames stay, on the body it is welded to), as the collection's loader does; a
-conversion to REVOLUTE is a no-op. Conversions to a multi-coordinate joint (SPHERICAL,
-UJOINT_*) are refused with a clear error for now: projctl needs one coordinate per joint,
-so model such a joint as a chain of revolute joints in the URDF.
+conversion to REVOLUTE is a no-op; ``SPHERICAL`` and ``UJOINT_XY`` (``_YZ``, ``_ZX``, ``_ZY``)
+replace the joint by a ball or universal joint at its placement, written as one-axis joints
+(:mod:`.joints`). A name the URDF does not have is passed over with a warning. Every other
+joint of the URDF (continuous, ...) is written as one-axis joints too.
 
 Without ``tasks:`` the task is the motor coordinates, x = q_a (task "motors"); with more
 motors than degrees of freedom, the d of them that determine the motion best at home.

@@ -226,11 +226,6 @@ class Mechanism:
             return q, qdot
         return as_vector("q", q, self.N), as_vector("qdot", qdot, self.N)
 
-    def _joint_task(self, t: JointTask, q: np.ndarray) -> TaskState:
-        L = np.zeros((t.size, self.N))
-        L[np.arange(t.size), list(t.coordinates)] = 1.0
-        return TaskState(q[list(t.coordinates)].copy(), L, np.zeros(t.size))
-
     def evaluate(self, q: np.ndarray, qdot: np.ndarray, tasks: bool = True) -> State:
         r"""Evaluate everything a control step needs at (q, q_dot), in one Pinocchio pass.
 
@@ -245,13 +240,10 @@ class Mechanism:
         r = self.r
         task_states: dict[str, TaskState] = {}
         if tasks:
-            for name, t in self.tasks.items():
+            for name in self.tasks:
                 slot = self.plan.tasks[name]
-                if slot is None or isinstance(t, JointTask):
-                    task_states[name] = self._joint_task(t, q)  # type: ignore[arg-type]
-                else:
-                    task_states[name] = TaskState(val[slot.start : slot.stop], jac[slot.start : slot.stop],
-                                                  drift[slot.start : slot.stop])
+                task_states[name] = TaskState(val[slot.start : slot.stop], jac[slot.start : slot.stop],
+                                              drift[slot.start : slot.stop])
         return State(self, q, qdot, M, Cqdot, g, val[:r], jac[:r], drift[:r], task_states)
 
     def constraints(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -269,9 +261,6 @@ class Mechanism:
         name = self.task_name(name)
         q, _ = self._check_state(q, self._zero)
         slot = self.plan.tasks[name]
-        task = self.tasks[name]
-        if slot is None or isinstance(task, JointTask):
-            return self._joint_task(task, q).x  # type: ignore[arg-type]
         val, _ = self.evaluator.maps(q, False, True)
         return val[slot.start : slot.stop].copy()
 

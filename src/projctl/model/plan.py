@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.layout import FramePlan, PlanSizes
+from .._kernels.layout import COORDINATE_MAP, FramePlan, PlanSizes
 from .frames import FrameMap, JointTask, Task
 
 
@@ -37,7 +37,7 @@ class EvaluationPlan:
         closure_frames: how many of ``frame_ids`` the closures read.
         closure_maps, maps: the number of closure maps, of all maps.
         r, rows: closure rows, all rows (closures then frame tasks).
-        tasks: task name -> :class:`TaskSlot`, or None for a joint task (no frame map).
+        tasks: task name -> :class:`TaskSlot`; a joint task's rows are coordinate maps.
     """
 
     frame_ids: tuple[int, ...]
@@ -47,12 +47,12 @@ class EvaluationPlan:
     maps: int
     r: int
     rows: int
-    tasks: Mapping[str, TaskSlot | None]
+    tasks: Mapping[str, TaskSlot]
 
     def sizes(self, task: str | None = None) -> PlanSizes:
         """The counts the kernels take, with the rows of ``task`` (a frame task) or none."""
         slot = self.tasks.get(task) if task is not None else None
-        start, stop = (slot.start, slot.stop) if slot is not None else (0, 0)
+        start, stop = (slot.start, slot.stop) if slot is not None else (0, 0)  # (no task: none)
         return PlanSizes(self.closure_frames, len(self.frame_ids), self.closure_maps, self.maps, self.r, self.rows,
                          start, stop)
 
@@ -67,22 +67,22 @@ def build_plan(frame_id: Mapping[str, int], closures: Sequence[FrameMap], tasks:
             frames.append(fid)
         return frames.index(fid)
 
-    maps: list[FrameMap] = list(closures)
+    maps: list[FrameMap | int] = list(closures)
     for c in closures:
         slot(c.frame_a)
         if c.frame_b is not None:
             slot(c.frame_b)
     closure_frames = len(frames)
     r = sum(c.size for c in closures)
-    task_slots: dict[str, TaskSlot | None] = {}
+    task_slots: dict[str, TaskSlot] = {}
     row = r
     for name, t in tasks.items():
         if isinstance(t, JointTask):
-            task_slots[name] = None
+            maps += [int(c) for c in t.coordinates]  # one coordinate map per component
         else:
             maps.append(t)
-            task_slots[name] = TaskSlot(row, row + t.size, len(maps))
-            row += t.size
+        task_slots[name] = TaskSlot(row, row + t.size, len(maps))
+        row += t.size
     K = len(maps)
     ints = np.zeros((K, 8), dtype=np.int64)
     S = np.zeros((K, 3, 3))
@@ -90,6 +90,10 @@ def build_plan(frame_id: Mapping[str, int], closures: Sequence[FrameMap], tasks:
     pt = np.zeros((K, 3))
     offset = 0
     for k, fm in enumerate(maps):
+        if isinstance(fm, int):  # x = q[fm] (COORDINATE_MAP): one row, Jacobian e_fm, no drift
+            ints[k, :6] = (COORDINATE_MAP, -1, 1, 0, offset, fm)
+            offset += 1
+            continue
         ia = slot(fm.frame_a)
         ib = -1 if fm.frame_b is None else slot(fm.frame_b)
         ints[k, :5] = (ia, ib, len(fm.translation), len(fm.rotation), offset)
