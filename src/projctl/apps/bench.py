@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
 import platform
 import time
@@ -408,8 +409,6 @@ def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
 
 
 def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, str]]:
-    from ..errors import ProjctlError
-
     mechs = [mechanisms.load(n) for n in mechanisms.names()]
     for mech in mechs:
         # The minimum-norm step (15) is what is compared with its Pinocchio calls, in Python and
@@ -418,33 +417,48 @@ def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, s
     mechs += [k_leg(k) for k in ((2, 4, 8) if quick else (2, 3, 4, 6, 8, 12, 16))]
     shared, skipped = shared_robots()
     mechs += shared
-    rows = []
-    for mech in mechs:
-        try:
-            traj, res = _trajectory(mech, 50)
-        except Exception as exc:  # a shared robot that loads but does not run: say so, go on
-            skipped[mech.name] = f"{type(exc).__name__}: " + " ".join(str(exc).split())[:160]
-            continue
-        ctrl = TrackingController(mech, traj, 480, 45)
-        ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
-        readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in zip(res.t, res.q, res.qdot)]
-        step = _update_step(ctrl, res, readings)
-
-        bare = bare_pinocchio(mech)
-        step_t = measure(step, repeats)
-        bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
-        ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
-        try:
-            cpp = cpp_update_us(mech, traj, res, repeats)
-        except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
-            skipped[mech.name] = " ".join(str(exc).split())[:160]
-            continue
-        rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
-                     "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
-                     "bare_pinocchio_us": bare_t["median_us"], "bare_cpp_us": ratio["b_median_us"],
-                     "update_over_bare_cpp": ratio["ratio_median"], "cpp_update_us": cpp,
-                     "cpp_update_over_bare_cpp": cpp / ratio["b_median_us"], "shared": mech in shared})
+    rows: list[dict] = []
+    # Each timed controller would say again that a shared leg's home is near singular (the
+    # check says it once, at load): the step is timed, not judged, here.
+    quiet = logging.getLogger("projctl")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
+    try:
+        for mech in mechs:
+            _scale_row(mech, repeats, rows, skipped, shared)
+    finally:
+        quiet.setLevel(level)
     return rows, skipped
+
+
+def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], shared: list) -> None:
+    """One row of :func:`scale_benchmarks` (or the reason in ``skipped``)."""
+    from ..errors import ProjctlError
+
+    try:
+        traj, res = _trajectory(mech, 50)
+    except Exception as exc:  # a shared robot that loads but does not run: say so, go on
+        skipped[mech.name] = f"{type(exc).__name__}: " + " ".join(str(exc).split())[:160]
+        return
+    ctrl = TrackingController(mech, traj, 480, 45)
+    ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
+    readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in zip(res.t, res.q, res.qdot)]
+    step = _update_step(ctrl, res, readings)
+
+    bare = bare_pinocchio(mech)
+    step_t = measure(step, repeats)
+    bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
+    ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
+    try:
+        cpp = cpp_update_us(mech, traj, res, repeats)
+    except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
+        skipped[mech.name] = " ".join(str(exc).split())[:160]
+        return
+    rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
+                 "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
+                 "bare_pinocchio_us": bare_t["median_us"], "bare_cpp_us": ratio["b_median_us"],
+                 "update_over_bare_cpp": ratio["ratio_median"], "cpp_update_us": cpp,
+                 "cpp_update_over_bare_cpp": cpp / ratio["b_median_us"], "shared": mech in shared})
 
 
 def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> float:
