@@ -242,3 +242,45 @@ def test_a_home_moved_far_is_reported_with_its_largest_joint_change(tmp_path):
     assert joint == mech.coordinate_names[int(np.argmax(np.abs(delta)))]
     near = load_robot(_robot(tmp_path, GOOD))
     assert near.home_shift[1] < 0.5
+
+
+def _chain_urdf(links: int, anchor_rpy: str) -> str:
+    """A planar chain of ``links`` revolute joints (z, links of 0.3 m) ending in frame ``tip``,
+    and a frame ``anchor`` fixed to the base where the tip is at the neutral pose."""
+    inertial = ('<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+                '</inertial>')
+    parts = ['<robot name="r"><link name="base"/>']
+    parent = "base"
+    for i in range(1, links + 1):
+        parts.append(f'<link name="l{i}">{inertial}</link><joint name="j{i}" type="revolute"><parent link="{parent}"/>'
+                     f'<child link="l{i}"/><origin xyz="{0.3 if i > 1 else 0} 0 0"/><axis xyz="0 0 1"/>'
+                     '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>')
+        parent = f"l{i}"
+    parts.append(f'<link name="tip"/><joint name="ft" type="fixed"><parent link="{parent}"/><child link="tip"/>'
+                 '<origin xyz="0.3 0 0"/></joint>')
+    parts.append(f'<link name="anchor"/><joint name="fa" type="fixed"><parent link="base"/><child link="anchor"/>'
+                 f'<origin xyz="{0.3 * links} 0 0" rpy="{anchor_rpy}"/></joint></robot>')
+    return "".join(parts)
+
+
+def test_a_weld_turned_not_apart_gets_the_3d_hint(tmp_path):
+    """The tip of a stretched chain welded (6d) to an anchor at its own position, but turned
+    half a turn: no pose of the chain reaches that point facing back (by hand: it is at full
+    reach), so the weld cannot close; as a point (3d) it is closed where it is. The refusal
+    says both."""
+    text = "name_mot: [j1]\nclosed_loop: [[tip, anchor]]\ntype: [6d]\n"
+    with pytest.raises(AssemblyError, match=r"open loops are loop 1 \(6d\) \|\|phi\|\| = 3\.14.*with 'type: 3d' on "
+                                            r"\['loop 1 \(6d\)'\] the loops close near the file's pose \(largest joint "
+                                            r"change 0\)"):
+        load_robot(_robot(tmp_path, text, urdf=_chain_urdf(4, "0 0 3.141592653589793")))
+    # Not turned: it loads where it is, with nothing to say.
+    plain = load_robot(_robot(tmp_path, text, urdf=_chain_urdf(4, "0 0 0")))
+    assert plain.assembly_note == "" and plain.home_shift[1] < 1e-9
+
+
+def test_out_of_reach_is_refused_with_the_best_fit(tmp_path):
+    """A 0.6 m arm whose tip must reach y = 2 m: no start closes the loop; the best
+    least-squares fit is the arm stretched toward it, 2 - 0.6 = 1.4 m short (by hand)."""
+    text = GOOD.replace("target: {xyz: [0, 0.3, 0]}", "target: {xyz: [0, 2.0, 0]}")
+    with pytest.raises(AssemblyError, match=r"best least-squares fit \(\|\|phi\|\| = 1\.4\)"):
+        load_robot(_robot(tmp_path, text))

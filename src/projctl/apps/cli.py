@@ -62,6 +62,10 @@ def cmd_check(args) -> int:
         qs, unreachable = sample_reachable(mech, args.samples, args.seed, progress=not args.quiet)
         rows = [diagnose(mech, q) for q in qs]
     print(f"{mech.name}: N = {mech.N}, n = {mech.n} motors {mech.active_names}, m = {mech.m}, r = {mech.r}")
+    home = mech.projection(mech.home)
+    kind = ("fully actuated" if home.d == mech.n else f"redundant by n - d = {mech.n - home.d}" if home.d < mech.n
+            else f"underactuated by d - n = {home.d - mech.n}")
+    print(f"at home: d = {home.d} degrees of freedom, n = {mech.n} motors: {kind}")
     if mech.locked_idle:
         print(f"idle motions: {len(mech.locked_idle)}, handled by locking {mech.locked_idle} at home "
               "(robot.yaml 'idle: keep' keeps them)")

@@ -8,7 +8,7 @@ tangent velocities to task velocities must have full row rank, Theorem 1).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -16,7 +16,6 @@ from ..core.projection import Projection
 from ..core.tolerance import rank as numerical_rank
 from ..core.tolerance import SINGULAR_MARGIN, smallest_singular_value
 from ..errors import AssemblyError, AssumptionError, InputError
-from .frames import Closure
 from .mechanism import Mechanism
 
 
@@ -277,7 +276,7 @@ def closure_hints(mech: Mechanism, q: np.ndarray, assembled: bool, far: float = 
     if not chosen:
         return [] if assembled else ["no weld (6d) closure is open: the geometry does not close (lengths or positions "
                                      "of the closure frames)"]
-    relaxed = [Closure(c.frame_a, c.frame_b, name=c.label) if c.label in chosen else c for c in mech.closures]
+    relaxed = [replace(c, rotation=(), name=c.label) if c.label in chosen else c for c in mech.closures]
     point = Mechanism(mech.model, mech.active_names, relaxed, {}, q, name=mech.name, rtol=mech.rtol)
     try:
         closed = point.project(q, starts=2).q

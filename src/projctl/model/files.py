@@ -360,7 +360,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
             clear = [item for item in scored if item[0] >= SINGULAR_MARGIN]
             best = (min(clear, key=lambda item: item[1]) if clear
                     else max(scored, key=lambda item: item[0], default=None))
-            if best is not None and best[0] >= 10.0 * margin:
+            if best is not None and best[0] >= max(10.0 * margin, 1e-2 * SINGULAR_MARGIN):
                 which = "nearest clear of singularities" if clear else "best-conditioned"
                 notes.append(f"the assembly nearest the file's neutral pose is near singular (Assumption 1 margin "
                              f"{margin:.3g}); projctl took the {which} of {len(scored)} assemblies found around it "
