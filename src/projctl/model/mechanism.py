@@ -1,7 +1,8 @@
 r"""The mechanism: a Pinocchio tree, its motors, loop closures and tasks (the paper's
 "model of the parallel mechanism in the form of a constrained multibody system").
 
-q in R^N are the coordinates of the open tree (one per 1-DoF joint), the actuated q_a
+q in R^N are the coordinates of the open tree (one per one-axis joint; any other joint is
+written as one-axis joints, :mod:`.joints`, so that q_dot = dq/dt), the actuated q_a
 (any order: the motor order) and the passive q_p the rest; the closures phi(q) = 0 give
 A = dphi/dq (eq. (2)), the tasks x(q) give Lambda = dx/dq (eq. (17)).
 
