@@ -66,6 +66,13 @@ def cmd_check(args) -> int:
     kind = ("fully actuated" if home.d == mech.n else f"redundant by n - d = {mech.n - home.d}" if home.d < mech.n
             else f"underactuated by d - n = {home.d - mech.n}")
     print(f"at home: d = {home.d} degrees of freedom, n = {mech.n} motors: {kind}")
+    if mech.chart is not None and mech.chart.changed:
+        from collections import Counter
+
+        rewritten = Counter(rw.kind.removeprefix("JointModel") for rw in mech.chart.changed)
+        balls = sum(not rw.exact for rw in mech.chart.changed)
+        print("joints written as one-axis joints: " + ", ".join(f"{v} {k}" for k, v in rewritten.items())
+              + (f" ({balls} ball joints as three angles, singular at a middle angle of 90 degrees)" if balls else ""))
     if mech.locked_idle:
         print(f"idle motions: {len(mech.locked_idle)}, handled by locking {mech.locked_idle} at home "
               "(robot.yaml 'idle: keep' keeps them)")
@@ -85,6 +92,12 @@ def cmd_check(args) -> int:
             worst = min(rows, key=lambda r: getattr(r, key))
             where = np.round(mech.task_value(worst.q), 4).tolist() if mech.tasks else []
             print(f"  smallest {label} margin {getattr(worst, key):.3g} at task point {where}")
+    if mech.chart is not None and mech.chart.balls:
+        from ..model.joints import chart_margin
+
+        low = min(chart_margin(mech.chart, mech.coordinate_names, r.q) for r in rows)
+        print(f"ball joints: smallest cos of a middle angle over the configurations {low:.3g} (0 at the chart's "
+              "singularity)")
     if args.plot:
         _plot_margins(mech, rows, args.plot)
         print(f"margins over the sampled workspace drawn in {args.plot}")

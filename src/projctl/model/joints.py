@@ -263,8 +263,8 @@ def one_coordinate_model(model: pin.Model, conversions: Mapping[str, str] | None
 def chart_margin(chart: JointChart | None, names: list[str], q: np.ndarray) -> float:
     """The smallest |cos b| over the ball joints' middle angles b at q (``names``: the
     coordinate names of q): 1 at the chart's centre, 0 at gimbal lock (b = +-pi/2); 1.0
-    without ball joints. A ball whose middle joint was locked (:mod:`.idle`) keeps its
-    locked angle and is skipped."""
+    without ball joints. A ball with one of its three angles locked (:mod:`.idle`) is a
+    universal joint, whose two axes stay apart, and is skipped."""
     index = {n: i for i, n in enumerate(names)}
-    margins = [abs(np.cos(q[index[b[1]]])) for b in (chart.balls if chart else ()) if b[1] in index]
+    margins = [abs(np.cos(q[index[b[1]]])) for b in (chart.balls if chart else ()) if all(x in index for x in b)]
     return float(min(margins)) if margins else 1.0
