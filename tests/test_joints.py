@@ -161,3 +161,18 @@ def test_the_ball_jointed_delta_has_one_idle_spin_per_rod():
     pin.updateFramePlacements(mech.model, data)
     J = pin.getFrameJacobian(mech.model, data, mech.model.getFrameId("platform"), pin.LOCAL_WORLD_ALIGNED)
     assert np.abs(J[3:] @ Z).max() < 1e-9 * np.abs(J[:3] @ Z).max()
+
+
+def test_check_names_the_rewritten_joints_and_the_ball_chart(capsys):
+    from projctl.apps.cli import main
+
+    assert main(["check", "stewart", "--samples", "20", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "joints written as one-axis joints: 6 Universal, 1 Spherical (1 ball joints as three angles" in out
+    assert "ball joints: smallest cos of a middle angle" in out
+    # On the ball-jointed delta every elbow ball has its spin locked (a universal joint then):
+    # only the platform's ball counts, |cos| of its middle angle.
+    mech = projctl.mechanisms.load("delta-parallelogram")
+    q = mech.home.copy()
+    q[mech.coordinate_names.index("platform_ball_ry")] = 1.1
+    assert chart_margin(mech.chart, mech.coordinate_names, q) == pytest.approx(abs(np.cos(1.1)), abs=1e-15)
