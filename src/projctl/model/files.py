@@ -366,7 +366,9 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
                              f"{margin:.3g}); projctl took the {which} of {len(scored)} assemblies found around it "
                              f"(margin {best[0]:.3g}, largest joint change {best[1]:.3g}): give a 'home' to choose one")
                 mech.home, kept = best[2], best[3]
-        home_shift = _largest_change(mech, mech.home, given)
+        # (the joints that stay: an idle spin's locked joint moves nothing that matters)
+        home_shift = _largest_change(mech, mech.home, given,
+                                     [mech.coordinate_names.index(c) for c in kept.coordinate_names])
         if home_shift[1] > HOME_SHIFT_WARN or notes:
             warnings.warn(f"{source}: closing the loops moved the home pose by up to {home_shift[1]:.3g} (joint "
                           f"{home_shift[0]!r}) from the file's {'home' if home is not None else 'neutral pose'}: give "
