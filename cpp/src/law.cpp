@@ -107,7 +107,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
                   const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
                   const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out) {
   const Eigen::Index N = qdot.size();
-  null_space(A, N, law.rtol, ws.nsw, ws.ns);
+  null_space_only(A, N, law.rtol, ws.nsw, ws.ns);
   const NullSpace& ns = ws.ns;
   const Eigen::Index d = ns.Z.cols();
   const Eigen::Index k = L.rows();
@@ -136,7 +136,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   } else if (law.law == kLawConsistent) {
     // qdd* = Z (Lambda Z)^+ w - A^+ Adot q_dot,
     // w = a* - Lambdadot q_dot + Lambda A^+ Adot q_dot, a* = xdd_d + K_D (xd_dot - x_dot) + K_P (x_d - x)
-    ws.drift.noalias() = ns.Apinv * Adot;
+    pinv_times(ws.nsw, ns, Adot, ws.drift);
     feedback();
     ws.w += ad - Ldot;
     ws.w.noalias() += L * ws.drift;

@@ -187,8 +187,11 @@ Vec singular_values(const Mat& B, Mat* warm) {
   return s;
 }
 
-void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out) {
+namespace {
+
+void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out, bool pinv) {
   const Eigen::Index r = A.rows();
+  out.by_qr = false;
   if (r == 0) {
     out.Z.setIdentity(N, N);
     out.Apinv.resize(N, 0);
@@ -206,10 +209,19 @@ void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, 
       w.R.triangularView<Eigen::Upper>().solveInPlace(w.Rinv);
       const double lower = 1.0 / w.Rinv.norm();  // sigma_min(A) >= 1 / ||R^-1||_F
       if (std::isfinite(lower) && lower > threshold(upper, rtol)) {  // ||R||_F >= sigma_max(A)
-        w.Q = w.qr.householderQ();
         out.rank = r;
-        out.Z = w.Q.rightCols(N - r);
-        out.Apinv.noalias() = w.Q.leftCols(r) * w.Rinv.transpose();  // A^+ = Q_1 R^-T
+        out.by_qr = true;
+        if (pinv) {
+          w.Q = w.qr.householderQ();
+          out.Z = w.Q.rightCols(N - r);
+          out.Apinv.noalias() = w.Q.leftCols(r) * w.Rinv.transpose();  // A^+ = Q_1 R^-T
+        } else {
+          // Z = Q [0; I]: the reflectors applied to the last N - r columns of the identity only.
+          out.Z.setZero(N, N - r);
+          out.Z.bottomRows(N - r).setIdentity();
+          out.Z.applyOnTheLeft(w.qr.householderQ());
+          out.Apinv.resize(N, 0);
+        }
         return;
       }
     }
@@ -222,6 +234,27 @@ void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, 
   const Mat Ur = U.leftCols(out.rank);
   out.Z = complement(Ur);
   out.Apinv = Ur * s.head(out.rank).cwiseInverse().asDiagonal() * V.leftCols(out.rank).transpose();
+}
+
+}  // namespace
+
+void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out) {
+  null_space_impl(A, N, rtol, w, out, true);
+}
+
+void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out) {
+  null_space_impl(A, N, rtol, w, out, false);
+}
+
+void pinv_times(const NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out) {
+  if (!ns.by_qr || ns.Apinv.cols() == b.size()) {
+    out.noalias() = ns.Apinv * b;
+    return;
+  }
+  const Eigen::Index r = ns.rank, N = ns.Z.rows();
+  out.setZero(N);
+  out.head(r).noalias() = w.Rinv.transpose() * b;  // A^+ b = Q_1 R^-T b = Q [R^-T b; 0]
+  out.applyOnTheLeft(w.qr.householderQ());
 }
 
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {

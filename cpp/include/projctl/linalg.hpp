@@ -25,11 +25,13 @@ struct ThinSvd {
 };
 
 /// The null space of A (r x N) and its pseudo-inverse: Z (N x (N - rank)) an orthonormal
-/// basis of null(A), A^+ (N x r).
+/// basis of null(A), A^+ (N x r). `by_qr`: found from the QR of A^T (then A^+ b can also be
+/// applied without forming A^+, see `pinv_times`).
 struct NullSpace {
   Mat Z;
   Eigen::Index rank = 0;
   Mat Apinv;
+  bool by_qr = false;
 };
 
 /// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
@@ -45,6 +47,7 @@ struct SvdWork {
 struct NullSpaceWork {
   Eigen::HouseholderQR<Mat> qr;
   Mat R, Rinv, Q;
+  Vec t;
   SvdWork svd;
 };
 
@@ -67,6 +70,13 @@ void singular_values(const MatRef& B, Mat* warm, SvdWork& work, Vec& s);
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol);
 /// The same into `out`, with the buffers of `work`.
 void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out);
+/// The same without forming A^+ on the QR path (`out.Apinv` is then left empty: apply it
+/// with `pinv_times`). A control step needs A^+ only on one vector, and forming it (with the
+/// whole Q) is a third of a large mechanism's step.
+void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out);
+/// out = A^+ b, for the null space `ns` that `work` computed (either path): on the QR path
+/// Q [R^-T b; 0], by the Householder reflectors.
+void pinv_times(const NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
 
 
 /// The index-th singular value of B counting from 1 (its smallest when index = cols):
