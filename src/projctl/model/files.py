@@ -341,32 +341,16 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         kept = _finish(mech, idle_mode)
         margin = kept.projection(kept.home).assumption1_margin
         if home is None and idle_mode == "lock" and margin < SINGULAR_MARGIN:
-            # No home in the file, and the assembly nearest its neutral pose is near singular (idle
-            # motions locked: with them kept, A_p is singular by construction):
-            # the best-conditioned assembly found nearby instead, said so.
-            # Of those clear of the singularities the nearest (over the joints that stay, idle
-            # spins aside), else the best-conditioned.
-            scored = []
-            for spread in HOME_SPREADS:
-                for q in assemblies(mech, given, starts=HOME_STARTS, spread=spread):
-                    trial = Mechanism(mech.model, motors, closures, tasks, q, name=name, torque_limit=limit)
-                    try:
-                        finished = _finish(trial, idle_mode)
-                    except ModelError:
-                        continue
-                    keep = [mech.coordinate_names.index(c) for c in finished.coordinate_names]
-                    change = _largest_change(mech, q, given, keep)[1]
-                    scored.append((finished.projection(finished.home).assumption1_margin, change, q, finished))
-            clear = [item for item in scored if item[0] >= SINGULAR_MARGIN]
-            best = (min(clear, key=lambda item: item[1]) if clear
-                    else max(scored, key=lambda item: item[0], default=None))
-            if best is not None and best[0] >= max(10.0 * margin, 1e-2 * SINGULAR_MARGIN):
-                which = "nearest clear of singularities" if clear else "best-conditioned"
-                notes.append(f"the assembly nearest the file's neutral pose is near singular (Assumption 1 margin "
-                             f"{margin:.3g}); projctl took the {which} of {len(scored)} assemblies found around it "
-                             f"(margin {best[0]:.3g}, largest joint change {best[1]:.3g}): give a 'home' to choose one")
-                mech.home, kept = best[2], best[3]
-        # (the joints that stay: an idle spin's locked joint moves nothing that matters)
+            # No home in the file, and the assembly nearest its neutral pose is near singular
+            # (idle motions locked: with them kept, A_p is singular by construction).
+            def finished(q: np.ndarray) -> Mechanism:
+                return _finish(Mechanism(mech.model, motors, closures, tasks, q, name=name, torque_limit=limit),
+                               idle_mode)
+
+            better = _clear_home(mech, given, margin, finished)
+            if better is not None:
+                mech.home, kept, note = better
+                notes.append(note)
         home_shift = _largest_change(mech, mech.home, given,
                                      [mech.coordinate_names.index(c) for c in kept.coordinate_names])
         if home_shift[1] > HOME_SHIFT_WARN or notes:
@@ -418,6 +402,33 @@ def _largest_change(mech: Mechanism, q: np.ndarray, given: np.ndarray,
         return ("", 0.0)
     worst = int(np.argmax(np.abs(delta)))
     return mech.coordinate_names[worst], float(abs(delta[worst]))
+
+
+def _clear_home(mech: Mechanism, given: np.ndarray, margin: float, finished) -> tuple[np.ndarray, Mechanism, str] | None:
+    """A home for a file without one whose nearest assembly (Assumption 1 margin ``margin``)
+    is near singular: of the assemblies drawn around ``given`` (:data:`HOME_SPREADS`), the
+    nearest clear of singularities (over the joints that stay, idle spins aside), else the
+    best-conditioned, where it is ten times better and above 1e-4. Returns (q, the finished
+    mechanism, the sentence that says so), or None. ``finished(q)`` builds the mechanism at q
+    with its idle motions locked."""
+    scored = []
+    for spread in HOME_SPREADS:
+        for q in assemblies(mech, given, starts=HOME_STARTS, spread=spread):
+            try:
+                other = finished(q)
+            except ModelError:
+                continue
+            keep = [mech.coordinate_names.index(c) for c in other.coordinate_names]
+            scored.append((other.projection(other.home).assumption1_margin, _largest_change(mech, q, given, keep)[1],
+                           q, other))
+    clear = [item for item in scored if item[0] >= SINGULAR_MARGIN]
+    best = min(clear, key=lambda item: item[1]) if clear else max(scored, key=lambda item: item[0], default=None)
+    if best is None or best[0] < max(10.0 * margin, 1e-2 * SINGULAR_MARGIN):
+        return None
+    which = "nearest clear of singularities" if clear else "best-conditioned"
+    return best[2], best[3], (f"the assembly nearest the file's neutral pose is near singular (Assumption 1 margin "
+                              f"{margin:.3g}); projctl took the {which} of {len(scored)} assemblies found around it "
+                              f"(margin {best[0]:.3g}, largest joint change {best[1]:.3g}): give a 'home' to choose one")
 
 
 def _finish(mech: Mechanism, idle_mode: str) -> Mechanism:
