@@ -176,3 +176,30 @@ def test_check_names_the_rewritten_joints_and_the_ball_chart(capsys):
     q = mech.home.copy()
     q[mech.coordinate_names.index("platform_ball_ry")] = 1.1
     assert chart_margin(mech.chart, mech.coordinate_names, q) == pytest.approx(abs(np.cos(1.1)), abs=1e-15)
+
+
+def test_urdf_joint_types_load_or_are_refused_by_name(tmp_path):
+    """A URDF 'planar' joint loads as three one-axis joints (the tip where Pinocchio's planar
+    joint puts it); a 'floating' joint inside the tree is a floating base, refused."""
+    link = ('<link name="{n}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" '
+            'ixz="0" iyz="0"/></inertial></link>')
+    urdf = ('<robot name="r"><link name="base"/>' + link.format(n="l1") + link.format(n="l2")
+            + '<joint name="m" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>'
+            '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+            '<joint name="p" type="{kind}"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/>'
+            '<axis xyz="0 0 1"/></joint><link name="tip"/><joint name="ft" type="fixed"><parent link="l2"/>'
+            '<child link="tip"/><origin xyz="0.2 0.1 0"/></joint></robot>')
+    path = tmp_path / "robot.urdf"
+    path.write_text(urdf.format(kind="planar"))
+    # (idle: keep, since with no closure and no frame task the last rotation moves nothing that matters)
+    mech = load_description(path, {"closed_loop": [], "type": [], "name_mot": ["m"], "idle": "keep"})
+    assert mech.coordinate_names == ["m", "p_px", "p_py", "p_rz"]
+    original = pin.buildModelFromUrdf(str(path))
+    q = np.array([0.3, 0.1, -0.2, np.cos(0.7), np.sin(0.7)])  # Pinocchio's planar: x, y, cos, sin
+    data = original.createData()
+    pin.framesForwardKinematics(original, data, q)
+    np.testing.assert_allclose(mech.frame_position(np.array([0.3, 0.1, -0.2, 0.7]), "tip"),
+                               data.oMf[original.getFrameId("tip")].translation, atol=1e-15)
+    path.write_text(urdf.format(kind="floating"))
+    with pytest.raises(ModelError, match="free flyer.*fixed-base"):
+        load_description(path, {"closed_loop": [], "type": [], "name_mot": ["m"]})
