@@ -70,7 +70,7 @@ def cmd_check(args) -> int:
         from collections import Counter
 
         rewritten = Counter(rw.kind.removeprefix("JointModel") for rw in mech.chart.changed)
-        balls = sum(not rw.exact for rw in mech.chart.changed)
+        balls = len(mech.chart.balls)
         print("joints written as one-axis joints: " + ", ".join(f"{v} {k}" for k, v in rewritten.items())
               + (f" ({balls} ball joints as three angles, singular at a middle angle of 90 degrees)" if balls else ""))
     if mech.locked_idle:

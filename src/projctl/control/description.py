@@ -52,8 +52,8 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
         raise InputError(f"controller must be a TrackingController, got {type(controller).__name__}")
     fused = controller.compiled_step()
     if fused is None:
-        raise InputError("this controller has no compiled step (a frame task, the dynamic or integrating "
-                         "estimator and the projected form are needed): it cannot run in C++")
+        raise InputError("this controller has no compiled step (the dynamic or integrating estimator and the "
+                         "projected form are needed): it cannot run in C++")
     if controller.torque_limit is not None:
         # Never drop a declared limit silently: a C++ loop would send what Python would clip.
         raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)) without limits, and "

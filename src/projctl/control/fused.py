@@ -24,12 +24,11 @@ _NOTHING = np.empty(0)
 
 
 class FusedStep:
-    """The compiled ``update`` of one controller, for a frame task."""
+    """The compiled ``update`` of one controller (its task's rows in the plan)."""
 
     def __init__(self, mechanism: Mechanism, task: str, k: int) -> None:
         self.mechanism = mechanism
         slot = mechanism.plan.tasks[task]
-        assert slot is not None
         self.core = _core.Controller(mechanism.evaluator.core, slot.start, slot.stop)
         """The compiled controller (``projctl._core.Controller``), shared with the compiled loop."""
         self.layout = L = step_layout(mechanism.N, mechanism.n, mechanism.m, mechanism.r, k)

@@ -392,14 +392,13 @@ class ProjectedController:
             fused.prepare(self.law_params, self.estimator.params, target, self._singular_margin)
 
     def compiled_step(self) -> FusedStep | None:
-        """The compiled step where it applies (a frame task, the
-        controller's own estimator by eq. (28) or integration, the projected form); kept
-        until the estimator or ``fused`` changes."""
+        """The compiled step where it applies (the controller's own estimator by eq. (28) or
+        integration, the projected form; any task, a joint task's rows being coordinate maps of
+        the plan); kept until the estimator or ``fused`` changes."""
         key = (self.estimator, self.fused)
         if self._fused_for != key:
             mech, est = self.mechanism, self.estimator
-            ok = (self.fused and mech.plan.tasks.get(self.task) is not None and est.mechanism is mech
-                  and est.method != "assemble" and self._form == "projected")
+            ok = (self.fused and est.mechanism is mech and est.method != "assemble" and self._form == "projected")
             self._fused = FusedStep(mech, self.task, self.k) if ok else None
             self._fused_for = key
         return self._fused

@@ -155,10 +155,10 @@ def project(mech: Mechanism, q: np.ndarray, qdot: np.ndarray | None = None, tol:
         raise AssemblyError(f"projection onto the constraint manifold of {mech.name!r} did not converge from "
                             f"{starts + 1} starts: at the best least-squares fit (||phi|| = {cost:.3g}) the open loops "
                             f"are {format_loops(open_loops(mech, best, 1e-6))}")
-    _, A = mech.constraints(best)
     if qdot is None:
         return ConsistentState(best, np.zeros(mech.N))
     qdot = as_vector("qdot", qdot, mech.N)
+    _, A = mech.constraints(best)
     return ConsistentState(best, Projection(A, mech.active, rtol=mech.rtol).tangential(qdot))
 
 
@@ -199,12 +199,7 @@ def _several_starts(mech: Mechanism, q0: np.ndarray, tol: float, max_iter: int, 
         if cost < best_cost:
             best, best_cost = q, cost
     if closed:
-        def distance(x: np.ndarray) -> float:
-            d = x - q0
-            d[mech.revolute] = np.arctan2(np.sin(d[mech.revolute]), np.cos(d[mech.revolute]))
-            return float(np.linalg.norm(d))
-
-        nearest = min(closed, key=distance)
+        nearest = min(closed, key=lambda x: float(np.linalg.norm(mech.difference(x, q0))))
         return nearest, float(np.linalg.norm(mech.phi(nearest)))
     return best, best_cost
 
@@ -224,8 +219,7 @@ def assemblies(mech: Mechanism, q: np.ndarray, starts: int = 16, spread: float =
         x, cost = _min_norm_newton(mech, start, tol, 100)
         if cost > max(tol, 1e-9):
             x, cost = _several_starts(mech, start, tol, 100, 0, 0)
-        d = x - q  # angles within pi of q: the same configuration, not unwound
-        x = np.where(mech.revolute, q + np.arctan2(np.sin(d), np.cos(d)), x)
+        x = q + mech.difference(x, q)  # angles within pi of q: the same configuration, not unwound
         if cost <= max(tol, 1e-9) and all(np.abs(x - y).max() > 1e-6 for y in found):
             found.append(x)
     return found

@@ -246,12 +246,6 @@ TURNED = 0.1
 robot file's pose is tried as a point (3d) closure by :func:`closure_hints`."""
 
 
-def _joint_change(mech: Mechanism, a: np.ndarray, b: np.ndarray) -> float:
-    d = a - b
-    d[mech.revolute] = np.arctan2(np.sin(d[mech.revolute]), np.cos(d[mech.revolute]))  # angles modulo 2 pi
-    return float(np.abs(d).max()) if d.size else 0.0
-
-
 def closure_hints(mech: Mechanism, q: np.ndarray, assembled: bool, far: float = 0.5) -> list[str]:
     """What to change in a robot file whose loops are far from closed at the file's pose q.
 
@@ -285,7 +279,7 @@ def closure_hints(mech: Mechanism, q: np.ndarray, assembled: bool, far: float = 
             return []
         return ["with the open weld closures as points (3d) the loops still stay open: the geometry does not close "
                 "(lengths or positions of the closure frames), not the closure type"]
-    change = _joint_change(mech, closed, q)
+    change = float(np.abs(mech.difference(closed, q)).max())
     if assembled and change > far:
         return []
     return [f"with 'type: 3d' on {chosen} the loops close near the file's pose (largest joint change {change:.3g}): "

@@ -25,7 +25,7 @@ from .plan import EvaluationPlan
 
 class Terms(NamedTuple):
     """One evaluation: M (N x N, symmetric), C q_dot, g [N m], and the stacked frame-map
-    values, Jacobians and drifts (rows: the closures, then the frame tasks)."""
+    values, Jacobians and drifts (rows: the closures, then the tasks)."""
 
     M: np.ndarray
     Cqdot: np.ndarray

@@ -391,9 +391,7 @@ def _largest_change(mech: Mechanism, q: np.ndarray, given: np.ndarray,
                     among: list[int] | None = None) -> tuple[str, float]:
     """The joint (of ``among``; None: all) that moves most from ``given`` to q, and by how much
     (angles modulo 2 pi)."""
-    delta = q - given
-    rev = mech.revolute
-    delta[rev] = np.arctan2(np.sin(delta[rev]), np.cos(delta[rev]))
+    delta = mech.difference(q, given)
     if among is not None:
         mask = np.zeros(delta.size, dtype=bool)
         mask[among] = True

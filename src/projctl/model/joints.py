@@ -91,12 +91,16 @@ class JointChart:
     Attributes:
         rewrites: one :class:`JointRewrite` per original joint, in the tree's order.
         original: the original model (its configuration of size nq_original).
-        balls: for each ball joint, the names of its three new joints (z, y, x).
     """
 
     rewrites: tuple[JointRewrite, ...]
     original: pin.Model = field(repr=False)
-    balls: tuple[tuple[str, str, str], ...] = ()
+
+    @property
+    def balls(self) -> list[tuple[str, ...]]:
+        """For each ball joint (quaternion, ZYX, or a robot file's SPHERICAL), the names of its
+        three angles (z, y, x): the joints whose chart has a singularity."""
+        return [r.names for r in self.rewrites if r.kind in _BALLS]
 
     @property
     def changed(self) -> list[JointRewrite]:
@@ -129,6 +133,7 @@ class JointChart:
         return np.array(out)
 
 
+_BALLS = ("JointModelSpherical", "JointModelSphericalZYX", "SPHERICAL")
 _CONFIGURATION = ("lowerPositionLimit", "upperPositionLimit", "positionLimitMargin")
 _PER_COORDINATE = _CONFIGURATION + (
     "armature", "damping", "friction", "effortLimit", "lowerEffortLimit", "upperEffortLimit", "velocityLimit",
@@ -203,7 +208,6 @@ def one_coordinate_model(model: pin.Model, conversions: Mapping[str, str] | None
     new.gravity = model.gravity
     last = {0: 0}
     rewrites = []
-    balls = []
     one_to_one: list[tuple[int, int]] = []  # (new joint, original joint) of the one-axis joints kept
     for j in range(1, model.njoints):
         subs, kind, exact = _rewrite(model, j, conversions.get(model.names[j]))
@@ -216,8 +220,6 @@ def one_coordinate_model(model: pin.Model, conversions: Mapping[str, str] | None
         joint = model.joints[j]
         if len(subs) == 1 and joint.nq == 1 and joint.nv == 1:
             one_to_one.append((parent, j))
-        if len(subs) == 3 and subs[0][1].endswith("_rz") and not kind.startswith("JointModelTrans"):
-            balls.append(tuple(s[1] for s in subs))
         rewrites.append(JointRewrite(model.names[j], kind, tuple(s[1] for s in subs), exact))
     # Frames in the original order (their ids kept where no joint frame is added), each joint
     # frame before the frames that hang from its joint: Pinocchio's reduced model, which locks
@@ -257,7 +259,7 @@ def one_coordinate_model(model: pin.Model, conversions: Mapping[str, str] | None
             a, b = new.joints[jnew], model.joints[jold]
             dst[a.idx_q if by_q else a.idx_v] = src[b.idx_q if by_q else b.idx_v]
         setattr(new, attr, dst)
-    return new, JointChart(tuple(rewrites), model, tuple(balls))  # type: ignore[arg-type]
+    return new, JointChart(tuple(rewrites), model)
 
 
 def chart_margin(chart: JointChart | None, names: list[str], q: np.ndarray) -> float:

@@ -298,6 +298,13 @@ class Mechanism:
             out.append(entry)
         return out
 
+    def difference(self, q1: np.ndarray, q0: np.ndarray) -> np.ndarray:
+        """q1 - q0 with each revolute coordinate's difference taken modulo 2 pi, in (-pi, pi]
+        [rad] (prismatic ones in [m]): how far apart two configurations are, not their numbers."""
+        d = np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float)
+        d[self.revolute] = np.arctan2(np.sin(d[self.revolute]), np.cos(d[self.revolute]))
+        return d
+
     def projection(self, q: np.ndarray) -> Projection:
         """The :class:`~projctl.core.projection.Projection` of A(q)."""
         return Projection(self.constraints(q)[1], self.active, rtol=self.rtol)

@@ -1,6 +1,7 @@
 """The evaluation plan: a mechanism's frame maps flattened once for the evaluators and kernels.
 
-The plan holds the closures first, then the frame tasks, and the frames they read with
+The plan holds the closures first, then the tasks (a joint task's rows as coordinate maps,
+x = q[i]), and the frames they read with
 the closures' frames first, so that a constraints-only evaluation (the estimator, the
 plant) reads fewer frames. It is frozen: made once per :class:`~.mechanism.Mechanism`,
 public, and read by every evaluator.
@@ -19,7 +20,7 @@ from .frames import FrameMap, JointTask, Task
 
 @dataclass(frozen=True)
 class TaskSlot:
-    """Where a frame task lies in the stacked map values: rows [start, stop), computed by the
+    """Where a task lies in the stacked map values: rows [start, stop), computed by the
     first ``maps`` maps of the plan."""
 
     start: int
@@ -36,7 +37,7 @@ class EvaluationPlan:
         kernel: the arrays of :class:`~projctl._kernels.layout.FramePlan`.
         closure_frames: how many of ``frame_ids`` the closures read.
         closure_maps, maps: the number of closure maps, of all maps.
-        r, rows: closure rows, all rows (closures then frame tasks).
+        r, rows: closure rows, all rows (closures then tasks).
         tasks: task name -> :class:`TaskSlot`; a joint task's rows are coordinate maps.
     """
 
@@ -50,9 +51,9 @@ class EvaluationPlan:
     tasks: Mapping[str, TaskSlot]
 
     def sizes(self, task: str | None = None) -> PlanSizes:
-        """The counts the kernels take, with the rows of ``task`` (a frame task) or none."""
+        """The counts the kernels take, with the rows of ``task`` (None: no task rows)."""
         slot = self.tasks.get(task) if task is not None else None
-        start, stop = (slot.start, slot.stop) if slot is not None else (0, 0)  # (no task: none)
+        start, stop = (slot.start, slot.stop) if slot is not None else (0, 0)
         return PlanSizes(self.closure_frames, len(self.frame_ids), self.closure_maps, self.maps, self.r, self.rows,
                          start, stop)
 

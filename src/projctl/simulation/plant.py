@@ -151,8 +151,8 @@ class InternalPlant:
 
     def observe(self, task: str) -> tuple[np.ndarray, np.ndarray]:
         """x (of ``task``) and phi at the current state: from the placements the last compiled
-        ``advance`` computed at its end where it did, for a frame task; else from an
-        evaluation."""
+        ``advance`` computed at its end where it did, for a task of the plant's mechanism; else
+        from an evaluation."""
         mech = self.mechanism
         slot = mech.plan.tasks.get(task)
         if slot is not None:
