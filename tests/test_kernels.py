@@ -111,3 +111,47 @@ def test_the_type_stub_is_the_modules(tmp_path):
     stubgen.main(["-m", "projctl._core", "-o", str(out), "-q"])
     committed = Path(__file__).resolve().parents[1] / "src" / "projctl" / "_core.pyi"
     assert out.read_text() == committed.read_text(), "src/projctl/_core.pyi is stale: regenerate it"
+
+
+def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[int], list[int]]:
+    """A (r x N) with its active and passive columns (interleaved, as in a real tree):
+    "square" (r = m, a fully actuated mechanism), "tall" (r > m, rank m: redundant closure
+    rows), "redundant" (r > m, rank r: redundant actuation) and "near" (sigma_min(A_p) at the
+    rank rule's threshold)."""
+    n, m = 4, 6
+    r = m if kind in ("square", "near") else 9
+    N = n + m
+    passive = [1, 2, 4, 5, 7, 9]
+    active = [j for j in range(N) if j not in passive]
+    A = np.zeros((r, N))
+    if kind == "near":
+        U, _ = np.linalg.qr(rng.standard_normal((r, r)))
+        V, _ = np.linalg.qr(rng.standard_normal((m, m)))
+        s = np.linspace(2.0, 0.5, m)
+        s[-1] = 1.5e-9  # above 1e-9 max(1, s_max) of A_p, not of ||A||_F: the bound must defer
+        A[:, passive] = U @ np.diag(s) @ V.T
+        A[:, active] = rng.standard_normal((r, n))
+        return A, active, passive
+    Ap = rng.standard_normal((r, m))
+    A[:, passive] = Ap
+    A[:, active] = Ap @ rng.standard_normal((m, n)) if kind == "tall" else rng.standard_normal((r, n))
+    return A, active, passive
+
+
+@pytest.mark.parametrize(("kind", "route"), [("square", 2), ("tall", 2), ("redundant", 1), ("near", 1)])
+def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
+    """The law's null space by eliminating the passive joints (route 2) where sigma(A_p)
+    certifies rank(A) = m, else the QR or SVD route: each time the rank, the projector and
+    A^+ b of numpy's SVD with the same rule."""
+    rng = np.random.default_rng(len(kind))
+    A, active, passive = _split_case(kind, rng)
+    b = rng.standard_normal(A.shape[0])
+    Z, rank, used, x = _core.null_space_split(A, active, passive, 1e-9, b)
+    s = np.linalg.svd(A, compute_uv=False)
+    expected_rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
+    assert rank == expected_rank and used == route
+    W = scipy.linalg.null_space(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
+    np.testing.assert_allclose(Z @ Z.T, W @ W.T, atol=1e-10)
+    np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)
+    pinv = np.linalg.pinv(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
+    np.testing.assert_allclose(x, pinv @ b, atol=1e-9 * max(1.0, np.linalg.norm(pinv @ b)))

@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 
 #include "projctl/controller.hpp"
 #include "projctl/description.hpp"
@@ -375,6 +376,29 @@ NB_MODULE(_core, m) {
         return nb::make_tuple(RowMat(ns.Z), ns.rank, RowMat(ns.Apinv));
       },
       "A"_a, "N"_a, "rtol"_a);
+  m.def(
+      "null_space_split",
+      [](const Mat& A, const Ints& active, const Ints& passive, double rtol, const Vec& b) {
+        // The law's null space (null_space_only with the passive split, sigma(A_p) from an SVD
+        // as the law computes it) and A^+ b by pinv_times: (Z, rank, route, A^+ b).
+        const auto m = static_cast<Eigen::Index>(passive.size());
+        Mat Ap(A.rows(), m);
+        for (Eigen::Index j = 0; j < m; ++j) Ap.col(j) = A.col(passive[static_cast<size_t>(j)]);
+        projctl::PassiveSplit split{&active, &passive, std::numeric_limits<double>::infinity(), 0.0};
+        if (m > 0 && A.rows() < m) split.sigma_min = 0.0;
+        if (m > 0 && A.rows() >= m) {
+          const Vec s = projctl::singular_values(Ap);
+          split.sigma_min = s(m - 1);
+          split.sigma_max = s(0);
+        }
+        projctl::NullSpaceWork work;
+        projctl::NullSpace ns;
+        projctl::null_space_only(A, A.cols(), rtol, work, ns, &split);
+        Vec x;
+        projctl::pinv_times(work, ns, b, x);
+        return nb::make_tuple(RowMat(ns.Z), ns.rank, ns.route, x);
+      },
+      "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a);
   m.def(
       "singular_values", [](const Mat& B) { return projctl::singular_values(B); }, "B"_a);
   m.def(

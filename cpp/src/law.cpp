@@ -59,7 +59,9 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   // Where A_p is well conditioned (no Cholesky pivot of A_p^T A_p below 1e-8 of the largest,
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
-  w.G.noalias() = w.Ap.transpose() * w.Ap;
+  w.G.setZero(m, m);
+  w.G.selfadjointView<Eigen::Lower>().rankUpdate(w.Ap.transpose());  // A_p^T A_p, lower half
+  w.G.triangularView<Eigen::StrictlyUpper>() = w.G.transpose();
   if (cholesky(w.G, 1e-8, w.L)) {
     out.noalias() = w.Ap.transpose() * w.Aq;
     cholesky_solve_in_place(w.L, out);
@@ -107,7 +109,19 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
                   const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
                   const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out) {
   const Eigen::Index N = qdot.size();
-  null_space_only(A, N, law.rtol, ws.nsw, ws.ns);
+  // The Assumption 1 margin sigma_min(A_p) first: its SVD also certifies the null space's
+  // passive route (null_space_only).
+  passive_columns(A, law.passive, ws.Ap);
+  const Eigen::Index m = ws.Ap.cols();
+  PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0};
+  if (m > 0 && ws.Ap.rows() < m) {
+    split.sigma_min = 0.0;
+  } else if (m > 0) {
+    singular_values(ws.Ap, &ws.ap, ws.svd_ap, ws.sap);
+    split.sigma_min = ws.sap(m - 1);
+    split.sigma_max = ws.sap(0);
+  }
+  null_space_only(A, N, law.rtol, ws.nsw, ws.ns, &split);
   const NullSpace& ns = ws.ns;
   const Eigen::Index d = ns.Z.cols();
   const Eigen::Index k = L.rows();
@@ -175,8 +189,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   out.tau_perp = -out.tau_par;
   for (Eigen::Index i = 0; i < n; ++i) out.tau_perp(law.active[static_cast<size_t>(i)]) += out.tau_a(i);
   out.sc[kRank] = static_cast<double>(ns.rank);
-  passive_columns(A, law.passive, ws.Ap);
-  out.sc[kAssumption1] = singular_value(ws.Ap, ws.Ap.cols(), &ws.ap, ws.svd_ap);
+  out.sc[kAssumption1] = split.sigma_min;
   out.sc[kActuation] = d > 0 ? (za.all.size() >= d ? za.all(d - 1) : 0.0) : std::numeric_limits<double>::infinity();
   out.sc[kError] = ws.res.norm();
   out.sc[kDemand] = out.b.norm();

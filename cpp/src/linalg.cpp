@@ -1,5 +1,6 @@
 #include "projctl/linalg.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Householder>
 #include <Eigen/QR>
 #include <algorithm>
@@ -189,9 +190,55 @@ Vec singular_values(const Mat& B, Mat* warm) {
 
 namespace {
 
-void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out, bool pinv) {
+// The passive route of null_space_only (see its statement); false where it cannot decide.
+bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSplit& split, NullSpaceWork& w,
+                   NullSpace& out) {
+  const std::vector<int>& active = *split.active;
+  const std::vector<int>& passive = *split.passive;
+  const Eigen::Index r = A.rows(), m = static_cast<Eigen::Index>(passive.size());
+  const Eigen::Index n = static_cast<Eigen::Index>(active.size());
+  if (m == 0 || r < m || n + m != N || w.residual_failed) return false;
+  if (!(split.sigma_min > threshold(A.norm(), rtol))) return false;
+  w.Ap.resize(r, m);
+  for (Eigen::Index j = 0; j < m; ++j) w.Ap.col(j) = A.col(passive[static_cast<size_t>(j)]);
+  w.X.resize(r, n);
+  for (Eigen::Index i = 0; i < n; ++i) w.X.col(i) = A.col(active[static_cast<size_t>(i)]);
+  if (r == m) {
+    w.lu.compute(w.Ap);
+    w.Y.noalias() = w.lu.solve(w.X);
+  } else {
+    w.pqr.compute(w.Ap);
+    w.X.applyOnTheLeft(w.pqr.householderQ().adjoint());
+    if (!(w.X.bottomRows(r - m).norm() <= threshold(split.sigma_max, rtol))) {
+      // rank(A) > m: redundant actuation, a property of the mechanism, so the next steps go
+      // straight to the QR route (the routes agree: this saves the attempt, not a decision).
+      w.residual_failed = true;
+      return false;
+    }
+    w.Y = w.X.topRows(m);
+    w.pqr.matrixQR().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.Y);
+  }
+  w.S.resize(N, n);
+  w.S.topRows(n).setIdentity();
+  w.S.bottomRows(m) = -w.Y;
+  w.sqr.compute(w.S);
+  w.Zs.setIdentity(N, n);
+  w.Zs.applyOnTheLeft(w.sqr.householderQ());
+  out.Z.resize(N, n);
+  for (Eigen::Index i = 0; i < n; ++i) out.Z.row(active[static_cast<size_t>(i)]) = w.Zs.row(i);
+  for (Eigen::Index j = 0; j < m; ++j) out.Z.row(passive[static_cast<size_t>(j)]) = w.Zs.row(n + j);
+  out.rank = m;
+  out.route = kRoutePassive;
+  out.Apinv.resize(N, 0);
+  w.passive = &passive;
+  return true;
+}
+
+void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out, bool pinv,
+                     const PassiveSplit* split) {
   const Eigen::Index r = A.rows();
-  out.by_qr = false;
+  out.route = kRouteSvd;
+  if (split && r > 0 && passive_route(A, N, rtol, *split, w, out)) return;
   if (r == 0) {
     out.Z.setIdentity(N, N);
     out.Apinv.resize(N, 0);
@@ -210,7 +257,7 @@ void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
       const double lower = 1.0 / w.Rinv.norm();  // sigma_min(A) >= 1 / ||R^-1||_F
       if (std::isfinite(lower) && lower > threshold(upper, rtol)) {  // ||R||_F >= sigma_max(A)
         out.rank = r;
-        out.by_qr = true;
+        out.route = kRouteQr;
         if (pinv) {
           w.Q = w.qr.householderQ();
           out.Z = w.Q.rightCols(N - r);
@@ -239,15 +286,33 @@ void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
 }  // namespace
 
 void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out) {
-  null_space_impl(A, N, rtol, w, out, true);
+  null_space_impl(A, N, rtol, w, out, true, nullptr);
 }
 
-void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out) {
-  null_space_impl(A, N, rtol, w, out, false);
+void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out,
+                     const PassiveSplit* split) {
+  null_space_impl(A, N, rtol, w, out, false, split);
 }
 
-void pinv_times(const NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out) {
-  if (!ns.by_qr || ns.Apinv.cols() == b.size()) {
+void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out) {
+  if (ns.route == kRoutePassive) {
+    const std::vector<int>& passive = *w.passive;
+    const Eigen::Index m = static_cast<Eigen::Index>(passive.size()), N = ns.Z.rows();
+    if (b.size() == m) {
+      w.xp.noalias() = w.lu.solve(b);
+    } else {
+      w.xq = b;
+      w.xq.applyOnTheLeft(w.pqr.householderQ().adjoint());
+      w.xp = w.xq.head(m);
+      w.pqr.matrixQR().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.xp);
+    }
+    out.setZero(N);
+    for (Eigen::Index j = 0; j < m; ++j) out(passive[static_cast<size_t>(j)]) = w.xp(j);
+    w.t.noalias() = ns.Z.transpose() * out;
+    out.noalias() -= ns.Z * w.t;
+    return;
+  }
+  if (ns.route != kRouteQr || ns.Apinv.cols() == b.size()) {
     out.noalias() = ns.Apinv * b;
     return;
   }
@@ -273,15 +338,16 @@ double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& w
 
 bool cholesky(const Mat& S, double rel, Mat& L) {
   const Eigen::Index n = S.rows();
-  L.setZero(n, n);
-  const double dmax = n ? S.diagonal().maxCoeff() : 0.0;
-  for (Eigen::Index j = 0; j < n; ++j) {
-    double p = S(j, j) - L.row(j).head(j).squaredNorm();
-    if (!(p > rel * dmax)) return false;
-    const double d = std::sqrt(p);
-    L(j, j) = d;
-    for (Eigen::Index i = j + 1; i < n; ++i) L(i, j) = (S(i, j) - L.row(i).head(j).dot(L.row(j).head(j))) / d;
-  }
+  L = S;
+  if (n == 0) return true;
+  const double dmax = S.diagonal().maxCoeff();
+  // Eigen's LLT in place (its lower triangle becomes the factor), then the relative test on
+  // the squared pivots L_jj^2 (which also refuses a NaN).
+  const Eigen::LLT<Eigen::Ref<Mat>> llt(L);
+  if (llt.info() != Eigen::Success) return false;
+  for (Eigen::Index j = 0; j < n; ++j)
+    if (!(L(j, j) * L(j, j) > rel * dmax)) return false;
+  L.triangularView<Eigen::StrictlyUpper>().setZero();
   return true;
 }
 

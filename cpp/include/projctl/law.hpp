@@ -76,7 +76,7 @@ struct LawWorkspace {
   SvdWork svd_lz, svd_za, svd_ap, svd_l;
   ThinSvd lzs, zas, ls;
   Mat LZ, Ap;
-  Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp;
+  Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp, sap;
 };
 
 /// The buffers of the estimator's step.

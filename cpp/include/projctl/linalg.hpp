@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/LU>
 #include <Eigen/QR>
 #include <vector>
 
@@ -24,14 +25,28 @@ struct ThinSvd {
   Eigen::Index rank = 0;
 };
 
+/// How a null space was found: an SVD of A^T, the QR of A^T (full row rank certified), or
+/// the elimination of the passive joints (rank(A) = m certified, see null_space_only).
+enum NullSpaceRoute { kRouteSvd = 0, kRouteQr = 1, kRoutePassive = 2 };
+
 /// The null space of A (r x N) and its pseudo-inverse: Z (N x (N - rank)) an orthonormal
-/// basis of null(A), A^+ (N x r). `by_qr`: found from the QR of A^T (then A^+ b can also be
-/// applied without forming A^+, see `pinv_times`).
+/// basis of null(A), A^+ (N x r). Off the SVD route A^+ b can be applied without forming
+/// A^+ (`pinv_times`).
 struct NullSpace {
   Mat Z;
   Eigen::Index rank = 0;
   Mat Apinv;
-  bool by_qr = false;
+  int route = kRouteSvd;
+};
+
+/// The split of A's columns into the active joints (n) and the passive joints (m), with the
+/// extreme singular values of A_p = A[:, passive] (the Assumption 1 margin's SVD): what
+/// null_space_only needs to eliminate the passive joints.
+struct PassiveSplit {
+  const std::vector<int>* active = nullptr;
+  const std::vector<int>* passive = nullptr;
+  double sigma_min = 0.0;  // sigma_min(A_p)
+  double sigma_max = 0.0;  // sigma_max(A_p)
 };
 
 /// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
@@ -49,6 +64,13 @@ struct NullSpaceWork {
   Mat R, Rinv, Q;
   Vec t;
   SvdWork svd;
+  // the passive route: A_p = P L U (square) or its QR (tall), X = A_p^+ A_a, S = [I; -X]
+  Eigen::PartialPivLU<Mat> lu;
+  Eigen::HouseholderQR<Mat> pqr, sqr;
+  Mat Ap, X, Y, S, Zs;
+  Vec xp, xq;
+  const std::vector<int>* passive = nullptr;  // the last passive route's split (for pinv_times)
+  bool residual_failed = false;  // A_a left range(A_p) once: rank(A) > m, skip the passive route
 };
 
 /// `warm`, where given: the right singular vectors of the previous call on a matrix of the
@@ -70,13 +92,25 @@ void singular_values(const MatRef& B, Mat* warm, SvdWork& work, Vec& s);
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol);
 /// The same into `out`, with the buffers of `work`.
 void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out);
-/// The same without forming A^+ on the QR path (`out.Apinv` is then left empty: apply it
+/// The same without forming A^+ off the SVD route (`out.Apinv` is then left empty: apply it
 /// with `pinv_times`). A control step needs A^+ only on one vector, and forming it (with the
 /// whole Q) is a third of a large mechanism's step.
-void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out);
-/// out = A^+ b, for the null space `ns` that `work` computed (either path): on the QR path
-/// Q [R^-T b; 0], by the Householder reflectors.
-void pinv_times(const NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
+///
+/// With `split` (the active and passive columns and sigma(A_p)), first the passive route:
+/// when sigma_min(A_p) > rtol max(1, ||A||_F) (so sigma_m(A) >= sigma_min(A_p) passes the rank
+/// rule at any sigma_max(A) <= ||A||_F) and, for r > m, the part of A_a outside range(A_p)
+/// has ||Q_2^T A_a||_F <= rtol max(1, sigma_max(A_p)) (so sigma_{m+1}(A) <= it fails the rule
+/// at any sigma_max(A) >= sigma_max(A_p)), the rule's rank is m and null(A) is spanned by
+/// S = [I; -A_p^+ A_a] (rows: active, passive); Z is the Q factor of S. That costs an LU of the
+/// m x m A_p instead of the QR of the N x r A^T: the fully actuated mechanisms. Otherwise the
+/// QR or SVD route, as without `split`. Every route gives the rule's rank and the same
+/// projector Z Z^T (tested).
+void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out,
+                     const PassiveSplit* split = nullptr);
+/// out = A^+ b, for the null space `ns` that `work` computed (any route): on the QR route
+/// Q [R^-T b; 0], by the Householder reflectors; on the passive route (I - Z Z^T) x0 with
+/// x0 = [0; A_p^+ b], a solution of A x0 = b (in the least-squares sense for r > m).
+void pinv_times(NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
 
 
 /// The index-th singular value of B counting from 1 (its smallest when index = cols):
