@@ -116,19 +116,21 @@ def test_the_type_stub_is_the_modules(tmp_path):
 def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[int], list[int]]:
     """A (r x N) with its active and passive columns (interleaved, as in a real tree):
     "square" (r = m, a fully actuated mechanism), "tall" (r > m, rank m: redundant closure
-    rows), "redundant" (r > m, rank r: redundant actuation) and "near" (sigma_min(A_p) at the
-    rank rule's threshold)."""
+    rows), "redundant" (r > m, rank r: redundant actuation), "ill" (sigma_min(A_p) = 1e-4, so
+    ||A_p^+ A_a|| is near 1e4: the Cholesky QR's second pass) and "near" (sigma_min(A_p) at
+    the rank rule's threshold)."""
     n, m = 4, 6
-    r = m if kind in ("square", "near") else 9
+    r = m if kind in ("square", "near", "ill") else 9
     N = n + m
     passive = [1, 2, 4, 5, 7, 9]
     active = [j for j in range(N) if j not in passive]
     A = np.zeros((r, N))
-    if kind == "near":
+    if kind in ("near", "ill"):
         U, _ = np.linalg.qr(rng.standard_normal((r, r)))
         V, _ = np.linalg.qr(rng.standard_normal((m, m)))
         s = np.linspace(2.0, 0.5, m)
-        s[-1] = 1.5e-9  # above 1e-9 max(1, s_max) of A_p, not of ||A||_F: the bound must defer
+        # near: above 1e-9 max(1, s_max) of A_p, not of ||A||_F, so the bound must defer
+        s[-1] = 1.5e-9 if kind == "near" else 1e-4
         A[:, passive] = U @ np.diag(s) @ V.T
         A[:, active] = rng.standard_normal((r, n))
         return A, active, passive
@@ -138,7 +140,7 @@ def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[i
     return A, active, passive
 
 
-@pytest.mark.parametrize(("kind", "route"), [("square", 2), ("tall", 2), ("redundant", 1), ("near", 1)])
+@pytest.mark.parametrize(("kind", "route"), [("square", 2), ("tall", 2), ("ill", 2), ("redundant", 1), ("near", 1)])
 def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
     """The law's null space by eliminating the passive joints (route 2) where sigma(A_p)
     certifies rank(A) = m, else the QR or SVD route: each time the rank, the projector and

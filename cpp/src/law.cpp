@@ -59,9 +59,7 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   // Where A_p is well conditioned (no Cholesky pivot of A_p^T A_p below 1e-8 of the largest,
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
-  w.G.setZero(m, m);
-  w.G.selfadjointView<Eigen::Lower>().rankUpdate(w.Ap.transpose());  // A_p^T A_p, lower half
-  w.G.triangularView<Eigen::StrictlyUpper>() = w.G.transpose();
+  w.G.noalias() = w.Ap.transpose() * w.Ap;
   if (cholesky(w.G, 1e-8, w.L)) {
     out.noalias() = w.Ap.transpose() * w.Aq;
     cholesky_solve_in_place(w.L, out);

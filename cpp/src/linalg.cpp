@@ -1,6 +1,5 @@
 #include "projctl/linalg.hpp"
 
-#include <Eigen/Cholesky>
 #include <Eigen/Householder>
 #include <Eigen/QR>
 #include <algorithm>
@@ -218,15 +217,26 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
     w.Y = w.X.topRows(m);
     w.pqr.matrixQR().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.Y);
   }
+  // Z = S L^-T with S^T S = I + Y^T Y = L L^T (a Cholesky QR of S = [I; -Y]): S^T S >= I, so
+  // the factorization cannot fail, and Z^T Z = I to about eps cond(S^T S) <= eps (1 + ||Y||_F^2).
+  // Where that bound exceeds 1e4 (A_p nearly singular next to A_a), a second pass on Z
+  // restores orthonormality to rounding (CholeskyQR2).
+  w.G.setIdentity(n, n);
+  w.G.noalias() += w.Y.transpose() * w.Y;
+  const bool second = w.G.trace() - static_cast<double>(n) > 1e4;
+  if (!cholesky(w.G, 0.0, w.L)) return false;  // (only a non-finite A_a gets here)
   w.S.resize(N, n);
   w.S.topRows(n).setIdentity();
   w.S.bottomRows(m) = -w.Y;
-  w.sqr.compute(w.S);
-  w.Zs.setIdentity(N, n);
-  w.Zs.applyOnTheLeft(w.sqr.householderQ());
+  w.L.transpose().triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(w.S);
+  if (second) {
+    w.G.noalias() = w.S.transpose() * w.S;
+    if (!cholesky(w.G, 0.0, w.L)) return false;
+    w.L.transpose().triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(w.S);
+  }
   out.Z.resize(N, n);
-  for (Eigen::Index i = 0; i < n; ++i) out.Z.row(active[static_cast<size_t>(i)]) = w.Zs.row(i);
-  for (Eigen::Index j = 0; j < m; ++j) out.Z.row(passive[static_cast<size_t>(j)]) = w.Zs.row(n + j);
+  for (Eigen::Index i = 0; i < n; ++i) out.Z.row(active[static_cast<size_t>(i)]) = w.S.row(i);
+  for (Eigen::Index j = 0; j < m; ++j) out.Z.row(passive[static_cast<size_t>(j)]) = w.S.row(n + j);
   out.rank = m;
   out.route = kRoutePassive;
   out.Apinv.resize(N, 0);
@@ -336,18 +346,18 @@ double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& w
   return work.values(index - 1);
 }
 
+// (A plain loop: faster than Eigen's LLT below about 20 x 20, the sizes of a control step.)
 bool cholesky(const Mat& S, double rel, Mat& L) {
   const Eigen::Index n = S.rows();
-  L = S;
-  if (n == 0) return true;
-  const double dmax = S.diagonal().maxCoeff();
-  // Eigen's LLT in place (its lower triangle becomes the factor), then the relative test on
-  // the squared pivots L_jj^2 (which also refuses a NaN).
-  const Eigen::LLT<Eigen::Ref<Mat>> llt(L);
-  if (llt.info() != Eigen::Success) return false;
-  for (Eigen::Index j = 0; j < n; ++j)
-    if (!(L(j, j) * L(j, j) > rel * dmax)) return false;
-  L.triangularView<Eigen::StrictlyUpper>().setZero();
+  L.setZero(n, n);
+  const double dmax = n ? S.diagonal().maxCoeff() : 0.0;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    double p = S(j, j) - L.row(j).head(j).squaredNorm();
+    if (!(p > rel * dmax)) return false;
+    const double d = std::sqrt(p);
+    L(j, j) = d;
+    for (Eigen::Index i = j + 1; i < n; ++i) L(i, j) = (S(i, j) - L.row(i).head(j).dot(L.row(j).head(j))) / d;
+  }
   return true;
 }
 

@@ -64,10 +64,10 @@ struct NullSpaceWork {
   Mat R, Rinv, Q;
   Vec t;
   SvdWork svd;
-  // the passive route: A_p = P L U (square) or its QR (tall), X = A_p^+ A_a, S = [I; -X]
+  // the passive route: A_p = P L U (square) or its QR (tall), Y = A_p^+ A_a, S = [I; -Y]
   Eigen::PartialPivLU<Mat> lu;
-  Eigen::HouseholderQR<Mat> pqr, sqr;
-  Mat Ap, X, Y, S, Zs;
+  Eigen::HouseholderQR<Mat> pqr;
+  Mat Ap, X, Y, S, G, L;
   Vec xp, xq;
   const std::vector<int>* passive = nullptr;  // the last passive route's split (for pinv_times)
   bool residual_failed = false;  // A_a left range(A_p) once: rank(A) > m, skip the passive route
@@ -101,7 +101,7 @@ void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& wor
 /// rule at any sigma_max(A) <= ||A||_F) and, for r > m, the part of A_a outside range(A_p)
 /// has ||Q_2^T A_a||_F <= rtol max(1, sigma_max(A_p)) (so sigma_{m+1}(A) <= it fails the rule
 /// at any sigma_max(A) >= sigma_max(A_p)), the rule's rank is m and null(A) is spanned by
-/// S = [I; -A_p^+ A_a] (rows: active, passive); Z is the Q factor of S. That costs an LU of the
+/// S = [I; -A_p^+ A_a] (rows: active, passive); Z is the Q factor of S (by Cholesky QR). That costs an LU of the
 /// m x m A_p instead of the QR of the N x r A^T: the fully actuated mechanisms. Otherwise the
 /// QR or SVD route, as without `split`. Every route gives the rule's rank and the same
 /// projector Z Z^T (tested).
