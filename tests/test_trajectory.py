@@ -128,3 +128,39 @@ def test_a_trajectory_sampled_for_a_run_is_checked():
         sample_on_grid(lambda s: (np.array([np.nan if s == 0.5 else 0.0]), np.zeros(1), np.zeros(1)), t, 1)
     with pytest.raises(InputError, match="size 2"):
         sample_on_grid(lambda s: (np.zeros(3), np.zeros(3), np.zeros(3)), t, 2)
+
+
+def test_a_plain_function_is_sampled_in_one_call_where_it_vectorises():
+    """A numpy-written function of t (per-component vectors) is called on the whole grid once
+    (plus its five checks) and gives its pointwise values; a scalar-only function and one
+    whose array call computes something else fall back to one call per time, with the same
+    result as calling it at each time."""
+    import math
+
+    import numpy as np
+
+    from projctl.control.trajectory import sample_on_grid
+
+    t = np.arange(400) / 1000.0
+    c, a, w = np.array([0.1, -0.2]), np.array([0.03, 0.05]), np.array([2.0, 3.0])
+    calls = {"n": 0}
+
+    def numpy_function(s):
+        calls["n"] += 1
+        return c + a * np.sin(w * s), a * w * np.cos(w * s), -a * w * w * np.sin(w * s)
+
+    def scalar_function(s):
+        return (np.array([0.1 + 0.03 * math.sin(2.0 * s), 0.0]), np.zeros(2), np.zeros(2))
+
+    def wrong_on_arrays(s):  # on an array: the mean time, a different function
+        m = float(np.mean(s))
+        return np.array([m, 2 * m]), np.zeros(2), np.zeros(2)
+
+    expected = {f: np.array([np.concatenate([np.asarray(p, float) for p in f(float(ti))]) for ti in t])
+                for f in (numpy_function, scalar_function, wrong_on_arrays)}
+    calls["n"] = 0
+    np.testing.assert_allclose(sample_on_grid(numpy_function, t, 2), expected[numpy_function], rtol=1e-12,
+                               atol=1e-14)
+    assert calls["n"] <= 6  # one call on the grid and five checks, not 400
+    for f in (scalar_function, wrong_on_arrays):
+        np.testing.assert_array_equal(sample_on_grid(f, t, 2), expected[f])

@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 
 #include "projctl/controller.hpp"
 #include "projctl/description.hpp"
@@ -434,4 +435,50 @@ NB_MODULE(_core, m) {
         return took.count() / calls;
       },
       "path"_a, "q_a"_a, "qdot_a"_a, "calls"_a);
+  m.def(
+      "realtime_latencies",
+      [](const std::string& path, const RowMat& q_a, const RowMat& qdot_a, const Vec& t, const Vec& qhat_p,
+         Out1 out) {
+        // The C++ API's update timed call by call in a C++ loop along a logged path (row i of
+        // q_a, qdot_a at t[i], cycled; the controller reset, untimed, at each cycle's start):
+        // the tail a C++ control loop sees. out[i]: the i-th call [ns].
+        projctl::Description d = projctl::load_description(path);
+        projctl::RealtimeController& rc = *d.controller;
+        const Eigen::Index steps = q_a.rows();
+        if (steps == 0 || qdot_a.rows() != steps || t.size() != steps)
+          throw std::invalid_argument("realtime_latencies: q_a, qdot_a and t must have one row per sample");
+        std::vector<Vec> qa(static_cast<size_t>(steps)), va(static_cast<size_t>(steps));
+        for (Eigen::Index i = 0; i < steps; ++i) {
+          qa[static_cast<size_t>(i)] = q_a.row(i).transpose();
+          va[static_cast<size_t>(i)] = qdot_a.row(i).transpose();
+        }
+        double* dst = out.data();
+        const size_t calls = out.shape(0);
+        Eigen::Index k = 0;
+        for (size_t i = 0; i < calls; ++i, ++k) {
+          if (k == steps) k = 0;
+          if (k == 0) rc.reset(qa[0], qhat_p);
+          const auto start = std::chrono::steady_clock::now();
+          rc.update(t(k), qa[static_cast<size_t>(k)], va[static_cast<size_t>(k)]);
+          const std::chrono::duration<double, std::nano> took = std::chrono::steady_clock::now() - start;
+          dst[i] = took.count();
+        }
+      },
+      "path"_a, "q_a"_a, "qdot_a"_a, "t"_a, "qhat_p"_a, "out"_a);
+  m.def(
+      "busy_latencies",
+      [](long iterations, Out1 out) {
+        // The fixed arithmetic of `busy`, timed call by call in a C++ loop the same way as
+        // realtime_latencies: the machine's own tail at that duration. out[i] [ns].
+        double x = 1.0;
+        double* dst = out.data();
+        for (size_t i = 0; i < out.shape(0); ++i) {
+          const auto start = std::chrono::steady_clock::now();
+          for (long k = 0; k < iterations; ++k) x = x * 1.0000001 + 1e-9;
+          const std::chrono::duration<double, std::nano> took = std::chrono::steady_clock::now() - start;
+          dst[i] = took.count();
+        }
+        return x;
+      },
+      "iterations"_a, "out"_a);
 }

@@ -13,7 +13,8 @@ Median and spread (interquartile range) over repeated runs of:
 * the paper experiment, 3 s at 1 kHz with the RK4 plant: wall time, real-time factor, with the
   built-in sinusoid, a user's Python callable and a spline through waypoints;
 * scale: every built-in and a family of generated k-leg mechanisms of growing N and r;
-* tail latency: 10^5 consecutive ``update`` calls on the paper's path, garbage collector on and off;
+* tail latency: 10^5 consecutive ``update`` calls on the paper's path, from Python with the garbage
+  collector on and off and from C++, each beside fixed arithmetic timed the same way for as long;
 * memory over a 60 s simulation: traced Python allocations sampled every simulated second on
   the Python loop, and the resident size of a process after runs of the compiled loop of two lengths.
 
@@ -340,12 +341,19 @@ def experiment_benchmark(repeats: int) -> dict:
     path = desired_path()
 
     def user_callable(t):  # a user's own trajectory: a plain Python function, no compiled form
-        return path(t)
+        return path(t)  # (the sinusoid's scalar evaluation: it does not take an array of times)
+
+    c, a, w, ph = (np.asarray(getattr(path, f)) for f in ("center", "amplitude", "omega", "phase"))
+
+    def numpy_callable(t):  # the same function written with numpy: one call on the whole grid
+        s, co = np.sin(w * t + ph), np.cos(w * t + ph)
+        return c + a * s, a * w * co, -a * w * w * s
 
     # a spline through points of the paper's path (inside the workspace), quintic segments
     waypoints = Waypoints([path(t)[0] for t in (0.0, 0.75, 1.5, 2.25, 3.0)], [0.75] * 4)
     out = {}
-    for label, traj in (("", path), ("callable_", user_callable), ("waypoints_", waypoints)):
+    for label, traj in (("", path), ("callable_", user_callable), ("numpy_callable_", numpy_callable),
+                        ("waypoints_", waypoints)):
         simulate(mech, TrackingController(mech, traj, 480, 45), 0.1, 1000.0, q0, qd0)
         walls = []
         for _ in range(repeats):
@@ -599,6 +607,30 @@ def latency_benchmark(calls: int = 100_000) -> dict:
         _core.busy(iterations)
         times[i] = clock() - start
     out["fixed_work"] = _percentiles(times / 1e3)
+    # The C++ API's update (what a C++ control loop calls) on the same path, timed call by call
+    # in C++, and the same fixed arithmetic timed there for as long as its median.
+    import tempfile
+
+    from ..control.description import description_text
+    from ..simulation.storage import write_text_atomic
+
+    with tempfile.TemporaryDirectory() as tmp:
+        ctrl = TrackingController(mech, desired_path(), 480, 45)
+        path = write_text_atomic(os.path.join(tmp, "controller.txt"), description_text(ctrl, duration=3.0))
+        ns = np.empty(calls)
+        _core.realtime_latencies(str(path), np.ascontiguousarray(res.q[:, mech.active]),
+                                 np.ascontiguousarray(res.qdot[:, mech.active]), np.ascontiguousarray(res.t),
+                                 res.q[0, mech.passive].copy(), ns)
+    out["cpp"] = _percentiles(ns / 1e3)
+    iterations = 10
+    probe = np.empty(200)
+    while True:
+        _core.busy_latencies(iterations, probe)
+        if np.median(probe) / 1e3 >= out["cpp"]["median_us"]:
+            break
+        iterations = int(iterations * 1.3) + 1
+    _core.busy_latencies(iterations, ns)
+    out["fixed_work_cpp"] = _percentiles(ns / 1e3)
     return out
 
 
@@ -639,7 +671,8 @@ def format_report(r: dict) -> str:
         lines.append(f"{k:<36} {v['median_us']:>12.1f} {v['iqr_us']:>9.1f}")
     e = r["experiment"]
     lines += ["", f"paper experiment, 3 s at 1 kHz, RK4 plant: {e['wall_s']:.3f} s wall, "
-                  f"{e['real_time_factor']:.1f}x real time; a Python callable {e['callable_real_time_factor']:.1f}x, "
+                  f"{e['real_time_factor']:.1f}x real time; a Python callable {e['callable_real_time_factor']:.1f}x "
+                  f"(scalar-only; written with numpy {e['numpy_callable_real_time_factor']:.1f}x), "
                   f"waypoints {e['waypoints_real_time_factor']:.1f}x"]
     lines += ["", f"{'mechanism':<15} {'N':>3} {'n':>3} {'r':>3} {'update [us]':>12} {'bare pin [us]':>14} "
                   f"{'C++ pin [us]':>14} {'update/C++':>10} {'C++ update':>11} {'ratio':>6}"]
@@ -653,9 +686,12 @@ def format_report(r: dict) -> str:
     if lat:
         lines += ["", f"latency of update over {lat['calls']} consecutive calls [us]:   median     p99   p99.9  p99.99"
                       "     max  p99.9/median"]
-        for label in ("gc_on", "gc_off", "fixed_work"):
+        names = {"gc_on": "from Python, garbage collector on", "gc_off": "from Python, garbage collector off",
+                 "fixed_work": "fixed work, timed from Python", "cpp": "from C++ (RealtimeController)",
+                 "fixed_work_cpp": "fixed work, timed in C++"}
+        for label in [k for k in names if k in lat]:
             v = lat[label]
-            name = "fixed C++ work (the machine's tail)" if label == "fixed_work" else "garbage collector " + label[3:]
+            name = names[label]
             lines.append(f"  {name:<40} {v['median_us']:7.1f} {v['p99_us']:7.1f} "
                          f"{v['p99.9_us']:7.1f} {v['p99.99_us']:7.1f} {v['max_us']:7.0f}  {v['p99.9_over_median']:12.2f}")
     m = r["memory"]

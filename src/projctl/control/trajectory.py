@@ -5,7 +5,8 @@ Any callable ``t -> (x_d, xd_dot, xdd_d)`` is a trajectory. One that also has a 
 inside the compiled step and the compiled loop; :func:`sine_target` and
 :func:`explicit_target` build the forms the kernels know. A trajectory without a compiled
 form still reaches the compiled loop of :func:`projctl.simulation.simulate`: it is sampled
-once at the control instants before the loop.
+once at the control instants before the loop, in one call where it has a ``sample(t)``
+method or vectorises over t (:func:`sample_on_grid`).
 """
 
 from __future__ import annotations
@@ -287,9 +288,56 @@ class SampledTrajectory:
         return x, v, a
 
 
+# The times at which a vectorised call of a plain function is checked against its own
+# pointwise values (as fractions of the grid).
+_CHECKS = (0.0, 0.29, 0.5, 0.71, 1.0)
+
+
+def _vectorised(trajectory: Trajectory, t: np.ndarray, k: int) -> list[np.ndarray] | None:
+    """A plain function's values on the whole grid from one call, or None where it does not
+    vectorise. Tried with t as a column (T x 1: per-component vectors broadcast to T x k), then
+    as a vector (T,); kept only when the three parts have the shape (T, k) (or (k, T) from a
+    vector t) and equal the function's own values at five of the times to 1e-12 relative."""
+    T = len(t)
+    picks = sorted({int(round(f * (T - 1))) for f in _CHECKS})
+    for arg in (t[:, None], t):
+        try:
+            with np.errstate(all="ignore"):
+                out = trajectory(arg)  # type: ignore[arg-type]
+            if not isinstance(out, (tuple, list)) or len(out) != 3:
+                continue
+            parts = [np.asarray(p, dtype=float) for p in out]
+        except Exception:  # noqa: BLE001 - a user's scalar function may fail on an array in any way
+            continue
+        shaped = []
+        for p in parts:
+            if p.shape == (T, k):
+                shaped.append(p)
+            elif arg.ndim == 1 and p.shape == (k, T):
+                shaped.append(p.T)
+            elif arg.ndim == 1 and k == 1 and p.shape == (T,):
+                shaped.append(p[:, None])
+        if len(shaped) != 3:
+            continue
+        ok = True
+        for i in picks:
+            point = trajectory(float(t[i]))
+            for j in range(3):
+                v = np.asarray(point[j], dtype=float).reshape(-1)
+                if v.shape != (k,) or not np.allclose(shaped[j][i], v, rtol=1e-12, atol=1e-12 * max(1.0, float(
+                        np.max(np.abs(v), initial=0.0)))):
+                    ok = False
+        if ok:
+            return shaped
+    return None
+
+
 def sample_on_grid(trajectory: Trajectory, t: np.ndarray, k: int) -> np.ndarray:
     """The rows [x_d, xd_dot, xdd_d] (len(t) x 3k) of a trajectory at the times ``t`` [s]: one
-    vectorised call where it has a ``sample`` method, else one call per time; checked once.
+    vectorised call where it has a ``sample`` method or, for a plain function, where one call
+    on the whole grid gives its own pointwise values (see :func:`_vectorised`; the function is
+    then called a few more times, on an array and at five times); else one call per time.
+    Checked once.
 
     Raises:
         InputError: a value of the wrong size, or not finite (the first such time is named).
@@ -301,8 +349,12 @@ def sample_on_grid(trajectory: Trajectory, t: np.ndarray, k: int) -> np.ndarray:
         if callable(sample):
             parts = [np.asarray(p, dtype=float) for p in sample(t)]
         else:
-            rows = [trajectory(float(ti)) for ti in t]
-            parts = [np.asarray([row[j] for row in rows], dtype=float) for j in range(3)]
+            vectorised = _vectorised(trajectory, np.asarray(t, dtype=float), k) if len(t) > 1 else None
+            if vectorised is not None:
+                parts = vectorised
+            else:
+                rows = [trajectory(float(ti)) for ti in t]
+                parts = [np.asarray([row[j] for row in rows], dtype=float) for j in range(3)]
         parts = [p.reshape(len(t), -1) for p in parts]
     except (TypeError, ValueError, IndexError) as exc:
         raise InputError(f"trajectory(t) must return (x_d, xd_dot, xdd_d) of the task's size {k}: {exc}") from exc
