@@ -1,6 +1,7 @@
 r"""The compiled core against the numpy reference (:mod:`projctl.testing.reference`) on every
-built-in: random consistent states and states along a closed-loop path, each law, the
-allocations and the status.
+built-in (their torque limits set aside: the reference is the minimum-norm step) and on two
+independent loops (A_p in blocks): random consistent states and states along a closed-loop
+path, each law, the allocations and the status.
 
 Tolerances, and why:
 
@@ -29,8 +30,15 @@ from projctl.apps.motions import default_motion
 from projctl.core.tolerance import is_exact
 from projctl.testing import reference
 
-BUILTINS = ["aghili-slider", "five-bar", "three-leg", "delta", "stewart"]
+BUILTINS = ["aghili-slider", "five-bar", "three-leg", "four-rrr", "delta", "delta-parallelogram", "stewart"]
 RTOL = 1e-9
+
+
+def _load(name):
+    """A built-in with its torque limits set aside: the reference is the minimum-norm step (15)."""
+    mech = mechanisms.load(name)
+    mech.torque_limit = None
+    return mech
 
 
 def _close(actual, expected, scale=None):
@@ -55,7 +63,7 @@ def _states(mech, seeds=3):
 @pytest.mark.parametrize("name", BUILTINS)
 @pytest.mark.parametrize("law", ["paper", "consistent", "setpoint"])
 def test_torque_margins_and_status_equal_the_reference(name, law):
-    mech = mechanisms.load(name)
+    mech = _load(name)
     x0 = mech.task_value(mech.home)
     k = x0.size
     Kp, Kd = 300.0 * np.eye(k), 30.0 * np.eye(k)
@@ -87,7 +95,7 @@ def test_torque_margins_and_status_equal_the_reference(name, law):
 
 @pytest.mark.parametrize("name", BUILTINS)
 def test_the_reduced_allocation_problem_is_the_references(name):
-    mech = mechanisms.load(name)
+    mech = _load(name)
     x0 = mech.task_value(mech.home)
     traj = projctl.Sinusoid(x0, 0.01, 2.0, 0.3)
     ctrl = projctl.TrackingController(mech, traj, 300, 30)
@@ -109,7 +117,7 @@ def test_the_reduced_allocation_problem_is_the_references(name):
 
 @pytest.mark.parametrize("name", BUILTINS)
 def test_the_compiled_update_estimates_the_references_passive_velocity(name):
-    mech = mechanisms.load(name)
+    mech = _load(name)
     x0 = mech.task_value(mech.home)
     ctrl = projctl.TrackingController(mech, projctl.Sinusoid(x0, 0.01, 2.0, 0.3), 300, 30)
     for q, qdot in _states(mech, seeds=2):
@@ -122,3 +130,55 @@ def test_the_compiled_update_estimates_the_references_passive_velocity(name):
         ref = reference.tracking_torque(st, None, *ctrl.trajectory(0.0), 300 * np.eye(x0.size),
                                         30 * np.eye(x0.size), "consistent")
         _close(out.tau_a, ref)
+
+
+def _two_five_bars():
+    """Two independent five-bar loops side by side (4 motors, 4 passive elbows, d = 4): A_p
+    is block diagonal up to a permutation, the case the core splits into blocks."""
+    from projctl.mechanisms.planar import Link, PlanarBuilder, two_link_ik
+    from projctl.model.frames import Closure, FrameTask
+
+    b = PlanarBuilder((0.0, -9.81, 0.0))
+    guess = []
+    for leg, (x0, elbow) in enumerate(((-0.1, -1), (0.1, 1), (0.6, -1), (0.8, 1))):
+        b.chain([Link(0.2, 0.3), Link(0.25, 0.25)], [f"m{leg + 1}", f"p{leg + 1}"], base=(x0, 0.0))
+        tip = (0.0, 0.3) if leg < 2 else (0.7, 0.28)
+        guess += list(two_link_ik((x0, 0.0), tip, 0.2, 0.25, elbow))
+    mech = b.build(["m1", "m2", "m3", "m4"],
+                   [Closure("p1_tip", "p2_tip", translation=(0, 1)), Closure("p3_tip", "p4_tip", translation=(0, 1))],
+                   {"tip": FrameTask("p1_tip", translation=(0, 1))}, np.array(guess), name="two five-bars")
+    mech.home = mech.project(np.array(guess)).q
+    return mech
+
+
+def test_independent_loops_margins_and_torques_equal_the_reference():
+    mech = _two_five_bars()
+    st0 = reference.evaluate(mech, mech.home, np.zeros(mech.N))
+    Ap = st0.A[:, mech.passive]
+    assert np.count_nonzero(Ap[:2, 2:]) == 0 and np.count_nonzero(Ap[2:, :2]) == 0  # two blocks
+    x0 = mech.task_value(mech.home)
+    Kp, Kd = 300.0 * np.eye(2), 30.0 * np.eye(2)
+    traj = projctl.Sinusoid(x0, 0.01, 2.0, 0.3)
+    ctrl = projctl.TrackingController(mech, traj, Kp, Kd)
+    rng = np.random.default_rng(5)
+    proj = mech.projection(mech.home)
+    for i in range(4):
+        q, qdot = mech.project(mech.home + 0.1 * proj.Z @ rng.standard_normal(proj.d), rng.standard_normal(mech.N))
+        st = reference.evaluate(mech, q, qdot)
+        out = ctrl.torque(0.1 * i, q, qdot)
+        _close(out.tau_a, reference.tracking_torque(st, None, *traj(0.1 * i), Kp, Kd, "consistent"))
+        a1, act, task = reference.margins(st)
+        assert out.assumption1_margin == pytest.approx(a1, rel=RTOL, abs=1e-14)
+        assert out.assumption1_margin == pytest.approx(np.linalg.svd(st.A[:, mech.passive], compute_uv=False)[-1],
+                                                       rel=RTOL)
+        assert (out.actuation_margin, out.task_margin) == (pytest.approx(act, rel=RTOL), pytest.approx(task, rel=RTOL))
+    # Along a closed-loop run (the compiled loop: the blocks' warm starts carried from step to
+    # step): the logged margin is sigma_min(A_p) at the controller's estimate.
+    q0 = mech.home.copy()
+    res = projctl.simulate(mech, projctl.TrackingController(mech, traj, Kp, Kd), 0.05, 1000.0, q0, np.zeros(mech.N))
+    for i in (1, 20, 49):
+        qhat = res.q[i].copy()
+        qhat[mech.passive] = res.qhat_p[i]
+        A = reference.evaluate(mech, qhat, np.zeros(mech.N)).A
+        assert res.assumption1_margin[i] == pytest.approx(
+            np.linalg.svd(A[:, mech.passive], compute_uv=False)[-1], rel=RTOL)

@@ -46,6 +46,86 @@ void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) 
   for (size_t j = 0; j < passive.size(); ++j) Ap.col(static_cast<Eigen::Index>(j)) = A.col(passive[j]);
 }
 
+int find_root(std::vector<int>& parent, int j) {
+  while (parent[static_cast<size_t>(j)] != j) {
+    parent[static_cast<size_t>(j)] = parent[static_cast<size_t>(parent[static_cast<size_t>(j)])];  // path halving
+    j = parent[static_cast<size_t>(j)];
+  }
+  return j;
+}
+
+// sigma_min and sigma_max of A_p (r x m, r >= m > 0). Where A_p is block diagonal up to a
+// permutation (independent legs: no closure row touches the passive joints of two of them),
+// its singular values are the union of its blocks', so each block has its own (warm-started)
+// SVD: for B equal blocks, 1/B^2 of the work. The blocks are read from A_p's exact zeros at
+// this state, which is exact whatever their cause.
+void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& smax) {
+  const Eigen::Index r = Ap.rows(), m = Ap.cols();
+  const int mi = static_cast<int>(m);
+  auto& parent = ws.parent;
+  parent.resize(static_cast<size_t>(m));
+  for (int j = 0; j < mi; ++j) parent[static_cast<size_t>(j)] = j;
+  for (Eigen::Index i = 0; i < r; ++i) {
+    int first = -1;
+    for (int j = 0; j < mi; ++j) {
+      if (Ap(i, j) == 0.0) continue;
+      if (first < 0) {
+        first = find_root(parent, j);
+      } else {
+        const int root = find_root(parent, j);
+        if (root != first) parent[static_cast<size_t>(root)] = first;
+      }
+    }
+  }
+  auto& label = ws.label;
+  label.assign(static_cast<size_t>(m), -1);
+  int blocks = 0;
+  for (int j = 0; j < mi; ++j) {
+    const int root = find_root(parent, j);
+    if (label[static_cast<size_t>(root)] < 0) label[static_cast<size_t>(root)] = blocks++;
+    label[static_cast<size_t>(j)] = label[static_cast<size_t>(root)];
+  }
+  if (blocks == 1) {
+    singular_values(Ap, &ws.ap, ws.svd_ap, ws.sap);
+    smin = ws.sap(m - 1);
+    smax = ws.sap(0);
+    return;
+  }
+  if (label != ws.label_prev) {  // another partition: the blocks' warm starts do not apply
+    ws.ap_warm.assign(static_cast<size_t>(blocks), Mat());
+    ws.label_prev = label;
+  }
+  ws.ap_blocks.resize(static_cast<size_t>(blocks));
+  smin = std::numeric_limits<double>::infinity();
+  smax = 0.0;
+  for (int b = 0; b < blocks; ++b) {
+    auto& cols = ws.block_cols;
+    auto& rows = ws.block_rows;
+    cols.clear();
+    rows.clear();
+    for (int j = 0; j < mi; ++j)
+      if (label[static_cast<size_t>(j)] == b) cols.push_back(j);
+    for (Eigen::Index i = 0; i < r; ++i) {
+      for (int j : cols) {
+        if (Ap(i, j) != 0.0) {
+          rows.push_back(static_cast<int>(i));
+          break;
+        }
+      }
+    }
+    const auto rb = static_cast<Eigen::Index>(rows.size()), mb = static_cast<Eigen::Index>(cols.size());
+    Mat& B = ws.ap_blocks[static_cast<size_t>(b)];
+    B.resize(rb, mb);
+    for (Eigen::Index jj = 0; jj < mb; ++jj)
+      for (Eigen::Index ii = 0; ii < rb; ++ii) B(ii, jj) = Ap(rows[static_cast<size_t>(ii)], cols[static_cast<size_t>(jj)]);
+    if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
+    if (rb == 0) continue;
+    singular_values(B, &ws.ap_warm[static_cast<size_t>(b)], ws.svd_ap, ws.sap);
+    smax = std::max(smax, ws.sap(0));
+    if (rb >= mb) smin = std::min(smin, ws.sap(mb - 1));
+  }
+}
+
 // q_p_dot of eq. (3) from A_p (already in w.Ap).
 void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vector<int>& active, double rtol,
                            EstimatorWork& w, Vec& out) {
@@ -115,9 +195,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   if (m > 0 && ws.Ap.rows() < m) {
     split.sigma_min = 0.0;
   } else if (m > 0) {
-    singular_values(ws.Ap, &ws.ap, ws.svd_ap, ws.sap);
-    split.sigma_min = ws.sap(m - 1);
-    split.sigma_max = ws.sap(0);
+    passive_extremes(ws.Ap, ws, split.sigma_min, split.sigma_max);
   }
   null_space_only(A, N, law.rtol, ws.nsw, ws.ns, &split);
   const NullSpace& ns = ws.ns;
