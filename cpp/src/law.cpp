@@ -54,12 +54,10 @@ int find_root(std::vector<int>& parent, int j) {
   return j;
 }
 
-// sigma_min and sigma_max of A_p (r x m, r >= m > 0). Where A_p is block diagonal up to a
-// permutation (independent legs: no closure row touches the passive joints of two of them),
-// its singular values are the union of its blocks', so each block has its own (warm-started)
-// SVD: for B equal blocks, 1/B^2 of the work. The blocks are read from A_p's exact zeros at
-// this state, which is exact whatever their cause.
-void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& smax) {
+// The independent blocks of A_p's columns (legs: no closure row touches the passive joints of
+// two of them), read from its exact zeros: ws.block_cols / ws.block_rows per block, and
+// ws.outside (1 where an entry lies outside every block). Rows with no nonzero belong to none.
+void find_blocks(const Mat& Ap, LawWorkspace& ws) {
   const Eigen::Index r = Ap.rows(), m = Ap.cols();
   const int mi = static_cast<int>(m);
   auto& parent = ws.parent;
@@ -69,58 +67,70 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     int first = -1;
     for (int j = 0; j < mi; ++j) {
       if (Ap(i, j) == 0.0) continue;
-      if (first < 0) {
-        first = find_root(parent, j);
-      } else {
-        const int root = find_root(parent, j);
-        if (root != first) parent[static_cast<size_t>(root)] = first;
-      }
+      const int root = find_root(parent, j);
+      if (first < 0)
+        first = root;
+      else if (root != first)
+        parent[static_cast<size_t>(root)] = first;
     }
   }
-  auto& label = ws.label;
-  label.assign(static_cast<size_t>(m), -1);
+  std::vector<int> label(static_cast<size_t>(m), -1);
   int blocks = 0;
   for (int j = 0; j < mi; ++j) {
     const int root = find_root(parent, j);
     if (label[static_cast<size_t>(root)] < 0) label[static_cast<size_t>(root)] = blocks++;
     label[static_cast<size_t>(j)] = label[static_cast<size_t>(root)];
   }
+  ws.block_cols.assign(static_cast<size_t>(blocks), {});
+  ws.block_rows.assign(static_cast<size_t>(blocks), {});
+  for (int j = 0; j < mi; ++j) ws.block_cols[static_cast<size_t>(label[static_cast<size_t>(j)])].push_back(j);
+  ws.outside.setOnes(r, m);
+  for (Eigen::Index i = 0; i < r; ++i) {
+    for (int j = 0; j < mi; ++j) {
+      if (Ap(i, j) == 0.0) continue;
+      const int b = label[static_cast<size_t>(j)];
+      ws.block_rows[static_cast<size_t>(b)].push_back(static_cast<int>(i));
+      for (int jj : ws.block_cols[static_cast<size_t>(b)]) ws.outside(i, jj) = 0.0;
+      break;
+    }
+  }
+  ws.ap_warm.assign(static_cast<size_t>(blocks), Mat());
+  ws.ap_blocks.resize(static_cast<size_t>(blocks));
+}
+
+// sigma_min and sigma_max of A_p (r x m, r >= m > 0). Where A_p is block diagonal up to a
+// permutation, its singular values are the union of its blocks', so each block has its own
+// (warm-started) SVD: for B equal blocks, 1/B^2 of the work. The blocks are found once and
+// kept while every entry outside them is exactly zero (a block structure comes from the
+// mechanism's topology; an entry that happens to vanish can only split a block, which the
+// kept partition merely does not exploit); one block found stays one block.
+void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& smax) {
+  const Eigen::Index r = Ap.rows(), m = Ap.cols();
+  const bool kept = ws.outside.rows() == r && ws.outside.cols() == m;
+  // (a NaN outside the blocks also discards them: the whole A_p is then looked at again)
+  if (!kept || (ws.block_cols.size() > 1 &&
+                !((ws.outside.array() * Ap.array()).abs().maxCoeff<Eigen::PropagateNaN>() == 0.0)))
+    find_blocks(Ap, ws);
+  const size_t blocks = ws.block_cols.size();
   if (blocks == 1) {
     singular_values(Ap, &ws.ap, ws.svd_ap, ws.sap);
     smin = ws.sap(m - 1);
     smax = ws.sap(0);
     return;
   }
-  if (label != ws.label_prev) {  // another partition: the blocks' warm starts do not apply
-    ws.ap_warm.assign(static_cast<size_t>(blocks), Mat());
-    ws.label_prev = label;
-  }
-  ws.ap_blocks.resize(static_cast<size_t>(blocks));
   smin = std::numeric_limits<double>::infinity();
   smax = 0.0;
-  for (int b = 0; b < blocks; ++b) {
-    auto& cols = ws.block_cols;
-    auto& rows = ws.block_rows;
-    cols.clear();
-    rows.clear();
-    for (int j = 0; j < mi; ++j)
-      if (label[static_cast<size_t>(j)] == b) cols.push_back(j);
-    for (Eigen::Index i = 0; i < r; ++i) {
-      for (int j : cols) {
-        if (Ap(i, j) != 0.0) {
-          rows.push_back(static_cast<int>(i));
-          break;
-        }
-      }
-    }
+  for (size_t b = 0; b < blocks; ++b) {
+    const auto& rows = ws.block_rows[b];
+    const auto& cols = ws.block_cols[b];
     const auto rb = static_cast<Eigen::Index>(rows.size()), mb = static_cast<Eigen::Index>(cols.size());
-    Mat& B = ws.ap_blocks[static_cast<size_t>(b)];
+    Mat& B = ws.ap_blocks[b];
     B.resize(rb, mb);
     for (Eigen::Index jj = 0; jj < mb; ++jj)
       for (Eigen::Index ii = 0; ii < rb; ++ii) B(ii, jj) = Ap(rows[static_cast<size_t>(ii)], cols[static_cast<size_t>(jj)]);
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
     if (rb == 0) continue;
-    singular_values(B, &ws.ap_warm[static_cast<size_t>(b)], ws.svd_ap, ws.sap);
+    singular_values(B, &ws.ap_warm[b], ws.svd_ap, ws.sap);
     smax = std::max(smax, ws.sap(0));
     if (rb >= mb) smin = std::min(smin, ws.sap(mb - 1));
   }

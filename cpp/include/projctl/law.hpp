@@ -77,10 +77,12 @@ struct LawWorkspace {
   ThinSvd lzs, zas, ls;
   Mat LZ, Ap;
   Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp, sap;
-  // A_p's independent blocks (legs that share no passive joint and no closure row): the
-  // block of each column, last step's labelling (whose blocks' warm starts are kept), and
-  // the blocks' rows, columns, matrices and warm starts
-  std::vector<int> parent, label, label_prev, block_rows, block_cols;
+  // A_p's independent blocks (legs that share no passive joint and no closure row), kept
+  // between steps: each block's columns and rows, the mask of the entries outside every
+  // block, and the blocks' matrices and warm starts
+  std::vector<int> parent;
+  std::vector<std::vector<int>> block_cols, block_rows;
+  Mat outside;
   std::vector<Mat> ap_blocks, ap_warm;
 };
 
