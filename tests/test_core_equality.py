@@ -115,9 +115,9 @@ def test_the_reduced_allocation_problem_is_the_references(name):
         assert out.status in ("limited", "clipped", "near-singular")
 
 
-@pytest.mark.parametrize("name", BUILTINS)
+@pytest.mark.parametrize("name", [*BUILTINS, "two five-bars"])
 def test_the_compiled_update_estimates_the_references_passive_velocity(name):
-    mech = _load(name)
+    mech = _two_five_bars() if name == "two five-bars" else _load(name)
     x0 = mech.task_value(mech.home)
     ctrl = projctl.TrackingController(mech, projctl.Sinusoid(x0, 0.01, 2.0, 0.3), 300, 30)
     for q, qdot in _states(mech, seeds=2):

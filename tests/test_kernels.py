@@ -115,12 +115,13 @@ def test_the_type_stub_is_the_modules(tmp_path):
 
 def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[int], list[int]]:
     """A (r x N) with its active and passive columns (interleaved, as in a real tree):
-    "square" (r = m, a fully actuated mechanism), "tall" (r > m, rank m: redundant closure
-    rows), "redundant" (r > m, rank r: redundant actuation), "ill" (sigma_min(A_p) = 1e-4, so
+    "square" (r = m, a fully actuated mechanism), "blocks" (square, in three independent
+    blocks with shuffled rows and columns), "tall" (r > m, rank m: redundant closure rows),
+    "redundant" (r > m, rank r: redundant actuation), "ill" (sigma_min(A_p) = 1e-4, so
     ||A_p^+ A_a|| is near 1e4: the Cholesky QR's second pass) and "near" (sigma_min(A_p) at
     the rank rule's threshold)."""
     n, m = 4, 6
-    r = m if kind in ("square", "near", "ill") else 9
+    r = m if kind in ("square", "near", "ill", "blocks") else 9
     N = n + m
     passive = [1, 2, 4, 5, 7, 9]
     active = [j for j in range(N) if j not in passive]
@@ -135,12 +136,16 @@ def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[i
         A[:, active] = rng.standard_normal((r, n))
         return A, active, passive
     Ap = rng.standard_normal((r, m))
+    if kind == "blocks":  # three independent legs, rows and columns shuffled: an LU per block
+        Ap = np.zeros((r, m))
+        for rows, cols in (([0, 3], [1, 4]), ([1, 5], [0, 2]), ([2, 4], [3, 5])):
+            Ap[np.ix_(rows, cols)] = rng.standard_normal((2, 2))
     A[:, passive] = Ap
     A[:, active] = Ap @ rng.standard_normal((m, n)) if kind == "tall" else rng.standard_normal((r, n))
     return A, active, passive
 
 
-@pytest.mark.parametrize(("kind", "route"), [("square", 2), ("tall", 2), ("ill", 2), ("redundant", 1), ("near", 1)])
+@pytest.mark.parametrize(("kind", "route"), [("square", 2), ("blocks", 2), ("tall", 2), ("ill", 2), ("redundant", 1), ("near", 1)])
 def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
     """The law's null space by eliminating the passive joints (route 2) where sigma(A_p)
     certifies rank(A) = m, else the QR or SVD route: each time the rank, the projector and

@@ -392,6 +392,9 @@ NB_MODULE(_core, m) {
           split.sigma_min = s(m - 1);
           split.sigma_max = s(0);
         }
+        projctl::ColumnBlocks blocks;  // A_p's independent blocks, as the law reads them
+        blocks.update(Ap);
+        split.blocks = &blocks;
         projctl::NullSpaceWork work;
         projctl::NullSpace ns;
         projctl::null_space_only(A, A.cols(), rtol, work, ns, &split);

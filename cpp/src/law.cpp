@@ -46,73 +46,17 @@ void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) 
   for (size_t j = 0; j < passive.size(); ++j) Ap.col(static_cast<Eigen::Index>(j)) = A.col(passive[j]);
 }
 
-int find_root(std::vector<int>& parent, int j) {
-  while (parent[static_cast<size_t>(j)] != j) {
-    parent[static_cast<size_t>(j)] = parent[static_cast<size_t>(parent[static_cast<size_t>(j)])];  // path halving
-    j = parent[static_cast<size_t>(j)];
-  }
-  return j;
-}
-
-// The independent blocks of A_p's columns (legs: no closure row touches the passive joints of
-// two of them), read from its exact zeros: ws.block_cols / ws.block_rows per block, and
-// ws.outside (1 where an entry lies outside every block). Rows with no nonzero belong to none.
-void find_blocks(const Mat& Ap, LawWorkspace& ws) {
-  const Eigen::Index r = Ap.rows(), m = Ap.cols();
-  const int mi = static_cast<int>(m);
-  auto& parent = ws.parent;
-  parent.resize(static_cast<size_t>(m));
-  for (int j = 0; j < mi; ++j) parent[static_cast<size_t>(j)] = j;
-  for (Eigen::Index i = 0; i < r; ++i) {
-    int first = -1;
-    for (int j = 0; j < mi; ++j) {
-      if (Ap(i, j) == 0.0) continue;
-      const int root = find_root(parent, j);
-      if (first < 0)
-        first = root;
-      else if (root != first)
-        parent[static_cast<size_t>(root)] = first;
-    }
-  }
-  std::vector<int> label(static_cast<size_t>(m), -1);
-  int blocks = 0;
-  for (int j = 0; j < mi; ++j) {
-    const int root = find_root(parent, j);
-    if (label[static_cast<size_t>(root)] < 0) label[static_cast<size_t>(root)] = blocks++;
-    label[static_cast<size_t>(j)] = label[static_cast<size_t>(root)];
-  }
-  ws.block_cols.assign(static_cast<size_t>(blocks), {});
-  ws.block_rows.assign(static_cast<size_t>(blocks), {});
-  for (int j = 0; j < mi; ++j) ws.block_cols[static_cast<size_t>(label[static_cast<size_t>(j)])].push_back(j);
-  ws.outside.setOnes(r, m);
-  for (Eigen::Index i = 0; i < r; ++i) {
-    for (int j = 0; j < mi; ++j) {
-      if (Ap(i, j) == 0.0) continue;
-      const int b = label[static_cast<size_t>(j)];
-      ws.block_rows[static_cast<size_t>(b)].push_back(static_cast<int>(i));
-      for (int jj : ws.block_cols[static_cast<size_t>(b)]) ws.outside(i, jj) = 0.0;
-      break;
-    }
-  }
-  ws.ap_warm.assign(static_cast<size_t>(blocks), Mat());
-  ws.ap_blocks.resize(static_cast<size_t>(blocks));
-}
-
-// sigma_min and sigma_max of A_p (r x m, r >= m > 0). Where A_p is block diagonal up to a
-// permutation, its singular values are the union of its blocks', so each block has its own
-// (warm-started) SVD: for B equal blocks, 1/B^2 of the work. The blocks are found once and
-// kept while every entry outside them is exactly zero (a block structure comes from the
-// mechanism's topology; an entry that happens to vanish can only split a block, which the
-// kept partition merely does not exploit); one block found stays one block.
+// sigma_min and sigma_max of A_p (r x m, r >= m > 0). Where A_p has independent blocks
+// (ColumnBlocks: the legs), its singular values are the union of theirs, so each block has its
+// own (warm-started) SVD: for B equal blocks, 1/B^2 of the work.
 void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& smax) {
-  const Eigen::Index r = Ap.rows(), m = Ap.cols();
-  const bool kept = ws.outside.rows() == r && ws.outside.cols() == m;
-  // (a NaN outside the blocks also discards them: the whole A_p is then looked at again)
-  if (!kept || (ws.block_cols.size() > 1 &&
-                !((ws.outside.array() * Ap.array()).abs().maxCoeff<Eigen::PropagateNaN>() == 0.0)))
-    find_blocks(Ap, ws);
-  const size_t blocks = ws.block_cols.size();
-  if (blocks == 1) {
+  const Eigen::Index m = Ap.cols();
+  if (ws.ap_split.update(Ap)) {  // other blocks: their warm starts do not apply
+    ws.ap_warm.assign(ws.ap_split.size(), Mat());
+    ws.ap_blocks.resize(ws.ap_split.size());
+  }
+  const ColumnBlocks& bl = ws.ap_split;
+  if (bl.size() == 1) {
     singular_values(Ap, &ws.ap, ws.svd_ap, ws.sap);
     smin = ws.sap(m - 1);
     smax = ws.sap(0);
@@ -120,20 +64,43 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   }
   smin = std::numeric_limits<double>::infinity();
   smax = 0.0;
-  for (size_t b = 0; b < blocks; ++b) {
-    const auto& rows = ws.block_rows[b];
-    const auto& cols = ws.block_cols[b];
-    const auto rb = static_cast<Eigen::Index>(rows.size()), mb = static_cast<Eigen::Index>(cols.size());
-    Mat& B = ws.ap_blocks[b];
-    B.resize(rb, mb);
-    for (Eigen::Index jj = 0; jj < mb; ++jj)
-      for (Eigen::Index ii = 0; ii < rb; ++ii) B(ii, jj) = Ap(rows[static_cast<size_t>(ii)], cols[static_cast<size_t>(jj)]);
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
     if (rb == 0) continue;
-    singular_values(B, &ws.ap_warm[b], ws.svd_ap, ws.sap);
+    gather(Ap, bl.rows[b], bl.cols[b], ws.ap_blocks[b]);
+    singular_values(ws.ap_blocks[b], &ws.ap_warm[b], ws.svd_ap, ws.sap);
     smax = std::max(smax, ws.sap(0));
     if (rb >= mb) smin = std::min(smin, ws.sap(mb - 1));
   }
+}
+
+// The normal equations of the estimator's q_p_dot (below) block by block where A_p has
+// independent blocks: A_p^T A_p is then block diagonal, and its Cholesky pivots are the
+// blocks' (compared, as for the whole, to 1e-8 of its largest diagonal entry). False where a
+// pivot fails (the SVD of the whole A_p decides then).
+bool blocked_normal_equations(EstimatorWork& w, Vec& out) {
+  const ColumnBlocks& bl = w.split;
+  w.Ab.resize(bl.size());
+  w.Gb.resize(bl.size());
+  w.Lb.resize(bl.size());
+  double scale = 0.0;
+  for (size_t b = 0; b < bl.size(); ++b) {
+    gather(w.Ap, bl.rows[b], bl.cols[b], w.Ab[b]);
+    w.Gb[b].noalias() = w.Ab[b].transpose() * w.Ab[b];
+    if (w.Gb[b].size()) scale = std::max(scale, w.Gb[b].diagonal().maxCoeff());
+  }
+  for (size_t b = 0; b < bl.size(); ++b)
+    if (!cholesky(w.Gb[b], 1e-8, w.Lb[b], scale)) return false;
+  out.resize(w.Ap.cols());
+  for (size_t b = 0; b < bl.size(); ++b) {
+    w.vb.resize(static_cast<Eigen::Index>(bl.rows[b].size()));
+    for (size_t i = 0; i < bl.rows[b].size(); ++i) w.vb(static_cast<Eigen::Index>(i)) = w.Aq(bl.rows[b][i]);
+    w.u.noalias() = w.Ab[b].transpose() * w.vb;
+    cholesky_solve_in_place(w.Lb[b], w.u);
+    for (size_t j = 0; j < bl.cols[b].size(); ++j) out(bl.cols[b][j]) = -w.u(static_cast<Eigen::Index>(j));
+  }
+  return true;
 }
 
 // q_p_dot of eq. (3) from A_p (already in w.Ap).
@@ -149,6 +116,8 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   // Where A_p is well conditioned (no Cholesky pivot of A_p^T A_p below 1e-8 of the largest,
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
+  w.split.update(w.Ap);
+  if (w.split.size() > 1 && blocked_normal_equations(w, out)) return;
   w.G.noalias() = w.Ap.transpose() * w.Ap;
   if (cholesky(w.G, 1e-8, w.L)) {
     out.noalias() = w.Ap.transpose() * w.Aq;
@@ -201,7 +170,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   // passive route (null_space_only).
   passive_columns(A, law.passive, ws.Ap);
   const Eigen::Index m = ws.Ap.cols();
-  PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0};
+  PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.ap_split};
   if (m > 0 && ws.Ap.rows() < m) {
     split.sigma_min = 0.0;
   } else if (m > 0) {

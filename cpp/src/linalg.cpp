@@ -202,7 +202,22 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   for (Eigen::Index j = 0; j < m; ++j) w.Ap.col(j) = A.col(passive[static_cast<size_t>(j)]);
   w.X.resize(r, n);
   for (Eigen::Index i = 0; i < n; ++i) w.X.col(i) = A.col(active[static_cast<size_t>(i)]);
-  if (r == m) {
+  w.blocks = nullptr;
+  if (r == m && split.blocks && split.blocks->size() > 1 && split.blocks->square()) {
+    // A_p block diagonal up to a permutation (independent legs): an LU per block
+    const ColumnBlocks& bl = *split.blocks;
+    w.lus.resize(bl.size());
+    w.Y.resize(m, n);
+    for (size_t b = 0; b < bl.size(); ++b) {
+      gather(w.Ap, bl.rows[b], bl.cols[b], w.Pb);
+      w.lus[b].compute(w.Pb);
+      w.Xb.resize(static_cast<Eigen::Index>(bl.rows[b].size()), n);
+      for (size_t i = 0; i < bl.rows[b].size(); ++i) w.Xb.row(static_cast<Eigen::Index>(i)) = w.X.row(bl.rows[b][i]);
+      w.Yb.noalias() = w.lus[b].solve(w.Xb);
+      for (size_t j = 0; j < bl.cols[b].size(); ++j) w.Y.row(bl.cols[b][j]) = w.Yb.row(static_cast<Eigen::Index>(j));
+    }
+    w.blocks = &bl;
+  } else if (r == m) {
     w.lu.compute(w.Ap);
     w.Y.noalias() = w.lu.solve(w.X);
   } else {
@@ -308,7 +323,16 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
   if (ns.route == kRoutePassive) {
     const std::vector<int>& passive = *w.passive;
     const Eigen::Index m = static_cast<Eigen::Index>(passive.size()), N = ns.Z.rows();
-    if (b.size() == m) {
+    if (b.size() == m && w.blocks) {
+      const ColumnBlocks& bl = *w.blocks;
+      w.xp.resize(m);
+      for (size_t k = 0; k < bl.size(); ++k) {
+        w.vb.resize(static_cast<Eigen::Index>(bl.rows[k].size()));
+        for (size_t i = 0; i < bl.rows[k].size(); ++i) w.vb(static_cast<Eigen::Index>(i)) = b(bl.rows[k][i]);
+        w.wb.noalias() = w.lus[k].solve(w.vb);
+        for (size_t j = 0; j < bl.cols[k].size(); ++j) w.xp(bl.cols[k][j]) = w.wb(static_cast<Eigen::Index>(j));
+      }
+    } else if (b.size() == m) {
       w.xp.noalias() = w.lu.solve(b);
     } else {
       w.xq = b;
@@ -347,18 +371,89 @@ double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& w
 }
 
 // (A plain loop: faster than Eigen's LLT below about 20 x 20, the sizes of a control step.)
-bool cholesky(const Mat& S, double rel, Mat& L) {
+bool cholesky(const Mat& S, double rel, Mat& L, double scale) {
   const Eigen::Index n = S.rows();
   L.setZero(n, n);
-  const double dmax = n ? S.diagonal().maxCoeff() : 0.0;
   for (Eigen::Index j = 0; j < n; ++j) {
     double p = S(j, j) - L.row(j).head(j).squaredNorm();
-    if (!(p > rel * dmax)) return false;
+    if (!(p > rel * scale)) return false;
     const double d = std::sqrt(p);
     L(j, j) = d;
     for (Eigen::Index i = j + 1; i < n; ++i) L(i, j) = (S(i, j) - L.row(i).head(j).dot(L.row(j).head(j))) / d;
   }
   return true;
+}
+
+bool cholesky(const Mat& S, double rel, Mat& L) {
+  return cholesky(S, rel, L, S.rows() ? S.diagonal().maxCoeff() : 0.0);
+}
+
+namespace {
+
+int find_root(std::vector<int>& parent, int j) {
+  while (parent[static_cast<size_t>(j)] != j) {
+    parent[static_cast<size_t>(j)] = parent[static_cast<size_t>(parent[static_cast<size_t>(j)])];  // path halving
+    j = parent[static_cast<size_t>(j)];
+  }
+  return j;
+}
+
+}  // namespace
+
+bool ColumnBlocks::update(const Mat& B) {
+  const Eigen::Index r = B.rows(), m = B.cols();
+  if (outside.rows() == r && outside.cols() == m &&
+      (cols.size() <= 1 || (outside.array() * B.array()).abs().maxCoeff<Eigen::PropagateNaN>() == 0.0))
+    return false;
+  // Union-find over the columns: a row's nonzeros join their columns into one block.
+  const int mi = static_cast<int>(m);
+  parent.resize(static_cast<size_t>(m));
+  for (int j = 0; j < mi; ++j) parent[static_cast<size_t>(j)] = j;
+  for (Eigen::Index i = 0; i < r; ++i) {
+    int first = -1;
+    for (int j = 0; j < mi; ++j) {
+      if (B(i, j) == 0.0) continue;
+      const int root = find_root(parent, j);
+      if (first < 0)
+        first = root;
+      else if (root != first)
+        parent[static_cast<size_t>(root)] = first;
+    }
+  }
+  std::vector<int> label(static_cast<size_t>(m), -1);
+  int blocks = 0;
+  for (int j = 0; j < mi; ++j) {
+    const int root = find_root(parent, j);
+    if (label[static_cast<size_t>(root)] < 0) label[static_cast<size_t>(root)] = blocks++;
+    label[static_cast<size_t>(j)] = label[static_cast<size_t>(root)];
+  }
+  cols.assign(static_cast<size_t>(blocks), {});
+  rows.assign(static_cast<size_t>(blocks), {});
+  for (int j = 0; j < mi; ++j) cols[static_cast<size_t>(label[static_cast<size_t>(j)])].push_back(j);
+  outside.setOnes(r, m);
+  for (Eigen::Index i = 0; i < r; ++i) {
+    for (int j = 0; j < mi; ++j) {
+      if (B(i, j) == 0.0) continue;
+      const auto b = static_cast<size_t>(label[static_cast<size_t>(j)]);
+      rows[b].push_back(static_cast<int>(i));
+      for (int jj : cols[b]) outside(i, jj) = 0.0;
+      break;
+    }
+  }
+  return true;
+}
+
+bool ColumnBlocks::square() const {
+  for (size_t b = 0; b < cols.size(); ++b)
+    if (rows[b].size() != cols[b].size()) return false;
+  return true;
+}
+
+void gather(const Mat& B, const std::vector<int>& rows, const std::vector<int>& cols, Mat& out) {
+  const auto rb = static_cast<Eigen::Index>(rows.size()), mb = static_cast<Eigen::Index>(cols.size());
+  out.resize(rb, mb);
+  for (Eigen::Index j = 0; j < mb; ++j)
+    for (Eigen::Index i = 0; i < rb; ++i) out(i, j) = B(rows[static_cast<size_t>(i)], cols[static_cast<size_t>(j)]);
 }
 
 }  // namespace projctl

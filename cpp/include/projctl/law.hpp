@@ -77,19 +77,18 @@ struct LawWorkspace {
   ThinSvd lzs, zas, ls;
   Mat LZ, Ap;
   Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp, sap;
-  // A_p's independent blocks (legs that share no passive joint and no closure row), kept
-  // between steps: each block's columns and rows, the mask of the entries outside every
-  // block, and the blocks' matrices and warm starts
-  std::vector<int> parent;
-  std::vector<std::vector<int>> block_cols, block_rows;
-  Mat outside;
+  // A_p's independent blocks (the legs), kept between steps, with their matrices and the
+  // warm starts of their SVDs
+  ColumnBlocks ap_split;
   std::vector<Mat> ap_blocks, ap_warm;
 };
 
 /// The buffers of the estimator's step.
 struct EstimatorWork {
   Mat Ap, G, L;
-  Vec Aq, kwphi, u;
+  Vec Aq, kwphi, u, vb;
+  ColumnBlocks split;              // A_p's independent blocks (the legs)
+  std::vector<Mat> Ab, Gb, Lb;     // their A_p, normal matrices and Cholesky factors
   SvdWork svd;
   ThinSvd aps;
 };

@@ -39,6 +39,27 @@ struct NullSpace {
   int route = kRouteSvd;
 };
 
+/// The independent blocks of a matrix's columns: sets of columns that no row touches two of
+/// (in A_p, the legs of a mechanism that share no passive joint), read from the matrix's exact
+/// zeros, which is exact whatever their cause. A permuted block-diagonal matrix has the union
+/// of its blocks' singular values, and its factorizations split into theirs.
+struct ColumnBlocks {
+  std::vector<std::vector<int>> cols, rows;  // per block; a row with no nonzero is in none
+  Mat outside;                               // 1 where an entry lies outside every block
+  std::vector<int> parent;
+  /// Reads the blocks of B again where its shape changed or an entry outside the kept blocks
+  /// is not exactly zero (NaN included); true when it did. A block structure comes from the
+  /// topology, so it is kept: an entry that happens to vanish could only split a block, which
+  /// the kept blocks merely do not exploit, and one block found stays one block.
+  bool update(const Mat& B);
+  size_t size() const { return cols.size(); }
+  /// Whether every block has as many rows as columns.
+  bool square() const;
+};
+
+/// out = B[rows, cols].
+void gather(const Mat& B, const std::vector<int>& rows, const std::vector<int>& cols, Mat& out);
+
 /// The split of A's columns into the active joints (n) and the passive joints (m), with the
 /// extreme singular values of A_p = A[:, passive] (the Assumption 1 margin's SVD): what
 /// null_space_only needs to eliminate the passive joints.
@@ -47,6 +68,7 @@ struct PassiveSplit {
   const std::vector<int>* passive = nullptr;
   double sigma_min = 0.0;  // sigma_min(A_p)
   double sigma_max = 0.0;  // sigma_max(A_p)
+  const ColumnBlocks* blocks = nullptr;  // A_p's blocks (read on this A_p), or none
 };
 
 /// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
@@ -66,9 +88,11 @@ struct NullSpaceWork {
   SvdWork svd;
   // the passive route: A_p = P L U (square) or its QR (tall), Y = A_p^+ A_a, S = [I; -Y]
   Eigen::PartialPivLU<Mat> lu;
+  std::vector<Eigen::PartialPivLU<Mat>> lus;  // per block of a block-diagonal A_p
+  const ColumnBlocks* blocks = nullptr;       // the blocks `lus` factor (none: `lu`)
   Eigen::HouseholderQR<Mat> pqr;
-  Mat Ap, X, Y, S, G, L;
-  Vec xp, xq;
+  Mat Ap, X, Y, S, G, L, Pb, Xb, Yb;
+  Vec xp, xq, vb, wb;
   const std::vector<int>* passive = nullptr;  // the last passive route's split (for pinv_times)
   bool residual_failed = false;  // A_a left range(A_p) once: rank(A) > m, skip the passive route
 };
@@ -120,6 +144,9 @@ double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& w
 /// Lower Cholesky factor L of a symmetric S; false when a squared pivot falls below
 /// rel times the largest diagonal entry (S singular or nearly so at that scale).
 bool cholesky(const Mat& S, double rel, Mat& L);
+/// The same with the pivots compared to rel times `scale` (a block of a larger matrix, whose
+/// largest diagonal entry is `scale`).
+bool cholesky(const Mat& S, double rel, Mat& L, double scale);
 /// B <- (L L^T)^-1 B, in place.
 template <class Derived>
 void cholesky_solve_in_place(const Mat& L, Eigen::MatrixBase<Derived>& B) {
