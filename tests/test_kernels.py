@@ -117,7 +117,8 @@ def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[i
     """A (r x N) with its active and passive columns (interleaved, as in a real tree):
     "square" (r = m, a fully actuated mechanism), "blocks" (square, in three independent
     blocks with shuffled rows and columns), "tall" (r > m, rank m: redundant closure rows),
-    "redundant" (r > m, rank r: redundant actuation), "ill" (sigma_min(A_p) = 1e-4, so
+    "redundant" (r > m, rank r: redundant actuation), "redundant blocks" (two such legs, shuffled),
+    "ill" (sigma_min(A_p) = 1e-4, so
     ||A_p^+ A_a|| is near 1e4: the Cholesky QR's second pass) and "near" (sigma_min(A_p) at
     the rank rule's threshold)."""
     n, m = 4, 6
@@ -135,6 +136,11 @@ def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[i
         A[:, passive] = U @ np.diag(s) @ V.T
         A[:, active] = rng.standard_normal((r, n))
         return A, active, passive
+    if kind == "redundant blocks":  # two independent redundantly actuated legs, shuffled: QR per leg
+        legs = (([0, 3, 5, 7], [0, 2, 3, 6, 9]), ([1, 2, 4, 6, 8], [1, 4, 5, 7, 8]))  # (rows, columns)
+        for rows, cols in legs:
+            A[np.ix_(rows, cols)] = rng.standard_normal((len(rows), len(cols)))
+        return A, active, passive
     Ap = rng.standard_normal((r, m))
     if kind == "blocks":  # three independent legs, rows and columns shuffled: an LU per block
         Ap = np.zeros((r, m))
@@ -145,7 +151,8 @@ def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[i
     return A, active, passive
 
 
-@pytest.mark.parametrize(("kind", "route"), [("square", 2), ("blocks", 2), ("tall", 2), ("ill", 2), ("redundant", 1), ("near", 1)])
+@pytest.mark.parametrize(("kind", "route"), [("square", 2), ("blocks", 2), ("tall", 2), ("ill", 2), ("redundant", 1),
+                                           ("redundant blocks", 3), ("near", 1)])
 def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
     """The law's null space by eliminating the passive joints (route 2) where sigma(A_p)
     certifies rank(A) = m, else the QR or SVD route: each time the rank, the projector and

@@ -392,9 +392,10 @@ NB_MODULE(_core, m) {
           split.sigma_min = s(m - 1);
           split.sigma_max = s(0);
         }
-        projctl::ColumnBlocks blocks;  // A_p's independent blocks, as the law reads them
+        projctl::ColumnBlocks blocks, a_blocks;  // A_p's and A's independent blocks, as the law reads them
         blocks.update(Ap);
         split.blocks = &blocks;
+        split.a_blocks = &a_blocks;
         projctl::NullSpaceWork work;
         projctl::NullSpace ns;
         projctl::null_space_only(A, A.cols(), rtol, work, ns, &split);

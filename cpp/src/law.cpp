@@ -170,7 +170,8 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   // passive route (null_space_only).
   passive_columns(A, law.passive, ws.Ap);
   const Eigen::Index m = ws.Ap.cols();
-  PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.ap_split};
+  PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.ap_split,
+                     &ws.a_split};
   if (m > 0 && ws.Ap.rows() < m) {
     split.sigma_min = 0.0;
   } else if (m > 0) {

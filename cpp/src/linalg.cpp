@@ -259,11 +259,61 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   return true;
 }
 
+// The QR route of null_space_impl block by block, for A's independent blocks (see
+// null_space_only); false where a block is not certified to have full row rank.
+bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnBlocks& bl, NullSpaceWork& w,
+                     NullSpace& out) {
+  const Eigen::Index r = A.rows();
+  Eigen::Index covered = 0, d = 0;
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    if (rb > mb) return false;
+    covered += rb;
+    d += mb - rb;
+  }
+  if (covered != r) return false;  // a zero row: rank deficient, the SVD decides
+  const double upper = A.norm();   // >= sigma_max(A), the largest of the blocks'
+  w.qrs.resize(bl.size());
+  w.Rinvs.resize(bl.size());
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size());
+    if (rb == 0) continue;
+    gather(A, bl.rows[b], bl.cols[b], w.Pb);
+    w.qrs[b].compute(w.Pb.transpose());
+    const auto R = w.qrs[b].matrixQR().topRows(rb).triangularView<Eigen::Upper>();
+    for (Eigen::Index i = 0; i < rb; ++i)
+      if (w.qrs[b].matrixQR()(i, i) == 0.0) return false;
+    w.Rinvs[b].setIdentity(rb, rb);
+    R.solveInPlace(w.Rinvs[b]);
+    const double lower = 1.0 / w.Rinvs[b].norm();  // sigma_min(A_b) >= 1 / ||R_b^-1||_F
+    if (!(std::isfinite(lower) && lower > threshold(upper, rtol))) return false;
+  }
+  out.Z.setZero(N, d);
+  Eigen::Index c = 0;
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    w.Zb.setZero(mb, mb - rb);
+    w.Zb.bottomRows(mb - rb).setIdentity();
+    if (rb > 0) w.Zb.applyOnTheLeft(w.qrs[b].householderQ());  // Z_b = Q_b [0; I]
+    for (Eigen::Index j = 0; j < mb; ++j) out.Z.row(bl.cols[b][static_cast<size_t>(j)]).segment(c, mb - rb) = w.Zb.row(j);
+    c += mb - rb;
+  }
+  out.rank = r;
+  out.route = kRouteQrBlocks;
+  out.Apinv.resize(N, 0);
+  w.qr_blocks = &bl;
+  return true;
+}
+
 void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out, bool pinv,
                      const PassiveSplit* split) {
   const Eigen::Index r = A.rows();
   out.route = kRouteSvd;
   if (split && r > 0 && passive_route(A, N, rtol, *split, w, out)) return;
+  if (split && r > 0 && split->a_blocks) {
+    split->a_blocks->update(A);
+    if (split->a_blocks->size() > 1 && qr_blocks_route(A, N, rtol, *split->a_blocks, w, out)) return;
+  }
   if (r == 0) {
     out.Z.setIdentity(N, N);
     out.Apinv.resize(N, 0);
@@ -346,6 +396,21 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
     out.noalias() -= ns.Z * w.t;
     return;
   }
+  if (ns.route == kRouteQrBlocks) {  // A^+ b block by block: Q_b [R_b^-T b_b; 0]
+    const ColumnBlocks& bl = *w.qr_blocks;
+    out.setZero(ns.Z.rows());
+    for (size_t k = 0; k < bl.size(); ++k) {
+      const auto rb = static_cast<Eigen::Index>(bl.rows[k].size()), mb = static_cast<Eigen::Index>(bl.cols[k].size());
+      if (rb == 0) continue;
+      w.vb.resize(rb);
+      for (Eigen::Index i = 0; i < rb; ++i) w.vb(i) = b(bl.rows[k][static_cast<size_t>(i)]);
+      w.wb.setZero(mb);
+      w.wb.head(rb).noalias() = w.Rinvs[k].transpose() * w.vb;
+      w.wb.applyOnTheLeft(w.qrs[k].householderQ());
+      for (Eigen::Index j = 0; j < mb; ++j) out(bl.cols[k][static_cast<size_t>(j)]) = w.wb(j);
+    }
+    return;
+  }
   if (ns.route != kRouteQr || ns.Apinv.cols() == b.size()) {
     out.noalias() = ns.Apinv * b;
     return;
@@ -400,7 +465,7 @@ int find_root(std::vector<int>& parent, int j) {
 
 }  // namespace
 
-bool ColumnBlocks::update(const Mat& B) {
+bool ColumnBlocks::update(const MatRef& B) {
   const Eigen::Index r = B.rows(), m = B.cols();
   if (outside.rows() == r && outside.cols() == m &&
       (cols.size() <= 1 || (outside.array() * B.array()).abs().maxCoeff<Eigen::PropagateNaN>() == 0.0))
@@ -449,7 +514,7 @@ bool ColumnBlocks::square() const {
   return true;
 }
 
-void gather(const Mat& B, const std::vector<int>& rows, const std::vector<int>& cols, Mat& out) {
+void gather(const MatRef& B, const std::vector<int>& rows, const std::vector<int>& cols, Mat& out) {
   const auto rb = static_cast<Eigen::Index>(rows.size()), mb = static_cast<Eigen::Index>(cols.size());
   out.resize(rb, mb);
   for (Eigen::Index j = 0; j < mb; ++j)

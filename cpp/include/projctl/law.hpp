@@ -79,7 +79,7 @@ struct LawWorkspace {
   Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp, sap;
   // A_p's independent blocks (the legs), kept between steps, with their matrices and the
   // warm starts of their SVDs
-  ColumnBlocks ap_split;
+  ColumnBlocks ap_split, a_split;  // (a_split: A's blocks, for the null space's QR route)
   std::vector<Mat> ap_blocks, ap_warm;
 };
 

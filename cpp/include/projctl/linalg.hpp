@@ -25,9 +25,10 @@ struct ThinSvd {
   Eigen::Index rank = 0;
 };
 
-/// How a null space was found: an SVD of A^T, the QR of A^T (full row rank certified), or
-/// the elimination of the passive joints (rank(A) = m certified, see null_space_only).
-enum NullSpaceRoute { kRouteSvd = 0, kRouteQr = 1, kRoutePassive = 2 };
+/// How a null space was found: an SVD of A^T, the QR of A^T (full row rank certified), the
+/// elimination of the passive joints (rank(A) = m certified, see null_space_only), or the QR
+/// route block by block (A's independent blocks, the legs).
+enum NullSpaceRoute { kRouteSvd = 0, kRouteQr = 1, kRoutePassive = 2, kRouteQrBlocks = 3 };
 
 /// The null space of A (r x N) and its pseudo-inverse: Z (N x (N - rank)) an orthonormal
 /// basis of null(A), A^+ (N x r). Off the SVD route A^+ b can be applied without forming
@@ -51,14 +52,14 @@ struct ColumnBlocks {
   /// is not exactly zero (NaN included); true when it did. A block structure comes from the
   /// topology, so it is kept: an entry that happens to vanish could only split a block, which
   /// the kept blocks merely do not exploit, and one block found stays one block.
-  bool update(const Mat& B);
+  bool update(const MatRef& B);
   size_t size() const { return cols.size(); }
   /// Whether every block has as many rows as columns.
   bool square() const;
 };
 
 /// out = B[rows, cols].
-void gather(const Mat& B, const std::vector<int>& rows, const std::vector<int>& cols, Mat& out);
+void gather(const MatRef& B, const std::vector<int>& rows, const std::vector<int>& cols, Mat& out);
 
 /// The split of A's columns into the active joints (n) and the passive joints (m), with the
 /// extreme singular values of A_p = A[:, passive] (the Assumption 1 margin's SVD): what
@@ -68,7 +69,8 @@ struct PassiveSplit {
   const std::vector<int>* passive = nullptr;
   double sigma_min = 0.0;  // sigma_min(A_p)
   double sigma_max = 0.0;  // sigma_max(A_p)
-  const ColumnBlocks* blocks = nullptr;  // A_p's blocks (read on this A_p), or none
+  const ColumnBlocks* blocks = nullptr;    // A_p's blocks (read on this A_p), or none
+  ColumnBlocks* a_blocks = nullptr;        // A's blocks, kept by the caller (read where needed)
 };
 
 /// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
@@ -91,7 +93,10 @@ struct NullSpaceWork {
   std::vector<Eigen::PartialPivLU<Mat>> lus;  // per block of a block-diagonal A_p
   const ColumnBlocks* blocks = nullptr;       // the blocks `lus` factor (none: `lu`)
   Eigen::HouseholderQR<Mat> pqr;
-  Mat Ap, X, Y, S, G, L, Pb, Xb, Yb;
+  std::vector<Eigen::HouseholderQR<Mat>> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
+  std::vector<Mat> Rinvs;
+  const ColumnBlocks* qr_blocks = nullptr;
+  Mat Ap, X, Y, S, G, L, Pb, Xb, Yb, Zb;
   Vec xp, xq, vb, wb;
   const std::vector<int>* passive = nullptr;  // the last passive route's split (for pinv_times)
   bool residual_failed = false;  // A_a left range(A_p) once: rank(A) > m, skip the passive route
@@ -126,8 +131,10 @@ void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& wor
 /// has ||Q_2^T A_a||_F <= rtol max(1, sigma_max(A_p)) (so sigma_{m+1}(A) <= it fails the rule
 /// at any sigma_max(A) >= sigma_max(A_p)), the rule's rank is m and null(A) is spanned by
 /// S = [I; -A_p^+ A_a] (rows: active, passive); Z is the Q factor of S (by Cholesky QR). That costs an LU of the
-/// m x m A_p instead of the QR of the N x r A^T: the fully actuated mechanisms. Otherwise the
-/// QR or SVD route, as without `split`. Every route gives the rule's rank and the same
+/// m x m A_p instead of the QR of the N x r A^T: the fully actuated mechanisms. Otherwise,
+/// where A has independent blocks (`split.a_blocks`, the legs), the QR route block by block
+/// (each block's full row rank certified against the whole ||A||_F: every singular value of A
+/// is a block's); else the QR or SVD route, as without `split`. Every route gives the rule's rank and the same
 /// projector Z Z^T (tested).
 void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out,
                      const PassiveSplit* split = nullptr);
