@@ -428,12 +428,6 @@ NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
   return out;
 }
 
-double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& work) {
-  if (index == 0) return std::numeric_limits<double>::infinity();
-  if (std::min(B.rows(), B.cols()) < index) return 0.0;
-  singular_values(B, warm, work, work.values);
-  return work.values(index - 1);
-}
 
 // (A plain loop: faster than Eigen's LLT below about 20 x 20, the sizes of a control step.)
 bool cholesky(const Mat& S, double rel, Mat& L, double scale) {

@@ -77,7 +77,7 @@ struct PassiveSplit {
 /// a warm call allocates nothing.
 struct SvdWork {
   Mat Bt, W, Vr, Qv, PU, U, V;
-  Vec sv, norms, d, values;
+  Vec sv, norms, d;
   std::vector<Eigen::Index> order;
   Eigen::ColPivHouseholderQR<Mat> qr;
 };
@@ -143,10 +143,6 @@ void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
 /// x0 = [0; A_p^+ b], a solution of A x0 = b (in the least-squares sense for r > m).
 void pinv_times(NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
 
-
-/// The index-th singular value of B counting from 1 (its smallest when index = cols):
-/// inf for index 0, 0 when B has fewer than `index` singular values.
-double singular_value(const MatRef& B, Eigen::Index index, Mat* warm, SvdWork& work);
 
 /// Lower Cholesky factor L of a symmetric S; false when a squared pivot falls below
 /// rel times the largest diagonal entry (S singular or nearly so at that scale).
