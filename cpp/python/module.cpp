@@ -383,9 +383,8 @@ NB_MODULE(_core, m) {
         // The law's null space (null_space_only with the passive split, sigma(A_p) from an SVD
         // as the law computes it) and A^+ b by pinv_times: (Z, rank, route, A^+ b).
         const auto m = static_cast<Eigen::Index>(passive.size());
-        Mat Ap(A.rows(), m);
-        for (Eigen::Index j = 0; j < m; ++j) Ap.col(j) = A.col(passive[static_cast<size_t>(j)]);
-        projctl::PassiveSplit split{&active, &passive, std::numeric_limits<double>::infinity(), 0.0};
+        const Mat Ap = A(Eigen::all, passive);
+        projctl::PassiveSplit split{&active, &passive, std::numeric_limits<double>::infinity(), 0.0, &Ap};
         if (m > 0 && A.rows() < m) split.sigma_min = 0.0;
         if (m > 0 && A.rows() >= m) {
           const Vec s = projctl::singular_values(Ap);

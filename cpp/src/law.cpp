@@ -41,10 +41,7 @@ void target_at(const Target& target, double t, long row, Vec& x, Vec& v, Vec& a)
 
 namespace {
 
-void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) {
-  Ap.resize(A.rows(), static_cast<Eigen::Index>(passive.size()));
-  for (size_t j = 0; j < passive.size(); ++j) Ap.col(static_cast<Eigen::Index>(j)) = A.col(passive[j]);
-}
+void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) { Ap = A(Eigen::all, passive); }
 
 // sigma_min and sigma_max of A_p (r x m, r >= m > 0). Where A_p has independent blocks
 // (ColumnBlocks: the legs), its singular values are the union of theirs, so each block has its
@@ -68,7 +65,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
     if (rb == 0) continue;
-    gather(Ap, bl.rows[b], bl.cols[b], ws.ap_blocks[b]);
+    ws.ap_blocks[b] = Ap(bl.rows[b], bl.cols[b]);
     singular_values(ws.ap_blocks[b], &ws.ap_warm[b], ws.svd_ap, ws.sap);
     smax = std::max(smax, ws.sap(0));
     if (rb >= mb) smin = std::min(smin, ws.sap(mb - 1));
@@ -86,7 +83,7 @@ bool blocked_normal_equations(EstimatorWork& w, Vec& out) {
   w.Lb.resize(bl.size());
   double scale = 0.0;
   for (size_t b = 0; b < bl.size(); ++b) {
-    gather(w.Ap, bl.rows[b], bl.cols[b], w.Ab[b]);
+    w.Ab[b] = w.Ap(bl.rows[b], bl.cols[b]);
     w.Gb[b].noalias() = w.Ab[b].transpose() * w.Ab[b];
     if (w.Gb[b].size()) scale = std::max(scale, w.Gb[b].diagonal().maxCoeff());
   }
@@ -94,11 +91,10 @@ bool blocked_normal_equations(EstimatorWork& w, Vec& out) {
     if (!cholesky(w.Gb[b], 1e-8, w.Lb[b], scale)) return false;
   out.resize(w.Ap.cols());
   for (size_t b = 0; b < bl.size(); ++b) {
-    w.vb.resize(static_cast<Eigen::Index>(bl.rows[b].size()));
-    for (size_t i = 0; i < bl.rows[b].size(); ++i) w.vb(static_cast<Eigen::Index>(i)) = w.Aq(bl.rows[b][i]);
+    w.vb = w.Aq(bl.rows[b]);  // (into kept storage: a product would make a temporary of the view)
     w.u.noalias() = w.Ab[b].transpose() * w.vb;
     cholesky_solve_in_place(w.Lb[b], w.u);
-    for (size_t j = 0; j < bl.cols[b].size(); ++j) out(bl.cols[b][j]) = -w.u(static_cast<Eigen::Index>(j));
+    out(bl.cols[b]) = -w.u;
   }
   return true;
 }
@@ -170,8 +166,8 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   // passive route (null_space_only).
   passive_columns(A, law.passive, ws.Ap);
   const Eigen::Index m = ws.Ap.cols();
-  PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.ap_split,
-                     &ws.a_split};
+  PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.Ap,
+                     &ws.ap_split, &ws.a_split};
   if (m > 0 && ws.Ap.rows() < m) {
     split.sigma_min = 0.0;
   } else if (m > 0) {

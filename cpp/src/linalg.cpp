@@ -198,10 +198,8 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   const Eigen::Index n = static_cast<Eigen::Index>(active.size());
   if (m == 0 || r < m || n + m != N || w.residual_failed) return false;
   if (!(split.sigma_min > threshold(A.norm(), rtol))) return false;
-  w.Ap.resize(r, m);
-  for (Eigen::Index j = 0; j < m; ++j) w.Ap.col(j) = A.col(passive[static_cast<size_t>(j)]);
-  w.X.resize(r, n);
-  for (Eigen::Index i = 0; i < n; ++i) w.X.col(i) = A.col(active[static_cast<size_t>(i)]);
+  const Mat& Ap = *split.Ap;
+  w.X = A(Eigen::all, active);
   w.blocks = nullptr;
   if (r == m && split.blocks && split.blocks->size() > 1 && split.blocks->square()) {
     // A_p block diagonal up to a permutation (independent legs): an LU per block
@@ -209,19 +207,17 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
     w.lus.resize(bl.size());
     w.Y.resize(m, n);
     for (size_t b = 0; b < bl.size(); ++b) {
-      gather(w.Ap, bl.rows[b], bl.cols[b], w.Pb);
-      w.lus[b].compute(w.Pb);
-      w.Xb.resize(static_cast<Eigen::Index>(bl.rows[b].size()), n);
-      for (size_t i = 0; i < bl.rows[b].size(); ++i) w.Xb.row(static_cast<Eigen::Index>(i)) = w.X.row(bl.rows[b][i]);
-      w.Yb.noalias() = w.lus[b].solve(w.Xb);
-      for (size_t j = 0; j < bl.cols[b].size(); ++j) w.Y.row(bl.cols[b][j]) = w.Yb.row(static_cast<Eigen::Index>(j));
+      w.lus[b].compute(Ap(bl.rows[b], bl.cols[b]));
+      w.Xb = w.X(bl.rows[b], Eigen::all);
+      w.Yb.noalias() = w.lus[b].solve(w.Xb);  // (a solve cannot write into an indexed view)
+      w.Y(bl.cols[b], Eigen::all) = w.Yb;
     }
     w.blocks = &bl;
   } else if (r == m) {
-    w.lu.compute(w.Ap);
+    w.lu.compute(Ap);
     w.Y.noalias() = w.lu.solve(w.X);
   } else {
-    w.pqr.compute(w.Ap);
+    w.pqr.compute(Ap);
     w.X.applyOnTheLeft(w.pqr.householderQ().adjoint());
     if (!(w.X.bottomRows(r - m).norm() <= threshold(split.sigma_max, rtol))) {
       // rank(A) > m: redundant actuation, a property of the mechanism, so the next steps go
@@ -250,8 +246,8 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
     w.L.transpose().triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(w.S);
   }
   out.Z.resize(N, n);
-  for (Eigen::Index i = 0; i < n; ++i) out.Z.row(active[static_cast<size_t>(i)]) = w.S.row(i);
-  for (Eigen::Index j = 0; j < m; ++j) out.Z.row(passive[static_cast<size_t>(j)]) = w.S.row(n + j);
+  out.Z(active, Eigen::all) = w.S.topRows(n);
+  out.Z(passive, Eigen::all) = w.S.bottomRows(m);
   out.rank = m;
   out.route = kRoutePassive;
   out.Apinv.resize(N, 0);
@@ -278,8 +274,7 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
   for (size_t b = 0; b < bl.size(); ++b) {
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size());
     if (rb == 0) continue;
-    gather(A, bl.rows[b], bl.cols[b], w.Pb);
-    w.qrs[b].compute(w.Pb.transpose());
+    w.qrs[b].compute(A(bl.rows[b], bl.cols[b]).transpose());
     const auto R = w.qrs[b].matrixQR().topRows(rb).triangularView<Eigen::Upper>();
     for (Eigen::Index i = 0; i < rb; ++i)
       if (w.qrs[b].matrixQR()(i, i) == 0.0) return false;
@@ -295,7 +290,7 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
     w.Zb.setZero(mb, mb - rb);
     w.Zb.bottomRows(mb - rb).setIdentity();
     if (rb > 0) w.Zb.applyOnTheLeft(w.qrs[b].householderQ());  // Z_b = Q_b [0; I]
-    for (Eigen::Index j = 0; j < mb; ++j) out.Z.row(bl.cols[b][static_cast<size_t>(j)]).segment(c, mb - rb) = w.Zb.row(j);
+    out.Z(bl.cols[b], Eigen::seqN(c, mb - rb)) = w.Zb;
     c += mb - rb;
   }
   out.rank = r;
@@ -377,10 +372,9 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
       const ColumnBlocks& bl = *w.blocks;
       w.xp.resize(m);
       for (size_t k = 0; k < bl.size(); ++k) {
-        w.vb.resize(static_cast<Eigen::Index>(bl.rows[k].size()));
-        for (size_t i = 0; i < bl.rows[k].size(); ++i) w.vb(static_cast<Eigen::Index>(i)) = b(bl.rows[k][i]);
+        w.vb = b(bl.rows[k]);
         w.wb.noalias() = w.lus[k].solve(w.vb);
-        for (size_t j = 0; j < bl.cols[k].size(); ++j) w.xp(bl.cols[k][j]) = w.wb(static_cast<Eigen::Index>(j));
+        w.xp(bl.cols[k]) = w.wb;
       }
     } else if (b.size() == m) {
       w.xp.noalias() = w.lu.solve(b);
@@ -391,7 +385,7 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
       w.pqr.matrixQR().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.xp);
     }
     out.setZero(N);
-    for (Eigen::Index j = 0; j < m; ++j) out(passive[static_cast<size_t>(j)]) = w.xp(j);
+    out(passive) = w.xp;
     w.t.noalias() = ns.Z.transpose() * out;
     out.noalias() -= ns.Z * w.t;
     return;
@@ -402,12 +396,11 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
     for (size_t k = 0; k < bl.size(); ++k) {
       const auto rb = static_cast<Eigen::Index>(bl.rows[k].size()), mb = static_cast<Eigen::Index>(bl.cols[k].size());
       if (rb == 0) continue;
-      w.vb.resize(rb);
-      for (Eigen::Index i = 0; i < rb; ++i) w.vb(i) = b(bl.rows[k][static_cast<size_t>(i)]);
+      w.vb = b(bl.rows[k]);
       w.wb.setZero(mb);
       w.wb.head(rb).noalias() = w.Rinvs[k].transpose() * w.vb;
       w.wb.applyOnTheLeft(w.qrs[k].householderQ());
-      for (Eigen::Index j = 0; j < mb; ++j) out(bl.cols[k][static_cast<size_t>(j)]) = w.wb(j);
+      out(bl.cols[k]) = w.wb;
     }
     return;
   }
@@ -506,13 +499,6 @@ bool ColumnBlocks::square() const {
   for (size_t b = 0; b < cols.size(); ++b)
     if (rows[b].size() != cols[b].size()) return false;
   return true;
-}
-
-void gather(const MatRef& B, const std::vector<int>& rows, const std::vector<int>& cols, Mat& out) {
-  const auto rb = static_cast<Eigen::Index>(rows.size()), mb = static_cast<Eigen::Index>(cols.size());
-  out.resize(rb, mb);
-  for (Eigen::Index j = 0; j < mb; ++j)
-    for (Eigen::Index i = 0; i < rb; ++i) out(i, j) = B(rows[static_cast<size_t>(i)], cols[static_cast<size_t>(j)]);
 }
 
 }  // namespace projctl

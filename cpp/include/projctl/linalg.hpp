@@ -58,17 +58,15 @@ struct ColumnBlocks {
   bool square() const;
 };
 
-/// out = B[rows, cols].
-void gather(const MatRef& B, const std::vector<int>& rows, const std::vector<int>& cols, Mat& out);
-
-/// The split of A's columns into the active joints (n) and the passive joints (m), with the
-/// extreme singular values of A_p = A[:, passive] (the Assumption 1 margin's SVD): what
+/// The split of A's columns into the active joints (n) and the passive joints (m), with
+/// A_p = A[:, passive] and its extreme singular values (the Assumption 1 margin's SVD): what
 /// null_space_only needs to eliminate the passive joints.
 struct PassiveSplit {
   const std::vector<int>* active = nullptr;
   const std::vector<int>* passive = nullptr;
   double sigma_min = 0.0;  // sigma_min(A_p)
   double sigma_max = 0.0;  // sigma_max(A_p)
+  const Mat* Ap = nullptr;                 // A_p itself, as the caller gathered it
   const ColumnBlocks* blocks = nullptr;    // A_p's blocks (read on this A_p), or none
   ColumnBlocks* a_blocks = nullptr;        // A's blocks, kept by the caller (read where needed)
 };
@@ -96,7 +94,7 @@ struct NullSpaceWork {
   std::vector<Eigen::HouseholderQR<Mat>> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
   std::vector<Mat> Rinvs;
   const ColumnBlocks* qr_blocks = nullptr;
-  Mat Ap, X, Y, S, G, L, Pb, Xb, Yb, Zb;
+  Mat X, Y, S, G, L, Xb, Yb, Zb;
   Vec xp, xq, vb, wb;
   const std::vector<int>* passive = nullptr;  // the last passive route's split (for pinv_times)
   bool residual_failed = false;  // A_a left range(A_p) once: rank(A) > m, skip the passive route
