@@ -594,13 +594,12 @@ def latency_benchmark(calls: int = 100_000) -> dict:
     # the update's median. Its p99.9 / median is the floor of any call's on this machine.
     from .. import _core
 
-    iterations = 1000
-    while True:
+    def from_python_us(iterations: int) -> float:
         start = clock()
         _core.busy(iterations)
-        if (clock() - start) / 1e3 >= out["gc_on"]["median_us"]:
-            break
-        iterations = int(iterations * 1.3) + 1
+        return (clock() - start) / 1e3
+
+    iterations = _iterations_lasting(out["gc_on"]["median_us"], from_python_us, 1000)
     times = np.empty(calls)
     for i in range(calls):
         start = clock()
@@ -622,16 +621,23 @@ def latency_benchmark(calls: int = 100_000) -> dict:
                                  np.ascontiguousarray(res.qdot[:, mech.active]), np.ascontiguousarray(res.t),
                                  res.q[0, mech.passive].copy(), ns)
     out["cpp"] = _percentiles(ns / 1e3)
-    iterations = 10
     probe = np.empty(200)
-    while True:
+
+    def in_cpp_us(iterations: int) -> float:
         _core.busy_latencies(iterations, probe)
-        if np.median(probe) / 1e3 >= out["cpp"]["median_us"]:
-            break
-        iterations = int(iterations * 1.3) + 1
-    _core.busy_latencies(iterations, ns)
+        return float(np.median(probe)) / 1e3
+
+    _core.busy_latencies(_iterations_lasting(out["cpp"]["median_us"], in_cpp_us, 10), ns)
     out["fixed_work_cpp"] = _percentiles(ns / 1e3)
     return out
+
+
+def _iterations_lasting(target_us: float, call_us: Callable[[int], float], iterations: int) -> int:
+    """The iterations of the core's fixed arithmetic (``_core.busy``) whose call, timed by
+    ``call_us`` [us], lasts at least ``target_us``: from ``iterations`` up, 30 % a try."""
+    while call_us(iterations) < target_us:
+        iterations = int(iterations * 1.3) + 1
+    return iterations
 
 
 def _percentiles(us: np.ndarray) -> dict:

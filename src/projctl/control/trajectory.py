@@ -300,6 +300,7 @@ def _vectorised(trajectory: Trajectory, t: np.ndarray, k: int) -> list[np.ndarra
     vector t) and equal the function's own values at five of the times to 1e-12 relative."""
     T = len(t)
     picks = sorted({int(round(f * (T - 1))) for f in _CHECKS})
+    expected: list[list[np.ndarray]] | None = None  # its pointwise values there, made once
     for arg in (t[:, None], t):
         try:
             with np.errstate(all="ignore"):
@@ -319,15 +320,12 @@ def _vectorised(trajectory: Trajectory, t: np.ndarray, k: int) -> list[np.ndarra
                 shaped.append(p[:, None])
         if len(shaped) != 3:
             continue
-        ok = True
-        for i in picks:
-            point = trajectory(float(t[i]))
-            for j in range(3):
-                v = np.asarray(point[j], dtype=float).reshape(-1)
-                if v.shape != (k,) or not np.allclose(shaped[j][i], v, rtol=1e-12, atol=1e-12 * max(1.0, float(
-                        np.max(np.abs(v), initial=0.0)))):
-                    ok = False
-        if ok:
+        if expected is None:
+            points = [trajectory(float(t[i])) for i in picks]
+            expected = [[np.asarray(point[j], dtype=float).reshape(-1) for j in range(3)] for point in points]
+        if all(v.shape == (k,) and np.allclose(shaped[j][i], v, rtol=1e-12,
+                                               atol=1e-12 * max(1.0, float(np.max(np.abs(v), initial=0.0))))
+               for i, point in zip(picks, expected) for j, v in enumerate(point)):
             return shaped
     return None
 

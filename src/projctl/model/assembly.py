@@ -22,6 +22,15 @@ passive ones per Gauss-Newton iteration: small enough to stay on the guess's bra
 MAX_STAGES = 100
 
 
+CLOSED = 1e-9
+"""The ||phi|| [rad or m] at which loops count as closed, whatever a convergence threshold asks."""
+
+
+def _closed(tol: float) -> float:
+    """The largest ||phi|| accepted as closed for a convergence threshold ``tol``."""
+    return max(tol, CLOSED)
+
+
 def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None, guess: np.ndarray | None = None,
              tol: float = 1e-12, max_residual: float = 1e-8, max_iter: int = 100) -> ConsistentState:
     r"""Solve phi(q_a, q_p) = 0 for q_p: the assembly mode of the guess.
@@ -60,12 +69,9 @@ def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None,
     stages = max(1, min(MAX_STAGES, int(np.ceil(float(np.abs(q_a - a0).max()) / MAX_STEP))))
     for k in range(1, stages + 1):
         q[mech.active] = a0 + (q_a - a0) * (k / stages)
-        q, cost = _gauss_newton(mech, q, tol if k == stages else max(tol, 1e-9), max_iter)
-    passive_rev = mech.revolute[mech.passive]
-    if passive_rev.any():  # angles within pi of the guess: the same configuration, no unwinding
-        dq = q[mech.passive] - start[mech.passive]
-        wrapped = np.where(passive_rev, (dq + np.pi) % (2 * np.pi) - np.pi, dq)
-        q[mech.passive] = start[mech.passive] + wrapped
+        q, cost = _gauss_newton(mech, q, tol if k == stages else _closed(tol), max_iter)
+    # angles within pi of the guess: the same configuration, no unwinding
+    q[mech.passive] = start[mech.passive] + mech.difference(q, start)[mech.passive]
     phi, A = mech.constraints(q)
     cost = float(phi @ phi)
     if np.sqrt(cost) > max(tol, max_residual):
@@ -141,12 +147,12 @@ def project(mech: Mechanism, q: np.ndarray, qdot: np.ndarray | None = None, tol:
     the assembly mode of the guess where there are several.
 
     Raises:
-        AssemblyError: no start reaches ||phi|| <= max(tol, 1e-9); the message names the loops
+        AssemblyError: no start reaches ||phi|| <= max(tol, :data:`CLOSED`); the message names the loops
             that stay open at the best least-squares fit, and by how much.
     """
     q = as_vector("q", q, mech.N).copy()
     best, cost = _min_norm_newton(mech, q, tol, max_iter)
-    accept = max(tol, 1e-9)
+    accept = _closed(tol)
     if cost > accept:
         best, cost = _several_starts(mech, q, tol, max_iter, starts, seed)
     if cost > accept:
@@ -194,7 +200,7 @@ def _several_starts(mech: Mechanism, q0: np.ndarray, tol: float, max_iter: int, 
         q, cost = _min_norm_newton(mech, fit.x, tol, max_iter)
         if cost > float(np.linalg.norm(fit.fun)):
             q, cost = fit.x, float(np.linalg.norm(fit.fun))
-        if cost <= max(tol, 1e-9):
+        if cost <= _closed(tol):
             closed.append(q)
         if cost < best_cost:
             best, best_cost = q, cost
@@ -217,9 +223,9 @@ def assemblies(mech: Mechanism, q: np.ndarray, starts: int = 16, spread: float =
     for _ in range(starts):
         start = q + rng.uniform(-1.0, 1.0, mech.N) * width
         x, cost = _min_norm_newton(mech, start, tol, 100)
-        if cost > max(tol, 1e-9):
+        if cost > _closed(tol):
             x, cost = _several_starts(mech, start, tol, 100, 0, 0)
         x = q + mech.difference(x, q)  # angles within pi of q: the same configuration, not unwound
-        if cost <= max(tol, 1e-9) and all(np.abs(x - y).max() > 1e-6 for y in found):
+        if cost <= _closed(tol) and all(np.abs(x - y).max() > 1e-6 for y in found):
             found.append(x)
     return found
