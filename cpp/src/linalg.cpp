@@ -18,40 +18,123 @@ namespace {
 // (the same singular values), on which the Jacobi sweeps converge in fewer sweeps.
 constexpr Eigen::Index kPreconditionCols = 6;
 
+// The sweeps of one-sided (Hestenes) Jacobi on the n columns of X (m x n, column-major):
+// rotations make them orthogonal, and Y (n x n, where given) follows the same rotations.
+// d[j] returns ||x_j||^2.
+//
+// The pairs come in the round-robin order: each of a sweep's n - 1 rounds (n even; an odd n
+// gets a column that is never rotated) pairs every column with another, so a round's
+// rotations are independent. The rotation angles of a round (divisions and square roots, whose
+// latency bounds a cyclic sweep, where each rotation waits for the one before) are then
+// computed side by side. It is a parallel Jacobi ordering, with the same convergence as the
+// cyclic one. Plain loops over contiguous columns, compiled twice (AVX2 with FMA where the
+// processor has them, SSE2 otherwise) and chosen at load time: no Eigen type is compiled for
+// the other instruction set, so the build's Eigen layouts stay those of the pin wheel.
+// `slots` holds 2 (n + 1) indices, `pairs` 4 (n + 1) / 2 doubles.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+void jacobi_sweeps(double* X, Eigen::Index m, double* Y, Eigen::Index n, double* d, Eigen::Index* slots,
+                   double* pairs) {
+  const Eigen::Index ld = m;
+  const Eigen::Index ne = n + (n & 1), half = ne / 2;
+  Eigen::Index* order = slots;
+  Eigen::Index* pp = slots + ne;
+  double* gam = pairs;
+  double* tn = pairs + half;
+  double* cs = pairs + 2 * half;
+  double* sn = pairs + 3 * half;
+  double fro2 = 0.0;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const double* x = X + j * ld;
+    double s = 0.0;
+#pragma omp simd reduction(+ : s)
+    for (Eigen::Index i = 0; i < m; ++i) s += x[i] * x[i];
+    fro2 += s;
+  }
+  const double tiny = 1e-32 * fro2;  // columns below 1e-16 ||B|| are numerically zero: leave them
+  for (int sweep = 0; sweep < 60; ++sweep) {
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const double* x = X + j * ld;
+      double s = 0.0;
+#pragma omp simd reduction(+ : s)
+      for (Eigen::Index i = 0; i < m; ++i) s += x[i] * x[i];
+      d[j] = s;
+    }
+    for (Eigen::Index j = 0; j < ne; ++j) order[j] = j;
+    bool rotated = false;
+    for (Eigen::Index round = 0; round + 1 < ne; ++round) {
+      Eigen::Index k = 0;
+      for (Eigen::Index i = 0; i < half; ++i) {
+        const Eigen::Index a = order[i], b = order[ne - 1 - i];
+        if (a >= n || b >= n) continue;  // the odd column out
+        const Eigen::Index p = a < b ? a : b, q = a < b ? b : a;
+        const double alpha = d[p], beta = d[q];
+        if (alpha <= tiny || beta <= tiny) continue;
+        const double* xp = X + p * ld;
+        const double* xq = X + q * ld;
+        double gamma = 0.0;
+#pragma omp simd reduction(+ : gamma)
+        for (Eigen::Index r = 0; r < m; ++r) gamma += xp[r] * xq[r];
+        if (std::abs(gamma) <= 1e-15 * std::sqrt(alpha * beta)) continue;
+        pp[2 * k] = p;
+        pp[2 * k + 1] = q;
+        gam[k] = gamma;
+        ++k;
+      }
+      for (Eigen::Index i = 0; i < k; ++i) {
+        const double alpha = d[pp[2 * i]], beta = d[pp[2 * i + 1]], gamma = gam[i];
+        const double zeta = (beta - alpha) / (2.0 * gamma);
+        const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
+        tn[i] = t;
+        cs[i] = 1.0 / std::sqrt(1.0 + t * t);
+        sn[i] = cs[i] * t;
+      }
+      for (Eigen::Index i = 0; i < k; ++i) {
+        const Eigen::Index p = pp[2 * i], q = pp[2 * i + 1];
+        double* xp = X + p * ld;
+        double* xq = X + q * ld;
+        const double c = cs[i], s = sn[i];
+        // [x_p, x_q] <- [c x_p - s x_q, s x_p + c x_q], and the same on V's columns
+#pragma omp simd
+        for (Eigen::Index r = 0; r < m; ++r) {
+          const double u = xp[r], v = xq[r];
+          xp[r] = c * u - s * v;
+          xq[r] = s * u + c * v;
+        }
+        if (Y) {
+          double* yp = Y + p * n;
+          double* yq = Y + q * n;
+#pragma omp simd
+          for (Eigen::Index r = 0; r < n; ++r) {
+            const double u = yp[r], v = yq[r];
+            yp[r] = c * u - s * v;
+            yq[r] = s * u + c * v;
+          }
+        }
+        d[p] -= tn[i] * gam[i];
+        d[q] += tn[i] * gam[i];
+      }
+      rotated = rotated || k > 0;
+      // the next round: slot 0 stays, the others move one place
+      const Eigen::Index last = order[ne - 1];
+      for (Eigen::Index j = ne - 1; j > 1; --j) order[j] = order[j - 1];
+      if (ne > 1) order[1] = last;
+    }
+    if (!rotated) break;
+  }
+}
+
 // One-sided (Hestenes) Jacobi on the columns of W (m x n, m >= n): rotations make the columns
 // orthogonal, W V = U diag(s). On return W holds U diag(s); V (if given) the rotations. For
 // the small matrices of a control step it is faster than bidiagonalization, and accurate to
 // high relative precision on tiny singular values, which makes the rank decision reliable.
 // V, where given, must hold the orthogonal matrix W was multiplied by (the identity for a cold
 // start); the rotations are applied to it.
-void hestenes(Mat& W, Mat* V, Vec& d) {
-  const Eigen::Index n = W.cols();
-  double fro2 = W.squaredNorm();
-  const double tiny = 1e-32 * fro2;  // columns below 1e-16 ||B|| are numerically zero: leave them
+void hestenes(Mat& W, Mat* V, Vec& d, SvdWork& w) {
+  const Eigen::Index m = W.rows(), n = W.cols();
   d.resize(n);
-  for (int sweep = 0; sweep < 60; ++sweep) {
-    for (Eigen::Index j = 0; j < n; ++j) d(j) = W.col(j).squaredNorm();
-    bool rotated = false;
-    for (Eigen::Index p = 0; p + 1 < n; ++p) {
-      for (Eigen::Index q = p + 1; q < n; ++q) {
-        const double alpha = d(p), beta = d(q);
-        if (alpha <= tiny || beta <= tiny) continue;
-        const double gamma = W.col(p).dot(W.col(q));
-        if (std::abs(gamma) <= 1e-15 * std::sqrt(alpha * beta)) continue;
-        rotated = true;
-        const double zeta = (beta - alpha) / (2.0 * gamma);
-        const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
-        const double c = 1.0 / std::sqrt(1.0 + t * t), s = c * t;
-        // [w_p, w_q] <- [c w_p - s w_q, s w_p + c w_q] (Eigen's vectorized plane rotation)
-        const Eigen::JacobiRotation<double> rot(c, s);
-        W.applyOnTheRight(p, q, rot);
-        if (V) V->applyOnTheRight(p, q, rot);
-        d(p) = alpha - t * gamma;
-        d(q) = beta + t * gamma;
-      }
-    }
-    if (!rotated) break;
-  }
+  w.slots.resize(static_cast<size_t>(2 * (n + 1)));
+  w.pairs.resize(2 * (n + 1));
+  jacobi_sweeps(W.data(), m, V ? V->data() : nullptr, n, d.data(), w.slots.data(), w.pairs.data());
 }
 
 void svd_tall(const MatRef& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm, SvdWork& w) {
@@ -61,14 +144,14 @@ void svd_tall(const MatRef& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm, 
   if (warm_start) {
     w.W.noalias() = B * (*warm);
     w.Vr = *warm;
-    hestenes(w.W, &w.Vr, w.d);
+    hestenes(w.W, &w.Vr, w.d, w);
   } else if (n >= kPreconditionCols) {
     // B P = Q R with column pivoting; the sweeps run on the columns of R^T, which are
     // nearly orthogonal already (Drmac and Veselic): R^T = U' S V'^T, so B = (Q V') S (P U')^T.
     w.qr.compute(B);
     w.W = w.qr.matrixQR().topRows(n).triangularView<Eigen::Upper>().transpose();
     if (need) w.Vr.setIdentity(n, n);
-    hestenes(w.W, need ? &w.Vr : nullptr, w.d);
+    hestenes(w.W, need ? &w.Vr : nullptr, w.d, w);
     if (need) {
       w.Qv.setZero(m, n);
       w.Qv.topRows(n) = w.Vr;
@@ -88,7 +171,7 @@ void svd_tall(const MatRef& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm, 
   } else {
     w.W = B;
     if (need) w.Vr.setIdentity(n, n);
-    hestenes(w.W, need ? &w.Vr : nullptr, w.d);
+    hestenes(w.W, need ? &w.Vr : nullptr, w.d, w);
   }
   w.sv.resize(n);
   for (Eigen::Index j = 0; j < n; ++j) w.sv(j) = w.W.col(j).norm();
@@ -455,7 +538,7 @@ int find_root(std::vector<int>& parent, int j) {
 bool ColumnBlocks::update(const MatRef& B) {
   const Eigen::Index r = B.rows(), m = B.cols();
   if (outside.rows() == r && outside.cols() == m &&
-      (cols.size() <= 1 || (outside.array() * B.array()).abs().maxCoeff<Eigen::PropagateNaN>() == 0.0))
+      (cols.size() <= 1 || (outside.array() * B.array()).abs().sum() == 0.0))
     return false;
   // Union-find over the columns: a row's nonzeros join their columns into one block.
   const int mi = static_cast<int>(m);

@@ -75,8 +75,8 @@ struct PassiveSplit {
 /// a warm call allocates nothing.
 struct SvdWork {
   Mat Bt, W, Vr, Qv, PU, U, V;
-  Vec sv, norms, d;
-  std::vector<Eigen::Index> order;
+  Vec sv, norms, d, pairs;
+  std::vector<Eigen::Index> order, slots;  // (slots, pairs: the Jacobi rounds' scratch)
   Eigen::ColPivHouseholderQR<Mat> qr;
 };
 
