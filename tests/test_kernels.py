@@ -10,7 +10,10 @@ import scipy.linalg
 
 from projctl import _core
 
-SHAPES = [(1, 1), (3, 1), (1, 4), (2, 4), (4, 2), (6, 9), (9, 6), (5, 5), (15, 21), (21, 15)]
+# (odd and even column counts: the Jacobi sweeps' round-robin pairs leave one column out of
+# each round when the count is odd; 36 x 34 is a two-legged robot's A_p)
+SHAPES = [(1, 1), (3, 1), (1, 4), (2, 4), (4, 2), (6, 9), (9, 6), (5, 5), (15, 21), (21, 15), (17, 17), (36, 34),
+          (35, 35)]
 
 
 @pytest.mark.parametrize("shape", SHAPES)

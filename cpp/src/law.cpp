@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "projctl/tolerance.hpp"
+
 namespace projctl {
 
 namespace {
@@ -109,10 +111,34 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   }
   w.Aq.setZero(A.rows());
   for (size_t i = 0; i < active.size(); ++i) w.Aq += A.col(active[i]) * qdot_a(static_cast<Eigen::Index>(i));
+  w.split.update(w.Ap);
+  // A square A_p certified nonsingular by the rank rule solves by LU, a third of the normal
+  // equations' work. The certificate is Weyl's bound from the nearby matrix A_p' of w.near:
+  // sigma_min(A_p) >= sigma_min(A_p') - ||A_p - A_p'||_F (the spectral norm is at most the
+  // Frobenius norm; 1e-12 relative allows for the rounding of sigma_min(A_p')), compared with
+  // the rule's threshold at ||A_p||_F >= sigma_max(A_p).
+  if (w.near && w.Ap.rows() == m && w.near->rows() == m && w.near->cols() == m &&
+      w.near_sigma_min * (1.0 - 1e-12) - (w.Ap - *w.near).norm() > threshold(w.Ap.norm(), rtol)) {
+    const ColumnBlocks& bl = w.split;
+    if (bl.size() > 1 && bl.square()) {
+      w.lub.resize(bl.size());
+      out.resize(m);
+      for (size_t b = 0; b < bl.size(); ++b) {
+        w.lub[b].compute(w.Ap(bl.rows[b], bl.cols[b]));
+        w.u = w.Aq(bl.rows[b]);  // (into kept storage: a solve cannot write into a view)
+        w.lub[b].solve_in_place(w.u);
+        out(bl.cols[b]) = -w.u;
+      }
+    } else {
+      w.lu.compute(w.Ap);
+      out = -w.Aq;
+      w.lu.solve_in_place(out);
+    }
+    return;
+  }
   // Where A_p is well conditioned (no Cholesky pivot of A_p^T A_p below 1e-8 of the largest,
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
-  w.split.update(w.Ap);
   if (w.split.size() > 1 && blocked_normal_equations(w, out)) return;
   w.G.noalias() = w.Ap.transpose() * w.Ap;
   if (cholesky(w.G, 1e-8, w.L)) {
@@ -173,6 +199,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   } else if (m > 0) {
     passive_extremes(ws.Ap, ws, split.sigma_min, split.sigma_max);
   }
+  ws.ap_sigma_min = m > 0 ? split.sigma_min : std::numeric_limits<double>::quiet_NaN();
   null_space_only(A, N, law.rtol, ws.nsw, ws.ns, &split);
   const NullSpace& ns = ws.ns;
   const Eigen::Index d = ns.Z.cols();

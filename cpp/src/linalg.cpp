@@ -123,6 +123,34 @@ void jacobi_sweeps(double* X, Eigen::Index m, double* Y, Eigen::Index n, double*
   }
 }
 
+// The right-looking elimination of SmallLU on the n x n column-major a: piv[k] is the row
+// swapped with row k. Plain loops over contiguous columns, compiled like jacobi_sweeps.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
+  for (Eigen::Index k = 0; k < n; ++k) {
+    double* ck = a + k * n;
+    Eigen::Index p = k;
+    double best = std::abs(ck[k]);
+    for (Eigen::Index i = k + 1; i < n; ++i)
+      if (std::abs(ck[i]) > best) {
+        best = std::abs(ck[i]);
+        p = i;
+      }
+    piv[k] = p;
+    if (p != k)
+      for (Eigen::Index j = 0; j < n; ++j) std::swap(a[k + j * n], a[p + j * n]);
+    const double inv = 1.0 / ck[k];
+#pragma omp simd
+    for (Eigen::Index i = k + 1; i < n; ++i) ck[i] *= inv;
+    for (Eigen::Index j = k + 1; j < n; ++j) {
+      double* cj = a + j * n;
+      const double f = cj[k];
+#pragma omp simd
+      for (Eigen::Index i = k + 1; i < n; ++i) cj[i] -= ck[i] * f;
+    }
+  }
+}
+
 // One-sided (Hestenes) Jacobi on the columns of W (m x n, m >= n): rotations make the columns
 // orthogonal, W V = U diag(s). On return W holds U diag(s); V (if given) the rotations. For
 // the small matrices of a control step it is faster than bidiagonalization, and accurate to
@@ -291,14 +319,15 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
     w.Y.resize(m, n);
     for (size_t b = 0; b < bl.size(); ++b) {
       w.lus[b].compute(Ap(bl.rows[b], bl.cols[b]));
-      w.Xb = w.X(bl.rows[b], Eigen::all);
-      w.Yb.noalias() = w.lus[b].solve(w.Xb);  // (a solve cannot write into an indexed view)
+      w.Yb = w.X(bl.rows[b], Eigen::all);  // (a solve cannot write into an indexed view)
+      w.lus[b].solve_in_place(w.Yb);
       w.Y(bl.cols[b], Eigen::all) = w.Yb;
     }
     w.blocks = &bl;
   } else if (r == m) {
     w.lu.compute(Ap);
-    w.Y.noalias() = w.lu.solve(w.X);
+    w.Y = w.X;
+    w.lu.solve_in_place(w.Y);
   } else {
     w.pqr.compute(Ap);
     w.X.applyOnTheLeft(w.pqr.householderQ().adjoint());
@@ -455,12 +484,13 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
       const ColumnBlocks& bl = *w.blocks;
       w.xp.resize(m);
       for (size_t k = 0; k < bl.size(); ++k) {
-        w.vb = b(bl.rows[k]);
-        w.wb.noalias() = w.lus[k].solve(w.vb);
+        w.wb = b(bl.rows[k]);
+        w.lus[k].solve_in_place(w.wb);
         w.xp(bl.cols[k]) = w.wb;
       }
     } else if (b.size() == m) {
-      w.xp.noalias() = w.lu.solve(b);
+      w.xp = b;
+      w.lu.solve_in_place(w.xp);
     } else {
       w.xq = b;
       w.xq.applyOnTheLeft(w.pqr.householderQ().adjoint());
@@ -504,6 +534,11 @@ NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
   return out;
 }
 
+
+void SmallLU::factor() {
+  piv_.resize(static_cast<size_t>(lu_.rows()));
+  lu_factor(lu_.data(), lu_.rows(), piv_.data());
+}
 
 // (A plain loop: faster than Eigen's LLT below about 20 x 20, the sizes of a control step.)
 bool cholesky(const Mat& S, double rel, Mat& L, double scale) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <limits>
 #include <vector>
 
 #include "projctl/linalg.hpp"
@@ -81,9 +82,12 @@ struct LawWorkspace {
   // warm starts of their SVDs
   ColumnBlocks ap_split, a_split;  // (a_split: A's blocks, for the null space's QR route)
   std::vector<Mat> ap_blocks, ap_warm;
+  double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
 };
 
-/// The buffers of the estimator's step.
+/// The buffers of the estimator's step, and what may certify its A_p nonsingular: a nearby
+/// matrix of the same shape with its sigma_min (the law's A_p of the last step, set by the
+/// caller; none, or a NaN sigma_min, certifies nothing).
 struct EstimatorWork {
   Mat Ap, G, L;
   Vec Aq, kwphi, u, vb;
@@ -91,6 +95,10 @@ struct EstimatorWork {
   std::vector<Mat> Ab, Gb, Lb;     // their A_p, normal matrices and Cholesky factors
   SvdWork svd;
   ThinSvd aps;
+  SmallLU lu;               // a square A_p certified nonsingular
+  std::vector<SmallLU> lub;  // the same by blocks
+  const Mat* near = nullptr;
+  double near_sigma_min = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// The tangential torque of a law and its minimum-norm allocation, from one factorization of

@@ -71,6 +71,33 @@ struct PassiveSplit {
   ColumnBlocks* a_blocks = nullptr;        // A's blocks, kept by the caller (read where needed)
 };
 
+/// P A = L U with partial pivoting, for the small square matrices of a control step (A_p and
+/// its legs' blocks), where Eigen's PartialPivLU spends more on its bookkeeping than on the
+/// factorization. The factors are the plain right-looking elimination's (LAPACK's getf2),
+/// kept in one matrix; solves go through Eigen's triangular solves. A zero pivot is not
+/// trapped: callers factor only matrices certified nonsingular.
+class SmallLU {
+ public:
+  template <class Derived>
+  void compute(const Eigen::MatrixBase<Derived>& A) {
+    lu_ = A;
+    factor();
+  }
+  /// B <- A^-1 B (B: a vector or a matrix with A's rows).
+  template <class Derived>
+  void solve_in_place(Eigen::MatrixBase<Derived>& B) const {
+    for (Eigen::Index k = 0; k < lu_.rows(); ++k)
+      if (piv_[static_cast<size_t>(k)] != k) B.row(k).swap(B.row(piv_[static_cast<size_t>(k)]));
+    lu_.triangularView<Eigen::UnitLower>().solveInPlace(B);
+    lu_.triangularView<Eigen::Upper>().solveInPlace(B);
+  }
+
+ private:
+  void factor();
+  Mat lu_;
+  std::vector<Eigen::Index> piv_;  // row k was swapped with row piv_[k], in order
+};
+
 /// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
 /// a warm call allocates nothing.
 struct SvdWork {
@@ -87,14 +114,14 @@ struct NullSpaceWork {
   Vec t;
   SvdWork svd;
   // the passive route: A_p = P L U (square) or its QR (tall), Y = A_p^+ A_a, S = [I; -Y]
-  Eigen::PartialPivLU<Mat> lu;
-  std::vector<Eigen::PartialPivLU<Mat>> lus;  // per block of a block-diagonal A_p
+  SmallLU lu;
+  std::vector<SmallLU> lus;  // per block of a block-diagonal A_p
   const ColumnBlocks* blocks = nullptr;       // the blocks `lus` factor (none: `lu`)
   Eigen::HouseholderQR<Mat> pqr;
   std::vector<Eigen::HouseholderQR<Mat>> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
   std::vector<Mat> Rinvs;
   const ColumnBlocks* qr_blocks = nullptr;
-  Mat X, Y, S, G, L, Xb, Yb, Zb;
+  Mat X, Y, S, G, L, Yb, Zb;
   Vec xp, xq, vb, wb;
   const std::vector<int>* passive = nullptr;  // the last passive route's split (for pinv_times)
   bool residual_failed = false;  // A_a left range(A_p) once: rank(A) > m, skip the passive route
