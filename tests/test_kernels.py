@@ -172,3 +172,65 @@ def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route)
     np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)
     pinv = np.linalg.pinv(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
     np.testing.assert_allclose(x, pinv @ b, atol=1e-9 * max(1.0, np.linalg.norm(pinv @ b)))
+
+
+def _with_singular_values(rng, m: int, n: int, s) -> tuple[np.ndarray, np.ndarray]:
+    """B = U diag(s) V^T (m x n) with random orthogonal U, V; returns (B, V)."""
+    U, _ = np.linalg.qr(rng.standard_normal((m, m)))
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    S = np.zeros((m, n))
+    S[np.arange(n), np.arange(n)] = s
+    return U @ S @ V.T, V
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (4, 1), (6, 6), (15, 15), (18, 18), (21, 15)])
+def test_singular_extremes_along_a_path_equal_lapack(shape):
+    """The margin's certified smallest singular value, warm-started step after step along a
+    smooth path of matrices (the route that rotates one column and bounds the rest by
+    Kato-Temple), equals LAPACK's to 1e-12 relative; the lower bound on sigma_max is one."""
+    rng = np.random.default_rng(sum(shape))
+    B0 = rng.standard_normal(shape)
+    D = rng.standard_normal(shape)
+    warm = np.zeros((0, 0))
+    bounded = 0
+    for k in range(40):
+        B = B0 + 1e-3 * k * D
+        smin, smax, warm, bound = _core.singular_extremes(B, warm)
+        bounded += bound
+        s = np.linalg.svd(B, compute_uv=False)
+        assert smin == pytest.approx(s[-1], rel=1e-12, abs=1e-14)
+        assert smax <= s[0] * (1 + 1e-12) and smax >= 0.5 * s[0]  # (a lower bound up to rounding)
+        np.testing.assert_allclose(warm.T @ warm, np.eye(shape[1]), atol=1e-13)  # still orthogonal
+    assert bounded >= 30  # the route under test answered (the first step is a cold SVD)
+
+
+@pytest.mark.parametrize("s_small", [[1e-3, 1e-3 * (1 + 1e-9)], [1e-12, 0.5], [0.0, 0.4]])
+def test_singular_extremes_near_repeated_tiny_or_zero(s_small):
+    """A smallest singular value nearly repeated, tiny or zero. From B's own singular vectors
+    the bound may still separate it (the rotated column's residual is rounding); from a random
+    orthogonal start the other columns are far from orthogonal, the bound cannot, and the full
+    SVD answers. Either way the value is LAPACK's (to rounding, eps ||B||, where it is tiny)."""
+    rng = np.random.default_rng(5)
+    s = np.array(sorted([2.0, 1.5, 1.0, 0.8] + s_small, reverse=True))
+    B, V = _with_singular_values(rng, 8, s.size, s)
+    random = np.linalg.qr(rng.standard_normal((s.size, s.size)))[0]
+    for warm in (V[:, ::-1].copy(), random):
+        smin, smax, _, bound = _core.singular_extremes(B, warm)
+        exact = np.linalg.svd(B, compute_uv=False)
+        assert smin == pytest.approx(exact[-1], rel=1e-8, abs=1e-15)
+        assert smax == pytest.approx(exact[0], rel=1e-6)
+        if warm is random:
+            assert not bound
+
+
+def test_singular_extremes_from_a_poor_warm_start():
+    """A warm start far from B's singular vectors (a random orthogonal matrix): either the
+    bound still certifies the rotated column or the full SVD answers; the value is LAPACK's."""
+    rng = np.random.default_rng(9)
+    for n in (3, 6, 12):
+        B = rng.standard_normal((n + 2, n))
+        warm = np.linalg.qr(rng.standard_normal((n, n)))[0]
+        smin, smax, _, _ = _core.singular_extremes(B, warm)
+        s = np.linalg.svd(B, compute_uv=False)
+        assert smin == pytest.approx(s[-1], rel=1e-12)
+        assert s[0] * 0.3 <= smax <= s[0] * (1 + 1e-12)

@@ -406,6 +406,18 @@ NB_MODULE(_core, m) {
   m.def(
       "singular_values", [](const Mat& B) { return projctl::singular_values(B); }, "B"_a);
   m.def(
+      "singular_extremes",
+      [](const Mat& B, const Mat& warm) {
+        // (sigma_min, the lower bound on sigma_max, the updated warm start, whether the bound
+        // answered) from a warm start (an empty one: a cold SVD)
+        projctl::SvdWork work;
+        Mat v = warm;
+        double lo = 0.0, hi = 0.0;
+        const bool bound = projctl::singular_extremes(B, v, work, lo, hi);
+        return nb::make_tuple(lo, hi, v, bound);
+      },
+      "B"_a, "warm"_a);
+  m.def(
       "busy",
       [](long iterations) {
         // Fixed arithmetic and nothing else (no allocation, no memory traffic): the tail of its

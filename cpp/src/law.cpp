@@ -45,9 +45,10 @@ namespace {
 
 void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) { Ap = A(Eigen::all, passive); }
 
-// sigma_min and sigma_max of A_p (r x m, r >= m > 0). Where A_p has independent blocks
-// (ColumnBlocks: the legs), its singular values are the union of theirs, so each block has its
-// own (warm-started) SVD: for B equal blocks, 1/B^2 of the work.
+// sigma_min of A_p (r x m, r >= m > 0) and a lower bound on sigma_max (singular_extremes).
+// Where A_p has independent blocks (ColumnBlocks: the legs), its singular values are the union
+// of theirs, so each block has its own (warm-started) bound or SVD: for B equal blocks, 1/B^2
+// of the work.
 void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& smax) {
   const Eigen::Index m = Ap.cols();
   if (ws.ap_split.update(Ap)) {  // other blocks: their warm starts do not apply
@@ -56,9 +57,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   }
   const ColumnBlocks& bl = ws.ap_split;
   if (bl.size() == 1) {
-    singular_values(Ap, &ws.ap, ws.svd_ap, ws.sap);
-    smin = ws.sap(m - 1);
-    smax = ws.sap(0);
+    singular_extremes(Ap, ws.ap, ws.svd_ap, smin, smax);
     return;
   }
   smin = std::numeric_limits<double>::infinity();
@@ -68,9 +67,10 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
     if (rb == 0) continue;
     ws.ap_blocks[b] = Ap(bl.rows[b], bl.cols[b]);
-    singular_values(ws.ap_blocks[b], &ws.ap_warm[b], ws.svd_ap, ws.sap);
-    smax = std::max(smax, ws.sap(0));
-    if (rb >= mb) smin = std::min(smin, ws.sap(mb - 1));
+    double lo = 0.0, hi = 0.0;
+    singular_extremes(ws.ap_blocks[b], ws.ap_warm[b], ws.svd_ap, lo, hi);
+    smax = std::max(smax, hi);
+    if (rb >= mb) smin = std::min(smin, lo);
   }
 }
 

@@ -151,6 +151,50 @@ void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
   }
 }
 
+// Rotations of column j of W (m x n, column-major) against each other column, in turn, until
+// a pass rotates none (at most `passes`); V (n x n) follows them. d[k] holds ||w_k||^2 on entry
+// and is kept. The rotation of jacobi_sweeps with p = j. True when the last pass rotated none.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+bool rotate_column(double* W, Eigen::Index m, double* V, Eigen::Index n, double* d, Eigen::Index j, double tiny,
+                   int passes) {
+  double* xp = W + j * m;
+  double* yp = V + j * n;
+  for (int pass = 0; pass < passes; ++pass) {
+    bool rotated = false;
+    for (Eigen::Index q = 0; q < n; ++q) {
+      if (q == j) continue;
+      const double alpha = d[j], beta = d[q];
+      if (alpha <= tiny || beta <= tiny) continue;
+      double* xq = W + q * m;
+      double gamma = 0.0;
+#pragma omp simd reduction(+ : gamma)
+      for (Eigen::Index r = 0; r < m; ++r) gamma += xp[r] * xq[r];
+      if (std::abs(gamma) <= 1e-15 * std::sqrt(alpha * beta)) continue;
+      rotated = true;
+      const double zeta = (beta - alpha) / (2.0 * gamma);
+      const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
+      const double c = 1.0 / std::sqrt(1.0 + t * t), s = c * t;
+#pragma omp simd
+      for (Eigen::Index r = 0; r < m; ++r) {
+        const double u = xp[r], v = xq[r];
+        xp[r] = c * u - s * v;
+        xq[r] = s * u + c * v;
+      }
+      double* yq = V + q * n;
+#pragma omp simd
+      for (Eigen::Index r = 0; r < n; ++r) {
+        const double u = yp[r], v = yq[r];
+        yp[r] = c * u - s * v;
+        yq[r] = s * u + c * v;
+      }
+      d[j] = alpha - t * gamma;
+      d[q] = beta + t * gamma;
+    }
+    if (!rotated) return true;
+  }
+  return false;
+}
+
 // One-sided (Hestenes) Jacobi on the columns of W (m x n, m >= n): rotations make the columns
 // orthogonal, W V = U diag(s). On return W holds U diag(s); V (if given) the rotations. For
 // the small matrices of a control step it is faster than bidiagonalization, and accurate to
@@ -296,6 +340,46 @@ Vec singular_values(const Mat& B, Mat* warm) {
   Vec s;
   singular_values(B, warm, work, s);
   return s;
+}
+
+bool singular_extremes(const MatRef& B, Mat& warm, SvdWork& w, double& sigma_min, double& sigma_max) {
+  const Eigen::Index m = B.rows(), n = B.cols();
+  if (n > 0 && m >= n && warm.rows() == n && warm.cols() == n) {
+    w.W.noalias() = B * warm;
+    w.d.resize(n);
+    for (Eigen::Index k = 0; k < n; ++k) w.d(k) = w.W.col(k).squaredNorm();
+    Eigen::Index j = 0;
+    w.d.minCoeff(&j);
+    const double tiny = 1e-32 * w.d.sum();
+    if (rotate_column(w.W.data(), m, warm.data(), n, w.d.data(), j, tiny, 8)) {
+      w.G.noalias() = w.W.transpose() * w.W;
+      const double rho = w.G(j, j);
+      w.norms = w.G.diagonal().cwiseSqrt().cwiseInverse();
+      w.norms(j) = 0.0;  // (column j is not in G_22)
+      double g2 = 0.0, low = std::numeric_limits<double>::infinity(), spread = 0.0, top = rho;
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (i == j) continue;
+        g2 += w.G(i, j) * w.G(i, j);
+        low = std::min(low, w.G(i, i));
+        top = std::max(top, w.G(i, i));
+        // the sum of row i's cosines in G_22 (its diagonal term is 1)
+        const double row = w.norms(i) * w.G.col(i).cwiseAbs().dot(w.norms) - 1.0;
+        spread = std::max(spread, row);
+      }
+      const double beta = low * (1.0 - spread);  // <= lambda_min(G_22) <= lambda_2(G)
+      // (beta > rho fails for a NaN, and n = 1 gives beta = inf, g2 = 0)
+      if (spread < 1.0 && beta > rho && rho > 0.0 && g2 <= 1e-12 * rho * (beta - rho)) {
+        sigma_min = std::sqrt(rho);
+        sigma_max = std::sqrt(top);
+        return true;
+      }
+    }
+  }
+  singular_values(B, &warm, w, w.ext);
+  const Eigen::Index k = w.ext.size();
+  sigma_min = k >= n && n > 0 ? w.ext(n - 1) : 0.0;
+  sigma_max = k ? w.ext(0) : 0.0;
+  return false;
 }
 
 namespace {

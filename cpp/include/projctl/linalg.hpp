@@ -65,7 +65,7 @@ struct PassiveSplit {
   const std::vector<int>* active = nullptr;
   const std::vector<int>* passive = nullptr;
   double sigma_min = 0.0;  // sigma_min(A_p)
-  double sigma_max = 0.0;  // sigma_max(A_p)
+  double sigma_max = 0.0;  // sigma_max(A_p), or a lower bound on it (see singular_extremes)
   const Mat* Ap = nullptr;                 // A_p itself, as the caller gathered it
   const ColumnBlocks* blocks = nullptr;    // A_p's blocks (read on this A_p), or none
   ColumnBlocks* a_blocks = nullptr;        // A's blocks, kept by the caller (read where needed)
@@ -101,11 +101,28 @@ class SmallLU {
 /// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
 /// a warm call allocates nothing.
 struct SvdWork {
-  Mat Bt, W, Vr, Qv, PU, U, V;
-  Vec sv, norms, d, pairs;
+  Mat Bt, W, Vr, Qv, PU, U, V, G;
+  Vec sv, norms, d, pairs, ext;
   std::vector<Eigen::Index> order, slots;  // (slots, pairs: the Jacobi rounds' scratch)
   Eigen::ColPivHouseholderQR<Mat> qr;
 };
+
+/// sigma_min of B (m x n, m >= n) and a lower bound on sigma_max (the largest column norm of
+/// B V), warm-started from `warm` (n x n orthogonal: the right singular vectors of a nearby
+/// matrix, updated here; empty or another shape: a cold SVD). The Assumption 1 margin of a
+/// control step, which needs no singular vector and no other singular value.
+///
+/// From the warm start, only the column of W = B V of smallest norm is rotated against the
+/// others (one-sided Jacobi on that column alone) until it is orthogonal to them to rounding.
+/// Its squared norm rho is then the Rayleigh quotient of G = W^T W at e_j, with residual g (its
+/// cross products); the other columns' Gram block G_22 is near diagonal, and with R_i the sum
+/// of row i's cosines in G_22, Gershgorin and Ostrowski give lambda_min(G_22) >= beta =
+/// min_i G_ii (1 - max_i R_i), a lower bound on lambda_2(G) by interlacing. Where beta > rho,
+/// the Kato-Temple inequality bounds sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho]; the
+/// result is sqrt(rho) where that interval is within 1e-12 of rho (relative), and otherwise
+/// the full SVD's (the warm start then rotated to all of B's singular vectors). True where the
+/// bound answered.
+bool singular_extremes(const MatRef& B, Mat& warm, SvdWork& work, double& sigma_min, double& sigma_max);
 
 /// The buffers of a null-space computation (see null_space).
 struct NullSpaceWork {
@@ -153,8 +170,8 @@ void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& wor
 /// With `split` (the active and passive columns and sigma(A_p)), first the passive route:
 /// when sigma_min(A_p) > rtol max(1, ||A||_F) (so sigma_m(A) >= sigma_min(A_p) passes the rank
 /// rule at any sigma_max(A) <= ||A||_F) and, for r > m, the part of A_a outside range(A_p)
-/// has ||Q_2^T A_a||_F <= rtol max(1, sigma_max(A_p)) (so sigma_{m+1}(A) <= it fails the rule
-/// at any sigma_max(A) >= sigma_max(A_p)), the rule's rank is m and null(A) is spanned by
+/// has ||Q_2^T A_a||_F <= rtol max(1, split.sigma_max) (so sigma_{m+1}(A) <= it fails the rule
+/// at any sigma_max(A) >= sigma_max(A_p) >= split.sigma_max), the rule's rank is m and null(A) is spanned by
 /// S = [I; -A_p^+ A_a] (rows: active, passive); Z is the Q factor of S (by Cholesky QR). That costs an LU of the
 /// m x m A_p instead of the QR of the N x r A^T: the fully actuated mechanisms. Otherwise,
 /// where A has independent blocks (`split.a_blocks`, the legs), the QR route block by block
