@@ -137,6 +137,15 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
   if (derivatives >= 2) drift.setZero(rows);
   auto& Jrel = Jrel_;
   Jrel.resize(3, N);
+  vel_.resize(J_.size());
+  vel_made_.assign(J_.size(), 0);
+  auto velocity = [&](int f) -> const Eigen::Matrix<double, 6, 1>& {
+    if (!vel_made_[static_cast<size_t>(f)]) {
+      vel_[static_cast<size_t>(f)].noalias() = J_[static_cast<size_t>(f)] * qdot;
+      vel_made_[static_cast<size_t>(f)] = 1;
+    }
+    return vel_[static_cast<size_t>(f)];
+  };
   for (int k = 0; k < maps; ++k) {
     const FrameMap& mp = maps_[static_cast<size_t>(k)];
     if (mp.ia == kCoordinateMap) {  // x = q[i]: Jacobian e_i, no drift (the rows were zeroed)
@@ -162,10 +171,10 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
       Eigen::Vector3d ca = Eigen::Vector3d::Zero(), cb = Eigen::Vector3d::Zero();
       if (derivatives == 2) {
         // classical accelerations of the origins: a_lin + omega x v (LOCAL quantities)
-        const Eigen::Matrix<double, 6, 1> va = Ja * qdot;
+        const Eigen::Matrix<double, 6, 1>& va = velocity(mp.ia);
         ca = acc_[mp.ia].linear() + va.tail<3>().cross(va.head<3>());
         if (has_b) {
-          const Eigen::Matrix<double, 6, 1> vb = J_[mp.ib] * qdot;
+          const Eigen::Matrix<double, 6, 1>& vb = velocity(mp.ib);
           cb = acc_[mp.ib].linear() + vb.tail<3>().cross(vb.head<3>());
         }
       }
@@ -191,10 +200,12 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
       for (int i = 0; i < mp.nr; ++i) jac.row(mp.row + mp.nt + i).noalias() = Jl.row(mp.rc[i]) * Jrel;
       if (derivatives == 2) {
         // relative angular acceleration in frame a: alpha_a - E^T alpha_b + w x (E^T omega_b)
-        const Eigen::Vector3d w = Jrel * qdot;
+        // (J_rel q_dot = omega_a - E^T omega_b, from the frames' velocities)
+        Eigen::Vector3d w = velocity(mp.ia).tail<3>();
         Eigen::Vector3d al = acc_[mp.ia].angular();
         if (has_b) {
-          const Eigen::Vector3d eo = E.transpose() * (J_[mp.ib].bottomRows<3>() * qdot);
+          const Eigen::Vector3d eo = E.transpose() * velocity(mp.ib).tail<3>();
+          w -= eo;
           al -= E.transpose() * acc_[mp.ib].angular();
           al += w.cross(eo);
         }

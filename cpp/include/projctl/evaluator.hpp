@@ -98,6 +98,10 @@ class Evaluator {
   Vec q_;  // the configuration of the last pass (the coordinate maps read it)
   Mat M_;
   mutable Eigen::Matrix<double, 3, Eigen::Dynamic> Jrel_;  // scratch of frame_maps
+  // frame_maps' scratch: each frame's LOCAL velocity J_f q_dot, made once per call where a
+  // map reads it (a frame is read by several maps: the platform by every leg)
+  mutable std::vector<Eigen::Matrix<double, 6, 1>> vel_;
+  mutable std::vector<char> vel_made_;
 };
 
 }  // namespace projctl
