@@ -160,6 +160,13 @@ bool rotate_column(double* W, Eigen::Index m, double* V, Eigen::Index n, double*
   double* xp = W + j * m;
   double* yp = V + j * n;
   for (int pass = 0; pass < passes; ++pass) {
+    // The certificate of singular_extremes needs ||g||^2 <= 1e-12 rho (beta - rho), with
+    // beta <= min_{q != j} d_q: a cross product below 1e-4 of that budget's share is left, which
+    // spares rotations of the rounding of B V (well above 1e-15 relative where rho is small).
+    double rest = std::numeric_limits<double>::infinity();
+    for (Eigen::Index q = 0; q < n; ++q)
+      if (q != j) rest = std::min(rest, d[q]);
+    const double leave = n > 1 ? 1e-16 * d[j] * std::max(0.0, rest - d[j]) / static_cast<double>(n) : 0.0;
     bool rotated = false;
     for (Eigen::Index q = 0; q < n; ++q) {
       if (q == j) continue;
@@ -169,7 +176,7 @@ bool rotate_column(double* W, Eigen::Index m, double* V, Eigen::Index n, double*
       double gamma = 0.0;
 #pragma omp simd reduction(+ : gamma)
       for (Eigen::Index r = 0; r < m; ++r) gamma += xp[r] * xq[r];
-      if (std::abs(gamma) <= 1e-15 * std::sqrt(alpha * beta)) continue;
+      if (gamma * gamma <= leave || std::abs(gamma) <= 1e-15 * std::sqrt(alpha * beta)) continue;
       rotated = true;
       const double zeta = (beta - alpha) / (2.0 * gamma);
       const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
