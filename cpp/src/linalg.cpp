@@ -202,6 +202,39 @@ bool rotate_column(double* W, Eigen::Index m, double* V, Eigen::Index n, double*
   return false;
 }
 
+// The Householder elimination of SmallQR on the m x n column-major a (m >= n): column k's
+// reflector zeroes a(k+1:, k); tau[k] its scale. Plain loops, compiled like jacobi_sweeps.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+void qr_factor(double* a, Eigen::Index m, Eigen::Index n, double* tau) {
+  for (Eigen::Index k = 0; k < n; ++k) {
+    double* ck = a + k * m;
+    double rest = 0.0;
+#pragma omp simd reduction(+ : rest)
+    for (Eigen::Index i = k + 1; i < m; ++i) rest += ck[i] * ck[i];
+    const double alpha = ck[k];
+    if (rest == 0.0) {  // nothing below the diagonal: no reflection
+      tau[k] = 0.0;
+      continue;
+    }
+    const double beta = alpha >= 0.0 ? -std::sqrt(alpha * alpha + rest) : std::sqrt(alpha * alpha + rest);
+    tau[k] = (beta - alpha) / beta;
+    const double scale = 1.0 / (alpha - beta);
+#pragma omp simd
+    for (Eigen::Index i = k + 1; i < m; ++i) ck[i] *= scale;
+    ck[k] = beta;
+    for (Eigen::Index j = k + 1; j < n; ++j) {
+      double* cj = a + j * m;
+      double s = cj[k];
+#pragma omp simd reduction(+ : s)
+      for (Eigen::Index i = k + 1; i < m; ++i) s += ck[i] * cj[i];
+      s *= tau[k];
+      cj[k] -= s;
+#pragma omp simd
+      for (Eigen::Index i = k + 1; i < m; ++i) cj[i] -= s * ck[i];
+    }
+  }
+}
+
 // One-sided (Hestenes) Jacobi on the columns of W (m x n, m >= n): rotations make the columns
 // orthogonal, W V = U diag(s). On return W holds U diag(s); V (if given) the rotations. For
 // the small matrices of a control step it is faster than bidiagonalization, and accurate to
@@ -304,9 +337,12 @@ Eigen::Index count_rank(const Vec& s, double rtol) {
 Mat complement(const Mat& U) {
   const Eigen::Index N = U.rows(), k = U.cols();
   if (k == 0) return Mat::Identity(N, N);
-  Eigen::HouseholderQR<Mat> qr(U);
-  const Mat Q = qr.householderQ();
-  return Q.rightCols(N - k);
+  SmallQR qr;
+  qr.compute(U);
+  Mat Z = Mat::Zero(N, N - k);
+  Z.bottomRows(N - k).setIdentity();
+  qr.apply_q(Z);  // Q [0; I]
+  return Z;
 }
 
 }  // namespace
@@ -421,7 +457,7 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
     w.lu.solve_in_place(w.Y);
   } else {
     w.pqr.compute(Ap);
-    w.X.applyOnTheLeft(w.pqr.householderQ().adjoint());
+    w.pqr.apply_qt(w.X);
     if (!(w.X.bottomRows(r - m).norm() <= threshold(split.sigma_max, rtol))) {
       // rank(A) > m: redundant actuation, a property of the mechanism, so the next steps go
       // straight to the QR route (the routes agree: this saves the attempt, not a decision).
@@ -429,7 +465,7 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
       return false;
     }
     w.Y = w.X.topRows(m);
-    w.pqr.matrixQR().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.Y);
+    w.pqr.matrix().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.Y);
   }
   // Z = S L^-T with S^T S = I + Y^T Y = L L^T (a Cholesky QR of S = [I; -Y]): S^T S >= I, so
   // the factorization cannot fail, and Z^T Z = I to about eps cond(S^T S) <= eps (1 + ||Y||_F^2).
@@ -478,9 +514,9 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size());
     if (rb == 0) continue;
     w.qrs[b].compute(A(bl.rows[b], bl.cols[b]).transpose());
-    const auto R = w.qrs[b].matrixQR().topRows(rb).triangularView<Eigen::Upper>();
+    const auto R = w.qrs[b].matrix().topRows(rb).triangularView<Eigen::Upper>();
     for (Eigen::Index i = 0; i < rb; ++i)
-      if (w.qrs[b].matrixQR()(i, i) == 0.0) return false;
+      if (w.qrs[b].matrix()(i, i) == 0.0) return false;
     w.Rinvs[b].setIdentity(rb, rb);
     R.solveInPlace(w.Rinvs[b]);
     const double lower = 1.0 / w.Rinvs[b].norm();  // sigma_min(A_b) >= 1 / ||R_b^-1||_F
@@ -492,7 +528,7 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     w.Zb.setZero(mb, mb - rb);
     w.Zb.bottomRows(mb - rb).setIdentity();
-    if (rb > 0) w.Zb.applyOnTheLeft(w.qrs[b].householderQ());  // Z_b = Q_b [0; I]
+    if (rb > 0) w.qrs[b].apply_q(w.Zb);  // Z_b = Q_b [0; I]
     out.Z(bl.cols[b], Eigen::seqN(c, mb - rb)) = w.Zb;
     c += mb - rb;
   }
@@ -520,7 +556,7 @@ void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
   }
   if (r <= N) {
     w.qr.compute(A.transpose());
-    w.R = w.qr.matrixQR().topRows(r).triangularView<Eigen::Upper>();
+    w.R = w.qr.matrix().topRows(r).triangularView<Eigen::Upper>();
     const double upper = w.R.norm();
     bool nonsingular = true;
     for (Eigen::Index i = 0; i < r; ++i) nonsingular = nonsingular && w.R(i, i) != 0.0;
@@ -532,14 +568,15 @@ void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
         out.rank = r;
         out.route = kRouteQr;
         if (pinv) {
-          w.Q = w.qr.householderQ();
+          w.Q.setIdentity(N, N);
+          w.qr.apply_q(w.Q);
           out.Z = w.Q.rightCols(N - r);
           out.Apinv.noalias() = w.Q.leftCols(r) * w.Rinv.transpose();  // A^+ = Q_1 R^-T
         } else {
           // Z = Q [0; I]: the reflectors applied to the last N - r columns of the identity only.
           out.Z.setZero(N, N - r);
           out.Z.bottomRows(N - r).setIdentity();
-          out.Z.applyOnTheLeft(w.qr.householderQ());
+          w.qr.apply_q(out.Z);
           out.Apinv.resize(N, 0);
         }
         return;
@@ -584,9 +621,9 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
       w.lu.solve_in_place(w.xp);
     } else {
       w.xq = b;
-      w.xq.applyOnTheLeft(w.pqr.householderQ().adjoint());
+      w.pqr.apply_qt(w.xq);
       w.xp = w.xq.head(m);
-      w.pqr.matrixQR().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.xp);
+      w.pqr.matrix().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.xp);
     }
     out.setZero(N);
     out(passive) = w.xp;
@@ -603,7 +640,7 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
       w.vb = b(bl.rows[k]);
       w.wb.setZero(mb);
       w.wb.head(rb).noalias() = w.Rinvs[k].transpose() * w.vb;
-      w.wb.applyOnTheLeft(w.qrs[k].householderQ());
+      w.qrs[k].apply_q(w.wb);
       out(bl.cols[k]) = w.wb;
     }
     return;
@@ -615,7 +652,7 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
   const Eigen::Index r = ns.rank, N = ns.Z.rows();
   out.setZero(N);
   out.head(r).noalias() = w.Rinv.transpose() * b;  // A^+ b = Q_1 R^-T b = Q [R^-T b; 0]
-  out.applyOnTheLeft(w.qr.householderQ());
+  w.qr.apply_q(out);
 }
 
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
@@ -625,6 +662,11 @@ NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
   return out;
 }
 
+
+void SmallQR::factor() {
+  tau_.resize(qr_.cols());
+  qr_factor(qr_.data(), qr_.rows(), qr_.cols(), tau_.data());
+}
 
 void SmallLU::factor() {
   piv_.resize(static_cast<size_t>(lu_.rows()));

@@ -98,6 +98,48 @@ class SmallLU {
   std::vector<Eigen::Index> piv_;  // row k was swapped with row piv_[k], in order
 };
 
+/// A = Q R by Householder reflections (m x n, m >= n; LAPACK's geqr2), for the small
+/// matrices of a control step, where Eigen's HouseholderQR allocates a workspace for every
+/// application of Q. R lies in the upper triangle of matrix()'s first n rows; the reflectors
+/// I - tau_k v_k v_k^T (v_k(k) = 1) below it. A zero column is no reflection (tau = 0).
+class SmallQR {
+ public:
+  template <class Derived>
+  void compute(const Eigen::MatrixBase<Derived>& A) {
+    qr_ = A;
+    factor();
+  }
+  /// The factored matrix: R on and above the diagonal.
+  const Mat& matrix() const { return qr_; }
+  /// B <- Q^T B (B with A's rows).
+  template <class Derived>
+  void apply_qt(Eigen::MatrixBase<Derived>& B) const {
+    for (Eigen::Index k = 0; k < qr_.cols(); ++k) reflect(k, B);
+  }
+  /// B <- Q B.
+  template <class Derived>
+  void apply_q(Eigen::MatrixBase<Derived>& B) const {
+    for (Eigen::Index k = qr_.cols() - 1; k >= 0; --k) reflect(k, B);
+  }
+
+ private:
+  template <class Derived>
+  void reflect(Eigen::Index k, Eigen::MatrixBase<Derived>& B) const {
+    const double tau = tau_(k);
+    if (tau == 0.0) return;
+    const Eigen::Index len = qr_.rows() - k - 1;
+    const auto v = qr_.col(k).tail(len);
+    for (Eigen::Index j = 0; j < B.cols(); ++j) {
+      const double s = tau * (B(k, j) + v.dot(B.col(j).tail(len)));
+      B(k, j) -= s;
+      B.col(j).tail(len) -= s * v;
+    }
+  }
+  void factor();
+  Mat qr_;
+  Vec tau_;
+};
+
 /// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
 /// a warm call allocates nothing.
 struct SvdWork {
@@ -126,7 +168,7 @@ bool singular_extremes(const MatRef& B, Mat& warm, SvdWork& work, double& sigma_
 
 /// The buffers of a null-space computation (see null_space).
 struct NullSpaceWork {
-  Eigen::HouseholderQR<Mat> qr;
+  SmallQR qr;
   Mat R, Rinv, Q;
   Vec t;
   SvdWork svd;
@@ -134,8 +176,8 @@ struct NullSpaceWork {
   SmallLU lu;
   std::vector<SmallLU> lus;  // per block of a block-diagonal A_p
   const ColumnBlocks* blocks = nullptr;       // the blocks `lus` factor (none: `lu`)
-  Eigen::HouseholderQR<Mat> pqr;
-  std::vector<Eigen::HouseholderQR<Mat>> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
+  SmallQR pqr;
+  std::vector<SmallQR> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
   std::vector<Mat> Rinvs;
   const ColumnBlocks* qr_blocks = nullptr;
   Mat X, Y, S, G, L, Yb, Zb;
