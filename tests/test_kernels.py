@@ -187,7 +187,8 @@ def _with_singular_values(rng, m: int, n: int, s) -> tuple[np.ndarray, np.ndarra
 def test_singular_extremes_along_a_path_equal_lapack(shape):
     """The margin's certified smallest singular value, warm-started step after step along a
     smooth path of matrices (the route that rotates one column and bounds the rest by
-    Kato-Temple), equals LAPACK's to 1e-12 relative; the lower bound on sigma_max is one."""
+    Kato-Temple), equals LAPACK's to the bound's 5e-11 relative; the lower bound on sigma_max
+    is one."""
     rng = np.random.default_rng(sum(shape))
     B0 = rng.standard_normal(shape)
     D = rng.standard_normal(shape)
@@ -198,7 +199,7 @@ def test_singular_extremes_along_a_path_equal_lapack(shape):
         smin, smax, warm, bound = _core.singular_extremes(B, warm)
         bounded += bound
         s = np.linalg.svd(B, compute_uv=False)
-        assert smin == pytest.approx(s[-1], rel=1e-12, abs=1e-14)
+        assert smin == pytest.approx(s[-1], rel=5e-11, abs=1e-14)
         assert smax <= s[0] * (1 + 1e-12) and smax >= 0.5 * s[0]  # (a lower bound up to rounding)
         np.testing.assert_allclose(warm.T @ warm, np.eye(shape[1]), atol=1e-13)  # still orthogonal
     assert bounded >= 30  # the route under test answered (the first step is a cold SVD)
@@ -232,5 +233,5 @@ def test_singular_extremes_from_a_poor_warm_start():
         warm = np.linalg.qr(rng.standard_normal((n, n)))[0]
         smin, smax, _, _ = _core.singular_extremes(B, warm)
         s = np.linalg.svd(B, compute_uv=False)
-        assert smin == pytest.approx(s[-1], rel=1e-12)
+        assert smin == pytest.approx(s[-1], rel=5e-11)
         assert s[0] * 0.3 <= smax <= s[0] * (1 + 1e-12)

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace projctl {
 
@@ -87,6 +88,28 @@ Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::Frame
     throw std::invalid_argument("plan sizes inconsistent with its frames and maps");
   H_.resize(frames_.size());
   J_.assign(frames_.size(), pinocchio::Data::Matrix6x::Zero(6, model_.nv));
+  // A mimic joint moves with another joint's column, outside its own support: there every
+  // column is kept.
+  bool mimic = false;
+  for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(model_.njoints); ++i)
+    mimic = mimic || model_.joints[i].shortname().find("Mimic") != std::string::npos;
+  spans_.resize(frames_.size());
+  for (size_t f = 0; f < frames_.size(); ++f) {
+    auto& runs = spans_[f];
+    if (mimic) {
+      runs.assign(1, {0, model_.nv});
+      continue;
+    }
+    for (const pinocchio::JointIndex i : model_.supports[model_.frames[frames_[f]].parentJoint]) {
+      if (i == 0) continue;
+      const Eigen::Index first = model_.joints[i].idx_v(), len = model_.joints[i].nv();
+      if (len == 0) continue;
+      if (!runs.empty() && runs.back().first + runs.back().second == first)
+        runs.back().second += len;
+      else
+        runs.emplace_back(first, len);
+    }
+  }
   acc_.assign(frames_.size(), pinocchio::Motion::Zero());
   zero_ = Vec::Zero(model_.nv);
 }
@@ -140,11 +163,14 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
   vel_.resize(J_.size());
   vel_made_.assign(J_.size(), 0);
   auto velocity = [&](int f) -> const Eigen::Matrix<double, 6, 1>& {
-    if (!vel_made_[static_cast<size_t>(f)]) {
-      vel_[static_cast<size_t>(f)].noalias() = J_[static_cast<size_t>(f)] * qdot;
-      vel_made_[static_cast<size_t>(f)] = 1;
+    const auto fs = static_cast<size_t>(f);
+    if (!vel_made_[fs]) {
+      vel_[fs].setZero();
+      for (const auto& [first, len] : spans_[fs])
+        vel_[fs].noalias() += J_[fs].middleCols(first, len) * qdot.segment(first, len);
+      vel_made_[fs] = 1;
     }
-    return vel_[static_cast<size_t>(f)];
+    return vel_[fs];
   };
   for (int k = 0; k < maps; ++k) {
     const FrameMap& mp = maps_[static_cast<size_t>(k)];
@@ -180,12 +206,16 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
       }
       for (int i = 0; i < mp.nt; ++i) {
         // row S_i (R_a J_a,lin - R_b J_b,lin) = w_a^T J_a,lin - w_b^T J_b,lin, w = R^T S_i^T
+        // (over the frames' supports only: the row was zeroed, and is zero elsewhere)
         const Eigen::Vector3d wa = Ra.transpose() * mp.S.row(i).transpose();
-        jac.row(mp.row + i).noalias() = wa.transpose() * Ja.topRows<3>();
+        for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ia)])
+          jac.row(mp.row + i).segment(first, len).noalias() = wa.transpose() * Ja.topRows<3>().middleCols(first, len);
         double dr = wa.dot(ca);
         if (has_b) {
           const Eigen::Vector3d wb = Rb.transpose() * mp.S.row(i).transpose();
-          jac.row(mp.row + i).noalias() -= wb.transpose() * J_[mp.ib].topRows<3>();
+          for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
+            jac.row(mp.row + i).segment(first, len).noalias() -=
+                wb.transpose() * J_[mp.ib].topRows<3>().middleCols(first, len);
           dr -= wb.dot(cb);
         }
         if (derivatives == 2) drift(mp.row + i) = dr;
@@ -195,8 +225,12 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
       double c, cp;
       jlog_coefficients(theta.norm(), c, cp);
       const Eigen::Matrix3d Jl = jlog3(theta, c);
-      Jrel = Ja.bottomRows<3>();
-      if (has_b) Jrel.noalias() -= E.transpose() * J_[mp.ib].bottomRows<3>();
+      Jrel.setZero();
+      for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ia)])
+        Jrel.middleCols(first, len) = Ja.bottomRows<3>().middleCols(first, len);
+      if (has_b)
+        for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
+          Jrel.middleCols(first, len).noalias() -= E.transpose() * J_[mp.ib].bottomRows<3>().middleCols(first, len);
       for (int i = 0; i < mp.nr; ++i) jac.row(mp.row + mp.nt + i).noalias() = Jl.row(mp.rc[i]) * Jrel;
       if (derivatives == 2) {
         // relative angular acceleration in frame a: alpha_a - E^T alpha_b + w x (E^T omega_b)

@@ -160,13 +160,13 @@ bool rotate_column(double* W, Eigen::Index m, double* V, Eigen::Index n, double*
   double* xp = W + j * m;
   double* yp = V + j * n;
   for (int pass = 0; pass < passes; ++pass) {
-    // The certificate of singular_extremes needs ||g||^2 <= 1e-12 rho (beta - rho), with
-    // beta <= min_{q != j} d_q: a cross product below 1e-4 of that budget's share is left, which
+    // The certificate of singular_extremes needs ||g||^2 <= 1e-10 rho (beta - rho), with
+    // beta <= min_{q != j} d_q: a cross product below 1e-3 of that budget's share is left, which
     // spares rotations of the rounding of B V (well above 1e-15 relative where rho is small).
     double rest = std::numeric_limits<double>::infinity();
     for (Eigen::Index q = 0; q < n; ++q)
       if (q != j) rest = std::min(rest, d[q]);
-    const double leave = n > 1 ? 1e-16 * d[j] * std::max(0.0, rest - d[j]) / static_cast<double>(n) : 0.0;
+    const double leave = n > 1 ? 1e-13 * d[j] * std::max(0.0, rest - d[j]) / static_cast<double>(n) : 0.0;
     bool rotated = false;
     for (Eigen::Index q = 0; q < n; ++q) {
       if (q == j) continue;
@@ -411,7 +411,7 @@ bool singular_extremes(const MatRef& B, Mat& warm, SvdWork& w, double& sigma_min
       }
       const double beta = low * (1.0 - spread);  // <= lambda_min(G_22) <= lambda_2(G)
       // (beta > rho fails for a NaN, and n = 1 gives beta = inf, g2 = 0)
-      if (spread < 1.0 && beta > rho && rho > 0.0 && g2 <= 1e-12 * rho * (beta - rho)) {
+      if (spread < 1.0 && beta > rho && rho > 0.0 && g2 <= 1e-10 * rho * (beta - rho)) {
         sigma_min = std::sqrt(rho);
         sigma_max = std::sqrt(top);
         return true;

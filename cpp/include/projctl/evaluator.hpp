@@ -102,6 +102,9 @@ class Evaluator {
   // map reads it (a frame is read by several maps: the platform by every leg)
   mutable std::vector<Eigen::Matrix<double, 6, 1>> vel_;
   mutable std::vector<char> vel_made_;
+  // Per frame, the velocity columns its Jacobian can have nonzero (its parent joint's support,
+  // as runs of (first, length)): a leg's frame moves with its leg's joints only.
+  std::vector<std::vector<std::pair<Eigen::Index, Eigen::Index>>> spans_;
 };
 
 }  // namespace projctl

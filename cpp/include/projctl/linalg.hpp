@@ -155,13 +155,15 @@ struct SvdWork {
 /// control step, which needs no singular vector and no other singular value.
 ///
 /// From the warm start, only the column of W = B V of smallest norm is rotated against the
-/// others (one-sided Jacobi on that column alone) until it is orthogonal to them to rounding.
+/// others (one-sided Jacobi on that column alone) until its cross products are below what the
+/// bound below needs.
 /// Its squared norm rho is then the Rayleigh quotient of G = W^T W at e_j, with residual g (its
 /// cross products); the other columns' Gram block G_22 is near diagonal, and with R_i the sum
 /// of row i's cosines in G_22, Gershgorin and Ostrowski give lambda_min(G_22) >= beta =
 /// min_i G_ii (1 - max_i R_i), a lower bound on lambda_2(G) by interlacing. Where beta > rho,
 /// the Kato-Temple inequality bounds sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho]; the
-/// result is sqrt(rho) where that interval is within 1e-12 of rho (relative), and otherwise
+/// result is sqrt(rho) where that interval is within 1e-10 of rho (relative: sigma_min to
+/// 5e-11, against the 1e-9 of the margins' tests), and otherwise
 /// the full SVD's (the warm start then rotated to all of B's singular vectors). True where the
 /// bound answered.
 bool singular_extremes(const MatRef& B, Mat& warm, SvdWork& work, double& sigma_min, double& sigma_max);
