@@ -43,7 +43,7 @@ void target_at(const Target& target, double t, long row, Vec& x, Vec& v, Vec& a)
 
 namespace {
 
-void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) { Ap = A(Eigen::all, passive); }
+void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) { Ap = A(Eigen::all, indices(passive)); }
 
 // sigma_min of A_p (r x m, r >= m > 0) and a lower bound on sigma_max (singular_extremes).
 // Where A_p has independent blocks (ColumnBlocks: the legs), its singular values are the union
@@ -54,6 +54,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   if (ws.ap_split.update(Ap)) {  // other blocks: their warm starts do not apply
     ws.ap_warm.assign(ws.ap_split.size(), Mat());
     ws.ap_blocks.resize(ws.ap_split.size());
+    ws.svd_blocks.resize(ws.ap_split.size());  // (buffers of each block's size, kept)
   }
   const ColumnBlocks& bl = ws.ap_split;
   if (bl.size() == 1) {
@@ -66,9 +67,9 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
     if (rb == 0) continue;
-    ws.ap_blocks[b] = Ap(bl.rows[b], bl.cols[b]);
+    ws.ap_blocks[b] = Ap(indices(bl.rows[b]), indices(bl.cols[b]));
     double lo = 0.0, hi = 0.0;
-    singular_extremes(ws.ap_blocks[b], ws.ap_warm[b], ws.svd_ap, lo, hi);
+    singular_extremes(ws.ap_blocks[b], ws.ap_warm[b], ws.svd_blocks[b], lo, hi);
     smax = std::max(smax, hi);
     if (rb >= mb) smin = std::min(smin, lo);
   }
@@ -85,18 +86,24 @@ bool blocked_normal_equations(EstimatorWork& w, Vec& out) {
   w.Lb.resize(bl.size());
   double scale = 0.0;
   for (size_t b = 0; b < bl.size(); ++b) {
-    w.Ab[b] = w.Ap(bl.rows[b], bl.cols[b]);
+    w.Ab[b] = w.Ap(indices(bl.rows[b]), indices(bl.cols[b]));
     w.Gb[b].noalias() = w.Ab[b].transpose() * w.Ab[b];
     if (w.Gb[b].size()) scale = std::max(scale, w.Gb[b].diagonal().maxCoeff());
   }
   for (size_t b = 0; b < bl.size(); ++b)
     if (!cholesky(w.Gb[b], 1e-8, w.Lb[b], scale)) return false;
   out.resize(w.Ap.cols());
+  // (each block's vectors are heads of buffers of the whole's size: a buffer resized to the
+  // next block's size would be allocated again; and a product would make a temporary of a view)
+  w.vb.resize(w.Aq.size());
+  w.u.resize(w.Ap.cols());
   for (size_t b = 0; b < bl.size(); ++b) {
-    w.vb = w.Aq(bl.rows[b]);  // (into kept storage: a product would make a temporary of the view)
-    w.u.noalias() = w.Ab[b].transpose() * w.vb;
-    cholesky_solve_in_place(w.Lb[b], w.u);
-    out(bl.cols[b]) = -w.u;
+    auto vb = w.vb.head(static_cast<Eigen::Index>(bl.rows[b].size()));
+    auto u = w.u.head(static_cast<Eigen::Index>(bl.cols[b].size()));
+    vb = w.Aq(indices(bl.rows[b]));
+    u.noalias() = w.Ab[b].transpose() * vb;
+    cholesky_solve_in_place(w.Lb[b], u);
+    out(indices(bl.cols[b])) = -u;
   }
   return true;
 }
@@ -123,11 +130,13 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
     if (bl.size() > 1 && bl.square()) {
       w.lub.resize(bl.size());
       out.resize(m);
+      w.u.resize(m);
       for (size_t b = 0; b < bl.size(); ++b) {
-        w.lub[b].compute(w.Ap(bl.rows[b], bl.cols[b]));
-        w.u = w.Aq(bl.rows[b]);  // (into kept storage: a solve cannot write into a view)
-        w.lub[b].solve_in_place(w.u);
-        out(bl.cols[b]) = -w.u;
+        w.lub[b].compute(w.Ap(indices(bl.rows[b]), indices(bl.cols[b])));
+        auto u = w.u.head(static_cast<Eigen::Index>(bl.rows[b].size()));  // (a solve cannot write into a view)
+        u = w.Aq(indices(bl.rows[b]));
+        w.lub[b].solve_in_place(u);
+        out(indices(bl.cols[b])) = -u;
       }
     } else {
       w.lu.compute(w.Ap);

@@ -290,7 +290,10 @@ void svd_tall(const MatRef& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm, 
   w.order.resize(static_cast<size_t>(n));
   std::iota(w.order.begin(), w.order.end(), 0);
   const Vec& sv = w.sv;
-  std::stable_sort(w.order.begin(), w.order.end(), [&](Eigen::Index a, Eigen::Index b) { return sv(a) > sv(b); });
+  // decreasing singular values, ties in column order (an insertion sort: stable, and unlike
+  // std::stable_sort it allocates no buffer)
+  for (size_t i = 1; i < w.order.size(); ++i)
+    for (size_t k = i; k > 0 && sv(w.order[k]) > sv(w.order[k - 1]); --k) std::swap(w.order[k], w.order[k - 1]);
   s.resize(n);
   for (Eigen::Index j = 0; j < n; ++j) s(j) = sv(w.order[static_cast<size_t>(j)]);
   if (warm) {
@@ -437,18 +440,20 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   if (m == 0 || r < m || n + m != N || w.residual_failed) return false;
   if (!(split.sigma_min > threshold(A.norm(), rtol))) return false;
   const Mat& Ap = *split.Ap;
-  w.X = A(Eigen::all, active);
+  w.X = A(Eigen::all, indices(active));
   w.blocks = nullptr;
   if (r == m && split.blocks && split.blocks->size() > 1 && split.blocks->square()) {
     // A_p block diagonal up to a permutation (independent legs): an LU per block
     const ColumnBlocks& bl = *split.blocks;
     w.lus.resize(bl.size());
     w.Y.resize(m, n);
+    w.Yb.resize(m, n);  // (each block's rows at its top: one buffer, not one per size)
     for (size_t b = 0; b < bl.size(); ++b) {
-      w.lus[b].compute(Ap(bl.rows[b], bl.cols[b]));
-      w.Yb = w.X(bl.rows[b], Eigen::all);  // (a solve cannot write into an indexed view)
-      w.lus[b].solve_in_place(w.Yb);
-      w.Y(bl.cols[b], Eigen::all) = w.Yb;
+      w.lus[b].compute(Ap(indices(bl.rows[b]), indices(bl.cols[b])));
+      auto Yb = w.Yb.topRows(static_cast<Eigen::Index>(bl.rows[b].size()));
+      Yb = w.X(indices(bl.rows[b]), Eigen::all);  // (a solve cannot write into an indexed view)
+      w.lus[b].solve_in_place(Yb);
+      w.Y(indices(bl.cols[b]), Eigen::all) = Yb;
     }
     w.blocks = &bl;
   } else if (r == m) {
@@ -485,8 +490,8 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
     w.L.transpose().triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(w.S);
   }
   out.Z.resize(N, n);
-  out.Z(active, Eigen::all) = w.S.topRows(n);
-  out.Z(passive, Eigen::all) = w.S.bottomRows(m);
+  out.Z(indices(active), Eigen::all) = w.S.topRows(n);
+  out.Z(indices(passive), Eigen::all) = w.S.bottomRows(m);
   out.rank = m;
   out.route = kRoutePassive;
   out.Apinv.resize(N, 0);
@@ -513,7 +518,7 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
   for (size_t b = 0; b < bl.size(); ++b) {
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size());
     if (rb == 0) continue;
-    w.qrs[b].compute(A(bl.rows[b], bl.cols[b]).transpose());
+    w.qrs[b].compute(A(indices(bl.rows[b]), indices(bl.cols[b])).transpose());
     const auto R = w.qrs[b].matrix().topRows(rb).triangularView<Eigen::Upper>();
     for (Eigen::Index i = 0; i < rb; ++i)
       if (w.qrs[b].matrix()(i, i) == 0.0) return false;
@@ -523,13 +528,15 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
     if (!(std::isfinite(lower) && lower > threshold(upper, rtol))) return false;
   }
   out.Z.setZero(N, d);
+  w.Zb.resize(N, d);  // (each block's Z_b at its top left: one buffer, not one per size)
   Eigen::Index c = 0;
   for (size_t b = 0; b < bl.size(); ++b) {
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
-    w.Zb.setZero(mb, mb - rb);
-    w.Zb.bottomRows(mb - rb).setIdentity();
-    if (rb > 0) w.qrs[b].apply_q(w.Zb);  // Z_b = Q_b [0; I]
-    out.Z(bl.cols[b], Eigen::seqN(c, mb - rb)) = w.Zb;
+    auto Zb = w.Zb.topLeftCorner(mb, mb - rb);
+    Zb.setZero();
+    Zb.bottomRows(mb - rb).setIdentity();
+    if (rb > 0) w.qrs[b].apply_q(Zb);  // Z_b = Q_b [0; I]
+    out.Z(indices(bl.cols[b]), Eigen::seqN(c, mb - rb)) = Zb;
     c += mb - rb;
   }
   out.rank = r;
@@ -611,10 +618,12 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
     if (b.size() == m && w.blocks) {
       const ColumnBlocks& bl = *w.blocks;
       w.xp.resize(m);
+      w.wb.resize(m);  // (each block's part at its head: one buffer, not one per size)
       for (size_t k = 0; k < bl.size(); ++k) {
-        w.wb = b(bl.rows[k]);
-        w.lus[k].solve_in_place(w.wb);
-        w.xp(bl.cols[k]) = w.wb;
+        auto wb = w.wb.head(static_cast<Eigen::Index>(bl.rows[k].size()));
+        wb = b(indices(bl.rows[k]));
+        w.lus[k].solve_in_place(wb);
+        w.xp(indices(bl.cols[k])) = wb;
       }
     } else if (b.size() == m) {
       w.xp = b;
@@ -626,7 +635,7 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
       w.pqr.matrix().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.xp);
     }
     out.setZero(N);
-    out(passive) = w.xp;
+    out(indices(passive)) = w.xp;
     w.t.noalias() = ns.Z.transpose() * out;
     out.noalias() -= ns.Z * w.t;
     return;
@@ -634,14 +643,18 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
   if (ns.route == kRouteQrBlocks) {  // A^+ b block by block: Q_b [R_b^-T b_b; 0]
     const ColumnBlocks& bl = *w.qr_blocks;
     out.setZero(ns.Z.rows());
+    w.vb.resize(b.size());  // (each block's part at the heads: one buffer each, not one per size)
+    w.wb.resize(ns.Z.rows());
     for (size_t k = 0; k < bl.size(); ++k) {
       const auto rb = static_cast<Eigen::Index>(bl.rows[k].size()), mb = static_cast<Eigen::Index>(bl.cols[k].size());
       if (rb == 0) continue;
-      w.vb = b(bl.rows[k]);
-      w.wb.setZero(mb);
-      w.wb.head(rb).noalias() = w.Rinvs[k].transpose() * w.vb;
-      w.qrs[k].apply_q(w.wb);
-      out(bl.cols[k]) = w.wb;
+      auto vb = w.vb.head(rb);
+      auto wb = w.wb.head(mb);
+      vb = b(indices(bl.rows[k]));
+      wb.setZero();
+      wb.head(rb).noalias() = w.Rinvs[k].transpose() * vb;
+      w.qrs[k].apply_q(wb);
+      out(indices(bl.cols[k])) = wb;
     }
     return;
   }

@@ -82,6 +82,7 @@ struct LawWorkspace {
   // warm starts of their SVDs
   ColumnBlocks ap_split, a_split;  // (a_split: A's blocks, for the null space's QR route)
   std::vector<Mat> ap_blocks, ap_warm;
+  std::vector<SvdWork> svd_blocks;
   double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
 };
 

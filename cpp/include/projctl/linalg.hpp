@@ -71,6 +71,12 @@ struct PassiveSplit {
   ColumnBlocks* a_blocks = nullptr;        // A's blocks, kept by the caller (read where needed)
 };
 
+/// An index array for Eigen's indexed views that refers to `v` (a view copies a std::vector
+/// index array into itself: a heap allocation at every use in a control step).
+inline Eigen::Map<const Eigen::ArrayXi> indices(const std::vector<int>& v) {
+  return {v.data(), static_cast<Eigen::Index>(v.size())};
+}
+
 /// P A = L U with partial pivoting, for the small square matrices of a control step (A_p and
 /// its legs' blocks), where Eigen's PartialPivLU spends more on its bookkeeping than on the
 /// factorization. The factors are the plain right-looking elimination's (LAPACK's getf2),
