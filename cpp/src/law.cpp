@@ -266,19 +266,37 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   const Eigen::Index n = static_cast<Eigen::Index>(law.active.size());
   out.Za.resize(n, d);
   for (Eigen::Index i = 0; i < n; ++i) out.Za.row(i) = ns.Z.row(law.active[static_cast<size_t>(i)]);
-  // tau_a = (Z_a^T)^+ b, the minimum-norm solution of Z_a^T tau_a = b (eq. (15))
-  thin_svd(out.Za, law.rtol, &ws.za, ws.svd_za, ws.zas);
-  const ThinSvd& za = ws.zas;
-  ws.tb.noalias() = za.V.transpose() * out.b;
-  ws.tb.array() /= za.s.array();
-  out.tau_a.noalias() = za.U * ws.tb;
+  // tau_a = (Z_a^T)^+ b, the minimum-norm solution of Z_a^T tau_a = b (eq. (15)). As many
+  // motors as degrees of freedom (Z_a square): Z has orthonormal columns, so sigma_max(Z_a) <= 1
+  // and the rank rule's threshold is rtol; where the margin's bound puts sigma_min(Z_a) above
+  // it, Z_a is invertible and tau_a = Z_a^-T b, by LU. Otherwise the thin SVD (and its rule).
+  double actuation = std::numeric_limits<double>::infinity();
+  bool solved = false;
+  if (d > 0 && n == d) {
+    double hi = 0.0;
+    singular_extremes(out.Za, ws.za, ws.svd_za, actuation, hi);
+    if (actuation > threshold(1.0 + 1e-12, law.rtol)) {
+      ws.za_lu.compute(out.Za.transpose());
+      out.tau_a = out.b;
+      ws.za_lu.solve_in_place(out.tau_a);
+      solved = true;
+    }
+  }
+  if (!solved) {
+    thin_svd(out.Za, law.rtol, &ws.za, ws.svd_za, ws.zas);
+    const ThinSvd& za = ws.zas;
+    ws.tb.noalias() = za.V.transpose() * out.b;
+    ws.tb.array() /= za.s.array();
+    out.tau_a.noalias() = za.U * ws.tb;
+    if (d > 0) actuation = za.all.size() >= d ? za.all(d - 1) : 0.0;
+  }
   ws.res.noalias() = out.Za.transpose() * out.tau_a;
   ws.res -= out.b;
   out.tau_perp = -out.tau_par;
   for (Eigen::Index i = 0; i < n; ++i) out.tau_perp(law.active[static_cast<size_t>(i)]) += out.tau_a(i);
   out.sc[kRank] = static_cast<double>(ns.rank);
   out.sc[kAssumption1] = split.sigma_min;
-  out.sc[kActuation] = d > 0 ? (za.all.size() >= d ? za.all(d - 1) : 0.0) : std::numeric_limits<double>::infinity();
+  out.sc[kActuation] = actuation;
   out.sc[kError] = ws.res.norm();
   out.sc[kDemand] = out.b.norm();
 }

@@ -76,6 +76,7 @@ struct LawWorkspace {
   NullSpace ns;
   SvdWork svd_lz, svd_za, svd_ap, svd_l;
   ThinSvd lzs, zas, ls;
+  SmallLU za_lu;  // Z_a^T, where Z_a is square and certified invertible
   Mat LZ, Ap;
   Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp, sap;
   // A_p's independent blocks (the legs), kept between steps, with their matrices and the
