@@ -458,7 +458,7 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
     bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
     ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
     try:
-        cpp = cpp_update_us(mech, traj, res, repeats)
+        cpp, cpp_ratio = cpp_update_us(mech, traj, res, repeats)
     except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
         skipped[mech.name] = " ".join(str(exc).split())[:160]
         return
@@ -466,12 +466,14 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
                  "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
                  "bare_pinocchio_us": bare_t["median_us"], "bare_cpp_us": ratio["b_median_us"],
                  "update_over_bare_cpp": ratio["ratio_median"], "cpp_update_us": cpp,
-                 "cpp_update_over_bare_cpp": cpp / ratio["b_median_us"], "shared": mech in shared})
+                 "cpp_update_over_bare_cpp": cpp_ratio, "shared": mech in shared})
 
 
-def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> float:
+def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> tuple[float, float]:
     """The C++ API's ``update`` (``projctl::RealtimeController``, as a C++ control loop calls it)
-    on this mechanism's controller, timed in a C++ loop: the median over ``repeats`` batches [us]."""
+    on this mechanism's controller, timed in a C++ loop, in batches alternating with the
+    Pinocchio calls of a step timed the same way: the median time [us] and the median of the
+    per-round ratios (paired, so that the machine's drift stays out of the ratio)."""
     import tempfile
 
     from .. import _core
@@ -479,10 +481,17 @@ def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> float:
     from ..simulation.storage import write_text_atomic
 
     ctrl = TrackingController(mech, traj, 480, 45)
+    core = mech.evaluator.core
     with tempfile.TemporaryDirectory() as tmp:
         path = write_text_atomic(os.path.join(tmp, "controller.txt"), description_text(ctrl, duration=1.0))
         qa, va = res.q[1, mech.active].copy(), res.qdot[1, mech.active].copy()
-        return float(np.median([_core.realtime_seconds(str(path), qa, va, calls) * 1e6 for _ in range(repeats)]))
+        times, ratios = [], []
+        for _ in range(repeats):
+            step = _core.realtime_seconds(str(path), qa, va, calls)
+            bare = core.bare_seconds(res.q[1], res.qdot[1], calls)
+            times.append(step * 1e6)
+            ratios.append(step / bare)
+        return float(np.median(times)), float(np.median(ratios))
 
 
 def memory_benchmark(duration: float = 60.0) -> dict:
