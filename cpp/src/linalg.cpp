@@ -18,6 +18,29 @@ namespace {
 // (the same singular values), on which the Jacobi sweeps converge in fewer sweeps.
 constexpr Eigen::Index kPreconditionCols = 6;
 
+// [x, y] <- [c x - s y, s x + c y] over len entries: one plane rotation of two columns
+// (inlined into each compiled variant of its callers).
+inline __attribute__((always_inline)) void rotate_columns(double* x, double* y, Eigen::Index len, double c,
+                                                          double s) {
+#pragma omp simd
+  for (Eigen::Index r = 0; r < len; ++r) {
+    const double u = x[r], v = y[r];
+    x[r] = c * u - s * v;
+    y[r] = s * u + c * v;
+  }
+}
+
+// The Jacobi rotation that makes columns of squared norms alpha, beta and cross product gamma
+// orthogonal: t = tan(theta) (the smaller root), c, s; the new squared norms are
+// alpha - t gamma and beta + t gamma.
+inline __attribute__((always_inline)) void jacobi_angle(double alpha, double beta, double gamma, double& t, double& c,
+                                                        double& s) {
+  const double zeta = (beta - alpha) / (2.0 * gamma);
+  t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
+  c = 1.0 / std::sqrt(1.0 + t * t);
+  s = c * t;
+}
+
 // The sweeps of one-sided (Hestenes) Jacobi on the n columns of X (m x n, column-major):
 // rotations make them orthogonal, and Y (n x n, where given) follows the same rotations.
 // d[j] returns ||x_j||^2.
@@ -80,36 +103,13 @@ void jacobi_sweeps(double* X, Eigen::Index m, double* Y, Eigen::Index n, double*
         gam[k] = gamma;
         ++k;
       }
-      for (Eigen::Index i = 0; i < k; ++i) {
-        const double alpha = d[pp[2 * i]], beta = d[pp[2 * i + 1]], gamma = gam[i];
-        const double zeta = (beta - alpha) / (2.0 * gamma);
-        const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
-        tn[i] = t;
-        cs[i] = 1.0 / std::sqrt(1.0 + t * t);
-        sn[i] = cs[i] * t;
-      }
+      for (Eigen::Index i = 0; i < k; ++i) jacobi_angle(d[pp[2 * i]], d[pp[2 * i + 1]], gam[i], tn[i], cs[i], sn[i]);
       for (Eigen::Index i = 0; i < k; ++i) {
         const Eigen::Index p = pp[2 * i], q = pp[2 * i + 1];
         double* xp = X + p * ld;
         double* xq = X + q * ld;
-        const double c = cs[i], s = sn[i];
-        // [x_p, x_q] <- [c x_p - s x_q, s x_p + c x_q], and the same on V's columns
-#pragma omp simd
-        for (Eigen::Index r = 0; r < m; ++r) {
-          const double u = xp[r], v = xq[r];
-          xp[r] = c * u - s * v;
-          xq[r] = s * u + c * v;
-        }
-        if (Y) {
-          double* yp = Y + p * n;
-          double* yq = Y + q * n;
-#pragma omp simd
-          for (Eigen::Index r = 0; r < n; ++r) {
-            const double u = yp[r], v = yq[r];
-            yp[r] = c * u - s * v;
-            yq[r] = s * u + c * v;
-          }
-        }
+        rotate_columns(xp, xq, m, cs[i], sn[i]);  // and the same on V's columns
+        if (Y) rotate_columns(Y + p * n, Y + q * n, n, cs[i], sn[i]);
         d[p] -= tn[i] * gam[i];
         d[q] += tn[i] * gam[i];
       }
@@ -178,22 +178,10 @@ bool rotate_column(double* W, Eigen::Index m, double* V, Eigen::Index n, double*
       for (Eigen::Index r = 0; r < m; ++r) gamma += xp[r] * xq[r];
       if (gamma * gamma <= leave || std::abs(gamma) <= 1e-15 * std::sqrt(alpha * beta)) continue;
       rotated = true;
-      const double zeta = (beta - alpha) / (2.0 * gamma);
-      const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
-      const double c = 1.0 / std::sqrt(1.0 + t * t), s = c * t;
-#pragma omp simd
-      for (Eigen::Index r = 0; r < m; ++r) {
-        const double u = xp[r], v = xq[r];
-        xp[r] = c * u - s * v;
-        xq[r] = s * u + c * v;
-      }
-      double* yq = V + q * n;
-#pragma omp simd
-      for (Eigen::Index r = 0; r < n; ++r) {
-        const double u = yp[r], v = yq[r];
-        yp[r] = c * u - s * v;
-        yq[r] = s * u + c * v;
-      }
+      double t, c, s;
+      jacobi_angle(alpha, beta, gamma, t, c, s);
+      rotate_columns(xp, xq, m, c, s);
+      rotate_columns(yp, V + q * n, n, c, s);
       d[j] = alpha - t * gamma;
       d[q] = beta + t * gamma;
     }
