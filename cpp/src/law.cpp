@@ -57,6 +57,16 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     ws.svd_blocks.resize(ws.ap_split.size());  // (buffers of each block's size, kept)
   }
   const ColumnBlocks& bl = ws.ap_split;
+  ws.nsw.pqr_of = nullptr;  // (a QR of an earlier step's A_p is never taken for this one's)
+  if (bl.size() == 1 && Ap.rows() > m && !ws.nsw.residual_failed) {
+    // A tall A_p = Q R has R's singular values (and right singular vectors, so the same warm
+    // start): the margin's bound works on the m x m R, and the passive route takes this QR.
+    ws.nsw.pqr.compute(Ap);
+    ws.nsw.pqr_of = &Ap;
+    ws.apR = ws.nsw.pqr.matrix().topRows(m).triangularView<Eigen::Upper>();
+    singular_extremes(ws.apR, ws.ap, ws.svd_ap, smin, smax);
+    return;
+  }
   if (bl.size() == 1) {
     singular_extremes(Ap, ws.ap, ws.svd_ap, smin, smax);
     return;

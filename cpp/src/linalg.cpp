@@ -449,7 +449,8 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
     w.Y = w.X;
     w.lu.solve_in_place(w.Y);
   } else {
-    w.pqr.compute(Ap);
+    if (w.pqr_of != &Ap) w.pqr.compute(Ap);  // (unless the margin factored this A_p already)
+    w.pqr_of = nullptr;
     w.pqr.apply_qt(w.X);
     if (!(w.X.bottomRows(r - m).norm() <= threshold(split.sigma_max, rtol))) {
       // rank(A) > m: redundant actuation, a property of the mechanism, so the next steps go

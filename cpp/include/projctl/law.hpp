@@ -77,7 +77,7 @@ struct LawWorkspace {
   SvdWork svd_lz, svd_za, svd_ap, svd_l;
   ThinSvd lzs, zas, ls;
   SmallLU za_lu;  // Z_a^T, where Z_a is square and certified invertible
-  Mat LZ, Ap;
+  Mat LZ, Ap, apR;  // (apR: a tall A_p's R, for its margin)
   Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp, sap;
   // A_p's independent blocks (the legs), kept between steps, with their matrices and the
   // warm starts of their SVDs

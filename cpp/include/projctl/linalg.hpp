@@ -185,6 +185,7 @@ struct NullSpaceWork {
   std::vector<SmallLU> lus;  // per block of a block-diagonal A_p
   const ColumnBlocks* blocks = nullptr;       // the blocks `lus` factor (none: `lu`)
   SmallQR pqr;
+  const Mat* pqr_of = nullptr;  // the A_p whose QR `pqr` holds, set by a caller that factored it this step
   std::vector<SmallQR> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
   std::vector<Mat> Rinvs;
   const ColumnBlocks* qr_blocks = nullptr;
