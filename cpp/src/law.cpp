@@ -138,16 +138,10 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
       w.near_sigma_min * (1.0 - 1e-12) - (w.Ap - *w.near).norm() > threshold(w.Ap.norm(), rtol)) {
     const ColumnBlocks& bl = w.split;
     if (bl.size() > 1 && bl.square()) {
-      w.lub.resize(bl.size());
+      w.blu.compute(w.Ap, bl);
       out.resize(m);
-      w.u.resize(m);
-      for (size_t b = 0; b < bl.size(); ++b) {
-        w.lub[b].compute(w.Ap(indices(bl.rows[b]), indices(bl.cols[b])));
-        auto u = w.u.head(static_cast<Eigen::Index>(bl.rows[b].size()));  // (a solve cannot write into a view)
-        u = w.Aq(indices(bl.rows[b]));
-        w.lub[b].solve_in_place(u);
-        out(indices(bl.cols[b])) = -u;
-      }
+      w.blu.solve(w.Aq, out, w.u);
+      out = -out;
     } else {
       w.lu.compute(w.Ap);
       out = -w.Aq;

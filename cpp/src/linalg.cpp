@@ -65,23 +65,20 @@ void jacobi_sweeps(double* X, Eigen::Index m, double* Y, Eigen::Index n, double*
   double* tn = pairs + half;
   double* cs = pairs + 2 * half;
   double* sn = pairs + 3 * half;
-  double fro2 = 0.0;
-  for (Eigen::Index j = 0; j < n; ++j) {
-    const double* x = X + j * ld;
-    double s = 0.0;
-#pragma omp simd reduction(+ : s)
-    for (Eigen::Index i = 0; i < m; ++i) s += x[i] * x[i];
-    fro2 += s;
-  }
-  const double tiny = 1e-32 * fro2;  // columns below 1e-16 ||B|| are numerically zero: leave them
+  double tiny = 0.0;
   for (int sweep = 0; sweep < 60; ++sweep) {
+    double fro2 = 0.0;
     for (Eigen::Index j = 0; j < n; ++j) {
       const double* x = X + j * ld;
       double s = 0.0;
 #pragma omp simd reduction(+ : s)
       for (Eigen::Index i = 0; i < m; ++i) s += x[i] * x[i];
       d[j] = s;
+      fro2 += s;
     }
+    // columns below 1e-16 ||B|| are numerically zero: leave them (||B||_F from the first
+    // sweep's norms; rotations keep it)
+    if (sweep == 0) tiny = 1e-32 * fro2;
     for (Eigen::Index j = 0; j < ne; ++j) order[j] = j;
     bool rotated = false;
     for (Eigen::Index round = 0; round + 1 < ne; ++round) {
@@ -429,21 +426,12 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   if (!(split.sigma_min > threshold(A.norm(), rtol))) return false;
   const Mat& Ap = *split.Ap;
   w.X = A(Eigen::all, indices(active));
-  w.blocks = nullptr;
+  w.blu.clear();
   if (r == m && split.blocks && split.blocks->size() > 1 && split.blocks->square()) {
     // A_p block diagonal up to a permutation (independent legs): an LU per block
-    const ColumnBlocks& bl = *split.blocks;
-    w.lus.resize(bl.size());
+    w.blu.compute(Ap, *split.blocks);
     w.Y.resize(m, n);
-    w.Yb.resize(m, n);  // (each block's rows at its top: one buffer, not one per size)
-    for (size_t b = 0; b < bl.size(); ++b) {
-      w.lus[b].compute(Ap(indices(bl.rows[b]), indices(bl.cols[b])));
-      auto Yb = w.Yb.topRows(static_cast<Eigen::Index>(bl.rows[b].size()));
-      Yb = w.X(indices(bl.rows[b]), Eigen::all);  // (a solve cannot write into an indexed view)
-      w.lus[b].solve_in_place(Yb);
-      w.Y(indices(bl.cols[b]), Eigen::all) = Yb;
-    }
-    w.blocks = &bl;
+    w.blu.solve(w.X, w.Y, w.Yb);
   } else if (r == m) {
     w.lu.compute(Ap);
     w.Y = w.X;
@@ -604,16 +592,9 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
   if (ns.route == kRoutePassive) {
     const std::vector<int>& passive = *w.passive;
     const Eigen::Index m = static_cast<Eigen::Index>(passive.size()), N = ns.Z.rows();
-    if (b.size() == m && w.blocks) {
-      const ColumnBlocks& bl = *w.blocks;
+    if (b.size() == m && w.blu.active()) {
       w.xp.resize(m);
-      w.wb.resize(m);  // (each block's part at its head: one buffer, not one per size)
-      for (size_t k = 0; k < bl.size(); ++k) {
-        auto wb = w.wb.head(static_cast<Eigen::Index>(bl.rows[k].size()));
-        wb = b(indices(bl.rows[k]));
-        w.lus[k].solve_in_place(wb);
-        w.xp(indices(bl.cols[k])) = wb;
-      }
+      w.blu.solve(b, w.xp, w.wb);
     } else if (b.size() == m) {
       w.xp = b;
       w.lu.solve_in_place(w.xp);

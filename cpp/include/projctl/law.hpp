@@ -78,7 +78,7 @@ struct LawWorkspace {
   ThinSvd lzs, zas, ls;
   SmallLU za_lu;  // Z_a^T, where Z_a is square and certified invertible
   Mat LZ, Ap, apR;  // (apR: a tall A_p's R, for its margin)
-  Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp, sap;
+  Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp;
   // A_p's independent blocks (the legs), kept between steps, with their matrices and the
   // warm starts of their SVDs
   ColumnBlocks ap_split, a_split;  // (a_split: A's blocks, for the null space's QR route)
@@ -97,8 +97,8 @@ struct EstimatorWork {
   std::vector<Mat> Ab, Gb, Lb;     // their A_p, normal matrices and Cholesky factors
   SvdWork svd;
   ThinSvd aps;
-  SmallLU lu;               // a square A_p certified nonsingular
-  std::vector<SmallLU> lub;  // the same by blocks
+  SmallLU lu;   // a square A_p certified nonsingular
+  BlockLU blu;  // the same by blocks
   const Mat* near = nullptr;
   double near_sigma_min = std::numeric_limits<double>::quiet_NaN();
 };

@@ -104,6 +104,39 @@ class SmallLU {
   std::vector<Eigen::Index> piv_;  // row k was swapped with row piv_[k], in order
 };
 
+/// The LUs of a block-diagonal (up to a permutation) square matrix's square blocks (the legs
+/// of A_p), and solves with the whole: x(cols_b) = A_b^-1 b(rows_b) for each block b.
+class BlockLU {
+ public:
+  /// Factors the blocks `bl` of A (kept by the caller while this is in use).
+  void compute(const Mat& A, const ColumnBlocks& bl) {
+    blocks_ = &bl;
+    lus_.resize(bl.size());
+    for (size_t k = 0; k < bl.size(); ++k) lus_[k].compute(A(indices(bl.rows[k]), indices(bl.cols[k])));
+  }
+  /// Forgets the blocks: active() is false until the next compute.
+  void clear() { blocks_ = nullptr; }
+  bool active() const { return blocks_ != nullptr; }
+  /// x <- A^-1 b (b, x: vectors or matrices with A's rows). `buf`, resized to b's shape, holds
+  /// each block's part at its top: a solve cannot write into an indexed view, and a buffer of
+  /// the whole's size is not allocated again from one block's size to the next.
+  template <class In, class Out, class Buf>
+  void solve(const In& b, Out& x, Buf& buf) const {
+    const ColumnBlocks& bl = *blocks_;
+    buf.resize(b.rows(), b.cols());
+    for (size_t k = 0; k < bl.size(); ++k) {
+      auto part = buf.topRows(static_cast<Eigen::Index>(bl.rows[k].size()));
+      part = b(indices(bl.rows[k]), Eigen::all);
+      lus_[k].solve_in_place(part);
+      x(indices(bl.cols[k]), Eigen::all) = part;
+    }
+  }
+
+ private:
+  std::vector<SmallLU> lus_;
+  const ColumnBlocks* blocks_ = nullptr;
+};
+
 /// A = Q R by Householder reflections (m x n, m >= n; LAPACK's geqr2), for the small
 /// matrices of a control step, where Eigen's HouseholderQR allocates a workspace for every
 /// application of Q. R lies in the upper triangle of matrix()'s first n rows; the reflectors
@@ -182,8 +215,7 @@ struct NullSpaceWork {
   SvdWork svd;
   // the passive route: A_p = P L U (square) or its QR (tall), Y = A_p^+ A_a, S = [I; -Y]
   SmallLU lu;
-  std::vector<SmallLU> lus;  // per block of a block-diagonal A_p
-  const ColumnBlocks* blocks = nullptr;       // the blocks `lus` factor (none: `lu`)
+  BlockLU blu;  // a block-diagonal A_p's (where active; else `lu`)
   SmallQR pqr;
   const Mat* pqr_of = nullptr;  // the A_p whose QR `pqr` holds, set by a caller that factored it this step
   std::vector<SmallQR> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
