@@ -44,8 +44,8 @@ target_include_directories(projctl_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT
                                                $<INSTALL_INTERFACE:${PROJCTL_DEST}/include>)
 target_link_libraries(projctl_core PUBLIC pinocchio::pinocchio_default)
 # -fno-math-errno: sqrt and friends inline (no errno to set); the results are unchanged.
-# -fopenmp-simd: the `omp simd` loops of the Jacobi sweeps vectorize their sums (no OpenMP
-# runtime is linked).
+# -fopenmp-simd: the `omp simd` loops of the small kernels (Jacobi sweeps, LU, QR) vectorize
+# their sums (no OpenMP runtime is linked).
 target_compile_options(projctl_core PRIVATE -Wall -Wextra -fno-math-errno -fopenmp-simd)
 set_target_properties(projctl_core PROPERTIES EXPORT_NAME core
   # installed in site-packages/projctl/lib; Pinocchio's libraries in site-packages/cmeel.prefix/lib

@@ -380,8 +380,9 @@ NB_MODULE(_core, m) {
   m.def(
       "null_space_split",
       [](const Mat& A, const Ints& active, const Ints& passive, double rtol, const Vec& b) {
-        // The law's null space (null_space_only with the passive split, sigma(A_p) from an SVD
-        // as the law computes it) and A^+ b by pinv_times: (Z, rank, route, A^+ b).
+        // The law's null space (null_space_only with the passive split; sigma(A_p) from a full
+        // SVD, where the law's margin gives the same sigma_min and a lower bound on sigma_max)
+        // and A^+ b by pinv_times: (Z, rank, route, A^+ b).
         const auto m = static_cast<Eigen::Index>(passive.size());
         const Mat Ap = A(Eigen::all, passive);
         projctl::PassiveSplit split{&active, &passive, std::numeric_limits<double>::infinity(), 0.0, &Ap};

@@ -469,25 +469,32 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
                  "cpp_update_over_bare_cpp": cpp_ratio, "shared": mech in shared})
 
 
+@contextlib.contextmanager
+def _description_file(ctrl, duration: float):
+    """The path of ``ctrl``'s description for the C++ API (what a C++ control loop loads), in a
+    temporary folder removed on exit."""
+    import tempfile
+
+    from ..control.description import description_text
+    from ..simulation.storage import write_text_atomic
+
+    with tempfile.TemporaryDirectory() as tmp:
+        yield str(write_text_atomic(os.path.join(tmp, "controller.txt"), description_text(ctrl, duration=duration)))
+
+
 def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> tuple[float, float]:
     """The C++ API's ``update`` (``projctl::RealtimeController``, as a C++ control loop calls it)
     on this mechanism's controller, timed in a C++ loop, in batches alternating with the
     Pinocchio calls of a step timed the same way: the median time [us] and the median of the
     per-round ratios (paired, so that the machine's drift stays out of the ratio)."""
-    import tempfile
-
     from .. import _core
-    from ..control.description import description_text
-    from ..simulation.storage import write_text_atomic
 
-    ctrl = TrackingController(mech, traj, 480, 45)
     core = mech.evaluator.core
-    with tempfile.TemporaryDirectory() as tmp:
-        path = write_text_atomic(os.path.join(tmp, "controller.txt"), description_text(ctrl, duration=1.0))
+    with _description_file(TrackingController(mech, traj, 480, 45), 1.0) as path:
         qa, va = res.q[1, mech.active].copy(), res.qdot[1, mech.active].copy()
         times, ratios = [], []
         for _ in range(repeats):
-            step = _core.realtime_seconds(str(path), qa, va, calls)
+            step = _core.realtime_seconds(path, qa, va, calls)
             bare = core.bare_seconds(res.q[1], res.qdot[1], calls)
             times.append(step * 1e6)
             ratios.append(step / bare)
@@ -617,16 +624,9 @@ def latency_benchmark(calls: int = 100_000) -> dict:
     out["fixed_work"] = _percentiles(times / 1e3)
     # The C++ API's update (what a C++ control loop calls) on the same path, timed call by call
     # in C++, and the same fixed arithmetic timed there for as long as its median.
-    import tempfile
-
-    from ..control.description import description_text
-    from ..simulation.storage import write_text_atomic
-
-    with tempfile.TemporaryDirectory() as tmp:
-        ctrl = TrackingController(mech, desired_path(), 480, 45)
-        path = write_text_atomic(os.path.join(tmp, "controller.txt"), description_text(ctrl, duration=3.0))
+    with _description_file(TrackingController(mech, desired_path(), 480, 45), 3.0) as path:
         ns = np.empty(calls)
-        _core.realtime_latencies(str(path), np.ascontiguousarray(res.q[:, mech.active]),
+        _core.realtime_latencies(path, np.ascontiguousarray(res.q[:, mech.active]),
                                  np.ascontiguousarray(res.qdot[:, mech.active]), np.ascontiguousarray(res.t),
                                  res.q[0, mech.passive].copy(), ns)
     out["cpp"] = _percentiles(ns / 1e3)
