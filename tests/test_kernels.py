@@ -183,55 +183,88 @@ def _with_singular_values(rng, m: int, n: int, s) -> tuple[np.ndarray, np.ndarra
     return U @ S @ V.T, V
 
 
-@pytest.mark.parametrize("shape", [(1, 1), (4, 1), (6, 6), (15, 15), (18, 18), (21, 15)])
+@pytest.mark.parametrize("shape", [(1, 1), (4, 1), (3, 2), (6, 6), (15, 15), (18, 18), (21, 15)])
 def test_singular_extremes_along_a_path_equal_lapack(shape):
-    """The margin's certified smallest singular value, warm-started step after step along a
-    smooth path of matrices (the route that rotates one column and bounds the rest by
-    Kato-Temple), equals LAPACK's to the bound's 5e-11 relative; the lower bound on sigma_max
-    is one."""
+    """The margin's certified smallest singular value, step after step along a smooth path of
+    matrices (subspace inverse iteration through B's factorization, bounded by Kato-Temple
+    with the gap from Weyl's inequality), equals LAPACK's to the bound's 5e-11 relative; the
+    bound on sigma_max is a lower bound, within the path's drift of sigma_max."""
     rng = np.random.default_rng(sum(shape))
     B0 = rng.standard_normal(shape)
     D = rng.standard_normal(shape)
-    warm = np.zeros((0, 0))
+    extremes = _core.Extremes()
     bounded = 0
     for k in range(40):
-        B = B0 + 1e-3 * k * D
-        smin, smax, warm, bound = _core.singular_extremes(B, warm)
+        B = np.asfortranarray(B0 + 1e-3 * k * D)
+        smin, smax, bound = extremes(B)
         bounded += bound
         s = np.linalg.svd(B, compute_uv=False)
         assert smin == pytest.approx(s[-1], rel=5e-11, abs=1e-14)
         assert smax <= s[0] * (1 + 1e-12) and smax >= 0.5 * s[0]  # (a lower bound up to rounding)
+    if shape[1] > 2:
+        warm = extremes.warm
         np.testing.assert_allclose(warm.T @ warm, np.eye(shape[1]), atol=1e-13)  # still orthogonal
     assert bounded >= 30  # the route under test answered (the first step is a cold SVD)
 
 
 @pytest.mark.parametrize("s_small", [[1e-3, 1e-3 * (1 + 1e-9)], [1e-12, 0.5], [0.0, 0.4]])
 def test_singular_extremes_near_repeated_tiny_or_zero(s_small):
-    """A smallest singular value nearly repeated, tiny or zero. From B's own singular vectors
-    the bound may still separate it (the rotated column's residual is rounding); from a random
-    orthogonal start the other columns are far from orthogonal, the bound cannot, and the full
-    SVD answers. Either way the value is LAPACK's (to rounding, eps ||B||, where it is tiny)."""
+    """A smallest singular value nearly repeated, tiny or zero: the bound cannot separate it
+    (the gap or the value is below the rounding of the residual), or the factorization is
+    singular, and the full SVD answers. Either way the value is LAPACK's (to rounding,
+    eps ||B||, where it is tiny), on the first call (a cold SVD) and the next ones (warm)."""
     rng = np.random.default_rng(5)
     s = np.array(sorted([2.0, 1.5, 1.0, 0.8] + s_small, reverse=True))
-    B, V = _with_singular_values(rng, 8, s.size, s)
-    random = np.linalg.qr(rng.standard_normal((s.size, s.size)))[0]
-    for warm in (V[:, ::-1].copy(), random):
-        smin, smax, _, bound = _core.singular_extremes(B, warm)
+    for rows in (s.size, 8):
+        B, _ = _with_singular_values(rng, rows, s.size, s)
+        B = np.asfortranarray(B)
+        extremes = _core.Extremes()
         exact = np.linalg.svd(B, compute_uv=False)
-        assert smin == pytest.approx(exact[-1], rel=1e-8, abs=1e-15)
-        assert smax == pytest.approx(exact[0], rel=1e-6)
-        if warm is random:
+        for _ in range(3):
+            smin, smax, bound = extremes(B)
+            assert smin == pytest.approx(exact[-1], rel=1e-8, abs=1e-15)
+            assert smax == pytest.approx(exact[0], rel=1e-6)
             assert not bound
+            # the full SVD's vectors, the next one's warm start, stay orthogonal (a zero singular
+            # value's vector is the complement of the others')
+            warm = extremes.warm
+            np.testing.assert_allclose(warm.T @ warm, np.eye(s.size), atol=1e-13)
 
 
-def test_singular_extremes_from_a_poor_warm_start():
-    """A warm start far from B's singular vectors (a random orthogonal matrix): either the
-    bound still certifies the rotated column or the full SVD answers; the value is LAPACK's."""
+def test_singular_extremes_from_a_poor_start_or_after_a_jump():
+    """From vectors far from B's (random orthonormal columns) the iteration may still converge
+    and be certified, or the full SVD answers; after a jump to an unrelated matrix, Weyl's bound
+    on the gap fails and the full SVD answers. The value is LAPACK's either way."""
     rng = np.random.default_rng(9)
     for n in (3, 6, 12):
-        B = rng.standard_normal((n + 2, n))
-        warm = np.linalg.qr(rng.standard_normal((n, n)))[0]
-        smin, smax, _, _ = _core.singular_extremes(B, warm)
-        s = np.linalg.svd(B, compute_uv=False)
-        assert smin == pytest.approx(s[-1], rel=5e-11)
-        assert s[0] * 0.3 <= smax <= s[0] * (1 + 1e-12)
+        for rows in (n, n + 2):
+            B = np.asfortranarray(rng.standard_normal((rows, n)))
+            s = np.linalg.svd(B, compute_uv=False)
+            extremes = _core.Extremes()
+            extremes(B)
+            extremes.X = np.linalg.qr(rng.standard_normal((n, min(n, 3))))[0]
+            smin, smax, _ = extremes(B)
+            assert smin == pytest.approx(s[-1], rel=5e-11)
+            assert s[0] * 0.3 <= smax <= s[0] * (1 + 1e-12)
+            C = np.asfortranarray(rng.standard_normal((rows, n)))
+            smin, _, bound = extremes(C)
+            assert not bound
+            assert smin == pytest.approx(np.linalg.svd(C, compute_uv=False)[-1], rel=1e-12)
+
+
+def test_singular_extremes_where_the_two_smallest_cross():
+    """Along a path on which the two smallest singular values cross, the certified value
+    follows the smaller one: near the crossing the gap closes and the full SVD answers."""
+    rng = np.random.default_rng(11)
+    n = 6
+    U = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    V = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    extremes = _core.Extremes()
+    answered = []
+    for t in np.linspace(0.0, 1.0, 41):
+        s = np.array([2.0, 1.5, 1.0, 0.8, 0.3 + 0.2 * t, 0.5 - 0.2 * t])
+        B = np.asfortranarray(U @ np.diag(s) @ V.T)
+        smin, _, bound = extremes(B)
+        answered.append(bound)
+        assert smin == pytest.approx(s.min(), rel=5e-11)
+    assert not all(answered) and sum(answered) >= 20

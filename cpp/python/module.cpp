@@ -406,18 +406,35 @@ NB_MODULE(_core, m) {
       "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a);
   m.def(
       "singular_values", [](const Mat& B) { return projctl::singular_values(B); }, "B"_a);
-  m.def(
-      "singular_extremes",
-      [](const Mat& B, const Mat& warm) {
-        // (sigma_min, the lower bound on sigma_max, the updated warm start, whether the bound
-        // answered) from a warm start (an empty one: a cold SVD)
-        projctl::SvdWork work;
-        Mat v = warm;
-        double lo = 0.0, hi = 0.0;
-        const bool bound = projctl::singular_extremes(B, v, work, lo, hi);
-        return nb::make_tuple(lo, hi, v, bound);
-      },
-      "B"_a, "warm"_a);
+  nb::class_<projctl::ExtremesState>(m, "Extremes")
+      .def(nb::init<>())
+      .def(
+          "__call__",
+          [](projctl::ExtremesState& st, const Mat& B) {
+            // (sigma_min, the lower bound on sigma_max, whether the bound answered), with B's
+            // factorization made as a control step makes it: an LU where square, a QR where tall
+            projctl::SmallLU lu;
+            projctl::SmallQR qr;
+            projctl::GramFactor f;
+            if (B.rows() == B.cols()) {
+              lu.compute(B);
+              f.lu = &lu;
+            } else if (B.rows() > B.cols()) {
+              qr.compute(B);
+              f.R = &qr.matrix();
+            }
+            double lo = 0.0, hi = 0.0;
+            const bool bound = projctl::singular_extremes(B, f, st, lo, hi);
+            return nb::make_tuple(lo, hi, bound);
+          },
+          "B"_a)
+      .def_prop_rw(
+          "X", [](const projctl::ExtremesState& st) { return Mat(st.X); },
+          [](projctl::ExtremesState& st, const Mat& X) { st.X = X; },
+          "the estimates of the smallest right singular vectors (the next call's start)")
+      .def_prop_ro(
+          "warm", [](const projctl::ExtremesState& st) { return Mat(st.warm); },
+          "the right singular vectors of the last full SVD's matrix");
   m.def(
       "busy",
       [](long iterations) {

@@ -47,29 +47,42 @@ void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) 
 
 // sigma_min of A_p (r x m, r >= m > 0) and a lower bound on sigma_max (singular_extremes).
 // Where A_p has independent blocks (ColumnBlocks: the legs), its singular values are the union
-// of theirs, so each block has its own (warm-started) bound or SVD: for B equal blocks, 1/B^2
-// of the work.
+// of theirs, so each block has its own bound or SVD: for B equal blocks, 1/B^2 of the work.
+// The factorizations the bound solves with are the ones the null space's passive route takes
+// for A_p's shape (nsw.factored_of): a one-block A_p's LU (square) or QR (tall), a square-block
+// A_p's LUs per block.
 void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& smax) {
   const Eigen::Index m = Ap.cols();
-  if (ws.ap_split.update(Ap)) {  // other blocks: their warm starts do not apply
-    ws.ap_warm.assign(ws.ap_split.size(), Mat());
-    ws.ap_blocks.resize(ws.ap_split.size());
-    ws.svd_blocks.resize(ws.ap_split.size());  // (buffers of each block's size, kept)
-  }
   const ColumnBlocks& bl = ws.ap_split;
-  ws.nsw.pqr_of = nullptr;  // (a QR of an earlier step's A_p is never taken for this one's)
-  if (bl.size() == 1 && Ap.rows() > m && !ws.nsw.residual_failed) {
-    // A tall A_p = Q R has R's singular values (and right singular vectors, so the same warm
-    // start): the margin's bound works on the m x m R, and the passive route takes this QR.
-    ws.nsw.pqr.compute(Ap);
-    ws.nsw.pqr_of = &Ap;
-    ws.apR = ws.nsw.pqr.matrix().topRows(m).triangularView<Eigen::Upper>();
-    singular_extremes(ws.apR, ws.ap, ws.svd_ap, smin, smax);
+  if (ws.ap_split.update(Ap)) {  // other blocks: their states do not apply
+    ws.ap_ext.assign(bl.size(), ExtremesState());
+    ws.ap_blocks.resize(bl.size());
+    ws.ap_lus.resize(bl.size());
+    ws.ap_qrs.resize(bl.size());
+  }
+  NullSpaceWork& nsw = ws.nsw;
+  nsw.factored_of = nullptr;  // (an earlier step's factorization is never taken for this one's)
+  if (bl.size() == 1) {
+    GramFactor f;
+    if (Ap.rows() > m && !nsw.residual_failed) {
+      nsw.pqr.compute(Ap);
+      f.R = &nsw.pqr.matrix();
+      nsw.factored_of = &Ap;
+    } else if (Ap.rows() == m) {
+      nsw.lu.compute(Ap);
+      f.lu = &nsw.lu;
+      nsw.factored_of = &Ap;
+    } else {  // (a tall A_p that A_a leaves: the passive route is not tried, the QR is the margin's)
+      ws.ap_qrs[0].compute(Ap);
+      f.R = &ws.ap_qrs[0].matrix();
+    }
+    singular_extremes(Ap, f, ws.ap_ext[0], smin, smax);
     return;
   }
-  if (bl.size() == 1) {
-    singular_extremes(Ap, ws.ap, ws.svd_ap, smin, smax);
-    return;
+  const bool square = Ap.rows() == m && bl.square();
+  if (square) {
+    nsw.blu.assign(bl);
+    nsw.factored_of = &Ap;
   }
   smin = std::numeric_limits<double>::infinity();
   smax = 0.0;
@@ -78,8 +91,19 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
     if (rb == 0) continue;
     ws.ap_blocks[b] = Ap(indices(bl.rows[b]), indices(bl.cols[b]));
+    GramFactor f;
+    if (square) {
+      nsw.blu.block(b).compute(ws.ap_blocks[b]);
+      f.lu = &nsw.blu.block(b);
+    } else if (rb == mb) {
+      ws.ap_lus[b].compute(ws.ap_blocks[b]);
+      f.lu = &ws.ap_lus[b];
+    } else if (rb > mb) {
+      ws.ap_qrs[b].compute(ws.ap_blocks[b]);
+      f.R = &ws.ap_qrs[b].matrix();
+    }
     double lo = 0.0, hi = 0.0;
-    singular_extremes(ws.ap_blocks[b], ws.ap_warm[b], ws.svd_blocks[b], lo, hi);
+    singular_extremes(ws.ap_blocks[b], f, ws.ap_ext[b], lo, hi);
     smax = std::max(smax, hi);
     if (rb >= mb) smin = std::min(smin, lo);
   }
@@ -270,19 +294,35 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   const Eigen::Index n = static_cast<Eigen::Index>(law.active.size());
   out.Za.resize(n, d);
   for (Eigen::Index i = 0; i < n; ++i) out.Za.row(i) = ns.Z.row(law.active[static_cast<size_t>(i)]);
-  // tau_a = (Z_a^T)^+ b, the minimum-norm solution of Z_a^T tau_a = b (eq. (15)). As many
-  // motors as degrees of freedom (Z_a square): Z has orthonormal columns, so sigma_max(Z_a) <= 1
-  // and the rank rule's threshold is rtol; where the margin's bound puts sigma_min(Z_a) above
-  // it, Z_a is invertible and tau_a = Z_a^-T b, by LU. Otherwise the thin SVD (and its rule).
+  // tau_a = (Z_a^T)^+ b, the minimum-norm solution of Z_a^T tau_a = b (eq. (15)). Z has
+  // orthonormal columns, so sigma_max(Z_a) <= 1 and the rank rule's threshold is rtol; where the
+  // margin puts sigma_min(Z_a) above it, Z_a has full column rank d and tau_a is unique: Z_a^-T b
+  // by the margin's LU (as many motors as degrees of freedom), or Q R^-T b by its QR (more
+  // motors). Otherwise the thin SVD (and its rule).
   double actuation = std::numeric_limits<double>::infinity();
   bool solved = false;
-  if (d > 0 && n == d) {
+  if (d > 0 && n >= d) {
+    GramFactor f;
+    if (n == d) {
+      ws.za_lu.compute(out.Za);
+      f.lu = &ws.za_lu;
+    } else {
+      ws.za_qr.compute(out.Za);
+      f.R = &ws.za_qr.matrix();
+    }
     double hi = 0.0;
-    singular_extremes(out.Za, ws.za, ws.svd_za, actuation, hi);
+    singular_extremes(out.Za, f, ws.za_ext, actuation, hi);
     if (actuation > threshold(1.0 + 1e-12, law.rtol)) {
-      ws.za_lu.compute(out.Za.transpose());
-      out.tau_a = out.b;
-      ws.za_lu.solve_in_place(out.tau_a);
+      if (n == d) {  // tau_a = Z_a^-T b
+        out.tau_a = out.b;
+        ws.za_lu.solve_transposed_in_place(out.tau_a);
+      } else {  // Z_a = Q R of full column rank: tau_a = Q [R^-T b; 0], the minimum-norm solution
+        out.tau_a.setZero(n);
+        auto head = out.tau_a.head(d);
+        head = out.b;
+        triangular_solve(ws.za_qr.matrix(), Triangle::kUpperTransposed, head);
+        ws.za_qr.apply_q(out.tau_a);
+      }
       solved = true;
     }
   }

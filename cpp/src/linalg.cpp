@@ -18,6 +18,9 @@ namespace {
 // (the same singular values), on which the Jacobi sweeps converge in fewer sweeps.
 constexpr Eigen::Index kPreconditionCols = 6;
 
+// The subspace singular_extremes iterates on: its k smallest right singular vectors.
+constexpr Eigen::Index kExtremesSubspace = 3;
+
 // [x, y] <- [c x - s y, s x + c y] over len entries: one plane rotation of two columns
 // (inlined into each compiled variant of its callers).
 inline __attribute__((always_inline)) void rotate_columns(double* x, double* y, Eigen::Index len, double c,
@@ -148,43 +151,79 @@ void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
   }
 }
 
-// Rotations of column j of W (m x n, column-major) against each other column, in turn, until
-// a pass rotates none (at most `passes`); V (n x n) follows them. d[k] holds ||w_k||^2 on entry
-// and is kept. The rotation of jacobi_sweeps with p = j. True when the last pass rotated none.
+// The substitutions of triangular_solve. Where T is taken as stored (kLower, kUnitLower,
+// kUpper) a solved entry is subtracted from the rest of its column (an update along T's
+// column); transposed, each entry is a dot product with T's column. Either way the inner loop
+// runs over a contiguous column of T, and T's column c is taken once for every column of B:
+// the columns' substitutions, each a chain of dependent operations, then overlap. Compiled
+// like jacobi_sweeps.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
-bool rotate_column(double* W, Eigen::Index m, double* V, Eigen::Index n, double* d, Eigen::Index j, double tiny,
-                   int passes) {
-  double* xp = W + j * m;
-  double* yp = V + j * n;
-  for (int pass = 0; pass < passes; ++pass) {
-    // The certificate of singular_extremes needs ||g||^2 <= 1e-10 rho (beta - rho), with
-    // beta <= min_{q != j} d_q: a cross product below 1e-3 of that budget's share is left, which
-    // spares rotations of the rounding of B V (well above 1e-15 relative where rho is small).
-    double rest = std::numeric_limits<double>::infinity();
-    for (Eigen::Index q = 0; q < n; ++q)
-      if (q != j) rest = std::min(rest, d[q]);
-    const double leave = n > 1 ? 1e-13 * d[j] * std::max(0.0, rest - d[j]) / static_cast<double>(n) : 0.0;
-    bool rotated = false;
-    for (Eigen::Index q = 0; q < n; ++q) {
-      if (q == j) continue;
-      const double alpha = d[j], beta = d[q];
-      if (alpha <= tiny || beta <= tiny) continue;
-      double* xq = W + q * m;
-      double gamma = 0.0;
-#pragma omp simd reduction(+ : gamma)
-      for (Eigen::Index r = 0; r < m; ++r) gamma += xp[r] * xq[r];
-      if (gamma * gamma <= leave || std::abs(gamma) <= 1e-15 * std::sqrt(alpha * beta)) continue;
-      rotated = true;
-      double t, c, s;
-      jacobi_angle(alpha, beta, gamma, t, c, s);
-      rotate_columns(xp, xq, m, c, s);
-      rotate_columns(yp, V + q * n, n, c, s);
-      d[j] = alpha - t * gamma;
-      d[q] = beta + t * gamma;
+void substitute(const double* T, Eigen::Index n, Eigen::Index ldt, int which, double* B, Eigen::Index k,
+                Eigen::Index ldb) {
+  const auto tri = static_cast<Triangle>(which);
+  const bool unit = tri == Triangle::kUnitLower || tri == Triangle::kUnitLowerTransposed;
+  const bool forward = tri == Triangle::kLower || tri == Triangle::kUnitLower || tri == Triangle::kUpperTransposed;
+  for (Eigen::Index step = 0; step < n; ++step) {
+    const Eigen::Index c = forward ? step : n - 1 - step;
+    const double* t = T + c * ldt;
+    const double inv = unit ? 1.0 : 1.0 / t[c];  // (off the columns' chains)
+    switch (tri) {
+      case Triangle::kLower:
+      case Triangle::kUnitLower:
+        for (Eigen::Index j = 0; j < k; ++j) {
+          double* x = B + j * ldb;
+          const double f = x[c] *= inv;
+#pragma omp simd
+          for (Eigen::Index i = c + 1; i < n; ++i) x[i] -= f * t[i];
+        }
+        break;
+      case Triangle::kUpper:
+        for (Eigen::Index j = 0; j < k; ++j) {
+          double* x = B + j * ldb;
+          const double f = x[c] *= inv;
+#pragma omp simd
+          for (Eigen::Index i = 0; i < c; ++i) x[i] -= f * t[i];
+        }
+        break;
+      case Triangle::kLowerTransposed:
+      case Triangle::kUnitLowerTransposed:
+        for (Eigen::Index j = 0; j < k; ++j) {
+          double* x = B + j * ldb;
+          double s = 0.0;
+#pragma omp simd reduction(+ : s)
+          for (Eigen::Index i = c + 1; i < n; ++i) s += t[i] * x[i];
+          x[c] = (x[c] - s) * inv;
+        }
+        break;
+      case Triangle::kUpperTransposed:
+        for (Eigen::Index j = 0; j < k; ++j) {
+          double* x = B + j * ldb;
+          double s = 0.0;
+#pragma omp simd reduction(+ : s)
+          for (Eigen::Index i = 0; i < c; ++i) s += t[i] * x[i];
+          x[c] = (x[c] - s) * inv;
+        }
+        break;
     }
-    if (!rotated) return true;
   }
-  return false;
+}
+
+// X <- X L^-T: column j of X L^T = S is sum_{c <= j} L(j, c) x_c, so x_j follows from the
+// columns before it (updates along X's contiguous columns). Compiled like jacobi_sweeps.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+void right_substitute(const double* L, Eigen::Index n, double* X, Eigen::Index N) {
+  for (Eigen::Index j = 0; j < n; ++j) {
+    double* xj = X + j * N;
+    for (Eigen::Index c = 0; c < j; ++c) {
+      const double f = L[j + c * n];
+      const double* xc = X + c * N;
+#pragma omp simd
+      for (Eigen::Index i = 0; i < N; ++i) xj[i] -= f * xc[i];
+    }
+    const double inv = 1.0 / L[j + j * n];
+#pragma omp simd
+    for (Eigen::Index i = 0; i < N; ++i) xj[i] *= inv;
+  }
 }
 
 // The Householder elimination of SmallQR on the m x n column-major a (m >= n): column k's
@@ -234,6 +273,28 @@ void hestenes(Mat& W, Mat* V, Vec& d, SvdWork& w) {
   jacobi_sweeps(W.data(), m, V ? V->data() : nullptr, n, d.data(), w.slots.data(), w.pairs.data());
 }
 
+// The columns of Q (n x n) that belong to numerically zero columns of W (norms(j) at most
+// 1e-16 ||W||_F, which the sweeps leave unrotated: their directions are rounding) replaced so
+// that Q is orthogonal. V must be, as the warm start of the next SVD: a column there that is
+// not orthogonal to the others loses a direction of the next matrix.
+void complete_orthonormal(Mat& Q, const Vec& norms) {
+  const Eigen::Index n = Q.cols();
+  const double tiny = 1e-16 * norms.norm();
+  for (Eigen::Index j = 0; j < n; ++j) {
+    if (norms(j) > tiny) continue;
+    for (Eigen::Index e = 0; e < n; ++e) {
+      Vec v = Vec::Unit(n, e);  // (allocates: only for a matrix with a zero singular value)
+      for (int twice = 0; twice < 2; ++twice)
+        for (Eigen::Index p = 0; p < n; ++p)
+          if (p != j && (norms(p) > tiny || p < j)) v -= Q.col(p).dot(v) * Q.col(p);
+      if (v.norm() > 0.5) {
+        Q.col(j) = v / v.norm();
+        break;
+      }
+    }
+  }
+}
+
 void svd_tall(const MatRef& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm, SvdWork& w) {
   const Eigen::Index m = B.rows(), n = B.cols();
   const bool warm_start = warm && warm->rows() == n && warm->cols() == n;
@@ -262,6 +323,7 @@ void svd_tall(const MatRef& B, bool vectors, Mat& U, Vec& s, Mat& V, Mat* warm, 
         else
           w.PU.col(j).setZero();
       }
+      complete_orthonormal(w.PU, w.norms);
       w.Vr = w.qr.colsPermutation() * w.PU;  // P U' = V_B
       w.W.noalias() = w.Qv * w.norms.asDiagonal();  // U_B S
     }
@@ -373,43 +435,113 @@ Vec singular_values(const Mat& B, Mat* warm) {
   return s;
 }
 
-bool singular_extremes(const MatRef& B, Mat& warm, SvdWork& w, double& sigma_min, double& sigma_max) {
+namespace {
+
+// X <- (B^T B)^-1 X through the factorization of B (see GramFactor).
+void gram_solve(const GramFactor& f, Mat& X) {
+  if (f.lu) {
+    triangular_solve(f.lu->matrix(), Triangle::kUpperTransposed, X);
+    triangular_solve(f.lu->matrix(), Triangle::kUnitLowerTransposed, X);
+    triangular_solve(f.lu->matrix(), Triangle::kUnitLower, X);
+    triangular_solve(f.lu->matrix(), Triangle::kUpper, X);
+  } else {
+    triangular_solve(*f.R, Triangle::kUpperTransposed, X);
+    triangular_solve(*f.R, Triangle::kUpper, X);
+  }
+}
+
+// Orthonormal columns by modified Gram-Schmidt, twice (to rounding for any k columns that are
+// not nearly dependent); false where a column is zero or not finite.
+bool orthonormalize(Mat& X) {
+  for (int twice = 0; twice < 2; ++twice)
+    for (Eigen::Index c = 0; c < X.cols(); ++c) {
+      for (Eigen::Index p = 0; p < c; ++p) X.col(c) -= X.col(p).dot(X.col(c)) * X.col(p);
+      const double size = X.col(c).norm();
+      if (!(size > 0.0 && std::isfinite(size))) return false;
+      X.col(c) /= size;
+    }
+  return true;
+}
+
+}  // namespace
+
+bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, double& sigma_min,
+                       double& sigma_max) {
   const Eigen::Index m = B.rows(), n = B.cols();
-  if (n > 0 && m >= n && warm.rows() == n && warm.cols() == n) {
-    w.W.noalias() = B * warm;
-    w.d.resize(n);
-    for (Eigen::Index k = 0; k < n; ++k) w.d(k) = w.W.col(k).squaredNorm();
-    Eigen::Index j = 0;
-    w.d.minCoeff(&j);
-    const double tiny = 1e-32 * w.d.sum();
-    if (rotate_column(w.W.data(), m, warm.data(), n, w.d.data(), j, tiny, 8)) {
-      w.G.noalias() = w.W.transpose() * w.W;
-      const double rho = w.G(j, j);
-      w.norms = w.G.diagonal().cwiseSqrt().cwiseInverse();
-      w.norms(j) = 0.0;  // (column j is not in G_22)
-      double g2 = 0.0, low = std::numeric_limits<double>::infinity(), spread = 0.0, top = rho;
-      for (Eigen::Index i = 0; i < n; ++i) {
-        if (i == j) continue;
-        g2 += w.G(i, j) * w.G(i, j);
-        low = std::min(low, w.G(i, i));
-        top = std::max(top, w.G(i, i));
-        // the sum of row i's cosines in G_22 (its diagonal term is 1)
-        const double row = w.norms(i) * w.G.col(i).cwiseAbs().dot(w.norms) - 1.0;
-        spread = std::max(spread, row);
-      }
-      const double beta = low * (1.0 - spread);  // <= lambda_min(G_22) <= lambda_2(G)
-      // (beta > rho fails for a NaN, and n = 1 gives beta = inf, g2 = 0)
-      if (spread < 1.0 && beta > rho && rho > 0.0 && g2 <= 1e-10 * rho * (beta - rho)) {
-        sigma_min = std::sqrt(rho);
-        sigma_max = std::sqrt(top);
-        return true;
+  if (n == 1 && m >= 1) {  // sigma = ||B||, exactly: no bound to certify
+    sigma_min = sigma_max = B.norm();
+    return true;
+  }
+  if (n == 2 && m >= 2) {  // one Jacobi rotation makes two columns orthogonal: their norms
+    st.Y = B;
+    double alpha = st.Y.col(0).squaredNorm(), beta = st.Y.col(1).squaredNorm();
+    const double gamma = st.Y.col(0).dot(st.Y.col(1));
+    if (gamma != 0.0 && std::isfinite(gamma)) {
+      double t, c, sn;
+      jacobi_angle(alpha, beta, gamma, t, c, sn);
+      rotate_columns(st.Y.col(0).data(), st.Y.col(1).data(), m, c, sn);
+      alpha = st.Y.col(0).squaredNorm();
+      beta = st.Y.col(1).squaredNorm();
+    }
+    sigma_min = std::sqrt(std::min(alpha, beta));
+    sigma_max = std::sqrt(std::max(alpha, beta));
+    return true;
+  }
+  const Eigen::Index sub = st.X.cols();
+  constexpr double eps = std::numeric_limits<double>::epsilon();
+  const bool factored = f.lu ? f.lu->matrix().rows() == n : f.R && f.R->cols() == n && f.R->rows() >= n;
+  if (n > 0 && m >= n && factored && st.second > 0.0 && st.ref.rows() == m && st.ref.cols() == n &&
+      st.X.rows() == n && sub > 0) {
+    const double delta = (B - st.ref).norm();  // >= ||B - B_0||_2
+    const double low = st.second - delta;      // <= sigma_{n-1}(B) (Weyl)
+    if (low > 0.0) {
+      const double beta = low * low;
+      const double slack = static_cast<double>(m + n) * eps * B.squaredNorm();  // (g's rounding)
+      st.Y.resize(m, sub);
+      st.Xn.resize(n, sub);
+      for (int pass = 0; pass < 3; ++pass) {
+        // one step of subspace inverse iteration, then Rayleigh-Ritz: the k columns of X
+        // converge to the k smallest right singular vectors, the smallest at the rate
+        // (sigma_min / sigma_{n-k})^2 a pass
+        gram_solve(f, st.X);
+        if (!orthonormalize(st.X)) break;  // (a singular factor: inf or NaN)
+        for (Eigen::Index c = 0; c < sub; ++c) st.Y.col(c).noalias() = B * st.X.col(c);
+        st.V.setIdentity(sub, sub);
+        hestenes(st.Y, &st.V, st.d, st.svd);  // B X V = Y: orthogonal columns
+        for (Eigen::Index c = 0; c < sub; ++c) st.Xn.col(c).noalias() = st.X * st.V.col(c);
+        st.X.swap(st.Xn);
+        Eigen::Index j = 0;
+        st.d.minCoeff(&j);
+        const double rho = st.Y.col(j).squaredNorm() / st.X.col(j).squaredNorm();
+        st.g.noalias() = B.transpose() * st.Y.col(j);
+        st.g -= rho * st.X.col(j);
+        const double g = st.g.norm() + slack;
+        // (beta > rho fails for a NaN; n = 1 gives beta = inf and g = rounding)
+        if (beta > rho && rho > 0.0 && g * g <= 1e-10 * rho * (beta - rho)) {
+          sigma_min = std::sqrt(rho);
+          double top = st.top - delta;  // <= sigma_max(B) (Weyl)
+          for (Eigen::Index c = 0; c < n; ++c) top = std::max(top, B.col(c).norm());  // each <= sigma_max
+          sigma_max = top;
+          return true;
+        }
       }
     }
   }
-  singular_values(B, &warm, w, w.ext);
-  const Eigen::Index k = w.ext.size();
-  sigma_min = k >= n && n > 0 ? w.ext(n - 1) : 0.0;
-  sigma_max = k ? w.ext(0) : 0.0;
+  singular_values(B, &st.warm, st.svd, st.svd.ext);
+  const Vec& s = st.svd.ext;
+  const Eigen::Index k = s.size();
+  sigma_min = k >= n && n > 0 ? s(n - 1) : 0.0;
+  sigma_max = k ? s(0) : 0.0;
+  // The next calls' reference. A computed singular value is within a few n eps sigma_max of
+  // the exact one (the Jacobi sweeps' backward error): the bound on sigma_{n-1} keeps that off.
+  st.second = 0.0;
+  if (n > 0 && m >= n && k == n && s.allFinite()) {
+    st.ref = B;
+    st.top = s(0) * (1.0 - 64.0 * static_cast<double>(n) * eps);
+    st.second = n >= 2 ? s(n - 2) - 64.0 * static_cast<double>(n) * eps * s(0)
+                       : std::numeric_limits<double>::infinity();
+    st.X = st.warm.rightCols(std::min<Eigen::Index>(n, kExtremesSubspace));
+  }
   return false;
 }
 
@@ -425,20 +557,22 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   if (m == 0 || r < m || n + m != N || w.residual_failed) return false;
   if (!(split.sigma_min > threshold(A.norm(), rtol))) return false;
   const Mat& Ap = *split.Ap;
+  const bool factored = w.factored_of == &Ap;  // (by the margin, this step)
+  w.factored_of = nullptr;
   w.X = A(Eigen::all, indices(active));
-  w.blu.clear();
   if (r == m && split.blocks && split.blocks->size() > 1 && split.blocks->square()) {
     // A_p block diagonal up to a permutation (independent legs): an LU per block
-    w.blu.compute(Ap, *split.blocks);
+    if (!factored) w.blu.compute(Ap, *split.blocks);
     w.Y.resize(m, n);
     w.blu.solve(w.X, w.Y, w.Yb);
   } else if (r == m) {
-    w.lu.compute(Ap);
+    w.blu.clear();
+    if (!factored) w.lu.compute(Ap);
     w.Y = w.X;
     w.lu.solve_in_place(w.Y);
   } else {
-    if (w.pqr_of != &Ap) w.pqr.compute(Ap);  // (unless the margin factored this A_p already)
-    w.pqr_of = nullptr;
+    w.blu.clear();
+    if (!factored) w.pqr.compute(Ap);
     w.pqr.apply_qt(w.X);
     if (!(w.X.bottomRows(r - m).norm() <= threshold(split.sigma_max, rtol))) {
       // rank(A) > m: redundant actuation, a property of the mechanism, so the next steps go
@@ -447,7 +581,7 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
       return false;
     }
     w.Y = w.X.topRows(m);
-    w.pqr.matrix().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.Y);
+    triangular_solve(w.pqr.matrix(), Triangle::kUpper, w.Y);
   }
   // Z = S L^-T with S^T S = I + Y^T Y = L L^T (a Cholesky QR of S = [I; -Y]): S^T S >= I, so
   // the factorization cannot fail, and Z^T Z = I to about eps cond(S^T S) <= eps (1 + ||Y||_F^2).
@@ -460,11 +594,11 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   w.S.resize(N, n);
   w.S.topRows(n).setIdentity();
   w.S.bottomRows(m) = -w.Y;
-  w.L.transpose().triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(w.S);
+  solve_right_lower_transposed(w.L, w.S);
   if (second) {
     w.G.noalias() = w.S.transpose() * w.S;
     if (!cholesky(w.G, 0.0, w.L)) return false;
-    w.L.transpose().triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(w.S);
+    solve_right_lower_transposed(w.L, w.S);
   }
   out.Z.resize(N, n);
   out.Z(indices(active), Eigen::all) = w.S.topRows(n);
@@ -496,11 +630,10 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size());
     if (rb == 0) continue;
     w.qrs[b].compute(A(indices(bl.rows[b]), indices(bl.cols[b])).transpose());
-    const auto R = w.qrs[b].matrix().topRows(rb).triangularView<Eigen::Upper>();
     for (Eigen::Index i = 0; i < rb; ++i)
       if (w.qrs[b].matrix()(i, i) == 0.0) return false;
     w.Rinvs[b].setIdentity(rb, rb);
-    R.solveInPlace(w.Rinvs[b]);
+    triangular_solve(w.qrs[b].matrix(), Triangle::kUpper, w.Rinvs[b]);
     const double lower = 1.0 / w.Rinvs[b].norm();  // sigma_min(A_b) >= 1 / ||R_b^-1||_F
     if (!(std::isfinite(lower) && lower > threshold(upper, rtol))) return false;
   }
@@ -546,7 +679,7 @@ void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
     for (Eigen::Index i = 0; i < r; ++i) nonsingular = nonsingular && w.R(i, i) != 0.0;
     if (nonsingular) {
       w.Rinv.setIdentity(r, r);
-      w.R.triangularView<Eigen::Upper>().solveInPlace(w.Rinv);
+      triangular_solve(w.R, Triangle::kUpper, w.Rinv);
       const double lower = 1.0 / w.Rinv.norm();  // sigma_min(A) >= 1 / ||R^-1||_F
       if (std::isfinite(lower) && lower > threshold(upper, rtol)) {  // ||R||_F >= sigma_max(A)
         out.rank = r;
@@ -602,7 +735,7 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
       w.xq = b;
       w.pqr.apply_qt(w.xq);
       w.xp = w.xq.head(m);
-      w.pqr.matrix().topRows(m).triangularView<Eigen::Upper>().solveInPlace(w.xp);
+      triangular_solve(w.pqr.matrix(), Triangle::kUpper, w.xp);
     }
     out.setZero(N);
     out(indices(passive)) = w.xp;
@@ -645,6 +778,15 @@ NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
   return out;
 }
 
+
+void triangular_solve(const double* T, Eigen::Index n, Eigen::Index ldt, Triangle which, double* B, Eigen::Index k,
+                      Eigen::Index ldb) {
+  if (n > 0 && k > 0) substitute(T, n, ldt, static_cast<int>(which), B, k, ldb);
+}
+
+void solve_right_lower_transposed(const Mat& L, Mat& X) {
+  if (X.size() > 0) right_substitute(L.data(), L.rows(), X.data(), X.rows());
+}
 
 void SmallQR::factor() {
   tau_.resize(qr_.cols());

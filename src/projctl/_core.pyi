@@ -78,7 +78,23 @@ def null_space_split(A: Annotated[NDArray[numpy.float64], dict(shape=(None, None
 
 def singular_values(B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
 
-def singular_extremes(B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], warm: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> tuple: ...
+class Extremes:
+    def __init__(self) -> None: ...
+
+    def __call__(self, B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> tuple: ...
+
+    @property
+    def X(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]:
+        """
+        the estimates of the smallest right singular vectors (the next call's start)
+        """
+
+    @X.setter
+    def X(self, arg: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], /) -> None: ...
+
+    @property
+    def warm(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]:
+        """the right singular vectors of the last full SVD's matrix"""
 
 def busy(iterations: int) -> float: ...
 

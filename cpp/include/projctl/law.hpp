@@ -71,19 +71,26 @@ struct LawResult {
 /// What a controller keeps between steps: the warm starts of its SVDs (of Lambda Z, Z_a and
 /// A_p) and the buffers of a step, so that a warm step allocates little.
 struct LawWorkspace {
-  Mat lz, za, ap;  // warm starts
+  Mat lz, za;  // warm starts
   NullSpaceWork nsw;
   NullSpace ns;
-  SvdWork svd_lz, svd_za, svd_ap, svd_l;
+  SvdWork svd_lz, svd_za, svd_l;
   ThinSvd lzs, zas, ls;
-  SmallLU za_lu;  // Z_a^T, where Z_a is square and certified invertible
-  Mat LZ, Ap, apR;  // (apR: a tall A_p's R, for its margin)
+  // Z_a's margin, and its factorization for tau_a where Z_a is certified of full column rank:
+  // an LU where square, a QR where tall (more motors than degrees of freedom)
+  ExtremesState za_ext;
+  SmallLU za_lu;
+  SmallQR za_qr;
+  Mat LZ, Ap;
   Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp;
-  // A_p's independent blocks (the legs), kept between steps, with their matrices and the
-  // warm starts of their SVDs
+  // A_p's margin: its independent blocks (the legs), kept between steps, with their matrices,
+  // the margins' states and the blocks' factorizations (LU where square, QR where tall; a
+  // one-block A_p's are nsw's, which the null space's passive route takes)
   ColumnBlocks ap_split, a_split;  // (a_split: A's blocks, for the null space's QR route)
-  std::vector<Mat> ap_blocks, ap_warm;
-  std::vector<SvdWork> svd_blocks;
+  std::vector<Mat> ap_blocks;
+  std::vector<ExtremesState> ap_ext;
+  std::vector<SmallLU> ap_lus;
+  std::vector<SmallQR> ap_qrs;
   double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
 };
 

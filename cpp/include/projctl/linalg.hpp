@@ -77,10 +77,32 @@ inline Eigen::Map<const Eigen::ArrayXi> indices(const std::vector<int>& v) {
   return {v.data(), static_cast<Eigen::Index>(v.size())};
 }
 
+/// Which triangle of T a triangular_solve takes, and whether transposed.
+enum class Triangle { kLower, kUnitLower, kUpper, kLowerTransposed, kUnitLowerTransposed, kUpperTransposed };
+
+/// B <- op(T)^-1 B in place, for the n x n triangle `which` of T (column-major, leading
+/// dimension ldt) and the n x k column-major B (leading dimension ldb). Plain substitution
+/// loops over contiguous columns: at a control step's sizes (n, k below about 40) Eigen's
+/// blocked triangular solves spend more on packing the blocks than on the arithmetic. A zero
+/// pivot is not trapped (an inf or NaN results).
+void triangular_solve(const double* T, Eigen::Index n, Eigen::Index ldt, Triangle which, double* B, Eigen::Index k,
+                      Eigen::Index ldb);
+/// The same on Eigen objects: T a matrix whose leading n x n block holds the triangle, B a
+/// matrix, vector or block of one with n rows and unit inner stride.
+template <class TDerived, class Derived>
+void triangular_solve(const Eigen::DenseBase<TDerived>& T, Triangle which, Eigen::DenseBase<Derived>& B) {
+  static_assert(!static_cast<bool>(Derived::IsRowMajor), "B must be column-major");
+  triangular_solve(T.derived().data(), B.rows(), T.derived().outerStride(), which, B.derived().data(), B.cols(),
+                   B.derived().outerStride());
+}
+/// X <- X L^-T in place, for the n x n lower triangle of L and the N x n column-major X: the
+/// solve on the right of a Cholesky QR (S = Q L^T).
+void solve_right_lower_transposed(const Mat& L, Mat& X);
+
 /// P A = L U with partial pivoting, for the small square matrices of a control step (A_p and
 /// its legs' blocks), where Eigen's PartialPivLU spends more on its bookkeeping than on the
 /// factorization. The factors are the plain right-looking elimination's (LAPACK's getf2),
-/// kept in one matrix; solves go through Eigen's triangular solves. A zero pivot is not
+/// kept in one matrix; solves by triangular_solve. A zero pivot is not
 /// trapped: callers factor only matrices certified nonsingular.
 class SmallLU {
  public:
@@ -94,9 +116,19 @@ class SmallLU {
   void solve_in_place(Eigen::MatrixBase<Derived>& B) const {
     for (Eigen::Index k = 0; k < lu_.rows(); ++k)
       if (piv_[static_cast<size_t>(k)] != k) B.row(k).swap(B.row(piv_[static_cast<size_t>(k)]));
-    lu_.triangularView<Eigen::UnitLower>().solveInPlace(B);
-    lu_.triangularView<Eigen::Upper>().solveInPlace(B);
+    triangular_solve(lu_, Triangle::kUnitLower, B);
+    triangular_solve(lu_, Triangle::kUpper, B);
   }
+  /// B <- A^-T B: with A = P^T L U, A^T = U^T L^T P, so B <- P^T L^-T U^-T B.
+  template <class Derived>
+  void solve_transposed_in_place(Eigen::MatrixBase<Derived>& B) const {
+    triangular_solve(lu_, Triangle::kUpperTransposed, B);
+    triangular_solve(lu_, Triangle::kUnitLowerTransposed, B);
+    for (Eigen::Index k = lu_.rows() - 1; k >= 0; --k)
+      if (piv_[static_cast<size_t>(k)] != k) B.row(k).swap(B.row(piv_[static_cast<size_t>(k)]));
+  }
+  /// The factors: L strictly below the diagonal (unit diagonal), U on and above it.
+  const Mat& matrix() const { return lu_; }
 
  private:
   void factor();
@@ -114,6 +146,13 @@ class BlockLU {
     lus_.resize(bl.size());
     for (size_t k = 0; k < bl.size(); ++k) lus_[k].compute(A(indices(bl.rows[k]), indices(bl.cols[k])));
   }
+  /// Takes the blocks `bl` of a matrix whose blocks' LUs the caller makes itself, each into
+  /// block(k), as compute would.
+  void assign(const ColumnBlocks& bl) {
+    blocks_ = &bl;
+    lus_.resize(bl.size());
+  }
+  SmallLU& block(size_t k) { return lus_[k]; }
   /// Forgets the blocks: active() is false until the next compute.
   void clear() { blocks_ = nullptr; }
   bool active() const { return blocks_ != nullptr; }
@@ -188,24 +227,48 @@ struct SvdWork {
   Eigen::ColPivHouseholderQR<Mat> qr;
 };
 
-/// sigma_min of B (m x n, m >= n) and a lower bound on sigma_max (the largest column norm of
-/// B V), warm-started from `warm` (n x n orthogonal: the right singular vectors of a nearby
-/// matrix, updated here; empty or another shape: a cold SVD). The Assumption 1 margin of a
-/// control step, which needs no singular vector and no other singular value.
+/// How singular_extremes solves with B^T B, from a factorization of B made this step by the
+/// caller (who then reuses it): B = P L U for a square B (`lu`), or B = Q R with R the leading
+/// triangle of `R` (its leading dimension that matrix's rows). (B^T B)^-1 is then
+/// U^-1 L^-1 L^-T U^-T, or R^-1 R^-T. Neither: the full SVD answers.
+struct GramFactor {
+  const SmallLU* lu = nullptr;
+  const Mat* R = nullptr;
+};
+
+/// What singular_extremes keeps from one call to the next along a sequence of matrices of one
+/// shape (one per A_p block, and Z_a): the last full SVD's matrix B_0, bounds on its singular
+/// values, and the warm starts.
+struct ExtremesState {
+  Mat warm;            // the right singular vectors of B_0 (the full SVD's warm start), decreasing
+  Mat ref;             // B_0
+  double second = 0.0;  // <= sigma_{n-1}(B_0), the second smallest (inf for n = 1); 0: no bound
+  double top = 0.0;     // >= sigma_max(B_0) - its rounding
+  Mat X;               // the last call's estimates of the k smallest right singular vectors
+  Mat Y, Xn, V;        // scratch
+  Vec d, g;
+  SvdWork svd;
+};
+
+/// sigma_min of B (m x n, m >= n) and a lower bound on sigma_max, certified without an SVD
+/// where it can be, along a sequence of nearby matrices (`state`, updated).
 ///
-/// From the warm start, only the column of W = B V of smallest norm is rotated against the
-/// others (one-sided Jacobi on that column alone) until its cross products are below what the
-/// bound below needs.
-/// Its squared norm rho is then the Rayleigh quotient of G = W^T W at e_j, with residual g (its
-/// cross products); the other columns' Gram block G_22 is near diagonal, and with R_i the sum
-/// of row i's cosines in G_22, Gershgorin and Ostrowski give lambda_min(G_22) >= beta =
-/// min_i G_ii (1 - max_i R_i), a lower bound on lambda_2(G) by interlacing. Where beta > rho,
-/// the Kato-Temple inequality bounds sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho]; the
-/// result is sqrt(rho) where that interval is within 1e-10 of rho (relative: sigma_min to
-/// 5e-11, against the 1e-9 of the margins' tests), and otherwise
-/// the full SVD's (the warm start then rotated to all of B's singular vectors). True where the
-/// bound answered.
-bool singular_extremes(const MatRef& B, Mat& warm, SvdWork& work, double& sigma_min, double& sigma_max);
+/// Where an earlier call's full SVD of B_0 left a bound s_2 on its second smallest singular
+/// value, Weyl's inequality gives sigma_{n-1}(B) >= s_2 - ||B - B_0||_F = b, so beta = b^2 <=
+/// lambda_2(B^T B) where b > 0. From the last call's estimates of the k = min(n, 3) smallest
+/// right singular vectors, subspace inverse iteration with B^T B (through the caller's
+/// factorization `f`: O(k n^2) a pass) and Rayleigh-Ritz (a Jacobi SVD of the m x k B X) give a
+/// unit x. Its Rayleigh quotient rho = ||B x||^2 and residual g = B^T B x - rho x, with rho <
+/// beta, bound sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho] (the Kato-Temple inequality;
+/// ||g|| is taken with its rounding, (m + n) eps ||B||_F^2). The result is sqrt(rho) where that
+/// interval is within 1e-10 of rho (relative: sigma_min to 5e-11, against the 1e-9 of the
+/// margins' tests), after at most three passes; otherwise the full SVD's (warm-started from the
+/// last one's vectors), which becomes the next B_0. The smallest converges at the rate
+/// (sigma_min / sigma_{n-k})^2 a pass, so a second singular value close to the smallest does
+/// not slow it. sigma_max's bound is the largest of B's column norms and sigma_max(B_0) -
+/// ||B - B_0||_F (Weyl again). True where the bound answered.
+bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& state, double& sigma_min,
+                       double& sigma_max);
 
 /// The buffers of a null-space computation (see null_space).
 struct NullSpaceWork {
@@ -217,7 +280,9 @@ struct NullSpaceWork {
   SmallLU lu;
   BlockLU blu;  // a block-diagonal A_p's (where active; else `lu`)
   SmallQR pqr;
-  const Mat* pqr_of = nullptr;  // the A_p whose QR `pqr` holds, set by a caller that factored it this step
+  // The A_p whose factorization (`lu`, `blu` or `pqr`, as the passive route takes it for that
+  // shape) a caller made this step, for its margin; the route then takes it.
+  const Mat* factored_of = nullptr;
   std::vector<SmallQR> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
   std::vector<Mat> Rinvs;
   const ColumnBlocks* qr_blocks = nullptr;
@@ -278,8 +343,8 @@ bool cholesky(const Mat& S, double rel, Mat& L, double scale);
 /// B <- (L L^T)^-1 B, in place.
 template <class Derived>
 void cholesky_solve_in_place(const Mat& L, Eigen::MatrixBase<Derived>& B) {
-  L.triangularView<Eigen::Lower>().solveInPlace(B);
-  L.transpose().triangularView<Eigen::Upper>().solveInPlace(B);
+  triangular_solve(L, Triangle::kLower, B);
+  triangular_solve(L, Triangle::kLowerTransposed, B);
 }
 
 }  // namespace projctl
