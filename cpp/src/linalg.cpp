@@ -18,7 +18,7 @@ namespace {
 // (the same singular values), on which the Jacobi sweeps converge in fewer sweeps.
 constexpr Eigen::Index kPreconditionCols = 6;
 
-// The subspace singular_extremes iterates on: its k smallest right singular vectors.
+// The largest subspace singular_extremes iterates on: its k smallest right singular vectors.
 constexpr Eigen::Index kExtremesSubspace = 3;
 
 // [x, y] <- [c x - s y, s x + c y] over len entries: one plane rotation of two columns
@@ -506,12 +506,14 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
         gram_solve(f, st.X);
         if (!orthonormalize(st.X)) break;  // (a singular factor: inf or NaN)
         for (Eigen::Index c = 0; c < sub; ++c) st.Y.col(c).noalias() = B * st.X.col(c);
-        st.V.setIdentity(sub, sub);
-        hestenes(st.Y, &st.V, st.d, st.svd);  // B X V = Y: orthogonal columns
-        for (Eigen::Index c = 0; c < sub; ++c) st.Xn.col(c).noalias() = st.X * st.V.col(c);
-        st.X.swap(st.Xn);
         Eigen::Index j = 0;
-        st.d.minCoeff(&j);
+        if (sub > 1) {
+          st.V.setIdentity(sub, sub);
+          hestenes(st.Y, &st.V, st.d, st.svd);  // B X V = Y: orthogonal columns
+          for (Eigen::Index c = 0; c < sub; ++c) st.Xn.col(c).noalias() = st.X * st.V.col(c);
+          st.X.swap(st.Xn);
+          st.d.minCoeff(&j);
+        }
         const double rho = st.Y.col(j).squaredNorm() / st.X.col(j).squaredNorm();
         st.g.noalias() = B.transpose() * st.Y.col(j);
         st.g -= rho * st.X.col(j);
@@ -540,7 +542,11 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
     st.top = s(0) * (1.0 - 64.0 * static_cast<double>(n) * eps);
     st.second = n >= 2 ? s(n - 2) - 64.0 * static_cast<double>(n) * eps * s(0)
                        : std::numeric_limits<double>::infinity();
-    st.X = st.warm.rightCols(std::min<Eigen::Index>(n, kExtremesSubspace));
+    // the subspace: the k smallest, k the first (at most 3) that leaves the next singular value
+    // above 3 sigma_min (the smallest then converges by 1/9 or better a pass)
+    Eigen::Index sub = 1;
+    while (sub < std::min<Eigen::Index>(n, kExtremesSubspace) && !(s(n - 1 - sub) > 3.0 * s(n - 1))) ++sub;
+    st.X = st.warm.rightCols(sub);
   }
   return false;
 }

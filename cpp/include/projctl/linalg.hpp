@@ -111,13 +111,22 @@ class SmallLU {
     lu_ = A;
     factor();
   }
-  /// B <- A^-1 B (B: a vector or a matrix with A's rows).
+  /// B <- A^-1 B (B: a vector or a matrix with A's rows). A zero column of B stays zero and
+  /// is not solved for: a leg's block of A_p^-1 A_a has the other legs' motors' columns zero.
   template <class Derived>
   void solve_in_place(Eigen::MatrixBase<Derived>& B) const {
     for (Eigen::Index k = 0; k < lu_.rows(); ++k)
       if (piv_[static_cast<size_t>(k)] != k) B.row(k).swap(B.row(piv_[static_cast<size_t>(k)]));
-    triangular_solve(lu_, Triangle::kUnitLower, B);
-    triangular_solve(lu_, Triangle::kUpper, B);
+    for (Eigen::Index j = 0; j < B.cols();) {  // runs of consecutive nonzero columns
+      Eigen::Index e = j;
+      while (e < B.cols() && !B.col(e).isZero(0.0)) ++e;
+      if (e > j) {
+        auto run = B.middleCols(j, e - j);
+        triangular_solve(lu_, Triangle::kUnitLower, run);
+        triangular_solve(lu_, Triangle::kUpper, run);
+      }
+      j = e + 1;
+    }
   }
   /// B <- A^-T B: with A = P^T L U, A^T = U^T L^T P, so B <- P^T L^-T U^-T B.
   template <class Derived>
@@ -251,19 +260,21 @@ struct ExtremesState {
 };
 
 /// sigma_min of B (m x n, m >= n) and a lower bound on sigma_max, certified without an SVD
-/// where it can be, along a sequence of nearby matrices (`state`, updated).
+/// where it can be, along a sequence of nearby matrices (`state`, updated). For n <= 2 both
+/// are exact (a column's norm; one Jacobi rotation of two columns).
 ///
 /// Where an earlier call's full SVD of B_0 left a bound s_2 on its second smallest singular
 /// value, Weyl's inequality gives sigma_{n-1}(B) >= s_2 - ||B - B_0||_F = b, so beta = b^2 <=
-/// lambda_2(B^T B) where b > 0. From the last call's estimates of the k = min(n, 3) smallest
-/// right singular vectors, subspace inverse iteration with B^T B (through the caller's
-/// factorization `f`: O(k n^2) a pass) and Rayleigh-Ritz (a Jacobi SVD of the m x k B X) give a
-/// unit x. Its Rayleigh quotient rho = ||B x||^2 and residual g = B^T B x - rho x, with rho <
-/// beta, bound sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho] (the Kato-Temple inequality;
-/// ||g|| is taken with its rounding, (m + n) eps ||B||_F^2). The result is sqrt(rho) where that
-/// interval is within 1e-10 of rho (relative: sigma_min to 5e-11, against the 1e-9 of the
-/// margins' tests), after at most three passes; otherwise the full SVD's (warm-started from the
-/// last one's vectors), which becomes the next B_0. The smallest converges at the rate
+/// lambda_2(B^T B) where b > 0. From the last call's estimates of the k smallest right
+/// singular vectors (k <= 3: the first k that left sigma_{n-k} above 3 sigma_min at B_0),
+/// subspace inverse iteration with B^T B (through the caller's factorization `f`: O(k n^2) a
+/// pass) and Rayleigh-Ritz (a Jacobi SVD of the m x k B X) give a unit x. Its Rayleigh
+/// quotient rho = ||B x||^2 and residual g = B^T B x - rho x, with rho < beta, bound
+/// sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho] (the Kato-Temple inequality; ||g|| is
+/// taken with its rounding, (m + n) eps ||B||_F^2). The result is sqrt(rho) where that interval
+/// is within 1e-10 of rho (relative: sigma_min to 5e-11, against the 1e-9 of the margins'
+/// tests), after at most three passes; otherwise the full SVD's (warm-started from the last
+/// one's vectors), which becomes the next B_0. The smallest converges at the rate
 /// (sigma_min / sigma_{n-k})^2 a pass, so a second singular value close to the smallest does
 /// not slow it. sigma_max's bound is the largest of B's column norms and sigma_max(B_0) -
 /// ||B - B_0||_F (Weyl again). True where the bound answered.
