@@ -231,7 +231,15 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
       if (has_b)
         for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
           Jrel.middleCols(first, len).noalias() -= E.transpose() * J_[mp.ib].bottomRows<3>().middleCols(first, len);
-      for (int i = 0; i < mp.nr; ++i) jac.row(mp.row + mp.nt + i).noalias() = Jl.row(mp.rc[i]) * Jrel;
+      // (rows zero outside the frames' supports, where J_rel is: written over those only)
+      for (int i = 0; i < mp.nr; ++i) {
+        auto row = jac.row(mp.row + mp.nt + i);
+        for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ia)])
+          row.segment(first, len).noalias() = Jl.row(mp.rc[i]) * Jrel.middleCols(first, len);
+        if (has_b)
+          for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
+            row.segment(first, len).noalias() = Jl.row(mp.rc[i]) * Jrel.middleCols(first, len);
+      }
       if (derivatives == 2) {
         // relative angular acceleration in frame a: alpha_a - E^T alpha_b + w x (E^T omega_b)
         // (J_rel q_dot = omega_a - E^T omega_b, from the frames' velocities)

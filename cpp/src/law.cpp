@@ -243,9 +243,24 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   const Eigen::Index k = L.rows();
   ws.xdot.noalias() = L * qdot;
   ws.LZ.noalias() = L * ns.Z;
-  thin_svd(ws.LZ, law.rtol, &ws.lz, ws.svd_lz, ws.lzs);
+  // The consistent law without damping, with as many task coordinates as degrees of freedom
+  // (Lambda Z square): where the margin puts sigma_min(Lambda Z) above the rank rule's
+  // threshold at ||Lambda Z||_F >= sigma_max, Lambda Z is invertible and (Lambda Z)^+ w =
+  // (Lambda Z)^-1 w, by the margin's LU. Otherwise the thin SVD (and its rule).
+  bool task_lu = false;
+  if (law.law == kLawConsistent && law.damping == 0.0 && k == d && d > 0) {
+    ws.lz_lu.compute(ws.LZ);
+    GramFactor f;
+    f.lu = &ws.lz_lu;
+    double hi = 0.0;
+    singular_extremes(ws.LZ, f, ws.lz_ext, out.sc[kTask], hi);
+    task_lu = out.sc[kTask] > threshold(ws.LZ.norm(), law.rtol);
+  }
+  if (!task_lu) {
+    thin_svd(ws.LZ, law.rtol, &ws.lz, ws.svd_lz, ws.lzs);
+    out.sc[kTask] = ws.lzs.all.size() >= k ? ws.lzs.all(k - 1) : 0.0;
+  }
   const ThinSvd& lz = ws.lzs;
-  out.sc[kTask] = lz.all.size() >= k ? lz.all(k - 1) : 0.0;
   // a* - xdd_d = K_D (xd_dot - x_dot) + K_P (x_d - x), into ws.w
   auto feedback = [&]() {
     ws.ek = vd - ws.xdot;
@@ -270,12 +285,17 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
     feedback();
     ws.w += ad - Ldot;
     ws.w.noalias() += L * ws.drift;
-    ws.u.noalias() = lz.U.transpose() * ws.w;
-    for (Eigen::Index i = 0; i < ws.u.size(); ++i) {
-      const double s = lz.s(i);
-      ws.u(i) *= law.damping > 0.0 ? s / (s * s + law.damping * law.damping) : 1.0 / s;
+    if (task_lu) {
+      ws.zu = ws.w;
+      ws.lz_lu.solve_in_place(ws.zu);
+    } else {
+      ws.u.noalias() = lz.U.transpose() * ws.w;
+      for (Eigen::Index i = 0; i < ws.u.size(); ++i) {
+        const double s = lz.s(i);
+        ws.u(i) *= law.damping > 0.0 ? s / (s * s + law.damping * law.damping) : 1.0 / s;
+      }
+      ws.zu.noalias() = lz.V * ws.u;
     }
-    ws.zu.noalias() = lz.V * ws.u;
     out.qdd.noalias() = ns.Z * ws.zu;
     out.qdd -= ws.drift;
     ws.tau = h;

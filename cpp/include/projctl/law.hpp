@@ -79,6 +79,9 @@ struct LawWorkspace {
   // Z_a's margin, and its factorization for tau_a where Z_a is certified of full column rank:
   // an LU where square, a QR where tall (more motors than degrees of freedom)
   ExtremesState za_ext;
+  // Lambda Z's margin, and its LU for the consistent law where square and certified invertible
+  ExtremesState lz_ext;
+  SmallLU lz_lu;
   SmallLU za_lu;
   SmallQR za_qr;
   Mat LZ, Ap;
