@@ -43,6 +43,8 @@ void target_at(const Target& target, double t, long row, Vec& x, Vec& v, Vec& a)
 
 namespace {
 
+constexpr Eigen::Index kTaskLuFrom = 6;
+
 void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) { Ap = A(Eigen::all, indices(passive)); }
 
 // sigma_min of A_p (r x m, r >= m > 0) and a lower bound on sigma_max (singular_extremes).
@@ -247,13 +249,18 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   // (Lambda Z square): where the margin puts sigma_min(Lambda Z) above the rank rule's
   // threshold at ||Lambda Z||_F >= sigma_max, Lambda Z is invertible and (Lambda Z)^+ w =
   // (Lambda Z)^-1 w, by the margin's LU. Otherwise the thin SVD (and its rule).
+  // (Up to 6 x 6 the warm SVD's sweep is as cheap as the LU and the bound: measured along
+  // the Stewart platform's path, d = 6.) Where the margin's bound did not answer (Lambda Z's smallest singular values close
+  // together), its full SVD ran on top of the LU: the SVD alone then serves the next 32 steps.
   bool task_lu = false;
-  if (law.law == kLawConsistent && law.damping == 0.0 && k == d && d > 0) {
+  if (ws.lz_wait > 0) {
+    --ws.lz_wait;
+  } else if (law.law == kLawConsistent && law.damping == 0.0 && k == d && d > kTaskLuFrom) {
     ws.lz_lu.compute(ws.LZ);
     GramFactor f;
     f.lu = &ws.lz_lu;
     double hi = 0.0;
-    singular_extremes(ws.LZ, f, ws.lz_ext, out.sc[kTask], hi);
+    if (!singular_extremes(ws.LZ, f, ws.lz_ext, out.sc[kTask], hi)) ws.lz_wait = 32;
     task_lu = out.sc[kTask] > threshold(ws.LZ.norm(), law.rtol);
   }
   if (!task_lu) {

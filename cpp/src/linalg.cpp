@@ -494,7 +494,8 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
       st.X.rows() == n && sub > 0) {
     const double delta = (B - st.ref).norm();  // >= ||B - B_0||_2
     const double low = st.second - delta;      // <= sigma_{n-1}(B) (Weyl)
-    if (low > 0.0) {
+    // (a gap that no longer clears the last sigma_min cannot certify this one: the SVD at once)
+    if (low > 0.0 && low * low > st.rho) {
       const double beta = low * low;
       const double slack = static_cast<double>(m + n) * eps * B.squaredNorm();  // (g's rounding)
       st.Y.resize(m, sub);
@@ -520,6 +521,7 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
         const double g = st.g.norm() + slack;
         // (beta > rho fails for a NaN; n = 1 gives beta = inf and g = rounding)
         if (beta > rho && rho > 0.0 && g * g <= 1e-10 * rho * (beta - rho)) {
+          st.rho = rho;
           sigma_min = std::sqrt(rho);
           double top = st.top - delta;  // <= sigma_max(B) (Weyl)
           for (Eigen::Index c = 0; c < n; ++c) top = std::max(top, B.col(c).norm());  // each <= sigma_max
@@ -547,6 +549,7 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
     Eigen::Index sub = 1;
     while (sub < std::min<Eigen::Index>(n, kExtremesSubspace) && !(s(n - 1 - sub) > 3.0 * s(n - 1))) ++sub;
     st.X = st.warm.rightCols(sub);
+    st.rho = s(n - 1) * s(n - 1);
   }
   return false;
 }

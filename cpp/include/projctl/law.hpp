@@ -82,6 +82,7 @@ struct LawWorkspace {
   // Lambda Z's margin, and its LU for the consistent law where square and certified invertible
   ExtremesState lz_ext;
   SmallLU lz_lu;
+  int lz_wait = 0;  // steps left on the SVD alone (see control_step)
   SmallLU za_lu;
   SmallQR za_qr;
   Mat LZ, Ap;

@@ -253,6 +253,7 @@ struct ExtremesState {
   Mat ref;             // B_0
   double second = 0.0;  // <= sigma_{n-1}(B_0), the second smallest (inf for n = 1); 0: no bound
   double top = 0.0;     // >= sigma_max(B_0) - its rounding
+  double rho = 0.0;     // the last call's sigma_min^2
   Mat X;               // the last call's estimates of the k smallest right singular vectors
   Mat Y, Xn, V;        // scratch
   Vec d, g;
