@@ -182,3 +182,32 @@ def test_independent_loops_margins_and_torques_equal_the_reference():
         A = reference.evaluate(mech, qhat, np.zeros(mech.N)).A
         assert res.assumption1_margin[i] == pytest.approx(
             np.linalg.svd(A[:, mech.passive], compute_uv=False)[-1], rel=RTOL)
+
+
+@pytest.mark.parametrize("folder", ["digit_like_2legs_6D", "disney_robot", "robot_delta"])
+def test_shared_robots_torques_and_margins_equal_the_reference(folder, models_dir):
+    """The consistent law on three shared robots whose steps take the core's other routes: two
+    legs of square A_p blocks and a 12 x 12 Lambda Z solved by its LU (digit_like_2legs_6D),
+    a tall and a square leg with redundant actuation, so a tall Z_a by QR and the null space by
+    legs (disney_robot), and one tall A_p (robot_delta, 18 rows for 9 passive joints). The
+    torques and the three margins equal the reference's at random consistent states and along
+    a closed-loop run, to the tolerances above."""
+    from projctl.model.files import load_robot
+
+    with pytest.warns(UserWarning):
+        mech = load_robot(models_dir / folder)
+    mech.torque_limit = None
+    x0 = mech.task_value(mech.home)
+    k = x0.size
+    Kp, Kd = 300.0 * np.eye(k), 30.0 * np.eye(k)
+    traj = projctl.Sinusoid(x0, 0.01, 2.0, 0.3)
+    ctrl = projctl.TrackingController(mech, traj, Kp, Kd, law="consistent")
+    for i, (q, qdot) in enumerate(_states(mech, seeds=2)):
+        t = 0.1 * i
+        st = reference.evaluate(mech, q, qdot)
+        ref = reference.tracking_torque(st, None, *traj(t), Kp, Kd, "consistent")
+        out = ctrl.torque(t, q, qdot)
+        _close(out.tau_a, ref)
+        a1, act, task = reference.margins(st)
+        for got, want in ((out.assumption1_margin, a1), (out.actuation_margin, act), (out.task_margin, task)):
+            assert got == pytest.approx(want, rel=RTOL, abs=1e-14)
