@@ -246,12 +246,13 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   ws.xdot.noalias() = L * qdot;
   ws.LZ.noalias() = L * ns.Z;
   // The consistent law without damping, with as many task coordinates as degrees of freedom
-  // (Lambda Z square): where the margin puts sigma_min(Lambda Z) above the rank rule's
-  // threshold at ||Lambda Z||_F >= sigma_max, Lambda Z is invertible and (Lambda Z)^+ w =
-  // (Lambda Z)^-1 w, by the margin's LU. Otherwise the thin SVD (and its rule).
-  // (Up to 6 x 6 the warm SVD's sweep is as cheap as the LU and the bound: measured along
-  // the Stewart platform's path, d = 6.) Where the margin's bound did not answer (Lambda Z's smallest singular values close
-  // together), its full SVD ran on top of the LU: the SVD alone then serves the next 32 steps.
+  // (Lambda Z square, above 6 x 6): where the margin puts sigma_min(Lambda Z) above the rank
+  // rule's threshold at ||Lambda Z||_F >= sigma_max, Lambda Z is invertible and
+  // (Lambda Z)^+ w = (Lambda Z)^-1 w, by the margin's LU. Otherwise the thin SVD (and its
+  // rule). Up to 6 x 6 the warm SVD's sweep costs as little as the LU and the bound (measured
+  // along the Stewart platform's path, d = 6). Where the bound did not answer (the smallest
+  // singular values close together), its full SVD ran on top of the LU: the SVD alone then
+  // serves the next 32 steps.
   bool task_lu = false;
   if (ws.lz_wait > 0) {
     --ws.lz_wait;
