@@ -415,14 +415,7 @@ NB_MODULE(_core, m) {
             // factorization made as a control step makes it: an LU where square, a QR where tall
             projctl::SmallLU lu;
             projctl::SmallQR qr;
-            projctl::GramFactor f;
-            if (B.rows() == B.cols()) {
-              lu.compute(B);
-              f.lu = &lu;
-            } else if (B.rows() > B.cols()) {
-              qr.compute(B);
-              f.R = &qr.matrix();
-            }
+            const projctl::GramFactor f = projctl::factor_gram(B, lu, qr);
             double lo = 0.0, hi = 0.0;
             const bool bound = projctl::singular_extremes(B, f, st, lo, hi);
             return nb::make_tuple(lo, hi, bound);

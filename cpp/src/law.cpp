@@ -65,19 +65,8 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   NullSpaceWork& nsw = ws.nsw;
   nsw.factored_of = nullptr;  // (an earlier step's factorization is never taken for this one's)
   if (bl.size() == 1) {
-    GramFactor f;
-    if (Ap.rows() > m && !nsw.residual_failed) {
-      nsw.pqr.compute(Ap);
-      f.R = &nsw.pqr.matrix();
-      nsw.factored_of = &Ap;
-    } else if (Ap.rows() == m) {
-      nsw.lu.compute(Ap);
-      f.lu = &nsw.lu;
-      nsw.factored_of = &Ap;
-    } else {  // (a tall A_p that A_a leaves: the passive route is not tried, the QR is the margin's)
-      ws.ap_qrs[0].compute(Ap);
-      f.R = &ws.ap_qrs[0].matrix();
-    }
+    const GramFactor f = factor_gram(Ap, nsw.lu, nsw.pqr);
+    nsw.factored_of = &Ap;
     singular_extremes(Ap, f, ws.ap_ext[0], smin, smax);
     return;
   }
@@ -93,17 +82,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
     if (rb == 0) continue;
     ws.ap_blocks[b] = Ap(indices(bl.rows[b]), indices(bl.cols[b]));
-    GramFactor f;
-    if (square) {
-      nsw.blu.block(b).compute(ws.ap_blocks[b]);
-      f.lu = &nsw.blu.block(b);
-    } else if (rb == mb) {
-      ws.ap_lus[b].compute(ws.ap_blocks[b]);
-      f.lu = &ws.ap_lus[b];
-    } else if (rb > mb) {
-      ws.ap_qrs[b].compute(ws.ap_blocks[b]);
-      f.R = &ws.ap_qrs[b].matrix();
-    }
+    const GramFactor f = factor_gram(ws.ap_blocks[b], square ? nsw.blu.block(b) : ws.ap_lus[b], ws.ap_qrs[b]);
     double lo = 0.0, hi = 0.0;
     singular_extremes(ws.ap_blocks[b], f, ws.ap_ext[b], lo, hi);
     smax = std::max(smax, hi);
@@ -330,14 +309,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   double actuation = std::numeric_limits<double>::infinity();
   bool solved = false;
   if (d > 0 && n >= d) {
-    GramFactor f;
-    if (n == d) {
-      ws.za_lu.compute(out.Za);
-      f.lu = &ws.za_lu;
-    } else {
-      ws.za_qr.compute(out.Za);
-      f.R = &ws.za_qr.matrix();
-    }
+    const GramFactor f = factor_gram(out.Za, ws.za_lu, ws.za_qr);
     double hi = 0.0;
     singular_extremes(out.Za, f, ws.za_ext, actuation, hi);
     if (actuation > threshold(1.0 + 1e-12, law.rtol)) {

@@ -18,6 +18,9 @@ namespace {
 // (the same singular values), on which the Jacobi sweeps converge in fewer sweeps.
 constexpr Eigen::Index kPreconditionCols = 6;
 
+// A column below this times ||B||_F is numerically zero: the sweeps leave it unrotated.
+constexpr double kNegligibleColumn = 1e-16;
+
 // The largest subspace singular_extremes iterates on: its k smallest right singular vectors.
 constexpr Eigen::Index kExtremesSubspace = 3;
 
@@ -81,7 +84,7 @@ void jacobi_sweeps(double* X, Eigen::Index m, double* Y, Eigen::Index n, double*
     }
     // columns below 1e-16 ||B|| are numerically zero: leave them (||B||_F from the first
     // sweep's norms; rotations keep it)
-    if (sweep == 0) tiny = 1e-32 * fro2;
+    if (sweep == 0) tiny = kNegligibleColumn * kNegligibleColumn * fro2;
     for (Eigen::Index j = 0; j < ne; ++j) order[j] = j;
     bool rotated = false;
     for (Eigen::Index round = 0; round + 1 < ne; ++round) {
@@ -274,12 +277,12 @@ void hestenes(Mat& W, Mat* V, Vec& d, SvdWork& w) {
 }
 
 // The columns of Q (n x n) that belong to numerically zero columns of W (norms(j) at most
-// 1e-16 ||W||_F, which the sweeps leave unrotated: their directions are rounding) replaced so
+// kNegligibleColumn ||W||_F, which the sweeps leave unrotated: their directions are rounding) replaced so
 // that Q is orthogonal. V must be, as the warm start of the next SVD: a column there that is
 // not orthogonal to the others loses a direction of the next matrix.
 void complete_orthonormal(Mat& Q, const Vec& norms) {
   const Eigen::Index n = Q.cols();
-  const double tiny = 1e-16 * norms.norm();
+  const double tiny = kNegligibleColumn * norms.norm();
   for (Eigen::Index j = 0; j < n; ++j) {
     if (norms(j) > tiny) continue;
     for (Eigen::Index e = 0; e < n; ++e) {
@@ -435,6 +438,18 @@ Vec singular_values(const Mat& B, Mat* warm) {
   return s;
 }
 
+GramFactor factor_gram(const MatRef& B, SmallLU& lu, SmallQR& qr) {
+  GramFactor f;
+  if (B.rows() == B.cols()) {
+    lu.compute(B);
+    f.lu = &lu;
+  } else if (B.rows() > B.cols()) {
+    qr.compute(B);
+    f.R = &qr.matrix();
+  }
+  return f;
+}
+
 namespace {
 
 // X <- (B^T B)^-1 X through the factorization of B (see GramFactor).
@@ -531,8 +546,8 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
       }
     }
   }
-  singular_values(B, &st.warm, st.svd, st.svd.ext);
-  const Vec& s = st.svd.ext;
+  singular_values(B, &st.warm, st.svd, st.s);
+  const Vec& s = st.s;
   const Eigen::Index k = s.size();
   sigma_min = k >= n && n > 0 ? s(n - 1) : 0.0;
   sigma_max = k ? s(0) : 0.0;

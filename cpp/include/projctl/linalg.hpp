@@ -230,8 +230,8 @@ class SmallQR {
 /// The buffers of an SVD, kept by a caller that repeats it on matrices of one shape, so that
 /// a warm call allocates nothing.
 struct SvdWork {
-  Mat Bt, W, Vr, Qv, PU, U, V, G;
-  Vec sv, norms, d, pairs, ext;
+  Mat Bt, W, Vr, Qv, PU, U, V;
+  Vec sv, norms, d, pairs;
   std::vector<Eigen::Index> order, slots;  // (slots, pairs: the Jacobi rounds' scratch)
   Eigen::ColPivHouseholderQR<Mat> qr;
 };
@@ -257,6 +257,7 @@ struct ExtremesState {
   Mat X;               // the last call's estimates of the k smallest right singular vectors
   Mat Y, Xn, V;        // scratch
   Vec d, g;
+  Vec s;               // the full SVD's singular values
   SvdWork svd;
 };
 
@@ -281,6 +282,10 @@ struct ExtremesState {
 /// ||B - B_0||_F (Weyl again). True where the bound answered.
 bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& state, double& sigma_min,
                        double& sigma_max);
+/// B factored for singular_extremes as a control step factors it (the factorization its
+/// routes then reuse): an LU into `lu` where B is square, a QR into `qr` where it is tall;
+/// none where it is wide (the full SVD answers).
+GramFactor factor_gram(const MatRef& B, SmallLU& lu, SmallQR& qr);
 
 /// The buffers of a null-space computation (see null_space).
 struct NullSpaceWork {
