@@ -121,11 +121,13 @@ def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[i
     "square" (r = m, a fully actuated mechanism), "blocks" (square, in three independent
     blocks with shuffled rows and columns), "tall" (r > m, rank m: redundant closure rows),
     "redundant" (r > m, rank r: redundant actuation), "redundant blocks" (two such legs, shuffled),
+    "eliminated legs" (two such legs, one with a square A_p block and a row of motors only),
+    "coupled legs" (the same, the first leg's passive joints in two A_p blocks),
     "ill" (sigma_min(A_p) = 1e-4, so
     ||A_p^+ A_a|| is near 1e4: the Cholesky QR's second pass) and "near" (sigma_min(A_p) at
     the rank rule's threshold)."""
     n, m = 4, 6
-    r = m if kind in ("square", "near", "ill", "blocks") else 9
+    r = m if kind in ("square", "near", "ill", "blocks") else 8 if kind.endswith("legs") else 9
     N = n + m
     passive = [1, 2, 4, 5, 7, 9]
     active = [j for j in range(N) if j not in passive]
@@ -138,6 +140,19 @@ def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[i
         s[-1] = 1.5e-9 if kind == "near" else 1e-4
         A[:, passive] = U @ np.diag(s) @ V.T
         A[:, active] = rng.standard_normal((r, n))
+        return A, active, passive
+    if kind == "eliminated legs":
+        # Two redundantly actuated legs whose passive joints are eliminated through their A_p
+        # blocks' factorizations: a square block plus a row of motors only, and a tall block
+        A[np.ix_([0, 3], [0, 1, 2, 3])] = rng.standard_normal((2, 4))
+        A[np.ix_([5], [0, 3])] = rng.standard_normal((1, 2))
+        A[np.ix_([1, 2, 4, 6, 7], [4, 5, 6, 7, 8, 9])] = rng.standard_normal((5, 6))
+        return A, active, passive
+    if kind == "coupled legs":  # the first leg's two passive joints joined only through its motors: its QR
+        A[np.ix_([0], [0, 1])] = rng.standard_normal((1, 2))
+        A[np.ix_([3], [2, 3])] = rng.standard_normal((1, 2))
+        A[np.ix_([5], [0, 3])] = rng.standard_normal((1, 2))
+        A[np.ix_([1, 2, 4, 6, 7], [4, 5, 6, 7, 8, 9])] = rng.standard_normal((5, 6))
         return A, active, passive
     if kind == "redundant blocks":  # two independent redundantly actuated legs, shuffled: QR per leg
         legs = (([0, 3, 5, 7], [0, 2, 3, 6, 9]), ([1, 2, 4, 6, 8], [1, 4, 5, 7, 8]))  # (rows, columns)
@@ -155,18 +170,23 @@ def _split_case(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, list[i
 
 
 @pytest.mark.parametrize(("kind", "route"), [("square", 2), ("blocks", 2), ("tall", 2), ("ill", 2), ("redundant", 1),
-                                           ("redundant blocks", 3), ("near", 1)])
+                                           ("redundant blocks", 3), ("eliminated legs", 3), ("coupled legs", 3),
+                                           ("near", 1)])
 def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
     """The law's null space by eliminating the passive joints (route 2) where sigma(A_p)
-    certifies rank(A) = m, else the QR or SVD route: each time the rank, the projector and
-    A^+ b of numpy's SVD with the same rule."""
+    certifies rank(A) = m, else by legs (route 3: each leg's passive joints eliminated through
+    its A_p block where they make one, else the leg's QR), else the QR or SVD route: each time
+    the rank, the projector and A^+ b of numpy's SVD with the same rule."""
     rng = np.random.default_rng(len(kind))
     A, active, passive = _split_case(kind, rng)
     b = rng.standard_normal(A.shape[0])
-    Z, rank, used, x = _core.null_space_split(A, active, passive, 1e-9, b)
+    Z, rank, used, x, eliminated = _core.null_space_split(A, active, passive, 1e-9, b)
     s = np.linalg.svd(A, compute_uv=False)
     expected_rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
     assert rank == expected_rank and used == route
+    # on the QR route by legs, a leg's passive joints are eliminated through its A_p block
+    # where they are one block of A_p (else that leg's A_b^T takes a QR)
+    assert eliminated == {"redundant blocks": 2, "eliminated legs": 2, "coupled legs": 1}.get(kind, 0)
     W = scipy.linalg.null_space(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
     np.testing.assert_allclose(Z @ Z.T, W @ W.T, atol=1e-10)
     np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)

@@ -382,7 +382,7 @@ NB_MODULE(_core, m) {
       [](const Mat& A, const Ints& active, const Ints& passive, double rtol, const Vec& b) {
         // The law's null space (null_space_only with the passive split; sigma(A_p) from a full
         // SVD, where the law's margin gives the same sigma_min and a lower bound on sigma_max)
-        // and A^+ b by pinv_times: (Z, rank, route, A^+ b).
+        // and A^+ b by pinv_times: (Z, rank, route, A^+ b, the legs eliminated on the QR route by blocks).
         const auto m = static_cast<Eigen::Index>(passive.size());
         const Mat Ap = A(Eigen::all, passive);
         projctl::PassiveSplit split{&active, &passive, std::numeric_limits<double>::infinity(), 0.0, &Ap};
@@ -397,11 +397,23 @@ NB_MODULE(_core, m) {
         split.blocks = &blocks;
         split.a_blocks = &a_blocks;
         projctl::NullSpaceWork work;
+        // the blocks' factorizations, as the law's margin makes them (the legs' elimination takes them)
+        work.block_lus.resize(blocks.size());
+        work.block_qrs.resize(blocks.size());
+        work.block_factors.assign(blocks.size(), projctl::GramFactor());
+        for (size_t k = 0; k < blocks.size(); ++k)
+          if (!blocks.rows[k].empty())
+            work.block_factors[k] = projctl::factor_gram(Ap(projctl::indices(blocks.rows[k]), projctl::indices(blocks.cols[k])),
+                                                         work.block_lus[k], work.block_qrs[k]);
+        work.factored_blocks = &blocks;
         projctl::NullSpace ns;
         projctl::null_space_only(A, A.cols(), rtol, work, ns, &split);
         Vec x;
         projctl::pinv_times(work, ns, b, x);
-        return nb::make_tuple(RowMat(ns.Z), ns.rank, ns.route, x);
+        long eliminated = 0;  // legs whose passive joints the QR route by blocks eliminated
+        if (ns.route == projctl::kRouteQrBlocks)
+          for (const auto& leg : work.legs) eliminated += leg.ap_block >= 0;
+        return nb::make_tuple(RowMat(ns.Z), ns.rank, ns.route, x, eliminated);
       },
       "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a);
   m.def(

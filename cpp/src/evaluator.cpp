@@ -90,9 +90,9 @@ Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::Frame
   J_.assign(frames_.size(), pinocchio::Data::Matrix6x::Zero(6, model_.nv));
   // A mimic joint moves with another joint's column, outside its own support: there every
   // column is kept.
-  bool mimic = false;
   for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(model_.njoints); ++i)
-    mimic = mimic || model_.joints[i].shortname().find("Mimic") != std::string::npos;
+    mimic_ = mimic_ || model_.joints[i].shortname().find("Mimic") != std::string::npos;
+  const bool mimic = mimic_;
   spans_.resize(frames_.size());
   for (size_t f = 0; f < frames_.size(); ++f) {
     auto& runs = spans_[f];
@@ -144,7 +144,9 @@ void Evaluator::pass(const Vec& q, const Vec& v, int frames, Mode mode) {
     // Only the frames read (updateFramePlacements would place every frame).
     H_[f] = pinocchio::updateFramePlacement(model_, data_, fid);
     if (mode != Mode::Placements) {
-      J_[f].setZero();
+      // getFrameJacobian assigns the columns of the frame's support and leaves the others, which
+      // stay the zeros J_ was made with; only a mimic joint's column is added into.
+      if (mimic_) J_[f].setZero();
       pinocchio::getFrameJacobian(model_, data_, fid, pinocchio::LOCAL, J_[f]);
     }
     if (mode == Mode::Dynamics || mode == Mode::All)

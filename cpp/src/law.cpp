@@ -45,28 +45,35 @@ namespace {
 
 constexpr Eigen::Index kTaskLuFrom = 6;
 
-void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) { Ap = A(Eigen::all, indices(passive)); }
+// (column by column: contiguous copies, where an indexed view goes entry by entry)
+void passive_columns(const MatRef& A, const std::vector<int>& passive, Mat& Ap) {
+  Ap.resize(A.rows(), static_cast<Eigen::Index>(passive.size()));
+  for (size_t j = 0; j < passive.size(); ++j) Ap.col(static_cast<Eigen::Index>(j)) = A.col(passive[j]);
+}
 
 // sigma_min of A_p (r x m, r >= m > 0) and a lower bound on sigma_max (singular_extremes).
 // Where A_p has independent blocks (ColumnBlocks: the legs), its singular values are the union
 // of theirs, so each block has its own bound or SVD: for B equal blocks, 1/B^2 of the work.
-// The factorizations the bound solves with are the ones the null space's passive route takes
-// for A_p's shape (nsw.factored_of): a one-block A_p's LU (square) or QR (tall), a square-block
-// A_p's LUs per block.
+// The factorizations the bound solves with are the ones the null space's routes then take
+// (nsw.factored_of, nsw.block_factors): a one-block A_p's LU (square) or QR (tall) for the
+// passive route, a square-block A_p's LUs per block likewise, and every block's LU or QR for
+// the elimination of a leg's passive joints on the QR route by blocks.
 void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& smax) {
   const Eigen::Index m = Ap.cols();
   const ColumnBlocks& bl = ws.ap_split;
+  NullSpaceWork& nsw = ws.nsw;
   if (ws.ap_split.update(Ap)) {  // other blocks: their states do not apply
     ws.ap_ext.assign(bl.size(), ExtremesState());
     ws.ap_blocks.resize(bl.size());
-    ws.ap_lus.resize(bl.size());
-    ws.ap_qrs.resize(bl.size());
+    nsw.block_lus.resize(bl.size());
+    nsw.block_qrs.resize(bl.size());
   }
-  NullSpaceWork& nsw = ws.nsw;
-  nsw.factored_of = nullptr;  // (an earlier step's factorization is never taken for this one's)
+  nsw.block_factors.assign(bl.size(), GramFactor());
+  nsw.factored_blocks = &bl;
   if (bl.size() == 1) {
     const GramFactor f = factor_gram(Ap, nsw.lu, nsw.pqr);
     nsw.factored_of = &Ap;
+    nsw.block_factors[0] = f;
     singular_extremes(Ap, f, ws.ap_ext[0], smin, smax);
     return;
   }
@@ -82,7 +89,8 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
     if (rb == 0) continue;
     ws.ap_blocks[b] = Ap(indices(bl.rows[b]), indices(bl.cols[b]));
-    const GramFactor f = factor_gram(ws.ap_blocks[b], square ? nsw.blu.block(b) : ws.ap_lus[b], ws.ap_qrs[b]);
+    const GramFactor f = factor_gram(ws.ap_blocks[b], square ? nsw.blu.block(b) : nsw.block_lus[b], nsw.block_qrs[b]);
+    nsw.block_factors[b] = f;
     double lo = 0.0, hi = 0.0;
     singular_extremes(ws.ap_blocks[b], f, ws.ap_ext[b], lo, hi);
     smax = std::max(smax, hi);
@@ -102,7 +110,7 @@ bool blocked_normal_equations(EstimatorWork& w, Vec& out) {
   double scale = 0.0;
   for (size_t b = 0; b < bl.size(); ++b) {
     w.Ab[b] = w.Ap(indices(bl.rows[b]), indices(bl.cols[b]));
-    w.Gb[b].noalias() = w.Ab[b].transpose() * w.Ab[b];
+    gram(w.Ab[b], w.Gb[b]);
     if (w.Gb[b].size()) scale = std::max(scale, w.Gb[b].diagonal().maxCoeff());
   }
   for (size_t b = 0; b < bl.size(); ++b)
@@ -158,7 +166,7 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
   if (w.split.size() > 1 && blocked_normal_equations(w, out)) return;
-  w.G.noalias() = w.Ap.transpose() * w.Ap;
+  gram(w.Ap, w.G);
   if (cholesky(w.G, 1e-8, w.L)) {
     out.noalias() = w.Ap.transpose() * w.Aq;
     cholesky_solve_in_place(w.L, out);
@@ -210,6 +218,8 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   // passive route (null_space_only).
   passive_columns(A, law.passive, ws.Ap);
   const Eigen::Index m = ws.Ap.cols();
+  ws.nsw.factored_of = nullptr;  // (an earlier step's factorizations are never taken for this one's)
+  ws.nsw.factored_blocks = nullptr;
   PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.Ap,
                      &ws.ap_split, &ws.a_split};
   if (m > 0 && ws.Ap.rows() < m) {

@@ -229,6 +229,46 @@ void right_substitute(const double* L, Eigen::Index n, double* X, Eigen::Index N
   }
 }
 
+// G = B^T B for the m x n column-major B (leading dimension ldb) into the n x n G, each pair of
+// columns' dot product once. Compiled like jacobi_sweeps.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+void gram_kernel(const double* B, Eigen::Index m, Eigen::Index n, Eigen::Index ldb, double* G) {
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const double* bj = B + j * ldb;
+    for (Eigen::Index i = j; i < n; ++i) {
+      const double* bi = B + i * ldb;
+      double s = 0.0;
+#pragma omp simd reduction(+ : s)
+      for (Eigen::Index k = 0; k < m; ++k) s += bi[k] * bj[k];
+      G[i + j * n] = G[j + i * n] = s;
+    }
+  }
+}
+
+// The right-looking Cholesky factorization of the n x n column-major a in place (its lower
+// triangle): each step scales a contiguous column and updates the trailing lower triangle
+// column by column. False at a squared pivot not above `floor`. Compiled like jacobi_sweeps.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+bool cholesky_factor(double* a, Eigen::Index n, double floor) {
+  for (Eigen::Index j = 0; j < n; ++j) {
+    double* cj = a + j * n;
+    const double p = cj[j];
+    if (!(p > floor)) return false;
+    const double d = std::sqrt(p);
+    cj[j] = d;
+    const double inv = 1.0 / d;
+#pragma omp simd
+    for (Eigen::Index i = j + 1; i < n; ++i) cj[i] *= inv;
+    for (Eigen::Index c = j + 1; c < n; ++c) {
+      double* cc = a + c * n;
+      const double f = cj[c];
+#pragma omp simd
+      for (Eigen::Index i = c; i < n; ++i) cc[i] -= f * cj[i];
+    }
+  }
+  return true;
+}
+
 // The Householder elimination of SmallQR on the m x n column-major a (m >= n): column k's
 // reflector zeroes a(k+1:, k); tau[k] its scale. Plain loops, compiled like jacobi_sweeps.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
@@ -445,7 +485,7 @@ GramFactor factor_gram(const MatRef& B, SmallLU& lu, SmallQR& qr) {
     f.lu = &lu;
   } else if (B.rows() > B.cols()) {
     qr.compute(B);
-    f.R = &qr.matrix();
+    f.qr = &qr;
   }
   return f;
 }
@@ -460,8 +500,8 @@ void gram_solve(const GramFactor& f, Mat& X) {
     triangular_solve(f.lu->matrix(), Triangle::kUnitLower, X);
     triangular_solve(f.lu->matrix(), Triangle::kUpper, X);
   } else {
-    triangular_solve(*f.R, Triangle::kUpperTransposed, X);
-    triangular_solve(*f.R, Triangle::kUpper, X);
+    triangular_solve(f.qr->matrix(), Triangle::kUpperTransposed, X);
+    triangular_solve(f.qr->matrix(), Triangle::kUpper, X);
   }
 }
 
@@ -504,7 +544,7 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
   }
   const Eigen::Index sub = st.X.cols();
   constexpr double eps = std::numeric_limits<double>::epsilon();
-  const bool factored = f.lu ? f.lu->matrix().rows() == n : f.R && f.R->cols() == n && f.R->rows() >= n;
+  const bool factored = f.lu ? f.lu->matrix().rows() == n : f.qr && f.qr->matrix().cols() == n && f.qr->matrix().rows() >= n;
   if (n > 0 && m >= n && factored && st.second > 0.0 && st.ref.rows() == m && st.ref.cols() == n &&
       st.X.rows() == n && sub > 0) {
     const double delta = (B - st.ref).norm();  // >= ||B - B_0||_2
@@ -583,7 +623,8 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   const Mat& Ap = *split.Ap;
   const bool factored = w.factored_of == &Ap;  // (by the margin, this step)
   w.factored_of = nullptr;
-  w.X = A(Eigen::all, indices(active));
+  w.X.resize(r, n);
+  for (Eigen::Index j = 0; j < n; ++j) w.X.col(j) = A.col(active[static_cast<size_t>(j)]);
   if (r == m && split.blocks && split.blocks->size() > 1 && split.blocks->square()) {
     // A_p block diagonal up to a permutation (independent legs): an LU per block
     if (!factored) w.blu.compute(Ap, *split.blocks);
@@ -611,8 +652,8 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   // the factorization cannot fail, and Z^T Z = I to about eps cond(S^T S) <= eps (1 + ||Y||_F^2).
   // Where that bound exceeds 1e4 (A_p nearly singular next to A_a), a second pass on Z
   // restores orthonormality to rounding (CholeskyQR2).
-  w.G.setIdentity(n, n);
-  w.G.noalias() += w.Y.transpose() * w.Y;
+  gram(w.Y, w.G);
+  w.G.diagonal().array() += 1.0;
   const bool second = w.G.trace() - static_cast<double>(n) > 1e4;
   if (!cholesky(w.G, 0.0, w.L)) return false;  // (only a non-finite A_a gets here)
   w.S.resize(N, n);
@@ -620,7 +661,7 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   w.S.bottomRows(m) = -w.Y;
   solve_right_lower_transposed(w.L, w.S);
   if (second) {
-    w.G.noalias() = w.S.transpose() * w.S;
+    gram(w.S, w.G);
     if (!cholesky(w.G, 0.0, w.L)) return false;
     solve_right_lower_transposed(w.L, w.S);
   }
@@ -634,10 +675,104 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
   return true;
 }
 
+// Leg `b` of A (rows, cols: a block of A) by the elimination of its passive joints through
+// the factorization of their block of A_p, made this step for its margin; false where the
+// leg's passive joints are not one block of A_p so factored, or where the bound below does not
+// certify the leg's full row rank against `upper` >= sigma_max(A).
+//
+// In the coordinates of that factorization A_b = [[R, T], [0, E]] (see LegElimination; the
+// rotation by Q keeps the singular values). It has the right inverse
+// X = [[R^-1, -Y0 E^+], [0, E^+]], so sigma_min(A_b) >= 1 / ||X||_2 >=
+// 1 / (1 / sigma_min(R) + sqrt(1 + ||Y0||_F^2) / sigma_min(E)), with sigma_min(R) the block's
+// margin (>= A_p's) and sigma_min(E) >= 1 / ||R_E^-1||_F.
+bool eliminate_leg(const MatRef& A, const std::vector<int>& rows, const std::vector<int>& cols,
+                   const PassiveSplit& split, double upper, double rtol, NullSpaceWork& w, LegElimination& leg) {
+  leg.ap_block = -1;
+  const ColumnBlocks& apb = *split.blocks;
+  int blk = -1;
+  size_t np = 0;
+  leg.act.clear();
+  for (int c : cols) {
+    const int p = w.ap_of[static_cast<size_t>(c)];
+    if (p < 0) {
+      leg.act.push_back(c);
+      continue;
+    }
+    const int pb = w.block_of[static_cast<size_t>(p)];
+    if (blk >= 0 && pb != blk) return false;  // passive joints of two A_p blocks: the LQ of A_b
+    blk = pb;
+    ++np;
+  }
+  if (blk < 0 || np != apb.cols[static_cast<size_t>(blk)].size()) return false;
+  const GramFactor& f = w.block_factors[static_cast<size_t>(blk)];
+  if (!f.lu && !f.qr) return false;
+  const std::vector<int>& prows = apb.rows[static_cast<size_t>(blk)];
+  const auto mb = static_cast<Eigen::Index>(np), rp = static_cast<Eigen::Index>(prows.size());
+  const auto na = static_cast<Eigen::Index>(leg.act.size());
+  leg.extra.clear();  // (both row lists increase; the A_p block's rows are among the leg's)
+  size_t j = 0;
+  for (int i : rows) {
+    if (j < prows.size() && prows[j] == i)
+      ++j;
+    else
+      leg.extra.push_back(i);
+  }
+  if (j != prows.size() || rp < mb) return false;
+  const auto ne = static_cast<Eigen::Index>(leg.extra.size());
+  const Eigen::Index e = rp - mb + ne;
+  if (e > na) return false;
+  leg.pas.clear();
+  for (int p : apb.cols[static_cast<size_t>(blk)]) leg.pas.push_back((*split.passive)[static_cast<size_t>(p)]);
+  leg.X = A(indices(prows), indices(leg.act));
+  if (f.qr) f.qr->apply_qt(leg.X);
+  leg.Y0 = leg.X.topRows(mb);
+  if (f.qr)
+    triangular_solve(f.qr->matrix(), Triangle::kUpper, leg.Y0);
+  else
+    f.lu->solve_in_place(leg.Y0);
+  double sigma_e = std::numeric_limits<double>::infinity();
+  if (e > 0) {
+    leg.E.resize(na, e);  // E^T
+    leg.E.leftCols(rp - mb) = leg.X.bottomRows(rp - mb).transpose();
+    leg.E.rightCols(ne) = A(indices(leg.extra), indices(leg.act)).transpose();
+    leg.eqr.compute(leg.E);
+    for (Eigen::Index i = 0; i < e; ++i)
+      if (leg.eqr.matrix()(i, i) == 0.0) return false;
+    leg.Ri.setIdentity(e, e);
+    triangular_solve(leg.eqr.matrix(), Triangle::kUpper, leg.Ri);
+    sigma_e = 1.0 / leg.Ri.norm();
+  }
+  const double lower = 1.0 / (1.0 / split.sigma_min + std::sqrt(1.0 + leg.Y0.squaredNorm()) / sigma_e);
+  if (!(std::isfinite(lower) && lower > threshold(upper, rtol))) return false;
+  // Z_b: the Q factor of S = [W; -Y0 W] by Cholesky QR (S^T S = I + (Y0 W)^T Y0 W >= I, as on
+  // the passive route, with a second pass where that bound exceeds 1e4)
+  const Eigen::Index d = na - e;
+  leg.Zb.resize(na + mb, d);
+  if (d > 0) {
+    auto W = leg.Zb.topRows(na);
+    W.setZero();
+    W.bottomRows(d).setIdentity();
+    if (e > 0) leg.eqr.apply_q(W);
+    leg.Zb.bottomRows(mb).noalias() = -leg.Y0 * leg.Zb.topRows(na);
+    for (int pass = 0; pass < 2; ++pass) {
+      gram(leg.Zb, leg.G);
+      const bool second = leg.G.trace() - static_cast<double>(d) > 1e4;
+      if (!cholesky(leg.G, 0.0, leg.L)) return false;  // (only a non-finite A gets here)
+      solve_right_lower_transposed(leg.L, leg.Zb);
+      if (!second) break;
+    }
+  }
+  leg.e = e;
+  leg.ap_block = blk;
+  return true;
+}
+
 // The QR route of null_space_impl block by block, for A's independent blocks (see
-// null_space_only); false where a block is not certified to have full row rank.
-bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnBlocks& bl, NullSpaceWork& w,
-                     NullSpace& out) {
+// null_space_only): each leg by the elimination of its passive joints (eliminate_leg) where
+// `split` allows, else by the QR of A_b^T; false where a block is not certified to have full
+// row rank.
+bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnBlocks& bl, const PassiveSplit& split,
+                     NullSpaceWork& w, NullSpace& out) {
   const Eigen::Index r = A.rows();
   Eigen::Index covered = 0, d = 0;
   for (size_t b = 0; b < bl.size(); ++b) {
@@ -650,9 +785,21 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
   const double upper = A.norm();   // >= sigma_max(A), the largest of the blocks'
   w.qrs.resize(bl.size());
   w.Rinvs.resize(bl.size());
+  w.legs.resize(bl.size());
+  const bool eliminate = split.blocks && split.passive && w.factored_blocks == split.blocks &&
+                         w.block_factors.size() == split.blocks->size() && split.sigma_min > 0.0;
+  if (eliminate) {
+    w.ap_of.assign(static_cast<size_t>(N), -1);
+    for (size_t p = 0; p < split.passive->size(); ++p) w.ap_of[static_cast<size_t>((*split.passive)[p])] = static_cast<int>(p);
+    w.block_of.assign(split.passive->size(), -1);
+    for (size_t k = 0; k < split.blocks->size(); ++k)
+      for (int p : split.blocks->cols[k]) w.block_of[static_cast<size_t>(p)] = static_cast<int>(k);
+  }
   for (size_t b = 0; b < bl.size(); ++b) {
+    w.legs[b].ap_block = -1;
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size());
     if (rb == 0) continue;
+    if (eliminate && eliminate_leg(A, bl.rows[b], bl.cols[b], split, upper, rtol, w, w.legs[b])) continue;
     w.qrs[b].compute(A(indices(bl.rows[b]), indices(bl.cols[b])).transpose());
     for (Eigen::Index i = 0; i < rb; ++i)
       if (w.qrs[b].matrix()(i, i) == 0.0) return false;
@@ -666,11 +813,18 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
   Eigen::Index c = 0;
   for (size_t b = 0; b < bl.size(); ++b) {
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
-    auto Zb = w.Zb.topLeftCorner(mb, mb - rb);
-    Zb.setZero();
-    Zb.bottomRows(mb - rb).setIdentity();
-    if (rb > 0) w.qrs[b].apply_q(Zb);  // Z_b = Q_b [0; I]
-    out.Z(indices(bl.cols[b]), Eigen::seqN(c, mb - rb)) = Zb;
+    const LegElimination& leg = w.legs[b];
+    if (leg.ap_block >= 0) {
+      const auto na = static_cast<Eigen::Index>(leg.act.size());
+      out.Z(indices(leg.act), Eigen::seqN(c, mb - rb)) = leg.Zb.topRows(na);
+      out.Z(indices(leg.pas), Eigen::seqN(c, mb - rb)) = leg.Zb.bottomRows(leg.Zb.rows() - na);
+    } else {
+      auto Zb = w.Zb.topLeftCorner(mb, mb - rb);
+      Zb.setZero();
+      Zb.bottomRows(mb - rb).setIdentity();
+      if (rb > 0) w.qrs[b].apply_q(Zb);  // Z_b = Q_b [0; I]
+      out.Z(indices(bl.cols[b]), Eigen::seqN(c, mb - rb)) = Zb;
+    }
     c += mb - rb;
   }
   out.rank = r;
@@ -687,7 +841,7 @@ void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
   if (split && r > 0 && passive_route(A, N, rtol, *split, w, out)) return;
   if (split && r > 0 && split->a_blocks) {
     split->a_blocks->update(A);
-    if (split->a_blocks->size() > 1 && qr_blocks_route(A, N, rtol, *split->a_blocks, w, out)) return;
+    if (split->a_blocks->size() > 1 && qr_blocks_route(A, N, rtol, *split->a_blocks, *split, w, out)) return;
   }
   if (r == 0) {
     out.Z.setIdentity(N, N);
@@ -745,6 +899,48 @@ void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
   null_space_impl(A, N, rtol, w, out, false, split);
 }
 
+namespace {
+
+// A_b^+ b(rows of leg) into out's entries on the leg's columns, for a leg eliminated by
+// eliminate_leg: x0 = [x_a; x_p] with x_a = E^+ c_E = Q_E [R_E^-T c_E; 0] and
+// x_p = R^-1 c_R - Y0 x_a (c = the leg's part of b in the factorization's coordinates: c_R its
+// first m_b entries, c_E the rest and then the rows with no passive entry) solves A_b x0 = b_b;
+// then (I - Z_b Z_b^T) x0, the solution of least norm.
+void eliminated_pinv_times(NullSpaceWork& w, const LegElimination& leg, const VecRef& b, Vec& out) {
+  const GramFactor& f = w.block_factors[static_cast<size_t>(leg.ap_block)];
+  const std::vector<int>& prows = w.factored_blocks->rows[static_cast<size_t>(leg.ap_block)];
+  const auto rp = static_cast<Eigen::Index>(prows.size()), mb = static_cast<Eigen::Index>(leg.pas.size());
+  const auto na = static_cast<Eigen::Index>(leg.act.size()), ne = static_cast<Eigen::Index>(leg.extra.size());
+  auto cb = w.vb.head(rp);
+  cb = b(indices(prows));
+  if (f.qr) f.qr->apply_qt(cb);
+  auto xa = w.xa.head(na);
+  xa.setZero();
+  if (leg.e > 0) {
+    auto z = xa.head(leg.e);
+    z.head(rp - mb) = cb.tail(rp - mb);
+    z.tail(ne) = b(indices(leg.extra));
+    triangular_solve(leg.eqr.matrix(), Triangle::kUpperTransposed, z);
+    leg.eqr.apply_q(xa);
+  }
+  auto xp = w.wb.head(mb);
+  xp = cb.head(mb);
+  if (f.qr)
+    triangular_solve(f.qr->matrix(), Triangle::kUpper, xp);
+  else
+    f.lu->solve_in_place(xp);
+  xp.noalias() -= leg.Y0 * xa;
+  auto t = w.ta.head(leg.Zb.cols());
+  t.noalias() = leg.Zb.topRows(na).transpose() * xa;
+  t.noalias() += leg.Zb.bottomRows(mb).transpose() * xp;
+  xa.noalias() -= leg.Zb.topRows(na) * t;
+  xp.noalias() -= leg.Zb.bottomRows(mb) * t;
+  out(indices(leg.act)) = xa;
+  out(indices(leg.pas)) = xp;
+}
+
+}  // namespace
+
 void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out) {
   if (ns.route == kRoutePassive) {
     const std::vector<int>& passive = *w.passive;
@@ -772,9 +968,15 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
     out.setZero(ns.Z.rows());
     w.vb.resize(b.size());  // (each block's part at the heads: one buffer each, not one per size)
     w.wb.resize(ns.Z.rows());
+    w.xa.resize(ns.Z.rows());
+    w.ta.resize(ns.Z.rows());
     for (size_t k = 0; k < bl.size(); ++k) {
       const auto rb = static_cast<Eigen::Index>(bl.rows[k].size()), mb = static_cast<Eigen::Index>(bl.cols[k].size());
       if (rb == 0) continue;
+      if (w.legs[k].ap_block >= 0) {
+        eliminated_pinv_times(w, w.legs[k], b, out);
+        continue;
+      }
       auto vb = w.vb.head(rb);
       auto wb = w.wb.head(mb);
       vb = b(indices(bl.rows[k]));
@@ -824,16 +1026,13 @@ void SmallLU::factor() {
 
 // (A plain loop: faster than Eigen's LLT below about 20 x 20, the sizes of a control step.)
 bool cholesky(const Mat& S, double rel, Mat& L, double scale) {
-  const Eigen::Index n = S.rows();
-  L.setZero(n, n);
-  for (Eigen::Index j = 0; j < n; ++j) {
-    double p = S(j, j) - L.row(j).head(j).squaredNorm();
-    if (!(p > rel * scale)) return false;
-    const double d = std::sqrt(p);
-    L(j, j) = d;
-    for (Eigen::Index i = j + 1; i < n; ++i) L(i, j) = (S(i, j) - L.row(i).head(j).dot(L.row(j).head(j))) / d;
-  }
-  return true;
+  L = S.triangularView<Eigen::Lower>();
+  return cholesky_factor(L.data(), L.rows(), rel * scale);
+}
+
+void gram(const MatRef& B, Mat& G) {
+  G.resize(B.cols(), B.cols());
+  gram_kernel(B.data(), B.rows(), B.cols(), B.outerStride(), G.data());
 }
 
 bool cholesky(const Mat& S, double rel, Mat& L) {
@@ -841,6 +1040,21 @@ bool cholesky(const Mat& S, double rel, Mat& L) {
 }
 
 namespace {
+
+// sum |o_ij b_ij| over the r x m column-major o (leading dimension r) and b (leading dimension
+// ldb): zero exactly when b vanishes wherever o does not (a NaN in b gives NaN). Compiled like
+// jacobi_sweeps.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+double outside_sum(const double* o, const double* b, Eigen::Index r, Eigen::Index m, Eigen::Index ldb) {
+  double s = 0.0;
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const double* oj = o + j * r;
+    const double* bj = b + j * ldb;
+#pragma omp simd reduction(+ : s)
+    for (Eigen::Index i = 0; i < r; ++i) s += std::abs(oj[i] * bj[i]);
+  }
+  return s;
+}
 
 int find_root(std::vector<int>& parent, int j) {
   while (parent[static_cast<size_t>(j)] != j) {
@@ -855,7 +1069,7 @@ int find_root(std::vector<int>& parent, int j) {
 bool ColumnBlocks::update(const MatRef& B) {
   const Eigen::Index r = B.rows(), m = B.cols();
   if (outside.rows() == r && outside.cols() == m &&
-      (cols.size() <= 1 || (outside.array() * B.array()).abs().sum() == 0.0))
+      (cols.size() <= 1 || outside_sum(outside.data(), B.data(), r, m, B.outerStride()) == 0.0))
     return false;
   // Union-find over the columns: a row's nonzeros join their columns into one block.
   const int mi = static_cast<int>(m);

@@ -105,6 +105,7 @@ class Evaluator {
   // Per frame, the velocity columns its Jacobian can have nonzero (its parent joint's support,
   // as runs of (first, length)): a leg's frame moves with its leg's joints only.
   std::vector<std::vector<std::pair<Eigen::Index, Eigen::Index>>> spans_;
+  bool mimic_ = false;  // a mimic joint: Pinocchio adds into its mimicked column (see pass)
 };
 
 }  // namespace projctl

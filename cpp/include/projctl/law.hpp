@@ -87,14 +87,12 @@ struct LawWorkspace {
   SmallQR za_qr;
   Mat LZ, Ap;
   Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp;
-  // A_p's margin: its independent blocks (the legs), kept between steps, with their matrices,
-  // the margins' states and the blocks' factorizations (LU where square, QR where tall; a
-  // one-block A_p's are nsw's, which the null space's passive route takes)
+  // A_p's margin: its independent blocks (the legs), kept between steps, with their matrices
+  // and the margins' states (the blocks' factorizations are nsw's, which the null space's
+  // routes take)
   ColumnBlocks ap_split, a_split;  // (a_split: A's blocks, for the null space's QR route)
   std::vector<Mat> ap_blocks;
   std::vector<ExtremesState> ap_ext;
-  std::vector<SmallLU> ap_lus;
-  std::vector<SmallQR> ap_qrs;
   double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
 };
 

@@ -237,12 +237,11 @@ struct SvdWork {
 };
 
 /// How singular_extremes solves with B^T B, from a factorization of B made this step by the
-/// caller (who then reuses it): B = P L U for a square B (`lu`), or B = Q R with R the leading
-/// triangle of `R` (its leading dimension that matrix's rows). (B^T B)^-1 is then
-/// U^-1 L^-1 L^-T U^-T, or R^-1 R^-T. Neither: the full SVD answers.
+/// caller (who then reuses it): B = P L U for a square B (`lu`), or B = Q R for a tall one
+/// (`qr`). (B^T B)^-1 is then U^-1 L^-1 L^-T U^-T, or R^-1 R^-T. Neither: the full SVD answers.
 struct GramFactor {
   const SmallLU* lu = nullptr;
-  const Mat* R = nullptr;
+  const SmallQR* qr = nullptr;
 };
 
 /// What singular_extremes keeps from one call to the next along a sequence of matrices of one
@@ -287,6 +286,22 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& stat
 /// none where it is wide (the full SVD answers).
 GramFactor factor_gram(const MatRef& B, SmallLU& lu, SmallQR& qr);
 
+/// A block of A (a leg: rows and columns no other block touches) whose passive joints are
+/// eliminated through the factorization of their block of A_p (see null_space_only). With the
+/// rows of that A_p block rotated by its Q where it is tall (nothing where square), then the
+/// leg's rows with no passive entry, A_b = [[R, T], [0, E]] (columns: passive, active); Y0 =
+/// R^-1 T, E^T = Q_E R_E, and null(A_b) is spanned by [W; -Y0 W] (rows: active, passive), W an
+/// orthonormal basis of null(E).
+struct LegElimination {
+  int ap_block = -1;              // the A_p block (-1: the leg takes the QR of A_b^T)
+  std::vector<int> act, pas;      // A's columns: the leg's motors; its passive joints (that block's order)
+  std::vector<int> extra;         // the leg's rows with no passive entry
+  Mat X, Y0, Zb;                  // Q^T A_b's motor columns; Y0; Z_b (rows: act, then pas)
+  SmallQR eqr;                    // E^T = Q_E R_E (e > 0)
+  Mat E, Ri, G, L;                // (scratch of the leg's own shapes: a warm step allocates nothing)
+  Eigen::Index e = 0;             // E's rows
+};
+
 /// The buffers of a null-space computation (see null_space).
 struct NullSpaceWork {
   SmallQR qr;
@@ -300,8 +315,18 @@ struct NullSpaceWork {
   // The A_p whose factorization (`lu`, `blu` or `pqr`, as the passive route takes it for that
   // shape) a caller made this step, for its margin; the route then takes it.
   const Mat* factored_of = nullptr;
+  // A_p's blocks' factorizations made this step for their margins (`block_factors`, on the
+  // blocks `factored_blocks` of A_p; LUs where square, QRs where tall), which the QR route by
+  // blocks takes to eliminate a leg's passive joints
+  std::vector<SmallLU> block_lus;
+  std::vector<SmallQR> block_qrs;
+  std::vector<GramFactor> block_factors;
+  const ColumnBlocks* factored_blocks = nullptr;
   std::vector<SmallQR> qrs;  // the QR route by blocks: A_b^T = Q_b R_b
   std::vector<Mat> Rinvs;
+  std::vector<LegElimination> legs;  // (or the elimination, per block)
+  std::vector<int> ap_of, block_of;  // A's column -> A_p's (-1: a motor); A_p's column -> its block
+  Vec xa, ta;
   const ColumnBlocks* qr_blocks = nullptr;
   Mat X, Y, S, G, L, Yb, Zb;
   Vec xp, xq, vb, wb;
@@ -351,7 +376,11 @@ void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
 void pinv_times(NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
 
 
-/// Lower Cholesky factor L of a symmetric S; false when a squared pivot falls below
+/// G = B^T B, each pair of columns' dot product once (at a control step's sizes, Eigen's
+/// general product spends more on packing its blocks than on the arithmetic).
+void gram(const MatRef& B, Mat& G);
+
+/// Lower Cholesky factor L of a symmetric S (its lower triangle read); false when a squared pivot falls below
 /// rel times the largest diagonal entry (S singular or nearly so at that scale).
 bool cholesky(const Mat& S, double rel, Mat& L);
 /// The same with the pivots compared to rel times `scale` (a block of a larger matrix, whose
