@@ -26,8 +26,9 @@ struct ThinSvd {
 };
 
 /// How a null space was found: an SVD of A^T, the QR of A^T (full row rank certified), the
-/// elimination of the passive joints (rank(A) = m certified, see null_space_only), or the QR
-/// route block by block (A's independent blocks, the legs).
+/// elimination of the passive joints (rank(A) = m certified, see null_space_only), or the
+/// route block by block (A's independent blocks, the legs: each by eliminating its passive
+/// joints or by the QR of its A_b^T, full row rank certified).
 enum NullSpaceRoute { kRouteSvd = 0, kRouteQr = 1, kRoutePassive = 2, kRouteQrBlocks = 3 };
 
 /// The null space of A (r x N) and its pseudo-inverse: Z (N x (N - rank)) an orthonormal
@@ -366,7 +367,11 @@ void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& wor
 /// m x m A_p instead of the QR of the N x r A^T: the fully actuated mechanisms. Otherwise,
 /// where A has independent blocks (`split.a_blocks`, the legs), the QR route block by block
 /// (each block's full row rank certified against the whole ||A||_F: every singular value of A
-/// is a block's); else the QR or SVD route, as without `split`. Every route gives the rule's rank and the same
+/// is a block's): a leg whose passive joints make one block of A_p, factored this step for its
+/// margin (`work.block_factors`), by eliminating them (LegElimination: its rank certified by
+/// sigma_min(A_b) >= 1 / (1 / sigma_min(R) + sqrt(1 + ||Y0||_F^2) / sigma_min(E)), from the
+/// right inverse [[R^-1, -Y0 E^+], [0, E^+]]), any other by the QR of A_b^T; else the QR or
+/// SVD route, as without `split`. Every route gives the rule's rank and the same
 /// projector Z Z^T (tested).
 void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out,
                      const PassiveSplit* split = nullptr);
