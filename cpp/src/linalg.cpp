@@ -611,6 +611,22 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
 
 namespace {
 
+// S <- the Q factor of S by Cholesky QR, given G = S^T S: S L^-T with G = L L^T, whose
+// columns are orthonormal to about eps cond(G). Where tr(G) - n exceeds 1e4 (for the
+// null-space bases [I; -Y] here, S^T S >= I, so that bounds cond(G)), a second pass on the
+// result restores orthonormality to rounding (CholeskyQR2). False where a factorization
+// fails.
+bool cholesky_qr(Mat& S, Mat& G, Mat& L) {
+  const bool second = G.trace() - static_cast<double>(S.cols()) > 1e4;
+  if (!cholesky(G, 0.0, L)) return false;
+  solve_right_lower_transposed(L, S);
+  if (!second) return true;
+  gram(S, G);
+  if (!cholesky(G, 0.0, L)) return false;
+  solve_right_lower_transposed(L, S);
+  return true;
+}
+
 // The passive route of null_space_only (see its statement); false where it cannot decide.
 bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSplit& split, NullSpaceWork& w,
                    NullSpace& out) {
@@ -648,23 +664,14 @@ bool passive_route(const MatRef& A, Eigen::Index N, double rtol, const PassiveSp
     w.Y = w.X.topRows(m);
     triangular_solve(w.pqr.matrix(), Triangle::kUpper, w.Y);
   }
-  // Z = S L^-T with S^T S = I + Y^T Y = L L^T (a Cholesky QR of S = [I; -Y]): S^T S >= I, so
-  // the factorization cannot fail, and Z^T Z = I to about eps cond(S^T S) <= eps (1 + ||Y||_F^2).
-  // Where that bound exceeds 1e4 (A_p nearly singular next to A_a), a second pass on Z
-  // restores orthonormality to rounding (CholeskyQR2).
+  // Z: the Q factor of S = [I; -Y] (cholesky_qr), with S^T S = I + Y^T Y (cond(S^T S) <=
+  // 1 + ||Y||_F^2: the second pass where A_p is nearly singular next to A_a)
   gram(w.Y, w.G);
   w.G.diagonal().array() += 1.0;
-  const bool second = w.G.trace() - static_cast<double>(n) > 1e4;
-  if (!cholesky(w.G, 0.0, w.L)) return false;  // (only a non-finite A_a gets here)
   w.S.resize(N, n);
   w.S.topRows(n).setIdentity();
   w.S.bottomRows(m) = -w.Y;
-  solve_right_lower_transposed(w.L, w.S);
-  if (second) {
-    gram(w.S, w.G);
-    if (!cholesky(w.G, 0.0, w.L)) return false;
-    solve_right_lower_transposed(w.L, w.S);
-  }
+  if (!cholesky_qr(w.S, w.G, w.L)) return false;  // (only a non-finite A_a gets here)
   out.Z.resize(N, n);
   out.Z(indices(active), Eigen::all) = w.S.topRows(n);
   out.Z(indices(passive), Eigen::all) = w.S.bottomRows(m);
@@ -744,8 +751,7 @@ bool eliminate_leg(const MatRef& A, const std::vector<int>& rows, const std::vec
   }
   const double lower = 1.0 / (1.0 / split.sigma_min + std::sqrt(1.0 + leg.Y0.squaredNorm()) / sigma_e);
   if (!(std::isfinite(lower) && lower > threshold(upper, rtol))) return false;
-  // Z_b: the Q factor of S = [W; -Y0 W] by Cholesky QR (S^T S = I + (Y0 W)^T Y0 W >= I, as on
-  // the passive route, with a second pass where that bound exceeds 1e4)
+  // Z_b: the Q factor of S = [W; -Y0 W] (cholesky_qr; S^T S = I + (Y0 W)^T Y0 W >= I)
   const Eigen::Index d = na - e;
   leg.Zb.resize(na + mb, d);
   if (d > 0) {
@@ -754,13 +760,8 @@ bool eliminate_leg(const MatRef& A, const std::vector<int>& rows, const std::vec
     W.bottomRows(d).setIdentity();
     if (e > 0) leg.eqr.apply_q(W);
     leg.Zb.bottomRows(mb).noalias() = -leg.Y0 * leg.Zb.topRows(na);
-    for (int pass = 0; pass < 2; ++pass) {
-      gram(leg.Zb, leg.G);
-      const bool second = leg.G.trace() - static_cast<double>(d) > 1e4;
-      if (!cholesky(leg.G, 0.0, leg.L)) return false;  // (only a non-finite A gets here)
-      solve_right_lower_transposed(leg.L, leg.Zb);
-      if (!second) break;
-    }
+    gram(leg.Zb, leg.G);
+    if (!cholesky_qr(leg.Zb, leg.G, leg.L)) return false;  // (only a non-finite A gets here)
   }
   leg.e = e;
   leg.ap_block = blk;
