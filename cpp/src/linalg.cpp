@@ -611,6 +611,16 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
 
 namespace {
 
+// 1 / ||R^-1||_F <= sigma_min(R) for the k x k upper triangle R that leads T, with R^-1 into
+// Rinv; 0 where a pivot of R is zero.
+double inverse_bound(const Mat& T, Eigen::Index k, Mat& Rinv) {
+  for (Eigen::Index i = 0; i < k; ++i)
+    if (T(i, i) == 0.0) return 0.0;
+  Rinv.setIdentity(k, k);
+  triangular_solve(T, Triangle::kUpper, Rinv);
+  return 1.0 / Rinv.norm();
+}
+
 // S <- the Q factor of S by Cholesky QR, given G = S^T S: S L^-T with G = L L^T, whose
 // columns are orthonormal to about eps cond(G). Where tr(G) - n exceeds 1e4 (for the
 // null-space bases [I; -Y] here, S^T S >= I, so that bounds cond(G)), a second pass on the
@@ -743,11 +753,7 @@ bool eliminate_leg(const MatRef& A, const std::vector<int>& rows, const std::vec
     leg.E.leftCols(rp - mb) = leg.X.bottomRows(rp - mb).transpose();
     leg.E.rightCols(ne) = A(indices(leg.extra), indices(leg.act)).transpose();
     leg.eqr.compute(leg.E);
-    for (Eigen::Index i = 0; i < e; ++i)
-      if (leg.eqr.matrix()(i, i) == 0.0) return false;
-    leg.Ri.setIdentity(e, e);
-    triangular_solve(leg.eqr.matrix(), Triangle::kUpper, leg.Ri);
-    sigma_e = 1.0 / leg.Ri.norm();
+    sigma_e = inverse_bound(leg.eqr.matrix(), e, leg.Ri);
   }
   const double lower = 1.0 / (1.0 / split.sigma_min + std::sqrt(1.0 + leg.Y0.squaredNorm()) / sigma_e);
   if (!(std::isfinite(lower) && lower > threshold(upper, rtol))) return false;
@@ -802,11 +808,7 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
     if (rb == 0) continue;
     if (eliminate && eliminate_leg(A, bl.rows[b], bl.cols[b], split, upper, rtol, w, w.legs[b])) continue;
     w.qrs[b].compute(A(indices(bl.rows[b]), indices(bl.cols[b])).transpose());
-    for (Eigen::Index i = 0; i < rb; ++i)
-      if (w.qrs[b].matrix()(i, i) == 0.0) return false;
-    w.Rinvs[b].setIdentity(rb, rb);
-    triangular_solve(w.qrs[b].matrix(), Triangle::kUpper, w.Rinvs[b]);
-    const double lower = 1.0 / w.Rinvs[b].norm();  // sigma_min(A_b) >= 1 / ||R_b^-1||_F
+    const double lower = inverse_bound(w.qrs[b].matrix(), rb, w.Rinvs[b]);  // <= sigma_min(A_b)
     if (!(std::isfinite(lower) && lower > threshold(upper, rtol))) return false;
   }
   out.Z.setZero(N, d);
@@ -854,29 +856,23 @@ void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
     w.qr.compute(A.transpose());
     w.R = w.qr.matrix().topRows(r).triangularView<Eigen::Upper>();
     const double upper = w.R.norm();
-    bool nonsingular = true;
-    for (Eigen::Index i = 0; i < r; ++i) nonsingular = nonsingular && w.R(i, i) != 0.0;
-    if (nonsingular) {
-      w.Rinv.setIdentity(r, r);
-      triangular_solve(w.R, Triangle::kUpper, w.Rinv);
-      const double lower = 1.0 / w.Rinv.norm();  // sigma_min(A) >= 1 / ||R^-1||_F
-      if (std::isfinite(lower) && lower > threshold(upper, rtol)) {  // ||R||_F >= sigma_max(A)
-        out.rank = r;
-        out.route = kRouteQr;
-        if (pinv) {
-          w.Q.setIdentity(N, N);
-          w.qr.apply_q(w.Q);
-          out.Z = w.Q.rightCols(N - r);
-          out.Apinv.noalias() = w.Q.leftCols(r) * w.Rinv.transpose();  // A^+ = Q_1 R^-T
-        } else {
-          // Z = Q [0; I]: the reflectors applied to the last N - r columns of the identity only.
-          out.Z.setZero(N, N - r);
-          out.Z.bottomRows(N - r).setIdentity();
-          w.qr.apply_q(out.Z);
-          out.Apinv.resize(N, 0);
-        }
-        return;
+    const double lower = inverse_bound(w.R, r, w.Rinv);  // <= sigma_min(A)
+    if (std::isfinite(lower) && lower > threshold(upper, rtol)) {  // ||R||_F >= sigma_max(A)
+      out.rank = r;
+      out.route = kRouteQr;
+      if (pinv) {
+        w.Q.setIdentity(N, N);
+        w.qr.apply_q(w.Q);
+        out.Z = w.Q.rightCols(N - r);
+        out.Apinv.noalias() = w.Q.leftCols(r) * w.Rinv.transpose();  // A^+ = Q_1 R^-T
+      } else {
+        // Z = Q [0; I]: the reflectors applied to the last N - r columns of the identity only.
+        out.Z.setZero(N, N - r);
+        out.Z.bottomRows(N - r).setIdentity();
+        w.qr.apply_q(out.Z);
+        out.Apinv.resize(N, 0);
       }
+      return;
     }
   }
   // Rank deficient or nearly so, or more rows than columns: the SVD decides. A^T = U S V^T.
