@@ -102,6 +102,47 @@ def test_the_rank_rule_is_the_one_of_core_tolerance():
     assert (_core.DEFAULT_RTOL, _core.EXACT_RTOL) == (tolerance.DEFAULT_RTOL, tolerance.EXACT_RTOL)
 
 
+# (n below, at and past the substitutions' blocks of four columns, with the remainders 1-3)
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 9, 18, 37])
+@pytest.mark.parametrize("which", list(_core.Triangle))
+def test_triangular_solve_against_scipy(n, which):
+    """Each of the six substitutions, on one and on three right-hand sides, with T's leading
+    dimension larger than n (a tall QR's R), against scipy's solve_triangular."""
+    rng = np.random.default_rng(100 * n + list(_core.Triangle).index(which))
+    T = rng.standard_normal((n + 3, n + 1))
+    T[np.arange(n), np.arange(n)] += np.where(rng.random(n) < 0.5, -4.0, 4.0)  # (well conditioned)
+    square = T[:n, :n]
+    lower = which in (_core.Triangle.LOWER, _core.Triangle.UNIT_LOWER, _core.Triangle.LOWER_TRANSPOSED,
+                      _core.Triangle.UNIT_LOWER_TRANSPOSED)
+    unit = which in (_core.Triangle.UNIT_LOWER, _core.Triangle.UNIT_LOWER_TRANSPOSED)
+    transposed = which in (_core.Triangle.LOWER_TRANSPOSED, _core.Triangle.UNIT_LOWER_TRANSPOSED,
+                           _core.Triangle.UPPER_TRANSPOSED)
+    for k in (1, 3):
+        B = rng.standard_normal((n, k))
+        expected = scipy.linalg.solve_triangular(square, B, lower=lower, unit_diagonal=unit,
+                                                 trans="T" if transposed else "N")
+        got = _core.triangular_solve(np.asfortranarray(T), which, B)
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_rotation_log_is_pinocchios_log3():
+    """The frame maps' rotation vector against Pinocchio's log3 (and against the exponential's
+    own argument) from 1e-9 rad to pi: the small-angle series, atan2 below pi / 2, and
+    Pinocchio's log3 from there on; also on a rotation a rounding away from orthonormal."""
+    import pinocchio as pin
+
+    rng = np.random.default_rng(11)
+    for angle in np.concatenate([np.logspace(-9, 0, 40), np.linspace(1.0, np.pi - 1e-6, 25), [np.pi / 2]]):
+        axis = rng.standard_normal(3)
+        w = angle * axis / np.linalg.norm(axis)
+        R = pin.exp3(w)
+        got = _core.rotation_log(R)
+        np.testing.assert_allclose(got, pin.log3(R), rtol=1e-11, atol=1e-15)
+        np.testing.assert_allclose(got, w, rtol=1e-11, atol=1e-15)
+    R = pin.exp3(np.array([1e-3, -2e-3, 5e-4])) * (1.0 + 1e-15)
+    np.testing.assert_allclose(_core.rotation_log(R), pin.log3(R), rtol=1e-12, atol=1e-16)
+
+
 def test_the_type_stub_is_the_modules(tmp_path):
     """src/projctl/_core.pyi (for type checkers) is what nanobind's stub generator writes for
     the installed module: regenerate it with

@@ -440,6 +440,28 @@ NB_MODULE(_core, m) {
       .def_prop_ro(
           "warm", [](const projctl::ExtremesState& st) { return Mat(st.warm); },
           "the right singular vectors of the last full SVD's matrix");
+  nb::enum_<projctl::Triangle>(m, "Triangle", "Which triangle of T a triangular_solve takes, and whether transposed.")
+      .value("LOWER", projctl::Triangle::kLower)
+      .value("UNIT_LOWER", projctl::Triangle::kUnitLower)
+      .value("UPPER", projctl::Triangle::kUpper)
+      .value("LOWER_TRANSPOSED", projctl::Triangle::kLowerTransposed)
+      .value("UNIT_LOWER_TRANSPOSED", projctl::Triangle::kUnitLowerTransposed)
+      .value("UPPER_TRANSPOSED", projctl::Triangle::kUpperTransposed);
+  m.def(
+      "triangular_solve",
+      [](const Mat& T, projctl::Triangle which, Mat B) {
+        // op(T)^-1 B for the leading n x n triangle of T, n = B's rows (T may have more rows:
+        // its leading dimension is then larger than n, as for a QR's R)
+        if (T.rows() < B.rows() || T.cols() < B.rows())
+          throw std::invalid_argument("T: needs at least B's rows in both dimensions");
+        projctl::triangular_solve(T.data(), B.rows(), T.rows(), which, B.data(), B.cols(), B.rows());
+        return B;
+      },
+      "T"_a, "which"_a, "B"_a);
+  m.def(
+      "rotation_log",
+      [](const Eigen::Matrix3d& E) { return Eigen::Vector3d(projctl::rotation_log(E)); },
+      "E"_a, "log3(E) = theta u [rad] of a rotation matrix E (the frame maps' rotation vector)");
   m.def(
       "busy",
       [](long iterations) {

@@ -65,7 +65,19 @@ Eigen::Vector3d hlog3_term(const Eigen::Vector3d& theta, const Eigen::Vector3d& 
   return out;
 }
 
+
 }  // namespace
+
+Eigen::Vector3d rotation_log(const Eigen::Matrix3d& E) {
+  const Eigen::Matrix3d R = pinocchio::renormalize_rotation_matrix(E);
+  const double cos_theta = 0.5 * (R.trace() - 1.0);
+  if (!(cos_theta > 0.0)) return pinocchio::log3(E);
+  const Eigen::Vector3d a(0.5 * (R(2, 1) - R(1, 2)), 0.5 * (R(0, 2) - R(2, 0)), 0.5 * (R(1, 0) - R(0, 1)));
+  const double s2 = a.squaredNorm();
+  if (s2 < 1e-6) return (1.0 + s2 / 6.0 + 0.075 * s2 * s2) * a;
+  const double s = std::sqrt(s2);
+  return (std::atan2(s, cos_theta) / s) * a;
+}
 
 Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::FrameIndex> frames,
                      std::vector<FrameMap> maps, PlanSizes sizes)
@@ -190,7 +202,7 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
     Eigen::Matrix3d E;
     if (mp.nr > 0) {
       E.noalias() = Rb.transpose() * Ra;
-      theta = pinocchio::log3(E);
+      theta = rotation_log(E);
       for (int i = 0; i < mp.nr; ++i) val(mp.row + mp.nt + i) = theta(mp.rc[i]);
     }
     if (derivatives == 0) continue;

@@ -154,60 +154,198 @@ void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
   }
 }
 
-// The substitutions of triangular_solve. Where T is taken as stored (kLower, kUnitLower,
-// kUpper) a solved entry is subtracted from the rest of its column (an update along T's
-// column); transposed, each entry is a dot product with T's column. Either way the inner loop
-// runs over a contiguous column of T, and T's column c is taken once for every column of B:
-// the columns' substitutions, each a chain of dependent operations, then overlap. Compiled
-// like jacobi_sweeps.
+// The substitutions of triangular_solve, four columns of T at a time. A step's chain of
+// dependent operations (each solved entry waits for the one before) then runs through a 4 x 4
+// diagonal block held in registers, and the rest of the block's work is independent: where T
+// is taken as stored (kLower, kUnitLower, kUpper), one update of the rest of x by the block's
+// four columns; transposed, four dot products of its columns with the solved part of x, ahead
+// of the block. The inner loops run over contiguous columns of T, and each column of B is
+// taken inside a block, so that the columns' chains overlap. The pivots' reciprocals are off
+// the chains. Compiled like jacobi_sweeps (the kernels inlined into each clone).
+
+template <bool unit>
+inline __attribute__((always_inline)) double reciprocal(double pivot) {
+  return unit ? 1.0 : 1.0 / pivot;
+}
+
+// L x = b, forward, L's columns as stored.
+template <bool unit>
+inline __attribute__((always_inline)) void lower_by_columns(const double* T, Eigen::Index n, Eigen::Index ldt, double* B, Eigen::Index k,
+                             Eigen::Index ldb) {
+  Eigen::Index c = 0;
+  for (; c + 4 <= n; c += 4) {
+    const double* t0 = T + c * ldt;
+    const double *t1 = t0 + ldt, *t2 = t1 + ldt, *t3 = t2 + ldt;
+    const double d0 = reciprocal<unit>(t0[c]), d1 = reciprocal<unit>(t1[c + 1]), d2 = reciprocal<unit>(t2[c + 2]),
+                 d3 = reciprocal<unit>(t3[c + 3]);
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double* x = B + j * ldb;
+      const double x0 = x[c] * d0;
+      const double x1 = (x[c + 1] - x0 * t0[c + 1]) * d1;
+      const double x2 = (x[c + 2] - x0 * t0[c + 2] - x1 * t1[c + 2]) * d2;
+      const double x3 = (x[c + 3] - x0 * t0[c + 3] - x1 * t1[c + 3] - x2 * t2[c + 3]) * d3;
+      x[c] = x0;
+      x[c + 1] = x1;
+      x[c + 2] = x2;
+      x[c + 3] = x3;
+#pragma omp simd
+      for (Eigen::Index i = c + 4; i < n; ++i) x[i] -= (x0 * t0[i] + x1 * t1[i]) + (x2 * t2[i] + x3 * t3[i]);
+    }
+  }
+  for (; c < n; ++c) {
+    const double* t = T + c * ldt;
+    const double d = reciprocal<unit>(t[c]);
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double* x = B + j * ldb;
+      const double f = x[c] *= d;
+      for (Eigen::Index i = c + 1; i < n; ++i) x[i] -= f * t[i];
+    }
+  }
+}
+
+// U x = b, backward, U's columns as stored.
+inline __attribute__((always_inline)) void upper_by_columns(const double* T, Eigen::Index n, Eigen::Index ldt, double* B, Eigen::Index k,
+                             Eigen::Index ldb) {
+  Eigen::Index c = n;
+  for (; c >= 4; c -= 4) {  // columns a .. a + 3
+    const Eigen::Index a = c - 4;
+    const double* t0 = T + a * ldt;
+    const double *t1 = t0 + ldt, *t2 = t1 + ldt, *t3 = t2 + ldt;
+    const double d0 = 1.0 / t0[a], d1 = 1.0 / t1[a + 1], d2 = 1.0 / t2[a + 2], d3 = 1.0 / t3[a + 3];
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double* x = B + j * ldb;
+      const double x3 = x[a + 3] * d3;
+      const double x2 = (x[a + 2] - x3 * t3[a + 2]) * d2;
+      const double x1 = (x[a + 1] - x3 * t3[a + 1] - x2 * t2[a + 1]) * d1;
+      const double x0 = (x[a] - x3 * t3[a] - x2 * t2[a] - x1 * t1[a]) * d0;
+      x[a] = x0;
+      x[a + 1] = x1;
+      x[a + 2] = x2;
+      x[a + 3] = x3;
+#pragma omp simd
+      for (Eigen::Index i = 0; i < a; ++i) x[i] -= (x0 * t0[i] + x1 * t1[i]) + (x2 * t2[i] + x3 * t3[i]);
+    }
+  }
+  for (; c > 0; --c) {
+    const Eigen::Index a = c - 1;
+    const double* t = T + a * ldt;
+    const double d = 1.0 / t[a];
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double* x = B + j * ldb;
+      const double f = x[a] *= d;
+      for (Eigen::Index i = 0; i < a; ++i) x[i] -= f * t[i];
+    }
+  }
+}
+
+// U^T x = b, forward: x_c = (b_c - sum_{i < c} U_ic x_i) / U_cc, a dot product with U's column c.
+inline __attribute__((always_inline)) void upper_transposed(const double* T, Eigen::Index n, Eigen::Index ldt, double* B, Eigen::Index k,
+                             Eigen::Index ldb) {
+  Eigen::Index c = 0;
+  for (; c + 4 <= n; c += 4) {
+    const double* t0 = T + c * ldt;
+    const double *t1 = t0 + ldt, *t2 = t1 + ldt, *t3 = t2 + ldt;
+    const double d0 = 1.0 / t0[c], d1 = 1.0 / t1[c + 1], d2 = 1.0 / t2[c + 2], d3 = 1.0 / t3[c + 3];
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double* x = B + j * ldb;
+      double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+#pragma omp simd reduction(+ : s0, s1, s2, s3)
+      for (Eigen::Index i = 0; i < c; ++i) {
+        const double xi = x[i];
+        s0 += t0[i] * xi;
+        s1 += t1[i] * xi;
+        s2 += t2[i] * xi;
+        s3 += t3[i] * xi;
+      }
+      const double x0 = (x[c] - s0) * d0;
+      const double x1 = (x[c + 1] - s1 - t1[c] * x0) * d1;
+      const double x2 = (x[c + 2] - s2 - t2[c] * x0 - t2[c + 1] * x1) * d2;
+      const double x3 = (x[c + 3] - s3 - t3[c] * x0 - t3[c + 1] * x1 - t3[c + 2] * x2) * d3;
+      x[c] = x0;
+      x[c + 1] = x1;
+      x[c + 2] = x2;
+      x[c + 3] = x3;
+    }
+  }
+  for (; c < n; ++c) {
+    const double* t = T + c * ldt;
+    const double d = 1.0 / t[c];
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double* x = B + j * ldb;
+      double s = 0.0;
+      for (Eigen::Index i = 0; i < c; ++i) s += t[i] * x[i];
+      x[c] = (x[c] - s) * d;
+    }
+  }
+}
+
+// L^T x = b, backward: x_c = (b_c - sum_{i > c} L_ic x_i) / L_cc, a dot product with L's column c.
+template <bool unit>
+inline __attribute__((always_inline)) void lower_transposed(const double* T, Eigen::Index n, Eigen::Index ldt, double* B, Eigen::Index k,
+                             Eigen::Index ldb) {
+  Eigen::Index c = n;
+  for (; c >= 4; c -= 4) {  // columns a .. a + 3, after the solved x_c .. x_n-1
+    const Eigen::Index a = c - 4;
+    const double* t0 = T + a * ldt;
+    const double *t1 = t0 + ldt, *t2 = t1 + ldt, *t3 = t2 + ldt;
+    const double d0 = reciprocal<unit>(t0[a]), d1 = reciprocal<unit>(t1[a + 1]), d2 = reciprocal<unit>(t2[a + 2]),
+                 d3 = reciprocal<unit>(t3[a + 3]);
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double* x = B + j * ldb;
+      double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+#pragma omp simd reduction(+ : s0, s1, s2, s3)
+      for (Eigen::Index i = c; i < n; ++i) {
+        const double xi = x[i];
+        s0 += t0[i] * xi;
+        s1 += t1[i] * xi;
+        s2 += t2[i] * xi;
+        s3 += t3[i] * xi;
+      }
+      const double x3 = (x[a + 3] - s3) * d3;
+      const double x2 = (x[a + 2] - s2 - t2[a + 3] * x3) * d2;
+      const double x1 = (x[a + 1] - s1 - t1[a + 2] * x2 - t1[a + 3] * x3) * d1;
+      const double x0 = (x[a] - s0 - t0[a + 1] * x1 - t0[a + 2] * x2 - t0[a + 3] * x3) * d0;
+      x[a] = x0;
+      x[a + 1] = x1;
+      x[a + 2] = x2;
+      x[a + 3] = x3;
+    }
+  }
+  for (; c > 0; --c) {
+    const Eigen::Index a = c - 1;
+    const double* t = T + a * ldt;
+    const double d = reciprocal<unit>(t[a]);
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double* x = B + j * ldb;
+      double s = 0.0;
+      for (Eigen::Index i = c; i < n; ++i) s += t[i] * x[i];
+      x[a] = (x[a] - s) * d;
+    }
+  }
+}
+
 __attribute__((target_clones("arch=x86-64-v3", "default")))
 void substitute(const double* T, Eigen::Index n, Eigen::Index ldt, int which, double* B, Eigen::Index k,
                 Eigen::Index ldb) {
-  const auto tri = static_cast<Triangle>(which);
-  const bool unit = tri == Triangle::kUnitLower || tri == Triangle::kUnitLowerTransposed;
-  const bool forward = tri == Triangle::kLower || tri == Triangle::kUnitLower || tri == Triangle::kUpperTransposed;
-  for (Eigen::Index step = 0; step < n; ++step) {
-    const Eigen::Index c = forward ? step : n - 1 - step;
-    const double* t = T + c * ldt;
-    const double inv = unit ? 1.0 : 1.0 / t[c];  // (off the columns' chains)
-    switch (tri) {
-      case Triangle::kLower:
-      case Triangle::kUnitLower:
-        for (Eigen::Index j = 0; j < k; ++j) {
-          double* x = B + j * ldb;
-          const double f = x[c] *= inv;
-#pragma omp simd
-          for (Eigen::Index i = c + 1; i < n; ++i) x[i] -= f * t[i];
-        }
-        break;
-      case Triangle::kUpper:
-        for (Eigen::Index j = 0; j < k; ++j) {
-          double* x = B + j * ldb;
-          const double f = x[c] *= inv;
-#pragma omp simd
-          for (Eigen::Index i = 0; i < c; ++i) x[i] -= f * t[i];
-        }
-        break;
-      case Triangle::kLowerTransposed:
-      case Triangle::kUnitLowerTransposed:
-        for (Eigen::Index j = 0; j < k; ++j) {
-          double* x = B + j * ldb;
-          double s = 0.0;
-#pragma omp simd reduction(+ : s)
-          for (Eigen::Index i = c + 1; i < n; ++i) s += t[i] * x[i];
-          x[c] = (x[c] - s) * inv;
-        }
-        break;
-      case Triangle::kUpperTransposed:
-        for (Eigen::Index j = 0; j < k; ++j) {
-          double* x = B + j * ldb;
-          double s = 0.0;
-#pragma omp simd reduction(+ : s)
-          for (Eigen::Index i = 0; i < c; ++i) s += t[i] * x[i];
-          x[c] = (x[c] - s) * inv;
-        }
-        break;
-    }
+  switch (static_cast<Triangle>(which)) {
+    case Triangle::kLower:
+      lower_by_columns<false>(T, n, ldt, B, k, ldb);
+      break;
+    case Triangle::kUnitLower:
+      lower_by_columns<true>(T, n, ldt, B, k, ldb);
+      break;
+    case Triangle::kUpper:
+      upper_by_columns(T, n, ldt, B, k, ldb);
+      break;
+    case Triangle::kLowerTransposed:
+      lower_transposed<false>(T, n, ldt, B, k, ldb);
+      break;
+    case Triangle::kUnitLowerTransposed:
+      lower_transposed<true>(T, n, ldt, B, k, ldb);
+      break;
+    case Triangle::kUpperTransposed:
+      upper_transposed(T, n, ldt, B, k, ldb);
+      break;
   }
 }
 

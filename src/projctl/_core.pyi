@@ -1,6 +1,7 @@
 """The compiled core of projctl (C++ against Pinocchio and Eigen)."""
 
 from collections.abc import Sequence
+import enum
 from typing import Annotated
 
 import numpy
@@ -95,6 +96,28 @@ class Extremes:
     @property
     def warm(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]:
         """the right singular vectors of the last full SVD's matrix"""
+
+class Triangle(enum.Enum):
+    """Which triangle of T a triangular_solve takes, and whether transposed."""
+
+    LOWER = 0
+
+    UNIT_LOWER = 1
+
+    UPPER = 2
+
+    LOWER_TRANSPOSED = 3
+
+    UNIT_LOWER_TRANSPOSED = 4
+
+    UPPER_TRANSPOSED = 5
+
+def triangular_solve(T: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], which: Triangle, B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]: ...
+
+def rotation_log(E: Annotated[NDArray[numpy.float64], dict(shape=(3, 3), order='F')]) -> Annotated[NDArray[numpy.float64], dict(shape=(3), order='C')]:
+    """
+    log3(E) = theta u [rad] of a rotation matrix E (the frame maps' rotation vector)
+    """
 
 def busy(iterations: int) -> float: ...
 

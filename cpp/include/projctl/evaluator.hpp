@@ -108,4 +108,15 @@ class Evaluator {
   bool mimic_ = false;  // a mimic joint: Pinocchio adds into its mimicked column (see pass)
 };
 
+/// log3(E) = theta u [rad] for a rotation E, |theta| <= pi (the rotation vector of a frame map). A
+/// loop's relative rotation is near the identity, and there Pinocchio's log3, which is written
+/// without branches (for automatic differentiation) and so also works out the axis of the
+/// theta = pi case at every call, costs most of the map. After Pinocchio's renormalization:
+/// sin(theta) u = a = vee(E - E^T) / 2 and cos(theta) = (tr E - 1) / 2. Below pi / 2 (cos > 0)
+/// theta = atan2(|a|, cos) is accurate and theta u = (theta / sin theta) a, by the series
+/// theta / sin theta = arcsin(s) / s = 1 + s^2 / 6 + 3 s^4 / 40 (+ 5 s^6 / 112, under 5e-20 for
+/// s = |a| < 1e-3) near 0. From pi / 2 on, where the axis must come from the symmetric part near
+/// pi, Pinocchio's log3.
+Eigen::Vector3d rotation_log(const Eigen::Matrix3d& E);
+
 }  // namespace projctl
