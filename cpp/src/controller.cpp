@@ -14,6 +14,12 @@ Controller::Controller(std::shared_ptr<Evaluator> ev, int task_start, int task_s
       est_(std::move(estimator)), singular_margin_(singular_margin) {
   if (task_start < 0 || task_stop < task_start || task_stop > ev_->sizes().rows)
     throw std::invalid_argument("task rows out of the plan's range");
+  law_.task_columns = ev_->coordinate_rows(task_start_, task_stop_);
+}
+
+void Controller::set_law(LawParams law) {
+  law_ = std::move(law);
+  law_.task_columns = ev_->coordinate_rows(task_start_, task_stop_);
 }
 
 void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qdot_a, double dt, bool correct, double t,

@@ -7,6 +7,7 @@
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/spatial.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -270,6 +271,15 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
       }
     }
   }
+}
+
+std::vector<int> Evaluator::coordinate_rows(int start, int stop) const {
+  std::vector<int> out(static_cast<size_t>(std::max(stop - start, 0)), -1);
+  for (const FrameMap& mp : maps_)
+    if (mp.ia == kCoordinateMap && mp.row >= start && mp.row < stop) out[static_cast<size_t>(mp.row - start)] = mp.rc[0];
+  for (int c : out)
+    if (c < 0) return {};
+  return out;
 }
 
 Terms Evaluator::terms(const Vec& q, const Vec& qdot, bool tasks) {

@@ -232,8 +232,21 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   const NullSpace& ns = ws.ns;
   const Eigen::Index d = ns.Z.cols();
   const Eigen::Index k = L.rows();
-  ws.xdot.noalias() = L * qdot;
-  ws.LZ.noalias() = L * ns.Z;
+  // Lambda X: a coordinate task's rows gathered (what the product gives, without the product)
+  const std::vector<int>& tc = law.task_columns;
+  const bool gather = static_cast<Eigen::Index>(tc.size()) == k && k > 0;
+  if (gather) {
+    ws.xdot.resize(k);
+    ws.LZ.resize(k, d);
+    for (Eigen::Index i = 0; i < k; ++i) {
+      const auto c = static_cast<Eigen::Index>(tc[static_cast<size_t>(i)]);
+      ws.xdot(i) = qdot(c);
+      ws.LZ.row(i) = ns.Z.row(c);
+    }
+  } else {
+    ws.xdot.noalias() = L * qdot;
+    ws.LZ.noalias() = L * ns.Z;
+  }
   // The consistent law without damping, with as many task coordinates as degrees of freedom
   // (Lambda Z square, above 6 x 6): where the margin puts sigma_min(Lambda Z) above the rank
   // rule's threshold at ||Lambda Z||_F >= sigma_max, Lambda Z is invertible and
@@ -281,7 +294,10 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
     pinv_times(ws.nsw, ns, Adot, ws.drift);
     feedback();
     ws.w += ad - Ldot;
-    ws.w.noalias() += L * ws.drift;
+    if (gather)
+      for (Eigen::Index i = 0; i < k; ++i) ws.w(i) += ws.drift(static_cast<Eigen::Index>(tc[static_cast<size_t>(i)]));
+    else
+      ws.w.noalias() += L * ws.drift;
     if (task_lu) {
       ws.zu = ws.w;
       ws.lz_lu.solve_in_place(ws.zu);

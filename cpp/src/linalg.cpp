@@ -4,6 +4,8 @@
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #include <vector>
@@ -903,7 +905,7 @@ bool eliminate_leg(const MatRef& A, const std::vector<int>& rows, const std::vec
     W.setZero();
     W.bottomRows(d).setIdentity();
     if (e > 0) leg.eqr.apply_q(W);
-    leg.Zb.bottomRows(mb).noalias() = -leg.Y0 * leg.Zb.topRows(na);
+    leg.Zb.bottomRows(mb).noalias() = -leg.Y0.lazyProduct(leg.Zb.topRows(na));  // (too small to pack for)
     gram(leg.Zb, leg.G);
     if (!cholesky_qr(leg.Zb, leg.G, leg.L)) return false;  // (only a non-finite A gets here)
   }
@@ -1176,19 +1178,27 @@ bool cholesky(const Mat& S, double rel, Mat& L) {
 
 namespace {
 
-// sum |o_ij b_ij| over the r x m column-major o (leading dimension r) and b (leading dimension
-// ldb): zero exactly when b vanishes wherever o does not (a NaN in b gives NaN). Compiled like
-// jacobi_sweeps.
+// Whether o_ij b_ij is zero everywhere over the r x m column-major o (leading dimension r) and b
+// (leading dimension ldb): b vanishes wherever o does not (a NaN or an inf in b counts as not
+// zero). The products' bits, sign cleared, are or-ed together: no chain of additions sets the
+// pace, as a sum's did (a tenth of a two-legged robot's step). Compiled like jacobi_sweeps.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
-double outside_sum(const double* o, const double* b, Eigen::Index r, Eigen::Index m, Eigen::Index ldb) {
-  double s = 0.0;
-  for (Eigen::Index j = 0; j < m; ++j) {
+bool outside_zero(const double* o, const double* b, Eigen::Index r, Eigen::Index m, Eigen::Index ldb) {
+  std::uint64_t bits = 0;
+  // (contiguous columns make one run: the reduction's tail once, not once a column)
+  const Eigen::Index runs = ldb == r ? 1 : m, len = ldb == r ? r * m : r;
+  for (Eigen::Index j = 0; j < runs; ++j) {
     const double* oj = o + j * r;
     const double* bj = b + j * ldb;
-#pragma omp simd reduction(+ : s)
-    for (Eigen::Index i = 0; i < r; ++i) s += std::abs(oj[i] * bj[i]);
+#pragma omp simd reduction(| : bits)
+    for (Eigen::Index i = 0; i < len; ++i) {
+      const double p = oj[i] * bj[i];
+      std::uint64_t u;
+      std::memcpy(&u, &p, sizeof u);
+      bits |= u & 0x7fffffffffffffffULL;
+    }
   }
-  return s;
+  return bits == 0;
 }
 
 int find_root(std::vector<int>& parent, int j) {
@@ -1204,7 +1214,7 @@ int find_root(std::vector<int>& parent, int j) {
 bool ColumnBlocks::update(const MatRef& B) {
   const Eigen::Index r = B.rows(), m = B.cols();
   if (outside.rows() == r && outside.cols() == m &&
-      (cols.size() <= 1 || outside_sum(outside.data(), B.data(), r, m, B.outerStride()) == 0.0))
+      (cols.size() <= 1 || outside_zero(outside.data(), B.data(), r, m, B.outerStride())))
     return false;
   // Union-find over the columns: a row's nonzeros join their columns into one block.
   const int mi = static_cast<int>(m);

@@ -37,7 +37,7 @@ class Controller {
  public:
   Controller(std::shared_ptr<Evaluator> ev, int task_start, int task_stop, LawParams law, EstimatorParams estimator,
              double singular_margin);
-  void set_law(LawParams law) { law_ = std::move(law); }
+  void set_law(LawParams law);
   void set_estimator(EstimatorParams estimator) { est_ = std::move(estimator); }
   void set_singular_margin(double margin) { singular_margin_ = margin; }
 

@@ -60,6 +60,9 @@ class Evaluator {
 
   const pinocchio::Model& model() const { return model_; }
   const PlanSizes& sizes() const { return sizes_; }
+  /// The joint coordinate of each row in [start, stop) of the stacked values where every one
+  /// of those rows is a coordinate map (x = q[c], Jacobian row e_c); empty otherwise.
+  std::vector<int> coordinate_rows(int start, int stop) const;
   Eigen::Index nq() const { return model_.nq; }
   Eigen::Index nv() const { return model_.nv; }
 

@@ -22,6 +22,10 @@ struct LawParams {
   double damping = 0.0;
   double rtol = 1e-9;
   std::vector<int> active, passive;
+  /// Where every task row is a joint coordinate (x_i = q[c_i], a coordinate map), the c_i:
+  /// Lambda's rows are then unit rows, and Lambda X is X's rows c_i (the products by Lambda
+  /// gather rows, exactly). Empty for any other task; a Controller sets it from its plan.
+  std::vector<int> task_columns;
 };
 
 /// The estimator (28): K_w = W^T K W (r x r), whether the feedback applies, and the jump
