@@ -49,6 +49,7 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   Vec& qdot_p = qdot_p_;
   est_work_.near = &work_.Ap;  // the last step's law A_p, whose sigma_min may certify this one's
   est_work_.near_sigma_min = work_.ap_sigma_min;
+  est_work_.near_law = &work_;  // (and its blocks of A_p, block by block)
   estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, est_work_, step, qdot_p);
   jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time);
   out.qdot.resize(ev.nv());

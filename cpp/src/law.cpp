@@ -64,6 +64,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   NullSpaceWork& nsw = ws.nsw;
   if (ws.ap_split.update(Ap)) {  // other blocks: their states do not apply
     ws.ap_ext.assign(bl.size(), ExtremesState());
+    ws.ap_block_sigma_min.resize(bl.size());
     ws.ap_blocks.resize(bl.size());
     nsw.block_lus.resize(bl.size());
     nsw.block_qrs.resize(bl.size());
@@ -84,6 +85,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   }
   smin = std::numeric_limits<double>::infinity();
   smax = 0.0;
+  ws.ap_block_sigma_min.assign(bl.size(), std::numeric_limits<double>::quiet_NaN());
   for (size_t b = 0; b < bl.size(); ++b) {
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
@@ -93,28 +95,50 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     nsw.block_factors[b] = f;
     double lo = 0.0, hi = 0.0;
     singular_extremes(ws.ap_blocks[b], f, ws.ap_ext[b], lo, hi);
+    if (rb >= mb) ws.ap_block_sigma_min[b] = lo;
     smax = std::max(smax, hi);
     if (rb >= mb) smin = std::min(smin, lo);
   }
 }
 
-// The normal equations of the estimator's q_p_dot (below) block by block where A_p has
-// independent blocks: A_p^T A_p is then block diagonal, and its Cholesky pivots are the
-// blocks' (compared, as for the whole, to 1e-8 of its largest diagonal entry). False where a
-// pivot fails (the SVD of the whole A_p decides then).
-bool blocked_normal_equations(EstimatorWork& w, Vec& out) {
+// The estimator's q_p_dot (below) block by block where A_p has independent blocks: A_p^T A_p
+// is then block diagonal. A square block that the law's last step certifies nonsingular
+// (Weyl's bound from its block of the same rows and columns, as for a whole square A_p below)
+// solves by LU, a third of the normal equations' work; the others by their normal equations,
+// whose Cholesky pivots are compared, as for the whole, to 1e-8 of the largest diagonal entry
+// of A_p^T A_p. False where a pivot fails (the SVD of the whole A_p decides then).
+bool blocked_normal_equations(EstimatorWork& w, double rtol, Vec& out) {
   const ColumnBlocks& bl = w.split;
   w.Ab.resize(bl.size());
   w.Gb.resize(bl.size());
   w.Lb.resize(bl.size());
-  double scale = 0.0;
+  w.lub.resize(bl.size());
+  w.by_lu.assign(bl.size(), 0);
+  double scale = 0.0, squares = 0.0;  // (the largest diagonal entry of A_p^T A_p, and its trace)
   for (size_t b = 0; b < bl.size(); ++b) {
     w.Ab[b] = w.Ap(indices(bl.rows[b]), indices(bl.cols[b]));
-    gram(w.Ab[b], w.Gb[b]);
-    if (w.Gb[b].size()) scale = std::max(scale, w.Gb[b].diagonal().maxCoeff());
+    for (Eigen::Index c = 0; c < w.Ab[b].cols(); ++c) {
+      const double sq = w.Ab[b].col(c).squaredNorm();
+      scale = std::max(scale, sq);
+      squares += sq;
+    }
   }
-  for (size_t b = 0; b < bl.size(); ++b)
+  const LawWorkspace* law = w.near_law;
+  const bool near = law && law->ap_split.rows == bl.rows && law->ap_split.cols == bl.cols &&
+                    law->ap_blocks.size() == bl.size() && law->ap_block_sigma_min.size() == bl.size();
+  const double floor = threshold(std::sqrt(squares), rtol);  // the rule's, at ||A_p||_F >= sigma_max
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const Mat& Ab = w.Ab[b];
+    if (near && Ab.rows() == Ab.cols() && law->ap_blocks[b].rows() == Ab.rows() &&
+        law->ap_blocks[b].cols() == Ab.cols() &&
+        law->ap_block_sigma_min[b] * (1.0 - 1e-12) - (Ab - law->ap_blocks[b]).norm() > floor) {
+      w.lub[b].compute(Ab);
+      w.by_lu[b] = 1;
+      continue;
+    }
+    gram(Ab, w.Gb[b]);
     if (!cholesky(w.Gb[b], 1e-8, w.Lb[b], scale)) return false;
+  }
   out.resize(w.Ap.cols());
   // (each block's vectors are heads of buffers of the whole's size: a buffer resized to the
   // next block's size would be allocated again; and a product would make a temporary of a view)
@@ -124,8 +148,13 @@ bool blocked_normal_equations(EstimatorWork& w, Vec& out) {
     auto vb = w.vb.head(static_cast<Eigen::Index>(bl.rows[b].size()));
     auto u = w.u.head(static_cast<Eigen::Index>(bl.cols[b].size()));
     vb = w.Aq(indices(bl.rows[b]));
-    u.noalias() = w.Ab[b].transpose() * vb;
-    cholesky_solve_in_place(w.Lb[b], u);
+    if (w.by_lu[b]) {
+      u = vb;
+      w.lub[b].solve_in_place(u);
+    } else {
+      u.noalias() = w.Ab[b].transpose() * vb;
+      cholesky_solve_in_place(w.Lb[b], u);
+    }
     out(indices(bl.cols[b])) = -u;
   }
   return true;
@@ -165,7 +194,7 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   // Where A_p is well conditioned (no Cholesky pivot of A_p^T A_p below 1e-8 of the largest,
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
-  if (w.split.size() > 1 && blocked_normal_equations(w, out)) return;
+  if (w.split.size() > 1 && blocked_normal_equations(w, rtol, out)) return;
   gram(w.Ap, w.G);
   if (cholesky(w.G, 1e-8, w.L)) {
     out.noalias() = w.Ap.transpose() * w.Aq;

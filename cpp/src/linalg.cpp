@@ -129,7 +129,9 @@ void jacobi_sweeps(double* X, Eigen::Index m, double* Y, Eigen::Index n, double*
 }
 
 // The right-looking elimination of SmallLU on the n x n column-major a: piv[k] is the row
-// swapped with row k. Plain loops over contiguous columns, compiled like jacobi_sweeps.
+// swapped with row k. Plain loops over contiguous columns, the trailing ones four at a time
+// (at a control step's sizes a loop's overhead, not its arithmetic, sets the pace), compiled
+// like jacobi_sweeps.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
 void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -147,7 +149,21 @@ void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
     const double inv = 1.0 / ck[k];
 #pragma omp simd
     for (Eigen::Index i = k + 1; i < n; ++i) ck[i] *= inv;
-    for (Eigen::Index j = k + 1; j < n; ++j) {
+    Eigen::Index j = k + 1;
+    for (; j + 4 <= n; j += 4) {  // four trailing columns a loop, on one load of column k
+      double* c0 = a + j * n;
+      double *c1 = c0 + n, *c2 = c1 + n, *c3 = c2 + n;
+      const double f0 = c0[k], f1 = c1[k], f2 = c2[k], f3 = c3[k];
+#pragma omp simd
+      for (Eigen::Index i = k + 1; i < n; ++i) {
+        const double l = ck[i];
+        c0[i] -= l * f0;
+        c1[i] -= l * f1;
+        c2[i] -= l * f2;
+        c3[i] -= l * f3;
+      }
+    }
+    for (; j < n; ++j) {
       double* cj = a + j * n;
       const double f = cj[k];
 #pragma omp simd
@@ -385,32 +401,47 @@ void gram_kernel(const double* B, Eigen::Index m, Eigen::Index n, Eigen::Index l
   }
 }
 
-// The right-looking Cholesky factorization of the n x n column-major a in place (its lower
-// triangle): each step scales a contiguous column and updates the trailing lower triangle
-// column by column. False at a squared pivot not above `floor`. Compiled like jacobi_sweeps.
+// The Cholesky factorization of the n x n column-major a in place (its lower triangle), four
+// columns at a time: a panel of four is factored left-looking (each column updated by the
+// panel's earlier ones, then scaled by its pivot), then the trailing lower triangle takes the
+// panel's rank-4 update in one loop a column, where a step at a time took four. False at a
+// squared pivot not above `floor`. Compiled like jacobi_sweeps.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
 bool cholesky_factor(double* a, Eigen::Index n, double floor) {
-  for (Eigen::Index j = 0; j < n; ++j) {
-    double* cj = a + j * n;
-    const double p = cj[j];
-    if (!(p > floor)) return false;
-    const double d = std::sqrt(p);
-    cj[j] = d;
-    const double inv = 1.0 / d;
+  for (Eigen::Index k = 0; k < n; k += 4) {
+    const Eigen::Index w = std::min<Eigen::Index>(4, n - k);
+    for (Eigen::Index p = k; p < k + w; ++p) {
+      double* cp = a + p * n;
+      for (Eigen::Index q = k; q < p; ++q) {
+        const double* cq = a + q * n;
+        const double f = cq[p];
 #pragma omp simd
-    for (Eigen::Index i = j + 1; i < n; ++i) cj[i] *= inv;
-    for (Eigen::Index c = j + 1; c < n; ++c) {
-      double* cc = a + c * n;
-      const double f = cj[c];
+        for (Eigen::Index i = p; i < n; ++i) cp[i] -= f * cq[i];
+      }
+      const double pivot = cp[p];
+      if (!(pivot > floor)) return false;
+      const double d = std::sqrt(pivot);
+      cp[p] = d;
+      const double inv = 1.0 / d;
 #pragma omp simd
-      for (Eigen::Index i = c; i < n; ++i) cc[i] -= f * cj[i];
+      for (Eigen::Index i = p + 1; i < n; ++i) cp[i] *= inv;
+    }
+    if (w < 4) break;  // (the last panel: nothing trails it)
+    const double* c0 = a + k * n;
+    const double *c1 = c0 + n, *c2 = c1 + n, *c3 = c2 + n;
+    for (Eigen::Index j = k + 4; j < n; ++j) {
+      double* cj = a + j * n;
+      const double f0 = c0[j], f1 = c1[j], f2 = c2[j], f3 = c3[j];
+#pragma omp simd
+      for (Eigen::Index i = j; i < n; ++i) cj[i] -= (f0 * c0[i] + f1 * c1[i]) + (f2 * c2[i] + f3 * c3[i]);
     }
   }
   return true;
 }
 
 // The Householder elimination of SmallQR on the m x n column-major a (m >= n): column k's
-// reflector zeroes a(k+1:, k); tau[k] its scale. Plain loops, compiled like jacobi_sweeps.
+// reflector zeroes a(k+1:, k); tau[k] its scale. Plain loops, the trailing columns four at a
+// time (as in lu_factor), compiled like jacobi_sweeps.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
 void qr_factor(double* a, Eigen::Index m, Eigen::Index n, double* tau) {
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -429,12 +460,43 @@ void qr_factor(double* a, Eigen::Index m, Eigen::Index n, double* tau) {
 #pragma omp simd
     for (Eigen::Index i = k + 1; i < m; ++i) ck[i] *= scale;
     ck[k] = beta;
-    for (Eigen::Index j = k + 1; j < n; ++j) {
+    const double t = tau[k];
+    Eigen::Index j = k + 1;
+    for (; j + 4 <= n; j += 4) {  // four trailing columns a loop, on one load of the reflector
+      double* c0 = a + j * m;
+      double *c1 = c0 + m, *c2 = c1 + m, *c3 = c2 + m;
+      double s0 = c0[k], s1 = c1[k], s2 = c2[k], s3 = c3[k];
+#pragma omp simd reduction(+ : s0, s1, s2, s3)
+      for (Eigen::Index i = k + 1; i < m; ++i) {
+        const double v = ck[i];
+        s0 += v * c0[i];
+        s1 += v * c1[i];
+        s2 += v * c2[i];
+        s3 += v * c3[i];
+      }
+      s0 *= t;
+      s1 *= t;
+      s2 *= t;
+      s3 *= t;
+      c0[k] -= s0;
+      c1[k] -= s1;
+      c2[k] -= s2;
+      c3[k] -= s3;
+#pragma omp simd
+      for (Eigen::Index i = k + 1; i < m; ++i) {
+        const double v = ck[i];
+        c0[i] -= s0 * v;
+        c1[i] -= s1 * v;
+        c2[i] -= s2 * v;
+        c3[i] -= s3 * v;
+      }
+    }
+    for (; j < n; ++j) {
       double* cj = a + j * m;
       double s = cj[k];
 #pragma omp simd reduction(+ : s)
       for (Eigen::Index i = k + 1; i < m; ++i) s += ck[i] * cj[i];
-      s *= tau[k];
+      s *= t;
       cj[k] -= s;
 #pragma omp simd
       for (Eigen::Index i = k + 1; i < m; ++i) cj[i] -= s * ck[i];
@@ -719,7 +781,9 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
           st.rho = rho;
           sigma_min = std::sqrt(rho);
           double top = st.top - delta;  // <= sigma_max(B) (Weyl)
-          for (Eigen::Index c = 0; c < n; ++c) top = std::max(top, B.col(c).norm());  // each <= sigma_max
+          double widest = 0.0;  // the largest column's squared norm: each column's norm <= sigma_max
+          for (Eigen::Index c = 0; c < n; ++c) widest = std::max(widest, B.col(c).squaredNorm());
+          top = std::max(top, std::sqrt(widest));
           sigma_max = top;
           return true;
         }

@@ -96,18 +96,23 @@ struct LawWorkspace {
   // routes take)
   ColumnBlocks ap_split, a_split;  // (a_split: A's blocks, for the null space's QR route)
   std::vector<Mat> ap_blocks;
+  std::vector<double> ap_block_sigma_min;  // each block's certified sigma_min (NaN: none)
   std::vector<ExtremesState> ap_ext;
   double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
 };
 
 /// The buffers of the estimator's step, and what may certify its A_p nonsingular: a nearby
 /// matrix of the same shape with its sigma_min (the law's A_p of the last step, set by the
-/// caller; none, or a NaN sigma_min, certifies nothing).
+/// caller; none, or a NaN sigma_min, certifies nothing), or, block by block, the law's last
+/// workspace (`near_law`: its A_p blocks and their sigma_min).
 struct EstimatorWork {
   Mat Ap, G, L;
   Vec Aq, kwphi, u, vb;
   ColumnBlocks split;              // A_p's independent blocks (the legs)
   std::vector<Mat> Ab, Gb, Lb;     // their A_p, normal matrices and Cholesky factors
+  std::vector<SmallLU> lub;        // the square blocks certified nonsingular
+  std::vector<char> by_lu;         // which blocks those are
+  const LawWorkspace* near_law = nullptr;
   SvdWork svd;
   ThinSvd aps;
   SmallLU lu;   // a square A_p certified nonsingular
