@@ -459,6 +459,15 @@ NB_MODULE(_core, m) {
       },
       "T"_a, "which"_a, "B"_a);
   m.def(
+      "gram_of_rows",
+      [](const Mat& T, Eigen::Index n) {
+        if (n < 0 || n > T.rows()) throw std::invalid_argument("n: between 0 and T's rows");
+        Mat G;
+        projctl::gram_of_rows(T, n, G);
+        return G;
+      },
+      "T"_a, "n"_a, "G = T[:n] T[:n]^T by the estimator's register tiles (T: at least n rounded up to 8 rows)");
+  m.def(
       "rotation_log",
       [](const Eigen::Matrix3d& E) { return Eigen::Vector3d(projctl::rotation_log(E)); },
       "E"_a, "log3(E) = theta u [rad] of a rotation matrix E (the frame maps' rotation vector)");

@@ -109,16 +109,23 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
 // of A_p^T A_p. False where a pivot fails (the SVD of the whole A_p decides then).
 bool blocked_normal_equations(EstimatorWork& w, double rtol, Vec& out) {
   const ColumnBlocks& bl = w.split;
-  w.Ab.resize(bl.size());
+  w.Abt.resize(bl.size());
   w.Gb.resize(bl.size());
   w.Lb.resize(bl.size());
   w.lub.resize(bl.size());
   w.by_lu.assign(bl.size(), 0);
   double scale = 0.0, squares = 0.0;  // (the largest diagonal entry of A_p^T A_p, and its trace)
   for (size_t b = 0; b < bl.size(); ++b) {
-    w.Ab[b] = w.Ap(indices(bl.rows[b]), indices(bl.cols[b]));
-    for (Eigen::Index c = 0; c < w.Ab[b].cols(); ++c) {
-      const double sq = w.Ab[b].col(c).squaredNorm();
+    // A_b^T: its columns are A_b's rows, contiguous for gram_of_rows (rows rounded up to 8,
+    // the padding zero)
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    Mat& At = w.Abt[b];
+    if (At.rows() != (mb + 7) / 8 * 8 || At.cols() != rb) At.setZero((mb + 7) / 8 * 8, rb);
+    for (Eigen::Index r = 0; r < rb; ++r)
+      for (Eigen::Index c = 0; c < mb; ++c)
+        At(c, r) = w.Ap(bl.rows[b][static_cast<size_t>(r)], bl.cols[b][static_cast<size_t>(c)]);
+    for (Eigen::Index c = 0; c < mb; ++c) {
+      const double sq = At.row(c).squaredNorm();
       scale = std::max(scale, sq);
       squares += sq;
     }
@@ -128,15 +135,15 @@ bool blocked_normal_equations(EstimatorWork& w, double rtol, Vec& out) {
                     law->ap_blocks.size() == bl.size() && law->ap_block_sigma_min.size() == bl.size();
   const double floor = threshold(std::sqrt(squares), rtol);  // the rule's, at ||A_p||_F >= sigma_max
   for (size_t b = 0; b < bl.size(); ++b) {
-    const Mat& Ab = w.Ab[b];
-    if (near && Ab.rows() == Ab.cols() && law->ap_blocks[b].rows() == Ab.rows() &&
-        law->ap_blocks[b].cols() == Ab.cols() &&
-        law->ap_block_sigma_min[b] * (1.0 - 1e-12) - (Ab - law->ap_blocks[b]).norm() > floor) {
-      w.lub[b].compute(Ab);
+    const Mat& At = w.Abt[b];
+    const auto rb = At.cols(), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    if (near && rb == mb && law->ap_blocks[b].rows() == rb && law->ap_blocks[b].cols() == mb &&
+        law->ap_block_sigma_min[b] * (1.0 - 1e-12) - (At.topRows(mb) - law->ap_blocks[b].transpose()).norm() > floor) {
+      w.lub[b].compute(At.topRows(mb));  // (A_b^T's: A_b^-1 by its transposed solve)
       w.by_lu[b] = 1;
       continue;
     }
-    gram(Ab, w.Gb[b]);
+    gram_of_rows(At, mb, w.Gb[b]);
     if (!cholesky(w.Gb[b], 1e-8, w.Lb[b], scale)) return false;
   }
   out.resize(w.Ap.cols());
@@ -145,14 +152,15 @@ bool blocked_normal_equations(EstimatorWork& w, double rtol, Vec& out) {
   w.vb.resize(w.Aq.size());
   w.u.resize(w.Ap.cols());
   for (size_t b = 0; b < bl.size(); ++b) {
+    const Eigen::Index mb = static_cast<Eigen::Index>(bl.cols[b].size());
     auto vb = w.vb.head(static_cast<Eigen::Index>(bl.rows[b].size()));
-    auto u = w.u.head(static_cast<Eigen::Index>(bl.cols[b].size()));
+    auto u = w.u.head(mb);
     vb = w.Aq(indices(bl.rows[b]));
     if (w.by_lu[b]) {
       u = vb;
-      w.lub[b].solve_in_place(u);
+      w.lub[b].solve_transposed_in_place(u);
     } else {
-      u.noalias() = w.Ab[b].transpose() * vb;
+      u.noalias() = w.Abt[b].topRows(mb) * vb;
       cholesky_solve_in_place(w.Lb[b], u);
     }
     out(indices(bl.cols[b])) = -u;

@@ -114,6 +114,11 @@ class Triangle(enum.Enum):
 
 def triangular_solve(T: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], which: Triangle, B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]: ...
 
+def gram_of_rows(T: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], n: int) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]:
+    """
+    G = T[:n] T[:n]^T by the estimator's register tiles (T: at least n rounded up to 8 rows)
+    """
+
 def rotation_log(E: Annotated[NDArray[numpy.float64], dict(shape=(3, 3), order='F')]) -> Annotated[NDArray[numpy.float64], dict(shape=(3), order='C')]:
     """
     log3(E) = theta u [rad] of a rotation matrix E (the frame maps' rotation vector)

@@ -109,7 +109,7 @@ struct EstimatorWork {
   Mat Ap, G, L;
   Vec Aq, kwphi, u, vb;
   ColumnBlocks split;              // A_p's independent blocks (the legs)
-  std::vector<Mat> Ab, Gb, Lb;     // their A_p, normal matrices and Cholesky factors
+  std::vector<Mat> Abt, Gb, Lb;    // their A_p transposed (see gram_of_rows), normal matrices, Cholesky factors
   std::vector<SmallLU> lub;        // the square blocks certified nonsingular
   std::vector<char> by_lu;         // which blocks those are
   const LawWorkspace* near_law = nullptr;

@@ -384,6 +384,11 @@ void pinv_times(NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& 
 /// G = B^T B, each pair of columns' dot product once (at a control step's sizes, Eigen's
 /// general product spends more on packing its blocks than on the arithmetic).
 void gram(const MatRef& B, Mat& G);
+/// G = T T^T for the first n rows of T (n x m): B^T B for B = T^T, from B's rows held as T's
+/// contiguous columns, by register tiles (for a block gathered transposed, as the estimator's
+/// legs are). T needs at least n rounded up to 8 rows; the rows from n on are read (keep
+/// them finite, e.g. zero) and do not enter G.
+void gram_of_rows(const Mat& T, Eigen::Index n, Mat& G);
 
 /// Lower Cholesky factor L of a symmetric S (its lower triangle read); false when a squared pivot falls below
 /// rel times the largest diagonal entry (S singular or nearly so at that scale).
