@@ -611,9 +611,14 @@ def latency_benchmark(calls: int = 100_000) -> dict:
     from .. import _core
 
     def from_python_us(iterations: int) -> float:
-        start = clock()
-        _core.busy(iterations)
-        return (clock() - start) / 1e3
+        # (the median of a few calls: one call an interrupt lengthens would stop the search
+        # short, and the fixed work would last a fraction of the update's median)
+        took = np.empty(21)
+        for j in range(took.size):
+            start = clock()
+            _core.busy(iterations)
+            took[j] = clock() - start
+        return float(np.median(took)) / 1e3
 
     iterations = _iterations_lasting(out["gc_on"]["median_us"], from_python_us, 1000)
     times = np.empty(calls)
