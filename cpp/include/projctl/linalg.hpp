@@ -82,8 +82,9 @@ inline Eigen::Map<const Eigen::ArrayXi> indices(const std::vector<int>& v) {
 enum class Triangle { kLower, kUnitLower, kUpper, kLowerTransposed, kUnitLowerTransposed, kUpperTransposed };
 
 /// B <- op(T)^-1 B in place, for the n x n triangle `which` of T (column-major, leading
-/// dimension ldt) and the n x k column-major B (leading dimension ldb). Plain substitution
-/// loops over contiguous columns: at a control step's sizes (n, k below about 40) Eigen's
+/// dimension ldt) and the n x k column-major B (leading dimension ldb). Substitution four
+/// columns of T at a time over contiguous columns (a 4 x 4 block's chain in registers, the
+/// rest of the block independent): at a control step's sizes (n, k below about 40) Eigen's
 /// blocked triangular solves spend more on packing the blocks than on the arithmetic. A zero
 /// pivot is not trapped (an inf or NaN results).
 void triangular_solve(const double* T, Eigen::Index n, Eigen::Index ldt, Triangle which, double* B, Eigen::Index k,
