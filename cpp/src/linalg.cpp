@@ -129,10 +129,25 @@ void jacobi_sweeps(double* X, Eigen::Index m, double* Y, Eigen::Index n, double*
   }
 }
 
+// c_j[i] -= f_j v[i] over rows [from, to) of four columns at once, on one load of v: the
+// trailing updates of lu_factor and qr_factor (at a control step's sizes a loop's overhead, not
+// its arithmetic, sets the pace).
+inline __attribute__((always_inline)) void subtract_four(const double* v, Eigen::Index from, Eigen::Index to,
+                                                         double* c0, double* c1, double* c2, double* c3, double f0,
+                                                         double f1, double f2, double f3) {
+#pragma omp simd
+  for (Eigen::Index i = from; i < to; ++i) {
+    const double x = v[i];
+    c0[i] -= f0 * x;
+    c1[i] -= f1 * x;
+    c2[i] -= f2 * x;
+    c3[i] -= f3 * x;
+  }
+}
+
 // The right-looking elimination of SmallLU on the n x n column-major a: piv[k] is the row
 // swapped with row k. Plain loops over contiguous columns, the trailing ones four at a time
-// (at a control step's sizes a loop's overhead, not its arithmetic, sets the pace), compiled
-// like jacobi_sweeps.
+// (subtract_four), compiled like jacobi_sweeps.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
 void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -154,15 +169,7 @@ void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
     for (; j + 4 <= n; j += 4) {  // four trailing columns a loop, on one load of column k
       double* c0 = a + j * n;
       double *c1 = c0 + n, *c2 = c1 + n, *c3 = c2 + n;
-      const double f0 = c0[k], f1 = c1[k], f2 = c2[k], f3 = c3[k];
-#pragma omp simd
-      for (Eigen::Index i = k + 1; i < n; ++i) {
-        const double l = ck[i];
-        c0[i] -= l * f0;
-        c1[i] -= l * f1;
-        c2[i] -= l * f2;
-        c3[i] -= l * f3;
-      }
+      subtract_four(ck, k + 1, n, c0, c1, c2, c3, c0[k], c1[k], c2[k], c3[k]);
     }
     for (; j < n; ++j) {
       double* cj = a + j * n;
@@ -528,14 +535,7 @@ void qr_factor(double* a, Eigen::Index m, Eigen::Index n, double* tau) {
       c1[k] -= s1;
       c2[k] -= s2;
       c3[k] -= s3;
-#pragma omp simd
-      for (Eigen::Index i = k + 1; i < m; ++i) {
-        const double v = ck[i];
-        c0[i] -= s0 * v;
-        c1[i] -= s1 * v;
-        c2[i] -= s2 * v;
-        c3[i] -= s3 * v;
-      }
+      subtract_four(ck, k + 1, m, c0, c1, c2, c3, s0, s1, s2, s3);
     }
     for (; j < n; ++j) {
       double* cj = a + j * m;
