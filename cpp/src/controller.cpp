@@ -47,9 +47,7 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   ev.pass(q, zero_, s.closure_frames, Mode::Jacobians);
   ev.frame_maps(s.closure_maps, s.r, zero_, 1, phi, A, unused_);
   Vec& qdot_p = qdot_p_;
-  est_work_.near = &work_.Ap;  // the last step's law A_p, whose sigma_min may certify this one's
-  est_work_.near_sigma_min = work_.ap_sigma_min;
-  est_work_.near_law = &work_;  // (and its blocks of A_p, block by block)
+  est_work_.near_law = &work_;  // the last step's law A_p and its blocks: their sigma_min may certify this one's
   estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, est_work_, step, qdot_p);
   jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time);
   out.qdot.resize(ev.nv());

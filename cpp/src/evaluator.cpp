@@ -66,7 +66,6 @@ Eigen::Vector3d hlog3_term(const Eigen::Vector3d& theta, const Eigen::Vector3d& 
   return out;
 }
 
-
 }  // namespace
 
 Eigen::Vector3d rotation_log(const Eigen::Matrix3d& E) {
@@ -276,7 +275,8 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
 std::vector<int> Evaluator::coordinate_rows(int start, int stop) const {
   std::vector<int> out(static_cast<size_t>(std::max(stop - start, 0)), -1);
   for (const FrameMap& mp : maps_)
-    if (mp.ia == kCoordinateMap && mp.row >= start && mp.row < stop) out[static_cast<size_t>(mp.row - start)] = mp.rc[0];
+    if (mp.ia == kCoordinateMap && mp.row >= start && mp.row < stop)
+      out[static_cast<size_t>(mp.row - start)] = mp.rc[0];
   for (int c : out)
     if (c < 0) return {};
   return out;

@@ -95,10 +95,20 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     nsw.block_factors[b] = f;
     double lo = 0.0, hi = 0.0;
     singular_extremes(ws.ap_blocks[b], f, ws.ap_ext[b], lo, hi);
-    if (rb >= mb) ws.ap_block_sigma_min[b] = lo;
     smax = std::max(smax, hi);
-    if (rb >= mb) smin = std::min(smin, lo);
+    if (rb >= mb) {
+      ws.ap_block_sigma_min[b] = lo;
+      smin = std::min(smin, lo);
+    }
   }
+}
+
+// Weyl's certificate that a matrix near A' is nonsingular under the rank rule:
+// sigma_min >= sigma_min(A') - ||A - A'||_F (the spectral norm is at most the Frobenius norm;
+// 1e-12 relative allows for the rounding of sigma_min(A')), above the rule's threshold `floor`
+// (taken at a Frobenius norm, >= sigma_max). False for a NaN sigma_min(A'): none yet.
+bool weyl_certified(double near_sigma_min, double distance, double floor) {
+  return near_sigma_min * (1.0 - 1e-12) - distance > floor;
 }
 
 // The estimator's q_p_dot (below) block by block where A_p has independent blocks: A_p^T A_p
@@ -138,7 +148,7 @@ bool blocked_normal_equations(EstimatorWork& w, double rtol, Vec& out) {
     const Mat& At = w.Abt[b];
     const auto rb = At.cols(), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     if (near && rb == mb && law->ap_blocks[b].rows() == rb && law->ap_blocks[b].cols() == mb &&
-        law->ap_block_sigma_min[b] * (1.0 - 1e-12) - (At.topRows(mb) - law->ap_blocks[b].transpose()).norm() > floor) {
+        weyl_certified(law->ap_block_sigma_min[b], (At.topRows(mb) - law->ap_blocks[b].transpose()).norm(), floor)) {
       w.lub[b].compute(At.topRows(mb));  // (A_b^T's: A_b^-1 by its transposed solve)
       w.by_lu[b] = 1;
       continue;
@@ -180,12 +190,11 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   for (size_t i = 0; i < active.size(); ++i) w.Aq += A.col(active[i]) * qdot_a(static_cast<Eigen::Index>(i));
   w.split.update(w.Ap);
   // A square A_p certified nonsingular by the rank rule solves by LU, a third of the normal
-  // equations' work. The certificate is Weyl's bound from the nearby matrix A_p' of w.near:
-  // sigma_min(A_p) >= sigma_min(A_p') - ||A_p - A_p'||_F (the spectral norm is at most the
-  // Frobenius norm; 1e-12 relative allows for the rounding of sigma_min(A_p')), compared with
-  // the rule's threshold at ||A_p||_F >= sigma_max(A_p).
-  if (w.near && w.Ap.rows() == m && w.near->rows() == m && w.near->cols() == m &&
-      w.near_sigma_min * (1.0 - 1e-12) - (w.Ap - *w.near).norm() > threshold(w.Ap.norm(), rtol)) {
+  // equations' work. The certificate is Weyl's bound (weyl_certified) from the law's A_p of
+  // the last step (w.near_law), at the rule's threshold at ||A_p||_F.
+  const LawWorkspace* law = w.near_law;
+  if (law && w.Ap.rows() == m && law->Ap.rows() == m && law->Ap.cols() == m &&
+      weyl_certified(law->ap_sigma_min, (w.Ap - law->Ap).norm(), threshold(w.Ap.norm(), rtol))) {
     const ColumnBlocks& bl = w.split;
     if (bl.size() > 1 && bl.square()) {
       w.blu.compute(w.Ap, bl);

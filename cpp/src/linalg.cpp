@@ -196,8 +196,8 @@ inline __attribute__((always_inline)) double reciprocal(double pivot) {
 
 // L x = b, forward, L's columns as stored.
 template <bool unit>
-inline __attribute__((always_inline)) void lower_by_columns(const double* T, Eigen::Index n, Eigen::Index ldt, double* B, Eigen::Index k,
-                             Eigen::Index ldb) {
+inline __attribute__((always_inline)) void lower_by_columns(const double* T, Eigen::Index n, Eigen::Index ldt,
+                                                            double* B, Eigen::Index k, Eigen::Index ldb) {
   Eigen::Index c = 0;
   for (; c + 4 <= n; c += 4) {
     const double* t0 = T + c * ldt;
@@ -230,8 +230,8 @@ inline __attribute__((always_inline)) void lower_by_columns(const double* T, Eig
 }
 
 // U x = b, backward, U's columns as stored.
-inline __attribute__((always_inline)) void upper_by_columns(const double* T, Eigen::Index n, Eigen::Index ldt, double* B, Eigen::Index k,
-                             Eigen::Index ldb) {
+inline __attribute__((always_inline)) void upper_by_columns(const double* T, Eigen::Index n, Eigen::Index ldt,
+                                                            double* B, Eigen::Index k, Eigen::Index ldb) {
   Eigen::Index c = n;
   for (; c >= 4; c -= 4) {  // columns a .. a + 3
     const Eigen::Index a = c - 4;
@@ -265,8 +265,8 @@ inline __attribute__((always_inline)) void upper_by_columns(const double* T, Eig
 }
 
 // U^T x = b, forward: x_c = (b_c - sum_{i < c} U_ic x_i) / U_cc, a dot product with U's column c.
-inline __attribute__((always_inline)) void upper_transposed(const double* T, Eigen::Index n, Eigen::Index ldt, double* B, Eigen::Index k,
-                             Eigen::Index ldb) {
+inline __attribute__((always_inline)) void upper_transposed(const double* T, Eigen::Index n, Eigen::Index ldt,
+                                                            double* B, Eigen::Index k, Eigen::Index ldb) {
   Eigen::Index c = 0;
   for (; c + 4 <= n; c += 4) {
     const double* t0 = T + c * ldt;
@@ -307,8 +307,8 @@ inline __attribute__((always_inline)) void upper_transposed(const double* T, Eig
 
 // L^T x = b, backward: x_c = (b_c - sum_{i > c} L_ic x_i) / L_cc, a dot product with L's column c.
 template <bool unit>
-inline __attribute__((always_inline)) void lower_transposed(const double* T, Eigen::Index n, Eigen::Index ldt, double* B, Eigen::Index k,
-                             Eigen::Index ldb) {
+inline __attribute__((always_inline)) void lower_transposed(const double* T, Eigen::Index n, Eigen::Index ldt,
+                                                            double* B, Eigen::Index k, Eigen::Index ldb) {
   Eigen::Index c = n;
   for (; c >= 4; c -= 4) {  // columns a .. a + 3, after the solved x_c .. x_n-1
     const Eigen::Index a = c - 4;
@@ -457,7 +457,7 @@ void gram_kernel(const double* B, Eigen::Index m, Eigen::Index n, Eigen::Index l
 // The Cholesky factorization of the n x n column-major a in place (its lower triangle), four
 // columns at a time: a panel of four is factored left-looking (each column updated by the
 // panel's earlier ones, then scaled by its pivot), then the trailing lower triangle takes the
-// panel's rank-4 update in one loop a column, where a step at a time took four. False at a
+// panel's rank-4 update in one loop a column (four right-looking steps took four). False at a
 // squared pivot not above `floor`. Compiled like jacobi_sweeps.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
 bool cholesky_factor(double* a, Eigen::Index n, double floor) {

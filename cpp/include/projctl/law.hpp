@@ -101,10 +101,9 @@ struct LawWorkspace {
   double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
 };
 
-/// The buffers of the estimator's step, and what may certify its A_p nonsingular: a nearby
-/// matrix of the same shape with its sigma_min (the law's A_p of the last step, set by the
-/// caller; none, or a NaN sigma_min, certifies nothing), or, block by block, the law's last
-/// workspace (`near_law`: its A_p blocks and their sigma_min).
+/// The buffers of the estimator's step, and what may certify its A_p nonsingular: the law's
+/// workspace of the last step (`near_law`, set by the caller): its A_p with its sigma_min, and
+/// its blocks of A_p with theirs (none, or a NaN sigma_min, certifies nothing).
 struct EstimatorWork {
   Mat Ap, G, L;
   Vec Aq, kwphi, u, vb;
@@ -117,8 +116,6 @@ struct EstimatorWork {
   ThinSvd aps;
   SmallLU lu;   // a square A_p certified nonsingular
   BlockLU blu;  // the same by blocks
-  const Mat* near = nullptr;
-  double near_sigma_min = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// The tangential torque of a law and its minimum-norm allocation, from one factorization of
