@@ -37,3 +37,8 @@ class SimulationError(ProjctlError):
     def __init__(self, message: str, results: object | None = None) -> None:
         super().__init__(message)
         self.results = results
+
+
+class IdentificationError(ProjctlError):
+    """Calibration or identification cannot answer from these data (too few samples, an
+    excitation too poor, parameters that cannot be identified); the message says which."""

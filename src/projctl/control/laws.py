@@ -16,6 +16,7 @@ the refusal of a non-finite torque are written once.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -31,6 +32,7 @@ from ..core.tolerance import SINGULAR_MARGIN, is_exact
 from ..core.validation import as_1d, as_number, choice, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
+from ..model.drives import MotorFriction
 from ..model.mechanism import Mechanism
 from ..model.state import State
 from .estimator import PassiveJointEstimator
@@ -96,6 +98,7 @@ class ProjectedController:
         self._warm = WarmStart()
         self.weights = weights
         self.internal_preload = internal_preload
+        self._friction = mechanism.friction
         if preload is not None:
             self.preload = preload
         if self._allocation == "preload" and self._torque_limit is None:
@@ -241,10 +244,25 @@ class ProjectedController:
         self._warm.clear()
 
     @property
+    def friction(self) -> MotorFriction | None:
+        """The motors' friction that every step compensates (default: the mechanism's,
+        ``mechanism.friction``; None: none): tau_f(qdot_a) [N m] is added to the allocated
+        torque, so that the joints receive the law's torque. The sum is clipped to the
+        torque limit, and a step whose compensation the limit clips reports ``"clipped"``."""
+        return self._friction
+
+    @friction.setter
+    def friction(self, value: MotorFriction | None) -> None:
+        if value is not None and (not isinstance(value, MotorFriction) or value.n != self.mechanism.n):
+            raise InputError(f"friction must be a projctl MotorFriction of {self.mechanism.n} motors or None, got "
+                             f"{value!r}")
+        self._friction = value
+
+    @property
     def compiled_allocation(self) -> bool:
         """Whether the allocation is the plain minimum-norm torque (15) the compiled loop makes."""
         return (self._allocation == "min-norm" and self._torque_limit is None and self._options is None
-                and self._singular_cap is None)
+                and self._singular_cap is None and self._friction is None)
 
     _law_params: LawParams | None = None
 
@@ -357,8 +375,28 @@ class ProjectedController:
         if tau_a is not tau0:  # a limited or baseline torque: its own normal component
             tau_perp = -v.tau_par
             tau_perp[self.mechanism.active] += tau_a
+        if self._friction is not None and (alloc is None or alloc.status != _status.INVALID):
+            tau_a, alloc = self._compensated(tau_a, alloc, v.qdot[self.mechanism.active])
         return ControlOutput(tau_a, v.tau_par, tau_perp, alloc, v.x, v.x_d, v.q, v.qdot, v.phi, v.qdd,
                              v.assumption1_margin, v.actuation_margin, v.task_margin, near, v.estimator_jump)
+
+    def _compensated(self, tau_a: np.ndarray, alloc: Allocation | None,
+                     qdot_a: np.ndarray) -> tuple[np.ndarray, Allocation | None]:
+        """tau_a + tau_f(qdot_a), clipped to the limit ("clipped" where the limit bites; the
+        tangential error then grows by at most the clipped amount)."""
+        out = tau_a + self._friction.torque(qdot_a)
+        lim = self._torque_limit
+        if lim is not None:
+            clipped = np.clip(out, -lim, lim)
+            cut = float(np.linalg.norm(clipped - out))
+            out = clipped
+            if cut > 0.0 and alloc is not None:
+                return out, dataclasses.replace(alloc, tau_a=out, status=_status.CLIPPED,
+                                                tangential_error=alloc.tangential_error + cut,
+                                                limit_ratio=float(np.max(np.abs(out) / lim)))
+        if alloc is not None:
+            alloc = dataclasses.replace(alloc, tau_a=out)
+        return out, alloc
 
     # ---------------------------------------------------------- entry points
     def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> ControlOutput:
@@ -418,6 +456,9 @@ class ProjectedController:
         followed by :meth:`torque` (tested)."""
         fused = self.compiled_step()
         n = self.mechanism.n
+        offset = self.mechanism.encoder_offset
+        if offset is not None:  # the encoders read q_a + o
+            q_a = fast_vector("q_a", q_a, n) - offset
         if self._schedule is not None:
             self._preload_at(t)
         # (arrays made by cached compiled code carry an equal but distinct float64 dtype object)

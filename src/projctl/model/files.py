@@ -23,6 +23,8 @@ exactly what it means to the collection's own loader):
     gravity: [0, -9.81, 0]   # [m/s^2]; default: the URDF convention -9.81 along z
     home: [q1, q2, ...]      # or {joint_name: value}; default: the neutral pose, projected onto phi = 0
     torque_limit: 3.2        # [N m], scalar or one per motor
+    friction: {viscous: [b1, ...], coulomb: [c1, ...]}   # per motor [N m s/rad], [N m]; compensated
+    encoder_offset: [o1, ...]  # [rad] per motor: reading = q_a + o; removed from every reading
     trajectory: path.csv     # the default motion of the first task: a CSV of samples (a 't' column,
                              # then the components), or {waypoints: [[...], ...], durations: [...]}
 
@@ -71,7 +73,7 @@ from .mechanism import Mechanism
 
 
 KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
-        "torque_limit", "trajectory", "urdf", "idle")
+        "torque_limit", "trajectory", "urdf", "idle", "friction", "encoder_offset")
 """Every key of robot.yaml that projctl reads (docs/robot-files.md)."""
 HOME_SHIFT_WARN = 0.5
 """[rad or m]: a home pose that closing the loops moves farther than this (the largest joint
@@ -377,8 +379,32 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         raise ModelError(f"{source}: {exc}") from exc
     if trajectory is not None:
         mech.trajectory_spec = (trajectory, urdf.parent)
+    _drives(where, description, mech)
     mech.urdf = urdf.resolve()
     return mech
+
+
+def _drives(where: _Where, description: dict, mech: Mechanism) -> None:
+    """The file's ``friction:`` and ``encoder_offset:`` keys onto ``mech``."""
+    from ..errors import InputError
+    from .drives import DEFAULT_SMOOTHING, MotorFriction, checked_offsets
+
+    friction = description.get("friction")
+    if friction is not None:
+        if not isinstance(friction, dict) or not set(friction) <= {"viscous", "coulomb", "velocity"}:
+            raise ModelError(f"{where('friction')} must be a mapping with viscous: [...] and coulomb: [...] (one per "
+                             f"motor, [N m s/rad] and [N m]) and optionally velocity: V [rad/s], got {friction!r}")
+        try:
+            mech.friction = MotorFriction.checked(friction.get("viscous", 0.0), friction.get("coulomb", 0.0), mech.n,
+                                                  friction.get("velocity", DEFAULT_SMOOTHING))
+        except InputError as exc:
+            raise ModelError(f"{where('friction')}: {exc}") from exc
+    offset = description.get("encoder_offset")
+    if offset is not None:
+        try:
+            mech.encoder_offset = checked_offsets(offset, mech.n)
+        except InputError as exc:
+            raise ModelError(f"{where('encoder_offset')}: {exc}") from exc
 
 
 HOME_STARTS = 8

@@ -27,6 +27,7 @@ from ..core.projection import Projection
 from ..core.tolerance import DEFAULT_RTOL
 from ..core.validation import as_vector, choice, positive_limits
 from ..errors import InputError, ModelError
+from .drives import MotorFriction
 from .frames import FrameMap, JointTask, Task
 from .joints import JointChart, needs_rewrite, one_coordinate_model
 from .plan import EvaluationPlan, build_plan
@@ -92,6 +93,10 @@ class Mechanism:
         """A robot file's ``trajectory:`` entry and its folder (see
         :func:`projctl.control.trajectory.trajectory_from_spec`), or None."""
         self.assembly_note: str = ""  # why the home pose could not be made consistent, if so
+        self.friction: MotorFriction | None = None
+        """The motors' friction (:class:`~.drives.MotorFriction`), which controllers compensate, or None."""
+        self.encoder_offset: np.ndarray | None = None
+        """The encoders' zero offsets o [rad] (reading = q_a + o), which controllers remove, or None."""
         self.name = name
         self.description = description
         self.rtol = float(rtol)
@@ -328,6 +333,12 @@ class Mechanism:
         state a run starts from by default (for the paper's mechanism, the initial state of
         its experiment)."""
         return self.project(self.home, self.home_velocity)
+
+    def copy_drives(self, other: Mechanism) -> Mechanism:
+        """``other`` with this mechanism's friction and encoder offsets (for a copy that changes the model)."""
+        other.friction = self.friction
+        other.encoder_offset = None if self.encoder_offset is None else self.encoder_offset.copy()
+        return other
 
     def perturbed(self, relative: float, seed: int = 0, com: float = 0.0) -> Mechanism:
         """A copy with perturbed inertial parameters (see :func:`.perturbation.perturbed`)."""

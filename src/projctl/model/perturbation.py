@@ -35,4 +35,4 @@ def perturbed(mech: Mechanism, relative: float, seed: int = 0, com: float = 0.0)
                       description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
                       home_velocity=mech.home_velocity)
     other.params = mech.params
-    return other
+    return mech.copy_drives(other)

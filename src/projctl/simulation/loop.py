@@ -114,6 +114,9 @@ def simulate(
 ) -> Results:
     r"""Run the controller against a plant of ``mechanism`` for ``duration`` [s].
 
+    The plant's encoders read q_a + ``mechanism.encoder_offset`` where the plant mechanism has
+    offsets (a robot as calibration finds it); the controller removes its own model's offsets.
+
     Args:
         mechanism: the plant's mechanism (the controller may hold a perturbed one).
         controller: a TrackingController or SetpointController.
@@ -232,6 +235,7 @@ def simulate(
     observe = getattr(pl, "observe", None)
     sensors = getattr(pl, "sensors", None)
     active, passive = mech.active, cm.passive
+    reading_offset = mech.encoder_offset
     divergence2 = divergence**2
     for i in range(steps):
         t = i * dt
@@ -246,6 +250,8 @@ def simulate(
             out = controller.torque(t, q, qdot)
         else:
             qa, va = sensors() if sensors is not None else (q[active], qdot[active])
+            if reading_offset is not None:  # the plant's encoders read q_a + o
+                qa = qa + reading_offset
             if encoder is not None:
                 qa, va = encoder.read(qa, va)
             out = controller.update(t, qa, va)
@@ -290,7 +296,8 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
     from ..control.laws import ProjectedController
 
     if (type(pl) is not InternalPlant or encoder is not None or measure != "active" or bar is not None
-            or not isinstance(controller, ProjectedController) or not controller.compiled_allocation):
+            or not isinstance(controller, ProjectedController) or not controller.compiled_allocation
+            or mech.encoder_offset is not None or controller.mechanism.encoder_offset is not None):
         return None
     cm = controller.mechanism
     fused = controller.compiled_step()
