@@ -1,0 +1,327 @@
+r"""Dynamic identification of a closed chain: its base inertial parameters and motor friction.
+
+From an experiment log (encoder readings and motor torques, :mod:`.data`), the inverse
+dynamic identification model (IDIM) of the closed chain (:mod:`.regressor`),
+
+    Pi tau_a(t_k) = Y_a(q_k, qdot_k, qdd_k) K^+ pi_b + Pi (b qdot_a + c tanh(qdot_a / v_s)) + noise,
+
+is solved for the base parameters pi_b and the friction (b, c) by weighted least squares:
+
+1. velocities and accelerations: the readings are filtered by a zero-phase Butterworth
+   low-pass (``scipy.signal.filtfilt``, order 4, ``cutoff_hz``) and differentiated by central
+   differences; the torques pass through the same filter (parallel filtering), and the rows
+   are decimated to the filter's bandwidth. Measured velocities and accelerations are used
+   as they are.
+2. ordinary least squares, then each motor's rows weighted by 1 / sigma_i, sigma_i the rms
+   of its residual (Gautier's weighting), and solved again. Cov(pi_b) = sigma^2 (W^T W)^-1
+   of the weighted rows; the relative standard deviation 100 sigma_j / |pi_b,j| [%] says how
+   well each is determined.
+3. physical consistency (:func:`consistent_parameters`): the standard parameters of every
+   body are written in the log-Cholesky parametrization of the pseudo-inertia (Rucker and
+   Wensing), J = U U^T with U upper triangular and exp on its diagonal, so that every value
+   is a mass > 0 and an inertia that is positive definite and meets the triangle inequality.
+   The weighted data misfit plus a small pull toward the nominal parameters (which fixes the
+   directions the data do not see) is minimized over them and over b, c >= 0 with
+   ``scipy.optimize.least_squares``, started at the nominal model, with Pinocchio's
+   log-Cholesky Jacobian.
+
+A regressor whose weighted columns are dependent (an excitation too poor, too few samples)
+is refused with :class:`~projctl.errors.IdentificationError`, naming the parameters it
+cannot separate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+import scipy.optimize
+import scipy.signal
+
+from ..errors import AssemblyError, IdentificationError, InputError
+from ..model.drives import DEFAULT_SMOOTHING, MotorFriction
+from ..model.mechanism import Mechanism
+from .data import ExperimentLog
+from .regressor import BaseParameters, ChainRegressor, base_parameters, standard_names, standard_parameters
+
+DEFAULT_CUTOFF_HZ = 20.0
+"""The zero-phase filter's cutoff [Hz] where the log has no measured velocities."""
+CONDITION_LIMIT = 1e8
+"""The largest condition number of the column-normalized, weighted regressor that is identified."""
+PRIOR_WEIGHT = 1e-10
+"""The weight of the pull toward the nominal parameters in the consistent fit, relative to the
+data's sensitivity to each parameter (squared)."""
+
+
+@dataclass
+class DynamicIdentification:
+    """The result of :func:`identify_dynamics`.
+
+    Attributes:
+        base: the base parameters' structure (:class:`.regressor.BaseParameters`).
+        names: the base parameters' expressions, then "b <motor>" and "c <motor>".
+        nominal, value, sigma: nominal and identified values of those, and the standard
+            deviations of the least-squares estimate ([kg], [kg m], [kg m^2], [N m s/rad], [N m]).
+        consistent: the consistent fit's values of the same quantities.
+        standard: the consistent standard parameters, ten per body.
+        rms: per motor, the rms torque residual of the consistent model [N m].
+        condition: the condition number of the column-normalized, weighted regressor.
+        samples: the rows used (after decimation).
+        mechanism: the identified mechanism (inertias and friction set).
+    """
+
+    base: BaseParameters
+    names: list[str]
+    nominal: np.ndarray
+    value: np.ndarray
+    sigma: np.ndarray
+    consistent: np.ndarray
+    standard: np.ndarray
+    friction: MotorFriction
+    rms: np.ndarray
+    condition: float
+    samples: int
+    mechanism: Mechanism = field(repr=False)
+
+    @property
+    def relative_sigma(self) -> np.ndarray:
+        """100 sigma / |value| [%]."""
+        return 100.0 * self.sigma / np.maximum(np.abs(self.value), 1e-300)
+
+    def table(self) -> list[dict[str, object]]:
+        rows = []
+        nb = self.base.rank
+        for i, name in enumerate(self.names):
+            unit = ("N m s/rad" if name.startswith("b ") else "N m" if name.startswith("c ") else
+                    _unit(name.split()[0]) if i < nb else "")
+            rows.append({"parameter": name, "nominal": float(self.nominal[i]), "identified": float(self.consistent[i]),
+                         "least_squares": float(self.value[i]), "sigma": float(self.sigma[i]),
+                         "relative_sigma_percent": float(self.relative_sigma[i]), "unit": unit})
+        return rows
+
+
+def _unit(standard: str) -> str:
+    from .regressor import PARAMETERS, UNITS
+
+    return UNITS[PARAMETERS.index(standard.split(".")[-1])]
+
+
+@dataclass
+class Signals:
+    """What the regressor reads: states of the motors and their torques, after filtering."""
+
+    q_a: np.ndarray
+    qdot_a: np.ndarray
+    qdd_a: np.ndarray
+    tau_a: np.ndarray
+
+
+def signals(log: ExperimentLog, cutoff_hz: float | None = None, decimate: int | None = None) -> Signals:
+    """Filtered, differentiated and decimated signals of a log (see the module docstring)."""
+    t = log.t
+    dt = float(np.median(np.diff(t)))
+    fs = 1.0 / dt
+    if log.qdot_a is not None:
+        keep = slice(None, None, decimate or 1)
+        return Signals(log.q_a[keep], log.qdot_a[keep], log.qddot_a[keep], log.tau_a[keep])
+    fc = DEFAULT_CUTOFF_HZ if cutoff_hz is None else float(cutoff_hz)
+    if not (np.isfinite(fc) and 0.0 < fc < 0.5 * fs):
+        raise InputError(f"cutoff_hz must lie in (0, {0.5 * fs:g}) Hz (half the log's {fs:g} Hz rate), got {cutoff_hz}")
+    b, a = scipy.signal.butter(4, fc / (0.5 * fs))
+    pad = 3 * max(len(a), len(b))
+    if t.size <= pad + 10:
+        raise InputError(f"{log.source}: {t.size} samples are too few to filter at {fc:g} Hz")
+    q = scipy.signal.filtfilt(b, a, log.q_a, axis=0)
+    tau = scipy.signal.filtfilt(b, a, log.tau_a, axis=0)
+    qd = np.gradient(q, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)
+    step = decimate or max(1, int(fs / (5.0 * fc)))
+    edge = max(2, int(round(0.5 * fs / fc)))  # the filter's start and end transients
+    keep = slice(edge, t.size - edge, step)
+    return Signals(q[keep], qd[keep], qdd[keep], tau[keep])
+
+
+def _log_cholesky(inertia: pin.Inertia) -> np.ndarray:
+    """The log-Cholesky parameters (Pinocchio's order) of a physically consistent inertia."""
+    J = pin.PseudoInertia.FromInertia(inertia).toMatrix()
+    P = np.eye(4)[::-1]
+    L = np.linalg.cholesky(P @ J @ P)
+    U = P @ L @ P  # upper triangular, J = U U^T
+    a = np.log(U[3, 3])
+    e = np.exp(a)
+    return np.array([a, np.log(U[0, 0] / e), np.log(U[1, 1] / e), np.log(U[2, 2] / e), U[0, 1] / e, U[1, 2] / e,
+                     U[0, 2] / e, U[0, 3] / e, U[1, 3] / e, U[2, 3] / e])
+
+
+def _nearest_consistent(pi: np.ndarray) -> pin.Inertia:
+    """A body's parameters made consistent, for a starting point: mass floored, pseudo-inertia
+    eigenvalues floored."""
+    J = pin.PseudoInertia.FromDynamicParameters(pi).toMatrix()
+    w, V = np.linalg.eigh(0.5 * (J + J.T))
+    w = np.maximum(w, 1e-6 * max(float(w.max()), 1e-9))
+    return pin.PseudoInertia.FromMatrix(V @ np.diag(w) @ V.T).toInertia()
+
+
+def consistent_parameters(mech: Mechanism, base: BaseParameters, R: np.ndarray, rhs: np.ndarray, n_friction: int,
+                          prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""min over consistent standard parameters pi and friction f >= 0 of
+    ||R [K pi; f] - rhs||^2 + PRIOR_WEIGHT ||(pi - pi_prior) / s||^2 (the weighted data misfit in
+    its triangular form, and the pull toward the prior). Bodies whose prior mass is 0 stay at 0.
+    Returns (pi, f)."""
+    nb = mech.model.njoints - 1
+    K = base.K
+    moving = [j for j in range(nb) if prior[10 * j] > 0.0]
+    theta0 = np.concatenate([_log_cholesky(_nearest_consistent(prior[10 * j : 10 * j + 10])) for j in moving])
+    f0 = np.zeros(n_friction)
+    # the pull's weight per parameter: PRIOR_WEIGHT of the data's own sensitivity to it (of a
+    # typical parameter's where the data do not see it)
+    sens = np.linalg.norm(R[:, : base.rank] @ K, axis=0)
+    typical = float(np.mean(sens[sens > 0])) if np.any(sens > 0) else 1.0
+    w = np.sqrt(PRIOR_WEIGHT) * np.maximum(sens, 1e-3 * typical)
+
+    def standard(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pi = prior.copy()
+        jac = np.zeros((pi.size, theta.size))
+        for i, j in enumerate(moving):
+            lc = pin.LogCholeskyParameters(theta[10 * i : 10 * i + 10])
+            pi[10 * j : 10 * j + 10] = lc.toDynamicParameters()
+            jac[10 * j : 10 * j + 10, 10 * i : 10 * i + 10] = lc.calculateJacobian()
+        return pi, jac
+
+    nt = theta0.size
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        pi, _ = standard(x[:nt])
+        return np.concatenate([R @ np.concatenate([K @ pi, x[nt:]]) - rhs, w * (pi - prior)])
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        _, dpi = standard(x[:nt])
+        top = np.hstack([R[:, : base.rank] @ K @ dpi, R[:, base.rank :]])
+        bottom = np.hstack([w[:, None] * dpi, np.zeros((prior.size, n_friction))])
+        return np.vstack([top, bottom])
+
+    x0 = np.concatenate([theta0, f0])
+    lower = np.concatenate([np.full(nt, -np.inf), np.zeros(n_friction)])
+    sol = scipy.optimize.least_squares(fun, x0, jac=jac, bounds=(lower, np.full(x0.size, np.inf)), method="trf",
+                                       x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=500)
+    return standard(sol.x[:nt])[0], sol.x[nt:]
+
+
+def identify_dynamics(mech: Mechanism, log: ExperimentLog, *, base: BaseParameters | None = None,
+                      cutoff_hz: float | None = None, decimate: int | None = None, friction: bool = True,
+                      smoothing: float = DEFAULT_SMOOTHING) -> DynamicIdentification:
+    """Identify the base inertial parameters and the motor friction of ``mech`` from ``log``.
+
+    Args:
+        mech: the model (calibrated first where its geometry is uncertain); its inertias are
+            the nominal values and the prior of the consistent fit.
+        log: the experiment (encoder readings [rad] as read: the mechanism's encoder
+            offsets are removed).
+        base: the base parameters (None: computed, :func:`.regressor.base_parameters`).
+        cutoff_hz, decimate: the filter's cutoff [Hz] and the decimation (None: defaults).
+        friction: identify viscous and Coulomb friction per motor.
+        smoothing: v_s of the Coulomb law [rad/s].
+
+    Raises:
+        InputError: the log does not fit the mechanism.
+        IdentificationError: the excitation does not determine the parameters (named).
+    """
+    log.check(mech)
+    base = base or base_parameters(mech)
+    sig = signals(log, cutoff_hz, decimate)
+    q_a = sig.q_a - (mech.encoder_offset if mech.encoder_offset is not None else 0.0)
+    n = mech.n
+    reg = ChainRegressor(mech)
+    fr = MotorFriction.checked(0.0, 0.0, n, smoothing)
+    rows, rhs, motor = [], [], []
+    for k in range(q_a.shape[0]):
+        try:
+            cr = reg.rows(q_a[k], sig.qdot_a[k], sig.qdd_a[k])
+        except AssemblyError as exc:
+            raise IdentificationError(f"{log.source}: sample {k} of the filtered log cannot be assembled ({exc}); "
+                                      "the readings leave the workspace of the model, or its encoder offsets "
+                                      "are wrong: calibrate first") from exc
+        block = [cr.Y[:, base.independent]]
+        if friction:
+            cv, cc = fr.columns(sig.qdot_a[k])
+            block += [cr.Pi * cv, cr.Pi * cc]
+        rows.append(np.hstack(block))
+        rhs.append(cr.Pi @ sig.tau_a[k])
+        motor.append(np.arange(n))
+    Wm = np.vstack(rows)
+    y = np.concatenate(rhs)
+    motor_of = np.concatenate(motor)
+    names = base.expressions() + ([f"b {m}" for m in mech.active_names] + [f"c {m}" for m in mech.active_names]
+                                  if friction else [])
+    p = Wm.shape[1]
+    _check_excitation(Wm, names, log.source)
+    x = np.linalg.lstsq(Wm, y, rcond=None)[0]
+    res = y - Wm @ x
+    sig_m = np.array([np.sqrt(np.mean(res[motor_of == i] ** 2)) for i in range(n)])
+    sig_m = np.maximum(sig_m, 1e-12 * max(float(sig_m.max()), 1e-300))
+    wrow = 1.0 / sig_m[motor_of]
+    Ww, yw = Wm * wrow[:, None], y * wrow
+    cond = _check_excitation(Ww, names, log.source)
+    x = np.linalg.lstsq(Ww, yw, rcond=None)[0]
+    resw = yw - Ww @ x
+    dof = max(1, q_a.shape[0] * _rank_per_sample(mech) - p)
+    s2 = float(resw @ resw) / dof
+    cov = s2 * np.linalg.pinv(Ww.T @ Ww)
+    sigma = np.sqrt(np.abs(np.diag(cov)))
+    nominal_pi = standard_parameters(mech)
+    nominal = np.concatenate([base.of(nominal_pi), np.zeros(2 * n if friction else 0)])
+    Q, R = np.linalg.qr(Ww)
+    pi_c, f_c = consistent_parameters(mech, base, R, Q.T @ yw, 2 * n if friction else 0, nominal_pi)
+    consistent = np.concatenate([base.of(pi_c), f_c])
+    res_c = y - Wm @ consistent
+    rms = np.array([np.sqrt(np.mean(res_c[motor_of == i] ** 2)) for i in range(n)])
+    friction_model = MotorFriction.checked(f_c[:n], f_c[n:], n, smoothing) if friction else fr
+    ident = with_parameters(mech, pi_c, friction_model if friction else mech.friction)
+    return DynamicIdentification(base, names, nominal, x, sigma, consistent, pi_c, friction_model, rms, cond,
+                                 int(q_a.shape[0]), ident)
+
+
+def _rank_per_sample(mech: Mechanism) -> int:
+    return mech.projection(mech.home).d
+
+
+def _check_excitation(W: np.ndarray, names: list[str], source: str) -> float:
+    """The condition number of the column-normalized W; IdentificationError naming the
+    parameters it cannot separate when it exceeds CONDITION_LIMIT."""
+    norms = np.linalg.norm(W, axis=0)
+    dead = [names[i] for i in np.flatnonzero(norms == 0.0)]
+    if dead:
+        raise IdentificationError(f"{source}: the excitation does not move the parameters {dead} at all (their "
+                                  "regressor columns are zero): move every motor, in both directions, at varied "
+                                  "speeds (projctl excite designs such a trajectory)")
+    _, s, vt = np.linalg.svd(W / norms, full_matrices=False)
+    cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
+    if not cond <= CONDITION_LIMIT:
+        weak = vt[-1]
+        idx = np.argsort(-np.abs(weak))[:4]
+        combo = " + ".join(f"{weak[i]:.2g} [{names[i]}]" for i in idx)
+        raise IdentificationError(f"{source}: the excitation does not separate the parameters (condition number "
+                                  f"{cond:.3g} > {CONDITION_LIMIT:g}); the least determined combination is {combo}: "
+                                  "excite longer and richer motions (projctl excite)")
+    return cond
+
+
+def with_parameters(mech: Mechanism, pi: np.ndarray, friction: MotorFriction | None) -> Mechanism:
+    """A copy of ``mech`` with standard parameters ``pi`` (ten per body) and this friction."""
+    import pinocchio as pin
+
+    model = pin.Model(mech.model)
+    for j in range(1, model.njoints):
+        model.inertias[j] = pin.Inertia.FromDynamicParameters(np.asarray(pi[10 * (j - 1) : 10 * j], dtype=float))
+    out = Mechanism(model, [mech.coordinate_names[i] for i in mech.active], mech.closures, mech.tasks, mech.home,
+                    name=mech.name, description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
+                    home_velocity=mech.home_velocity)
+    out.params, out.urdf, out.trajectory_spec = mech.params, mech.urdf, mech.trajectory_spec
+    out.locked_idle, out.chart = list(mech.locked_idle), mech.chart
+    mech.copy_drives(out)
+    out.friction = friction
+    return out
+
+
+__all__ = ["DynamicIdentification", "identify_dynamics", "consistent_parameters", "signals", "standard_names"]

@@ -1,0 +1,220 @@
+r"""The closed chain's torque regressor and its base parameters.
+
+The tree's inverse dynamics is linear in the standard inertial parameters pi (ten per body,
+Pinocchio's order m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz, the inertia about
+the joint frame's origin [kg], [kg m], [kg m^2]):
+
+    M(q) qdd + h(q, qdot) = Y(q, qdot, qdd) pi         (pinocchio.computeJointTorqueRegressor).
+
+The closed chain adds the constraint forces, M qdd + h = S^T tau_a + A^T lambda. With U an
+orthonormal basis of null(A) (the velocities that keep the loops closed), U^T A^T = 0 removes
+lambda, and with W = U (S U)^+ (N x n),
+
+    Pi tau_a = W^T Y pi,        Pi = W^T S^T = (S U)(S U)^+,
+
+where Pi is the orthogonal projector onto the range of S U in motor space: the part of the
+motor torques that does work on the motion (its complement, null((S U)^T), is the internal
+torques of a redundantly actuated chain, which no motion reveals). For n = d, Pi = I and
+tau_a = W^T Y pi is the classical parallel-robot model (Briot and Gautier's IDIM), W = dq/dq_a.
+Motor friction adds Pi (b qdot_a + c tanh(qdot_a / v_s)), linear in b and c.
+
+Base parameters: the columns of the stacked regressor over many random consistent states are
+dependent (parameters that do not act, or act only in combination). QR with column pivoting
+gives the rank r and r independent columns Y_1; the others are Y_2 = Y_1 beta, so that
+Y pi = Y_1 (pi_1 + beta pi_2): the base parameters pi_b = pi_1 + beta pi_2 = K pi are what
+data can determine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from ..core.tolerance import rank as tolerance_rank
+from ..errors import AssemblyError, IdentificationError
+from ..model.mechanism import Mechanism
+
+PARAMETERS = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+"""The ten standard parameters of a body, in Pinocchio's order."""
+UNITS = ("kg", "kg m", "kg m", "kg m", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2")
+ZERO_COLUMN = 1e-10
+"""A regressor column below this fraction of the largest column's norm is zero: its parameter
+acts on no consistent motion (rounding leaves ~1e-16 there)."""
+BASE_RTOL = 1e-9
+"""The rank tolerance of the base parameters' QR (relative to the largest |R_ii|)."""
+
+
+def standard_names(mech: Mechanism) -> list[str]:
+    """One name per standard parameter: "<joint>.<parameter>" (the body the joint carries)."""
+    return [f"{mech.model.names[j]}.{p}" for j in range(1, mech.model.njoints) for p in PARAMETERS]
+
+
+def standard_parameters(mech: Mechanism) -> np.ndarray:
+    """pi of the mechanism's model: ten per body, Pinocchio's order."""
+    return np.concatenate([mech.model.inertias[j].toDynamicParameters() for j in range(1, mech.model.njoints)])
+
+
+def _null(A: np.ndarray, N: int, rtol: float) -> np.ndarray:
+    if A.shape[0] == 0:
+        return np.eye(N)
+    _, s, vt = np.linalg.svd(A)
+    return vt[tolerance_rank(s, rtol) :].T
+
+
+@dataclass
+class ChainRows:
+    """The closed chain's regressor at one state: Pi tau_a = Y_a pi (+ friction).
+
+    Attributes:
+        Y: n x 10 nb, W^T Y(q, qdot, qdd).
+        Pi: n x n, the projector (S U)(S U)^+.
+        q, qdot, qdd: the consistent state (full coordinates).
+    """
+
+    Y: np.ndarray
+    Pi: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qdd: np.ndarray
+
+
+class ChainRegressor:
+    """Rows of the closed chain's regressor at states given by the motors alone.
+
+    ``rows(q_a, qdot_a, qdd_a)`` assembles the passive joints (from the previous state: a
+    trajectory is followed continuously), makes the velocity and acceleration consistent
+    (qdot = W qdot_a, qdd = W (qdd_a - S c) + c with c = -A^+ Adot qdot, the motion
+    whose motor part is closest to the given one) and returns the :class:`ChainRows`.
+    """
+
+    def __init__(self, mech: Mechanism) -> None:
+        self.mech = mech
+        self.data = mech.model.createData()
+        self.guess = mech.home.copy()
+        n, N = mech.n, mech.N
+        self.S = np.zeros((n, N))
+        self.S[np.arange(n), mech.active] = 1.0
+
+    def at(self, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """W^T Y (n x 10 nb) at a consistent full state, and Pi: (Y_a, Pi)."""
+        mech = self.mech
+        _, A = mech.constraints(q)
+        U = _null(A, mech.N, mech.rtol)
+        SU = self.S @ U
+        SU_pinv = np.linalg.pinv(SU)
+        W = U @ SU_pinv
+        Y = pin.computeJointTorqueRegressor(mech.model, self.data, q, qdot, qdd)
+        return W.T @ Y, SU @ SU_pinv
+
+    def rows(self, q_a: np.ndarray, qdot_a: np.ndarray, qdd_a: np.ndarray) -> ChainRows:
+        mech = self.mech
+        q = mech.assemble(q_a, guess=self.guess, tol=1e-14, max_residual=1e-6).q
+        self.guess = q
+        st = mech.evaluate(q, np.zeros(mech.N), tasks=False)
+        U = _null(st.A, mech.N, mech.rtol)
+        SU = self.S @ U
+        SU_pinv = np.linalg.pinv(SU)
+        W = U @ SU_pinv
+        qdot = W @ qdot_a
+        st = mech.evaluate(q, qdot, tasks=False)
+        c = -np.linalg.pinv(st.A) @ st.Adot_qdot if st.A.shape[0] else np.zeros(mech.N)
+        qdd = W @ (qdd_a - c[mech.active]) + c
+        Y = pin.computeJointTorqueRegressor(mech.model, self.data, q, qdot, qdd)
+        return ChainRows(W.T @ Y, SU @ SU_pinv, q, qdot, qdd)
+
+
+@dataclass
+class BaseParameters:
+    """The base parameters of a closed chain (see the module docstring).
+
+    Attributes:
+        independent: indices (into the standard parameters) of pi_1, sorted.
+        dependent: indices of pi_2.
+        beta: r x (p - r), Y_2 = Y_1 beta.
+        names: the standard parameters' names.
+    """
+
+    independent: np.ndarray
+    dependent: np.ndarray
+    beta: np.ndarray
+    names: list[str]
+
+    @property
+    def rank(self) -> int:
+        return int(self.independent.size)
+
+    @property
+    def K(self) -> np.ndarray:
+        """r x p: pi_b = K pi."""
+        K = np.zeros((self.rank, len(self.names)))
+        K[np.arange(self.rank), self.independent] = 1.0
+        K[:, self.dependent] = self.beta
+        return K
+
+    def of(self, pi: np.ndarray) -> np.ndarray:
+        """The base parameters of standard parameters pi."""
+        return pi[self.independent] + self.beta @ pi[self.dependent]
+
+    def expressions(self, digits: int = 4, threshold: float = 1e-10) -> list[str]:
+        """Each base parameter in the standard ones, e.g. "q2.mx + 0.3 q3.m"."""
+        out = []
+        for i, k in enumerate(self.independent):
+            terms = [self.names[k]]
+            for j, c in zip(self.dependent, self.beta[i]):
+                if abs(c) > threshold:
+                    terms.append(f"{'+' if c > 0 else '-'} {abs(c):.{digits}g} {self.names[j]}")
+            out.append(" ".join(terms))
+        return out
+
+    def unidentifiable(self) -> list[str]:
+        """The standard parameters that act on no motion at all (zero columns): never identifiable."""
+        return [self.names[j] for j, col in zip(self.dependent, self.beta.T) if not np.any(col)]
+
+
+def random_states(mech: Mechanism, count: int, seed: int = 0, spread: float = 0.5):
+    """``count`` random consistent states (q, qdot, qdd) around home: q moved along the
+    tangent space and projected back, qdot and qdd drawn in it (seeded)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    tries = 0
+    while len(out) < count and tries < 20 * count:
+        tries += 1
+        proj = mech.projection(mech.home)
+        try:
+            q = mech.project(mech.home + proj.Z @ rng.uniform(-spread, spread, proj.d)).q
+        except AssemblyError:
+            continue
+        st = mech.evaluate(q, np.zeros(mech.N), tasks=False)
+        p = st.projection
+        if not p.assumption1:
+            continue
+        qdot = p.Z @ rng.normal(0.0, 1.0, p.d)
+        st = mech.evaluate(q, qdot, tasks=False)
+        c = -np.linalg.pinv(st.A) @ st.Adot_qdot if st.A.shape[0] else np.zeros(mech.N)
+        out.append((q, qdot, p.Z @ rng.normal(0.0, 3.0, p.d) + c))
+    if len(out) < count:
+        raise IdentificationError(f"only {len(out)} of {count} random states of {mech.name!r} could be assembled "
+                                  "around its home: check that the home is an assembled, non-singular pose")
+    return out
+
+
+def base_parameters(mech: Mechanism, samples: int = 60, seed: int = 0) -> BaseParameters:
+    """The base parameters of ``mech``: QR with column pivoting of its closed-chain regressor
+    stacked over ``samples`` random consistent states."""
+    reg = ChainRegressor(mech)
+    Y = np.vstack([reg.at(q, qd, qdd)[0] for q, qd, qdd in random_states(mech, samples, seed)])
+    names = standard_names(mech)
+    scale = np.linalg.norm(Y, axis=0)
+    live = scale > ZERO_COLUMN * float(scale.max(initial=0.0))  # (a parameter that acts on no motion)
+    Ys = np.where(live, Y / np.where(live, scale, 1.0), 0.0)
+    _, R, piv = scipy.linalg.qr(Ys, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    r = int(np.sum(diag > BASE_RTOL * diag[0])) if diag.size and diag[0] > 0 else 0
+    independent = np.sort(piv[:r])
+    dependent = np.setdiff1d(np.arange(Y.shape[1]), independent)
+    beta = np.linalg.lstsq(Y[:, independent], Y[:, dependent], rcond=None)[0] if r else np.zeros((0, dependent.size))
+    beta[np.abs(beta) < 1e-10 * max(1.0, float(np.abs(beta).max(initial=0.0)))] = 0.0
+    return BaseParameters(independent, dependent, beta, names)
