@@ -7,10 +7,16 @@ dynamic identification model (IDIM) of the closed chain (:mod:`.regressor`),
 
 is solved for the base parameters pi_b and the friction (b, c) by weighted least squares:
 
-1. velocities and accelerations: the readings are filtered by a zero-phase Butterworth
-   low-pass (``scipy.signal.filtfilt``, order 4, ``cutoff_hz``) and differentiated by central
-   differences; the torques pass through the same filter (parallel filtering), and the rows
-   are decimated to the filter's bandwidth. Measured velocities and accelerations are used
+1. velocities and accelerations (:func:`equations`): the readings and the torques are
+   filtered by a zero-phase Butterworth low-pass (``scipy.signal.filtfilt``, order 4) at
+   STATE_FACTOR times the cutoff, the readings differentiated by central differences, and
+   the rows evaluated there; then both sides of the equations, the rows and the torques,
+   pass through the same zero-phase low-pass at ``cutoff_hz`` (Gautier's parallel
+   filtering: the equation is linear in the parameters, so it holds filtered, and the
+   filter removes the differentiated quantization noise that would otherwise bias least
+   squares, where noise in the regressor is not averaged out) and are decimated to its
+   bandwidth. The cutoff defaults to eight times the motion's bandwidth
+   (:func:`automatic_cutoff`). Measured velocities and accelerations are used as they are. Measured velocities and accelerations are used
    as they are.
 2. ordinary least squares, then each motor's rows weighted by 1 / sigma_i, sigma_i the rms
    of its residual (Gautier's weighting), and solved again. Cov(pi_b) = sigma^2 (W^T W)^-1
@@ -45,8 +51,18 @@ from ..model.mechanism import Mechanism
 from .data import ExperimentLog
 from .regressor import BaseParameters, ChainRegressor, base_parameters, standard_names, standard_parameters
 
-DEFAULT_CUTOFF_HZ = 20.0
-"""The zero-phase filter's cutoff [Hz] where the log has no measured velocities."""
+STATE_FACTOR = 2.0
+"""The states the regressor is evaluated at are filtered at STATE_FACTOR times the cutoff."""
+CUTOFF_FACTOR = 8.0
+"""The automatic cutoff is this many times the motion's bandwidth (Gautier's rule of thumb: 5-10)."""
+BAND_POWER = 0.99
+"""The motion's bandwidth: the frequency below which this share of a motor's detrended
+reading's power lies (the median over the motors: a motor the loops drive with little motion
+is dominated by its quantization noise)."""
+SLOW = 5.0
+"""Samples where a motor turns slower than SLOW times the Coulomb law's smoothing velocity are
+left out of a fit with friction (unless that would leave out half of them): there the
+velocity's error flips the Coulomb term."""
 CONDITION_LIMIT = 1e8
 """The largest condition number of the column-normalized, weighted regressor that is identified."""
 PRIOR_WEIGHT = 1e-10
@@ -108,38 +124,106 @@ def _unit(standard: str) -> str:
 
 
 @dataclass
-class Signals:
-    """What the regressor reads: states of the motors and their torques, after filtering."""
+class Equations:
+    """The stacked identification equations: rows W [Y_a,b | Pi qdot_a | Pi tanh(qdot_a / v_s)]
+    and right-hand side y = Pi tau_a, ``motor[i]`` the motor of row i, ``per_sample`` rows each."""
 
-    q_a: np.ndarray
-    qdot_a: np.ndarray
-    qdd_a: np.ndarray
-    tau_a: np.ndarray
+    W: np.ndarray
+    y: np.ndarray
+    motor: np.ndarray
+    samples: int
+    cutoff_hz: float
 
 
-def signals(log: ExperimentLog, cutoff_hz: float | None = None, decimate: int | None = None) -> Signals:
-    """Filtered, differentiated and decimated signals of a log (see the module docstring)."""
+def automatic_cutoff(q_a: np.ndarray, fs: float) -> float:
+    """The zero-phase filter's cutoff [Hz] for readings sampled at fs [Hz]: CUTOFF_FACTOR times
+    the motion's bandwidth (:data:`BAND_POWER`), within [0.5 Hz, fs / 20]."""
+    x = scipy.signal.detrend(q_a, axis=0)
+    P = np.abs(np.fft.rfft(x, axis=0)) ** 2
+    f = np.fft.rfftfreq(x.shape[0], 1.0 / fs)
+    total = P.sum(axis=0)
+    bands = [float(f[np.searchsorted(np.cumsum(P[:, i]) / total[i], BAND_POWER)]) for i in np.flatnonzero(total > 0)]
+    band = float(np.median(bands)) if bands else 0.0
+    return float(np.clip(CUTOFF_FACTOR * band, 0.5, 0.05 * fs))
+
+
+def _butter(fc: float, fs: float):
+    return scipy.signal.butter(4, fc / (0.5 * fs))
+
+
+def equations(mech: Mechanism, log: ExperimentLog, base: BaseParameters, cutoff_hz: float | None = None,
+              decimate: int | None = None, friction: bool = True, smoothing: float = DEFAULT_SMOOTHING,
+              parameters: np.ndarray | None = None) -> Equations:
+    """The identification equations of ``log`` on ``mech`` (see the module docstring).
+
+    With ``parameters`` (standard pi), the columns are replaced by the model's prediction:
+    W is then one column, Y_a pi + Pi tau_f (the model's friction), for a validation."""
     t = log.t
-    dt = float(np.median(np.diff(t)))
-    fs = 1.0 / dt
+    fs = 1.0 / float(np.median(np.diff(t)))
+    offset = mech.encoder_offset if mech.encoder_offset is not None else 0.0
     if log.qdot_a is not None:
-        keep = slice(None, None, decimate or 1)
-        return Signals(log.q_a[keep], log.qdot_a[keep], log.qddot_a[keep], log.tau_a[keep])
-    fc = DEFAULT_CUTOFF_HZ if cutoff_hz is None else float(cutoff_hz)
-    if not (np.isfinite(fc) and 0.0 < fc < 0.5 * fs):
-        raise InputError(f"cutoff_hz must lie in (0, {0.5 * fs:g}) Hz (half the log's {fs:g} Hz rate), got {cutoff_hz}")
-    b, a = scipy.signal.butter(4, fc / (0.5 * fs))
-    pad = 3 * max(len(a), len(b))
-    if t.size <= pad + 10:
-        raise InputError(f"{log.source}: {t.size} samples are too few to filter at {fc:g} Hz")
-    q = scipy.signal.filtfilt(b, a, log.q_a, axis=0)
-    tau = scipy.signal.filtfilt(b, a, log.tau_a, axis=0)
-    qd = np.gradient(q, t, axis=0)
-    qdd = np.gradient(qd, t, axis=0)
-    step = decimate or max(1, int(fs / (5.0 * fc)))
-    edge = max(2, int(round(0.5 * fs / fc)))  # the filter's start and end transients
-    keep = slice(edge, t.size - edge, step)
-    return Signals(q[keep], qd[keep], qdd[keep], tau[keep])
+        fc = float("nan")
+        step = decimate or 1
+        index = np.arange(0, t.size, step)
+        q, qd, qdd, tau = log.q_a[index], log.qdot_a[index], log.qddot_a[index], log.tau_a[index]
+        final = None
+    else:
+        fc = automatic_cutoff(log.q_a, fs) if cutoff_hz is None else float(cutoff_hz)
+        if not (np.isfinite(fc) and 0.0 < fc < 0.1 * fs):
+            raise InputError(f"cutoff_hz must lie in (0, {0.1 * fs:g}) Hz (a tenth of the log's {fs:g} Hz rate), got "
+                             f"{cutoff_hz}")
+        fstate = min(STATE_FACTOR * fc, 0.2 * fs)
+        b, a = _butter(fstate, fs)
+        if t.size <= 3 * max(len(a), len(b)) + 10:
+            raise InputError(f"{log.source}: {t.size} samples are too few to filter at {fc:g} Hz")
+        qf = scipy.signal.filtfilt(b, a, log.q_a, axis=0)
+        tauf = scipy.signal.filtfilt(b, a, log.tau_a, axis=0)
+        qdf = np.gradient(qf, t, axis=0)
+        qddf = np.gradient(qdf, t, axis=0)
+        step = max(1, int(fs / (5.0 * fstate)))
+        edge = max(2, int(round(0.5 * fs / fstate)))
+        index = np.arange(edge, t.size - edge, step)
+        q, qd, qdd, tau = qf[index], qdf[index], qddf[index], tauf[index]
+        final = (fc, fs / step, decimate)
+    reg = ChainRegressor(mech)
+    fr = MotorFriction.checked(0.0, 0.0, mech.n, smoothing)
+    blocks, rhs = [], []
+    for k in range(index.size):
+        try:
+            cr = reg.rows(q[k] - offset, qd[k], qdd[k])
+        except AssemblyError as exc:
+            raise IdentificationError(f"{log.source}: the sample at t = {t[index[k]]:.4g} s cannot be assembled "
+                                      f"({exc}); the readings leave the workspace of the model, or its encoder "
+                                      "offsets are wrong: calibrate first") from exc
+        if parameters is not None:
+            tau_f = mech.friction.torque(qd[k]) if mech.friction is not None else np.zeros(mech.n)
+            block = [(cr.Y @ parameters + cr.Pi @ tau_f)[:, None]]
+        else:
+            block = [cr.Y[:, base.independent]]
+            if friction:
+                cv, cc = fr.columns(qd[k])
+                block += [cr.Pi * cv, cr.Pi * cc]
+        blocks.append(np.hstack(block))
+        rhs.append(cr.Pi @ tau[k])
+    Wt, yt = np.array(blocks), np.array(rhs)  # (samples, n, columns), (samples, n)
+    if final is not None:  # parallel filtering: both sides through the same low-pass, then decimation
+        fc, fg, dec = final
+        b, a = _butter(fc, fg)
+        if Wt.shape[0] > 3 * max(len(a), len(b)) + 10:
+            Wt = scipy.signal.filtfilt(b, a, Wt, axis=0)
+            yt = scipy.signal.filtfilt(b, a, yt, axis=0)
+        keep = np.arange(0, Wt.shape[0], dec or max(1, int(fg / (5.0 * fc))))
+        Wt, yt, qd = Wt[keep], yt[keep], qd[keep]
+    n = mech.n
+    rows = np.ones((Wt.shape[0], n), dtype=bool)
+    if friction and parameters is None:
+        # a motor that nearly stands still: the sign of its Coulomb term is uncertain, its row is left out
+        moving = np.abs(qd) >= SLOW * smoothing
+        if np.count_nonzero(moving) >= 0.5 * moving.size:
+            rows = moving
+    rows = rows.reshape(-1)
+    return Equations(Wt.reshape(-1, Wt.shape[2])[rows], yt.reshape(-1)[rows], np.tile(np.arange(n), Wt.shape[0])[rows],
+                     Wt.shape[0], fc)
 
 
 def _log_cholesky(inertia: pin.Inertia) -> np.ndarray:
@@ -229,29 +313,10 @@ def identify_dynamics(mech: Mechanism, log: ExperimentLog, *, base: BaseParamete
     """
     log.check(mech)
     base = base or base_parameters(mech)
-    sig = signals(log, cutoff_hz, decimate)
-    q_a = sig.q_a - (mech.encoder_offset if mech.encoder_offset is not None else 0.0)
+    eq = equations(mech, log, base, cutoff_hz, decimate, friction, smoothing)
+    Wm, y, motor_of = eq.W, eq.y, eq.motor
     n = mech.n
-    reg = ChainRegressor(mech)
     fr = MotorFriction.checked(0.0, 0.0, n, smoothing)
-    rows, rhs, motor = [], [], []
-    for k in range(q_a.shape[0]):
-        try:
-            cr = reg.rows(q_a[k], sig.qdot_a[k], sig.qdd_a[k])
-        except AssemblyError as exc:
-            raise IdentificationError(f"{log.source}: sample {k} of the filtered log cannot be assembled ({exc}); "
-                                      "the readings leave the workspace of the model, or its encoder offsets "
-                                      "are wrong: calibrate first") from exc
-        block = [cr.Y[:, base.independent]]
-        if friction:
-            cv, cc = fr.columns(sig.qdot_a[k])
-            block += [cr.Pi * cv, cr.Pi * cc]
-        rows.append(np.hstack(block))
-        rhs.append(cr.Pi @ sig.tau_a[k])
-        motor.append(np.arange(n))
-    Wm = np.vstack(rows)
-    y = np.concatenate(rhs)
-    motor_of = np.concatenate(motor)
     names = base.expressions() + ([f"b {m}" for m in mech.active_names] + [f"c {m}" for m in mech.active_names]
                                   if friction else [])
     p = Wm.shape[1]
@@ -265,7 +330,7 @@ def identify_dynamics(mech: Mechanism, log: ExperimentLog, *, base: BaseParamete
     cond = _check_excitation(Ww, names, log.source)
     x = np.linalg.lstsq(Ww, yw, rcond=None)[0]
     resw = yw - Ww @ x
-    dof = max(1, q_a.shape[0] * _rank_per_sample(mech) - p)
+    dof = max(1, eq.samples * _rank_per_sample(mech) - p)
     s2 = float(resw @ resw) / dof
     cov = s2 * np.linalg.pinv(Ww.T @ Ww)
     sigma = np.sqrt(np.abs(np.diag(cov)))
@@ -279,7 +344,7 @@ def identify_dynamics(mech: Mechanism, log: ExperimentLog, *, base: BaseParamete
     friction_model = MotorFriction.checked(f_c[:n], f_c[n:], n, smoothing) if friction else fr
     ident = with_parameters(mech, pi_c, friction_model if friction else mech.friction)
     return DynamicIdentification(base, names, nominal, x, sigma, consistent, pi_c, friction_model, rms, cond,
-                                 int(q_a.shape[0]), ident)
+                                 eq.samples, ident)
 
 
 def _rank_per_sample(mech: Mechanism) -> int:
@@ -324,4 +389,4 @@ def with_parameters(mech: Mechanism, pi: np.ndarray, friction: MotorFriction | N
     return out
 
 
-__all__ = ["DynamicIdentification", "identify_dynamics", "consistent_parameters", "signals", "standard_names"]
+__all__ = ["DynamicIdentification", "identify_dynamics", "consistent_parameters", "equations", "standard_names"]

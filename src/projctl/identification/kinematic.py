@@ -123,7 +123,8 @@ def _size(mech: Mechanism) -> float:
 class _Problem:
     """The residuals and Jacobians of the calibration at the current estimate."""
 
-    def __init__(self, mech: Mechanism, cal: CalibrationModel, poses: PoseData, offsets0: np.ndarray) -> None:
+    def __init__(self, mech: Mechanism, cal: CalibrationModel, poses: PoseData, offsets0: np.ndarray,
+                 extra: np.ndarray | None = None) -> None:
         self.mech, self.cal, self.poses = mech, cal, poses
         self.cm = cal.mechanism
         self.r = self.cm.r
@@ -132,6 +133,9 @@ class _Problem:
                                          np.full(len(poses.rotation), 1.0 / poses.rotation_noise)])
         self.w_enc = 1.0 / poses.encoder_noise
         self.offsets0 = offsets0
+        self.values = np.vstack([poses.values, np.full((0 if extra is None else extra.shape[0], self.c), np.nan)])
+        self.readings = poses.readings if extra is None else np.vstack([poses.readings, extra])
+        self.measured = np.all(np.isfinite(self.values), axis=1)  # (readings-only samples: no measurement rows)
 
     def project(self, q: np.ndarray, theta: np.ndarray, iters: int = 30) -> np.ndarray:
         """The nearest configuration (minimum-norm Newton over the original coordinates) with phi = 0."""
@@ -173,14 +177,15 @@ class _Problem:
                     np.linalg.norm(At, axis=0), 1e-300) * (np.linalg.norm(At, axis=0) > 0))
             L = jac[self.r :]
             sl = slice(k * rows_per, (k + 1) * rows_per)
-            enc = q[mech.active] + offsets - self.poses.readings[k]
-            meas = self.measured_error(val[self.r :], k)
-            res[sl] = np.concatenate([self.w_enc * enc, self.weights_x * meas])
+            enc = q[mech.active] + offsets - self.readings[k]
+            wx = self.weights_x * float(self.measured[k])
+            meas = self.measured_error(val[self.r :], k) if self.measured[k] else np.zeros(self.c)
+            res[sl] = np.concatenate([self.w_enc * enc, wx * meas])
             S = np.zeros((n, N))
             S[np.arange(n), mech.active] = 1.0
-            Jz = np.vstack([self.w_enc * (S @ U), self.weights_x[:, None] * (L[:, cal.original] @ U)])
+            Jz = np.vstack([self.w_enc * (S @ U), wx[:, None] * (L[:, cal.original] @ U)])
             Jt = np.vstack([self.w_enc * (S @ dq_dtheta),
-                            self.weights_x[:, None] * (L[:, cal.virtual] + L[:, cal.original] @ dq_dtheta)])
+                            wx[:, None] * (L[:, cal.virtual] + L[:, cal.original] @ dq_dtheta)])
             J_theta[sl] = Jt
             J_off[sl][:n] = self.w_enc * np.eye(n)
             z_blocks.append(Jz)
@@ -195,7 +200,7 @@ class _Problem:
         return res, J_z, np.hstack([J_theta, J_off]), bases, corrections
 
     def measured_error(self, x: np.ndarray, k: int) -> np.ndarray:
-        err = x - self.poses.values[k]
+        err = x - self.values[k]
         nt = len(self.poses.translation)
         if len(self.poses.rotation):  # rotation vectors: the difference wrapped onto (-pi, pi]
             err[nt:] = np.arctan2(np.sin(err[nt:]), np.cos(err[nt:]))
@@ -231,7 +236,7 @@ def _select(J: np.ndarray, scale: np.ndarray, order: np.ndarray) -> np.ndarray:
 
 
 def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: int = 30,
-              tol: float = 1e-12) -> KinematicCalibration:
+              tol: float = 1e-12, readings: np.ndarray | None = None) -> KinematicCalibration:
     """Calibrate the geometry and the encoder offsets of ``mech`` from ``poses``.
 
     Args:
@@ -239,6 +244,10 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
         poses: encoder readings and measurements of a frame (:class:`.data.PoseData`).
         offsets: estimate the encoder offsets.
         max_iter, tol: Gauss-Newton's iteration limit and its step tolerance (relative).
+        readings: more encoder readings (k x n) without a measurement, e.g. samples of the
+            excitation log. Where the motors are redundant (n > d) the loops make their
+            readings agree, which calibrates what only the loops see (the lengths of the
+            links no tracker sees, the offsets of the redundant motors); for n = d they add nothing.
 
     Raises:
         IdentificationError: no parameter can be identified from these poses.
@@ -249,14 +258,19 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
     cal = calibration_model(mech, measured)
     n = mech.n
     off0 = np.zeros(n) if mech.encoder_offset is None else mech.encoder_offset.copy()
-    prob = _Problem(mech, cal, poses, off0)
+    if readings is not None:
+        readings = np.asarray(readings, dtype=float)
+        if readings.ndim != 2 or readings.shape[1] != n or not np.all(np.isfinite(readings)):
+            raise InputError(f"readings must be a finite k x {n} array of encoder readings, got shape "
+                             f"{readings.shape}")
+    prob = _Problem(mech, cal, poses, off0, readings)
     theta = np.zeros(cal.virtual.size)
     off = off0.copy()
     qs = []
     guess = mech.home.copy()
-    for k in range(poses.readings.shape[0]):
+    for k in range(prob.readings.shape[0]):
         q = guess.copy()
-        q[mech.active] = poses.readings[k] - off
+        q[mech.active] = prob.readings[k] - off
         try:
             q = mech.assemble(q[mech.active], guess=guess, max_residual=1e-3).q
         except AssemblyError:
@@ -344,7 +358,7 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
 def _rms(res: np.ndarray, prob: _Problem) -> float:
     """The rms of the measurement residuals, unweighted ([m], or [rad] for rotation components)."""
     rows = prob.mech.n + prob.c
-    meas = res.reshape(-1, rows)[:, prob.mech.n :] / prob.weights_x
+    meas = res.reshape(-1, rows)[prob.measured, prob.mech.n :] / prob.weights_x
     return float(np.sqrt(np.mean(meas**2))) if meas.size else 0.0
 
 

@@ -84,8 +84,8 @@ class ChainRows:
 class ChainRegressor:
     """Rows of the closed chain's regressor at states given by the motors alone.
 
-    ``rows(q_a, qdot_a, qdd_a)`` assembles the passive joints (from the previous state: a
-    trajectory is followed continuously), makes the velocity and acceleration consistent
+    ``rows(q_a, qdot_a, qdd_a)`` closes the loops at the motor readings (:meth:`closest`,
+    from the previous state: a trajectory is followed continuously), makes the velocity and acceleration consistent
     (qdot = W qdot_a, qdd = W (qdd_a - S c) + c with c = -A^+ Adot qdot, the motion
     whose motor part is closest to the given one) and returns the :class:`ChainRows`.
     """
@@ -109,9 +109,40 @@ class ChainRegressor:
         Y = pin.computeJointTorqueRegressor(mech.model, self.data, q, qdot, qdd)
         return W.T @ Y, SU @ SU_pinv
 
+    def closest(self, q_a: np.ndarray, iters: int = 30) -> np.ndarray:
+        """The closed configuration whose motor coordinates are closest to ``q_a`` (least
+        squares where redundant readings disagree), on the branch of the previous one: Newton
+        on the optimality conditions of min ||S q - q_a||^2 s.t. phi(q) = 0,
+
+            [S^T S  A^T] [dq    ]   [-S^T (S q - q_a)]
+            [A      0  ] [lambda] = [-phi            ],
+
+        nonsingular where A_p has full column rank (Assumption 1)."""
+        mech = self.mech
+        q = self.guess.copy()
+        q[mech.active] = q_a
+        N, r = mech.N, mech.r
+        StS = self.S.T @ self.S
+        K = np.zeros((N + r, N + r))
+        K[:N, :N] = StS
+        for _ in range(iters):
+            phi, A = mech.constraints(q)
+            K[:N, N:] = A.T
+            K[N:, :N] = A
+            rhs = np.concatenate([-self.S.T @ (q[mech.active] - q_a), -phi])
+            dq = np.linalg.lstsq(K, rhs, rcond=None)[0][:N]
+            q = q + dq
+            if float(np.linalg.norm(dq)) < 1e-13:
+                break
+        phi = mech.phi(q) if r else np.zeros(0)
+        if phi.size and float(np.linalg.norm(phi)) > 1e-9:
+            raise AssemblyError(f"{mech.name!r} cannot be assembled near the motor readings "
+                                f"{np.round(q_a, 6).tolist()} (||phi|| = {np.linalg.norm(phi):.3g})")
+        return q
+
     def rows(self, q_a: np.ndarray, qdot_a: np.ndarray, qdd_a: np.ndarray) -> ChainRows:
         mech = self.mech
-        q = mech.assemble(q_a, guess=self.guess, tol=1e-14, max_residual=1e-6).q
+        q = self.closest(q_a)
         self.guess = q
         st = mech.evaluate(q, np.zeros(mech.N), tasks=False)
         U = _null(st.A, mech.N, mech.rtol)
@@ -124,6 +155,37 @@ class ChainRegressor:
         qdd = W @ (qdd_a - c[mech.active]) + c
         Y = pin.computeJointTorqueRegressor(mech.model, self.data, q, qdot, qdd)
         return ChainRows(W.T @ Y, SU @ SU_pinv, q, qdot, qdd)
+
+
+    def rows_at(self, coords: tuple[int, ...], x: np.ndarray, v: np.ndarray, acc: np.ndarray,
+                iters: int = 50) -> tuple[ChainRows, float]:
+        """The rows at the state whose independent coordinates ``coords`` (d of them) have
+        position x, velocity v and acceleration acc; and its Assumption 1 margin. The other
+        coordinates close the loops (Newton from the previous state); qdot = Z Z_I^-1 v,
+        qdd = Z Z_I^-1 (acc - c_I) + c with c = -A^+ Adot qdot."""
+        mech = self.mech
+        idx = list(coords)
+        free = np.setdiff1d(np.arange(mech.N), idx)
+        q = self.guess.copy()
+        q[idx] = x
+        for _ in range(iters):
+            phi, A = mech.constraints(q)
+            if phi.size == 0 or float(np.linalg.norm(phi)) < 1e-13:
+                break
+            q[free] -= np.linalg.lstsq(A[:, free], phi, rcond=None)[0]
+        if mech.r and float(np.linalg.norm(mech.phi(q))) > 1e-8:
+            raise AssemblyError(f"{mech.name!r} cannot be assembled at {dict(zip(idx, np.round(x, 4)))}")
+        self.guess = q
+        st = mech.evaluate(q, np.zeros(mech.N), tasks=False)
+        proj = st.projection
+        ZI = proj.Z[idx]
+        G = proj.Z @ np.linalg.solve(ZI, np.eye(len(idx)))
+        qdot = G @ v
+        st = mech.evaluate(q, qdot, tasks=False)
+        c = -np.linalg.pinv(st.A) @ st.Adot_qdot if st.A.shape[0] else np.zeros(mech.N)
+        qdd = G @ (acc - c[idx]) + c
+        Ya, Pi = self.at(q, qdot, qdd)
+        return ChainRows(Ya, Pi, q, qdot, qdd), float(proj.assumption1_margin)
 
 
 @dataclass

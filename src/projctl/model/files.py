@@ -362,7 +362,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         mech = kept
         if not tasks:
             locked_joints = mech.locked_idle
-            mech = Mechanism(mech.model, motors, closures, _default_task(mech), mech.home, name=name,
+            mech = Mechanism(mech.model, motors, closures, default_task(mech), mech.home, name=name,
                              torque_limit=limit)
             mech.locked_idle = locked_joints
         mech.home_shift = home_shift
@@ -464,7 +464,7 @@ def _finish(mech: Mechanism, idle_mode: str) -> Mechanism:
     return mech
 
 
-def _default_task(mech: Mechanism) -> dict[str, Task]:
+def default_task(mech: Mechanism) -> dict[str, Task]:
     """The task of a robot file without ``tasks:``: the motor coordinates, x = q_a. With more
     motors than degrees of freedom (n > d), the d of them that determine the motion best (the
     largest smallest singular value of their rows of the null-space basis Z at home)."""

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError
+from ..errors import AssemblyError, InputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .mechanism import Mechanism
@@ -35,4 +35,37 @@ def perturbed(mech: Mechanism, relative: float, seed: int = 0, com: float = 0.0)
                       description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
                       home_velocity=mech.home_velocity)
     other.params = mech.params
+    return mech.copy_drives(other)
+
+
+def perturbed_geometry(mech: Mechanism, relative: float, seed: int = 0) -> Mechanism:
+    """A copy whose link lengths are off: every joint placement's and every frame placement's
+    translation scaled by its own factor drawn uniformly in [1 - relative, 1 + relative]
+    (seeded); rotations (the joint axes) are kept, so that a planar loop stays planar. The
+    home is re-assembled from the same motor positions (the nearest consistent pose where the
+    motors are redundant): the robot a CAD model describes
+    within its tolerances."""
+    from .mechanism import Mechanism
+
+    if not 0.0 <= relative < 1.0:
+        raise InputError(f"relative must lie in [0, 1), got {relative}")
+    model = pin.Model(mech.model)
+    rng = np.random.default_rng(seed)
+    for j in range(1, model.njoints):
+        M = model.jointPlacements[j]
+        model.jointPlacements[j] = pin.SE3(M.rotation, M.translation * (1.0 + relative * rng.uniform(-1.0, 1.0)))
+    for i in range(1, len(model.frames)):
+        f = model.frames[i]
+        if f.type == pin.FrameType.JOINT or not np.any(f.placement.translation):
+            continue
+        f.placement = pin.SE3(f.placement.rotation, f.placement.translation * (1.0 + relative * rng.uniform(-1.0, 1.0)))
+        model.frames[i] = f
+    other = Mechanism(model, mech.active.tolist(), mech.closures, mech.tasks, mech.home, name=mech.name,
+                      description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
+                      home_velocity=mech.home_velocity)
+    other.params = mech.params
+    try:
+        other.home = other.assemble(mech.home[mech.active], guess=mech.home).q
+    except AssemblyError:  # redundant motors (r > m): the same motor positions no longer close the loops
+        other.home = other.project(mech.home).q
     return mech.copy_drives(other)
