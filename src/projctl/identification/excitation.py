@@ -7,7 +7,8 @@ by a quintic window w(t) over ``ramp`` seconds at each end:
 
     x_i(t) = x_home,i + w(t) f_i(t),   f_i(t) = sum_{l=1}^{L} a_il sin(l w_f t) + b_il (cos(l w_f t) - 1),
 
-w_f = 2 pi / duration [rad/s]. The coefficients minimize the condition number of the
+w_f = 2 pi f_0 [rad/s], f_0 the base frequency (default 0.2 Hz: harmonics up to 1 Hz,
+motor speeds of a few rad/s, where friction and inertia both show). The coefficients minimize the condition number of the
 column-normalized stacked regressor [Pi-projected base regressor, friction columns] at
 ``samples`` instants, subject to, at every instant:
 
@@ -45,7 +46,8 @@ class Excitation:
 
     Attributes:
         coordinates: the indices (in q) of the excited coordinates; names: their joints.
-        duration, ramp: [s]; harmonics: L; a, b: the coefficients (d x L) [rad] (m).
+        duration, ramp: [s]; harmonics: L; base_frequency: f_0 [Hz]; a, b: the coefficients
+            (d x L) [rad] (m).
         home: x_home of the coordinates.
         condition: the condition number of the stacked regressor on it.
         max_torque: the nominal model's largest |tau_a| along it [N m]; max_speed [rad/s];
@@ -57,6 +59,7 @@ class Excitation:
     duration: float
     ramp: float
     harmonics: int
+    base_frequency: float
     a: np.ndarray
     b: np.ndarray
     home: np.ndarray
@@ -72,7 +75,8 @@ class Excitation:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x, xdot, xddot) at t [s] ([rad], [rad/s], [rad/s^2])."""
-        return _evaluate(self.a, self.b, self.home, self.duration, self.ramp, np.atleast_1d(float(t)))[0]
+        return _evaluate(self.a, self.b, self.home, self.duration, self.ramp, np.atleast_1d(float(t)),
+                         self.base_frequency)[0]
 
     def samples(self, rate: float = 200.0) -> tuple[np.ndarray, np.ndarray]:
         """(t, x) at ``rate`` [Hz] over [0, duration]."""
@@ -109,10 +113,11 @@ def _window(t: np.ndarray, duration: float, ramp: float) -> tuple[np.ndarray, np
     return w, dw, ddw
 
 
-def _evaluate(a: np.ndarray, b: np.ndarray, home: np.ndarray, duration: float, ramp: float, t: np.ndarray):
+def _evaluate(a: np.ndarray, b: np.ndarray, home: np.ndarray, duration: float, ramp: float, t: np.ndarray,
+              f0: float):
     """[(x, xdot, xddot)] at the times t."""
     L = a.shape[1]
-    wf = 2.0 * math.pi / duration
+    wf = 2.0 * math.pi * f0
     ell = np.arange(1, L + 1) * wf
     ph = np.outer(t, ell)
     s, c = np.sin(ph), np.cos(ph)
@@ -140,13 +145,13 @@ class _Evaluator:
         self.lower, self.upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
         self.reg = ChainRegressor(mech)
 
-    def __call__(self, a: np.ndarray, b: np.ndarray, home: np.ndarray, duration: float, ramp: float):
+    def __call__(self, a: np.ndarray, b: np.ndarray, home: np.ndarray, duration: float, ramp: float, f0: float):
         """(condition number, worst violation >= 0 (0: feasible), max |tau|, max speed, min margin)."""
         mech = self.mech
         rows = []
         violation, max_tau, max_speed, min_margin = 0.0, 0.0, 0.0, np.inf
         self.reg.guess = mech.home.copy()
-        for x, v, acc in _evaluate(a, b, home, duration, ramp, self.times):
+        for x, v, acc in _evaluate(a, b, home, duration, ramp, self.times, f0):
             try:
                 cr, margin = self.reg.rows_at(self.coords, x, v, acc)
             except AssemblyError:
@@ -184,6 +189,7 @@ def _limits(values: np.ndarray) -> np.ndarray | None:
 
 
 def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 5, *, amplitude: float = 0.5,
+                      base_frequency: float = 0.2,
                       ramp: float = 1.0, samples: int = 60, candidates: int = 12, refine: int = 150,
                       margin: float = 3.0 * SINGULAR_MARGIN, seed: int = 0,
                       base: BaseParameters | None = None) -> Excitation:
@@ -191,6 +197,7 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
 
     Args:
         duration: [s]; harmonics: L; amplitude: the largest deviation from home tried [rad] (m);
+        base_frequency: f_0 [Hz];
         ramp: the rest-to-motion window at each end [s]; samples: instants the regressor and
             the limits are checked at; candidates, refine: the random starts and Nelder-Mead's
             evaluations; margin: the smallest Assumption 1 margin allowed; seed: the search's seed.
@@ -201,7 +208,8 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
     """
     from ..model.files import default_task
 
-    for name, value in (("duration", duration), ("amplitude", amplitude), ("ramp", ramp)):
+    for name, value in (("duration", duration), ("amplitude", amplitude), ("ramp", ramp),
+                        ("base_frequency", base_frequency)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise InputError(f"{name} must be a positive number, got {value!r}")
     if 2 * ramp >= duration:
@@ -222,7 +230,8 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
 
     def shape(z: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
         a, b = z[: d * L].reshape(d, L), z[d * L :].reshape(d, L)
-        f = np.array([e[0] for e in _evaluate(a, b, np.zeros(d), duration, ramp, np.linspace(0, duration, 200))])
+        f = np.array([e[0] for e in _evaluate(a, b, np.zeros(d), duration, ramp, np.linspace(0, duration, 400),
+                                base_frequency)])
         peak = float(np.max(np.abs(f))) or 1.0
         return a * (s * amplitude / peak), b * (s * amplitude / peak)
 
@@ -231,7 +240,7 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
         for _ in range(7):
             s = hi if best is None and lo == 0.0 and hi == 1.0 else 0.5 * (lo + hi)
             a, b = shape(z, s)
-            out = ev(a, b, home, duration, ramp)
+            out = ev(a, b, home, duration, ramp, base_frequency)
             if out[1] <= 0.0 and np.isfinite(out[0]):
                 best, lo = (s, out), s
                 if s == 1.0:
@@ -254,7 +263,7 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
     z = z * s
 
     def objective(zz: np.ndarray) -> float:
-        c, viol, *_ = ev(zz[: d * L].reshape(d, L), zz[d * L :].reshape(d, L), home, duration, ramp)
+        c, viol, *_ = ev(zz[: d * L].reshape(d, L), zz[d * L :].reshape(d, L), home, duration, ramp, base_frequency)
         return math.log(c) + 1e3 * viol if np.isfinite(c) else 1e6
 
     a0, b0 = shape(z / s, s)
@@ -265,9 +274,9 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
         if sol.fun < objective(z0):
             z0 = sol.x
     a, b = z0[: d * L].reshape(d, L), z0[d * L :].reshape(d, L)
-    cond, viol, max_tau, max_speed, min_margin = ev(a, b, home, duration, ramp)
+    cond, viol, max_tau, max_speed, min_margin = ev(a, b, home, duration, ramp, base_frequency)
     if viol > 0.0:  # (the refinement keeps feasibility by its penalty; never return a violating motion)
         a, b = shape(z / s, s)
-        cond, viol, max_tau, max_speed, min_margin = ev(a, b, home, duration, ramp)
-    return Excitation(coords, [mech.coordinate_names[i] for i in coords], float(duration), float(ramp), L, a, b, home,
+        cond, viol, max_tau, max_speed, min_margin = ev(a, b, home, duration, ramp, base_frequency)
+    return Excitation(coords, [mech.coordinate_names[i] for i in coords], float(duration), float(ramp), L, float(base_frequency), a, b, home,
                       cond, max_tau, max_speed, min_margin)

@@ -12,7 +12,9 @@ phi(q_k; theta) = 0,
     sum_k || (S q_k + o - y_k) / sigma_enc ||^2 + || (x(q_k; theta) - x_k) / sigma_x ||^2,
 
 (a total least squares: the encoders are measurements too, which also calibrates the
-redundant motors of an over-actuated chain). It is solved by Gauss-Newton on the manifold:
+redundant motors of an over-actuated chain). It is solved by Levenberg-Marquardt on the
+manifold, each pose's configuration eliminated from each step (its own small least
+squares, the parameters' step from the Schur complement):
 each q_k moves in the tangent space, q_k + U_k dz_k, U_k an orthonormal basis of null(A(q_k))
 (A over the original coordinates), plus the minimum-norm correction dq_k/dtheta =
 -A^+ dphi/dtheta, and is projected back onto phi = 0 after each step. Every derivative is a
@@ -191,13 +193,21 @@ class _Problem:
             z_blocks.append(Jz)
             bases.append(U)
             corrections.append(dq_dtheta)
-        d = sum(U.shape[1] for U in bases)
-        J_z = np.zeros((K * rows_per, d))
-        col = 0
+        return res, z_blocks, np.hstack([J_theta, J_off]), bases, corrections
+
+    def eliminate(self, res: np.ndarray, z_blocks: list[np.ndarray], J_p: np.ndarray):
+        """The configurations eliminated pose by pose: (Q_k^perp r_k, Q_k^perp J_p,k) stacked,
+        Q_k^perp the projector onto the complement of the range of pose k's J_z, and the
+        per-pose pseudo-inverses of J_z, for the back-substitution dz_k = -J_z,k^+ (r_k + J_p,k dp)."""
+        rows = self.mech.n + self.c
+        R, A, pinvs = np.empty_like(res), np.empty_like(J_p), []
         for k, Jz in enumerate(z_blocks):
-            J_z[k * rows_per : (k + 1) * rows_per, col : col + Jz.shape[1]] = Jz
-            col += Jz.shape[1]
-        return res, J_z, np.hstack([J_theta, J_off]), bases, corrections
+            sl = slice(k * rows, (k + 1) * rows)
+            Q = np.linalg.qr(Jz)[0] if Jz.shape[1] else np.zeros((rows, 0))
+            R[sl] = res[sl] - Q @ (Q.T @ res[sl])
+            A[sl] = J_p[sl] - Q @ (Q.T @ J_p[sl])
+            pinvs.append(np.linalg.pinv(Jz))
+        return R, A, pinvs
 
     def measured_error(self, x: np.ndarray, k: int) -> np.ndarray:
         err = x - self.values[k]
@@ -278,11 +288,10 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
         q = prob.project(q, theta)
         qs.append(q)
         guess = q
-    res, J_z, J_p, bases, corr = prob.linearize(qs, theta, off)
+    res, z_blocks, J_p, bases, corr = prob.linearize(qs, theta, off)
     rms_before = _rms(res, prob)
     # identifiability: the parameters' columns orthogonal to the configurations'
-    Qz = np.linalg.qr(J_z)[0] if J_z.shape[1] else np.zeros((J_z.shape[0], 0))
-    Jp_perp = J_p - Qz @ (Qz.T @ J_p)
+    _, Jp_perp, _ = prob.eliminate(res, z_blocks, J_p)
     size = _size(mech)
     scale = np.array([1.0 if a in ("x", "y", "z") else size for _ in cal.groups for a in AXES] + [size] * n)
     names = cal.parameter_names + [f"offset {nm}" for nm in mech.active_names]
@@ -302,16 +311,18 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
     sel = np.flatnonzero(keep)
     cost = float(res @ res)
     mu = 1e-4
-    state = (res, J_z, J_p, bases, corr)
+    state = (res, z_blocks, J_p, bases, corr)
+    rows = n + prob.c
     for iterations in range(1, max_iter + 1):
-        res, J_z, J_p, bases, corr = state
-        J = np.hstack([J_z, J_p[:, sel]])
-        D = np.linalg.norm(J, axis=0)
+        res, z_blocks, J_p, bases, corr = state
+        Rr, Ar, pinvs = prob.eliminate(res, z_blocks, J_p[:, sel])
+        D = np.linalg.norm(Ar, axis=0)
         D[D == 0.0] = 1.0
-        while True:  # Levenberg-Marquardt: a damped step, accepted where it lowers the cost
-            step = -np.linalg.lstsq(np.vstack([J, np.diag(np.sqrt(mu) * D)]),
-                                    np.concatenate([res, np.zeros(J.shape[1])]), rcond=None)[0]
-            dz, dp = step[: J_z.shape[1]], step[J_z.shape[1] :]
+        while True:  # Levenberg-Marquardt on the parameters, the configurations eliminated
+            dp = -np.linalg.lstsq(np.vstack([Ar, np.diag(np.sqrt(mu) * D)]),
+                                  np.concatenate([Rr, np.zeros(sel.size)]), rcond=None)[0]
+            back = res + J_p[:, sel] @ dp
+            dz = np.concatenate([-pinvs[k] @ back[k * rows : (k + 1) * rows] for k in range(len(qs))])
             full = np.zeros(p)
             full[sel] = dp
             dtheta, doff = full[: p - n], full[p - n :]
@@ -339,12 +350,12 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
         if small or flat:
             converged = True
             break
-    res, J_z, J_p, bases, corr = state
-    J = np.hstack([J_z, J_p[:, sel]])
+    res, z_blocks, J_p, bases, corr = state
+    _, Ar, _ = prob.eliminate(res, z_blocks, J_p[:, sel])
     sigma = np.full(p, np.nan)
-    try:
-        cov = np.linalg.inv(J.T @ J)
-        sigma[sel] = np.sqrt(np.abs(np.diag(cov)[J_z.shape[1] :]))
+    try:  # the parameters' marginal covariance: the inverse of the Schur complement
+        cov = np.linalg.inv(Ar.T @ Ar)
+        sigma[sel] = np.sqrt(np.abs(np.diag(cov)))
     except np.linalg.LinAlgError:
         pass
     calibrated = bake(mech, cal, theta)

@@ -152,7 +152,7 @@ def measured_components(mech: Mechanism) -> tuple[str, tuple[int, ...], tuple[in
     return mech.model.frames[len(mech.model.frames) - 1].name, (0, 1, 2), ()
 
 
-def pose_measurements(plant: Plant, errors: PlantErrors, spread: float = 0.3):
+def pose_measurements(plant: Plant, errors: PlantErrors, spread: float = 0.6):
     """K static poses of the plant around its home (tangent moves, assembled), each with its
     quantized encoder readings and a noisy measurement of the tracked frame."""
     from ...errors import AssemblyError
