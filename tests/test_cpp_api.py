@@ -51,6 +51,8 @@ def _logged_path(mech, ctrl, duration):
 
 def _compare(track: Path, tmp_path: Path, mech, make_controller, duration: float) -> None:
     t, qa, va = _logged_path(mech, make_controller(), duration)
+    if mech.encoder_offset is not None:  # what the encoders read
+        qa = qa + mech.encoder_offset
     ctrl = make_controller()
     description = write_text_atomic(tmp_path / "controller.txt", description_text(ctrl, duration=duration))
     readings = tmp_path / "readings.csv"
@@ -84,6 +86,18 @@ def test_the_cpp_example_follows_a_sampled_python_trajectory(track, tmp_path):
         return (x0 + 0.01 * np.array([c - 1.0, s]), 0.01 * w * np.array([-s, c]), -0.01 * w * w * np.array([c, s]))
 
     _compare(track, tmp_path, mech, lambda: TrackingController(mech, circle, 400, 40), 0.2)
+
+
+def test_the_cpp_example_removes_the_offsets_and_compensates_the_friction_as_python_does(track, tmp_path):
+    from projctl.model.drives import MotorFriction
+
+    mech = mechanisms.load("aghili-slider")
+    mech.friction = MotorFriction.checked([0.05, 0.04, 0.03], [0.1, 0.08, 0.02], mech.n)
+    mech.encoder_offset = np.array([0.01, -0.005, 0.002])
+    _compare(track, tmp_path, mech, lambda: TrackingController(mech, desired_path(), 480, 45), 0.3)
+    # the description carries them
+    text = description_text(TrackingController(mech, desired_path(), 480, 45))
+    assert "encoder_offset 3 0.01 -0.005 0.002" in text and "coulomb 3 0.1 0.08 0.02" in text
 
 
 def test_the_example_refuses_a_bad_description_in_one_line(track, tmp_path):

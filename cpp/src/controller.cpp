@@ -1,6 +1,7 @@
 #include "projctl/controller.hpp"
 
 #include <cmath>
+#include <string>
 #include <limits>
 #include <stdexcept>
 
@@ -183,6 +184,25 @@ void RealtimeController::reset(const Vec& q_a, const Vec& qhat_p) {
   started_ = false;
 }
 
+void RealtimeController::set_drives(const Drives& drives) {
+  const auto n = static_cast<Eigen::Index>(ctrl_->law().active.size());
+  auto check = [n](const Vec& v, const char* what, bool nonnegative) {
+    if (v.size() != 0 && v.size() != n)
+      throw std::invalid_argument(std::string("drives: ") + what + " must have one entry per motor or none");
+    if (!v.allFinite() || (nonnegative && v.size() && v.minCoeff() < 0.0))
+      throw std::invalid_argument(std::string("drives: ") + what + " must be finite" +
+                                  (nonnegative ? " and >= 0" : ""));
+  };
+  check(drives.offset, "offset", false);
+  check(drives.viscous, "viscous", true);
+  check(drives.coulomb, "coulomb", true);
+  if (drives.viscous.size() != drives.coulomb.size())
+    throw std::invalid_argument("drives: give viscous and coulomb friction together");
+  if (!(drives.velocity > 0.0) || !std::isfinite(drives.velocity))
+    throw std::invalid_argument("drives: velocity must be a positive number [rad/s]");
+  drives_ = drives;
+}
+
 const Output& RealtimeController::update(double t, const Vec& q_a, const Vec& qdot_a) {
   const auto n = static_cast<Eigen::Index>(ctrl_->law().active.size());
   if (!std::isfinite(t)) throw std::invalid_argument("update: t must be a finite number");
@@ -197,8 +217,16 @@ const Output& RealtimeController::update(double t, const Vec& q_a, const Vec& qd
     state.feedforward.setZero();
   }
   const bool correct = ctrl_->estimator().dynamic && dt > 0.0;
-  ctrl_->step(state, q_a, qdot_a, dt, correct, t, -1, target_, work_);
+  const Vec* reading = &q_a;
+  if (drives_.offset.size()) {  // the encoders read q_a + offset
+    reading_ = q_a - drives_.offset;
+    reading = &reading_;
+  }
+  ctrl_->step(state, *reading, qdot_a, dt, correct, t, -1, target_, work_);
   out_.status = ctrl_->status(work_, state.jumped, out_.tau_a, out_.tangential_error);
+  if (drives_.viscous.size() && out_.status != kInvalid)  // the motors' own friction, compensated
+    out_.tau_a.array() += drives_.viscous.array() * qdot_a.array() +
+                          drives_.coulomb.array() * (qdot_a.array() / drives_.velocity).tanh();
   out_.assumption1_margin = work_.law.sc[kAssumption1];
   out_.actuation_margin = work_.law.sc[kActuation];
   out_.task_margin = work_.law.sc[kTask];

@@ -68,7 +68,8 @@ Description load_description(const std::string& path) {
   if (!file) throw std::runtime_error(path + ": cannot open the description");
   Reader rd(file, path);
   rd.expect("projctl-description");
-  if (rd.number<int>("projctl-description") != 1) rd.fail("projctl-description", "unknown version (1 expected)");
+  const int version = rd.number<int>("projctl-description");
+  if (version != 1 && version != 2) rd.fail("projctl-description", "unknown version (1 or 2 expected)");
   rd.expect("sizes");
   PlanSizes s;
   s.closure_frames = rd.number<int>("sizes");
@@ -117,6 +118,14 @@ Description load_description(const std::string& path) {
   rd.expect("rate");
   const double rate = rd.number<double>("rate");
   const Vec home = rd.vector("home");
+  Drives drives;
+  if (version >= 2) {  // the drives: encoder offsets and motor friction (empty vectors: none)
+    drives.offset = rd.vector("encoder_offset");
+    drives.viscous = rd.vector("viscous");
+    drives.coulomb = rd.vector("coulomb");
+    rd.expect("friction_velocity");
+    drives.velocity = rd.number<double>("friction_velocity");
+  }
   Target target;
   rd.expect("target");
   target.kind = rd.number<int>("target");
@@ -150,6 +159,11 @@ Description load_description(const std::string& path) {
   d.passive = law.passive;
   auto ctrl = std::make_shared<Controller>(d.evaluator, task_start, task_stop, law, est, margin);
   d.controller = std::make_shared<RealtimeController>(ctrl, target, home, max_gap);
+  try {
+    d.controller->set_drives(drives);
+  } catch (const std::invalid_argument& e) {
+    rd.fail("encoder_offset", e.what());
+  }
   d.rate = rate;
   d.home = home;
   return d;

@@ -108,6 +108,15 @@ struct Output {
   Vec x, x_d, qhat;  // the task value and its target, the estimated full configuration
 };
 
+/// What a robot's drives add to its model (projctl.model.drives): the encoders read q_a +
+/// offset [rad]; each motor loses tau_f = viscous qdot + coulomb tanh(qdot / velocity) [N m],
+/// which the controller adds to its torque. Empty vectors: none.
+struct Drives {
+  Vec offset;             // [rad], one per motor, or empty
+  Vec viscous, coulomb;   // [N m s/rad], [N m], one per motor, or empty
+  double velocity = 1e-2;  // [rad/s], the Coulomb law's smoothing velocity
+};
+
 /// A stateful tracking controller for a C++ control loop: encoders in, motor torques out,
 /// with the estimator's clock (t must not decrease; a gap longer than max_gap restarts the
 /// estimator from its estimate). Bad readings throw std::invalid_argument and leave the
@@ -119,6 +128,9 @@ class RealtimeController {
   void reset(const Vec& q_a, const Vec& qhat_p);
   const Output& update(double t, const Vec& q_a, const Vec& qdot_a);
   Controller& controller() { return *ctrl_; }
+  /// The drives' offsets and friction (checked: one entry per motor, finite, friction >= 0).
+  void set_drives(const Drives& drives);
+  const Drives& drives() const { return drives_; }
 
  private:
   std::shared_ptr<Controller> ctrl_;
@@ -128,6 +140,8 @@ class RealtimeController {
   double t_ = 0.0, max_gap_;
   StepResult work_;
   Output out_;
+  Drives drives_;
+  Vec reading_;  // q_a - offset, kept storage
 };
 
 }  // namespace projctl

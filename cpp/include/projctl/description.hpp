@@ -2,7 +2,7 @@
 // as Python, written by projctl (`projctl export`, projctl.control.description) and read here.
 //
 // A text file of named records, numbers in full precision (round-trip exact):
-//   projctl-description 1
+//   projctl-description 2   (version 1, without the drives' records, is read too)
 //   sizes <closure_frames> <frames> <closure_maps> <maps> <r> <rows>
 //   task <start> <stop>
 //   frames <F> <pinocchio frame ids...>
@@ -11,6 +11,8 @@
 //   active, passive, home: <count> <values...>
 //   estimator <dynamic> <jump_threshold> <jump_time> <max_gap>
 //   singular_margin <value>; rate <Hz>
+//   encoder_offset, viscous, coulomb: <count> <values...> (count 0: none); friction_velocity <rad/s>
+//     (the Drives of controller.hpp: the readings' offsets removed, the motors' friction added)
 //   target <kind> <t0> <h>; p0..p3: vectors; table: matrix
 //   model <bytes>, a newline, then Pinocchio's text serialization of the model.
 #pragma once

@@ -1,10 +1,11 @@
-"""The ``projctl`` command line: mechanisms, check, simulate, reproduce, bench."""
+"""The ``projctl`` command line: mechanisms, check, simulate, reproduce, study, excite, identify, bench."""
 
 from __future__ import annotations
 
 import argparse
 import functools
 import json
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -250,10 +251,86 @@ def cmd_backlash(args) -> int:
     return 0
 
 
+def cmd_excite(args) -> int:
+    from ..identification.excitation import design_excitation
+
+    mech = _load(args.name)
+    exc = design_excitation(mech, duration=args.duration, harmonics=args.harmonics, amplitude=args.amplitude,
+                            base_frequency=args.base_frequency, seed=args.seed)
+    out = Path(args.out or f"results/excite-{mech.name}.csv")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    exc.write(out)
+    print(f"{mech.name}: excitation of the motors {exc.names} over {exc.duration:g} s ({exc.harmonics} harmonics of "
+          f"{exc.base_frequency:g} Hz)")
+    print(f"  condition number of the stacked regressor {exc.condition:.3g}; max |tau_a| {exc.max_torque:.3g} N m, "
+          f"max motor speed {exc.max_speed:.3g} rad/s, smallest Assumption 1 margin {exc.min_margin:.3g}")
+    task = next(iter(mech.tasks.values()))
+    print(f"trajectory written to {out} (t [s], then one column per motor [rad])")
+    if tuple(getattr(task, "coordinates", ())) == exc.coordinates:
+        print(f"run it on the robot (or projctl simulate {args.name} --trajectory {out}), log the encoders and the "
+              "torques, then projctl identify")
+    else:
+        print(f"note: the default task of {mech.name} is not these joints: a robot file runs it with the joint task "
+              f"'tasks: {{excitation: {{joints: {exc.names}}}}}' first")
+    return 0
+
+
+def cmd_identify(args) -> int:
+    from .identify import run_identify
+
+    mech = _load(args.name)
+    out = args.out or f"results/identify-{mech.name}"
+    ident, rep = run_identify(mech, args.data, args.poses, out, frame=args.frame, pose_noise=args.pose_noise,
+                              encoder_noise=args.encoder_noise, validate=args.validate, cutoff_hz=args.cutoff)
+    kin = rep.get("kinematic")
+    if kin:
+        print(f"calibration: {kin['identified']} of {kin['candidates']} geometric parameters and offsets identified; "
+              f"measurement rms {kin['measurement_rms_before_m'] * 1e3:.4g} mm -> "
+              f"{kin['measurement_rms_after_m'] * 1e3:.4g} mm")
+        offs = ident.kinematic.offsets
+        print("  encoder offsets [deg]: " + ", ".join(f"{m} {math.degrees(o):+.4f}"
+                                                       for m, o in zip(mech.active_names, offs)))
+    else:
+        print("calibration: no poses given (--poses), the geometry and offsets keep their nominal values")
+    dyn = rep["dynamic"]
+    print(f"dynamics: {len(dyn['base_expressions'])} base parameters, condition number "
+          f"{dyn['condition_number']:.3g}, torque rms per motor " + ", ".join(f"{x:.3g}" for x in dyn["torque_rms_N_m"])
+          + " N m")
+    print("  friction: " + "; ".join(f"{m} b = {b:.4g} N m s/rad, c = {c:.4g} N m" for m, b, c in
+                                     zip(mech.active_names, ident.dynamic.friction.viscous,
+                                         ident.dynamic.friction.coulomb)))
+    val = rep.get("validation")
+    if val:
+        print("validation: torque prediction rms [N m], nominal -> identified: " + ", ".join(
+            f"{m} {a:.3g} -> {b:.3g}" for m, a, b in zip(mech.active_names, val["nominal_rms_N_m"],
+                                                      val["identified_rms_N_m"])))
+    print(f"identified robot folder {out}/robot/, report.json, report.md and torques.png written to {out}/")
+    return 0
+
+
 def cmd_study(args) -> int:
     from .studies import load, run_study
     from .studies.report import write_report
+    from .experiments.identification import IDENTIFICATION_STUDY
 
+    if args.study == IDENTIFICATION_STUDY:
+        from .experiments.identification import run_identification_study
+
+        out = args.out or f"results/study-{IDENTIFICATION_STUDY}"
+        summary = run_identification_study(out, draws=args.draws or 30, workers=args.workers,
+                                           scheduler=args.scheduler, progress=not args.quiet)
+        print(f"{IDENTIFICATION_STUDY}: {summary['ok']} of {summary['draws']} drawn plants; median max tracking error "
+              f"[mm] with its {summary['level']:.0%} bootstrap interval")
+        for key in ("nominal", "identified", "true"):
+            v = summary[key]
+            print(f"  {key:<11} {v['median'] * 1e3:.4g} [{v['low'] * 1e3:.4g}, {v['high'] * 1e3:.4g}]")
+        for key in ("nominal", "identified"):
+            v = summary[f"{key}_over_true"]
+            print(f"  {key} / true (paired) {v['median']:.3g} [{v['low']:.3g}, {v['high']:.3g}]")
+        if "warning" in summary:
+            print(f"  warning: {summary['warning']}")
+        print(f"trials.parquet, summary.json, errors.png and excitation.csv written to {out}/")
+        return 0
     spec = load(args.study)
     out = args.out or f"results/study-{spec.name}"
     run_study(spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
@@ -424,7 +501,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("study", parents=[common],
                        help="run a study (many closed-loop runs under drawn conditions) on Dask")
     s.add_argument("study", help="a study YAML file, or a built-in: aghili-robustness, aghili-robustness-mujoco, "
-                                 "aghili-gains")
+                                 "aghili-gains, aghili-identification")
+    s.add_argument("--draws", type=_count, default=None,
+                   help="aghili-identification: the plants drawn (default 30)")
     s.add_argument("--out", default=None, help="output folder (default results/study-NAME); rerun to resume")
     s.add_argument("--scheduler", default=None,
                    help="address of an existing Dask scheduler (default $PROJCTL_SCHEDULER, else a local cluster)")
@@ -432,6 +511,32 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--csv", action="store_true", help="also write trials.csv")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_study)
+
+    s = sub.add_parser("excite", parents=[common],
+                       help="design an exciting trajectory of the motors for identification (a CSV trajectory)")
+    s.add_argument("name", help="a built-in mechanism or a robot folder")
+    s.add_argument("--duration", type=_positive, default=10.0, help="[s] (default 10)")
+    s.add_argument("--harmonics", type=_count, default=5, help="Fourier harmonics (default 5)")
+    s.add_argument("--base-frequency", type=_positive, default=0.2, help="[Hz] (default 0.2)")
+    s.add_argument("--amplitude", type=_positive, default=0.5,
+                   help="largest motor excursion from home tried [rad] (default 0.5)")
+    s.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")
+    s.add_argument("--out", default=None, help="the CSV to write (default results/excite-NAME.csv)")
+    s.set_defaults(func=cmd_excite)
+
+    s = sub.add_parser("identify", parents=[common],
+                       help="calibrate and identify a robot from an experiment log (and pose measurements)")
+    s.add_argument("name", help="the nominal model: a built-in mechanism or a robot folder")
+    s.add_argument("--data", required=True, help="the experiment log: npz or CSV (t, q_<motor>, tau_<motor>)")
+    s.add_argument("--poses", default=None, help="pose measurements: npz or CSV (q_<motor>, x, y, z[, rx, ry, rz])")
+    s.add_argument("--frame", default=None, help="the measured frame (default: the file's, else the first task's)")
+    s.add_argument("--pose-noise", type=_positive, default=None, help="[m] the tracker's noise (default 5e-5)")
+    s.add_argument("--encoder-noise", type=_positive, default=None, help="[rad] (default 1e-4)")
+    s.add_argument("--validate", default=None, help="a second log, to validate the torque prediction on")
+    s.add_argument("--cutoff", type=_positive, default=None,
+                   help="[Hz] the zero-phase filter's cutoff (default: 8 x the motion's bandwidth)")
+    s.add_argument("--out", default=None, help="output folder (default results/identify-NAME)")
+    s.set_defaults(func=cmd_identify)
 
     s = sub.add_parser("view", parents=[common],
                        help="write a run folder's 3-D replay as one self-contained HTML page (opens offline)")

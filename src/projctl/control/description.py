@@ -3,7 +3,8 @@ r"""Controller descriptions for C++ control loops (``projctl export``).
 A description is one text file holding everything the compiled core needs to run the same
 tracking controller without Python: the Pinocchio model (its own text serialization), the
 evaluation plan of the closures and the task, the law and its gains, the passive-joint
-estimator and the desired motion. ``cpp/include/projctl/description.hpp`` states the format
+estimator, the drives (the encoder offsets the controller removes from its readings, the
+motor friction it compensates) and the desired motion. ``cpp/include/projctl/description.hpp`` states the format
 and ``projctl::load_description`` reads it; ``examples/cpp/track.cpp`` runs it in a loop.
 
 Write one with ``projctl.simulation.storage.write_text_atomic(path, description_text(ctrl))``
@@ -21,7 +22,7 @@ from ..errors import InputError
 from .laws import TrackingController
 from .trajectory import sample_on_grid
 
-VERSION = 1
+VERSION = 2
 
 
 def _numbers(values) -> str:
@@ -59,7 +60,8 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
         raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)) without limits, and "
                          f"this controller has torque limits {controller.torque_limit.tolist()} N m (its own or "
                          f"{controller.mechanism.name!r}'s): it cannot run in C++ without exceeding them")
-    if not controller.compiled_allocation:
+    if not (controller.allocation == "min-norm" and controller.weights is None and controller.preload is None
+            and controller.internal_preload is None and controller.singular_torque_cap is None):
         raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)), not "
                          f"{controller.allocation!r} (nor weights, a preload or a torque cap): use "
                          "allocation='min-norm'")
@@ -91,6 +93,10 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
               f"{float(est.params.jump_time)!r} {float(est.max_gap)!r}",
               f"singular_margin {float(controller.singular_margin)!r}", f"rate {float(rate)!r}",
               _vector("home", mech.home),
+              _vector("encoder_offset", mech.encoder_offset if mech.encoder_offset is not None else []),
+              _vector("viscous", controller.friction.viscous if controller.friction is not None else []),
+              _vector("coulomb", controller.friction.coulomb if controller.friction is not None else []),
+              f"friction_velocity {float(controller.friction.velocity if controller.friction else 1e-2)!r}",
               f"target {target.kind} {float(target.t0)!r} {float(target.h)!r}",
               _vector("p0", target.p0), _vector("p1", target.p1), _vector("p2", target.p2), _vector("p3", target.p3),
               _matrix("table", target.table if target.kind == TARGET_TABLE else np.zeros((0, 0)))]

@@ -133,6 +133,8 @@ class Equations:
     motor: np.ndarray
     samples: int
     cutoff_hz: float
+    t: np.ndarray
+    """The time of each sample [s]."""
 
 
 def automatic_cutoff(q_a: np.ndarray, fs: float) -> float:
@@ -213,7 +215,7 @@ def equations(mech: Mechanism, log: ExperimentLog, base: BaseParameters, cutoff_
             Wt = scipy.signal.filtfilt(b, a, Wt, axis=0)
             yt = scipy.signal.filtfilt(b, a, yt, axis=0)
         keep = np.arange(0, Wt.shape[0], dec or max(1, int(fg / (5.0 * fc))))
-        Wt, yt, qd = Wt[keep], yt[keep], qd[keep]
+        Wt, yt, qd, index = Wt[keep], yt[keep], qd[keep], index[keep]
     n = mech.n
     rows = np.ones((Wt.shape[0], n), dtype=bool)
     if friction and parameters is None:
@@ -223,7 +225,7 @@ def equations(mech: Mechanism, log: ExperimentLog, base: BaseParameters, cutoff_
             rows = moving
     rows = rows.reshape(-1)
     return Equations(Wt.reshape(-1, Wt.shape[2])[rows], yt.reshape(-1)[rows], np.tile(np.arange(n), Wt.shape[0])[rows],
-                     Wt.shape[0], fc)
+                     Wt.shape[0], fc, t[index])
 
 
 def _log_cholesky(inertia: pin.Inertia) -> np.ndarray:
@@ -287,8 +289,10 @@ def consistent_parameters(mech: Mechanism, base: BaseParameters, R: np.ndarray, 
 
     x0 = np.concatenate([theta0, f0])
     lower = np.concatenate([np.full(nt, -np.inf), np.zeros(n_friction)])
-    sol = scipy.optimize.least_squares(fun, x0, jac=jac, bounds=(lower, np.full(x0.size, np.inf)), method="trf",
-                                       x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=500)
+    # (a trial step far out may overflow exp; the trust region then shrinks: no warning for it)
+    with np.errstate(over="ignore", invalid="ignore"):
+        sol = scipy.optimize.least_squares(fun, x0, jac=jac, bounds=(lower, np.full(x0.size, np.inf)), method="trf",
+                                           x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=500)
     return standard(sol.x[:nt])[0], sol.x[nt:]
 
 

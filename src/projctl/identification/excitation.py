@@ -16,7 +16,8 @@ column-normalized stacked regressor [Pi-projected base regressor, friction colum
 * every motor velocity within its velocity limit (the model's, where finite and > 0);
 * the nominal model's motor torques within the torque limit (the mechanism's or the
   model's effort limit), friction included;
-* the Assumption 1 margin sigma_min(A_p) above ``margin`` (away from singularities).
+* the Assumption 1 margin sigma_min(A_p) above ``margin`` (away from singularities; by
+  default half its value at home).
 
 Search: ``candidates`` random coefficient sets (seeded), each scaled to the largest feasible
 amplitude by bisection, the best refined by Nelder-Mead on the same penalized objective.
@@ -190,8 +191,8 @@ def _limits(values: np.ndarray) -> np.ndarray | None:
 
 def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 5, *, amplitude: float = 0.5,
                       base_frequency: float = 0.2,
-                      ramp: float = 1.0, samples: int = 60, candidates: int = 12, refine: int = 150,
-                      margin: float = 3.0 * SINGULAR_MARGIN, seed: int = 0,
+                      ramp: float = 1.0, samples: int = 80, candidates: int = 12, refine: int = 150,
+                      margin: float | None = None, seed: int = 0,
                       base: BaseParameters | None = None) -> Excitation:
     """Design an exciting trajectory for ``mech`` (see the module docstring).
 
@@ -200,7 +201,8 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
         base_frequency: f_0 [Hz];
         ramp: the rest-to-motion window at each end [s]; samples: instants the regressor and
             the limits are checked at; candidates, refine: the random starts and Nelder-Mead's
-            evaluations; margin: the smallest Assumption 1 margin allowed; seed: the search's seed.
+            evaluations; margin: the smallest Assumption 1 margin allowed (None: half the margin at
+            home, at least 3 x projctl.core.tolerance.SINGULAR_MARGIN); seed: the search's seed.
 
     Raises:
         InputError: a setting out of range.
@@ -217,6 +219,8 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
     for name, value in (("harmonics", harmonics), ("samples", samples), ("candidates", candidates)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise InputError(f"{name} must be a positive integer, got {value!r}")
+    if margin is None:
+        margin = max(3.0 * SINGULAR_MARGIN, 0.5 * mech.projection(mech.home).assumption1_margin)
     task = default_task(mech)["motors"]
     coords = tuple(int(c) for c in task.coordinates)
     base = base or base_parameters(mech)
@@ -236,15 +240,18 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
         return a * (s * amplitude / peak), b * (s * amplitude / peak)
 
     def largest_feasible(z: np.ndarray):
+        """(the largest feasible scale in (0, 1] found by bisection, its evaluation), or None."""
+        a, b = shape(z, 1.0)
+        out = ev(a, b, home, duration, ramp, base_frequency)
+        if out[1] <= 0.0 and np.isfinite(out[0]):
+            return 1.0, out
         lo, hi, best = 0.0, 1.0, None
         for _ in range(7):
-            s = hi if best is None and lo == 0.0 and hi == 1.0 else 0.5 * (lo + hi)
+            s = 0.5 * (lo + hi)
             a, b = shape(z, s)
             out = ev(a, b, home, duration, ramp, base_frequency)
             if out[1] <= 0.0 and np.isfinite(out[0]):
                 best, lo = (s, out), s
-                if s == 1.0:
-                    break
             else:
                 hi = s
         return best

@@ -63,11 +63,12 @@ def identify(mech: Mechanism, log: ExperimentLog, poses: PoseData | None = None,
 
 
 def torque_prediction(mech: Mechanism, log: ExperimentLog, cutoff_hz: float | None = None,
-                      decimate: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(measured Pi tau_a, predicted, rms per motor [N m]) of ``mech`` on ``log``: the same
-    equations (filtering, decimation) as identification, with the model's parameters and friction."""
+                      decimate: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(measured Pi tau_a, predicted, rms per motor [N m], the samples' times [s]) of ``mech``
+    on ``log``: the same equations (filtering, decimation) as identification, with the model's
+    parameters and friction."""
     log.check(mech)
     eq = equations(mech, log, base_parameters(mech), cutoff_hz, decimate, parameters=standard_parameters(mech))
     n = mech.n
     measured, predicted = eq.y.reshape(-1, n), eq.W[:, 0].reshape(-1, n)
-    return measured, predicted, np.sqrt(np.mean((measured - predicted) ** 2, axis=0))
+    return measured, predicted, np.sqrt(np.mean((measured - predicted) ** 2, axis=0)), eq.t

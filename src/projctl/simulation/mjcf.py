@@ -68,7 +68,9 @@ def _quat(R: np.ndarray) -> str:
     return _fmt([q.w, q.x, q.y, q.z])
 
 
-def _joint_xml(model: pin.Model, j: int, s: MjcfSettings) -> str:
+def _joint_xml(model: pin.Model, j: int, s: MjcfSettings, motor: tuple[float, float] = (0.0, 0.0)) -> str:
+    """A joint's MJCF element; ``motor``: the (viscous, Coulomb) friction of its motor, added
+    to the settings' (MuJoCo's damping and frictionloss)."""
     joint = model.joints[j]
     short = joint.shortname()
     name = quoteattr(model.names[j])
@@ -83,8 +85,9 @@ def _joint_xml(model: pin.Model, j: int, s: MjcfSettings) -> str:
         kind, axis = "slide", joint.extract().axis
     else:
         raise ModelError(f"joint {model.names[j]!r} of type {short} has no MJCF counterpart here")
-    return (f'<joint name={name} type="{kind}" axis="{_fmt(axis)}" limited="false" damping="{s.joint_damping:.17g}" '
-            f'frictionloss="{s.joint_frictionloss:.17g}" armature="{s.joint_armature:.17g}"/>')
+    return (f'<joint name={name} type="{kind}" axis="{_fmt(axis)}" limited="false" '
+            f'damping="{s.joint_damping + motor[0]:.17g}" frictionloss="{s.joint_frictionloss + motor[1]:.17g}" '
+            f'armature="{s.joint_armature:.17g}"/>')
 
 
 def _inertial_xml(inertia: pin.Inertia) -> str:
@@ -183,6 +186,11 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
     s = settings or MjcfSettings()
     model = mech.model
     sites = _sites_of(mech)
+    friction: dict[int, tuple[float, float]] = {}  # the robot's motor friction, by joint
+    if mech.friction is not None:
+        for i, coord in enumerate(mech.active):
+            j = next(k for k in range(1, model.njoints) if model.joints[k].idx_v == coord)
+            friction[j] = (float(mech.friction.viscous[i]), float(mech.friction.coulomb[i]))
     children: dict[int, list[int]] = {}
     for j in range(1, model.njoints):
         children.setdefault(int(model.parents[j]), []).append(j)
@@ -191,7 +199,7 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
         P = model.jointPlacements[j]
         out = [f'{indent}<body name={quoteattr("body_" + model.names[j])} pos="{_fmt(P.translation)}" '
                f'quat="{_quat(P.rotation)}">',
-               f"{indent}  {_joint_xml(model, j, s)}"]
+               f"{indent}  {_joint_xml(model, j, s, friction.get(j, (0.0, 0.0)))}"]
         # A massless body whose one child joint sits at its origin, unrotated (a ball or universal
         # joint written as one-axis joints, :mod:`projctl.model.joints`): MuJoCo composes several
         # joints of one body in order, about axes of the body's frame, which is the same chain
@@ -199,7 +207,7 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
         while (float(model.inertias[j].mass) == 0.0 and len(children.get(j, [])) == 1 and j not in sites
                and model.jointPlacements[children[j][0]].isIdentity(1e-15)):
             j = children[j][0]
-            out.append(f"{indent}  {_joint_xml(model, j, s)}")
+            out.append(f"{indent}  {_joint_xml(model, j, s, friction.get(j, (0.0, 0.0)))}")
         out.append(f"{indent}  {_inertial_xml(model.inertias[j])}")
         link = [k for k in children.get(j, [])]
         # a thin capsule towards each child joint (or tip site), for rendering only

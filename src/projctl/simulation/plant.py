@@ -130,8 +130,10 @@ class InternalPlant:
                                      float(s.alpha), float(s.beta), self.mechanism.rtol)
 
     def friction(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The settings' (viscous, coulomb) friction per coordinate, or None without friction;
-        remade only when the settings' values change (this is read at every period)."""
+        """The (viscous, coulomb) friction per coordinate: the settings', plus the mechanism's
+        motor friction (``mechanism.friction``, the robot as it is) on the motors' coordinates
+        (with the settings' smoothing velocity); None without friction. Remade only when the
+        settings' values change (this is read at every period)."""
         s = self.settings
         key = (s.viscous, s.coulomb, s.coulomb_velocity)
         try:
@@ -140,6 +142,10 @@ class InternalPlant:
             same = False
         if not same:
             viscous, coulomb = s.friction(self.mechanism.N)
+            motors = self.mechanism.friction
+            if motors is not None:
+                viscous[self.mechanism.active] += motors.viscous
+                coulomb[self.mechanism.active] += motors.coulomb
             self._friction = (viscous, coulomb) if (viscous.any() or coulomb.any()) else None
             self._friction_key = tuple(tuple(np.ravel(v).tolist()) if np.ndim(v) else v for v in key)
         return self._friction

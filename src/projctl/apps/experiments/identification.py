@@ -95,17 +95,6 @@ def _step(errors: PlantErrors) -> float:
     return 2.0 * math.pi / 2**errors.encoder_bits if errors.encoder_bits else 0.0
 
 
-def _plant_settings(true: Mechanism):
-    from ...simulation.plant import PlantSettings
-
-    viscous = np.zeros(true.N)
-    coulomb = np.zeros(true.N)
-    if true.friction is not None:
-        viscous[true.active] = true.friction.viscous
-        coulomb[true.active] = true.friction.coulomb
-    return PlantSettings(viscous=tuple(viscous), coulomb=tuple(coulomb), coulomb_velocity=1e-2)
-
-
 def with_task(mech: Mechanism, name: str, task) -> Mechanism:
     """A copy of ``mech`` whose only task is ``task`` (the same model, closures, drives)."""
     out = Mechanism(mech.model, mech.active.tolist(), mech.closures, {name: task}, mech.home, name=mech.name,
@@ -122,7 +111,7 @@ def _run(plant: Mechanism, controller, duration: float, errors: PlantErrors, see
     encoder = Encoder(resolution=_step(errors), seed=seed + 1, velocity="differentiate",
                       velocity_filter_hz=errors.velocity_filter_hz)
     actuators = Actuators((0.0,) * plant.n, 0, errors.torque_noise, seed=seed + 2) if errors.torque_noise else None
-    return simulate(plant, controller, duration, errors.rate, q0, qd0, settings=_plant_settings(plant),
+    return simulate(plant, controller, duration, errors.rate, q0, qd0, 
                     encoder=encoder, transmission=actuators)
 
 
