@@ -29,6 +29,8 @@ plant = draw_plant(nominal, errors, seed=1)
 write_log(out / "log.csv", excitation_log(plant, nominal, excitation, errors), nominal)
 write_poses(out / "poses.npz", pose_measurements(plant, errors), nominal)
 ident, report = run_identify(nominal, str(out / "log.csv"), str(out / "poses.npz"), out)
-for name, model in (("nominal", nominal), ("identified", ident.mechanism), ("true", plant.mechanism)):
-    print(f"{name:>10}: max tracking error {tracking_error(model, plant, errors) * 1e3:.3f} mm")
+errors_mm = {name: tracking_error(model, plant, errors) * 1e3
+             for name, model in (("nominal", nominal), ("identified", ident.mechanism), ("true", plant.mechanism))}
+for name, value in errors_mm.items():
+    print(f"{name:>10}: max tracking error {value:.3f} mm")
 print(f"files in {out}/: log.csv, poses.npz, excitation.csv, robot/, report.md, report.json, torques.png")

@@ -14,8 +14,9 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "projctl"
 
 # The layers, bottom up (docs/architecture.md). A module may import its own layer and lower ones.
-LAYERS = ["errors", "core", "_core", "_kernels", "model", "mechanisms", "control", "simulation", "testing", "apps"]
-LIBRARY = set(LAYERS[: LAYERS.index("simulation") + 1])
+LAYERS = ["errors", "core", "_core", "_kernels", "model", "mechanisms", "control", "simulation", "identification",
+          "testing", "apps"]
+LIBRARY = set(LAYERS[: LAYERS.index("identification") + 1])
 
 
 def _layer(module: str) -> str | None:

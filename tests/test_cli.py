@@ -128,7 +128,7 @@ def test_export_writes_a_description_the_core_reads(tmp_path, capsys):
     out = tmp_path / "controller.txt"
     assert main(["export", "five-bar", str(out), "--kp", "300", "--kd", "30"]) == 0
     assert "description written" in capsys.readouterr().out
-    assert out.read_text().startswith("projctl-description 1\n")
+    assert out.read_text().startswith("projctl-description 2\n")
     assert _core.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
 
 

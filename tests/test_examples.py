@@ -19,7 +19,8 @@ def _run(name: str, monkeypatch, *args: str) -> dict:
 
 
 def test_every_example_is_tested():
-    tested = {"projection_core", "paper_experiment", "custom_mechanism", "real_models", "mujoco_plant"}
+    tested = {"projection_core", "paper_experiment", "custom_mechanism", "real_models", "mujoco_plant",
+              "identification"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -79,3 +80,12 @@ def test_real_models_goes_on_past_a_broken_robot(monkeypatch, tmp_path):
     g = _run("real_models", monkeypatch, str(tmp_path))
     assert list(g["refused"]) == ["broken"] and "not found" in g["refused"]["broken"]
     assert list(g["loaded"]) == ["good"] and g["loaded"]["good"] == "assembled and controllable"
+
+
+def test_identification(monkeypatch, tmp_path):
+    g = _run("identification", monkeypatch, str(tmp_path))
+    err = g["errors_mm"]
+    # the drawn plant's nominal model misses by several times the oracle; the identified one not
+    assert err["identified"] <= 1.5 * err["true"] and err["nominal"] >= 3.0 * err["true"]
+    for f in ("log.csv", "poses.npz", "excitation.csv", "report.md", "torques.png", "robot/robot.urdf"):
+        assert (tmp_path / f).is_file()
