@@ -134,7 +134,7 @@ def test_simulate(setup, duration, rate, divergence, q0):
 
 
 KEYS = ["name_mot", "closed_loop", "type", "closures", "tasks", "gravity", "home", "torque_limit", "joint_name",
-        "joint_type", "urdf"]
+        "joint_type", "urdf", "friction", "encoder_offset"]
 URDF = ('<robot name="r"><link name="base"/>'
         '<link name="l1"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
         '</inertial></link><joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>'
@@ -143,7 +143,8 @@ yaml_values = st.recursive(st.one_of(st.none(), st.booleans(), st.integers(-3, 3
                                      st.sampled_from(["j1", "l1", "3d", "6d", "base", "SPHERICAL"])),
                            lambda inner: st.one_of(st.lists(inner, max_size=3),
                                                    st.dictionaries(st.sampled_from(["frame", "frames", "joints",
-                                                                                    "translation", "x"]), inner,
+                                                                                    "translation", "x", "viscous",
+                                                                                    "coulomb"]), inner,
                                                                    max_size=2)), max_leaves=6)
 
 

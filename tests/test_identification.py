@@ -405,7 +405,8 @@ def test_the_excitation_keeps_to_its_limits_and_starts_and_ends_at_rest(tmp_path
     assert np.abs(v0).max() < 1e-12 and np.abs(v1).max() < 1e-12
     # the torques of the nominal model, recomputed from the KKT form at the checked instants
     reg = ChainRegressor(mech)
-    margin = 0.5 * mech.projection(mech.home).assumption1_margin
+    home = mech.projection(mech.home)
+    margin = 0.5 * min(home.assumption1_margin, np.linalg.svd(home.Z[list(exc.coordinates)], compute_uv=False)[-1])
     for t in np.linspace(exc.ramp, 6.0 - exc.ramp, 40):
         cr, m = reg.rows_at(exc.coordinates, *exc(t))
         assert np.abs(_kkt_motor_torque(mech, cr.q, cr.qdot, cr.qdd)).max() <= 1.3 + 1e-9

@@ -263,7 +263,8 @@ def cmd_excite(args) -> int:
     print(f"{mech.name}: excitation of the motors {exc.names} over {exc.duration:g} s ({exc.harmonics} harmonics of "
           f"{exc.base_frequency:g} Hz)")
     print(f"  condition number of the stacked regressor {exc.condition:.3g}; max |tau_a| {exc.max_torque:.3g} N m, "
-          f"max motor speed {exc.max_speed:.3g} rad/s, smallest Assumption 1 margin {exc.min_margin:.3g}")
+          f"max motor speed {exc.max_speed:.3g} rad/s, smallest margin (Assumption 1, the motors' rows of Z) "
+          f"{exc.min_margin:.3g}")
     task = next(iter(mech.tasks.values()))
     print(f"trajectory written to {out} (t [s], then one column per motor [rad])")
     if tuple(getattr(task, "coordinates", ())) == exc.coordinates:

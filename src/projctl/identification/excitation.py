@@ -16,8 +16,9 @@ column-normalized stacked regressor [Pi-projected base regressor, friction colum
 * every motor velocity within its velocity limit (the model's, where finite and > 0);
 * the nominal model's motor torques within the torque limit (the mechanism's or the
   model's effort limit), friction included;
-* the Assumption 1 margin sigma_min(A_p) above ``margin`` (away from singularities; by
-  default half its value at home).
+* the Assumption 1 margin sigma_min(A_p), and sigma_min of the excited coordinates' rows of
+  the null-space basis Z (how well they determine the motion), above ``margin`` (away from
+  singularities; by default half the smaller of the two at home).
 
 Search: ``candidates`` random coefficient sets (seeded), each scaled to the largest feasible
 amplitude by bisection, the best refined by Nelder-Mead on the same penalized objective.
@@ -52,7 +53,7 @@ class Excitation:
         home: x_home of the coordinates.
         condition: the condition number of the stacked regressor on it.
         max_torque: the nominal model's largest |tau_a| along it [N m]; max_speed [rad/s];
-        min_margin: the smallest Assumption 1 margin along it.
+        min_margin: the smallest margin along it (Assumption 1's, or the excited coordinates').
     """
 
     coordinates: tuple[int, ...]
@@ -201,8 +202,9 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
         base_frequency: f_0 [Hz];
         ramp: the rest-to-motion window at each end [s]; samples: instants the regressor and
             the limits are checked at; candidates, refine: the random starts and Nelder-Mead's
-            evaluations; margin: the smallest Assumption 1 margin allowed (None: half the margin at
-            home, at least 3 x projctl.core.tolerance.SINGULAR_MARGIN); seed: the search's seed.
+            evaluations; margin: the smallest margin allowed (see the module docstring; None:
+            half its value at home, at least 3 x projctl.core.tolerance.SINGULAR_MARGIN);
+            seed: the search's seed.
 
     Raises:
         InputError: a setting out of range.
@@ -219,10 +221,13 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
     for name, value in (("harmonics", harmonics), ("samples", samples), ("candidates", candidates)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise InputError(f"{name} must be a positive integer, got {value!r}")
-    if margin is None:
-        margin = max(3.0 * SINGULAR_MARGIN, 0.5 * mech.projection(mech.home).assumption1_margin)
     task = default_task(mech)["motors"]
     coords = tuple(int(c) for c in task.coordinates)
+    if margin is None:
+        home_proj = mech.projection(mech.home)
+        at_home = min(home_proj.assumption1_margin,
+                      float(np.linalg.svd(home_proj.Z[list(coords)], compute_uv=False)[-1]))
+        margin = max(3.0 * SINGULAR_MARGIN, 0.5 * at_home)
     base = base or base_parameters(mech)
     limit = mech.torque_limit if mech.torque_limit is not None else _limits(mech.model.effortLimit[mech.active])
     speed = _limits(mech.model.velocityLimit[mech.active])

@@ -160,7 +160,9 @@ class ChainRegressor:
     def rows_at(self, coords: tuple[int, ...], x: np.ndarray, v: np.ndarray, acc: np.ndarray,
                 iters: int = 50) -> tuple[ChainRows, float]:
         """The rows at the state whose independent coordinates ``coords`` (d of them) have
-        position x, velocity v and acceleration acc; and its Assumption 1 margin. The other
+        position x, velocity v and acceleration acc; and its margin: the smaller of the
+        Assumption 1 margin and sigma_min of the coordinates' rows of Z (how well they
+        determine the motion: a joint task's margin). The other
         coordinates close the loops (Newton from the previous state); qdot = Z Z_I^-1 v,
         qdd = Z Z_I^-1 (acc - c_I) + c with c = -A^+ Adot qdot."""
         mech = self.mech
@@ -185,7 +187,8 @@ class ChainRegressor:
         c = -np.linalg.pinv(st.A) @ st.Adot_qdot if st.A.shape[0] else np.zeros(mech.N)
         qdd = G @ (acc - c[idx]) + c
         Ya, Pi = self.at(q, qdot, qdd)
-        return ChainRows(Ya, Pi, q, qdot, qdd), float(proj.assumption1_margin)
+        margin = min(float(proj.assumption1_margin), float(np.linalg.svd(ZI, compute_uv=False)[-1]))
+        return ChainRows(Ya, Pi, q, qdot, qdd), margin
 
 
 @dataclass
@@ -236,23 +239,34 @@ class BaseParameters:
         return [self.names[j] for j, col in zip(self.dependent, self.beta.T) if not np.any(col)]
 
 
-def random_states(mech: Mechanism, count: int, seed: int = 0, spread: float = 0.5):
-    """``count`` random consistent states (q, qdot, qdd) around home: q moved along the
-    tangent space and projected back, qdot and qdd drawn in it (seeded)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    tries = 0
-    while len(out) < count and tries < 20 * count:
-        tries += 1
-        proj = mech.projection(mech.home)
+def random_configurations(mech: Mechanism, count: int, rng: np.random.Generator, spread: float = 0.5,
+                          margin: float = 0.0) -> list[np.ndarray]:
+    """Up to ``count`` random consistent configurations around home (a tangent move of at most
+    ``spread`` per direction, projected back onto the loops) where Assumption 1 holds with an
+    Assumption 1 margin of at least ``margin``; fewer where 20 tries a configuration do not
+    find them."""
+    out: list[np.ndarray] = []
+    Z = mech.projection(mech.home).Z
+    for _ in range(20 * count):
+        if len(out) == count:
+            break
         try:
-            q = mech.project(mech.home + proj.Z @ rng.uniform(-spread, spread, proj.d)).q
+            q = mech.project(mech.home + Z @ rng.uniform(-spread, spread, Z.shape[1])).q
         except AssemblyError:
             continue
-        st = mech.evaluate(q, np.zeros(mech.N), tasks=False)
-        p = st.projection
-        if not p.assumption1:
-            continue
+        p = mech.projection(q)
+        if p.assumption1 and p.assumption1_margin >= margin:
+            out.append(q)
+    return out
+
+
+def random_states(mech: Mechanism, count: int, seed: int = 0, spread: float = 0.5):
+    """``count`` random consistent states (q, qdot, qdd) around home
+    (:func:`random_configurations`), qdot and qdd drawn in the tangent space (seeded)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for q in random_configurations(mech, count, rng, spread):
+        p = mech.projection(q)
         qdot = p.Z @ rng.normal(0.0, 1.0, p.d)
         st = mech.evaluate(q, qdot, tasks=False)
         c = -np.linalg.pinv(st.A) @ st.Adot_qdot if st.A.shape[0] else np.zeros(mech.N)

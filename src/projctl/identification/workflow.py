@@ -24,7 +24,7 @@ from .kinematic import KinematicCalibration, calibrate
 from .regressor import base_parameters, standard_parameters
 
 
-SELF_CALIBRATION_SAMPLES = 1000
+SELF_CALIBRATION_SAMPLES = 400
 """Samples of the experiment log the calibration also reads where the motors are redundant."""
 
 

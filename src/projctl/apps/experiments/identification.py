@@ -144,8 +144,8 @@ def measured_components(mech: Mechanism) -> tuple[str, tuple[int, ...], tuple[in
 def pose_measurements(plant: Plant, errors: PlantErrors, spread: float = 0.6):
     """K static poses of the plant around its home (tangent moves, assembled), each with its
     quantized encoder readings and a noisy measurement of the tracked frame."""
-    from ...errors import AssemblyError
     from ...identification.data import PoseData
+    from ...identification.regressor import random_configurations
 
     true = plant.mechanism
     frame, translation, rotation = measured_components(true)
@@ -154,16 +154,7 @@ def pose_measurements(plant: Plant, errors: PlantErrors, spread: float = 0.6):
     fid = true.model.getFrameId(frame)
     readings, values = [], []
     step = _step(errors)
-    tries = 0
-    while len(readings) < errors.poses and tries < 20 * errors.poses:
-        tries += 1
-        proj = true.projection(true.home)
-        try:
-            q = true.project(true.home + proj.Z @ rng.uniform(-spread, spread, proj.d)).q
-        except AssemblyError:
-            continue
-        if true.projection(q).assumption1_margin < 0.05:
-            continue
+    for q in random_configurations(true, errors.poses, rng, spread, margin=0.05):
         pin.framesForwardKinematics(true.model, data, q)
         M = data.oMf[fid]
         x = np.concatenate([M.translation[list(translation)], pin.log3(M.rotation)[list(rotation)]])
