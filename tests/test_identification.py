@@ -237,7 +237,7 @@ def test_noise_free_poses_recover_the_identifiable_geometry(name, frame, transla
     truth = np.zeros(probe.value.size)
     truth[probe.identified] = rng.normal(0.0, 1e-3, probe.identified.sum())
     true = bake(mech, cal, truth[: -mech.n])
-    res = calibrate(mech, _poses(true, frame, translation, offsets=truth[-mech.n :]))
+    res = calibrate(mech, _poses(true, frame, translation, offsets=truth[-mech.n :]), prior=None)
     assert res.converged
     np.testing.assert_allclose(res.value[res.identified], truth[res.identified], rtol=0, atol=1e-9)
     assert res.rms_after < 1e-10
@@ -268,6 +268,22 @@ def test_bad_poses_are_refused_naming_the_argument(change, match):
         calibrate(mech, change(good))
 
 
+def test_the_prior_keeps_what_the_poses_barely_see_near_nominal():
+    # With poses only near home, the joint placements are poorly determined: with the CAD
+    # tolerances as a prior, their estimates stay within a few tolerances; without, not.
+    mech = projctl.mechanisms.load("five-bar")
+    rng = np.random.default_rng(3)
+    poses = _poses(mech, "p1_tip", (0, 1), K=8, spread=0.02)
+    noisy = PoseData(poses.readings, poses.values + rng.normal(0.0, 5e-5, poses.values.shape), poses.frame,
+                     poses.translation, noise=5e-5)
+    free = calibrate(mech, noisy, prior=None)
+    held = calibrate(mech, noisy)
+    geometry = np.array([not nm.startswith("offset") for nm in held.names]) & held.identified
+    assert np.abs(held.value[geometry]).max() < 5e-3
+    assert np.abs(free.value[geometry]).max() > np.abs(held.value[geometry]).max()
+    assert np.all(held.sigma[held.identified] <= free.sigma[held.identified] + 1e-15)  # the prior's information
+
+
 def test_redundant_readings_calibrate_what_only_the_loops_see():
     # The slider's third motor: no tracker sees its offset, but the loops make its reading agree
     # with the other two.
@@ -275,7 +291,7 @@ def test_redundant_readings_calibrate_what_only_the_loops_see():
     offsets = np.array([0.0, 0.0, 0.004])
     poses = _poses(mech, "A", (0, 1), offsets=offsets)
     extra = _poses(mech, "A", (0, 1), K=100, offsets=offsets, seed=9).readings
-    res = calibrate(mech, poses, readings=extra)
+    res = calibrate(mech, poses, readings=extra, prior=None)
     assert res.offsets[2] == pytest.approx(0.004, abs=1e-9)
 
 

@@ -382,7 +382,9 @@ def with_parameters(mech: Mechanism, pi: np.ndarray, friction: MotorFriction | N
 
     model = pin.Model(mech.model)
     for j in range(1, model.njoints):
-        model.inertias[j] = pin.Inertia.FromDynamicParameters(np.asarray(pi[10 * (j - 1) : 10 * j], dtype=float))
+        p = np.asarray(pi[10 * (j - 1) : 10 * j], dtype=float)
+        # (a massless body has no centre of mass: Pinocchio's conversion would divide by zero)
+        model.inertias[j] = pin.Inertia.FromDynamicParameters(p) if p[0] > 0.0 else pin.Inertia.Zero()
     out = Mechanism(model, [mech.coordinate_names[i] for i in mech.active], mech.closures, mech.tasks, mech.home,
                     name=mech.name, description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
                     home_velocity=mech.home_velocity)

@@ -12,7 +12,7 @@ motor speeds of a few rad/s, where friction and inertia both show). The coeffici
 column-normalized stacked regressor [Pi-projected base regressor, friction columns] at
 ``samples`` instants, subject to, at every instant:
 
-* every coordinate within the model's joint limits (where finite);
+* every coordinate within the model's joint limits (where given: finite, lower < upper);
 * every motor velocity within its velocity limit (the model's, where finite and > 0);
 * the nominal model's motor torques within the torque limit (the mechanism's or the
   model's effort limit), friction included;
@@ -144,7 +144,9 @@ class _Evaluator:
         self.friction = friction
         self.pi = standard_parameters(mech)
         model = mech.model
-        self.lower, self.upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        lo, hi = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (lo < hi)  # (a URDF without limits gives lower = upper)
+        self.lower, self.upper = np.where(bounded, lo, -np.inf), np.where(bounded, hi, np.inf)
         self.reg = ChainRegressor(mech)
 
     def __call__(self, a: np.ndarray, b: np.ndarray, home: np.ndarray, duration: float, ramp: float, f0: float):
@@ -193,7 +195,7 @@ def _limits(values: np.ndarray) -> np.ndarray | None:
 def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 5, *, amplitude: float = 0.5,
                       base_frequency: float = 0.2,
                       ramp: float = 1.0, samples: int = 80, candidates: int = 12, refine: int = 150,
-                      margin: float | None = None, seed: int = 0,
+                      margin: float | None = None, seed: int = 0, torque_limit=None,
                       base: BaseParameters | None = None) -> Excitation:
     """Design an exciting trajectory for ``mech`` (see the module docstring).
 
@@ -205,6 +207,8 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
             evaluations; margin: the smallest margin allowed (see the module docstring; None:
             half its value at home, at least 3 x projctl.core.tolerance.SINGULAR_MARGIN);
             seed: the search's seed.
+        torque_limit: the motors' limit [N m] (a scalar or one per motor; None: the mechanism's
+            ``torque_limit``, else the URDF's effort limits where positive; inf: none).
 
     Raises:
         InputError: a setting out of range.
@@ -229,7 +233,20 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
                       float(np.linalg.svd(home_proj.Z[list(coords)], compute_uv=False)[-1]))
         margin = max(3.0 * SINGULAR_MARGIN, 0.5 * at_home)
     base = base or base_parameters(mech)
-    limit = mech.torque_limit if mech.torque_limit is not None else _limits(mech.model.effortLimit[mech.active])
+    if torque_limit is not None:
+        limit = _limits(np.broadcast_to(np.asarray(torque_limit, dtype=float), (mech.n,)))
+    else:
+        limit = mech.torque_limit if mech.torque_limit is not None else _limits(mech.model.effortLimit[mech.active])
+    if limit is not None:  # a limit the robot cannot keep at rest at home leaves no motion to design
+        rest, _ = ChainRegressor(mech).rows_at(coords, mech.home[list(coords)], np.zeros(len(coords)),
+                                               np.zeros(len(coords)))
+        hold = np.abs(rest.Y @ standard_parameters(mech))
+        if np.any(hold > limit):
+            i = int(np.argmax(hold / limit))
+            raise IdentificationError(f"{mech.name!r} needs {hold[i]:.4g} N m on motor {mech.active_names[i]} to hold "
+                                      f"its home pose, above its torque limit {limit[i]:.4g} N m (the robot file's "
+                                      "torque_limit, or the URDF's effort): correct the limit or the masses, or "
+                                      "give the excitation its own limit")
     speed = _limits(mech.model.velocityLimit[mech.active])
     times = np.linspace(ramp, duration - ramp, samples)
     ev = _Evaluator(mech, base, coords, times, margin, limit, speed, mech.friction)

@@ -30,8 +30,11 @@ a common unit (translations [m], rotations and offsets times the mechanism's siz
 examined column by column, encoder offsets first: a parameter whose column adds less than
 :data:`IDENTIFIABLE_RTOL` of the largest column norm to those kept is not identifiable from
 these data and keeps its nominal value. Its singular values show which combinations the data
-determine. The standard deviations come from the measurement noise: Cov = (J^T J)^-1 of the
-residuals weighted by 1/sigma.
+determine. The identifiable parameters are estimated with a Gaussian prior at the nominal
+geometry (:class:`GeometryPrior`, the CAD tolerances): what the poses determine poorly stays
+near nominal rather than absorbing their noise. The standard deviations come from the
+measurement noise and the prior: Cov = (J^T J + W_prior^2)^-1 of the residuals weighted by
+1/sigma.
 """
 
 from __future__ import annotations
@@ -245,8 +248,31 @@ def _select(J: np.ndarray, scale: np.ndarray, order: np.ndarray) -> np.ndarray:
     return keep
 
 
+@dataclass(frozen=True)
+class GeometryPrior:
+    """What is known of the geometry before measuring: the nominal model's tolerances, as
+    standard deviations of a Gaussian prior centred on it (a maximum a posteriori estimate).
+    A parameter the poses determine well moves freely; one they determine poorly stays near
+    its nominal value instead of taking the noise (Tikhonov regularization).
+
+    Attributes:
+        translation: [m] of a placement's translation (a CAD tolerance: 1 mm).
+        rotation: [rad] of a placement's rotation (10 mrad, about 0.6 deg).
+        offset: [rad] of an encoder offset (0.1 rad: offsets are often far off).
+    """
+
+    translation: float = 1e-3
+    rotation: float = 1e-2
+    offset: float = 0.1
+
+    def sigma(self, names: list[str]) -> np.ndarray:
+        return np.array([self.offset if nm.startswith("offset ") else
+                         self.translation if nm.endswith((": x", ": y", ": z")) else self.rotation for nm in names])
+
+
 def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: int = 30,
-              tol: float = 1e-12, readings: np.ndarray | None = None) -> KinematicCalibration:
+              tol: float = 1e-12, readings: np.ndarray | None = None,
+              prior: GeometryPrior | None = GeometryPrior()) -> KinematicCalibration:
     """Calibrate the geometry and the encoder offsets of ``mech`` from ``poses``.
 
     Args:
@@ -258,6 +284,8 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
             excitation log. Where the motors are redundant (n > d) the loops make their
             readings agree, which calibrates what only the loops see (the lengths of the
             links no tracker sees, the offsets of the redundant motors); for n = d they add nothing.
+        prior: the nominal geometry's tolerances (:class:`GeometryPrior`), or None for plain
+            least squares (which recovers noise-free data exactly).
 
     Raises:
         IdentificationError: no parameter can be identified from these poses.
@@ -309,7 +337,13 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
     unident = _unidentifiable(Jp_perp * scale, names)
     iterations, converged = 0, False
     sel = np.flatnonzero(keep)
-    cost = float(res @ res)
+    # the prior's rows, w (p - p_nominal), for the parameters estimated
+    w_prior = np.zeros(sel.size) if prior is None else 1.0 / prior.sigma([names[i] for i in sel])
+
+    def prior_residual(theta: np.ndarray, off: np.ndarray) -> np.ndarray:
+        return w_prior * (np.concatenate([theta, off]) - np.concatenate([np.zeros(p - n), off0]))[sel]
+
+    cost = float(res @ res) + float(np.sum(prior_residual(theta, off) ** 2))
     mu = 1e-4
     state = (res, z_blocks, J_p, bases, corr)
     rows = n + prob.c
@@ -319,8 +353,9 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
         D = np.linalg.norm(Ar, axis=0)
         D[D == 0.0] = 1.0
         while True:  # Levenberg-Marquardt on the parameters, the configurations eliminated
-            dp = -np.linalg.lstsq(np.vstack([Ar, np.diag(np.sqrt(mu) * D)]),
-                                  np.concatenate([Rr, np.zeros(sel.size)]), rcond=None)[0]
+            dp = -np.linalg.lstsq(np.vstack([Ar, np.diag(w_prior), np.diag(np.sqrt(mu) * D)]),
+                                  np.concatenate([Rr, prior_residual(theta, off), np.zeros(sel.size)]),
+                                  rcond=None)[0]
             back = res + J_p[:, sel] @ dp
             dz = np.concatenate([-pinvs[k] @ back[k * rows : (k + 1) * rows] for k in range(len(qs))])
             full = np.zeros(p)
@@ -334,7 +369,8 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
                                                  theta + dtheta))
                     col += d_k
                 trial = prob.linearize(trial_qs, theta + dtheta, off + doff)
-                trial_cost = float(trial[0] @ trial[0])
+                trial_cost = float(trial[0] @ trial[0]) + float(np.sum(prior_residual(theta + dtheta,
+                                                                                        off + doff) ** 2))
             except AssemblyError:
                 trial_cost = np.inf
             if trial_cost <= cost or mu > 1e12:
@@ -354,7 +390,7 @@ def calibrate(mech: Mechanism, poses: PoseData, offsets: bool = True, max_iter: 
     _, Ar, _ = prob.eliminate(res, z_blocks, J_p[:, sel])
     sigma = np.full(p, np.nan)
     try:  # the parameters' marginal covariance: the inverse of the Schur complement
-        cov = np.linalg.inv(Ar.T @ Ar)
+        cov = np.linalg.inv(Ar.T @ Ar + np.diag(w_prior**2))
         sigma[sel] = np.sqrt(np.abs(np.diag(cov)))
     except np.linalg.LinAlgError:
         pass

@@ -277,12 +277,26 @@ def random_states(mech: Mechanism, count: int, seed: int = 0, spread: float = 0.
     return out
 
 
-def base_parameters(mech: Mechanism, samples: int = 60, seed: int = 0) -> BaseParameters:
+def base_parameters(mech: Mechanism, samples: int = 60, seed: int = 0,
+                    independent: np.ndarray | None = None) -> BaseParameters:
     """The base parameters of ``mech``: QR with column pivoting of its closed-chain regressor
-    stacked over ``samples`` random consistent states."""
+    stacked over ``samples`` random consistent states.
+
+    ``independent``: the independent standard parameters, as chosen on another model of the
+    same robot (its nominal model). A calibrated model's geometry is the nominal one moved by
+    tolerances, which can give a combination that the nominal geometry cancels exactly (say,
+    a planar mechanism's out-of-plane terms) an effect of 1e-3 of the others: too small for any
+    data to see, large enough for a rank decision to keep it. With the nominal choice, only
+    beta (the least-squares coefficients Y_2 ~ Y_1 beta) is taken from this model."""
     reg = ChainRegressor(mech)
     Y = np.vstack([reg.at(q, qd, qdd)[0] for q, qd, qdd in random_states(mech, samples, seed)])
     names = standard_names(mech)
+    if independent is not None:
+        independent = np.sort(np.asarray(independent, dtype=int))
+        dependent = np.setdiff1d(np.arange(Y.shape[1]), independent)
+        beta = np.linalg.lstsq(Y[:, independent], Y[:, dependent], rcond=None)[0]
+        beta[np.abs(beta) < 1e-10 * max(1.0, float(np.abs(beta).max(initial=0.0)))] = 0.0
+        return BaseParameters(independent, dependent, beta, names)
     scale = np.linalg.norm(Y, axis=0)
     live = scale > ZERO_COLUMN * float(scale.max(initial=0.0))  # (a parameter that acts on no motion)
     Ys = np.where(live, Y / np.where(live, scale, 1.0), 0.0)

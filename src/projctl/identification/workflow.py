@@ -58,7 +58,10 @@ def identify(mech: Mechanism, log: ExperimentLog, poses: PoseData | None = None,
             extra = log.q_a[np.linspace(0, log.t.size - 1, SELF_CALIBRATION_SAMPLES).astype(int)]
         kin = calibrate(mech, poses, readings=extra)
         model = kin.mechanism
-    dyn = identify_dynamics(model, log, cutoff_hz=cutoff_hz, decimate=decimate, friction=friction)
+    base = None
+    if kin is not None:  # the base parameters the nominal geometry has (regressor.base_parameters)
+        base = base_parameters(model, independent=base_parameters(mech).independent)
+    dyn = identify_dynamics(model, log, base=base, cutoff_hz=cutoff_hz, decimate=decimate, friction=friction)
     return Identification(kin, dyn)
 
 

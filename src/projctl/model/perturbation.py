@@ -39,9 +39,11 @@ def perturbed(mech: Mechanism, relative: float, seed: int = 0, com: float = 0.0)
 
 
 def perturbed_geometry(mech: Mechanism, relative: float, seed: int = 0) -> Mechanism:
-    """A copy whose link lengths are off: every joint placement's and every frame placement's
-    translation scaled by its own factor drawn uniformly in [1 - relative, 1 + relative]
-    (seeded); rotations (the joint axes) are kept, so that a planar loop stays planar. The
+    """A copy whose link lengths are off: in every joint placement and every frame placement,
+    the translation's component across the joint's axis (for a frame: the axis of the joint it
+    hangs from; the link's length, the distance between the axes) scaled by its own factor drawn uniformly in
+    [1 - relative, 1 + relative] (seeded). The component along that axis and the rotations
+    (the joint axes) are kept, so that a planar loop stays planar and closes. The
     home is re-assembled from the same motor positions (the nearest consistent pose where the
     motors are redundant): the robot a CAD model describes
     within its tolerances."""
@@ -51,14 +53,21 @@ def perturbed_geometry(mech: Mechanism, relative: float, seed: int = 0) -> Mecha
         raise InputError(f"relative must lie in [0, 1), got {relative}")
     model = pin.Model(mech.model)
     rng = np.random.default_rng(seed)
+    axes = [_axis(model, j) for j in range(model.njoints)]
+
+    def lengthened(t: np.ndarray, axis: np.ndarray | None) -> np.ndarray:
+        along = np.zeros(3) if axis is None else axis * float(axis @ t)
+        return along + (t - along) * (1.0 + relative * rng.uniform(-1.0, 1.0))
+
     for j in range(1, model.njoints):
-        M = model.jointPlacements[j]
-        model.jointPlacements[j] = pin.SE3(M.rotation, M.translation * (1.0 + relative * rng.uniform(-1.0, 1.0)))
+        M = model.jointPlacements[j]  # (across the joint's own axis, in its parent's frame)
+        axis = None if axes[j] is None else M.rotation @ axes[j]
+        model.jointPlacements[j] = pin.SE3(M.rotation, lengthened(M.translation, axis))
     for i in range(1, len(model.frames)):
         f = model.frames[i]
         if f.type == pin.FrameType.JOINT or not np.any(f.placement.translation):
             continue
-        f.placement = pin.SE3(f.placement.rotation, f.placement.translation * (1.0 + relative * rng.uniform(-1.0, 1.0)))
+        f.placement = pin.SE3(f.placement.rotation, lengthened(f.placement.translation, axes[f.parentJoint]))
         model.frames[i] = f
     other = Mechanism(model, mech.active.tolist(), mech.closures, mech.tasks, mech.home, name=mech.name,
                       description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
@@ -69,3 +78,14 @@ def perturbed_geometry(mech: Mechanism, relative: float, seed: int = 0) -> Mecha
     except AssemblyError:  # redundant motors (r > m): the same motor positions no longer close the loops
         other.home = other.project(mech.home).q
     return mech.copy_drives(other)
+
+
+def _axis(model: pin.Model, j: int) -> np.ndarray | None:
+    """The unit axis of one-axis joint j in its own frame (None for the universe)."""
+    if j == 0:
+        return None
+    name = model.joints[j].shortname()
+    if name[-1] in "XYZ" and name[-2] in "RP":
+        return np.eye(3)["XYZ".index(name[-1])]
+    axis = getattr(model.joints[j].extract(), "axis", None)
+    return None if axis is None else np.asarray(axis, dtype=float) / np.linalg.norm(axis)

@@ -166,13 +166,40 @@ def pose_measurements(plant: Plant, errors: PlantErrors, spread: float = 0.6):
                     encoder_noise=max(step / math.sqrt(12.0), 1e-6), source=f"poses of plant {plant.seed}")
 
 
+def point_task(mech: Mechanism) -> Mechanism:
+    """``mech`` with a frame task: its own where its first task is one, else the measured
+    frame's position (:func:`measured_components`), in the d world components it moves most
+    independently in at home (the largest smallest singular value of their rows of Lambda Z).
+
+    The tracking error that says whether a model is right is a point's [m]: a motor task's
+    error depends on where the model puts each joint's zero, which a calibration may place
+    differently (an offset traded for a rotation of the link's child placements) with the same
+    kinematics."""
+    import itertools
+
+    first = next(iter(mech.tasks.values()))
+    if isinstance(first, FrameTask):
+        return mech
+    frame, _, _ = measured_components(mech)
+    data = mech.model.createData()
+    J = pin.computeFrameJacobian(mech.model, data, mech.home, mech.model.getFrameId(frame),
+                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+    proj = mech.projection(mech.home)
+    LZ = J @ proj.Z
+    d = min(proj.d, 3)
+    best = max(itertools.combinations(range(3), d), key=lambda c: np.linalg.svd(LZ[list(c)], compute_uv=False)[-1])
+    return with_task(mech, "point", FrameTask(frame, None, translation=tuple(best), name=f"point {frame}"))
+
+
 def tracking_error(model: Mechanism, plant: Plant, errors: PlantErrors, duration: float | None = None) -> float:
     """The max task error [m] of the consistent law with ``model`` on the plant, along the
-    mechanism's default motion (the paper's path for its mechanism)."""
+    mechanism's default motion (the paper's path for its mechanism) of its point task
+    (:func:`point_task`)."""
     from ...control import TrackingController
     from ..motions import default_motion
 
-    true = plant.mechanism
+    true = point_task(plant.mechanism)
+    model = point_task(model)
     motion = default_motion(true)
     q0, qd0 = start_on_path(true, motion.trajectory, motion.q0)
     ctrl = TrackingController(model, motion.trajectory, 480.0, 45.0, law="consistent", rate=errors.rate)
