@@ -134,7 +134,7 @@ def test_simulate(setup, duration, rate, divergence, q0):
 
 
 KEYS = ["name_mot", "closed_loop", "type", "closures", "tasks", "gravity", "home", "torque_limit", "joint_name",
-        "joint_type", "urdf", "friction", "encoder_offset"]
+        "joint_type", "urdf", "friction", "encoder_offset", "torque_constant"]
 URDF = ('<robot name="r"><link name="base"/>'
         '<link name="l1"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
         '</inertial></link><joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>'

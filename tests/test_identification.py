@@ -141,6 +141,19 @@ def test_noise_free_data_recover_the_base_parameters_and_the_friction(name):
     np.testing.assert_allclose(res.friction.coulomb, true.friction.coulomb, rtol=1e-5)
 
 
+def test_a_log_of_currents_recovers_the_torque_constants_relative_to_the_first():
+    nominal, true = _true_plant("five-bar")
+    nominal.torque_constant = np.array([0.5, 0.5])
+    k_true = np.array([0.5, 0.62])  # [N m/A]; the first motor's is the nominal one
+    clean = _exact_log(true)
+    log = ExperimentLog(clean.t, clean.q_a, clean.tau_a / k_true, clean.qdot_a, clean.qddot_a, source="currents",
+                        currents=True)
+    res = identify_dynamics(nominal, log)
+    np.testing.assert_allclose(res.mechanism.torque_constant, k_true, rtol=1e-8)
+    truth = res.base.of(standard_parameters(true))
+    np.testing.assert_allclose(res.value[: truth.size], truth, rtol=1e-7, atol=1e-9 * np.abs(truth).max())
+
+
 def _physically_consistent(pi: np.ndarray) -> bool:
     for k in range(0, pi.size, 10):
         p = pi[k : k + 10]

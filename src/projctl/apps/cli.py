@@ -300,6 +300,9 @@ def cmd_identify(args) -> int:
     print("  friction: " + "; ".join(f"{m} b = {b:.4g} N m s/rad, c = {c:.4g} N m" for m, b, c in
                                      zip(mech.active_names, ident.dynamic.friction.viscous,
                                          ident.dynamic.friction.coulomb)))
+    if "torque_constants_N_m_per_A" in dyn:
+        print("  torque constants [N m/A] (the first motor's nominal): " + ", ".join(
+            f"{m} {k:.5g}" for m, k in zip(mech.active_names, dyn["torque_constants_N_m_per_A"])))
     val = rep.get("validation")
     if val:
         print("validation: torque prediction rms [N m], nominal -> identified: " + ", ".join(

@@ -56,6 +56,8 @@ def report(nominal: Mechanism, ident: Identification, validation: dict | None) -
         "friction": {"viscous_N_m_s_per_rad": dyn.friction.viscous.tolist(),
                      "coulomb_N_m": dyn.friction.coulomb.tolist()},
     }
+    if dyn.mechanism.torque_constant is not None:
+        out["dynamic"]["torque_constants_N_m_per_A"] = [float(k) for k in dyn.mechanism.torque_constant]
     if validation is not None:
         out["validation"] = validation
     return out

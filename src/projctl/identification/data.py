@@ -13,6 +13,10 @@ Two kinds of data (docs/identification.md gives the format with examples):
     too: its active columns are the readings.
   - CSV: a header ``t, q_<motor>..., tau_<motor>...`` (and optionally ``qdot_<motor>``,
     ``qddot_<motor>``), one row per sample.
+  - Currents [A] instead of torques: ``i_<motor>`` columns (npz: ``i_a``); the torque
+    constants are then identified too, relative to the first motor's nominal one (the
+    robot file's ``torque_constant``): a common scale of all the torques is not identifiable
+    without a known load.
 
 * **pose measurements** (:class:`PoseData`): at K instants, the encoder readings and an
   external measurement of one frame: its world position [m] (columns ``x, y, z``, or a
@@ -55,7 +59,7 @@ class ExperimentLog:
     Attributes:
         t: sample times [s], strictly increasing, steady rate.
         q_a: encoder readings, T x n [rad] (m).
-        tau_a: motor torques, T x n [N m] (N).
+        tau_a: motor torques, T x n [N m] (N), or their currents [A] with ``currents``.
         qdot_a, qddot_a: measured velocities and accelerations, or None (differentiated).
         source: where it was read from (for messages).
     """
@@ -66,6 +70,9 @@ class ExperimentLog:
     qdot_a: np.ndarray | None = None
     qddot_a: np.ndarray | None = None
     source: str = "log"
+    currents: bool = False
+    """Whether ``tau_a`` holds the motors' currents [A] rather than torques: identification
+    then also estimates the torque constants (relative to the first motor's nominal one)."""
 
     def check(self, mech: Mechanism) -> None:
         """Raise InputError unless the log fits ``mech``: n columns, finite, sorted, enough samples."""
@@ -212,19 +219,22 @@ def read_log(path: str | Path, mech: Mechanism) -> ExperimentLog:
             q_a = d["q"][:, mech.active]  # a projctl simulate log: the true motor angles
         else:
             raise InputError(f"{path}: needs arrays t, q_a and tau_a (or a projctl simulate log's t, q, tau)")
-        tau = d.get("tau_a", d.get("tau"))
+        tau = d.get("tau_a", d.get("tau", d.get("i_a")))
         if "t" not in d or tau is None:
-            raise InputError(f"{path}: needs arrays t, q_a and tau_a (or a projctl simulate log's t, q, tau)")
-        log = ExperimentLog(d["t"], q_a, tau, d.get("qdot_a"), d.get("qddot_a"), source=str(path))
+            raise InputError(f"{path}: needs arrays t, q_a and tau_a or i_a (or a projctl simulate log's t, q, tau)")
+        log = ExperimentLog(d["t"], q_a, tau, d.get("qdot_a"), d.get("qddot_a"), source=str(path),
+                            currents="tau_a" not in d and "tau" not in d)
     else:
         header, values = _csv(path)
         if "t" not in header:
             raise InputError(f"{path}: the header needs a 't' column [s]")
         motors = mech.active_names
+        currents = f"tau_{motors[0]}" not in header and f"i_{motors[0]}" in header
         log = ExperimentLog(values[:, header.index("t")], _columns(path, header, values, "q", motors, True),
-                            _columns(path, header, values, "tau", motors, True),
+                            _columns(path, header, values, "i" if currents else "tau", motors, True),
                             _columns(path, header, values, "qdot", motors, False),
-                            _columns(path, header, values, "qddot", motors, False), source=str(path))
+                            _columns(path, header, values, "qddot", motors, False), source=str(path),
+                            currents=currents)
     log.check(mech)
     return log
 
@@ -282,13 +292,13 @@ def write_log(path: str | Path, log: ExperimentLog, mech: Mechanism) -> Path:
     """Write an experiment log as npz or CSV (by the suffix of ``path``)."""
     path = Path(path)
     if path.suffix == ".npz":
-        arrays = {"t": log.t, "q_a": log.q_a, "tau_a": log.tau_a}
+        arrays = {"t": log.t, "q_a": log.q_a, ("i_a" if log.currents else "tau_a"): log.tau_a}
         if log.qdot_a is not None:
             arrays.update(qdot_a=log.qdot_a, qddot_a=log.qddot_a)
         np.savez(path, **arrays)
         return path
     motors = mech.active_names
-    header = ["t"] + [f"q_{m}" for m in motors] + [f"tau_{m}" for m in motors]
+    header = ["t"] + [f"q_{m}" for m in motors] + [f"{'i' if log.currents else 'tau'}_{m}" for m in motors]
     cols = [log.t[:, None], log.q_a, log.tau_a]
     np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.10g")
     return path

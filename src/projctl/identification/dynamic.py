@@ -76,7 +76,8 @@ class DynamicIdentification:
 
     Attributes:
         base: the base parameters' structure (:class:`.regressor.BaseParameters`).
-        names: the base parameters' expressions, then "b <motor>" and "c <motor>".
+        names: the base parameters' expressions, then "b <motor>" and "c <motor>", then
+            "k <motor>" (the torque constants but the first's, from a log of currents).
         nominal, value, sigma: nominal and identified values of those, and the standard
             deviations of the least-squares estimate ([kg], [kg m], [kg m^2], [N m s/rad], [N m]).
         consistent: the consistent fit's values of the same quantities.
@@ -110,6 +111,7 @@ class DynamicIdentification:
         nb = self.base.rank
         for i, name in enumerate(self.names):
             unit = ("N m s/rad" if name.startswith("b ") else "N m" if name.startswith("c ") else
+                    "N m/A" if name.startswith("k ") else
                     _unit(name.split()[0]) if i < nb else "")
             rows.append({"parameter": name, "nominal": float(self.nominal[i]), "identified": float(self.consistent[i]),
                          "least_squares": float(self.value[i]), "sigma": float(self.sigma[i]),
@@ -159,7 +161,14 @@ def equations(mech: Mechanism, log: ExperimentLog, base: BaseParameters, cutoff_
     """The identification equations of ``log`` on ``mech`` (see the module docstring).
 
     With ``parameters`` (standard pi), the columns are replaced by the model's prediction:
-    W is then one column, Y_a pi + Pi tau_f (the model's friction), for a validation."""
+    W is then one column, Y_a pi + Pi tau_f (the model's friction), for a validation.
+
+    A log of currents i (``log.currents``): tau = k i with k the torque constants. The first
+    motor's k_1 is the mechanism's nominal one (``torque_constant``, else 1 N m/A) and the
+    others are unknowns: the right-hand side is Pi[:, 0] k_1 i_1 and the columns gain
+    -Pi[:, j] i_j, j >= 2 (a common scale of every torque is not identifiable without a known
+    load). With ``parameters``, the mechanism's torque constants convert the currents."""
+    constants = mech.torque_constant if mech.torque_constant is not None else np.ones(mech.n)
     t = log.t
     fs = 1.0 / float(np.median(np.diff(t)))
     offset = mech.encoder_offset if mech.encoder_offset is not None else 0.0
@@ -200,13 +209,18 @@ def equations(mech: Mechanism, log: ExperimentLog, base: BaseParameters, cutoff_
         if parameters is not None:
             tau_f = mech.friction.torque(qd[k]) if mech.friction is not None else np.zeros(mech.n)
             block = [(cr.Y @ parameters + cr.Pi @ tau_f)[:, None]]
+            rhs.append(cr.Pi @ (constants * tau[k] if log.currents else tau[k]))
         else:
             block = [cr.Y[:, base.independent]]
             if friction:
                 cv, cc = fr.columns(qd[k])
                 block += [cr.Pi * cv, cr.Pi * cc]
+            if log.currents:
+                block.append(-cr.Pi[:, 1:] * tau[k][1:])
+                rhs.append(cr.Pi[:, 0] * constants[0] * tau[k][0])
+            else:
+                rhs.append(cr.Pi @ tau[k])
         blocks.append(np.hstack(block))
-        rhs.append(cr.Pi @ tau[k])
     Wt, yt = np.array(blocks), np.array(rhs)  # (samples, n, columns), (samples, n)
     if final is not None:  # parallel filtering: both sides through the same low-pass, then decimation
         fc, fg, dec = final
@@ -250,16 +264,18 @@ def _nearest_consistent(pi: np.ndarray) -> pin.Inertia:
 
 
 def consistent_parameters(mech: Mechanism, base: BaseParameters, R: np.ndarray, rhs: np.ndarray, n_friction: int,
-                          prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    r"""min over consistent standard parameters pi and friction f >= 0 of
+                          prior: np.ndarray, linear0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    r"""min over consistent standard parameters pi and the linear parameters f >= 0 (the
+    ``n_friction`` friction coefficients, and torque constants) of
     ||R [K pi; f] - rhs||^2 + PRIOR_WEIGHT ||(pi - pi_prior) / s||^2 (the weighted data misfit in
     its triangular form, and the pull toward the prior). Bodies whose prior mass is 0 stay at 0.
+    The search starts at the prior and at ``linear0`` (the least-squares f, floored at 0).
     Returns (pi, f)."""
     nb = mech.model.njoints - 1
     K = base.K
     moving = [j for j in range(nb) if prior[10 * j] > 0.0]
     theta0 = np.concatenate([_log_cholesky(_nearest_consistent(prior[10 * j : 10 * j + 10])) for j in moving])
-    f0 = np.zeros(n_friction)
+    f0 = np.zeros(n_friction) if linear0 is None else np.maximum(np.asarray(linear0, dtype=float), 0.0)
     # the pull's weight per parameter: PRIOR_WEIGHT of the data's own sensitivity to it (of a
     # typical parameter's where the data do not see it)
     sens = np.linalg.norm(R[:, : base.rank] @ K, axis=0)
@@ -322,7 +338,10 @@ def identify_dynamics(mech: Mechanism, log: ExperimentLog, *, base: BaseParamete
     n = mech.n
     fr = MotorFriction.checked(0.0, 0.0, n, smoothing)
     names = base.expressions() + ([f"b {m}" for m in mech.active_names] + [f"c {m}" for m in mech.active_names]
-                                  if friction else [])
+                                  if friction else []) + ([f"k {m}" for m in mech.active_names[1:]] if log.currents
+                                                          else [])
+    n_linear = (2 * n if friction else 0) + (n - 1 if log.currents else 0)
+    constants0 = mech.torque_constant if mech.torque_constant is not None else np.ones(n)
     p = Wm.shape[1]
     _check_excitation(Wm, names, log.source)
     x = np.linalg.lstsq(Wm, y, rcond=None)[0]
@@ -339,14 +358,18 @@ def identify_dynamics(mech: Mechanism, log: ExperimentLog, *, base: BaseParamete
     cov = s2 * np.linalg.pinv(Ww.T @ Ww)
     sigma = np.sqrt(np.abs(np.diag(cov)))
     nominal_pi = standard_parameters(mech)
-    nominal = np.concatenate([base.of(nominal_pi), np.zeros(2 * n if friction else 0)])
+    nominal = np.concatenate([base.of(nominal_pi), np.zeros(2 * n if friction else 0),
+                              constants0[1:] if log.currents else np.zeros(0)])
     Q, R = np.linalg.qr(Ww)
-    pi_c, f_c = consistent_parameters(mech, base, R, Q.T @ yw, 2 * n if friction else 0, nominal_pi)
-    consistent = np.concatenate([base.of(pi_c), f_c])
+    pi_c, lin = consistent_parameters(mech, base, R, Q.T @ yw, n_linear, nominal_pi, x[base.rank :])
+    f_c = lin[: 2 * n] if friction else np.zeros(0)
+    consistent = np.concatenate([base.of(pi_c), lin])
     res_c = y - Wm @ consistent
     rms = np.array([np.sqrt(np.mean(res_c[motor_of == i] ** 2)) for i in range(n)])
     friction_model = MotorFriction.checked(f_c[:n], f_c[n:], n, smoothing) if friction else fr
     ident = with_parameters(mech, pi_c, friction_model if friction else mech.friction)
+    if log.currents:
+        ident.torque_constant = np.concatenate([constants0[:1], lin[2 * n if friction else 0 :]])
     return DynamicIdentification(base, names, nominal, x, sigma, consistent, pi_c, friction_model, rms, cond,
                                  eq.samples, ident)
 

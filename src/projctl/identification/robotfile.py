@@ -159,6 +159,8 @@ def description(mech: Mechanism) -> dict:
                            "velocity": float(mech.friction.velocity)}
     if mech.encoder_offset is not None:
         out["encoder_offset"] = [float(x) for x in mech.encoder_offset]
+    if mech.torque_constant is not None:
+        out["torque_constant"] = [float(x) for x in mech.torque_constant]
     out["idle"] = "keep"  # (idle motions were locked when the model was loaded; none is left)
     return out
 

@@ -25,6 +25,7 @@ exactly what it means to the collection's own loader):
     torque_limit: 3.2        # [N m], scalar or one per motor
     friction: {viscous: [b1, ...], coulomb: [c1, ...]}   # per motor [N m s/rad], [N m]; compensated
     encoder_offset: [o1, ...]  # [rad] per motor: reading = q_a + o; removed from every reading
+    torque_constant: [k1, ...] # [N m/A] per motor (identification from current logs)
     trajectory: path.csv     # the default motion of the first task: a CSV of samples (a 't' column,
                              # then the components), or {waypoints: [[...], ...], durations: [...]}
 
@@ -73,7 +74,8 @@ from .mechanism import Mechanism
 
 
 KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
-        "torque_limit", "trajectory", "urdf", "idle", "friction", "encoder_offset")
+        "torque_limit", "trajectory", "urdf", "idle", "friction", "encoder_offset",
+        "torque_constant")
 """Every key of robot.yaml that projctl reads (docs/robot-files.md)."""
 HOME_SHIFT_WARN = 0.5
 """[rad or m]: a home pose that closing the loops moves farther than this (the largest joint
@@ -385,7 +387,8 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
 
 
 def _drives(where: _Where, description: dict, mech: Mechanism) -> None:
-    """The file's ``friction:`` and ``encoder_offset:`` keys onto ``mech``."""
+    """The file's ``friction:``, ``encoder_offset:`` and ``torque_constant:`` keys onto ``mech``."""
+    from ..core.validation import positive_limits
     from ..errors import InputError
     from .drives import DEFAULT_SMOOTHING, MotorFriction, checked_offsets
 
@@ -399,6 +402,13 @@ def _drives(where: _Where, description: dict, mech: Mechanism) -> None:
                                                   friction.get("velocity", DEFAULT_SMOOTHING))
         except InputError as exc:
             raise ModelError(f"{where('friction')}: {exc}") from exc
+    constant = description.get("torque_constant")
+    if constant is not None:
+        try:
+            k = positive_limits("torque_constant", constant, mech.n)
+        except InputError as exc:
+            raise ModelError(f"{where('torque_constant')}: {exc}") from exc
+        mech.torque_constant = k
     offset = description.get("encoder_offset")
     if offset is not None:
         try:

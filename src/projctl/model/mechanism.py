@@ -97,6 +97,8 @@ class Mechanism:
         """The motors' friction (:class:`~.drives.MotorFriction`), which controllers compensate, or None."""
         self.encoder_offset: np.ndarray | None = None
         """The encoders' zero offsets o [rad] (reading = q_a + o), which controllers remove, or None."""
+        self.torque_constant: np.ndarray | None = None
+        """The motors' torque constants [N m/A] (torque = k current), or None."""
         self.name = name
         self.description = description
         self.rtol = float(rtol)
@@ -335,9 +337,11 @@ class Mechanism:
         return self.project(self.home, self.home_velocity)
 
     def copy_drives(self, other: Mechanism) -> Mechanism:
-        """``other`` with this mechanism's friction and encoder offsets (for a copy that changes the model)."""
+        """``other`` with this mechanism's friction, encoder offsets and torque constants (for a
+        copy that changes the model)."""
         other.friction = self.friction
         other.encoder_offset = None if self.encoder_offset is None else self.encoder_offset.copy()
+        other.torque_constant = None if self.torque_constant is None else self.torque_constant.copy()
         return other
 
     def perturbed(self, relative: float, seed: int = 0, com: float = 0.0) -> Mechanism:
