@@ -531,7 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("identify", parents=[common],
                        help="calibrate and identify a robot from an experiment log (and pose measurements)")
     s.add_argument("name", help="the nominal model: a built-in mechanism or a robot folder")
-    s.add_argument("--data", required=True, help="the experiment log: npz or CSV (t, q_<motor>, tau_<motor>)")
+    s.add_argument("--data", required=True, help="the experiment log: npz or CSV (t, q_<motor>, tau_<motor> or currents i_<motor>); a projctl simulate log.npz too")
     s.add_argument("--poses", default=None, help="pose measurements: npz or CSV (q_<motor>, x, y, z[, rx, ry, rz])")
     s.add_argument("--frame", default=None, help="the measured frame (default: the file's, else the first task's)")
     s.add_argument("--pose-noise", type=_positive, default=None, help="[m] the tracker's noise (default 5e-5)")
