@@ -8,8 +8,8 @@ r"""``projctl excite`` and ``projctl identify``: the identification workflow fro
   identifiability (singular values, what is not identifiable); the residuals; the
   validation on a second log where one is given;
 * ``report.md``: the same as tables;
-* ``torques.png``: measured against predicted motor torques [N m], nominal and identified
-  models, on the validation log (else on the identification log).
+* ``torques.png``: measured against predicted motor torques [N m] and the residuals,
+  nominal and identified models, on the validation log (else on the identification log).
 """
 
 from __future__ import annotations
@@ -104,16 +104,23 @@ def _figure(nominal: Mechanism, identified: Mechanism, log, path: Path, title: s
     measured, pred_nom, _, t = torque_prediction(nominal, log)
     _, pred_id, _, _ = torque_prediction(identified, log)
     n = measured.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7.0, 1.9 * n + 0.6), sharex=True, squeeze=False)
-    for i, ax in enumerate(axes[:, 0]):
+    fig, axes = plt.subplots(n, 2, figsize=(11.0, 1.9 * n + 0.6), sharex=True, squeeze=False)
+    for i in range(n):
+        ax, res = axes[i, 0], axes[i, 1]
         ax.plot(t, measured[:, i], "k", lw=1.0, label="measured")
         ax.plot(t, pred_nom[:, i], "C3", lw=0.8, label="nominal model")
         ax.plot(t, pred_id[:, i], "C0--", lw=0.8, label="identified model")
         ax.set_ylabel(f"{nominal.active_names[i]} [N m]")
-        ax.grid(True, alpha=0.3)
+        res.plot(t, measured[:, i] - pred_nom[:, i], "C3", lw=0.8, label="nominal model")
+        res.plot(t, measured[:, i] - pred_id[:, i], "C0", lw=0.8, label="identified model")
+        res.set_ylabel(f"residual {nominal.active_names[i]} [N m]")
+        for a in (ax, res):
+            a.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[0, 0].set_title(title, fontsize=9)
-    axes[-1, 0].set_xlabel("t [s] (filtered, decimated)")
+    axes[0, 1].set_title("measured - predicted", fontsize=9)
+    for a in axes[-1]:
+        a.set_xlabel("t [s] (filtered, decimated)")
     fig.tight_layout()
     write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
