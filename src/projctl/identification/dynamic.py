@@ -269,7 +269,7 @@ def consistent_parameters(mech: Mechanism, base: BaseParameters, R: np.ndarray, 
     ``n_friction`` friction coefficients, and torque constants) of
     ||R [K pi; f] - rhs||^2 + PRIOR_WEIGHT ||(pi - pi_prior) / s||^2 (the weighted data misfit in
     its triangular form, and the pull toward the prior). Bodies whose prior mass is 0 stay at 0.
-    The search starts at the prior and at ``linear0`` (the least-squares f, floored at 0).
+    The search starts at the prior and at ``linear0`` (floored at 0; None: 0).
     Returns (pi, f)."""
     nb = mech.model.njoints - 1
     K = base.K
@@ -361,7 +361,10 @@ def identify_dynamics(mech: Mechanism, log: ExperimentLog, *, base: BaseParamete
     nominal = np.concatenate([base.of(nominal_pi), np.zeros(2 * n if friction else 0),
                               constants0[1:] if log.currents else np.zeros(0)])
     Q, R = np.linalg.qr(Ww)
-    pi_c, lin = consistent_parameters(mech, base, R, Q.T @ yw, n_linear, nominal_pi, x[base.rank :])
+    # (friction starts at 0, where the data leave it undetermined it stays there; torque
+    # constants start at least squares: at 0 the motors would produce no torque)
+    start = np.concatenate([np.zeros(2 * n if friction else 0), x[base.rank + (2 * n if friction else 0) :]])
+    pi_c, lin = consistent_parameters(mech, base, R, Q.T @ yw, n_linear, nominal_pi, start)
     f_c = lin[: 2 * n] if friction else np.zeros(0)
     consistent = np.concatenate([base.of(pi_c), lin])
     res_c = y - Wm @ consistent
