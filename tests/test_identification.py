@@ -15,7 +15,7 @@ import pytest
 import projctl
 from projctl.errors import IdentificationError, InputError
 from projctl.identification.data import ExperimentLog, PoseData, read_log, read_poses, write_log, write_poses
-from projctl.identification.dynamic import identify_dynamics, with_parameters
+from projctl.identification.dynamic import identify_dynamics
 from projctl.identification.geometry import bake, calibration_model
 from projctl.identification.kinematic import calibrate, measured_task
 from projctl.identification.regressor import ChainRegressor, base_parameters, random_states, standard_parameters

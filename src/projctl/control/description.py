@@ -60,8 +60,7 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
         raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)) without limits, and "
                          f"this controller has torque limits {controller.torque_limit.tolist()} N m (its own or "
                          f"{controller.mechanism.name!r}'s): it cannot run in C++ without exceeding them")
-    if not (controller.allocation == "min-norm" and controller.weights is None and controller.preload is None
-            and controller.internal_preload is None and controller.singular_torque_cap is None):
+    if not controller.compiled_allocation:
         raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)), not "
                          f"{controller.allocation!r} (nor weights, a preload or a torque cap): use "
                          "allocation='min-norm'")

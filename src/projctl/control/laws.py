@@ -262,7 +262,7 @@ class ProjectedController:
     def compiled_allocation(self) -> bool:
         """Whether the allocation is the plain minimum-norm torque (15) the compiled loop makes."""
         return (self._allocation == "min-norm" and self._torque_limit is None and self._options is None
-                and self._singular_cap is None and self._friction is None)
+                and self._singular_cap is None)
 
     _law_params: LawParams | None = None
 

@@ -162,9 +162,6 @@ class PoseData:
                 raise InputError(f"{where}: {name} must be a positive standard deviation, got {value!r}")
         self.readings, self.values = r, v
 
-    def task(self) -> FrameTask:
-        return FrameTask(self.frame, None, translation=self.translation, rotation=self.rotation, name="measured")
-
 
 def _csv(path: Path) -> tuple[list[str], np.ndarray]:
     try:

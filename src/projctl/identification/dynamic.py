@@ -16,8 +16,7 @@ is solved for the base parameters pi_b and the friction (b, c) by weighted least
    filter removes the differentiated quantization noise that would otherwise bias least
    squares, where noise in the regressor is not averaged out) and are decimated to its
    bandwidth. The cutoff defaults to eight times the motion's bandwidth
-   (:func:`automatic_cutoff`). Measured velocities and accelerations are used as they are. Measured velocities and accelerations are used
-   as they are.
+   (:func:`automatic_cutoff`). Measured velocities and accelerations are used as they are.
 2. ordinary least squares, then each motor's rows weighted by 1 / sigma_i, sigma_i the rms
    of its residual (Gautier's weighting), and solved again. Cov(pi_b) = sigma^2 (W^T W)^-1
    of the weighted rows; the relative standard deviation 100 sigma_j / |pi_b,j| [%] says how
@@ -49,7 +48,8 @@ from ..errors import AssemblyError, IdentificationError, InputError
 from ..model.drives import DEFAULT_SMOOTHING, MotorFriction
 from ..model.mechanism import Mechanism
 from .data import ExperimentLog
-from .regressor import BaseParameters, ChainRegressor, base_parameters, standard_names, standard_parameters
+from .regressor import (PARAMETERS, UNITS, BaseParameters, ChainRegressor, base_parameters, standard_names,
+                        standard_parameters)
 
 STATE_FACTOR = 2.0
 """The states the regressor is evaluated at are filtered at STATE_FACTOR times the cutoff."""
@@ -120,15 +120,14 @@ class DynamicIdentification:
 
 
 def _unit(standard: str) -> str:
-    from .regressor import PARAMETERS, UNITS
-
     return UNITS[PARAMETERS.index(standard.split(".")[-1])]
 
 
 @dataclass
 class Equations:
     """The stacked identification equations: rows W [Y_a,b | Pi qdot_a | Pi tanh(qdot_a / v_s)]
-    and right-hand side y = Pi tau_a, ``motor[i]`` the motor of row i, ``per_sample`` rows each."""
+    and right-hand side y = Pi tau_a, ``motor[i]`` the motor of row i, over ``samples``
+    instants (at most n rows each)."""
 
     W: np.ndarray
     y: np.ndarray
@@ -404,19 +403,12 @@ def _check_excitation(W: np.ndarray, names: list[str], source: str) -> float:
 
 def with_parameters(mech: Mechanism, pi: np.ndarray, friction: MotorFriction | None) -> Mechanism:
     """A copy of ``mech`` with standard parameters ``pi`` (ten per body) and this friction."""
-    import pinocchio as pin
-
     model = pin.Model(mech.model)
     for j in range(1, model.njoints):
         p = np.asarray(pi[10 * (j - 1) : 10 * j], dtype=float)
         # (a massless body has no centre of mass: Pinocchio's conversion would divide by zero)
         model.inertias[j] = pin.Inertia.FromDynamicParameters(p) if p[0] > 0.0 else pin.Inertia.Zero()
-    out = Mechanism(model, [mech.coordinate_names[i] for i in mech.active], mech.closures, mech.tasks, mech.home,
-                    name=mech.name, description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
-                    home_velocity=mech.home_velocity)
-    out.params, out.urdf, out.trajectory_spec = mech.params, mech.urdf, mech.trajectory_spec
-    out.locked_idle, out.chart = list(mech.locked_idle), mech.chart
-    mech.copy_drives(out)
+    out = mech.with_model(model)
     out.friction = friction
     return out
 

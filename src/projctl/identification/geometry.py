@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..errors import AssemblyError, InputError, ModelError
+from ..errors import InputError
 from ..model.frames import Closure, FrameTask
 from ..model.mechanism import Mechanism
 
@@ -164,7 +164,8 @@ def _delta(theta: np.ndarray) -> pin.SE3:
 
 def bake(mech: Mechanism, cal: CalibrationModel, theta: np.ndarray) -> Mechanism:
     """A copy of ``mech`` with the placements perturbed by the virtual coordinates ``theta``
-    (6 per group of ``cal``): the calibrated mechanism. Its home is re-assembled from the same motors."""
+    (6 per group of ``cal``): the calibrated mechanism. Its home is re-assembled from the same motors
+    (:meth:`~projctl.model.mechanism.Mechanism.with_model`)."""
     theta = np.asarray(theta, dtype=float)
     if theta.size != 6 * len(cal.groups):
         raise InputError(f"theta must have 6 values per placement ({6 * len(cal.groups)}), got {theta.size}")
@@ -185,16 +186,7 @@ def bake(mech: Mechanism, cal: CalibrationModel, theta: np.ndarray) -> Mechanism
         else:
             k = next(i for i, c in enumerate(closures) if c.frame_b is None and c.label == g.name)
             closures[k] = dataclasses.replace(closures[k], target=closures[k].target * d)
-    out = Mechanism(model, [mech.coordinate_names[i] for i in mech.active], closures, mech.tasks, mech.home,
-                    name=mech.name, description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
-                    home_velocity=mech.home_velocity)
-    out.params, out.urdf, out.trajectory_spec = mech.params, mech.urdf, mech.trajectory_spec
-    out.locked_idle, out.chart = list(mech.locked_idle), mech.chart
-    try:
-        out.home = out.assemble(mech.home[mech.active], guess=mech.home).q
-    except (AssemblyError, ModelError):  # the projection below says what fails
-        out.home = out.project(mech.home).q
-    return mech.copy_drives(out)
+    return mech.with_model(model, closures, reassemble=True)
 
 
 __all__ = ["AXES", "CalibrationModel", "PlacementGroup", "bake", "calibration_model", "Closure"]

@@ -48,6 +48,7 @@ from ..model.frames import FrameTask
 from ..model.mechanism import Mechanism
 from .data import PoseData
 from .geometry import AXES, CalibrationModel, bake, calibration_model
+from .regressor import null_space
 
 IDENTIFIABLE_RTOL = 1e-4
 """A parameter is identifiable when its scaled, configuration-orthogonal column adds at least
@@ -105,16 +106,6 @@ class KinematicCalibration:
         return rows
 
 
-def _null_basis(A: np.ndarray, N: int, rtol: float) -> tuple[np.ndarray, np.ndarray]:
-    """(U, A^+): an orthonormal basis of null(A) (N x d) and the pseudo-inverse of A."""
-    if A.shape[0] == 0:
-        return np.eye(N), np.zeros((N, 0))
-    u, s, vt = np.linalg.svd(A)
-    rank = int(np.sum(s > rtol * max(s[0], 1.0)))
-    pinv = (vt[:rank].T / s[:rank]) @ u[:, :rank].T
-    return vt[rank:].T, pinv
-
-
 def _size(mech: Mechanism) -> float:
     """A characteristic length of the mechanism [m]: the largest joint distance from the base at home."""
     import pinocchio as pin
@@ -168,12 +159,14 @@ class _Problem:
         J_theta = np.zeros((K * rows_per, cal.virtual.size))
         J_off = np.zeros((K * rows_per, n))
         z_blocks = []
+        S = np.zeros((n, N))
+        S[np.arange(n), mech.active] = 1.0
         self.leak = np.zeros(cal.virtual.size)
         for k, q in enumerate(qs):
             qc = cal.configuration(q, theta)
             val, jac = cm.evaluator.maps(qc, True, True)
             A = jac[: self.r]
-            U, Ap = _null_basis(A[:, cal.original], N, mech.rtol)
+            U, Ap = null_space(A[:, cal.original], N, mech.rtol)
             dq_dtheta = -Ap @ A[:, cal.virtual] if self.r else np.zeros((N, cal.virtual.size))
             if self.r:  # the part of dphi/dtheta no motion of the chain can absorb
                 At = A[:, cal.virtual]
@@ -186,8 +179,6 @@ class _Problem:
             wx = self.weights_x * float(self.measured[k])
             meas = self.measured_error(val[self.r :], k) if self.measured[k] else np.zeros(self.c)
             res[sl] = np.concatenate([self.w_enc * enc, wx * meas])
-            S = np.zeros((n, N))
-            S[np.arange(n), mech.active] = 1.0
             Jz = np.vstack([self.w_enc * (S @ U), wx[:, None] * (L[:, cal.original] @ U)])
             Jt = np.vstack([self.w_enc * (S @ dq_dtheta),
                             wx[:, None] * (L[:, cal.virtual] + L[:, cal.original] @ dq_dtheta)])

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
+from ..core.tolerance import pinv as tolerance_pinv
 from ..core.tolerance import rank as tolerance_rank
 from ..errors import AssemblyError, IdentificationError
 from ..model.mechanism import Mechanism
@@ -57,11 +58,23 @@ def standard_parameters(mech: Mechanism) -> np.ndarray:
     return np.concatenate([mech.model.inertias[j].toDynamicParameters() for j in range(1, mech.model.njoints)])
 
 
-def _null(A: np.ndarray, N: int, rtol: float) -> np.ndarray:
+def null_space(A: np.ndarray, N: int, rtol: float) -> tuple[np.ndarray, np.ndarray]:
+    """(U, A^+) from one SVD of A (r x N), by the rank rule (:mod:`projctl.core.tolerance`):
+    an orthonormal basis of null(A) (N x d) and the pseudo-inverse of A."""
     if A.shape[0] == 0:
-        return np.eye(N)
-    _, s, vt = np.linalg.svd(A)
-    return vt[tolerance_rank(s, rtol) :].T
+        return np.eye(N), np.zeros((N, 0))
+    u, s, vt = np.linalg.svd(A)
+    k = tolerance_rank(s, rtol)
+    return vt[k:].T, (vt[:k].T / s[:k]) @ u[:, :k].T
+
+
+def drift_acceleration(mech: Mechanism, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+    """c = -A^+ Adot qdot [rad/s^2]: the acceleration that keeps the loops closed at (q, qdot)
+    with no tangential part; every consistent acceleration is c plus one of null(A)."""
+    st = mech.evaluate(q, qdot, tasks=False)
+    if not st.A.shape[0]:
+        return np.zeros(mech.N)
+    return -null_space(st.A, mech.N, mech.rtol)[1] @ st.Adot_qdot
 
 
 @dataclass
@@ -98,16 +111,18 @@ class ChainRegressor:
         self.S = np.zeros((n, N))
         self.S[np.arange(n), mech.active] = 1.0
 
-    def at(self, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """W^T Y (n x 10 nb) at a consistent full state, and Pi: (Y_a, Pi)."""
+    def weights(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(W, Pi) at q: W = U (S U)^+ (N x n) and Pi = (S U)(S U)^+ (n x n)."""
         mech = self.mech
-        _, A = mech.constraints(q)
-        U = _null(A, mech.N, mech.rtol)
+        U, _ = null_space(mech.constraints(q)[1], mech.N, mech.rtol)
         SU = self.S @ U
-        SU_pinv = np.linalg.pinv(SU)
-        W = U @ SU_pinv
-        Y = pin.computeJointTorqueRegressor(mech.model, self.data, q, qdot, qdd)
-        return W.T @ Y, SU @ SU_pinv
+        SU_pinv = tolerance_pinv(SU, mech.rtol)
+        return U @ SU_pinv, SU @ SU_pinv
+
+    def at(self, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """W^T Y (n x 10 nb) at a consistent full state, and Pi: (Y_a, Pi)."""
+        W, Pi = self.weights(q)
+        return W.T @ pin.computeJointTorqueRegressor(self.mech.model, self.data, q, qdot, qdd), Pi
 
     def closest(self, q_a: np.ndarray, iters: int = 30) -> np.ndarray:
         """The closed configuration whose motor coordinates are closest to ``q_a`` (least
@@ -144,17 +159,12 @@ class ChainRegressor:
         mech = self.mech
         q = self.closest(q_a)
         self.guess = q
-        st = mech.evaluate(q, np.zeros(mech.N), tasks=False)
-        U = _null(st.A, mech.N, mech.rtol)
-        SU = self.S @ U
-        SU_pinv = np.linalg.pinv(SU)
-        W = U @ SU_pinv
+        W, Pi = self.weights(q)
         qdot = W @ qdot_a
-        st = mech.evaluate(q, qdot, tasks=False)
-        c = -np.linalg.pinv(st.A) @ st.Adot_qdot if st.A.shape[0] else np.zeros(mech.N)
+        c = drift_acceleration(mech, q, qdot)
         qdd = W @ (qdd_a - c[mech.active]) + c
         Y = pin.computeJointTorqueRegressor(mech.model, self.data, q, qdot, qdd)
-        return ChainRows(W.T @ Y, SU @ SU_pinv, q, qdot, qdd)
+        return ChainRows(W.T @ Y, Pi, q, qdot, qdd)
 
 
     def rows_at(self, coords: tuple[int, ...], x: np.ndarray, v: np.ndarray, acc: np.ndarray,
@@ -178,13 +188,11 @@ class ChainRegressor:
         if mech.r and float(np.linalg.norm(mech.phi(q))) > 1e-8:
             raise AssemblyError(f"{mech.name!r} cannot be assembled at {dict(zip(idx, np.round(x, 4)))}")
         self.guess = q
-        st = mech.evaluate(q, np.zeros(mech.N), tasks=False)
-        proj = st.projection
+        proj = mech.projection(q)
         ZI = proj.Z[idx]
         G = proj.Z @ np.linalg.solve(ZI, np.eye(len(idx)))
         qdot = G @ v
-        st = mech.evaluate(q, qdot, tasks=False)
-        c = -np.linalg.pinv(st.A) @ st.Adot_qdot if st.A.shape[0] else np.zeros(mech.N)
+        c = drift_acceleration(mech, q, qdot)
         qdd = G @ (acc - c[idx]) + c
         Ya, Pi = self.at(q, qdot, qdd)
         margin = min(float(proj.assumption1_margin), float(np.linalg.svd(ZI, compute_uv=False)[-1]))
@@ -268,9 +276,7 @@ def random_states(mech: Mechanism, count: int, seed: int = 0, spread: float = 0.
     for q in random_configurations(mech, count, rng, spread):
         p = mech.projection(q)
         qdot = p.Z @ rng.normal(0.0, 1.0, p.d)
-        st = mech.evaluate(q, qdot, tasks=False)
-        c = -np.linalg.pinv(st.A) @ st.Adot_qdot if st.A.shape[0] else np.zeros(mech.N)
-        out.append((q, qdot, p.Z @ rng.normal(0.0, 3.0, p.d) + c))
+        out.append((q, qdot, p.Z @ rng.normal(0.0, 3.0, p.d) + drift_acceleration(mech, q, qdot)))
     if len(out) < count:
         raise IdentificationError(f"only {len(out)} of {count} random states of {mech.name!r} could be assembled "
                                   "around its home: check that the home is an assembled, non-singular pose")

@@ -71,14 +71,3 @@ class MotorFriction:
         """The friction law's regressor: (qdot_a, tanh(qdot_a / v_s)), so that tau_f,i = b_i
         col_v,i + c_i col_c,i (each of qdot_a's shape)."""
         return np.asarray(qdot_a, dtype=float), np.tanh(np.asarray(qdot_a, dtype=float) / self.velocity)
-
-
-def checked_offsets(value, n: int, name: str = "encoder_offset") -> np.ndarray:
-    """Encoder offsets o [rad] (m), one per motor, finite: reading = q_a + o."""
-    try:
-        v = np.atleast_1d(np.asarray(value, dtype=float))
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be numbers [rad], got {value!r}") from exc
-    if v.ndim != 1 or v.size != n or not np.all(np.isfinite(v)):
-        raise InputError(f"{name} must be {n} finite values [rad], one per motor, got {v.tolist()}")
-    return v.copy()

@@ -388,9 +388,9 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
 
 def _drives(where: _Where, description: dict, mech: Mechanism) -> None:
     """The file's ``friction:``, ``encoder_offset:`` and ``torque_constant:`` keys onto ``mech``."""
-    from ..core.validation import positive_limits
+    from ..core.validation import as_1d, positive_limits
     from ..errors import InputError
-    from .drives import DEFAULT_SMOOTHING, MotorFriction, checked_offsets
+    from .drives import DEFAULT_SMOOTHING, MotorFriction
 
     friction = description.get("friction")
     if friction is not None:
@@ -412,7 +412,7 @@ def _drives(where: _Where, description: dict, mech: Mechanism) -> None:
     offset = description.get("encoder_offset")
     if offset is not None:
         try:
-            mech.encoder_offset = checked_offsets(offset, mech.n)
+            mech.encoder_offset = as_1d("encoder_offset", offset, mech.n)
         except InputError as exc:
             raise ModelError(f"{where('encoder_offset')}: {exc}") from exc
 

@@ -336,12 +336,31 @@ class Mechanism:
         its experiment)."""
         return self.project(self.home, self.home_velocity)
 
-    def copy_drives(self, other: Mechanism) -> Mechanism:
-        """``other`` with this mechanism's friction, encoder offsets and torque constants (for a
-        copy that changes the model)."""
+    def with_model(self, model: pin.Model, closures: Sequence[FrameMap] | None = None,
+                   tasks: Mapping[str, Task] | None = None, reassemble: bool = False) -> Mechanism:
+        """A copy on ``model``, the same tree with other inertias or placements, with these
+        closures and tasks (None: this mechanism's), and all else this one carries: motors,
+        home, limits, parameters, files, locked idle joints, chart, friction, encoder offsets
+        and torque constants (the robot file's trajectory only with the same tasks: it is
+        their motion). ``reassemble``: the home is the assembly of the same motor positions
+        on the new model (the nearest consistent pose where redundant motors disagree)."""
+        from ..errors import AssemblyError
+
+        other = Mechanism(model, self.active_names, self.closures if closures is None else closures,
+                          self.tasks if tasks is None else tasks, self.home, name=self.name,
+                          description=self.description, torque_limit=self.torque_limit, rtol=self.rtol,
+                          home_velocity=self.home_velocity)
+        other.params, other.urdf, other.chart = self.params, self.urdf, self.chart
+        other.trajectory_spec = self.trajectory_spec if tasks is None else None
+        other.locked_idle = list(self.locked_idle)
         other.friction = self.friction
         other.encoder_offset = None if self.encoder_offset is None else self.encoder_offset.copy()
         other.torque_constant = None if self.torque_constant is None else self.torque_constant.copy()
+        if reassemble:
+            try:
+                other.home = other.assemble(self.home[self.active], guess=self.home).q
+            except AssemblyError:
+                other.home = other.project(self.home).q
         return other
 
     def perturbed(self, relative: float, seed: int = 0, com: float = 0.0) -> Mechanism:

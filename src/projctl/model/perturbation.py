@@ -1,4 +1,4 @@
-"""Model error: a mechanism whose inertial parameters differ from the plant's."""
+"""Model error: a mechanism whose inertial parameters or link lengths differ from the plant's."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..errors import AssemblyError, InputError
+from ..errors import InputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .mechanism import Mechanism
@@ -18,8 +18,6 @@ def perturbed(mech: Mechanism, relative: float, seed: int = 0, com: float = 0.0)
     uniformly in [1 - relative, 1 + relative] (seeded), and whose centres of mass move by
     independent offsets drawn uniformly in [-com, com]^3 [m]: a controller model with
     parameter mismatch. The kinematics, closures, tasks and home are the same."""
-    from .mechanism import Mechanism
-
     if not 0.0 <= relative < 1.0:
         raise InputError(f"relative must lie in [0, 1), got {relative}")
     if not 0.0 <= com < float("inf"):
@@ -31,11 +29,7 @@ def perturbed(mech: Mechanism, relative: float, seed: int = 0, com: float = 0.0)
         f = 1.0 + relative * rng.uniform(-1.0, 1.0)
         lever = inertia.lever.copy() + (com * rng.uniform(-1.0, 1.0, 3) if com else 0.0)
         model.inertias[i] = pin.Inertia(inertia.mass * f, lever, inertia.inertia * f)
-    other = Mechanism(model, mech.active.tolist(), mech.closures, mech.tasks, mech.home, name=mech.name,
-                      description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
-                      home_velocity=mech.home_velocity)
-    other.params = mech.params
-    return mech.copy_drives(other)
+    return mech.with_model(model)
 
 
 def perturbed_geometry(mech: Mechanism, relative: float, seed: int = 0) -> Mechanism:
@@ -47,8 +41,6 @@ def perturbed_geometry(mech: Mechanism, relative: float, seed: int = 0) -> Mecha
     home is re-assembled from the same motor positions (the nearest consistent pose where the
     motors are redundant): the robot a CAD model describes
     within its tolerances."""
-    from .mechanism import Mechanism
-
     if not 0.0 <= relative < 1.0:
         raise InputError(f"relative must lie in [0, 1), got {relative}")
     model = pin.Model(mech.model)
@@ -69,15 +61,7 @@ def perturbed_geometry(mech: Mechanism, relative: float, seed: int = 0) -> Mecha
             continue
         f.placement = pin.SE3(f.placement.rotation, lengthened(f.placement.translation, axes[f.parentJoint]))
         model.frames[i] = f
-    other = Mechanism(model, mech.active.tolist(), mech.closures, mech.tasks, mech.home, name=mech.name,
-                      description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
-                      home_velocity=mech.home_velocity)
-    other.params = mech.params
-    try:
-        other.home = other.assemble(mech.home[mech.active], guess=mech.home).q
-    except AssemblyError:  # redundant motors (r > m): the same motor positions no longer close the loops
-        other.home = other.project(mech.home).q
-    return mech.copy_drives(other)
+    return mech.with_model(model, reassemble=True)
 
 
 def _axis(model: pin.Model, j: int) -> np.ndarray | None:

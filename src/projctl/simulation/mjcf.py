@@ -188,9 +188,8 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
     sites = _sites_of(mech)
     friction: dict[int, tuple[float, float]] = {}  # the robot's motor friction, by joint
     if mech.friction is not None:
-        for i, coord in enumerate(mech.active):
-            j = next(k for k in range(1, model.njoints) if model.joints[k].idx_v == coord)
-            friction[j] = (float(mech.friction.viscous[i]), float(mech.friction.coulomb[i]))
+        for i, name in enumerate(mech.active_names):
+            friction[model.getJointId(name)] = (float(mech.friction.viscous[i]), float(mech.friction.coulomb[i]))
     children: dict[int, list[int]] = {}
     for j in range(1, model.njoints):
         children.setdefault(int(model.parents[j]), []).append(j)

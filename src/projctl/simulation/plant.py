@@ -92,6 +92,7 @@ class InternalPlant:
         self._core_key: tuple = ()
         self._friction_key: tuple | None = None
         self._friction: tuple[np.ndarray, np.ndarray] | None = None
+        self._motor_friction = None  # the mechanism's motor friction that _friction holds
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
         self.set_state(np.array(q, dtype=float), np.array(qdot, dtype=float), None)
@@ -137,10 +138,11 @@ class InternalPlant:
         s = self.settings
         key = (s.viscous, s.coulomb, s.coulomb_velocity)
         try:
-            same = key == self._friction_key
+            same = key == self._friction_key and self.mechanism.friction is self._motor_friction
         except ValueError:  # arrays set in place of the documented floats or tuples
             same = False
         if not same:
+            self._motor_friction = self.mechanism.friction
             viscous, coulomb = s.friction(self.mechanism.N)
             motors = self.mechanism.friction
             if motors is not None:

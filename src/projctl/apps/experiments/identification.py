@@ -33,7 +33,7 @@ import pinocchio as pin
 
 from ...errors import InputError, ProjctlError, SimulationError
 from ...model.drives import MotorFriction
-from ...model.frames import FrameTask, JointTask
+from ...model.frames import FrameTask
 from ...model.mechanism import Mechanism
 from ...model.perturbation import perturbed_geometry
 
@@ -97,10 +97,7 @@ def _step(errors: PlantErrors) -> float:
 
 def with_task(mech: Mechanism, name: str, task) -> Mechanism:
     """A copy of ``mech`` whose only task is ``task`` (the same model, closures, drives)."""
-    out = Mechanism(mech.model, mech.active.tolist(), mech.closures, {name: task}, mech.home, name=mech.name,
-                    torque_limit=mech.torque_limit, rtol=mech.rtol, home_velocity=mech.home_velocity)
-    out.params = mech.params
-    return mech.copy_drives(out)
+    return mech.with_model(mech.model, tasks={name: task})
 
 
 def _run(plant: Mechanism, controller, duration: float, errors: PlantErrors, seed: int, q0=None, qd0=None):
