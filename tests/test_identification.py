@@ -470,3 +470,23 @@ def test_the_summary_gives_bootstrap_intervals_around_the_median():
     assert s["identified_over_true"]["low"] == pytest.approx(1.1)
     assert "warning" not in s
     assert "warning" in summarize(rows[:5])
+
+
+def test_an_excitation_from_a_near_singular_home_is_refused_saying_so(models_dir):
+    import warnings
+
+    from projctl.identification.excitation import design_excitation
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (its home moves when its loops close: load_robot says so)
+        mech = projctl.load_robot(models_dir / "robot_delta")
+    with pytest.raises(IdentificationError, match="too near a singularity"):
+        design_excitation(mech, candidates=1, refine=0)
+
+
+def test_a_file_that_is_not_an_npz_archive_is_refused(tmp_path):
+    mech = projctl.mechanisms.load("five-bar")
+    bad = tmp_path / "log.npz"
+    bad.write_text("not an archive")
+    with pytest.raises(InputError, match="not one"):
+        read_log(bad, mech)

@@ -196,6 +196,10 @@ def _columns(path: Path, header: list[str], values: np.ndarray, prefix: str, mot
 
 
 def _npz(path: Path) -> dict[str, np.ndarray]:
+    import zipfile
+
+    if not zipfile.is_zipfile(path):
+        raise InputError(f"{path}: cannot be read as an npz archive (it is not one: np.savez writes them)")
     try:
         with np.load(path, allow_pickle=False) as data:
             return {k: np.asarray(data[k]) for k in data.files}

@@ -227,11 +227,14 @@ def design_excitation(mech: Mechanism, duration: float = 10.0, harmonics: int = 
             raise InputError(f"{name} must be a positive integer, got {value!r}")
     task = default_task(mech)["motors"]
     coords = tuple(int(c) for c in task.coordinates)
+    home_proj = mech.projection(mech.home)
+    at_home = min(home_proj.assumption1_margin, float(np.linalg.svd(home_proj.Z[list(coords)], compute_uv=False)[-1]))
     if margin is None:
-        home_proj = mech.projection(mech.home)
-        at_home = min(home_proj.assumption1_margin,
-                      float(np.linalg.svd(home_proj.Z[list(coords)], compute_uv=False)[-1]))
         margin = max(3.0 * SINGULAR_MARGIN, 0.5 * at_home)
+    if at_home < margin:
+        raise IdentificationError(f"the home of {mech.name!r} is too near a singularity to excite from: its margin "
+                                  f"{at_home:.3g} is below the {margin:.3g} required (Assumption 1's, or the motors' "
+                                  "rows of Z): give the robot file a home clear of singularities")
     base = base or base_parameters(mech)
     if torque_limit is not None:
         limit = _limits(np.broadcast_to(np.asarray(torque_limit, dtype=float), (mech.n,)))
