@@ -15,6 +15,18 @@
 
 namespace projctl {
 
+// Two builds of a kernel, chosen at load time (AVX2 with FMA where the processor has them,
+// SSE2 otherwise), only on x86-64 with a compiler that has target_clones and ifuncs (GCC,
+// Clang on glibc); every other architecture and compiler compiles the portable default.
+#if defined(__x86_64__) && defined(__linux__) && defined(__has_attribute)
+#if __has_attribute(target_clones)
+#define PROJCTL_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#endif
+#endif
+#ifndef PROJCTL_CLONES
+#define PROJCTL_CLONES
+#endif
+
 namespace {
 
 // Above this many columns a QR factorization first reduces B to its n x n triangular factor
@@ -63,7 +75,7 @@ inline __attribute__((always_inline)) void jacobi_angle(double alpha, double bet
 // processor has them, SSE2 otherwise) and chosen at load time: no Eigen type is compiled for
 // the other instruction set, so the build's Eigen layouts stay those of the pin wheel.
 // `slots` holds 2 (n + 1) indices, `pairs` 4 (n + 1) / 2 doubles.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 void jacobi_sweeps(double* X, Eigen::Index m, double* Y, Eigen::Index n, double* d, Eigen::Index* slots,
                    double* pairs) {
   const Eigen::Index ld = m;
@@ -148,7 +160,7 @@ inline __attribute__((always_inline)) void subtract_four(const double* v, Eigen:
 // The right-looking elimination of SmallLU on the n x n column-major a: piv[k] is the row
 // swapped with row k. Plain loops over contiguous columns, the trailing ones four at a time
 // (subtract_four), compiled like jacobi_sweeps.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 void lu_factor(double* a, Eigen::Index n, Eigen::Index* piv) {
   for (Eigen::Index k = 0; k < n; ++k) {
     double* ck = a + k * n;
@@ -350,7 +362,7 @@ inline __attribute__((always_inline)) void lower_transposed(const double* T, Eig
   }
 }
 
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 void substitute(const double* T, Eigen::Index n, Eigen::Index ldt, int which, double* B, Eigen::Index k,
                 Eigen::Index ldb) {
   switch (static_cast<Triangle>(which)) {
@@ -377,7 +389,7 @@ void substitute(const double* T, Eigen::Index n, Eigen::Index ldt, int which, do
 
 // X <- X L^-T: column j of X L^T = S is sum_{c <= j} L(j, c) x_c, so x_j follows from the
 // columns before it (updates along X's contiguous columns). Compiled like jacobi_sweeps.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 void right_substitute(const double* L, Eigen::Index n, double* X, Eigen::Index N) {
   for (Eigen::Index j = 0; j < n; ++j) {
     double* xj = X + j * N;
@@ -401,7 +413,7 @@ void right_substitute(const double* L, Eigen::Index n, double* X, Eigen::Index N
 // at a leg's 18 x 16 block. Compiled like jacobi_sweeps.
 typedef double Packet4 __attribute__((vector_size(32)));
 
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 void row_gram_kernel(const double* T, Eigen::Index n, Eigen::Index m, Eigen::Index ldt, double* G) {
   for (Eigen::Index j = 0; j < n; j += 4) {
     for (Eigen::Index i = j / 8 * 8; i < n; i += 8) {
@@ -440,7 +452,7 @@ void row_gram_kernel(const double* T, Eigen::Index n, Eigen::Index m, Eigen::Ind
 
 // G = B^T B for the m x n column-major B (leading dimension ldb) into the n x n G, each pair of
 // columns' dot product once. Compiled like jacobi_sweeps.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 void gram_kernel(const double* B, Eigen::Index m, Eigen::Index n, Eigen::Index ldb, double* G) {
   for (Eigen::Index j = 0; j < n; ++j) {
     const double* bj = B + j * ldb;
@@ -459,7 +471,7 @@ void gram_kernel(const double* B, Eigen::Index m, Eigen::Index n, Eigen::Index l
 // panel's earlier ones, then scaled by its pivot), then the trailing lower triangle takes the
 // panel's rank-4 update in one loop a column (four right-looking steps took four). False at a
 // squared pivot not above `floor`. Compiled like jacobi_sweeps.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 bool cholesky_factor(double* a, Eigen::Index n, double floor) {
   for (Eigen::Index k = 0; k < n; k += 4) {
     const Eigen::Index w = std::min<Eigen::Index>(4, n - k);
@@ -495,7 +507,7 @@ bool cholesky_factor(double* a, Eigen::Index n, double floor) {
 // The Householder elimination of SmallQR on the m x n column-major a (m >= n): column k's
 // reflector zeroes a(k+1:, k); tau[k] its scale. Plain loops, the trailing columns four at a
 // time (as in lu_factor), compiled like jacobi_sweeps.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 void qr_factor(double* a, Eigen::Index m, Eigen::Index n, double* tau) {
   for (Eigen::Index k = 0; k < n; ++k) {
     double* ck = a + k * m;
@@ -1298,7 +1310,7 @@ namespace {
 // (leading dimension ldb): b vanishes wherever o does not (a NaN or an inf in b counts as not
 // zero). The products' bits, sign cleared, are or-ed together: no chain of additions sets the
 // pace, as a sum's did (a tenth of a two-legged robot's step). Compiled like jacobi_sweeps.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+PROJCTL_CLONES
 bool outside_zero(const double* o, const double* b, Eigen::Index r, Eigen::Index m, Eigen::Index ldb) {
   std::uint64_t bits = 0;
   // (contiguous columns make one run: the reduction's tail once, not once a column)
