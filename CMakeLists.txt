@@ -23,6 +23,10 @@ if(NOT cmeel_rc EQUAL 0)
 endif()
 list(APPEND CMAKE_PREFIX_PATH "${CMEEL_PREFIX}")
 find_package(pinocchio REQUIRED CONFIG)
+# eiquadprog (the stack-of-tasks' Goldfarb-Idnani dual active-set QP solver, from its cmeel
+# wheel) solves the allocations' QPs and LPs. The installed headers do not expose it (Allocator
+# keeps it behind a pimpl); libprojctl_core links its shared library.
+find_package(eiquadprog REQUIRED CONFIG)
 
 execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir OUTPUT_VARIABLE nanobind_ROOT
                 OUTPUT_STRIP_TRAILING_WHITESPACE)
@@ -33,6 +37,7 @@ set(PROJCTL_DEST projctl)
 
 add_library(projctl_core SHARED
   cpp/src/linalg.cpp
+  cpp/src/allocation.cpp
   cpp/src/evaluator.cpp
   cpp/src/model_io.cpp
   cpp/src/law.cpp
@@ -42,7 +47,7 @@ add_library(projctl_core SHARED
 add_library(projctl::core ALIAS projctl_core)
 target_include_directories(projctl_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
                                                $<INSTALL_INTERFACE:${PROJCTL_DEST}/include>)
-target_link_libraries(projctl_core PUBLIC pinocchio::pinocchio_default)
+target_link_libraries(projctl_core PUBLIC pinocchio::pinocchio_default PRIVATE eiquadprog::eiquadprog)
 # -fno-math-errno: sqrt and friends inline (no errno to set); the results are unchanged.
 # -fopenmp-simd: the `omp simd` loops of the small kernels (Jacobi sweeps, LU, QR) vectorize
 # their sums (no OpenMP runtime is linked).
@@ -51,7 +56,7 @@ set_target_properties(projctl_core PROPERTIES EXPORT_NAME core
   # installed in site-packages/projctl/lib; Pinocchio's libraries in site-packages/cmeel.prefix/lib
   INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib")
 
-nanobind_add_module(_core NB_STATIC cpp/python/module.cpp)
+nanobind_add_module(_core NB_STATIC cpp/python/module.cpp cpp/python/allocation.cpp)
 target_link_libraries(_core PRIVATE projctl_core)
 set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib;$ORIGIN/../cmeel.prefix/lib")
 

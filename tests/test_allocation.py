@@ -11,7 +11,8 @@ import scipy.linalg
 import scipy.optimize
 
 from projctl import InputError, Projection
-from projctl.core.allocation import AllocationOptions, Preload, WarmStart, allocate_reduced, reduced_problem
+from projctl.core.allocation import AllocationOptions, Preload, WarmStart, allocate_reduced
+from projctl.testing.allocation import reference_reduced_problem as reduced_problem
 
 
 def _case(seed: int, redundancy: int = 2):
@@ -194,7 +195,7 @@ def test_warm_start_gives_the_cold_solution():
                 _assert_box_kkt(p.Z_a, b, lo, hi, np.eye(p.n), np.zeros(p.n), a.tau_a, atol=1e-6)
             np.testing.assert_allclose(p.Z_a.T @ a.tau_a, b, atol=1e-10)
         np.testing.assert_allclose(a_warm.tau_a, a_cold.tau_a, atol=1e-6)
-    assert warm.duals  # the multipliers were kept
+    assert warm.allocator is not None  # the compiled allocator was kept
 
 
 def test_reduced_problem_describes_the_motion():
@@ -237,7 +238,7 @@ def test_preload_needs_limits_and_a_pattern():
 def test_one_internal_direction_closed_form_equals_daqp():
     """Redundancy one is solved in closed form (an interval on a line); DAQP on the same QP is
     the second formulation."""
-    from projctl.core import allocation as al
+    from projctl.testing import allocation as al
 
     for seed in range(20):
         p, tau_par, rng = _case(seed, redundancy=1)

@@ -14,7 +14,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "projctl"
 
 # The layers, bottom up (docs/architecture.md). A module may import its own layer and lower ones.
-LAYERS = ["errors", "core", "_core", "_kernels", "model", "mechanisms", "control", "simulation", "identification",
+LAYERS = ["errors", "_core", "core", "_kernels", "model", "mechanisms", "control", "simulation", "identification",
           "testing", "apps"]
 LIBRARY = set(LAYERS[: LAYERS.index("identification") + 1])
 

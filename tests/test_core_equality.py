@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 import projctl
+from projctl import _core
 from projctl import mechanisms
 from projctl.apps.motions import default_motion
 from projctl.core.tolerance import is_exact
@@ -101,14 +102,18 @@ def test_the_reduced_allocation_problem_is_the_references(name):
     ctrl = projctl.TrackingController(mech, traj, 300, 30)
     for q, qdot in _states(mech, seeds=2):
         st = reference.evaluate(mech, q, qdot)
-        values = ctrl._law_values(0.2, st)
-        Za, b = values.reduced()
+        xd, vd, ad = ctrl.desired(0.2)
+        ts = st.task(ctrl.task)
+        lp = ctrl.law_params
+        tau_par, tau0, Za, b, _, _, _ = _core.control_step(
+            st.M, st.h, st.g, st.A, st.Adot_qdot, st.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x, xd, vd, ad, lp.law,
+            lp.Kp, lp.Kd, lp.damping, lp.rtol, lp.active.tolist(), lp.passive.tolist())
         P = np.eye(mech.N) - np.linalg.pinv(st.A, rcond=reference.RCOND) @ st.A
         a = mech.active
         _close(Za @ Za.T, P[np.ix_(a, a)])
-        _close(Za @ b, (P @ values.tau_par)[a])
+        _close(Za @ b, (P @ tau_par)[a])
         # bounded allocation with every limit active: the box's corner nearest the min-norm torque
-        lim = 0.5 * np.maximum(np.abs(values.tau_min_norm), 1e-3)
+        lim = 0.5 * np.maximum(np.abs(tau0), 1e-3)
         bounded = projctl.TrackingController(mech, traj, 300, 30, allocation="bounded", torque_limit=lim)
         out = bounded.torque(0.2, q, qdot)
         assert np.all(np.abs(out.tau_a) <= lim * (1 + 1e-12))

@@ -18,6 +18,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "bindings.hpp"
 #include "projctl/controller.hpp"
 #include "projctl/description.hpp"
 #include "projctl/dynamics.hpp"
@@ -102,12 +103,13 @@ struct PyController {
   projctl::Target target;
   projctl::StepResult result;
   projctl::EstimatorState state;
+  projctl::Command command;
 };
 
 size_t step_size(const projctl::Evaluator& ev, const projctl::Controller& c) {
   const size_t N = static_cast<size_t>(ev.nv()), n = c.law().active.size(), m = c.law().passive.size();
   const size_t r = static_cast<size_t>(ev.sizes().r), k = static_cast<size_t>(c.task_stop() - c.task_start());
-  return 3 * N + m + r + 2 * k + N + n + 2 * N + projctl::kScalars + N + n * N;
+  return 3 * N + m + r + 2 * k + N + n + 2 * N + projctl::kScalars + N + n * N + n + N + 6;
 }
 
 template <class T>
@@ -121,6 +123,7 @@ NB_MODULE(_core, m) {
   m.doc() = "The compiled core of projctl (C++ against Pinocchio and Eigen).";
   m.attr("DEFAULT_RTOL") = projctl::kDefaultRtol;
   m.attr("EXACT_RTOL") = projctl::kExactRtol;
+  bind_allocation(m);
   m.def("threshold", &projctl::threshold, "s_max"_a, "rtol"_a);
   m.def("is_exact", &projctl::is_exact, "error"_a, "demand"_a);
 
@@ -191,6 +194,24 @@ NB_MODULE(_core, m) {
            },
            "Kw"_a, "dynamic"_a, "jump_threshold"_a, "jump_time"_a)
       .def("set_singular_margin", [](PyController& c, double v) { c.ctrl->set_singular_margin(v); }, "margin"_a)
+      .def("set_allocation",
+           [](PyController& c, const projctl::AllocationSettings& s, Eigen::Index n) {
+             c.ctrl->actuation().set_allocation(s, n);
+           },
+           "settings"_a, "n"_a)
+      .def("clear_warm_start", [](PyController& c) { c.ctrl->actuation().allocator().clear_warm_start(); })
+      .def("set_singular_cap", [](PyController& c, const Vec& cap) { c.ctrl->actuation().set_singular_cap(cap); },
+           "cap"_a)
+      .def("set_friction",
+           [](PyController& c, const Vec& viscous, const Vec& coulomb, double velocity) {
+             projctl::Drives d;
+             d.viscous = viscous;
+             d.coulomb = coulomb;
+             d.velocity = velocity;
+             c.ctrl->actuation().set_drives(d);
+           },
+           "viscous"_a, "coulomb"_a, "velocity"_a)
+
       .def("set_target",
            [](PyController& c, int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table,
               double t0, double h) { c.target = target(kind, p0, p1, p2, p3, table, t0, h); },
@@ -245,6 +266,19 @@ NB_MODULE(_core, m) {
              const Mat& Za = r.law.Za;  // row-major n x d
              for (Eigen::Index i = 0; i < Za.rows(); ++i)
                for (Eigen::Index j = 0; j < Za.cols(); ++j) *p++ = Za(i, j);
+             // the command: the allocation within the limits, the status, the compensation
+             p = out.data() + (static_cast<Eigen::Index>(out.shape(0)) - (n + ev.nv() + 6));  // after Z_a's room
+             projctl::Command& cmd = c.command;
+             c.ctrl->finish(r, c.state.jumped, qdot_a, cmd);
+             p = put(p, cmd.tau_a);
+             p = put(p, cmd.tau_perp);
+             const auto& a = cmd.allocation;
+             *p++ = static_cast<double>(cmd.status);
+             *p++ = static_cast<double>(a.status);
+             *p++ = a.tangential_error;
+             *p++ = a.demand;
+             *p++ = a.limit_ratio;
+             *p++ = cmd.near_singular ? 1.0 : 0.0;
              return true;
            },
            "q_a"_a, "qdot_a"_a, "dt"_a, "correct"_a, "t"_a, "out"_a, "xd"_a.none() = nb::none(),

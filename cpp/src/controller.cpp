@@ -12,7 +12,9 @@ namespace projctl {
 Controller::Controller(std::shared_ptr<Evaluator> ev, int task_start, int task_stop, LawParams law,
                        EstimatorParams estimator, double singular_margin)
     : ev_(std::move(ev)), task_start_(task_start), task_stop_(task_stop), law_(std::move(law)),
-      est_(std::move(estimator)), singular_margin_(singular_margin) {
+      est_(std::move(estimator)) {
+  actuation_.set_singular_margin(singular_margin);
+  actuation_.set_allocation(AllocationSettings{}, static_cast<Eigen::Index>(law_.active.size()));
   if (task_start < 0 || task_stop < task_start || task_stop > ev_->sizes().rows)
     throw std::invalid_argument("task rows out of the plan's range");
   law_.task_columns = ev_->coordinate_rows(task_start_, task_stop_);
@@ -21,6 +23,8 @@ Controller::Controller(std::shared_ptr<Evaluator> ev, int task_start, int task_s
 void Controller::set_law(LawParams law) {
   law_ = std::move(law);
   law_.task_columns = ev_->coordinate_rows(task_start_, task_stop_);
+  const auto n = static_cast<Eigen::Index>(law_.active.size());
+  if (actuation_.allocator().motors() != n) actuation_.set_allocation(AllocationSettings{}, n);
 }
 
 void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qdot_a, double dt, bool correct, double t,
@@ -75,21 +79,98 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   out.law.sc[kJumped] = state.jumped ? 1.0 : 0.0;
 }
 
-int64_t Controller::status(const StepResult& r, bool jumped, Vec& tau_a, double& error) const {
-  const auto& sc = r.law.sc;
-  tau_a = r.law.tau_a;
-  error = sc[kError];
-  int64_t code = is_exact(error, sc[kDemand]) ? kOk : kUnreachable;
-  if (!(tau_a.allFinite() && std::isfinite(sc[kDemand]))) {
-    // Never send a NaN or an inf to a motor: zero torque, and say so.
-    tau_a.setZero();
-    error = std::numeric_limits<double>::infinity();
-    return kInvalid;
+void Actuation::set_allocation(const AllocationSettings& settings, Eigen::Index n) { allocator_.set(settings, n); }
+
+void Actuation::set_singular_margin(double margin) {
+  if (!(margin >= 0.0) || !std::isfinite(margin))
+    throw std::invalid_argument("singular_margin must be a finite number >= 0");
+  singular_margin_ = margin;
+}
+
+void Actuation::set_singular_cap(const Vec& cap) {
+  if (cap.size() && (cap.size() != allocator_.motors() || !cap.allFinite() || !(cap.minCoeff() > 0.0)))
+    throw std::invalid_argument("singular_torque_cap must give one positive torque [N m] per motor, or none");
+  cap_ = cap;
+}
+
+void Actuation::set_drives(const Drives& drives) {
+  const auto n = allocator_.motors();
+  auto check = [n](const Vec& v, const char* what, bool nonnegative) {
+    if (v.size() != 0 && v.size() != n)
+      throw std::invalid_argument(std::string("drives: ") + what + " must have one entry per motor or none");
+    if (!v.allFinite() || (nonnegative && v.size() && v.minCoeff() < 0.0))
+      throw std::invalid_argument(std::string("drives: ") + what + " must be finite" +
+                                  (nonnegative ? " and >= 0" : ""));
+  };
+  check(drives.offset, "offset", false);
+  check(drives.viscous, "viscous", true);
+  check(drives.coulomb, "coulomb", true);
+  if (drives.viscous.size() != drives.coulomb.size())
+    throw std::invalid_argument("drives: give viscous and coulomb friction together");
+  if (!(drives.velocity > 0.0) || !std::isfinite(drives.velocity))
+    throw std::invalid_argument("drives: velocity must be a positive number [rad/s]");
+  drives_ = drives;
+}
+
+double Actuation::compensate(Vec& tau, const VecRef& qdot_a) const {
+  if (drives_.viscous.size() == 0) return 0.0;
+  tau.array() += drives_.viscous.array() * qdot_a.array() +
+                 drives_.coulomb.array() * (qdot_a.array() / drives_.velocity).tanh();
+  const Vec& lim = allocator_.settings().limit;
+  if (lim.size() == 0) return 0.0;
+  double cut2 = 0.0;
+  for (Eigen::Index i = 0; i < tau.size(); ++i) {
+    const double c = std::min(std::max(tau(i), -lim(i)), lim(i));
+    cut2 += (tau(i) - c) * (tau(i) - c);
+    tau(i) = c;
   }
-  if (jumped) return kEstimatorJump;
+  return std::sqrt(cut2);
+}
+
+void Actuation::finish(const LawResult& law, const std::vector<int>& active, bool jumped, const VecRef& qdot_a,
+                       Command& out) {
+  const auto& sc = law.sc;
+  const AllocationSettings& s = allocator_.settings();
+  const Vec& lim = s.limit;
+  AllocationResult& a = out.allocation;
+  const bool has_lim = lim.size() > 0;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const bool plain = s.method == Method::kMinNorm && !has_lim && s.internal.size() == 0;
+  const bool fits = has_lim && law.tau_a.allFinite() && (law.tau_a.cwiseAbs() - lim).maxCoeff() <= 0.0;
+  if (plain || (s.method == Method::kBounded && s.internal.size() == 0 && fits && is_exact(sc[kError], sc[kDemand]))) {
+    // No limit active: the QP's solution is the minimum-norm torque (eq. (16) -> (15)).
+    a.tau_a = law.tau_a;
+    a.status = is_exact(sc[kError], sc[kDemand]) ? kOk : kUnreachable;
+    a.tangential_error = sc[kError];
+    a.demand = sc[kDemand];
+    a.limit_ratio = has_lim ? law.tau_a.cwiseAbs().cwiseQuotient(lim).maxCoeff() : nan;
+  } else {
+    allocator_.solve(law.Za, law.b, a);
+  }
   const double th = singular_margin_;
-  if (sc[kAssumption1] < th || sc[kActuation] < th || sc[kTask] < th) return kNearSingular;
-  return code;
+  out.near_singular = sc[kAssumption1] < th || sc[kActuation] < th || sc[kTask] < th;
+  Vec& tau = out.tau_a;
+  tau = a.tau_a;
+  if (!(tau.allFinite() && std::isfinite(sc[kDemand]))) {
+    // Never send a NaN or an inf to a motor, nor the torque of a demand whose norm overflows:
+    // zero torque, and say so.
+    tau.setZero(allocator_.motors());
+    a.status = kInvalid;
+    a.tangential_error = std::numeric_limits<double>::infinity();
+    a.demand = a.limit_ratio = nan;
+  } else {
+    if (out.near_singular && cap_.size()) tau = tau.cwiseMax(-cap_).cwiseMin(cap_);
+    const double cut = compensate(tau, qdot_a);
+    if (cut > 0.0) {
+      a.status = kClipped;
+      a.tangential_error += cut;
+    }
+    if (has_lim) a.limit_ratio = tau.cwiseAbs().cwiseQuotient(lim).maxCoeff();
+  }
+  a.tau_a = tau;
+  out.tau_perp = -law.tau_par;
+  for (size_t i = 0; i < active.size(); ++i) out.tau_perp(active[i]) += tau(static_cast<Eigen::Index>(i));
+  out.status = a.status == kInvalid ? kInvalid : jumped ? kEstimatorJump : out.near_singular ? kNearSingular : a.status;
 }
 
 namespace {
@@ -111,8 +192,10 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
   const Eigen::Index n = static_cast<Eigen::Index>(p_active.size());
   LoopEnd end;
   double t_prev = 0.0;
-  Vec q_a(n), qdot_a(n), tau_a, values;
+  Vec q_a(n), qdot_a(n), values;
   StepResult r;
+  Command cmd;
+  const Vec& tau_a = cmd.tau_a;
   for (int64_t i = 0; i < log.steps; ++i) {
     const double t = static_cast<double>(i) * dt;
     const double speed2 = v.squaredNorm();
@@ -134,8 +217,7 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
     t_prev = t;
     ctrl.step(est, q_a, qdot_a, step_dt, ctrl.estimator().dynamic && step_dt > 0.0, t, static_cast<long>(i), target,
               r);
-    double err;
-    const int64_t code = ctrl.status(r, est.jumped, tau_a, err);
+    ctrl.finish(r, est.jumped, qdot_a, cmd);
     log.t[i] = t;
     put_row(log.q, i, q);
     put_row(log.qdot, i, v);
@@ -150,8 +232,8 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
     put_row(log.phi, i, values.head(pr));
     put_row(log.x_d, i, r.x_d);
     log.tau_par_norm[i] = r.law.tau_par.norm();
-    log.tangential_error[i] = err;
-    log.status[i] = code;
+    log.tangential_error[i] = cmd.allocation.tangential_error;
+    log.status[i] = cmd.status;
     log.assumption1_margin[i] = r.law.sc[kAssumption1];
     log.actuation_margin[i] = r.law.sc[kActuation];
     log.task_margin[i] = r.law.sc[kTask];
@@ -184,25 +266,6 @@ void RealtimeController::reset(const Vec& q_a, const Vec& qhat_p) {
   started_ = false;
 }
 
-void RealtimeController::set_drives(const Drives& drives) {
-  const auto n = static_cast<Eigen::Index>(ctrl_->law().active.size());
-  auto check = [n](const Vec& v, const char* what, bool nonnegative) {
-    if (v.size() != 0 && v.size() != n)
-      throw std::invalid_argument(std::string("drives: ") + what + " must have one entry per motor or none");
-    if (!v.allFinite() || (nonnegative && v.size() && v.minCoeff() < 0.0))
-      throw std::invalid_argument(std::string("drives: ") + what + " must be finite" +
-                                  (nonnegative ? " and >= 0" : ""));
-  };
-  check(drives.offset, "offset", false);
-  check(drives.viscous, "viscous", true);
-  check(drives.coulomb, "coulomb", true);
-  if (drives.viscous.size() != drives.coulomb.size())
-    throw std::invalid_argument("drives: give viscous and coulomb friction together");
-  if (!(drives.velocity > 0.0) || !std::isfinite(drives.velocity))
-    throw std::invalid_argument("drives: velocity must be a positive number [rad/s]");
-  drives_ = drives;
-}
-
 const Output& RealtimeController::update(double t, const Vec& q_a, const Vec& qdot_a) {
   const auto n = static_cast<Eigen::Index>(ctrl_->law().active.size());
   if (!std::isfinite(t)) throw std::invalid_argument("update: t must be a finite number");
@@ -218,15 +281,18 @@ const Output& RealtimeController::update(double t, const Vec& q_a, const Vec& qd
   }
   const bool correct = ctrl_->estimator().dynamic && dt > 0.0;
   const Vec* reading = &q_a;
-  if (drives_.offset.size()) {  // the encoders read q_a + offset
-    reading_ = q_a - drives_.offset;
+  const Drives& drives = ctrl_->actuation().drives();
+  if (drives.offset.size()) {  // the encoders read q_a + offset
+    reading_ = q_a - drives.offset;
     reading = &reading_;
   }
   ctrl_->step(state, *reading, qdot_a, dt, correct, t, -1, target_, work_);
-  out_.status = ctrl_->status(work_, state.jumped, out_.tau_a, out_.tangential_error);
-  if (drives_.viscous.size() && out_.status != kInvalid)  // the motors' own friction, compensated
-    out_.tau_a.array() += drives_.viscous.array() * qdot_a.array() +
-                          drives_.coulomb.array() * (qdot_a.array() / drives_.velocity).tanh();
+  ctrl_->finish(work_, state.jumped, qdot_a, command_);
+  out_.tau_a = command_.tau_a;
+  out_.status = command_.status;
+  out_.allocation_status = command_.allocation.status;
+  out_.tangential_error = command_.allocation.tangential_error;
+  out_.limit_ratio = command_.allocation.limit_ratio;
   out_.assumption1_margin = work_.law.sc[kAssumption1];
   out_.actuation_margin = work_.law.sc[kActuation];
   out_.task_margin = work_.law.sc[kTask];

@@ -7,22 +7,63 @@
 #include <memory>
 #include <string>
 
+#include "projctl/allocation.hpp"
 #include "projctl/dynamics.hpp"
 #include "projctl/evaluator.hpp"
 #include "projctl/law.hpp"
 
 namespace projctl {
 
-/// The status codes, in the order of projctl.core.status.STATUSES.
-enum Status : int64_t {
-  kOk = 0,
-  kUnreachable = 1,
-  kInvalid = 2,
-  kLimited = 3,
-  kClipped = 4,
-  kBaseline = 5,
-  kNearSingular = 6,
-  kEstimatorJump = 7
+/// What a robot's drives add to its model (projctl.model.drives): the encoders read q_a +
+/// offset [rad]; each motor loses tau_f = viscous qdot + coulomb tanh(qdot / velocity) [N m],
+/// which the controller adds to its torque. Empty vectors: none.
+struct Drives {
+  Vec offset;             // [rad], one per motor, or empty
+  Vec viscous, coulomb;   // [N m s/rad], [N m], one per motor, or empty
+  double velocity = 1e-2;  // [rad/s], the Coulomb law's smoothing velocity
+};
+
+/// What the motors get from a law's result: the torque sent [N m], the allocation's result
+/// (its status and tangential error, after the drives' compensation), tau_perp = [tau_a; 0] -
+/// tau_par, and the step's status: "invalid" first, then "estimator-jump", "near-singular",
+/// then the allocation's.
+struct Command {
+  Vec tau_a, tau_perp;
+  AllocationResult allocation;
+  int64_t status = kOk;
+  bool near_singular = false;
+};
+
+/// The motor side of a control step, after the law: the allocation within the limits, the
+/// near-singular status and torque cap, the drives' friction compensation, and the refusal of
+/// a non-finite torque (zero torque, "invalid"). One per controller.
+class Actuation {
+ public:
+  /// The allocation's settings for n motors (checked: std::invalid_argument names the field).
+  void set_allocation(const AllocationSettings& settings, Eigen::Index n);
+  const AllocationSettings& allocation() const { return allocator_.settings(); }
+  Allocator& allocator() { return allocator_; }
+  /// The margin below which a step is "near-singular" (0: never).
+  void set_singular_margin(double margin);
+  double singular_margin() const { return singular_margin_; }
+  /// The motor torque cap [N m] of near-singular steps (empty: none).
+  void set_singular_cap(const Vec& cap);
+  /// The drives' offsets and friction (checked: one entry per motor, finite, friction >= 0).
+  void set_drives(const Drives& drives);
+  const Drives& drives() const { return drives_; }
+
+  /// The command of a law's result (`qdot_a` [rad/s] the motors' speeds, for the friction).
+  void finish(const LawResult& law, const std::vector<int>& active, bool jumped, const VecRef& qdot_a,
+              Command& out);
+  /// The drives' friction tau_f(qdot_a) added to tau, clipped to the limit; the norm of what
+  /// the limit cut [N m] (0 without friction or limit).
+  double compensate(Vec& tau, const VecRef& qdot_a) const;
+
+ private:
+  Allocator allocator_;
+  double singular_margin_ = 0.0;
+  Vec cap_;
+  Drives drives_;
 };
 
 /// Everything one control step computes.
@@ -39,7 +80,7 @@ class Controller {
              double singular_margin);
   void set_law(LawParams law);
   void set_estimator(EstimatorParams estimator) { est_ = std::move(estimator); }
-  void set_singular_margin(double margin) { singular_margin_ = margin; }
+  void set_singular_margin(double margin) { actuation_.set_singular_margin(margin); }
 
   /// One step from the estimator's state: predictor q_hat_p + dt Q q_a_dot of the previous
   /// sample, phi and A at the reading, corrector -dt A_p^T K_w phi (when `correct`), then the
@@ -48,25 +89,26 @@ class Controller {
   void step(EstimatorState& state, const VecRef& q_a, const VecRef& qdot_a, double dt, bool correct, double t, long row,
             const Target& target, StepResult& out);
 
-  /// The status of a minimum-norm step (the rule of ProjectedController._finish): "invalid"
-  /// with zero torque for a non-finite torque or demand, else "estimator-jump", then
-  /// "near-singular" for a margin below the singular margin, then "ok" / "unreachable" by the
-  /// exactness rule. `tau_a` and `error` are what the motors get and the tangential error.
-  int64_t status(const StepResult& r, bool jumped, Vec& tau_a, double& error) const;
+  /// The command of the last step's result `r` (see Actuation::finish).
+  void finish(const StepResult& r, bool jumped, const VecRef& qdot_a, Command& out) {
+    actuation_.finish(r.law, law_.active, jumped, qdot_a, out);
+  }
+  Actuation& actuation() { return actuation_; }
+  const Actuation& actuation() const { return actuation_; }
 
   const LawParams& law() const { return law_; }
   const EstimatorParams& estimator() const { return est_; }
   Evaluator& evaluator() { return *ev_; }
   int task_start() const { return task_start_; }
   int task_stop() const { return task_stop_; }
-  double singular_margin() const { return singular_margin_; }
+  double singular_margin() const { return actuation_.singular_margin(); }
 
  private:
   std::shared_ptr<Evaluator> ev_;
   int task_start_, task_stop_;
   LawParams law_;
   EstimatorParams est_;
-  double singular_margin_;
+  Actuation actuation_;
   LawWorkspace work_;
   EstimatorWork est_work_;
   // buffers of a step, kept so that a warm step allocates less
@@ -102,19 +144,11 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
 
 /// The motor command of one real-time step.
 struct Output {
-  Vec tau_a;  // [N m], zero on an invalid step
-  int64_t status = kOk;
+  Vec tau_a;  // [N m], zero on an invalid step, within the allocation's limits
+  int64_t status = kOk, allocation_status = kOk;
+  double limit_ratio = 0.0;  // max_i |tau_a,i| / tau_max,i (NaN without limits)
   double tangential_error = 0.0, assumption1_margin = 0.0, actuation_margin = 0.0, task_margin = 0.0;
   Vec x, x_d, qhat;  // the task value and its target, the estimated full configuration
-};
-
-/// What a robot's drives add to its model (projctl.model.drives): the encoders read q_a +
-/// offset [rad]; each motor loses tau_f = viscous qdot + coulomb tanh(qdot / velocity) [N m],
-/// which the controller adds to its torque. Empty vectors: none.
-struct Drives {
-  Vec offset;             // [rad], one per motor, or empty
-  Vec viscous, coulomb;   // [N m s/rad], [N m], one per motor, or empty
-  double velocity = 1e-2;  // [rad/s], the Coulomb law's smoothing velocity
 };
 
 /// A stateful tracking controller for a C++ control loop: encoders in, motor torques out,
@@ -129,8 +163,8 @@ class RealtimeController {
   const Output& update(double t, const Vec& q_a, const Vec& qdot_a);
   Controller& controller() { return *ctrl_; }
   /// The drives' offsets and friction (checked: one entry per motor, finite, friction >= 0).
-  void set_drives(const Drives& drives);
-  const Drives& drives() const { return drives_; }
+  void set_drives(const Drives& drives) { ctrl_->actuation().set_drives(drives); }
+  const Drives& drives() const { return ctrl_->actuation().drives(); }
 
  private:
   std::shared_ptr<Controller> ctrl_;
@@ -139,8 +173,8 @@ class RealtimeController {
   bool started_ = false;
   double t_ = 0.0, max_gap_;
   StepResult work_;
+  Command command_;
   Output out_;
-  Drives drives_;
   Vec reading_;  // q_a - offset, kept storage
 };
 

@@ -135,6 +135,11 @@ SCALARS = ("rank", "assumption1_margin", "actuation_margin", "task_margin", "tan
 SC_RANK, SC_A1, SC_ACTUATION, SC_TASK, SC_ERROR, SC_DEMAND, SC_MONITOR, SC_JUMPED = range(len(SCALARS))
 
 
+# The command's scalars (the allocation and the step's status), after the command's vectors.
+COMMAND_SCALARS = ("status", "allocation_status", "tangential_error", "demand", "limit_ratio", "near_singular")
+CS_STATUS, CS_ALLOCATION, CS_ERROR, CS_DEMAND, CS_RATIO, CS_NEAR = range(len(COMMAND_SCALARS))
+
+
 class StepLayout(NamedTuple):
     """Offsets of the fields in the packed result of one compiled control step; ``end`` is
     its length. b = Z^T tau_par (d) and Z_a (n x d, row-major) have room for d = N; their
@@ -154,12 +159,15 @@ class StepLayout(NamedTuple):
     scalars: int
     b: int
     Z_a: int
+    command: int  # the motor torque sent (n), after the allocation and the drives' compensation
+    command_perp: int  # [tau_a; 0] - tau_par (N)
+    command_scalars: int
     end: int
 
 
 def step_layout(N: int, n: int, m: int, r: int, k: int) -> StepLayout:
     """The layout for N coordinates, n motors, m passive joints, r closure rows, a task of size k."""
-    sizes = (N, N, N, m, r, k, k, N, n, N, N, len(SCALARS), N, n * N)
+    sizes = (N, N, N, m, r, k, k, N, n, N, N, len(SCALARS), N, n * N, n, N, len(COMMAND_SCALARS))
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
     return StepLayout(*(int(o) for o in offsets))
 

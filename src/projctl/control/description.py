@@ -60,7 +60,7 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
         raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)) without limits, and "
                          f"this controller has torque limits {controller.torque_limit.tolist()} N m (its own or "
                          f"{controller.mechanism.name!r}'s): it cannot run in C++ without exceeding them")
-    if not controller.compiled_allocation:
+    if not controller.plain_allocation:
         raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)), not "
                          f"{controller.allocation!r} (nor weights, a preload or a torque cap): use "
                          "allocation='min-norm'")

@@ -95,6 +95,20 @@ class FusedStep:
         state = self._state = _new(EstimatorState, (out[s_qhat], out[s_ff], sc[SC_MONITOR], sc[SC_JUMPED] > 0.5))
         return state, values
 
+    def command(self, out: np.ndarray) -> np.ndarray:
+        """The motor torque sent [N m] (after the allocation and the drives' compensation)."""
+        L = self.layout
+        return out[L.command : L.command_perp]
+
+    def command_perp(self, out: np.ndarray) -> np.ndarray:
+        """[tau_a; 0] - tau_par of the torque sent [N m]."""
+        L = self.layout
+        return out[L.command_perp : L.command_scalars]
+
+    def command_scalars(self, out: np.ndarray) -> list[float]:
+        """The command's scalars (:data:`projctl._kernels.layout.COMMAND_SCALARS`)."""
+        return out[self.layout.command_scalars :].tolist()
+
     def _reduced(self, out: np.ndarray, rank: int) -> tuple[np.ndarray, np.ndarray]:
         """(Z_a, b) of the reduced allocation problem, from a packed result."""
         L, n = self.layout, self.mechanism.n

@@ -10,8 +10,10 @@ points:
   one compiled call (:mod:`.fused`).
 * ``torque(t, q, qdot)``: the same law from the full state, no estimator involved.
 
-Both go through one :meth:`ProjectedController._finish`: the allocation, the status and
-the refusal of a non-finite torque are written once.
+Both end in the compiled core's actuation (``projctl._core.Actuation``, C++: the
+allocation within the limits, the status, the near-singular cap, the drives' friction and
+the refusal of a non-finite torque), written once: ``update`` runs it inside its one compiled
+call, ``torque`` after the law.
 """
 
 from __future__ import annotations
@@ -26,9 +28,11 @@ from .. import _core
 from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR,
                                SC_TASK, LawParams, Target, explicit_target)
 from ..core import status as _status
-from ..core.allocation import (Allocation, AllocationOptions, Preload, ThinSVD, WarmStart, allocate_reduced,
-                               invalid_allocation, min_norm_allocation)
-from ..core.tolerance import SINGULAR_MARGIN, is_exact
+from ..core.status import STATUSES
+from .._kernels.layout import CS_ALLOCATION, CS_DEMAND, CS_ERROR, CS_NEAR, CS_RATIO
+from ..core.allocation import Allocation, AllocationOptions, Preload
+from ..core.allocation import settings as allocation_settings
+from ..core.tolerance import SINGULAR_MARGIN
 from ..core.validation import as_1d, as_number, choice, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
@@ -63,6 +67,9 @@ class ProjectedController:
     def __init__(self, mechanism: Mechanism, task: str | None, allocation: str, torque_limit,
                  estimator: PassiveJointEstimator | str | None, rate: float, weights=None, preload=None,
                  internal_preload=None) -> None:
+        self._ready = False  # the settings reach the compiled actuation once all are set
+        self._actuation = _core.Actuation()
+        self._fused = None
         self._warned_singular = False
         self.singular_margin = DEFAULT_SINGULAR_MARGIN
         self.singular_torque_cap = None
@@ -88,14 +95,12 @@ class ProjectedController:
         self._Kp = self._Kd = np.eye(self.k)
         self._damping = 0.0
         self._target: Target | None = None  # the compiled form of the desired motion, if any
-        self._fused: FusedStep | None = None
         self._fused_for: tuple | None = None
         self._weights: np.ndarray | None = None
         self._preload: Preload | None = None
         self._schedule: PreloadSchedule | None = None
         self._internal: np.ndarray | None = None
         self._options: AllocationOptions | None = None
-        self._warm = WarmStart()
         self.weights = weights
         self.internal_preload = internal_preload
         self._friction = mechanism.friction
@@ -156,7 +161,7 @@ class ProjectedController:
             raise InputError(f"torque_limit {limit.tolist()} [N m] must exceed the preload floor "
                              f"{self._preload.floor.tolist()}: lower the floor first")
         self._torque_limit = limit
-        self._warm.clear()
+        self._reconfigure()
 
     @property
     def allocation(self) -> str:
@@ -174,7 +179,7 @@ class ProjectedController:
         if value == "preload" and self._preload is None:
             raise InputError("allocation='preload' needs a preload; set preload = (signs, floor) first")
         self._allocation = value
-        self._warm.clear()
+        self._reconfigure()
 
     @property
     def weights(self) -> np.ndarray | None:
@@ -226,6 +231,7 @@ class ProjectedController:
             if p is not self._preload:
                 self._preload = p
                 self._options = AllocationOptions(self._weights, p, self._internal)
+                self._reconfigure()
 
     @property
     def internal_preload(self) -> np.ndarray | None:
@@ -241,7 +247,7 @@ class ProjectedController:
     def _update_options(self) -> None:
         none = self._weights is None and self._preload is None and self._internal is None
         self._options = None if none else AllocationOptions(self._weights, self._preload, self._internal)
-        self._warm.clear()
+        self._reconfigure()
 
     @property
     def friction(self) -> MotorFriction | None:
@@ -257,12 +263,55 @@ class ProjectedController:
             raise InputError(f"friction must be a projctl MotorFriction of {self.mechanism.n} motors or None, got "
                              f"{value!r}")
         self._friction = value
+        self._reconfigure()
 
     @property
     def compiled_allocation(self) -> bool:
-        """Whether the allocation is the plain minimum-norm torque (15) the compiled loop makes."""
+        """Whether the compiled loop can make this controller's torques: every allocation of
+        the projected form, but not a preload schedule (its patterns change with t in Python)
+        nor the baseline forms."""
+        return self._form == "projected" and (self._schedule is None or len(self._schedule.preloads) == 1)
+
+    @property
+    def plain_allocation(self) -> bool:
+        """Whether the allocation is the plain minimum-norm torque (15), with no limit, option,
+        cap or friction (what a controller description for C++ carries)."""
         return (self._allocation == "min-norm" and self._torque_limit is None and self._options is None
                 and self._singular_cap is None)
+
+    def _allocation_settings(self) -> _core.AllocationSettings:
+        """The compiled allocation's settings: the weights where ``weighted`` and ``preload``
+        read them, the preload for ``preload``, the internal preload except for ``min-max``."""
+        method = self._allocation
+        opts = AllocationOptions(self._weights if method in ("weighted", "preload") else None,
+                                 self._preload if method == "preload" else None,
+                                 self._internal if method != "min-max" else None)
+        return allocation_settings(method, self.mechanism.n, self._torque_limit, opts, self.mechanism.rtol)
+
+    def _configure(self, target) -> None:
+        """Hand the settings to a compiled actuation (``_core.Actuation``) or a compiled
+        controller (``_core.Controller``)."""
+        s = self._allocation_settings()
+        f = self._friction
+        empty = np.zeros(0)
+        try:
+            target.set_allocation(s, self.mechanism.n)
+            target.set_singular_margin(self._singular_margin)
+            target.set_singular_cap(empty if self._singular_cap is None else self._singular_cap)
+            if f is None:
+                target.set_friction(empty, empty, 1e-2)
+            else:
+                target.set_friction(f.viscous, f.coulomb, f.velocity)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+
+    def _reconfigure(self) -> None:
+        """Push the settings to the compiled actuations (after the constructor has set them all)."""
+        if not self._ready:
+            return
+        self._configure(self._actuation)
+        if self._fused is not None:
+            self._configure(self._fused.core)
 
     _law_params: LawParams | None = None
 
@@ -276,6 +325,7 @@ class ProjectedController:
     @singular_margin.setter
     def singular_margin(self, value: float) -> None:
         self._singular_margin = as_number("singular_margin", value, nonnegative=True)
+        self._reconfigure()
 
     @property
     def singular_torque_cap(self) -> np.ndarray | None:
@@ -287,6 +337,7 @@ class ProjectedController:
     def singular_torque_cap(self, value) -> None:
         self._singular_cap = None if value is None else positive_limits("singular_torque_cap", value,
                                                                         self.mechanism.n)
+        self._reconfigure()
 
     @property
     def manifold_tolerance(self) -> float:
@@ -320,83 +371,43 @@ class ProjectedController:
         raise NotImplementedError
 
     # ------------------------------------------------------------ the law
-    def _law_values(self, t: float, state: State, jumped: bool = False) -> LawValues:
+    def _law_values(self, t: float, state: State, jumped: bool = False) -> ControlOutput:
+        """The law at an evaluated state, then the compiled actuation: the step's output."""
         xd, vd, ad = self.desired(t)
         ts = state.task(self.task)
         lp = self.law_params
         tau_par, tau0, Za, b, sc, tau_perp, qdd = _core.control_step(
             state.M, state.h, state.g, state.A, state.Adot_qdot, state.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x,
             xd, vd, ad, lp.law, lp.Kp, lp.Kd, lp.damping, lp.rtol, lp.active.tolist(), lp.passive.tolist())
-        sc = sc.tolist()
-        return LawValues(tau_par, tau0, tau_perp, qdd, ts.x, xd, state.q, state.qdot, state.phi, sc[SC_ERROR],
-                         sc[SC_DEMAND], sc[SC_A1], sc[SC_ACTUATION], sc[SC_TASK], lambda: (Za, b), jumped)
-
-    def _finish(self, v: LawValues, state: State | None) -> ControlOutput:
-        """The allocation of the law's tau_par, its status, and the refusal of a non-finite torque."""
-        tau0 = v.tau_min_norm
-        lim = self._torque_limit
-        method = self._allocation
-        alloc: Allocation | None
+        scl = sc.tolist()
+        a1, act, task = scl[SC_A1], scl[SC_ACTUATION], scl[SC_TASK]
+        active = self.mechanism.active
         if self._form != "projected":
-            assert state is not None  # the baseline forms never take the fused path
-            tau_a, alloc = self._baseline_torque(state, v.qdd), None
-        elif method == "min-norm" and lim is None and self._options is None:
-            tau_a, alloc = tau0, min_norm_allocation(tau0, v.error, v.demand)
-        elif (method == "bounded" and self._options is None and is_exact(v.error, v.demand)
-              and bool(np.all(np.abs(tau0) <= lim))):
-            # No limit active: the QP's solution is the minimum-norm torque (eq. (16) -> (15)).
-            tau_a = tau0
-            alloc = Allocation(tau0, "bounded", _status.OK, v.error, v.demand, 0.0, float(np.max(np.abs(tau0) / lim)))
-        else:
-            Za, b = v.reduced()
-            rtol = self.mechanism.rtol
-            alloc = allocate_reduced(Za, b, rtol, lim, method, svd=ThinSVD(*_core.thin_svd(Za, rtol)),
-                                     options=self._options, warm=self._warm)
-            tau_a = alloc.tau_a
-        th = self._singular_margin
-        near = v.assumption1_margin < th or v.actuation_margin < th or v.task_margin < th
-        if not (math.isfinite(tau_a.dot(self._zero_n)) and math.isfinite(v.demand)):
-            # Never send a NaN or an inf to a motor, nor the torque of a demand whose norm
-            # overflows: zero torque, and say so. (The dot product with zeros is NaN exactly
-            # when an entry is not finite, and cannot overflow: the rule of the compiled loop,
-            # entry by entry.)
-            alloc = invalid_allocation(self.mechanism.n, method)
-            tau_a = alloc.tau_a
-        elif near:
-            if not self._warned_singular:
-                self._warned_singular = True
-                _LOG.warning("%s on %r: near a singularity (margins: Assumption 1 %.3g, actuation %.3g, task %.3g, "
-                             "below singular_margin %.3g); its torques may grow without bound",
-                             type(self).__name__, self.mechanism.name, v.assumption1_margin, v.actuation_margin,
-                             v.task_margin, th)
-            if self._singular_cap is not None:
-                tau_a = np.clip(tau_a, -self._singular_cap, self._singular_cap)
-        tau_perp = v.tau_perp
-        if tau_a is not tau0:  # a limited or baseline torque: its own normal component
-            tau_perp = -v.tau_par
-            tau_perp[self.mechanism.active] += tau_a
-        if self._friction is not None and (alloc is None or alloc.status != _status.INVALID):
-            tau_a, alloc = self._compensated(tau_a, alloc, v.qdot[self.mechanism.active])
-        return ControlOutput(tau_a, v.tau_par, tau_perp, alloc, v.x, v.x_d, v.q, v.qdot, v.phi, v.qdd,
-                             v.assumption1_margin, v.actuation_margin, v.task_margin, near, v.estimator_jump)
+            tau_a = self._baseline_torque(state, qdd)
+            if self._friction is not None:
+                tau_a = np.asarray(self._actuation.compensate(tau_a, state.qdot[active])[0])
+            tau_perp = -tau_par
+            tau_perp[active] += tau_a
+            th = self._singular_margin
+            near = a1 < th or act < th or task < th
+            return ControlOutput(tau_a, tau_par, tau_perp, None, ts.x, xd, state.q, state.qdot, state.phi, qdd,
+                                 a1, act, task, near, jumped)
+        cmd = self._actuation.finish(tau_par, tau0, Za, b, scl, state.qdot[active], jumped, active.tolist())
+        a = cmd.allocation
+        alloc = Allocation(np.array(cmd.tau_a), self._allocation, STATUSES[a.status], a.tangential_error, a.demand,
+                           0.0, a.limit_ratio)
+        return self._output(alloc, tau_par, np.array(cmd.tau_perp), cmd.near_singular, ts.x, xd, state.q,
+                            state.qdot, state.phi, qdd, a1, act, task, jumped)
 
-    def _compensated(self, tau_a: np.ndarray, alloc: Allocation | None,
-                     qdot_a: np.ndarray) -> tuple[np.ndarray, Allocation | None]:
-        """tau_a + tau_f(qdot_a), clipped to the limit ("clipped" where the limit bites; the
-        tangential error then grows by at most the clipped amount)."""
-        out = tau_a + self._friction.torque(qdot_a)
-        lim = self._torque_limit
-        if lim is not None:
-            clipped = np.clip(out, -lim, lim)
-            cut = float(np.linalg.norm(clipped - out))
-            out = clipped
-            if cut > 0.0 and alloc is not None:
-                return out, dataclasses.replace(alloc, tau_a=out, status=_status.CLIPPED,
-                                                tangential_error=alloc.tangential_error + cut,
-                                                limit_ratio=float(np.max(np.abs(out) / lim)))
-        if alloc is not None:
-            alloc = dataclasses.replace(alloc, tau_a=out)
-        return out, alloc
+    def _output(self, alloc: Allocation, tau_par, tau_perp, near: bool, x, xd, q, qdot, phi, qdd, a1: float,
+                act: float, task: float, jumped: bool) -> ControlOutput:
+        if near and not self._warned_singular and alloc.status != _status.INVALID:
+            self._warned_singular = True
+            _LOG.warning("%s on %r: near a singularity (margins: Assumption 1 %.3g, actuation %.3g, task %.3g, "
+                         "below singular_margin %.3g); its torques may grow without bound",
+                         type(self).__name__, self.mechanism.name, a1, act, task, self._singular_margin)
+        return ControlOutput(alloc.tau_a, tau_par, tau_perp, alloc, x, xd, q, qdot, phi, qdd, a1, act, task, near,
+                             jumped)
 
     # ---------------------------------------------------------- entry points
     def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> ControlOutput:
@@ -412,18 +423,22 @@ class ProjectedController:
         if state.phi.size and not math.sqrt(state.phi.dot(state.phi)) <= self._manifold_tolerance:
             raise InputError(f"the state is off the constraint manifold (||phi|| = {np.linalg.norm(state.phi):.3g} > "
                              f"manifold_tolerance = {self._manifold_tolerance:g}): pass mechanism.project(q, qdot)")
-        return self._finish(self._law_values(t, state), state)
+        return self._law_values(t, state)
 
     def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
         """Start an episode: reset the passive-joint estimator (initial reading q_a, initial
         estimate qhat_p), re-arm the near-singular warning and forget the QPs' warm start."""
         self.estimator.reset(q_a, qhat_p)
         self._warned_singular = False
-        self._warm.clear()
+        self._actuation.clear_warm_start()
+        if self._fused is not None:
+            self._fused.core.clear_warm_start()
 
     def _warm_up(self) -> None:
         """Build the compiled step and the evaluator at construction, so that the first
         ``update`` in a 1 kHz loop does no setup."""
+        self._ready = True
+        self._configure(self._actuation)
         fused = self.compiled_step()
         if fused is not None:
             target = self._target if self._target is not None else explicit_target(*self.desired(0.0))
@@ -439,6 +454,8 @@ class ProjectedController:
             ok = (self.fused and est.mechanism is mech and est.method != "assemble" and self._form == "projected")
             self._fused = FusedStep(mech, self.task, self.k) if ok else None
             self._fused_for = key
+            if self._fused is not None and self._ready:
+                self._configure(self._fused.core)
         return self._fused
 
     def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> ControlOutput:
@@ -472,7 +489,7 @@ class ProjectedController:
                 estimate = self.estimator.update(t, q_a, qdot_a)
                 # (the estimate is off the manifold while it converges: no manifold check here)
                 evaluated = self.mechanism.evaluate(estimate.q, estimate.qdot)
-                return self._finish(self._law_values(t, evaluated, self.estimator.jumped), evaluated)
+                return self._law_values(t, evaluated, self.estimator.jumped)
         est = self.estimator
         dt, correct, previous = est.timing(t)
         target = self._target
@@ -483,9 +500,13 @@ class ProjectedController:
             fast_vector("q_a", q_a, n)
             fast_vector("qdot_a", qdot_a, n)
             raise InputError("q_a and qdot_a must be finite vectors of the motors' length")  # not reached
-        est.state, values = fused.decode(packed)
+        est.state, v = fused.decode(packed)
         est.t = float(t)
-        return self._finish(values, None)
+        cs = fused.command_scalars(packed)
+        alloc = Allocation(fused.command(packed), self._allocation, STATUSES[int(cs[CS_ALLOCATION])], cs[CS_ERROR],
+                           cs[CS_DEMAND], 0.0, cs[CS_RATIO])
+        return self._output(alloc, v.tau_par, fused.command_perp(packed), cs[CS_NEAR] > 0.5, v.x, v.x_d, v.q, v.qdot,
+                            v.phi, v.qdd, v.assumption1_margin, v.actuation_margin, v.task_margin, v.estimator_jump)
 
 
 class TrackingController(ProjectedController):

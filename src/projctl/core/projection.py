@@ -275,8 +275,7 @@ class Projection:
         lim = None if tau_max is None else positive_limits("tau_max", tau_max, self.n)
         b = self.Z.T @ tau_par
         normal_norm = float(np.linalg.norm(tau_par - self.Z @ b))
-        return allocate_reduced(self.Z_a, b, self.rtol, lim, method, normal_norm, svd=self.Z_a_svd, options=options,
-                                warm=warm)
+        return allocate_reduced(self.Z_a, b, self.rtol, lim, method, normal_norm, options=options, warm=warm)
 
     # --------------------------------------------------------------- summary
     def summary(self) -> dict[str, float | int | bool]:

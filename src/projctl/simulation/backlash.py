@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.preload import PreloadSchedule
-from ..core.allocation import Preload, preload_feasible, reduced_problem
+from ..core.allocation import Preload, Reduced, preload_feasible
 from ..core.validation import as_number
 from ..errors import InputError
 from .results import Results
@@ -160,7 +160,7 @@ def plan_preload(controller, results: Results, floor: float | np.ndarray, sample
         q, qdot = results.q[i], results.qdot[i]
         out = controller.torque(float(results.t[i]), q, qdot)
         proj = mech.projection(q)
-        problems.append(reduced_problem(proj.Z_a, proj.Z.T @ out.tau_par, proj.rtol, proj.Z_a_svd)[0])
+        problems.append(Reduced(proj.Z_a, proj.Z.T @ out.tau_par, proj.rtol))
 
     def evaluate(signs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pre = Preload.checked(signs, floor, n, lim)

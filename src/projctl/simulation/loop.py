@@ -290,15 +290,15 @@ def simulate(
 
 def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, steps: int, dt: float):
     """The whole loop as one compiled call (``projctl._core.simulate``), where it applies:
-    the internal RK4 plant, a projected controller with the compiled step and the
-    minimum-norm allocation without limits, no drives (friction, offsets), exact encoders and
+    the internal RK4 plant, a projected controller with the compiled step (any allocation and
+    limits, the controller's friction compensation), no encoder offsets, exact encoders and
     no progress bar. Same numbers
     as the Python loop (tested); None where it does not apply."""
     from ..control.laws import ProjectedController
 
     if (type(pl) is not InternalPlant or encoder is not None or measure != "active" or bar is not None
             or not isinstance(controller, ProjectedController) or not controller.compiled_allocation
-            or controller.friction is not None or mech.encoder_offset is not None
+            or mech.encoder_offset is not None
             or controller.mechanism.encoder_offset is not None):
         return None
     cm = controller.mechanism
