@@ -258,3 +258,110 @@ def test_one_internal_direction_closed_form_equals_daqp():
         assert ok_line == ok
         if ok:
             np.testing.assert_allclose(t_line, np.clip(red.tau0 + red.N @ xi, lo, hi), atol=1e-8)
+
+
+# ----------------------------------------------------------------- the compiled allocation
+# (projctl._core.Allocator, the one the controllers run) against the numpy reference on DAQP
+# (projctl.testing.allocation): an independent implementation with another solver.
+
+def _random_problem(rng, tight: bool):
+    n = int(rng.integers(2, 7))
+    d = int(rng.integers(1, n + 1))
+    Za = np.linalg.qr(rng.standard_normal((n + 3, d)))[0][:n]  # rows of an orthonormal basis, as Z_a is
+    b = 3.0 * rng.standard_normal(d)
+    lim = rng.uniform(0.5, 3.0, n) * (0.2 if tight else 1.0)
+    return Za, b, lim
+
+
+def _options(rng, method, n, lim):
+    if method == "weighted":
+        return AllocationOptions(weights=rng.uniform(0.5, 2.0, n), internal=rng.standard_normal(n))
+    if method == "preload":
+        return AllocationOptions(preload=Preload.checked(np.where(rng.random(n) < 0.5, 1.0, -1.0), 0.2 * lim, n, lim))
+    return None
+
+
+@pytest.mark.parametrize("method", ["min-norm", "bounded", "min-max", "weighted", "preload"])
+def test_the_compiled_allocation_is_the_references(method):
+    """300 random problems, a third with limits tight enough to clip: the same status, the
+    limits kept exactly, the motion produced as far as the reference produces it, and the same
+    torque (to 1e-9 N m) wherever the problem's solution is unique; where it is not (the soft
+    preload's LP, the min-max level's ties) the compiled objective is no worse."""
+    from projctl.testing.allocation import reference_allocation
+
+    rng = np.random.default_rng(7)
+    for trial in range(300):
+        Za, b, lim = _random_problem(rng, trial % 3 == 0)
+        opts = _options(rng, method, Za.shape[0], lim)
+        got = allocate_reduced(Za, b, 1e-9, lim, method, options=opts)
+        ref = reference_allocation(Za, b, 1e-9, lim, method, options=opts)
+        assert got.status == ref.status, (trial, got.status, ref.status)
+        assert np.all(np.abs(got.tau_a) <= lim)
+        assert got.tangential_error <= ref.tangential_error + 1e-9 * max(1.0, ref.demand)
+        if got.status == "preload-unmet":  # the least total floor violation, then the closest torque
+            pre = opts.preload
+            def violation(t):
+                return np.maximum(0.0, pre.floor - pre.signs * t).sum()
+            assert violation(got.tau_a) <= violation(ref.tau_a) + 1e-5 * max(1.0, ref.tau_a @ ref.tau_a)
+        elif method == "min-max":  # the same level (the LP regularised by 1e-9); the least norm at it
+            level = np.max(np.abs(got.tau_a) / lim)
+            assert level <= np.max(np.abs(ref.tau_a) / lim) * (1 + 1e-8) + 1e-12
+        elif got.status == "clipped":  # a least-squares fit with a 1e-10 regularisation: its rounding
+            np.testing.assert_allclose(got.tau_a, ref.tau_a, atol=1e-6)
+        else:
+            np.testing.assert_allclose(got.tau_a, ref.tau_a, atol=1e-9)
+
+
+def test_the_compiled_bounded_allocation_meets_its_kkt_conditions():
+    """Bounded and weighted with active limits: the KKT conditions of the QP, written out."""
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(200):
+        Za, b, lim = _random_problem(rng, False)
+        n = Za.shape[0]
+        w = rng.uniform(0.5, 2.0, n)
+        ref = rng.standard_normal(n)
+        for method, opts, W, xi in (("bounded", None, np.eye(n), np.zeros(n)),
+                                    ("weighted", AllocationOptions(weights=w, internal=ref), np.diag(w), ref)):
+            a = allocate_reduced(Za, b, 1e-9, lim, method, options=opts)
+            if a.status != "limited":
+                continue
+            # (the internal part of xi only: xi's component in range(U) changes nothing)
+            _assert_box_kkt(Za, b, -lim, lim, W, xi, a.tau_a, atol=1e-7)
+            checked += 1
+    assert checked > 20
+
+
+def test_a_degenerate_soft_preload_is_solved():
+    """A preload that no torque keeps (tight limits, five motors): its least-violation LP is
+    degenerate; the compiled allocation returns a torque within the limits that produces the
+    motion, status preload-unmet (a regression: the solver once cycled on it)."""
+    rng = np.random.default_rng(1)
+    n, d = 5, 2
+    Za = np.linalg.qr(rng.standard_normal((n + 3, d)))[0][:n]
+    b = 3.0 * rng.standard_normal(d)
+    lim = rng.uniform(0.1, 0.6, n)
+    pre = Preload.checked(np.sign(rng.standard_normal(n)), 0.2 * lim, n, lim)
+    a = allocate_reduced(Za, b, 1e-9, lim, "preload", options=AllocationOptions(preload=pre))
+    assert a.status in ("preload-unmet", "clipped")
+    assert np.all(np.abs(a.tau_a) <= lim)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("weights", -1.0, "weights must be > 0"),
+    ("weights", np.nan, "weights must be finite"),
+    ("internal", np.inf, "internal preload must be finite"),
+])
+def test_bad_options_are_refused_by_name(field, value, match):
+    Za = np.linalg.qr(np.random.default_rng(0).standard_normal((6, 2)))[0][:4]
+    opts = AllocationOptions(**{field: np.full(4, value)})
+    with pytest.raises(InputError, match=match):
+        allocate_reduced(Za, np.ones(2), 1e-9, np.ones(4), "weighted", options=opts)
+
+
+def test_options_a_method_does_not_read_are_refused():
+    Za = np.linalg.qr(np.random.default_rng(0).standard_normal((6, 2)))[0][:4]
+    with pytest.raises(InputError, match="reads no weights"):
+        allocate_reduced(Za, np.ones(2), 1e-9, np.ones(4), "bounded", options=AllocationOptions(weights=np.ones(4)))
+    with pytest.raises(InputError, match="no internal preload"):
+        allocate_reduced(Za, np.ones(2), 1e-9, np.ones(4), "min-max", options=AllocationOptions(internal=np.ones(4)))

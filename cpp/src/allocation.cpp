@@ -32,7 +32,9 @@ struct QpSlot {
   Vec x;
   Mat CI, CE;
   Vec ci0, ce0;
-  std::vector<Index> row_of;
+  Mat K;
+  Vec rhs;
+  Eigen::FullPivLU<Mat> lu;
 
   bool solve(const Mat& H, const Vec& g, const Mat& C, const Vec& l, const Vec& u) {
     const Index n = H.rows(), m = C.rows();
@@ -62,8 +64,34 @@ struct QpSlot {
     }
     x.resize(n);
     const auto status = qp.solve_quadprog(H, g, CE, ce0, CI, ci0, x);  // min x' H x + 2 g' x: the same minimiser
-    return status == eiquadprog::solvers::EIQUADPROG_FAST_OPTIMAL && x.allFinite() &&
-           violation(C, l, u, x) <= kFeasTol * scale(l, u);
+    if (status != eiquadprog::solvers::EIQUADPROG_FAST_OPTIMAL || !x.allFinite()) return false;
+    refine(H, g, C, l, u);
+    return violation(C, l, u, x) <= kFeasTol * scale(l, u);
+  }
+
+  /// The KKT system on the final active set, solved once more by a full-pivoting LU: the
+  /// dual updates lose digits where H is tiny next to the constraints (the LPs' 1e-9 proximal
+  /// weight); the exact solution on that set is kept where it stays feasible.
+  void refine(const Mat& H, const Vec& g, const Mat& C, const Vec& l, const Vec& u) {
+    const Index n = H.rows();
+    const Index q = static_cast<Index>(qp.getActiveSetSize());
+    if (q == 0) return;
+    const auto& act = qp.getActiveSet();
+    K.setZero(n + q, n + q);
+    K.topLeftCorner(n, n) = H;
+    rhs.resize(n + q);
+    rhs.head(n) = -g;
+    for (Index j = 0; j < q; ++j) {
+      const Index i = act(j);
+      K.block(n + j, 0, 1, n) = CI.row(i);
+      K.block(0, n + j, n, 1) = CI.row(i).transpose();
+      rhs(n + j) = -ci0(i);
+    }
+    lu.compute(K);
+    if (!lu.isInvertible()) return;
+    const Vec sol = lu.solve(rhs);
+    const Vec xr = sol.head(n);
+    if (xr.allFinite() && violation(C, l, u, xr) <= 1e-12 * scale(l, u)) x = xr;
   }
 
   static double scale(const Vec& l, const Vec& u) {
