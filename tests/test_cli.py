@@ -128,7 +128,7 @@ def test_export_writes_a_description_the_core_reads(tmp_path, capsys):
     out = tmp_path / "controller.txt"
     assert main(["export", "five-bar", str(out), "--kp", "300", "--kd", "30"]) == 0
     assert "description written" in capsys.readouterr().out
-    assert out.read_text().startswith("projctl-description 2\n")
+    assert out.read_text().startswith("projctl-description 3\n")
     assert _core.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
 
 
@@ -136,11 +136,9 @@ def test_export_refuses_bad_options_in_one_line(tmp_path, capsys):
     assert main(["export", "no-such-robot", str(tmp_path / "c.txt")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("projctl: error:") and len(err.strip().splitlines()) == 1
-    # A mechanism with declared torque limits is not exported to the limit-free C++ controller.
-    assert main(["export", "four-rrr", str(tmp_path / "c.txt")]) == 2
-    err = capsys.readouterr().err
-    assert "torque limits [5.0, 5.0, 5.0, 5.0]" in err and len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "c.txt").exists()
+    # A mechanism with declared torque limits travels with them (the C++ controller keeps them).
+    assert main(["export", "four-rrr", str(tmp_path / "c.txt")]) == 0
+    assert "limit 4 5.0 5.0 5.0 5.0" in (tmp_path / "c.txt").read_text()
 
 
 def test_cmake_dir_points_at_the_installed_config(capsys):

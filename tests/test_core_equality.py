@@ -216,3 +216,29 @@ def test_shared_robots_torques_and_margins_equal_the_reference(folder, models_di
         a1, act, task = reference.margins(st)
         for got, want in ((out.assumption1_margin, a1), (out.actuation_margin, act), (out.task_margin, task)):
             assert got == pytest.approx(want, rel=RTOL, abs=1e-14)
+
+
+def test_four_rrr_bounded_steps_equal_the_reference_allocation():
+    """Along a closed-loop run of four-rrr (four motors, d = 3) with limits below the
+    minimum-norm peak, each step's torque is the numpy/DAQP reference allocation of the same
+    demand to 1e-9 N m, and within the limits."""
+    from projctl.testing.allocation import reference_allocation
+
+    mech = _load("four-rrr")
+    q0, _ = mech.initial_state()
+    traj = projctl.Sinusoid(mech.task_value(q0), 0.02, 3.0, 0.0)
+    free = projctl.simulate(mech, projctl.TrackingController(mech, traj, 400, 40, torque_limit=1e3), 0.2, 1000.0)
+    lim = np.full(mech.n, 0.6 * np.abs(free.tau_a).max())
+    ctrl = projctl.TrackingController(mech, traj, 400, 40, allocation="bounded", torque_limit=lim)
+    res = projctl.simulate(mech, ctrl, 0.2, 1000.0)
+    active = 0
+    for i in range(0, res.t.size, 5):
+        q, qdot = res.q[i], res.qdot[i]
+        out = ctrl.torque(float(res.t[i]), q, qdot)
+        proj = mech.projection(q)
+        ref = reference_allocation(proj.Z_a, proj.Z.T @ out.tau_par, proj.rtol, lim, "bounded")
+        assert out.allocation.status == ref.status
+        np.testing.assert_allclose(out.tau_a, ref.tau_a, rtol=0, atol=1e-9)
+        assert np.all(np.abs(out.tau_a) <= lim)
+        active += ref.status != "ok"
+    assert active > 0  # the limits bound on some of the steps compared

@@ -116,9 +116,33 @@ def test_the_example_names_a_bad_reading(track, tmp_path):
     assert done.returncode == 1 and f"{readings}:2: 'x' is not a number" in done.stderr
 
 
+def test_the_cpp_example_keeps_four_rrr_within_its_limits_as_python_does(track, tmp_path):
+    """The bounded allocation in C++ (four motors, three degrees of freedom) with limits below
+    the minimum-norm peak: the same torques and statuses as Python, every one within the limit."""
+    mech = mechanisms.load("four-rrr")
+    q0, _ = mech.initial_state()
+    x0 = mech.task_value(q0)
+    traj = projctl.Sinusoid(x0, 0.02, 3.0, 0.0)
+    free = projctl.simulate(mech, TrackingController(mech, traj, 400, 40, torque_limit=1e3), 0.3, 1000.0)
+    lim = 0.6 * np.abs(free.tau_a).max()
+    make = lambda: TrackingController(mech, traj, 400, 40, allocation="bounded", torque_limit=lim)  # noqa: E731
+    _compare(track, tmp_path, mech, make, 0.3)
+    res = projctl.simulate(mech, make(), 0.3, 1000.0)
+    assert np.abs(res.tau_a).max() <= lim
+    assert np.isin(res.status, ["limited", "clipped"]).any()
+    assert "allocation bounded" in description_text(make())
+
+
 def test_export_refuses_what_cpp_cannot_run():
     mech = mechanisms.load("aghili-slider")
-    with pytest.raises(InputError, match="minimum-norm"):
-        description_text(TrackingController(mech, desired_path(), allocation="bounded", torque_limit=5.0))
+    from projctl.core.allocation import Preload
+    from projctl.control.preload import PreloadSchedule
+
+    sched = PreloadSchedule.checked(np.array([0.0, 1.0]), np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 1.0]]), 0.1, 3,
+                                    np.full(3, 5.0))
+    with pytest.raises(InputError, match="schedule"):
+        description_text(TrackingController(mech, desired_path(), allocation="preload", torque_limit=5.0,
+                                            preload=sched))
+    assert isinstance(sched.preloads[0], Preload)
     with pytest.raises(InputError, match="TrackingController"):
         description_text("not a controller")  # type: ignore[arg-type]

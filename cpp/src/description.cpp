@@ -46,6 +46,11 @@ class Reader {
       for (long j = 0; j < c; ++j) M(i, j) = number<double>(key);
     return M;
   }
+  std::string word(const std::string& key) {
+    std::string w;
+    if (!(in_ >> w)) fail(key, "expected a word");
+    return w;
+  }
   std::string rest(const std::string& key, long bytes) {
     in_.get();  // the newline after the byte count
     std::string text(static_cast<size_t>(bytes), '\0');
@@ -69,7 +74,7 @@ Description load_description(const std::string& path) {
   Reader rd(file, path);
   rd.expect("projctl-description");
   const int version = rd.number<int>("projctl-description");
-  if (version != 1 && version != 2) rd.fail("projctl-description", "unknown version (1 or 2 expected)");
+  if (version < 1 || version > 3) rd.fail("projctl-description", "unknown version (1, 2 or 3 expected)");
   rd.expect("sizes");
   PlanSizes s;
   s.closure_frames = rd.number<int>("sizes");
@@ -126,6 +131,23 @@ Description load_description(const std::string& path) {
     rd.expect("friction_velocity");
     drives.velocity = rd.number<double>("friction_velocity");
   }
+  AllocationSettings alloc;
+  Vec cap;
+  if (version >= 3) {  // the allocation and its limits, the near-singular torque cap (empty vectors: none)
+    rd.expect("allocation");
+    const std::string method = rd.word("allocation");
+    try {
+      alloc.method = method_from_name(method);
+    } catch (const std::invalid_argument& e) {
+      rd.fail("allocation", e.what());
+    }
+    alloc.limit = rd.vector("limit");
+    alloc.weights = rd.vector("weights");
+    alloc.signs = rd.vector("signs");
+    alloc.floor = rd.vector("floor");
+    alloc.internal = rd.vector("internal");
+    cap = rd.vector("singular_cap");
+  }
   Target target;
   rd.expect("target");
   target.kind = rd.number<int>("target");
@@ -157,7 +179,14 @@ Description load_description(const std::string& path) {
     if (i < 0 || i >= d.evaluator->nv()) rd.fail("passive", "index out of range");
   d.active = law.active;
   d.passive = law.passive;
+  alloc.rtol = law.rtol;
   auto ctrl = std::make_shared<Controller>(d.evaluator, task_start, task_stop, law, est, margin);
+  try {
+    ctrl->actuation().set_allocation(alloc, static_cast<Eigen::Index>(law.active.size()));
+    ctrl->actuation().set_singular_cap(cap);
+  } catch (const std::invalid_argument& e) {
+    rd.fail("allocation", e.what());
+  }
   d.controller = std::make_shared<RealtimeController>(ctrl, target, home, max_gap);
   try {
     d.controller->set_drives(drives);

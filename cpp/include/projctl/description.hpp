@@ -2,7 +2,8 @@
 // as Python, written by projctl (`projctl export`, projctl.control.description) and read here.
 //
 // A text file of named records, numbers in full precision (round-trip exact):
-//   projctl-description 2   (version 1, without the drives' records, is read too)
+//   projctl-description 3   (versions 1 and 2, without the drives' or the allocation's
+//                            records, are read too: minimum norm, no limits)
 //   sizes <closure_frames> <frames> <closure_maps> <maps> <r> <rows>
 //   task <start> <stop>
 //   frames <F> <pinocchio frame ids...>
@@ -13,6 +14,8 @@
 //   singular_margin <value>; rate <Hz>
 //   encoder_offset, viscous, coulomb: <count> <values...> (count 0: none); friction_velocity <rad/s>
 //     (the Drives of controller.hpp: the readings' offsets removed, the motors' friction added)
+//   allocation <min-norm | bounded | min-max | weighted | preload>; limit, weights, signs,
+//     floor, internal, singular_cap: <count> <values...> (count 0: none; allocation.hpp)
 //   target <kind> <t0> <h>; p0..p3: vectors; table: matrix
 //   model <bytes>, a newline, then Pinocchio's text serialization of the model.
 #pragma once

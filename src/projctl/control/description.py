@@ -4,8 +4,9 @@ A description is one text file holding everything the compiled core needs to run
 tracking controller without Python: the Pinocchio model (its own text serialization), the
 evaluation plan of the closures and the task, the law and its gains, the passive-joint
 estimator, the drives (the encoder offsets the controller removes from its readings, the
-motor friction it compensates) and the desired motion. ``cpp/include/projctl/description.hpp`` states the format
-and ``projctl::load_description`` reads it; ``examples/cpp/track.cpp`` runs it in a loop.
+motor friction it compensates), the allocation with its torque limits, weights, preload
+pattern and internal preload, the near-singular torque cap, and the desired motion. ``cpp/include/projctl/description.hpp`` states the format
+and ``projctl::load_description`` reads it; ``cpp/examples/track.cpp`` runs it in a loop.
 
 Write one with ``projctl.simulation.storage.write_text_atomic(path, description_text(ctrl))``
 (``projctl export`` does). A trajectory with a compiled form (``Sinusoid``, ``Constant``) travels as that form; any
@@ -18,11 +19,12 @@ from __future__ import annotations
 import numpy as np
 
 from .._kernels.layout import TARGET_TABLE, table_target
+from ..core.allocation import Preload
 from ..errors import InputError
 from .laws import TrackingController
 from .trajectory import sample_on_grid
 
-VERSION = 2
+VERSION = 3
 
 
 def _numbers(values) -> str:
@@ -45,9 +47,8 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
     """The description of ``controller`` (see the module docstring).
 
     Raises:
-        InputError: the controller's step is not the compiled one (a joint task, the
-            "assemble" estimator, a baseline form), or its allocation is not the
-            minimum-norm one (the C++ controller allocates by eq. (15) only).
+        InputError: the controller's step is not the compiled one (the "assemble"
+            estimator, a baseline form), or its preload is a schedule of patterns by time.
     """
     if not isinstance(controller, TrackingController):
         raise InputError(f"controller must be a TrackingController, got {type(controller).__name__}")
@@ -55,15 +56,10 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
     if fused is None:
         raise InputError("this controller has no compiled step (the dynamic or integrating estimator and the "
                          "projected form are needed): it cannot run in C++")
-    if controller.torque_limit is not None:
-        # Never drop a declared limit silently: a C++ loop would send what Python would clip.
-        raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)) without limits, and "
-                         f"this controller has torque limits {controller.torque_limit.tolist()} N m (its own or "
-                         f"{controller.mechanism.name!r}'s): it cannot run in C++ without exceeding them")
-    if not controller.plain_allocation:
-        raise InputError(f"the C++ controller allocates the minimum-norm torque (eq. (15)), not "
-                         f"{controller.allocation!r} (nor weights, a preload or a torque cap): use "
-                         "allocation='min-norm'")
+    sched = controller.preload
+    if sched is not None and not isinstance(sched, Preload):
+        raise InputError("the C++ controller takes one preload pattern, and this controller has a schedule of "
+                         "patterns by time: export one pattern (a Preload) or run the schedule from Python")
     if not duration > 0.0:
         raise InputError(f"duration must be positive [s], got {duration!r}")
     mech = controller.mechanism
@@ -77,6 +73,7 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
         steps = int(round(duration * rate)) + 1
         table = sample_on_grid(controller.trajectory, np.arange(steps) / rate, controller.k)
         target = table_target(table, 0.0, 1.0 / rate)
+    alloc = controller._allocation_settings()
     ints, S, Rt, pt = plan.kernel
     lines = [f"projctl-description {VERSION}",
              "sizes " + " ".join(str(v) for v in sizes[:6]),
@@ -96,6 +93,9 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
               _vector("viscous", controller.friction.viscous if controller.friction is not None else []),
               _vector("coulomb", controller.friction.coulomb if controller.friction is not None else []),
               f"friction_velocity {float(controller.friction.velocity if controller.friction else 1e-2)!r}",
+              f"allocation {alloc.method}", _vector("limit", alloc.limit), _vector("weights", alloc.weights),
+              _vector("signs", alloc.signs), _vector("floor", alloc.floor), _vector("internal", alloc.internal),
+              _vector("singular_cap", [] if controller.singular_torque_cap is None else controller.singular_torque_cap),
               f"target {target.kind} {float(target.t0)!r} {float(target.h)!r}",
               _vector("p0", target.p0), _vector("p1", target.p1), _vector("p2", target.p2), _vector("p3", target.p3),
               _matrix("table", target.table if target.kind == TARGET_TABLE else np.zeros((0, 0)))]
