@@ -221,7 +221,8 @@ def control_step_benchmarks(repeats: int) -> dict:
 def redundancy_benchmarks(repeats: int) -> dict:
     """The allocations of redundant actuation on the 4RRR's default path (n = 4, d = 3): the
     update with the bounded allocation when no limit binds (no QP), when its limit binds (the
-    QP of (16)), weighted and preload (its QP every step: the floors always bind), paired."""
+    QP of (16)), weighted, min-max (its LP every step) and preload (its QP every step: the
+    floors always bind), paired."""
     from ..simulation.backlash import plan_preload
 
     mech = mechanisms.load("four-rrr")
@@ -234,6 +235,7 @@ def redundancy_benchmarks(repeats: int) -> dict:
         "bounded, no limit binding": {"allocation": "bounded"},
         "bounded, limit binding": {"allocation": "bounded", "torque_limit": 0.6},
         "weighted": {"allocation": "weighted", "weights": [1.0, 2.0, 1.0, 2.0]},
+        "min-max, limit binding": {"allocation": "min-max", "torque_limit": 0.6},
         "preload": {"allocation": "preload", "preload": plan.schedule},
     }
     steps: dict[str, Callable[[], object]] = {}
@@ -246,6 +248,10 @@ def redundancy_benchmarks(repeats: int) -> dict:
         "preload_over_bounded_binding": paired(steps["preload"], steps["bounded, limit binding"], 3 * repeats),
         "weighted_over_bounded_binding": paired(steps["weighted"], steps["bounded, limit binding"], 3 * repeats),
         "preload_over_bounded_free": paired(steps["preload"], steps["bounded, no limit binding"], 3 * repeats),
+        "bounded_binding_over_free": paired(steps["bounded, limit binding"], steps["bounded, no limit binding"],
+                                            3 * repeats),
+        "min_max_over_bounded_binding": paired(steps["min-max, limit binding"], steps["bounded, limit binding"],
+                                               3 * repeats),
     }
     return out
 
