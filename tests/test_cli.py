@@ -129,7 +129,7 @@ def test_export_writes_a_description_the_core_reads(tmp_path, capsys):
     assert main(["export", "five-bar", str(out), "--kp", "300", "--kd", "30"]) == 0
     assert "description written" in capsys.readouterr().out
     assert out.read_text().startswith("projctl-description 3\n")
-    assert _core.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
+    assert _core.testing.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
 
 
 def test_export_refuses_bad_options_in_one_line(tmp_path, capsys):

@@ -77,7 +77,7 @@ def test_cholesky_multipliers_equal_projection_form_and_fall_back_on_redundant_c
     tau = np.arange(mech.N, dtype=float)
     args = (2.0, 4.0, mech.rtol)
     a = _core.constrained_qdd(st.M, st.h, tau, st.A, st.Adot_qdot, st.phi, qdot, *args)
-    b = _core.constrained_qdd_projected(st.M, st.h, tau, st.A, st.Adot_qdot, st.phi, qdot, *args)
+    b = _core.testing.constrained_qdd_projected(st.M, st.h, tau, st.A, st.Adot_qdot, st.phi, qdot, *args)
     np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
     # A repeated constraint row: A A^T is singular, the multipliers are not unique, the
     # projection form still gives the (unique) acceleration.

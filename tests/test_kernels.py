@@ -20,7 +20,7 @@ SHAPES = [(1, 1), (3, 1), (1, 4), (2, 4), (4, 2), (6, 9), (9, 6), (5, 5), (15, 2
 def test_singular_values_match_lapack(shape):
     rng = np.random.default_rng(sum(shape))
     B = rng.standard_normal(shape)
-    np.testing.assert_allclose(_core.singular_values(B), np.linalg.svd(B, compute_uv=False), rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(_core.testing.singular_values(B), np.linalg.svd(B, compute_uv=False), rtol=1e-12, atol=1e-13)
 
 
 @pytest.mark.parametrize("shape", [(2, 4), (6, 9), (15, 21), (3, 3), (4, 2), (12, 24)])
@@ -29,7 +29,7 @@ def test_null_space_spans_scipy_null_space_and_gives_the_pseudoinverse(shape):
     A = rng.standard_normal(shape)
     if shape[0] >= 3:
         A[-1] = A[0] + A[1]  # a dependent row: rank deficiency
-    Z, rank, Apinv = _core.null_space(A, shape[1], 1e-9)
+    Z, rank, Apinv = _core.testing.null_space(A, shape[1], 1e-9)
     W = scipy.linalg.null_space(A, rcond=1e-9)
     assert rank == np.linalg.matrix_rank(A) and Z.shape[1] == W.shape[1]
     np.testing.assert_allclose(Z @ Z.T, W @ W.T, atol=1e-12)  # the same projector
@@ -51,7 +51,7 @@ def test_null_space_of_full_and_nearly_deficient_rank_agree_with_the_svd_rule(sh
         S = np.zeros((r, N))
         S[np.arange(s.size), np.arange(s.size)] = s
         A = U @ S @ V.T
-        Z, rank, Apinv = _core.null_space(A, N, 1e-9)
+        Z, rank, Apinv = _core.testing.null_space(A, N, 1e-9)
         expected = int(np.sum(s > 1e-9 * max(1.0, s[0])))
         assert rank == expected
         assert Z.shape == (N, N - rank)
@@ -63,10 +63,10 @@ def test_null_space_of_full_and_nearly_deficient_rank_agree_with_the_svd_rule(sh
 def test_thin_svd_truncates_like_pinv(shape):
     rng = np.random.default_rng(3)
     B = rng.standard_normal(shape)
-    U, s, Vt = _core.thin_svd(B, 1e-9)
+    U, s, Vt = _core.testing.thin_svd(B, 1e-9)
     np.testing.assert_allclose(Vt.T @ np.diag(1.0 / s) @ U.T, np.linalg.pinv(B), atol=1e-12)
     B[:, -1] = 0.0 if shape[1] > 1 else B[:, -1]
-    U, s, Vt = _core.thin_svd(B, 1e-9)
+    U, s, Vt = _core.testing.thin_svd(B, 1e-9)
     assert s.size == np.linalg.matrix_rank(B)
 
 
@@ -81,7 +81,7 @@ def test_constrained_qdd_multipliers_against_kkt_solve():
     K = np.block([[M, -A.T], [A, np.zeros((r, r))]])
     rhs = np.concatenate([tau - h, -Adot - 2 * alpha * A @ qdot - beta**2 * phi])
     expected = np.linalg.solve(K, rhs)[:N]
-    for fn in (_core.constrained_qdd, _core.constrained_qdd_projected):
+    for fn in (_core.constrained_qdd, _core.testing.constrained_qdd_projected):
         np.testing.assert_allclose(fn(M, h, tau, A, Adot, phi, qdot, alpha, beta, 1e-9), expected, rtol=1e-10,
                                    atol=1e-10)
     np.testing.assert_allclose(_core.constrained_qdd(M, h, tau, np.zeros((0, N)), np.zeros(0), np.zeros(0), qdot,
@@ -104,24 +104,24 @@ def test_the_rank_rule_is_the_one_of_core_tolerance():
 
 # (n below, at and past the substitutions' blocks of four columns, with the remainders 1-3)
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 9, 18, 37])
-@pytest.mark.parametrize("which", list(_core.Triangle))
+@pytest.mark.parametrize("which", list(_core.testing.Triangle))
 def test_triangular_solve_against_scipy(n, which):
     """Each of the six substitutions, on one and on three right-hand sides, with T's leading
     dimension larger than n (a tall QR's R), against scipy's solve_triangular."""
-    rng = np.random.default_rng(100 * n + list(_core.Triangle).index(which))
+    rng = np.random.default_rng(100 * n + list(_core.testing.Triangle).index(which))
     T = rng.standard_normal((n + 3, n + 1))
     T[np.arange(n), np.arange(n)] += np.where(rng.random(n) < 0.5, -4.0, 4.0)  # (well conditioned)
     square = T[:n, :n]
-    lower = which in (_core.Triangle.LOWER, _core.Triangle.UNIT_LOWER, _core.Triangle.LOWER_TRANSPOSED,
-                      _core.Triangle.UNIT_LOWER_TRANSPOSED)
-    unit = which in (_core.Triangle.UNIT_LOWER, _core.Triangle.UNIT_LOWER_TRANSPOSED)
-    transposed = which in (_core.Triangle.LOWER_TRANSPOSED, _core.Triangle.UNIT_LOWER_TRANSPOSED,
-                           _core.Triangle.UPPER_TRANSPOSED)
+    lower = which in (_core.testing.Triangle.LOWER, _core.testing.Triangle.UNIT_LOWER, _core.testing.Triangle.LOWER_TRANSPOSED,
+                      _core.testing.Triangle.UNIT_LOWER_TRANSPOSED)
+    unit = which in (_core.testing.Triangle.UNIT_LOWER, _core.testing.Triangle.UNIT_LOWER_TRANSPOSED)
+    transposed = which in (_core.testing.Triangle.LOWER_TRANSPOSED, _core.testing.Triangle.UNIT_LOWER_TRANSPOSED,
+                           _core.testing.Triangle.UPPER_TRANSPOSED)
     for k in (1, 3):
         B = rng.standard_normal((n, k))
         expected = scipy.linalg.solve_triangular(square, B, lower=lower, unit_diagonal=unit,
                                                  trans="T" if transposed else "N")
-        got = _core.triangular_solve(np.asfortranarray(T), which, B)
+        got = _core.testing.triangular_solve(np.asfortranarray(T), which, B)
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 
@@ -133,10 +133,10 @@ def test_gram_of_rows_against_numpy(n):
     for m in (1, 7, 18):
         T = rng.standard_normal(((n + 7) // 8 * 8 + 1, m))
         head = T[:n]
-        np.testing.assert_allclose(_core.gram_of_rows(np.asfortranarray(T), n), head @ head.T, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(_core.testing.gram_of_rows(np.asfortranarray(T), n), head @ head.T, rtol=1e-13, atol=1e-13)
     if n % 8:
         with pytest.raises(ValueError, match="rounded up to 8"):
-            _core.gram_of_rows(np.zeros((n, 3), order="F"), n)
+            _core.testing.gram_of_rows(np.zeros((n, 3), order="F"), n)
 
 
 def test_rotation_log_is_pinocchios_log3():
@@ -150,11 +150,11 @@ def test_rotation_log_is_pinocchios_log3():
         axis = rng.standard_normal(3)
         w = angle * axis / np.linalg.norm(axis)
         R = pin.exp3(w)
-        got = _core.rotation_log(R)
+        got = _core.testing.rotation_log(R)
         np.testing.assert_allclose(got, pin.log3(R), rtol=1e-11, atol=1e-15)
         np.testing.assert_allclose(got, w, rtol=1e-11, atol=1e-15)
     R = pin.exp3(np.array([1e-3, -2e-3, 5e-4])) * (1.0 + 1e-15)
-    np.testing.assert_allclose(_core.rotation_log(R), pin.log3(R), rtol=1e-12, atol=1e-16)
+    np.testing.assert_allclose(_core.testing.rotation_log(R), pin.log3(R), rtol=1e-12, atol=1e-16)
 
 
 def test_the_type_stub_is_the_modules(tmp_path):
@@ -235,7 +235,7 @@ def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route)
     rng = np.random.default_rng(len(kind))
     A, active, passive = _split_case(kind, rng)
     b = rng.standard_normal(A.shape[0])
-    Z, rank, used, x, eliminated = _core.null_space_split(A, active, passive, 1e-9, b)
+    Z, rank, used, x, eliminated = _core.testing.null_space_split(A, active, passive, 1e-9, b)
     s = np.linalg.svd(A, compute_uv=False)
     expected_rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
     assert rank == expected_rank and used == route
@@ -267,7 +267,7 @@ def test_singular_extremes_along_a_path_equal_lapack(shape):
     rng = np.random.default_rng(sum(shape))
     B0 = rng.standard_normal(shape)
     D = rng.standard_normal(shape)
-    extremes = _core.Extremes()
+    extremes = _core.testing.Extremes()
     bounded = 0
     for k in range(40):
         B = np.asfortranarray(B0 + 1e-3 * k * D)
@@ -293,7 +293,7 @@ def test_singular_extremes_near_repeated_tiny_or_zero(s_small):
     for rows in (s.size, 8):
         B, _ = _with_singular_values(rng, rows, s.size, s)
         B = np.asfortranarray(B)
-        extremes = _core.Extremes()
+        extremes = _core.testing.Extremes()
         exact = np.linalg.svd(B, compute_uv=False)
         for _ in range(3):
             smin, smax, bound = extremes(B)
@@ -315,7 +315,7 @@ def test_singular_extremes_from_a_poor_start_or_after_a_jump():
         for rows in (n, n + 2):
             B = np.asfortranarray(rng.standard_normal((rows, n)))
             s = np.linalg.svd(B, compute_uv=False)
-            extremes = _core.Extremes()
+            extremes = _core.testing.Extremes()
             extremes(B)
             extremes.X = np.linalg.qr(rng.standard_normal((n, min(n, 3))))[0]
             smin, smax, _ = extremes(B)
@@ -334,7 +334,7 @@ def test_singular_extremes_where_the_two_smallest_cross():
     n = 6
     U = np.linalg.qr(rng.standard_normal((n, n)))[0]
     V = np.linalg.qr(rng.standard_normal((n, n)))[0]
-    extremes = _core.Extremes()
+    extremes = _core.testing.Extremes()
     answered = []
     for t in np.linspace(0.0, 1.0, 41):
         s = np.array([2.0, 1.5, 1.0, 0.8, 0.3 + 0.2 * t, 0.5 - 0.2 * t])

@@ -59,7 +59,7 @@ def test_rank_of_A_agrees_at_the_threshold(factor):
     sigma = factor * tolerance.threshold(s_max, RTOL)
     A = _with_singular_values(rng, 3, 6, [s_max, 1.0, sigma])
     proj = Projection(A, [0, 1, 2, 3])
-    _, rank, _ = _core.null_space(A, 6, RTOL)
+    _, rank, _ = _core.testing.null_space(A, 6, RTOL)
     assert proj.rank == rank == (3 if factor > 1 else 2)
     assert _kernel_step(A, [0, 1, 2, 3], [4, 5])[SC_RANK] == proj.rank
 
@@ -78,7 +78,7 @@ def test_the_gram_route_would_misread_the_boundary():
     rng = np.random.default_rng(0)
     A_p = _with_singular_values(rng, 3, 3, [1.5, 0.7, 1e-10])
     gram = math.sqrt(max(np.linalg.eigvalsh(A_p.T @ A_p)[0], 0.0))
-    svd = _core.singular_values(A_p)[2]
+    svd = _core.testing.singular_values(A_p)[2]
     assert svd == pytest.approx(1e-10, rel=1e-6)
     assert abs(gram - 1e-10) > 1e-11  # the Gram route: 10% off or worse
 

@@ -386,9 +386,11 @@ NB_MODULE(_core, m) {
         },
         "M"_a, "h"_a, "tau"_a, "A"_a, "Adot"_a, "phi"_a, "qdot"_a,
         "alpha"_a, "beta"_a, "rtol"_a);
-  m.def("constrained_qdd_projected", &projctl::constrained_qdd_projected, "M"_a, "h"_a, "tau"_a, "A"_a, "Adot"_a,
+  // The kernels' test and benchmark hooks, apart from the product: projctl._core.testing.
+  nb::module_ t = m.def_submodule("testing", "Test and benchmark hooks of the compiled kernels (not the product).");
+  t.def("constrained_qdd_projected", &projctl::constrained_qdd_projected, "M"_a, "h"_a, "tau"_a, "A"_a, "Adot"_a,
         "phi"_a, "qdot"_a, "alpha"_a, "beta"_a, "rtol"_a);
-  m.def(
+  t.def(
       "thin_svd",
       [](const Mat& B, double rtol) {
         const projctl::ThinSvd s = projctl::thin_svd(B, rtol);
@@ -404,14 +406,14 @@ NB_MODULE(_core, m) {
         return nb::make_tuple(x, v, a);
       },
       "center"_a, "amplitude"_a, "omega"_a, "phase"_a, "t"_a);
-  m.def(
+  t.def(
       "null_space",
       [](const Mat& A, long N, double rtol) {
         const projctl::NullSpace ns = projctl::null_space(A, N, rtol);
         return nb::make_tuple(RowMat(ns.Z), ns.rank, RowMat(ns.Apinv));
       },
       "A"_a, "N"_a, "rtol"_a);
-  m.def(
+  t.def(
       "null_space_split",
       [](const Mat& A, const Ints& active, const Ints& passive, double rtol, const Vec& b) {
         // The law's null space (null_space_only with the passive split; sigma(A_p) from a full
@@ -450,9 +452,9 @@ NB_MODULE(_core, m) {
         return nb::make_tuple(RowMat(ns.Z), ns.rank, ns.route, x, eliminated);
       },
       "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a);
-  m.def(
+  t.def(
       "singular_values", [](const Mat& B) { return projctl::singular_values(B); }, "B"_a);
-  nb::class_<projctl::ExtremesState>(m, "Extremes")
+  nb::class_<projctl::ExtremesState>(t, "Extremes")
       .def(nb::init<>())
       .def(
           "__call__",
@@ -474,14 +476,14 @@ NB_MODULE(_core, m) {
       .def_prop_ro(
           "warm", [](const projctl::ExtremesState& st) { return Mat(st.warm); },
           "the right singular vectors of the last full SVD's matrix");
-  nb::enum_<projctl::Triangle>(m, "Triangle", "Which triangle of T a triangular_solve takes, and whether transposed.")
+  nb::enum_<projctl::Triangle>(t, "Triangle", "Which triangle of T a triangular_solve takes, and whether transposed.")
       .value("LOWER", projctl::Triangle::kLower)
       .value("UNIT_LOWER", projctl::Triangle::kUnitLower)
       .value("UPPER", projctl::Triangle::kUpper)
       .value("LOWER_TRANSPOSED", projctl::Triangle::kLowerTransposed)
       .value("UNIT_LOWER_TRANSPOSED", projctl::Triangle::kUnitLowerTransposed)
       .value("UPPER_TRANSPOSED", projctl::Triangle::kUpperTransposed);
-  m.def(
+  t.def(
       "triangular_solve",
       [](const Mat& T, projctl::Triangle which, Mat B) {
         // op(T)^-1 B for the leading n x n triangle of T, n = B's rows (T may have more rows:
@@ -492,7 +494,7 @@ NB_MODULE(_core, m) {
         return B;
       },
       "T"_a, "which"_a, "B"_a);
-  m.def(
+  t.def(
       "gram_of_rows",
       [](const Mat& T, Eigen::Index n) {
         if (n < 0 || n > T.rows()) throw std::invalid_argument("n: between 0 and T's rows");
@@ -501,11 +503,11 @@ NB_MODULE(_core, m) {
         return G;
       },
       "T"_a, "n"_a, "G = T[:n] T[:n]^T by the estimator's register tiles (T: at least n rounded up to 8 rows)");
-  m.def(
+  t.def(
       "rotation_log",
       [](const Eigen::Matrix3d& E) { return Eigen::Vector3d(projctl::rotation_log(E)); },
       "E"_a, "log3(E) = theta u [rad] of a rotation matrix E (the frame maps' rotation vector)");
-  m.def(
+  t.def(
       "busy",
       [](long iterations) {
         // Fixed arithmetic and nothing else (no allocation, no memory traffic): the tail of its
@@ -515,7 +517,7 @@ NB_MODULE(_core, m) {
         return x;
       },
       "iterations"_a);
-  m.def(
+  t.def(
       "description_info",
       [](const std::string& path) {
         // (nq, nv, motors, passive joints, rate [Hz]) of a description, read by the C++ loader.
@@ -523,7 +525,7 @@ NB_MODULE(_core, m) {
         return nb::make_tuple(d.evaluator->nq(), d.evaluator->nv(), d.active.size(), d.passive.size(), d.rate);
       },
       "path"_a);
-  m.def(
+  t.def(
       "realtime_seconds",
       [](const std::string& path, const Vec& q_a, const Vec& qdot_a, int calls) {
         // The C++ API's update, timed in a C++ loop on a description: what a C++ control loop
@@ -538,7 +540,7 @@ NB_MODULE(_core, m) {
         return took.count() / calls;
       },
       "path"_a, "q_a"_a, "qdot_a"_a, "calls"_a);
-  m.def(
+  t.def(
       "realtime_latencies",
       [](const std::string& path, const RowMat& q_a, const RowMat& qdot_a, const Vec& t, const Vec& qhat_p,
          Out1 out) {
@@ -568,7 +570,7 @@ NB_MODULE(_core, m) {
         }
       },
       "path"_a, "q_a"_a, "qdot_a"_a, "t"_a, "qhat_p"_a, "out"_a);
-  m.def(
+  t.def(
       "busy_latencies",
       [](long iterations, Out1 out) {
         // The fixed arithmetic of `busy`, timed call by call in a C++ loop the same way as

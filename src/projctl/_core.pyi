@@ -1,11 +1,12 @@
 """The compiled core of projctl (C++ against Pinocchio and Eigen)."""
 
 from collections.abc import Sequence
-import enum
 from typing import Annotated
 
 import numpy
 from numpy.typing import NDArray
+
+from projctl._core import testing as testing
 
 
 DEFAULT_RTOL: float = 1e-09
@@ -174,69 +175,4 @@ def jump_monitor(monitor: float, jumped: bool, step: Annotated[NDArray[numpy.flo
 
 def constrained_qdd(M: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], h: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Adot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], phi: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], alpha: float, beta: float, rtol: float) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
 
-def constrained_qdd_projected(M: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], h: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), writable=False)], Adot: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], phi: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], alpha: float, beta: float, rtol: float) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
-
-def thin_svd(B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], rtol: float) -> tuple: ...
-
 def sine(center: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], amplitude: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], omega: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], phase: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], t: float) -> tuple: ...
-
-def null_space(A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], N: int, rtol: float) -> tuple: ...
-
-def null_space_split(A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], active: Sequence[int], passive: Sequence[int], rtol: float, b: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> tuple: ...
-
-def singular_values(B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
-
-class Extremes:
-    def __init__(self) -> None: ...
-
-    def __call__(self, B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> tuple: ...
-
-    @property
-    def X(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]:
-        """
-        the estimates of the smallest right singular vectors (the next call's start)
-        """
-
-    @X.setter
-    def X(self, arg: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], /) -> None: ...
-
-    @property
-    def warm(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]:
-        """the right singular vectors of the last full SVD's matrix"""
-
-class Triangle(enum.Enum):
-    """Which triangle of T a triangular_solve takes, and whether transposed."""
-
-    LOWER = 0
-
-    UNIT_LOWER = 1
-
-    UPPER = 2
-
-    LOWER_TRANSPOSED = 3
-
-    UNIT_LOWER_TRANSPOSED = 4
-
-    UPPER_TRANSPOSED = 5
-
-def triangular_solve(T: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], which: Triangle, B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]: ...
-
-def gram_of_rows(T: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], n: int) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]:
-    """
-    G = T[:n] T[:n]^T by the estimator's register tiles (T: at least n rounded up to 8 rows)
-    """
-
-def rotation_log(E: Annotated[NDArray[numpy.float64], dict(shape=(3, 3), order='F')]) -> Annotated[NDArray[numpy.float64], dict(shape=(3), order='C')]:
-    """
-    log3(E) = theta u [rad] of a rotation matrix E (the frame maps' rotation vector)
-    """
-
-def busy(iterations: int) -> float: ...
-
-def description_info(path: str) -> tuple: ...
-
-def realtime_seconds(path: str, q_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], calls: int) -> float: ...
-
-def realtime_latencies(path: str, q_a: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='C')], qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='C')], t: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qhat_p: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], out: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu')]) -> None: ...
-
-def busy_latencies(iterations: int, out: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu')]) -> float: ...

@@ -500,7 +500,7 @@ def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> tuple[flo
         qa, va = res.q[1, mech.active].copy(), res.qdot[1, mech.active].copy()
         times, ratios = [], []
         for _ in range(repeats):
-            step = _core.realtime_seconds(path, qa, va, calls)
+            step = _core.testing.realtime_seconds(path, qa, va, calls)
             bare = core.bare_seconds(res.q[1], res.qdot[1], calls)
             times.append(step * 1e6)
             ratios.append(step / bare)
@@ -622,7 +622,7 @@ def latency_benchmark(calls: int = 100_000) -> dict:
         took = np.empty(21)
         for j in range(took.size):
             start = clock()
-            _core.busy(iterations)
+            _core.testing.busy(iterations)
             took[j] = clock() - start
         return float(np.median(took)) / 1e3
 
@@ -630,30 +630,30 @@ def latency_benchmark(calls: int = 100_000) -> dict:
     times = np.empty(calls)
     for i in range(calls):
         start = clock()
-        _core.busy(iterations)
+        _core.testing.busy(iterations)
         times[i] = clock() - start
     out["fixed_work"] = _percentiles(times / 1e3)
     # The C++ API's update (what a C++ control loop calls) on the same path, timed call by call
     # in C++, and the same fixed arithmetic timed there for as long as its median.
     with _description_file(TrackingController(mech, desired_path(), 480, 45), 3.0) as path:
         ns = np.empty(calls)
-        _core.realtime_latencies(path, np.ascontiguousarray(res.q[:, mech.active]),
+        _core.testing.realtime_latencies(path, np.ascontiguousarray(res.q[:, mech.active]),
                                  np.ascontiguousarray(res.qdot[:, mech.active]), np.ascontiguousarray(res.t),
                                  res.q[0, mech.passive].copy(), ns)
     out["cpp"] = _percentiles(ns / 1e3)
     probe = np.empty(200)
 
     def in_cpp_us(iterations: int) -> float:
-        _core.busy_latencies(iterations, probe)
+        _core.testing.busy_latencies(iterations, probe)
         return float(np.median(probe)) / 1e3
 
-    _core.busy_latencies(_iterations_lasting(out["cpp"]["median_us"], in_cpp_us, 10), ns)
+    _core.testing.busy_latencies(_iterations_lasting(out["cpp"]["median_us"], in_cpp_us, 10), ns)
     out["fixed_work_cpp"] = _percentiles(ns / 1e3)
     return out
 
 
 def _iterations_lasting(target_us: float, call_us: Callable[[int], float], iterations: int) -> int:
-    """The iterations of the core's fixed arithmetic (``_core.busy``) whose call, timed by
+    """The iterations of the core's fixed arithmetic (``_core.testing.busy``) whose call, timed by
     ``call_us`` [us], lasts at least ``target_us``: from ``iterations`` up, 30 % a try."""
     while call_us(iterations) < target_us:
         iterations = int(iterations * 1.3) + 1
