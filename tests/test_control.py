@@ -302,3 +302,26 @@ def test_estimator_refuses_time_going_backwards(paper_setup):
         est.update(0.0, q0[:3], qd0[:3])
     with pytest.raises(InputError, match="method"):
         PassiveJointEstimator(mech, "kalman")
+
+
+def test_a_controller_composed_of_objects_is_the_one_of_strings():
+    """TrackingController(mech, traj, law=Consistent(...), allocation=Bounded(...)) is the
+    controller of the same strings and numbers: the same torques, to the bit."""
+    mech = projctl.mechanisms.load("aghili-slider")
+    from projctl.apps.motions import default_motion
+
+    motion = default_motion(mech)
+    by_name = projctl.TrackingController(mech, motion.trajectory, 300, 30, law="paper", allocation="bounded",
+                                         torque_limit=2.0)
+    by_object = projctl.TrackingController(mech, motion.trajectory, law=projctl.Paper(Kp=300, Kd=30),
+                                           allocation=projctl.Bounded(limit=2.0))
+    assert by_object.law == "paper" and by_object.allocation == "bounded"
+    np.testing.assert_array_equal(by_object.torque_limit, by_name.torque_limit)
+    q, qdot = motion.q0, motion.qdot0
+    np.testing.assert_array_equal(by_object.torque(0.1, q, qdot).tau_a, by_name.torque(0.1, q, qdot).tau_a)
+    w = projctl.TrackingController(mech, motion.trajectory, allocation=projctl.Weighted([1.0, 2.0, 1.0], limit=5.0))
+    assert w.allocation == "weighted" and w.weights.tolist() == [1.0, 2.0, 1.0]
+    with pytest.raises(projctl.InputError, match="inside the allocation object"):
+        projctl.TrackingController(mech, motion.trajectory, allocation=projctl.Bounded(2.0), torque_limit=3.0)
+    with pytest.raises(projctl.InputError, match="allocation must be"):
+        projctl.TrackingController(mech, motion.trajectory, allocation=3.2)

@@ -61,6 +61,13 @@ _LAZY = {
     "PassiveJointEstimator": "projctl.control.estimator",
     "SetpointController": "projctl.control.laws",
     "TrackingController": "projctl.control.laws",
+    "Consistent": "projctl.control.choices",
+    "Paper": "projctl.control.choices",
+    "MinNorm": "projctl.control.choices",
+    "Bounded": "projctl.control.choices",
+    "MinMax": "projctl.control.choices",
+    "Weighted": "projctl.control.choices",
+    "Preloaded": "projctl.control.choices",
     "Constant": "projctl.control.trajectory",
     "MinimumJerk": "projctl.control.trajectory",
     "Sinusoid": "projctl.control.trajectory",
@@ -75,7 +82,8 @@ _LAZY = {
 _SUBPACKAGES = ("core", "model", "mechanisms", "control", "simulation", "testing", "apps")
 
 __all__ = [
-    "Allocation", "AllocationOptions", "AssemblyError", "AssumptionError", "Closure", "ConsistentState", "Constant",
+    "Allocation", "AllocationOptions", "AssemblyError", "AssumptionError", "Bounded", "Closure", "Consistent",
+    "ConsistentState", "Constant", "MinMax", "MinNorm", "Paper", "Preloaded", "Weighted",
     "ControlOutput", "DeadZone", "Encoder", "FrameTask", "InputError", "JointTask", "Mechanism", "MinimumJerk",
     "ModelError", "PassiveJointEstimator", "PlantSettings", "Preload", "PreloadSchedule", "ProjctlError", "Projection",
     "Results", "SampledTrajectory", "SetpointController", "SimulationError", "Sinusoid", "State", "TrackingController",

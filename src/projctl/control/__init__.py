@@ -2,6 +2,7 @@
 baselines, and the compiled step (:mod:`.fused`)."""
 
 from .baselines import reduced_torque, unprojected_torque
+from .choices import Bounded, Consistent, MinMax, MinNorm, Paper, Preloaded, Weighted
 from .estimator import PassiveJointEstimator
 from .laws import SetpointController, TrackingController
 from .output import ControlOutput
@@ -10,9 +11,15 @@ from .trajectory import (Constant, MinimumJerk, SampledTrajectory, Sinusoid, Tar
                          explicit_target, sine_target, trajectory_from_spec)
 
 __all__ = [
+    "Bounded",
+    "Consistent",
     "Constant",
     "ControlOutput",
+    "MinMax",
+    "MinNorm",
     "MinimumJerk",
+    "Paper",
+    "Preloaded",
     "SampledTrajectory",
     "PassiveJointEstimator",
     "PreloadSchedule",
@@ -22,6 +29,7 @@ __all__ = [
     "Trajectory",
     "TrackingController",
     "Waypoints",
+    "Weighted",
     "reduced_torque",
     "explicit_target",
     "sine_target",

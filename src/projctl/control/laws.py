@@ -39,6 +39,7 @@ from ..model.diagnostics import require_assumption1
 from ..model.drives import MotorFriction
 from ..model.mechanism import Mechanism
 from ..model.state import State
+from .choices import LAW_TYPES, allocation_keywords
 from .estimator import PassiveJointEstimator
 from .fused import FusedStep
 from .output import ControlOutput, LawValues
@@ -67,6 +68,13 @@ class ProjectedController:
     def __init__(self, mechanism: Mechanism, task: str | None, allocation: str, torque_limit,
                  estimator: PassiveJointEstimator | str | None, rate: float, weights=None, preload=None,
                  internal_preload=None) -> None:
+        if not isinstance(allocation, str):  # an allocation object (projctl.control.choices)
+            if any(v is not None for v in (torque_limit, weights, preload, internal_preload)):
+                raise InputError("give the limit, weights and preload inside the allocation object (for example "
+                                 "Bounded(limit=3.2)), not beside it")
+            kw = allocation_keywords(allocation)
+            allocation, torque_limit = kw["allocation"], kw["torque_limit"]
+            weights, preload, internal_preload = kw.get("weights"), kw.get("preload"), kw.get("internal_preload")
         self._ready = False  # the settings reach the compiled actuation once all are set
         self._actuation = _core.Actuation()
         self._fused = None
@@ -530,9 +538,12 @@ class TrackingController(ProjectedController):
         trajectory: a :class:`~.trajectory.Trajectory`: a callable t -> (x_d, xd_dot, xdd_d), each
             of the task's size k, optionally with a compiled form.
         Kp, Kd: positive-definite k x k gains (scalars or diagonals accepted) [1/s^2], [1/s].
-        law: "paper" or "consistent".
+        law: "paper" or "consistent", or a law object with its gains (``Consistent(Kp, Kd,
+            damping)``, ``Paper(Kp, Kd)``, :mod:`.choices`), whose gains then replace Kp, Kd.
         allocation: "min-norm", "bounded", "min-max", "weighted" or "preload"
-            (:mod:`projctl.core.allocation`).
+            (:mod:`projctl.core.allocation`), or an allocation object carrying its limit,
+            weights and preload (``MinNorm()``, ``Bounded(3.2)``, ``MinMax(3.2)``,
+            ``Weighted(w, limit)``, ``Preloaded(signs, floor, limit)``, :mod:`.choices`).
         torque_limit: motor limits [N m] for the bounded / min-max allocations.
         weights, preload, internal_preload: the ``weighted`` and ``preload`` allocations'
             weights and (signs, floor [N m]), and a motor torque xi [N m] whose internal part
@@ -554,6 +565,10 @@ class TrackingController(ProjectedController):
                  form: str = "projected", estimator: PassiveJointEstimator | str | None = None,
                  rate: float = 1000.0, damping: float = 0.0, *, weights=None, preload=None,
                  internal_preload=None) -> None:
+        if isinstance(law, LAW_TYPES):  # a law object (projctl.control.choices): its gains win
+            Kp, Kd = law.Kp, law.Kd
+            damping = getattr(law, "damping", damping)
+            law = law.name
         super().__init__(mechanism, task, allocation, torque_limit, estimator, rate, weights, preload,
                          internal_preload)
         choice("law", law, LAWS)
