@@ -54,7 +54,6 @@ void bind_allocation(nb::module_& m) {
       .def(nb::init<const projctl::AllocationSettings&, Eigen::Index>(), "settings"_a, "n"_a)
       .def("set", &projctl::Allocator::set, "settings"_a, "n"_a)
       .def_prop_ro("settings", &projctl::Allocator::settings)
-      .def("clear_warm_start", &projctl::Allocator::clear_warm_start)
       .def(
           "solve",
           [](projctl::Allocator& a, const projctl::Mat& Za, const Vec& b) {
@@ -80,17 +79,12 @@ void bind_allocation(nb::module_& m) {
           "set_allocation",
           [](projctl::Actuation& a, const projctl::AllocationSettings& s, Eigen::Index n) { a.set_allocation(s, n); },
           "settings"_a, "n"_a)
-      .def("clear_warm_start", [](projctl::Actuation& a) { a.allocator().clear_warm_start(); })
       .def("set_singular_margin", &projctl::Actuation::set_singular_margin, "margin"_a)
       .def("set_singular_cap", &projctl::Actuation::set_singular_cap, "cap"_a)
       .def(
           "set_friction",
           [](projctl::Actuation& a, const Vec& viscous, const Vec& coulomb, double velocity) {
-            projctl::Drives d;
-            d.viscous = viscous;
-            d.coulomb = coulomb;
-            d.velocity = velocity;
-            a.set_drives(d);
+            a.set_drives(friction_drives(viscous, coulomb, velocity));
           },
           "viscous"_a, "coulomb"_a, "velocity"_a)
       .def(

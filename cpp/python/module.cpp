@@ -199,16 +199,11 @@ NB_MODULE(_core, m) {
              c.ctrl->actuation().set_allocation(s, n);
            },
            "settings"_a, "n"_a)
-      .def("clear_warm_start", [](PyController& c) { c.ctrl->actuation().allocator().clear_warm_start(); })
       .def("set_singular_cap", [](PyController& c, const Vec& cap) { c.ctrl->actuation().set_singular_cap(cap); },
            "cap"_a)
       .def("set_friction",
            [](PyController& c, const Vec& viscous, const Vec& coulomb, double velocity) {
-             projctl::Drives d;
-             d.viscous = viscous;
-             d.coulomb = coulomb;
-             d.velocity = velocity;
-             c.ctrl->actuation().set_drives(d);
+             c.ctrl->actuation().set_drives(friction_drives(viscous, coulomb, velocity));
            },
            "viscous"_a, "coulomb"_a, "velocity"_a)
 

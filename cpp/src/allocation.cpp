@@ -16,7 +16,7 @@ namespace {
 
 using Index = Eigen::Index;
 
-constexpr double kInf = 1e20;       // "no bound" for ProxQP
+constexpr double kInf = 1e20;       // "no bound": a bound at or beyond it is not a constraint
 constexpr double kLpReg = 1e-9;     // the proximal weight that makes an LP a strictly convex QP
 constexpr double kSoftReg = 1e-6;   // the same for the soft preload's LP
 constexpr double kFeasTol = 1e-9;   // [N m], relative to max(1, |bound|): a solution this close is feasible
@@ -306,8 +306,7 @@ struct Allocator::Impl {
       return true;
     }
     // variables (z, level): N z - w level <= -tau_0, -N z - w level <= tau_0, and
-    // 0 <= level <= level(tau_0) (a bounded set that holds (0, level(tau_0)): ProxQP's
-    // infeasibility test misfires on the unbounded form)
+    // 0 <= level <= level(tau_0) (a bounded set, which holds the feasible point (0, level(tau_0)))
     const Index nv = p + 1;
     const double level0 = tau0.cwiseAbs().cwiseQuotient(w).maxCoeff();
     Mat Hm = kLpReg * Mat::Identity(nv, nv);
@@ -322,8 +321,8 @@ struct Allocator::Impl {
     Vec lm = Vec::Constant(2 * n + 1, -kInf), um(2 * n + 1);
     um << -tau0, tau0, level0;
     lm(2 * n) = 0.0;
-    // (every z is a torque of the motion: the level of ProxQP's z bounds the optimum, whatever
-    // its constraints' residual)
+    // (every z is a torque of the motion: the level of the solver's z bounds the optimum,
+    // whether or not it reports the LP solved)
     minmax.solve(Hm, gm, Cm, lm, um);
     if (!minmax.x.allFinite()) {
       out = tau0;
@@ -385,15 +384,10 @@ void Allocator::set(const AllocationSettings& s, Eigen::Index n) {
   impl_->s = s;
   impl_->n = n;
   if (previous != n) impl_->svd_work = SvdWork();
-  clear_warm_start();
 }
 
 const AllocationSettings& Allocator::settings() const { return impl_->s; }
 Eigen::Index Allocator::motors() const { return impl_->n; }
-
-void Allocator::clear_warm_start() {
-  // (the dual active-set method starts each solve from the unconstrained minimum: nothing to forget)
-}
 
 void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& out, const ThinSvd* svd) {
   Impl& I = *impl_;

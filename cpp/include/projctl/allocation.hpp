@@ -1,7 +1,7 @@
 // The actuator-torque allocation: from the reduced demand Z_a^T tau_a = b (b = Z^T tau_par)
 // to motor torques tau_a within their limits. See docs/theory.md ("Allocation") for the
-// problems; every QP and LP is solved by ProxQP (proxsuite), and its active set then gives the
-// exact solution by one KKT solve.
+// problems; every QP and LP is solved by eiquadprog's dual active-set method, and one KKT solve
+// on its final active set then gives the exact solution.
 #pragma once
 
 #include <cstdint>
@@ -60,9 +60,9 @@ struct AllocationResult {
   double limit_ratio = std::numeric_limits<double>::quiet_NaN();
 };
 
-/// The allocation of one controller: its settings (validated), and the solvers it keeps from
-/// one step to the next, warm-started from the last solution (a controller's problems move
-/// little between samples, so the last active set is usually the new one).
+/// The allocation of one controller: its settings (validated), and its solvers' storage, kept
+/// from one step to the next so that a step of unchanged shapes allocates little (each solve
+/// starts afresh: the dual active-set method begins at the unconstrained minimum).
 ///
 /// Methods (with the thin SVD Z_a = U S V^T, tau_0 = U S^-1 V^T b the minimum-norm torque (15),
 /// and N an orthonormal basis of null(U^T) = null(P1), the internal torques):
@@ -87,12 +87,10 @@ class Allocator {
   Allocator(const Allocator&) = delete;
   Allocator& operator=(const Allocator&) = delete;
 
-  /// Replace the settings (checked as the constructor does; the warm starts are dropped).
+  /// Replace the settings (checked as the constructor does).
   void set(const AllocationSettings& settings, Eigen::Index n);
   const AllocationSettings& settings() const;
   Eigen::Index motors() const;
-  /// Forget the warm starts (a new episode).
-  void clear_warm_start();
 
   /// The allocation of Z_a^T tau_a = b (Z_a n x d). `svd`: Z_a's thin SVD under the rank
   /// rule, where the caller has it.

@@ -18,18 +18,16 @@ call, ``torque`` after the law.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 
 import numpy as np
 
 from .. import _core
-from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, SC_ACTUATION, SC_DEMAND, SC_ERROR,
-                               SC_TASK, LawParams, Target, explicit_target)
+from .._kernels.layout import (CS_ALLOCATION, CS_DEMAND, CS_ERROR, CS_NEAR, CS_RATIO, LAW_CONSISTENT, LAW_PAPER,
+                               LAW_SETPOINT, SC_A1, SC_ACTUATION, SC_TASK, LawParams, Target, explicit_target)
 from ..core import status as _status
 from ..core.status import STATUSES
-from .._kernels.layout import CS_ALLOCATION, CS_DEMAND, CS_ERROR, CS_NEAR, CS_RATIO
 from ..core.allocation import Allocation, AllocationOptions, Preload
 from ..core.allocation import settings as allocation_settings
 from ..core.tolerance import SINGULAR_MARGIN
@@ -42,7 +40,7 @@ from ..model.state import State
 from .choices import LAW_TYPES, allocation_keywords
 from .estimator import PassiveJointEstimator
 from .fused import FusedStep
-from .output import ControlOutput, LawValues
+from .output import ControlOutput
 from .preload import PreloadSchedule
 from .trajectory import Trajectory
 
@@ -99,7 +97,6 @@ class ProjectedController:
         if estimator is None or isinstance(estimator, str):
             estimator = PassiveJointEstimator(mechanism, estimator or "dynamic", dt=1.0 / rate)
         self.estimator = estimator
-        self._zero_n = np.zeros(mechanism.n)
         self._Kp = self._Kd = np.eye(self.k)
         self._damping = 0.0
         self._target: Target | None = None  # the compiled form of the desired motion, if any
@@ -108,7 +105,6 @@ class ProjectedController:
         self._preload: Preload | None = None
         self._schedule: PreloadSchedule | None = None
         self._internal: np.ndarray | None = None
-        self._options: AllocationOptions | None = None
         self.weights = weights
         self.internal_preload = internal_preload
         self._friction = mechanism.friction
@@ -198,7 +194,7 @@ class ProjectedController:
     @weights.setter
     def weights(self, value) -> None:
         self._weights = None if value is None else positive_limits("weights", value, self.mechanism.n)
-        self._update_options()
+        self._reconfigure()
 
     @property
     def preload(self) -> Preload | PreloadSchedule | None:
@@ -228,7 +224,7 @@ class ProjectedController:
                              f"got {value!r}")
         self._schedule = schedule
         self._preload = None if schedule is None else schedule.preloads[0]
-        self._update_options()
+        self._reconfigure()
 
     def _preload_at(self, t: float) -> None:
         """Put the schedule's pattern in force at t [s] (a no-op for a single pattern)."""
@@ -238,7 +234,6 @@ class ProjectedController:
             p = sched.at(t)
             if p is not self._preload:
                 self._preload = p
-                self._options = AllocationOptions(self._weights, p, self._internal)
                 self._reconfigure()
 
     @property
@@ -250,11 +245,6 @@ class ProjectedController:
     @internal_preload.setter
     def internal_preload(self, value) -> None:
         self._internal = None if value is None else as_1d("internal_preload", value, self.mechanism.n)
-        self._update_options()
-
-    def _update_options(self) -> None:
-        none = self._weights is None and self._preload is None and self._internal is None
-        self._options = None if none else AllocationOptions(self._weights, self._preload, self._internal)
         self._reconfigure()
 
     @property
@@ -284,8 +274,8 @@ class ProjectedController:
     def plain_allocation(self) -> bool:
         """Whether the allocation is the plain minimum-norm torque (15), with no limit, option,
         cap or friction (what a controller description for C++ carries)."""
-        return (self._allocation == "min-norm" and self._torque_limit is None and self._options is None
-                and self._singular_cap is None)
+        return (self._allocation == "min-norm" and self._torque_limit is None and self._weights is None
+                and self._preload is None and self._internal is None and self._singular_cap is None)
 
     def _allocation_settings(self) -> _core.AllocationSettings:
         """The compiled allocation's settings: the weights where ``weighted`` and ``preload``
@@ -435,12 +425,9 @@ class ProjectedController:
 
     def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
         """Start an episode: reset the passive-joint estimator (initial reading q_a, initial
-        estimate qhat_p), re-arm the near-singular warning and forget the QPs' warm start."""
+        estimate qhat_p) and re-arm the near-singular warning."""
         self.estimator.reset(q_a, qhat_p)
         self._warned_singular = False
-        self._actuation.clear_warm_start()
-        if self._fused is not None:
-            self._fused.core.clear_warm_start()
 
     def _warm_up(self) -> None:
         """Build the compiled step and the evaluator at construction, so that the first

@@ -42,10 +42,10 @@ the n - d dimensional family of the redundancy.
 
 Every allocation runs in the compiled core (``projctl._core.Allocator``, C++:
 ``cpp/src/allocation.cpp``), the one implementation that the controllers, the compiled loop
-and C++ control loops share. Its QPs and LPs are solved by ProxQP (proxsuite), warm-started
-from the previous step's solution (:class:`WarmStart`: a controller's problems move little
-from one sample to the next); the active set ProxQP finds then gives the exact solution by
-one KKT solve. :mod:`projctl.testing.allocation` is an independent numpy implementation on
+and C++ control loops share. Its QPs and LPs are solved by eiquadprog's dual active-set
+method, and one KKT solve on its final active set gives the exact solution; nothing carries
+from one solve to the next (:class:`WarmStart` keeps a controller's allocator, so that a step
+builds none). :mod:`projctl.testing.allocation` is an independent numpy implementation on
 DAQP, the tests' oracle.
 
 With limits the returned torque never exceeds them (a final clip removes the
@@ -54,7 +54,6 @@ solver's primal tolerance, about 1e-9 N m) and is never NaN.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -121,18 +120,16 @@ class AllocationOptions:
 
 
 class WarmStart:
-    """The compiled allocator of one controller (``projctl._core.Allocator``), kept between
-    steps: its solvers start from the last solution. One per controller; ``clear`` forgets it."""
+    """The compiled allocator of one controller (``projctl._core.Allocator``) and the settings
+    it holds, kept between steps so that a step builds no allocator and sets nothing that did
+    not change. (The name is the earlier design's, whose solver started from the last
+    multipliers; the dual active-set solves keep nothing.)"""
 
     __slots__ = ("allocator", "key")
 
     def __init__(self) -> None:
         self.allocator: _core.Allocator | None = None
         self.key: tuple | None = None
-
-    def clear(self) -> None:
-        if self.allocator is not None:
-            self.allocator.clear_warm_start()
 
 
 @dataclass(slots=True)

@@ -264,7 +264,7 @@ class Projection:
                 or ``"auto"``: min-norm without limits, bounded with them.
             options: the weights, the preload and the internal preload xi of
                 :class:`~projctl.core.allocation.AllocationOptions`.
-            warm: the multipliers of the previous solve (a :class:`WarmStart`), or None.
+            warm: the allocator kept from the previous solve (a :class:`WarmStart`), or None.
 
         Returns:
             An :class:`Allocation`. With limits, the torque never exceeds them: when
