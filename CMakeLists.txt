@@ -56,7 +56,7 @@ set_target_properties(projctl_core PROPERTIES EXPORT_NAME core
   # installed in site-packages/projctl/lib; Pinocchio's libraries in site-packages/cmeel.prefix/lib
   INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib")
 
-nanobind_add_module(_core NB_STATIC cpp/python/module.cpp cpp/python/allocation.cpp)
+nanobind_add_module(_core NB_STATIC cpp/python/module.cpp cpp/python/allocation.cpp cpp/python/controller.cpp)
 target_link_libraries(_core PRIVATE projctl_core)
 set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib;$ORIGIN/../cmeel.prefix/lib")
 

@@ -58,7 +58,8 @@ def _compare(track: Path, tmp_path: Path, mech, make_controller, duration: float
     readings = tmp_path / "readings.csv"
     np.savetxt(readings, np.column_stack([t, qa, va]), delimiter=",", fmt="%.17g")
     ctrl.reset(qa[0], mech.initial_state()[0][mech.passive])
-    expected = [ctrl.update(float(ti), a, v) for ti, a, v in zip(t, qa, va)]
+    # (.copy(): each update's result is a view on the controller's buffers, overwritten by the next)
+    expected = [ctrl.update(float(ti), a, v).copy() for ti, a, v in zip(t, qa, va)]
     done = subprocess.run([str(track), str(description), str(readings)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     rows = np.loadtxt(done.stdout.splitlines(), delimiter=",", ndmin=2)

@@ -112,12 +112,15 @@ def test_a_bad_clock_sample_is_refused_and_the_next_good_one_works(paper_setup):
     ctrl = projctl.TrackingController(mech, path)
     ctrl.reset(q0[mech.active], q0[mech.passive])
     qa, va = q0[mech.active], qd0[mech.active]
-    first = ctrl.update(0.0, qa, va)
-    state = ctrl.estimator.state
+    first = ctrl.update(0.0, qa, va).copy()
+    state, clock = ctrl.estimator.state, ctrl.estimator.t
     for bad in (math.nan, math.inf, -math.inf, "0.001", None, -1.0):
         with pytest.raises(InputError, match="t "):
             ctrl.update(bad, qa, va)
-        assert ctrl.estimator.state is state  # untouched
+        now = ctrl.estimator.state  # untouched
+        np.testing.assert_array_equal(now.qhat, state.qhat)
+        np.testing.assert_array_equal(now.feedforward, state.feedforward)
+        assert (now.monitor, now.jumped, ctrl.estimator.t) == (state.monitor, state.jumped, clock)
     out = ctrl.update(0.001, qa, va)
     assert np.all(np.isfinite(out.tau_a)) and out.status == "ok"
     np.testing.assert_allclose(out.q, first.q, atol=1e-2)

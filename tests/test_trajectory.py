@@ -9,7 +9,7 @@ import pytest
 import projctl
 from projctl import InputError
 from projctl.apps.cli import main
-from projctl.control.trajectory import SampledTrajectory, Waypoints, trajectory_from_spec
+from projctl.control.trajectory import MinimumJerk, SampledTrajectory, Waypoints, trajectory_from_spec
 
 H = 1e-6
 
@@ -164,3 +164,25 @@ def test_a_plain_function_is_sampled_in_one_call_where_it_vectorises():
     assert calls["n"] <= 6  # one call on the grid and five checks, not 400
     for f in (scalar_function, wrong_on_arrays):
         np.testing.assert_array_equal(sample_on_grid(f, t, 2), expected[f])
+
+
+@pytest.mark.parametrize("make", [
+    lambda: Waypoints([[0.0, 0.0], [1.0, 2.0], [0.5, -1.0], [2.0, 2.0]], [0.3, 0.5, 0.2], start=0.1),
+    lambda: MinimumJerk([0.0, 1.0], [1.0, -1.0], 0.7),
+    lambda: SampledTrajectory(np.linspace(0.0, 1.0, 9), np.c_[np.sin(3 * np.linspace(0.0, 1.0, 9)),
+                                                            np.linspace(0.0, 1.0, 9) ** 2]),
+], ids=["waypoints", "minimum-jerk", "sampled"])
+def test_the_compiled_piecewise_target_equals_the_python_trajectory(make):
+    """The C++ evaluation of a trajectory's compiled polynomial segments (Horner, with both
+    derivatives) against the trajectory's own numpy values, inside, at the knots and on the
+    held ends."""
+    from projctl import _core
+
+    traj = make()
+    tg = traj.compiled()
+    span = (tg.p0[0], tg.p0[-1])
+    times = np.concatenate([np.linspace(span[0] - 0.2, span[1] + 0.3, 301), tg.p0])
+    for t in times:
+        got = _core.testing.target_at(tg.kind, tg.p0, tg.p1, tg.p2, tg.p3, tg.table, tg.t0, tg.h, float(t))
+        for g, r in zip(got, traj(float(t))):
+            np.testing.assert_allclose(g, r, rtol=1e-11, atol=1e-9)

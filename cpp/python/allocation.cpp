@@ -1,6 +1,7 @@
 // projctl._core: the allocation (projctl/allocation.hpp) and the command of a step.
 #include "bindings.hpp"
 
+#include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
@@ -44,11 +45,26 @@ void bind_allocation(nb::module_& m) {
       .def_ro("rtol", &projctl::AllocationSettings::rtol);
 
   nb::class_<projctl::AllocationResult>(m, "AllocationResult", "The torque an allocation sends and what it achieves.")
-      .def_ro("tau_a", &projctl::AllocationResult::tau_a)
-      .def_ro("status", &projctl::AllocationResult::status)
-      .def_ro("tangential_error", &projctl::AllocationResult::tangential_error)
-      .def_ro("demand", &projctl::AllocationResult::demand)
-      .def_ro("limit_ratio", &projctl::AllocationResult::limit_ratio);
+      .def_prop_ro(
+          "tau_a",
+          [](nb::handle self) {
+            const Vec& v = nb::inst_ptr<projctl::AllocationResult>(self)->tau_a;
+            return nb::ndarray<nb::numpy, const double, nb::ndim<1>>(v.data(), {static_cast<size_t>(v.size())}, self);
+          },
+          "The torque [N m] (a read-only view).")
+      .def_prop_ro("status", [](const projctl::AllocationResult& a) { return projctl::status_name(a.status); },
+                   "\"ok\", \"limited\", \"clipped\", \"unreachable\", \"preload-unmet\" or \"invalid\".")
+      .def_ro("code", &projctl::AllocationResult::status, "The status's index in projctl.core.status.STATUSES.")
+      .def_prop_ro("method", [](const projctl::AllocationResult& a) { return std::string(projctl::method_name(a.method)); })
+      .def_ro("tangential_error", &projctl::AllocationResult::tangential_error,
+              "||Z_a^T tau_a - b|| [N m], the part of the demand not produced.")
+      .def_ro("demand", &projctl::AllocationResult::demand, "||b|| = ||P tau_par|| [N m].")
+      .def_ro("limit_ratio", &projctl::AllocationResult::limit_ratio, "max_i |tau_a,i| / tau_max,i (NaN without limits).")
+      .def_prop_ro("clipped", [](const projctl::AllocationResult& a) { return a.status == projctl::kClipped; },
+                   "The demand could not be met within the limits.")
+      .def_prop_ro("relative_error",
+                   [](const projctl::AllocationResult& a) { return a.demand > 0.0 ? a.tangential_error / a.demand : 0.0; },
+                   "tangential_error / demand (0 when the demand is 0).");
 
   nb::class_<projctl::Allocator>(m, "Allocator", "The allocation of one controller, warm-started between steps.")
       .def(nb::init<const projctl::AllocationSettings&, Eigen::Index>(), "settings"_a, "n"_a)

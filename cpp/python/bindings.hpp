@@ -6,10 +6,19 @@
 
 #include "projctl/controller.hpp"
 
-void bind_allocation(nanobind::module_& m);
+#include <memory>
 
-/// The Drives of a motor friction handed over from Python (no encoder offsets: Python removes
-/// them from the readings itself).
+void bind_allocation(nanobind::module_& m);
+void bind_controller(nanobind::module_& m);
+
+/// The Python-side controller: the compiled step, and the stateful controller around it that
+/// holds the estimator's state, the clock and the target (shared with the compiled loop).
+struct PyController {
+  std::shared_ptr<projctl::Controller> ctrl;
+  std::unique_ptr<projctl::RealtimeController> rt;
+};
+
+/// The Drives of a motor friction (no encoder offsets).
 inline projctl::Drives friction_drives(const projctl::Vec& viscous, const projctl::Vec& coulomb, double velocity) {
   projctl::Drives d;
   d.viscous = viscous;

@@ -1,9 +1,8 @@
 // projctl._core: the compiled core (cpp/src) as the Python layers see it.
 //
 // Small arguments travel as Eigen vectors and matrices (nanobind copies numpy arrays into
-// them); the packed result of a control step is one new numpy array, laid out as
-// projctl._kernels.layout.StepLayout says, because handing one array back costs less than
-// a dozen.
+// them). One binding file per concept: allocation.cpp, controller.cpp, and this file for the
+// evaluator, the plant, the loop, the law's pieces and the test hooks (projctl._core.testing).
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -88,35 +87,6 @@ projctl::LawParams law_params(int law, const Mat& Kp, const Mat& Kd, double damp
   return projctl::LawParams{law, Kp, Kd, damping, rtol, active, passive};
 }
 
-projctl::EstimatorParams estimator_params(const Mat& Kw, bool dynamic, double jump_threshold, double jump_time) {
-  return projctl::EstimatorParams{Kw, dynamic, jump_threshold, jump_time};
-}
-
-projctl::Target target(int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table,
-                       double t0, double h) {
-  return projctl::Target{kind, p0, p1, p2, p3, table, t0, h};
-}
-
-/// The Python-side controller: the compiled step and the target it tracks.
-struct PyController {
-  std::shared_ptr<projctl::Controller> ctrl;
-  projctl::Target target;
-  projctl::StepResult result;
-  projctl::EstimatorState state;
-  projctl::Command command;
-};
-
-size_t step_size(const projctl::Evaluator& ev, const projctl::Controller& c) {
-  const size_t N = static_cast<size_t>(ev.nv()), n = c.law().active.size(), m = c.law().passive.size();
-  const size_t r = static_cast<size_t>(ev.sizes().r), k = static_cast<size_t>(c.task_stop() - c.task_start());
-  return 3 * N + m + r + 2 * k + N + n + 2 * N + projctl::kScalars + N + n * N + n + N + 6;
-}
-
-template <class T>
-T* data_of(nb::ndarray<T, nb::c_contig, nb::device::cpu>& a) {
-  return a.data();
-}
-
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -124,6 +94,7 @@ NB_MODULE(_core, m) {
   m.attr("DEFAULT_RTOL") = projctl::kDefaultRtol;
   m.attr("EXACT_RTOL") = projctl::kExactRtol;
   bind_allocation(m);
+  bind_controller(m);
   m.def("threshold", &projctl::threshold, "s_max"_a, "rtol"_a);
   m.def("is_exact", &projctl::is_exact, "error"_a, "demand"_a);
 
@@ -175,109 +146,6 @@ NB_MODULE(_core, m) {
              return took.count() / repeats;
            },
            "q"_a, "v"_a, "repeats"_a);
-
-  nb::class_<PyController>(m, "Controller")
-      .def("__init__",
-           [](PyController* self, std::shared_ptr<projctl::Evaluator> ev, int task_start, int task_stop) {
-             new (self) PyController();
-             self->ctrl = std::make_shared<projctl::Controller>(ev, task_start, task_stop, projctl::LawParams(),
-                                                                projctl::EstimatorParams(), 0.0);
-           },
-           "evaluator"_a, "task_start"_a, "task_stop"_a)
-      .def("set_law",
-           [](PyController& c, int law, const Mat& Kp, const Mat& Kd, double damping, double rtol, const Ints& active,
-              const Ints& passive) { c.ctrl->set_law(law_params(law, Kp, Kd, damping, rtol, active, passive)); },
-           "law"_a, "Kp"_a, "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a)
-      .def("set_estimator",
-           [](PyController& c, const Mat& Kw, bool dynamic, double threshold, double time) {
-             c.ctrl->set_estimator(estimator_params(Kw, dynamic, threshold, time));
-           },
-           "Kw"_a, "dynamic"_a, "jump_threshold"_a, "jump_time"_a)
-      .def("set_singular_margin", [](PyController& c, double v) { c.ctrl->set_singular_margin(v); }, "margin"_a)
-      .def("set_allocation",
-           [](PyController& c, const projctl::AllocationSettings& s, Eigen::Index n) {
-             c.ctrl->actuation().set_allocation(s, n);
-           },
-           "settings"_a, "n"_a)
-      .def("set_singular_cap", [](PyController& c, const Vec& cap) { c.ctrl->actuation().set_singular_cap(cap); },
-           "cap"_a)
-      .def("set_friction",
-           [](PyController& c, const Vec& viscous, const Vec& coulomb, double velocity) {
-             c.ctrl->actuation().set_drives(friction_drives(viscous, coulomb, velocity));
-           },
-           "viscous"_a, "coulomb"_a, "velocity"_a)
-
-      .def("set_target",
-           [](PyController& c, int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table,
-              double t0, double h) { c.target = target(kind, p0, p1, p2, p3, table, t0, h); },
-           "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a)
-      .def("set_state",
-           [](PyController& c, const In1& qhat, const In1& feedforward, double monitor, bool jumped) {
-             // The estimator's state the next update starts from (update keeps it otherwise:
-             // the state it leaves is the one it returns).
-             c.state.qhat = view(qhat);
-             c.state.feedforward = view(feedforward);
-             c.state.monitor = monitor;
-             c.state.jumped = jumped;
-           },
-           "qhat"_a, "feedforward"_a, "monitor"_a, "jumped"_a)
-      .def("update",
-           [](PyController& c, const In1& qa, const In1& qdota, double dt, bool correct, double t, Out1 out,
-              nb::object xd, nb::object vd, nb::object ad) -> bool {
-             // One step from the kept estimator state into `out` (the packed result,
-             // StepLayout's length); false, `out` and the state untouched, for readings of the
-             // wrong length or not finite. xd, vd, ad: this instant's values of an explicit
-             // target. (Writing into an array Python made costs less than handing a new one back.)
-             const auto q_a = view(qa), qdot_a = view(qdota);
-             const auto& law = c.ctrl->law();
-             const auto n = static_cast<Eigen::Index>(law.active.size());
-             if (q_a.size() != n || qdot_a.size() != n || !q_a.allFinite() || !qdot_a.allFinite()) return false;
-             const auto& ev = c.ctrl->evaluator();
-             if (out.shape(0) != step_size(ev, *c.ctrl)) throw std::invalid_argument("out: not the step layout's length");
-             if (c.state.qhat.size() != ev.nv()) throw std::invalid_argument("update: set_state first");
-             if (!xd.is_none()) {
-               c.target.kind = projctl::kTargetExplicit;
-               c.target.p0 = view(nb::cast<In1>(xd));
-               c.target.p1 = view(nb::cast<In1>(vd));
-               c.target.p2 = view(nb::cast<In1>(ad));
-             }
-             projctl::StepResult& r = c.result;
-             c.ctrl->step(c.state, q_a, qdot_a, dt, correct, t, -1, c.target, r);
-             double* p = put(out.data(), r.q);  // the estimator's q_hat
-             p = put(p, r.q);
-             p = put(p, r.qdot);
-             p = put(p, r.qdot_p);
-             p = put(p, r.phi);
-             p = put(p, r.x);
-             p = put(p, r.x_d);
-             p = put(p, r.law.tau_par);
-             p = put(p, r.law.tau_a);
-             p = put(p, r.law.tau_perp);
-             p = put(p, r.law.qdd);
-             for (double s : r.law.sc) *p++ = s;
-             double* b = p;
-             p = put(p, r.law.b);
-             p = b + ev.nv();
-             const Mat& Za = r.law.Za;  // row-major n x d
-             for (Eigen::Index i = 0; i < Za.rows(); ++i)
-               for (Eigen::Index j = 0; j < Za.cols(); ++j) *p++ = Za(i, j);
-             // the command: the allocation within the limits, the status, the compensation
-             p = out.data() + (static_cast<Eigen::Index>(out.shape(0)) - (n + ev.nv() + 6));  // after Z_a's room
-             projctl::Command& cmd = c.command;
-             c.ctrl->finish(r, c.state.jumped, qdot_a, cmd);
-             p = put(p, cmd.tau_a);
-             p = put(p, cmd.tau_perp);
-             const auto& a = cmd.allocation;
-             *p++ = static_cast<double>(cmd.status);
-             *p++ = static_cast<double>(a.status);
-             *p++ = a.tangential_error;
-             *p++ = a.demand;
-             *p++ = a.limit_ratio;
-             *p++ = cmd.near_singular ? 1.0 : 0.0;
-             return true;
-           },
-           "q_a"_a, "qdot_a"_a, "dt"_a, "correct"_a, "t"_a, "out"_a, "xd"_a.none() = nb::none(),
-           "vd"_a.none() = nb::none(), "ad"_a.none() = nb::none());
 
   nb::class_<projctl::Plant>(m, "Plant")
       .def("__init__",
@@ -337,7 +205,7 @@ NB_MODULE(_core, m) {
         projctl::LoopEnd end;
         {
           nb::gil_scoped_release release;
-          end = projctl::simulate(plant, *c.ctrl, c.target, q, v, est, dt, divergence2, view);
+          end = projctl::simulate(plant, *c.ctrl, c.rt->target(), q, v, est, dt, divergence2, view);
         }
         return nb::make_tuple(end.done, end.diverged, end.q, end.qdot, end.values, end.estimator.qhat,
                               end.estimator.feedforward, end.estimator.monitor, end.estimator.jumped, end.t_last);
@@ -395,12 +263,24 @@ NB_MODULE(_core, m) {
   m.def(
       "sine",
       [](const Vec& center, const Vec& amplitude, const Vec& omega, const Vec& phase, double t) {
-        const projctl::Target tg = target(projctl::kTargetSine, center, amplitude, omega, phase, Mat(), 0.0, 0.0);
+        const projctl::Target tg{projctl::kTargetSine, center, amplitude, omega, phase, Mat(), 0.0, 0.0};
         Vec x, v, a;
         projctl::target_at(tg, t, -1, x, v, a);
         return nb::make_tuple(x, v, a);
       },
       "center"_a, "amplitude"_a, "omega"_a, "phase"_a, "t"_a);
+  t.def("status_name", &projctl::status_name, "code"_a, "The name of a status code.");
+  t.def(
+      "target_at",
+      [](int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table, double t0, double h,
+         double t) {
+        // (x_d, xd_dot, xdd_d) of a compiled target at t [s], as the controller evaluates it.
+        const projctl::Target tg{kind, p0, p1, p2, p3, table, t0, h};
+        Vec x, v, a;
+        projctl::target_at(tg, t, -1, x, v, a);
+        return nb::make_tuple(x, v, a);
+      },
+      "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a, "t"_a);
   t.def(
       "null_space",
       [](const Mat& A, long N, double rtol) {

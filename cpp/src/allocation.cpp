@@ -123,6 +123,12 @@ void check_vector(const Vec& v, Index n, const char* name, const char* fix) {
 
 const char* method_name(Method method) { return kNames[static_cast<int>(method)]; }
 
+const char* status_name(int64_t status) {
+  static const char* const names[kStatuses] = {"ok",       "unreachable",   "invalid",        "limited",      "clipped",
+                                               "baseline", "near-singular", "estimator-jump", "preload-unmet"};
+  return status >= 0 && status < kStatuses ? names[status] : "unknown";
+}
+
 Method method_from_name(const std::string& name) {
   for (int i = 0; i < 5; ++i)
     if (name == kNames[i]) return static_cast<Method>(i);
@@ -395,6 +401,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   const AllocationSettings& s = I.s;
   if (Za.rows() != n || b_in.size() != Za.cols())
     throw std::invalid_argument("allocation: Z_a must have one row per motor and b one entry per column of Z_a");
+  out.method = s.method;
   const bool has_lim = s.limit.size() > 0;
   const Vec& lim = s.limit;
   Vec b = b_in;

@@ -36,10 +36,7 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   Vec& vd = vd_;
   Vec& ad = ad_;
   target_at(target, t, row, out.x_d, vd, ad);
-  const Eigen::Index k_task = task_stop_ - task_start_;
-  if (out.x_d.size() != k_task || vd.size() != k_task || ad.size() != k_task ||
-      (target.kind == kTargetTable && target.table.rows() == 0))
-    throw std::invalid_argument("the target's values must have the task's size");
+  check_target(target, out.x_d);
   // The estimator (28): predictor, then the corrector at the predicted point.
   Vec& q = out.q;
   q = state.qhat;
@@ -65,6 +62,41 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   state.feedforward = qdot_p;
   out.qdot_p = qdot_p;
   // The full evaluation at the estimate, then the law.
+  law_at(out);
+  out.law.sc[kMonitor] = state.monitor;
+  out.law.sc[kJumped] = state.jumped ? 1.0 : 0.0;
+}
+
+void Controller::evaluate(const VecRef& q, const VecRef& qdot, double t, const Target& target, StepResult& out) {
+  const Eigen::Index N = ev_->nv();
+  if (q.size() != N || qdot.size() != N || !q.allFinite() || !qdot.allFinite())
+    throw std::invalid_argument("q and qdot must be finite vectors of the mechanism's " + std::to_string(N) +
+                                " joint coordinates [rad], [rad/s]");
+  target_at(target, t, -1, out.x_d, vd_, ad_);
+  check_target(target, out.x_d);
+  out.q = q;
+  out.qdot = qdot;
+  out.qdot_p.resize(static_cast<Eigen::Index>(law_.passive.size()));
+  for (size_t i = 0; i < law_.passive.size(); ++i) out.qdot_p(static_cast<Eigen::Index>(i)) = qdot(law_.passive[i]);
+  law_at(out);
+  out.law.sc[kMonitor] = 0.0;
+  out.law.sc[kJumped] = 0.0;
+}
+
+void Controller::check_target(const Target& target, const Vec& xd) const {
+  const Eigen::Index k_task = task_stop_ - task_start_;
+  if (xd.size() != k_task || vd_.size() != k_task || ad_.size() != k_task ||
+      (target.kind == kTargetTable && target.table.rows() == 0))
+    throw std::invalid_argument("the target's values x_d, xd_dot, xdd_d must have the task's size " +
+                                std::to_string(k_task));
+}
+
+void Controller::law_at(StepResult& out) {
+  Evaluator& ev = *ev_;
+  const PlanSizes& s = ev.sizes();
+  const Vec& q = out.q;
+  Vec& vd = vd_;
+  Vec& ad = ad_;
   ev.pass(q, out.qdot, s.frames, law_.law == kLawSetpoint ? Mode::All : Mode::Dynamics);
   Vec& val = val_;
   Vec& drift = drift_;
@@ -75,8 +107,6 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   out.phi = val.head(r);
   control_step(ev.mass_matrix(), ev.nle(), ev.g(), jac.topRows(r), drift.head(r), out.qdot, jac.middleRows(t0, k),
                drift.segment(t0, k), out.x, out.x_d, vd, ad, law_, work_, out.law);
-  out.law.sc[kMonitor] = state.monitor;
-  out.law.sc[kJumped] = state.jumped ? 1.0 : 0.0;
 }
 
 void Actuation::set_allocation(const AllocationSettings& settings, Eigen::Index n) { allocator_.set(settings, n); }
@@ -170,7 +200,8 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
   a.tau_a = tau;
   out.tau_perp = -law.tau_par;
   for (size_t i = 0; i < active.size(); ++i) out.tau_perp(active[i]) += tau(static_cast<Eigen::Index>(i));
-  out.status = a.status == kInvalid ? kInvalid : jumped ? kEstimatorJump : out.near_singular ? kNearSingular : a.status;
+  a.method = s.method;
+  out.status = step_status(a.status, jumped, out.near_singular);
 }
 
 namespace {
@@ -248,9 +279,15 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
 }
 
 RealtimeController::RealtimeController(std::shared_ptr<Controller> ctrl, Target target, Vec qhat0, double max_gap)
-    : ctrl_(std::move(ctrl)), target_(std::move(target)), max_gap_(max_gap) {
+    : ctrl_(std::move(ctrl)), target_(std::move(target)) {
+  set_max_gap(max_gap);
   state_.qhat = std::move(qhat0);
   state_.feedforward = Vec::Zero(static_cast<Eigen::Index>(ctrl_->law().passive.size()));
+}
+
+void RealtimeController::set_max_gap(double max_gap) {
+  if (!(max_gap > 0.0) || !std::isfinite(max_gap)) throw std::invalid_argument("max_gap must be a positive time [s]");
+  max_gap_ = max_gap;
 }
 
 void RealtimeController::reset(const Vec& q_a, const Vec& qhat_p) {
@@ -258,51 +295,102 @@ void RealtimeController::reset(const Vec& q_a, const Vec& qhat_p) {
   if (q_a.size() != static_cast<Eigen::Index>(law.active.size()) ||
       qhat_p.size() != static_cast<Eigen::Index>(law.passive.size()) || !q_a.allFinite() || !qhat_p.allFinite())
     throw std::invalid_argument("reset: q_a and qhat_p must be finite vectors of the motors' and the passive joints' length");
+  state_.qhat.resize(ctrl_->evaluator().nv());
   for (size_t i = 0; i < law.active.size(); ++i) state_.qhat(law.active[i]) = q_a(static_cast<Eigen::Index>(i));
   for (size_t i = 0; i < law.passive.size(); ++i) state_.qhat(law.passive[i]) = qhat_p(static_cast<Eigen::Index>(i));
-  state_.feedforward.setZero();
+  state_.feedforward.setZero(static_cast<Eigen::Index>(law.passive.size()));
   state_.monitor = 0.0;
   state_.jumped = false;
   started_ = false;
+  restarts_ = 0;
 }
 
-const Output& RealtimeController::update(double t, const Vec& q_a, const Vec& qdot_a) {
+void RealtimeController::set_state(const EstimatorState& state, bool started, double t) {
+  const auto m = static_cast<Eigen::Index>(ctrl_->law().passive.size());
+  if (state.qhat.size() != ctrl_->evaluator().nv() || state.feedforward.size() != m || !state.qhat.allFinite() ||
+      !state.feedforward.allFinite() || !std::isfinite(state.monitor) || !std::isfinite(t))
+    throw std::invalid_argument("set_state: q_hat, the feedforward, the monitor and t must be finite, of the "
+                                "mechanism's and the passive joints' sizes");
+  state_ = state;
+  started_ = started;
+  t_ = t;
+}
+
+const StepOutput& RealtimeController::step(double t, const VecRef& q_a, const VecRef& qdot_a) {
   const auto n = static_cast<Eigen::Index>(ctrl_->law().active.size());
-  if (!std::isfinite(t)) throw std::invalid_argument("update: t must be a finite number");
-  if (q_a.size() != n || qdot_a.size() != n || !q_a.allFinite() || !qdot_a.allFinite())
-    throw std::invalid_argument("update: q_a and qdot_a must be finite vectors of the motors' length");
-  if (started_ && t < t_) throw std::invalid_argument("update: t must not decrease from one call to the next");
+  if (!std::isfinite(t)) throw std::invalid_argument("t must be a finite number [s]");
+  if (q_a.size() != n || !q_a.allFinite())
+    throw std::invalid_argument("q_a must be a finite vector of the " + std::to_string(n) + " motors' angles [rad]");
+  if (qdot_a.size() != n || !qdot_a.allFinite())
+    throw std::invalid_argument("qdot_a must be a finite vector of the " + std::to_string(n) +
+                                " motors' velocities [rad/s]");
+  if (started_ && t < t_)
+    throw std::invalid_argument("t must not decrease between updates (got " + std::to_string(t) + " after " +
+                                std::to_string(t_) + "); call reset()");
+  if (state_.qhat.size() != ctrl_->evaluator().nv() ||
+      state_.feedforward.size() != static_cast<Eigen::Index>(ctrl_->law().passive.size()))
+    throw std::invalid_argument("the estimator's state does not fit the controller: call reset(q_a, qhat_p) first");
   double dt = started_ ? t - t_ : 0.0;
   EstimatorState& state = trial_;
   state = state_;  // (into kept storage: the step works on a copy until it succeeds)
-  if (!started_ || dt > max_gap_) {  // the first sample, or a restart after a long gap
+  const bool restart = !started_ || dt > max_gap_;
+  if (restart) {  // the first sample, or a restart after a long gap
     dt = 0.0;
     state.feedforward.setZero();
   }
   const bool correct = ctrl_->estimator().dynamic && dt > 0.0;
-  const Vec* reading = &q_a;
   const Drives& drives = ctrl_->actuation().drives();
   if (drives.offset.size()) {  // the encoders read q_a + offset
     reading_ = q_a - drives.offset;
-    reading = &reading_;
+    ctrl_->step(state, reading_, qdot_a, dt, correct, t, -1, target_, step_.result);
+  } else {
+    ctrl_->step(state, q_a, qdot_a, dt, correct, t, -1, target_, step_.result);
   }
-  ctrl_->step(state, *reading, qdot_a, dt, correct, t, -1, target_, work_);
-  ctrl_->finish(work_, state.jumped, qdot_a, command_);
-  out_.tau_a = command_.tau_a;
-  out_.status = command_.status;
-  out_.allocation_status = command_.allocation.status;
-  out_.tangential_error = command_.allocation.tangential_error;
-  out_.limit_ratio = command_.allocation.limit_ratio;
-  out_.assumption1_margin = work_.law.sc[kAssumption1];
-  out_.actuation_margin = work_.law.sc[kActuation];
-  out_.task_margin = work_.law.sc[kTask];
-  out_.x = work_.x;
-  out_.x_d = work_.x_d;
-  out_.qhat = work_.q;
+  ctrl_->finish(step_.result, state.jumped, qdot_a, step_.command);
+  step_.restarted = restart && started_;
+  if (step_.restarted) ++restarts_;
   std::swap(state_, trial_);
   t_ = t;
   started_ = true;
+  return step_;
+}
+
+const Output& RealtimeController::update(double t, const VecRef& q_a, const VecRef& qdot_a) {
+  const StepOutput& s = step(t, q_a, qdot_a);
+  const Command& command = s.command;
+  const StepResult& work = s.result;
+  out_.tau_a = command.tau_a;
+  out_.status = command.status;
+  out_.allocation_status = command.allocation.status;
+  out_.tangential_error = command.allocation.tangential_error;
+  out_.limit_ratio = command.allocation.limit_ratio;
+  out_.assumption1_margin = work.law.sc[kAssumption1];
+  out_.actuation_margin = work.law.sc[kActuation];
+  out_.task_margin = work.law.sc[kTask];
+  out_.x = work.x;
+  out_.x_d = work.x_d;
+  out_.qhat = work.q;
   return out_;
+}
+
+const StepOutput& RealtimeController::torque(double t, const VecRef& q, const VecRef& qdot,
+                                             double manifold_tolerance, bool jumped) {
+  if (!std::isfinite(t)) throw std::invalid_argument("t must be a finite number [s]");
+  Controller& c = *ctrl_;
+  c.evaluate(q, qdot, t, target_, torque_.result);
+  const double off = torque_.result.phi.norm();
+  if (!(off <= manifold_tolerance))
+    throw std::invalid_argument("the state is off the constraint manifold (||phi|| = " + std::to_string(off) +
+                                " > manifold_tolerance = " + std::to_string(manifold_tolerance) +
+                                "): pass mechanism.project(q, qdot)");
+  const auto& active = c.law().active;
+  Vec& qdot_a = qdot_a_;
+  qdot_a.resize(static_cast<Eigen::Index>(active.size()));
+  for (size_t i = 0; i < active.size(); ++i) qdot_a(static_cast<Eigen::Index>(i)) = qdot(active[i]);
+  torque_.result.law.sc[kJumped] = jumped ? 1.0 : 0.0;
+  c.finish(torque_.result, jumped, qdot_a, torque_.command);
+  torque_.restarted = false;
+  return torque_;
 }
 
 }  // namespace projctl

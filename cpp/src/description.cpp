@@ -151,6 +151,7 @@ Description load_description(const std::string& path) {
   Target target;
   rd.expect("target");
   target.kind = rd.number<int>("target");
+  if (target.kind < kTargetExplicit || target.kind > kTargetPiecewise) rd.fail("target", "unknown target kind");
   target.t0 = rd.number<double>("target");
   target.h = rd.number<double>("target");
   target.p0 = rd.vector("p0");
@@ -166,8 +167,16 @@ Description load_description(const std::string& path) {
     rd.fail("Kp", "gains must be k x k for the task's k = " + std::to_string(k));
   if (est.Kw.rows() != s.r || est.Kw.cols() != s.r) rd.fail("Kw", "must be r x r");
   if (target.kind == kTargetTable && target.table.cols() != 3 * k) rd.fail("table", "needs 3 k columns");
-  if (target.kind != kTargetTable && (target.p0.size() != k || target.p1.size() != k || target.p2.size() != k))
+  if (target.kind == kTargetPiecewise) {
+    const Eigen::Index segments = target.p0.size() - 1;
+    if (segments < 1 || target.table.cols() != k || target.table.rows() == 0 || target.table.rows() % segments)
+      rd.fail("table", "a piecewise target needs knots and k columns of coefficients, a block of rows per segment");
+    for (Eigen::Index i = 0; i < segments; ++i)
+      if (!(target.p0(i + 1) > target.p0(i))) rd.fail("p0", "the knots must increase");
+  } else if (target.kind != kTargetTable &&
+             (target.p0.size() != k || target.p1.size() != k || target.p2.size() != k)) {
     rd.fail("p0", "target vectors must have the task's size");
+  }
 
   Description d;
   std::vector<pinocchio::FrameIndex> ids(frame_ids.begin(), frame_ids.end());

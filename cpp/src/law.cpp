@@ -33,6 +33,35 @@ void target_at(const Target& target, double t, long row, Vec& x, Vec& v, Vec& a)
     }
     return;
   }
+  if (target.kind == kTargetPiecewise) {
+    const Vec& knots = target.p0;
+    const Mat& C = target.table;
+    const Eigen::Index segments = knots.size() - 1, k = C.cols();
+    const Eigen::Index d1 = segments > 0 ? C.rows() / segments : 0;  // the degree + 1
+    x.setZero(k);
+    v.setZero(k);
+    a.setZero(k);
+    if (segments < 1 || d1 < 1) return;
+    const bool before = !(t > knots(0)), after = t >= knots(segments);
+    Eigen::Index seg = 0;
+    if (after)
+      seg = segments - 1;
+    else if (!before)
+      seg = std::min<Eigen::Index>(
+          std::upper_bound(knots.data(), knots.data() + segments + 1, t) - knots.data() - 1, segments - 1);
+    const double s = before ? 0.0 : after ? knots(segments) - knots(segments - 1) : t - knots(seg);
+    const Eigen::Index r0 = seg * d1;
+    for (Eigen::Index j = d1 - 1; j >= 0; --j) {  // Horner, for the value and its two derivatives
+      a = a * s + 2.0 * v;
+      v = v * s + x;
+      x = x * s + C.row(r0 + j).transpose();
+    }
+    if (before || after) {  // held at rest
+      v.setZero();
+      a.setZero();
+    }
+    return;
+  }
   long i = row >= 0 ? row : std::lround((t - target.t0) / target.h);
   i = std::min<long>(std::max<long>(i, 0), static_cast<long>(target.table.rows()) - 1);
   const Eigen::Index k = target.table.cols() / 3;

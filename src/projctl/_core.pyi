@@ -1,7 +1,7 @@
 """The compiled core of projctl (C++ against Pinocchio and Eigen)."""
 
 from collections.abc import Sequence
-from typing import Annotated
+from typing import Annotated, overload
 
 import numpy
 from numpy.typing import NDArray
@@ -43,19 +43,41 @@ class AllocationResult:
     """The torque an allocation sends and what it achieves."""
 
     @property
-    def tau_a(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
+    def tau_a(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """The torque [N m] (a read-only view)."""
 
     @property
-    def status(self) -> int: ...
+    def status(self) -> str:
+        """
+        "ok", "limited", "clipped", "unreachable", "preload-unmet" or "invalid".
+        """
 
     @property
-    def tangential_error(self) -> float: ...
+    def code(self) -> int:
+        """The status's index in projctl.core.status.STATUSES."""
 
     @property
-    def demand(self) -> float: ...
+    def method(self) -> str: ...
 
     @property
-    def limit_ratio(self) -> float: ...
+    def tangential_error(self) -> float:
+        """||Z_a^T tau_a - b|| [N m], the part of the demand not produced."""
+
+    @property
+    def demand(self) -> float:
+        """||b|| = ||P tau_par|| [N m]."""
+
+    @property
+    def limit_ratio(self) -> float:
+        """max_i |tau_a,i| / tau_max,i (NaN without limits)."""
+
+    @property
+    def clipped(self) -> bool:
+        """The demand could not be met within the limits."""
+
+    @property
+    def relative_error(self) -> float:
+        """tangential_error / demand (0 when the demand is 0)."""
 
 class Allocator:
     """The allocation of one controller, warm-started between steps."""
@@ -108,6 +130,181 @@ class Command:
     @property
     def near_singular(self) -> bool: ...
 
+class ControlOutput:
+    """
+    One control step: the motor torque sent [N m], the law's values and the status.
+
+    From ``update`` and ``torque`` the arrays are read-only views on the controller's buffers:
+    valid until the controller's next call of the same entry point, which overwrites them.
+    ``copy()`` keeps a step (or ``.copy()`` one array).
+    """
+
+    def __init__(self, tau_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau_par: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau_perp: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], x: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], x_d: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], q: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], phi: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdd: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], assumption1_margin: float, actuation_margin: float, task_margin: float, near_singular: bool = False, estimator_jump: bool = False) -> None: ...
+
+    @property
+    def tau_a(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """
+        The motor torque sent [N m]: finite, within the limits when limits are set.
+        """
+
+    @property
+    def tau_par(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """The tangential torque P tau (N) [N m]."""
+
+    @property
+    def tau_perp(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """[tau_a; 0] - tau_par of the torque sent (N) [N m], eqs. (8)-(9)."""
+
+    @property
+    def tau_min_norm(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """
+        The minimum-norm motor torque (15) of the law's demand [N m], before limits and friction.
+        """
+
+    @property
+    def x(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """The task value."""
+
+    @property
+    def x_d(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """The desired task value."""
+
+    @property
+    def q(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """The configuration the law used [rad] (the estimate, from ``update``)."""
+
+    @property
+    def qdot(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """The velocity the law used [rad/s]."""
+
+    @property
+    def phi(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """The closure residual at q [m, rad]."""
+
+    @property
+    def qdd(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """
+        The joint acceleration the law commands [rad/s^2] (zero for the set-point law).
+        """
+
+    @property
+    def assumption1_margin(self) -> float:
+        """sigma_min(A_p)."""
+
+    @property
+    def actuation_margin(self) -> float:
+        """sigma_min(Z_a)."""
+
+    @property
+    def task_margin(self) -> float:
+        """sigma_min(Lambda P)."""
+
+    @property
+    def near_singular(self) -> bool:
+        """A margin is below the controller's singular_margin."""
+
+    @property
+    def estimator_jump(self) -> bool:
+        """The passive-joint estimate has jumped since the last reset."""
+
+    @property
+    def restarted(self) -> bool:
+        """
+        The estimator restarted from its estimate at this step, after a gap longer than max_gap.
+        """
+
+    @property
+    def status(self) -> str:
+        """
+        The step's status: "invalid" first, then "estimator-jump", "near-singular", then the allocation's.
+        """
+
+    @property
+    def allocation(self) -> object:
+        """
+        The allocation's result (its own status, error and limit ratio); None for a baseline torque form.
+        """
+
+    def copy(self) -> ControlOutput:
+        """A step of its own, not overwritten by the controller's next call."""
+
+    def __repr__(self) -> str: ...
+
+class Controller:
+    """
+    The compiled step of a controller: its law, estimator, target and actuation.
+    """
+
+    def __init__(self, evaluator: Evaluator, task_start: int, task_stop: int) -> None: ...
+
+    def set_law(self, law: int, Kp: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Kd: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], damping: float, rtol: float, active: Sequence[int], passive: Sequence[int]) -> None: ...
+
+    def set_estimator(self, Kw: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], dynamic: bool, jump_threshold: float, jump_time: float) -> None: ...
+
+    def set_singular_margin(self, margin: float) -> None: ...
+
+    def set_allocation(self, settings: AllocationSettings, n: int) -> None: ...
+
+    def set_singular_cap(self, cap: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> None: ...
+
+    def set_drives(self, offset: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], viscous: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], coulomb: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], velocity: float) -> None:
+        """
+        The encoders' offsets [rad] and the motors' friction (empty vectors: none).
+        """
+
+    def set_target(self, kind: int, p0: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p1: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p2: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p3: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], table: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], t0: float, h: float) -> None: ...
+
+    def compensate(self, tau: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]:
+        """tau + the drives' friction at qdot_a [N m], clipped to the limit."""
+
+    def reset(self, q_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qhat_p: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> None:
+        """
+        Start an episode from the reading q_a [rad] and the passive estimate qhat_p [rad].
+        """
+
+    def set_state(self, qhat: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], feedforward: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], monitor: float, jumped: bool, started: bool, t: float) -> None: ...
+
+    @property
+    def state(self) -> tuple:
+        """
+        (q_hat [rad], the feedforward [rad/s], the jump monitor [rad], jumped), copied.
+        """
+
+    @property
+    def started(self) -> bool: ...
+
+    @property
+    def time(self) -> float:
+        """The last sample's time [s]."""
+
+    @property
+    def restarts(self) -> int: ...
+
+    @property
+    def max_gap(self) -> float: ...
+
+    @max_gap.setter
+    def max_gap(self, arg: float, /) -> None: ...
+
+    @overload
+    def update(self, t: float, q_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)]) -> ControlOutput:
+        """
+        One step toward the controller's compiled target: the clock, the estimator, the law, the command.
+        """
+
+    @overload
+    def update(self, t: float, q_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], x_d: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], xd_dot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], xdd_d: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)]) -> ControlOutput:
+        """
+        One step toward this instant's desired values (of a trajectory computed by the caller).
+        """
+
+    @overload
+    def torque(self, t: float, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], manifold_tolerance: float, jumped: bool = False) -> ControlOutput:
+        """The step from a full state, no estimator (its own buffers)."""
+
+    @overload
+    def torque(self, t: float, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], manifold_tolerance: float, jumped: bool, x_d: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], xd_dot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], xdd_d: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)]) -> ControlOutput: ...
+
 def threshold(s_max: float, rtol: float) -> float: ...
 
 def is_exact(error: float, demand: float) -> bool: ...
@@ -130,27 +327,6 @@ class Evaluator:
     def qdd(self, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], alpha: float, beta: float, rtol: float) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
 
     def bare_seconds(self, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], v: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], repeats: int) -> float: ...
-
-class Controller:
-    def __init__(self, evaluator: Evaluator, task_start: int, task_stop: int) -> None: ...
-
-    def set_law(self, law: int, Kp: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Kd: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], damping: float, rtol: float, active: Sequence[int], passive: Sequence[int]) -> None: ...
-
-    def set_estimator(self, Kw: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], dynamic: bool, jump_threshold: float, jump_time: float) -> None: ...
-
-    def set_singular_margin(self, margin: float) -> None: ...
-
-    def set_allocation(self, settings: AllocationSettings, n: int) -> None: ...
-
-    def set_singular_cap(self, cap: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> None: ...
-
-    def set_friction(self, viscous: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], coulomb: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], velocity: float) -> None: ...
-
-    def set_target(self, kind: int, p0: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p1: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p2: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p3: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], table: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], t0: float, h: float) -> None: ...
-
-    def set_state(self, qhat: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], feedforward: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], monitor: float, jumped: bool) -> None: ...
-
-    def update(self, q_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu', writable=False)], dt: float, correct: bool, t: float, out: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C', device='cpu')], xd: object | None = None, vd: object | None = None, ad: object | None = None) -> bool: ...
 
 class Plant:
     def __init__(self, evaluator: Evaluator, active: Sequence[int], alpha: float, beta: float, rtol: float, h: float, substeps: int) -> None: ...

@@ -26,6 +26,16 @@ enum Status : int64_t {
   kPreloadUnmet = 8
 };
 
+/// The name of a status code ("ok", "unreachable", ...: projctl.core.status.STATUSES).
+const char* status_name(int64_t status);
+/// The number of status codes.
+constexpr int kStatuses = 9;
+/// A control step's status: "invalid" first, then "estimator-jump", "near-singular", then the
+/// allocation's own.
+inline int64_t step_status(int64_t allocation, bool jumped, bool near_singular) {
+  return allocation == kInvalid ? kInvalid : jumped ? kEstimatorJump : near_singular ? kNearSingular : allocation;
+}
+
 /// The allocation methods (projctl.core.allocation.METHODS, in that order).
 enum class Method : int { kMinNorm = 0, kBounded = 1, kMinMax = 2, kWeighted = 3, kPreload = 4 };
 
@@ -56,6 +66,7 @@ struct AllocationSettings {
 struct AllocationResult {
   Vec tau_a;
   int64_t status = kOk;
+  Method method = Method::kMinNorm;
   double tangential_error = 0.0, demand = 0.0;
   double limit_ratio = std::numeric_limits<double>::quiet_NaN();
 };

@@ -88,6 +88,10 @@ class Controller {
   /// step of a table target, -1 from t). `state` becomes the new estimator state.
   void step(EstimatorState& state, const VecRef& q_a, const VecRef& qdot_a, double dt, bool correct, double t, long row,
             const Target& target, StepResult& out);
+  /// The law from a full state (q, qdot) [rad], [rad/s], no estimator: the evaluation at q
+  /// and the law toward `target` at t [s] (throws std::invalid_argument for a state that is
+  /// not finite or not of the mechanism's size, or a target of another size).
+  void evaluate(const VecRef& q, const VecRef& qdot, double t, const Target& target, StepResult& out);
 
   /// The command of the last step's result `r` (see Actuation::finish).
   void finish(const StepResult& r, bool jumped, const VecRef& qdot_a, Command& out) {
@@ -114,6 +118,18 @@ class Controller {
   // buffers of a step, kept so that a warm step allocates less
   Vec zero_, phi_, unused_, step_, qdot_p_, val_, drift_, vd_, ad_;
   Mat A_, jac_;
+
+  void check_target(const Target& target, const Vec& xd) const;
+  void law_at(StepResult& out);  // the full pass at out.q, out.qdot and the law toward out.x_d, vd_, ad_
+};
+
+/// What one control step hands its caller: the step's values (the estimate, the task, the
+/// law) and the command sent. `restarted`: the estimator restarted from its estimate at this
+/// step, after a gap longer than max_gap (not at the first sample).
+struct StepOutput {
+  StepResult result;
+  Command command;
+  bool restarted = false;
 };
 
 /// The preallocated log of a run, row-major buffers of `steps` rows (see projctl.simulation).
@@ -160,11 +176,39 @@ class RealtimeController {
   RealtimeController(std::shared_ptr<Controller> ctrl, Target target, Vec qhat0, double max_gap);
   /// Start an episode from the reading q_a and the passive estimate qhat_p.
   void reset(const Vec& q_a, const Vec& qhat_p);
-  const Output& update(double t, const Vec& q_a, const Vec& qdot_a);
+  /// One step: the clock, the estimator, the law and the command, as `step` then the lean
+  /// Output that a C++ loop reads.
+  const Output& update(double t, const VecRef& q_a, const VecRef& qdot_a);
+  /// One step with everything it computed; its buffers are kept, and overwritten by the next
+  /// step. The readings q_a [rad] are the encoders' (the drives' offset is removed here).
+  const StepOutput& step(double t, const VecRef& q_a, const VecRef& qdot_a);
+  /// The command from a full state (q, qdot), no estimator, no clock: its own buffers,
+  /// overwritten by the next call. Throws std::invalid_argument where ||phi(q)|| exceeds
+  /// manifold_tolerance [m, rad].
+  /// `jumped`: the step's estimate has jumped (the caller's estimator says so).
+  const StepOutput& torque(double t, const VecRef& q, const VecRef& qdot, double manifold_tolerance,
+                           bool jumped = false);
+
   Controller& controller() { return *ctrl_; }
+  std::shared_ptr<Controller> shared_controller() const { return ctrl_; }
   /// The drives' offsets and friction (checked: one entry per motor, finite, friction >= 0).
   void set_drives(const Drives& drives) { ctrl_->actuation().set_drives(drives); }
   const Drives& drives() const { return ctrl_->actuation().drives(); }
+  void set_target(Target target) { target_ = std::move(target); }
+  Target& target() { return target_; }
+  const Target& target() const { return target_; }
+  /// The estimator's state, and the clock: whether a sample was taken since the reset, and
+  /// its time [s].
+  const EstimatorState& state() const { return state_; }
+  /// Replace the estimator's state and the clock (checked: q_hat of the mechanism's size,
+  /// the feedforward of the passive joints', finite).
+  void set_state(const EstimatorState& state, bool started, double t);
+  bool started() const { return started_; }
+  double time() const { return t_; }
+  double max_gap() const { return max_gap_; }
+  void set_max_gap(double max_gap);
+  /// The restarts after a gap since the reset.
+  int64_t restarts() const { return restarts_; }
 
  private:
   std::shared_ptr<Controller> ctrl_;
@@ -172,10 +216,10 @@ class RealtimeController {
   EstimatorState state_, trial_;
   bool started_ = false;
   double t_ = 0.0, max_gap_;
-  StepResult work_;
-  Command command_;
+  int64_t restarts_ = 0;
+  StepOutput step_, torque_;
   Output out_;
-  Vec reading_;  // q_a - offset, kept storage
+  Vec reading_, qdot_a_;  // q_a - offset, the motors' speeds of torque(): kept storage
 };
 
 }  // namespace projctl

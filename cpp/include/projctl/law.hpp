@@ -45,11 +45,14 @@ struct EstimatorState {
   bool jumped = false;
 };
 
-enum TargetKind { kTargetExplicit = 0, kTargetSine = 1, kTargetTable = 2 };
+enum TargetKind { kTargetExplicit = 0, kTargetSine = 1, kTargetTable = 2, kTargetPiecewise = 3 };
 
 /// A desired task motion: explicit values (x_d = p0, xd_dot = p1, xdd_d = p2); a sinusoid
-/// x_d = p0 + p1 sin(p2 t + p3) per component; or a table whose row i is
-/// [x_d, xd_dot, xdd_d] at t = t0 + i h [s] (nearest row).
+/// x_d = p0 + p1 sin(p2 t + p3) per component; a table whose row i is
+/// [x_d, xd_dot, xdd_d] at t = t0 + i h [s] (nearest row); or piecewise polynomials: knots
+/// p0 = (t_0 < ... < t_S) [s] and, for segment i, rows i (D+1) ... i (D+1) + D of `table`
+/// the coefficients c_0 ... c_D (k columns) of x_d = sum_j c_j s^j, s = t - t_i; held at its
+/// end values, at rest, before t_0 and after t_S.
 struct Target {
   int kind = kTargetExplicit;
   Vec p0, p1, p2, p3;

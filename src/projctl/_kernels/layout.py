@@ -1,9 +1,8 @@
 """The interface between the Python layers and the compiled core, declared once.
 
 What a controller hands the compiled core (``projctl._core``, C++: ``cpp/``) travels in
-these named tuples, and the one packed result of a control step is laid out by
-:class:`StepLayout` (``cpp/python/module.cpp`` writes it in this order; the equality tests
-read every field). This module imports nothing compiled.
+these named tuples; a control step's result is the core's own ``ControlOutput``. This
+module imports nothing compiled.
 """
 
 from __future__ import annotations
@@ -83,7 +82,7 @@ class EstimatorState(NamedTuple):
     jumped: bool
 
 
-TARGET_EXPLICIT, TARGET_SINE, TARGET_TABLE = 0, 1, 2
+TARGET_EXPLICIT, TARGET_SINE, TARGET_TABLE, TARGET_PIECEWISE = 0, 1, 2, 3
 
 
 class Target(NamedTuple):
@@ -92,7 +91,10 @@ class Target(NamedTuple):
     * TARGET_EXPLICIT: x_d = p0, xd_dot = p1, xdd_d = p2 (the values at this t);
     * TARGET_SINE: x_d = p0 + p1 sin(p2 t + p3) per component;
     * TARGET_TABLE: row i of ``table`` = [x_d, xd_dot, xdd_d] at t = t0 + i h (the control
-      instants of a sampled-data run), nearest row.
+      instants of a sampled-data run), nearest row;
+    * TARGET_PIECEWISE: polynomials between the knots p0 = (t_0 < ... < t_S) [s]; rows
+      i (D+1) ... i (D+1) + D of ``table`` are segment i's coefficients c_0 ... c_D of
+      x_d = sum_j c_j (t - t_i)^j; held at rest at the end values outside [t_0, t_S].
     """
 
     kind: int
@@ -123,6 +125,14 @@ def sine_target(center: np.ndarray, amplitude: np.ndarray, omega: np.ndarray, ph
     return Target(TARGET_SINE, _vec(center), _vec(amplitude), _vec(omega), _vec(phase), _EMPTY_TABLE, 0.0, 0.0)
 
 
+def piecewise_target(knots: np.ndarray, coefficients: np.ndarray) -> Target:
+    """Polynomial segments between ``knots`` (S + 1, increasing) [s]; ``coefficients``:
+    S x (D+1) x k, segment i's c_0 ... c_D in increasing powers of t - t_i."""
+    C = np.asarray(coefficients, dtype=np.float64)
+    return Target(TARGET_PIECEWISE, _vec(knots), _EMPTY, _EMPTY, _EMPTY,
+                  np.ascontiguousarray(C.reshape(C.shape[0] * C.shape[1], C.shape[2])), 0.0, 0.0)
+
+
 def table_target(table: np.ndarray, t0: float, h: float) -> Target:
     """Rows [x_d, xd_dot, xdd_d] at t = t0 + i h [s]."""
     return Target(TARGET_TABLE, _EMPTY, _EMPTY, _EMPTY, _EMPTY, np.ascontiguousarray(table, dtype=np.float64),
@@ -133,43 +143,6 @@ def table_target(table: np.ndarray, t0: float, h: float) -> Target:
 SCALARS = ("rank", "assumption1_margin", "actuation_margin", "task_margin", "tangential_error", "demand",
            "estimator_monitor", "estimator_jumped")
 SC_RANK, SC_A1, SC_ACTUATION, SC_TASK, SC_ERROR, SC_DEMAND, SC_MONITOR, SC_JUMPED = range(len(SCALARS))
-
-
-# The command's scalars (the allocation and the step's status), after the command's vectors.
-COMMAND_SCALARS = ("status", "allocation_status", "tangential_error", "demand", "limit_ratio", "near_singular")
-CS_STATUS, CS_ALLOCATION, CS_ERROR, CS_DEMAND, CS_RATIO, CS_NEAR = range(len(COMMAND_SCALARS))
-
-
-class StepLayout(NamedTuple):
-    """Offsets of the fields in the packed result of one compiled control step; ``end`` is
-    its length. b = Z^T tau_par (d) and Z_a (n x d, row-major) have room for d = N; their
-    actual d is N - rank."""
-
-    qhat: int  # the estimator's q (a copy: the controller keeps it)
-    q: int
-    qdot: int
-    qdot_p: int  # the estimator's feedforward
-    phi: int
-    x: int
-    x_d: int
-    tau_par: int
-    tau_a: int  # the minimum-norm torque (15)
-    tau_perp: int
-    qdd: int
-    scalars: int
-    b: int
-    Z_a: int
-    command: int  # the motor torque sent (n), after the allocation and the drives' compensation
-    command_perp: int  # [tau_a; 0] - tau_par (N)
-    command_scalars: int
-    end: int
-
-
-def step_layout(N: int, n: int, m: int, r: int, k: int) -> StepLayout:
-    """The layout for N coordinates, n motors, m passive joints, r closure rows, a task of size k."""
-    sizes = (N, N, N, m, r, k, k, N, n, N, N, len(SCALARS), N, n * N, n, N, len(COMMAND_SCALARS))
-    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
-    return StepLayout(*(int(o) for o in offsets))
 
 
 class LogArrays(NamedTuple):

@@ -1,5 +1,5 @@
 """The control layer: the laws, the step's output, the passive-joint estimator, trajectories,
-baselines, and the compiled step (:mod:`.fused`)."""
+baselines; the compiled step is the core's controller (``projctl._core.Controller``)."""
 
 from .baselines import reduced_torque, unprojected_torque
 from .choices import Bounded, Consistent, MinMax, MinNorm, Paper, Preloaded, Weighted

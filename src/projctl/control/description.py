@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._kernels.layout import TARGET_TABLE, table_target
+from .._kernels.layout import TARGET_PIECEWISE, TARGET_TABLE, table_target
 from ..core.allocation import Preload
 from ..errors import InputError
 from .laws import TrackingController
@@ -98,6 +98,6 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
               _vector("singular_cap", [] if controller.singular_torque_cap is None else controller.singular_torque_cap),
               f"target {target.kind} {float(target.t0)!r} {float(target.h)!r}",
               _vector("p0", target.p0), _vector("p1", target.p1), _vector("p2", target.p2), _vector("p3", target.p3),
-              _matrix("table", target.table if target.kind == TARGET_TABLE else np.zeros((0, 0)))]
+              _matrix("table", target.table if target.kind in (TARGET_TABLE, TARGET_PIECEWISE) else np.zeros((0, 0)))]
     model = mech.model.saveToString()
     return "\n".join(lines) + f"\nmodel {len(model.encode())}\n" + model

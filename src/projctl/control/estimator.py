@@ -89,8 +89,9 @@ class PassiveJointEstimator:
             raise InputError(f"mechanism must be a projctl Mechanism, got {type(mechanism).__name__}")
         rate = as_number("rate", rate, positive=True)
         dt = as_number("dt", dt, positive=True)
+        self._owner = None  # the compiled controller holding the state, if one does (see attach)
         self.max_gap = 100.0 * dt if max_gap is None else as_number("max_gap", max_gap, positive=True)
-        self.restarts = 0
+        self._restarts = 0
         choice("estimator method", method, METHODS)
         self.mechanism = mechanism
         self.method = method
@@ -117,8 +118,75 @@ class PassiveJointEstimator:
         self.params = EstimatorParams(self.K_w, method == "dynamic",
                                       as_number("jump_threshold", jump_threshold, positive=True),
                                       as_number("jump_time", jump_time, positive=True))
-        self.state = EstimatorState(mech.home.copy(), np.zeros(m), 0.0, False)
-        self.t: float | None = None
+        self._state = EstimatorState(mech.home.copy(), np.zeros(m), 0.0, False)
+        self._t: float | None = None
+
+    # The state and the clock live here, or in the compiled controller that steps this
+    # estimator (``attach``): then they are read from it and written to it.
+    @property
+    def state(self) -> EstimatorState:
+        """The :class:`~projctl._kernels.layout.EstimatorState` (q_hat, feedforward, jump monitor)."""
+        owner = self._owner
+        if owner is not None:
+            return EstimatorState(*owner.state)
+        return self._state
+
+    @state.setter
+    def state(self, value: EstimatorState) -> None:
+        self._state = value
+        owner = self._owner
+        if owner is not None:
+            self._push(owner, owner.time if owner.started else None)
+
+    @property
+    def t(self) -> float | None:
+        """The time of the last accepted sample [s] (None before the first)."""
+        owner = self._owner
+        if owner is not None:
+            return owner.time if owner.started else None
+        return self._t
+
+    @property
+    def restarts(self) -> int:
+        """The restarts after a gap longer than ``max_gap`` since the last reset."""
+        owner = self._owner
+        return self._restarts + (owner.restarts if owner is not None else 0)
+
+    @property
+    def max_gap(self) -> float:
+        """The largest time step [s] the estimate is integrated over."""
+        return self._max_gap
+
+    @max_gap.setter
+    def max_gap(self, value: float) -> None:
+        self._max_gap = as_number("max_gap", value, positive=True)
+        if self._owner is not None:
+            self._owner.max_gap = self._max_gap
+
+    def attach(self, owner) -> None:
+        """Hand the state and the clock to a compiled controller (``projctl._core.Controller``),
+        which then steps them; a previous owner hands them over first."""
+        if self._owner is owner:
+            return
+        self._detach()
+        owner.set_estimator(self.params.Kw, self.params.dynamic, self.params.jump_threshold, self.params.jump_time)
+        owner.max_gap = self._max_gap
+        self._push(owner, self._t)
+        self._restarts -= owner.restarts  # (restarts adds the owner's count)
+        self._owner = owner
+
+    def _detach(self) -> None:
+        owner = self._owner
+        if owner is not None:
+            self._state = EstimatorState(*owner.state)
+            self._t = owner.time if owner.started else None
+            self._restarts += owner.restarts
+            self._owner = None
+
+    def _push(self, owner, t: float | None) -> None:
+        st = self._state
+        owner.set_state(st.qhat, st.feedforward, float(st.monitor), bool(st.jumped), t is not None,
+                        0.0 if t is None else t)
 
     def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
         """Start from the encoder reading q_a and an initial passive estimate qhat_p."""
@@ -126,9 +194,11 @@ class PassiveJointEstimator:
         qhat = mech.home.copy()
         qhat[mech.active] = as_vector("q_a", q_a, mech.n)
         qhat[mech.passive] = as_vector("qhat_p", qhat_p, mech.m)
-        self.state = EstimatorState(qhat, np.zeros(mech.m), 0.0, False)
-        self.t = None
-        self.restarts = 0
+        self._state = EstimatorState(qhat, np.zeros(mech.m), 0.0, False)
+        self._t = None
+        self._restarts = 0
+        if self._owner is not None:
+            self._owner.reset(qhat[mech.active], qhat[mech.passive])  # (which zeroes its restarts)
 
     @property
     def jumped(self) -> bool:
@@ -161,7 +231,7 @@ class PassiveJointEstimator:
         if dt > self.max_gap:
             # Integrating (3) over a long gap would move the estimate by whatever the last
             # velocity says: restart from the estimate instead.
-            self.restarts += 1
+            self._restarts += 1
             _LOG.warning("passive-joint estimator: %.3g s between samples (more than max_gap = %.3g s); "
                          "restarting from the current estimate", dt, self.max_gap)
             return self._restart(st)
@@ -173,8 +243,10 @@ class PassiveJointEstimator:
 
     def accept(self, t: float, state: EstimatorState) -> None:
         """Take the state computed for the sample at t (checked by :meth:`timing`)."""
-        self.t = float(t)
-        self.state = state
+        self._t = float(t)
+        self._state = state
+        if self._owner is not None:
+            self._push(self._owner, self._t)
 
     def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> EstimatorOutput:
         r"""Advance the estimate to time t [s] with the readings q_a, q_a_dot.

@@ -1,19 +1,20 @@
 r"""The paper's controllers: projected inverse dynamics (18) and the Lyapunov regulator (23)/(27).
 
 Each computes the tangential torque tau_par from the evaluated state and hands it to the
-allocation of the projection core (min-norm (15), bounded (16) or min-max). Two entry
-points:
+allocation (min-norm (15), bounded (16), min-max, weighted, preload). A controller composes a
+law, an allocation and an estimator, and holds one compiled controller
+(``projctl._core.Controller``, C++ ``projctl::RealtimeController``) that does the whole step.
+Two entry points, one compiled call each:
 
-* ``update(t, q_a, qdot_a)``: for the 1 kHz loop; sees only the active encoders, runs the
-  passive-joint estimator, returns a :class:`~.output.ControlOutput` (motor torques, status,
-  margins). With the compiled evaluator the estimator step, the evaluation and the law are
-  one compiled call (:mod:`.fused`).
+* ``update(t, q_a, qdot_a)``: for the 1 kHz loop; sees only the active encoders. The
+  clock, the passive-joint estimator, the evaluation at the estimate, the law, the
+  allocation within the limits, the status, the near-singular cap, the drives' friction and
+  the refusal of a non-finite torque.
 * ``torque(t, q, qdot)``: the same law from the full state, no estimator involved.
 
-Both end in the compiled core's actuation (``projctl._core.Actuation``, C++: the
-allocation within the limits, the status, the near-singular cap, the drives' friction and
-the refusal of a non-finite torque), written once: ``update`` runs it inside its one compiled
-call, ``torque`` after the law.
+Both return the compiled controller's :class:`~.output.ControlOutput`, whose arrays are
+views on its buffers, valid until its next call (``.copy()`` keeps one). The baseline torque
+forms ("unprojected", "reduced") are computed in Python from the law's motion.
 """
 
 from __future__ import annotations
@@ -24,14 +25,13 @@ import math
 import numpy as np
 
 from .. import _core
-from .._kernels.layout import (CS_ALLOCATION, CS_DEMAND, CS_ERROR, CS_NEAR, CS_RATIO, LAW_CONSISTENT, LAW_PAPER,
-                               LAW_SETPOINT, SC_A1, SC_ACTUATION, SC_TASK, LawParams, Target, explicit_target)
+from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, SC_ACTUATION, SC_TASK,
+                               TARGET_PIECEWISE, LawParams, Target, explicit_target)
 from ..core import status as _status
-from ..core.status import STATUSES
-from ..core.allocation import Allocation, AllocationOptions, Preload
+from ..core.allocation import AllocationOptions, Preload
 from ..core.allocation import settings as allocation_settings
 from ..core.tolerance import SINGULAR_MARGIN
-from ..core.validation import as_1d, as_number, choice, fast_vector, gain_matrix, positive_limits
+from ..core.validation import as_1d, as_number, as_vector, choice, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
 from ..model.diagnostics import require_assumption1
 from ..model.drives import MotorFriction
@@ -39,12 +39,10 @@ from ..model.mechanism import Mechanism
 from ..model.state import State
 from .choices import LAW_TYPES, allocation_keywords
 from .estimator import PassiveJointEstimator
-from .fused import FusedStep
 from .output import ControlOutput
 from .preload import PreloadSchedule
 from .trajectory import Trajectory
 
-_F64 = np.dtype(np.float64)
 _LOG = logging.getLogger("projctl")
 
 DEFAULT_SINGULAR_MARGIN = SINGULAR_MARGIN
@@ -73,9 +71,9 @@ class ProjectedController:
             kw = allocation_keywords(allocation)
             allocation, torque_limit = kw["allocation"], kw["torque_limit"]
             weights, preload, internal_preload = kw.get("weights"), kw.get("preload"), kw.get("internal_preload")
-        self._ready = False  # the settings reach the compiled actuation once all are set
-        self._actuation = _core.Actuation()
-        self._fused = None
+        self._ready = False  # the settings reach the compiled controller once all are set
+        self._core = None  # the compiled controller (projctl._core.Controller), made by _warm_up
+        self._stepper = None  # the same where update takes the compiled step, else None
         self._warned_singular = False
         self.singular_margin = DEFAULT_SINGULAR_MARGIN
         self.singular_torque_cap = None
@@ -129,7 +127,7 @@ class ProjectedController:
     @Kp.setter
     def Kp(self, value) -> None:
         self._Kp = gain_matrix("Kp", value, self.k)
-        self._law_params = None
+        self._law_changed()
 
     @property
     def Kd(self) -> np.ndarray:
@@ -139,7 +137,7 @@ class ProjectedController:
     @Kd.setter
     def Kd(self, value) -> None:
         self._Kd = gain_matrix("Kd", value, self.k)
-        self._law_params = None
+        self._law_changed()
 
     @property
     def damping(self) -> float:
@@ -149,7 +147,7 @@ class ProjectedController:
     @damping.setter
     def damping(self, value: float) -> None:
         self._damping = as_number("damping", value, nonnegative=True)
-        self._law_params = None
+        self._law_changed()
 
     @property
     def torque_limit(self) -> np.ndarray | None:
@@ -286,30 +284,39 @@ class ProjectedController:
                                  self._internal if method != "min-max" else None)
         return allocation_settings(method, self.mechanism.n, self._torque_limit, opts, self.mechanism.rtol)
 
-    def _configure(self, target) -> None:
-        """Hand the settings to a compiled actuation (``_core.Actuation``) or a compiled
-        controller (``_core.Controller``)."""
+    def _configure(self, core) -> None:
+        """Hand the settings to the compiled controller (``_core.Controller``)."""
         s = self._allocation_settings()
         f = self._friction
         empty = np.zeros(0)
+        offset = self.mechanism.encoder_offset
         try:
-            target.set_allocation(s, self.mechanism.n)
-            target.set_singular_margin(self._singular_margin)
-            target.set_singular_cap(empty if self._singular_cap is None else self._singular_cap)
-            if f is None:
-                target.set_friction(empty, empty, 1e-2)
-            else:
-                target.set_friction(f.viscous, f.coulomb, f.velocity)
+            core.set_allocation(s, self.mechanism.n)
+            core.set_singular_margin(self._singular_margin)
+            core.set_singular_cap(empty if self._singular_cap is None else self._singular_cap)
+            core.set_drives(empty if offset is None else np.asarray(offset, dtype=float),
+                            empty if f is None else f.viscous, empty if f is None else f.coulomb,
+                            1e-2 if f is None else f.velocity)
         except ValueError as exc:
             raise InputError(str(exc)) from None
 
     def _reconfigure(self) -> None:
-        """Push the settings to the compiled actuations (after the constructor has set them all)."""
-        if not self._ready:
-            return
-        self._configure(self._actuation)
-        if self._fused is not None:
-            self._configure(self._fused.core)
+        """Push the settings to the compiled controller (after the constructor has set them all)."""
+        if self._ready:
+            self._configure(self._core)
+
+    def _law_changed(self) -> None:
+        self._law_params = None
+        if self._ready:
+            lp = self.law_params
+            self._core.set_law(lp.law, lp.Kp, lp.Kd, lp.damping, lp.rtol, lp.active.tolist(), lp.passive.tolist())
+
+    def _target_changed(self) -> None:
+        """Hand the compiled target to the compiled controller (a Python trajectory's values
+        travel with each step instead)."""
+        t = self._target
+        if self._ready and t is not None:
+            self._core.set_target(t.kind, t.p0, t.p1, t.p2, t.p3, t.table, t.t0, t.h)
 
     _law_params: LawParams | None = None
 
@@ -369,59 +376,76 @@ class ProjectedController:
         raise NotImplementedError
 
     # ------------------------------------------------------------ the law
-    def _law_values(self, t: float, state: State, jumped: bool = False) -> ControlOutput:
-        """The law at an evaluated state, then the compiled actuation: the step's output."""
+    def _baseline_values(self, t: float, state: State, jumped: bool = False) -> ControlOutput:
+        """A baseline torque form at an evaluated state: the law's motion, then the baseline's
+        motor torque (no projected allocation; status "baseline")."""
         xd, vd, ad = self.desired(t)
         ts = state.task(self.task)
         lp = self.law_params
-        tau_par, tau0, Za, b, sc, tau_perp, qdd = _core.control_step(
+        tau_par, _, _, _, sc, _, qdd = _core.control_step(
             state.M, state.h, state.g, state.A, state.Adot_qdot, state.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x,
             xd, vd, ad, lp.law, lp.Kp, lp.Kd, lp.damping, lp.rtol, lp.active.tolist(), lp.passive.tolist())
         scl = sc.tolist()
         a1, act, task = scl[SC_A1], scl[SC_ACTUATION], scl[SC_TASK]
         active = self.mechanism.active
-        if self._form != "projected":
-            tau_a = self._baseline_torque(state, qdd)
-            if self._friction is not None:
-                tau_a = np.asarray(self._actuation.compensate(tau_a, state.qdot[active])[0])
-            tau_perp = -tau_par
-            tau_perp[active] += tau_a
-            th = self._singular_margin
-            near = a1 < th or act < th or task < th
-            return ControlOutput(tau_a, tau_par, tau_perp, None, ts.x, xd, state.q, state.qdot, state.phi, qdd,
-                                 a1, act, task, near, jumped)
-        cmd = self._actuation.finish(tau_par, tau0, Za, b, scl, state.qdot[active], jumped, active.tolist())
-        a = cmd.allocation
-        alloc = Allocation(np.array(cmd.tau_a), self._allocation, STATUSES[a.status], a.tangential_error, a.demand,
-                           0.0, a.limit_ratio)
-        return self._output(alloc, tau_par, np.array(cmd.tau_perp), cmd.near_singular, ts.x, xd, state.q,
-                            state.qdot, state.phi, qdd, a1, act, task, jumped)
+        tau_a = self._baseline_torque(state, qdd)
+        if self._friction is not None:
+            tau_a = self._core.compensate(tau_a, state.qdot[active])
+        tau_perp = -tau_par
+        tau_perp[active] += tau_a
+        th = self._singular_margin
+        return ControlOutput(tau_a, tau_par, tau_perp, ts.x, xd, state.q, state.qdot, state.phi, qdd, a1, act, task,
+                             a1 < th or act < th or task < th, jumped)
 
-    def _output(self, alloc: Allocation, tau_par, tau_perp, near: bool, x, xd, q, qdot, phi, qdd, a1: float,
-                act: float, task: float, jumped: bool) -> ControlOutput:
-        if near and not self._warned_singular and alloc.status != _status.INVALID:
+    def _warn(self, out: ControlOutput) -> None:
+        """The near-singular warning, once per episode."""
+        if not self._warned_singular and out.status != _status.INVALID:
             self._warned_singular = True
             _LOG.warning("%s on %r: near a singularity (margins: Assumption 1 %.3g, actuation %.3g, task %.3g, "
                          "below singular_margin %.3g); its torques may grow without bound",
-                         type(self).__name__, self.mechanism.name, a1, act, task, self._singular_margin)
-        return ControlOutput(alloc.tau_a, tau_par, tau_perp, alloc, x, xd, q, qdot, phi, qdd, a1, act, task, near,
-                             jumped)
+                         type(self).__name__, self.mechanism.name, out.assumption1_margin, out.actuation_margin,
+                         out.task_margin, self._singular_margin)
+
+    def _compiled_torque(self, t: float, q, qdot, tolerance: float, jumped: bool) -> ControlOutput:
+        """The compiled controller's step from a full state (one call; see :meth:`torque`)."""
+        core = self._core
+        try:
+            if self._target is None:
+                xd, vd, ad = self.desired(t)
+                out = core.torque(t, q, qdot, tolerance, jumped, xd, vd, ad)
+            else:
+                out = core.torque(t, q, qdot, tolerance, jumped)
+        except ValueError as exc:  # the core's checks
+            raise InputError(str(exc)) from None
+        except TypeError:  # a state of another type: convert it, or say what is wrong
+            N = self.mechanism.N
+            return self._compiled_torque(t, as_vector("q", q, N), as_vector("qdot", qdot, N), tolerance, jumped)
+        if out.near_singular:
+            self._warn(out)
+        return out
 
     # ---------------------------------------------------------- entry points
     def torque(self, t: float, q: np.ndarray, qdot: np.ndarray) -> ControlOutput:
         """The control step from the full state (q, q_dot) [rad], [rad/s]; no estimator involved.
 
+        One compiled call for the projected form (the evaluation, the law, the allocation and
+        the command). The result's arrays are views on the controller's buffers for ``torque``,
+        valid until its next ``torque`` call: ``.copy()`` keeps them.
+
         Raises:
-            InputError: t is not a finite number, or (q, q_dot) is not a finite state of the
-                mechanism's size.
+            InputError: t is not a finite number, (q, q_dot) is not a finite state of the
+                mechanism's size, or the state is farther than ``manifold_tolerance`` from
+                the constraint manifold.
         """
         t = as_number("t", t)
         self._preload_at(t)
+        if self._form == "projected":
+            return self._compiled_torque(t, q, qdot, self._manifold_tolerance, False)
         state = self.mechanism.evaluate(q, qdot)
         if state.phi.size and not math.sqrt(state.phi.dot(state.phi)) <= self._manifold_tolerance:
             raise InputError(f"the state is off the constraint manifold (||phi|| = {np.linalg.norm(state.phi):.3g} > "
                              f"manifold_tolerance = {self._manifold_tolerance:g}): pass mechanism.project(q, qdot)")
-        return self._law_values(t, state)
+        return self._baseline_values(t, state)
 
     def reset(self, q_a: np.ndarray, qhat_p: np.ndarray) -> None:
         """Start an episode: reset the passive-joint estimator (initial reading q_a, initial
@@ -430,28 +454,33 @@ class ProjectedController:
         self._warned_singular = False
 
     def _warm_up(self) -> None:
-        """Build the compiled step and the evaluator at construction, so that the first
-        ``update`` in a 1 kHz loop does no setup."""
+        """Build the compiled controller at construction and hand it every setting, so that
+        the first ``update`` in a 1 kHz loop does no setup."""
+        mech = self.mechanism
+        slot = mech.plan.tasks[self.task]
+        self._core = _core.Controller(mech.evaluator.core, slot.start, slot.stop)
         self._ready = True
-        self._configure(self._actuation)
-        fused = self.compiled_step()
-        if fused is not None:
-            target = self._target if self._target is not None else explicit_target(*self.desired(0.0))
-            fused.prepare(self.law_params, self.estimator.params, target, self._singular_margin)
+        self._configure(self._core)
+        self._law_changed()
+        self._target_changed()
+        self.compiled_step()
 
-    def compiled_step(self) -> FusedStep | None:
-        """The compiled step where it applies (the controller's own estimator by eq. (28) or
-        integration, the projected form; any task, a joint task's rows being coordinate maps of
-        the plan); kept until the estimator or ``fused`` changes."""
+    def compiled_step(self):
+        """The compiled controller (``projctl._core.Controller``) where ``update`` takes its
+        compiled step (the controller's own estimator by eq. (28) or integration, the
+        projected form; any task), else None. That step owns the estimator's state and clock
+        (:meth:`PassiveJointEstimator.attach`)."""
         key = (self.estimator, self.fused)
         if self._fused_for != key:
             mech, est = self.mechanism, self.estimator
-            ok = (self.fused and est.mechanism is mech and est.method != "assemble" and self._form == "projected")
-            self._fused = FusedStep(mech, self.task, self.k) if ok else None
+            ok = self.fused and est.mechanism is mech and est.method != "assemble" and self._form == "projected"
+            self._stepper = self._core if ok else None
+            if ok:
+                est.attach(self._core)
+            elif self._fused_for is not None and self._fused_for[0]._owner is self._core:
+                self._fused_for[0]._detach()
             self._fused_for = key
-            if self._fused is not None and self._ready:
-                self._configure(self._fused.core)
-        return self._fused
+        return self._stepper
 
     def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> ControlOutput:
         """A real-loop step: encoder readings of the active joints in [rad], [rad/s], motor
@@ -463,45 +492,66 @@ class ProjectedController:
         readings must be finite vectors of the motors' length. A rejected sample raises
         InputError and leaves the controller as it was, ready for the next good sample.
 
-        With the compiled evaluator the estimator step, the evaluation at the estimate and
-        the law are one compiled call; the result is the same as ``estimator.update``
+        With the compiled step this is one call into the compiled controller: the clock, the
+        estimator step, the evaluation at the estimate, the law, the allocation and the
+        command. The result's arrays are views on the controller's buffers, valid until the
+        next ``update``: ``.copy()`` keeps them. The result is the same as ``estimator.update``
         followed by :meth:`torque` (tested)."""
-        fused = self.compiled_step()
-        n = self.mechanism.n
-        offset = self.mechanism.encoder_offset
-        if offset is not None:  # the encoders read q_a + o
-            q_a = fast_vector("q_a", q_a, n) - offset
+        core = self._stepper
+        if core is None or self._fused_for[0] is not self.estimator or self._fused_for[1] is not self.fused:
+            core = self.compiled_step()
+            if core is None:
+                return self._estimated_update(t, q_a, qdot_a)
+        if self.estimator._owner is not core:
+            self.estimator.attach(core)
         if self._schedule is not None:
             self._preload_at(t)
-        # (arrays made by cached compiled code carry an equal but distinct float64 dtype object)
-        if fused is None or not (type(q_a) is np.ndarray and type(qdot_a) is np.ndarray
-                                 and (q_a.dtype is _F64 or q_a.dtype == _F64)
-                                 and (qdot_a.dtype is _F64 or qdot_a.dtype == _F64) and q_a.ndim == 1
-                                 and qdot_a.ndim == 1):
-            q_a = fast_vector("q_a", q_a, n)
-            qdot_a = fast_vector("qdot_a", qdot_a, n)
-            if fused is None:
-                estimate = self.estimator.update(t, q_a, qdot_a)
-                # (the estimate is off the manifold while it converges: no manifold check here)
-                evaluated = self.mechanism.evaluate(estimate.q, estimate.qdot)
-                return self._law_values(t, evaluated, self.estimator.jumped)
-        est = self.estimator
-        dt, correct, previous = est.timing(t)
         target = self._target
-        if target is None:
-            target = explicit_target(*self.desired(t))
-        packed = fused.run(self.law_params, est.params, previous, target, q_a, qdot_a, dt, correct, float(t))
-        if packed.size == 0:  # the readings have the wrong length or are not finite: say which
-            fast_vector("q_a", q_a, n)
-            fast_vector("qdot_a", qdot_a, n)
-            raise InputError("q_a and qdot_a must be finite vectors of the motors' length")  # not reached
-        est.state, v = fused.decode(packed)
-        est.t = float(t)
-        cs = fused.command_scalars(packed)
-        alloc = Allocation(fused.command(packed), self._allocation, STATUSES[int(cs[CS_ALLOCATION])], cs[CS_ERROR],
-                           cs[CS_DEMAND], 0.0, cs[CS_RATIO])
-        return self._output(alloc, v.tau_par, fused.command_perp(packed), cs[CS_NEAR] > 0.5, v.x, v.x_d, v.q, v.qdot,
-                            v.phi, v.qdd, v.assumption1_margin, v.actuation_margin, v.task_margin, v.estimator_jump)
+        if target is None:  # a Python trajectory: its values travel with the step, checked in C++
+            try:
+                xd, vd, ad = self._trajectory(t)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"trajectory(t) must return (x_d, xd_dot, xdd_d): {exc}") from exc
+        try:
+            out = core.update(t, q_a, qdot_a) if target is not None else core.update(t, q_a, qdot_a, xd, vd, ad)
+        except ValueError as exc:  # the core's checks: the clock, the readings, the target
+            raise InputError(str(exc)) from None
+        except TypeError:  # arguments of other types: convert them, or say which is wrong
+            out = self._converted_update(core, t, q_a, qdot_a)
+        if out.restarted:
+            _LOG.warning("passive-joint estimator: more than max_gap = %.3g s between samples; restarting from the "
+                         "current estimate", self.estimator.max_gap)
+        if out.near_singular:
+            self._warn(out)
+        return out
+
+    def _converted_update(self, core, t, q_a, qdot_a) -> ControlOutput:
+        n = self.mechanism.n
+        t = as_number("t", t)
+        q_a, qdot_a = fast_vector("q_a", q_a, n), fast_vector("qdot_a", qdot_a, n)
+        try:
+            if self._target is not None:
+                return core.update(t, q_a, qdot_a)
+            return core.update(t, q_a, qdot_a, *self.desired(t))
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+
+    def _estimated_update(self, t: float, q_a, qdot_a) -> ControlOutput:
+        """``update`` without the compiled step: the estimator's ``update``, then the law from
+        its estimate (no manifold check: the estimate is off the manifold while it converges)."""
+        n = self.mechanism.n
+        q_a = fast_vector("q_a", q_a, n)
+        offset = self.mechanism.encoder_offset
+        if offset is not None:  # the encoders read q_a + o
+            q_a = q_a - offset
+        qdot_a = fast_vector("qdot_a", qdot_a, n)
+        if self._schedule is not None:
+            self._preload_at(t)
+        estimate = self.estimator.update(t, q_a, qdot_a)
+        jumped = self.estimator.jumped
+        if self._form == "projected":
+            return self._compiled_torque(float(t), estimate.q, estimate.qdot, math.inf, jumped)
+        return self._baseline_values(t, self.mechanism.evaluate(estimate.q, estimate.qdot), jumped)
 
 
 class TrackingController(ProjectedController):
@@ -587,6 +637,7 @@ class TrackingController(ProjectedController):
             if previous is not None:
                 self._trajectory = previous
             raise
+        self._target_changed()
 
     @property
     def law(self) -> str:
@@ -630,6 +681,13 @@ def _checked_target(trajectory: object, k: int) -> Target | None:
     arrays = (target.p0, target.p1, target.p2) + ((target.p3,) if target.kind == 1 else ())
     if target.kind in (0, 1) and any(np.shape(a) != (k,) for a in arrays):
         raise InputError(f"trajectory.compiled() must describe a motion of the task's size {k}")
+    if target.kind == TARGET_PIECEWISE:
+        knots, C = np.asarray(target.p0), np.asarray(target.table)
+        segments = knots.size - 1
+        if (segments < 1 or C.ndim != 2 or C.shape[1] != k or C.shape[0] % segments or not C.shape[0]
+                or not np.all(np.diff(knots) > 0) or not np.all(np.isfinite(C))):
+            raise InputError(f"trajectory.compiled(): a piecewise target needs increasing knots and finite "
+                             f"coefficients of the task's size {k}, a block of rows per segment")
     return target
 
 
@@ -665,6 +723,7 @@ class SetpointController(ProjectedController):
     def setpoint(self, value) -> None:
         self._setpoint = as_1d("setpoint", value, self.k)
         self._target = explicit_target(self._setpoint, self._zero_k, self._zero_k)
+        self._target_changed()
 
     def desired(self, t: float):
         return self._setpoint, self._zero_k, self._zero_k

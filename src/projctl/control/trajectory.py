@@ -2,8 +2,9 @@
 
 Any callable ``t -> (x_d, xd_dot, xdd_d)`` is a trajectory. One that also has a method
 ``compiled()`` returning a :class:`~projctl._kernels.layout.Target` (or None) is evaluated
-inside the compiled step and the compiled loop; :func:`sine_target` and
-:func:`explicit_target` build the forms the kernels know. A trajectory without a compiled
+inside the compiled step and the compiled loop; :func:`sine_target`,
+:func:`piecewise_target` and :func:`explicit_target` build the forms the kernels know
+(``Sinusoid``, ``Constant``, ``MinimumJerk``, ``Waypoints`` and ``SampledTrajectory`` have one). A trajectory without a compiled
 form still reaches the compiled loop of :func:`projctl.simulation.simulate`: it is sampled
 once at the control instants before the loop, in one call where it has a ``sample(t)``
 method or vectorises over t (:func:`sample_on_grid`).
@@ -19,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import _core
-from .._kernels.layout import Target, explicit_target, sine_target
+from .._kernels.layout import Target, explicit_target, piecewise_target, sine_target
 from ..core.validation import as_1d, as_number, as_vector
 
 __all__ = ["Constant", "MinimumJerk", "SampledTrajectory", "Sinusoid", "Target", "Trajectory", "Waypoints",
@@ -109,6 +110,14 @@ class MinimumJerk:
         ddp = (60 * s - 180 * s**2 + 120 * s**3) / self.duration**2 if 0 < s < 1 else 0.0
         d = x1 - x0
         return x0 + p * d, dp * d, ddp * d
+
+    def compiled(self) -> Target:
+        """The quintic x0 + (x1 - x0)(10 s^3 - 15 s^4 + 6 s^5), s = t / duration, as one segment."""
+        x0, T = np.asarray(self.x0, float), float(self.duration)
+        d = np.asarray(self.x1, float) - x0
+        z = np.zeros_like(x0)
+        return piecewise_target(np.array([0.0, T]), np.array([[x0, z, z, 10 * d / T**3, -15 * d / T**4,
+                                                                6 * d / T**5]]))
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x_d, xd_dot, xdd_d at every time of ``t`` (one row each), in one vectorised call."""
@@ -210,6 +219,10 @@ class Waypoints:
         a[before | after] = 0.0
         return x, v, a
 
+    def compiled(self) -> Target:
+        """The quintic segments between the knots, for the compiled controller."""
+        return piecewise_target(self._knots, np.array(self._coeffs))
+
     @property
     def duration(self) -> float:
         """The time from the first waypoint to the last [s]."""
@@ -276,6 +289,11 @@ class SampledTrajectory:
             z = np.zeros(self.x.shape[1])
             return (self.x[0] if t <= self.t[0] else self.x[-1]).copy(), z, z.copy()
         return self._spline(t), self._d1(t), self._d2(t)
+
+    def compiled(self) -> Target:
+        """The spline's cubic segments (scipy's coefficients, in increasing powers)."""
+        C = np.asarray(self._spline.c)  # 4 x segments x k, the highest power first
+        return piecewise_target(self.t, np.transpose(C[::-1], (1, 0, 2)))
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x_d, xd_dot, xdd_d at every time of ``t`` (one row each), in one vectorised call."""

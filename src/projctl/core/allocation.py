@@ -225,7 +225,7 @@ def _options_key(options: AllocationOptions | None) -> tuple:
 
 def from_result(result: _core.AllocationResult, method: str, normal_norm: float = 0.0) -> Allocation:
     """The :class:`Allocation` of a compiled result."""
-    return Allocation(np.array(result.tau_a), method, _status.STATUSES[result.status], result.tangential_error,
+    return Allocation(np.array(result.tau_a), method, result.status, result.tangential_error,
                       result.demand, normal_norm, result.limit_ratio)
 
 

@@ -315,13 +315,16 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
         table = sample_on_grid(getattr(controller, "trajectory"), np.arange(steps) * dt, controller.k)
         target = table_target(table, 0.0, dt)
     est = controller.estimator
-    fused.prepare(controller.law_params, est.params, target, controller.singular_margin)
 
     def run(log: LogArrays, divergence2: float) -> tuple[int, bool]:
         st = est.state
-        (done, diverged, q, qdot, values, qhat, feedforward, monitor, jumped,
-         t_last) = _core.simulate(plant, fused.core, pl.q, pl.qdot, st.qhat, st.feedforward, st.monitor,
-                                  bool(st.jumped), dt, divergence2, tuple(log))
+        fused.set_target(target.kind, target.p0, target.p1, target.p2, target.p3, target.table, target.t0, target.h)
+        try:
+            (done, diverged, q, qdot, values, qhat, feedforward, monitor, jumped,
+             t_last) = _core.simulate(plant, fused, pl.q, pl.qdot, st.qhat, st.feedforward, st.monitor,
+                                      bool(st.jumped), dt, divergence2, tuple(log))
+        finally:
+            controller._target_changed()  # the controller's own target again
         pl.set_state(q, qdot, values)
         if done > 0:
             est.accept(t_last, EstimatorState(qhat, feedforward, monitor, jumped))
