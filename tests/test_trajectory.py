@@ -180,9 +180,11 @@ def test_the_compiled_piecewise_target_equals_the_python_trajectory(make):
 
     traj = make()
     tg = traj.compiled()
+    # the trajectory's own numpy formula (Waypoints' __call__ is the compiled target itself)
+    reference = traj.reference if hasattr(traj, "reference") else traj
     span = (tg.p0[0], tg.p0[-1])
     times = np.concatenate([np.linspace(span[0] - 0.2, span[1] + 0.3, 301), tg.p0])
     for t in times:
-        got = _core.testing.target_at(tg.kind, tg.p0, tg.p1, tg.p2, tg.p3, tg.table, tg.t0, tg.h, float(t))
-        for g, r in zip(got, traj(float(t))):
+        got = _core.TargetFunction(*tg)(float(t))
+        for g, r in zip(got, reference(float(t))):
             np.testing.assert_allclose(g, r, rtol=1e-11, atol=1e-9)

@@ -11,6 +11,7 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -37,6 +38,15 @@ Eigen::Map<const Vec> map(const In1& a) { return Eigen::Map<const Vec>(a.data(),
 /// A read-only numpy view on v, kept alive by `owner`.
 View1 view(const Vec& v, nb::handle owner) { return View1(v.data(), {static_cast<size_t>(v.size())}, owner); }
 
+/// A new numpy array holding a copy of v (made here: nanobind's own copy goes through numpy).
+nb::ndarray<nb::numpy, double, nb::ndim<1>> owned(const Vec& v) {
+  const size_t n = static_cast<size_t>(v.size());
+  double* data = new double[n > 0 ? n : 1];
+  std::copy(v.data(), v.data() + v.size(), data);
+  nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  return nb::ndarray<nb::numpy, double, nb::ndim<1>>(data, {n}, owner);
+}
+
 const projctl::StepOutput& output(nb::handle self) { return *nb::inst_ptr<projctl::StepOutput>(self); }
 
 /// This instant's values of a target the caller computes (a Python trajectory), checked.
@@ -56,6 +66,27 @@ void explicit_target(projctl::Target& target, const In1& xd, const In1& vd, cons
 }  // namespace
 
 void bind_controller(nb::module_& m) {
+  nb::class_<projctl::Target>(m, "TargetFunction",
+                              "A compiled target as a function of time: (x_d, xd_dot, xdd_d) at t [s], evaluated "
+                              "as the controller evaluates it.")
+      .def(
+          "__init__",
+          [](projctl::Target* self, int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3,
+             const Mat& table, double t0, double h) {
+            if (kind < projctl::kTargetExplicit || kind > projctl::kTargetPiecewise)
+              throw std::invalid_argument("kind: not a target kind");
+            new (self) projctl::Target{kind, p0, p1, p2, p3, table, t0, h};
+          },
+          "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a)
+      .def(
+          "__call__",
+          [](const projctl::Target& target, double t) {
+            Vec x, v, a;
+            projctl::target_at(target, t, -1, x, v, a);
+            return nb::make_tuple(owned(x), owned(v), owned(a));
+          },
+          "t"_a);
+
   nb::class_<projctl::StepOutput>(
       m, "ControlOutput",
       "One control step: the motor torque sent [N m], the law's values and the status.\n\n"

@@ -260,27 +260,7 @@ NB_MODULE(_core, m) {
         return nb::make_tuple(RowMat(s.U), s.s, RowMat(s.V.transpose()));
       },
       "B"_a, "rtol"_a);
-  m.def(
-      "sine",
-      [](const Vec& center, const Vec& amplitude, const Vec& omega, const Vec& phase, double t) {
-        const projctl::Target tg{projctl::kTargetSine, center, amplitude, omega, phase, Mat(), 0.0, 0.0};
-        Vec x, v, a;
-        projctl::target_at(tg, t, -1, x, v, a);
-        return nb::make_tuple(x, v, a);
-      },
-      "center"_a, "amplitude"_a, "omega"_a, "phase"_a, "t"_a);
   t.def("status_name", &projctl::status_name, "code"_a, "The name of a status code.");
-  t.def(
-      "target_at",
-      [](int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table, double t0, double h,
-         double t) {
-        // (x_d, xd_dot, xdd_d) of a compiled target at t [s], as the controller evaluates it.
-        const projctl::Target tg{kind, p0, p1, p2, p3, table, t0, h};
-        Vec x, v, a;
-        projctl::target_at(tg, t, -1, x, v, a);
-        return nb::make_tuple(x, v, a);
-      },
-      "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a, "t"_a);
   t.def(
       "null_space",
       [](const Mat& A, long N, double rtol) {

@@ -130,6 +130,15 @@ class Command:
     @property
     def near_singular(self) -> bool: ...
 
+class TargetFunction:
+    """
+    A compiled target as a function of time: (x_d, xd_dot, xdd_d) at t [s], evaluated as the controller evaluates it.
+    """
+
+    def __init__(self, kind: int, p0: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p1: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p2: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], p3: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], table: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], t0: float, h: float) -> None: ...
+
+    def __call__(self, t: float) -> tuple: ...
+
 class ControlOutput:
     """
     One control step: the motor torque sent [N m], the law's values and the status.
@@ -344,5 +353,3 @@ def estimator_step(A: Annotated[NDArray[numpy.float64], dict(shape=(None, None),
 def jump_monitor(monitor: float, jumped: bool, step: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], dt: float, threshold: float, time: float) -> tuple: ...
 
 def constrained_qdd(M: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], h: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Adot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], phi: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], alpha: float, beta: float, rtol: float) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
-
-def sine(center: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], amplitude: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], omega: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], phase: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], t: float) -> tuple: ...

@@ -130,6 +130,19 @@ def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
     return run
 
 
+def bindings_floor(mech) -> Callable[[np.ndarray, np.ndarray], None]:
+    """One ``computeAllTerms`` and ``updateFramePlacements`` through Pinocchio's Python bindings:
+    the least a Python caller pays for a step's dynamics on this model (the floor the Python
+    ``update`` and ``torque`` are compared with)."""
+    model, data = mech.model, mech.model.createData()
+
+    def run(q, qdot):
+        pin.computeAllTerms(model, data, q, qdot)
+        pin.updateFramePlacements(model, data)
+
+    return run
+
+
 def bare_native_us(mech, q: np.ndarray, qdot: np.ndarray, repeats: int, calls: int = 20_000) -> dict:
     """The Pinocchio calls of one ``update`` made and timed in a C++ loop (no Python in
     between): median and IQR over ``repeats`` batches of ``calls`` [us]."""
@@ -252,6 +265,8 @@ def redundancy_benchmarks(repeats: int) -> dict:
                                             3 * repeats),
         "min_max_over_bounded_binding": paired(steps["min-max, limit binding"], steps["bounded, limit binding"],
                                                3 * repeats),
+        "bounded_binding_over_floor": paired(steps["bounded, limit binding"],
+                                             partial(bindings_floor(mech), res.q[0], res.qdot[0]), 3 * repeats),
     }
     return out
 
@@ -462,6 +477,16 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
     bare = bare_pinocchio(mech)
     step_t = measure(step, repeats)
     bare_t = measure(partial(bare, res.q[0], res.qdot[0]), repeats)
+    floor = partial(bindings_floor(mech), res.q[0], res.qdot[0])
+    it = {"k": 0}
+
+    def torque_step():
+        k = it["k"] % len(res.t)
+        it["k"] += 1
+        return ctrl.torque(res.t[k], res.q[k], res.qdot[k])
+
+    over_floor = paired(step, floor, repeats)
+    torque_over_floor = paired(torque_step, floor, repeats)
     ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
     try:
         cpp, cpp_ratio = cpp_update_us(mech, traj, res, repeats)
@@ -472,7 +497,9 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
                  "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
                  "bare_pinocchio_us": bare_t["median_us"], "bare_cpp_us": ratio["b_median_us"],
                  "update_over_bare_cpp": ratio["ratio_median"], "cpp_update_us": cpp,
-                 "cpp_update_over_bare_cpp": cpp_ratio, "shared": mech in shared})
+                 "cpp_update_over_bare_cpp": cpp_ratio, "shared": mech in shared,
+                 "floor_us": over_floor["b_median_us"], "update_over_floor": over_floor["ratio_median"],
+                 "torque_us": torque_over_floor["a_median_us"], "torque_over_floor": torque_over_floor["ratio_median"]})
 
 
 @contextlib.contextmanager
@@ -700,12 +727,17 @@ def format_report(r: dict) -> str:
                   f"{e['real_time_factor']:.1f}x real time; a Python callable {e['callable_real_time_factor']:.1f}x "
                   f"(scalar-only; written with numpy {e['numpy_callable_real_time_factor']:.1f}x), "
                   f"waypoints {e['waypoints_real_time_factor']:.1f}x"]
-    lines += ["", f"{'mechanism':<15} {'N':>3} {'n':>3} {'r':>3} {'update [us]':>12} {'bare pin [us]':>14} "
-                  f"{'C++ pin [us]':>14} {'update/C++':>10} {'C++ update':>11} {'ratio':>6}"]
+    lines += ["", f"{'mechanism':<19} {'N':>3} {'n':>3} {'r':>3} {'update [us]':>11} {'torque [us]':>11} "
+                  f"{'floor [us]':>10} {'update/floor':>12} {'torque/floor':>12} {'bare pin [us]':>13} "
+                  f"{'C++ pin [us]':>12} {'update/C++':>10} {'C++ update [us]':>15} {'ratio':>6}"]
     for row in r["scale"]:
-        lines.append(f"{row['mechanism']:<15} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['update_us']:>12.1f} "
-                     f"{row['bare_pinocchio_us']:>14.1f} {row['bare_cpp_us']:>14.2f} {row['update_over_bare_cpp']:>10.2f} "
-                     f"{row['cpp_update_us']:>11.2f} {row['cpp_update_over_bare_cpp']:>6.2f}")
+        lines.append(f"{row['mechanism']:<19} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['update_us']:>11.1f} "
+                     f"{row['torque_us']:>11.1f} {row['floor_us']:>10.2f} {row['update_over_floor']:>12.2f} "
+                     f"{row['torque_over_floor']:>12.2f} {row['bare_pinocchio_us']:>13.1f} {row['bare_cpp_us']:>12.2f} "
+                     f"{row['update_over_bare_cpp']:>10.2f} {row['cpp_update_us']:>15.2f} "
+                     f"{row['cpp_update_over_bare_cpp']:>6.2f}")
+    lines.append("  (floor: one computeAllTerms + updateFramePlacements through Pinocchio's Python bindings; "
+                 "update/floor, torque/floor paired)")
     for name, why in r.get("scale_skipped", {}).items():
         lines.append(f"  (not timed: {name}: {why})")
     lat = r.get("latency")

@@ -56,10 +56,27 @@ class Sinusoid:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # The function the compiled step evaluates: the same numbers on every path.
-        return _core.sine(self.center, self.amplitude, self.omega, self.phase, float(t))  # type: ignore[arg-type]
+        return _function(self)(float(t))
+
+    def __getstate__(self) -> dict:
+        return _without_function(self)
 
     def compiled(self) -> Target:
         return sine_target(self.center, self.amplitude, self.omega, self.phase)  # type: ignore[arg-type]
+
+
+def _function(trajectory) -> _core.TargetFunction:
+    """The trajectory's compiled form as a function of t, made once and kept on it."""
+    fn = trajectory.__dict__.get("_function")
+    if fn is None:
+        fn = _core.TargetFunction(*trajectory.compiled())
+        object.__setattr__(trajectory, "_function", fn)
+    return fn
+
+
+def _without_function(trajectory) -> dict:
+    """The trajectory's state for pickling, without its compiled function (made again on use)."""
+    return {k: v for k, v in trajectory.__dict__.items() if k != "_function"}
 
 
 def raise_input(name: str, k: int, exc: Exception) -> None:
@@ -186,6 +203,14 @@ class Waypoints:
         self._coeffs = [_quintic(P[i], P[i + 1], V[i], V[i + 1], zero, zero, T[i]) for i in range(K - 1)]
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # The compiled segments, as the controller evaluates them.
+        return _function(self)(as_number("t", t))
+
+    def __getstate__(self) -> dict:
+        return _without_function(self)
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The segments evaluated in numpy (the oracle of the compiled form)."""
         t = as_number("t", t)
         knots = self._knots
         if t <= knots[0]:
