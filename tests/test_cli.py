@@ -132,6 +132,26 @@ def test_export_writes_a_description_the_core_reads(tmp_path, capsys):
     assert _core.testing.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
 
 
+@pytest.mark.parametrize("name", ["aghili-slider", "stewart"])
+def test_export_urdf_writes_robot_files_that_load_as_the_same_mechanism(tmp_path, capsys, name):
+    """The robot files of a built-in load back as the same mechanism: the same dynamics and
+    closures at a consistent state (M, h and phi compared to rounding)."""
+    import projctl
+    from projctl.model.files import load_robot
+
+    assert main(["export", name, str(tmp_path / name), "--urdf"]) == 0
+    assert "robot files written" in capsys.readouterr().out
+    mech = projctl.mechanisms.load(name)
+    back = load_robot(tmp_path / name)
+    assert back.coordinate_names == mech.coordinate_names and back.active_names == mech.active_names
+    q0, _ = mech.initial_state()
+    qd = np.linspace(-0.3, 0.4, mech.N)
+    a, b = mech.evaluate(q0, qd), back.evaluate(q0, qd)
+    np.testing.assert_allclose(b.M, a.M, atol=1e-12)
+    np.testing.assert_allclose(b.h, a.h, atol=1e-10)
+    np.testing.assert_allclose(b.phi, a.phi, atol=1e-12)
+
+
 def test_export_refuses_bad_options_in_one_line(tmp_path, capsys):
     assert main(["export", "no-such-robot", str(tmp_path / "c.txt")]) == 2
     err = capsys.readouterr().err

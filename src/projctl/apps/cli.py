@@ -367,6 +367,13 @@ def cmd_export(args) -> int:
     from .motions import default_motion
 
     mech = _load(args.name)
+    if args.urdf:
+        from ..identification.robotfile import write_robot
+
+        folder = write_robot(mech, args.out, header=f"{mech.name}, written by projctl export --urdf")
+        print(f"{mech.name}: robot files written to {folder / 'robot.urdf'} and {folder / 'robot.yaml'} "
+              f"(load them with projctl.load_robot or `projctl simulate {folder}`)")
+        return 0
     traj = default_motion(mech)[0]
     if args.trajectory:
         traj = _read_trajectory(args.trajectory)
@@ -548,9 +555,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_view)
 
     s = sub.add_parser("export", parents=[common],
-                       help="write a tracking controller's description for a C++ control loop")
+                       help="write a tracking controller's description for a C++ control loop, or (--urdf) the "
+                            "mechanism's robot files")
     s.add_argument("name")
-    s.add_argument("out", help="the description file to write")
+    s.add_argument("out", help="the description file to write (with --urdf: the folder of robot.urdf and robot.yaml)")
+    s.add_argument("--urdf", action="store_true",
+                   help="write the mechanism as URDF + YAML robot files (for other tools, or to edit) instead")
     s.add_argument("--law", choices=["paper", "consistent"], default="consistent")
     s.add_argument("--rate", type=_positive, default=1000.0, help="control rate [Hz]")
     s.add_argument("--kp", type=_positive, default=480.0)
