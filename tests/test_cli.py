@@ -128,8 +128,17 @@ def test_export_writes_a_description_the_core_reads(tmp_path, capsys):
     out = tmp_path / "controller.txt"
     assert main(["export", "five-bar", str(out), "--kp", "300", "--kd", "30"]) == 0
     assert "description written" in capsys.readouterr().out
-    assert out.read_text().startswith("projctl-description 3\n")
+    assert out.read_text().startswith("projctl-description 4\n")
     assert _core.testing.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
+    # A version-3 file (the law by its code, before the core's registry of names) still loads.
+    text = out.read_text().replace("projctl-description 4\n", "projctl-description 3\n", 1)
+    old = tmp_path / "v3.txt"
+    old.write_text(text.replace("\nlaw consistent ", "\nlaw 1 ", 1))
+    assert _core.testing.description_info(str(old)) == (4, 4, 2, 2, 1000.0)
+    bad = tmp_path / "bad.txt"
+    bad.write_text(out.read_text().replace("\nlaw consistent ", "\nlaw nope ", 1))
+    with pytest.raises(ValueError, match="law must be one of"):
+        _core.testing.description_info(str(bad))
 
 
 @pytest.mark.parametrize("name", ["aghili-slider", "stewart"])

@@ -106,8 +106,7 @@ def test_the_reduced_allocation_problem_is_the_references(name):
         ts = st.task(ctrl.task)
         lp = ctrl.law_params
         tau_par, tau0, Za, b, _, _, _ = _core.control_step(
-            st.M, st.h, st.g, st.A, st.Adot_qdot, st.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x, xd, vd, ad, lp.law,
-            lp.Kp, lp.Kd, lp.damping, lp.rtol, lp.active.tolist(), lp.passive.tolist())
+            st.M, st.h, st.g, st.A, st.Adot_qdot, st.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x, xd, vd, ad, lp)
         P = np.eye(mech.N) - np.linalg.pinv(st.A, rcond=reference.RCOND) @ st.A
         a = mech.active
         _close(Za @ Za.T, P[np.ix_(a, a)])

@@ -121,3 +121,15 @@ def test_torque_is_refused_off_the_manifold_and_for_bad_states(paper_setup):
         ctrl.torque(0.0, [math.nan] * mech.N, qd0)
     out = ctrl.torque(0.0, list(q0), qd0)  # a list is converted
     assert np.all(np.isfinite(out.tau_a)) and out.status == "ok"
+
+
+def test_the_laws_are_chosen_by_name_in_the_core(paper_setup):
+    """One registry of law names, the core's: a controller hands its law over by name, and
+    a name the core does not know is refused naming the choices."""
+    mech, ctrl, _, _ = _controller(paper_setup)
+    assert ctrl.law_params.name == "consistent"
+    with pytest.raises(ValueError, match="law must be one of 'paper', 'consistent', 'setpoint', got 'nope'"):
+        projctl.control.laws.LawParams("nope", np.eye(2), np.eye(2), 0.0, 1e-9, mech.active.tolist(),
+                                       mech.passive.tolist())
+    setpoint = projctl.SetpointController(mech, mech.task_value(mech.home))
+    assert setpoint.law_params.name == "setpoint"

@@ -10,7 +10,7 @@ import pytest
 
 from projctl import Projection
 from projctl import _core
-from projctl._kernels.layout import LAW_CONSISTENT, SC_A1, SC_ACTUATION, SC_RANK
+from projctl._kernels.layout import SC_A1, SC_ACTUATION, SC_RANK
 from projctl.core import tolerance
 
 RTOL = tolerance.DEFAULT_RTOL
@@ -31,7 +31,8 @@ def _kernel_step(A, active, passive):
     L = np.ones((1, N)) / math.sqrt(N)
     z = np.zeros(1)
     out = _core.control_step(np.eye(N), np.zeros(N), np.zeros(N), A, np.zeros(A.shape[0]), np.zeros(N), L,
-                             z, z, z, z, z, LAW_CONSISTENT, np.eye(1), np.eye(1), 0.0, RTOL, list(active), list(passive))
+                             z, z, z, z, z, _core.LawParams("consistent", np.eye(1), np.eye(1), 0.0, RTOL,
+                                                            list(active), list(passive)))
     return out[4]
 
 

@@ -185,6 +185,6 @@ def test_the_compiled_piecewise_target_equals_the_python_trajectory(make):
     span = (tg.p0[0], tg.p0[-1])
     times = np.concatenate([np.linspace(span[0] - 0.2, span[1] + 0.3, 301), tg.p0])
     for t in times:
-        got = _core.TargetFunction(*tg)(float(t))
+        got = tg(float(t))
         for g, r in zip(got, reference(float(t))):
             np.testing.assert_allclose(g, r, rtol=1e-11, atol=1e-9)

@@ -66,9 +66,44 @@ void explicit_target(projctl::Target& target, const In1& xd, const In1& vd, cons
 }  // namespace
 
 void bind_controller(nb::module_& m) {
-  nb::class_<projctl::Target>(m, "TargetFunction",
-                              "A compiled target as a function of time: (x_d, xd_dot, xdd_d) at t [s], evaluated "
-                              "as the controller evaluates it.")
+  nb::class_<projctl::LawParams>(m, "LawParams",
+                                 "A control law: its name (the core's registry: paper, consistent, setpoint), the "
+                                 "gains Kp, Kd (k x k), the damping, the rank tolerance, the motors' and the passive "
+                                 "joints' coordinates.")
+      .def(
+          "__init__",
+          [](projctl::LawParams* self, const std::string& name, const Mat& Kp, const Mat& Kd, double damping,
+             double rtol, const Ints& active, const Ints& passive) {
+            new (self) projctl::LawParams{projctl::law_from_name(name), Kp, Kd, damping, rtol, active, passive};
+          },
+          "name"_a, "Kp"_a, "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a)
+      .def_prop_ro("name", [](const projctl::LawParams& p) { return std::string(projctl::law_name(p.law)); })
+      .def_ro("Kp", &projctl::LawParams::Kp)
+      .def_ro("Kd", &projctl::LawParams::Kd)
+      .def_ro("damping", &projctl::LawParams::damping)
+      .def_ro("rtol", &projctl::LawParams::rtol)
+      .def_ro("active", &projctl::LawParams::active)
+      .def_ro("passive", &projctl::LawParams::passive);
+
+  nb::class_<projctl::EstimatorParams>(
+      m, "EstimatorParams",
+      "The passive-joint estimator (28): K_w = W^T K W (r x r), whether its feedback applies, and its jump monitor "
+      "(threshold [rad], forgetting time [s]).")
+      .def(
+          "__init__",
+          [](projctl::EstimatorParams* self, const Mat& Kw, bool dynamic, double jump_threshold, double jump_time) {
+            new (self) projctl::EstimatorParams{Kw, dynamic, jump_threshold, jump_time};
+          },
+          "Kw"_a, "dynamic"_a, "jump_threshold"_a, "jump_time"_a)
+      .def_ro("Kw", &projctl::EstimatorParams::Kw)
+      .def_ro("dynamic", &projctl::EstimatorParams::dynamic)
+      .def_ro("jump_threshold", &projctl::EstimatorParams::jump_threshold)
+      .def_ro("jump_time", &projctl::EstimatorParams::jump_time);
+
+  nb::class_<projctl::Target>(m, "Target",
+                              "A desired task motion the core evaluates (law.hpp): kind 0 explicit values, 1 a sine, "
+                              "2 a table of rows [x_d, xd_dot, xdd_d], 3 piecewise polynomials. Called with t [s], "
+                              "it gives (x_d, xd_dot, xdd_d) as the controller evaluates them.")
       .def(
           "__init__",
           [](projctl::Target* self, int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3,
@@ -78,6 +113,14 @@ void bind_controller(nb::module_& m) {
             new (self) projctl::Target{kind, p0, p1, p2, p3, table, t0, h};
           },
           "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a)
+      .def_ro("kind", &projctl::Target::kind)
+      .def_ro("p0", &projctl::Target::p0)
+      .def_ro("p1", &projctl::Target::p1)
+      .def_ro("p2", &projctl::Target::p2)
+      .def_ro("p3", &projctl::Target::p3)
+      .def_ro("table", &projctl::Target::table)
+      .def_ro("t0", &projctl::Target::t0)
+      .def_ro("h", &projctl::Target::h)
       .def(
           "__call__",
           [](const projctl::Target& target, double t) {
@@ -186,17 +229,9 @@ void bind_controller(nb::module_& m) {
                                                                       Vec::Zero(ev->nv()), 0.1);
            },
            "evaluator"_a, "task_start"_a, "task_stop"_a)
-      .def("set_law",
-           [](PyController& c, int law, const Mat& Kp, const Mat& Kd, double damping, double rtol, const Ints& active,
-              const Ints& passive) {
-             c.ctrl->set_law(projctl::LawParams{law, Kp, Kd, damping, rtol, active, passive});
-           },
-           "law"_a, "Kp"_a, "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a)
+      .def("set_law", [](PyController& c, const projctl::LawParams& law) { c.ctrl->set_law(law); }, "law"_a)
       .def("set_estimator",
-           [](PyController& c, const Mat& Kw, bool dynamic, double threshold, double time) {
-             c.ctrl->set_estimator(projctl::EstimatorParams{Kw, dynamic, threshold, time});
-           },
-           "Kw"_a, "dynamic"_a, "jump_threshold"_a, "jump_time"_a)
+           [](PyController& c, const projctl::EstimatorParams& est) { c.ctrl->set_estimator(est); }, "estimator"_a)
       .def("set_singular_margin", [](PyController& c, double v) { c.ctrl->set_singular_margin(v); }, "margin"_a)
       .def("set_allocation",
            [](PyController& c, const projctl::AllocationSettings& s, Eigen::Index n) {
@@ -213,10 +248,7 @@ void bind_controller(nb::module_& m) {
            },
            "offset"_a, "viscous"_a, "coulomb"_a, "velocity"_a,
            "The encoders' offsets [rad] and the motors' friction (empty vectors: none).")
-      .def("set_target",
-           [](PyController& c, int kind, const Vec& p0, const Vec& p1, const Vec& p2, const Vec& p3, const Mat& table,
-              double t0, double h) { c.rt->set_target(projctl::Target{kind, p0, p1, p2, p3, table, t0, h}); },
-           "kind"_a, "p0"_a, "p1"_a, "p2"_a, "p3"_a, "table"_a, "t0"_a, "h"_a)
+      .def("set_target", [](PyController& c, const projctl::Target& target) { c.rt->set_target(target); }, "target"_a)
       .def(
           "compensate",
           [](const PyController& c, const Vec& tau, const Vec& qdot_a) {

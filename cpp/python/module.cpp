@@ -81,12 +81,6 @@ std::vector<projctl::FrameMap> frame_maps(const Eigen::Matrix<int64_t, Eigen::Dy
   return maps;
 }
 
-// (aggregate initialization, in the structs' field order)
-projctl::LawParams law_params(int law, const Mat& Kp, const Mat& Kd, double damping, double rtol, const Ints& active,
-                              const Ints& passive) {
-  return projctl::LawParams{law, Kp, Kd, damping, rtol, active, passive};
-}
-
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -216,16 +210,13 @@ NB_MODULE(_core, m) {
   m.def(
       "control_step",
       [](const Mat& M, const Vec& h, const Vec& g, const Mat& A, const Vec& Adot, const Vec& qdot, const Mat& L,
-         const Vec& Ldot, const Vec& x, const Vec& xd, const Vec& vd, const Vec& ad, int law, const Mat& Kp,
-         const Mat& Kd, double damping, double rtol, const Ints& active, const Ints& passive) {
-        const projctl::LawResult r = projctl::control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad,
-                                                           law_params(law, Kp, Kd, damping, rtol, active, passive));
+         const Vec& Ldot, const Vec& x, const Vec& xd, const Vec& vd, const Vec& ad, const projctl::LawParams& law) {
+        const projctl::LawResult r = projctl::control_step(M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, law);
         Vec sc(projctl::kScalars);
         for (int i = 0; i < projctl::kScalars; ++i) sc(i) = r.sc[static_cast<size_t>(i)];
         return nb::make_tuple(r.tau_par, r.tau_a, RowMat(r.Za), r.b, sc, r.tau_perp, r.qdd);
       },
-      "M"_a, "h"_a, "g"_a, "A"_a, "Adot"_a, "qdot"_a, "L"_a, "Ldot"_a, "x"_a, "xd"_a, "vd"_a, "ad"_a, "law"_a, "Kp"_a,
-      "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a);
+      "M"_a, "h"_a, "g"_a, "A"_a, "Adot"_a, "qdot"_a, "L"_a, "Ldot"_a, "x"_a, "xd"_a, "vd"_a, "ad"_a, "law"_a);
   m.def(
       "estimator_step",
       [](const Mat& A, const Vec& phi, const Mat& Kw, double dt, const Vec& qdot_a, const Ints& active,

@@ -74,7 +74,7 @@ Description load_description(const std::string& path) {
   Reader rd(file, path);
   rd.expect("projctl-description");
   const int version = rd.number<int>("projctl-description");
-  if (version < 1 || version > 3) rd.fail("projctl-description", "unknown version (1, 2 or 3 expected)");
+  if (version < 1 || version > 4) rd.fail("projctl-description", "unknown version (1 to 4 expected)");
   rd.expect("sizes");
   PlanSizes s;
   s.closure_frames = rd.number<int>("sizes");
@@ -104,7 +104,11 @@ Description load_description(const std::string& path) {
   }
   LawParams law;
   rd.expect("law");
-  law.law = rd.number<int>("law");
+  if (version >= 4)
+    law.law = law_from_name(rd.word("law"));
+  else
+    law.law = rd.number<int>("law");
+  if (law.law < 0 || law.law >= kLaws) rd.fail("law", "unknown law");
   law.damping = rd.number<double>("law");
   law.rtol = rd.number<double>("law");
   law.Kp = rd.matrix("Kp");

@@ -3,10 +3,24 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
+#include <string>
 
 #include "projctl/tolerance.hpp"
 
 namespace projctl {
+
+namespace {
+const char* const kLawNames[kLaws] = {"paper", "consistent", "setpoint"};
+}  // namespace
+
+const char* law_name(int law) { return law >= 0 && law < kLaws ? kLawNames[law] : "unknown"; }
+
+int law_from_name(const std::string& name) {
+  for (int i = 0; i < kLaws; ++i)
+    if (name == kLawNames[i]) return i;
+  throw std::invalid_argument("law must be one of 'paper', 'consistent', 'setpoint', got '" + name + "'");
+}
 
 namespace {
 

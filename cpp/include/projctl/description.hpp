@@ -2,13 +2,14 @@
 // as Python, written by projctl (`projctl export`, projctl.control.description) and read here.
 //
 // A text file of named records, numbers in full precision (round-trip exact):
-//   projctl-description 3   (versions 1 and 2, without the drives' or the allocation's
-//                            records, are read too: minimum norm, no limits)
+//   projctl-description 4   (versions 1 and 2, without the drives' or the allocation's
+//                            records, are read too: minimum norm, no limits; versions 1-3
+//                            give the law by its code)
 //   sizes <closure_frames> <frames> <closure_maps> <maps> <r> <rows>
 //   task <start> <stop>
 //   frames <F> <pinocchio frame ids...>
 //   maps <K>, then K lines: ia ib nt nr row rc0 rc1 rc2, S (9), Rt (9), pt (3)
-//   law <kind> <damping> <rtol>; Kp, Kd, Kw: <rows> <cols> <values, row-major>
+//   law <paper | consistent | setpoint> <damping> <rtol>; Kp, Kd, Kw: <rows> <cols> <values, row-major>
 //   active, passive, home: <count> <values...>
 //   estimator <dynamic> <jump_threshold> <jump_time> <max_gap>
 //   singular_margin <value>; rate <Hz>
@@ -16,7 +17,8 @@
 //     (the Drives of controller.hpp: the readings' offsets removed, the motors' friction added)
 //   allocation <min-norm | bounded | min-max | weighted | preload>; limit, weights, signs,
 //     floor, internal, singular_cap: <count> <values...> (count 0: none; allocation.hpp)
-//   target <kind> <t0> <h>; p0..p3: vectors; table: matrix
+//   target <kind> <t0> <h>; p0..p3: vectors; table: matrix (law.hpp's Target: explicit, sine,
+//     table or piecewise polynomials)
 //   model <bytes>, a newline, then Pinocchio's text serialization of the model.
 #pragma once
 

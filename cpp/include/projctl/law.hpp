@@ -8,11 +8,22 @@
 #include <limits>
 #include <vector>
 
+#include <string>
+
 #include "projctl/linalg.hpp"
 
 namespace projctl {
 
+/// The laws, by name: "paper" (eq. (18) as printed), "consistent" (the constraint-consistent
+/// form) and "setpoint" (eq. (23)/(27)). The names are the interface (Python, the controller
+/// description); the codes stay inside the core.
 enum LawKind { kLawPaper = 0, kLawConsistent = 1, kLawSetpoint = 2 };
+constexpr int kLaws = 3;
+
+/// The name of a law.
+const char* law_name(int law);
+/// The law of a name; throws std::invalid_argument naming the choices.
+int law_from_name(const std::string& name);
 
 /// A control law: gains Kp, Kd (k x k), the damping of the consistent law's inverse of
 /// Lambda Z (0: exact), the rank tolerance, and the active / passive coordinates.

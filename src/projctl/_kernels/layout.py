@@ -1,8 +1,9 @@
 """The interface between the Python layers and the compiled core, declared once.
 
-What a controller hands the compiled core (``projctl._core``, C++: ``cpp/``) travels in
-these named tuples; a control step's result is the core's own ``ControlOutput``. This
-module imports nothing compiled.
+What a controller hands the compiled core (``projctl._core``, C++: ``cpp/``): the core's
+own structs, bound by nanobind (``LawParams``, ``EstimatorParams``, ``Target``), and the
+named tuples of the plan and the log; a control step's result is the core's own
+``ControlOutput``.
 """
 
 from __future__ import annotations
@@ -10,6 +11,36 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+
+# The core's own structs, bound by nanobind (cpp/python/controller.cpp), taken from the core on
+# first use (module __getattr__), so that describing a mechanism loads nothing compiled:
+#
+# * LawParams (C++ projctl::LawParams): ``name`` one of the core's laws ("paper", eq. (18) as
+#   printed; "consistent"; "setpoint", eq. (23)), the registry of names being the core's
+#   (law_from_name); gains Kp, Kd (k x k); the damping of the consistent law; the rank
+#   tolerance; the active and passive coordinates.
+# * EstimatorParams (projctl::EstimatorParams): K_w = W^T K W (r x r), whether the feedback of
+#   (28) applies, and its jump monitor: the feedback's moves of the estimate [rad], summed with
+#   a forgetting time ``jump_time`` [s], above ``jump_threshold`` [rad] mean the estimate
+#   jumped (a branch switch).
+# * Target (projctl::Target): a desired task motion the core evaluates at t (called with t, it
+#   gives (x_d, xd_dot, xdd_d)); fields kind, p0..p3, table, t0, h:
+#   - TARGET_EXPLICIT: x_d = p0, xd_dot = p1, xdd_d = p2 (the values at this t);
+#   - TARGET_SINE: x_d = p0 + p1 sin(p2 t + p3) per component;
+#   - TARGET_TABLE: row i of ``table`` = [x_d, xd_dot, xdd_d] at t = t0 + i h (the control
+#     instants of a sampled-data run), nearest row;
+#   - TARGET_PIECEWISE: polynomials between the knots p0 = (t_0 < ... < t_S) [s]; rows
+#     i (D+1) ... i (D+1) + D of ``table`` are segment i's coefficients c_0 ... c_D of
+#     x_d = sum_j c_j (t - t_i)^j; held at rest at the end values outside [t_0, t_S].
+_CORE_STRUCTS = ("LawParams", "EstimatorParams", "Target")
+
+
+def __getattr__(name: str):
+    if name in _CORE_STRUCTS:
+        from .. import _core
+
+        return getattr(_core, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 COORDINATE_MAP = -2
@@ -44,34 +75,6 @@ class PlanSizes(NamedTuple):
     task_stop: int
 
 
-LAW_PAPER, LAW_CONSISTENT, LAW_SETPOINT = 0, 1, 2
-
-
-class LawParams(NamedTuple):
-    """A control law: ``law`` one of LAW_PAPER (eq. (18) as printed), LAW_CONSISTENT, LAW_SETPOINT
-    (eq. (23)); gains Kp, Kd (k x k); the damping of the consistent law; the rank tolerance;
-    the active and passive coordinates."""
-
-    law: int
-    Kp: np.ndarray
-    Kd: np.ndarray
-    damping: float
-    rtol: float
-    active: np.ndarray
-    passive: np.ndarray
-
-
-class EstimatorParams(NamedTuple):
-    """The passive-joint estimator (28): K_w = W^T K W (r x r), whether the feedback applies, and
-    its jump monitor: the feedback's moves of the estimate [rad], summed with a forgetting time
-    ``jump_time`` [s], above ``jump_threshold`` [rad] mean the estimate jumped (a branch switch)."""
-
-    Kw: np.ndarray
-    dynamic: bool
-    jump_threshold: float
-    jump_time: float
-
-
 class EstimatorState(NamedTuple):
     """The estimate q_hat (N), the feedforward q_p_dot of the previous sample (m), and the jump
     monitor: its value [rad] and whether it has crossed the threshold since the last reset."""
@@ -85,28 +88,6 @@ class EstimatorState(NamedTuple):
 TARGET_EXPLICIT, TARGET_SINE, TARGET_TABLE, TARGET_PIECEWISE = 0, 1, 2, 3
 
 
-class Target(NamedTuple):
-    """A desired task motion the kernels evaluate at t.
-
-    * TARGET_EXPLICIT: x_d = p0, xd_dot = p1, xdd_d = p2 (the values at this t);
-    * TARGET_SINE: x_d = p0 + p1 sin(p2 t + p3) per component;
-    * TARGET_TABLE: row i of ``table`` = [x_d, xd_dot, xdd_d] at t = t0 + i h (the control
-      instants of a sampled-data run), nearest row;
-    * TARGET_PIECEWISE: polynomials between the knots p0 = (t_0 < ... < t_S) [s]; rows
-      i (D+1) ... i (D+1) + D of ``table`` are segment i's coefficients c_0 ... c_D of
-      x_d = sum_j c_j (t - t_i)^j; held at rest at the end values outside [t_0, t_S].
-    """
-
-    kind: int
-    p0: np.ndarray
-    p1: np.ndarray
-    p2: np.ndarray
-    p3: np.ndarray
-    table: np.ndarray
-    t0: float
-    h: float
-
-
 _EMPTY = np.zeros(0)
 _EMPTY_TABLE = np.zeros((0, 0))
 
@@ -115,27 +96,33 @@ def _vec(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.float64)
 
 
-def explicit_target(x_d: np.ndarray, xd_dot: np.ndarray, xdd_d: np.ndarray) -> Target:
+def _target(*fields):
+    from .. import _core
+
+    return _core.Target(*fields)
+
+
+def explicit_target(x_d: np.ndarray, xd_dot: np.ndarray, xdd_d: np.ndarray):
     """The values x_d, xd_dot, xdd_d at this instant."""
-    return Target(TARGET_EXPLICIT, _vec(x_d), _vec(xd_dot), _vec(xdd_d), _EMPTY, _EMPTY_TABLE, 0.0, 0.0)
+    return _target(TARGET_EXPLICIT, _vec(x_d), _vec(xd_dot), _vec(xdd_d), _EMPTY, _EMPTY_TABLE, 0.0, 0.0)
 
 
-def sine_target(center: np.ndarray, amplitude: np.ndarray, omega: np.ndarray, phase: np.ndarray) -> Target:
+def sine_target(center: np.ndarray, amplitude: np.ndarray, omega: np.ndarray, phase: np.ndarray):
     """x_d = center + amplitude sin(omega t + phase), per component."""
-    return Target(TARGET_SINE, _vec(center), _vec(amplitude), _vec(omega), _vec(phase), _EMPTY_TABLE, 0.0, 0.0)
+    return _target(TARGET_SINE, _vec(center), _vec(amplitude), _vec(omega), _vec(phase), _EMPTY_TABLE, 0.0, 0.0)
 
 
-def piecewise_target(knots: np.ndarray, coefficients: np.ndarray) -> Target:
+def piecewise_target(knots: np.ndarray, coefficients: np.ndarray):
     """Polynomial segments between ``knots`` (S + 1, increasing) [s]; ``coefficients``:
     S x (D+1) x k, segment i's c_0 ... c_D in increasing powers of t - t_i."""
     C = np.asarray(coefficients, dtype=np.float64)
-    return Target(TARGET_PIECEWISE, _vec(knots), _EMPTY, _EMPTY, _EMPTY,
+    return _target(TARGET_PIECEWISE, _vec(knots), _EMPTY, _EMPTY, _EMPTY,
                   np.ascontiguousarray(C.reshape(C.shape[0] * C.shape[1], C.shape[2])), 0.0, 0.0)
 
 
-def table_target(table: np.ndarray, t0: float, h: float) -> Target:
+def table_target(table: np.ndarray, t0: float, h: float):
     """Rows [x_d, xd_dot, xdd_d] at t = t0 + i h [s]."""
-    return Target(TARGET_TABLE, _EMPTY, _EMPTY, _EMPTY, _EMPTY, np.ascontiguousarray(table, dtype=np.float64),
+    return _target(TARGET_TABLE, _EMPTY, _EMPTY, _EMPTY, _EMPTY, np.ascontiguousarray(table, dtype=np.float64),
                   float(t0), float(h))
 
 

@@ -9,9 +9,10 @@ pattern and internal preload, the near-singular torque cap, and the desired moti
 and ``projctl::load_description`` reads it; ``cpp/examples/track.cpp`` runs it in a loop.
 
 Write one with ``projctl.simulation.storage.write_text_atomic(path, description_text(ctrl))``
-(``projctl export`` does). A trajectory with a compiled form (``Sinusoid``, ``Constant``) travels as that form; any
-other (a Python callable, ``Waypoints``, ``SampledTrajectory``) as its samples on the
-control grid over ``duration`` [s] (the controller holds the last sample afterwards).
+(``projctl export`` does). A trajectory with a compiled form (``Sinusoid``, ``Constant``,
+``MinimumJerk``, ``Waypoints``, ``SampledTrajectory``) travels as that form; any other (a
+Python callable) as its samples on the control grid over ``duration`` [s] (the controller
+holds the last sample afterwards). The law travels by name (version 4).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from ..errors import InputError
 from .laws import TrackingController
 from .trajectory import sample_on_grid
 
-VERSION = 3
+VERSION = 4
 
 
 def _numbers(values) -> str:
@@ -83,7 +84,7 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
     for k in range(plan.maps):
         lines.append(" ".join(str(int(i)) for i in ints[k]) + " " + _numbers(S[k]) + " " + _numbers(Rt[k]) + " "
                      + _numbers(pt[k]))
-    lines += [f"law {law.law} {float(law.damping)!r} {float(law.rtol)!r}", _matrix("Kp", law.Kp), _matrix("Kd", law.Kd),
+    lines += [f"law {law.name} {float(law.damping)!r} {float(law.rtol)!r}", _matrix("Kp", law.Kp), _matrix("Kd", law.Kd),
               _vector("active", law.active), _vector("passive", law.passive), _matrix("Kw", est.params.Kw),
               f"estimator {int(est.params.dynamic)} {float(est.params.jump_threshold)!r} "
               f"{float(est.params.jump_time)!r} {float(est.max_gap)!r}",

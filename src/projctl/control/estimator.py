@@ -169,7 +169,7 @@ class PassiveJointEstimator:
         if self._owner is owner:
             return
         self._detach()
-        owner.set_estimator(self.params.Kw, self.params.dynamic, self.params.jump_threshold, self.params.jump_time)
+        owner.set_estimator(self.params)
         owner.max_gap = self._max_gap
         self._push(owner, self._t)
         self._restarts -= owner.restarts  # (restarts adds the owner's count)

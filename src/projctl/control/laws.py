@@ -25,8 +25,7 @@ import math
 import numpy as np
 
 from .. import _core
-from .._kernels.layout import (LAW_CONSISTENT, LAW_PAPER, LAW_SETPOINT, SC_A1, SC_ACTUATION, SC_TASK,
-                               TARGET_PIECEWISE, LawParams, Target, explicit_target)
+from .._kernels.layout import SC_A1, SC_ACTUATION, SC_TASK, TARGET_PIECEWISE, LawParams, Target, explicit_target
 from ..core import status as _status
 from ..core.allocation import AllocationOptions, Preload
 from ..core.allocation import settings as allocation_settings
@@ -58,7 +57,7 @@ FORMS = ("projected", "unprojected", "reduced")
 class ProjectedController:
     """The common part of the controllers: gains, allocation, estimator, the two entry points."""
 
-    _law_code = LAW_CONSISTENT
+    _law_name = "consistent"
     _form = "projected"
 
     def __init__(self, mechanism: Mechanism, task: str | None, allocation: str, torque_limit,
@@ -309,14 +308,14 @@ class ProjectedController:
         self._law_params = None
         if self._ready:
             lp = self.law_params
-            self._core.set_law(lp.law, lp.Kp, lp.Kd, lp.damping, lp.rtol, lp.active.tolist(), lp.passive.tolist())
+            self._core.set_law(lp)
 
     def _target_changed(self) -> None:
         """Hand the compiled target to the compiled controller (a Python trajectory's values
         travel with each step instead)."""
         t = self._target
         if self._ready and t is not None:
-            self._core.set_target(t.kind, t.p0, t.p1, t.p2, t.p3, t.table, t.t0, t.h)
+            self._core.set_target(t)
 
     _law_params: LawParams | None = None
 
@@ -359,8 +358,8 @@ class ProjectedController:
         """The law as the compiled kernels take it."""
         if self._law_params is None:
             mech = self.mechanism
-            self._law_params = LawParams(self._law_code, np.ascontiguousarray(self._Kp), np.ascontiguousarray(self._Kd),
-                                         self._damping, mech.rtol, mech.active, mech.passive)
+            self._law_params = LawParams(self._law_name, self._Kp, self._Kd, self._damping, mech.rtol,
+                                         mech.active.tolist(), mech.passive.tolist())
         return self._law_params
 
     @property
@@ -384,7 +383,7 @@ class ProjectedController:
         lp = self.law_params
         tau_par, _, _, _, sc, _, qdd = _core.control_step(
             state.M, state.h, state.g, state.A, state.Adot_qdot, state.qdot, ts.Lambda, ts.Lambdadot_qdot, ts.x,
-            xd, vd, ad, lp.law, lp.Kp, lp.Kd, lp.damping, lp.rtol, lp.active.tolist(), lp.passive.tolist())
+            xd, vd, ad, lp)
         scl = sc.tolist()
         a1, act, task = scl[SC_A1], scl[SC_ACTUATION], scl[SC_TASK]
         active = self.mechanism.active
@@ -611,7 +610,6 @@ class TrackingController(ProjectedController):
         choice("law", law, LAWS)
         choice("form", form, FORMS)
         self._law_name = law
-        self._law_code = LAW_PAPER if law == "paper" else LAW_CONSISTENT
         self._form = form
         self.damping = damping
         self.Kp = Kp
@@ -700,7 +698,7 @@ class SetpointController(ProjectedController):
     (Theorem 2); K_P, K_D are positive-definite d x d gains [N m / m], [N m s / m].
     """
 
-    _law_code = LAW_SETPOINT
+    _law_name = "setpoint"
 
     def __init__(self, mechanism: Mechanism, setpoint, Kp=50.0, Kd=5.0, task: str | None = None,
                  allocation: str = "min-norm", torque_limit=None,

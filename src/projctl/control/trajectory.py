@@ -65,11 +65,11 @@ class Sinusoid:
         return sine_target(self.center, self.amplitude, self.omega, self.phase)  # type: ignore[arg-type]
 
 
-def _function(trajectory) -> _core.TargetFunction:
-    """The trajectory's compiled form as a function of t, made once and kept on it."""
+def _function(trajectory) -> Target:
+    """The trajectory's compiled form (a function of t), made once and kept on it."""
     fn = trajectory.__dict__.get("_function")
     if fn is None:
-        fn = _core.TargetFunction(*trajectory.compiled())
+        fn = trajectory.compiled()
         object.__setattr__(trajectory, "_function", fn)
     return fn
 

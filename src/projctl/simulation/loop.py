@@ -318,7 +318,7 @@ def _compiled_loop(mech: Mechanism, controller, pl, encoder, measure: str, bar, 
 
     def run(log: LogArrays, divergence2: float) -> tuple[int, bool]:
         st = est.state
-        fused.set_target(target.kind, target.p0, target.p1, target.p2, target.p3, target.table, target.t0, target.h)
+        fused.set_target(target)
         try:
             (done, diverged, q, qdot, values, qhat, feedforward, monitor, jumped,
              t_last) = _core.simulate(plant, fused, pl.q, pl.qdot, st.qhat, st.feedforward, st.monitor,
