@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, load in robots:
             try:
                 case, ours = projctl_case(load(), Path(tmp) / name, args.steps, args.repeats)
-            except (ValueError, Exception) as exc:  # a robot this comparison cannot take: say why
+            except Exception as exc:  # a robot this comparison cannot take (or load): say why, go on
                 skipped[name] = f"{type(exc).__name__}: {exc}"[:200]
                 continue
             cases[name], rows[name] = case, ours

@@ -26,27 +26,21 @@ def _solver(case: dict):
     solver = placo.DynamicsSolver(robot)
     solver.mask_fbase(True)
     solver.dt = 1.0 / case["rate"]
-    for c in case["closures"]:  # the loop closures, hard, with the contact forces that keep them
-        if c["translation"] and c["frame_b"] is None:  # a frame held at a world position
-            task = solver.add_position_task(c["frame_a"], np.array(c["target"]))
-            task.mask.set_axises("".join(AXES[i] for i in c["translation"]))
-            task.configure(c["name"] + " position", "hard", 1.0)
-            solver.add_task_contact(task)
-        elif c["translation"]:
-            task = solver.add_relative_position_task(c["frame_a"], c["frame_b"], np.zeros(3))
-            task.mask.set_axises("".join(AXES[i] for i in c["translation"]))
-            task.configure(c["name"] + " position", "hard", 1.0)
-            solver.add_task_contact(task)
-        if c["rotation"] and c["frame_b"] is None:  # a frame held at a world orientation
-            task = solver.add_orientation_task(c["frame_a"], np.array(c["rotation_target"]))
-            task.mask.set_axises("".join(AXES[i] for i in c["rotation"]))
-            task.configure(c["name"] + " orientation", "hard", 1.0)
-            solver.add_task_contact(task)
-        elif c["rotation"]:
-            task = solver.add_relative_orientation_task(c["frame_a"], c["frame_b"], np.eye(3))
-            task.mask.set_axises("".join(AXES[i] for i in c["rotation"]))
-            task.configure(c["name"] + " orientation", "hard", 1.0)
-            solver.add_task_contact(task)
+    def hard(task, components, name):  # a closure's rows: hard, with the contact force that keeps them
+        task.mask.set_axises("".join(AXES[i] for i in components))
+        task.configure(name, "hard", 1.0)
+        solver.add_task_contact(task)
+
+    for c in case["closures"]:
+        a, b = c["frame_a"], c["frame_b"]
+        if c["translation"]:  # a frame held at a world position, or two frames together
+            task = (solver.add_position_task(a, np.array(c["target"])) if b is None
+                    else solver.add_relative_position_task(a, b, np.zeros(3)))
+            hard(task, c["translation"], c["name"] + " position")
+        if c["rotation"]:
+            task = (solver.add_orientation_task(a, np.array(c["rotation_target"])) if b is None
+                    else solver.add_relative_orientation_task(a, b, np.eye(3)))
+            hard(task, c["rotation"], c["name"] + " orientation")
     torque = solver.add_torque_task()  # the passive joints carry no torque
     for name in case["passive"]:
         torque.set_torque(name, 0.0)
