@@ -167,8 +167,10 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const bool plain = s.method == Method::kMinNorm && !has_lim && s.internal.size() == 0;
   const bool fits = has_lim && law.tau_a.allFinite() && (law.tau_a.cwiseAbs() - lim).maxCoeff() <= 0.0;
-  if (plain || (s.method == Method::kBounded && s.internal.size() == 0 && fits && is_exact(sc[kError], sc[kDemand]))) {
-    // No limit active: the QP's solution is the minimum-norm torque (eq. (16) -> (15)).
+  const bool least_norm = s.method == Method::kBounded || s.method == Method::kMinNorm;
+  if (plain || (least_norm && s.internal.size() == 0 && fits && is_exact(sc[kError], sc[kDemand]))) {
+    // No limit active: the bounded QP's solution, and the clipped minimum-norm torque, are
+    // the minimum-norm torque the law already has (eq. (16) -> (15)).
     a.tau_a = law.tau_a;
     a.status = is_exact(sc[kError], sc[kDemand]) ? kOk : kUnreachable;
     a.tangential_error = sc[kError];
