@@ -127,16 +127,17 @@ def test_triangular_solve_against_scipy(n, which):
 
 @pytest.mark.parametrize("n", [1, 3, 4, 5, 8, 9, 16, 18, 21])
 def test_gram_of_rows_against_numpy(n):
-    """G = T T^T over T's first n rows (the rows past n read and left out), each 8 x 4 tile
-    and its partial edges, against numpy; too few rows for the tiles is refused."""
+    """G = T T^T over T's first n rows (the rows past n left out), against numpy; fewer rows
+    than n is refused."""
     rng = np.random.default_rng(n)
     for m in (1, 7, 18):
-        T = rng.standard_normal(((n + 7) // 8 * 8 + 1, m))
-        head = T[:n]
-        np.testing.assert_allclose(_core.testing.gram_of_rows(np.asfortranarray(T), n), head @ head.T, rtol=1e-13, atol=1e-13)
-    if n % 8:
-        with pytest.raises(ValueError, match="rounded up to 8"):
-            _core.testing.gram_of_rows(np.zeros((n, 3), order="F"), n)
+        for extra in (0, 5):
+            T = rng.standard_normal((n + extra, m))
+            head = T[:n]
+            np.testing.assert_allclose(_core.testing.gram_of_rows(np.asfortranarray(T), n), head @ head.T, rtol=1e-13,
+                                       atol=1e-13)
+    with pytest.raises(ValueError, match="at least n rows"):
+        _core.testing.gram_of_rows(np.zeros((n - 1, 3), order="F"), n)
 
 
 def test_rotation_log_is_pinocchios_log3():

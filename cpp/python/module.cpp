@@ -343,12 +343,12 @@ NB_MODULE(_core, m) {
   t.def(
       "gram_of_rows",
       [](const Mat& T, Eigen::Index n) {
-        if (n < 0 || n > T.rows()) throw std::invalid_argument("n: between 0 and T's rows");
+        if (n < 0) throw std::invalid_argument("n: at least 0");
         Mat G;
         projctl::gram_of_rows(T, n, G);
         return G;
       },
-      "T"_a, "n"_a, "G = T[:n] T[:n]^T by the estimator's register tiles (T: at least n rounded up to 8 rows)");
+      "T"_a, "n"_a, "G = T[:n] T[:n]^T, the estimator's Gram matrix of a leg gathered transposed");
   t.def(
       "rotation_log",
       [](const Eigen::Matrix3d& E) { return Eigen::Vector3d(projctl::rotation_log(E)); },

@@ -169,11 +169,10 @@ bool blocked_normal_equations(EstimatorWork& w, double rtol, Vec& out) {
   w.by_lu.assign(bl.size(), 0);
   double scale = 0.0, squares = 0.0;  // (the largest diagonal entry of A_p^T A_p, and its trace)
   for (size_t b = 0; b < bl.size(); ++b) {
-    // A_b^T: its columns are A_b's rows, contiguous for gram_of_rows (rows rounded up to 8,
-    // the padding zero)
+    // A_b^T: its columns are A_b's rows, contiguous for gram_of_rows
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     Mat& At = w.Abt[b];
-    if (At.rows() != (mb + 7) / 8 * 8 || At.cols() != rb) At.setZero((mb + 7) / 8 * 8, rb);
+    if (At.rows() != mb || At.cols() != rb) At.resize(mb, rb);
     for (Eigen::Index r = 0; r < rb; ++r)
       for (Eigen::Index c = 0; c < mb; ++c)
         At(c, r) = w.Ap(bl.rows[b][static_cast<size_t>(r)], bl.cols[b][static_cast<size_t>(c)]);

@@ -405,67 +405,6 @@ void right_substitute(const double* L, Eigen::Index n, double* X, Eigen::Index N
   }
 }
 
-// G = T T^T for the n x m column-major T whose leading dimension ldt is at least n rounded up
-// to 8 (the rows from n on are read, never written into G): B^T B for B = T^T, with T's
-// columns (B's rows) contiguous. Each 8 x 4 tile of G's lower part accumulates over T's
-// columns in eight 4-wide registers (two loads and four broadcasts, eight multiply-adds a
-// column), where gram_kernel's dot products each end in a horizontal sum: a third of its time
-// at a leg's 18 x 16 block. Compiled like jacobi_sweeps.
-typedef double Packet4 __attribute__((vector_size(32)));
-
-PROJCTL_CLONES
-void row_gram_kernel(const double* T, Eigen::Index n, Eigen::Index m, Eigen::Index ldt, double* G) {
-  for (Eigen::Index j = 0; j < n; j += 4) {
-    for (Eigen::Index i = j / 8 * 8; i < n; i += 8) {
-      Packet4 a0 = {0.0, 0.0, 0.0, 0.0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
-      for (Eigen::Index k = 0; k < m; ++k) {
-        const double* t = T + k * ldt;
-        Packet4 lo, hi;
-        std::memcpy(&lo, t + i, sizeof lo);
-        std::memcpy(&hi, t + i + 4, sizeof hi);
-        const double f0 = t[j], f1 = t[j + 1], f2 = t[j + 2], f3 = t[j + 3];
-        a0 += f0 * lo;
-        b0 += f0 * hi;
-        a1 += f1 * lo;
-        b1 += f1 * hi;
-        a2 += f2 * lo;
-        b2 += f2 * hi;
-        a3 += f3 * lo;
-        b3 += f3 * hi;
-      }
-      double tile[4][8];
-      std::memcpy(tile[0], &a0, sizeof a0);
-      std::memcpy(tile[0] + 4, &b0, sizeof b0);
-      std::memcpy(tile[1], &a1, sizeof a1);
-      std::memcpy(tile[1] + 4, &b1, sizeof b1);
-      std::memcpy(tile[2], &a2, sizeof a2);
-      std::memcpy(tile[2] + 4, &b2, sizeof b2);
-      std::memcpy(tile[3], &a3, sizeof a3);
-      std::memcpy(tile[3] + 4, &b3, sizeof b3);
-      const Eigen::Index nj = std::min<Eigen::Index>(4, n - j), ni = std::min<Eigen::Index>(8, n - i);
-      for (Eigen::Index c = 0; c < nj; ++c)
-        for (Eigen::Index l = std::max<Eigen::Index>(0, j + c - i); l < ni; ++l)
-          G[(i + l) + (j + c) * n] = G[(j + c) + (i + l) * n] = tile[c][l];
-    }
-  }
-}
-
-// G = B^T B for the m x n column-major B (leading dimension ldb) into the n x n G, each pair of
-// columns' dot product once. Compiled like jacobi_sweeps.
-PROJCTL_CLONES
-void gram_kernel(const double* B, Eigen::Index m, Eigen::Index n, Eigen::Index ldb, double* G) {
-  for (Eigen::Index j = 0; j < n; ++j) {
-    const double* bj = B + j * ldb;
-    for (Eigen::Index i = j; i < n; ++i) {
-      const double* bi = B + i * ldb;
-      double s = 0.0;
-#pragma omp simd reduction(+ : s)
-      for (Eigen::Index k = 0; k < m; ++k) s += bi[k] * bj[k];
-      G[i + j * n] = G[j + i * n] = s;
-    }
-  }
-}
-
 // The Cholesky factorization of the n x n column-major a in place (its lower triangle), four
 // columns at a time: a panel of four is factored left-looking (each column updated by the
 // panel's earlier ones, then scaled by its pivot), then the trailing lower triangle takes the
@@ -1273,6 +1212,7 @@ void solve_right_lower_transposed(const Mat& L, Mat& X) {
   if (X.size() > 0) right_substitute(L.data(), L.rows(), X.data(), X.rows());
 }
 
+
 void SmallQR::factor() {
   tau_.resize(qr_.cols());
   qr_factor(qr_.data(), qr_.rows(), qr_.cols(), tau_.data());
@@ -1289,15 +1229,18 @@ bool cholesky(const Mat& S, double rel, Mat& L, double scale) {
   return cholesky_factor(L.data(), L.rows(), rel * scale);
 }
 
+
+// (Eigen's products: the hand-written tiles they replaced gained 1.00-1.07x on the whole
+// update, docs/performance.md)
 void gram_of_rows(const Mat& T, Eigen::Index n, Mat& G) {
-  if (T.rows() < (n + 7) / 8 * 8) throw std::invalid_argument("gram_of_rows: T needs n rounded up to 8 rows");
+  if (T.rows() < n) throw std::invalid_argument("gram_of_rows: T needs at least n rows");
   G.resize(n, n);
-  row_gram_kernel(T.data(), n, T.cols(), T.rows(), G.data());
+  G.noalias() = T.topRows(n) * T.topRows(n).transpose();
 }
 
 void gram(const MatRef& B, Mat& G) {
   G.resize(B.cols(), B.cols());
-  gram_kernel(B.data(), B.rows(), B.cols(), B.outerStride(), G.data());
+  G.noalias() = B.transpose() * B;
 }
 
 bool cholesky(const Mat& S, double rel, Mat& L) {

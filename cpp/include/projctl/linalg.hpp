@@ -382,13 +382,11 @@ void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
 void pinv_times(NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
 
 
-/// G = B^T B, each pair of columns' dot product once (at a control step's sizes, Eigen's
-/// general product spends more on packing its blocks than on the arithmetic).
+/// G = B^T B (Eigen's product).
 void gram(const MatRef& B, Mat& G);
-/// G = T T^T for the first n rows of T (n x m): B^T B for B = T^T, from B's rows held as T's
-/// contiguous columns, by register tiles (for a block gathered transposed, as the estimator's
-/// legs are). T needs at least n rounded up to 8 rows; the rows from n on are read (keep
-/// them finite, e.g. zero) and do not enter G.
+/// G = T T^T for the first n rows of T: B^T B for B = T^T, from B's rows held as T's
+/// contiguous columns (a block gathered transposed, as the estimator's legs are). T needs at
+/// least n rows.
 void gram_of_rows(const Mat& T, Eigen::Index n, Mat& G);
 
 /// Lower Cholesky factor L of a symmetric S (its lower triangle read); false when a squared pivot falls below
