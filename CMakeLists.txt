@@ -3,7 +3,15 @@
 # projctl._core (nanobind). Built by scikit-build-core at `pip install`, against the `pin`
 # wheel pinned in pyproject.toml's build requirements (the same version the install brings).
 cmake_minimum_required(VERSION 3.18...3.31)
-project(projctl VERSION 0.2.0 LANGUAGES CXX)
+# The version is pyproject.toml's, the one source: scikit-build-core hands it over; a plain
+# CMake build reads it from there.
+if(DEFINED SKBUILD_PROJECT_VERSION)
+  set(PROJCTL_VERSION ${SKBUILD_PROJECT_VERSION})
+else()
+  file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/pyproject.toml _projctl_version REGEX "^version = ")
+  string(REGEX REPLACE "^version = \"([0-9.]+)\".*" "\\1" PROJCTL_VERSION "${_projctl_version}")
+endif()
+project(projctl VERSION ${PROJCTL_VERSION} LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -225,3 +225,23 @@ def test_check_samples_the_reachable_workspace_and_draws_it(tmp_path, capsys):
 
     with Image.open(plot) as img:
         assert img.size[0] > 300 and len(np.unique(np.asarray(img.convert("L")))) > 10
+
+
+def test_version_is_one_number_everywhere(capsys):
+    """`projctl --version`, `projctl.__version__`, the installed CMake config's version and
+    pyproject.toml's: one number."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    import projctl
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    printed = capsys.readouterr().out.strip()
+    root = Path(__file__).resolve().parents[1]
+    declared = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+    assert printed == f"projctl {declared}" and projctl.__version__ == declared
+    config = (Path(projctl.cmake_dir()) / "projctlConfigVersion.cmake").read_text()
+    assert re.search(r'set\(PACKAGE_VERSION "([^"]+)"\)', config).group(1) == declared

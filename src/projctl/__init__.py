@@ -29,9 +29,6 @@ from .errors import (
     SimulationError,
 )
 
-__version__ = "0.1.0"
-
-
 def cmake_dir() -> str:
     """The folder of projctl's CMake config, for ``find_package(projctl)`` in a C++ project
     (``-DCMAKE_PREFIX_PATH=$(projctl cmake-dir)``): the compiled core's library and headers,
@@ -100,6 +97,11 @@ def __getattr__(name: str) -> Any:
         return value
     if name in _SUBPACKAGES:
         return importlib.import_module(f"projctl.{name}")
+    if name == "__version__":  # the installed package's (pyproject.toml, the one source)
+        from importlib.metadata import version
+
+        globals()[name] = value = version("projctl")
+        return value
     raise AttributeError(f"module 'projctl' has no attribute {name!r}")
 
 

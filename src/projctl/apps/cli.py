@@ -443,7 +443,10 @@ def _positive(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from importlib.metadata import version
+
     p = argparse.ArgumentParser(prog="projctl", description="Projection-based control of parallel manipulators.")
+    p.add_argument("--version", action="version", version=f"projctl {version('projctl')}")
     p.add_argument("--debug", action="store_true", help="show the traceback of an error")
     # --debug after the command too (SUPPRESS: the subcommand does not reset it to False)
     common = argparse.ArgumentParser(add_help=False)
