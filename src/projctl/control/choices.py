@@ -43,7 +43,7 @@ class Consistent:
 
 @dataclass(frozen=True)
 class Paper:
-    """Eq. (18) as printed (with xdd_d in the bracket)."""
+    """Eq. (18) as printed, with the xdd_d its bracket omits restored (docs/theory.md)."""
 
     Kp: Any = 480.0
     Kd: Any = 45.0

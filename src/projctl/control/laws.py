@@ -556,7 +556,7 @@ class ProjectedController:
 class TrackingController(ProjectedController):
     r"""Projected inverse-dynamics tracking, eq. (18).
 
-    law="paper": eq. (18) as printed (with xdd_d in the bracket, docs/theory.md),
+    law="paper": eq. (18) as printed, with the xdd_d its bracket omits restored (docs/theory.md),
 
         tau_par = P (C q_dot + g) + P M Lambda^+ (xdd_d - Lambdadot q_dot + K_D e_dot + K_P e);
 
