@@ -47,10 +47,7 @@ void bind_allocation(nb::module_& m) {
   nb::class_<projctl::AllocationResult>(m, "AllocationResult", "The torque an allocation sends and what it achieves.")
       .def_prop_ro(
           "tau_a",
-          [](nb::handle self) {
-            const Vec& v = nb::inst_ptr<projctl::AllocationResult>(self)->tau_a;
-            return nb::ndarray<nb::numpy, const double, nb::ndim<1>>(v.data(), {static_cast<size_t>(v.size())}, self);
-          },
+          [](nb::handle self) { return view(nb::inst_ptr<projctl::AllocationResult>(self)->tau_a, self); },
           "The torque [N m] (a read-only view).")
       .def_prop_ro("status", [](const projctl::AllocationResult& a) { return projctl::status_name(a.status); },
                    "\"ok\", \"limited\", \"clipped\", \"unreachable\", \"preload-unmet\" or \"invalid\".")

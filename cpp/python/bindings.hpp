@@ -3,10 +3,45 @@
 
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+
+#include <algorithm>
+#include <memory>
 
 #include "projctl/controller.hpp"
 
-#include <memory>
+/// A float64 vector argument read in place (nanobind converts other float arrays first).
+using In1 = nanobind::ndarray<const double, nanobind::ndim<1>, nanobind::c_contig, nanobind::device::cpu>;
+/// A new numpy vector, and a read-only numpy view.
+using Array1 = nanobind::ndarray<nanobind::numpy, double, nanobind::ndim<1>>;
+using View1 = nanobind::ndarray<nanobind::numpy, const double, nanobind::ndim<1>>;
+
+/// The vector an In1 argument holds, in place.
+inline Eigen::Map<const projctl::Vec> map(const In1& a) {
+  return Eigen::Map<const projctl::Vec>(a.data(), static_cast<Eigen::Index>(a.shape(0)));
+}
+
+/// A read-only numpy view on v, kept alive by `owner` (the Python object that holds v).
+inline View1 view(const projctl::Vec& v, nanobind::handle owner) {
+  return View1(v.data(), {static_cast<size_t>(v.size())}, owner);
+}
+
+/// A new numpy vector of `size` entries, owned by its capsule; `*data` its buffer to fill
+/// (made here: nanobind's own copy of an Eigen vector goes through numpy).
+inline Array1 new_array(size_t size, double** data) {
+  double* buffer = new double[size > 0 ? size : 1];
+  nanobind::capsule owner(buffer, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  *data = buffer;
+  return Array1(buffer, {size}, owner);
+}
+
+/// A new numpy vector holding a copy of v.
+inline Array1 owned(const projctl::Vec& v) {
+  double* data;
+  Array1 out = new_array(static_cast<size_t>(v.size()), &data);
+  std::copy(v.data(), v.data() + v.size(), data);
+  return out;
+}
 
 void bind_allocation(nanobind::module_& m);
 void bind_controller(nanobind::module_& m);

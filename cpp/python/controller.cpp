@@ -28,24 +28,7 @@ using projctl::Vec;
 
 namespace {
 
-// A float64 vector argument read in place (nanobind converts other float arrays first).
-using In1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-using View1 = nb::ndarray<nb::numpy, const double, nb::ndim<1>>;
 using Ints = std::vector<int>;
-
-Eigen::Map<const Vec> map(const In1& a) { return Eigen::Map<const Vec>(a.data(), static_cast<Eigen::Index>(a.shape(0))); }
-
-/// A read-only numpy view on v, kept alive by `owner`.
-View1 view(const Vec& v, nb::handle owner) { return View1(v.data(), {static_cast<size_t>(v.size())}, owner); }
-
-/// A new numpy array holding a copy of v (made here: nanobind's own copy goes through numpy).
-nb::ndarray<nb::numpy, double, nb::ndim<1>> owned(const Vec& v) {
-  const size_t n = static_cast<size_t>(v.size());
-  double* data = new double[n > 0 ? n : 1];
-  std::copy(v.data(), v.data() + v.size(), data);
-  nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-  return nb::ndarray<nb::numpy, double, nb::ndim<1>>(data, {n}, owner);
-}
 
 const projctl::StepOutput& output(nb::handle self) { return *nb::inst_ptr<projctl::StepOutput>(self); }
 

@@ -33,20 +33,8 @@ using projctl::Vec;
 namespace {
 
 using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using Array1 = nb::ndarray<nb::numpy, double, nb::ndim<1>>;
-// A float64 vector argument read in place (nanobind converts other arrays first).
-using In1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using Out1 = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-
-Eigen::Map<const Vec> view(const In1& a) { return Eigen::Map<const Vec>(a.data(), static_cast<Eigen::Index>(a.shape(0))); }
 using Ints = std::vector<int>;
-
-Array1 new_array(size_t size, double** data) {
-  double* buffer = new double[size > 0 ? size : 1];
-  nb::capsule owner(buffer, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-  *data = buffer;
-  return Array1(buffer, {size}, owner);
-}
 
 Array1 empty_array() {
   double* data;

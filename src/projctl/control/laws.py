@@ -469,9 +469,10 @@ class ProjectedController:
         compiled step (the controller's own estimator by eq. (28) or integration, the
         projected form; any task), else None. That step owns the estimator's state and clock
         (:meth:`PassiveJointEstimator.attach`)."""
-        key = (self.estimator, self.fused)
-        if self._fused_for != key:
-            mech, est = self.mechanism, self.estimator
+        est, fused, key = self.estimator, self.fused, self._fused_for
+        if key is None or key[0] is not est or key[1] is not fused:  # (identity: a step's cost)
+            key = (est, fused)
+            mech = self.mechanism
             ok = self.fused and est.mechanism is mech and est.method != "assemble" and self._form == "projected"
             self._stepper = self._core if ok else None
             if ok:
@@ -496,11 +497,9 @@ class ProjectedController:
         command. The result's arrays are views on the controller's buffers, valid until the
         next ``update``: ``.copy()`` keeps them. The result is the same as ``estimator.update``
         followed by :meth:`torque` (tested)."""
-        core = self._stepper
-        if core is None or self._fused_for[0] is not self.estimator or self._fused_for[1] is not self.fused:
-            core = self.compiled_step()
-            if core is None:
-                return self._estimated_update(t, q_a, qdot_a)
+        core = self.compiled_step()
+        if core is None:
+            return self._estimated_update(t, q_a, qdot_a)
         if self.estimator._owner is not core:
             self.estimator.attach(core)
         if self._schedule is not None:
