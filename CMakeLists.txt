@@ -49,10 +49,14 @@ add_library(projctl_core SHARED
   cpp/src/evaluator.cpp
   cpp/src/model_io.cpp
   cpp/src/law.cpp
+  cpp/src/laws/paper.cpp
+  cpp/src/laws/consistent.cpp
+  cpp/src/laws/setpoint.cpp
   cpp/src/dynamics.cpp
   cpp/src/controller.cpp
   cpp/src/description.cpp)
 add_library(projctl::core ALIAS projctl_core)
+target_include_directories(projctl_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 target_include_directories(projctl_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
                                                $<INSTALL_INTERFACE:${PROJCTL_DEST}/include>)
 target_link_libraries(projctl_core PUBLIC pinocchio::pinocchio_default PRIVATE eiquadprog::eiquadprog)

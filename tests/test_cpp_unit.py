@@ -1,7 +1,7 @@
 """The C++ unit tests (tests/cpp, CTest): the allocation against hand-derived closed forms,
-the actuation's status order, cap and friction, and the small kernels against Eigen's
-decompositions, built against the installed core and run here, within the README's test
-command."""
+the actuation's status order, cap and friction, each law of the registry against its closed
+form, and the small kernels against Eigen's decompositions, built against the installed core
+and run here, within the README's test command."""
 
 from __future__ import annotations
 
@@ -34,4 +34,4 @@ def test_the_cpp_unit_tests_pass(tmp_path):
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     done = subprocess.run([ctest, "--test-dir", str(build), "--output-on-failure"], capture_output=True, text=True)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    assert "100% tests passed, 0 tests failed out of 3" in done.stdout
+    assert "100% tests passed, 0 tests failed out of 4" in done.stdout

@@ -57,10 +57,10 @@ void bind_controller(nb::module_& m) {
           "__init__",
           [](projctl::LawParams* self, const std::string& name, const Mat& Kp, const Mat& Kd, double damping,
              double rtol, const Ints& active, const Ints& passive) {
-            new (self) projctl::LawParams{projctl::law_from_name(name), Kp, Kd, damping, rtol, active, passive};
+            new (self) projctl::LawParams{&projctl::law_named(name), Kp, Kd, damping, rtol, active, passive};
           },
           "name"_a, "Kp"_a, "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a)
-      .def_prop_ro("name", [](const projctl::LawParams& p) { return std::string(projctl::law_name(p.law)); })
+      .def_prop_ro("name", [](const projctl::LawParams& p) { return std::string(p.law->name); })
       .def_ro("Kp", &projctl::LawParams::Kp)
       .def_ro("Kd", &projctl::LawParams::Kd)
       .def_ro("damping", &projctl::LawParams::damping)

@@ -97,7 +97,7 @@ void Controller::law_at(StepResult& out) {
   const Vec& q = out.q;
   Vec& vd = vd_;
   Vec& ad = ad_;
-  ev.pass(q, out.qdot, s.frames, law_.law == kLawSetpoint ? Mode::All : Mode::Dynamics);
+  ev.pass(q, out.qdot, s.frames, law_.law->reads_gravity ? Mode::All : Mode::Dynamics);
   Vec& val = val_;
   Vec& drift = drift_;
   Mat& jac = jac_;

@@ -104,11 +104,14 @@ Description load_description(const std::string& path) {
   }
   LawParams law;
   rd.expect("law");
-  if (version >= 4)
-    law.law = law_from_name(rd.word("law"));
-  else
-    law.law = rd.number<int>("law");
-  if (law.law < 0 || law.law >= kLaws) rd.fail("law", "unknown law");
+  if (version >= 4) {
+    law.law = &law_named(rd.word("law"));
+  } else {  // version 3 and earlier: the law's code, 0 paper, 1 consistent, 2 setpoint
+    static const char* const kCodes[] = {"paper", "consistent", "setpoint"};
+    const int code = rd.number<int>("law");
+    if (code < 0 || code > 2) rd.fail("law", "unknown law");
+    law.law = &law_named(kCodes[code]);
+  }
   law.damping = rd.number<double>("law");
   law.rtol = rd.number<double>("law");
   law.Kp = rd.matrix("Kp");

@@ -6,25 +6,24 @@
 #include <stdexcept>
 #include <string>
 
+#include "laws/laws.hpp"
 #include "projctl/tolerance.hpp"
 
 namespace projctl {
 
-namespace {
-const char* const kLawNames[kLaws] = {"paper", "consistent", "setpoint"};
-}  // namespace
-
-const char* law_name(int law) { return law >= 0 && law < kLaws ? kLawNames[law] : "unknown"; }
-
-int law_from_name(const std::string& name) {
-  for (int i = 0; i < kLaws; ++i)
-    if (name == kLawNames[i]) return i;
-  throw std::invalid_argument("law must be one of 'paper', 'consistent', 'setpoint', got '" + name + "'");
+const std::vector<const Law*>& laws() {
+  static const std::vector<const Law*> registry{&law_files::kPaper, &law_files::kConsistent, &law_files::kSetpoint};
+  return registry;
 }
 
-namespace {
-
-}  // namespace
+const Law& law_named(const std::string& name) {
+  std::string choices;
+  for (const Law* law : laws()) {
+    if (name == law->name) return *law;
+    choices += std::string(choices.empty() ? "'" : ", '") + law->name + "'";
+  }
+  throw std::invalid_argument("law must be one of " + choices + ", got '" + name + "'");
+}
 
 void target_at(const Target& target, double t, long row, Vec& x, Vec& v, Vec& a) {
   if (target.kind == kTargetExplicit) {
@@ -346,7 +345,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   bool task_lu = false;
   if (ws.lz_wait > 0) {
     --ws.lz_wait;
-  } else if (law.law == kLawConsistent && law.damping == 0.0 && k == d && d > kTaskLuFrom) {
+  } else if (law.law->inverts_task_map && law.damping == 0.0 && k == d && d > kTaskLuFrom) {
     ws.lz_lu.compute(ws.LZ);
     GramFactor f;
     f.lu = &ws.lz_lu;
@@ -358,58 +357,8 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
     thin_svd(ws.LZ, law.rtol, &ws.lz, ws.svd_lz, ws.lzs);
     out.sc[kTask] = ws.lzs.all.size() >= k ? ws.lzs.all(k - 1) : 0.0;
   }
-  const ThinSvd& lz = ws.lzs;
-  // a* - xdd_d = K_D (xd_dot - x_dot) + K_P (x_d - x), into ws.w
-  auto feedback = [&]() {
-    ws.ek = vd - ws.xdot;
-    ws.w.noalias() = law.Kd * ws.ek;
-    ws.ek = xd - x;
-    ws.w.noalias() += law.Kp * ws.ek;
-  };
-  if (law.law == kLawPaper) {
-    // qdd = Lambda^+ (xdd_d - Lambdadot q_dot + K_D e_dot + K_P e), tau = h + M qdd
-    feedback();
-    ws.w += ad - Ldot;
-    thin_svd(L, law.rtol, nullptr, ws.svd_l, ws.ls);
-    ws.u.noalias() = ws.ls.U.transpose() * ws.w;
-    ws.u.array() /= ws.ls.s.array();
-    out.qdd.noalias() = ws.ls.V * ws.u;
-    ws.tau = h;
-    ws.tau.noalias() += M * out.qdd;
-  } else if (law.law == kLawConsistent) {
-    // qdd* = Z (Lambda Z)^+ w - A^+ Adot q_dot,
-    // w = a* - Lambdadot q_dot + Lambda A^+ Adot q_dot, a* = xdd_d + K_D (xd_dot - x_dot) + K_P (x_d - x)
-    pinv_times(ws.nsw, ns, Adot, ws.drift);
-    feedback();
-    ws.w += ad - Ldot;
-    if (gather)
-      for (Eigen::Index i = 0; i < k; ++i) ws.w(i) += ws.drift(static_cast<Eigen::Index>(tc[static_cast<size_t>(i)]));
-    else
-      ws.w.noalias() += L * ws.drift;
-    if (task_lu) {
-      ws.zu = ws.w;
-      ws.lz_lu.solve_in_place(ws.zu);
-    } else {
-      ws.u.noalias() = lz.U.transpose() * ws.w;
-      for (Eigen::Index i = 0; i < ws.u.size(); ++i) {
-        const double s = lz.s(i);
-        ws.u(i) *= law.damping > 0.0 ? s / (s * s + law.damping * law.damping) : 1.0 / s;
-      }
-      ws.zu.noalias() = lz.V * ws.u;
-    }
-    out.qdd.noalias() = ns.Z * ws.zu;
-    out.qdd -= ws.drift;
-    ws.tau = h;
-    ws.tau.noalias() += M * out.qdd;
-  } else {
-    // tau = g - Lambda^T (K_D x_dot + K_P (x - x_d)), eq. (23)
-    out.qdd.setZero(N);
-    ws.ek = x - xd;
-    ws.sp.noalias() = law.Kp * ws.ek;
-    ws.sp.noalias() += law.Kd * ws.xdot;
-    ws.tau = g;
-    ws.tau.noalias() -= L.transpose() * ws.sp;
-  }
+  const LawInputs in{M, h, g, A, Adot, qdot, L, Ldot, x, xd, vd, ad, ns, task_lu};
+  law.law->torque(in, law, ws, out.qdd, ws.tau);
   out.b.noalias() = ns.Z.transpose() * ws.tau;
   out.tau_par.noalias() = ns.Z * out.b;
   const Eigen::Index n = static_cast<Eigen::Index>(law.active.size());

@@ -14,21 +14,21 @@
 
 namespace projctl {
 
-/// The laws, by name: "paper" (eq. (18) as printed), "consistent" (the constraint-consistent
-/// form) and "setpoint" (eq. (23)/(27)). The names are the interface (Python, the controller
-/// description); the codes stay inside the core.
-enum LawKind { kLawPaper = 0, kLawConsistent = 1, kLawSetpoint = 2 };
-constexpr int kLaws = 3;
+struct Law;
+struct LawParams;
+struct LawWorkspace;
 
-/// The name of a law.
-const char* law_name(int law);
-/// The law of a name; throws std::invalid_argument naming the choices.
-int law_from_name(const std::string& name);
+/// The law of a name ("paper": eq. (18) as printed; "consistent": the constraint-consistent
+/// form; "setpoint": eq. (23)/(27)); throws std::invalid_argument naming the choices. The
+/// names are the interface (Python, the controller description).
+const Law& law_named(const std::string& name);
+/// Every law, in the registry's order.
+const std::vector<const Law*>& laws();
 
 /// A control law: gains Kp, Kd (k x k), the damping of the consistent law's inverse of
 /// Lambda Z (0: exact), the rank tolerance, and the active / passive coordinates.
 struct LawParams {
-  int law = kLawConsistent;
+  const Law* law = &law_named("consistent");
   Mat Kp, Kd;
   double damping = 0.0;
   double rtol = 1e-9;
@@ -113,6 +113,42 @@ struct LawWorkspace {
   std::vector<double> ap_block_sigma_min;  // each block's certified sigma_min (NaN: none)
   std::vector<ExtremesState> ap_ext;
   double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
+};
+
+/// What a law reads at one step: the dynamics M, h = C q_dot + g and g (N); the constraint
+/// map A (r x N) and its drift Adot q_dot; the velocity q_dot; the task map Lambda (k x N), its
+/// drift Lambdadot q_dot, the task value x and the target x_d, xd_dot, xdd_d; the null space Z
+/// of A. Computed before the law, in its workspace: x_dot = Lambda q_dot (ws.xdot), Lambda Z
+/// (ws.LZ), and Lambda Z's LU (ws.lz_lu, where `task_lu`: square and certified invertible)
+/// or else its thin SVD (ws.lzs).
+struct LawInputs {
+  const MatRef& M;
+  const VecRef& h;
+  const VecRef& g;
+  const MatRef& A;
+  const VecRef& Adot;
+  const VecRef& qdot;
+  const MatRef& L;
+  const VecRef& Ldot;
+  const VecRef& x;
+  const VecRef& xd;
+  const VecRef& vd;
+  const VecRef& ad;
+  const NullSpace& ns;
+  bool task_lu;
+};
+
+/// A control law: its name, what it needs of the evaluation, and its joint torque tau (N,
+/// before the projection onto the tangent space) with the commanded acceleration qdd (N).
+/// Each law is one file in cpp/src/laws/, listed in the registry (law.cpp).
+struct Law {
+  const char* name;
+  /// whether the law reads g (a controller's evaluation then includes the gravity pass)
+  bool reads_gravity;
+  /// whether the undamped law applies (Lambda Z)^+ exactly (a square Lambda Z certified
+  /// invertible may then be factored by LU in place of the SVD)
+  bool inverts_task_map;
+  void (*torque)(const LawInputs& in, const LawParams& params, LawWorkspace& ws, Vec& qdd, Vec& tau);
 };
 
 /// The buffers of the estimator's step, and what may certify its A_p nonsingular: the law's

@@ -17,7 +17,7 @@ import numpy as np
 #
 # * LawParams (C++ projctl::LawParams): ``name`` one of the core's laws ("paper", eq. (18) as
 #   printed; "consistent"; "setpoint", eq. (23)), the registry of names being the core's
-#   (law_from_name); gains Kp, Kd (k x k); the damping of the consistent law; the rank
+#   (law_named); gains Kp, Kd (k x k); the damping of the consistent law; the rank
 #   tolerance; the active and passive coordinates.
 # * EstimatorParams (projctl::EstimatorParams): K_w = W^T K W (r x r), whether the feedback of
 #   (28) applies, and its jump monitor: the feedback's moves of the estimate [rad], summed with
