@@ -102,6 +102,16 @@ def cmd_check(args) -> int:
     if args.plot:
         _plot_margins(mech, rows, args.plot)
         print(f"margins over the sampled workspace drawn in {args.plot}")
+    if args.log:
+        from ..model.assembly import MANIFOLD_TOLERANCE
+
+        off = [i for i, r in enumerate(rows) if not r.phi_norm <= MANIFOLD_TOLERANCE]
+        if off:
+            worst = max(rows[i].phi_norm for i in off)
+            print(f"verdict: the log is off the constraint manifold at {len(off)} of {len(rows)} rows checked")
+            print(f"  largest |phi| {worst:.3g} [rad or m] > {MANIFOLD_TOLERANCE:g} (first at row {off[0] * args.every}):"
+                  f" it is not a log of this assembly of {mech.name!r}, so no margin here applies to it")
+            return 1
     kind, detail = verdict(mech, rows)
     print(f"verdict: {kind} ({detail})")
     failed = [i for i, r in enumerate(rows) if not r.assumption1]
@@ -174,10 +184,14 @@ def _read_trajectory(path: str):
     if p.suffix.lower() in (".yaml", ".yml"):
         import yaml
 
+        from ..core import yamlfile
+
         try:
-            spec = yaml.safe_load(p.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise InputError(f"--trajectory {path}: {exc}") from exc
+            spec = yamlfile.parse(p.read_text())
+        except yaml.YAMLError as exc:
+            raise InputError(f"--trajectory {path}: {yamlfile.message(exc)}") from exc
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"--trajectory {path}: not a readable text file ({exc})") from exc
         return trajectory_from_spec(spec, p.parent)
     return trajectory_from_spec(str(p))
 

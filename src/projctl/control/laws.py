@@ -32,6 +32,7 @@ from ..core.allocation import settings as allocation_settings
 from ..core.tolerance import SINGULAR_MARGIN
 from ..core.validation import as_1d, as_number, as_vector, choice, fast_vector, gain_matrix, positive_limits
 from ..errors import InputError
+from ..model.assembly import MANIFOLD_TOLERANCE
 from ..model.diagnostics import require_assumption1
 from ..model.drives import MotorFriction
 from ..model.mechanism import Mechanism
@@ -46,7 +47,7 @@ _LOG = logging.getLogger("projctl")
 
 DEFAULT_SINGULAR_MARGIN = SINGULAR_MARGIN
 """The default ``singular_margin`` (:data:`projctl.core.tolerance.SINGULAR_MARGIN`)."""
-DEFAULT_MANIFOLD_TOLERANCE = 1e-6
+DEFAULT_MANIFOLD_TOLERANCE = MANIFOLD_TOLERANCE
 """The default ``manifold_tolerance`` [m, rad] of ``torque``."""
 
 LAWS = ("paper", "consistent")

@@ -293,6 +293,9 @@ class SampledTrajectory:
                 rows = list(csv.reader(fh))
         except OSError as exc:
             raise InputError(f"trajectory file {path}: {exc.strerror or exc}") from exc
+        except (UnicodeDecodeError, csv.Error) as exc:
+            raise InputError(f"trajectory file {path} is not a text CSV ({exc}): give a CSV with a 't' column "
+                             "and the task's components") from exc
         if len(rows) < 2 or "t" not in [h.strip() for h in rows[0]]:
             raise InputError(f"trajectory file {path}: needs a header with a 't' column and at least 4 rows")
         header = [h.strip() for h in rows[0]]

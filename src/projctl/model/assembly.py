@@ -26,6 +26,11 @@ CLOSED = 1e-9
 """The ||phi|| [rad or m] at which loops count as closed, whatever a convergence threshold asks."""
 
 
+MANIFOLD_TOLERANCE = 1e-6
+"""The largest ||phi(q)|| [rad or m] of a configuration taken as on the constraint manifold
+where it is given rather than computed: a full state handed to a controller, a log's rows."""
+
+
 def _closed(tol: float) -> float:
     """The largest ||phi|| accepted as closed for a convergence threshold ``tol``."""
     return max(tol, CLOSED)
@@ -132,6 +137,8 @@ STARTS = 8
 SPREAD = (0.5, 0.05)
 """How far [rad, m] an extra start of :func:`project` is drawn from the guess, for a revolute and
 for a prismatic coordinate."""
+LM_ITERATIONS = 200
+"""The Levenberg-Marquardt iterations of one start (each one evaluation of phi and A)."""
 
 
 def project(mech: Mechanism, q: np.ndarray, qdot: np.ndarray | None = None, tol: float = 1e-12,
@@ -141,7 +148,7 @@ def project(mech: Mechanism, q: np.ndarray, qdot: np.ndarray | None = None, tol:
 
     Minimum-norm Gauss-Newton on all coordinates from q first (the nearest point, for a guess
     near the manifold). Where that does not close the loops (a guess far from closed, a
-    Jacobian that loses rank on the way), Levenberg-Marquardt (MINPACK, ``scipy.optimize``)
+    Jacobian that loses rank on the way), Levenberg-Marquardt (:func:`_levenberg_marquardt`)
     from q and from ``starts`` more guesses drawn around it (:data:`SPREAD`, seeded), each
     finished by Gauss-Newton; of those that close, the one nearest q (angles modulo 2 pi):
     the assembly mode of the guess where there are several.
@@ -180,26 +187,61 @@ def _min_norm_newton(mech: Mechanism, q: np.ndarray, tol: float, max_iter: int) 
     return q, float(np.linalg.norm(phi)) if np.all(np.isfinite(phi)) else np.inf
 
 
+def _levenberg_marquardt(mech: Mechanism, x: np.ndarray, max_iter: int) -> np.ndarray:
+    r"""Levenberg-Marquardt on ||phi(x)||^2 over all coordinates, from x: the step
+    dx = -(A^T A + mu I)^{-1} A^T phi, with Nielsen's update of the damping mu (from
+    1e-3 max diag(A^T A), never below 1e-12 of it); accepted where the gain ratio exceeds 1e-4.
+
+    Written here rather than taken from MINPACK because its arithmetic is the same, bit for
+    bit, from the same start, whatever the memory layout of the process: scipy's ``lm``
+    gave other iterates with the same inputs after another import order (its reductions
+    depend on the arrays' alignment), and so another assembly from a singular pose."""
+    phi, A = mech.constraints(x)
+    cost = float(phi @ phi)
+    if not (np.isfinite(cost) and np.all(np.isfinite(A))):
+        return x
+    scale = max(float(np.max(np.einsum("ij,ij->j", A, A), initial=0.0)), 1e-12)
+    mu = 1e-3 * scale
+    nu = 2.0
+    eye = np.eye(mech.N)
+    for _ in range(max_iter):
+        g = A.T @ phi
+        if cost < CLOSED**2 or float(np.abs(g).max(initial=0.0)) < 1e-15:
+            break
+        dx = np.linalg.solve(A.T @ A + mu * eye, -g)
+        if float(np.abs(dx).max()) < 1e-15 * (1.0 + float(np.abs(x).max())):
+            break
+        trial = x + dx
+        phi_t, A_t = mech.constraints(trial)
+        cost_t = float(phi_t @ phi_t)
+        predicted = float(dx @ (mu * dx - g))  # cost - ||phi + A dx||^2, > 0
+        rho = (cost - cost_t) / predicted if predicted > 0.0 else -1.0
+        if np.isfinite(cost_t) and rho > 1e-4:
+            x, phi, A, cost = trial, phi_t, A_t, cost_t
+            # (A^T A has rank r < N: mu stays above 1e-12 of its scale, or the system is singular)
+            mu = max(mu * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), 1e-12 * scale)
+            nu = 2.0
+        else:
+            mu *= nu
+            nu *= 2.0
+            if not np.isfinite(mu):
+                break
+    return x
+
+
 def _several_starts(mech: Mechanism, q0: np.ndarray, tol: float, max_iter: int, starts: int,
                     seed: int) -> tuple[np.ndarray, float]:
-    from scipy.optimize import least_squares
-
     rng = np.random.default_rng(seed)
-    pad = np.zeros(max(0, mech.N - mech.r))
-    pad_jac = np.zeros((pad.size, mech.N))
     spread = np.where(mech.revolute, SPREAD[0], SPREAD[1])
     closed: list[np.ndarray] = []
     best, best_cost = q0, np.inf
     for k in range(starts + 1):
         start = q0 if k == 0 else q0 + rng.uniform(-1.0, 1.0, mech.N) * spread
-        # MINPACK's lm wants at least as many residuals as unknowns: zero rows pad phi.
-        fit = least_squares(lambda x: np.concatenate([mech.phi(x), pad]), start,
-                            jac=lambda x: np.vstack([mech.constraints(x)[1], pad_jac]), method="lm", xtol=1e-15,
-                            ftol=1e-15, gtol=1e-15, max_nfev=100 * (mech.N + 1))
-        fit.fun = fit.fun[: mech.r]
-        q, cost = _min_norm_newton(mech, fit.x, tol, max_iter)
-        if cost > float(np.linalg.norm(fit.fun)):
-            q, cost = fit.x, float(np.linalg.norm(fit.fun))
+        fit = _levenberg_marquardt(mech, start, LM_ITERATIONS)
+        fit_cost = float(np.linalg.norm(mech.phi(fit)))
+        q, cost = _min_norm_newton(mech, fit, tol, max_iter)
+        if not cost <= fit_cost:
+            q, cost = fit, fit_cost
         if cost <= _closed(tol):
             closed.append(q)
         if cost < best_cost:

@@ -64,13 +64,15 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from ..core import yamlfile
+from ..core.tolerance import SINGULAR_MARGIN
 from ..errors import AssemblyError, ModelError
 from .frames import Closure, FrameTask, JointTask, Task
-from ..core.tolerance import SINGULAR_MARGIN
 from .assembly import assemblies
 from .diagnostics import closure_hints, format_loops, open_loops
 from .joints import CONVERSIONS, needs_rewrite, one_coordinate_model
 from .mechanism import Mechanism
+from .physics import check_urdf, home_outside_limits
 
 
 KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
@@ -103,7 +105,7 @@ def _parse_yaml(path: Path) -> tuple[dict, dict[str, int]]:
         raise ModelError(f"{path}: cannot be read ({exc})") from exc
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
+        data = yamlfile.parse(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
@@ -219,6 +221,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         warnings.warn(f"{source}: keys projctl does not read, ignored: {unknown} (docs/robot-files.md lists the "
                       f"keys)", stacklevel=2)
     model = _build_model(urdf)
+    facts = check_urdf(urdf)
     conv_names = _names(where, "joint_name", description.get("joint_name"))
     conv_types = [str(t).upper() for t in _seq(where, "joint_type", description.get("joint_type"))]
     if len(conv_names) != len(conv_types):
@@ -383,6 +386,11 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         mech.trajectory_spec = (trajectory, urdf.parent)
     _drives(where, description, mech)
     mech.urdf = urdf.resolve()
+    outside = home_outside_limits(facts, list(mech.coordinate_names), mech.home)
+    if outside:
+        warnings.warn(f"{source}: the home lies outside the URDF's joint limits at {len(outside)} joint(s): "
+                      + "; ".join(outside[:5]) + ("; ..." if len(outside) > 5 else "")
+                      + " [rad or m]: give a 'home' within them, or widen the limits", stacklevel=2)
     return mech
 
 

@@ -263,11 +263,15 @@ def load(name_or_path: str | Path) -> StudySpec:
     """A built-in study by name, or a study file."""
     import yaml
 
+    from ...core import yamlfile
+
     path = BUILTIN.get(str(name_or_path), Path(name_or_path))
     if not path.is_file():
         raise InputError(f"no study {name_or_path!r}: give a study YAML file or one of {sorted(BUILTIN)}")
     try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+        data = yamlfile.parse(path.read_text())
+    except yaml.YAMLError as exc:
+        raise InputError(f"{path}: not a readable YAML study ({yamlfile.message(exc)})") from exc
+    except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not a readable YAML study ({exc})") from exc
     return parse(data, path.parent, str(path))

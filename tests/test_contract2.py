@@ -1,0 +1,181 @@
+"""The second reliability contract (docs/reliability.md): deterministic assembly, logs checked
+against the manifold, robot physics checked at load, options validated where they enter."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import projctl
+from projctl.apps.cli import main
+
+# Each child loads robot files and prints the bytes of each home, after one of three ways of
+# disturbing the process: another import order (scipy first), another heap layout (arrays
+# allocated first, so every later array lands at another alignment), one BLAS thread.
+_CHILD = """
+import sys, warnings
+warnings.simplefilter("ignore")
+mode = sys.argv[1]
+if mode == "scipy":
+    import scipy.optimize, scipy.linalg
+import numpy as np
+junk = [np.empty(k) for k in range(1, 400, 7)] if mode == "heap" else []
+from projctl.model.files import load_robot
+for path in sys.argv[2:]:
+    print(load_robot(path).home.tobytes().hex())
+"""
+
+
+def _homes(mode: str, paths: list[str], env: dict | None = None) -> list[str]:
+    import os
+
+    done = subprocess.run([sys.executable, "-c", _CHILD, mode, *paths], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, **(env or {})})
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout.split()
+
+
+def _without_home(tmp_path: Path, name: str) -> str:
+    """A built-in exported as a robot file (URDF + YAML) without its home: the loader must
+    assemble it from the neutral pose."""
+    folder = tmp_path / name
+    assert main(["export", name, str(folder), "--urdf"]) == 0
+    spec = yaml.safe_load((folder / "robot.yaml").read_text())
+    spec.pop("home")
+    (folder / "robot.yaml").write_text(yaml.safe_dump(spec))
+    return str(folder)
+
+
+def test_assembly_is_the_same_bit_for_bit_whatever_the_process(tmp_path, request):
+    paths = [_without_home(tmp_path, name) for name in ("delta", "five-bar")]
+    models = Path(__file__).resolve().parents[1].parent / "shared" / "models"
+    # disney_robot's neutral pose is singular (margin 1e-15): its home is the search's answer,
+    # which moved by 1.8 rad with the import order before the search was made deterministic.
+    paths += [str(models / n) for n in ("disney_robot", "cassie_like") if (models / n).is_dir()]
+    plain = _homes("plain", paths)
+    assert len(plain) == len(paths)
+    assert _homes("scipy", paths) == plain
+    assert _homes("heap", paths) == plain
+    assert _homes("plain", paths, {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}) == plain
+    for path, home in zip(paths, plain):  # and each is an assembly
+        mech = projctl.load_robot(path)
+        q = np.frombuffer(bytes.fromhex(home))
+        assert np.linalg.norm(mech.phi(q)) < 1e-9, path
+
+
+def test_check_refuses_a_log_off_the_manifold(tmp_path, capsys):
+    mech = projctl.mechanisms.load("five-bar")
+    q0 = mech.initial_state().q
+    log = tmp_path / "log.npz"
+    q = np.tile(q0, (5, 1))
+    np.savez(log, q=q)
+    assert main(["check", "five-bar", "--log", str(log), "--every", "1"]) == 0
+    assert "Assumption 1 holds" in capsys.readouterr().out
+    q[:, mech.passive] += 0.3  # another mechanism's configurations: loops open by ~0.1
+    np.savez(log, q=q)
+    assert main(["check", "five-bar", "--log", str(log), "--every", "1"]) == 1
+    out = capsys.readouterr().out
+    assert "verdict: the log is off the constraint manifold at 5 of 5 rows" in out
+    assert "Assumption 1 holds" not in out
+    phi = float(np.linalg.norm(mech.phi(q[0])))
+    assert f"largest |phi| {phi:.3g}" in out
+
+
+@pytest.fixture(scope="module")
+def five_bar_files(tmp_path_factory) -> Path:
+    """The five-bar exported as a robot file (URDF + YAML), to be edited by each test."""
+    folder = tmp_path_factory.mktemp("five-bar")
+    assert main(["export", "five-bar", str(folder), "--urdf"]) == 0
+    return folder
+
+
+def _edited(five_bar_files: Path, tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
+    """A copy of the five-bar's robot files with the first ``count`` occurrences of ``old``
+    in its URDF replaced by ``new``."""
+    folder = tmp_path / "robot"
+    folder.mkdir()
+    text = (five_bar_files / "robot.urdf").read_text()
+    assert old in text
+    (folder / "robot.urdf").write_text(text.replace(old, new, count))
+    (folder / "robot.yaml").write_text((five_bar_files / "robot.yaml").read_text())
+    return folder
+
+
+@pytest.mark.parametrize("old, new, match", [
+    ('<mass value="0.34999999999999998" />', '<mass value="-0.35" />', r"link '\w+' has mass -0.35 kg"),
+    ('<mass value="0.34999999999999998" />', '<mass value="nan" />', r"mass nan kg: a mass must be finite"),
+    # eigenvalues of [[1e-3, 2e-3], [2e-3, 1e-3]]: -1e-3 and 3e-3
+    ('ixx="0.0010000000000000002" ixy="0"', 'ixx="0.0010000000000000002" ixy="0.002"',
+     "not positive semi-definite"),
+    # 1e-3 + 1e-3 < 5e-3: no rigid body
+    ('izz="0.0010000000000000002"', 'izz="0.005"', "triangle inequality"),
+    ('<mass value="0.34999999999999998" />', '<mass value="0" />', "no mass but a rotational inertia"),
+    ('<limit effort="0" velocity="0" />', '<limit effort="0" velocity="0" /><mimic joint="m1" multiplier="1" />',
+     r"mimic joints \['m1'\] are not supported"),
+])
+def test_robot_physics_is_checked_at_load(five_bar_files, tmp_path, old, new, match):
+    folder = _edited(five_bar_files, tmp_path, old, new)
+    with pytest.raises(projctl.ModelError, match=match) as info:
+        projctl.load_robot(folder)
+    assert "robot.urdf" in str(info.value)  # the file is named
+    assert main(["check", str(folder)]) == 2  # one line, no traceback
+
+
+def test_a_principal_moment_of_a_real_body_passes(five_bar_files, tmp_path):
+    # a thin rod's moments (0, I, I) sit on the triangle inequality's edge: accepted
+    folder = _edited(five_bar_files, tmp_path, 'ixx="0.0010000000000000002" ixy="0" ixz="0"',
+                     'ixx="0" ixy="0" ixz="0"')
+    assert projctl.load_robot(folder).N == 4
+
+
+def test_a_home_outside_the_joint_limits_is_warned_about(five_bar_files, tmp_path):
+    home = yaml.safe_load((five_bar_files / "robot.yaml").read_text())["home"]["m1"]  # 2.16 rad
+    folder = _edited(five_bar_files, tmp_path, '<limit effort="0" velocity="0" />',
+                     '<limit effort="0" velocity="0" lower="-1" upper="1" />')
+    with pytest.warns(UserWarning, match=rf"outside the URDF's joint limits at 1 joint\(s\): m1 = {home:.4g} "
+                                         r"outside \[-1, 1\]"):
+        projctl.load_robot(folder)
+
+
+def test_a_duplicate_yaml_key_is_refused_with_both_lines(five_bar_files, tmp_path):
+    folder = tmp_path / "robot"
+    folder.mkdir()
+    (folder / "robot.urdf").write_text((five_bar_files / "robot.urdf").read_text())
+    text = (five_bar_files / "robot.yaml").read_text()
+    lines = text.splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("name_mot:")) + 1
+    (folder / "robot.yaml").write_text(text + "name_mot: [m2]\n")
+    with pytest.raises(projctl.ModelError,
+                       match=rf"robot.yaml:{len(lines) + 1}: .*'name_mot' is given twice, on lines {first} and "
+                             rf"{len(lines) + 1}"):
+        projctl.load_robot(folder)
+    # nested mappings too
+    (folder / "robot.yaml").write_text(text.replace("home:\n  m1:", "home:\n  m2: 0.5\n  m2:", 1))
+    with pytest.raises(projctl.ModelError, match="'m2' is given twice"):
+        projctl.load_robot(folder)
+
+
+def test_a_duplicate_key_in_a_trajectory_or_study_file_is_refused(tmp_path, capsys):
+    traj = tmp_path / "path.yaml"
+    traj.write_text("waypoints: [[0.0, 0.0]]\ndurations: [1.0]\ndurations: [2.0]\n")
+    assert main(["simulate", "five-bar", "--trajectory", str(traj), "--out", str(tmp_path / "out")]) == 2
+    assert "'durations' is given twice, on lines 2 and 3" in capsys.readouterr().err
+    study = tmp_path / "study.yaml"
+    study.write_text("name: a\nname: b\n")
+    with pytest.raises(projctl.InputError, match="'name' is given twice, on lines 1 and 2"):
+        from projctl.apps.studies.spec import load
+
+        load(study)
+
+
+def test_a_binary_trajectory_file_is_refused_in_one_line(tmp_path, capsys):
+    path = tmp_path / "samples.csv"
+    path.write_bytes(bytes(range(256)) * 4)
+    assert main(["simulate", "five-bar", "--trajectory", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "is not a text CSV" in err and "Traceback" not in err and err.count("\n") == 1
