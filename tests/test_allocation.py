@@ -348,15 +348,45 @@ def test_a_degenerate_soft_preload_is_solved():
 
 
 @pytest.mark.parametrize("field, value, match", [
-    ("weights", -1.0, "weights must be > 0"),
-    ("weights", np.nan, "weights must be finite"),
-    ("internal", np.inf, "internal preload must be finite"),
+    ("weights", -1.0, "AllocationOptions weights must be finite and > 0"),
+    ("weights", 0.0, "AllocationOptions weights must be finite and > 0"),
+    ("weights", np.nan, "AllocationOptions weights contains NaN or inf"),
+    ("internal", np.inf, "AllocationOptions internal contains NaN or inf"),
 ])
-def test_bad_options_are_refused_by_name(field, value, match):
-    Za = np.linalg.qr(np.random.default_rng(0).standard_normal((6, 2)))[0][:4]
-    opts = AllocationOptions(**{field: np.full(4, value)})
+def test_bad_options_are_refused_by_name_where_they_are_made(field, value, match):
     with pytest.raises(InputError, match=match):
-        allocate_reduced(Za, np.ones(2), 1e-9, np.ones(4), "weighted", options=opts)
+        AllocationOptions(**{field: np.full(4, value)})
+
+
+@pytest.mark.parametrize("signs, floor, match", [
+    ([1.0, 0.0], 0.1, "Preload signs must be a list of \\+1 or -1"),
+    ([1.0, -1.0], -0.1, "Preload floor must be finite and >= 0"),
+    ([1.0, -1.0], [0.1, np.nan], "Preload floor must be finite and >= 0"),
+    ([1.0, -1.0], [0.1, 0.1, 0.1], "one per motor \\(2\\)"),
+    ("up", 0.1, "Preload signs and floor must be numbers"),
+])
+def test_a_bad_preload_is_refused_where_it_is_made(signs, floor, match):
+    with pytest.raises(InputError, match=match):
+        Preload(signs, floor)
+
+
+def test_a_preload_given_to_a_method_that_reads_none_is_refused():
+    Za = np.linalg.qr(np.random.default_rng(0).standard_normal((6, 2)))[0][:4]
+    opts = AllocationOptions(preload=Preload(np.ones(4), 0.1))
+    with pytest.raises(InputError, match="reads no preload"):
+        allocate_reduced(Za, np.ones(2), 1e-9, np.ones(4), "bounded", options=opts)
+
+
+def test_an_internal_preload_that_swamps_the_demand_sends_no_torque():
+    # |xi| = 1e300 without a limit: the rounding of Z_a^T tau alone (eps ||tau|| ~ 1e284)
+    # exceeds the demand, so the torque no longer produces it: zero torque, "invalid"
+    Za = np.linalg.qr(np.random.default_rng(0).standard_normal((6, 2)))[0][:4]
+    opts = AllocationOptions(internal=np.full(4, 1e300))
+    a = allocate_reduced(Za, np.ones(2), 1e-9, None, "min-norm", options=opts)
+    assert a.status == "invalid" and np.all(a.tau_a == 0.0)
+    # a sane internal preload is added, and the demand is produced exactly
+    a = allocate_reduced(Za, np.ones(2), 1e-9, None, "min-norm", options=AllocationOptions(internal=np.full(4, 3.0)))
+    assert a.status == "ok" and np.allclose(Za.T @ a.tau_a, np.ones(2), atol=1e-12)
 
 
 def test_options_a_method_does_not_read_are_refused():

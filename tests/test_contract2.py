@@ -179,3 +179,20 @@ def test_a_binary_trajectory_file_is_refused_in_one_line(tmp_path, capsys):
     assert main(["simulate", "five-bar", "--trajectory", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "is not a text CSV" in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_a_controller_says_when_its_allocation_reads_a_setting_not(recwarn):
+    import warnings
+
+    mech = projctl.mechanisms.load("four-rrr")
+    x = mech.task_value(mech.home)
+    hold = lambda t: (x, 0 * x, 0 * x)  # noqa: E731
+    with pytest.warns(UserWarning, match=r"weights is set but allocation='bounded' does not read it"):
+        ctrl = projctl.TrackingController(mech, hold, allocation="bounded", torque_limit=5.0, weights=[1, 2, 3, 4])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ctrl.allocation = "weighted"  # now read: nothing to say
+    with pytest.warns(UserWarning, match=r"internal_preload is set but allocation='min-max'"):
+        projctl.TrackingController(mech, hold, allocation="min-max", torque_limit=5.0, internal_preload=[1, 2, 3, 4])
+    with pytest.warns(UserWarning, match=r"preload is set but allocation='bounded' does not read it"):
+        projctl.TrackingController(mech, hold, allocation="bounded", torque_limit=5.0, preload=([1, 1, 1, 1], 0.1))

@@ -501,7 +501,13 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
       break;
     }
   }
-  if (!tau.allFinite()) {
+  // A torque that no longer produces the demand in floating point (a finite but huge internal
+  // preload without a limit: its rounding alone, eps ||tau||, swamps b) is no more a torque to
+  // send than a NaN: the exact statuses promise Z_a^T tau = b to 1e-6 of the demand.
+  const bool exact_status = status == kOk || status == kLimited;
+  const bool swamped = tau.allFinite() && exact_status && !unreachable &&
+                       !((Za.transpose() * tau - b).stableNorm() <= 1e-6 * out.demand + 1e-9);
+  if (!tau.allFinite() || swamped) {
     if (has_lim) {
       Vec t0 = I.tau0;
       for (Index i = 0; i < n; ++i)
@@ -515,7 +521,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   }
   if (has_lim) tau = tau.cwiseMax(-lim).cwiseMin(lim);
   // the produced error and the unproducible part are orthogonal
-  const double produced_err = (Za.transpose() * tau - b).norm();
+  const double produced_err = (Za.transpose() * tau - b).stableNorm();
   out.tangential_error = std::hypot(produced_err, unreachable ? reach_err : 0.0);
   if (status == kInvalid) out.tangential_error = std::numeric_limits<double>::infinity();
   out.status = status;

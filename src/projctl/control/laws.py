@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
+import warnings
 
 import numpy as np
 
@@ -301,9 +302,26 @@ class ProjectedController:
             raise InputError(str(exc)) from None
 
     def _reconfigure(self) -> None:
-        """Push the settings to the compiled controller (after the constructor has set them all)."""
+        """Push the settings to the compiled controller (after the constructor has set them all),
+        and say so when a setting is held that the allocation does not read."""
+        self._warn_unread()
         if self._ready:
             self._configure(self._core)
+
+    def _warn_unread(self) -> None:
+        """A UserWarning, once per setting and method, for a held setting that the method does
+        not read (it is kept for a switch to a method that does; see _allocation_settings)."""
+        method = getattr(self, "_allocation", None)
+        readers = {"weights": ("weighted", "preload"), "preload": ("preload",),
+                   "internal_preload": ("min-norm", "bounded", "weighted", "preload")}
+        held = {"weights": getattr(self, "_weights", None), "preload": getattr(self, "_preload", None),
+                "internal_preload": getattr(self, "_internal", None)}
+        unread = {name for name, value in held.items() if value is not None and method not in readers[name]}
+        for name in sorted(unread - getattr(self, "_unread_said", set())):
+            warnings.warn(f"{name} is set but allocation={method!r} does not read it (read by "
+                          f"{', '.join(repr(m) for m in readers[name])}); it is kept for a switch of allocation",
+                          UserWarning, stacklevel=4)
+        self._unread_said = unread
 
     def _law_changed(self) -> None:
         self._law_params = None

@@ -81,6 +81,23 @@ class Preload:
     signs: np.ndarray
     floor: np.ndarray
 
+    def __post_init__(self) -> None:
+        # checked where it is made: +-1 signs, a finite floor >= 0, one per motor
+        try:
+            s = np.asarray(self.signs, dtype=float)
+            f = np.asarray(self.floor, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"Preload signs and floor must be numbers, got {self.signs!r} and {self.floor!r}") from None
+        if s.ndim != 1 or not np.all((s == 1.0) | (s == -1.0)):
+            raise InputError(f"Preload signs must be a list of +1 or -1, one per motor, got {np.asarray(s).tolist()}")
+        if f.ndim == 0:
+            f = np.full(s.size, float(f))
+        if f.shape != s.shape or not np.all(np.isfinite(f)) or np.any(f < 0):
+            raise InputError(f"Preload floor must be finite and >= 0 [N m], a number or one per motor ({s.size}), "
+                             f"got {np.asarray(self.floor).tolist()}")
+        object.__setattr__(self, "signs", s)
+        object.__setattr__(self, "floor", f)
+
     @classmethod
     def checked(cls, signs: object, floor: object, n: int, limit: np.ndarray | None = None) -> Preload:
         """A validated Preload for n motors (floors below the limits ``limit`` [N m], if any)."""
@@ -117,6 +134,23 @@ class AllocationOptions:
     weights: np.ndarray | None = None
     preload: Preload | None = None
     internal: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        # checked where it is made (the sizes against the motors where it is used)
+        if self.weights is not None:
+            w = as_1d("AllocationOptions weights", self.weights)
+            if not np.all(np.isfinite(w)) or np.any(w <= 0):
+                raise InputError(f"AllocationOptions weights must be finite and > 0 [1/(N m)^2], one per motor, got "
+                                 f"{w.tolist()}")
+            object.__setattr__(self, "weights", w)
+        if self.preload is not None and not isinstance(self.preload, Preload):
+            raise InputError(f"AllocationOptions preload must be a projctl Preload or None, got "
+                             f"{type(self.preload).__name__}")
+        if self.internal is not None:
+            xi = as_1d("AllocationOptions internal", self.internal)
+            if not np.all(np.isfinite(xi)):
+                raise InputError(f"AllocationOptions internal must be finite [N m], one per motor, got {xi.tolist()}")
+            object.__setattr__(self, "internal", xi)
 
 
 class WarmStart:
@@ -178,8 +212,9 @@ class ThinSVD(NamedTuple):
 def settings(method: str, n: int, lim: np.ndarray | None, options: AllocationOptions | None,
              rtol: float) -> _core.AllocationSettings:
     """The compiled allocation's settings for n motors, checked there (an :class:`InputError`
-    names the field): the weights only where ``weighted`` and ``preload`` read them, the
-    internal preload except for ``min-max``, the preload for ``preload``."""
+    names the field). A setting the method does not read is refused, never ignored: weights
+    outside ``weighted`` and ``preload``, an internal preload with ``min-max``, a preload
+    outside ``preload``."""
     from .. import _core  # (imported on use: describing a mechanism loads no compiled code)
 
     opts = options if options is not None else AllocationOptions()
@@ -192,8 +227,8 @@ def settings(method: str, n: int, lim: np.ndarray | None, options: AllocationOpt
         return _core.AllocationSettings(
             method, None if lim is None else np.asarray(lim, dtype=float),
             None if opts.weights is None else np.asarray(opts.weights, dtype=float).ravel(),
-            None if pre is None or method != "preload" else np.asarray(pre.signs, dtype=float).ravel(),
-            None if pre is None or method != "preload" else np.asarray(pre.floor, dtype=float).ravel(),
+            None if pre is None else np.asarray(pre.signs, dtype=float).ravel(),
+            None if pre is None else np.asarray(pre.floor, dtype=float).ravel(),
             None if opts.internal is None else np.asarray(opts.internal, dtype=float).ravel(), float(rtol))
     except (TypeError, ValueError) as exc:
         raise InputError(str(exc)) from None

@@ -166,7 +166,8 @@ def _soft_preload(red: Reduced, pre: Preload, lim: np.ndarray, w: np.ndarray | N
     # Stage 2: the floors met as far as stage 1 met them (less a hair, for a feasible problem;
     # a reached floor may be negative: a motor that had to take the other sign), closest to ref.
     reached = np.minimum(pre.floor, pre.signs * t1) - 1e-9 * np.maximum(1.0, pre.floor)
-    lo, hi = Preload(pre.signs, reached).bounds(lim)
+    pos = pre.signs > 0
+    lo, hi = np.where(pos, reached, -lim), np.where(pos, lim, -reached)
     t, ok2 = _internal_qp(red, tau0, lo, hi, w, ref, warm, "polish")
     return (t if ok2 else t1), True
 
