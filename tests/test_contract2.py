@@ -3,6 +3,7 @@ against the manifold, robot physics checked at load, options validated where the
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -196,3 +197,71 @@ def test_a_controller_says_when_its_allocation_reads_a_setting_not(recwarn):
         projctl.TrackingController(mech, hold, allocation="min-max", torque_limit=5.0, internal_preload=[1, 2, 3, 4])
     with pytest.warns(UserWarning, match=r"preload is set but allocation='bounded' does not read it"):
         projctl.TrackingController(mech, hold, allocation="bounded", torque_limit=5.0, preload=([1, 1, 1, 1], 0.1))
+
+
+def _simulate(out: Path, duration: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "projctl.apps.cli", "simulate", "five-bar", "--duration", str(duration),
+                             "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_a_run_into_a_folder_in_use_is_refused_in_one_line(tmp_path):
+    from projctl.simulation.storage import lock_folder
+
+    out = tmp_path / "run"
+    with lock_folder(out):
+        done = _simulate(out, 0.2)
+        _, err = done.communicate(timeout=300)
+        assert done.returncode == 2
+        assert err.count("\n") == 1 and "Traceback" not in err
+        assert f"is in use by another projctl run (pid {__import__('os').getpid()})" in err
+    done = _simulate(out, 0.2)  # released: the next run goes in
+    done.communicate(timeout=300)
+    assert done.returncode == 0
+
+
+def test_two_runs_at_once_into_one_folder_never_mix(tmp_path):
+    out = tmp_path / "run"
+    runs = [_simulate(out, duration) for duration in (0.3, 0.6)]
+    codes = [run.wait(timeout=300) for run in runs]
+    assert 0 in codes and set(codes) <= {0, 2}  # the one that came second waits for nothing: refused
+    metrics = json.loads((out / "metrics.json").read_text())
+    with np.load(out / "log.npz") as log:
+        samples = log["t"].shape[0]
+    assert metrics["samples"] == samples  # the log and the metrics of one run
+    assert not list(out.glob(".projctl-tmp-*"))
+
+
+def test_a_killed_run_leaves_no_lock_and_its_temporaries_are_cleaned(tmp_path):
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    run = _simulate(out, 60.0)
+    lock = out / ".projctl.lock"
+    deadline = time.monotonic() + 120
+    while not (lock.is_file() and lock.read_text().strip() == str(run.pid)):
+        assert time.monotonic() < deadline and run.poll() is None, "the run never took its folder"
+        time.sleep(0.05)
+    os.kill(run.pid, signal.SIGKILL)
+    run.wait(timeout=60)
+    (out / ".projctl-tmp-log-x1y2.npz").write_bytes(b"half a log")  # what a write killed midway leaves
+    done = _simulate(out, 0.2)
+    done.communicate(timeout=300)
+    assert done.returncode == 0  # the system dropped the killed run's lock
+    assert not list(out.glob(".projctl-tmp-*"))
+    assert (out / "log.npz").is_file()
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_result_files_get_the_umask_mode(tmp_path, umask, mode):
+    import os
+
+    from projctl.simulation.storage import write_text_atomic
+
+    old = os.umask(umask)
+    try:
+        path = write_text_atomic(tmp_path / "metrics.json", "{}")
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == mode

@@ -52,8 +52,9 @@ def test_the_files_load_back(tmp_path, short_run):
 def test_prepare_folder_clears_the_previous_run_and_refuses_a_file(tmp_path):
     (tmp_path / "log.npz").write_text("old")
     (tmp_path / "notes.txt").write_text("the user's")
-    prepare_folder(tmp_path, ["log.npz", "metrics.json"])
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]  # only the run's own files go
+    prepare_folder(tmp_path, ["log.npz", "metrics.json"]).release()
+    # only the run's own files go (the lock's file stays: removing it would race a next run)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".projctl.lock", "notes.txt"]
     with pytest.raises(InputError, match="is a file"):
         prepare_folder(tmp_path / "notes.txt", [])
 

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import InputError
-from ...simulation.storage import write_atomic, write_text_atomic
+from ...simulation.storage import clean_temporaries, lock_folder, write_atomic, write_text_atomic
 from .spec import StudySpec
 from .trial import run_batch
 
@@ -84,7 +84,7 @@ def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, wo
         report: write the summary and the figures at the end (:func:`.report.write_report`).
     """
     try:
-        from distributed import Client, LocalCluster, as_completed
+        import distributed  # noqa: F401
     except ImportError as exc:
         raise InputError("studies run on Dask, which is not installed: pip install 'projctl[studies]' "
                          "(dask[distributed] and pyarrow)") from exc
@@ -92,11 +92,25 @@ def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, wo
     from .report import write_report
 
     out = Path(out)
-    parts = out / "trials"
-    try:
-        parts.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot write the study into {out}: {exc.strerror or exc}") from exc
+    with lock_folder(out):  # one run at a time into a study folder
+        parts = out / "trials"
+        try:
+            parts.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot write the study into {out}: {exc.strerror or exc}") from exc
+        clean_temporaries(out)
+        clean_temporaries(parts)
+        _run_trials(spec, out, parts, scheduler, workers, progress, batch, retries, on_batch, client)
+        if report:
+            write_report(spec, out)
+    return out
+
+
+def _run_trials(spec: StudySpec, out: Path, parts: Path, scheduler, workers, progress, batch, retries, on_batch,
+                client) -> None:
+    """The trials of ``spec`` not yet in ``parts``, on Dask (see :func:`run_study`)."""
+    from distributed import Client, LocalCluster, as_completed
+
     write_text_atomic(out / "study.json", json.dumps(_describe(spec), indent=2))
     trials = spec.trials()
     done = _done_trials(parts)
@@ -137,9 +151,6 @@ def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, wo
                 own_client.close()
             if own_cluster is not None:
                 own_cluster.close()
-    if report:
-        write_report(spec, out)
-    return out
 
 
 def read_table(out: str | Path):
