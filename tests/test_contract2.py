@@ -265,3 +265,24 @@ def test_result_files_get_the_umask_mode(tmp_path, umask, mode):
     finally:
         os.umask(old)
     assert path.stat().st_mode & 0o777 == mode
+
+
+def test_assemble_says_when_it_lands_in_another_assembly_mode():
+    from projctl.model.assembly import assembly_mode
+
+    mech = projctl.mechanisms.load("five-bar")
+    # a closed guess, and motors whose continuation from it crosses det A_p = 0 (found by a
+    # seeded search; the sign of det A_p, the single 2 x 2 block here, flips)
+    guess = mech.project(np.array([1.272, -0.5937, 2.1845, -1.3543])).q
+    q_a = np.array([2.3816, 1.2765])
+    with pytest.warns(projctl.errors.AssemblyModeWarning, match=r"landed in another assembly mode than its guess's: the sign of det A_p "
+                                         r"changed on the leg block\(s\) \[0\]"):
+        state = mech.assemble(q_a, guess=guess)
+    assert assembly_mode(mech, state.q) == tuple(-s for s in assembly_mode(mech, guess))
+    assert np.linalg.norm(mech.phi(state.q)) < 1e-9
+    import warnings
+
+    with warnings.catch_warnings():  # a short move in the same mode says nothing
+        warnings.simplefilter("error")
+        near = mech.assemble(guess[mech.active] + 0.01, guess=guess)
+    assert assembly_mode(mech, near.q) == assembly_mode(mech, guess)

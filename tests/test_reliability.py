@@ -196,7 +196,28 @@ def test_an_estimator_jump_is_reported_by_both_loops_and_cleared_by_reset():
         assert list(runs[offset_deg, False].status) == list(runs[offset_deg, True].status)
     assert set(runs[5.0, False].status) == {"ok"}  # a small initial error converges: no jump
     jumped = runs[150.0, False].status
-    assert jumped[0] == "ok" and set(jumped[1:]) == {"estimator-jump"}  # sticky from the first correction on
+    # from the first correction on, while the estimate has not converged (it stalls here with
+    # ||phi(q_hat)|| ~ 4e-4: the flag stays up)
+    assert jumped[0] == "ok" and set(jumped[1:]) == {"estimator-jump"}
+
+
+def test_the_jump_flag_clears_once_the_estimate_has_converged():
+    from projctl.apps.motions import default_motion
+
+    mech = projctl.mechanisms.load("five-bar")
+    traj, _, q0, qd0 = default_motion(mech)
+    for progress in (False, True):  # the compiled loop and the Python one
+        ctrl = projctl.TrackingController(mech, traj)
+        run = projctl.simulate(mech, ctrl, 0.5, q0=q0, qdot0=qd0, qhat_p0=q0[mech.passive] + np.deg2rad(120.0),
+                               progress=progress)
+        status = list(run.status)
+        first = status.index("estimator-jump")
+        last = len(status) - 1 - status[::-1].index("estimator-jump")
+        assert set(status[first:last + 1]) == {"estimator-jump"} and set(status[last + 1:]) == {"ok"}
+        assert last < 300 and not ctrl.estimator.jumped
+        # cleared because it converged: from there on the estimate is the plant's passive angles
+        error = run.qhat_p[last + 1:] - run.q[last + 1:, mech.passive]
+        assert np.abs((error + np.pi) % (2 * np.pi) - np.pi).max() < 1e-3
 
 
 def test_the_target_changed_between_steps_is_validated(paper_setup):

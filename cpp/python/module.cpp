@@ -216,11 +216,11 @@ NB_MODULE(_core, m) {
       "A"_a, "phi"_a, "Kw"_a, "dt"_a, "qdot_a"_a, "active"_a, "passive"_a, "correct"_a, "rtol"_a);
   m.def(
       "jump_monitor",
-      [](double monitor, bool jumped, const Vec& step, double dt, double threshold, double time) {
-        projctl::jump_monitor(monitor, jumped, step, dt, threshold, time);
+      [](double monitor, bool jumped, const Vec& step, double dt, double threshold, double time, double residual) {
+        projctl::jump_monitor(monitor, jumped, step, dt, threshold, time, residual);
         return nb::make_tuple(monitor, jumped);
       },
-      "monitor"_a, "jumped"_a, "step"_a, "dt"_a, "threshold"_a, "time"_a);
+      "monitor"_a, "jumped"_a, "step"_a, "dt"_a, "threshold"_a, "time"_a, "residual"_a);
   m.def("constrained_qdd",
         [](const Mat& M, const Vec& h, const Vec& tau, const Mat& A, const Vec& Adot, const Vec& phi, const Vec& qdot,
            double alpha, double beta, double rtol) {

@@ -51,7 +51,7 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   Vec& qdot_p = qdot_p_;
   est_work_.near_law = &work_;  // the last step's law A_p and its blocks: their sigma_min may certify this one's
   estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, est_work_, step, qdot_p);
-  jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time);
+  jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time, phi.norm());
   out.qdot.resize(ev.nv());
   for (size_t i = 0; i < active.size(); ++i) out.qdot(active[i]) = qdot_a(static_cast<Eigen::Index>(i));
   for (size_t i = 0; i < passive.size(); ++i) {

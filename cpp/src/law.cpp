@@ -289,12 +289,16 @@ void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, cons
   estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct, rtol, w, step, qdot_p);
 }
 
-void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, double threshold, double time) {
+void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, double threshold, double time,
+                  double residual) {
   // A genuine motion moves the estimate through the feedforward, not the feedback: a large
   // feedback move means the estimate was far off, possibly converging onto another branch.
   const double size = step.size() ? step.cwiseAbs().maxCoeff() : 0.0;
   monitor = monitor * std::exp(-dt / time) + size;
-  jumped = jumped || monitor > threshold;
+  if (monitor > threshold)
+    jumped = true;
+  else if (jumped && monitor < kJumpSettled * threshold && residual <= kJumpSettledResidual)
+    jumped = false;  // converged: the feedback has stopped moving the estimate, and the loops close
 }
 
 void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,

@@ -42,3 +42,8 @@ class SimulationError(ProjctlError):
 class IdentificationError(ProjctlError):
     """Calibration or identification cannot answer from these data (too few samples, an
     excitation too poor, parameters that cannot be identified); the message says which."""
+
+
+class AssemblyModeWarning(UserWarning):
+    """An assembly landed in another assembly mode than its guess's (the continuation crossed
+    a singularity); the message names the leg blocks whose det A_p changed sign."""

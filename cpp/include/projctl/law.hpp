@@ -189,8 +189,18 @@ void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, cons
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     EstimatorWork& work, Vec& step, Vec& qdot_p);
 
+/// A jumped estimate has converged when the monitor is below kJumpSettled times the jump
+/// threshold (the feedback has stopped moving it, up to the forgetting) and the loops close
+/// at it: ||phi(q_hat)|| <= kJumpSettledResidual [rad or m]. (A gradient flow such as (28)
+/// can stall near a point where phi is not zero: the monitor alone would call that converged.)
+constexpr double kJumpSettled = 0.1;
+constexpr double kJumpSettledResidual = 1e-5;
+
 /// The jump monitor after a feedback step: max |step_i| [rad] plus the previous value
-/// forgotten at the rate 1/time [1/s]; `jumped` once it exceeds the threshold (sticky).
-void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, double threshold, double time);
+/// forgotten at the rate 1/time [1/s]. `jumped` turns true when it exceeds the threshold and
+/// false again once the estimate has converged (above), with `residual` = ||phi|| at the
+/// estimate before the step.
+void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, double threshold, double time,
+                  double residual);
 
 }  // namespace projctl

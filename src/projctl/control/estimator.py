@@ -19,6 +19,7 @@ step (k sigma_max(W A_p)^2 dt <= 1).
 from __future__ import annotations
 
 import logging
+import warnings
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -28,7 +29,7 @@ import scipy.linalg
 from .. import _core
 from .._kernels.layout import EstimatorParams, EstimatorState
 from ..core.validation import as_matrix, as_number, as_vector, choice, gain_matrix
-from ..errors import InputError
+from ..errors import AssemblyModeWarning, InputError
 from ..model.diagnostics import require_assumption1
 from ..model.mechanism import Mechanism
 
@@ -66,7 +67,9 @@ class PassiveJointEstimator:
         jump_threshold: the jump monitor's threshold [rad]: when the feedback of (28) has moved the
             estimate by more than this (summed, forgotten over ``jump_time`` [s]), the estimate
             was far off and may have settled on another assembly branch; ``jumped`` turns true
-            and the controller's status says ``"estimator-jump"`` until the next reset.
+            and the controller's status says ``"estimator-jump"`` until the estimate has
+            converged (the monitor below a tenth of the threshold and ||phi(q_hat)|| <= 1e-5)
+            or the next reset.
         jump_time: the monitor's forgetting time [s].
         max_gap: the largest time step [s] the estimate is integrated over (default 100 dt).
             After a longer gap between two samples (a paused loop, a clock jump) the estimator
@@ -264,14 +267,17 @@ class PassiveJointEstimator:
         if self.method == "assemble":
             # Noisy readings of a redundant mechanism (r > m) are slightly inconsistent:
             # take the least-squares q_p; only a gross residual means failure.
-            q = mech.assemble(q_a, guess=q, max_residual=1e-2).q
+            with warnings.catch_warnings():  # (the jump monitor below reports a change of branch)
+                warnings.simplefilter("ignore", AssemblyModeWarning)
+                q = mech.assemble(q_a, guess=q, max_residual=1e-2).q
         phi, A = mech.constraints(q)
         step, qdot_p = _core.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active.tolist(), mech.passive.tolist(),
                                             bool(correct), mech.rtol)
         q[mech.passive] += step
         # What moved the estimate beyond the motion's prediction: the feedback (or the assembly).
         monitor, jumped = _core.jump_monitor(state.monitor, bool(state.jumped), q[mech.passive] - predicted, dt,
-                                            self.params.jump_threshold, self.params.jump_time)
+                                            self.params.jump_threshold, self.params.jump_time,
+                                            float(np.linalg.norm(phi)))
         self.accept(t, EstimatorState(q, qdot_p, monitor, jumped))
         qdot = np.empty(mech.N)
         qdot[mech.active] = qdot_a

@@ -2,6 +2,7 @@ r"""Assembly: consistent states on the constraint manifold phi(q) = 0, A(q) q_do
 
 from __future__ import annotations
 
+import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -9,7 +10,7 @@ import numpy as np
 from ..core.projection import Projection
 from ..core.tolerance import lstsq
 from ..core.validation import as_vector
-from ..errors import AssemblyError
+from ..errors import AssemblyError, AssemblyModeWarning
 from .state import ConsistentState
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -77,6 +78,13 @@ def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None,
         q, cost = _gauss_newton(mech, q, tol if k == stages else _closed(tol), max_iter)
     # angles within pi of the guess: the same configuration, no unwinding
     q[mech.passive] = start[mech.passive] + mech.difference(q, start)[mech.passive]
+    before, after = assembly_mode(mech, start), assembly_mode(mech, q)
+    flipped = [i for i, (a, b) in enumerate(zip(before, after)) if a * b < 0]
+    if flipped:
+        warnings.warn(f"assembly of {mech.name!r} at q_a = {np.round(q_a, 6).tolist()} landed in another assembly "
+                      f"mode than its guess's: the sign of det A_p changed on the leg block(s) {flipped} (the "
+                      "continuation crossed a singularity); pass a guess in the mode you mean", AssemblyModeWarning,
+                      stacklevel=3)
     phi, A = mech.constraints(q)
     cost = float(phi @ phi)
     if np.sqrt(cost) > max(tol, max_residual):
@@ -100,6 +108,38 @@ def assemble(mech: Mechanism, q_a: np.ndarray, qdot_a: np.ndarray | None = None,
         qdot[mech.active] = qdot_a
         qdot[mech.passive] = proj.Q @ qdot_a
     return ConsistentState(q, qdot)
+
+
+def assembly_mode(mech: Mechanism, q: np.ndarray) -> tuple[int, ...]:
+    """The assembly mode of q as far as A_p tells it: the sign (+1, -1; 0 where singular) of
+    det of each square independent block of A_p(q) (a leg's passive joints and its loops).
+    Two configurations with a sign apart lie in different assembly modes: a continuous motion
+    between them crosses det = 0, a singularity. (Equal signs do not prove the same mode.)"""
+    A_p = mech.constraints(np.asarray(q, dtype=float))[1][:, mech.passive]
+    if A_p.size == 0:
+        return ()
+    pattern = np.abs(A_p) > 1e-12 * max(float(np.abs(A_p).max()), 1e-300)
+    rows, cols = A_p.shape
+    parent = list(range(rows + cols))  # union-find over rows 0..rows-1 and columns rows..
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in zip(*np.nonzero(pattern)):
+        parent[root(int(i))] = root(rows + int(j))
+    blocks: dict[int, tuple[list[int], list[int]]] = {}
+    for i in range(rows):
+        blocks.setdefault(root(i), ([], []))[0].append(i)
+    for j in range(cols):
+        blocks.setdefault(root(rows + j), ([], []))[1].append(j)
+    signs = []
+    for r, c in sorted(blocks.values(), key=lambda b: (b[1] or [cols])[0]):
+        if r and len(r) == len(c):
+            signs.append(int(np.sign(np.linalg.det(A_p[np.ix_(r, c)]))))
+    return tuple(signs)
 
 
 def _gauss_newton(mech: Mechanism, q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float]:

@@ -8,6 +8,7 @@ tangent velocities to task velocities must have full row rank, Theorem 1).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -15,7 +16,7 @@ import numpy as np
 from ..core.projection import Projection
 from ..core.tolerance import rank as numerical_rank
 from ..core.tolerance import SINGULAR_MARGIN, smallest_singular_value
-from ..errors import AssemblyError, AssumptionError, InputError
+from ..errors import AssemblyError, AssemblyModeWarning, AssumptionError, InputError
 from .mechanism import Mechanism
 
 
@@ -126,7 +127,9 @@ def sample_reachable(mech: Mechanism, samples: int = 200, seed: int = 0, progres
                 q = mech.project(guess + proj.Z @ xi).q
                 dq_a = q[mech.active] - guess[mech.active]
             else:
-                q = mech.assemble(guess[mech.active] + dq_a, guess=guess).q
+                with warnings.catch_warnings():  # (a jump is caught below, and counted)
+                    warnings.simplefilter("ignore", AssemblyModeWarning)
+                    q = mech.assemble(guess[mech.active] + dq_a, guess=guess).q
             Q = proj.Q
             jump = np.linalg.norm(q[mech.passive] - guess[mech.passive] - Q @ dq_a)
             if jump > 0.5 * np.linalg.norm(dq_a) * (1.0 + np.linalg.norm(Q, 2)):
