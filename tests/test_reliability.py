@@ -162,7 +162,9 @@ def test_compiled_and_python_loops_agree_on_near_singular_steps(paper_setup):
     runs = []
     for progress in (False, True):
         ctrl = projctl.TrackingController(mech, path)
-        ctrl.singular_margin = 0.045  # the task margin dips below it on part of the path
+        # the margin the motors see, sigma_act sigma_task (0.024-0.041 here), dips below it on
+        # part of the path; each margin alone stays above (task 0.041, actuation 0.50)
+        ctrl.singular_margin = 0.03
         runs.append(projctl.simulate(mech, ctrl, 1.0, q0=q0, qdot0=qd0, progress=progress))
     assert [r.meta["loop"] for r in runs] == ["compiled", "python"]
     assert list(runs[0].status) == list(runs[1].status)

@@ -240,6 +240,8 @@ NB_MODULE(_core, m) {
       },
       "B"_a, "rtol"_a);
   t.def("status_name", &projctl::status_name, "code"_a, "The name of a status code.");
+  m.def("near_singular", &projctl::near_singular, "assumption1"_a, "actuation"_a, "task"_a, "margin"_a,
+        "Whether a step with these margins has left the law's domain (projctl/tolerance.hpp).");
   t.def(
       "null_space",
       [](const Mat& A, long N, double rtol) {

@@ -180,7 +180,7 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
     allocator_.solve(law.Za, law.b, a);
   }
   const double th = singular_margin_;
-  out.near_singular = sc[kAssumption1] < th || sc[kActuation] < th || sc[kTask] < th;
+  out.near_singular = near_singular(sc[kAssumption1], sc[kActuation], sc[kTask], th);
   Vec& tau = out.tau_a;
   tau = a.tau_a;
   if (!(tau.allFinite() && std::isfinite(sc[kDemand]))) {

@@ -424,3 +424,8 @@ def estimator_step(A: Annotated[NDArray[numpy.float64], dict(shape=(None, None),
 def jump_monitor(monitor: float, jumped: bool, step: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], dt: float, threshold: float, time: float, residual: float) -> tuple: ...
 
 def constrained_qdd(M: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], h: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Adot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], phi: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], alpha: float, beta: float, rtol: float) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
+
+def near_singular(assumption1: float, actuation: float, task: float, margin: float) -> bool:
+    """
+    Whether a step with these margins has left the law's domain (projctl/tolerance.hpp).
+    """

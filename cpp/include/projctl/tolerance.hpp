@@ -22,4 +22,14 @@ inline bool is_exact(double error, double demand) {
   return error <= kExactRtol * std::max(1.0, demand) && demand < std::numeric_limits<double>::infinity();
 }
 
+/// Whether a step has left the law's domain (status "near-singular"): a margin (Assumption 1
+/// sigma_min(A_p), actuation sigma_min(Z_a), task sigma_min(Lambda Z)) below `margin`, or
+/// the actuation and task margins together: the motor torque amplifies the task command by
+/// up to ||M|| / (sigma_min(Z_a) sigma_min(Lambda Z)) (tau_a = (Z_a^T)^+ Z^T M Z (Lambda Z)^+ w
+/// + ...), so their product below `margin` is a torque grown out of proportion even where
+/// each alone is above it.
+inline bool near_singular(double assumption1, double actuation, double task, double margin) {
+  return assumption1 < margin || actuation < margin || task < margin || actuation * task < margin;
+}
+
 }  // namespace projctl

@@ -411,9 +411,8 @@ class ProjectedController:
             tau_a = self._core.compensate(tau_a, state.qdot[active])
         tau_perp = -tau_par
         tau_perp[active] += tau_a
-        th = self._singular_margin
         return ControlOutput(tau_a, tau_par, tau_perp, ts.x, xd, state.q, state.qdot, state.phi, qdd, a1, act, task,
-                             a1 < th or act < th or task < th, jumped)
+                             _core.near_singular(a1, act, task, self._singular_margin), jumped)
 
     def _warn(self, out: ControlOutput) -> None:
         """The near-singular warning, once per episode."""

@@ -21,7 +21,8 @@ Attributes (all read-only):
     qdd: the joint acceleration the law commands [rad/s^2] (zero for the set-point law).
     assumption1_margin, actuation_margin, task_margin: singular-value margins
         (sigma_min(A_p), sigma_min(Z_a), sigma_min(Lambda P)).
-    near_singular: a margin is below the controller's ``singular_margin``.
+    near_singular: a margin, or the product of the actuation and task margins, is below the
+        controller's ``singular_margin`` (``projctl._core.near_singular``).
     estimator_jump: the passive-joint estimate has jumped since the last reset (see
         :data:`projctl.core.status.ESTIMATOR_JUMP`).
     restarted: the estimator restarted from its estimate at this step (a gap longer than

@@ -11,12 +11,14 @@ The compiled kernels report a status as its index in :data:`STATUSES`.
   such torque keeps every motor's sign and floor: the one of smallest floor violation is sent;
 * ``"baseline"``: a baseline torque form (no projected allocation);
 * ``"near-singular"`` (a control step only): a margin (Assumption 1, actuation, task) is below
-  the controller's ``singular_margin``: the law is leaving its domain, and its torques may
-  grow without bound. The allocation's own status is kept in ``ControlOutput.allocation``;
+  the controller's ``singular_margin``, or the product of the actuation and task margins is
+  (the motor torque amplifies the task command by up to ||M|| / (sigma_act sigma_task)): the
+  law is leaving its domain, and its torques grow out of proportion. The allocation's own status is kept in ``ControlOutput.allocation``;
 * ``"estimator-jump"`` (a control step only): the passive-joint estimate has moved by more
   than the motion allows since the last reset (the feedback of (28) moved it by more than
   the estimator's ``jump_threshold``): it may have settled on another assembly branch, and
-  the torques are computed for that configuration. Sticky until ``reset``.
+  the torques are computed for that configuration. Until the estimate has converged, or
+  ``reset``.
 """
 
 from __future__ import annotations

@@ -41,8 +41,10 @@ EXACT_RTOL = 1e-9
 SINGULAR_MARGIN = 1e-2
 """The margin (Assumption 1, actuation, task: smallest singular values, in the units of their
 rows, m or rad) below which a state counts as near singular, by default: the controllers'
-``singular_margin`` and the verdicts of ``projctl check``. The built-ins stay above 0.04 on their
-default paths; a mechanism much smaller or larger than a metre should set its own."""
+``singular_margin`` and the verdicts of ``projctl check``. A controller applies it also to the
+product of the actuation and task margins, the task margin the motors see (sigma_min(Z_a) <= 1
+is dimensionless). On their default paths the built-ins' margins stay above 0.04 and that
+product above 0.018; a mechanism much smaller or larger than a metre should set its own."""
 
 
 def threshold(s_max: float, rtol: float = DEFAULT_RTOL) -> float:
