@@ -286,3 +286,95 @@ def test_assemble_says_when_it_lands_in_another_assembly_mode():
         warnings.simplefilter("error")
         near = mech.assemble(guess[mech.active] + 0.01, guess=guess)
     assert assembly_mode(mech, near.q) == assembly_mode(mech, guess)
+
+
+# ---------------------------------------------------------------- studies validate before they run
+STUDY = {"name": "s", "mechanism": "aghili-slider", "motion": "paper", "duration": 0.05, "seed": 3, "draws": 2,
+         "controllers": [{"name": "c", "law": "consistent"}]}
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"fixed": {"viscous": -0.1}}, r"fixed.viscous = -0.1 lies outside its domain \[0, inf\)"),
+    ({"fixed": {"delay": -1}}, r"fixed.delay = -1 lies outside its domain an integer in \[0, 1000\]"),
+    ({"fixed": {"kp": -480}}, r"fixed.kp = -480 lies outside its domain \(0, inf\)"),
+    ({"fixed": {"encoder_bits": 12.5}}, r"fixed.encoder_bits must be an integer, got 12.5"),
+    ({"fixed": {"mass_error": 1.5}}, r"fixed.mass_error = 1.5 lies outside its domain \[0, 1\)"),
+    ({"duration": float("inf")}, r"duration must be a finite positive number \[s\], got inf"),
+    ({"duration": 1e-5}, r"shorter than one control period"),
+    ({"mechanism": "no-such-robot"}, r"mechanism: 'no-such-robot' is neither a built-in \(aghili-slider"),
+    ({"scenarios": [{"name": "a", "vary": {"viscous": {"uniform": [0.05, 0.0]}}}]}, r"bounds \[0.05, 0.0\] are reversed"),
+    ({"scenarios": [{"name": "a", "vary": {"viscous": {"normal": [0.01, -0.002]}}}]},
+     r"standard deviation must be > 0, got -0.002"),
+    ({"scenarios": [{"name": "a", "vary": {"viscous": {"uniform": [-0.1, 0.1]}}}]},
+     r"the bound -0.1 lies outside viscous's domain"),
+    ({"scenarios": [{"name": "a"}, {"name": "a", "vary": {"viscous": 0.01}}]}, r"two are named 'a'.*would merge"),
+    ({"sweep": {"kp": [100, 200]}, "fixed": {"kp": 300}}, r"sweep.kp: 'kp' is also in fixed"),
+    ({"scenarios": [{"name": "a", "vary": {"kp": 100}}], "sweep": {"kp": [100, 200]}}, r"'kp' is also swept"),
+    # a normal whose draws leave the domain: refused with the count, never dropped
+    ({"draws": 50, "scenarios": [{"name": "a", "vary": {"viscous": {"normal": [0.001, 0.01]}}}]},
+     r"scenarios\[0\].vary.viscous: \d+ of 50 draws lie outside its domain \[0, inf\)"),
+])
+def test_a_study_is_checked_before_it_runs(change, match):
+    from projctl.apps.studies import parse
+
+    with pytest.raises(projctl.InputError, match=match):
+        parse({**STUDY, **change})
+
+
+def test_every_error_of_a_study_gets_its_line():
+    from projctl.apps.studies import parse
+
+    with pytest.raises(projctl.InputError) as info:
+        parse({**STUDY, "duration": -1, "fixed": {"viscous": -1, "delay": 0.5}, "mechanism": "nowhere"})
+    lines = str(info.value).splitlines()
+    assert lines[0].endswith("4 errors:") and len(lines) == 5
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def test_a_changed_spec_is_refused_in_a_folder_of_another(tmp_path, dask_client):
+    from projctl.apps.studies import parse, read_table, run_study
+
+    out = tmp_path / "study"
+    run_study(parse(STUDY), out, client=dask_client, progress=False, report=False)
+    changed = parse({**STUDY, "fixed": {"viscous": 0.02}})
+    with pytest.raises(projctl.InputError, match=r"holds \d+ part\(s\) of trials of another spec .* --fresh"):
+        run_study(changed, out, client=dask_client, progress=False, report=False)
+    run_study(changed, out, client=dask_client, progress=False, report=False, fresh=True)
+    rows = read_table(out).to_pylist()
+    assert len(rows) == 2 and {r["viscous"] for r in rows} == {0.02}  # the new spec's rows only
+    run_study(changed, out, client=dask_client, progress=False, report=False)  # the same spec resumes: nothing to do
+    assert len(read_table(out).to_pylist()) == 2
+
+
+def test_failed_trials_are_retried_on_request_and_an_all_failed_study_exits_nonzero(tmp_path, capsys):
+    from projctl.apps.cli import main
+    from tests.conftest import _write_slider_robot
+
+    # geometry_error needs a built-in with link parameters: on a robot folder every trial fails
+    robot = _write_slider_robot(tmp_path / "slider")
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({**STUDY, "mechanism": str(robot), "fixed": {"geometry_error": 0.1}}))
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 1
+    text = capsys.readouterr().out
+    assert "2 trials: failed 2" in text and "verdict: every trial failed; the first:" in text
+    from projctl.apps.studies import read_table
+
+    # fixed in the robot: not possible here, so a retry fails again, but it runs again
+    parts = sorted((out / "trials").glob("part-*.parquet"))
+    assert main(["study", str(path), "--out", str(out), "--workers", "1", "--quiet", "--retry-failed"]) == 1
+    capsys.readouterr()
+    retried = sorted((out / "trials").glob("part-*.parquet"))
+    assert len(retried) > len(parts) and set(parts) < set(retried)  # retried: new parts beside the old
+    assert len(read_table(out).to_pylist()) == 2  # each trial's latest row only
+    assert main(["study", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 1  # no retry: no new part
+    assert sorted((out / "trials").glob("part-*.parquet")) == retried

@@ -224,7 +224,9 @@ def test_study_command_line(tmp_path, capsys):
     np.testing.assert_equal(json.loads((out / "summary.json").read_text())["trials"], 4)
 
 
-def test_geometry_error_changes_the_controllers_model_only():
+def test_geometry_error_changes_the_controllers_model_only(tmp_path):
+    from tests.conftest import _write_slider_robot
+
     spec = parse({**SMALL, "scenarios": [{"name": "geometry", "velocity": "measured",
                                           "vary": {"geometry_error": 0.02}}]})
     trial = next(t for t in spec.trials() if t["controller"] == "consistent")
@@ -232,7 +234,8 @@ def test_geometry_error_changes_the_controllers_model_only():
     a, b = run_trial(spec, trial), run_trial(parse(SMALL), ideal)
     assert a["status"] in ("ok", "near-singular", "clipped") and a["error"] == ""
     assert a["tracking_error_max_m"] > 2 * b["tracking_error_max_m"]
-    robot = parse({**SMALL, "mechanism": "/no/such/robot",
+    # a robot folder has no link parameters to perturb: its trial fails, saying why
+    robot = parse({**SMALL, "mechanism": str(_write_slider_robot(tmp_path / "slider")),
                    "scenarios": [{"name": "g", "vary": {"geometry_error": 0.1}}]})
     row = run_trial(robot, robot.trials()[0])
-    assert row["status"] == "failed" and row["error"]
+    assert row["status"] == "failed" and "geometry_error" in row["error"]

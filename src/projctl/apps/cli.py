@@ -351,10 +351,24 @@ def cmd_study(args) -> int:
         return 0
     spec = load(args.study)
     out = args.out or f"results/study-{spec.name}"
-    run_study(spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
+    run_study(spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
+              retry_failed=args.retry_failed, fresh=args.fresh)
     summary = write_report(spec, out, csv=args.csv)
     width = max(len(c.name) for c in spec.controllers)
-    print(f"{spec.name}: {summary['trials']} trials; median / 90th percentile of the max tracking error [mm]")
+    counts: dict[str, int] = {}
+    for entry in summary["scenarios"].values():
+        for v in entry.values():
+            for status, n in v["statuses"].items():
+                counts[status] = counts.get(status, 0) + n
+    print(f"{spec.name}: {summary['trials']} trials: " + ", ".join(f"{k} {n}" for k, n in sorted(counts.items())))
+    if counts and set(counts) == {"failed"}:
+        from .studies import read_table
+
+        reasons = read_table(out).column("error").to_pylist()
+        print(f"verdict: every trial failed; the first: {str(reasons[0])[:120]}")
+        print(f"  the rows are in {out}/trials/ (column 'error'); fix the spec, then rerun with --retry-failed")
+        return 1
+    print("median / 90th percentile of the max tracking error [mm] (diverged and failed trials left out)")
     for scenario, entry in summary["scenarios"].items():
         cells = [f"{name:>{width}} {_mm(v['error_median_m'])} / {_mm(v['error_p90_m'])}" for name, v in entry.items()]
         print(f"  {scenario:<16} " + "   ".join(cells))
@@ -533,6 +547,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--draws", type=_count, default=None,
                    help="aghili-identification: the plants drawn (default 30)")
     s.add_argument("--out", default=None, help="output folder (default results/study-NAME); rerun to resume")
+    s.add_argument("--retry-failed", action="store_true", help="run the trials that failed in an earlier run again")
+    s.add_argument("--fresh", action="store_true",
+                   help="start the table anew (needed when the spec changed since the folder's trials were run)")
     s.add_argument("--scheduler", default=None,
                    help="address of an existing Dask scheduler (default $PROJCTL_SCHEDULER, else a local cluster)")
     s.add_argument("--workers", type=_count, default=None, help="local cluster: worker processes (default: cores)")

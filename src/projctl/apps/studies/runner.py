@@ -15,6 +15,13 @@ r"""Running a study on Dask: batches of trials, resumable, the same numbers on a
   ``OUT/trials/`` (a partitioned table: ``pyarrow.dataset`` reads the folder as one), so the
   client never holds more than a batch and an interrupted study loses at most the batches
   in flight. Run again, a study skips every trial already in ``OUT/trials/``.
+* **One spec per folder.** ``study.json`` records a hash of the spec (:func:`spec_hash`: every
+  setting and the resolved mechanism; not the file's name or comments). A rerun into a folder
+  whose trials came from another spec is refused (``fresh=True`` starts the table anew), so
+  old and new rows never mix.
+* **Retries.** A failed trial is done as far as resuming goes; ``retry_failed=True`` runs
+  the failed ones again. Parts are numbered in the order they are written, and where a trial
+  has several rows the table keeps its latest.
 * **Failures.** A batch whose worker dies is retried on another (``retries``); a trial that
   raises cannot lose its batch, since a trial returns a row with status "failed" instead.
 """
@@ -39,25 +46,53 @@ MAX_BATCH = 64
 SCHEDULER_ENV = "PROJCTL_SCHEDULER"
 
 
-def _done_trials(folder: Path) -> set[int]:
+def spec_hash(spec: StudySpec) -> str:
+    """A hash of what a study's trials depend on: every setting of the spec, with the
+    mechanism resolved (a robot folder by its absolute path), not where the study file is."""
+    import hashlib
+    from dataclasses import asdict
+
+    from ... import mechanisms
+
+    d = asdict(spec)
+    folder = d.pop("folder")
+    if spec.mechanism not in mechanisms.names():
+        path = Path(spec.mechanism)
+        d["mechanism"] = str(path if path.is_absolute() else (Path(folder) / path).resolve())
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _parts(folder: Path) -> list[Path]:
+    """The table's parts in the order they were written (``part-SEQ-FIRST.parquet``; a part
+    of the earlier ``part-FIRST.parquet`` naming counts as written first)."""
+    def order(path: Path) -> tuple[int, str]:
+        fields = path.stem.split("-")
+        return (int(fields[1]) if len(fields) == 3 and fields[1].isdigit() else -1, path.name)
+
+    return sorted(folder.glob("part-*.parquet"), key=order)
+
+
+def _latest_statuses(folder: Path) -> dict[int, str]:
+    """Each trial's latest status in the parts of ``folder``."""
     import pyarrow.parquet as pq
 
-    done: set[int] = set()
-    for part in sorted(folder.glob("part-*.parquet")):
+    latest: dict[int, str] = {}
+    for part in _parts(folder):
         try:
-            done.update(int(t) for t in pq.read_table(part, columns=["trial"]).column("trial").to_pylist())
+            t = pq.read_table(part, columns=["trial", "status"])
         except Exception:  # a part that did not finish writing cannot exist (atomic), but a foreign file may
             continue
-    return done
+        latest.update(zip((int(x) for x in t.column("trial").to_pylist()), t.column("status").to_pylist()))
+    return latest
 
 
-def _write_part(folder: Path, rows: list[dict[str, Any]]) -> Path:
+def _write_part(folder: Path, rows: list[dict[str, Any]], sequence: int) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     first = min(int(r["trial"]) for r in rows)
     table = pa.Table.from_pylist(rows)
-    return write_atomic(folder / f"part-{first:08d}.parquet", lambda tmp: pq.write_table(table, tmp))
+    return write_atomic(folder / f"part-{sequence:06d}-{first:08d}.parquet", lambda tmp: pq.write_table(table, tmp))
 
 
 def batches_of(trials: list[dict], workers: int, batch: int | None = None) -> list[list[dict]]:
@@ -70,7 +105,8 @@ def batches_of(trials: list[dict], workers: int, batch: int | None = None) -> li
 
 def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, workers: int | None = None,
               progress: bool = True, batch: int | None = None, retries: int = 3,
-              on_batch: Callable[[int], None] | None = None, client=None, report: bool = True) -> Path:
+              on_batch: Callable[[int], None] | None = None, client=None, report: bool = True,
+              retry_failed: bool = False, fresh: bool = False) -> Path:
     """Run the trials of ``spec`` not yet in ``OUT/trials/``, then write the table, the
     summary and the figures (:mod:`.report`). Returns ``OUT``.
 
@@ -82,6 +118,11 @@ def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, wo
             progress reports and for tests that interrupt a study).
         client: an existing ``distributed.Client`` to use (it is not closed).
         report: write the summary and the figures at the end (:func:`.report.write_report`).
+        retry_failed: run the trials whose latest row says "failed" again.
+        fresh: start the table anew, removing the trials a previous run left in ``OUT``.
+
+    Raises:
+        InputError: ``OUT`` holds trials of another spec (and not ``fresh``), or is in use.
     """
     try:
         import distributed  # noqa: F401
@@ -100,21 +141,43 @@ def run_study(spec: StudySpec, out: str | Path, scheduler: str | None = None, wo
             raise InputError(f"cannot write the study into {out}: {exc.strerror or exc}") from exc
         clean_temporaries(out)
         clean_temporaries(parts)
-        _run_trials(spec, out, parts, scheduler, workers, progress, batch, retries, on_batch, client)
+        _check_same_spec(spec, out, parts, fresh)
+        _run_trials(spec, out, parts, scheduler, workers, progress, batch, retries, on_batch, client, retry_failed)
         if report:
             write_report(spec, out)
     return out
 
 
+def _check_same_spec(spec: StudySpec, out: Path, parts: Path, fresh: bool) -> None:
+    """Refuse to add trials of ``spec`` to a table of another spec; ``fresh``: remove it."""
+    here = spec_hash(spec)
+    existing = _parts(parts)
+    if existing and not fresh:
+        try:
+            recorded = json.loads((out / "study.json").read_text()).get("spec_hash")
+        except (OSError, ValueError):
+            recorded = None
+        if recorded != here:
+            what = "another spec" if recorded else "a spec it did not record"
+            raise InputError(f"{out} holds {len(existing)} part(s) of trials of {what} (hash {recorded or '-'}, this "
+                             f"one {here}): the spec changed since; rerun with --fresh to start its table anew, or "
+                             "choose another --out")
+    if fresh:
+        for part in existing:
+            part.unlink()
+
+
 def _run_trials(spec: StudySpec, out: Path, parts: Path, scheduler, workers, progress, batch, retries, on_batch,
-                client) -> None:
+                client, retry_failed: bool) -> None:
     """The trials of ``spec`` not yet in ``parts``, on Dask (see :func:`run_study`)."""
     from distributed import Client, LocalCluster, as_completed
 
     write_text_atomic(out / "study.json", json.dumps(_describe(spec), indent=2))
     trials = spec.trials()
-    done = _done_trials(parts)
+    latest = _latest_statuses(parts)
+    done = {t for t, status in latest.items() if not (retry_failed and status == "failed")}
     todo = [t for t in trials if t["trial"] not in done]
+    sequence = 1 + max((int(p.stem.split("-")[1]) for p in _parts(parts) if p.stem.count("-") == 2), default=0)
     scheduler = scheduler or os.environ.get(SCHEDULER_ENV) or None
     own_cluster = own_client = None
     if todo:
@@ -138,7 +201,8 @@ def _run_trials(spec: StudySpec, out: Path, parts: Path, scheduler, workers, pro
             finished = 0
             for future in as_completed(futures):
                 rows = future.result()
-                _write_part(parts, rows)
+                _write_part(parts, rows, sequence)
+                sequence += 1
                 finished += 1
                 if bar is not None:
                     bar.update(len(rows))
@@ -157,11 +221,20 @@ def read_table(out: str | Path):
     """The study's table (one row per trial), as a pyarrow Table sorted by trial."""
     import pyarrow.dataset as ds
 
+    import numpy as np
+    import pyarrow as pa
+
     folder = Path(out) / "trials"
-    if not folder.is_dir() or not any(folder.glob("part-*.parquet")):
+    parts = _parts(folder) if folder.is_dir() else []
+    if not parts:
         raise InputError(f"{out} holds no finished trial (no {folder}/part-*.parquet)")
-    table = ds.dataset(str(folder), format="parquet").to_table()
-    return table.sort_by("trial")
+    tables = [ds.dataset(str(p), format="parquet").to_table() for p in parts]
+    tables = [t.append_column("_written", pa.array(np.full(t.num_rows, k))) for k, t in enumerate(tables)]
+    table = pa.concat_tables(tables, promote_options="default").sort_by([("trial", "ascending"),
+                                                                          ("_written", "ascending")])
+    trial = table.column("trial").to_numpy()
+    latest = np.append(trial[1:] != trial[:-1], True) if len(trial) else np.zeros(0, dtype=bool)
+    return table.filter(pa.array(latest)).drop_columns(["_written"])
 
 
 def _describe(spec: StudySpec) -> dict:
@@ -169,5 +242,6 @@ def _describe(spec: StudySpec) -> dict:
 
     d = asdict(spec)
     d["trials"] = len(spec.controllers) * len(spec.scenarios) * len(spec.grid()) * spec.draws
+    d["spec_hash"] = spec_hash(spec)
     d["written"] = time.strftime("%Y-%m-%dT%H:%M:%S")
     return d

@@ -65,6 +65,34 @@ PARAMETERS: dict[str, str] = {
 """What a study may vary, with its meaning and unit."""
 
 INTEGER = ("encoder_bits", "delay")
+_INF = float("inf")
+DOMAINS: dict[str, tuple[float, float, bool]] = {
+    "mass_error": (0.0, 1.0, True), "com_error": (0.0, _INF, True), "geometry_error": (0.0, 1.0, True),
+    "viscous": (0.0, _INF, True), "coulomb": (0.0, _INF, True), "armature": (0.0, _INF, True),
+    "torque_constant_error": (0.0, 1.0, True), "torque_noise": (0.0, _INF, True),
+    "encoder_bits": (0.0, 64.0, True), "encoder_noise": (0.0, _INF, True), "velocity_filter_hz": (0.0, _INF, True),
+    "delay": (0.0, 1000.0, True), "rate": (0.0, _INF, False), "torque_limit": (0.0, _INF, False),
+    "estimator_error": (0.0, _INF, True), "kp": (0.0, _INF, False), "kd": (0.0, _INF, False),
+}
+"""Each parameter's domain (low, high, whether low is included; high is included when
+finite and closed, as for encoder_bits <= 64): a relative error below 1 (a mass or a torque
+constant of the wrong sign is no error), friction, noise and delays >= 0, rates, limits and
+gains > 0. Every constant, every distribution's bounds and every draw is checked against it."""
+
+
+def _in_domain(name: str, x: float) -> bool:
+    lo, hi, closed = DOMAINS[name]
+    above = x >= lo if closed else x > lo
+    below = x <= hi if name in INTEGER else x < hi if hi < _INF else True
+    return bool(np.isfinite(x) and above and below)
+
+
+def _domain_text(name: str) -> str:
+    lo, hi, closed = DOMAINS[name]
+    left = "[" if closed else "("
+    right = "]" if name in INTEGER else ")"
+    kind = "an integer in " if name in INTEGER else ""
+    return f"{kind}{left}{lo:g}, {hi:g}{right}"
 DEFAULTS: dict[str, float] = {"mass_error": 0.0, "com_error": 0.0, "geometry_error": 0.0, "viscous": 0.0,
                               "coulomb": 0.0, "armature": 0.0,
                               "torque_constant_error": 0.0, "torque_noise": 0.0, "encoder_bits": 0,
@@ -125,19 +153,30 @@ class StudySpec:
         """Every trial, in a fixed order: its id, scenario, grid point, draw, controller and the
         parameter values drawn for it."""
         out: list[dict[str, Any]] = []
+        outside: dict[tuple[int, str], list[float]] = {}
         grid = self.grid()
         for si, scenario in enumerate(self.scenarios):
             for gi, point in enumerate(grid):
                 for draw in range(self.draws):
                     rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(si, gi, draw)))
                     values = {**DEFAULTS, **{k: _draw(v, rng, k) for k, v in self.fixed.items()}}
-                    values.update({k: _draw(v, rng, k) for k, v in scenario.vary.items()})
+                    drawn = {k: _draw(v, rng, k) for k, v in scenario.vary.items()}
+                    for k, v in drawn.items():
+                        if isinstance(scenario.vary[k], dict) and not _in_domain(k, float(v)):
+                            outside.setdefault((si, k), []).append(float(v))
+                    values.update(drawn)
                     values.update(point)
                     plant_seed = int(rng.integers(2**31 - 1))
                     for controller in self.controllers:
                         out.append({"trial": len(out), "scenario": scenario.name, "grid": gi, "draw": draw,
                                     "controller": controller.name, "seed": plant_seed,
                                     "velocity": scenario.velocity or self.velocity, **values})
+        if outside:  # never dropped: refused, before anything runs
+            lines = [f"scenarios[{si}].vary.{k}: {len(v)} of {self.draws * len(grid)} draws lie outside its domain "
+                     f"{_domain_text(k)} (e.g. {v[0]:.4g}); narrow the distribution or use uniform"
+                     for (si, k), v in sorted(outside.items())]
+            raise InputError(f"study {self.name!r}: {len(lines)} error{'s' if len(lines) > 1 else ''}:\n"
+                             + "\n".join(f"  {line}" for line in lines))
         return out
 
 
@@ -155,103 +194,189 @@ def _draw(value: Any, rng: np.random.Generator, name: str) -> Any:
     return value
 
 
-def _check_value(where: str, name: str, value: Any) -> None:
+def _check_value(where: str, name: str, value: Any, errors: list[str]) -> None:
+    """Check a constant or a distribution of parameter ``name`` against its domain; append one
+    line per problem to ``errors``."""
     if name not in PARAMETERS:
-        raise InputError(f"{where}: unknown parameter {name!r}; choose from {sorted(PARAMETERS)}")
+        errors.append(f"{where}: unknown parameter {name!r}; choose from {sorted(PARAMETERS)}")
+        return
+    domain = _domain_text(name)
+
+    def number(x: Any) -> bool:
+        return isinstance(x, (int, float)) and not isinstance(x, bool) and bool(np.isfinite(x))
+
     if isinstance(value, dict):
         if len(value) != 1 or next(iter(value)) not in ("uniform", "normal", "loguniform", "choice"):
-            raise InputError(f"{where}.{name}: a distribution is {{uniform|normal|loguniform: [a, b]}} or "
-                             f"{{choice: [...]}}, got {value!r}")
+            errors.append(f"{where}.{name}: a distribution is {{uniform|normal|loguniform: [a, b]}} or "
+                          f"{{choice: [...]}}, got {value!r}")
+            return
         (kind, args), = value.items()
-        if not isinstance(args, list) or (kind != "choice" and (len(args) != 2 or not all(
-                isinstance(a, (int, float)) and not isinstance(a, bool) for a in args))):
-            raise InputError(f"{where}.{name}.{kind} needs a list {'of values' if kind == 'choice' else '[a, b]'}, "
-                             f"got {args!r}")
-        if kind == "loguniform" and min(args) <= 0:
-            raise InputError(f"{where}.{name}.loguniform needs positive bounds, got {args}")
-    elif not (isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)):
-        raise InputError(f"{where}.{name} must be a number or a distribution, got {value!r}")
+        if not isinstance(args, list) or (kind != "choice" and (len(args) != 2 or not all(number(a) for a in args))):
+            errors.append(f"{where}.{name}.{kind} needs a list {'of values' if kind == 'choice' else '[a, b]'} of "
+                          f"finite numbers, got {args!r}")
+            return
+        if kind == "choice":
+            if not args:
+                errors.append(f"{where}.{name}.choice needs at least one value")
+            for v in args:
+                _check_value(f"{where}.{name}.choice", name, v, errors)
+        elif kind == "normal":
+            if not args[1] > 0:
+                errors.append(f"{where}.{name}.normal: the standard deviation must be > 0, got {args[1]!r}")
+            if not _in_domain(name, float(args[0])):
+                errors.append(f"{where}.{name}.normal: the mean {args[0]!r} lies outside {name}'s domain {domain}")
+        else:
+            lo, hi = (float(x) for x in args)
+            if not lo <= hi:
+                errors.append(f"{where}.{name}.{kind}: the bounds [{args[0]!r}, {args[1]!r}] are reversed: give "
+                              "[low, high]")
+            if kind == "loguniform" and not lo > 0:
+                errors.append(f"{where}.{name}.loguniform needs positive bounds, got {args}")
+            for x in (lo, hi):
+                if not _in_domain(name, x):
+                    errors.append(f"{where}.{name}.{kind}: the bound {x:g} lies outside {name}'s domain {domain}")
+    elif not number(value):
+        errors.append(f"{where}.{name} must be a finite number or a distribution, got {value!r}")
+    elif name in INTEGER and float(value) != int(value):
+        errors.append(f"{where}.{name} must be an integer, got {value!r}")
+    elif not _in_domain(name, float(value)):
+        errors.append(f"{where}.{name} = {value!r} lies outside its domain {domain}")
 
 
 def parse(data: dict, folder: str | Path = ".", source: str = "study") -> StudySpec:
-    """A :class:`StudySpec` from a parsed study file; ``folder`` resolves relative paths."""
+    """A :class:`StudySpec` from a parsed study file; ``folder`` resolves relative paths.
+
+    Every key, value and distribution is checked before anything runs, against the domain of
+    its parameter (:data:`DOMAINS`); so are the draws the trials will take (none is dropped
+    later). Raises one :class:`InputError` whose lines name every problem found."""
     if not isinstance(data, dict):
         raise InputError(f"{source}: a study is a mapping, got {type(data).__name__}")
+    errors: list[str] = []
     known = {"name", "mechanism", "motion", "duration", "rate", "plant", "seed", "draws", "velocity", "controllers",
              "scenarios", "fixed", "sweep", "description"}
-    unknown = set(data) - known
+    unknown = set(map(str, data)) - known
     if unknown:
-        raise InputError(f"{source}: unknown keys {sorted(unknown)}; a study has {sorted(known)}")
-    if "mechanism" not in data:
-        raise InputError(f"{source}: mechanism: is missing (a built-in name or a robot folder)")
+        errors.append(f"unknown keys {sorted(unknown)}; a study has {sorted(known)}")
+    mechanism = data.get("mechanism")
+    if mechanism is None:
+        errors.append("mechanism: is missing (a built-in name or a robot folder)")
+    else:
+        problem = _mechanism_problem(str(mechanism), Path(folder))
+        if problem:
+            errors.append(problem)
     controllers = []
-    for k, c in enumerate(data.get("controllers") or []):
+    entries = data.get("controllers") or []
+    if not isinstance(entries, list):
+        errors.append(f"controllers must be a list of mappings, got {entries!r}")
+        entries = []
+    for k, c in enumerate(entries):
         if not isinstance(c, dict) or "name" not in c:
-            raise InputError(f"{source}: controllers[{k}] must be a mapping with a name, got {c!r}")
+            errors.append(f"controllers[{k}] must be a mapping with a name, got {c!r}")
+            continue
         extra = set(c) - {"name", "law", "allocation", "form"}
         if extra:
-            raise InputError(f"{source}: controllers[{k}] has unknown keys {sorted(extra)}")
+            errors.append(f"controllers[{k}] has unknown keys {sorted(extra)} (name, law, allocation, form)")
         spec = ControllerSpec(str(c["name"]), str(c.get("law", "consistent")), str(c.get("allocation", "min-norm")),
                               str(c.get("form", "projected")))
         for key, options in (("law", LAWS), ("allocation", ALLOCATIONS), ("form", FORMS)):
             if getattr(spec, key) not in options:
-                raise InputError(f"{source}: controllers[{k}].{key} must be one of {options}, got "
-                                 f"{getattr(spec, key)!r}")
+                errors.append(f"controllers[{k}].{key} must be one of {options}, got {getattr(spec, key)!r}")
         controllers.append(spec)
-    if not controllers:
-        raise InputError(f"{source}: controllers: name at least one controller")
-    if len({c.name for c in controllers}) != len(controllers):
-        raise InputError(f"{source}: controllers: two have the same name")
-    scenarios = []
-    for k, sc in enumerate(data.get("scenarios") or [{"name": "nominal"}]):
-        if not isinstance(sc, dict) or "name" not in sc:
-            raise InputError(f"{source}: scenarios[{k}] must be a mapping with a name, got {sc!r}")
-        vary = sc.get("vary") or {}
-        if not isinstance(vary, dict):
-            raise InputError(f"{source}: scenarios[{k}].vary must be a mapping of parameters")
-        extra = set(sc) - {"name", "vary", "velocity"}
-        if extra:
-            raise InputError(f"{source}: scenarios[{k}] has unknown keys {sorted(extra)} (name, vary, velocity)")
-        for name, value in vary.items():
-            _check_value(f"{source}: scenarios[{k}].vary", name, value)
-        velocity = sc.get("velocity")
-        if velocity not in (None, "measured", "differentiate"):
-            raise InputError(f"{source}: scenarios[{k}].velocity must be measured or differentiate, got {velocity!r}")
-        scenarios.append(Scenario(str(sc["name"]), dict(vary), velocity))
+    if not controllers and not any(e.startswith("controllers") for e in errors):
+        errors.append("controllers: name at least one controller")
+    names = [c.name for c in controllers]
+    for name in sorted({n for n in names if names.count(n) > 1}):
+        errors.append(f"controllers: two are named {name!r}; give each its own name")
     fixed = data.get("fixed") or {}
     if not isinstance(fixed, dict):
-        raise InputError(f"{source}: fixed must be a mapping of parameters")
+        errors.append("fixed must be a mapping of parameters")
+        fixed = {}
     for name, value in fixed.items():
-        _check_value(f"{source}: fixed", name, value)
+        _check_value("fixed", str(name), value, errors)
     sweep = data.get("sweep") or {}
     if not isinstance(sweep, dict):
-        raise InputError(f"{source}: sweep must be a mapping of parameter -> list of values")
+        errors.append("sweep must be a mapping of parameter -> list of values")
+        sweep = {}
     for name, values in sweep.items():
         if not isinstance(values, list) or not values:
-            raise InputError(f"{source}: sweep.{name} must be a non-empty list of values")
+            errors.append(f"sweep.{name} must be a non-empty list of values")
+            continue
         for v in values:
-            _check_value(f"{source}: sweep", name, v)
+            _check_value("sweep", str(name), v, errors)
+        if name in fixed:
+            errors.append(f"sweep.{name}: {name!r} is also in fixed; keep one")
+    scenarios = []
+    entries = data.get("scenarios") or [{"name": "nominal"}]
+    if not isinstance(entries, list):
+        errors.append(f"scenarios must be a list of mappings, got {entries!r}")
+        entries = []
+    for k, sc in enumerate(entries):
+        if not isinstance(sc, dict) or "name" not in sc:
+            errors.append(f"scenarios[{k}] must be a mapping with a name, got {sc!r}")
+            continue
+        vary = sc.get("vary") or {}
+        if not isinstance(vary, dict):
+            errors.append(f"scenarios[{k}].vary must be a mapping of parameters")
+            vary = {}
+        extra = set(sc) - {"name", "vary", "velocity"}
+        if extra:
+            errors.append(f"scenarios[{k}] has unknown keys {sorted(extra)} (name, vary, velocity)")
+        for name, value in vary.items():
+            _check_value(f"scenarios[{k}].vary", str(name), value, errors)
+            if name in sweep:
+                errors.append(f"scenarios[{k}].vary.{name}: {name!r} is also swept; keep one")
+        velocity = sc.get("velocity")
+        if velocity not in (None, "measured", "differentiate"):
+            errors.append(f"scenarios[{k}].velocity must be measured or differentiate, got {velocity!r}")
+        scenarios.append(Scenario(str(sc["name"]), dict(vary), velocity))
+    names = [s.name for s in scenarios]
+    for name in sorted({n for n in names if names.count(n) > 1}):
+        errors.append(f"scenarios: two are named {name!r}; give each its own name (their trials would merge)")
     draws = data.get("draws", 1)
     if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
-        raise InputError(f"{source}: draws must be a positive integer, got {draws!r}")
+        errors.append(f"draws must be a positive integer, got {draws!r}")
+        draws = 1
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(f"{source}: seed must be a non-negative integer, got {seed!r}")
-    for key in ("duration", "rate"):
-        v = data.get(key, 3.0 if key == "duration" else 1000.0)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-            raise InputError(f"{source}: {key} must be a positive number, got {v!r}")
-    if data.get("plant", "internal") not in ("internal", "mujoco"):
-        raise InputError(f"{source}: plant must be internal or mujoco, got {data.get('plant')!r}")
-    if data.get("motion", "paper") not in ("paper", "default"):
-        raise InputError(f"{source}: motion must be paper or default, got {data.get('motion')!r}")
-    if data.get("velocity", "differentiate") not in ("differentiate", "measured"):
-        raise InputError(f"{source}: velocity must be differentiate or measured, got {data.get('velocity')!r}")
-    return StudySpec(str(data.get("name", "study")), str(data["mechanism"]), str(data.get("motion", "paper")),
-                     float(data.get("duration", 3.0)), float(data.get("rate", 1000.0)),
-                     str(data.get("plant", "internal")),
+        errors.append(f"seed must be a non-negative integer, got {seed!r}")
+        seed = 0
+    timing = {}
+    for key, default in (("duration", 3.0), ("rate", 1000.0)):
+        v = data.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and np.isfinite(v)):
+            errors.append(f"{key} must be a finite positive number [{'s' if key == 'duration' else 'Hz'}], got {v!r}")
+            v = default
+        timing[key] = float(v)
+    if timing["duration"] * timing["rate"] < 1.0:
+        errors.append(f"duration {timing['duration']:g} s is shorter than one control period at {timing['rate']:g} Hz")
+    for key, options, default in (("plant", ("internal", "mujoco"), "internal"), ("motion", ("paper", "default"), "paper"),
+                                  ("velocity", ("differentiate", "measured"), "differentiate")):
+        if data.get(key, default) not in options:
+            errors.append(f"{key} must be {' or '.join(options)}, got {data.get(key)!r}")
+    if errors:
+        raise InputError(f"{source}: {len(errors)} error{'s' if len(errors) > 1 else ''}:\n"
+                         + "\n".join(f"  {e}" for e in errors))
+    spec = StudySpec(str(data.get("name", "study")), str(mechanism), str(data.get("motion", "paper")),
+                     timing["duration"], timing["rate"], str(data.get("plant", "internal")),
                      int(seed), int(draws), str(data.get("velocity", "differentiate")), tuple(controllers),
                      tuple(scenarios), dict(fixed), dict(sweep), str(Path(folder).resolve()))
+    spec.trials()  # every draw within its domain, or the InputError that names them
+    return spec
+
+
+def _mechanism_problem(mechanism: str, folder: Path) -> str | None:
+    """Why ``mechanism`` names neither a built-in nor a robot folder (None when it does)."""
+    from ... import mechanisms
+
+    if mechanism in mechanisms.names():
+        return None
+    path = Path(mechanism)
+    path = path if path.is_absolute() else folder / path
+    target = path if path.suffix in (".yaml", ".yml") else path / "robot.yaml"
+    if target.is_file():
+        return None
+    return (f"mechanism: {mechanism!r} is neither a built-in ({', '.join(mechanisms.names())}) nor a robot folder "
+            f"(no {target})")
 
 
 BUILTIN = {name: Path(__file__).with_name(f"{name}.yaml")
