@@ -4,6 +4,7 @@ against the manifold, robot physics checked at load, options validated where the
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -378,3 +379,57 @@ def test_failed_trials_are_retried_on_request_and_an_all_failed_study_exits_nonz
     assert len(read_table(out).to_pylist()) == 2  # each trial's latest row only
     assert main(["study", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 1  # no retry: no new part
     assert sorted((out / "trials").glob("part-*.parquet")) == retried
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sim") / "five-bar"
+    assert main(["simulate", "five-bar", "--duration", "0.2", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def _folder_with_log(simulated: Path, tmp_path: Path, write_log) -> Path:
+    import shutil
+
+    folder = tmp_path / "run"
+    shutil.copytree(simulated, folder)
+    write_log(folder / "log.npz")
+    return folder
+
+
+@pytest.mark.parametrize("case, match", [
+    ("truncated", "is not a readable .npz log"),
+    ("not-npz", "is not a readable .npz log"),
+    ("nan", "q holds non-finite or non-numeric values"),
+    ("other-mechanism", "is a log of the mechanism 'four-rrr', but its folder's metrics.json names 'five-bar'"),
+    ("short-rows", "tau_a has shape"),
+    ("missing", r"lacks the arrays \['phi'\]"),
+])
+def test_view_checks_the_log_it_draws(simulated, tmp_path, capsys, case, match):
+    with np.load(simulated / "log.npz") as f:
+        arrays = {k: f[k] for k in f.files}
+
+    def write(path: Path) -> None:
+        if case == "truncated":
+            data = (simulated / "log.npz").read_bytes()
+            path.write_bytes(data[: len(data) // 2])
+        elif case == "not-npz":
+            path.write_text("t,q\n0,1\n")
+        else:
+            a = dict(arrays)
+            if case == "nan":
+                a["q"] = a["q"].copy()
+                a["q"][3, 1] = np.nan
+            elif case == "other-mechanism":
+                a["mechanism"] = np.array("four-rrr")
+            elif case == "short-rows":
+                a["tau_a"] = a["tau_a"][:-5]
+            elif case == "missing":
+                del a["phi"]
+            np.savez(path, **a)
+
+    folder = _folder_with_log(simulated, tmp_path, write)
+    assert main(["view", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(match, err) and err.count("\n") == 1 and "internal error" not in err
+    assert main(["view", str(simulated)]) == 0  # the intact folder draws

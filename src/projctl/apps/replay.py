@@ -502,11 +502,58 @@ def _mechanism_of(metrics: dict, folder: Path) -> Mechanism:
                      "folder that exists here")
 
 
+LOG_ARRAYS = ("t", "q", "tau_a", "x", "x_d", "phi", "status", "assumption1_margin", "actuation_margin",
+              "task_margin")
+"""What a replay page reads of a run's log."""
+
+
+def read_log(path: Path, mech: Mechanism) -> dict[str, np.ndarray]:
+    """A run's log (``log.npz``) checked against the mechanism it is drawn on: a readable npz
+    with :data:`LOG_ARRAYS`, of this mechanism (its name and passive joints, as the log
+    records them), with one row per sample of the right width, and finite numbers.
+
+    Raises:
+        InputError: naming the file and what is wrong.
+    """
+    import zipfile
+
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            log = {k: f[k] for k in f.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        raise InputError(f"{path} is not a readable .npz log ({type(exc).__name__}: {exc}); rerun projctl "
+                         "simulate to write it again") from exc
+    missing = [k for k in LOG_ARRAYS if k not in log]
+    if missing:
+        raise InputError(f"{path} lacks the arrays {missing}: it is not a log written by projctl simulate")
+    name = str(log["mechanism"]) if "mechanism" in log else None
+    if name is not None and name != mech.name:
+        raise InputError(f"{path} is a log of the mechanism {name!r}, but its folder's metrics.json names "
+                         f"{mech.name!r}: the log would be drawn on the wrong mechanism")
+    if "passive" in log and list(np.asarray(log["passive"]).ravel()) != list(mech.passive):
+        raise InputError(f"{path}: its passive joints {np.asarray(log['passive']).tolist()} are not "
+                         f"{mech.name!r}'s {mech.passive.tolist()}: a log of another model")
+    k = np.asarray(log["t"]).shape[0] if np.ndim(log["t"]) == 1 else -1
+    shapes = {"t": (k,), "q": (k, mech.N), "tau_a": (k, mech.n), "status": (k,), "assumption1_margin": (k,),
+              "actuation_margin": (k,), "task_margin": (k,)}
+    for key, shape in shapes.items():
+        if k < 1 or np.shape(log[key]) != shape:
+            raise InputError(f"{path}: {key} has shape {np.shape(log[key])}, expected {shape} (samples x "
+                             f"{mech.name!r}'s coordinates or motors): a truncated log, or another mechanism's")
+    for key in ("x", "x_d", "phi"):
+        if np.shape(log[key])[:1] != (k,):
+            raise InputError(f"{path}: {key} has {np.shape(log[key])[:1]} rows, expected {k}")
+    for key in ("t", "q", "tau_a", "x", "x_d", "phi"):
+        values = np.asarray(log[key])
+        if values.dtype.kind not in "fiu" or not np.all(np.isfinite(values)):
+            raise InputError(f"{path}: {key} holds non-finite or non-numeric values: a log is written with finite "
+                             "numbers only; rerun projctl simulate")
+    return log
+
+
 def view(run_dir: str | Path) -> list[Path]:
     """Write the replay page(s) of a run folder: ``replay.html`` for a ``projctl simulate`` folder;
     one page per run and an ``index.html`` for a ``projctl reproduce`` folder."""
-    from ..simulation.results import Results
-
     folder = Path(run_dir)
     meta = folder / "metrics.json"
     if not meta.is_file():
@@ -523,7 +570,7 @@ def view(run_dir: str | Path) -> list[Path]:
             log_path = folder / f"{name}.npz"
             if not log_path.is_file():
                 continue
-            log = Results.load_npz(log_path)
+            log = read_log(log_path, mech)
             page = write_replay(mech, log, folder / f"{name}.html", metrics=run_metrics,
                                 title=f"{mech.name}: run {name}", limit=_limit(run_metrics, mech))
             pages.append(page)
@@ -534,7 +581,7 @@ def view(run_dir: str | Path) -> list[Path]:
     log_path = folder / "log.npz"
     if not log_path.is_file():
         raise InputError(f"{folder} has no log.npz: name a folder written by projctl simulate")
-    return [write_replay(mech, Results.load_npz(log_path), folder / "replay.html", metrics=metrics,
+    return [write_replay(mech, read_log(log_path, mech), folder / "replay.html", metrics=metrics,
                          title=f"{mech.name}: {metrics.get('law', '')} law, {metrics.get('allocation', '')}",
                          limit=_limit(metrics, mech))]
 
