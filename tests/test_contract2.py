@@ -433,3 +433,19 @@ def test_view_checks_the_log_it_draws(simulated, tmp_path, capsys, case, match):
     err = capsys.readouterr().err
     assert re.search(match, err) and err.count("\n") == 1 and "internal error" not in err
     assert main(["view", str(simulated)]) == 0  # the intact folder draws
+
+
+def test_check_verdicts_are_one_short_line_with_details_below(tmp_path, capsys):
+    # a robot whose loop cannot close: a two-link arm whose tip must reach 5 m away
+    folder = tmp_path / "robot"
+    assert main(["export", "five-bar", str(folder), "--urdf"]) == 0
+    (folder / "robot.yaml").write_text("name_mot: [m1, m2]\nclosures:\n  - {frame: p1_tip, translation: [1], "
+                                       "target: {xyz: [0, 5, 0]}}\n")
+    assert main(["check", str(folder)]) == 1
+    out = capsys.readouterr().out
+    verdicts = [line for line in out.splitlines() if line.startswith("verdict:")]
+    assert verdicts and all(len(line) <= 200 for line in verdicts)
+    assert "cannot be assembled" in verdicts[0] and "open loops" in out  # the details follow, indented
+    assert main(["check", "five-bar", "--samples", "30"]) == 0
+    out = capsys.readouterr().out
+    assert all(len(line) <= 200 for line in out.splitlines() if line.startswith(("verdict:", "Assumption 1")))

@@ -41,6 +41,22 @@ def cmd_mechanisms(args) -> int:
     return 0
 
 
+VERDICT_WIDTH = 200
+"""The longest verdict line: its details go on the lines below, one clause each."""
+
+
+def _verdict(head: str, details: str | list[str] = ()) -> None:
+    """Print a verdict: one line of at most VERDICT_WIDTH characters, then its details, one
+    clause (a '; '-separated part) per indented line."""
+    parts = [p.strip() for p in details.split("; ")] if isinstance(details, str) else list(details)
+    if len(head) > VERDICT_WIDTH:  # (a head is short by construction; never cut a word silently)
+        parts.insert(0, head)
+        head = head[: VERDICT_WIDTH - 26].rsplit(" ", 1)[0] + " ... (details below)"
+    print(head)
+    for part in filter(None, parts):
+        print(f"  {part}")
+
+
 def cmd_check(args) -> int:
     from ..model.diagnostics import (diagnose, diagnose_path, diagnose_workspace, format_table,
                                      require_assembled_home, sample_reachable, sample_verdict, undetermined_passive,
@@ -51,7 +67,7 @@ def cmd_check(args) -> int:
     try:
         mech = _load(args.name)
     except AssemblyError as exc:  # the verdict of a robot file whose loops do not close
-        print(f"verdict: cannot be assembled ({exc})")
+        _verdict("verdict: cannot be assembled: the loops do not close at the file's pose (details below)", str(exc))
         return 1
     require_assembled_home(mech, "check")
     unreachable = 0
@@ -83,6 +99,10 @@ def cmd_check(args) -> int:
               + (f"; {mech.assembly_note}" if mech.assembly_note else ""))
     if len(rows) <= 20:
         print(format_table(rows))
+        if unreachable:  # the verdict rests on few configurations: say how few, of how many drawn
+            total = len(rows) + unreachable
+            print(f"{total} motor positions drawn: {len(rows)} reached, {unreachable} out of reach "
+                  f"({100 * unreachable / total:.1f} %); the verdict rests on the {len(rows)} reached")
     else:
         kinds = [sample_verdict(mech, r) for r in rows]
         total = len(rows) + unreachable
@@ -108,18 +128,23 @@ def cmd_check(args) -> int:
         off = [i for i, r in enumerate(rows) if not r.phi_norm <= MANIFOLD_TOLERANCE]
         if off:
             worst = max(rows[i].phi_norm for i in off)
-            print(f"verdict: the log is off the constraint manifold at {len(off)} of {len(rows)} rows checked")
-            print(f"  largest |phi| {worst:.3g} [rad or m] > {MANIFOLD_TOLERANCE:g} (first at row {off[0] * args.every}):"
-                  f" it is not a log of this assembly of {mech.name!r}, so no margin here applies to it")
+            _verdict(f"verdict: the log is off the constraint manifold at {len(off)} of {len(rows)} rows checked",
+                     [f"largest |phi| {worst:.3g} [rad or m] > {MANIFOLD_TOLERANCE:g} (first at row "
+                      f"{off[0] * args.every}): it is not a log of this assembly of {mech.name!r}, so no margin here "
+                      "applies to it"])
             return 1
     kind, detail = verdict(mech, rows)
-    print(f"verdict: {kind} ({detail})")
+    line = f"verdict: {kind} ({detail})"
+    if len(line) <= VERDICT_WIDTH:
+        print(line)
+    else:
+        _verdict(f"verdict: {kind}", detail)
     failed = [i for i, r in enumerate(rows) if not r.assumption1]
     if failed:
         d = rows[failed[0]]
         why = "underactuated (d > n)" if d.d > mech.n else "A_p loses column rank"
-        print(f"Assumption 1 FAILS at {len(failed)} of {len(rows)} configurations: {why}; "
-              f"undetermined passive joints: {undetermined_passive(mech, mech.projection(rows[failed[0]].q))}")
+        _verdict(f"Assumption 1 FAILS at {len(failed)} of {len(rows)} configurations: {why}",
+                 [f"undetermined passive joints: {undetermined_passive(mech, mech.projection(rows[failed[0]].q))}"])
         return 1
     print(f"Assumption 1 holds at all {len(rows)} configurations "
           f"(smallest margin {min(r.assumption1_margin for r in rows):.4g})")
