@@ -449,3 +449,105 @@ def test_check_verdicts_are_one_short_line_with_details_below(tmp_path, capsys):
     assert main(["check", "five-bar", "--samples", "30"]) == 0
     out = capsys.readouterr().out
     assert all(len(line) <= 200 for line in out.splitlines() if line.startswith(("verdict:", "Assumption 1")))
+
+
+# ---------------------------------------------------------------- property-based (Hypothesis, derandomized)
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_PROPERTY = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+_numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64), st.integers(-3, 3),
+                     st.sampled_from([0.0, -0.0, 1e-300, -1e-3, 1e300]))
+_junk = st.one_of(st.none(), st.booleans(), _numbers, st.text(max_size=4), st.lists(_numbers, max_size=5),
+                  st.dictionaries(st.text(max_size=3), _numbers, max_size=2))
+
+
+@_PROPERTY
+@given(mass=_numbers, moments=st.lists(_numbers, min_size=6, max_size=6))
+def test_any_urdf_inertia_loads_as_physics_or_is_refused(five_bar_files, tmp_path_factory, mass, moments):
+    import pinocchio as pin
+
+    folder = tmp_path_factory.mktemp("robot")
+    text = (five_bar_files / "robot.urdf").read_text()
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    inertia = "<inertia " + " ".join(f'{k}="{v!r}"' for k, v in zip(keys, moments)) + " />"
+    start = text.index("<mass", text.index("<inertial>", text.index("<inertial>") + 1))
+    end = text.index("</inertial>", start)
+    (folder / "robot.urdf").write_text(text[:start] + f'<mass value="{mass!r}" />{inertia}' + text[end:])
+    (folder / "robot.yaml").write_text((five_bar_files / "robot.yaml").read_text())
+    try:
+        mech = projctl.load_robot(folder)
+    except projctl.ModelError as exc:
+        assert "robot.urdf" in str(exc)
+        return
+    except projctl.AssemblyError:
+        return
+    # loaded: every body is a rigid body, so M(home) is positive semi-definite
+    data = mech.model.createData()
+    M = pin.crba(mech.model, data, mech.home)
+    M = np.triu(M) + np.triu(M, 1).T
+    assert np.linalg.eigvalsh(M).min() >= -1e-9 * max(1.0, np.abs(M).max())
+
+
+_study_values = st.one_of(_numbers, st.dictionaries(st.sampled_from(["uniform", "normal", "loguniform", "choice",
+                                                                      "gauss"]),
+                                                     st.lists(_numbers, max_size=3), min_size=1, max_size=2))
+_parameters = st.sampled_from(["viscous", "kp", "delay", "encoder_bits", "mass_error", "rate", "colour"])
+
+
+@_PROPERTY
+@given(fixed=st.dictionaries(_parameters, _study_values, max_size=3),
+       vary=st.dictionaries(_parameters, _study_values, max_size=3),
+       top=st.dictionaries(st.sampled_from(["duration", "rate", "draws", "seed", "mechanism", "plant"]), _junk,
+                           max_size=3))
+def test_any_study_spec_parses_into_trials_within_their_domains_or_is_refused(fixed, vary, top):
+    from projctl.apps.studies.spec import DOMAINS, _in_domain, parse
+
+    data = {**STUDY, "fixed": fixed, "scenarios": [{"name": "a", "vary": vary}], **top}
+    try:
+        spec = parse(data)
+    except projctl.InputError as exc:
+        assert str(exc)
+        return
+    for trial in spec.trials():
+        for name in DOMAINS:
+            if name in trial:
+                assert _in_domain(name, float(trial[name])), (name, trial[name])
+        for name in ("encoder_bits", "delay"):
+            assert float(trial[name]) == int(trial[name])
+
+
+@_PROPERTY
+@given(signs=_junk, floor=_junk, weights=_junk, internal=_junk)
+def test_any_option_object_is_valid_when_made_or_refused(signs, floor, weights, internal):
+    from projctl.core.allocation import AllocationOptions, Preload
+
+    try:
+        pre = Preload(signs, floor)
+    except projctl.InputError:
+        pre = None
+    else:
+        assert set(pre.signs.tolist()) <= {1.0, -1.0} and np.all(np.isfinite(pre.floor)) and np.all(pre.floor >= 0)
+        assert pre.signs.shape == pre.floor.shape
+    try:
+        opts = AllocationOptions(weights=weights, preload=pre, internal=internal)
+    except projctl.InputError:
+        return
+    assert opts.weights is None or (np.all(np.isfinite(opts.weights)) and np.all(opts.weights > 0))
+    assert opts.internal is None or np.all(np.isfinite(opts.internal))
+
+
+@_PROPERTY
+@given(keys=st.lists(st.sampled_from(["a", "b", "home", "name_mot"]), min_size=1, max_size=5),
+       nested=st.booleans())
+def test_yaml_with_a_key_twice_is_refused_and_without_is_read(keys, nested):
+    from projctl.core import yamlfile
+
+    body = "".join(f"{'  ' if nested else ''}{k}: {i}\n" for i, k in enumerate(keys))
+    text = ("outer:\n" + body) if nested else body
+    if len(set(keys)) < len(keys):
+        with pytest.raises(yamlfile.DuplicateKeyError, match="is given twice, on lines"):
+            yamlfile.parse(text)
+    else:
+        data = yamlfile.parse(text)
+        assert (data["outer"] if nested else data) == {k: i for i, k in enumerate(keys)}
