@@ -551,3 +551,32 @@ def test_yaml_with_a_key_twice_is_refused_and_without_is_read(keys, nested):
     else:
         data = yamlfile.parse(text)
         assert (data["outer"] if nested else data) == {k: i for i, k in enumerate(keys)}
+
+
+def test_the_probes_last_finds_are_refused_in_one_line(five_bar_files, tmp_path, simulated, capsys):
+    # reversed joint limits; a study named by a list; metrics.json that is not an object;
+    # an empty log given to check --log; numbers where a log's statuses belong
+    folder = _edited(five_bar_files, tmp_path, '<limit effort="0" velocity="0" />',
+                     '<limit effort="0" velocity="0" lower="1" upper="-1" />')
+    with pytest.raises(projctl.ModelError, match=r"joint 'm1' has the limits lower 1 > upper -1"):
+        projctl.load_robot(folder)
+    from projctl.apps.studies import parse
+
+    with pytest.raises(projctl.InputError, match=r"name must be a text"):
+        parse({**STUDY, "name": [1, 2]})
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(simulated, run)
+    (run / "metrics.json").write_text("[1, 2]")
+    assert main(["view", str(run)]) == 2
+    assert "must hold a JSON object" in capsys.readouterr().err
+    with np.load(simulated / "log.npz") as f:
+        arrays = {k: f[k] for k in f.files}
+    np.savez(tmp_path / "empty.npz", **{k: v[:0] if v.ndim else v for k, v in arrays.items()})
+    assert main(["check", "five-bar", "--log", str(tmp_path / "empty.npz")]) == 2
+    assert "must be one row of finite numbers per sample" in capsys.readouterr().err
+    shutil.copytree(simulated, tmp_path / "run2")
+    np.savez(tmp_path / "run2" / "log.npz", **{**arrays, "status": np.zeros(len(arrays["t"]))})
+    assert main(["view", str(tmp_path / "run2")]) == 2
+    assert "not the status names" in capsys.readouterr().err

@@ -193,11 +193,15 @@ def _read_log_q(path: str) -> np.ndarray:
             if "q" not in log.files:
                 raise InputError(f"--log {path} has no 'q' array (it holds {log.files}); pass a log.npz written "
                                  "by projctl simulate")
-            return np.array(log["q"])
+            q = np.array(log["q"])
     except FileNotFoundError as exc:
         raise InputError(f"--log {path}: no such file") from exc
     except (OSError, ValueError, EOFError) as exc:
         raise InputError(f"--log {path} is not a readable .npz log ({type(exc).__name__}: {exc})") from exc
+    if q.ndim != 2 or q.shape[0] < 1 or q.dtype.kind not in "fiu" or not np.all(np.isfinite(q)):
+        raise InputError(f"--log {path}: its 'q' must be one row of finite numbers per sample, got an array of "
+                         f"shape {q.shape} ({q.dtype})")
+    return q
 
 
 def _read_trajectory(path: str):
@@ -217,7 +221,10 @@ def _read_trajectory(path: str):
             raise InputError(f"--trajectory {path}: {yamlfile.message(exc)}") from exc
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"--trajectory {path}: not a readable text file ({exc})") from exc
-        return trajectory_from_spec(spec, p.parent)
+        try:
+            return trajectory_from_spec(spec, p.parent)
+        except InputError as exc:
+            raise InputError(f"--trajectory {path}: {exc}") from exc
     return trajectory_from_spec(str(p))
 
 

@@ -543,6 +543,8 @@ def read_log(path: Path, mech: Mechanism) -> dict[str, np.ndarray]:
     for key in ("x", "x_d", "phi"):
         if np.shape(log[key])[:1] != (k,):
             raise InputError(f"{path}: {key} has {np.shape(log[key])[:1]} rows, expected {k}")
+    if np.asarray(log["status"]).dtype.kind not in "US":
+        raise InputError(f"{path}: status holds {np.asarray(log['status']).dtype} values, not the status names")
     for key in ("t", "q", "tau_a", "x", "x_d", "phi"):
         values = np.asarray(log[key])
         if values.dtype.kind not in "fiu" or not np.all(np.isfinite(values)):
@@ -562,6 +564,9 @@ def view(run_dir: str | Path) -> list[Path]:
         metrics = json.loads(meta.read_text())
     except (OSError, ValueError) as exc:
         raise InputError(f"{meta} is not readable JSON ({exc})") from exc
+    if not isinstance(metrics, dict):
+        raise InputError(f"{meta} must hold a JSON object (the metrics projctl simulate writes), got a "
+                         f"{type(metrics).__name__}")
     mech = _mechanism_of(metrics, folder)
     if "runs" in metrics and isinstance(metrics["runs"], dict):
         pages = []

@@ -99,6 +99,9 @@ def check_urdf(urdf: Path) -> UrdfFacts:
             name = str(joint.get("name"))
             lo = _number(urdf, f"joint {name!r}: limit lower", limit.get("lower"))
             hi = _number(urdf, f"joint {name!r}: limit upper", limit.get("upper"))
+            if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+                raise ModelError(f"{urdf}: joint {name!r} has the limits lower {lo:g} > upper {hi:g} (or not finite): "
+                                 "give lower <= upper [rad or m]")
             if lo < hi:
                 limits[name] = (lo, hi)
     return UrdfFacts(limits)

@@ -257,8 +257,13 @@ def parse(data: dict, folder: str | Path = ".", source: str = "study") -> StudyS
     unknown = set(map(str, data)) - known
     if unknown:
         errors.append(f"unknown keys {sorted(unknown)}; a study has {sorted(known)}")
+    if not isinstance(data.get("name", "study"), str) or not str(data.get("name", "study")).strip():
+        errors.append(f"name must be a text, the study's name, got {data.get('name')!r}")
     mechanism = data.get("mechanism")
-    if mechanism is None:
+    if mechanism is not None and not isinstance(mechanism, str):
+        errors.append(f"mechanism must be a text (a built-in name or a robot folder), got {mechanism!r}")
+        mechanism = None
+    elif mechanism is None:
         errors.append("mechanism: is missing (a built-in name or a robot folder)")
     else:
         problem = _mechanism_problem(str(mechanism), Path(folder))
