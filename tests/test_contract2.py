@@ -580,3 +580,27 @@ def test_the_probes_last_finds_are_refused_in_one_line(five_bar_files, tmp_path,
     np.savez(tmp_path / "run2" / "log.npz", **{**arrays, "status": np.zeros(len(arrays["t"]))})
     assert main(["view", str(tmp_path / "run2")]) == 2
     assert "not the status names" in capsys.readouterr().err
+
+
+def test_a_command_more_than_a_period_can_take_is_runaway():
+    mech = projctl.mechanisms.load("five-bar")
+    state = mech.initial_state()
+    x = mech.task_value(state.q)
+    far = x + np.array([0.05, 0.0])
+
+    def hold(target):
+        return lambda t: (target, 0 * x, 0 * x)
+
+    # K_P e = 1e8 * 0.05 = 5e6 m/s^2: (1/2) |qdd| T^2 > 0.1 rad at 1 kHz, margins all fine
+    ctrl = projctl.TrackingController(mech, hold(far), Kp=1e8, Kd=2e4)
+    out = ctrl.torque(0.0, state.q, state.qdot)
+    assert out.runaway and not out.near_singular and out.status == "runaway"
+    assert 0.5 * np.abs(out.qdd).max() * 1e-6 > 0.1  # the rule, from the law's own acceleration
+    ctrl.singular_torque_cap = 2.0
+    assert np.abs(ctrl.torque(0.0, state.q, state.qdot).tau_a).max() <= 2.0  # the cap applies to it
+    # at 10 kHz the same command fits a period: (1/2) |qdd| T^2 is 100 times smaller
+    fast = projctl.TrackingController(mech, hold(far), Kp=1e8, Kd=2e4, rate=1e4)
+    if 0.5 * np.abs(out.qdd).max() * 1e-8 <= 0.1:
+        assert fast.torque(0.0, state.q, state.qdot).status != "runaway"
+    # the gains of every day, at the target: ok
+    assert projctl.TrackingController(mech, hold(x)).torque(0.0, state.q, state.qdot).status == "ok"

@@ -94,6 +94,7 @@ void bind_allocation(nb::module_& m) {
           "settings"_a, "n"_a)
       .def("set_singular_margin", &projctl::Actuation::set_singular_margin, "margin"_a)
       .def("set_singular_cap", &projctl::Actuation::set_singular_cap, "cap"_a)
+      .def("set_period", &projctl::Actuation::set_period, "period"_a)
       .def(
           "set_friction",
           [](projctl::Actuation& a, const Vec& viscous, const Vec& coulomb, double velocity) {
@@ -132,5 +133,6 @@ void bind_allocation(nb::module_& m) {
       .def_ro("tau_perp", &projctl::Command::tau_perp)
       .def_ro("allocation", &projctl::Command::allocation)
       .def_ro("status", &projctl::Command::status)
-      .def_ro("near_singular", &projctl::Command::near_singular);
+      .def_ro("near_singular", &projctl::Command::near_singular)
+      .def_ro("runaway", &projctl::Command::runaway);
 }

@@ -176,7 +176,11 @@ void bind_controller(nb::module_& m) {
       .def_prop_ro("task_margin", [](const projctl::StepOutput& s) { return s.result.law.sc[projctl::kTask]; },
                    "sigma_min(Lambda P).")
       .def_prop_ro("near_singular", [](const projctl::StepOutput& s) { return s.command.near_singular; },
-                   "A margin is below the controller's singular_margin.")
+                   "A margin, or the product of the actuation and task margins, is below the controller's "
+                   "singular_margin.")
+      .def_prop_ro("runaway", [](const projctl::StepOutput& s) { return s.command.runaway; },
+                   "The commanded acceleration alone would move a joint by more than 0.1 rad (or m) within one "
+                   "control period: a torque out of proportion.")
       .def_prop_ro("estimator_jump", [](const projctl::StepOutput& s) { return s.result.law.sc[projctl::kJumped] > 0.5; },
                    "The passive-joint estimate has jumped since the last reset.")
       .def_prop_ro("restarted", [](const projctl::StepOutput& s) { return s.restarted; },
@@ -223,6 +227,8 @@ void bind_controller(nb::module_& m) {
            "settings"_a, "n"_a)
       .def("set_singular_cap", [](PyController& c, const Vec& cap) { c.ctrl->actuation().set_singular_cap(cap); },
            "cap"_a)
+      .def("set_period", [](PyController& c, double period) { c.ctrl->actuation().set_period(period); }, "period"_a,
+           "The control period T [s] of the runaway rule (0: none).")
       .def("set_drives",
            [](PyController& c, const Vec& offset, const Vec& viscous, const Vec& coulomb, double velocity) {
              projctl::Drives d = friction_drives(viscous, coulomb, velocity);

@@ -125,7 +125,8 @@ const char* method_name(Method method) { return kNames[static_cast<int>(method)]
 
 const char* status_name(int64_t status) {
   static const char* const names[kStatuses] = {"ok",       "unreachable",   "invalid",        "limited",      "clipped",
-                                               "baseline", "near-singular", "estimator-jump", "preload-unmet"};
+                                               "baseline", "near-singular", "estimator-jump", "preload-unmet",
+                                               "runaway"};
   return status >= 0 && status < kStatuses ? names[status] : "unknown";
 }
 

@@ -117,6 +117,12 @@ void Actuation::set_singular_margin(double margin) {
   singular_margin_ = margin;
 }
 
+void Actuation::set_period(double period) {
+  if (!(period >= 0.0) || !std::isfinite(period))
+    throw std::invalid_argument("the control period must be a finite number >= 0 [s]");
+  period_ = period;
+}
+
 void Actuation::set_singular_cap(const Vec& cap) {
   if (cap.size() && (cap.size() != allocator_.motors() || !cap.allFinite() || !(cap.minCoeff() > 0.0)))
     throw std::invalid_argument("singular_torque_cap must give one positive torque [N m] per motor, or none");
@@ -181,6 +187,8 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
   }
   const double th = singular_margin_;
   out.near_singular = near_singular(sc[kAssumption1], sc[kActuation], sc[kTask], th);
+  out.runaway = period_ > 0.0 && law.qdd.size() > 0 &&
+                0.5 * law.qdd.cwiseAbs().maxCoeff() * period_ * period_ > kRunawayStep;
   Vec& tau = out.tau_a;
   tau = a.tau_a;
   if (!(tau.allFinite() && std::isfinite(sc[kDemand]))) {
@@ -191,7 +199,7 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
     a.tangential_error = std::numeric_limits<double>::infinity();
     a.demand = a.limit_ratio = nan;
   } else {
-    if (out.near_singular && cap_.size()) tau = tau.cwiseMax(-cap_).cwiseMin(cap_);
+    if ((out.near_singular || out.runaway) && cap_.size()) tau = tau.cwiseMax(-cap_).cwiseMin(cap_);
     const double cut = compensate(tau, qdot_a);
     if (cut > 0.0) {
       a.status = kClipped;
@@ -203,7 +211,7 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
   out.tau_perp = -law.tau_par;
   for (size_t i = 0; i < active.size(); ++i) out.tau_perp(active[i]) += tau(static_cast<Eigen::Index>(i));
   a.method = s.method;
-  out.status = step_status(a.status, jumped, out.near_singular);
+  out.status = step_status(a.status, jumped, out.near_singular, out.runaway);
 }
 
 namespace {

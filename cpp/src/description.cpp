@@ -200,6 +200,7 @@ Description load_description(const std::string& path) {
   try {
     ctrl->actuation().set_allocation(alloc, static_cast<Eigen::Index>(law.active.size()));
     ctrl->actuation().set_singular_cap(cap);
+    ctrl->actuation().set_period(rate > 0.0 ? 1.0 / rate : 0.0);  // the runaway rule's period
   } catch (const std::invalid_argument& e) {
     rd.fail("allocation", e.what());
   }

@@ -106,6 +106,8 @@ class Actuation:
 
     def set_singular_cap(self, cap: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> None: ...
 
+    def set_period(self, period: float) -> None: ...
+
     def set_friction(self, viscous: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], coulomb: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], velocity: float) -> None: ...
 
     def finish(self, tau_par: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], Z_a: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], b: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], scalars: Sequence[float], qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], jumped: bool, active: Sequence[int]) -> Command: ...
@@ -129,6 +131,9 @@ class Command:
 
     @property
     def near_singular(self) -> bool: ...
+
+    @property
+    def runaway(self) -> bool: ...
 
 class LawParams:
     """
@@ -281,7 +286,15 @@ class ControlOutput:
 
     @property
     def near_singular(self) -> bool:
-        """A margin is below the controller's singular_margin."""
+        """
+        A margin, or the product of the actuation and task margins, is below the controller's singular_margin.
+        """
+
+    @property
+    def runaway(self) -> bool:
+        """
+        The commanded acceleration alone would move a joint by more than 0.1 rad (or m) within one control period: a torque out of proportion.
+        """
 
     @property
     def estimator_jump(self) -> bool:
@@ -326,6 +339,9 @@ class Controller:
     def set_allocation(self, settings: AllocationSettings, n: int) -> None: ...
 
     def set_singular_cap(self, cap: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> None: ...
+
+    def set_period(self, period: float) -> None:
+        """The control period T [s] of the runaway rule (0: none)."""
 
     def set_drives(self, offset: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], viscous: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], coulomb: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], velocity: float) -> None:
         """

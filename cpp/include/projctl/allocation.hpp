@@ -23,17 +23,22 @@ enum Status : int64_t {
   kBaseline = 5,
   kNearSingular = 6,
   kEstimatorJump = 7,
-  kPreloadUnmet = 8
+  kPreloadUnmet = 8,
+  kRunaway = 9
 };
 
 /// The name of a status code ("ok", "unreachable", ...: projctl.core.status.STATUSES).
 const char* status_name(int64_t status);
 /// The number of status codes.
-constexpr int kStatuses = 9;
-/// A control step's status: "invalid" first, then "estimator-jump", "near-singular", then the
-/// allocation's own.
-inline int64_t step_status(int64_t allocation, bool jumped, bool near_singular) {
-  return allocation == kInvalid ? kInvalid : jumped ? kEstimatorJump : near_singular ? kNearSingular : allocation;
+constexpr int kStatuses = 10;
+/// A control step's status: "invalid" first, then "estimator-jump", "near-singular",
+/// "runaway", then the allocation's own.
+inline int64_t step_status(int64_t allocation, bool jumped, bool near_singular, bool runaway = false) {
+  return allocation == kInvalid ? kInvalid
+         : jumped               ? kEstimatorJump
+         : near_singular        ? kNearSingular
+         : runaway              ? kRunaway
+                                : allocation;
 }
 
 /// The allocation methods (projctl.core.allocation.METHODS, in that order).

@@ -32,7 +32,14 @@ struct Command {
   AllocationResult allocation;
   int64_t status = kOk;
   bool near_singular = false;
+  bool runaway = false;
 };
+
+/// How far [rad or m] the commanded acceleration alone may move a joint within one control
+/// period, (1/2) max_i |qdd_i| T^2, before a step is "runaway": a sampled-data law assumes
+/// that a period changes little, and a command beyond this is out of proportion whatever the
+/// margins (a tracking error far too large, a state past a singularity).
+constexpr double kRunawayStep = 0.1;
 
 /// The motor side of a control step, after the law: the allocation within the limits, the
 /// near-singular status and torque cap, the drives' friction compensation, and the refusal of
@@ -46,8 +53,11 @@ class Actuation {
   /// The margin below which a step is "near-singular" (0: never).
   void set_singular_margin(double margin);
   double singular_margin() const { return singular_margin_; }
-  /// The motor torque cap [N m] of near-singular steps (empty: none).
+  /// The motor torque cap [N m] of near-singular and runaway steps (empty: none).
   void set_singular_cap(const Vec& cap);
+  /// The control period T [s] the runaway rule reads (0: no rule).
+  void set_period(double period);
+  double period() const { return period_; }
   /// The drives' offsets and friction (checked: one entry per motor, finite, friction >= 0).
   void set_drives(const Drives& drives);
   const Drives& drives() const { return drives_; }
@@ -62,6 +72,7 @@ class Actuation {
  private:
   Allocator allocator_;
   double singular_margin_ = 0.0;
+  double period_ = 0.0;
   Vec cap_;
   Drives drives_;
 };

@@ -395,6 +395,10 @@ def _verdicts(log: dict, margin: float) -> list[str]:
     spans = _near_spans(t, status == "near-singular")
     out.append("near-singular: " + ("never" if not spans else
                                     ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in spans[:10])))
+    spans = _near_spans(t, status == "runaway")
+    if spans:
+        out.append("runaway (the law asked more than a period can take): "
+                   + ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in spans[:10]))
     phi = np.asarray(log["phi"])
     out.append(f"largest closure residual |phi|: {np.abs(phi).max() if phi.size else 0.0:.2e}")
     return out

@@ -76,6 +76,7 @@ class ProjectedController:
         self._core = None  # the compiled controller (projctl._core.Controller), made by _warm_up
         self._stepper = None  # the same where update takes the compiled step, else None
         self._warned_singular = False
+        self._warned_runaway = False
         self.singular_margin = DEFAULT_SINGULAR_MARGIN
         self.singular_torque_cap = None
         self.manifold_tolerance = DEFAULT_MANIFOLD_TOLERANCE
@@ -294,6 +295,7 @@ class ProjectedController:
         try:
             core.set_allocation(s, self.mechanism.n)
             core.set_singular_margin(self._singular_margin)
+            core.set_period(1.0 / self.rate)
             core.set_singular_cap(empty if self._singular_cap is None else self._singular_cap)
             core.set_drives(empty if offset is None else np.asarray(offset, dtype=float),
                             empty if f is None else f.viscous, empty if f is None else f.coulomb,
@@ -415,7 +417,14 @@ class ProjectedController:
                              _core.near_singular(a1, act, task, self._singular_margin), jumped)
 
     def _warn(self, out: ControlOutput) -> None:
-        """The near-singular warning, once per episode."""
+        """The near-singular and runaway warnings, once per episode each."""
+        if out.runaway and not self._warned_runaway and out.status != _status.INVALID:
+            self._warned_runaway = True
+            _LOG.warning("%s on %r: the law commands an acceleration of %.3g [rad/s^2 or m/s^2], more than a control "
+                         "period can take (status 'runaway'): its torque is out of proportion",
+                         type(self).__name__, self.mechanism.name, float(np.abs(out.qdd).max()))
+        if not out.near_singular:
+            return
         if not self._warned_singular and out.status != _status.INVALID:
             self._warned_singular = True
             _LOG.warning("%s on %r: near a singularity (margins: Assumption 1 %.3g, actuation %.3g, task %.3g, "
@@ -437,7 +446,7 @@ class ProjectedController:
         except TypeError:  # a state of another type: convert it, or say what is wrong
             N = self.mechanism.N
             return self._compiled_torque(t, as_vector("q", q, N), as_vector("qdot", qdot, N), tolerance, jumped)
-        if out.near_singular:
+        if out.near_singular or out.runaway:
             self._warn(out)
         return out
 
@@ -469,6 +478,7 @@ class ProjectedController:
         estimate qhat_p) and re-arm the near-singular warning."""
         self.estimator.reset(q_a, qhat_p)
         self._warned_singular = False
+        self._warned_runaway = False
 
     def _warm_up(self) -> None:
         """Build the compiled controller at construction and hand it every setting, so that
@@ -537,7 +547,7 @@ class ProjectedController:
         if out.restarted:
             _LOG.warning("passive-joint estimator: more than max_gap = %.3g s between samples; restarting from the "
                          "current estimate", self.estimator.max_gap)
-        if out.near_singular:
+        if out.near_singular or out.runaway:
             self._warn(out)
         return out
 

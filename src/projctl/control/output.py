@@ -23,12 +23,14 @@ Attributes (all read-only):
         (sigma_min(A_p), sigma_min(Z_a), sigma_min(Lambda P)).
     near_singular: a margin, or the product of the actuation and task margins, is below the
         controller's ``singular_margin`` (``projctl._core.near_singular``).
+    runaway: the commanded acceleration alone would move a joint by more than 0.1 rad (or m)
+        in one control period, (1/2) max |qdd| T^2 > 0.1: a torque out of proportion.
     estimator_jump: the passive-joint estimate has jumped since the last reset (see
         :data:`projctl.core.status.ESTIMATOR_JUMP`).
     restarted: the estimator restarted from its estimate at this step (a gap longer than
         its ``max_gap``).
     status: the step's status (:data:`projctl.core.status.STATUSES`): ``"invalid"`` first,
-        then ``"estimator-jump"``, ``"near-singular"``, then the allocation's status
+        then ``"estimator-jump"``, ``"near-singular"``, ``"runaway"``, then the allocation's status
         (``"baseline"`` without one).
 """
 

@@ -14,6 +14,11 @@ The compiled kernels report a status as its index in :data:`STATUSES`.
   the controller's ``singular_margin``, or the product of the actuation and task margins is
   (the motor torque amplifies the task command by up to ||M|| / (sigma_act sigma_task)): the
   law is leaving its domain, and its torques grow out of proportion. The allocation's own status is kept in ``ControlOutput.allocation``;
+* ``"runaway"`` (a control step only): the acceleration the law commands would alone move a
+  joint by more than 0.1 rad (or m) within one control period, (1/2) max |qdd| T^2 > 0.1: a
+  sampled-data law assumes a period changes little, so its torque has grown out of proportion
+  whatever the margins (a tracking error far too large, a state past a singularity). The
+  ``singular_torque_cap`` applies to it as to a near-singular step;
 * ``"estimator-jump"`` (a control step only): the passive-joint estimate has moved by more
   than the motion allows since the last reset (the feedback of (28) moved it by more than
   the estimator's ``jump_threshold``): it may have settled on another assembly branch, and
@@ -32,9 +37,10 @@ BASELINE = "baseline"
 NEAR_SINGULAR = "near-singular"
 ESTIMATOR_JUMP = "estimator-jump"
 PRELOAD_UNMET = "preload-unmet"
+RUNAWAY = "runaway"
 
 STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE, NEAR_SINGULAR, ESTIMATOR_JUMP,
-                             PRELOAD_UNMET)
+                             PRELOAD_UNMET, RUNAWAY)
 """Every status; the compiled kernels report the index of one (:data:`CODE`)."""
 
 CODE: dict[str, int] = {name: i for i, name in enumerate(STATUSES)}

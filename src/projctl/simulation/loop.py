@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import _core
 from .._kernels.layout import LOG_FIELDS, EstimatorState, LogArrays, table_target
-from ..core.status import CODE, NEAR_SINGULAR, STATUSES
+from ..core.status import CODE, NEAR_SINGULAR, RUNAWAY, STATUSES
 from ..core.validation import as_number, as_vector, choice
 from ..errors import InputError, SimulationError
 from ..model.mechanism import Mechanism
@@ -225,6 +225,11 @@ def simulate(
             _LOG.warning("%s on %r: near a singularity at t = %.4g s (%d steps), below singular_margin %.3g; its "
                          "torques may grow without bound", type(controller).__name__, mech.name, near[0] * dt,
                          near.size, controller.singular_margin)
+        runaway = np.flatnonzero(log.status[:done] == CODE[RUNAWAY])
+        if runaway.size:
+            _LOG.warning("%s on %r: the law commanded accelerations more than a control period can take at t = %.4g s "
+                         "(%d steps, status 'runaway'): its torques were out of proportion", type(controller).__name__,
+                         mech.name, runaway[0] * dt, runaway.size)
         if diverged:
             raise SimulationError(f"the simulation diverged at t = {done * dt:.4f} s (non-finite or |qdot| > "
                                   f"{divergence})", results(done, time.perf_counter() - start))

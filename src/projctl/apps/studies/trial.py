@@ -17,7 +17,7 @@ What each parameter does (:data:`.spec.PARAMETERS`):
   ``estimator_error`` (per joint, normal), and the gains ``kp``, ``kd``.
 
 A trial's row: its parameters and seed, the metrics of :meth:`projctl.simulation.Results.metrics`,
-and a status: "ok", "diverged", "clipped" (a limit clipped some step), "near-singular", or
+and a status: "ok", "diverged", "clipped" (a limit clipped some step), "near-singular", "runaway", or
 "failed" (the trial could not be set up; the reason in ``error``).
 """
 
@@ -162,7 +162,7 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
         metrics = res.metrics() if res is not None and len(res) else {}
         if status == "ok":
             statuses = set(np.asarray(res.status).astype(str).tolist())
-            status = "clipped" if "clipped" in statuses else "near-singular" if "near-singular" in statuses else "ok"
+            status = next((s for s in ("clipped", "near-singular", "runaway") if s in statuses), "ok")
         for key, value in metrics.items():
             if isinstance(value, list):
                 row[f"{key}_max"] = float(max(value)) if value else float("nan")
