@@ -216,7 +216,7 @@ def test_study_command_line(tmp_path, capsys):
     out = tmp_path / "cli"
     assert main(["study", str(path), "--out", str(out), "--workers", "1", "--csv", "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert "median / 90th percentile" in text and "ideal" in text
+    assert "bootstrap interval" in text and "ideal" in text and ", paired: " in text
     lines = (out / "trials.csv").read_text().splitlines()
     assert len(lines) == 1 + 4
     assert main(["study", "no-such-study"]) == 2

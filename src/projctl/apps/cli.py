@@ -400,16 +400,24 @@ def cmd_study(args) -> int:
         print(f"verdict: every trial failed; the first: {str(reasons[0])[:120]}")
         print(f"  the rows are in {out}/trials/ (column 'error'); fix the spec, then rerun with --retry-failed")
         return 1
-    print("median / 90th percentile of the max tracking error [mm] (diverged and failed trials left out)")
+    print(f"median max tracking error [mm] with its {summary['level']:.0%} bootstrap interval (diverged and failed "
+          "trials left out)")
     for scenario, entry in summary["scenarios"].items():
-        cells = [f"{name:>{width}} {_mm(v['error_median_m'])} / {_mm(v['error_p90_m'])}" for name, v in entry.items()]
+        cells = []
+        for name, v in entry.items():
+            iv = v["error_interval_m"]
+            cells.append(f"{name:>{width}} " + (f"{iv['median'] * 1e3:.4g} [{iv['low'] * 1e3:.4g}, {iv['high'] * 1e3:.4g}]"
+                                                 if iv else "-"))
         print(f"  {scenario:<16} " + "   ".join(cells))
+        for name, r in summary["ratios"].get(scenario, {}).items():
+            if r["n"]:
+                q = r["ratio"]
+                print(f"  {'':<16} {name} / {r['reference']}, paired: {q['median']:.3g}x [{q['low']:.3g}, "
+                      f"{q['high']:.3g}], smaller error in {r['wins']} of {r['n']} draws")
+    for warning in summary["warnings"]:
+        print(f"  warning: {warning}")
     print(f"table (trials/*.parquet{', trials.csv' if args.csv else ''}), summary.json and figures written to {out}/")
     return 0
-
-
-def _mm(value) -> str:
-    return f"{value * 1e3:7.3f}" if isinstance(value, float) else "      -"
 
 
 def _weights(text: str) -> list[float]:

@@ -257,15 +257,12 @@ def identification_trial(source: str, seed: int, errors: PlantErrors, excitation
 
 
 def bootstrap_median(values: np.ndarray, level: float = 0.9, resamples: int = 2000, seed: int = 0):
-    """(median, low, high): the median and its percentile-bootstrap interval at ``level``."""
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        return float("nan"), float("nan"), float("nan")
-    rng = np.random.default_rng(seed)
-    meds = np.median(rng.choice(v, size=(resamples, v.size), replace=True), axis=1)
-    a = (1.0 - level) / 2.0
-    return float(np.median(v)), float(np.quantile(meds, a)), float(np.quantile(meds, 1.0 - a))
+    """(median, low, high): the median and its percentile-bootstrap interval at ``level``
+    (:func:`projctl.apps.studies.statistics.median_interval`)."""
+    from ..studies.statistics import median_interval
+
+    iv = median_interval(values, level, resamples, seed)
+    return iv.median, iv.low, iv.high
 
 
 def summarize(rows: list[dict[str, Any]], level: float = 0.9) -> dict[str, Any]:

@@ -1,11 +1,16 @@
 r"""What a study's table says: ``summary.json`` and its figures.
 
 * ``summary.json``: for each scenario and controller, the trials, their statuses, and the
-  tracking error's median, 90th percentile and maximum [m]; each scenario's effect (its
-  median error over the first scenario's, the baseline); and, within each scenario, the
-  sensitivity of the error to each parameter drawn there (Spearman's rank correlation).
-* ``errors.png``: the distribution of the tracking error per controller, one panel per
-  scenario ("How does each controller's error spread under each condition?").
+  tracking error's median with its 90 % bootstrap interval, its 90th percentile and maximum
+  [m]; for each scenario, each controller's paired ratio to the first controller (the same
+  plant draws: the ratio per draw, its median with an interval, and its wins in k of n);
+  each scenario's effect (its median error over the first scenario's, the baseline); within
+  each scenario, the sensitivity of the error to each parameter drawn there (Spearman's rank
+  correlation); and the warnings of intervals that rest on too few draws
+  (:mod:`.statistics`).
+* ``errors.png``: the median error per scenario and controller, in mm on a log axis with a
+  1 mm line, with its interval, and each controller's paired ratio written over its
+  scenario ("Which controller tracks better, under each condition, and by how much?").
 * ``sensitivity.png``: a tornado chart of the scenarios' effects ("Which condition moves each
   controller's error most?") and, beside it, the rank correlations of the error with the
   parameters drawn in the scenario that draws the most ("which drawn parameter moves the error
@@ -29,6 +34,7 @@ import numpy as np  # noqa: E402
 from ...simulation.storage import write_atomic, write_text_atomic  # noqa: E402
 from ..experiments.figures import save_figure  # noqa: E402
 from .spec import PARAMETERS, StudySpec  # noqa: E402
+from .statistics import LEVEL, median_interval, paired_ratio, precision_warning  # noqa: E402
 
 ERROR_BOUND = 1e-3
 """The tracking error [m] a sweep's feasible region keeps under."""
@@ -52,22 +58,35 @@ def summarize(spec: StudySpec, table) -> dict:
     """The summary of a study's table (see the module docstring)."""
     c = _columns(table)
     err = np.array([np.nan if v is None else float(v) for v in c.get(ERROR, np.full(table.num_rows, np.nan))])
-    out: dict = {"study": spec.name, "trials": int(table.num_rows), "error_metric": ERROR, "scenarios": {},
-                 "effects": {}, "sensitivity": {}}
+    out: dict = {"study": spec.name, "trials": int(table.num_rows), "error_metric": ERROR, "level": LEVEL,
+                 "scenarios": {}, "ratios": {}, "effects": {}, "sensitivity": {}, "warnings": []}
+    usable = np.isfinite(err) & (c["status"] != "diverged") & (c["status"] != "failed")
     for scenario in spec.scenarios:
         entry = {}
         for ctrl in spec.controllers:
             m = (c["scenario"] == scenario.name) & (c["controller"] == ctrl.name)
-            e = err[m]
             statuses = {str(k): int(v) for k, v in zip(*np.unique(c["status"][m].astype(str), return_counts=True))}
-            finite = e[np.isfinite(e) & (c["status"][m] != "diverged")]
+            finite = err[m & usable]
+            interval = median_interval(finite)
             entry[ctrl.name] = {
                 "trials": int(m.sum()), "statuses": statuses,
                 "error_median_m": float(np.median(finite)) if finite.size else None,
+                "error_interval_m": interval.as_dict() if finite.size else None,
                 "error_p90_m": float(np.percentile(finite, 90)) if finite.size else None,
                 "error_max_m": float(np.max(finite)) if finite.size else None,
             }
+            warning = precision_warning(interval, f"{scenario.name}/{ctrl.name} median error")
+            if warning:
+                out["warnings"].append(warning)
         out["scenarios"][scenario.name] = entry
+        # Paired: the same (grid point, draw) met by each controller and by the first.
+        ref = spec.controllers[0].name
+        pairs = {}
+        for ctrl in spec.controllers[1:]:
+            a, b = _paired(c, err, usable, scenario.name, ctrl.name, ref)
+            ratio = paired_ratio(a, b)
+            pairs[ctrl.name] = {"reference": ref, **ratio.as_dict()}
+        out["ratios"][scenario.name] = pairs
     base = spec.scenarios[0].name
     for ctrl in spec.controllers:
         # Each scenario's effect: its median error over the first scenario's (the baseline).
@@ -87,25 +106,53 @@ def summarize(spec: StudySpec, table) -> dict:
     return out
 
 
-def _violins(spec: StudySpec, table, path: Path) -> Path:
-    c = _columns(table)
-    err = np.array([np.nan if v is None else float(v) for v in c[ERROR]]) if ERROR in c else np.full(table.num_rows,
-                                                                                                    np.nan)
-    k = len(spec.scenarios)
-    fig, axes = plt.subplots(1, k, figsize=(max(4.0, 2.6 * k), 3.6), sharey=True, squeeze=False)
-    for ax, scenario in zip(axes[0], spec.scenarios):
-        data, labels = [], []
-        for ctrl in spec.controllers:
-            m = (c["scenario"] == scenario.name) & (c["controller"] == ctrl.name) & np.isfinite(err) & (err > 0)
-            data.append(np.log10(err[m]) if m.any() else np.array([np.nan]))
-            labels.append(ctrl.name)
-        good = [i for i, d in enumerate(data) if np.isfinite(d).any()]
-        if good:
-            ax.violinplot([data[i] for i in good], positions=[i + 1 for i in good], showmedians=True)
-        ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, fontsize=8)
-        ax.set_title(scenario.name, fontsize=9)
-    axes[0, 0].set_ylabel("log10 max tracking error [m]")
-    fig.suptitle(f"{spec.name}: how does each controller's error spread under each condition?", fontsize=10)
+def _paired(c: dict, err: np.ndarray, usable: np.ndarray, scenario: str, ctrl: str, ref: str):
+    """The errors of ``ctrl`` and ``ref`` on the same (grid point, draw) of ``scenario``, as
+    two aligned arrays (NaN where a side is missing or unusable)."""
+    def by_key(name: str) -> dict:
+        m = (c["scenario"] == scenario) & (c["controller"] == name)
+        return {(int(g), int(d)): (e if ok else np.nan) for g, d, e, ok in zip(c["grid"][m], c["draw"][m], err[m],
+                                                                               usable[m])}
+
+    mine, theirs = by_key(ctrl), by_key(ref)
+    keys = sorted(set(mine) & set(theirs))
+    return np.array([mine[k] for k in keys], dtype=float), np.array([theirs[k] for k in keys], dtype=float)
+
+
+def _medians(spec: StudySpec, summary: dict, path: Path) -> Path:
+    """The median error [mm] per scenario and controller with its interval, on a log axis with
+    a 1 mm line; each controller's paired ratio to the first written over its scenario."""
+    scenarios = [sc.name for sc in spec.scenarios]
+    ctrls = [c.name for c in spec.controllers]
+    width = min(14.0, max(6.4, 2.9 * len(scenarios) + 1.5))  # at most 1400 px at 100 dpi
+    lines = 3 * max(1, len(ctrls) - 1)
+    fig, ax = plt.subplots(figsize=(width, 4.4 + 0.17 * lines))
+    step = 0.8 / max(1, len(ctrls))
+    for i, ctrl in enumerate(ctrls):
+        xs, med, lo, hi = [], [], [], []
+        for j, sc in enumerate(scenarios):
+            iv = summary["scenarios"][sc][ctrl]["error_interval_m"]
+            if iv and iv["median"] > 0:
+                xs.append(j - 0.4 + step * (i + 0.5))
+                med.append(iv["median"] * 1e3)
+                lo.append(max(iv["median"] - iv["low"], 0.0) * 1e3)
+                hi.append(max(iv["high"] - iv["median"], 0.0) * 1e3)
+        ax.errorbar(xs, med, yerr=[lo, hi], fmt="o", capsize=4, label=ctrl)
+    for j, sc in enumerate(scenarios):
+        notes = [f"{name} / {r['reference']}\n{r['ratio']['median']:.2g}x [{r['ratio']['low']:.2g}, "
+                 f"{r['ratio']['high']:.2g}]\nsmaller in {r['wins']} of {r['n']}"
+                 for name, r in summary["ratios"][sc].items() if r["n"]]
+        if notes:
+            ax.annotate("\n".join(notes), (j, 1.0), xycoords=("data", "axes fraction"), ha="center", va="bottom",
+                        fontsize=10)
+    ax.axhline(1.0, color="k", ls="--", lw=0.8, label="1 mm")
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(scenarios)), scenarios, fontsize=10, rotation=20 if len(scenarios) > 4 else 0)
+    ax.set_ylabel("median max tracking error [mm]", fontsize=10)
+    ax.tick_params(labelsize=10)
+    ax.legend(fontsize=10)
+    ax.set_title(f"{spec.name}: which controller tracks better, and by how much? ({summary['level']:.0%} intervals)",
+                 fontsize=11, pad=8 + 13 * lines)
     return save_figure(fig, path, dpi=100)
 
 
@@ -197,7 +244,7 @@ def write_report(spec: StudySpec, out: str | Path, csv: bool = False) -> dict:
     summary["parameters"] = {p: PARAMETERS[p] for p in sorted({p for sc in spec.scenarios for p in sc.vary}
                                                                 | set(spec.sweep) | set(spec.fixed))}
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))
-    _violins(spec, table, out / "errors.png")
+    _medians(spec, summary, out / "errors.png")
     _tornado(spec, summary, out / "sensitivity.png")
     _sweep(spec, table, out / "sweep.png")
     if csv:
