@@ -17,6 +17,7 @@ import pytest
 distributed = pytest.importorskip("distributed", reason="the studies extra (dask[distributed]) is not installed")
 pytest.importorskip("pyarrow", reason="the studies extra (pyarrow) is not installed")
 
+import projctl  # noqa: E402
 from projctl import InputError  # noqa: E402
 from projctl.apps.studies import parse, read_table, run_study  # noqa: E402
 from projctl.apps.studies.trial import run_trial  # noqa: E402
@@ -36,7 +37,7 @@ def _rows(table) -> dict[int, dict]:
 
 
 def _comparable(row: dict) -> dict:
-    return {k: v for k, v in row.items() if k not in ("trial_wall_s", "wall_time_s")}
+    return {k: v for k, v in row.items() if k not in ("trial_wall_s", "wall_time_s", "worker")}
 
 
 def test_description_errors_name_the_key():
@@ -239,3 +240,37 @@ def test_geometry_error_changes_the_controllers_model_only(tmp_path):
                    "scenarios": [{"name": "g", "vary": {"geometry_error": 0.1}}]})
     row = run_trial(robot, robot.trials()[0])
     assert row["status"] == "failed" and "geometry_error" in row["error"]
+
+
+def test_a_scenario_keeps_its_draws_when_another_is_added_before_it():
+    spec = parse(SMALL)
+    moved = parse({**SMALL, "scenarios": [{"name": "new", "vary": {"coulomb": {"uniform": [0.0, 0.01]}}},
+                                          *SMALL["scenarios"]]})
+
+    def rough(s):
+        return [(t["draw"], t["controller"], t["seed"], t["viscous"]) for t in s.trials() if t["scenario"] == "rough"]
+
+    assert rough(moved) == rough(spec)
+
+
+def test_a_row_explains_itself():
+    from projctl.apps.studies.trial import DRAWN
+
+    spec = parse({**SMALL, "scenarios": [{"name": "all", "vary": {
+        "mass_error": 0.1, "com_error": 0.005, "torque_constant_error": 0.05, "estimator_error": 0.01,
+        "geometry_error": 0.01}}], "draws": 1})
+    trial = next(t for t in spec.trials() if t["controller"] == "consistent")
+    row = run_trial(spec, trial)
+    assert row["status"] != "failed", row["error"]
+    mech = projctl.mechanisms.load("aghili-slider")
+    assert len(row["mass_factor"]) == mech.model.njoints - 1 and len(row["com_offset_m"]) == 3 * len(row["mass_factor"])
+    assert all(0.9 <= f <= 1.1 for f in row["mass_factor"]) and max(map(abs, row["com_offset_m"])) <= 0.005
+    assert len(row["torque_constant_factor"]) == mech.n and all(0.95 <= f <= 1.05 for f in row["torque_constant_factor"])
+    assert len(row["estimator_offset_rad"]) == mech.m and row["length_factor"]
+    assert set(DRAWN) <= set(row)
+    assert (row["kp"], row["kd"]) == (480.0, 45.0)
+    assert row["projctl_version"] == projctl.__version__ and row["worker"]
+    # and the draws are the ones the model was built with: the same seed rebuilds the same model
+    record: dict = {}
+    mech.perturbed(0.1, seed=int(trial["seed"]), com=0.005, record=record)
+    assert len(record["mass_factor"]) == len(row["mass_factor"])

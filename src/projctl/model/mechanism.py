@@ -363,11 +363,11 @@ class Mechanism:
                 other.home = other.project(self.home).q
         return other
 
-    def perturbed(self, relative: float, seed: int = 0, com: float = 0.0) -> Mechanism:
+    def perturbed(self, relative: float, seed: int = 0, com: float = 0.0, record: dict | None = None) -> Mechanism:
         """A copy with perturbed inertial parameters (see :func:`.perturbation.perturbed`)."""
         from .perturbation import perturbed
 
-        return perturbed(self, relative, seed, com)
+        return perturbed(self, relative, seed, com, record)
 
     def __repr__(self) -> str:
         return f"Mechanism({self.name!r}, N={self.N}, n={self.n}, m={self.m}, r={self.r}, tasks={list(self.tasks)})"

@@ -13,22 +13,32 @@ if TYPE_CHECKING:  # pragma: no cover
     from .mechanism import Mechanism
 
 
-def perturbed(mech: Mechanism, relative: float, seed: int = 0, com: float = 0.0) -> Mechanism:
+def perturbed(mech: Mechanism, relative: float, seed: int = 0, com: float = 0.0,
+              record: dict | None = None) -> Mechanism:
     """A copy whose body masses and inertias are scaled by independent factors drawn
     uniformly in [1 - relative, 1 + relative] (seeded), and whose centres of mass move by
     independent offsets drawn uniformly in [-com, com]^3 [m]: a controller model with
-    parameter mismatch. The kinematics, closures, tasks and home are the same."""
+    parameter mismatch. The kinematics, closures, tasks and home are the same.
+
+    ``record``: a dict that receives the draws, ``mass_factor`` (one per body, in joint order)
+    and ``com_offset_m`` (three per body, flattened)."""
     if not 0.0 <= relative < 1.0:
         raise InputError(f"relative must lie in [0, 1), got {relative}")
     if not 0.0 <= com < float("inf"):
         raise InputError(f"com must be a finite offset >= 0 [m], got {com}")
     model = pin.Model(mech.model)
     rng = np.random.default_rng(seed)
+    factors, offsets = [], []
     for i in range(1, model.njoints):
         inertia = model.inertias[i]
         f = 1.0 + relative * rng.uniform(-1.0, 1.0)
-        lever = inertia.lever.copy() + (com * rng.uniform(-1.0, 1.0, 3) if com else 0.0)
-        model.inertias[i] = pin.Inertia(inertia.mass * f, lever, inertia.inertia * f)
+        offset = com * rng.uniform(-1.0, 1.0, 3) if com else np.zeros(3)
+        model.inertias[i] = pin.Inertia(inertia.mass * f, inertia.lever.copy() + offset, inertia.inertia * f)
+        factors.append(float(f))
+        offsets.extend(float(v) for v in offset)
+    if record is not None:
+        record["mass_factor"] = factors
+        record["com_offset_m"] = offsets
     return mech.with_model(model)
 
 

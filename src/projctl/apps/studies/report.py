@@ -248,7 +248,14 @@ def write_report(spec: StudySpec, out: str | Path, csv: bool = False) -> dict:
     _tornado(spec, summary, out / "sensitivity.png")
     _sweep(spec, table, out / "sweep.png")
     if csv:
+        import pyarrow as pa
         import pyarrow.csv as pcsv
 
-        write_atomic(out / "trials.csv", lambda tmp: pcsv.write_csv(table, tmp))
+        # CSV has no lists: a list column (a row's per-body draws) goes as its JSON text
+        flat = table
+        for i, field in enumerate(table.schema):
+            if pa.types.is_list(field.type) or pa.types.is_large_list(field.type):
+                text = pa.array([json.dumps(v) for v in table.column(i).to_pylist()], pa.string())
+                flat = flat.set_column(i, field.name, text)
+        write_atomic(out / "trials.csv", lambda tmp: pcsv.write_csv(flat, tmp))
     return summary

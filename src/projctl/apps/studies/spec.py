@@ -25,9 +25,10 @@ duration, and the parameters that vary::
 A value is a constant, ``{uniform: [lo, hi]}``, ``{normal: [mean, std]}``,
 ``{loguniform: [lo, hi]}`` or ``{choice: [a, b, ...]}``. :data:`PARAMETERS` lists what may vary.
 
-Each trial's draws come from ``numpy.random.SeedSequence(seed, spawn_key=(scenario,
-grid point, draw))``: the numbers do not depend on the order trials run in, nor on the
-cluster, and every controller meets the same draws (a paired comparison).
+Each trial's draws come from ``numpy.random.SeedSequence(seed, spawn_key=(scenario_key(name),
+grid point, draw))``, the scenario keyed by its name (:func:`scenario_key`): the numbers do
+not depend on the order trials run in, nor on the cluster, nor on the other scenarios of the
+file, and every controller meets the same draws (a paired comparison).
 """
 
 from __future__ import annotations
@@ -156,9 +157,10 @@ class StudySpec:
         outside: dict[tuple[int, str], list[float]] = {}
         grid = self.grid()
         for si, scenario in enumerate(self.scenarios):
+            key = scenario_key(scenario.name)
             for gi, point in enumerate(grid):
                 for draw in range(self.draws):
-                    rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(si, gi, draw)))
+                    rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(key, gi, draw)))
                     values = {**DEFAULTS, **{k: _draw(v, rng, k) for k, v in self.fixed.items()}}
                     drawn = {k: _draw(v, rng, k) for k, v in scenario.vary.items()}
                     for k, v in drawn.items():
@@ -178,6 +180,14 @@ class StudySpec:
             raise InputError(f"study {self.name!r}: {len(lines)} error{'s' if len(lines) > 1 else ''}:\n"
                              + "\n".join(f"  {line}" for line in lines))
         return out
+
+
+def scenario_key(name: str) -> int:
+    """A scenario's part of its trials' seeds: from its name (the first 8 bytes of its SHA-256),
+    not its place in the file, so that adding or moving a scenario leaves the others' draws."""
+    import hashlib
+
+    return int.from_bytes(hashlib.sha256(name.encode()).digest()[:8], "little")
 
 
 def _draw(value: Any, rng: np.random.Generator, name: str) -> Any:

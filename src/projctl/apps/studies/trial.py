@@ -16,7 +16,9 @@ What each parameter does (:data:`.spec.PARAMETERS`):
 * the loop: ``rate``, ``torque_limit``, the initial error of the passive estimate
   ``estimator_error`` (per joint, normal), and the gains ``kp``, ``kd``.
 
-A trial's row: its parameters and seed, the metrics of :meth:`projctl.simulation.Results.metrics`,
+A trial's row: its parameters and seed, the gains, every per-body and per-motor draw
+(:data:`DRAWN`), the projctl version and the worker, the metrics of
+:meth:`projctl.simulation.Results.metrics`,
 and a status: "ok", "diverged", "clipped" (a limit clipped some step), "near-singular", "runaway", or
 "failed" (the trial could not be set up; the reason in ``error``).
 """
@@ -59,7 +61,7 @@ def _mechanism(source: str, folder: str):
     return cache[key]
 
 
-def _geometry_error(source: str, mech, relative: float, rng: np.random.Generator):
+def _geometry_error(source: str, mech, relative: float, rng: np.random.Generator, record: dict):
     """The built-in rebuilt with every link length of its parameters scaled by 1 + e, e drawn
     uniformly within +-relative (the controller's model; the plant keeps the true one)."""
     import dataclasses
@@ -72,8 +74,11 @@ def _geometry_error(source: str, mech, relative: float, rng: np.random.Generator
     if source not in mechanisms.names() or params is None or not dataclasses.is_dataclass(params):
         raise InputError("geometry_error needs a built-in mechanism whose parameters have links")
 
+    factors: list[float] = []
+
     def scaled(link: Link) -> Link:
-        return dataclasses.replace(link, length=link.length * (1.0 + relative * rng.uniform(-1.0, 1.0)))
+        factors.append(float(1.0 + relative * rng.uniform(-1.0, 1.0)))
+        return dataclasses.replace(link, length=link.length * factors[-1])
 
     changes: dict[str, Any] = {}
     for f in dataclasses.fields(params):
@@ -84,6 +89,7 @@ def _geometry_error(source: str, mech, relative: float, rng: np.random.Generator
             changes[f.name] = tuple(scaled(v) for v in value)
     if not changes:
         raise InputError(f"geometry_error: the parameters of {source!r} have no links to perturb")
+    record["length_factor"] = factors
     return mechanisms.load(source, dataclasses.replace(params, **changes))  # type: ignore[type-var]
 
 
@@ -109,7 +115,9 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
     from ...simulation.plant import PlantSettings
 
     row = dict(trial)
+    row.update(_provenance())
     start = time.perf_counter()
+    drawn: dict[str, list[float]] = {}
     try:
         mech = _mechanism(spec.mechanism, spec.folder)
         controller_spec = next(c for c in spec.controllers if c.name == trial["controller"])
@@ -117,14 +125,14 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
         rng = np.random.default_rng(seed)
         model = mech
         if trial.get("geometry_error"):
-            model = _geometry_error(spec.mechanism, mech, float(trial["geometry_error"]), rng)
+            model = _geometry_error(spec.mechanism, mech, float(trial["geometry_error"]), rng, drawn)
         if trial["mass_error"] or trial["com_error"]:
-            model = model.perturbed(float(trial["mass_error"]), seed=seed, com=float(trial["com_error"]))
+            model = model.perturbed(float(trial["mass_error"]), seed=seed, com=float(trial["com_error"]), record=drawn)
         traj, q0, qd0 = _motion(mech, spec.motion)
         rate = float(trial.get("rate", spec.rate))
         limit = trial.get("torque_limit")
-        ctrl = TrackingController(model, traj, float(trial.get("kp", DEFAULT_KP)) * 1.0,
-                                  float(trial.get("kd", DEFAULT_KD)) * 1.0, law=controller_spec.law,
+        row["kp"], row["kd"] = float(trial.get("kp", DEFAULT_KP)), float(trial.get("kd", DEFAULT_KD))
+        ctrl = TrackingController(model, traj, row["kp"], row["kd"], law=controller_spec.law,
                                   allocation=controller_spec.allocation if limit is not None else "min-norm",
                                   torque_limit=limit, form=controller_spec.form, rate=rate)
         bits = int(trial["encoder_bits"])
@@ -137,12 +145,15 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
         kappa = float(trial["torque_constant_error"])
         actuators = None
         if kappa or trial["torque_noise"] or trial["delay"]:
-            actuators = Actuators(tuple(kappa * rng.uniform(-1.0, 1.0, mech.n)), int(trial["delay"]),
-                                  float(trial["torque_noise"]), seed=seed + 2)
+            errors = kappa * rng.uniform(-1.0, 1.0, mech.n)
+            drawn["torque_constant_factor"] = [float(1.0 + e) for e in errors]
+            actuators = Actuators(tuple(errors), int(trial["delay"]), float(trial["torque_noise"]), seed=seed + 2)
         settings = PlantSettings(viscous=float(trial["viscous"]), coulomb=float(trial["coulomb"]))
         qhat_p0 = None
         if trial["estimator_error"]:
-            qhat_p0 = q0[mech.passive] + rng.normal(0.0, float(trial["estimator_error"]), mech.m)
+            offsets = rng.normal(0.0, float(trial["estimator_error"]), mech.m)
+            drawn["estimator_offset_rad"] = [float(v) for v in offsets]
+            qhat_p0 = q0[mech.passive] + offsets
         plant: Any = "internal"
         mjcf_settings = None
         if spec.plant == "mujoco":
@@ -171,8 +182,38 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
         row["status"], row["error"] = status, ""
     except (ProjctlError, ValueError) as exc:
         row["status"], row["error"] = "failed", " ".join(str(exc).split())[:300]
+    for key in DRAWN:  # every row has every column (a list, empty where nothing was drawn)
+        row[key] = drawn.get(key, [])
     row["trial_wall_s"] = time.perf_counter() - start
     return row
+
+
+DRAWN = ("mass_factor", "com_offset_m", "length_factor", "torque_constant_factor", "estimator_offset_rad")
+"""The per-body, per-link and per-motor draws a row stores, as lists: each body's mass
+factor and centre-of-mass offset (x, y, z per body) of the controller's model, each link's
+length factor, each motor's torque-constant factor, and the passive estimate's initial
+offset per joint."""
+
+
+def _provenance() -> dict[str, str]:
+    """Where a row was computed: the projctl version and the worker (Dask's name, or the
+    host and process)."""
+    import os
+    import socket
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        __version__ = version("projctl")
+    except PackageNotFoundError:  # pragma: no cover (a source tree without metadata)
+        __version__ = "unknown"
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        from distributed import get_worker
+
+        worker = str(get_worker().name)
+    except (ImportError, ValueError):
+        pass
+    return {"projctl_version": __version__, "worker": worker}
 
 
 def run_batch(spec, trials: list[dict[str, Any]]) -> list[dict[str, Any]]:
