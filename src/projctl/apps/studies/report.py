@@ -120,39 +120,59 @@ def _paired(c: dict, err: np.ndarray, usable: np.ndarray, scenario: str, ctrl: s
 
 
 def _medians(spec: StudySpec, summary: dict, path: Path) -> Path:
-    """The median error [mm] per scenario and controller with its interval, on a log axis with
-    a 1 mm line; each controller's paired ratio to the first written over its scenario."""
+    """Above: the median error [mm] per scenario and controller with its interval, on a log axis
+    with a 1 mm line. Below: each controller's paired ratio to the first controller with its
+    interval, the ratio written over each marker."""
     scenarios = [sc.name for sc in spec.scenarios]
     ctrls = [c.name for c in spec.controllers]
-    width = min(14.0, max(6.4, 2.9 * len(scenarios) + 1.5))  # at most 1400 px at 100 dpi
-    lines = 3 * max(1, len(ctrls) - 1)
-    fig, ax = plt.subplots(figsize=(width, 4.4 + 0.17 * lines))
+    width = min(14.0, max(6.4, 1.3 * len(scenarios) + 2.0))  # at most 1400 px at 100 dpi
+    others = ctrls[1:]
+    rows = 2 if others else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(width, 3.6 * rows + 0.6), sharex=True, squeeze=False,
+                             gridspec_kw={"height_ratios": [3, 2] if others else [1]})
+    ax = axes[0, 0]
     step = 0.8 / max(1, len(ctrls))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+    def x_of(j: int, i: int) -> float:
+        return j - 0.4 + step * (i + 0.5)
+
     for i, ctrl in enumerate(ctrls):
         xs, med, lo, hi = [], [], [], []
         for j, sc in enumerate(scenarios):
             iv = summary["scenarios"][sc][ctrl]["error_interval_m"]
             if iv and iv["median"] > 0:
-                xs.append(j - 0.4 + step * (i + 0.5))
+                xs.append(x_of(j, i))
                 med.append(iv["median"] * 1e3)
                 lo.append(max(iv["median"] - iv["low"], 0.0) * 1e3)
                 hi.append(max(iv["high"] - iv["median"], 0.0) * 1e3)
-        ax.errorbar(xs, med, yerr=[lo, hi], fmt="o", capsize=4, label=ctrl)
-    for j, sc in enumerate(scenarios):
-        notes = [f"{name} / {r['reference']}\n{r['ratio']['median']:.2g}x [{r['ratio']['low']:.2g}, "
-                 f"{r['ratio']['high']:.2g}]\nsmaller in {r['wins']} of {r['n']}"
-                 for name, r in summary["ratios"][sc].items() if r["n"]]
-        if notes:
-            ax.annotate("\n".join(notes), (j, 1.0), xycoords=("data", "axes fraction"), ha="center", va="bottom",
-                        fontsize=10)
+        ax.errorbar(xs, med, yerr=[lo, hi], fmt="o", capsize=4, label=ctrl, color=colours[i % len(colours)])
     ax.axhline(1.0, color="k", ls="--", lw=0.8, label="1 mm")
     ax.set_yscale("log")
-    ax.set_xticks(range(len(scenarios)), scenarios, fontsize=10, rotation=20 if len(scenarios) > 4 else 0)
     ax.set_ylabel("median max tracking error [mm]", fontsize=10)
-    ax.tick_params(labelsize=10)
-    ax.legend(fontsize=10)
+    ax.legend(fontsize=10, ncol=min(5, len(ctrls) + 1))
     ax.set_title(f"{spec.name}: which controller tracks better, and by how much? ({summary['level']:.0%} intervals)",
-                 fontsize=11, pad=8 + 13 * lines)
+                 fontsize=11)
+    if others:
+        ax = axes[1, 0]
+        for i, ctrl in enumerate(others, start=1):
+            for j, sc in enumerate(scenarios):
+                r = summary["ratios"][sc].get(ctrl)
+                if not r or not r["n"]:
+                    continue
+                q = r["ratio"]
+                x = x_of(j, i)
+                ax.errorbar([x], [q["median"]], yerr=[[q["median"] - q["low"]], [q["high"] - q["median"]]], fmt="s",
+                            capsize=3, color=colours[i % len(colours)])
+                ax.annotate(f"{q['median']:.2g}x", (x, q["high"]), textcoords="offset points", xytext=(0, 4),
+                            ha="center", va="bottom", rotation=90, fontsize=10)
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_yscale("log")
+        ax.margins(y=0.35)
+        ax.set_ylabel(f"paired ratio to {ctrls[0]}", fontsize=10)
+    axes[-1, 0].set_xticks(range(len(scenarios)), scenarios, fontsize=10, rotation=20 if len(scenarios) > 4 else 0)
+    for a in axes[:, 0]:
+        a.tick_params(labelsize=10)
     return save_figure(fig, path, dpi=100)
 
 

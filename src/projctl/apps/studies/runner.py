@@ -230,7 +230,8 @@ def read_table(out: str | Path):
         raise InputError(f"{out} holds no finished trial (no {folder}/part-*.parquet)")
     tables = [ds.dataset(str(p), format="parquet").to_table() for p in parts]
     tables = [t.append_column("_written", pa.array(np.full(t.num_rows, k))) for k, t in enumerate(tables)]
-    table = pa.concat_tables(tables, promote_options="default").sort_by([("trial", "ascending"),
+    # (permissive: a column that is an integer in one part and a float in another is a float)
+    table = pa.concat_tables(tables, promote_options="permissive").sort_by([("trial", "ascending"),
                                                                           ("_written", "ascending")])
     trial = table.column("trial").to_numpy()
     latest = np.append(trial[1:] != trial[:-1], True) if len(trial) else np.zeros(0, dtype=bool)

@@ -55,6 +55,8 @@ PARAMETERS: dict[str, str] = {
     "torque_noise": "white noise on each applied motor torque, std [N m]",
     "encoder_bits": "encoder resolution, bits per turn (0: exact)",
     "encoder_noise": "white noise on each encoder reading, std [rad]",
+    "encoder_offset": ("each motor encoder's zero offset in the plant, drawn per motor within +-value [rad]; the "
+                       "controller's model assumes none (an uncalibrated robot)"),
     "velocity_filter_hz": "cutoff of the drive's velocity filter (velocities differentiated from positions) [Hz]",
     "delay": "whole control periods between a command and its application",
     "rate": "the control rate [Hz]",
@@ -71,7 +73,7 @@ DOMAINS: dict[str, tuple[float, float, bool]] = {
     "mass_error": (0.0, 1.0, True), "com_error": (0.0, _INF, True), "geometry_error": (0.0, 1.0, True),
     "viscous": (0.0, _INF, True), "coulomb": (0.0, _INF, True), "armature": (0.0, _INF, True),
     "torque_constant_error": (0.0, 1.0, True), "torque_noise": (0.0, _INF, True),
-    "encoder_bits": (0.0, 64.0, True), "encoder_noise": (0.0, _INF, True), "velocity_filter_hz": (0.0, _INF, True),
+    "encoder_bits": (0.0, 64.0, True), "encoder_noise": (0.0, _INF, True), "encoder_offset": (0.0, _INF, True), "velocity_filter_hz": (0.0, _INF, True),
     "delay": (0.0, 1000.0, True), "rate": (0.0, _INF, False), "torque_limit": (0.0, _INF, False),
     "estimator_error": (0.0, _INF, True), "kp": (0.0, _INF, False), "kd": (0.0, _INF, False),
 }
@@ -97,7 +99,8 @@ def _domain_text(name: str) -> str:
 DEFAULTS: dict[str, float] = {"mass_error": 0.0, "com_error": 0.0, "geometry_error": 0.0, "viscous": 0.0,
                               "coulomb": 0.0, "armature": 0.0,
                               "torque_constant_error": 0.0, "torque_noise": 0.0, "encoder_bits": 0,
-                              "encoder_noise": 0.0, "velocity_filter_hz": 0.0, "delay": 0, "estimator_error": 0.0}
+                              "encoder_noise": 0.0, "encoder_offset": 0.0, "velocity_filter_hz": 0.0, "delay": 0,
+                              "estimator_error": 0.0}
 LAWS = ("paper", "consistent")
 ALLOCATIONS = ("min-norm", "bounded")
 FORMS = ("projected", "unprojected")
@@ -168,6 +171,9 @@ class StudySpec:
                             outside.setdefault((si, k), []).append(float(v))
                     values.update(drawn)
                     values.update(point)
+                    # one type a column: integers for the integer parameters, floats for the rest
+                    values = {k: (int(v) if k in INTEGER else float(v)) if k in DOMAINS and
+                              isinstance(v, (int, float)) and not isinstance(v, bool) else v for k, v in values.items()}
                     plant_seed = int(rng.integers(2**31 - 1))
                     for controller in self.controllers:
                         out.append({"trial": len(out), "scenario": scenario.name, "grid": gi, "draw": draw,

@@ -9,7 +9,8 @@ What each parameter does (:data:`.spec.PARAMETERS`):
   or MuJoCo's joint damping and frictionloss), and on MuJoCo the joints' ``armature``;
 * the drives: ``torque_constant_error``, ``torque_noise`` and ``delay``
   (:class:`~projctl.simulation.actuators.Actuators`);
-* the sensors: ``encoder_bits`` (resolution 2 pi / 2^bits), ``encoder_noise``, and velocities
+* the sensors: ``encoder_bits`` (resolution 2 pi / 2^bits), ``encoder_noise``, the plant's
+  encoder zero offsets ``encoder_offset`` (per motor, unknown to the controller), and velocities
   differentiated from the quantized positions through a first-order filter of
   ``velocity_filter_hz`` (default 200 Hz) unless the study declares ``velocity: measured``
   (:class:`~projctl.simulation.loop.Encoder`);
@@ -163,9 +164,15 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
             mjcf_settings = MjcfSettings(joint_damping=float(trial["viscous"]),
                                          joint_frictionloss=float(trial["coulomb"]),
                                          joint_armature=float(trial["armature"]))
+        plant_mech = mech
+        if trial.get("encoder_offset"):
+            offsets = float(trial["encoder_offset"]) * rng.uniform(-1.0, 1.0, mech.n)
+            drawn["encoder_offset_rad"] = [float(v) for v in offsets]
+            plant_mech = mech.with_model(mech.model)
+            plant_mech.encoder_offset = offsets
         res: Any
         try:
-            res = simulate(mech, ctrl, spec.duration, rate, q0, qd0, plant=plant, settings=settings,
+            res = simulate(plant_mech, ctrl, spec.duration, rate, q0, qd0, plant=plant, settings=settings,
                            mjcf_settings=mjcf_settings, encoder=encoder, qhat_p0=qhat_p0, transmission=actuators)
             status = "ok"
         except SimulationError as exc:
@@ -188,11 +195,12 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-DRAWN = ("mass_factor", "com_offset_m", "length_factor", "torque_constant_factor", "estimator_offset_rad")
+DRAWN = ("mass_factor", "com_offset_m", "length_factor", "torque_constant_factor", "estimator_offset_rad",
+         "encoder_offset_rad")
 """The per-body, per-link and per-motor draws a row stores, as lists: each body's mass
 factor and centre-of-mass offset (x, y, z per body) of the controller's model, each link's
-length factor, each motor's torque-constant factor, and the passive estimate's initial
-offset per joint."""
+length factor, each motor's torque-constant factor, the passive estimate's initial offset
+per joint, and each motor encoder's zero offset in the plant."""
 
 
 def _provenance() -> dict[str, str]:
