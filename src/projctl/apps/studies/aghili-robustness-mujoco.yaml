@@ -8,7 +8,7 @@ duration: 3.0
 rate: 1000.0
 plant: mujoco
 seed: 2027
-draws: 4
+draws: 20
 controllers:
   - {name: printed, law: paper}
   - {name: consistent, law: consistent}
