@@ -274,3 +274,25 @@ def test_a_row_explains_itself():
     record: dict = {}
     mech.perturbed(0.1, seed=int(trial["seed"]), com=0.005, record=record)
     assert len(record["mass_factor"]) == len(row["mass_factor"])
+
+
+def test_report_and_rerun_work_from_the_folder_alone(tmp_path, capsys):
+    from projctl.apps.cli import main
+    import yaml
+
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({**SMALL, "draws": 1}))
+    out = tmp_path / "study"
+    assert main(["study", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    first = json.loads((out / "summary.json").read_text())
+    path.unlink()  # the folder alone
+    (out / "summary.json").unlink()
+    assert main(["study", "report", str(out)]) == 0
+    assert json.loads((out / "summary.json").read_text()) == first
+    row = next(r for r in read_table(out).to_pylist() if r["scenario"] == "rough" and r["controller"] == "consistent")
+    capsys.readouterr()
+    assert main(["study", "rerun", str(out), "--trial", str(row["trial"])]) == 0
+    again = json.loads((out / f"rerun-{row['trial']}" / "metrics.json").read_text())
+    assert again["tracking_error_max_m"] == row["tracking_error_max_m"]  # the same draws, the same run
+    assert main(["study", "rerun", str(out), "--trial", "99"]) == 2
+    assert "--trial must be a trial's number, 0 to 3" in capsys.readouterr().err

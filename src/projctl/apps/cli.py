@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ProjctlError
+from ..errors import InputError, ProjctlError
 
 
 def _load(name: str):
@@ -381,11 +381,48 @@ def cmd_study(args) -> int:
             print(f"  warning: {summary['warning']}")
         print(f"trials.parquet, summary.json, errors.png and excitation.csv written to {out}/")
         return 0
+    if args.study in ("report", "rerun"):
+        return _study_again(args)
+    if args.target is not None:
+        raise InputError(f"projctl study {args.study}: unexpected argument {args.target!r} (only 'report DIR' and "
+                         "'rerun DIR --trial K' take a folder)")
     spec = load(args.study)
     out = args.out or f"results/study-{spec.name}"
     run_study(spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
               retry_failed=args.retry_failed, fresh=args.fresh)
-    summary = write_report(spec, out, csv=args.csv)
+    return _print_study(spec, write_report(spec, out, csv=args.csv), out, args.csv)
+
+
+def _study_again(args) -> int:
+    """``projctl study report DIR``: the summary and figures again from DIR's table;
+    ``projctl study rerun DIR --trial K [--html]``: trial K again, with its log."""
+    from .studies.report import write_report
+    from .studies.spec import from_record
+
+    if args.target is None:
+        raise InputError(f"projctl study {args.study} needs the study's folder: projctl study {args.study} DIR"
+                         + (" --trial K" if args.study == "rerun" else ""))
+    spec = from_record(args.target)
+    if args.study == "report":
+        return _print_study(spec, write_report(spec, args.target, csv=args.csv), args.target, args.csv)
+    from .studies.trial import rerun_trial
+
+    if args.trial is None:
+        raise InputError("projctl study rerun needs --trial K, the trial's number (the table's 'trial' column)")
+    out = Path(args.out or Path(args.target) / f"rerun-{args.trial}")
+    res, row = rerun_trial(spec, args.trial, out)
+    print(f"trial {args.trial} of {spec.name} ({row['scenario']}, draw {row['draw']}, controller {row['controller']}):"
+          f" {row['status']}, max tracking error {row.get('tracking_error_max_m', float('nan')) * 1e3:.4g} mm")
+    if args.html:
+        from .replay import view
+
+        view(out)
+    print(f"log, metrics.json{' and replay.html' if args.html else ''} written to {out}/")
+    return 0
+
+
+def _print_study(spec, summary: dict, out, csv: bool) -> int:
+    """The study's summary in words: counts per status, medians with intervals, paired ratios."""
     width = max(len(c.name) for c in spec.controllers)
     counts: dict[str, int] = {}
     for entry in summary["scenarios"].values():
@@ -416,7 +453,7 @@ def cmd_study(args) -> int:
                       f"{q['high']:.3g}], smaller error in {r['wins']} of {r['n']} draws")
     for warning in summary["warnings"]:
         print(f"  warning: {warning}")
-    print(f"table (trials/*.parquet{', trials.csv' if args.csv else ''}), summary.json and figures written to {out}/")
+    print(f"table (trials/*.parquet{', trials.csv' if csv else ''}), summary.json and figures written to {out}/")
     return 0
 
 
@@ -583,7 +620,11 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("study", parents=[common],
                        help="run a study (many closed-loop runs under drawn conditions) on Dask")
     s.add_argument("study", help="a study YAML file, or a built-in: aghili-robustness, aghili-robustness-mujoco, "
-                                 "aghili-gains, aghili-identification")
+                                 "aghili-gains, aghili-identification; or 'report' (the summary and figures again "
+                                 "from a study folder's table) or 'rerun' (one trial again, with --trial K)")
+    s.add_argument("target", nargs="?", default=None, help="with report or rerun: the study's folder")
+    s.add_argument("--trial", type=int, default=None, help="rerun: the trial's number (the table's 'trial' column)")
+    s.add_argument("--html", action="store_true", help="rerun: also write the trial's replay.html")
     s.add_argument("--draws", type=_count, default=None,
                    help="aghili-identification: the plants drawn (default 30)")
     s.add_argument("--out", default=None, help="output folder (default results/study-NAME); rerun to resume")

@@ -385,6 +385,27 @@ def parse(data: dict, folder: str | Path = ".", source: str = "study") -> StudyS
     return spec
 
 
+def from_record(folder: str | Path) -> StudySpec:
+    """The spec a study folder's ``study.json`` records (what ``run_study`` wrote), parsed and
+    checked again: ``projctl study report`` and ``rerun`` work from the folder alone."""
+    import json
+
+    path = Path(folder) / "study.json"
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{folder} holds no study.json: name a folder written by projctl study") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path} is not readable JSON ({exc})") from exc
+    if not isinstance(data, dict):
+        raise InputError(f"{path} must hold the study's spec (a JSON object), got a {type(data).__name__}")
+    home = data.pop("folder", ".")
+    for key in ("trials", "written", "spec_hash"):  # the record's bookkeeping, not the spec
+        data.pop(key, None)
+    data["scenarios"] = [{k: v for k, v in sc.items() if v is not None} for sc in data.get("scenarios") or []]
+    return parse(data, home, str(path))
+
+
 def _mechanism_problem(mechanism: str, folder: Path) -> str | None:
     """Why ``mechanism`` names neither a built-in nor a robot folder (None when it does)."""
     from ... import mechanisms

@@ -108,6 +108,41 @@ def _motion(mech, motion: str):
 
 def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
     """Run one trial of ``spec`` (a :class:`.spec.StudySpec`); the row, never an exception."""
+    return _run(spec, trial)[1]
+
+
+def rerun_trial(spec, number: int, out: str | Path):
+    """Trial ``number`` of ``spec`` again, the same draws (its seed), with its log written to the
+    folder ``out`` (``log.npz``, ``log.csv``, ``metrics.json``: a run folder ``projctl view``
+    reads). Returns (the Results, or None where it could not be set up; the row)."""
+    import json
+
+    from ...errors import InputError
+    from ...simulation.storage import prepare_folder, write_text_atomic
+
+    trials = spec.trials()
+    if isinstance(number, bool) or not isinstance(number, int) or not 0 <= number < len(trials):
+        raise InputError(f"--trial must be a trial's number, 0 to {len(trials) - 1}, got {number!r}")
+    res, row = _run(spec, trials[number])
+    if res is None:
+        raise InputError(f"trial {number} could not run: {row['error']}")
+    folder = prepare_folder(out, ["log.npz", "log.csv", "metrics.json", "replay.html"])
+    res.save_npz(folder / "log.npz")
+    res.save_csv(folder / "log.csv")
+    from ... import mechanisms
+
+    source = spec.mechanism if spec.mechanism in mechanisms.names() else str(
+        (Path(spec.folder) / spec.mechanism).resolve())
+    metrics = {**res.metrics(), "mechanism": res.mechanism, "source": source, "study": spec.name,
+               "trial": number, "status": row["status"], "law": row["controller"], "allocation": "",
+               "torque_limit_Nm": row.get("torque_limit")}
+    write_text_atomic(folder / "metrics.json", json.dumps(metrics, indent=2))
+    folder.release()
+    return res, row
+
+
+def _run(spec, trial: dict[str, Any]):
+    """(the Results or None, the row) of one trial."""
     from ...control import TrackingController
     from ...errors import ProjctlError, SimulationError
     from ...simulation import simulate
@@ -119,6 +154,7 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
     row.update(_provenance())
     start = time.perf_counter()
     drawn: dict[str, list[float]] = {}
+    res: Any = None
     try:
         mech = _mechanism(spec.mechanism, spec.folder)
         controller_spec = next(c for c in spec.controllers if c.name == trial["controller"])
@@ -170,7 +206,6 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
             drawn["encoder_offset_rad"] = [float(v) for v in offsets]
             plant_mech = mech.with_model(mech.model)
             plant_mech.encoder_offset = offsets
-        res: Any
         try:
             res = simulate(plant_mech, ctrl, spec.duration, rate, q0, qd0, plant=plant, settings=settings,
                            mjcf_settings=mjcf_settings, encoder=encoder, qhat_p0=qhat_p0, transmission=actuators)
@@ -192,7 +227,7 @@ def run_trial(spec, trial: dict[str, Any]) -> dict[str, Any]:
     for key in DRAWN:  # every row has every column (a list, empty where nothing was drawn)
         row[key] = drawn.get(key, [])
     row["trial_wall_s"] = time.perf_counter() - start
-    return row
+    return (res if res is not None and len(res) else None), row
 
 
 DRAWN = ("mass_factor", "com_offset_m", "length_factor", "torque_constant_factor", "estimator_offset_rad",
