@@ -83,3 +83,31 @@ def test_a_summary_gives_intervals_and_paired_ratios_by_draw():
     iv = summary["scenarios"]["a"]["ref"]["error_interval_m"]
     assert iv["median"] == pytest.approx(float(np.median(base)), rel=1e-12) and iv["n"] == 30
     assert summary["scenarios"]["a"]["new"]["error_interval_m"]["n"] == 29
+
+
+def test_rank_regression_with_one_factor_is_spearmans_rho():
+    from scipy.stats import spearmanr
+
+    from projctl.apps.studies.statistics import rank_regression
+
+    rng = np.random.default_rng(4)
+    x = rng.uniform(0, 1, 50)
+    y = np.exp(2 * x) + rng.normal(0, 0.5, 50)
+    s = rank_regression({"x": x}, y)
+    assert s.coefficients["x"].median == pytest.approx(spearmanr(x, y).statistic, rel=1e-12)
+
+
+def test_rank_regression_ranks_the_factors_and_bounds_the_idle_one():
+    from projctl.apps.studies.statistics import rank_regression
+
+    rng = np.random.default_rng(6)
+    n = 120
+    x1, x2, x3 = rng.uniform(0, 1, n), rng.uniform(0, 1, n), rng.uniform(0, 1, n)
+    y = np.exp(3 * x1) + 1.5 * x2 + rng.normal(0, 0.3, n)  # monotone in x1 and x2; x3 idle
+    s = rank_regression({"idle": x3, "weak": x2, "strong": x1}, y)
+    assert list(s.coefficients) == ["strong", "weak", "idle"]
+    assert s.coefficients["strong"].low > 0 and s.coefficients["weak"].low > 0
+    assert s.coefficients["idle"].low < 0 < s.coefficients["idle"].high
+    assert 0.7 < s.r2 <= 1.0
+    assert rank_regression({"x": x1[:6], "y": x2[:6]}, y[:6]) is None  # too few trials for two factors
+    assert rank_regression({"constant": np.ones(n)}, y) is None

@@ -272,8 +272,15 @@ def test_a_row_explains_itself():
     assert row["projctl_version"] == projctl.__version__ and row["worker"]
     # and the draws are the ones the model was built with: the same seed rebuilds the same model
     record: dict = {}
-    mech.perturbed(0.1, seed=int(trial["seed"]), com=0.005, record=record)
+    seed = int(np.random.SeedSequence(int(trial["seed"])).spawn(7)[1].generate_state(1)[0])
+    mech.perturbed(0.1, seed=seed, com=0.005, record=record)
+    assert record["mass_factor"] == row["mass_factor"]
     assert len(record["mass_factor"]) == len(row["mass_factor"])
+    # each kind of draw has its own stream: the first mass factor and the first length factor
+    # are not the same uniform draw scaled
+    u_mass = (row["mass_factor"][0] - 1.0) / 0.1
+    u_length = (row["length_factor"][0] - 1.0) / 0.01
+    assert abs(u_mass - u_length) > 1e-6
 
 
 def test_report_and_rerun_work_from_the_folder_alone(tmp_path, capsys):

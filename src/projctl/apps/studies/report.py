@@ -6,15 +6,17 @@ r"""What a study's table says: ``summary.json`` and its figures.
   plant draws: the ratio per draw, its median with an interval, and its wins in k of n);
   each scenario's effect (its median error over the first scenario's, the baseline); within
   each scenario, the sensitivity of the error to each parameter drawn there (Spearman's rank
-  correlation); and the warnings of intervals that rest on too few draws
-  (:mod:`.statistics`).
+  correlation); the global sensitivity to every drawn factor (``global_sensitivity``: rank
+  regression coefficients with intervals, and their R^2); and the warnings of intervals that
+  rest on too few draws (:mod:`.statistics`).
 * ``errors.png``: the median error per scenario and controller, in mm on a log axis with a
   1 mm line, with its interval, and each controller's paired ratio written over its
   scenario ("Which controller tracks better, under each condition, and by how much?").
 * ``sensitivity.png``: a tornado chart of the scenarios' effects ("Which condition moves each
-  controller's error most?") and, beside it, the rank correlations of the error with the
-  parameters drawn in the scenario that draws the most ("which drawn parameter moves the error
-  most?").
+  controller's error most?") and, beside it, the global sensitivity in the scenario that draws
+  the most factors: the standardized rank regression coefficients of the error on every drawn
+  factor at once (each body's mass factor, each offset, each drawn parameter), the ten largest,
+  with their 90 % intervals ("which drawn factor moves the error most?").
 * ``sweep.png``, for a sweep of two parameters: heat maps of the median error and of the peak
   torque over the grid, the points whose trials all keep the error under ``ERROR_BOUND``
   and never clip marked ("Which gains keep the error under 1 mm?").
@@ -34,7 +36,7 @@ import numpy as np  # noqa: E402
 from ...simulation.storage import write_atomic, write_text_atomic  # noqa: E402
 from ..experiments.figures import save_figure  # noqa: E402
 from .spec import PARAMETERS, StudySpec  # noqa: E402
-from .statistics import LEVEL, median_interval, paired_ratio, precision_warning  # noqa: E402
+from .statistics import LEVEL, median_interval, paired_ratio, precision_warning, rank_regression  # noqa: E402
 
 ERROR_BOUND = 1e-3
 """The tracking error [m] a sweep's feasible region keeps under."""
@@ -59,7 +61,8 @@ def summarize(spec: StudySpec, table) -> dict:
     c = _columns(table)
     err = np.array([np.nan if v is None else float(v) for v in c.get(ERROR, np.full(table.num_rows, np.nan))])
     out: dict = {"study": spec.name, "trials": int(table.num_rows), "error_metric": ERROR, "level": LEVEL,
-                 "scenarios": {}, "ratios": {}, "effects": {}, "sensitivity": {}, "warnings": []}
+                 "scenarios": {}, "ratios": {}, "effects": {}, "sensitivity": {}, "global_sensitivity": {},
+                "warnings": []}
     usable = np.isfinite(err) & (c["status"] != "diverged") & (c["status"] != "failed")
     for scenario in spec.scenarios:
         entry = {}
@@ -103,6 +106,35 @@ def summarize(spec: StudySpec, table) -> dict:
             if drawn:
                 sens[sc.name] = {p: _spearman(np.array([float(v) for v in c[p][m]]), err[m]) for p in drawn if p in c}
         out["sensitivity"][ctrl.name] = sens
+        # Every drawn factor at once: rank regression, with intervals.
+        glob: dict = {}
+        for sc in spec.scenarios:
+            m = (c["controller"] == ctrl.name) & (c["scenario"] == sc.name) & usable
+            factors = _factors(c, m, sc, spec)
+            result = rank_regression(factors, err[m]) if factors else None
+            if result is not None:
+                glob[sc.name] = result.as_dict()
+        out["global_sensitivity"][ctrl.name] = glob
+    return out
+
+
+def _factors(c: dict, m: np.ndarray, scenario, spec: StudySpec) -> dict[str, np.ndarray]:
+    """Every factor drawn for the trials ``m``: the parameters drawn from distributions, and each
+    element of the rows' per-body and per-motor draws (``mass_factor[2]``)."""
+    from .trial import DRAWN
+
+    out: dict[str, np.ndarray] = {}
+    drawn = [p for p, v in {**spec.fixed, **scenario.vary}.items() if isinstance(v, dict)]
+    for p in drawn:
+        if p in c:
+            out[p] = np.array([float(v) for v in c[p][m]])
+    for key in DRAWN:
+        if key not in c:
+            continue
+        lists = [v if isinstance(v, (list, tuple, np.ndarray)) else [] for v in c[key][m]]
+        width = min((len(v) for v in lists), default=0)
+        for i in range(width):
+            out[f"{key}[{i}]"] = np.array([float(v[i]) for v in lists])
     return out
 
 
@@ -177,17 +209,26 @@ def _medians(spec: StudySpec, summary: dict, path: Path) -> Path:
 
 
 def _tornado(spec: StudySpec, summary: dict, path: Path) -> Path | None:
-    """Left: each scenario's effect on the median error (against the first scenario). Right,
-    where a scenario draws parameters: the rank correlation of the error with each of them in
-    the scenario that draws the most."""
+    """Left: each scenario's effect on the median error (against the first scenario). Right: the
+    global sensitivity in the scenario that draws the most factors, the ten largest rank
+    regression coefficients with their intervals, per controller."""
     effects = summary["effects"]
     names = [sc.name for sc in spec.scenarios[1:]]
-    drawn = max(spec.scenarios, key=lambda sc: sum(isinstance(v, dict) for v in sc.vary.values()))
-    params = [p for p, v in drawn.vary.items() if isinstance(v, dict)]
-    if not names and not params:
+    glob = summary.get("global_sensitivity", {})
+    counts = {sc.name: max((len(glob.get(ctrl, {}).get(sc.name, {}).get("factors", {})) for ctrl in glob), default=0)
+              for sc in spec.scenarios}
+    drawn = max(counts, key=counts.get) if counts and max(counts.values()) else None
+    top: list[str] = []
+    if drawn is not None:
+        size: dict[str, float] = {}
+        for ctrl in glob:
+            for k, v in glob[ctrl].get(drawn, {}).get("factors", {}).items():
+                size[k] = max(size.get(k, 0.0), abs(v["median"]))
+        top = sorted(size, key=lambda k: -size[k])[:10]
+    if not names and not top:
         return None
-    panels = int(bool(names)) + int(bool(params))
-    fig, axes = plt.subplots(1, panels, figsize=(6.5 * panels, 0.5 * max(len(names), len(params), 2) + 1.6),
+    panels = int(bool(names)) + int(bool(top))
+    fig, axes = plt.subplots(1, panels, figsize=(min(14.0, 6.8 * panels), 0.45 * max(len(names), len(top), 2) + 1.8),
                              squeeze=False)
     height = 0.8 / max(1, len(effects))
     col = 0
@@ -197,25 +238,30 @@ def _tornado(spec: StudySpec, summary: dict, path: Path) -> Path | None:
         for i, (ctrl, d) in enumerate(effects.items()):
             ax.barh(np.arange(len(order)) + i * height, [np.log10(d[n]) if d.get(n) else 0.0 for n in order],
                     height=height, label=ctrl)
-        ax.set_yticks(np.arange(len(order)) + 0.4 - height / 2, order, fontsize=8)
+        ax.set_yticks(np.arange(len(order)) + 0.4 - height / 2, order, fontsize=10)
         ax.invert_yaxis()
         ax.axvline(0.0, color="k", lw=0.6)
-        ax.set_xlabel(f"log10 (median max error / the {spec.scenarios[0].name} scenario's)")
+        ax.set_xlabel(f"log10 (median max error / the {spec.scenarios[0].name} scenario's)", fontsize=10)
         ax.set_title("Which condition moves each controller's error most?", fontsize=10)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=10)
         col += 1
-    if params:
+    if top:
         ax = axes[0, col]
-        sens = summary["sensitivity"]
         for i, ctrl in enumerate(effects):
-            values = [sens.get(ctrl, {}).get(drawn.name, {}).get(p, 0.0) for p in params]
-            ax.barh(np.arange(len(params)) + i * height, values, height=height, label=ctrl)
-        ax.set_yticks(np.arange(len(params)) + 0.4 - height / 2, params, fontsize=8)
+            factors = glob.get(ctrl, {}).get(drawn, {}).get("factors", {})
+            mid = np.array([factors[k]["median"] if k in factors else np.nan for k in top])
+            lo = np.array([factors[k]["low"] if k in factors else np.nan for k in top])
+            hi = np.array([factors[k]["high"] if k in factors else np.nan for k in top])
+            r2 = glob.get(ctrl, {}).get(drawn, {}).get("r2", float("nan"))
+            ax.barh(np.arange(len(top)) + i * height, mid, height=height, xerr=[mid - lo, hi - mid],
+                    label=f"{ctrl} (R² {r2:.2f})", capsize=2)
+        ax.set_yticks(np.arange(len(top)) + 0.4 - height / 2, top, fontsize=10)
         ax.invert_yaxis()
         ax.axvline(0.0, color="k", lw=0.6)
-        ax.set_xlim(-1, 1)
-        ax.set_xlabel("Spearman rank correlation with the max tracking error")
-        ax.set_title(f"Within '{drawn.name}': which drawn parameter moves the error most?", fontsize=10)
+        ax.set_xlabel("standardized rank regression coefficient on the max tracking error", fontsize=10)
+        ax.set_title(f"Within '{drawn}': which drawn factor moves the error most? "
+                     f"({summary['level']:.0%} intervals)", fontsize=10)
+        ax.legend(fontsize=9)
     return save_figure(fig, path, dpi=100)
 
 

@@ -159,12 +159,22 @@ def _run(spec, trial: dict[str, Any]):
         mech = _mechanism(spec.mechanism, spec.folder)
         controller_spec = next(c for c in spec.controllers if c.name == trial["controller"])
         seed = int(trial["seed"])
-        rng = np.random.default_rng(seed)
+        # One independent stream per kind of draw: the link lengths, the masses and offsets, the
+        # torque constants, the estimate's offsets, the encoder offsets, the encoders' noise and
+        # the drives' noise. (A shared stream made, e.g., the first mass factor and the first
+        # length factor the same uniform draw: correlated factors, confounded sensitivities.)
+        streams = np.random.SeedSequence(seed).spawn(7)
+        geometry_rng, constant_rng, estimate_rng, offset_rng = (np.random.default_rng(streams[i]) for i in (0, 2, 3, 4))
+
+        def child_seed(i: int) -> int:
+            return int(streams[i].generate_state(1)[0])
+
         model = mech
         if trial.get("geometry_error"):
-            model = _geometry_error(spec.mechanism, mech, float(trial["geometry_error"]), rng, drawn)
+            model = _geometry_error(spec.mechanism, mech, float(trial["geometry_error"]), geometry_rng, drawn)
         if trial["mass_error"] or trial["com_error"]:
-            model = model.perturbed(float(trial["mass_error"]), seed=seed, com=float(trial["com_error"]), record=drawn)
+            model = model.perturbed(float(trial["mass_error"]), seed=child_seed(1), com=float(trial["com_error"]),
+                                    record=drawn)
         traj, q0, qd0 = _motion(mech, spec.motion)
         rate = float(trial.get("rate", spec.rate))
         limit = trial.get("torque_limit")
@@ -177,18 +187,18 @@ def _run(spec, trial: dict[str, Any]):
         velocity = trial.get("velocity", spec.velocity)
         if bits or trial["encoder_noise"] or velocity == "differentiate":
             encoder = Encoder(resolution=2.0 * math.pi / 2**bits if bits else 0.0, noise=float(trial["encoder_noise"]),
-                              seed=seed + 1, velocity=velocity,
+                              seed=child_seed(5), velocity=velocity,
                               velocity_filter_hz=float(trial["velocity_filter_hz"]) or DEFAULT_FILTER_HZ)
         kappa = float(trial["torque_constant_error"])
         actuators = None
         if kappa or trial["torque_noise"] or trial["delay"]:
-            errors = kappa * rng.uniform(-1.0, 1.0, mech.n)
+            errors = kappa * constant_rng.uniform(-1.0, 1.0, mech.n)
             drawn["torque_constant_factor"] = [float(1.0 + e) for e in errors]
-            actuators = Actuators(tuple(errors), int(trial["delay"]), float(trial["torque_noise"]), seed=seed + 2)
+            actuators = Actuators(tuple(errors), int(trial["delay"]), float(trial["torque_noise"]), seed=child_seed(6))
         settings = PlantSettings(viscous=float(trial["viscous"]), coulomb=float(trial["coulomb"]))
         qhat_p0 = None
         if trial["estimator_error"]:
-            offsets = rng.normal(0.0, float(trial["estimator_error"]), mech.m)
+            offsets = estimate_rng.normal(0.0, float(trial["estimator_error"]), mech.m)
             drawn["estimator_offset_rad"] = [float(v) for v in offsets]
             qhat_p0 = q0[mech.passive] + offsets
         plant: Any = "internal"
@@ -202,7 +212,7 @@ def _run(spec, trial: dict[str, Any]):
                                          joint_armature=float(trial["armature"]))
         plant_mech = mech
         if trial.get("encoder_offset"):
-            offsets = float(trial["encoder_offset"]) * rng.uniform(-1.0, 1.0, mech.n)
+            offsets = float(trial["encoder_offset"]) * offset_rng.uniform(-1.0, 1.0, mech.n)
             drawn["encoder_offset_rad"] = [float(v) for v in offsets]
             plant_mech = mech.with_model(mech.model)
             plant_mech.encoder_offset = offsets
