@@ -1,7 +1,7 @@
 """Drive MuJoCo (an independent physics engine) with the projected controller; compare with the
 internal constrained plant.
 
-Run: python examples/mujoco_plant.py      (needs: pip install 'projctl[mujoco]')
+Run: python examples/mujoco_plant.py      (MuJoCo comes with projctl's install)
 """
 
 import numpy as np

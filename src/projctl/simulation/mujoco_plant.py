@@ -5,7 +5,7 @@ timestep, with the motor commands held over each control period. The controller 
 the active joints' sensors only (:meth:`MujocoPlant.sensors`), taken between
 ``mj_step1`` and ``mj_step2`` so that the loop has no one-step lag (docs/theory.md).
 
-MuJoCo is an optional dependency: ``pip install projctl[mujoco]``.
+MuJoCo is part of projctl's default install (``mujoco`` on the package index).
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ def _mujoco():
     try:
         import mujoco
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ModelError("the MuJoCo plant needs the optional dependency: pip install 'projctl[mujoco]'") from exc
+        raise ModelError("the MuJoCo plant needs the mujoco package, part of projctl's install: pip install "
+                         "'mujoco>=3.1'") from exc
     return mujoco
 
 
