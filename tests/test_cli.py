@@ -245,3 +245,13 @@ def test_version_is_one_number_everywhere(capsys):
     assert printed == f"projctl {declared}" and projctl.__version__ == declared
     config = (Path(projctl.cmake_dir()) / "projctlConfigVersion.cmake").read_text()
     assert re.search(r'set\(PACKAGE_VERSION "([^"]+)"\)', config).group(1) == declared
+
+
+def test_every_subcommand_takes_quiet():
+    from projctl.apps.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, __import__("argparse")._SubParsersAction)).choices
+    for name, sub in commands.items():
+        options = {s for a in sub._actions for s in a.option_strings}
+        assert "--quiet" in options, name

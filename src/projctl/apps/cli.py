@@ -556,6 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     # --debug after the command too (SUPPRESS: the subcommand does not reset it to False)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+    common.add_argument("--quiet", action="store_true", help="no progress bar")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("mechanisms", parents=[common], help="list the built-in mechanisms")
@@ -568,7 +569,6 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--walk", action="store_true", help="sample by a random walk from home instead")
     s.add_argument("--step", type=_positive, default=0.15, help="--walk: the step on the manifold [rad]")
     s.add_argument("--plot", default=None, help="draw the margins over the sampled workspace into this PNG")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--log", default=None, help="diagnose along a simulation log (log.npz) instead of the workspace")
     s.add_argument("--every", type=_count, default=100, help="with --log: every N-th sample")
@@ -591,7 +591,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "YAML file with waypoints: and durations:")
     s.add_argument("--out", default=None, help="output folder (default results/simulate-NAME)")
     s.add_argument("--html", action="store_true", help="also write replay.html, the run's 3-D replay (projctl view)")
-    s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("reproduce", parents=[common], help="reproduce the paper's experiment: figures and metrics")
@@ -600,7 +599,6 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
     s.add_argument("--no-animation", action="store_true")
     s.add_argument("--html", action="store_true", help="also write a 3-D replay page per run and index.html")
-    s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_reproduce)
 
     s = sub.add_parser("backlash", parents=[common],
@@ -635,7 +633,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="address of an existing Dask scheduler (default $PROJCTL_SCHEDULER, else a local cluster)")
     s.add_argument("--workers", type=_count, default=None, help="local cluster: worker processes (default: cores)")
     s.add_argument("--csv", action="store_true", help="also write trials.csv")
-    s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_study)
 
     s = sub.add_parser("excite", parents=[common],
