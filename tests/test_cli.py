@@ -255,3 +255,22 @@ def test_every_subcommand_takes_quiet():
     for name, sub in commands.items():
         options = {s for a in sub._actions for s in a.option_strings}
         assert "--quiet" in options, name
+
+
+def test_every_option_says_what_it_does_and_its_default():
+    import argparse
+
+    from projctl.apps.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    missing = []
+    for name, sub in commands.items():
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction) or action.help == argparse.SUPPRESS:
+                continue
+            if not action.help:
+                missing.append(f"{name} {action.option_strings or action.dest}: no help")
+            elif action.default not in (None, False, argparse.SUPPRESS) and "default" not in action.help:
+                missing.append(f"{name} {action.option_strings}: default {action.default!r} not shown")
+    assert not missing, missing

@@ -565,27 +565,29 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("check", parents=[common], help="diagnostics over the workspace or along a log; exit 1 where Assumption 1 fails")
     s.add_argument("name", help="built-in name, or a folder with robot.urdf and robot.yaml")
     s.add_argument("--samples", type=_count, default=200,
-                   help="motor positions drawn over the reachable workspace (within the joint limits)")
+                   help="motor positions drawn over the reachable workspace (within the joint limits) (default %(default)s)")
     s.add_argument("--walk", action="store_true", help="sample by a random walk from home instead")
-    s.add_argument("--step", type=_positive, default=0.15, help="--walk: the step on the manifold [rad]")
+    s.add_argument("--step", type=_positive, default=0.15, help="--walk: the step on the manifold [rad] (default %(default)s)")
     s.add_argument("--plot", default=None, help="draw the margins over the sampled workspace into this PNG")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=int, default=0, help="the seed of the sampled motor positions (default %(default)s)")
     s.add_argument("--log", default=None, help="diagnose along a simulation log (log.npz) instead of the workspace")
-    s.add_argument("--every", type=_count, default=100, help="with --log: every N-th sample")
+    s.add_argument("--every", type=_count, default=100, help="with --log: every N-th sample (default %(default)s)")
     s.set_defaults(func=cmd_check)
 
     s = sub.add_parser("simulate", parents=[common], help="run one closed-loop simulation")
-    s.add_argument("name")
-    s.add_argument("--law", choices=["paper", "consistent", "setpoint"], default="consistent")
-    s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max", "weighted"], default="min-norm")
+    s.add_argument("name", help="a built-in mechanism (projctl mechanisms) or a robot folder (robot.urdf + robot.yaml)")
+    s.add_argument("--law", choices=["paper", "consistent", "setpoint"], default="consistent",
+                   help="the control law: eq. (18) as printed, its constraint-consistent form, or the set-point regulator (23) (default %(default)s)")
+    s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max", "weighted"], default="min-norm",
+                   help="how the motors share the torque: eq. (15), (16) within the limits, the least peak ratio, or by weights (default %(default)s)")
     s.add_argument("--torque-limit", type=float, default=None, help="[N m], all motors")
     s.add_argument("--weights", type=_weights, default=None,
                    help="--allocation weighted: one weight per motor, comma-separated (default all 1)")
-    s.add_argument("--duration", type=float, default=3.0, help="[s]")
-    s.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
-    s.add_argument("--kp", type=float, default=None)
-    s.add_argument("--kd", type=float, default=None)
-    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
+    s.add_argument("--duration", type=float, default=3.0, help="[s] (default %(default)s)")
+    s.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default %(default)s)")
+    s.add_argument("--kp", type=float, default=None, help="the proportional gain, K_P = kp 1 [1/s^2] (default 480; 150 for setpoint)")
+    s.add_argument("--kd", type=float, default=None, help="the derivative gain, K_D = kd 1 [1/s] (default 45; 60 for setpoint)")
+    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal", help="the plant: projctl's constrained dynamics (RK4), or MuJoCo with the loops as equality constraints (default %(default)s)")
     s.add_argument("--trajectory", default=None,
                    help="the desired motion of the task: a CSV of samples (a 't' column, then the components) or a "
                         "YAML file with waypoints: and durations:")
@@ -594,24 +596,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("reproduce", parents=[common], help="reproduce the paper's experiment: figures and metrics")
-    s.add_argument("--out", default="results/aghili-slider")
-    s.add_argument("--duration", type=float, default=3.0, help="[s]")
-    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
-    s.add_argument("--no-animation", action="store_true")
+    s.add_argument("--out", default="results/aghili-slider", help="output folder (default %(default)s)")
+    s.add_argument("--duration", type=float, default=3.0, help="[s] (default %(default)s)")
+    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal", help="the plant: projctl's constrained dynamics (RK4), or MuJoCo with the loops as equality constraints (default %(default)s)")
+    s.add_argument("--no-animation", action="store_true", help="skip the animated GIF of the mechanism")
     s.add_argument("--html", action="store_true", help="also write a 3-D replay page per run and index.html")
     s.set_defaults(func=cmd_reproduce)
 
     s = sub.add_parser("backlash", parents=[common],
                        help="backlash study of a redundant mechanism: minimum norm against preload on its default path")
-    s.add_argument("name")
-    s.add_argument("--band", type=_positive, default=0.1, help="backlash band half-width = preload floor [N m]")
+    s.add_argument("name", help="a built-in mechanism (projctl mechanisms) or a robot folder (robot.urdf + robot.yaml)")
+    s.add_argument("--band", type=_positive, default=0.1, help="backlash band half-width = preload floor [N m] (default %(default)s)")
     s.add_argument("--duration", type=_positive, default=None, help="[s] (default: the path's length)")
     s.add_argument("--torque-limit", type=_positive, default=None,
                    help="[N m], all motors (default: the mechanism's, else twice the minimum-norm peak)")
     s.add_argument("--trajectory", default=None,
                    help="the path: a CSV of samples or a YAML file with waypoints and durations (default: the "
                         "mechanism's default motion)")
-    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal")
+    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal", help="the plant: projctl's constrained dynamics (RK4), or MuJoCo with the loops as equality constraints (default %(default)s)")
     s.add_argument("--out", default=None, help="output folder (default results/backlash-NAME)")
     s.set_defaults(func=cmd_backlash)
 
@@ -669,17 +671,18 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("export", parents=[common],
                        help="write a tracking controller's description for a C++ control loop, or (--urdf) the "
                             "mechanism's robot files")
-    s.add_argument("name")
+    s.add_argument("name", help="a built-in mechanism (projctl mechanisms) or a robot folder (robot.urdf + robot.yaml)")
     s.add_argument("out", help="the description file to write (with --urdf: the folder of robot.urdf and robot.yaml)")
     s.add_argument("--urdf", action="store_true",
                    help="write the mechanism as URDF + YAML robot files (for other tools, or to edit) instead")
-    s.add_argument("--law", choices=["paper", "consistent"], default="consistent")
-    s.add_argument("--rate", type=_positive, default=1000.0, help="control rate [Hz]")
-    s.add_argument("--kp", type=_positive, default=480.0)
-    s.add_argument("--kd", type=_positive, default=45.0)
+    s.add_argument("--law", choices=["paper", "consistent"], default="consistent",
+                   help="the control law: eq. (18) as printed, or its constraint-consistent form (default %(default)s)")
+    s.add_argument("--rate", type=_positive, default=1000.0, help="control rate [Hz] (default %(default)s)")
+    s.add_argument("--kp", type=_positive, default=480.0, help="the proportional gain, K_P = kp 1 [1/s^2] (default %(default)s)")
+    s.add_argument("--kd", type=_positive, default=45.0, help="the derivative gain, K_D = kd 1 [1/s] (default %(default)s)")
     s.add_argument("--trajectory", default=None, help="as for simulate (default: the mechanism's default motion)")
     s.add_argument("--duration", type=_positive, default=10.0,
-                   help="[s] of samples for a trajectory without a compiled form")
+                   help="[s] of samples for a trajectory without a compiled form (default %(default)s)")
     s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("cmake-dir", parents=[common],
