@@ -393,6 +393,28 @@ def cmd_study(args) -> int:
     return _print_study(spec, write_report(spec, out, csv=args.csv), out, args.csv)
 
 
+def cmd_tune(args) -> int:
+    from .studies.spec import BUILTIN, load
+    from .studies.tuning import TuneSettings, mechanism_spec, tune
+
+    source = args.name
+    is_study = source in BUILTIN or (Path(source).suffix in (".yaml", ".yml") and Path(source).name != "robot.yaml")
+    spec = load(source) if is_study else mechanism_spec(source, duration=args.duration, seed=args.seed)
+    settings = TuneSettings(trials=args.trials, plants=args.plants, seed=args.seed)
+    out = args.out or f"results/tune-{spec.name}"
+    result = tune(spec, out, settings, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+    c, r = result.chosen, result.reference
+    print(f"{spec.name}: {len(result.points)} points, {len(result.front)} on the Pareto front (robust error: the "
+          f"median over {settings.plants} plants of the max tracking error)")
+    print(f"  chosen     kp {c.kp:.4g}, kd {c.kd:.4g}, estimator rate {c.estimator_rate:.4g} [1/s]: "
+          f"{c.error * 1e3:.4g} mm, peak {c.torque:.4g} N m")
+    if r.state == "complete":
+        print(f"  reference  kp {r.kp:.4g}, kd {r.kd:.4g}, estimator rate {r.estimator_rate:.4g} [1/s]: "
+              f"{r.error * 1e3:.4g} mm, peak {r.torque:.4g} N m (the same plants)")
+    print(f"gains.yaml, trials.csv, tune.json and pareto.png written to {out}/ (rerun to continue)")
+    return 0
+
+
 def _study_again(args) -> int:
     """``projctl study report DIR``: the summary and figures again from DIR's table;
     ``projctl study rerun DIR --trial K [--html]``: trial K again, with its log."""
@@ -636,6 +658,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=_count, default=None, help="local cluster: worker processes (default: cores)")
     s.add_argument("--csv", action="store_true", help="also write trials.csv")
     s.set_defaults(func=cmd_study)
+
+    s = sub.add_parser("tune", parents=[common],
+                       help="tune Kp, Kd and the estimator's rate: a multi-objective search (Optuna) on Dask")
+    s.add_argument("name", help="a mechanism (built-in or robot folder), tuned under default conditions, or a study "
+                                "(a built-in name or a YAML file): its first controller under its first scenario")
+    s.add_argument("--trials", type=_count, default=24, help="points to evaluate in all (default %(default)s)")
+    s.add_argument("--plants", type=_count, default=4, help="plants drawn for each point (default %(default)s)")
+    s.add_argument("--duration", type=_positive, default=3.0,
+                   help="a mechanism's run [s] (a study has its own) (default %(default)s)")
+    s.add_argument("--seed", type=int, default=0, help="the sampler's and the plants' seed (default %(default)s)")
+    s.add_argument("--out", default=None, help="output folder (default results/tune-NAME); rerun to continue")
+    s.add_argument("--scheduler", default=None,
+                   help="address of an existing Dask scheduler (default $PROJCTL_SCHEDULER, else a local cluster)")
+    s.add_argument("--workers", type=_count, default=None, help="local cluster: worker processes (default: cores)")
+    s.set_defaults(func=cmd_tune)
 
     s = sub.add_parser("excite", parents=[common],
                        help="design an exciting trajectory of the motors for identification (a CSV trajectory)")

@@ -187,8 +187,10 @@ def _run_trials(spec: StudySpec, out: Path, parts: Path, scheduler, workers, pro
             else:
                 n = workers or os.cpu_count() or 1
                 own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=40)
+                                           dashboard_address=":0", silence_logs=40)
                 client = own_client = Client(own_cluster)
+            if progress:
+                print(f"Dask dashboard: {client.dashboard_link}")
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
         tasks = batches_of(todo, n_workers, batch)
         bar = None

@@ -62,6 +62,7 @@ PARAMETERS: dict[str, str] = {
     "rate": "the control rate [Hz]",
     "torque_limit": "every motor's limit [N m] (the bounded allocation's, and a clip for the others)",
     "estimator_error": "the passive-joint estimator's initial error, std per joint [rad]",
+    "estimator_rate": "the passive-joint estimator's convergence rate, its default gain's [1/s] (default 200)",
     "kp": "the proportional gain (a scalar: K_P = kp 1)",
     "kd": "the derivative gain (a scalar: K_D = kd 1)",
 }
@@ -75,7 +76,8 @@ DOMAINS: dict[str, tuple[float, float, bool]] = {
     "torque_constant_error": (0.0, 1.0, True), "torque_noise": (0.0, _INF, True),
     "encoder_bits": (0.0, 64.0, True), "encoder_noise": (0.0, _INF, True), "encoder_offset": (0.0, _INF, True), "velocity_filter_hz": (0.0, _INF, True),
     "delay": (0.0, 1000.0, True), "rate": (0.0, _INF, False), "torque_limit": (0.0, _INF, False),
-    "estimator_error": (0.0, _INF, True), "kp": (0.0, _INF, False), "kd": (0.0, _INF, False),
+    "estimator_error": (0.0, _INF, True), "estimator_rate": (0.0, _INF, False), "kp": (0.0, _INF, False),
+    "kd": (0.0, _INF, False),
 }
 """Each parameter's domain (low, high, whether low is included; high is included when
 finite and closed, as for encoder_bits <= 64): a relative error below 1 (a mass or a torque

@@ -15,7 +15,8 @@ What each parameter does (:data:`.spec.PARAMETERS`):
   ``velocity_filter_hz`` (default 200 Hz) unless the study declares ``velocity: measured``
   (:class:`~projctl.simulation.loop.Encoder`);
 * the loop: ``rate``, ``torque_limit``, the initial error of the passive estimate
-  ``estimator_error`` (per joint, normal), and the gains ``kp``, ``kd``.
+  ``estimator_error`` (per joint, normal), the estimator's rate ``estimator_rate``, and the
+  gains ``kp``, ``kd``.
 
 A trial's row: its parameters and seed, the gains, every per-body and per-motor draw
 (:data:`DRAWN`), the projctl version and the worker, the metrics of
@@ -179,7 +180,12 @@ def _run(spec, trial: dict[str, Any]):
         rate = float(trial.get("rate", spec.rate))
         limit = trial.get("torque_limit")
         row["kp"], row["kd"] = float(trial.get("kp", DEFAULT_KP)), float(trial.get("kd", DEFAULT_KD))
-        ctrl = TrackingController(model, traj, row["kp"], row["kd"], law=controller_spec.law,
+        estimator = None
+        if trial.get("estimator_rate") is not None:
+            from ...control import PassiveJointEstimator
+
+            estimator = PassiveJointEstimator(model, "dynamic", rate=float(trial["estimator_rate"]), dt=1.0 / rate)
+        ctrl = TrackingController(model, traj, row["kp"], row["kd"], law=controller_spec.law, estimator=estimator,
                                   allocation=controller_spec.allocation if limit is not None else "min-norm",
                                   torque_limit=limit, form=controller_spec.form, rate=rate)
         bits = int(trial["encoder_bits"])
