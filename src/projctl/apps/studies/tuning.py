@@ -8,7 +8,8 @@ robust evaluation over drawn plants, on the studies' Dask cluster.
   plants of each run's largest tracking error [m], and the peak motor torque, the largest
   over the plants [N m]. A point where a plant diverges or a run fails gets (1 m, 1e6 N m),
   so that no front goes through it.
-* **The search.** Optuna's multi-objective TPE (seeded), by ask and tell from the client:
+* **The search.** Optuna's multi-objective TPE (seeded; a third of the points, at most 8,
+  drawn at random first), by ask and tell from the client:
   each round asks as many points as there are workers, runs each point's plants as one Dask
   task, and tells the results. The Pareto front is Optuna's ``best_trials``.
 * **Resuming.** The Optuna study lives in ``OUT/tune.db`` (SQLite), named by the hash of
@@ -173,7 +174,8 @@ def tune(spec: StudySpec, out: str | Path, settings: TuneSettings = TuneSettings
     with lock_folder(out):
         study = optuna.create_study(directions=["minimize", "minimize"], study_name=f"tune-{key}",
                                     storage=f"sqlite:///{(out / 'tune.db').resolve()}", load_if_exists=True,
-                                    sampler=optuna.samplers.TPESampler(seed=settings.seed, n_startup_trials=8))
+                                    sampler=optuna.samplers.TPESampler(
+                                        seed=settings.seed, n_startup_trials=max(2, min(8, settings.trials // 3))))
         for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # left by a killed run
         own_cluster = own_client = None
