@@ -111,3 +111,27 @@ def test_rank_regression_ranks_the_factors_and_bounds_the_idle_one():
     assert 0.7 < s.r2 <= 1.0
     assert rank_regression({"x": x1[:6], "y": x2[:6]}, y[:6]) is None  # too few trials for two factors
     assert rank_regression({"constant": np.ones(n)}, y) is None
+
+
+def test_a_sweep_is_summarized_point_by_point():
+    import pyarrow as pa
+
+    from projctl.apps.studies import parse
+    from projctl.apps.studies.report import summarize
+
+    spec = parse({"name": "s", "mechanism": "aghili-slider", "draws": 5, "controllers": [{"name": "c"}],
+                  "sweep": {"kp": [100, 200, 400]}})
+    rng = np.random.default_rng(8)
+    rows, truth = [], {}
+    for gi, kp in enumerate([100, 200, 400]):
+        errors = rng.lognormal(-6.0 + gi, 0.3, 5)  # a different level at each point
+        truth[kp] = float(np.median(errors))
+        rows += [{"trial": 5 * gi + d, "scenario": "nominal", "grid": gi, "draw": d, "controller": "c", "status": "ok",
+                  "kp": kp, "tracking_error_max_m": e} for d, e in enumerate(errors)]
+    summary = summarize(spec, pa.Table.from_pylist(rows))
+    points = summary["grid"]["nominal"]
+    assert [p["point"] for p in points] == [{"kp": 100}, {"kp": 200}, {"kp": 400}]
+    for p in points:
+        assert p["c"]["error_interval_m"]["median"] == pytest.approx(truth[p["point"]["kp"]], rel=1e-12)
+    pooled = summary["scenarios"]["nominal"]["c"]["error_median_m"]
+    assert pooled == pytest.approx(float(np.median([r["tracking_error_max_m"] for r in rows])), rel=1e-12)

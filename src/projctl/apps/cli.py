@@ -473,6 +473,17 @@ def _print_study(spec, summary: dict, out, csv: bool) -> int:
                 q = r["ratio"]
                 print(f"  {'':<16} {name} / {r['reference']}, paired: {q['median']:.3g}x [{q['low']:.3g}, "
                       f"{q['high']:.3g}], smaller error in {r['wins']} of {r['n']} draws")
+    for scenario, points in summary.get("grid", {}).items():
+        for ctrl in spec.controllers:
+            ranked = sorted((p for p in points if p[ctrl.name]["error_interval_m"]),
+                            key=lambda p: p[ctrl.name]["error_interval_m"]["median"])
+            cells = [", ".join(f"{k} {v:g}" for k, v in p["point"].items()) + ": "
+                     + "{median:.4g} [{low:.4g}, {high:.4g}]".format(
+                         **{k: v * 1e3 for k, v in p[ctrl.name]["error_interval_m"].items() if k in ("median", "low",
+                                                                                                    "high")})
+                     for p in ranked[:3]]
+            print(f"  {scenario}, {ctrl.name}: the best grid points [mm]: " + "; ".join(cells)
+                  + f" ({len(points)} points in summary.json)")
     for warning in summary["warnings"]:
         print(f"  warning: {warning}")
     print(f"table (trials/*.parquet{', trials.csv' if csv else ''}), summary.json and figures written to {out}/")

@@ -17,6 +17,8 @@ r"""What a study's table says: ``summary.json`` and its figures.
   the most factors: the standardized rank regression coefficients of the error on every drawn
   factor at once (each body's mass factor, each offset, each drawn parameter), the ten largest,
   with their 90 % intervals ("which drawn factor moves the error most?").
+* ``summary.json``'s ``grid``, for a sweep: each grid point's median error with its interval,
+  per scenario and controller (the scenario's own median pools the grid).
 * ``sweep.png``, for a sweep of two parameters: heat maps of the median error and of the peak
   torque over the grid, the points whose trials all keep the error under ``ERROR_BOUND``
   and never clip marked ("Which gains keep the error under 1 mm?").
@@ -90,6 +92,17 @@ def summarize(spec: StudySpec, table) -> dict:
             ratio = paired_ratio(a, b)
             pairs[ctrl.name] = {"reference": ref, **ratio.as_dict()}
         out["ratios"][scenario.name] = pairs
+        if spec.sweep:  # a sweep: each grid point apart, since a scenario's median pools them
+            points = []
+            for gi, point in enumerate(spec.grid()):
+                entry = {"point": point}
+                for ctrl in spec.controllers:
+                    m = (c["scenario"] == scenario.name) & (c["controller"] == ctrl.name) & (c["grid"] == gi)
+                    iv = median_interval(err[m & usable])
+                    entry[ctrl.name] = {"trials": int(m.sum()), "usable": int((m & usable).sum()),
+                                        "error_interval_m": iv.as_dict() if iv.n else None}
+                points.append(entry)
+            out.setdefault("grid", {})[scenario.name] = points
     base = spec.scenarios[0].name
     for ctrl in spec.controllers:
         # Each scenario's effect: its median error over the first scenario's (the baseline).
@@ -272,7 +285,7 @@ def _sweep(spec: StudySpec, table, path: Path) -> Path | None:
     c = _columns(table)
     err = np.array([np.nan if v is None else float(v) for v in c[ERROR]])
     peak = np.array([np.nan if v is None else float(v) for v in c.get("torque_peak_Nm_max", np.full(len(err), None))])
-    fig, axes = plt.subplots(len(spec.controllers), 2, figsize=(8, 3.0 * len(spec.controllers)), squeeze=False)
+    fig, axes = plt.subplots(len(spec.controllers), 2, figsize=(11, 3.8 * len(spec.controllers)), squeeze=False)
     for row, ctrl in enumerate(spec.controllers):
         E = np.full((len(vb), len(va)), np.nan)
         T = np.full_like(E, np.nan)
@@ -288,13 +301,13 @@ def _sweep(spec: StudySpec, table, path: Path) -> Path | None:
             ax = axes[row, col]
             im = ax.imshow(Z, origin="lower", aspect="auto")
             fig.colorbar(im, ax=ax, label=label)
-            ax.set_xticks(range(len(va)), [str(v) for v in va], fontsize=7)
-            ax.set_yticks(range(len(vb)), [str(v) for v in vb], fontsize=7)
-            ax.set_xlabel(pa)
-            ax.set_ylabel(pb)
+            ax.set_xticks(range(len(va)), [f"{v:g}" for v in va], fontsize=10)
+            ax.set_yticks(range(len(vb)), [f"{v:g}" for v in vb], fontsize=10)
+            ax.set_xlabel(pa, fontsize=10)
+            ax.set_ylabel(pb, fontsize=10)
             ys, xs = np.nonzero(feasible)
             ax.scatter(xs, ys, marker="o", facecolors="none", edgecolors="w", s=60)
-            ax.set_title(f"{ctrl.name}: {label.split(' [')[0]}", fontsize=9)
+            ax.set_title(f"{ctrl.name}: {label.split(' [')[0]}", fontsize=10)
     fig.suptitle(f"Which {pa}, {pb} keep the error under {ERROR_BOUND * 1e3:g} mm without clipping (circled)?",
                  fontsize=10)
     return save_figure(fig, path, dpi=100)
