@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+import projctl
 from projctl.apps.cli import main
 
 
@@ -274,3 +275,27 @@ def test_every_option_says_what_it_does_and_its_default():
             elif action.default not in (None, False, argparse.SUPPRESS) and "default" not in action.help:
                 missing.append(f"{name} {action.option_strings}: default {action.default!r} not shown")
     assert not missing, missing
+
+
+def test_a_robot_files_controller_gains_are_simulates_defaults(tmp_path, capsys):
+    import json
+
+    import yaml
+
+    folder = tmp_path / "robot"
+    assert main(["export", "five-bar", str(folder), "--urdf"]) == 0
+    spec = yaml.safe_load((folder / "robot.yaml").read_text())
+    spec["controller"] = {"kp": 900.0, "kd": 60.0, "estimator_rate": 150.0}  # what projctl tune writes
+    (folder / "robot.yaml").write_text(yaml.safe_dump(spec))
+    mech = projctl.load_robot(folder)
+    assert mech.controller_gains == {"kp": 900.0, "kd": 60.0, "estimator_rate": 150.0}
+    out = tmp_path / "run"
+    assert main(["simulate", str(folder), "--duration", "0.1", "--out", str(out), "--quiet"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert (metrics["kp"], metrics["kd"]) == (900.0, 60.0)
+    assert main(["simulate", str(folder), "--duration", "0.1", "--out", str(out), "--kp", "300", "--quiet"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["kp"] == 300.0  # an explicit option wins
+    spec["controller"] = {"kp": -1}
+    (folder / "robot.yaml").write_text(yaml.safe_dump(spec))
+    with pytest.raises(projctl.ModelError, match=r"controller.kp must be > 0"):
+        projctl.load_robot(folder)

@@ -83,7 +83,7 @@ def test_a_small_search_writes_its_answer_and_resumes(tmp_path):
     # the same search, continued: the first three points are kept, two more are added
     assert [p.number for p in more.points] == [0, 1, 2, 3, 4]
     assert more.points[:3] == first.points
-    gains = yaml.safe_load((out / "gains.yaml").read_text())
+    gains = yaml.safe_load((out / "gains.yaml").read_text())["controller"]
     assert (gains["kp"], gains["kd"]) == (pytest.approx(more.chosen.kp, rel=1e-5), pytest.approx(more.chosen.kd,
                                                                                                   rel=1e-5))
     assert more.chosen.number in more.front

@@ -242,45 +242,56 @@ def cmd_simulate(args) -> int:
         setpoint = np.asarray(traj(1e9)[0])
     ctrl: SetpointController | TrackingController
     # An explicit --kp 0 means a zero gain, which is refused (gains must be positive), not
-    # "the default": only an absent option takes the default.
-    def gain(value: float | None, default: float) -> float:
-        return default if value is None else value
+    # "the default": only an absent option takes the default, the robot file's `controller:`
+    # gains where it has them (tracking laws), else projctl's.
+    own = mech.controller_gains if args.law != "setpoint" else {}
+
+    def gain(value: float | None, default: float, key: str) -> float:
+        return own.get(key, default) if value is None else value
 
     out = prepare_folder(args.out or f"results/simulate-{mech.name}", ["log.npz", "log.csv", "metrics.json",
                                                                        "replay.html", "tracking.png", "torques.png",
                                                                        "margins.png"])
-    if args.law == "setpoint":
-        ctrl = SetpointController(mech, setpoint, Kp=gain(args.kp, 150.0), Kd=gain(args.kd, 60.0),
-                                  allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
-                                  weights=args.weights)
-        qd0 = np.zeros(mech.N)
-    else:
-        ctrl = TrackingController(mech, traj, gain(args.kp, 480.0), gain(args.kd, 45.0), law=args.law,
-                                  allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
-                                  weights=args.weights)
-    res = simulate(mech, ctrl, args.duration, args.rate, q0, qd0, plant=args.plant, progress=not args.quiet)
-    res.save_npz(out / "log.npz")
-    res.save_csv(out / "log.csv")
-    source = args.name if args.name in mechanisms.names() else str(Path(args.name).resolve())
-    metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
-               "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
-               "plant": args.plant}
-    write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
-    from ..simulation.storage import write_atomic
-    from .replay import run_figures, view
+    try:  # (the folder is held for the run: released at its end, whatever happens)
+        if args.law == "setpoint":
+            ctrl = SetpointController(mech, setpoint, Kp=gain(args.kp, 150.0, "kp"), Kd=gain(args.kd, 60.0, "kd"),
+                                      allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
+                                      weights=args.weights)
+            qd0 = np.zeros(mech.N)
+        else:
+            from ..control import PassiveJointEstimator
 
-    for name, png in run_figures(res.arrays(), ctrl.torque_limit, ctrl.singular_margin):
-        write_atomic(out / f"{name}.png", functools.partial(Path.write_bytes, data=png))
-    if args.html:
-        view(out)
-    error = (f"final error {metrics['tracking_error_final_m'] * 1e3:.4f} mm" if args.law == "setpoint" else
-             f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm")
-    print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
-          f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor torque (force) "
-          f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m (N), {metrics['wall_time_s']:.2f} s wall")
-    print(f"log, metrics.json, figures (tracking, torques, margins){' and replay.html' if args.html else ''} "
-          f"written to {out}/")
-    return 0
+            estimator = (PassiveJointEstimator(mech, rate=own["estimator_rate"], dt=1.0 / args.rate)
+                         if "estimator_rate" in own else None)
+            ctrl = TrackingController(mech, traj, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"), law=args.law,
+                                      allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
+                                      weights=args.weights, estimator=estimator)
+        res = simulate(mech, ctrl, args.duration, args.rate, q0, qd0, plant=args.plant, progress=not args.quiet)
+        res.save_npz(out / "log.npz")
+        res.save_csv(out / "log.csv")
+        source = args.name if args.name in mechanisms.names() else str(Path(args.name).resolve())
+        metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
+                   "kp": float(np.mean(np.diag(ctrl.Kp))), "kd": float(np.mean(np.diag(ctrl.Kd))),
+                   "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
+                   "plant": args.plant}
+        write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
+        from ..simulation.storage import write_atomic
+        from .replay import run_figures, view
+
+        for name, png in run_figures(res.arrays(), ctrl.torque_limit, ctrl.singular_margin):
+            write_atomic(out / f"{name}.png", functools.partial(Path.write_bytes, data=png))
+        if args.html:
+            view(out)
+        error = (f"final error {metrics['tracking_error_final_m'] * 1e3:.4f} mm" if args.law == "setpoint" else
+                 f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm")
+        print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
+              f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor torque (force) "
+              f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m (N), {metrics['wall_time_s']:.2f} s wall")
+        print(f"log, metrics.json, figures (tracking, torques, margins){' and replay.html' if args.html else ''} "
+              f"written to {out}/")
+        return 0
+    finally:
+        out.release()
 
 
 def cmd_backlash(args) -> int:

@@ -77,7 +77,7 @@ from .physics import check_urdf, home_outside_limits
 
 KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
         "torque_limit", "trajectory", "urdf", "idle", "friction", "encoder_offset",
-        "torque_constant")
+        "torque_constant", "controller")
 """Every key of robot.yaml that projctl reads (docs/robot-files.md)."""
 HOME_SHIFT_WARN = 0.5
 """[rad or m]: a home pose that closing the loops moves farther than this (the largest joint
@@ -385,6 +385,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     if trajectory is not None:
         mech.trajectory_spec = (trajectory, urdf.parent)
     _drives(where, description, mech)
+    _controller(where, description, mech)
     mech.urdf = urdf.resolve()
     outside = home_outside_limits(facts, list(mech.coordinate_names), mech.home)
     if outside:
@@ -392,6 +393,28 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
                       + "; ".join(outside[:5]) + ("; ..." if len(outside) > 5 else "")
                       + " [rad or m]: give a 'home' within them, or widen the limits", stacklevel=2)
     return mech
+
+
+CONTROLLER_KEYS = ("kp", "kd", "estimator_rate")
+"""What a robot file's ``controller:`` mapping may hold: the tracking gains' scalars kp
+[1/s^2] and kd [1/s] (K_P = kp 1, K_D = kd 1), and the passive estimator's rate [1/s]."""
+
+
+def _controller(where: _Where, description: dict, mech: Mechanism) -> None:
+    """The file's ``controller:`` gains onto ``mech.controller_gains``."""
+    entry = description.get("controller")
+    if entry is None:
+        return
+    if not isinstance(entry, dict) or not set(map(str, entry)) <= set(CONTROLLER_KEYS):
+        raise ModelError(f"{where('controller')} must be a mapping of {list(CONTROLLER_KEYS)} (positive numbers), "
+                         f"got {entry!r}")
+    gains = {}
+    for key, value in entry.items():
+        number = _vector(where, f"controller.{key}", [value], 1)[0]
+        if not number > 0:
+            raise ModelError(f"{where('controller')}.{key} must be > 0, got {value!r}")
+        gains[str(key)] = float(number)
+    mech.controller_gains = gains
 
 
 def _drives(where: _Where, description: dict, mech: Mechanism) -> None:

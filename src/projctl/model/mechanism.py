@@ -94,6 +94,9 @@ class Mechanism:
         :func:`projctl.control.trajectory.trajectory_from_spec`), or None."""
         self.assembly_note: str = ""  # why the home pose could not be made consistent, if so
         self.friction: MotorFriction | None = None
+        self.controller_gains: dict[str, float] = {}
+        """A robot file's ``controller:`` gains (``kp`` [1/s^2], ``kd`` [1/s], ``estimator_rate``
+        [1/s]): the defaults ``projctl simulate`` takes (``projctl tune`` writes them)."""
         """The motors' friction (:class:`~.drives.MotorFriction`), which controllers compensate, or None."""
         self.encoder_offset: np.ndarray | None = None
         """The encoders' zero offsets o [rad] (reading = q_a + o), which controllers remove, or None."""
@@ -354,6 +357,7 @@ class Mechanism:
         other.trajectory_spec = self.trajectory_spec if tasks is None else None
         other.locked_idle = list(self.locked_idle)
         other.friction = self.friction
+        other.controller_gains = dict(self.controller_gains)
         other.encoder_offset = None if self.encoder_offset is None else self.encoder_offset.copy()
         other.torque_constant = None if self.torque_constant is None else self.torque_constant.copy()
         if reassemble:

@@ -112,34 +112,37 @@ def reproduce(out: str | Path = "results/aghili-slider", duration: float = 3.0, 
     # A folder never mixes two reproductions: the previous one's files go first.
     out = prepare_folder(out, [*(f"{name}.npz" for name in RUNS), *(f"{name}.html" for name in RUNS), *FIGURES,
                                "metrics.json", "index.html"])
-    start = time.perf_counter()
-    runs: dict[str, Run] = {}
-    iterator = RUNS
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    try:  # (the folder is held for the run: released at its end, whatever happens)
+        start = time.perf_counter()
+        runs: dict[str, Run] = {}
+        iterator = RUNS
+        bar = None
+        if progress:
+            from tqdm import tqdm
 
-        bar = tqdm(RUNS, desc="reproduce", unit="run")
-        iterator = bar
-    for name in iterator:
-        if bar is not None:
-            bar.set_postfix_str(name)
-        runs[name] = run_one(name, duration, rate, False, plant)
-        runs[name].results.save_npz(out / f"{name}.npz")
-    metrics = {
-        "mechanism": "aghili-slider",
-        "plant": plant,
-        "duration_s": duration,
-        "rate_Hz": rate,
-        "runs": {name: r.metrics for name, r in runs.items()},
-    }
-    if figures:
-        from . import figures as figs
+            bar = tqdm(RUNS, desc="reproduce", unit="run")
+            iterator = bar
+        for name in iterator:
+            if bar is not None:
+                bar.set_postfix_str(name)
+            runs[name] = run_one(name, duration, rate, False, plant)
+            runs[name].results.save_npz(out / f"{name}.npz")
+        metrics = {
+            "mechanism": "aghili-slider",
+            "plant": plant,
+            "duration_s": duration,
+            "rate_Hz": rate,
+            "runs": {name: r.metrics for name, r in runs.items()},
+        }
+        if figures:
+            from . import figures as figs
 
-        figs.write_all(runs, out, duration, animation=animation)
-    metrics["wall_time_s"] = time.perf_counter() - start
-    write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
-    return metrics
+            figs.write_all(runs, out, duration, animation=animation)
+        metrics["wall_time_s"] = time.perf_counter() - start
+        write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
+        return metrics
+    finally:
+        out.release()
 
 
 def summary_table(metrics: dict) -> str:

@@ -191,6 +191,6 @@ def figures(study: BacklashStudy, out: Path) -> list[Path]:
 
 def write_study(study: BacklashStudy, out: str | Path) -> list[Path]:
     """Write ``backlash.json`` and the two figures into the folder ``out``."""
-    folder = prepare_folder(out, FILES)
-    paths = [write_text_atomic(folder / "backlash.json", json.dumps(to_json(study), indent=2))]
-    return paths + figures(study, folder)
+    with prepare_folder(out, FILES) as folder:  # (held while it writes)
+        paths = [write_text_atomic(folder / "backlash.json", json.dumps(to_json(study), indent=2))]
+        return paths + figures(study, folder.path)

@@ -17,8 +17,9 @@ robust evaluation over drawn plants, on the studies' Dask cluster.
   points, and a point left running by a killed run is marked failed.
 * **The choice.** Of the front, the point of smallest robust error whose peak torque stays
   within the study's ``torque_limit`` where it fixes one; else the smallest robust error.
-* **Outputs.** ``OUT/gains.yaml`` (the chosen gains, ready for ``projctl simulate --kp
-  --kd`` or a controller's constructor), ``OUT/trials.csv`` (every point), ``OUT/pareto.png``
+* **Outputs.** ``OUT/gains.yaml`` (the chosen gains as a robot-file snippet, the
+  ``controller:`` key that ``projctl simulate`` takes its default gains from),
+  ``OUT/trials.csv`` (every point), ``OUT/pareto.png``
   (every point, the front, the chosen one and the reference gains), and ``OUT/tune.json``.
 * **The reference.** The paper's gains (kp 480, kd 45) with the estimator's default rate,
   on the same plants, for comparison.
@@ -249,10 +250,9 @@ def _write(spec: StudySpec, settings: TuneSettings, result: TuneResult, out: Pat
     write_text_atomic(out / "gains.yaml",
                       f"# projctl tune, {spec.name}: the chosen point of the Pareto front (robust error "
                       f"{c.error * 1e3:.4g} mm, peak torque {c.torque:.4g} N m over {settings.plants} plants)\n"
-                      f"# use: projctl simulate {spec.mechanism} --kp {c.kp:.6g} --kd {c.kd:.6g}, or\n"
-                      "# TrackingController(mech, traj, Kp=kp, Kd=kd, estimator=PassiveJointEstimator(mech, "
-                      "rate=estimator_rate))\n"
-                      f"kp: {c.kp:.6g}\nkd: {c.kd:.6g}\nestimator_rate: {c.estimator_rate:.6g}\n")
+                      "# a robot-file snippet: paste it into robot.yaml, and projctl simulate takes these gains "
+                      "when --kp, --kd are not given\n"
+                      f"controller:\n  kp: {c.kp:.6g}\n  kd: {c.kd:.6g}\n  estimator_rate: {c.estimator_rate:.6g}\n")
     table = pa.Table.from_pylist([{**dataclasses.asdict(p), "pareto": p.number in result.front}
                                   for p in result.points])
     write_atomic(out / "trials.csv", lambda tmp: pcsv.write_csv(table, tmp))
