@@ -271,10 +271,10 @@ def _tornado(spec: StudySpec, summary: dict, path: Path) -> Path | None:
         ax.set_yticks(np.arange(len(top)) + 0.4 - height / 2, top, fontsize=10)
         ax.invert_yaxis()
         ax.axvline(0.0, color="k", lw=0.6)
-        ax.set_xlabel("standardized rank regression coefficient on the max tracking error", fontsize=10)
-        ax.set_title(f"Within '{drawn}': which drawn factor moves the error most? "
-                     f"({summary['level']:.0%} intervals)", fontsize=10)
-        ax.legend(fontsize=9)
+        ax.set_xlabel(f"rank regression coefficient on the max tracking error ({summary['level']:.0%} intervals)",
+                      fontsize=10)
+        ax.set_title(f"Within '{drawn}': which drawn factor moves the error most?", fontsize=10)
+        ax.legend(fontsize=10, loc="best")
     return save_figure(fig, path, dpi=100)
 
 
