@@ -290,10 +290,8 @@ def run_identification_study(out: str | Path, source: str = "aghili-slider", dra
                              scheduler: str | None = None, progress: bool = True, excitation=None) -> dict[str, Any]:
     """Run the identification study on Dask (one trial a task) and write ``OUT/trials.parquet``,
     ``OUT/summary.json`` and ``OUT/errors.png``. Returns the summary."""
-    import os
-
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import as_completed
     except ImportError as exc:
         raise InputError("studies run on Dask, which is not installed: pip install -e '.[studies]'") from exc
     from ...identification.excitation import design_excitation
@@ -309,33 +307,25 @@ def run_identification_study(out: str | Path, source: str = "aghili-slider", dra
     if excitation is None:
         excitation = design_excitation(nominal, duration=errors.excitation_s)
     excitation.write(out / "excitation.csv")
-    scheduler = scheduler or os.environ.get("PROJCTL_SCHEDULER") or None
-    if scheduler:
-        client = Client(scheduler, timeout="30s")
-        cluster = None
-    else:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
-        client = Client(cluster)
+    from ..studies.runner import cluster
+
     rows: list[dict[str, Any]] = []
     bar = None
-    try:
-        futures = client.map(identification_trial, [source] * draws, list(range(draws)), [errors] * draws,
-                             [excitation] * draws, pure=False)
-        if progress:
-            from tqdm import tqdm
+    with cluster(None, scheduler, workers, progress) as client:
+        try:
+            futures = client.map(identification_trial, [source] * draws, list(range(draws)), [errors] * draws,
+                                 [excitation] * draws, pure=False)
+            if progress:
+                from tqdm import tqdm
 
-            bar = tqdm(total=draws, desc=f"study {IDENTIFICATION_STUDY}", unit="draw")
-        for future in as_completed(futures):
-            rows.append(future.result())
+                bar = tqdm(total=draws, desc=f"study {IDENTIFICATION_STUDY}", unit="draw")
+            for future in as_completed(futures):
+                rows.append(future.result())
+                if bar is not None:
+                    bar.update()
+        finally:
             if bar is not None:
-                bar.update()
-    finally:
-        if bar is not None:
-            bar.close()
-        client.close()
-        if cluster is not None:
-            cluster.close()
+                bar.close()
     rows.sort(key=lambda r: r["trial"])
     import pyarrow as pa
     import pyarrow.parquet as pq

@@ -33,6 +33,7 @@ import math
 import os
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +45,31 @@ from .trial import run_batch
 MAX_BATCH = 64
 """The most trials in one task."""
 SCHEDULER_ENV = "PROJCTL_SCHEDULER"
+
+
+@contextmanager
+def cluster(client=None, scheduler: str | None = None, workers: int | None = None, progress: bool = True):
+    """The Dask client a study or a tuning runs on: ``client`` as it is (not closed), else one
+    on the scheduler at ``scheduler`` (or ``$PROJCTL_SCHEDULER``), else a local cluster of
+    ``workers`` single-threaded processes (default one per core), closed at the end. Prints
+    the dashboard's address with ``progress``."""
+    from distributed import Client, LocalCluster
+
+    if client is not None:
+        yield client
+        return
+    address = scheduler or os.environ.get(SCHEDULER_ENV) or None
+    local = None if address else LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                               processes=True, dashboard_address=":0", silence_logs=40)
+    own = Client(address, timeout="30s") if address else Client(local)
+    try:
+        if progress:
+            print(f"Dask dashboard: {own.dashboard_link}")
+        yield own
+    finally:
+        own.close()
+        if local is not None:
+            local.close()
 
 
 def spec_hash(spec: StudySpec) -> str:
@@ -170,7 +196,7 @@ def _check_same_spec(spec: StudySpec, out: Path, parts: Path, fresh: bool) -> No
 def _run_trials(spec: StudySpec, out: Path, parts: Path, scheduler, workers, progress, batch, retries, on_batch,
                 client, retry_failed: bool) -> None:
     """The trials of ``spec`` not yet in ``parts``, on Dask (see :func:`run_study`)."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
 
     write_text_atomic(out / "study.json", json.dumps(_describe(spec), indent=2))
     trials = spec.trials()
@@ -178,19 +204,9 @@ def _run_trials(spec: StudySpec, out: Path, parts: Path, scheduler, workers, pro
     done = {t for t, status in latest.items() if not (retry_failed and status == "failed")}
     todo = [t for t in trials if t["trial"] not in done]
     sequence = 1 + max((int(p.stem.split("-")[1]) for p in _parts(parts) if p.stem.count("-") == 2), default=0)
-    scheduler = scheduler or os.environ.get(SCHEDULER_ENV) or None
-    own_cluster = own_client = None
-    if todo:
-        if client is None:
-            if scheduler:
-                client = own_client = Client(scheduler, timeout="30s")
-            else:
-                n = workers or os.cpu_count() or 1
-                own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=":0", silence_logs=40)
-                client = own_client = Client(own_cluster)
-            if progress:
-                print(f"Dask dashboard: {client.dashboard_link}")
+    if not todo:
+        return
+    with cluster(client, scheduler, workers, progress) as client:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
         tasks = batches_of(todo, n_workers, batch)
         bar = None
@@ -213,10 +229,6 @@ def _run_trials(spec: StudySpec, out: Path, parts: Path, scheduler, workers, pro
         finally:
             if bar is not None:
                 bar.close()
-            if own_client is not None:
-                own_client.close()
-            if own_cluster is not None:
-                own_cluster.close()
 
 
 def read_table(out: str | Path):

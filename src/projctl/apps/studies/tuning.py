@@ -156,14 +156,13 @@ def tune(spec: StudySpec, out: str | Path, settings: TuneSettings = TuneSettings
     outputs into ``out`` and return the points, the front and the choice."""
     try:
         import optuna
-        from distributed import Client, LocalCluster, wait
+        from distributed import wait
     except ImportError as exc:
         raise InputError("tuning runs Optuna on Dask, which are not installed: pip install -e '.[studies]'") from exc
     import hashlib
-    import os
 
     from ...simulation.storage import lock_folder
-    from .runner import SCHEDULER_ENV, spec_hash
+    from .runner import cluster, spec_hash
     from .trial import run_batch
 
     out = Path(out)
@@ -179,49 +178,35 @@ def tune(spec: StudySpec, out: str | Path, settings: TuneSettings = TuneSettings
                                         seed=settings.seed, n_startup_trials=max(2, min(8, settings.trials // 3))))
         for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # left by a killed run
-        own_cluster = own_client = None
-        if client is None:
-            address = scheduler or os.environ.get(SCHEDULER_ENV) or None
-            if address:
-                client = own_client = Client(address, timeout="30s")
-            else:
-                own_cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                           processes=True, dashboard_address=":0", silence_logs=40)
-                client = own_client = Client(own_cluster)
-            if progress:
-                print(f"Dask dashboard: {client.dashboard_link}")
-        bar = None
-        try:
+        with cluster(client, scheduler, workers, progress) as client:
             n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
             done = len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,
                                                                 optuna.trial.TrialState.FAIL)))
+            bar = None
             if progress:
                 from tqdm import tqdm
 
                 bar = tqdm(total=settings.trials, initial=done, desc=f"tune {spec.name}", unit="point")
-            while done < settings.trials:
-                asked = [study.ask() for _ in range(min(n_workers, settings.trials - done))]
-                specs = []
-                for trial in asked:
-                    gains = {name: trial.suggest_float(name, *getattr(settings, name), log=True)
-                             for name in ("kp", "kd", "estimator_rate")}
-                    specs.append(point_spec(spec, settings, gains))
-                futures = client.map(run_batch, specs, [s.trials() for s in specs], pure=False)
-                wait(futures)
-                for trial, future in zip(asked, futures):
-                    error, torque, state = objectives(future.result())
-                    trial.set_user_attr("state", state)
-                    study.tell(trial, [error, torque])
-                done += len(asked)
+            try:
+                while done < settings.trials:
+                    asked = [study.ask() for _ in range(min(n_workers, settings.trials - done))]
+                    specs = []
+                    for trial in asked:
+                        gains = {name: trial.suggest_float(name, *getattr(settings, name), log=True)
+                                 for name in ("kp", "kd", "estimator_rate")}
+                        specs.append(point_spec(spec, settings, gains))
+                    futures = client.map(run_batch, specs, [s.trials() for s in specs], pure=False)
+                    wait(futures)
+                    for trial, future in zip(asked, futures):
+                        error, torque, state = objectives(future.result())
+                        trial.set_user_attr("state", state)
+                        study.tell(trial, [error, torque])
+                    done += len(asked)
+                    if bar is not None:
+                        bar.update(len(asked))
+            finally:
                 if bar is not None:
-                    bar.update(len(asked))
-        finally:
-            if bar is not None:
-                bar.close()
-            if own_client is not None:
-                own_client.close()
-            if own_cluster is not None:
-                own_cluster.close()
+                    bar.close()
         points = [Point(t.number, t.params["kp"], t.params["kd"], t.params["estimator_rate"], t.values[0],
                         t.values[1], t.user_attrs.get("state", "complete"))
                   for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))]
