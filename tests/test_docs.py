@@ -1,0 +1,61 @@
+"""The docs name what exists: every repository path in backticks in README.md and docs/*.md
+is a file or folder of the repository (a glob matches at least one), every relative link
+points at a file, and every `projctl COMMAND` named is a subcommand of the parser, with
+every `--option` written beside it one that the subcommand has."""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+import pytest
+
+from projctl.apps.cli import build_parser
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+TOP = ("src/", "docs/", "tests/", "benchmarks/", "cpp/", "examples/", ".ci/")
+
+
+def _paths(text: str) -> set[str]:
+    found = set()
+    for item in re.findall(r"`([^`\s]+)`", text):
+        item = item.split("::")[0].rstrip(".,;:")
+        if item.startswith(TOP) and not item.startswith("tests/cpp/build"):
+            found.add(item)
+    return found
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
+def test_every_path_a_page_names_exists(page):
+    text = page.read_text()
+    missing = [p for p in sorted(_paths(text))
+               if not (any(ROOT.glob(p)) if any(c in p for c in "*?[") else (ROOT / p).exists())]
+    assert not missing, f"{page.name} names paths that do not exist: {missing}"
+    links = re.findall(r"\]\(([^)#:\s]+)(?:#[^)]*)?\)", text)  # relative links, not URLs
+    broken = [link for link in links if not (page.parent / link).exists()]
+    assert not broken, f"{page.name} links to files that do not exist: {broken}"
+
+
+def _commands() -> dict[str, set[str]]:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return {name: {s for a in p._actions for s in a.option_strings} for name, p in sub.choices.items()}
+
+
+def test_every_command_and_option_a_page_names_exists():
+    commands = _commands()
+    problems = []
+    for page in PAGES:
+        # the commands written as code: `projctl NAME ...` (prose that says "projctl" is not one)
+        for span in re.findall(r"`([^`\n]+)`", page.read_text()):
+            for match in re.finditer(r"(?:^|[\s/])projctl ([a-z][a-z-]+)([^|;&]*)", span):
+                name, rest = match.group(1), match.group(2)
+                if name not in commands:
+                    problems.append(f"{page.name}: `{span}`: projctl {name} is no subcommand")
+                    continue
+                for option in re.findall(r"(?<![\w-])(--[a-z][a-z-]*)", rest):
+                    if option not in commands[name] and option not in ("--help", "--debug", "--version"):
+                        problems.append(f"{page.name}: projctl {name} has no option {option}")
+    assert not problems, problems
