@@ -49,6 +49,10 @@ _LOG = logging.getLogger("projctl")
 DEFAULT_SINGULAR_MARGIN = SINGULAR_MARGIN
 """The default ``singular_margin`` (:data:`projctl.core.tolerance.SINGULAR_MARGIN`)."""
 DEFAULT_MANIFOLD_TOLERANCE = MANIFOLD_TOLERANCE
+READERS = {"weights": ("weighted", "preload"), "preload": ("preload",),
+           "internal_preload": ("min-norm", "bounded", "weighted", "preload")}
+"""Which allocation methods read each setting a controller holds (the compiled Allocator
+refuses the others); a controller keeps them all across a switch of allocation."""
 """The default ``manifold_tolerance`` [m, rad] of ``torque``."""
 
 LAWS = ("paper", "consistent")
@@ -281,9 +285,8 @@ class ProjectedController:
         """The compiled allocation's settings: the weights where ``weighted`` and ``preload``
         read them, the preload for ``preload``, the internal preload except for ``min-max``."""
         method = self._allocation
-        opts = AllocationOptions(self._weights if method in ("weighted", "preload") else None,
-                                 self._preload if method == "preload" else None,
-                                 self._internal if method != "min-max" else None)
+        opts = AllocationOptions(*(value if method in READERS[name] else None
+                                   for name, value in self._held_settings().items()))
         return allocation_settings(method, self.mechanism.n, self._torque_limit, opts, self.mechanism.rtol)
 
     def _configure(self, core) -> None:
@@ -314,16 +317,19 @@ class ProjectedController:
         """A UserWarning, once per setting and method, for a held setting that the method does
         not read (it is kept for a switch to a method that does; see _allocation_settings)."""
         method = getattr(self, "_allocation", None)
-        readers = {"weights": ("weighted", "preload"), "preload": ("preload",),
-                   "internal_preload": ("min-norm", "bounded", "weighted", "preload")}
-        held = {"weights": getattr(self, "_weights", None), "preload": getattr(self, "_preload", None),
-                "internal_preload": getattr(self, "_internal", None)}
-        unread = {name for name, value in held.items() if value is not None and method not in readers[name]}
+        unread = {name for name, value in self._held_settings().items()
+                  if value is not None and method not in READERS[name]}
         for name in sorted(unread - getattr(self, "_unread_said", set())):
             warnings.warn(f"{name} is set but allocation={method!r} does not read it (read by "
-                          f"{', '.join(repr(m) for m in readers[name])}); it is kept for a switch of allocation",
+                          f"{', '.join(repr(m) for m in READERS[name])}); it is kept for a switch of allocation",
                           UserWarning, stacklevel=4)
         self._unread_said = unread
+
+    def _held_settings(self) -> dict:
+        """The allocation settings the controller holds, in AllocationOptions' order (None: not
+        set; the constructor may ask before it has set them all)."""
+        return {"weights": getattr(self, "_weights", None), "preload": getattr(self, "_preload", None),
+                "internal_preload": getattr(self, "_internal", None)}
 
     def _law_changed(self) -> None:
         self._law_params = None
