@@ -88,14 +88,16 @@ def spec_hash(spec: StudySpec) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def _parts(folder: Path) -> list[Path]:
-    """The table's parts in the order they were written (``part-SEQ-FIRST.parquet``; a part
-    of the earlier ``part-FIRST.parquet`` naming counts as written first)."""
-    def order(path: Path) -> tuple[int, str]:
-        fields = path.stem.split("-")
-        return (int(fields[1]) if len(fields) == 3 and fields[1].isdigit() else -1, path.name)
+def _sequence(part: Path) -> int:
+    """A part's place in the order of writing (``part-SEQ-FIRST.parquet``); -1 for a part of
+    the earlier ``part-FIRST.parquet`` naming, written before any numbered one."""
+    fields = part.stem.split("-")
+    return int(fields[1]) if len(fields) == 3 and fields[1].isdigit() else -1
 
-    return sorted(folder.glob("part-*.parquet"), key=order)
+
+def _parts(folder: Path) -> list[Path]:
+    """The table's parts in the order they were written."""
+    return sorted(folder.glob("part-*.parquet"), key=lambda p: (_sequence(p), p.name))
 
 
 def _latest_statuses(folder: Path) -> dict[int, str]:
@@ -203,7 +205,7 @@ def _run_trials(spec: StudySpec, out: Path, parts: Path, scheduler, workers, pro
     latest = _latest_statuses(parts)
     done = {t for t, status in latest.items() if not (retry_failed and status == "failed")}
     todo = [t for t in trials if t["trial"] not in done]
-    sequence = 1 + max((int(p.stem.split("-")[1]) for p in _parts(parts) if p.stem.count("-") == 2), default=0)
+    sequence = 1 + max([0, *(_sequence(p) for p in _parts(parts))])
     if not todo:
         return
     with cluster(client, scheduler, workers, progress) as client:

@@ -27,6 +27,7 @@ and a status: "ok", "diverged", "clipped" (a limit clipped some step), "near-sin
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import threading
@@ -127,18 +128,18 @@ def rerun_trial(spec, number: int, out: str | Path):
     res, row = _run(spec, trials[number])
     if res is None:
         raise InputError(f"trial {number} could not run: {row['error']}")
-    folder = prepare_folder(out, ["log.npz", "log.csv", "metrics.json", "replay.html"])
-    res.save_npz(folder / "log.npz")
-    res.save_csv(folder / "log.csv")
     from ... import mechanisms
 
+    controller = next(c for c in spec.controllers if c.name == row["controller"])
     source = spec.mechanism if spec.mechanism in mechanisms.names() else str(
         (Path(spec.folder) / spec.mechanism).resolve())
     metrics = {**res.metrics(), "mechanism": res.mechanism, "source": source, "study": spec.name,
-               "trial": number, "status": row["status"], "law": row["controller"], "allocation": "",
-               "torque_limit_Nm": row.get("torque_limit")}
-    write_text_atomic(folder / "metrics.json", json.dumps(metrics, indent=2))
-    folder.release()
+               "trial": number, "status": row["status"], "controller": controller.name, "law": controller.law,
+               "allocation": controller.allocation, "torque_limit_Nm": row.get("torque_limit")}
+    with prepare_folder(out, ["log.npz", "log.csv", "metrics.json", "replay.html"]) as folder:
+        res.save_npz(folder / "log.npz")
+        res.save_csv(folder / "log.csv")
+        write_text_atomic(folder / "metrics.json", json.dumps(metrics, indent=2))
     return res, row
 
 
@@ -254,17 +255,23 @@ length factor, each motor's torque-constant factor, the passive estimate's initi
 per joint, and each motor encoder's zero offset in the plant."""
 
 
+@functools.lru_cache(maxsize=1)
+def _version() -> str:
+    """The installed projctl's version (read from its metadata once per process)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("projctl")
+    except PackageNotFoundError:  # pragma: no cover (a source tree without metadata)
+        return "unknown"
+
+
 def _provenance() -> dict[str, str]:
     """Where a row was computed: the projctl version and the worker (Dask's name, or the
     host and process)."""
     import os
     import socket
-    from importlib.metadata import PackageNotFoundError, version
 
-    try:
-        __version__ = version("projctl")
-    except PackageNotFoundError:  # pragma: no cover (a source tree without metadata)
-        __version__ = "unknown"
     worker = f"{socket.gethostname()}:{os.getpid()}"
     try:
         from distributed import get_worker
@@ -272,7 +279,7 @@ def _provenance() -> dict[str, str]:
         worker = str(get_worker().name)
     except (ImportError, ValueError):
         pass
-    return {"projctl_version": __version__, "worker": worker}
+    return {"projctl_version": _version(), "worker": worker}
 
 
 def run_batch(spec, trials: list[dict[str, Any]]) -> list[dict[str, Any]]:
