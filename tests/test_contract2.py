@@ -604,3 +604,11 @@ def test_a_command_more_than_a_period_can_take_is_runaway():
         assert fast.torque(0.0, state.q, state.qdot).status != "runaway"
     # the gains of every day, at the target: ok
     assert projctl.TrackingController(mech, hold(x)).torque(0.0, state.q, state.qdot).status == "ok"
+
+
+def test_a_fixed_distribution_whose_draws_leave_the_domain_is_refused_too():
+    from projctl.apps.studies import parse
+
+    with pytest.raises(projctl.InputError, match=r"fixed.viscous: \d+ of 100 draws lie outside its domain"):
+        parse({**STUDY, "draws": 50, "scenarios": [{"name": "a"}, {"name": "b"}],
+               "fixed": {"viscous": {"normal": [0.001, 0.01]}}})

@@ -159,19 +159,23 @@ class StudySpec:
         """Every trial, in a fixed order: its id, scenario, grid point, draw, controller and the
         parameter values drawn for it."""
         out: list[dict[str, Any]] = []
-        outside: dict[tuple[int, str], list[float]] = {}
+        outside: dict[tuple[str, str], list[float]] = {}  # the draws outside their domain
+        counts: dict[tuple[str, str], int] = {}  # and all the draws, per place and parameter
         grid = self.grid()
         for si, scenario in enumerate(self.scenarios):
             key = scenario_key(scenario.name)
             for gi, point in enumerate(grid):
                 for draw in range(self.draws):
                     rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(key, gi, draw)))
-                    values = {**DEFAULTS, **{k: _draw(v, rng, k) for k, v in self.fixed.items()}}
-                    drawn = {k: _draw(v, rng, k) for k, v in scenario.vary.items()}
-                    for k, v in drawn.items():
-                        if isinstance(scenario.vary[k], dict) and not _in_domain(k, float(v)):
-                            outside.setdefault((si, k), []).append(float(v))
-                    values.update(drawn)
+                    values = dict(DEFAULTS)
+                    # the fixed values first, then the scenario's (the order of the draws)
+                    for where, given in (("fixed", self.fixed), (f"scenarios[{si}].vary", scenario.vary)):
+                        for k, v in given.items():
+                            values[k] = _draw(v, rng, k)
+                            if isinstance(v, dict):
+                                counts[where, k] = counts.get((where, k), 0) + 1
+                                if not _in_domain(k, float(values[k])):
+                                    outside.setdefault((where, k), []).append(float(values[k]))
                     values.update(point)
                     # one type a column: integers for the integer parameters, floats for the rest
                     values = {k: (int(v) if k in INTEGER else float(v)) if k in DOMAINS and
@@ -182,9 +186,9 @@ class StudySpec:
                                     "controller": controller.name, "seed": plant_seed,
                                     "velocity": scenario.velocity or self.velocity, **values})
         if outside:  # never dropped: refused, before anything runs
-            lines = [f"scenarios[{si}].vary.{k}: {len(v)} of {self.draws * len(grid)} draws lie outside its domain "
-                     f"{_domain_text(k)} (e.g. {v[0]:.4g}); narrow the distribution or use uniform"
-                     for (si, k), v in sorted(outside.items())]
+            lines = [f"{where}.{k}: {len(v)} of {counts[where, k]} draws lie outside its domain {_domain_text(k)} "
+                     f"(e.g. {v[0]:.4g}); narrow the distribution or use uniform"
+                     for (where, k), v in sorted(outside.items())]
             raise InputError(f"study {self.name!r}: {len(lines)} error{'s' if len(lines) > 1 else ''}:\n"
                              + "\n".join(f"  {line}" for line in lines))
         return out
