@@ -591,6 +591,22 @@ def _positive(text: str) -> float:
     return value
 
 
+NAME_HELP = "a built-in mechanism (projctl mechanisms) or a robot folder (robot.urdf + robot.yaml)"
+
+
+def _plant_option(s: argparse.ArgumentParser) -> None:
+    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal",
+                   help="the plant: projctl's constrained dynamics (RK4), or MuJoCo with the loops as equality "
+                        "constraints (default %(default)s)")
+
+
+def _cluster_options(s: argparse.ArgumentParser) -> None:
+    """--scheduler and --workers, of the commands that run on Dask."""
+    s.add_argument("--scheduler", default=None,
+                   help="address of an existing Dask scheduler (default $PROJCTL_SCHEDULER, else a local cluster)")
+    s.add_argument("--workers", type=_count, default=None, help="local cluster: worker processes (default: cores)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from importlib.metadata import version
 
@@ -619,7 +635,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_check)
 
     s = sub.add_parser("simulate", parents=[common], help="run one closed-loop simulation")
-    s.add_argument("name", help="a built-in mechanism (projctl mechanisms) or a robot folder (robot.urdf + robot.yaml)")
+    s.add_argument("name", help=NAME_HELP)
     s.add_argument("--law", choices=["paper", "consistent", "setpoint"], default="consistent",
                    help="the control law: eq. (18) as printed, its constraint-consistent form, or the set-point regulator (23) (default %(default)s)")
     s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max", "weighted"], default="min-norm",
@@ -629,9 +645,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--allocation weighted: one weight per motor, comma-separated (default all 1)")
     s.add_argument("--duration", type=float, default=3.0, help="[s] (default %(default)s)")
     s.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default %(default)s)")
-    s.add_argument("--kp", type=float, default=None, help="the proportional gain, K_P = kp 1 [1/s^2] (default 480; 150 for setpoint)")
-    s.add_argument("--kd", type=float, default=None, help="the derivative gain, K_D = kd 1 [1/s] (default 45; 60 for setpoint)")
-    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal", help="the plant: projctl's constrained dynamics (RK4), or MuJoCo with the loops as equality constraints (default %(default)s)")
+    s.add_argument("--kp", type=float, default=None, help="the proportional gain, K_P = kp 1 [1/s^2] (default: a tracking law takes the robot file's "
+                        "controller: kp, "
+                        "else 480; 150 for setpoint)")
+    s.add_argument("--kd", type=float, default=None, help="the derivative gain, K_D = kd 1 [1/s] (default: a tracking law takes the robot file's "
+                        "controller: kd, "
+                        "else 45; 60 for setpoint)")
+    _plant_option(s)
     s.add_argument("--trajectory", default=None,
                    help="the desired motion of the task: a CSV of samples (a 't' column, then the components) or a "
                         "YAML file with waypoints: and durations:")
@@ -642,14 +662,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("reproduce", parents=[common], help="reproduce the paper's experiment: figures and metrics")
     s.add_argument("--out", default="results/aghili-slider", help="output folder (default %(default)s)")
     s.add_argument("--duration", type=float, default=3.0, help="[s] (default %(default)s)")
-    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal", help="the plant: projctl's constrained dynamics (RK4), or MuJoCo with the loops as equality constraints (default %(default)s)")
+    _plant_option(s)
     s.add_argument("--no-animation", action="store_true", help="skip the animated GIF of the mechanism")
     s.add_argument("--html", action="store_true", help="also write a 3-D replay page per run and index.html")
     s.set_defaults(func=cmd_reproduce)
 
     s = sub.add_parser("backlash", parents=[common],
                        help="backlash study of a redundant mechanism: minimum norm against preload on its default path")
-    s.add_argument("name", help="a built-in mechanism (projctl mechanisms) or a robot folder (robot.urdf + robot.yaml)")
+    s.add_argument("name", help=NAME_HELP)
     s.add_argument("--band", type=_positive, default=0.1, help="backlash band half-width = preload floor [N m] (default %(default)s)")
     s.add_argument("--duration", type=_positive, default=None, help="[s] (default: the path's length)")
     s.add_argument("--torque-limit", type=_positive, default=None,
@@ -657,7 +677,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", default=None,
                    help="the path: a CSV of samples or a YAML file with waypoints and durations (default: the "
                         "mechanism's default motion)")
-    s.add_argument("--plant", choices=["internal", "mujoco"], default="internal", help="the plant: projctl's constrained dynamics (RK4), or MuJoCo with the loops as equality constraints (default %(default)s)")
+    _plant_option(s)
     s.add_argument("--out", default=None, help="output folder (default results/backlash-NAME)")
     s.set_defaults(func=cmd_backlash)
 
@@ -675,9 +695,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--retry-failed", action="store_true", help="run the trials that failed in an earlier run again")
     s.add_argument("--fresh", action="store_true",
                    help="start the table anew (needed when the spec changed since the folder's trials were run)")
-    s.add_argument("--scheduler", default=None,
-                   help="address of an existing Dask scheduler (default $PROJCTL_SCHEDULER, else a local cluster)")
-    s.add_argument("--workers", type=_count, default=None, help="local cluster: worker processes (default: cores)")
+    _cluster_options(s)
     s.add_argument("--csv", action="store_true", help="also write trials.csv")
     s.set_defaults(func=cmd_study)
 
@@ -691,9 +709,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a mechanism's run [s] (a study has its own) (default %(default)s)")
     s.add_argument("--seed", type=int, default=0, help="the sampler's and the plants' seed (default %(default)s)")
     s.add_argument("--out", default=None, help="output folder (default results/tune-NAME); rerun to continue")
-    s.add_argument("--scheduler", default=None,
-                   help="address of an existing Dask scheduler (default $PROJCTL_SCHEDULER, else a local cluster)")
-    s.add_argument("--workers", type=_count, default=None, help="local cluster: worker processes (default: cores)")
+    _cluster_options(s)
     s.set_defaults(func=cmd_tune)
 
     s = sub.add_parser("excite", parents=[common],
@@ -730,7 +746,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("export", parents=[common],
                        help="write a tracking controller's description for a C++ control loop, or (--urdf) the "
                             "mechanism's robot files")
-    s.add_argument("name", help="a built-in mechanism (projctl mechanisms) or a robot folder (robot.urdf + robot.yaml)")
+    s.add_argument("name", help=NAME_HELP)
     s.add_argument("out", help="the description file to write (with --urdf: the folder of robot.urdf and robot.yaml)")
     s.add_argument("--urdf", action="store_true",
                    help="write the mechanism as URDF + YAML robot files (for other tools, or to edit) instead")
