@@ -10,8 +10,9 @@ r"""What a study's table says: ``summary.json`` and its figures.
   regression coefficients with intervals, and their R^2); and the warnings of intervals that
   rest on too few draws (:mod:`.statistics`).
 * ``errors.png``: the median error per scenario and controller, in mm on a log axis with a
-  1 mm line, with its interval, and each controller's paired ratio written over its
-  scenario ("Which controller tracks better, under each condition, and by how much?").
+  1 mm line, with its interval; below, each controller's paired ratio to the first with its
+  interval, its value written over it ("Which controller tracks better, under each
+  condition, and by how much?").
 * ``sensitivity.png``: a tornado chart of the scenarios' effects ("Which condition moves each
   controller's error most?") and, beside it, the global sensitivity in the scenario that draws
   the most factors: the standardized rank regression coefficients of the error on every drawn
