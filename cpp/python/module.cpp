@@ -240,6 +240,16 @@ NB_MODULE(_core, m) {
       },
       "B"_a, "rtol"_a);
   t.def("status_name", &projctl::status_name, "code"_a, "The name of a status code.");
+  m.def(
+      "column_blocks",
+      [](const Mat& B) {
+        projctl::ColumnBlocks blocks;
+        blocks.update(B);
+        return nb::make_tuple(blocks.cols, blocks.rows);
+      },
+      "B"_a,
+      "The independent blocks of B's columns, as the law reads them (A_p's: the legs): (columns, rows) per block, "
+      "by first column; a row of zeros is in none.");
   m.def("near_singular", &projctl::near_singular, "assumption1"_a, "actuation"_a, "task"_a, "margin"_a,
         "Whether a step with these margins has left the law's domain (projctl/tolerance.hpp).");
   t.def(

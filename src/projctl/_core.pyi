@@ -441,6 +441,11 @@ def jump_monitor(monitor: float, jumped: bool, step: Annotated[NDArray[numpy.flo
 
 def constrained_qdd(M: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], h: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], tau: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Adot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], phi: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], alpha: float, beta: float, rtol: float) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
 
+def column_blocks(B: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]) -> tuple:
+    """
+    The independent blocks of B's columns, as the law reads them (A_p's: the legs): (columns, rows) per block, by first column; a row of zeros is in none.
+    """
+
 def near_singular(assumption1: float, actuation: float, task: float, margin: float) -> bool:
     """
     Whether a step with these margins has left the law's domain (projctl/tolerance.hpp).

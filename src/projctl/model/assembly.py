@@ -115,31 +115,13 @@ def assembly_mode(mech: Mechanism, q: np.ndarray) -> tuple[int, ...]:
     det of each square independent block of A_p(q) (a leg's passive joints and its loops).
     Two configurations with a sign apart lie in different assembly modes: a continuous motion
     between them crosses det = 0, a singularity. (Equal signs do not prove the same mode.)"""
+    from .. import _core
+
     A_p = mech.constraints(np.asarray(q, dtype=float))[1][:, mech.passive]
     if A_p.size == 0:
         return ()
-    pattern = np.abs(A_p) > 1e-12 * max(float(np.abs(A_p).max()), 1e-300)
-    rows, cols = A_p.shape
-    parent = list(range(rows + cols))  # union-find over rows 0..rows-1 and columns rows..
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, j in zip(*np.nonzero(pattern)):
-        parent[root(int(i))] = root(rows + int(j))
-    blocks: dict[int, tuple[list[int], list[int]]] = {}
-    for i in range(rows):
-        blocks.setdefault(root(i), ([], []))[0].append(i)
-    for j in range(cols):
-        blocks.setdefault(root(rows + j), ([], []))[1].append(j)
-    signs = []
-    for r, c in sorted(blocks.values(), key=lambda b: (b[1] or [cols])[0]):
-        if r and len(r) == len(c):
-            signs.append(int(np.sign(np.linalg.det(A_p[np.ix_(r, c)]))))
-    return tuple(signs)
+    cols, rows = _core.column_blocks(A_p)  # the legs, as the law reads them
+    return tuple(int(np.sign(np.linalg.det(A_p[np.ix_(r, c)]))) for c, r in zip(cols, rows) if r and len(r) == len(c))
 
 
 def _gauss_newton(mech: Mechanism, q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float]:
