@@ -46,6 +46,7 @@ set(PROJCTL_DEST projctl)
 add_library(projctl_core SHARED
   cpp/src/linalg.cpp
   cpp/src/allocation.cpp
+  cpp/src/contact.cpp
   cpp/src/evaluator.cpp
   cpp/src/model_io.cpp
   cpp/src/law.cpp
@@ -68,7 +69,8 @@ set_target_properties(projctl_core PROPERTIES EXPORT_NAME core
   # installed in site-packages/projctl/lib; Pinocchio's libraries in site-packages/cmeel.prefix/lib
   INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib")
 
-nanobind_add_module(_core NB_STATIC cpp/python/module.cpp cpp/python/allocation.cpp cpp/python/controller.cpp)
+nanobind_add_module(_core NB_STATIC cpp/python/module.cpp cpp/python/allocation.cpp cpp/python/controller.cpp
+                    cpp/python/contact.cpp)
 target_link_libraries(_core PRIVATE projctl_core)
 set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib;$ORIGIN/../cmeel.prefix/lib")
 

@@ -78,13 +78,26 @@ def test_a_ball_is_three_angles_and_its_chart_margin_is_cos_of_the_middle_one():
     assert np.linalg.matrix_rank(J, tol=1e-9) == 2
 
 
-def test_a_floating_base_is_refused():
+def test_a_free_flyer_is_taken_at_the_root_only():
+    """A free-flyer root is the floating base's chart (PX, PY, PZ, RZ, RY, RX); a free flyer
+    below another joint is refused by name, and a motor on the base's chart is refused."""
+    model = pin.Model()
+    base = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+    new, chart = one_coordinate_model(model)
+    assert [new.names[j] for j in range(1, new.njoints)] == [f"base_{a}" for a in
+                                                              ("px", "py", "pz", "rz", "ry", "rx")]
+    assert chart.floating is not None and chart.balls == [("base_rz", "base_ry", "base_rx")]
+    model.addJoint(base, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "inner")
+    with pytest.raises(ModelError, match="free flyer below another joint"):
+        one_coordinate_model(model)
+    with pytest.raises(ModelError, match="rewritten as the one-axis joints"):
+        Mechanism(_root_only(), ["base"], [])
+
+
+def _root_only() -> pin.Model:
     model = pin.Model()
     model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
-    with pytest.raises(ModelError, match="free flyer.*fixed-base mechanisms"):
-        one_coordinate_model(model)
-    with pytest.raises(ModelError, match="free flyer"):
-        Mechanism(model, ["base"], [])
+    return model
 
 
 def test_a_mechanism_takes_a_quaternion_model_and_its_home():
@@ -180,7 +193,7 @@ def test_check_names_the_rewritten_joints_and_the_ball_chart(capsys):
 
 def test_urdf_joint_types_load_or_are_refused_by_name(tmp_path):
     """A URDF 'planar' joint loads as three one-axis joints (the tip where Pinocchio's planar
-    joint puts it); a 'floating' joint inside the tree is a floating base, refused."""
+    joint puts it); a 'floating' joint inside the tree is refused (a floating base is a root)."""
     link = ('<link name="{n}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" '
             'ixz="0" iyz="0"/></inertial></link>')
     urdf = ('<robot name="r"><link name="base"/>' + link.format(n="l1") + link.format(n="l2")
@@ -201,5 +214,5 @@ def test_urdf_joint_types_load_or_are_refused_by_name(tmp_path):
     np.testing.assert_allclose(mech.frame_position(np.array([0.3, 0.1, -0.2, 0.7]), "tip"),
                                data.oMf[original.getFrameId("tip")].translation, atol=1e-15)
     path.write_text(urdf.format(kind="floating"))
-    with pytest.raises(ModelError, match="free flyer.*fixed-base"):
+    with pytest.raises(ModelError, match="free flyer below another joint"):
         load_description(path, {"closed_loop": [], "type": [], "name_mot": ["m"]})

@@ -69,12 +69,20 @@ void bind_allocation(nb::module_& m) {
       .def_prop_ro("settings", &projctl::Allocator::settings)
       .def(
           "solve",
-          [](projctl::Allocator& a, const projctl::Mat& Za, const Vec& b) {
+          [](projctl::Allocator& a, const projctl::Mat& Za, const Vec& b, std::optional<projctl::Mat> G,
+             std::optional<Vec> g) {
             projctl::AllocationResult out;
-            a.solve(Za, b, out);
+            if (G.has_value() != g.has_value()) throw std::invalid_argument("solve: give G and g together");
+            if (G) {
+              const projctl::Inequalities extra{*G, *g};
+              a.solve(Za, b, out, nullptr, &extra);
+            } else {
+              a.solve(Za, b, out);
+            }
             return out;
           },
-          "Z_a"_a, "b"_a)
+          "Z_a"_a, "b"_a, "G"_a.none() = nb::none(), "g"_a.none() = nb::none(),
+          "The allocation of Z_a^T tau_a = b; with G, g also G tau_a <= g [N] (a contact set's conditions).")
       .def(
           "preload_feasible",
           [](projctl::Allocator& a, const projctl::Mat& Za, const Vec& b, const Vec& signs, const Vec& floor,
@@ -134,5 +142,6 @@ void bind_allocation(nb::module_& m) {
       .def_ro("allocation", &projctl::Command::allocation)
       .def_ro("status", &projctl::Command::status)
       .def_ro("near_singular", &projctl::Command::near_singular)
-      .def_ro("runaway", &projctl::Command::runaway);
+      .def_ro("runaway", &projctl::Command::runaway)
+      .def_ro("contact_wrench", &projctl::Command::contact_wrench);
 }

@@ -45,6 +45,7 @@ inline Array1 owned(const projctl::Vec& v) {
 
 void bind_allocation(nanobind::module_& m);
 void bind_controller(nanobind::module_& m);
+void bind_contact(nanobind::module_& m);
 
 /// The Python-side controller: the compiled step, and the stateful controller around it that
 /// holds the estimator's state, the clock and the target (shared with the compiled loop).

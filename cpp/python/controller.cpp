@@ -151,6 +151,10 @@ void bind_controller(nb::module_& m) {
           "estimator_jump"_a = false)
       .def_prop_ro("tau_a", [](nb::handle s) { return view(output(s).command.tau_a, s); },
                    "The motor torque sent [N m]: finite, within the limits when limits are set.")
+      .def_prop_ro("contact_wrench", [](nb::handle s) { return view(output(s).command.contact_wrench, s); },
+                   "The wrench each contact receives under the torque sent, as the model plans it: 6 per contact, "
+                   "force [N] and moment about the sole's centre [N m] in the contact's axes (empty without "
+                   "contacts).")
       .def_prop_ro("tau_par", [](nb::handle s) { return view(output(s).result.law.tau_par, s); },
                    "The tangential torque P tau (N) [N m].")
       .def_prop_ro("tau_perp", [](nb::handle s) { return view(output(s).command.tau_perp, s); },
@@ -238,6 +242,10 @@ void bind_controller(nb::module_& m) {
            "offset"_a, "viscous"_a, "coulomb"_a, "velocity"_a,
            "The encoders' offsets [rad] and the motors' friction (empty vectors: none).")
       .def("set_target", [](PyController& c, const projctl::Target& target) { c.rt->set_target(target); }, "target"_a)
+      .def(
+          "set_contacts",
+          [](PyController& c, const projctl::ContactSet& contacts) { c.ctrl->actuation().set_contacts(contacts); },
+          "contacts"_a, "The contacts whose conditions every step's allocation keeps.")
       .def(
           "compensate",
           [](const PyController& c, const Vec& tau, const Vec& qdot_a) {

@@ -76,6 +76,7 @@ NB_MODULE(_core, m) {
   m.attr("DEFAULT_RTOL") = projctl::kDefaultRtol;
   m.attr("EXACT_RTOL") = projctl::kExactRtol;
   bind_allocation(m);
+  bind_contact(m);
   bind_controller(m);
   m.def("threshold", &projctl::threshold, "s_max"_a, "rtol"_a);
   m.def("is_exact", &projctl::is_exact, "error"_a, "demand"_a);
@@ -179,6 +180,11 @@ NB_MODULE(_core, m) {
         view.assumption1_margin = la1.data();
         view.actuation_margin = lac.data();
         view.task_margin = lta.data();
+        D lw = d(14);
+        if (lw.ndim() == 2 && lw.shape(1) > 0) {
+          view.contact_wrench = lw.data();
+          view.wrench_size = static_cast<int64_t>(lw.shape(1));
+        }
         projctl::EstimatorState est;
         est.qhat = qhat;
         est.feedforward = feedforward;

@@ -126,7 +126,7 @@ const char* method_name(Method method) { return kNames[static_cast<int>(method)]
 const char* status_name(int64_t status) {
   static const char* const names[kStatuses] = {"ok",       "unreachable",   "invalid",        "limited",      "clipped",
                                                "baseline", "near-singular", "estimator-jump", "preload-unmet",
-                                               "runaway"};
+                                               "runaway",  "contact-unmet"};
   return status >= 0 && status < kStatuses ? names[status] : "unknown";
 }
 
@@ -147,6 +147,17 @@ struct Allocator::Impl {
   Vec vb, beq, tau0, produced, lo, hi, base, g, l, u, t, d, wv;
   QpSlot box, soft, polish2, ls, minmax;
   Eigen::HouseholderQR<Mat> qr;
+  const Inequalities* extra = nullptr;  // kept besides the bounds during one solve (none: nullptr)
+  Mat CX;
+  Vec lx, ux;
+
+  /// Whether t keeps the extra inequalities (to kFeasTol of their scale).
+  bool holds(const Vec& t) const {
+    if (extra == nullptr) return true;
+    const Vec r = extra->G * t - extra->g;
+    const double tol = kFeasTol * std::max(1.0, extra->g.cwiseAbs().maxCoeff());
+    return r.size() == 0 || r.maxCoeff() <= tol;
+  }
 
   void reduce(const MatRef& Za, const VecRef& b, const ThinSvd* given, double& reach_err) {
     if (given == nullptr) {
@@ -180,9 +191,9 @@ struct Allocator::Impl {
     const Index p = N.cols();
     if (p == 0) {
       out = base_;
-      return (base_ - lo_).minCoeff() >= 0.0 && (hi_ - base_).minCoeff() >= 0.0;
+      return (base_ - lo_).minCoeff() >= 0.0 && (hi_ - base_).minCoeff() >= 0.0 && holds(base_);
     }
-    if (p == 1) return internal_line(base_, lo_, hi_, w, ref, out);
+    if (p == 1 && extra == nullptr) return internal_line(base_, lo_, hi_, w, ref, out);
     wv = w ? *w : Vec::Ones(n);
     WN = wv.asDiagonal() * N;
     H.noalias() = N.transpose() * WN;
@@ -190,7 +201,24 @@ struct Allocator::Impl {
     g.noalias() = WN.transpose() * d;
     l = lo_ - base_;
     u = hi_ - base_;
-    const bool ok = slot.solve(H, g, N, l, u);
+    bool ok;
+    if (extra == nullptr) {
+      ok = slot.solve(H, g, N, l, u);
+    } else {
+      // the bounds on N z, then G (base + N z) <= g
+      const Index k = extra->G.rows();
+      CX.resize(n + k, p);
+      CX.topRows(n) = N;
+      CX.bottomRows(k).noalias() = extra->G * N;
+      lx.resize(n + k);
+      ux.resize(n + k);
+      lx.head(n) = l;
+      ux.head(n) = u;
+      lx.tail(k).setConstant(-kInf);
+      ux.tail(k) = extra->g;
+      ux.tail(k).noalias() -= extra->G * base_;
+      ok = slot.solve(H, g, CX, lx, ux);
+    }
     if (!ok) {
       out = base_;
       return false;
@@ -284,6 +312,26 @@ struct Allocator::Impl {
       hi2(i) = s.signs(i) > 0 ? lim(i) : -reached(i);
     }
     if (!internal_qp(tau0, lo2, hi2, w, ref, polish2, out)) out = t1;
+    return true;
+  }
+
+  /// min ||Z_a^T t - b||^2 (+ 1e-10 ||t||^2) with |t| <= lim and the extra inequalities;
+  /// false where no torque keeps them (without extra inequalities: cannot fail).
+  bool extra_least_squares(const MatRef& Za, const Vec& b, const Vec& lim, Vec& out) {
+    Mat Hl = Za * Za.transpose();
+    Hl.diagonal().array() += 1e-10;
+    const Vec gl = -(Za * b);
+    const Index k = extra->G.rows();
+    Mat C(n + k, n);
+    C.topRows(n).setIdentity();
+    C.bottomRows(k) = extra->G;
+    Vec lo(n + k), hi(n + k);
+    lo.head(n) = -lim;
+    hi.head(n) = lim;
+    lo.tail(k).setConstant(-kInf);
+    hi.tail(k) = extra->g;
+    if (!ls.solve(Hl, gl, C, lo, hi)) return false;
+    out = ls.x.cwiseMax(-lim).cwiseMin(lim);
     return true;
   }
 
@@ -396,12 +444,27 @@ void Allocator::set(const AllocationSettings& s, Eigen::Index n) {
 const AllocationSettings& Allocator::settings() const { return impl_->s; }
 Eigen::Index Allocator::motors() const { return impl_->n; }
 
-void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& out, const ThinSvd* svd) {
+void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& out, const ThinSvd* svd,
+                      const Inequalities* extra) {
   Impl& I = *impl_;
   const Index n = I.n;
   const AllocationSettings& s = I.s;
   if (Za.rows() != n || b_in.size() != Za.cols())
     throw std::invalid_argument("allocation: Z_a must have one row per motor and b one entry per column of Z_a");
+  if (extra != nullptr && extra->G.rows() == 0) extra = nullptr;
+  if (extra != nullptr) {
+    if (extra->G.cols() != n || extra->g.size() != extra->G.rows())
+      throw std::invalid_argument("allocation: the inequalities G tau_a <= g need one column of G per motor");
+    if (s.method == Method::kPreload || s.method == Method::kMinMax)
+      throw std::invalid_argument(std::string("allocation='") + method_name(s.method) +
+                                  "' keeps no contacts: use 'min-norm', 'bounded' or 'weighted'");
+    if (!(extra->G.allFinite() && extra->g.allFinite())) extra = nullptr;  // (the step is refused below)
+  }
+  struct Reset {
+    Impl& impl;
+    ~Reset() { impl.extra = nullptr; }
+  } reset{I};
+  I.extra = extra;
   out.method = s.method;
   const bool has_lim = s.limit.size() > 0;
   const Vec& lim = s.limit;
@@ -450,6 +513,37 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
     if (!I.internal_qp(base, -lim, lim, nullptr, nullptr, I.box, tau)) tau = t1;
   };
   auto fits = [&](const Vec& t) { return (t.cwiseAbs() - lim).maxCoeff() <= 0.0; };
+  if (extra != nullptr && s.method != Method::kPreload && s.method != Method::kMinMax) {
+    // The contacts' conditions are constraints of the same problem; min-norm is bounded here
+    // (clipping would break them), and without limits the bounds are none.
+    const Vec top = has_lim ? lim : Vec::Constant(n, kInf);
+    if ((!has_lim || fits(tau_c)) && I.holds(tau_c)) {
+      tau = tau_c;
+    } else if (I.internal_qp(I.tau0, -top, top, w, ref, I.box, tau)) {
+      if (has_lim && (tau.cwiseAbs() - lim * (1.0 - kExactRtol)).maxCoeff() >= 0.0)
+        status = exact >= 0 ? exact : kLimited;
+    } else {
+      // No torque within the limits produces the motion and keeps the contacts: the closest
+      // motion that keeps them (least tangential error), the least norm among those.
+      status = kContactUnmet;
+      Vec t1;
+      if (I.extra_least_squares(Za, b, top, t1)) {
+        const Vec base = I.U * (I.U.transpose() * t1);
+        Vec t2;
+        if (I.internal_qp(base, -top, top, nullptr, nullptr, I.box, t2) && I.holds(t2))
+          tau = t2;
+        else
+          tau = t1;
+      } else {
+        // no torque keeps them at all: the limits' own fallback
+        I.extra = nullptr;
+        if (has_lim)
+          fallback();
+        else
+          tau = I.tau0;
+      }
+    }
+  } else {
   switch (s.method) {
     case Method::kMinNorm:
       tau = tau_c;
@@ -501,6 +595,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
       }
       break;
     }
+  }
   }
   // A torque that no longer produces the demand in floating point (a finite but huge internal
   // preload without a limit: its rounding alone, eps ||tau||, swamps b) is no more a torque to

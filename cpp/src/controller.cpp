@@ -109,7 +109,29 @@ void Controller::law_at(StepResult& out) {
                drift.segment(t0, k), out.x, out.x_d, vd, ad, law_, work_, out.law);
 }
 
-void Actuation::set_allocation(const AllocationSettings& settings, Eigen::Index n) { allocator_.set(settings, n); }
+void Actuation::set_allocation(const AllocationSettings& settings, Eigen::Index n) {
+  if (!contacts_.empty() && (settings.method == Method::kPreload || settings.method == Method::kMinMax))
+    throw std::invalid_argument(std::string("allocation='") + method_name(settings.method) +
+                                "' keeps no contacts: use 'min-norm', 'bounded' or 'weighted'");
+  allocator_.set(settings, n);
+}
+
+void Actuation::set_contacts(ContactSet contacts) {
+  const Method m = allocator_.settings().method;
+  if (!contacts.empty() && (m == Method::kPreload || m == Method::kMinMax))
+    throw std::invalid_argument(std::string("allocation='") + method_name(m) +
+                                "' keeps no contacts: use 'min-norm', 'bounded' or 'weighted'");
+  contacts_ = std::move(contacts);
+}
+
+void Controller::finish(const StepResult& r, bool jumped, const VecRef& qdot_a, Command& out) {
+  ContactSet& contacts = actuation_.contacts();
+  if (!contacts.empty()) {
+    const int rows = ev_->sizes().r;
+    contacts.update(ev_->mass_matrix(), ev_->nle(), jac_.topRows(rows), drift_.head(rows), law_.active);
+  }
+  actuation_.finish(r.law, law_.active, jumped, qdot_a, out);
+}
 
 void Actuation::set_singular_margin(double margin) {
   if (!(margin >= 0.0) || !std::isfinite(margin))
@@ -174,7 +196,13 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
   const bool plain = s.method == Method::kMinNorm && !has_lim && s.internal.size() == 0;
   const bool fits = has_lim && law.tau_a.allFinite() && (law.tau_a.cwiseAbs() - lim).maxCoeff() <= 0.0;
   const bool least_norm = s.method == Method::kBounded || s.method == Method::kMinNorm;
-  if (plain || (least_norm && s.internal.size() == 0 && fits && is_exact(sc[kError], sc[kDemand]))) {
+  const Inequalities* ineq = contacts_.empty() ? nullptr : &contacts_.inequalities();
+  bool keeps = true;  // the minimum-norm torque keeps the contacts' conditions
+  if (ineq != nullptr && law.tau_a.allFinite() && ineq->G.rows() > 0) {
+    const double tol = 1e-9 * std::max(1.0, ineq->g.cwiseAbs().maxCoeff());
+    keeps = (ineq->G * law.tau_a - ineq->g).maxCoeff() <= tol;
+  }
+  if (keeps && (plain || (least_norm && s.internal.size() == 0 && fits && is_exact(sc[kError], sc[kDemand])))) {
     // No limit active: the bounded QP's solution, and the clipped minimum-norm torque, are
     // the minimum-norm torque the law already has (eq. (16) -> (15)).
     a.tau_a = law.tau_a;
@@ -183,7 +211,7 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
     a.demand = sc[kDemand];
     a.limit_ratio = has_lim ? law.tau_a.cwiseAbs().cwiseQuotient(lim).maxCoeff() : nan;
   } else {
-    allocator_.solve(law.Za, law.b, a);
+    allocator_.solve(law.Za, law.b, a, nullptr, ineq);
   }
   const double th = singular_margin_;
   out.near_singular = near_singular(sc[kAssumption1], sc[kActuation], sc[kTask], th);
@@ -198,8 +226,10 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
     a.status = kInvalid;
     a.tangential_error = std::numeric_limits<double>::infinity();
     a.demand = a.limit_ratio = nan;
+    contacts_.wrenches(tau, out.contact_wrench);
   } else {
     if ((out.near_singular || out.runaway) && cap_.size()) tau = tau.cwiseMax(-cap_).cwiseMin(cap_);
+    contacts_.wrenches(tau, out.contact_wrench);  // (the friction compensation cancels the drives' own loss)
     const double cut = compensate(tau, qdot_a);
     if (cut > 0.0) {
       a.status = kClipped;
@@ -264,6 +294,8 @@ LoopEnd simulate(Plant& plant, Controller& ctrl, const Target& target, Vec q, Ve
     put_row(log.qdot, i, v);
     for (size_t j = 0; j < passive.size(); ++j) log.qhat_p[i * static_cast<int64_t>(passive.size()) + j] = r.q(passive[j]);
     put_row(log.tau_a, i, tau_a);
+    if (log.contact_wrench != nullptr && cmd.contact_wrench.size() == log.wrench_size)
+      put_row(log.contact_wrench, i, cmd.contact_wrench);
     // The period's first stage evaluates every frame map at this step's q: the values logged.
     if (i < log.steps - 1)
       plant.period(q, v, tau_a, &values);

@@ -89,7 +89,10 @@ class Allocator:
     @property
     def settings(self) -> AllocationSettings: ...
 
-    def solve(self, Z_a: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], b: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> AllocationResult: ...
+    def solve(self, Z_a: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], b: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], G: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')] | None = None, g: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')] | None = None) -> AllocationResult:
+        """
+        The allocation of Z_a^T tau_a = b; with G, g also G tau_a <= g [N] (a contact set's conditions).
+        """
 
     def preload_feasible(self, Z_a: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], b: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], signs: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], floor: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], limit: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')] | None = None) -> tuple[bool, Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]]: ...
 
@@ -134,6 +137,86 @@ class Command:
 
     @property
     def runaway(self) -> bool: ...
+
+    @property
+    def contact_wrench(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]: ...
+
+class Contact:
+    """
+    One contact: its closure rows [row, row + size), the map `wrench` (6 x size) from their multipliers to the ground's wrench on the foot (force [N], moment about the sole's centre [N m], in the contact's axes, z the ground's normal), the friction coefficient mu, the normal force's floor min_normal [N], the pyramid's faces and, for a flat foot, the sole's half sides [m].
+    """
+
+    def __init__(self, name: str, row: int, size: int, wrench: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], mu: float, min_normal: float, faces: int, flat: bool, half_length: float, half_width: float) -> None: ...
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def row(self) -> int: ...
+
+    @property
+    def size(self) -> int: ...
+
+    @property
+    def wrench(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]: ...
+
+    @property
+    def mu(self) -> float: ...
+
+    @property
+    def min_normal(self) -> float: ...
+
+    @property
+    def faces(self) -> int: ...
+
+    @property
+    def flat(self) -> bool: ...
+
+    @property
+    def half_length(self) -> float: ...
+
+    @property
+    def half_width(self) -> float: ...
+
+class ContactSet:
+    """
+    The contacts of a controller: their conditions D lambda <= e on the closure multipliers, and at each state the affine map lambda = lambda_0 + L tau_a of the constrained dynamics, as G tau_a <= g.
+    """
+
+    def __init__(self, contacts: Sequence[Contact], r: int) -> None: ...
+
+    @property
+    def contacts(self) -> list[Contact]: ...
+
+    @property
+    def D(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')]:
+        """The conditions' rows on the multipliers (conditions x r)."""
+
+    @property
+    def e(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]:
+        """Their bounds [N]."""
+
+    def update(self, M: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], h: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], drift: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], active: Sequence[int]) -> None:
+        """
+        The affine map at a state: M, h = C q_dot + g [N m], A, Adot q_dot and the motors' coordinates.
+        """
+
+    @property
+    def inequalities(self) -> tuple:
+        """(G, g) of the last update: the conditions as G tau_a <= g [N]."""
+
+    def wrenches(self, tau_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]:
+        """
+        The wrenches (6 per contact) of the motor torque tau_a [N m] at the last update.
+        """
+
+    def wrenches_of(self, lambda_: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]:
+        """The wrenches (6 per contact) of the closure multipliers."""
+
+    def violation(self, lambda_: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> float:
+        """
+        The largest violation of the conditions by the multipliers [N] (<= 0: all hold).
+        """
 
 class LawParams:
     """
@@ -230,6 +313,12 @@ class ControlOutput:
     def tau_a(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
         """
         The motor torque sent [N m]: finite, within the limits when limits are set.
+        """
+
+    @property
+    def contact_wrench(self) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)]:
+        """
+        The wrench each contact receives under the torque sent, as the model plans it: 6 per contact, force [N] and moment about the sole's centre [N m] in the contact's axes (empty without contacts).
         """
 
     @property
@@ -349,6 +438,9 @@ class Controller:
         """
 
     def set_target(self, target: Target) -> None: ...
+
+    def set_contacts(self, contacts: ContactSet) -> None:
+        """The contacts whose conditions every step's allocation keeps."""
 
     def compensate(self, tau: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]:
         """tau + the drives' friction at qdot_a [N m], clipped to the limit."""

@@ -24,13 +24,14 @@ enum Status : int64_t {
   kNearSingular = 6,
   kEstimatorJump = 7,
   kPreloadUnmet = 8,
-  kRunaway = 9
+  kRunaway = 9,
+  kContactUnmet = 10
 };
 
 /// The name of a status code ("ok", "unreachable", ...: projctl.core.status.STATUSES).
 const char* status_name(int64_t status);
 /// The number of status codes.
-constexpr int kStatuses = 10;
+constexpr int kStatuses = 11;
 /// A control step's status: "invalid" first, then "estimator-jump", "near-singular",
 /// "runaway", then the allocation's own.
 inline int64_t step_status(int64_t allocation, bool jumped, bool near_singular, bool runaway = false) {
@@ -65,6 +66,13 @@ struct AllocationSettings {
   double rtol = 1e-9;
 };
 
+/// Linear inequalities G tau_a <= g [N] on the motor torques (a contact set's conditions,
+/// projctl/contact.hpp), which an allocation keeps besides its limits.
+struct Inequalities {
+  Mat G;
+  Vec g;
+};
+
 /// The torque sent and what it achieves: the status (kOk, kLimited, kClipped, kUnreachable,
 /// kPreloadUnmet or kInvalid), the tangential error ||Z_a^T tau_a - b|| [N m], the demand
 /// ||b|| [N m], max_i |tau_a,i| / tau_max,i (NaN without limits).
@@ -89,7 +97,12 @@ struct AllocationResult {
 ///   the one of least total floor violation (an LP), "preload-unmet";
 /// * min-max: min max_i |tau_a,i| / tau_max,i (an LP), then the least norm at that level.
 /// Where the motion does not fit the limits: the bounded torque of least tangential error,
-/// and the least norm among those ("clipped"). A non-finite demand gives zero torque without
+/// and the least norm among those ("clipped").
+/// With inequalities (the contacts' conditions): min-norm, bounded and weighted keep them as
+/// constraints of the same problem (min-norm as bounded: clipping would break them); where no
+/// torque within the limits produces the motion and keeps them, the torque of least tangential
+/// error that keeps them and the limits, the least norm among those ("contact-unmet"; where
+/// none keeps them, the limits' fallback). Preload and min-max take none. A non-finite demand gives zero torque without
 /// limits ("invalid"), the clipped finite part of (15) with them ("clipped"). With limits,
 /// |tau_a| <= tau_max always holds exactly.
 class Allocator {
@@ -110,7 +123,9 @@ class Allocator {
 
   /// The allocation of Z_a^T tau_a = b (Z_a n x d). `svd`: Z_a's thin SVD under the rank
   /// rule, where the caller has it.
-  void solve(const MatRef& Za, const VecRef& b, AllocationResult& out, const ThinSvd* svd = nullptr);
+  /// `extra`: inequalities G tau_a <= g kept besides the limits (none: nullptr).
+  void solve(const MatRef& Za, const VecRef& b, AllocationResult& out, const ThinSvd* svd = nullptr,
+             const Inequalities* extra = nullptr);
 
   /// Whether some torque of the motion Z_a^T tau_a = b keeps every sign and floor of
   /// (signs, floor) within the limit (empty: none), and the least-norm such torque [N m] (the

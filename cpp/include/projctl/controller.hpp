@@ -8,6 +8,7 @@
 #include <string>
 
 #include "projctl/allocation.hpp"
+#include "projctl/contact.hpp"
 #include "projctl/dynamics.hpp"
 #include "projctl/evaluator.hpp"
 #include "projctl/law.hpp"
@@ -27,8 +28,11 @@ struct Drives {
 /// (its status and tangential error, after the drives' compensation), tau_perp = [tau_a; 0] -
 /// tau_par, and the step's status: "invalid" first, then "estimator-jump", "near-singular",
 /// then the allocation's.
+/// `contact_wrench`: the wrench each contact receives under the torque sent, as the model
+/// plans it (6 per contact: force [N] and moment about the sole's centre [N m], in the
+/// contact's axes; empty without contacts).
 struct Command {
-  Vec tau_a, tau_perp;
+  Vec tau_a, tau_perp, contact_wrench;
   AllocationResult allocation;
   int64_t status = kOk;
   bool near_singular = false;
@@ -61,6 +65,12 @@ class Actuation {
   /// The drives' offsets and friction (checked: one entry per motor, finite, friction >= 0).
   void set_drives(const Drives& drives);
   const Drives& drives() const { return drives_; }
+  /// The contacts whose conditions every allocation keeps (checked against the allocation:
+  /// preload and min-max keep none). Their affine map is updated by the controller at each
+  /// step, before finish().
+  void set_contacts(ContactSet contacts);
+  const ContactSet& contacts() const { return contacts_; }
+  ContactSet& contacts() { return contacts_; }
 
   /// The command of a law's result (`qdot_a` [rad/s] the motors' speeds, for the friction).
   void finish(const LawResult& law, const std::vector<int>& active, bool jumped, const VecRef& qdot_a,
@@ -75,6 +85,7 @@ class Actuation {
   double period_ = 0.0;
   Vec cap_;
   Drives drives_;
+  ContactSet contacts_;
 };
 
 /// Everything one control step computes.
@@ -104,10 +115,9 @@ class Controller {
   /// not finite or not of the mechanism's size, or a target of another size).
   void evaluate(const VecRef& q, const VecRef& qdot, double t, const Target& target, StepResult& out);
 
-  /// The command of the last step's result `r` (see Actuation::finish).
-  void finish(const StepResult& r, bool jumped, const VecRef& qdot_a, Command& out) {
-    actuation_.finish(r.law, law_.active, jumped, qdot_a, out);
-  }
+  /// The command of the last step's result `r` (see Actuation::finish); with contacts, their
+  /// affine map at the last evaluation first.
+  void finish(const StepResult& r, bool jumped, const VecRef& qdot_a, Command& out);
   Actuation& actuation() { return actuation_; }
   const Actuation& actuation() const { return actuation_; }
 
@@ -150,6 +160,8 @@ struct LogView {
          *x_d = nullptr, *phi = nullptr, *tau_par_norm = nullptr, *tangential_error = nullptr;
   int64_t* status = nullptr;
   double *assumption1_margin = nullptr, *actuation_margin = nullptr, *task_margin = nullptr;
+  double* contact_wrench = nullptr;  // 6 per contact, or none
+  int64_t wrench_size = 0;
 };
 
 /// What a run hands back: steps done, whether it diverged, the final plant state and its

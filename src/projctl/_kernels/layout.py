@@ -150,6 +150,7 @@ class LogArrays(NamedTuple):
     assumption1_margin: np.ndarray
     actuation_margin: np.ndarray
     task_margin: np.ndarray
+    contact_wrench: np.ndarray  # (steps, 6 per contact): force [N], moment [N m], in each contact's axes
 
 
 LOG_FIELDS: tuple[str, ...] = LogArrays._fields

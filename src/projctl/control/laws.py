@@ -303,6 +303,10 @@ class ProjectedController:
             core.set_drives(empty if offset is None else np.asarray(offset, dtype=float),
                             empty if f is None else f.viscous, empty if f is None else f.coulomb,
                             1e-2 if f is None else f.velocity)
+            if self.mechanism.contacts:
+                from ..model.legged import contact_set
+
+                core.set_contacts(contact_set(self.mechanism))
         except ValueError as exc:
             raise InputError(str(exc)) from None
 

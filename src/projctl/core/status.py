@@ -9,6 +9,11 @@ The compiled kernels report a status as its index in :data:`STATUSES`.
 * ``"invalid"``: the law produced a non-finite torque; zero torque is sent;
 * ``"preload-unmet"``: the ``preload`` allocation produces P tau_par within the limits, but no
   such torque keeps every motor's sign and floor: the one of smallest floor violation is sent;
+* ``"contact-unmet"``: no torque within the limits produces P tau_par and keeps every
+  contact's wrench in its friction pyramid, above its normal floor and with its centre of
+  pressure in its sole (a foot would slip, lift or tip): the torque of least tangential error
+  that keeps them is sent (the closest motion the contacts allow; where no torque keeps them
+  at all, the limits' fallback);
 * ``"baseline"``: a baseline torque form (no projected allocation);
 * ``"near-singular"`` (a control step only): a margin (Assumption 1, actuation, task) is below
   the controller's ``singular_margin``, or the product of the actuation and task margins is
@@ -38,9 +43,10 @@ NEAR_SINGULAR = "near-singular"
 ESTIMATOR_JUMP = "estimator-jump"
 PRELOAD_UNMET = "preload-unmet"
 RUNAWAY = "runaway"
+CONTACT_UNMET = "contact-unmet"
 
 STATUSES: tuple[str, ...] = (OK, UNREACHABLE, INVALID, LIMITED, CLIPPED, BASELINE, NEAR_SINGULAR, ESTIMATOR_JUMP,
-                             PRELOAD_UNMET, RUNAWAY)
+                             PRELOAD_UNMET, RUNAWAY, CONTACT_UNMET)
 """Every status; the compiled kernels report the index of one (:data:`CODE`)."""
 
 CODE: dict[str, int] = {name: i for i, name in enumerate(STATUSES)}

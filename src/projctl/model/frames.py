@@ -111,4 +111,30 @@ class JointTask:
         return self.name
 
 
-Task = FrameTask | JointTask
+
+
+@dataclass(frozen=True)
+class StackedTask:
+    """Several frame tasks tracked as one: their rows stacked in order (the pelvis pose and a
+    swing foot's, say). The law tracks every row together, exactly where the degrees of
+    freedom allow; the gains, one per row, weigh them."""
+
+    parts: tuple[FrameTask, ...]
+    name: str = "stacked"
+
+    def __post_init__(self) -> None:
+        parts = tuple(self.parts)
+        if not parts or not all(isinstance(p, FrameMap) for p in parts):
+            raise ModelError(f"task {self.name!r}: parts must be one or more frame tasks")
+        object.__setattr__(self, "parts", parts)
+
+    @property
+    def size(self) -> int:
+        return sum(p.size for p in self.parts)
+
+    @property
+    def label(self) -> str:
+        return self.name
+
+
+Task = FrameTask | JointTask | StackedTask

@@ -14,6 +14,8 @@ continuous, ``RUB*`` (2, 1)            revolute about the same axis (the angle  
 universal (2, 2)                       revolute about axis 1, then axis 2       yes
 planar (4, 3)                          PX, PY, then RZ                          yes
 translation (3, 3)                     PX, PY, PZ                               yes
+free flyer (7, 6), the root only       PX, PY, PZ (world axes), then RZ, RY,    away from
+                                       RX (the ball joint's chart)              b = +-pi/2
 spherical ZYX (3, 3)                   RZ, RY, RX                               yes
 spherical, quaternion (4, 3)           RZ, RY, RX (the angles of                away from
                                        R = Rz(a) Ry(b) Rx(c))                   b = +-pi/2
@@ -35,7 +37,10 @@ of the joint's own frame, in the order written.
 The sub-joints of a joint ``j`` are named ``j_rz``, ``j_ry``, ``j_rx`` (``j_px``... for
 translations); a joint that stays one joint keeps its name. Frames keep their ids; a frame on
 a rewritten joint moves to its last sub-joint, which carries the body. A floating base (a
-free-flyer joint) is refused: projctl controls fixed-base mechanisms.
+free-flyer root) is the translation of the base in world axes followed by the ball joint's
+chart of its orientation; its velocity coordinates are d/dt of those six numbers, not
+Pinocchio's body twist. A standing or walking robot keeps its trunk far from pitch +-90
+degrees, so the chart holds there; see docs/legged.md.
 """
 
 from __future__ import annotations
@@ -100,7 +105,14 @@ class JointChart:
     def balls(self) -> list[tuple[str, ...]]:
         """For each ball joint (quaternion, ZYX, or a robot file's SPHERICAL), the names of its
         three angles (z, y, x): the joints whose chart has a singularity."""
-        return [r.names for r in self.rewrites if r.kind in _BALLS]
+        return [r.names[-3:] for r in self.rewrites if r.kind in _BALLS]
+
+    @property
+    def floating(self) -> JointRewrite | None:
+        """The floating base as written here: a free-flyer root (PX, PY, PZ, RZ, RY, RX) or a
+        planar root (PX, PY, RZ: a floating base in the plane), or None."""
+        first = self.rewrites[0] if self.rewrites else None
+        return first if first is not None and first.kind in ("JointModelFreeFlyer", "JointModelPlanar") else None
 
     @property
     def changed(self) -> list[JointRewrite]:
@@ -123,9 +135,10 @@ class JointChart:
                 out += [float(v[0]) if k == 0 and v.size == 1 else 0.0 for k in range(len(rw.names))]
             elif kind.startswith("JointModelRUB") or kind == "JointModelRevoluteUnboundedUnaligned":
                 out.append(float(np.arctan2(v[1], v[0])))
-            elif kind == "JointModelSpherical":
-                roll, pitch, yaw = pin.rpy.matrixToRpy(pin.Quaternion(v[3], v[0], v[1], v[2]).normalized().matrix())
-                out += [float(yaw), float(pitch), float(roll)]
+            elif kind in ("JointModelSpherical", "JointModelFreeFlyer"):
+                w = v[-4:]  # the quaternion (x, y, z, w), after a free flyer's translation
+                roll, pitch, yaw = pin.rpy.matrixToRpy(pin.Quaternion(w[3], w[0], w[1], w[2]).normalized().matrix())
+                out += [float(x) for x in v[:-4]] + [float(yaw), float(pitch), float(roll)]
             elif kind == "JointModelPlanar":
                 out += [float(v[0]), float(v[1]), float(np.arctan2(v[3], v[2]))]
             else:
@@ -133,7 +146,7 @@ class JointChart:
         return np.array(out)
 
 
-_BALLS = ("JointModelSpherical", "JointModelSphericalZYX", "SPHERICAL")
+_BALLS = ("JointModelSpherical", "JointModelSphericalZYX", "SPHERICAL", "JointModelFreeFlyer")
 _CONFIGURATION = ("lowerPositionLimit", "upperPositionLimit", "positionLimitMargin")
 _PER_COORDINATE = _CONFIGURATION + (
     "armature", "damping", "friction", "effortLimit", "lowerEffortLimit", "upperEffortLimit", "velocityLimit",
@@ -161,8 +174,11 @@ def _rewrite(model: pin.Model, j: int, conversion: str | None) -> tuple[list[tup
     if kind in _PLAIN:
         return [(joint, name)], kind, True
     if kind == "JointModelFreeFlyer":
-        raise ModelError(f"joint {name!r} is a free flyer (a floating base): projctl controls fixed-base "
-                         "mechanisms; fix the base to the world (a URDF without a floating root joint)")
+        if int(model.parents[j]) != 0:
+            raise ModelError(f"joint {name!r} is a free flyer below another joint: projctl takes a free flyer only "
+                             "as the root of the tree (a floating base)")
+        return ([(_ONE["P"][a](), f"{name}_p{a}") for a in "xyz"]
+                + [(_ONE["R"][a](), f"{name}_r{a}") for a in "zyx"]), kind, False
     if kind.startswith("JointModelRUB"):
         return [(_ONE["R"][kind[-1].lower()](), name)], kind, True
     if kind == "JointModelRevoluteUnboundedUnaligned":

@@ -28,7 +28,7 @@ from ..core.tolerance import DEFAULT_RTOL
 from ..core.validation import as_vector, choice, positive_limits
 from ..errors import InputError, ModelError
 from .drives import MotorFriction
-from .frames import FrameMap, JointTask, Task
+from .frames import FrameMap, JointTask, StackedTask, Task
 from .joints import JointChart, needs_rewrite, one_coordinate_model
 from .plan import EvaluationPlan, build_plan
 from .state import ConsistentState, State, TaskState
@@ -98,6 +98,10 @@ class Mechanism:
         """A robot file's ``controller:`` gains (``kp`` [1/s^2], ``kd`` [1/s], ``estimator_rate``
         [1/s]): the defaults ``projctl simulate`` takes (``projctl tune`` writes them)."""
         """The motors' friction (:class:`~.drives.MotorFriction`), which controllers compensate, or None."""
+        self.contacts: tuple = ()
+        """The contacts in contact (:class:`~.legged.Contact`), whose closures end the list, or ()."""
+        self.contact_catalog: tuple = ()
+        """Every contact the robot has, in contact or not (:func:`~.legged.switch` reads it)."""
         self.encoder_offset: np.ndarray | None = None
         """The encoders' zero offsets o [rad] (reading = q_a + o), which controllers remove, or None."""
         self.torque_constant: np.ndarray | None = None
@@ -135,9 +139,10 @@ class Mechanism:
                     if not 0 <= coord < self.N:
                         raise ModelError(f"task {tname!r}: coordinate {coord} outside 0..{self.N - 1}")
             else:
-                self._frame_id(t.frame_a, f"task {tname!r}", frame_ids)
-                if t.frame_b is not None:
-                    self._frame_id(t.frame_b, f"task {tname!r}", frame_ids)
+                for part in t.parts if isinstance(t, StackedTask) else (t,):
+                    self._frame_id(part.frame_a, f"task {tname!r}", frame_ids)
+                    if part.frame_b is not None:
+                        self._frame_id(part.frame_b, f"task {tname!r}", frame_ids)
         self.r: int = sum(c.size for c in self.closures)
         self.plan: EvaluationPlan = build_plan(frame_ids, self.closures, self.tasks)
         """The flattened frame maps every evaluator reads."""
@@ -181,6 +186,17 @@ class Mechanism:
         if name is None:
             return next(iter(self.tasks))
         return choice("task", name, list(self.tasks))
+
+    @property
+    def loops(self) -> list[FrameMap]:
+        """The closures that are not contacts (the mechanism's own loops)."""
+        names = {c.name for c in self.contacts}
+        return [c for c in self.closures if c.label not in names]
+
+    @property
+    def floating(self) -> bool:
+        """Whether the mechanism stands on a floating base (a free-flyer root)."""
+        return self.chart is not None and self.chart.floating is not None
 
     @property
     def active_names(self) -> list[str]:
@@ -360,6 +376,9 @@ class Mechanism:
         other.controller_gains = dict(self.controller_gains)
         other.encoder_offset = None if self.encoder_offset is None else self.encoder_offset.copy()
         other.torque_constant = None if self.torque_constant is None else self.torque_constant.copy()
+        labels = {c.label for c in other.closures}
+        other.contacts = tuple(c for c in self.contacts if c.name in labels)
+        other.contact_catalog = self.contact_catalog
         if reassemble:
             try:
                 other.home = other.assemble(self.home[self.active], guess=self.home).q

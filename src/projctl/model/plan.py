@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._kernels.layout import COORDINATE_MAP, FramePlan, PlanSizes
-from .frames import FrameMap, JointTask, Task
+from .frames import FrameMap, JointTask, StackedTask, Task
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,8 @@ def build_plan(frame_id: Mapping[str, int], closures: Sequence[FrameMap], tasks:
     for name, t in tasks.items():
         if isinstance(t, JointTask):
             maps += [int(c) for c in t.coordinates]  # one coordinate map per component
+        elif isinstance(t, StackedTask):
+            maps += list(t.parts)
         else:
             maps.append(t)
         task_slots[name] = TaskSlot(row, row + t.size, len(maps))

@@ -198,7 +198,7 @@ def simulate(
     log = LogArrays(np.zeros(steps), np.zeros((steps, mech.N)), np.zeros((steps, mech.N)), np.zeros((steps, m)),
                     np.zeros((steps, n)), np.zeros((steps, k)), np.zeros((steps, k)), np.zeros((steps, r)),
                     np.zeros(steps), np.zeros(steps), np.zeros(steps, dtype=np.int64), np.zeros(steps),
-                    np.zeros(steps), np.zeros(steps))
+                    np.zeros(steps), np.zeros(steps), np.zeros((steps, 6 * len(cm.contacts))))
     task = controller.task
 
     bar = None
@@ -236,7 +236,8 @@ def simulate(
         return results(steps, time.perf_counter() - start)
     # The log's columns as locals: a dictionary lookup per entry per step adds up at 1 kHz.
     (log_t, log_q, log_qdot, log_qhat, log_tau, log_x, log_xd, log_phi, log_norm, log_err, log_status, log_a1,
-     log_act, log_task) = log
+     log_act, log_task, log_wrench) = log
+    wrenches = log_wrench.shape[1] > 0
     observe = getattr(pl, "observe", None)
     sensors = getattr(pl, "sensors", None)
     active, passive = mech.active, cm.passive
@@ -284,6 +285,8 @@ def simulate(
         log_a1[i] = out.assumption1_margin
         log_act[i] = out.actuation_margin
         log_task[i] = out.task_margin
+        if wrenches:
+            log_wrench[i] = out.contact_wrench
         if i < steps - 1:
             pl.advance(tau if transmission is None else transmission.apply(tau), dt)
         if bar:

@@ -21,7 +21,10 @@ class Results:
         t (K,), q, qdot (K, N) true plant state; qhat_p (K, m) the controller's passive
         estimate; tau_a (K, n); x, x_d (K, k) task value (true) and desired; phi (K, r)
         plant closure residual; tau_par_norm, tangential_error (K,); status (K,) the
-        allocation status; assumption1_margin, actuation_margin, task_margin (K,).
+        allocation status; assumption1_margin, actuation_margin, task_margin (K,);
+        contact_wrench (K, 6 per contact) the wrench each contact receives as the controller
+        plans it (force [N], moment about the sole's centre [N m], in the contact's axes; no
+        columns without contacts).
     """
 
     mechanism: str
@@ -40,6 +43,7 @@ class Results:
     assumption1_margin: np.ndarray
     actuation_margin: np.ndarray
     task_margin: np.ndarray
+    contact_wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     wall_time_s: float = 0.0
     meta: dict = field(default_factory=dict)
 

@@ -1,0 +1,83 @@
+// Contacts: a frame touching the ground is a closure against the world whose multipliers are
+// the ground's wrench on the foot, and that wrench must lie in the friction cone, push (a
+// normal force of at least f_min) and, for a flat foot, keep its centre of pressure in the
+// sole. See docs/legged.md.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Cholesky>
+#include <Eigen/QR>
+
+#include "projctl/allocation.hpp"
+#include "projctl/linalg.hpp"
+
+namespace projctl {
+
+/// One contact: its rows [row, row + size) of the stacked closures phi (and of the
+/// multipliers lambda of M q_dd + h = tau + A^T lambda), and `wrench` (6 x size), the map from
+/// those multipliers to the ground's wrench on the foot w = (f, m) [N], [N m], in the
+/// contact's axes (z along the ground's normal) with the moment about the sole's centre.
+///
+/// The conditions on w: f_z >= min_normal [N]; the friction pyramid of `faces` faces inscribed
+/// in the cone |f_t| <= mu f_z, with vertices on the axes (exact along x and y: a planar
+/// contact's cone is kept exactly); for a flat foot (`flat`), the centre of pressure (-m_y,
+/// m_x) / f_z in the sole, the rectangle |x| <= half_length, |y| <= half_width [m].
+struct Contact {
+  std::string name;
+  int row = 0, size = 3;
+  Mat wrench;
+  double mu = 0.5, min_normal = 0.0, half_length = 0.0, half_width = 0.0;
+  int faces = 8;
+  bool flat = false;
+};
+
+/// The contacts of a controller and, at each step, the affine map from the motor torques to
+/// their wrenches: lambda = lambda_0 + L tau_a from the constrained dynamics,
+/// W lambda = A M^-1 (h - S^T tau_a) - Adot q_dot with W = A M^-1 A^T (its pseudo-inverse where
+/// A loses rank: the least-norm multipliers), so every torque's wrenches, whether or not it
+/// produces the law's motion, and the conditions as G tau_a <= g.
+class ContactSet {
+ public:
+  ContactSet() = default;
+  /// The contacts of a mechanism with r closure rows (checked: std::invalid_argument names the
+  /// contact and the field).
+  ContactSet(std::vector<Contact> contacts, int r);
+  bool empty() const { return contacts_.empty(); }
+  const std::vector<Contact>& contacts() const { return contacts_; }
+  /// The number of condition rows (the pyramids' faces, the floors, the soles' sides).
+  Eigen::Index conditions() const { return D_.rows(); }
+  /// D (conditions x r) and e: the conditions D lambda <= e on the multipliers.
+  const Mat& D() const { return D_; }
+  const Vec& e() const { return e_; }
+
+  /// The affine map at one state: M (N x N), h = C q_dot + g, A (r x N), Adot q_dot (r), the
+  /// motors' coordinates; then inequalities() and wrenches() read it.
+  void update(const Mat& M, const Vec& h, const MatRef& A, const VecRef& drift, const std::vector<int>& active);
+  /// G tau_a <= g of the last update.
+  const Inequalities& inequalities() const { return ineq_; }
+  /// The wrenches (6 per contact, in each contact's axes) of the motor torque tau_a.
+  void wrenches(const VecRef& tau_a, Vec& out) const;
+  /// The wrenches (6 per contact) of the multipliers lambda (r).
+  void wrenches_of(const VecRef& lambda, Vec& out) const;
+  /// The largest violation of the conditions by the multipliers lambda [N] (<= 0: all hold).
+  double violation(const VecRef& lambda) const;
+
+ private:
+  std::vector<Contact> contacts_;
+  int r_ = 0;
+  Mat D_;
+  Vec e_;
+  Inequalities ineq_;
+  // the last update: lambda = lam0_ + L_ tau_a
+  Vec lam0_;
+  Mat L_;
+  // buffers
+  Eigen::LLT<Mat> llt_;
+  Eigen::CompleteOrthogonalDecomposition<Mat> cod_;
+  Mat X_, W_, Xa_, DW_;
+  Vec y_;
+};
+
+}  // namespace projctl

@@ -1,0 +1,131 @@
+#include "projctl/contact.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace projctl {
+
+namespace {
+
+using Index = Eigen::Index;
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// The rows C w <= c of one contact's conditions on its wrench w = (f, m) (6).
+void contact_conditions(const Contact& c, Mat& C, Vec& rhs) {
+  const Index rows = c.faces + 1 + (c.flat ? 4 : 0);
+  C.setZero(rows, 6);
+  rhs.setZero(rows);
+  // the pyramid inscribed in |f_t| <= mu f_z, its vertices on the axes: face k's normal at
+  // the angle (2k + 1) pi / K, at the distance mu f_z cos(pi / K)
+  const double reach = c.mu * std::cos(kPi / c.faces);
+  for (int k = 0; k < c.faces; ++k) {
+    const double a = (2.0 * k + 1.0) * kPi / c.faces;
+    C(k, 0) = std::cos(a);
+    C(k, 1) = std::sin(a);
+    C(k, 2) = -reach;
+  }
+  C(c.faces, 2) = -1.0;  // f_z >= min_normal
+  rhs(c.faces) = -c.min_normal;
+  if (c.flat) {
+    // the centre of pressure (-m_y, m_x) / f_z in the sole: |m_x| <= half_width f_z,
+    // |m_y| <= half_length f_z
+    const Index o = c.faces + 1;
+    C(o, 3) = 1.0;
+    C(o, 2) = -c.half_width;
+    C(o + 1, 3) = -1.0;
+    C(o + 1, 2) = -c.half_width;
+    C(o + 2, 4) = 1.0;
+    C(o + 2, 2) = -c.half_length;
+    C(o + 3, 4) = -1.0;
+    C(o + 3, 2) = -c.half_length;
+  }
+}
+
+[[noreturn]] void bad(const Contact& c, const std::string& what) {
+  throw std::invalid_argument("contact '" + c.name + "': " + what);
+}
+
+}  // namespace
+
+ContactSet::ContactSet(std::vector<Contact> contacts, int r) : contacts_(std::move(contacts)), r_(r) {
+  Index rows = 0;
+  std::vector<char> used(static_cast<size_t>(std::max(r, 0)), 0);
+  for (const Contact& c : contacts_) {
+    if (c.size != 2 && c.size != 3 && c.size != 6) bad(c, "size must be 2 (a point in a plane), 3 (a point) or 6 (a flat foot)");
+    if (c.row < 0 || c.row + c.size > r)
+      bad(c, "its rows must lie among the " + std::to_string(r) + " closure rows");
+    for (int i = c.row; i < c.row + c.size; ++i) {
+      if (used[static_cast<size_t>(i)]) bad(c, "its rows overlap another contact's");
+      used[static_cast<size_t>(i)] = 1;
+    }
+    if (c.wrench.rows() != 6 || c.wrench.cols() != c.size || !c.wrench.allFinite())
+      bad(c, "wrench must be a finite 6 x size map");
+    if (!(c.mu > 0.0) || !std::isfinite(c.mu)) bad(c, "mu must be a friction coefficient > 0");
+    if (!(c.min_normal >= 0.0) || !std::isfinite(c.min_normal)) bad(c, "min_normal must be >= 0 [N]");
+    if (c.faces < 4 || c.faces % 4 != 0) bad(c, "faces must be a multiple of 4, at least 4");
+    if (c.flat && (!(c.half_length > 0.0) || !(c.half_width > 0.0) || !std::isfinite(c.half_length) ||
+                   !std::isfinite(c.half_width)))
+      bad(c, "a flat foot needs a sole: half_length and half_width > 0 [m]");
+    rows += c.faces + 1 + (c.flat ? 4 : 0);
+  }
+  D_.setZero(rows, r);
+  e_.setZero(rows);
+  Index o = 0;
+  Mat C;
+  Vec rhs;
+  for (const Contact& c : contacts_) {
+    contact_conditions(c, C, rhs);
+    D_.block(o, c.row, C.rows(), c.size) = C * c.wrench;
+    e_.segment(o, C.rows()) = rhs;
+    o += C.rows();
+  }
+}
+
+void ContactSet::update(const Mat& M, const Vec& h, const MatRef& A, const VecRef& drift,
+                        const std::vector<int>& active) {
+  if (contacts_.empty()) return;
+  const Index N = M.rows(), r = A.rows(), n = static_cast<Index>(active.size());
+  if (r != r_ || A.cols() != N || drift.size() != r || h.size() != N)
+    throw std::invalid_argument("contacts: A, Adot q_dot and h must be of the mechanism's sizes");
+  // W lambda = A M^-1 (h - S^T tau_a) - Adot q_dot, W = A M^-1 A^T
+  llt_.compute(M);
+  X_ = llt_.solve(A.transpose());  // M^-1 A^T (N x r)
+  W_.noalias() = A * X_;
+  cod_.compute(W_);
+  y_.noalias() = X_.transpose() * h;
+  y_ -= drift;
+  lam0_ = cod_.solve(y_);
+  Xa_.resize(r, n);  // A M^-1 S^T: the motors' rows of M^-1 A^T
+  for (Index i = 0; i < n; ++i) Xa_.col(i) = X_.row(active[static_cast<size_t>(i)]).transpose();
+  L_ = -cod_.solve(Xa_);
+  ineq_.G.noalias() = D_ * L_;
+  ineq_.g = e_;
+  ineq_.g.noalias() -= D_ * lam0_;
+}
+
+void ContactSet::wrenches_of(const VecRef& lambda, Vec& out) const {
+  out.setZero(6 * static_cast<Index>(contacts_.size()));
+  for (size_t k = 0; k < contacts_.size(); ++k) {
+    const Contact& c = contacts_[k];
+    out.segment(6 * static_cast<Index>(k), 6).noalias() = c.wrench * lambda.segment(c.row, c.size);
+  }
+}
+
+void ContactSet::wrenches(const VecRef& tau_a, Vec& out) const {
+  if (contacts_.empty() || L_.size() == 0) {
+    out.resize(0);
+    return;
+  }
+  Vec lambda = lam0_;
+  lambda.noalias() += L_ * tau_a;
+  wrenches_of(lambda, out);
+}
+
+double ContactSet::violation(const VecRef& lambda) const {
+  if (D_.rows() == 0) return -std::numeric_limits<double>::infinity();
+  return (D_ * lambda - e_).maxCoeff();
+}
+
+}  // namespace projctl

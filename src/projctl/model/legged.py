@@ -1,0 +1,333 @@
+r"""Legs on the ground: a floating base, and contacts as closures to the world.
+
+A robot standing on its feet is a parallel mechanism: the ground is the base, the legs are
+the chains, the trunk is the platform and each foot in contact is a loop closure to the
+world. This module writes both pieces in projctl's terms (see ``docs/legged.md``):
+
+* :func:`floating` puts a free-flyer root under a fixed-base mechanism: six passive
+  coordinates, the base's translation in world axes [m] then its Z-Y-X angles [rad] (the
+  chart of :mod:`.joints`), on which the whole tree hangs.
+* A :class:`Contact` is a frame touching the ground. In contact it is a :class:`~.frames.Closure`
+  against its placement at touch-down: a flat foot (``"6d"``) fixes the whole placement, a
+  point foot (``"3d"``) its position; a planar mechanism's feet keep the plane:
+  ``"planar-flat"`` (the position and the rotation in the plane) and ``"planar-point"``. The closure's multipliers are the ground's wrench on the foot.
+
+The ground is the plane through the contact whose normal n is opposite to gravity. A
+contact's axes are n (z) and the foot frame's x axis projected on the ground (x): its force
+components are taken along them, its moment about the sole's centre (the frame's origin
+plus ``offset``, in the frame's axes). The conditions the wrench must meet (the friction
+pyramid, the normal force's floor, the centre of pressure in the sole) are the compiled
+core's (``_core.ContactSet``).
+
+:func:`stand` makes the mechanism of a contact set, and :func:`switch` the mechanism of
+another set at a given state (a foot lifts off, a foot lands): P changes with the closure
+set and the law keeps its form.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InputError, ModelError
+from .frames import Closure, JointTask
+from .joints import JointChart, one_coordinate_model
+from .mechanism import Mechanism
+
+KINDS = {"6d": ((0, 1, 2), (0, 1, 2)), "3d": ((0, 1, 2), ()), "planar-flat": ((0, 2), (1,)),
+         "planar-point": ((0, 2), ())}
+"""A contact's type: the translation and rotation components of its closure, in the
+contact's axes (x and y along the ground, z its normal); a planar mechanism's contacts keep
+the plane of x and z (the rotation about y, for a flat foot)."""
+
+CONTACT_PREFIX = "contact "
+"""The name of a contact's closure: ``"contact <frame>"``."""
+
+
+@dataclass(frozen=True)
+class Contact:
+    r"""A frame that touches the ground.
+
+    Args:
+        frame: the frame of the model (the foot).
+        kind: ``"6d"`` a flat foot (force and moment), ``"3d"`` a point foot (force); for a
+            mechanism in a vertical plane (the plane of gravity and the frame's x axis),
+            ``"planar-flat"`` (the force in the plane and the moment about its normal) and
+            ``"planar-point"`` (the force in the plane).
+        mu: the friction coefficient (the cone |f_t| <= mu f_n).
+        sole: a flat foot's sole, (length along the contact's x, width along its y) [m]; the
+            centre of pressure stays in it.
+        offset: the sole's centre from the frame's origin, in the frame's axes [m].
+        min_normal: the least normal force f_n the allocation keeps [N] (> 0: a margin
+            against lift-off).
+        faces: the faces of the friction pyramid inscribed in the cone (a multiple of 4;
+            its vertices lie on the contact's axes).
+    """
+
+    frame: str
+    kind: str = "6d"
+    mu: float = 0.7
+    sole: tuple[float, float] = (0.0, 0.0)
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    min_normal: float = 1.0
+    faces: int = 8
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.frame, str) or not self.frame:
+            raise ModelError(f"contact frame must be a frame name, got {self.frame!r}")
+        if self.kind not in KINDS:
+            raise ModelError(f"contact {self.frame!r}: type must be one of {list(KINDS)}, got {self.kind!r}")
+        if not (np.isfinite(self.mu) and self.mu > 0):
+            raise ModelError(f"contact {self.frame!r}: mu must be a friction coefficient > 0, got {self.mu!r}")
+        sole = tuple(float(s) for s in np.ravel(self.sole))
+        if len(sole) != 2 or not all(np.isfinite(s) and s >= 0 for s in sole):
+            raise ModelError(f"contact {self.frame!r}: sole must be [length, width] >= 0 [m], got {self.sole!r}")
+        if (self.kind == "6d" and min(sole) <= 0) or (self.kind == "planar-flat" and sole[0] <= 0):
+            raise ModelError(f"contact {self.frame!r}: a flat foot (type {self.kind}) needs a sole [length, width] "
+                             f"> 0 [m] (a planar one, its length); got {list(sole)}")
+        offset = tuple(float(s) for s in np.ravel(self.offset))
+        if len(offset) != 3 or not all(np.isfinite(offset)):
+            raise ModelError(f"contact {self.frame!r}: offset must be [x, y, z] [m], got {self.offset!r}")
+        if not (np.isfinite(self.min_normal) and self.min_normal >= 0):
+            raise ModelError(f"contact {self.frame!r}: min_normal must be >= 0 [N], got {self.min_normal!r}")
+        if not (isinstance(self.faces, (int, np.integer)) and self.faces >= 4 and self.faces % 4 == 0):
+            raise ModelError(f"contact {self.frame!r}: faces must be a multiple of 4, at least 4; got {self.faces!r}")
+        object.__setattr__(self, "sole", sole)
+        object.__setattr__(self, "offset", offset)
+        object.__setattr__(self, "mu", float(self.mu))
+        object.__setattr__(self, "min_normal", float(self.min_normal))
+
+    @property
+    def name(self) -> str:
+        """The name of its closure."""
+        return CONTACT_PREFIX + self.frame
+
+    @property
+    def size(self) -> int:
+        t, r = KINDS[self.kind]
+        return len(t) + len(r)
+
+
+@dataclass(frozen=True)
+class Ground:
+    """The ground: its unit normal n in world axes (opposite to gravity)."""
+
+    normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+
+
+def ground_of(model: pin.Model) -> Ground:
+    """The ground of a model: its normal is opposite to the model's gravity."""
+    g = np.asarray(model.gravity.linear, dtype=float)
+    if not np.linalg.norm(g) > 0:
+        raise ModelError("contacts need gravity: the ground's normal is opposite to it; give the model a gravity")
+    return Ground(-g / np.linalg.norm(g))
+
+
+def contact_axes(rotation: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """R_c: the contact's axes in world, z the ground's normal, x the foot frame's x axis
+    projected on the ground (its y axis where x is nearly normal)."""
+    for axis in (rotation[:, 0], rotation[:, 1]):
+        x = axis - normal * float(normal @ axis)
+        if np.linalg.norm(x) > 1e-3:
+            x = x / np.linalg.norm(x)
+            return np.column_stack([x, np.cross(normal, x), normal])
+    raise ModelError("contact frame has no axis along the ground")  # (x and y cannot both be normal)
+
+
+def contact_closure(mech: Mechanism, contact: Contact, q: np.ndarray) -> Closure:
+    """The closure of ``contact`` at its placement at q (its touch-down)."""
+    if not mech.model.existFrame(contact.frame):
+        names = [f.name for f in mech.model.frames]
+        raise ModelError(f"contact {contact.frame!r}: unknown frame; the model's frames are {names}")
+    data = mech.model.createData()
+    pin.framesForwardKinematics(mech.model, data, np.asarray(q, dtype=float))
+    placement = data.oMf[mech.model.getFrameId(contact.frame)]
+    axes = contact_axes(placement.rotation, ground_of(mech.model).normal)
+    translation, turns = KINDS[contact.kind]
+    # the rotation rows are components of log3(R_t^T R) along the foot's own axes at touch-down
+    rotation: tuple[int, ...] = (0, 1, 2) if len(turns) == 3 else ()
+    if len(turns) == 1:
+        along = placement.rotation.T @ axes[:, turns[0]]
+        rotation = (int(np.argmax(np.abs(along))),)
+        if abs(along[rotation[0]]) < 1 - 1e-6:
+            raise ModelError(f"contact {contact.frame!r} ({contact.kind}): one axis of the frame must be normal to "
+                             "the mechanism's plane (the plane of gravity and the frame's x axis)")
+    return Closure(contact.frame, None, translation=translation, rotation=rotation, target=pin.SE3(placement),
+                   axes=axes, name=contact.name)
+
+
+def contact_wrench_map(closure: Closure, contact: Contact) -> np.ndarray:
+    r"""The 6 x size map from a contact closure's multipliers to the ground's wrench on the
+    foot (f [N]; m about the sole's centre [N m]), in the contact's axes R_c.
+
+    The translation rows' multipliers are the force along the selected axes of R_c; the
+    rotation rows' (of log3(R_t^T R)) the moment about the frame's origin in the target's
+    axes R_t, so m_o = R_c^T R_t lambda_r; about the sole's centre s = o + R_t offset,
+    m_s = m_o - c x f with c = R_c^T R_t offset."""
+    Rc, Rt = closure.axes, closure.target.rotation
+    nt = len(closure.translation)
+    out = np.zeros((6, closure.size))
+    for j, comp in enumerate(closure.translation):
+        out[comp, j] = 1.0
+    c = Rc.T @ Rt @ np.asarray(contact.offset)
+    cross = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    out[3:, :nt] = -cross @ out[:3, :nt]
+    if closure.rotation:
+        rot = Rc.T @ Rt
+        out[3:, nt:] = rot[:, list(closure.rotation)]
+    return out
+
+
+def contact_set(mech: Mechanism):
+    """The compiled contact set (``_core.ContactSet``) of a mechanism's contacts: each one's
+    rows among the closures and its wrench map."""
+    from .. import _core
+
+    rows, row = {}, 0
+    for c in mech.closures:
+        rows[c.label] = (row, c)
+        row += c.size
+    out = []
+    for contact in mech.contacts:
+        start, closure = rows[contact.name]
+        length, width = contact.sole
+        flat = contact.kind in ("6d", "planar-flat")
+        # (a planar foot has no moment about its x axis: any sole width holds it)
+        out.append(_core.Contact(contact.frame, start, closure.size, contact_wrench_map(closure, contact),
+                                 contact.mu, contact.min_normal, contact.faces, flat, length / 2,
+                                 (width or length) / 2))
+    return _core.ContactSet(out, mech.r)
+
+
+def floating(mech: Mechanism, base: str = "base", planar: bool = False,
+             inertia: pin.Inertia | None = None) -> Mechanism:
+    """The mechanism on a free-flyer root: the tree of ``mech`` hangs from a body ``base``
+    whose placement is six passive coordinates ``base_px``, ``base_py``, ``base_pz`` [m]
+    (world axes) then ``base_rz``, ``base_ry``, ``base_rx`` [rad] (R = Rz Ry Rx). The home
+    is the base at the origin, the joints at ``mech.home``. Without contacts the base is free
+    and no motor moves it: give it contacts with :func:`stand`.
+
+    Args:
+        planar: a mechanism in the x-y plane gets a planar root instead, ``base_px``,
+            ``base_py`` [m] and ``base_rz`` [rad] (its other three would be free).
+        inertia: the base body's own inertia (a trunk, a pelvis); None: massless.
+    """
+    if mech.floating:
+        raise ModelError(f"mechanism {mech.name!r} already has a floating base")
+    root = pin.Model()
+    root.name = mech.model.name
+    root.gravity = mech.model.gravity
+    joint = root.addJoint(0, pin.JointModelPlanar() if planar else pin.JointModelFreeFlyer(), pin.SE3.Identity(),
+                          base)
+    root.appendBodyToJoint(joint, pin.Inertia.Zero() if inertia is None else inertia, pin.SE3.Identity())
+    frame = root.addFrame(pin.Frame(f"{base}_body", joint, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+    if mech.model.existFrame(f"{base}_body") or mech.model.existJointName(base):
+        raise ModelError(f"the mechanism already has a joint or frame named {base!r}: give floating() another base")
+    joined = pin.appendModel(root, mech.model, frame, pin.SE3.Identity())
+    joined.gravity = mech.model.gravity  # (appendModel keeps the default gravity)
+    model, chart = one_coordinate_model(joined)
+    if mech.chart is not None:
+        original = pin.appendModel(root, mech.chart.original, frame, pin.SE3.Identity())
+        chart = JointChart(chart.rewrites[:1] + mech.chart.rewrites, original)
+    k = 3 if planar else 6
+    home = np.concatenate([np.zeros(k), mech.home])
+    velocity = np.concatenate([np.zeros(k), mech.home_velocity])
+    tasks = {name: JointTask(tuple(c + k for c in t.coordinates), t.name) if isinstance(t, JointTask) else t
+             for name, t in mech.tasks.items()}
+    other = Mechanism(model, mech.active_names, mech.loops, tasks, home, name=mech.name,
+                      description=mech.description, torque_limit=mech.torque_limit, rtol=mech.rtol,
+                      home_velocity=velocity)
+    other.chart = chart
+    for attr in ("params", "urdf", "friction", "encoder_offset", "torque_constant"):
+        setattr(other, attr, getattr(mech, attr))
+    other.controller_gains = dict(mech.controller_gains)
+    other.locked_idle = list(mech.locked_idle)
+    return other
+
+
+def base_coordinates(mech: Mechanism) -> list[int]:
+    """The coordinates of the floating base (px, py, pz, rz, ry, rx; px, py, rz for a planar
+    one), or [] for a fixed base."""
+    rw = mech.chart.floating if mech.chart is not None else None
+    if rw is None:
+        return []
+    return [mech.coordinate_names.index(n) for n in rw.names]
+
+
+def stand(mech: Mechanism, contacts: Sequence[Contact], active: Sequence[str] | None = None,
+          tasks: dict | None = None, height: float | None = 0.0) -> Mechanism:
+    """The mechanism of a floating robot on the ground: its loops and the closures of its
+    contacts in contact (``active``: their frames; None: all), placed at the home.
+
+    Args:
+        mech: a mechanism with a floating base (:func:`floating`), or a fixed-base one, which
+            is put on one.
+        contacts: every contact the robot has (the inactive ones are kept for :func:`switch`).
+        active: the frames in contact at the home; None: all of them.
+        tasks: the tasks (None: the mechanism's).
+        height: the ground's height along its normal [m]: the base is moved along the normal
+            so that the lowest active contact (its sole's centre) lies on it; None: as it is.
+
+    Raises:
+        ModelError: an unknown frame, a contact named twice, an active frame without a contact.
+    """
+    if mech.chart is None or mech.chart.floating is None:
+        mech = floating(mech)
+    contacts = tuple(contacts)
+    frames = [c.frame for c in contacts]
+    if len(set(frames)) != len(frames):
+        raise ModelError(f"contacts name a frame twice: {frames}")
+    for c in contacts:
+        if not isinstance(c, Contact):
+            raise ModelError(f"contacts must be Contact objects, got {type(c).__name__}")
+        if not mech.model.existFrame(c.frame):
+            raise ModelError(f"contact {c.frame!r}: unknown frame of {mech.name!r}")
+    active = frames if active is None else list(active)
+    unknown = sorted(set(active) - set(frames))
+    if unknown:
+        raise ModelError(f"active contacts {unknown} are not among the contacts {frames}")
+    home = mech.home.copy()
+    normal = ground_of(mech.model).normal
+    if height is not None and active:
+        data = mech.model.createData()
+        pin.framesForwardKinematics(mech.model, data, home)
+        lows = []
+        for c in contacts:
+            if c.frame in active:
+                oMf = data.oMf[mech.model.getFrameId(c.frame)]
+                lows.append(float(normal @ (oMf.translation + oMf.rotation @ np.asarray(c.offset))))
+        for i in base_coordinates(mech):
+            axis = mech.coordinate_names[i][-2:]
+            if axis in ("px", "py", "pz"):
+                home[i] += (height - min(lows)) * normal["xyz".index(axis[1])]
+    return _on_ground(mech, contacts, active, home, tasks)
+
+
+def _on_ground(mech: Mechanism, contacts: tuple[Contact, ...], active: Sequence[str], q: np.ndarray,
+               tasks: dict | None, targets: dict[str, Closure] | None = None) -> Mechanism:
+    targets = targets or {}
+    by_frame = {c.frame: c for c in contacts}
+    closures = list(mech.loops)
+    for frame in active:
+        closures.append(targets.get(frame) or contact_closure(mech, by_frame[frame], q))
+    other = mech.with_model(mech.model, closures, mech.tasks if tasks is None else tasks)
+    other.home = np.asarray(q, dtype=float).copy()
+    other.contacts = tuple(by_frame[f] for f in active)
+    other.contact_catalog = contacts
+    return other
+
+
+def switch(mech: Mechanism, active: Sequence[str], q: np.ndarray) -> Mechanism:
+    """The mechanism of another contact set at the state q: the contacts still in contact
+    keep their placements, the ones that land are placed at q; the loops, the tasks and
+    everything else stay."""
+    catalog = getattr(mech, "contact_catalog", ())
+    frames = [c.frame for c in catalog]
+    unknown = sorted(set(active) - set(frames))
+    if unknown:
+        raise InputError(f"active must name contacts among {frames}, got {unknown}")
+    kept = {c.frame: closure for c in mech.contacts for closure in mech.closures if closure.label == c.name}
+    return _on_ground(mech, tuple(catalog), list(active), q, None, {f: kept[f] for f in active if f in kept})

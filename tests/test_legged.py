@@ -1,0 +1,299 @@
+"""Legs on the ground: the floating base's chart, contacts as closures to the world, and the
+allocation that keeps every contact wrench feasible, each against an independent result
+(Pinocchio's own free flyer, a KKT solve written here, an LP and a QP by scipy, the closed
+forms of the cone and of the weight)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import scipy.optimize
+
+import projctl
+from projctl.control.laws import TrackingController
+from projctl.control.trajectory import Constant, MinimumJerk, Sinusoid, Waypoints
+from projctl.errors import InputError, ModelError
+from projctl.mechanisms import biped
+from projctl.model.legged import Contact, base_coordinates, floating, stand, switch
+from projctl.simulation.gait import Phase, phase_mechanism, simulate_gait
+from projctl.simulation.loop import simulate
+
+G = 9.81
+
+
+def _pinocchio_floating(fixed: pin.Model) -> pin.Model:
+    root = pin.Model()
+    joint = root.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "ff")
+    root.appendBodyToJoint(joint, pin.Inertia.Zero(), pin.SE3.Identity())
+    frame = root.addFrame(pin.Frame("ff_body", joint, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+    out = pin.appendModel(root, fixed, frame, pin.SE3.Identity())
+    out.gravity = fixed.gravity
+    return out
+
+
+def _reference_configuration(q: np.ndarray) -> np.ndarray:
+    """Pinocchio's free-flyer configuration (p, quaternion x y z w, joints) of projctl's
+    chart (p, yaw, pitch, roll, joints), R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    R = pin.rpy.rpyToMatrix(q[5], q[4], q[3])
+    return np.concatenate([q[:3], pin.Quaternion(R).coeffs(), q[6:]])
+
+
+def test_the_floating_chart_gives_pinocchios_free_flyer_placements_and_velocities():
+    """Every frame's placement and spatial velocity agree with a tree on Pinocchio's own free
+    flyer, whose velocity is the Lie-group derivative (pin.difference) of the same path."""
+    fixed = projctl.mechanisms.load("delta")
+    mech = floating(fixed)
+    ref = _pinocchio_floating(fixed.model)
+    assert mech.N == fixed.N + 6 and base_coordinates(mech) == list(range(6))
+    names = [f.name for f in fixed.model.frames][1:]
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        q = np.concatenate([rng.normal(size=3), rng.uniform(-1.2, 1.2, size=3), fixed.home + 0.1 * rng.normal(size=fixed.N)])
+        qdot = rng.normal(size=mech.N)
+        eps = 1e-6
+        v_ref = pin.difference(ref, _reference_configuration(q - eps * qdot), _reference_configuration(q + eps * qdot))
+        v_ref /= 2 * eps
+        d1, d2 = mech.model.createData(), ref.createData()
+        pin.forwardKinematics(mech.model, d1, q, qdot)
+        pin.forwardKinematics(ref, d2, _reference_configuration(q), v_ref)
+        pin.updateFramePlacements(mech.model, d1)
+        pin.updateFramePlacements(ref, d2)
+        for name in names:
+            i, j = mech.model.getFrameId(name), ref.getFrameId(name)
+            np.testing.assert_allclose(d1.oMf[i].homogeneous, d2.oMf[j].homogeneous, atol=1e-12)
+            w1 = pin.getFrameVelocity(mech.model, d1, i, pin.LOCAL_WORLD_ALIGNED).vector
+            w2 = pin.getFrameVelocity(ref, d2, j, pin.LOCAL_WORLD_ALIGNED).vector
+            np.testing.assert_allclose(w1, w2, atol=1e-7)
+
+
+def _kkt(mech, q, qdot, task, a_task):
+    """min 1/2 ||tau_a||^2 over (qdd, tau_a, lambda) with M qdd + h = S^T tau_a + A^T lambda,
+    A qdd = -Adot qdot and Lambda qdd = a_task - Lambdadot qdot, by its KKT system."""
+    st = mech.evaluate(q, qdot)
+    N, n, r = mech.N, mech.n, mech.r
+    S = np.zeros((n, N))
+    S[np.arange(n), mech.active] = 1.0
+    ts = st.task(task)
+    k = ts.x.size
+    nz = N + n + r
+    E = np.zeros((N + r + k, nz))
+    f = np.zeros(N + r + k)
+    E[:N, :N], E[:N, N:N + n], E[:N, N + n:] = st.M, -S.T, -st.A.T
+    f[:N] = -st.h
+    E[N:N + r, :N], f[N:N + r] = st.A, -st.Adot_qdot
+    E[N + r:, :N], f[N + r:] = ts.Lambda, a_task - ts.Lambdadot_qdot
+    H = np.zeros((nz, nz))
+    H[N:N + n, N:N + n] = np.eye(n)
+    K = np.block([[H, E.T], [E, np.zeros((E.shape[0], E.shape[0]))]])
+    sol = np.linalg.lstsq(K, np.concatenate([np.zeros(nz), f]), rcond=None)[0]
+    return sol[N:N + n], sol[N + n:nz], st
+
+
+def _planar_wrenches(lam: np.ndarray, mech) -> np.ndarray:
+    """The biped's contact wrenches by hand: each foot's rows are (x, world y, rotation about
+    world z); in the contact's axes (x, -z, y) that is f = (lam_x, 0, lam_y), m = (0, -lam_r, 0)."""
+    out = []
+    start = mech.r - 3 * len(mech.contacts)
+    for k in range(len(mech.contacts)):
+        lx, ly, lr = lam[start + 3 * k:start + 3 * k + 3]
+        out += [lx, 0.0, ly, 0.0, -lr, 0.0]
+    return np.array(out)
+
+
+def test_standing_torques_and_contact_wrenches_match_a_kkt_solve_and_the_weight():
+    mech = biped.build()
+    q, qdot = mech.home, np.zeros(mech.N)
+    ctrl = TrackingController(mech, Constant(mech.task_value(q)), Kp=100.0, Kd=20.0)
+    out = ctrl.torque(0.0, q, qdot)
+    tau, lam, _ = _kkt(mech, q, qdot, "pelvis", np.zeros(3))
+    assert out.status == "ok"
+    np.testing.assert_allclose(out.tau_a, tau, atol=1e-8)
+    np.testing.assert_allclose(out.contact_wrench, _planar_wrenches(lam, mech), atol=1e-7)
+    weight = pin.computeTotalMass(mech.model) * G
+    assert out.contact_wrench[2] + out.contact_wrench[8] == pytest.approx(weight, rel=1e-10)
+    assert abs(out.contact_wrench[0] + out.contact_wrench[6]) < 1e-8  # no net sideways force at rest
+
+
+def _conditions(w: np.ndarray, contacts, tol: float = 1e-7) -> float:
+    """The largest violation [N] of the exact cone (planar: |f_x| <= mu f_z), the floor and the
+    sole (|m_y| <= L/2 f_z), by hand."""
+    worst = -np.inf
+    for k, c in enumerate(contacts):
+        fx, fz, my = w[6 * k], w[6 * k + 2], w[6 * k + 4]
+        worst = max(worst, abs(fx) - c.mu * fz, c.min_normal - fz, abs(my) - c.sole[0] / 2 * fz)
+    return worst
+
+
+def _feasibility(mech, q, a_task, limit, objective=False):
+    """Whether some (qdd, tau_a, lambda) gives the task acceleration a_task with every foot's
+    wrench feasible and |tau_a| <= limit (an LP), and with ``objective`` the least ||tau_a||
+    of those (SLSQP on the same constraints)."""
+    st = mech.evaluate(q, np.zeros(mech.N))
+    N, n, r = mech.N, mech.n, mech.r
+    S = np.zeros((n, N))
+    S[np.arange(n), mech.active] = 1.0
+    ts = st.task("pelvis")
+    nz = N + n + r
+    E = np.vstack([np.hstack([st.M, -S.T, -st.A.T]), np.hstack([st.A, np.zeros((r, n + r))]),
+                   np.hstack([ts.Lambda, np.zeros((3, n + r))])])
+    f = np.concatenate([-st.h, -st.Adot_qdot, a_task - ts.Lambdadot_qdot])
+    rows, rhs = [], []
+    start = r - 3 * len(mech.contacts)
+    for k, c in enumerate(mech.contacts):
+        ix, iy, ir = (N + n + start + 3 * k + j for j in range(3))
+        for sx in (1, -1):
+            row = np.zeros(nz)
+            row[ix], row[iy] = sx, -c.mu
+            rows.append(row), rhs.append(0.0)
+            row = np.zeros(nz)
+            row[ir], row[iy] = sx, -c.sole[0] / 2
+            rows.append(row), rhs.append(0.0)
+        row = np.zeros(nz)
+        row[iy] = -1.0
+        rows.append(row), rhs.append(-c.min_normal)
+    bounds = [(None, None)] * N + [(-limit, limit)] * n + [(None, None)] * r
+    lp = scipy.optimize.linprog(np.zeros(nz), A_ub=np.array(rows), b_ub=np.array(rhs), A_eq=E, b_eq=f,
+                                bounds=bounds, method="highs")
+    if not objective or lp.status != 0:
+        return lp.status == 0, None
+    cons = [{"type": "eq", "fun": lambda z: E @ z - f, "jac": lambda z: E},
+            {"type": "ineq", "fun": lambda z: np.array(rhs) - np.array(rows) @ z, "jac": lambda z: -np.array(rows)}]
+    qp = scipy.optimize.minimize(lambda z: 0.5 * z[N:N + n] @ z[N:N + n], lp.x,
+                                 jac=lambda z: np.concatenate([np.zeros(N), z[N:N + n], np.zeros(r)]),
+                                 constraints=cons, bounds=bounds, method="SLSQP", options={"ftol": 1e-14,
+                                                                                            "maxiter": 500})
+    return True, float(np.linalg.norm(qp.x[N:N + n]))
+
+
+@pytest.mark.parametrize("shift, feasible", [(0.03, True), (0.05, False)])
+def test_a_sideways_push_keeps_the_feet_where_an_lp_says_it_can(shift, feasible):
+    """A pelvis pushed sideways (a* = Kp dx): where the LP finds torques that keep both feet in
+    their cones, the allocation's torque produces the motion, keeps them, and is the least
+    norm (SLSQP's); where the LP finds none, the status says so and the torque sent still
+    keeps the contacts and the limits."""
+    mech = biped.build(biped.Params(mu=0.3))
+    q = mech.home
+    Kp, limit = 100.0, 60.0
+    x_d = mech.task_value(q) + np.array([shift, 0.0, 0.0])
+    ctrl = TrackingController(mech, Constant(x_d), Kp=Kp, Kd=20.0, allocation="bounded", torque_limit=limit)
+    out = ctrl.torque(0.0, q, np.zeros(mech.N))
+    lp_feasible, least = _feasibility(mech, q, np.array([Kp * shift, 0.0, 0.0]), limit, objective=True)
+    assert lp_feasible is feasible
+    assert np.all(np.isfinite(out.tau_a)) and np.abs(out.tau_a).max() <= limit
+    assert _conditions(out.contact_wrench, mech.contacts) <= 1e-6
+    if feasible:
+        assert out.status in ("ok", "limited")
+        tau, _, _ = _kkt(mech, q, np.zeros(mech.N), "pelvis", np.array([Kp * shift, 0.0, 0.0]))
+        assert _conditions(_planar_wrenches(_kkt(mech, q, np.zeros(mech.N), "pelvis",
+                                                 np.array([Kp * shift, 0, 0]))[1], mech), mech.contacts) > 0, (
+            "the case must need the contacts: the minimum-norm torque alone slips a foot")
+        assert np.linalg.norm(out.tau_a) == pytest.approx(least, rel=1e-5)
+        assert out.allocation.tangential_error <= 1e-8 * max(1.0, out.allocation.demand)
+    else:
+        assert out.status == "contact-unmet"
+
+
+def test_switching_the_contact_set_changes_p_as_the_closure_set_does():
+    mech = biped.build()
+    q = mech.home
+    single = switch(mech, ["left_foot"], q)
+    assert [c.frame for c in single.contacts] == ["left_foot"] and single.r == mech.r - 3
+    A_full = mech.constraints(q)[1]
+    A_single = single.constraints(q)[1]
+    np.testing.assert_allclose(A_single, A_full[: mech.r - 3], atol=1e-15)  # the loops, then the left foot
+    P = np.eye(mech.N) - np.linalg.pinv(A_single) @ A_single
+    proj = single.projection(q)
+    np.testing.assert_allclose(proj.P, P, atol=1e-10)
+    np.testing.assert_allclose(proj.P @ proj.P, proj.P, atol=1e-10)
+    assert proj.d == 6 and mech.projection(q).d == 3
+    back = switch(single, ["left_foot", "right_foot"], q)
+    np.testing.assert_allclose(back.constraints(q)[1], A_full, atol=1e-15)
+
+
+def _weight_shift(shift: float = 0.13):
+    mech = biped.build()
+    x0 = mech.task_value(mech.home)
+    x1 = x0 + np.array([-shift, 0.0, 0.0])
+    lift = Waypoints([np.r_[x1, 0, 0, 0], np.r_[x1, 0, 0.03, 0], np.r_[x1, 0, 0, 0]], [0.5, 0.5])
+    phases = [Phase(("left_foot", "right_foot"), 1.0, MinimumJerk(x0, x1, 1.0), name="shift"),
+              Phase(("left_foot",), 1.0, lift, swing="right_foot", name="lift"),
+              Phase(("left_foot", "right_foot"), 1.0, MinimumJerk(x1, x0, 1.0), name="back")]
+    return mech, phases
+
+
+def test_single_support_tracks_the_pelvis_and_the_swing_foot_together():
+    """Over the left foot (after a weight shift), the task pelvis + the right foot's map (6
+    rows, d = 6, n = 6): the torque and the left foot's wrench are the KKT solve's."""
+    mech, phases = _weight_shift()
+    shifted = simulate_gait(mech, phases[:1], lambda m, tr: TrackingController(m, tr, Kp=100.0, Kd=20.0))
+    q = shifted.runs[0].q[-1]
+    single = phase_mechanism(shifted.mechanisms[0], phases[1], q, mech.tasks["pelvis"])
+    assert single.r == mech.r - 3 and single.projection(q).d == 6
+    x0 = single.task_value(q)
+    np.testing.assert_allclose(x0[3:], 0.0, atol=1e-12)  # the swing map is zero where the foot lifts off
+    a = np.array([0.0, 0.0, 0.0, 0.0, 0.5, 0.0])
+    ctrl = TrackingController(single, Constant(x0 + a / 100.0), Kp=100.0, Kd=20.0)
+    out = ctrl.torque(0.0, q, np.zeros(single.N))
+    tau, lam, _ = _kkt(single, q, np.zeros(single.N), "phase", a)
+    assert out.status == "ok"
+    np.testing.assert_allclose(out.tau_a, tau, atol=1e-7)
+    np.testing.assert_allclose(out.contact_wrench, _planar_wrenches(lam, single), atol=1e-6)
+
+
+def test_a_weight_shift_lifts_a_foot_and_sets_it_down_within_every_cone():
+    """Shift, lift 3 cm on one foot, set down, shift back, on the internal plant: the pelvis
+    tracks to 2 mm, every planned wrench is feasible (by hand), the swing foot reaches 3 cm
+    and the stance foot does not move."""
+    mech, phases = _weight_shift()
+    res = simulate_gait(mech, phases, lambda m, tr: TrackingController(m, tr, Kp=100.0, Kd=20.0,
+                                                                       allocation="bounded", torque_limit=60.0))
+    assert set(res.statuses()) == {"ok"}
+    assert np.sqrt(np.mean(res.base_error() ** 2)) < 2e-3
+    for run, pm in zip(res.runs, res.mechanisms):
+        assert max(_conditions(w, pm.contacts) for w in run.contact_wrench) <= 1e-6
+    lifted = res.runs[1]
+    assert lifted.x[:, 4].max() == pytest.approx(0.03, abs=1e-3)  # the swing foot's normal [m]
+    left = mech.model.getFrameId("left_foot")
+    start = mech.home
+    data = mech.model.createData()
+    feet = []
+    for q in (start, res.runs[-1].q[-1]):
+        pin.framesForwardKinematics(mech.model, data, q)
+        feet.append(data.oMf[left].translation.copy())
+    np.testing.assert_allclose(feet[0], feet[1], atol=1e-8)
+
+
+def test_a_swaying_pelvis_on_the_internal_plant_keeps_every_planned_wrench_feasible():
+    mech = biped.build()
+    x0 = mech.task_value(mech.home)
+    # (from rest: x_d = x0 + A (1 - cos(w t)) sideways and up)
+    traj = Sinusoid(x0 + [0.02, 0.02, 0.0], [-0.02, -0.02, 0.0], 2 * np.pi * np.array([0.5, 1.0, 0.5]),
+                    np.full(3, np.pi / 2))
+    ctrl = TrackingController(mech, traj, Kp=100.0, Kd=20.0, allocation="bounded", torque_limit=60.0)
+    res = simulate(mech, ctrl, 1.0)
+    assert res.contact_wrench.shape == (len(res), 12)
+    assert set(res.status) == {"ok"}
+    worst = max(_conditions(w, mech.contacts) for w in res.contact_wrench)
+    assert worst <= 1e-6
+    assert np.sqrt(np.mean(np.sum((res.x[:, :2] - res.x_d[:, :2]) ** 2, axis=1))) < 2e-3  # [m]
+    assert np.abs(res.phi).max() < 1e-8  # the feet stay where they are (closures of the plant)
+
+
+def test_contacts_are_checked_by_name():
+    with pytest.raises(ModelError, match="mu must be"):
+        Contact("foot", mu=0.0, sole=(0.1, 0.05))
+    with pytest.raises(ModelError, match="type must be one of"):
+        Contact("foot", kind="4d")
+    with pytest.raises(ModelError, match="needs a sole"):
+        Contact("foot", kind="6d")
+    with pytest.raises(ModelError, match="faces must be a multiple of 4"):
+        Contact("foot", kind="3d", faces=6)
+    fixed = projctl.mechanisms.load("five-bar")
+    with pytest.raises(ModelError, match="unknown frame"):
+        stand(fixed, [Contact("nowhere", kind="3d")])
+    mech = biped.build()
+    with pytest.raises(InputError, match="active must name contacts"):
+        switch(mech, ["left_hand"], mech.home)
+    with pytest.raises(ModelError, match="already has a floating base"):
+        floating(mech)
