@@ -13,6 +13,12 @@ constraints:
   hinges about the free rotations, welded to the frame. This is the closed chain of
   the real mechanism, e.g. a carriage on a rail welded to link 4 at B (docs/theory.md).
 
+A contact of a legged mechanism (:mod:`projctl.model.legged`) is no equality: its foot gets
+its real geometry, a box of the sole (``CONTACT_THICKNESS`` thick, its bottom face in the
+sole's plane) or a sphere of ``POINT_RADIUS`` for a point foot, with the contact's friction
+coefficient, and the world a floor plane through the sole, normal opposite to gravity. Only
+feet and floor collide.
+
 Motors (gear 1, no control limit) act on the active joints; joint position and velocity
 sensors sit on the active joints only. Equality constraints are soft in MuJoCo; the stiff
 defaults of :class:`MjcfSettings` (solref = 2 timesteps, solimp 0.9999, ``diagexact``)
@@ -32,6 +38,8 @@ from ..model.frames import FrameMap
 from ..model.mechanism import Mechanism
 
 CARRIAGE_MASS = 1e-3  # [kg]
+CONTACT_THICKNESS = 0.01  # [m] a flat foot's box
+POINT_RADIUS = 0.01  # [m] a point foot's sphere
 MIN_MASS = 1e-6  # [kg] given to massless intermediate bodies (MuJoCo needs mass on moving bodies)
 
 
@@ -51,6 +59,8 @@ class MjcfSettings:
 
     timestep: float = 2.5e-4
     integrator: str = "RK4"
+    contact_solref: tuple[float, float] = (2e-3, 1.0)  # the feet on the floor: stiff, critically damped
+    noslip_iterations: int = 20  # MuJoCo's no-slip pass on the contacts (soft friction creeps without it)
     solref: tuple[float, float] = (5e-4, 1.0)
     solimp: tuple[float, float, float] = (0.9999, 0.9999, 0.001)
     diagexact: bool = True
@@ -141,7 +151,10 @@ def _free_components(c: FrameMap, planar: bool = False) -> tuple[list[int], list
 
 
 def closure_kind(mech: Mechanism, c: FrameMap) -> str:
-    """'connect', 'weld' or 'carriage': how a closure is written in MJCF (see the module docstring)."""
+    """'connect', 'weld', 'carriage' or 'contact' (a foot on the floor): how a closure is
+    written in MJCF (see the module docstring)."""
+    if c.label in {k.name for k in mech.contacts}:
+        return "contact"
     if c.frame_b is None:
         return "carriage"
     if len(c.translation) == 3 and len(c.rotation) == 3:
@@ -161,6 +174,64 @@ def closure_kind(mech: Mechanism, c: FrameMap) -> str:
         return "connect"
     raise ModelError(f"closure {c.label!r} with translation {c.translation} and rotation {c.rotation} between two "
                      "frames has no MJCF counterpart here (use all six, or translations only)")
+
+
+def _sole(mech: Mechanism, c: FrameMap, contact) -> tuple[np.ndarray, np.ndarray]:
+    """The sole's centre [m] and the contact's axes R_c in the foot frame's parent joint frame."""
+    f = mech.model.frames[mech.model.getFrameId(c.frame_a)]
+    R_local = f.placement.rotation @ c.target.rotation.T @ c.axes  # R_c in the joint's frame
+    centre = f.placement.translation + f.placement.rotation @ np.asarray(contact.offset)
+    return centre, R_local
+
+
+def _feet(mech: Mechanism, s: MjcfSettings) -> dict[int, list[str]]:
+    """The feet's collision geometry, by parent joint (see the module docstring)."""
+    out: dict[int, list[str]] = {}
+    labels = {c.label: c for c in mech.closures}
+    for contact in mech.contacts:
+        c = labels[contact.name]
+        centre, R = _sole(mech, c, contact)
+        joint = int(mech.model.frames[mech.model.getFrameId(c.frame_a)].parentJoint)
+        friction = f'friction="{contact.mu:.17g} 0.005 0.0001"'
+        if contact.kind in ("6d", "planar-flat"):
+            length, width = contact.sole
+            half = np.array([length / 2, (width or length) / 2, CONTACT_THICKNESS / 2])
+            pos = centre + R[:, 2] * CONTACT_THICKNESS / 2  # (its bottom face in the sole's plane)
+            geom = (f'<geom name={quoteattr("foot_" + contact.frame)} type="box" size="{_fmt(half)}" '
+                    f'pos="{_fmt(pos)}" quat="{_quat(R)}"')
+        else:
+            pos = centre + R[:, 2] * POINT_RADIUS
+            geom = (f'<geom name={quoteattr("foot_" + contact.frame)} type="sphere" size="{POINT_RADIUS:.17g}" '
+                    f'pos="{_fmt(pos)}"')
+        out.setdefault(joint, []).append(geom + f' contype="1" conaffinity="0" condim="3" {friction} mass="0" '
+                                                f'solref="{_fmt(s.contact_solref)}" rgba="0.9 0.5 0.1 1"/>')
+    return out
+
+
+def _floor_xml(mech: Mechanism, s: MjcfSettings) -> str:
+    """The floor: a plane through the lowest sole at home, its normal opposite to gravity."""
+    from ..model.legged import ground_of
+
+    n = ground_of(mech.model).normal
+    data = mech.model.createData()
+    pin.framesForwardKinematics(mech.model, data, mech.home)
+    labels = {c.label: c for c in mech.closures}
+    heights = []
+    for contact in mech.contacts:
+        c = labels[contact.name]
+        oMf = data.oMf[mech.model.getFrameId(c.frame_a)]
+        heights.append(float(n @ (oMf.translation + oMf.rotation @ np.asarray(contact.offset))))
+    # a rotation taking z to n
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, n)
+    R = np.eye(3) if np.linalg.norm(axis) < 1e-12 else pin.exp3(axis / np.linalg.norm(axis) *
+                                                               np.arccos(np.clip(z @ n, -1, 1)))
+    if np.linalg.norm(axis) < 1e-12 and z @ n < 0:
+        R = np.diag([1.0, -1.0, -1.0])
+    return (f'<geom name="floor" type="plane" size="5 5 0.1" pos="{_fmt(min(heights) * n)}" quat="{_quat(R)}" '
+            # (MuJoCo takes the larger of two geoms' friction: the floor's is the least foot's)
+            f'contype="0" conaffinity="1" condim="3" friction="{min(c.mu for c in mech.contacts):.17g} 0.005 0.0001" '
+            f'solref="{_fmt(s.contact_solref)}" rgba="0.8 0.8 0.8 1"/>')
 
 
 def carriage_coordinates(mech: Mechanism, c: FrameMap, q: np.ndarray, qdot: np.ndarray):
@@ -193,6 +264,7 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
     children: dict[int, list[int]] = {}
     for j in range(1, model.njoints):
         children.setdefault(int(model.parents[j]), []).append(j)
+    feet = _feet(mech, s)
 
     def body(j: int, indent: str) -> list[str]:
         P = model.jointPlacements[j]
@@ -217,6 +289,7 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
                 out.append(f'{indent}  <geom type="capsule" fromto="0 0 0 {_fmt(e)}" size="0.006" contype="0" '
                            'conaffinity="0" mass="0" rgba="0.2 0.4 0.8 1"/>')
         out += [f"{indent}  {_site_xml(mech, n)}" for n in sites.get(j, [])]
+        out += [f"{indent}  {g}" for g in feet.get(j, [])]
         for k in link:
             out += body(k, indent + "  ")
         out.append(f"{indent}</body>")
@@ -225,20 +298,26 @@ def to_mjcf(mech: Mechanism, settings: MjcfSettings | None = None) -> str:
     g = model.gravity.linear
     lines = [f'<mujoco model={quoteattr(mech.name)}>',
              '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
-             f'  <option timestep="{s.timestep:.17g}" integrator="{s.integrator}" gravity="{_fmt(g)}">',
-             f'    <flag contact="disable"{" diagexact=" + quoteattr("enable") if s.diagexact else ""}/>',
+             f'  <option timestep="{s.timestep:.17g}" integrator="{s.integrator}" gravity="{_fmt(g)}"'
+             + (f' noslip_iterations="{s.noslip_iterations}"' if mech.contacts else "") + ">",
+             f'    <flag contact="{"enable" if mech.contacts else "disable"}"'
+             f'{" diagexact=" + quoteattr("enable") if s.diagexact else ""}/>',
              "  </option>",
              '  <visual><headlight ambient="0.5 0.5 0.5" diffuse="0.6 0.6 0.6"/></visual>',
              "  <worldbody>",
              '    <light pos="0 0 2" dir="0 0 -1"/>']
     for site in sites.get(0, []):
         lines.append(f"    {_site_xml(mech, site)}")
+    if mech.contacts:
+        lines.append(f"    {_floor_xml(mech, s)}")
     for j in children.get(0, []):
         lines += body(j, "    ")
     equalities = []
     sol = f'solref="{_fmt(s.solref)}" solimp="{_fmt(s.solimp)}"'
     for k, c in enumerate(mech.closures):
         kind = closure_kind(mech, c)
+        if kind == "contact":
+            continue
         if kind == "connect":
             equalities.append(f'    <connect name="closure{k}" site1={quoteattr(c.frame_a)} site2={quoteattr(str(c.frame_b))} {sol}/>')
         elif kind == "weld":
