@@ -5,6 +5,8 @@ forms of the cone and of the weight)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -173,6 +175,7 @@ def test_a_sideways_push_keeps_the_feet_where_an_lp_says_it_can(shift, feasible)
     norm (SLSQP's); where the LP finds none, the status says so and the torque sent still
     keeps the contacts and the limits."""
     mech = biped.build(biped.Params(mu=0.3))
+    mech.contacts = tuple(dataclasses.replace(c, margin=0.0) for c in mech.contacts)  # the LP's exact cone
     q = mech.home
     Kp, limit = 100.0, 60.0
     x_d = mech.task_value(q) + np.array([shift, 0.0, 0.0])
@@ -249,7 +252,7 @@ def test_a_weight_shift_lifts_a_foot_and_sets_it_down_within_every_cone():
     res = simulate_gait(mech, phases, lambda m, tr: TrackingController(m, tr, Kp=100.0, Kd=20.0,
                                                                        allocation="bounded", torque_limit=60.0))
     assert set(res.statuses()) == {"ok"}
-    assert np.sqrt(np.mean(res.base_error() ** 2)) < 2e-3
+    assert np.sqrt(np.mean(res.base_error() ** 2)) < 2e-3  # [m]
     for run, pm in zip(res.runs, res.mechanisms):
         assert max(_conditions(w, pm.contacts) for w in run.contact_wrench) <= 1e-6
     lifted = res.runs[1]

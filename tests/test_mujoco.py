@@ -33,11 +33,19 @@ def test_mujoco_dynamics_match_pinocchio(name, on_manifold_state):
         np.testing.assert_allclose(dyn["bias"], st.h, atol=1e-5, rtol=1e-6)
         # Constraint rows: MuJoCo's equality rows annihilate the consistent velocity
         # (carriage joints included), and leave the same number of degrees of freedom.
+        # A legged mechanism's contacts are the floor's, not equalities: its equality rows are
+        # its loops', and leave the degrees of freedom of the loops alone.
         mujoco.mj_forward(plant.model, plant.data)
         J = plant.data.efc_J.reshape(plant.data.nefc, plant.model.nv)
+        equality = plant.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        J = J[equality]
+        d = st.projection.d
+        if mech.contacts:
+            loops = mech.with_model(mech.model, closures=mech.loops)
+            d = loops.projection(q).d
         np.testing.assert_allclose(J @ plant.data.qvel, 0.0, atol=1e-9)
-        assert plant.model.nv - np.linalg.matrix_rank(J, tol=1e-9) == st.projection.d
-        assert np.abs(plant.data.efc_pos).max() < 1e-12
+        assert plant.model.nv - np.linalg.matrix_rank(J, tol=1e-9) == d
+        assert np.abs(plant.data.efc_pos[equality]).max() < 1e-12
 
 
 def test_paper_path_on_mujoco_agrees_with_internal_plant(paper_setup):

@@ -1,5 +1,6 @@
 #include "projctl/contact.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -14,7 +15,7 @@ constexpr double kPi = 3.14159265358979323846;
 
 /// The rows C w <= c of one contact's conditions on its wrench w = (f, m) (6).
 void contact_conditions(const Contact& c, Mat& C, Vec& rhs) {
-  const Index rows = c.faces + 1 + (c.flat ? 4 : 0);
+  const Index rows = c.faces + 1 + (c.flat ? 4 : 0) + (c.torsion > 0.0 ? 2 : 0);
   C.setZero(rows, 6);
   rhs.setZero(rows);
   // the pyramid inscribed in |f_t| <= mu f_z, its vertices on the axes: face k's normal at
@@ -40,6 +41,13 @@ void contact_conditions(const Contact& c, Mat& C, Vec& rhs) {
     C(o + 2, 2) = -c.half_length;
     C(o + 3, 4) = -1.0;
     C(o + 3, 2) = -c.half_length;
+  }
+  if (c.torsion > 0.0) {  // |m_z| <= mu torsion f_z
+    const Index o = rows - 2;
+    C(o, 5) = 1.0;
+    C(o, 2) = -c.mu * c.torsion;
+    C(o + 1, 5) = -1.0;
+    C(o + 1, 2) = -c.mu * c.torsion;
   }
 }
 
@@ -68,7 +76,8 @@ ContactSet::ContactSet(std::vector<Contact> contacts, int r) : contacts_(std::mo
     if (c.flat && (!(c.half_length > 0.0) || !(c.half_width > 0.0) || !std::isfinite(c.half_length) ||
                    !std::isfinite(c.half_width)))
       bad(c, "a flat foot needs a sole: half_length and half_width > 0 [m]");
-    rows += c.faces + 1 + (c.flat ? 4 : 0);
+    if (!(c.torsion >= 0.0) || !std::isfinite(c.torsion)) bad(c, "torsion must be a lever >= 0 [m]");
+    rows += c.faces + 1 + (c.flat ? 4 : 0) + (c.torsion > 0.0 ? 2 : 0);
   }
   D_.setZero(rows, r);
   e_.setZero(rows);
@@ -80,6 +89,8 @@ ContactSet::ContactSet(std::vector<Contact> contacts, int r) : contacts_(std::mo
     D_.block(o, c.row, C.rows(), c.size) = C * c.wrench;
     e_.segment(o, C.rows()) = rhs;
     o += C.rows();
+    C_.push_back(C);
+    c_.push_back(rhs);
   }
 }
 
@@ -121,6 +132,15 @@ void ContactSet::wrenches(const VecRef& tau_a, Vec& out) const {
   Vec lambda = lam0_;
   lambda.noalias() += L_ * tau_a;
   wrenches_of(lambda, out);
+}
+
+double ContactSet::wrench_violation(const VecRef& w) const {
+  if (w.size() != 6 * static_cast<Index>(contacts_.size()))
+    throw std::invalid_argument("contacts: a wrench vector has 6 entries per contact");
+  double worst = -std::numeric_limits<double>::infinity();
+  for (size_t k = 0; k < contacts_.size(); ++k)
+    worst = std::max(worst, (C_[k] * w.segment(6 * static_cast<Index>(k), 6) - c_[k]).maxCoeff());
+  return worst;
 }
 
 double ContactSet::violation(const VecRef& lambda) const {

@@ -143,10 +143,10 @@ class Command:
 
 class Contact:
     """
-    One contact: its closure rows [row, row + size), the map `wrench` (6 x size) from their multipliers to the ground's wrench on the foot (force [N], moment about the sole's centre [N m], in the contact's axes, z the ground's normal), the friction coefficient mu, the normal force's floor min_normal [N], the pyramid's faces and, for a flat foot, the sole's half sides [m].
+    One contact: its closure rows [row, row + size), the map `wrench` (6 x size) from their multipliers to the ground's wrench on the foot (force [N], moment about the sole's centre [N m], in the contact's axes, z the ground's normal), the friction coefficient mu, the normal force's floor min_normal [N], the pyramid's faces and, for a flat foot, the sole's half sides [m] and the torsion lever [m] (|m_z| <= mu torsion f_z).
     """
 
-    def __init__(self, name: str, row: int, size: int, wrench: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], mu: float, min_normal: float, faces: int, flat: bool, half_length: float, half_width: float) -> None: ...
+    def __init__(self, name: str, row: int, size: int, wrench: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], mu: float, min_normal: float, faces: int, flat: bool, half_length: float, half_width: float, torsion: float = 0.0) -> None: ...
 
     @property
     def name(self) -> str: ...
@@ -177,6 +177,9 @@ class Contact:
 
     @property
     def half_width(self) -> float: ...
+
+    @property
+    def torsion(self) -> float: ...
 
 class ContactSet:
     """
@@ -216,6 +219,11 @@ class ContactSet:
     def violation(self, lambda_: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> float:
         """
         The largest violation of the conditions by the multipliers [N] (<= 0: all hold).
+        """
+
+    def wrench_violation(self, w: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]) -> float:
+        """
+        The largest violation of the conditions by the wrenches (6 per contact) [N] (<= 0: all hold).
         """
 
 class LawParams:

@@ -23,7 +23,8 @@ namespace projctl {
 /// The conditions on w: f_z >= min_normal [N]; the friction pyramid of `faces` faces inscribed
 /// in the cone |f_t| <= mu f_z, with vertices on the axes (exact along x and y: a planar
 /// contact's cone is kept exactly); for a flat foot (`flat`), the centre of pressure (-m_y,
-/// m_x) / f_z in the sole, the rectangle |x| <= half_length, |y| <= half_width [m].
+/// m_x) / f_z in the sole, the rectangle |x| <= half_length, |y| <= half_width [m]; with
+/// `torsion` > 0 [m], the yaw moment |m_z| <= mu torsion f_z.
 struct Contact {
   std::string name;
   int row = 0, size = 3;
@@ -31,6 +32,7 @@ struct Contact {
   double mu = 0.5, min_normal = 0.0, half_length = 0.0, half_width = 0.0;
   int faces = 8;
   bool flat = false;
+  double torsion = 0.0;
 };
 
 /// The contacts of a controller and, at each step, the affine map from the motor torques to
@@ -63,9 +65,14 @@ class ContactSet {
   void wrenches_of(const VecRef& lambda, Vec& out) const;
   /// The largest violation of the conditions by the multipliers lambda [N] (<= 0: all hold).
   double violation(const VecRef& lambda) const;
+  /// The largest violation of the conditions by the wrenches w (6 per contact, as wrenches()
+  /// gives them) [N] (<= 0: all hold).
+  double wrench_violation(const VecRef& w) const;
 
  private:
   std::vector<Contact> contacts_;
+  std::vector<Mat> C_;  // each contact's conditions C w <= c on its wrench
+  std::vector<Vec> c_;
   int r_ = 0;
   Mat D_;
   Vec e_;

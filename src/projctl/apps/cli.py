@@ -15,15 +15,21 @@ import numpy as np
 from ..errors import InputError, ProjctlError
 
 
-def _load(name: str):
+def _load(name: str, floating: bool = False):
+    """A built-in or a robot folder; ``floating``: on a floating base, standing on its
+    contacts (a robot file's ``contacts:``; a built-in that stands already does)."""
     from .. import mechanisms
     from ..model.files import load_robot
 
     if name in mechanisms.names():
-        return mechanisms.load(name)
+        mech = mechanisms.load(name)
+        if floating and not mech.contacts:
+            raise InputError(f"--floating: the built-in {name!r} has no feet on the ground; the legged built-in is "
+                             "'biped'")
+        return mech
     path = Path(name)
     if path.exists():
-        return load_robot(path)
+        return load_robot(path, floating=True) if floating else load_robot(path)
     from ..errors import InputError
 
     raise InputError(f"unknown mechanism {name!r}: use one of {mechanisms.names()} or a folder with robot.urdf "
@@ -235,8 +241,17 @@ def cmd_simulate(args) -> int:
     from ..simulation.storage import prepare_folder, write_text_atomic
     from .motions import default_motion
 
-    mech = _load(args.name)
+    mech = _load(args.name, args.floating)
     traj, setpoint, q0, qd0 = default_motion(mech)
+    if args.motion != "default" and not mech.contacts:
+        raise InputError(f"--motion {args.motion}: {mech.name!r} does not stand on the ground; give it contacts "
+                         "(docs/legged.md) or use --floating")
+    if args.motion != "default" and (args.trajectory or args.law == "setpoint"):
+        raise InputError(f"--motion {args.motion} is its own trajectory: drop --trajectory and --law setpoint")
+    if args.motion == "sway":
+        from .motions import sway
+
+        traj = sway(mech)
     if args.trajectory:
         traj = _read_trajectory(args.trajectory)
         setpoint = np.asarray(traj(1e9)[0])
@@ -261,19 +276,42 @@ def cmd_simulate(args) -> int:
         else:
             from ..control import PassiveJointEstimator
 
-            estimator = (PassiveJointEstimator(mech, rate=own["estimator_rate"], dt=1.0 / args.rate)
-                         if "estimator_rate" in own else None)
-            ctrl = TrackingController(mech, traj, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"), law=args.law,
-                                      allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
-                                      weights=args.weights, estimator=estimator)
-        res = simulate(mech, ctrl, args.duration, args.rate, q0, qd0, plant=args.plant, progress=not args.quiet)
+
+            def tracking(m, trajectory):
+                est = (PassiveJointEstimator(m, rate=own["estimator_rate"], dt=1.0 / args.rate)
+                       if "estimator_rate" in own else None)
+                return TrackingController(m, trajectory, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"),
+                                          law=args.law, allocation=args.allocation, torque_limit=args.torque_limit,
+                                          rate=args.rate, weights=args.weights, estimator=est)
+
+            ctrl = tracking(mech, traj) if args.motion != "weight-shift" else None
+        legged: dict = {}
+        if args.motion == "weight-shift":
+            from ..simulation.gait import simulate_gait
+            from .motions import weight_shift
+
+            phases = weight_shift(mech, duration=args.duration / 3)
+            made: list = []
+
+            def phase_controller(m, trajectory):
+                made.append(tracking(m, trajectory))
+                return made[-1]
+
+            gait = simulate_gait(mech, phases, phase_controller, args.rate, plant=args.plant)
+            res, ctrl, legged = gait.combined(), made[-1], gait.metrics()
+        else:
+            res = simulate(mech, ctrl, args.duration, args.rate, q0, qd0, plant=args.plant, progress=not args.quiet)
+            if mech.contacts:
+                from ..simulation.gait import contact_summary
+
+                legged = contact_summary(res, mech)
         res.save_npz(out / "log.npz")
         res.save_csv(out / "log.csv")
         source = args.name if args.name in mechanisms.names() else str(Path(args.name).resolve())
         metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
                    "kp": float(np.mean(np.diag(ctrl.Kp))), "kd": float(np.mean(np.diag(ctrl.Kd))),
                    "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
-                   "plant": args.plant}
+                   "plant": args.plant, "motion": args.motion, **legged}
         write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
         from ..simulation.storage import write_atomic
         from .replay import run_figures, view
@@ -284,9 +322,20 @@ def cmd_simulate(args) -> int:
             view(out)
         error = (f"final error {metrics['tracking_error_final_m'] * 1e3:.4f} mm" if args.law == "setpoint" else
                  f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm")
+        if "base_error_rms_m" in legged:  # (a gait's task rows mix positions and angles: the base's position)
+            error = (f"base position rms error {legged['base_error_rms_m'] * 1e3:.4f} mm, max "
+                     f"{legged['base_error_max_m'] * 1e3:.4f} mm, rotation max "
+                     f"{legged['base_rotation_error_max_rad'] * 1e3:.3f} mrad")
         print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
               f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor torque (force) "
               f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m (N), {metrics['wall_time_s']:.2f} s wall")
+        if legged:
+            excess = legged["planned_wrench_excess_max_N"]
+            print(f"feet: largest slip {legged['foot_slip_max_m'] * 1e3:.3f} mm, lift {legged['foot_lift_max_m'] * 1e3:.3f} "
+                  f"mm, rotation {legged['foot_rotation_max_rad'] * 1e3:.3f} mrad; planned wrenches "
+                  + ("in their cones and soles at every step" if excess <= 1e-6 else
+                     f"outside their conditions by up to {excess:.3g} N")
+                  + (f"; statuses {legged['statuses']}" if "statuses" in legged else ""))
         print(f"log, metrics.json, figures (tracking, torques, margins){' and replay.html' if args.html else ''} "
               f"written to {out}/")
         return 0
@@ -655,6 +704,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", default=None,
                    help="the desired motion of the task: a CSV of samples (a 't' column, then the components) or a "
                         "YAML file with waypoints: and durations:")
+    s.add_argument("--floating", action="store_true",
+                   help="stand the robot on a floating base, on its robot file's contacts: (docs/legged.md)")
+    s.add_argument("--motion", choices=["default", "sway", "weight-shift"], default="default",
+                   help="a legged motion: the pelvis swaying 2 cm sideways and up and down, or the weight shifted onto "
+                        "one foot, the other lifted 3 cm and set down, and back, each a third of --duration (default "
+                        "%(default)s: the mechanism's own motion, the sway for a legged one)")
     s.add_argument("--out", default=None, help="output folder (default results/simulate-NAME)")
     s.add_argument("--html", action="store_true", help="also write replay.html, the run's 3-D replay (projctl view)")
     s.set_defaults(func=cmd_simulate)

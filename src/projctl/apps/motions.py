@@ -1,8 +1,11 @@
-"""The motion an application runs on a mechanism when the user names none.
+"""The motion an application runs on a mechanism when the user names none, and the named
+motions of legged mechanisms.
 
 The robot file's ``trajectory:`` when it has one; for the paper's mechanism, the paper's
-path and set point from its initial state; for any other mechanism, a smooth 2 cm move of
-its task point from the home pose, at rest.
+path and set point from its initial state; for a mechanism standing on the ground, the
+pelvis's sway (:func:`sway`); for any other mechanism, a smooth 2 cm move of its task point
+from the home pose, at rest. :func:`weight_shift` is the phases of shifting the weight onto
+one foot, lifting the other 3 cm and setting it down.
 """
 
 from __future__ import annotations
@@ -12,6 +15,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..control.trajectory import Sinusoid, Trajectory, trajectory_from_spec
+from ..errors import InputError
+from ..model.frames import FrameTask
 from ..mechanisms import aghili_slider
 from ..model.mechanism import Mechanism
 
@@ -36,9 +41,94 @@ def default_motion(mech: Mechanism) -> Motion:
 
         q0, qd0 = mech.initial_state()
         return Motion(desired_path(), np.array(SETPOINT), q0, qd0)
+    if mech.contacts:
+        return Motion(sway(mech), mech.task_value(mech.home), mech.home.copy(), np.zeros(mech.N))
     x0 = mech.task_value(mech.home)
     amp = np.zeros_like(x0)
     amp[: min(2, x0.size)] = 0.02  # [m]
     # x_d = x0 + amp (1 - cos(omega t)): starts at the home point, at rest.
     traj = Sinusoid(x0 + amp, -amp, np.linspace(np.pi, 1.5 * np.pi, x0.size), np.pi / 2)
     return Motion(traj, x0 + amp, mech.home.copy(), np.zeros(mech.N))
+
+
+def _base_axes(mech: Mechanism) -> tuple[FrameTask, np.ndarray]:
+    """The base task (the first, a frame task) and the world direction of each of its rows
+    (zero for a rotation row)."""
+    task = mech.tasks[mech.task_name()]
+    if not isinstance(task, FrameTask):
+        raise InputError(f"mechanism {mech.name!r}: a legged motion moves the base's frame task, but its first task "
+                         f"is a {type(task).__name__}")
+    directions = np.zeros((task.size, 3))
+    for row, comp in enumerate(task.translation):
+        directions[row] = task.axes[:, comp]
+    return task, directions
+
+
+def sway(mech: Mechanism, amplitude: float = 0.02, sideways_hz: float = 0.5, vertical_hz: float = 1.0) -> Sinusoid:
+    """The pelvis swaying: along the ground (the base task's first horizontal row) by
+    ``amplitude`` [m] either side of a centre ``amplitude`` aside, and up and down by
+    ``amplitude`` [m], from rest at the home (x_d = x0 + A (1 - cos(omega t)))."""
+    from ..model.legged import ground_of
+
+    task, directions = _base_axes(mech)
+    n = ground_of(mech.model).normal
+    x0 = mech.task_value(mech.home)
+    amp, omega = np.zeros(task.size), np.full(task.size, 2 * np.pi * sideways_hz)
+    vertical = [i for i in range(task.size) if abs(directions[i] @ n) > 0.9]
+    horizontal = [i for i in range(task.size) if np.linalg.norm(directions[i]) > 0 and abs(directions[i] @ n) < 0.1]
+    if horizontal:
+        amp[horizontal[0]] = amplitude
+    for i in vertical:
+        amp[i], omega[i] = amplitude, 2 * np.pi * vertical_hz
+    return Sinusoid(x0 + amp, -amp, omega, np.full(task.size, np.pi / 2))
+
+
+def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
+    """The phases (:class:`projctl.simulation.gait.Phase`) of a weight shift: in double
+    support the base moves over the first contact (by the CoM's distance to its sole,
+    divided by the share of the mass that moves with the base, the base and half the legs),
+    the second contact lifts by ``lift`` [m] along the ground's normal and is set down, and
+    the base moves back; each phase ``duration`` [s]."""
+    import pinocchio as pin
+
+    from ..control.trajectory import MinimumJerk, Waypoints
+    from ..model.legged import ground_of
+    from ..simulation.gait import Phase
+
+    if len(mech.contact_catalog) < 2:
+        raise InputError(f"mechanism {mech.name!r}: a weight shift needs two contacts, it has "
+                         f"{[c.frame for c in mech.contact_catalog]}")
+    stance, swing = mech.contact_catalog[0], mech.contact_catalog[1]
+    task, directions = _base_axes(mech)
+    n = ground_of(mech.model).normal
+    model, data = mech.model, mech.model.createData()
+    pin.framesForwardKinematics(model, data, mech.home)
+    com = pin.centerOfMass(model, data, mech.home)
+    foot = data.oMf[model.getFrameId(stance.frame)]
+    sole = foot.translation + foot.rotation @ np.asarray(stance.offset)
+    total = pin.computeTotalMass(model)
+    base = float(model.inertias[model.getJointId(mech.chart.floating.names[-1])].mass)  # (the chart's last joint)
+    share = (base + 0.5 * (total - base)) / total
+    gap = sole - com
+    gap -= n * float(n @ gap)
+    x0 = mech.task_value(mech.home)
+    x1 = x0 + directions @ (gap / share)
+    rows = _map_rows(swing.kind)
+    zero = np.zeros(len(rows))
+    up = zero.copy()
+    up[rows.index(2)] = lift  # the normal
+    both = (stance.frame, swing.frame)
+    return [Phase(both, duration, MinimumJerk(x0, x1, duration), name="shift"),
+            Phase((stance.frame,), duration,
+                  Waypoints([np.r_[x1, zero], np.r_[x1, up], np.r_[x1, zero]], [duration / 2, duration / 2]),
+                  swing=swing.frame, name="lift"),
+            Phase(both, duration, MinimumJerk(x1, x0, duration), name="back")]
+
+
+def _map_rows(kind: str) -> tuple[int, ...]:
+    """The rows of a contact's map: its translation components (in the contact's axes), then
+    one row per rotation."""
+    from ..model.legged import KINDS
+
+    t, r = KINDS[kind]
+    return tuple(t) + tuple(3 + i for i in r)

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 from ..errors import InputError
 from ..model.mechanism import Mechanism
-from . import aghili_slider, delta, delta_parallelogram, five_bar, four_rrr, stewart, three_leg
+from . import aghili_slider, biped, delta, delta_parallelogram, five_bar, four_rrr, stewart, three_leg
 from .planar import Link, PlanarBuilder
 
 BUILTINS: dict[str, tuple[Callable[..., Mechanism], str]] = {
@@ -23,6 +23,7 @@ BUILTINS: dict[str, tuple[Callable[..., Mechanism], str]] = {
     "delta-parallelogram": (delta_parallelogram.build,
                             "Delta robot with ball-jointed parallelograms, idle spins locked (n=3, d=3)"),
     "stewart": (stewart.build, "6-UPS Gough-Stewart platform, universal and spherical joints (n=6, d=6)"),
+    "biped": (biped.build, "planar biped on a floating pelvis, five-bar legs, flat feet on the ground (n=6, d=3)"),
 }
 
 

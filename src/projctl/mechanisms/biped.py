@@ -85,4 +85,7 @@ def build(params: Params | None = None) -> Mechanism:
     pelvis = pin.Inertia(p.pelvis_mass, np.zeros(3), np.eye(3) * p.pelvis_inertia)
     mech = stand(floating(fixed, planar=True, inertia=pelvis), contacts(p), tasks={"pelvis": pelvis_task()})
     mech.params = p
+    # the gains `projctl simulate` takes: a stiffer pelvis asks the feet for more than they hold at
+    # a phase switch
+    mech.controller_gains = {"kp": 100.0, "kd": 20.0}
     return mech

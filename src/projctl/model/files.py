@@ -28,6 +28,9 @@ exactly what it means to the collection's own loader):
     torque_constant: [k1, ...] # [N m/A] per motor (identification from current logs)
     trajectory: path.csv     # the default motion of the first task: a CSV of samples (a 't' column,
                              # then the components), or {waypoints: [[...], ...], durations: [...]}
+    floating: true           # a floating base (free-flyer root), standing on the contacts below
+    contacts:                # the feet (docs/legged.md)
+      - {frame: left_sole, type: 6d, sole: [0.2, 0.1], mu: 0.8}   # also offset [m], min_normal [N]
 
 ``joint_type``: ``FIXED`` locks the joint at its neutral value (Pinocchio's reduced model;
 its frames stay, on the body it is welded to), as the collection's loader does; a
@@ -77,7 +80,7 @@ from .physics import check_urdf, home_outside_limits
 
 KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
         "torque_limit", "trajectory", "urdf", "idle", "friction", "encoder_offset",
-        "torque_constant", "controller")
+        "torque_constant", "controller", "floating", "contacts")
 """Every key of robot.yaml that projctl reads (docs/robot-files.md)."""
 HOME_SHIFT_WARN = 0.5
 """[rad or m]: a home pose that closing the loops moves farther than this (the largest joint
@@ -201,7 +204,8 @@ def _build_model(urdf: Path) -> pin.Model:
 
 
 def load_description(urdf: str | Path, description: dict, name: str = "robot", source: str = "description",
-                     lines: Mapping[str, int] | None = None, idle: str | None = None) -> Mechanism:
+                     lines: Mapping[str, int] | None = None, idle: str | None = None,
+                     floating: bool = False) -> Mechanism:
     """A :class:`Mechanism` from a URDF path and an already parsed YAML mapping.
 
     ``source`` and ``lines`` (top-level key -> line) name the file in error messages. ``idle``:
@@ -222,6 +226,12 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
                       f"keys)", stacklevel=2)
     model = _build_model(urdf)
     facts = check_urdf(urdf)
+    floating = bool(floating) or _flag(where, description, "floating")
+    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
+        # A URDF on a floating root joint: the mechanism is loaded on a fixed base, then put on
+        # projctl's floating base with its contacts (below).
+        model = pin.buildReducedModel(model, [1], pin.neutral(model))
+        floating = True
     conv_names = _names(where, "joint_name", description.get("joint_name"))
     conv_types = [str(t).upper() for t in _seq(where, "joint_type", description.get("joint_type"))]
     if len(conv_names) != len(conv_types):
@@ -387,12 +397,76 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     _drives(where, description, mech)
     _controller(where, description, mech)
     mech.urdf = urdf.resolve()
+    contacts = _contacts(where, description)
+    if contacts and not floating:
+        raise ModelError(f"{where('contacts')}: contacts are feet on the ground of a floating base: add "
+                         "'floating: true' (or pass --floating)")
+    if floating:
+        mech = _standing(where, mech, contacts, bool(tasks))
     outside = home_outside_limits(facts, list(mech.coordinate_names), mech.home)
     if outside:
         warnings.warn(f"{source}: the home lies outside the URDF's joint limits at {len(outside)} joint(s): "
                       + "; ".join(outside[:5]) + ("; ..." if len(outside) > 5 else "")
                       + " [rad or m]: give a 'home' within them, or widen the limits", stacklevel=2)
     return mech
+
+
+CONTACT_KEYS = ("frame", "type", "sole", "mu", "offset", "min_normal", "faces", "margin")
+"""What one entry of a robot file's ``contacts:`` may hold (:class:`~.legged.Contact`)."""
+
+
+def _flag(where: _Where, description: dict, key: str) -> bool:
+    value = description.get(key, False)
+    if not isinstance(value, bool):
+        raise ModelError(f"{where(key)} must be true or false, got {value!r}")
+    return value
+
+
+def _contacts(where: _Where, description: dict) -> list:
+    """The file's ``contacts:`` as :class:`~.legged.Contact` objects."""
+    from .legged import Contact
+
+    out = []
+    for k, entry in enumerate(_seq(where, "contacts", description.get("contacts"))):
+        key = f"contacts[{k}]"
+        if not isinstance(entry, dict) or "frame" not in entry:
+            raise ModelError(f"{where('contacts')}: entry {k} must be a mapping with a 'frame', got {entry!r}")
+        unknown = sorted(set(map(str, entry)) - set(CONTACT_KEYS))
+        if unknown:
+            raise ModelError(f"{where('contacts')}: entry {k} has keys projctl does not read: {unknown} (it reads "
+                             f"{list(CONTACT_KEYS)})")
+        options = {"kind" if name == "type" else name: value for name, value in entry.items()}
+        if "kind" in options:
+            options["kind"] = str(options["kind"]).lower()
+        try:
+            out.append(Contact(**options))
+        except (ModelError, TypeError, ValueError) as exc:
+            raise ModelError(f"{where('contacts')}: {key}: {exc}") from exc
+    return out
+
+
+def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool) -> Mechanism:
+    """The mechanism on a floating base, standing on its contacts; without the file's own
+    tasks, the task is the base's pose: its position [m] and as many of its rotations
+    [rad] (about z, then y, then x) as the degrees of freedom allow."""
+    from .frames import FrameTask
+    from .legged import floating, stand
+
+    if not contacts:
+        raise ModelError(f"{where('floating')}: a floating base stands on its feet: give 'contacts:' (the frames "
+                         "touching the ground, docs/legged.md)")
+    base = floating(mech)
+    try:
+        standing = stand(base, contacts, tasks=None if own_tasks else {})
+    except ModelError as exc:
+        raise ModelError(f"{where('contacts')}: {exc}") from exc
+    if own_tasks:
+        return standing
+    d = standing.projection(standing.home).d
+    rotation = (2, 1, 0)[: max(0, min(3, d - 3))]
+    task = FrameTask("base_body", None, translation=(0, 1, 2)[: min(3, d)], rotation=tuple(sorted(rotation)),
+                     name="base")
+    return standing.with_model(standing.model, tasks={"base": task})
 
 
 CONTROLLER_KEYS = ("kp", "kd", "estimator_rate")
@@ -520,8 +594,11 @@ def default_task(mech: Mechanism) -> dict[str, Task]:
     return {"motors": JointTask(tuple(coords), name="motors")}
 
 
-def load_robot(path: str | Path, name: str | None = None, idle: str | None = None) -> Mechanism:
+def load_robot(path: str | Path, name: str | None = None, idle: str | None = None,
+               floating: bool = False) -> Mechanism:
     """Load a folder holding ``robot.urdf`` and ``robot.yaml`` (or a path to the YAML file).
+    ``floating``: on a floating base, standing on the file's ``contacts:`` (as the file's
+    ``floating: true``).
 
     Raises:
         ModelError: a file is missing, unreadable or inconsistent (named with the key and line).
@@ -539,4 +616,4 @@ def load_robot(path: str | Path, name: str | None = None, idle: str | None = Non
     if not isinstance(urdf_name, str):
         raise ModelError(f"{_Where(str(yml), lines)('urdf')} must be a file name, got {urdf_name!r}")
     return load_description(folder / urdf_name, description, name or folder.name, source=str(yml), lines=lines,
-                            idle=idle)
+                            idle=idle, floating=floating)

@@ -65,6 +65,10 @@ class Contact:
             against lift-off).
         faces: the faces of the friction pyramid inscribed in the cone (a multiple of 4;
             its vertices lie on the contact's axes).
+        margin: the share of the cone and of the sole kept in reserve (in [0, 1)): the
+            allocation keeps the force within (1 - margin) mu f_n and the centre of pressure
+            within (1 - margin) of the sole's half sides. A plan on the sole's very edge tips
+            a real foot at the first model error.
     """
 
     frame: str
@@ -74,6 +78,7 @@ class Contact:
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     min_normal: float = 1.0
     faces: int = 8
+    margin: float = 0.2
 
     def __post_init__(self) -> None:
         if not isinstance(self.frame, str) or not self.frame:
@@ -95,6 +100,8 @@ class Contact:
             raise ModelError(f"contact {self.frame!r}: min_normal must be >= 0 [N], got {self.min_normal!r}")
         if not (isinstance(self.faces, (int, np.integer)) and self.faces >= 4 and self.faces % 4 == 0):
             raise ModelError(f"contact {self.frame!r}: faces must be a multiple of 4, at least 4; got {self.faces!r}")
+        if not (np.isfinite(self.margin) and 0 <= self.margin < 1):
+            raise ModelError(f"contact {self.frame!r}: margin must lie in [0, 1), got {self.margin!r}")
         object.__setattr__(self, "sole", sole)
         object.__setattr__(self, "offset", offset)
         object.__setattr__(self, "mu", float(self.mu))
@@ -196,9 +203,14 @@ def contact_set(mech: Mechanism):
         length, width = contact.sole
         flat = contact.kind in ("6d", "planar-flat")
         # (a planar foot has no moment about its x axis: any sole width holds it)
+        keep = 1.0 - contact.margin
+        # a flat foot's yaw moment within a conservative share of its torsional friction:
+        # |m_z| <= mu (min(L, W) / 4) f_z (the sliding friction of a sole's points reaches
+        # further, but shares the budget with the force along the ground)
+        torsion = min(length, width) / 4 if contact.kind == "6d" else 0.0
         out.append(_core.Contact(contact.frame, start, closure.size, contact_wrench_map(closure, contact),
-                                 contact.mu, contact.min_normal, contact.faces, flat, length / 2,
-                                 (width or length) / 2))
+                                 keep * contact.mu, contact.min_normal, contact.faces, flat, keep * length / 2,
+                                 keep * (width or length) / 2, keep * torsion))
     return _core.ContactSet(out, mech.r)
 
 

@@ -74,6 +74,34 @@ def phase_mechanism(mech: Mechanism, phase: Phase, q: np.ndarray, base: Task) ->
     return out
 
 
+def contact_summary(run: Results, mech: Mechanism) -> dict:
+    """What the contacts did in a run of ``mech`` (its contacts throughout): the largest
+    excess of a planned wrench over its conditions [N] (<= 0: every planned force in its
+    pyramid, above its floor, its CoP in its sole, as the allocation keeps them with its
+    margin), and from the plant's closure residual each foot's largest slip along the ground
+    and lift [m] and rotation [rad] (zero on the internal plant, whose feet are closures)."""
+    from ..model.legged import KINDS, contact_set
+
+    out = {"planned_wrench_excess_max_N": float("nan"), "foot_slip_max_m": 0.0, "foot_lift_max_m": 0.0,
+           "foot_rotation_max_rad": 0.0}
+    if not mech.contacts or len(run) == 0:
+        return out
+    cs = contact_set(mech)
+    out["planned_wrench_excess_max_N"] = float(max(cs.wrench_violation(w) for w in run.contact_wrench))
+    row = sum(c.size for c in mech.loops)
+    for contact in mech.contacts:
+        translation, rotation = KINDS[contact.kind]
+        for comp in translation:
+            value = float(np.abs(run.phi[:, row]).max())
+            key = "foot_lift_max_m" if comp == 2 else "foot_slip_max_m"
+            out[key] = max(out[key], value)
+            row += 1
+        for _ in rotation if len(rotation) != 3 else range(3):
+            out["foot_rotation_max_rad"] = max(out["foot_rotation_max_rad"], float(np.abs(run.phi[:, row]).max()))
+            row += 1
+    return out
+
+
 @dataclass
 class GaitResults:
     """The runs of the phases, one :class:`Results` each, and their mechanisms."""
@@ -82,6 +110,7 @@ class GaitResults:
     runs: list[Results]
     mechanisms: list[Mechanism] = field(default_factory=list)
     base_rows: int = 0
+    base_translations: int = 0  # the base task's first rows that are positions [m] (the rest [rad])
 
     @property
     def t(self) -> np.ndarray:
@@ -92,22 +121,59 @@ class GaitResults:
             t0 += ph.duration
         return np.concatenate(out)
 
-    def base_error(self) -> np.ndarray:
-        """||x - x_d|| of the base's task rows at every step [m or rad]."""
-        k = self.base_rows
-        return np.concatenate([np.linalg.norm(r.x[:-1, :k] - r.x_d[:-1, :k], axis=1) for r in self.runs])
+    def base_error(self, rows: slice | None = None) -> np.ndarray:
+        """||x - x_d|| of the base task's position rows at every step [m] (``rows``: others)."""
+        rows = slice(0, self.base_translations) if rows is None else rows
+        return np.concatenate([np.linalg.norm(r.x[:-1, rows] - r.x_d[:-1, rows], axis=1) for r in self.runs])
+
+    def combined(self) -> Results:
+        """One log of the whole motion: the state, the torques, the base task's rows as x and
+        x_d, the loops' residual as phi, and 6 wrench columns per contact of the catalog (zero
+        while it is off the ground)."""
+        first = self.mechanisms[0]
+        catalog = [c.frame for c in first.contact_catalog]
+        k, r = self.base_rows, sum(c.size for c in first.loops)
+        parts: dict[str, list[np.ndarray]] = {}
+        last = len(self.runs) - 1
+        for i, (run, pm) in enumerate(zip(self.runs, self.mechanisms)):
+            rows = slice(None) if i == last else slice(0, -1)  # (a phase's last row is the next one's first)
+            wrench = np.zeros((len(run.t[rows]), 6 * len(catalog)))
+            for j, c in enumerate(pm.contacts):
+                col = catalog.index(c.frame)
+                wrench[:, 6 * col:6 * col + 6] = run.contact_wrench[rows, 6 * j:6 * j + 6]
+            for name, value in (("q", run.q), ("qdot", run.qdot), ("tau_a", run.tau_a), ("x", run.x[:, :k]),
+                                ("x_d", run.x_d[:, :k]), ("phi", run.phi[:, :r]), ("tau_par_norm", run.tau_par_norm),
+                                ("tangential_error", run.tangential_error), ("status", run.status),
+                                ("assumption1_margin", run.assumption1_margin),
+                                ("actuation_margin", run.actuation_margin), ("task_margin", run.task_margin)):
+                parts.setdefault(name, []).append(value[rows])
+            parts.setdefault("contact_wrench", []).append(wrench)
+            parts.setdefault("t", []).append(run.t[rows] + sum(p.duration for p in self.phases[:i]))
+            # the passive estimate is of the phase's own passive joints: the same joints in every phase
+            parts.setdefault("qhat_p", []).append(run.qhat_p[rows])
+        columns = {name: np.concatenate(v) for name, v in parts.items()}
+        meta = dict(self.runs[0].meta)
+        meta.update(duration=float(sum(p.duration for p in self.phases)),
+                    phases=[{"name": p.name, "contacts": list(p.contacts), "duration_s": p.duration,
+                             "swing": p.swing} for p in self.phases])
+        return Results(first.name, first.passive.copy(), wall_time_s=float(sum(r.wall_time_s for r in self.runs)),
+                       meta=meta, **columns)
 
     def statuses(self) -> np.ndarray:
         return np.concatenate([r.status[:-1] for r in self.runs])
 
     def metrics(self) -> dict:
-        """Summary numbers: the base task's rms and largest error, the steps per status, the
-        least planned normal force [N]."""
+        """Summary numbers: the base task's rms and largest position error [m], its largest
+        rotation error [rad], the steps per status, the least planned normal force [N]."""
         e = self.base_error()
+        turn = self.base_error(slice(self.base_translations, self.base_rows))
         status, counts = np.unique(self.statuses(), return_counts=True)
         normals = [w[:, 2::6].min() for w in (r.contact_wrench for r in self.runs) if w.size]
+        feet = [contact_summary(r, m) for r, m in zip(self.runs, self.mechanisms)]
         return {"duration_s": float(sum(p.duration for p in self.phases)),
-                "base_error_rms": float(np.sqrt(np.mean(e**2))), "base_error_max": float(e.max()),
+                **{key: float(max(f[key] for f in feet)) for key in feet[0]},
+                "base_error_rms_m": float(np.sqrt(np.mean(e**2))), "base_error_max_m": float(e.max()),
+                "base_rotation_error_max_rad": float(turn.max()) if turn.size else 0.0,
                 "statuses": {str(s): int(c) for s, c in zip(status, counts)},
                 "least_normal_force_N": float(min(normals)) if normals else float("nan")}
 
@@ -136,7 +202,7 @@ def simulate_gait(mech: Mechanism, phases: Sequence[Phase], controller, rate: fl
     q = mech.home.copy() if q0 is None else np.asarray(q0, dtype=float).copy()
     qdot = np.zeros(mech.N)
     base = mech.tasks[mech.task_name()]
-    out = GaitResults(phases, [], [], base.size)
+    out = GaitResults(phases, [], [], base.size, len(base.translation) if isinstance(base, FrameTask) else 0)
     for ph in phases:
         pm = phase_mechanism(mech, ph, q, base)
         state = pm.project(q, qdot)  # a landing foot stops (its closure's velocity projected out)

@@ -192,7 +192,10 @@ def _feet(mech: Mechanism, s: MjcfSettings) -> dict[int, list[str]]:
         c = labels[contact.name]
         centre, R = _sole(mech, c, contact)
         joint = int(mech.model.frames[mech.model.getFrameId(c.frame_a)].parentJoint)
-        friction = f'friction="{contact.mu:.17g} 0.005 0.0001"'
+        # a flat foot's torsional friction as the controller's bound: mu min(L, W) / 4 [m] (condim 4)
+        torsion = contact.mu * min(contact.sole) / 4 if contact.kind == "6d" else 0.005
+        condim = 4 if contact.kind == "6d" else 3
+        friction = f'friction="{contact.mu:.17g} {torsion:.17g} 0.0001"'
         if contact.kind in ("6d", "planar-flat"):
             length, width = contact.sole
             half = np.array([length / 2, (width or length) / 2, CONTACT_THICKNESS / 2])
@@ -203,7 +206,7 @@ def _feet(mech: Mechanism, s: MjcfSettings) -> dict[int, list[str]]:
             pos = centre + R[:, 2] * POINT_RADIUS
             geom = (f'<geom name={quoteattr("foot_" + contact.frame)} type="sphere" size="{POINT_RADIUS:.17g}" '
                     f'pos="{_fmt(pos)}"')
-        out.setdefault(joint, []).append(geom + f' contype="1" conaffinity="0" condim="3" {friction} mass="0" '
+        out.setdefault(joint, []).append(geom + f' contype="1" conaffinity="0" condim="{condim}" {friction} mass="0" '
                                                 f'solref="{_fmt(s.contact_solref)}" rgba="0.9 0.5 0.1 1"/>')
     return out
 
