@@ -34,4 +34,4 @@ def test_the_cpp_unit_tests_pass(tmp_path):
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     done = subprocess.run([ctest, "--test-dir", str(build), "--output-on-failure"], capture_output=True, text=True)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    assert "100% tests passed, 0 tests failed out of 4" in done.stdout
+    assert "100% tests passed, 0 tests failed out of 5" in done.stdout

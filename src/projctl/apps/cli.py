@@ -30,8 +30,6 @@ def _load(name: str, floating: bool = False):
     path = Path(name)
     if path.exists():
         return load_robot(path, floating=True) if floating else load_robot(path)
-    from ..errors import InputError
-
     raise InputError(f"unknown mechanism {name!r}: use one of {mechanisms.names()} or a folder with robot.urdf "
                        "and robot.yaml")
 

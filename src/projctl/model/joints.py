@@ -255,13 +255,26 @@ def one_coordinate_model(model: pin.Model, conversions: Mapping[str, str] | None
                                                    pin.FrameType.JOINT), False)
 
     index = {0: 0}
-    for i, f in enumerate(list(model.frames)[1:], start=1):  # frame 0 is the universe, which pin.Model() made
+    # (frame 0 is the universe, which pin.Model() made) each frame after its parent frame: a
+    # model whose root joint was locked (buildReducedModel) can list a frame before its parent
+    order, placed, rest = [], {0}, list(range(1, len(model.frames)))
+    while rest:
+        ready = [i for i in rest if int(model.frames[i].parentFrame) in placed or int(model.frames[i].parentFrame) == i]
+        if not ready:  # a cycle cannot happen in a valid model; keep the order given
+            order += rest
+            break
+        order += ready
+        placed.update(ready)
+        rest = [i for i in rest if i not in placed]
+    for i in order:
+        f = model.frames[i]
         jid = last[int(f.parentJoint)]
         ensure(jid)
         kind = f.type
         if kind == pin.FrameType.JOINT and not new.existJointName(f.name):
             kind = pin.FrameType.OP_FRAME  # the rewritten joint's name stays, as a frame on its last sub-joint
-        index[i] = new.addFrame(pin.Frame(f.name, jid, index[int(f.parentFrame)], f.placement, kind, f.inertia), False)
+        index[i] = new.addFrame(pin.Frame(f.name, jid, index.get(int(f.parentFrame), 0), f.placement, kind, f.inertia),
+                                False)
         if kind == pin.FrameType.JOINT:
             frame_of[jid] = index[i]
     for jid in sorted(pending):
