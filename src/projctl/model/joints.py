@@ -257,15 +257,21 @@ def one_coordinate_model(model: pin.Model, conversions: Mapping[str, str] | None
     index = {0: 0}
     # (frame 0 is the universe, which pin.Model() made) each frame after its parent frame: a
     # model whose root joint was locked (buildReducedModel) can list a frame before its parent
-    order, placed, rest = [], {0}, list(range(1, len(model.frames)))
-    while rest:
-        ready = [i for i in rest if int(model.frames[i].parentFrame) in placed or int(model.frames[i].parentFrame) == i]
-        if not ready:  # a cycle cannot happen in a valid model; keep the order given
-            order += rest
-            break
-        order += ready
-        placed.update(ready)
-        rest = [i for i in rest if i not in placed]
+    order: list[int] = []
+    placed, deferred = {0}, []
+    for i in range(1, len(model.frames)):  # the given order wherever it already has parents first
+        deferred.append(i)
+        moved = True
+        while moved:
+            moved = False
+            for k in list(deferred):
+                parent = int(model.frames[k].parentFrame)
+                if parent in placed or parent == k:
+                    order.append(k)
+                    placed.add(k)
+                    deferred.remove(k)
+                    moved = True
+    order += deferred
     for i in order:
         f = model.frames[i]
         jid = last[int(f.parentJoint)]
