@@ -102,15 +102,28 @@ void ContactSet::update(const Mat& M, const Vec& h, const MatRef& A, const VecRe
     throw std::invalid_argument("contacts: A, Adot q_dot and h must be of the mechanism's sizes");
   // W lambda = A M^-1 (h - S^T tau_a) - Adot q_dot, W = A M^-1 A^T
   llt_.compute(M);
-  X_ = llt_.solve(A.transpose());  // M^-1 A^T (N x r)
+  X_ = A.transpose();
+  llt_.solveInPlace(X_);  // M^-1 A^T (N x r)
   W_.noalias() = A * X_;
-  cod_.compute(W_);
   y_.noalias() = X_.transpose() * h;
   y_ -= drift;
-  lam0_ = cod_.solve(y_);
   Xa_.resize(r, n);  // A M^-1 S^T: the motors' rows of M^-1 A^T
   for (Index i = 0; i < n; ++i) Xa_.col(i) = X_.row(active[static_cast<size_t>(i)]).transpose();
-  L_ = -cod_.solve(Xa_);
+  // W is positive definite where A has full row rank: its Cholesky factor; else (or where
+  // that factor is not trustworthy) the least-norm multipliers by a complete orthogonal
+  // decomposition
+  wllt_.compute(W_);
+  const bool definite = wllt_.info() == Eigen::Success &&
+                        wllt_.matrixLLT().diagonal().minCoeff() > 1e-7 * wllt_.matrixLLT().diagonal().maxCoeff();
+  if (definite) {
+    lam0_ = wllt_.solve(y_);
+    L_ = wllt_.solve(Xa_);
+  } else {
+    cod_.compute(W_);
+    lam0_ = cod_.solve(y_);
+    L_ = cod_.solve(Xa_);
+  }
+  L_ = -L_;
   ineq_.G.noalias() = D_ * L_;
   ineq_.g = e_;
   ineq_.g.noalias() -= D_ * lam0_;

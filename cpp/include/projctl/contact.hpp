@@ -81,7 +81,7 @@ class ContactSet {
   Vec lam0_;
   Mat L_;
   // buffers
-  Eigen::LLT<Mat> llt_;
+  Eigen::LLT<Mat> llt_, wllt_;
   Eigen::CompleteOrthogonalDecomposition<Mat> cod_;
   Mat X_, W_, Xa_, DW_;
   Vec y_;
