@@ -415,3 +415,29 @@ def test_simulate_runs_a_weight_shift_and_refuses_a_motion_without_feet(tmp_path
         assert main(["simulate", *argv, "--duration", "0.1", "--quiet", "--out", str(tmp_path / "x")]) != 0
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0]
+
+
+def test_a_centre_of_mass_task_is_pinocchios_and_tracks_on_two_feet():
+    """The CoM task's value and Jacobian are Pinocchio's centerOfMass and
+    jacobianCenterOfMass, its drift d/dt(J) q_dot the central difference of J q_dot along
+    q_dot; a stacked task (the CoM's x, y and the pelvis's rotation, d = 3) holds the robot."""
+    from projctl.model.frames import ComTask, FrameTask, StackedTask
+
+    mech = biped.build()
+    task = StackedTask((ComTask((0, 1)), FrameTask("base_body", None, translation=(), rotation=(2,))), name="com")
+    com = mech.with_model(mech.model, tasks={"com": task})
+    rng = np.random.default_rng(11)
+    q, qdot = com.home.copy(), rng.normal(size=com.N)
+    ts = com.evaluate(q, qdot).task("com")
+    data = com.model.createData()
+    np.testing.assert_allclose(ts.x[:2], pin.centerOfMass(com.model, data, q)[:2], atol=1e-15)
+    np.testing.assert_allclose(ts.Lambda[:2], pin.jacobianCenterOfMass(com.model, data, q)[:2], atol=1e-14)
+    eps = 1e-6
+    Jp = pin.jacobianCenterOfMass(com.model, data, q + eps * qdot)[:2]
+    Jm = pin.jacobianCenterOfMass(com.model, data, q - eps * qdot)[:2]
+    np.testing.assert_allclose(ts.Lambdadot_qdot[:2], (Jp - Jm) @ qdot / (2 * eps), atol=1e-7)
+    x0 = com.task_value(com.home)
+    target = MinimumJerk(x0, x0 + np.array([-0.03, 0.01, 0.0]), 1.0)
+    res = simulate(com, TrackingController(com, target, Kp=100.0, Kd=20.0), 1.2)
+    assert set(res.status) == {"ok"}
+    np.testing.assert_allclose(res.x[-1, :2], x0[:2] + [-0.03, 0.01], atol=2e-4)  # [m]

@@ -1,5 +1,6 @@
 #include "projctl/evaluator.hpp"
 
+#include <pinocchio/algorithm/center-of-mass.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -91,6 +92,12 @@ Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::Frame
         throw std::invalid_argument("coordinate map out of range");
       continue;
     }
+    if (mp.ia == kComMap) {
+      if (mp.nt < 1 || mp.nt > 3 || mp.nr != 0 || mp.row < 0 || mp.row + mp.nt > sizes_.rows)
+        throw std::invalid_argument("centre-of-mass map out of range");
+      com_ = true;
+      continue;
+    }
     if (mp.ia < 0 || mp.ia >= F || mp.ib >= F || mp.nt < 0 || mp.nt > 3 || mp.nr < 0 || mp.nr > 3 || mp.row < 0 ||
         mp.row + mp.nt + mp.nr > sizes_.rows)
       throw std::invalid_argument("frame map out of range");
@@ -164,6 +171,19 @@ void Evaluator::pass(const Vec& q, const Vec& v, int frames, Mode mode) {
     if (mode == Mode::Dynamics || mode == Mode::All)
       acc_[f] = pinocchio::getFrameAcceleration(model_, data_, fid, pinocchio::LOCAL);
   }
+  if (com_ && frames == sizes_.frames) {  // (a task pass: the centre of mass is a task's)
+    // after the frames: these passes place the joints again (the same q), and the drift's
+    // pass sets data.a to the accelerations at zero q_dd without gravity
+    if (mode == Mode::Placements) {
+      pinocchio::centerOfMass(model_, data_, q, false);
+    } else {
+      pinocchio::jacobianCenterOfMass(model_, data_, q, true);
+      if (mode == Mode::Dynamics || mode == Mode::All) {
+        pinocchio::centerOfMass(model_, data_, q, v, zero_, true);
+        com_drift_ = data_.acom[0];
+      }
+    }
+  }
 }
 
 void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives, Vec& val, Mat& jac,
@@ -191,6 +211,15 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
     if (mp.ia == kCoordinateMap) {  // x = q[i]: Jacobian e_i, no drift (the rows were zeroed)
       val(mp.row) = q_(mp.rc[0]);
       if (derivatives >= 1) jac(mp.row, mp.rc[0]) = 1.0;
+      continue;
+    }
+    if (mp.ia == kComMap) {  // x = S (c - pt)
+      const Eigen::Vector3d d = data_.com[0] - mp.pt;
+      for (int i = 0; i < mp.nt; ++i) {
+        val(mp.row + i) = mp.S.row(i).dot(d);
+        if (derivatives >= 1) jac.row(mp.row + i).noalias() = mp.S.row(i) * data_.Jcom;
+        if (derivatives >= 2) drift(mp.row + i) = mp.S.row(i).dot(com_drift_);
+      }
       continue;
     }
     const bool has_b = mp.ib >= 0;

@@ -23,6 +23,9 @@ namespace projctl {
 /// ia = kCoordinateMap: not a frame map but one joint coordinate, x = q[rc[0]] (one row,
 /// nt = 1, nr = 0; Jacobian row e_rc[0], no drift): a joint task such as x = q_a.
 constexpr int kCoordinateMap = -2;
+/// ia = kComMap: the centre of mass c, x = S (c - pt) [m] (nt rows, nr = 0): its Jacobian
+/// S J_com and its drift S a_com(q, q_dot, 0), from Pinocchio's centre-of-mass algorithms.
+constexpr int kComMap = -3;
 
 struct FrameMap {
   int ia = 0, ib = -1, nt = 0, nr = 0, row = 0;
@@ -109,6 +112,8 @@ class Evaluator {
   // as runs of (first, length)): a leg's frame moves with its leg's joints only.
   std::vector<std::vector<std::pair<Eigen::Index, Eigen::Index>>> spans_;
   bool mimic_ = false;  // a mimic joint: Pinocchio adds into its mimicked column (see pass)
+  bool com_ = false;    // a centre-of-mass map: the pass also computes c, J_com and a_com
+  Eigen::Vector3d com_drift_ = Eigen::Vector3d::Zero();
 };
 
 /// log3(E) = theta u [rad] for a rotation E, |theta| <= pi (the rotation vector of a frame map). A

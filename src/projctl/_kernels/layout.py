@@ -45,6 +45,8 @@ def __getattr__(name: str):
 
 COORDINATE_MAP = -2
 """``ia`` of a coordinate map, x = q[rc0] (a joint task's row; ``kCoordinateMap`` in C++)."""
+COM_MAP = -3
+"""``ia`` of the centre-of-mass map, x = S (c - pt) (``kComMap`` in C++)."""
 
 
 class FramePlan(NamedTuple):

@@ -20,6 +20,7 @@ exactly what it means to the collection's own loader):
     tasks:             # first one is the default task
       A: {frame: A, translation: [0, 1]}        # frame-point position (optionally rotation: [...])
       motors: {joints: [mot1, mot2]}            # x = q of these joints
+      balance: {com: [0, 1]}                    # the centre of mass's x, y [m]
     gravity: [0, -9.81, 0]   # [m/s^2]; default: the URDF convention -9.81 along z
     home: [q1, q2, ...]      # or {joint_name: value}; default: the neutral pose, projected onto phi = 0
     torque_limit: 3.2        # [N m], scalar or one per motor
@@ -70,7 +71,7 @@ import yaml
 from ..core import yamlfile
 from ..core.tolerance import SINGULAR_MARGIN
 from ..errors import AssemblyError, ModelError
-from .frames import Closure, FrameTask, JointTask, Task
+from .frames import Closure, ComTask, FrameTask, JointTask, Task
 from .assembly import assemblies
 from .diagnostics import closure_hints, format_loops, open_loops
 from .joints import CONVERSIONS, needs_rewrite, one_coordinate_model
@@ -308,6 +309,11 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
                     raise ModelError(f"{where(key)}: unknown joint {j!r}")
                 ids.append(model.joints[model.getJointId(j)].idx_q)
             tasks[str(tname)] = JointTask(tuple(ids), name=str(tname))
+        elif "com" in entry:
+            try:
+                tasks[str(tname)] = ComTask(_components(where, key + ".com", entry["com"], (0, 1, 2)), name=str(tname))
+            except ModelError as exc:
+                raise ModelError(f"{where(key)}: {exc}") from exc
         elif "frame" in entry:
             try:
                 tasks[str(tname)] = FrameTask(str(entry["frame"]), None,
@@ -318,7 +324,8 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
             except ModelError as exc:
                 raise ModelError(f"{where(key)}: {exc}") from exc
         else:
-            raise ModelError(f"{where(key)} needs 'frame: F' (a frame point) or 'joints: [...]'")
+            raise ModelError(f"{where(key)} needs 'frame: F' (a frame point), 'joints: [...]' or 'com: [...]' (the "
+                             "centre of mass's components)")
 
     motors = _names(where, "name_mot", description.get("name_mot"))
     if not motors:

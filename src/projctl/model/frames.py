@@ -114,18 +114,58 @@ class JointTask:
 
 
 @dataclass(frozen=True)
+class ComTask:
+    """The task x = S R_ref^T (c - p): components of the mechanism's centre of mass c [m]
+    (Pinocchio's, of every body), in world axes by default, from the point ``origin``.
+
+    Args:
+        translation: the components (0 = x, 1 = y, 2 = z) of R_ref^T (c - origin).
+        axes: R_ref, the reference axes in world (identity by default).
+        origin: the point p [m] the centre of mass is taken from (the world's origin).
+        name: a label.
+    """
+
+    translation: tuple[int, ...] = (0, 1, 2)
+    axes: np.ndarray = field(default_factory=lambda: np.eye(3))
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    name: str = "com"
+
+    def __post_init__(self) -> None:
+        comps = _components("translation", self.translation)
+        if not comps:
+            raise ModelError(f"task {self.name!r}: a centre-of-mass task needs at least one translation component")
+        object.__setattr__(self, "translation", comps)
+        axes = np.asarray(self.axes, dtype=float)
+        if axes.shape != (3, 3) or not np.allclose(axes.T @ axes, np.eye(3), atol=1e-9):
+            raise ModelError(f"axes of task {self.name!r} must be a 3 x 3 rotation matrix")
+        object.__setattr__(self, "axes", axes)
+        origin = tuple(float(x) for x in np.ravel(self.origin))
+        if len(origin) != 3 or not all(np.isfinite(origin)):
+            raise ModelError(f"origin of task {self.name!r} must be a point [x, y, z] [m]")
+        object.__setattr__(self, "origin", origin)
+
+    @property
+    def size(self) -> int:
+        return len(self.translation)
+
+    @property
+    def label(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True)
 class StackedTask:
     """Several frame tasks tracked as one: their rows stacked in order (the pelvis pose and a
     swing foot's, say). The law tracks every row together, exactly where the degrees of
     freedom allow; the gains, one per row, weigh them."""
 
-    parts: tuple[FrameTask, ...]
+    parts: tuple[FrameTask | ComTask, ...]
     name: str = "stacked"
 
     def __post_init__(self) -> None:
         parts = tuple(self.parts)
-        if not parts or not all(isinstance(p, FrameMap) for p in parts):
-            raise ModelError(f"task {self.name!r}: parts must be one or more frame tasks")
+        if not parts or not all(isinstance(p, (FrameMap, ComTask)) for p in parts):
+            raise ModelError(f"task {self.name!r}: parts must be one or more frame or centre-of-mass tasks")
         object.__setattr__(self, "parts", parts)
 
     @property
@@ -137,4 +177,4 @@ class StackedTask:
         return self.name
 
 
-Task = FrameTask | JointTask | StackedTask
+Task = FrameTask | JointTask | ComTask | StackedTask

@@ -28,7 +28,7 @@ from ..core.tolerance import DEFAULT_RTOL
 from ..core.validation import as_vector, choice, positive_limits
 from ..errors import InputError, ModelError
 from .drives import MotorFriction
-from .frames import FrameMap, JointTask, StackedTask, Task
+from .frames import ComTask, FrameMap, JointTask, StackedTask, Task
 from .joints import JointChart, needs_rewrite, one_coordinate_model
 from .plan import EvaluationPlan, build_plan
 from .state import ConsistentState, State, TaskState
@@ -140,6 +140,8 @@ class Mechanism:
                         raise ModelError(f"task {tname!r}: coordinate {coord} outside 0..{self.N - 1}")
             else:
                 for part in t.parts if isinstance(t, StackedTask) else (t,):
+                    if isinstance(part, ComTask):
+                        continue
                     self._frame_id(part.frame_a, f"task {tname!r}", frame_ids)
                     if part.frame_b is not None:
                         self._frame_id(part.frame_b, f"task {tname!r}", frame_ids)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.layout import COORDINATE_MAP, FramePlan, PlanSizes
-from .frames import FrameMap, JointTask, StackedTask, Task
+from .._kernels.layout import COM_MAP, COORDINATE_MAP, FramePlan, PlanSizes
+from .frames import ComTask, FrameMap, JointTask, StackedTask, Task
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,13 @@ def build_plan(frame_id: Mapping[str, int], closures: Sequence[FrameMap], tasks:
         if isinstance(fm, int):  # x = q[fm] (COORDINATE_MAP): one row, Jacobian e_fm, no drift
             ints[k, :6] = (COORDINATE_MAP, -1, 1, 0, offset, fm)
             offset += 1
+            continue
+        if isinstance(fm, ComTask):  # x = S (c - origin): its rows, no frame
+            ints[k, :5] = (COM_MAP, -1, fm.size, 0, offset)
+            S[k, : fm.size] = fm.axes.T[list(fm.translation)]
+            Rt[k] = np.eye(3)
+            pt[k] = fm.origin
+            offset += fm.size
             continue
         ia = slot(fm.frame_a)
         ib = -1 if fm.frame_b is None else slot(fm.frame_b)
