@@ -20,6 +20,7 @@ from projctl.mechanisms import biped
 from projctl.model.legged import Contact, base_coordinates, floating, stand, switch
 from projctl.simulation.gait import Phase, phase_mechanism, simulate_gait
 from projctl.simulation.loop import simulate
+from projctl.testing.robots import two_leg_robot, two_leg_yaml
 
 G = 9.81
 
@@ -302,48 +303,6 @@ def test_contacts_are_checked_by_name():
         floating(mech)
 
 
-def _legs_urdf(root_floating: bool = False) -> str:
-    """Two 6-joint legs (hip z, x, y, knee, ankle y, x) under an 8 kg pelvis, soles 5 cm below
-    the ankles; with ``root_floating`` the pelvis hangs from the world by a URDF floating joint."""
-    def link(name, mass, com=(0, 0, 0), inertia=0.005):
-        return (f'<link name="{name}"><inertial><origin xyz="{com[0]} {com[1]} {com[2]}"/><mass value="{mass}"/>'
-                f'<inertia ixx="{inertia}" iyy="{inertia}" izz="{inertia}" ixy="0" ixz="0" iyz="0"/></inertial></link>')
-
-    def joint(name, parent, child, xyz, axis):
-        return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
-                f'<origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/><axis xyz="{axis}"/>'
-                '<limit lower="-3" upper="3" effort="100" velocity="10"/></joint>')
-
-    parts = ['<robot name="legs">', link("pelvis", 8.0, inertia=0.1)]
-    if root_floating:
-        parts += ['<link name="world"/>', '<joint name="root" type="floating"><parent link="world"/>'
-                  '<child link="pelvis"/></joint>']
-    for side, y in (("l", 0.1), ("r", -0.1)):
-        chain = [("hip_z", (0, y, -0.05), "0 0 1", 0.5, (0, 0, 0)), ("hip_x", (0, 0, 0), "1 0 0", 0.5, (0, 0, 0)),
-                 ("hip_y", (0, 0, 0), "0 1 0", 1.5, (0, 0, -0.2)), ("knee", (0, 0, -0.4), "0 1 0", 1.0, (0, 0, -0.2)),
-                 ("ankle_y", (0, 0, -0.4), "0 1 0", 0.3, (0, 0, 0)), ("ankle_x", (0, 0, 0), "1 0 0", 0.5, (0, 0, -0.03))]
-        parent = "pelvis"
-        for name, xyz, axis, mass, com in chain:
-            child = f"{side}_{name}_link"
-            parts += [link(child, mass, com), joint(f"{side}_{name}", parent, child, xyz, axis)]
-            parent = child
-        parts += [f'<link name="{side}_sole"/>', f'<joint name="{side}_sole_fix" type="fixed"><parent link="{parent}"/>'
-                  f'<child link="{side}_sole"/><origin xyz="0 0 -0.05"/></joint>']
-    return "\n".join(parts + ["</robot>"])
-
-
-LEGS_YAML = """closed_loop: []
-type: []
-name_mot: [l_hip_z, l_hip_x, l_hip_y, l_knee, l_ankle_y, l_ankle_x, r_hip_z, r_hip_x, r_hip_y, r_knee, r_ankle_y, r_ankle_x]
-home: {l_hip_y: -0.6, l_knee: 1.2, l_ankle_y: -0.6, r_hip_y: -0.6, r_knee: 1.2, r_ankle_y: -0.6}
-torque_limit: 150
-"""
-LEGS_CONTACTS = """contacts:
-  - {frame: l_sole, type: 6d, sole: [0.2, 0.1], mu: 0.8, min_normal: 10}
-  - {frame: r_sole, type: 6d, sole: [0.2, 0.1], mu: 0.8, min_normal: 10}
-"""
-
-
 def _flat_excess(w: np.ndarray, contacts) -> float:
     """The largest excess [N] of a flat foot's wrench over the exact cone, the floor, the sole
     and the yaw bound (by hand; the planned pyramid and the margin lie inside them)."""
@@ -364,10 +323,7 @@ def test_a_robot_file_stands_on_its_contacts(tmp_path, declared):
     from projctl.apps.motions import sway
     from projctl.model.files import load_robot
 
-    (tmp_path / "robot.urdf").write_text(_legs_urdf(root_floating=declared == "urdf"))
-    (tmp_path / "robot.yaml").write_text(LEGS_YAML + ("floating: true\n" if declared == "key" else "")
-                                         + LEGS_CONTACTS)
-    mech = load_robot(tmp_path)
+    mech = load_robot(two_leg_robot(tmp_path, root_floating=declared == "urdf"))
     assert mech.floating and mech.coordinate_names[:6] == [f"base_{a}" for a in ("px", "py", "pz", "rz", "ry", "rx")]
     assert [c.frame for c in mech.contacts] == ["l_sole", "r_sole"] and mech.projection(mech.home).d == 6
     for frame in ("l_sole", "r_sole"):
@@ -385,16 +341,16 @@ def test_a_robot_file_stands_on_its_contacts(tmp_path, declared):
 def test_robot_file_contacts_are_checked_by_key(tmp_path):
     from projctl.model.files import load_robot
 
-    (tmp_path / "robot.urdf").write_text(_legs_urdf())
-    cases = [(LEGS_CONTACTS, "contacts are feet on the ground of a floating base"),
-             ("floating: true\n", "a floating base stands on its feet: give 'contacts:'"),
-             ("floating: yes please\n", "floating must be true or false"),
-             ("floating: true\ncontacts:\n  - {frame: l_sole, type: 6d, sole: [0.2, 0.1], grip: 2}\n",
+    two_leg_robot(tmp_path)
+    cases = [(two_leg_yaml(floating=False), "contacts are feet on the ground of a floating base"),
+             (two_leg_yaml(contacts=False), "a floating base stands on its feet: give 'contacts:'"),
+             (two_leg_yaml(False, False, "floating: yes please\n"), "floating must be true or false"),
+             (two_leg_yaml(True, False, "contacts:\n  - {frame: l_sole, type: 6d, sole: [0.2, 0.1], grip: 2}\n"),
               "keys projctl does not read: \\['grip'\\]"),
-             ("floating: true\ncontacts:\n  - {frame: l_sole, type: 6d}\n", "needs a sole"),
-             ("floating: true\ncontacts:\n  - {frame: nowhere, type: 3d}\n", "unknown frame")]
-    for extra, message in cases:
-        (tmp_path / "robot.yaml").write_text(LEGS_YAML + extra)
+             (two_leg_yaml(True, False, "contacts:\n  - {frame: l_sole, type: 6d}\n"), "needs a sole"),
+             (two_leg_yaml(True, False, "contacts:\n  - {frame: nowhere, type: 3d}\n"), "unknown frame")]
+    for text, message in cases:
+        (tmp_path / "robot.yaml").write_text(text)
         with pytest.raises(ModelError, match=message):
             load_robot(tmp_path)
 
