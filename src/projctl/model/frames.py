@@ -24,6 +24,14 @@ import pinocchio as pin
 from ..errors import ModelError
 
 
+def _rotation(what: str, axes: object) -> np.ndarray:
+    """A 3 x 3 rotation matrix, checked (ModelError names ``what``)."""
+    out = np.asarray(axes, dtype=float)
+    if out.shape != (3, 3) or not np.allclose(out.T @ out, np.eye(3), atol=1e-9):
+        raise ModelError(f"{what} must be a 3 x 3 rotation matrix")
+    return out
+
+
 def _components(name: str, comps: Sequence[int]) -> tuple[int, ...]:
     try:
         out = tuple(int(c) for c in comps)
@@ -60,10 +68,7 @@ class FrameMap:
     def __post_init__(self) -> None:
         object.__setattr__(self, "translation", _components("translation", self.translation))
         object.__setattr__(self, "rotation", _components("rotation", self.rotation))
-        axes = np.asarray(self.axes, dtype=float)
-        if axes.shape != (3, 3) or not np.allclose(axes.T @ axes, np.eye(3), atol=1e-9):
-            raise ModelError(f"axes of {self.label} must be a 3 x 3 rotation matrix")
-        object.__setattr__(self, "axes", axes)
+        object.__setattr__(self, "axes", _rotation(f"axes of {self.label}", self.axes))
         if not isinstance(self.target, pin.SE3):
             raise ModelError(f"target of {self.label} must be a pinocchio.SE3")
         if self.size == 0:
@@ -111,8 +116,6 @@ class JointTask:
         return self.name
 
 
-
-
 @dataclass(frozen=True)
 class ComTask:
     """The task x = S R_ref^T (c - p): components of the mechanism's centre of mass c [m]
@@ -135,10 +138,7 @@ class ComTask:
         if not comps:
             raise ModelError(f"task {self.name!r}: a centre-of-mass task needs at least one translation component")
         object.__setattr__(self, "translation", comps)
-        axes = np.asarray(self.axes, dtype=float)
-        if axes.shape != (3, 3) or not np.allclose(axes.T @ axes, np.eye(3), atol=1e-9):
-            raise ModelError(f"axes of task {self.name!r} must be a 3 x 3 rotation matrix")
-        object.__setattr__(self, "axes", axes)
+        object.__setattr__(self, "axes", _rotation(f"axes of task {self.name!r}", self.axes))
         origin = tuple(float(x) for x in np.ravel(self.origin))
         if len(origin) != 3 or not all(np.isfinite(origin)):
             raise ModelError(f"origin of task {self.name!r} must be a point [x, y, z] [m]")

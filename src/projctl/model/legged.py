@@ -229,6 +229,8 @@ def floating(mech: Mechanism, base: str = "base", planar: bool = False,
     """
     if mech.floating:
         raise ModelError(f"mechanism {mech.name!r} already has a floating base")
+    if mech.model.existFrame(f"{base}_body") or mech.model.existJointName(base):
+        raise ModelError(f"the mechanism already has a joint or frame named {base!r}: give floating() another base")
     root = pin.Model()
     root.name = mech.model.name
     root.gravity = mech.model.gravity
@@ -236,8 +238,6 @@ def floating(mech: Mechanism, base: str = "base", planar: bool = False,
                           base)
     root.appendBodyToJoint(joint, pin.Inertia.Zero() if inertia is None else inertia, pin.SE3.Identity())
     frame = root.addFrame(pin.Frame(f"{base}_body", joint, 0, pin.SE3.Identity(), pin.FrameType.BODY))
-    if mech.model.existFrame(f"{base}_body") or mech.model.existJointName(base):
-        raise ModelError(f"the mechanism already has a joint or frame named {base!r}: give floating() another base")
     joined = pin.appendModel(root, mech.model, frame, pin.SE3.Identity())
     joined.gravity = mech.model.gravity  # (appendModel keeps the default gravity)
     model, chart = one_coordinate_model(joined)
@@ -286,7 +286,7 @@ def stand(mech: Mechanism, contacts: Sequence[Contact], active: Sequence[str] | 
     Raises:
         ModelError: an unknown frame, a contact named twice, an active frame without a contact.
     """
-    if mech.chart is None or mech.chart.floating is None:
+    if not mech.floating:
         mech = floating(mech)
     contacts = tuple(contacts)
     frames = [c.frame for c in contacts]
