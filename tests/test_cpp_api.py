@@ -10,6 +10,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+from projctl.control.trajectory import Constant
 import pytest
 
 import projctl
@@ -147,3 +149,6 @@ def test_export_refuses_what_cpp_cannot_run():
     assert isinstance(sched.preloads[0], Preload)
     with pytest.raises(InputError, match="TrackingController"):
         description_text("not a controller")  # type: ignore[arg-type]
+    biped = mechanisms.load("biped")
+    with pytest.raises(InputError, match="stands on contacts"):
+        description_text(TrackingController(biped, Constant(biped.task_value(biped.home)), Kp=100.0, Kd=20.0))

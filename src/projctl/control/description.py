@@ -49,7 +49,8 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
 
     Raises:
         InputError: the controller's step is not the compiled one (the "assemble"
-            estimator, a baseline form), or its preload is a schedule of patterns by time.
+            estimator, a baseline form), its preload is a schedule of patterns by time, or
+            its mechanism stands on contacts (not in the description yet).
     """
     if not isinstance(controller, TrackingController):
         raise InputError(f"controller must be a TrackingController, got {type(controller).__name__}")
@@ -63,6 +64,9 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
                          "patterns by time: export one pattern (a Preload) or run the schedule from Python")
     if not duration > 0.0:
         raise InputError(f"duration must be positive [s], got {duration!r}")
+    if controller.mechanism.contacts:
+        raise InputError(f"{controller.mechanism.name!r} stands on contacts, which the C++ description does not carry "
+                         "yet: its exported controller would not keep the feet in their cones; run it from Python")
     mech = controller.mechanism
     plan = mech.plan
     sizes = plan.sizes(controller.task)

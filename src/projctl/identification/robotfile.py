@@ -166,7 +166,15 @@ def description(mech: Mechanism) -> dict:
 
 
 def write_robot(mech: Mechanism, folder: str | Path, header: str = "") -> Path:
-    """Write ``robot.urdf`` and ``robot.yaml`` of the mechanism into ``folder`` (made if needed)."""
+    """Write ``robot.urdf`` and ``robot.yaml`` of the mechanism into ``folder`` (made if needed).
+
+    Raises:
+        InputError: the mechanism stands on contacts (its floating base and feet are not
+            written to robot files yet).
+    """
+    if mech.floating:
+        raise InputError(f"{mech.name!r} stands on a floating base: its robot files (floating: true, contacts:) are "
+                         "not written yet; write them by hand (docs/legged.md)")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     from ..simulation.storage import write_text_atomic
