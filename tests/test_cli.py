@@ -299,3 +299,26 @@ def test_a_robot_files_controller_gains_are_simulates_defaults(tmp_path, capsys)
     (folder / "robot.yaml").write_text(yaml.safe_dump(spec))
     with pytest.raises(projctl.ModelError, match=r"controller.kp must be > 0"):
         projctl.load_robot(folder)
+
+
+def test_simulate_reports_positions_angles_and_efforts_in_their_units(tmp_path, capsys):
+    """A joint-space task is in rad (printed in mrad, never mm); a pose task's positions and
+    angles are reported apart; prismatic motors' efforts are in N (metrics.json says which)."""
+    import json
+
+    from projctl.testing.robots import two_leg_robot, two_leg_yaml
+
+    folder = two_leg_robot(tmp_path / "legs")
+    (folder / "robot.yaml").write_text(two_leg_yaml(floating=False, contacts=False))  # fixed base: x = q_a [rad]
+    assert main(["simulate", str(folder), "--duration", "0.2", "--quiet", "--out", str(tmp_path / "a")]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert "mrad" in line and " mm" not in line
+    metrics = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    assert set(metrics["task_units"]) == {"rad"} and set(metrics["tracking_error_by_unit"]) == {"rad"}
+    assert set(metrics["motor_units"]) == {"N m"}
+    assert main(["simulate", "biped", "--duration", "0.2", "--quiet", "--out", str(tmp_path / "b")]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert "(positions)" in line and "(angles)" in line
+    assert main(["simulate", "stewart", "--duration", "0.1", "--quiet", "--out", str(tmp_path / "c")]) == 0
+    metrics = json.loads((tmp_path / "c" / "metrics.json").read_text())
+    assert set(metrics["motor_units"]) == {"N"} and "] N," in capsys.readouterr().out

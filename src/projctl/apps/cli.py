@@ -306,7 +306,10 @@ def cmd_simulate(args) -> int:
         res.save_npz(out / "log.npz")
         res.save_csv(out / "log.csv")
         source = args.name if args.name in mechanisms.names() else str(Path(args.name).resolve())
+        task_units = mech.task_units(None if args.motion == "weight-shift" else ctrl.task)
         metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
+                   "task_units": list(task_units), "motor_units": list(mech.motor_units),
+                   "tracking_error_by_unit": res.errors_by_unit(task_units),
                    "kp": float(np.mean(np.diag(ctrl.Kp))), "kd": float(np.mean(np.diag(ctrl.Kd))),
                    "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
                    "plant": args.plant, "motion": args.motion, **legged}
@@ -318,15 +321,14 @@ def cmd_simulate(args) -> int:
             write_atomic(out / f"{name}.png", functools.partial(Path.write_bytes, data=png))
         if args.html:
             view(out)
-        error = (f"final error {metrics['tracking_error_final_m'] * 1e3:.4f} mm" if args.law == "setpoint" else
-                 f"rms error {metrics['tracking_error_rms_m'] * 1e3:.4f} mm, max {metrics['tracking_error_max_m'] * 1e3:.4f} mm")
+        error = _errors_in_words(metrics["tracking_error_by_unit"], args.law == "setpoint")
         if "base_error_rms_m" in legged:  # (a gait's task rows mix positions and angles: the base's position)
             error = (f"base position rms error {legged['base_error_rms_m'] * 1e3:.4f} mm, max "
                      f"{legged['base_error_max_m'] * 1e3:.4f} mm, rotation max "
                      f"{legged['base_rotation_error_max_rad'] * 1e3:.3f} mrad")
         print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
-              f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor torque (force) "
-              f"{np.round(metrics['torque_peak_Nm'], 3).tolist()} N m (N), {metrics['wall_time_s']:.2f} s wall")
+              f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor efforts "
+              f"{_efforts_in_words(metrics['torque_peak_Nm'], mech.motor_units)}, {metrics['wall_time_s']:.2f} s wall")
         if legged:
             excess = legged["planned_wrench_excess_max_N"]
             print(f"feet: largest slip {legged['foot_slip_max_m'] * 1e3:.3f} mm, lift {legged['foot_lift_max_m'] * 1e3:.3f} "
@@ -339,6 +341,27 @@ def cmd_simulate(args) -> int:
         return 0
     finally:
         out.release()
+
+
+def _errors_in_words(by_unit: dict, final: bool) -> str:
+    """The tracking error of positions [mm] and of angles [mrad] apart, in words."""
+    words = {"m": ("mm", "positions"), "rad": ("mrad", "angles")}
+    parts = []
+    for unit, e in by_unit.items():
+        shown, what = words[unit]
+        parts.append(f"final error {e['final'] * 1e3:.4f} {shown}" if final else
+                     f"rms error {e['rms'] * 1e3:.4f} {shown}, max {e['max'] * 1e3:.4f} {shown}")
+        if len(by_unit) > 1:
+            parts[-1] += f" ({what})"
+    return "; ".join(parts)
+
+
+def _efforts_in_words(peaks: list[float], units: tuple[str, ...]) -> str:
+    """The motors' peak efforts with their units: one unit after the list where all share it."""
+    values = np.round(peaks, 3).tolist()
+    if len(set(units)) == 1:
+        return f"{values} {units[0]}"
+    return "[" + ", ".join(f"{v} {u}" for v, u in zip(values, units)) + "]"
 
 
 def cmd_backlash(args) -> int:

@@ -200,6 +200,26 @@ class Mechanism:
         """Whether the mechanism stands on a floating base (a free-flyer root)."""
         return self.chart is not None and self.chart.floating is not None
 
+    def task_units(self, name: str | None = None) -> tuple[str, ...]:
+        """The unit of each row of a task: "m" for a position or a prismatic joint's
+        coordinate, "rad" for a rotation or a revolute joint's angle."""
+        task = self.tasks[self.task_name(name)]
+        parts = task.parts if isinstance(task, StackedTask) else (task,)
+        out: list[str] = []
+        for part in parts:
+            if isinstance(part, JointTask):
+                out += ["rad" if self.revolute[c] else "m" for c in part.coordinates]
+            elif isinstance(part, ComTask):
+                out += ["m"] * part.size
+            else:
+                out += ["m"] * len(part.translation) + ["rad"] * len(part.rotation)
+        return tuple(out)
+
+    @property
+    def motor_units(self) -> tuple[str, ...]:
+        """The unit of each motor's effort: "N m" for a revolute joint, "N" for a prismatic one."""
+        return tuple("N m" if self.revolute[i] else "N" for i in self.active)
+
     @property
     def active_names(self) -> list[str]:
         return [self.coordinate_names[i] for i in self.active]

@@ -82,6 +82,23 @@ class Results:
             "wall_time_s": self.wall_time_s,
         }
 
+    def errors_by_unit(self, units: tuple[str, ...] | list[str]) -> dict[str, dict[str, float]]:
+        """The tracking error of the task's rows of each unit apart (``units``: one per row,
+        e.g. :meth:`projctl.model.mechanism.Mechanism.task_units`): for "m" and "rad", the rms,
+        largest and final ||x - x_d|| of those rows [m] or [rad]. Positions and angles are
+        never added together."""
+        units = list(units)
+        if len(units) != self.x.shape[1]:
+            raise ValueError(f"units must give one unit per task row ({self.x.shape[1]}), got {len(units)}")
+        out: dict[str, dict[str, float]] = {}
+        for unit in dict.fromkeys(units):
+            rows = [i for i, u in enumerate(units) if u == unit]
+            e = np.linalg.norm(self.x[:, rows] - self.x_d[:, rows], axis=1)
+            out[unit] = {"rms": float(np.sqrt(np.mean(e**2))) if len(self) else float("nan"),
+                         "max": float(e.max()) if len(self) else float("nan"),
+                         "final": float(e[-1]) if len(self) else float("nan")}
+        return out
+
     def settle_time(self, signal: np.ndarray, threshold: float) -> float:
         """First time [s] after which ``signal`` stays below ``threshold`` (nan if never)."""
         above = np.flatnonzero(signal >= threshold)
