@@ -317,7 +317,8 @@ def cmd_simulate(args) -> int:
         from ..simulation.storage import write_atomic
         from .replay import run_figures, view
 
-        for name, png in run_figures(res.arrays(), ctrl.torque_limit, ctrl.singular_margin):
+        for name, png in run_figures(res.arrays(), ctrl.torque_limit, ctrl.singular_margin, task_units,
+                                     mech.motor_units):
             write_atomic(out / f"{name}.png", functools.partial(Path.write_bytes, data=png))
         if args.html:
             view(out)

@@ -329,39 +329,77 @@ def _near_spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     return spans
 
 
-def run_figures(log: dict, limit: np.ndarray | None,
-                margin: float = DEFAULT_SINGULAR_MARGIN) -> list[tuple[str, bytes]]:
+MANY = 8
+"""Above this many series a figure colours them by index with a colorbar, not a legend."""
+
+
+def _series(ax, count: int, label) -> list:
+    """The colours of ``count`` series; above :data:`MANY`, a colour map with its colorbar
+    (index from 1) stands for the legend, which ``label(i)`` would otherwise give."""
+    if count <= MANY:
+        return [None] * count
+    cmap = plt.get_cmap("viridis")
+    norm = plt.Normalize(1, count)
+    plt.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, label=label(None), pad=0.01)
+    return [cmap(norm(i + 1)) for i in range(count)]
+
+
+def _units_text(units) -> str:
+    return ", ".join(dict.fromkeys(units)) if units else "m or rad"
+
+
+def run_figures(log: dict, limit: np.ndarray | None, margin: float = DEFAULT_SINGULAR_MARGIN,
+                task_units: tuple[str, ...] | None = None,
+                motor_units: tuple[str, ...] | None = None) -> list[tuple[str, bytes]]:
     """The figures a user looks at first, as PNG bytes by name: ``tracking`` (the task and its
     error), ``torques`` (the motor torques with their limits), ``margins`` (the three margins
-    along the run, near-singular stretches shaded). ``projctl simulate`` writes them."""
+    along the run, near-singular stretches shaded). ``projctl simulate`` writes them.
+
+    ``task_units`` and ``motor_units`` (one per task row, one per motor: "m", "rad"; "N m",
+    "N") label the axes; the error of positions and of angles is drawn apart. Above
+    :data:`MANY` series, a colour map and its colorbar replace the legend."""
     t = log["t"]
     status = np.asarray(log["status"]).astype(str)
     spans = _near_spans(t, status == "near-singular")
     out = []
     fig, axes = plt.subplots(2, 1, figsize=(6, 4.2), sharex=True)
     x, xd = log["x"], log["x_d"]
-    for i in range(x.shape[1]):
-        axes[0].plot(t, x[:, i], lw=1.2, label=f"x{i}")
+    k = x.shape[1]
+    units = list(task_units) if task_units is not None and len(task_units) == k else None
+    colours = _series(axes[0], k, lambda i: "task row")
+    for i in range(k):
+        axes[0].plot(t, x[:, i], lw=1.2, color=colours[i], label=f"x{i}" + (f" [{units[i]}]" if units else ""))
         axes[0].plot(t, xd[:, i], "k--", lw=0.8)
-    axes[0].set_ylabel("task x, x_d (dashed)")
-    if x.shape[1]:
+    axes[0].set_ylabel(f"task x, x_d (dashed) [{_units_text(units)}]")
+    if 0 < k <= MANY:
         axes[0].legend(fontsize=7, ncol=4)
-    axes[1].semilogy(t, np.maximum(np.linalg.norm(x - xd, axis=1), 1e-12), lw=1.0)
-    axes[1].set_ylabel("||x - x_d||")
+    groups = {u: [i for i in range(k) if units[i] == u] for u in dict.fromkeys(units)} if units else {"": list(range(k))}
+    for unit, rows in groups.items():
+        e = np.linalg.norm(x[:, rows] - xd[:, rows], axis=1)
+        axes[1].semilogy(t, np.maximum(e, 1e-12), lw=1.0, label=f"positions [{unit}]" if unit == "m" else
+                         f"angles [{unit}]" if unit == "rad" else None)
+    axes[1].set_ylabel(f"||x - x_d|| [{_units_text(units)}]")
+    if len(groups) > 1:
+        axes[1].legend(fontsize=7)
     axes[1].set_xlabel("t [s]")
     axes[0].set_title("Does it track? The task and its error")
     out.append(("tracking", _figure_png(fig)))
     fig, ax = plt.subplots(figsize=(6, 3))
     tau = log["tau_a"]
-    for i in range(tau.shape[1]):
-        line, = ax.plot(t, tau[:, i], lw=1.0, label=f"motor {i + 1}")
+    n = tau.shape[1]
+    motors = list(motor_units) if motor_units is not None and len(motor_units) == n else None
+    colours = _series(ax, n, lambda i: "motor")
+    for i in range(n):
+        line, = ax.plot(t, tau[:, i], lw=1.0, color=colours[i],
+                        label=f"motor {i + 1}" + (f" [{motors[i]}]" if motors and len(set(motors)) > 1 else ""))
         if limit is not None:
             ax.axhline(float(limit[i]), color=line.get_color(), ls=":", lw=0.8)
             ax.axhline(-float(limit[i]), color=line.get_color(), ls=":", lw=0.8)
     ax.set_title("Are the motors within their limits (dotted)?")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("tau_a [N m]")
-    ax.legend(fontsize=7, ncol=4)
+    ax.set_ylabel(f"tau_a [{_units_text(motors) if motors else 'N m or N'}]")
+    if n <= MANY:
+        ax.legend(fontsize=7, ncol=4)
     out.append(("torques", _figure_png(fig)))
     fig, ax = plt.subplots(figsize=(6, 3))
     for key, label in (("assumption1_margin", "Assumption 1, sigma_min(A_p)"),
