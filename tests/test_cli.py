@@ -322,3 +322,26 @@ def test_simulate_reports_positions_angles_and_efforts_in_their_units(tmp_path, 
     assert main(["simulate", "stewart", "--duration", "0.1", "--quiet", "--out", str(tmp_path / "c")]) == 0
     metrics = json.loads((tmp_path / "c" / "metrics.json").read_text())
     assert set(metrics["motor_units"]) == {"N"} and "] N," in capsys.readouterr().out
+
+
+def test_simulate_preload_plans_the_signs_or_takes_them(tmp_path, capsys):
+    """--allocation preload: 'auto' plans the patterns on a minimum-norm pass and says whether
+    the path is backlash-free; given signs are taken; a missing floor or a wrong count of
+    signs is one line."""
+    import json
+
+    argv = ["simulate", "four-rrr", "--allocation", "preload", "--torque-limit", "5", "--duration", "0.5",
+            "--quiet"]
+    assert main([*argv, "--preload-floor", "0.1", "--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert "preload planned on a minimum-norm pass" in out and "backlash-free" in out
+    metrics = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    assert metrics["allocation"] == "preload" and sum(metrics["statuses"].values()) == 501
+    assert main([*argv, "--preload-floor", "0.1", "--preload-signs", "1,1,1,1", "--out", str(tmp_path / "b")]) == 0
+    for extra, message in ((["--out", str(tmp_path / "c")], "needs --preload-floor"),
+                           (["--preload-floor", "0.1", "--preload-signs", "1,1", "--out", str(tmp_path / "d")],
+                            "one sign per motor (4)")):
+        capsys.readouterr()
+        assert main([*argv, *extra]) != 0
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0]

@@ -262,6 +262,12 @@ def cmd_simulate(args) -> int:
     def gain(value: float | None, default: float, key: str) -> float:
         return own.get(key, default) if value is None else value
 
+    if args.allocation != "preload" and (args.preload_floor is not None or args.preload_signs != "auto"):
+        raise InputError("--preload-floor and --preload-signs belong to --allocation preload")
+    if args.allocation == "preload" and (args.preload_floor is None or args.law == "setpoint"
+                                         or args.motion == "weight-shift"):
+        raise InputError("--allocation preload needs --preload-floor [N m] and a tracking law (not setpoint, not a "
+                         "weight shift)")
     out = prepare_folder(args.out or f"results/simulate-{mech.name}", ["log.npz", "log.csv", "metrics.json",
                                                                        "replay.html", "tracking.png", "torques.png",
                                                                        "margins.png"])
@@ -275,14 +281,17 @@ def cmd_simulate(args) -> int:
             from ..control import PassiveJointEstimator
 
 
-            def tracking(m, trajectory):
+            def tracking(m, trajectory, allocation=args.allocation, preload=None):
                 est = (PassiveJointEstimator(m, rate=own["estimator_rate"], dt=1.0 / args.rate)
                        if "estimator_rate" in own else None)
                 return TrackingController(m, trajectory, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"),
-                                          law=args.law, allocation=args.allocation, torque_limit=args.torque_limit,
-                                          rate=args.rate, weights=args.weights, estimator=est)
+                                          law=args.law, allocation=allocation, torque_limit=args.torque_limit,
+                                          rate=args.rate, weights=args.weights, estimator=est, preload=preload)
 
-            ctrl = tracking(mech, traj) if args.motion != "weight-shift" else None
+            preload = None
+            if args.allocation == "preload":
+                preload = _preload(args, mech, lambda: tracking(mech, traj, "min-norm"), q0, qd0)
+            ctrl = tracking(mech, traj, preload=preload) if args.motion != "weight-shift" else None
         legged: dict = {}
         if args.motion == "weight-shift":
             from ..simulation.gait import simulate_gait
@@ -309,6 +318,7 @@ def cmd_simulate(args) -> int:
         task_units = mech.task_units(None if args.motion == "weight-shift" else ctrl.task)
         metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
                    "task_units": list(task_units), "motor_units": list(mech.motor_units),
+                   "statuses": {str(k): int(v) for k, v in zip(*np.unique(res.status, return_counts=True))},
                    "tracking_error_by_unit": res.errors_by_unit(task_units),
                    "kp": float(np.mean(np.diag(ctrl.Kp))), "kd": float(np.mean(np.diag(ctrl.Kd))),
                    "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
@@ -330,6 +340,8 @@ def cmd_simulate(args) -> int:
         print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
               f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor efforts "
               f"{_efforts_in_words(metrics['torque_peak_Nm'], mech.motor_units)}, {metrics['wall_time_s']:.2f} s wall")
+        if set(metrics["statuses"]) != {"ok"} and "statuses" not in legged:
+            print(f"steps by status: {metrics['statuses']} (docs/reliability.md says what each means)")
         if legged:
             excess = legged["planned_wrench_excess_max_N"]
             print(f"feet: largest slip {legged['foot_slip_max_m'] * 1e3:.3f} mm, lift {legged['foot_lift_max_m'] * 1e3:.3f} "
@@ -342,6 +354,37 @@ def cmd_simulate(args) -> int:
         return 0
     finally:
         out.release()
+
+
+def _preload(args, mech, minimum_norm, q0, qd0):
+    """The preload of ``simulate --allocation preload``: the signs given, or the patterns
+    planned on a minimum-norm pass of the same motion (``plan_preload``), said in one line."""
+    from ..core.allocation import Preload
+    from ..simulation import simulate
+    from ..simulation.backlash import plan_preload
+
+    floor = np.full(mech.n, float(args.preload_floor))
+    if args.preload_signs != "auto":
+        try:
+            signs = np.array([float(s) for s in args.preload_signs.split(",")])
+        except ValueError as exc:
+            raise InputError(f"--preload-signs must be 'auto' or one +1 or -1 per motor, comma-separated; got "
+                             f"{args.preload_signs!r}") from exc
+        if signs.size != mech.n:
+            raise InputError(f"--preload-signs must give one sign per motor ({mech.n}), got {signs.size}")
+        return Preload(signs, floor)
+    base = minimum_norm()
+    if base.torque_limit is None:
+        raise InputError("--allocation preload needs torque limits: give --torque-limit [N m] (or the robot file's "
+                         "torque_limit)")
+    plan = plan_preload(base, simulate(mech, base, args.duration, args.rate, q0, qd0), floor)
+    crossings = int(np.sum(plan.crossings))
+    print(f"preload planned on a minimum-norm pass: {len(plan.schedule.preloads)} sign pattern(s), {crossings} "
+          f"planned zero crossing(s); " + ("backlash-free: every floor kept at every step" if
+                                           plan.feasible_fraction >= 1.0 else
+                                           f"NOT backlash-free: the floors cannot all be kept at "
+                                           f"{100 * (1 - plan.feasible_fraction):.1f} % of the steps"))
+    return plan.schedule
 
 
 def _errors_in_words(by_unit: dict, final: bool) -> str:
@@ -709,11 +752,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("name", help=NAME_HELP)
     s.add_argument("--law", choices=["paper", "consistent", "setpoint"], default="consistent",
                    help="the control law: eq. (18) as printed, its constraint-consistent form, or the set-point regulator (23) (default %(default)s)")
-    s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max", "weighted"], default="min-norm",
-                   help="how the motors share the torque: eq. (15), (16) within the limits, the least peak ratio, or by weights (default %(default)s)")
+    s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max", "weighted", "preload"],
+                   default="min-norm",
+                   help="how the motors share the torque: eq. (15), (16) within the limits, the least peak ratio, by "
+                        "weights, or keeping each motor's torque on one side of zero (a preload against backlash) "
+                        "(default %(default)s)")
     s.add_argument("--torque-limit", type=float, default=None, help="[N m], all motors")
     s.add_argument("--weights", type=_weights, default=None,
                    help="--allocation weighted: one weight per motor, comma-separated (default all 1)")
+    s.add_argument("--preload-floor", type=float, default=None,
+                   help="--allocation preload: the least torque each motor keeps on its side [N m] (required there)")
+    s.add_argument("--preload-signs", default="auto",
+                   help="--allocation preload: one sign per motor, comma-separated (+1,-1,...), or 'auto': the "
+                        "patterns planned on a minimum-norm pass of the same motion, changed as rarely as possible "
+                        "(default %(default)s)")
     s.add_argument("--duration", type=float, default=3.0, help="[s] (default %(default)s)")
     s.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default %(default)s)")
     s.add_argument("--kp", type=float, default=None, help="the proportional gain, K_P = kp 1 [1/s^2] (default: a tracking law takes the robot file's "
