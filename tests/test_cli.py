@@ -345,3 +345,17 @@ def test_simulate_preload_plans_the_signs_or_takes_them(tmp_path, capsys):
         assert main([*argv, *extra]) != 0
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0]
+
+
+def test_backlash_says_in_words_when_a_path_is_not_backlash_free(tmp_path, capsys):
+    """A floor close to a tight limit cannot be kept everywhere on four-rrr's path: the verdict
+    says NOT backlash-free, with the preloaded run's unmet steps counted from its log."""
+    out = tmp_path / "bl"
+    assert main(["backlash", "four-rrr", "--band", "0.9", "--torque-limit", "1.0", "--duration", "1.0", "--out",
+                 str(out)]) == 0
+    text = capsys.readouterr().out
+    data = json.loads((out / "backlash.json").read_text())
+    verdict = next(line for line in text.splitlines() if line.startswith("verdict:"))
+    if data["plan"]["backlash_free"]:
+        pytest.fail(f"the case must not be backlash-free: {verdict}")
+    assert "NOT backlash-free" in verdict and "status preload-unmet" in verdict

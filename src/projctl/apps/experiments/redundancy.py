@@ -108,16 +108,18 @@ def backlash_study(mech: Mechanism, band: float, duration: float | None = None, 
     def run(ctrl: TrackingController, transmission=None) -> Results:
         return simulate(mech, ctrl, duration, rate, motion.q0, motion.qdot0, plant=plant, transmission=transmission)
 
+    # The plan reads the motion of the law, the unclipped minimum-norm run: a limit that clips
+    # would plan the preload on another motion than the one it is meant for.
+    free = run(controller("min-norm", None))
     if torque_limit is not None:
         limit, source = torque_limit, "given"
     elif mech.torque_limit is not None:
         limit, source = mech.torque_limit, "mechanism"
     else:
-        free = run(controller("min-norm", None))
         limit, source = 2.0 * np.abs(free.tau_a).max(axis=0), "twice the minimum-norm peak"
     base = controller("min-norm", limit)
     runs = {"min-norm": run(base)}
-    plan = plan_preload(base, runs["min-norm"], band)
+    plan = plan_preload(base, free, band)
     pre = controller("preload", limit, plan.schedule)
     runs["preload"] = run(pre)
     dead = DeadZone(band)
@@ -143,6 +145,17 @@ def to_json(study: BacklashStudy) -> dict:
     }
 
 
+def _verdict(study: BacklashStudy) -> str:
+    """Whether the path is backlash-free, in words, with the preloaded run's unmet steps."""
+    unmet = int(np.count_nonzero(study.runs["preload"].status == "preload-unmet")) if "preload" in study.runs else 0
+    steps = len(study.runs["preload"]) if "preload" in study.runs else 0
+    if study.plan.backlash_free and unmet == 0:
+        return "verdict: the path is backlash-free: every motor keeps its side and its floor at every step"
+    return (f"verdict: the path is NOT backlash-free: the planned pattern cannot keep every floor at "
+            f"{100 * (1 - study.plan.feasible_fraction):.1f} % of the sampled steps, and the preloaded run missed a "
+            f"floor at {unmet} of its {steps} steps (status preload-unmet); widen the limits or lower the floor")
+
+
 def summary(study: BacklashStudy) -> str:
     """A table of the study, for the terminal."""
     lines = [f"{study.mechanism} on the {study.plant} plant: band ±{study.band:g} N m, limits "
@@ -150,6 +163,7 @@ def summary(study: BacklashStudy) -> str:
              f"plan: {len(study.plan.schedule.preloads)} sign pattern(s), feasible at "
              f"{100 * study.plan.feasible_fraction:.1f} % of the sampled steps, planned crossings "
              f"{study.plan.crossings.tolist()}" + (" (backlash-free)" if study.plan.backlash_free else ""),
+             _verdict(study),
              f"{'run':22s} {'crossings':>16s} {'in band [s]':>26s} {'cost [N²m²]':>12s} {'err max':>10s}"]
     for name, m in study.metrics.items():
         lines.append(f"{name:22s} {str(m['zero_crossings']):>16s} {str(np.round(m['time_in_band_s'], 3).tolist()):>26s}"
