@@ -152,3 +152,25 @@ def test_export_refuses_what_cpp_cannot_run():
     biped = mechanisms.load("biped")
     with pytest.raises(InputError, match="stands on contacts"):
         description_text(TrackingController(biped, Constant(biped.task_value(biped.home)), Kp=100.0, Kd=20.0))
+
+
+def test_export_writes_the_readings_the_example_runs(track, tmp_path):
+    """`projctl export NAME FILE --readings CSV` writes the example's input: the example runs it
+    and its torques are Python's update on the same readings (the rows read back from the CSV)."""
+    from projctl.apps.cli import main
+
+    description, readings = tmp_path / "controller.txt", tmp_path / "readings.csv"
+    assert main(["export", "five-bar", str(description), "--readings", str(readings), "--readings-duration",
+                 "0.2", "--quiet"]) == 0
+    rows = np.loadtxt(readings, delimiter=",", comments="#", ndmin=2)
+    mech = mechanisms.load("five-bar")
+    assert rows.shape == (201, 1 + 2 * mech.n) and readings.read_text().startswith("# the encoders")
+    done = subprocess.run([str(track), str(description), str(readings)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    out = np.loadtxt(done.stdout.splitlines(), delimiter=",", ndmin=2)
+    from projctl.apps.motions import default_motion
+
+    ctrl = TrackingController(mech, default_motion(mech)[0], 480.0, 45.0)
+    ctrl.reset(rows[0, 1:1 + mech.n], mech.initial_state()[0][mech.passive])
+    tau = np.array([ctrl.update(float(r[0]), r[1:1 + mech.n], r[1 + mech.n:]).tau_a.copy() for r in rows])
+    np.testing.assert_allclose(out[:, 2:], tau, rtol=0, atol=1e-9 * max(1.0, float(np.abs(tau).max())))

@@ -644,6 +644,23 @@ def cmd_export(args) -> int:
     path = write_text_atomic(args.out, description_text(ctrl, duration=args.duration))
     print(f"{mech.name}: controller description written to {path} (run it with the C++ example: "
           f"`projctl cmake-dir` gives the CMake config)")
+    if args.readings:
+        from ..simulation import simulate
+
+        q0, qd0 = mech.initial_state()
+        run = simulate(mech, TrackingController(mech, traj, args.kp, args.kd, law=args.law, rate=args.rate),
+                       args.readings_duration, args.rate, q0, qd0)
+        qa, va = run.q[:, mech.active], run.qdot[:, mech.active]
+        if mech.encoder_offset is not None:
+            qa = qa + mech.encoder_offset  # what the encoders read
+        names = mech.active_names
+        header = ("# the encoders along the exported motion on the internal plant, one control step a line: "
+                  "t [s], " + ", ".join(f"q_a {n} [rad or m]" for n in names) + ", "
+                  + ", ".join(f"qdot_a {n} [rad/s or m/s]" for n in names) + "\n")
+        lines = [",".join(f"{v:.17g}" for v in row) for row in np.column_stack([run.t, qa, va])]
+        readings = write_text_atomic(args.readings, header + "\n".join(lines) + "\n")
+        print(f"{mech.name}: {len(lines)} encoder readings ({args.readings_duration:g} s) written to {readings}, "
+              "the C++ example's input (track DESCRIPTION READINGS)")
     return 0
 
 
@@ -887,6 +904,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", default=None, help="as for simulate (default: the mechanism's default motion)")
     s.add_argument("--duration", type=_positive, default=10.0,
                    help="[s] of samples for a trajectory without a compiled form (default %(default)s)")
+    s.add_argument("--readings", default=None,
+                   help="also write a CSV of the encoders along the motion (the internal plant under the exported "
+                        "controller): the C++ example's input, 't, q_a..., qdot_a...' one line a step")
+    s.add_argument("--readings-duration", type=_positive, default=1.0,
+                   help="[s] of readings (default %(default)s)")
     s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("cmake-dir", parents=[common],
