@@ -111,6 +111,11 @@ def test_reproduce_writes_a_page_per_run_and_an_index(tmp_path, capsys):
         assert f'href="{name}.html"' in index
         page = (out / f"{name}.html").read_text()
         assert "MeshCat.Viewer" in page and f"run {name}" in page
+    # the metrics table, with its units, the paper run's rms error in mm, and every figure
+    assert "<th>rms error [mm]</th>" in index
+    assert f"<td>{metrics['runs']['paper']['tracking_error_rms_m'] * 1e3:.4g}</td>" in index
+    for png in out.glob("*.png"):
+        assert f'<img src="{png.name}"' in index
     # A second run into the same folder leaves no page of the first behind.
     assert main(["reproduce", "--out", str(out), "--duration", "0.2", "--no-animation", "--quiet"]) == 0
     assert not (out / "index.html").exists()

@@ -595,6 +595,41 @@ def read_log(path: Path, mech: Mechanism) -> dict[str, np.ndarray]:
     return log
 
 
+INDEX_COLUMNS = (("tracking_error_rms_m", "rms error [mm]", 1e3), ("tracking_error_max_m", "max error [mm]", 1e3),
+                 ("constraint_violation_max", "max |phi| [m, rad]", 1.0),
+                 ("torque_norm_rms_Nm", "rms ||tau_a|| [N m]", 1.0),
+                 ("passive_estimate_error_final_rad", "final passive estimate error [rad]", 1.0),
+                 ("wall_time_s", "wall time [s]", 1.0))
+"""The columns of a reproduce folder's index: the metric, its heading with its unit, its scale."""
+
+
+def _index_page(folder: Path, name: str, metrics: dict, pages: list[Path]) -> str:
+    """The index of a ``projctl reproduce`` folder: a table of the runs' metrics (with their
+    units, each run linked to its replay page) and every figure of the folder."""
+    runs = metrics["runs"]
+    columns = [c for c in INDEX_COLUMNS if any(isinstance(r, dict) and c[0] in r for r in runs.values())]
+    replay = {p.stem for p in pages}
+    head = "".join(f"<th>{html.escape(title)}</th>" for _, title, _ in columns)
+    rows = []
+    for run, values in runs.items():
+        label = (f'<a href="{html.escape(run)}.html">{html.escape(run)}</a>' if run in replay else html.escape(run))
+        cells = []
+        for key, _, scale in columns:
+            v = values.get(key) if isinstance(values, dict) else None
+            cells.append(f"<td>{float(v) * scale:.4g}</td>" if isinstance(v, (int, float)) else "<td></td>")
+        rows.append(f"<tr><td>{label}</td>{''.join(cells)}</tr>")
+    facts = ", ".join(f"{k} {html.escape(str(metrics[k]))}" for k in ("plant", "duration_s", "rate_Hz") if k in metrics)
+    figures = "".join(f'<figure><img src="{html.escape(p.name)}" alt="{html.escape(p.stem)}" style="max-width:100%">'
+                      f"<figcaption>{html.escape(p.stem.replace('_', ' '))}</figcaption></figure>"
+                      for p in sorted(folder.glob("*.png")) + sorted(folder.glob("*.gif")))
+    style = ("body{font-family:sans-serif;max-width:1000px;margin:2em auto}table{border-collapse:collapse}"
+             "td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}td:first-child{text-align:left}")
+    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>projctl: " + html.escape(name) + "</title>"
+            f"<style>{style}</style></head><body><h2>{html.escape(name)}: the runs</h2><p>{facts}. Each run's "
+            f"name opens its 3-D replay.</p><table><tr><th>run</th>{head}</tr>{''.join(rows)}</table>"
+            f"<h3>Figures</h3>{figures}</body></html>")
+
+
 def view(run_dir: str | Path) -> list[Path]:
     """Write the replay page(s) of a run folder: ``replay.html`` for a ``projctl simulate`` folder;
     one page per run and an ``index.html`` for a ``projctl reproduce`` folder."""
@@ -622,9 +657,7 @@ def view(run_dir: str | Path) -> list[Path]:
                                 title=f"{mech.name}: run {name}", limit=_limit(run_metrics, mech))
             pages.append(page)
             links.append(f'<li><a href="{html.escape(page.name)}">{html.escape(name)}</a></li>')
-        index = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>projctl runs</title></head><body>"
-                 f"<h2>{html.escape(mech.name)}: the runs</h2><ul>{''.join(links)}</ul></body></html>")
-        return [*pages, write_text_atomic(folder / "index.html", index)]
+        return [*pages, write_text_atomic(folder / "index.html", _index_page(folder, mech.name, metrics, pages))]
     log_path = folder / "log.npz"
     if not log_path.is_file():
         raise InputError(f"{folder} has no log.npz: name a folder written by projctl simulate")
