@@ -32,6 +32,10 @@ def test_page_is_self_contained_and_small(stewart_run):
     # Every script is inline: no src= or href= pointing anywhere, no stylesheet links.
     assert not re.search(r"""<(script|link|img)[^>]+(src|href)=["']https?:""", page)
     assert "MeshCat.Viewer" in page and "handle_command_bytearray" in page
+    # play, pause and the time slider in sight: the controls and their Animations folder opened,
+    # on the viewer (not over the side panel)
+    assert "viewer.gui.open();" in page and "viewer.animator.folder.open()" in page
+    assert "body > .dg.main { right: 38vw !important; }" in page
     assert (stewart_run / "replay.html").stat().st_size < 3_000_000
     for text in ("Verdicts", "near-singular", "Metrics", "tracking_error_max_m"):
         assert text in page

@@ -484,7 +484,10 @@ def replay_page(mech: Mechanism, log: dict, metrics: dict | None = None, title: 
     commands, note = _scene(mech, q[idx], q[path_idx], x_d[path_idx] if x_d.ndim == 2 else x_d, task, fps)
     shown = (f"{t.size} logged samples shown as {idx.size} frames at {fps:.3g} frames per second"
              + (" (subsampled: the run is longer than the page holds)" if frames == MAX_FRAMES else ""))
-    figures = run_figures(log, limit, singular_margin)
+    units = (metrics or {}).get("task_units")
+    motors = (metrics or {}).get("motor_units") or list(mech.motor_units)
+    figures = run_figures(log, limit, singular_margin, tuple(units) if isinstance(units, list) else None,
+                          tuple(motors) if isinstance(motors, list) else None)
     verdicts = _verdicts(log, singular_margin)
     name = title or mech.name
     blobs = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)
@@ -500,14 +503,15 @@ body {{ margin: 0; font-family: sans-serif; font-size: 13px; }}
         box-sizing: border-box; background: #fafafa; border-left: 1px solid #ddd; }}
 #side img {{ width: 100%; }}
 table {{ border-collapse: collapse; }} td {{ border-bottom: 1px solid #e4e4e4; padding: 1px 6px; }}
+body > .dg.main {{ right: 38vw !important; }}  /* meshcat's controls on the viewer, not on the side panel */
 </style></head>
 <body>
 <div id="meshcat-pane"></div>
 <div id="side">
 <h2>{html.escape(name)}</h2>
 <p>{html.escape(shown)}. {html.escape(note)}. Orange: motors; blue: passive joints; green and red: the closure
-frames; violet: the task frame and its path (grey: the desired path). Play, pause and the time slider:
-the Animations panel of the controls.</p>
+frames; violet: the task frame and its path (grey: the desired path). Play, pause and the time slider
+are in the Animations panel of the controls, open at the viewer's top right.</p>
 <h3>Verdicts</h3><ul>{"".join(f"<li>{html.escape(v)}</li>" for v in verdicts)}</ul>
 {figs}
 <h3>Metrics</h3><table>{_metrics_rows(metrics or {})}</table>
@@ -520,6 +524,10 @@ for (const c of commands) {{
   const bytes = Uint8Array.from(atob(c), ch => ch.charCodeAt(0));
   viewer.handle_command_bytearray(bytes);
 }}
+// play, pause and the time slider in sight: meshcat's controls open, its Animations folder open
+viewer.gui.open();
+if (viewer.gui.__folders && viewer.gui.__folders["Scene"]) viewer.gui.__folders["Scene"].close();
+if (viewer.animator && viewer.animator.folder) viewer.animator.folder.open();
 </script>
 </body>
 </html>
