@@ -414,7 +414,7 @@ def cmd_backlash(args) -> int:
     mech = _load(args.name)
     traj = _read_trajectory(args.trajectory) if args.trajectory else None
     study = backlash_study(mech, args.band, duration=args.duration, torque_limit=args.torque_limit, trajectory=traj,
-                           plant=args.plant)
+                           plant=args.plant, progress=not args.quiet)
     out = args.out or f"results/backlash-{mech.name}"
     write_study(study, out)
     print(summary(study))

@@ -77,7 +77,8 @@ def _measures(res: Results, band: float, dt: float) -> dict:
 
 
 def backlash_study(mech: Mechanism, band: float, duration: float | None = None, torque_limit=None,
-                   rate: float = 1000.0, trajectory=None, plant: str = "internal") -> BacklashStudy:
+                   rate: float = 1000.0, trajectory=None, plant: str = "internal",
+                   progress: bool = False) -> BacklashStudy:
     """Run the four runs of the module docstring on ``mech``'s default motion.
 
     Args:
@@ -87,6 +88,7 @@ def backlash_study(mech: Mechanism, band: float, duration: float | None = None, 
         trajectory: the path (a Trajectory), started from the home pose at rest; None: the
             mechanism's default motion.
         plant: "internal" or "mujoco" (the plan is made from the run on that plant).
+        progress: a progress bar over the runs and the plan.
     """
     band = as_number("band", band, positive=True)
     if mech.n <= mech.projection(mech.home).d:
@@ -105,8 +107,17 @@ def backlash_study(mech: Mechanism, band: float, duration: float | None = None, 
         return TrackingController(mech, motion.trajectory, Kp=KP, Kd=KD, allocation=allocation, torque_limit=limit,
                                   preload=preload, rate=rate)
 
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=6, desc=f"backlash {mech.name}", unit="step", leave=False)
+
     def run(ctrl: TrackingController, transmission=None) -> Results:
-        return simulate(mech, ctrl, duration, rate, motion.q0, motion.qdot0, plant=plant, transmission=transmission)
+        out = simulate(mech, ctrl, duration, rate, motion.q0, motion.qdot0, plant=plant, transmission=transmission)
+        if bar is not None:
+            bar.update()
+        return out
 
     # The plan reads the motion of the law, the unclipped minimum-norm run: a limit that clips
     # would plan the preload on another motion than the one it is meant for.
@@ -120,11 +131,15 @@ def backlash_study(mech: Mechanism, band: float, duration: float | None = None, 
     base = controller("min-norm", limit)
     runs = {"min-norm": run(base)}
     plan = plan_preload(base, free, band)
+    if bar is not None:
+        bar.update()
     pre = controller("preload", limit, plan.schedule)
     runs["preload"] = run(pre)
     dead = DeadZone(band)
     runs["min-norm, backlash"] = run(controller("min-norm", limit), dead)
     runs["preload, backlash"] = run(controller("preload", limit, plan.schedule), dead)
+    if bar is not None:
+        bar.close()
     assert base.torque_limit is not None  # set above
     study = BacklashStudy(mech.name, band, base.torque_limit.tolist(), source, duration, plan, plant)
     study.runs = runs
