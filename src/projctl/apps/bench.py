@@ -698,19 +698,42 @@ def machine() -> dict:
             "cpus": os.cpu_count(), "numpy": np.__version__, "pinocchio": pin.__version__}
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, progress: bool = False) -> dict:
+    """Every benchmark; ``progress``: a bar over the stages (updated between them, outside
+    every timed region)."""
     repeats = 3 if quick else 7
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=8, desc="bench", unit="stage", leave=False)
+
+    def stage(name: str) -> None:
+        if bar is not None:
+            bar.set_postfix_str(name)
+            bar.update()
+
     results: dict = {"machine": machine()}
     results["control"] = control_step_benchmarks(repeats)
+    stage("control step")
     redundancy = redundancy_benchmarks(repeats)
     results["control"]["paired"].update(redundancy.pop("paired"))
     results["control"].update(redundancy)
+    stage("redundancy")
     results["experiment"] = experiment_benchmark(1 if quick else 3)
+    stage("experiment")
     results["scale"], results["scale_skipped"] = scale_benchmarks(repeats, quick)
+    stage("mechanisms")
     results["latency"] = latency_benchmark(20_000 if quick else 100_000)
+    stage("latency")
     results["memory"] = memory_benchmark(10.0 if quick else 60.0)
+    stage("memory")
     results["memory_compiled_loop"] = compiled_memory_benchmark(10.0 if quick else 60.0)
+    stage("compiled loop memory")
     results["study"] = study_benchmark(quick)
+    stage("study")
+    if bar is not None:
+        bar.close()
     paired_ratios = results["control"].pop("paired")
     results["paired"] = paired_ratios
     results["ratios"] = {key: v["ratio_median"] for key, v in paired_ratios.items()}
@@ -777,8 +800,8 @@ def format_report(r: dict) -> str:
     return "\n".join(lines)
 
 
-def main(json_path: str | None = None, quick: bool = False) -> int:
-    r = run(quick)
+def main(json_path: str | None = None, quick: bool = False, progress: bool = False) -> int:
+    r = run(quick, progress)
     print(format_report(r))
     if json_path:
         with open(json_path, "w") as fh:

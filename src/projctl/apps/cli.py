@@ -689,7 +689,7 @@ def cmd_reproduce(args) -> int:
 def cmd_view(args) -> int:
     from .replay import view
 
-    pages = view(args.run_dir)
+    pages = view(args.run_dir, progress=not args.quiet)
     print(f"{len(pages)} page(s) written: {', '.join(str(p) for p in pages)}")
     return 0
 
@@ -697,7 +697,7 @@ def cmd_view(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import main as bench_main
 
-    return bench_main(json_path=args.json, quick=args.quick)
+    return bench_main(json_path=args.json, quick=args.quick, progress=not args.quiet)
 
 
 def _count(text: str) -> int:

@@ -638,9 +638,10 @@ def _index_page(folder: Path, name: str, metrics: dict, pages: list[Path]) -> st
             f"<h3>Figures</h3>{figures}</body></html>")
 
 
-def view(run_dir: str | Path) -> list[Path]:
+def view(run_dir: str | Path, progress: bool = False) -> list[Path]:
     """Write the replay page(s) of a run folder: ``replay.html`` for a ``projctl simulate`` folder;
-    one page per run and an ``index.html`` for a ``projctl reproduce`` folder."""
+    one page per run and an ``index.html`` for a ``projctl reproduce`` folder (``progress``: a
+    bar over its runs)."""
     folder = Path(run_dir)
     meta = folder / "metrics.json"
     if not meta.is_file():
@@ -655,8 +656,12 @@ def view(run_dir: str | Path) -> list[Path]:
     mech = _mechanism_of(metrics, folder)
     if "runs" in metrics and isinstance(metrics["runs"], dict):
         pages = []
-        links = []
-        for name, run_metrics in metrics["runs"].items():
+        runs = metrics["runs"].items()
+        if progress:
+            from tqdm import tqdm
+
+            runs = tqdm(list(runs), desc=f"view {mech.name}", unit="page", leave=False)
+        for name, run_metrics in runs:
             log_path = folder / f"{name}.npz"
             if not log_path.is_file():
                 continue
@@ -664,7 +669,6 @@ def view(run_dir: str | Path) -> list[Path]:
             page = write_replay(mech, log, folder / f"{name}.html", metrics=run_metrics,
                                 title=f"{mech.name}: run {name}", limit=_limit(run_metrics, mech))
             pages.append(page)
-            links.append(f'<li><a href="{html.escape(page.name)}">{html.escape(name)}</a></li>')
         return [*pages, write_text_atomic(folder / "index.html", _index_page(folder, mech.name, metrics, pages))]
     log_path = folder / "log.npz"
     if not log_path.is_file():
