@@ -123,6 +123,12 @@ void check_vector(const Vec& v, Index n, const char* name, const char* fix) {
 
 const char* method_name(Method method) { return kNames[static_cast<int>(method)]; }
 
+bool keeps(const Inequalities& in, const VecRef& t) {
+  if (in.G.rows() == 0) return true;
+  const double tol = kFeasTol * std::max(1.0, in.g.cwiseAbs().maxCoeff());
+  return (in.G * t - in.g).maxCoeff() <= tol;
+}
+
 const char* status_name(int64_t status) {
   static const char* const names[kStatuses] = {"ok",       "unreachable",   "invalid",        "limited",      "clipped",
                                                "baseline", "near-singular", "estimator-jump", "preload-unmet",
@@ -151,13 +157,8 @@ struct Allocator::Impl {
   Mat CX;
   Vec lx, ux;
 
-  /// Whether t keeps the extra inequalities (to kFeasTol of their scale).
-  bool holds(const Vec& t) const {
-    if (extra == nullptr) return true;
-    const Vec r = extra->G * t - extra->g;
-    const double tol = kFeasTol * std::max(1.0, extra->g.cwiseAbs().maxCoeff());
-    return r.size() == 0 || r.maxCoeff() <= tol;
-  }
+  /// Whether t keeps the extra inequalities (see keeps()).
+  bool holds(const Vec& t) const { return extra == nullptr || keeps(*extra, t); }
 
   void reduce(const MatRef& Za, const VecRef& b, const ThinSvd* given, double& reach_err) {
     if (given == nullptr) {
@@ -315,40 +316,33 @@ struct Allocator::Impl {
     return true;
   }
 
-  /// min ||Z_a^T t - b||^2 (+ 1e-10 ||t||^2) with |t| <= lim and the extra inequalities;
-  /// false where no torque keeps them (without extra inequalities: cannot fail).
-  bool extra_least_squares(const MatRef& Za, const Vec& b, const Vec& lim, Vec& out) {
+  /// min ||Z_a^T t - b||^2 (+ 1e-10 ||t||^2) with |t| <= lim, and the extra inequalities
+  /// where there are some; false where no torque keeps those (without them: cannot fail).
+  bool bounded_least_squares(const MatRef& Za, const Vec& b, const Vec& lim, Vec& out) {
     Mat Hl = Za * Za.transpose();
     Hl.diagonal().array() += 1e-10;
     const Vec gl = -(Za * b);
-    const Index k = extra->G.rows();
+    const Index k = extra ? extra->G.rows() : 0;
     Mat C(n + k, n);
     C.topRows(n).setIdentity();
-    C.bottomRows(k) = extra->G;
     Vec lo(n + k), hi(n + k);
     lo.head(n) = -lim;
     hi.head(n) = lim;
-    lo.tail(k).setConstant(-kInf);
-    hi.tail(k) = extra->g;
-    if (!ls.solve(Hl, gl, C, lo, hi)) return false;
-    out = ls.x.cwiseMax(-lim).cwiseMin(lim);
-    return true;
-  }
-
-  /// min ||Z_a^T t - b||^2 (+ 1e-10 ||t||^2) with |t| <= lim.
-  void bounded_least_squares(const MatRef& Za, const Vec& b, const Vec& lim, Vec& out) {
-    Mat Hl = Za * Za.transpose();
-    Hl.diagonal().array() += 1e-10;
-    const Vec gl = -(Za * b);
-    const Mat I = Mat::Identity(n, n);
-    if (ls.solve(Hl, gl, I, -lim, lim)) {
-      out = ls.x.cwiseMax(-lim).cwiseMin(lim);
-      return;
+    if (extra) {
+      C.bottomRows(k) = extra->G;
+      lo.tail(k).setConstant(-kInf);
+      hi.tail(k) = extra->g;
     }
+    if (ls.solve(Hl, gl, C, lo, hi)) {
+      out = ls.x.cwiseMax(-lim).cwiseMin(lim);
+      return true;
+    }
+    if (extra) return false;
     // projected gradient from 0 (feasible): cannot fail
     out.setZero(n);
     const double step = 1.0 / std::max(Hl.operatorNorm(), 1e-12);
     for (int it = 0; it < 500; ++it) out = (out - step * (Hl * out + gl)).cwiseMax(-lim).cwiseMin(lim);
+    return true;
   }
 
   /// min level s.t. |t_i| <= level w_i over the torques of the motion; then the least norm at
@@ -513,7 +507,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
     if (!I.internal_qp(base, -lim, lim, nullptr, nullptr, I.box, tau)) tau = t1;
   };
   auto fits = [&](const Vec& t) { return (t.cwiseAbs() - lim).maxCoeff() <= 0.0; };
-  if (extra != nullptr && s.method != Method::kPreload && s.method != Method::kMinMax) {
+  if (extra != nullptr) {  // (preload and min-max were refused above)
     // The contacts' conditions are constraints of the same problem; min-norm is bounded here
     // (clipping would break them), and without limits the bounds are none.
     const Vec top = has_lim ? lim : Vec::Constant(n, kInf);
@@ -527,7 +521,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
       // motion that keeps them (least tangential error), the least norm among those.
       status = kContactUnmet;
       Vec t1;
-      if (I.extra_least_squares(Za, b, top, t1)) {
+      if (I.bounded_least_squares(Za, b, top, t1)) {
         const Vec base = I.U * (I.U.transpose() * t1);
         Vec t2;
         if (I.internal_qp(base, -top, top, nullptr, nullptr, I.box, t2) && I.holds(t2))

@@ -142,9 +142,9 @@ void ContactSet::wrenches(const VecRef& tau_a, Vec& out) const {
     out.resize(0);
     return;
   }
-  Vec lambda = lam0_;
-  lambda.noalias() += L_ * tau_a;
-  wrenches_of(lambda, out);
+  lam_ = lam0_;  // (a kept buffer: called at every step)
+  lam_.noalias() += L_ * tau_a;
+  wrenches_of(lam_, out);
 }
 
 double ContactSet::wrench_violation(const VecRef& w) const {

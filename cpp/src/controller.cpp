@@ -197,12 +197,9 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
   const bool fits = has_lim && law.tau_a.allFinite() && (law.tau_a.cwiseAbs() - lim).maxCoeff() <= 0.0;
   const bool least_norm = s.method == Method::kBounded || s.method == Method::kMinNorm;
   const Inequalities* ineq = contacts_.empty() ? nullptr : &contacts_.inequalities();
-  bool keeps = true;  // the minimum-norm torque keeps the contacts' conditions
-  if (ineq != nullptr && law.tau_a.allFinite() && ineq->G.rows() > 0) {
-    const double tol = 1e-9 * std::max(1.0, ineq->g.cwiseAbs().maxCoeff());
-    keeps = (ineq->G * law.tau_a - ineq->g).maxCoeff() <= tol;
-  }
-  if (keeps && (plain || (least_norm && s.internal.size() == 0 && fits && is_exact(sc[kError], sc[kDemand])))) {
+  // the minimum-norm torque keeps the contacts' conditions (a non-finite one is refused below)
+  const bool kept = ineq == nullptr || !law.tau_a.allFinite() || keeps(*ineq, law.tau_a);
+  if (kept && (plain || (least_norm && s.internal.size() == 0 && fits && is_exact(sc[kError], sc[kDemand])))) {
     // No limit active: the bounded QP's solution, and the clipped minimum-norm torque, are
     // the minimum-norm torque the law already has (eq. (16) -> (15)).
     a.tau_a = law.tau_a;

@@ -73,6 +73,9 @@ struct Inequalities {
   Vec g;
 };
 
+/// Whether t keeps G t <= g, to 1e-9 of max(1, max |g_i|) [N]; true with no rows.
+bool keeps(const Inequalities& in, const VecRef& t);
+
 /// The torque sent and what it achieves: the status (kOk, kLimited, kClipped, kUnreachable,
 /// kPreloadUnmet or kInvalid), the tangential error ||Z_a^T tau_a - b|| [N m], the demand
 /// ||b|| [N m], max_i |tau_a,i| / tau_max,i (NaN without limits).

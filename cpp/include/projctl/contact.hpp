@@ -85,6 +85,7 @@ class ContactSet {
   Eigen::CompleteOrthogonalDecomposition<Mat> cod_;
   Mat X_, W_, Xa_, DW_;
   Vec y_;
+  mutable Vec lam_;  // wrenches()' multipliers
 };
 
 }  // namespace projctl

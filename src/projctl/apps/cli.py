@@ -333,10 +333,6 @@ def cmd_simulate(args) -> int:
         if args.html:
             view(out)
         error = _errors_in_words(metrics["tracking_error_by_unit"], args.law == "setpoint")
-        if "base_error_rms_m" in legged:  # (a gait's task rows mix positions and angles: the base's position)
-            error = (f"base position rms error {legged['base_error_rms_m'] * 1e3:.4f} mm, max "
-                     f"{legged['base_error_max_m'] * 1e3:.4f} mm, rotation max "
-                     f"{legged['base_rotation_error_max_rad'] * 1e3:.3f} mrad")
         print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
               f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor efforts "
               f"{_efforts_in_words(metrics['torque_peak_Nm'], mech.motor_units)}, {metrics['wall_time_s']:.2f} s wall")

@@ -92,7 +92,7 @@ def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     import pinocchio as pin
 
     from ..control.trajectory import MinimumJerk, Waypoints
-    from ..model.legged import ground_of
+    from ..model.legged import KINDS, ground_of
     from ..simulation.gait import Phase
 
     if len(mech.contact_catalog) < 2:
@@ -105,7 +105,7 @@ def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     pin.framesForwardKinematics(model, data, mech.home)
     com = pin.centerOfMass(model, data, mech.home)
     foot = data.oMf[model.getFrameId(stance.frame)]
-    sole = foot.translation + foot.rotation @ np.asarray(stance.offset)
+    sole = foot.act(np.asarray(stance.offset))
     total = pin.computeTotalMass(model)
     base = float(model.inertias[model.getJointId(mech.chart.floating.names[-1])].mass)  # (the chart's last joint)
     share = (base + 0.5 * (total - base)) / total
@@ -113,10 +113,9 @@ def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     gap -= n * float(n @ gap)
     x0 = mech.task_value(mech.home)
     x1 = x0 + directions @ (gap / share)
-    rows = _map_rows(swing.kind)
-    zero = np.zeros(len(rows))
+    zero = np.zeros(swing.size)  # the swing map's rows: its translations, then its rotations
     up = zero.copy()
-    up[rows.index(2)] = lift  # the normal
+    up[KINDS[swing.kind][0].index(2)] = lift  # the normal
     both = (stance.frame, swing.frame)
     return [Phase(both, duration, MinimumJerk(x0, x1, duration), name="shift"),
             Phase((stance.frame,), duration,
@@ -124,11 +123,3 @@ def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
                   swing=swing.frame, name="lift"),
             Phase(both, duration, MinimumJerk(x1, x0, duration), name="back")]
 
-
-def _map_rows(kind: str) -> tuple[int, ...]:
-    """The rows of a contact's map: its translation components (in the contact's axes), then
-    one row per rotation."""
-    from ..model.legged import KINDS
-
-    t, r = KINDS[kind]
-    return tuple(t) + tuple(3 + i for i in r)

@@ -457,14 +457,13 @@ def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool) -
     tasks, the task is the base's pose: its position [m] and as many of its rotations
     [rad] (about z, then y, then x) as the degrees of freedom allow."""
     from .frames import FrameTask
-    from .legged import floating, stand
+    from .legged import stand
 
     if not contacts:
         raise ModelError(f"{where('floating')}: a floating base stands on its feet: give 'contacts:' (the frames "
                          "touching the ground, docs/legged.md)")
-    base = floating(mech)
-    try:
-        standing = stand(base, contacts, tasks=None if own_tasks else {})
+    try:  # (stand puts the fixed-base mechanism on its floating base)
+        standing = stand(mech, contacts, tasks=None if own_tasks else {})
     except ModelError as exc:
         raise ModelError(f"{where('contacts')}: {exc}") from exc
     if own_tasks:

@@ -179,9 +179,7 @@ def contact_wrench_map(closure: Closure, contact: Contact) -> np.ndarray:
     out = np.zeros((6, closure.size))
     for j, comp in enumerate(closure.translation):
         out[comp, j] = 1.0
-    c = Rc.T @ Rt @ np.asarray(contact.offset)
-    cross = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
-    out[3:, :nt] = -cross @ out[:3, :nt]
+    out[3:, :nt] = -pin.skew(Rc.T @ Rt @ np.asarray(contact.offset)) @ out[:3, :nt]
     if closure.rotation:
         rot = Rc.T @ Rt
         out[3:, nt:] = rot[:, list(closure.rotation)]
@@ -310,7 +308,7 @@ def stand(mech: Mechanism, contacts: Sequence[Contact], active: Sequence[str] | 
         for c in contacts:
             if c.frame in active:
                 oMf = data.oMf[mech.model.getFrameId(c.frame)]
-                lows.append(float(normal @ (oMf.translation + oMf.rotation @ np.asarray(c.offset))))
+                lows.append(float(normal @ oMf.act(np.asarray(c.offset))))
         for i in base_coordinates(mech):
             axis = mech.coordinate_names[i][-2:]
             if axis in ("px", "py", "pz"):

@@ -109,21 +109,12 @@ class GaitResults:
     phases: list[Phase]
     runs: list[Results]
     mechanisms: list[Mechanism] = field(default_factory=list)
-    base_rows: int = 0
-    base_translations: int = 0  # the base task's first rows that are positions [m] (the rest [rad])
+    base_units: tuple[str, ...] = ()
+    """The unit of each row of the base task ("m" or "rad"), the first rows of every phase's task."""
 
-    @property
-    def t(self) -> np.ndarray:
-        """The time of every step from the motion's start [s]."""
-        out, t0 = [], 0.0
-        for ph, run in zip(self.phases, self.runs):
-            out.append(run.t[:-1] + t0)
-            t0 += ph.duration
-        return np.concatenate(out)
-
-    def base_error(self, rows: slice | None = None) -> np.ndarray:
-        """||x - x_d|| of the base task's position rows at every step [m] (``rows``: others)."""
-        rows = slice(0, self.base_translations) if rows is None else rows
+    def base_error(self, unit: str = "m") -> np.ndarray:
+        """||x - x_d|| of the base task's rows of ``unit`` at every step [m] or [rad]."""
+        rows = [i for i, u in enumerate(self.base_units) if u == unit]
         return np.concatenate([np.linalg.norm(r.x[:-1, rows] - r.x_d[:-1, rows], axis=1) for r in self.runs])
 
     def combined(self) -> Results:
@@ -132,7 +123,7 @@ class GaitResults:
         while it is off the ground)."""
         first = self.mechanisms[0]
         catalog = [c.frame for c in first.contact_catalog]
-        k, r = self.base_rows, sum(c.size for c in first.loops)
+        k, r = len(self.base_units), sum(c.size for c in first.loops)
         parts: dict[str, list[np.ndarray]] = {}
         last = len(self.runs) - 1
         for i, (run, pm) in enumerate(zip(self.runs, self.mechanisms)):
@@ -165,15 +156,15 @@ class GaitResults:
     def metrics(self) -> dict:
         """Summary numbers: the base task's rms and largest position error [m], its largest
         rotation error [rad], the steps per status, the least planned normal force [N]."""
-        e = self.base_error()
-        turn = self.base_error(slice(self.base_translations, self.base_rows))
+        e = self.base_error("m")
+        turn = self.base_error("rad")
         status, counts = np.unique(self.statuses(), return_counts=True)
         normals = [w[:, 2::6].min() for w in (r.contact_wrench for r in self.runs) if w.size]
         feet = [contact_summary(r, m) for r, m in zip(self.runs, self.mechanisms)]
         return {"duration_s": float(sum(p.duration for p in self.phases)),
                 **{key: float(max(f[key] for f in feet)) for key in feet[0]},
                 "base_error_rms_m": float(np.sqrt(np.mean(e**2))), "base_error_max_m": float(e.max()),
-                "base_rotation_error_max_rad": float(turn.max()) if turn.size else 0.0,
+                "base_rotation_error_max_rad": float(turn.max()),
                 "statuses": {str(s): int(c) for s, c in zip(status, counts)},
                 "least_normal_force_N": float(min(normals)) if normals else float("nan")}
 
@@ -202,7 +193,7 @@ def simulate_gait(mech: Mechanism, phases: Sequence[Phase], controller, rate: fl
     q = mech.home.copy() if q0 is None else np.asarray(q0, dtype=float).copy()
     qdot = np.zeros(mech.N)
     base = mech.tasks[mech.task_name()]
-    out = GaitResults(phases, [], [], base.size, len(base.translation) if isinstance(base, FrameTask) else 0)
+    out = GaitResults(phases, [], [], mech.task_units())
     for ph in phases:
         pm = phase_mechanism(mech, ph, q, base)
         state = pm.project(q, qdot)  # a landing foot stops (its closure's velocity projected out)

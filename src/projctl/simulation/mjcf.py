@@ -180,7 +180,7 @@ def _sole(mech: Mechanism, c: FrameMap, contact) -> tuple[np.ndarray, np.ndarray
     """The sole's centre [m] and the contact's axes R_c in the foot frame's parent joint frame."""
     f = mech.model.frames[mech.model.getFrameId(c.frame_a)]
     R_local = f.placement.rotation @ c.target.rotation.T @ c.axes  # R_c in the joint's frame
-    centre = f.placement.translation + f.placement.rotation @ np.asarray(contact.offset)
+    centre = f.placement.act(np.asarray(contact.offset))
     return centre, R_local
 
 
@@ -218,19 +218,9 @@ def _floor_xml(mech: Mechanism, s: MjcfSettings) -> str:
     n = ground_of(mech.model).normal
     data = mech.model.createData()
     pin.framesForwardKinematics(mech.model, data, mech.home)
-    labels = {c.label: c for c in mech.closures}
-    heights = []
-    for contact in mech.contacts:
-        c = labels[contact.name]
-        oMf = data.oMf[mech.model.getFrameId(c.frame_a)]
-        heights.append(float(n @ (oMf.translation + oMf.rotation @ np.asarray(contact.offset))))
-    # a rotation taking z to n
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, n)
-    R = np.eye(3) if np.linalg.norm(axis) < 1e-12 else pin.exp3(axis / np.linalg.norm(axis) *
-                                                               np.arccos(np.clip(z @ n, -1, 1)))
-    if np.linalg.norm(axis) < 1e-12 and z @ n < 0:
-        R = np.diag([1.0, -1.0, -1.0])
+    heights = [float(n @ data.oMf[mech.model.getFrameId(c.frame)].act(np.asarray(c.offset)))
+               for c in mech.contacts]
+    R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n).matrix()  # z to n
     return (f'<geom name="floor" type="plane" size="5 5 0.1" pos="{_fmt(min(heights) * n)}" quat="{_quat(R)}" '
             # (MuJoCo takes the larger of two geoms' friction: the floor's is the least foot's)
             f'contype="0" conaffinity="1" condim="3" friction="{min(c.mu for c in mech.contacts):.17g} 0.005 0.0001" '
