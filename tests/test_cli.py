@@ -46,7 +46,7 @@ def test_simulate_writes_log_and_metrics(tmp_path, capsys):
                "--out", str(out), "--quiet"])
     assert rc == 0
     m = json.loads((out / "metrics.json").read_text())
-    assert m["mechanism"] == "five-bar" and max(m["torque_peak_Nm"]) <= 2.0
+    assert m["mechanism"] == "five-bar" and max(m["effort_peak"]) <= 2.0
     assert (out / "log.npz").exists() and (out / "log.csv").exists()
     from PIL import Image
 
@@ -314,11 +314,14 @@ def test_simulate_reports_positions_angles_and_efforts_in_their_units(tmp_path, 
     line = capsys.readouterr().out.splitlines()[0]
     assert "mrad" in line and " mm" not in line
     metrics = json.loads((tmp_path / "a" / "metrics.json").read_text())
-    assert set(metrics["task_units"]) == {"rad"} and set(metrics["tracking_error_by_unit"]) == {"rad"}
+    assert set(metrics["task_units"]) == {"rad"} and "tracking_error_max_rad" in metrics
+    assert not [k for k in metrics if k.startswith("tracking_error") and k.endswith("_m")]  # no rad row called m
     assert set(metrics["motor_units"]) == {"N m"}
     assert main(["simulate", "biped", "--duration", "0.2", "--quiet", "--out", str(tmp_path / "b")]) == 0
     line = capsys.readouterr().out.splitlines()[0]
     assert "(positions)" in line and "(angles)" in line
+    metrics = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    assert {"tracking_error_rms_m", "tracking_error_rms_rad"} <= set(metrics)
     assert main(["simulate", "stewart", "--duration", "0.1", "--quiet", "--out", str(tmp_path / "c")]) == 0
     metrics = json.loads((tmp_path / "c" / "metrics.json").read_text())
     assert set(metrics["motor_units"]) == {"N"} and "] N," in capsys.readouterr().out

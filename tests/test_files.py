@@ -186,7 +186,7 @@ def test_a_shared_robot_with_fixed_joints_runs_end_to_end(models_dir, tmp_path, 
     import json
 
     m = json.loads((tmp_path / "digit" / "metrics.json").read_text())
-    assert m["constraint_violation_max"] < 1e-8 and m["tracking_error_max_m"] < 1e-3
+    assert m["constraint_violation_max"] < 1e-8 and m["tracking_error_max_rad"] < 1e-3  # a joint-space task [rad]
 
 
 SHARED = ["5bar_linkage", "5bar_linkage_iso3d", "5bar_linkage_iso6d", "robot_delta", "cassie_like", "digit_like",

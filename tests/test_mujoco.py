@@ -175,3 +175,20 @@ def test_offscreen_rendering_or_fallback_writes_the_animation(tmp_path):
         frames = Image.open(direct)
         assert frames.n_frames == 3 and frames.size == (64, 48)
         assert np.asarray(frames.convert("L")).max() > 0
+
+
+def test_mujoco_log_is_written_outside_the_working_directory(tmp_path, monkeypatch):
+    """An unstable step makes MuJoCo log a warning; the log lands in projctl's temporary
+    folder, not as MUJOCO_LOG.TXT in the working directory (often a repository)."""
+    from projctl.simulation.mujoco_plant import MUJOCO_LOG
+
+    if not hasattr(mujoco, "MjLogConfig"):
+        pytest.skip("this MuJoCo has no MjLogConfig: it always logs to the working directory")
+    monkeypatch.chdir(tmp_path)
+    plant = MujocoPlant(projctl.mechanisms.load("five-bar"))
+    before = MUJOCO_LOG.stat().st_size if MUJOCO_LOG.exists() else 0
+    plant.data.qvel[:] = np.inf  # a non-finite state: MuJoCo warns and resets
+    mujoco.mj_step(plant.model, plant.data)
+    assert plant.data.warning[mujoco.mjtWarning.mjWARN_BADQVEL].number > 0
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert MUJOCO_LOG.stat().st_size > before

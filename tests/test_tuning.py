@@ -56,10 +56,10 @@ def test_the_choice_is_the_smallest_error_within_the_limit():
 
 
 def test_a_point_with_a_diverged_plant_is_never_on_a_front():
-    rows = [{"status": "ok", "tracking_error_max_m": 1e-3, "torque_peak_Nm_max": 2.0},
-            {"status": "diverged", "tracking_error_max_m": 0.5, "torque_peak_Nm_max": 1e5}]
+    rows = [{"status": "ok", "tracking_error_max_m": 1e-3, "effort_peak_max": 2.0},
+            {"status": "diverged", "tracking_error_max_m": 0.5, "effort_peak_max": 1e5}]
     assert objectives(rows)[2] == "failed"
-    ok = objectives([rows[0], {**rows[0], "tracking_error_max_m": 3e-3, "torque_peak_Nm_max": 5.0}])
+    ok = objectives([rows[0], {**rows[0], "tracking_error_max_m": 3e-3, "effort_peak_max": 5.0}])
     assert ok == (pytest.approx(2e-3), 5.0, "complete")
 
 

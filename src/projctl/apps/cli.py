@@ -317,9 +317,7 @@ def cmd_simulate(args) -> int:
         source = args.name if args.name in mechanisms.names() else str(Path(args.name).resolve())
         task_units = mech.task_units(None if args.motion == "weight-shift" else ctrl.task)
         metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
-                   "task_units": list(task_units), "motor_units": list(mech.motor_units),
                    "statuses": {str(k): int(v) for k, v in zip(*np.unique(res.status, return_counts=True))},
-                   "tracking_error_by_unit": res.errors_by_unit(task_units),
                    "kp": float(np.mean(np.diag(ctrl.Kp))), "kd": float(np.mean(np.diag(ctrl.Kd))),
                    "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
                    "plant": args.plant, "motion": args.motion, **legged}
@@ -332,10 +330,10 @@ def cmd_simulate(args) -> int:
             write_atomic(out / f"{name}.png", functools.partial(Path.write_bytes, data=png))
         if args.html:
             view(out)
-        error = _errors_in_words(metrics["tracking_error_by_unit"], args.law == "setpoint")
+        error = _errors_in_words(res.errors_by_unit(task_units), args.law == "setpoint")
         print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
               f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor efforts "
-              f"{_efforts_in_words(metrics['torque_peak_Nm'], mech.motor_units)}, {metrics['wall_time_s']:.2f} s wall")
+              f"{_efforts_in_words(metrics['effort_peak'], mech.motor_units)}, {metrics['wall_time_s']:.2f} s wall")
         if set(metrics["statuses"]) != {"ok"} and "statuses" not in legged:
             print(f"steps by status: {metrics['statuses']} (docs/reliability.md says what each means)")
         if legged:

@@ -148,7 +148,7 @@ class GaitResults:
                     phases=[{"name": p.name, "contacts": list(p.contacts), "duration_s": p.duration,
                              "swing": p.swing} for p in self.phases])
         return Results(first.name, first.passive.copy(), wall_time_s=float(sum(r.wall_time_s for r in self.runs)),
-                       meta=meta, **columns)
+                       meta=meta, task_units=tuple(self.base_units), motor_units=first.motor_units, **columns)
 
     def statuses(self) -> np.ndarray:
         return np.concatenate([r.status[:-1] for r in self.runs])

@@ -213,7 +213,8 @@ def simulate(
     def results(upto: int, wall: float) -> Results:
         columns = {name: getattr(log, name)[:upto].copy() for name in LOG_FIELDS}
         columns["status"] = status_names[columns["status"]]
-        return Results(mech.name, cm.passive.copy(), **columns, wall_time_s=wall,
+        return Results(mech.name, cm.passive.copy(), **columns, task_units=mech.task_units(task),
+                       motor_units=mech.motor_units, wall_time_s=wall,
                        meta={"rate": rate, "duration": duration, "plant": getattr(pl, "name", "custom"),
                              "loop": "python" if compiled is None else "compiled"})
 

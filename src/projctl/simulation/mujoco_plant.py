@@ -11,6 +11,7 @@ MuJoCo is part of projctl's default install (``mujoco`` on the package index).
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -20,12 +21,25 @@ from ..model.mechanism import Mechanism
 from .mjcf import MjcfSettings, carriage_coordinates, closure_kind, to_mjcf
 
 
+MUJOCO_LOG = Path(tempfile.gettempdir()) / "projctl-mujoco" / "MUJOCO_LOG.TXT"
+"""Where MuJoCo's own log goes (its warnings: an unstable step, a full contact buffer) when
+it would otherwise write ``MUJOCO_LOG.TXT`` into the working directory, which is often a
+repository. A log file the user configured (``mujoco.MjLogConfig``) is left alone."""
+
+
 def _mujoco():
     try:
         import mujoco
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ModelError("the MuJoCo plant needs the mujoco package, part of projctl's install: pip install "
                          "'mujoco>=3.1'") from exc
+    config = getattr(mujoco, "MjLogConfig", None)  # (newer MuJoCo; an older one logs to the cwd)
+    if config is not None:
+        current = config.get()
+        if current.logto_file and current.logfile == "MUJOCO_LOG.TXT":
+            MUJOCO_LOG.parent.mkdir(parents=True, exist_ok=True)
+            current.logfile = str(MUJOCO_LOG)
+            current.set()
     return mujoco
 
 

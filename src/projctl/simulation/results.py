@@ -24,7 +24,9 @@ class Results:
         allocation status; assumption1_margin, actuation_margin, task_margin (K,);
         contact_wrench (K, 6 per contact) the wrench each contact receives as the controller
         plans it (force [N], moment about the sole's centre [N m], in the contact's axes; no
-        columns without contacts).
+        columns without contacts); task_units (k,) the unit of each task row, "m" or "rad"
+        (:meth:`projctl.model.mechanism.Mechanism.task_units`; empty when unknown);
+        motor_units (n,) the unit of each motor's effort, "N m" or "N" (empty when unknown).
     """
 
     mechanism: str
@@ -44,6 +46,8 @@ class Results:
     actuation_margin: np.ndarray
     task_margin: np.ndarray
     contact_wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    task_units: tuple[str, ...] = ()
+    motor_units: tuple[str, ...] = ()
     wall_time_s: float = 0.0
     meta: dict = field(default_factory=dict)
 
@@ -52,7 +56,8 @@ class Results:
 
     @property
     def tracking_error(self) -> np.ndarray:
-        """||x - x_d|| per sample [m]."""
+        """||x - x_d|| per sample, over every task row (units mixed when the task mixes them;
+        :meth:`errors_by_unit` keeps them apart)."""
         return np.linalg.norm(self.x - self.x_d, axis=1)
 
     @property
@@ -63,19 +68,32 @@ class Results:
         return np.abs(self.qhat_p - self.q[:, self.passive]).max(axis=1)
 
     def metrics(self) -> dict:
-        """Summary numbers (plain floats and lists, JSON-ready)."""
-        e = self.tracking_error
+        """Summary numbers (plain floats and lists, JSON-ready).
+
+        The tracking error is given per unit, never mixed: ``tracking_error_{rms,max,final}_m``
+        over the task's position rows [m] and ``..._rad`` over its angle rows [rad], each key
+        only when the task has such rows. Without :attr:`task_units` the rows' unit is
+        unknown, and the keys carry none (``tracking_error_rms`` ...). ``effort_peak`` gives
+        each motor's largest |tau_a| in its unit (``motor_units``: [N m] revolute, [N]
+        prismatic), ``effort_norm_rms`` the rms of ||tau_a||."""
         norm = np.linalg.norm(self.tau_a, axis=1)
         est = self.estimate_error
+        errors: dict[str, float] = {}
+        if self.task_units:
+            for unit, stats in self.errors_by_unit(self.task_units).items():
+                errors.update({f"tracking_error_{k}_{unit}": v for k, v in stats.items()})
+        else:
+            e = self.tracking_error
+            errors = {f"tracking_error_{k}": v for k, v in _stats(e, len(self)).items()}
         return {
             "samples": len(self),
             "duration_s": float(self.t[-1] - self.t[0]) if len(self) else 0.0,
-            "tracking_error_rms_m": float(np.sqrt(np.mean(e**2))) if len(self) else float("nan"),
-            "tracking_error_max_m": float(e.max()) if len(self) else float("nan"),
-            "tracking_error_final_m": float(e[-1]) if len(self) else float("nan"),
+            "task_units": list(self.task_units),
+            **errors,
             "constraint_violation_max": float(np.abs(self.phi).max()) if self.phi.size else 0.0,
-            "torque_peak_Nm": np.abs(self.tau_a).max(axis=0).tolist() if len(self) else [],
-            "torque_norm_rms_Nm": float(np.sqrt(np.mean(norm**2))) if len(self) else float("nan"),
+            "motor_units": list(self.motor_units),
+            "effort_peak": np.abs(self.tau_a).max(axis=0).tolist() if len(self) else [],
+            "effort_norm_rms": float(np.sqrt(np.mean(norm**2))) if len(self) else float("nan"),
             "passive_estimate_error_final_rad": float(est[-1]) if len(self) else float("nan"),
             "passive_estimate_error_max_rad": float(est.max()) if len(self) else float("nan"),
             "clipped_steps": int(np.count_nonzero(self.status == "clipped")),
@@ -93,10 +111,7 @@ class Results:
         out: dict[str, dict[str, float]] = {}
         for unit in dict.fromkeys(units):
             rows = [i for i, u in enumerate(units) if u == unit]
-            e = np.linalg.norm(self.x[:, rows] - self.x_d[:, rows], axis=1)
-            out[unit] = {"rms": float(np.sqrt(np.mean(e**2))) if len(self) else float("nan"),
-                         "max": float(e.max()) if len(self) else float("nan"),
-                         "final": float(e[-1]) if len(self) else float("nan")}
+            out[unit] = _stats(np.linalg.norm(self.x[:, rows] - self.x_d[:, rows], axis=1), len(self))
         return out
 
     def settle_time(self, signal: np.ndarray, threshold: float) -> float:
@@ -148,3 +163,10 @@ class Results:
     def load_npz(path: str | Path) -> dict[str, np.ndarray]:
         with np.load(path, allow_pickle=False) as f:
             return dict(f)
+
+
+def _stats(e: np.ndarray, samples: int) -> dict[str, float]:
+    """The rms, largest and final value of a per-sample error (nan without samples)."""
+    if not samples:
+        return {"rms": float("nan"), "max": float("nan"), "final": float("nan")}
+    return {"rms": float(np.sqrt(np.mean(e**2))), "max": float(e.max()), "final": float(e[-1])}

@@ -59,8 +59,8 @@ def run_one(name: str, duration: float, rate: float, progress: bool, plant: str 
         "tracking_error_rms_m": m["tracking_error_rms_m"],
         "tracking_error_max_m": m["tracking_error_max_m"],
         "constraint_violation_max": m["constraint_violation_max"],
-        "torque_peak_Nm": m["torque_peak_Nm"],
-        "torque_norm_rms_Nm": m["torque_norm_rms_Nm"],
+        "torque_peak_Nm": m["effort_peak"],  # the slider's motors are revolute: [N m]
+        "torque_norm_rms_Nm": m["effort_norm_rms"],
         "passive_estimate_error_final_rad": m["passive_estimate_error_final_rad"],
         "wall_time_s": m["wall_time_s"],
     }

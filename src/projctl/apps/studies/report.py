@@ -285,7 +285,7 @@ def _sweep(spec: StudySpec, table, path: Path) -> Path | None:
     (pa, va), (pb, vb) = spec.sweep.items()
     c = _columns(table)
     err = np.array([np.nan if v is None else float(v) for v in c[ERROR]])
-    peak = np.array([np.nan if v is None else float(v) for v in c.get("torque_peak_Nm_max", np.full(len(err), None))])
+    peak = np.array([np.nan if v is None else float(v) for v in c.get("effort_peak_max", np.full(len(err), None))])
     fig, axes = plt.subplots(len(spec.controllers), 2, figsize=(11, 3.8 * len(spec.controllers)), squeeze=False)
     for row, ctrl in enumerate(spec.controllers):
         E = np.full((len(vb), len(va)), np.nan)

@@ -146,7 +146,7 @@ def rerun_trial(spec, number: int, out: str | Path):
 def _run(spec, trial: dict[str, Any]):
     """(the Results or None, the row) of one trial."""
     from ...control import TrackingController
-    from ...errors import ProjctlError, SimulationError
+    from ...errors import InputError, ProjctlError, SimulationError
     from ...simulation import simulate
     from ...simulation.actuators import Actuators
     from ...simulation.loop import Encoder
@@ -233,8 +233,11 @@ def _run(spec, trial: dict[str, Any]):
         if status == "ok":
             statuses = set(np.asarray(res.status).astype(str).tolist())
             status = next((s for s in ("clipped", "near-singular", "runaway") if s in statuses), "ok")
+        if status != "diverged" and "tracking_error_max_m" not in metrics:
+            raise InputError(f"a study compares the task's position error [m], and the task of {res.mechanism!r} "
+                             "has no position rows: give the robot file a frame task (docs/robot-files.md)")
         for key, value in metrics.items():
-            if isinstance(value, list):
+            if isinstance(value, list) and all(isinstance(v, (int, float)) for v in value):
                 row[f"{key}_max"] = float(max(value)) if value else float("nan")
             elif isinstance(value, (int, float)):
                 row[key] = float(value)

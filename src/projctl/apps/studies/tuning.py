@@ -129,7 +129,7 @@ def objectives(rows: list[dict[str, Any]]) -> tuple[float, float, str]:
     if not rows or any(r["status"] in ("failed", "diverged") for r in rows):
         return (*FAILED, "failed")
     errors = [float(r["tracking_error_max_m"]) for r in rows]
-    torques = [float(r.get("torque_peak_Nm_max", math.nan)) for r in rows]
+    torques = [float(r.get("effort_peak_max", math.nan)) for r in rows]
     if not all(math.isfinite(v) for v in errors + torques):
         return (*FAILED, "failed")
     return float(np.median(errors)), float(max(torques)), "complete"
