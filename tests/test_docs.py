@@ -59,3 +59,37 @@ def test_every_command_and_option_a_page_names_exists():
                     if option not in commands[name] and option not in ("--help", "--debug", "--version"):
                         problems.append(f"{page.name}: projctl {name} has no option {option}")
     assert not problems, problems
+
+
+API = ROOT / "docs" / "api"
+LIBRARY = ("core", "model", "mechanisms", "control", "simulation", "identification", "testing")
+
+
+def test_the_api_reference_covers_every_library_module():
+    """Every module of the library's layers has its page in the API reference (the
+    applications, ``projctl.apps``, are documented by their commands)."""
+    import pkgutil
+
+    import projctl
+
+    documented = set(re.findall(r"^\.\. automodule:: (\S+)", "".join(p.read_text() for p in API.glob("*.rst")),
+                                re.M))
+    modules = {m.name for m in pkgutil.walk_packages(projctl.__path__, "projctl.")
+               if m.name.split(".")[1] in LIBRARY}
+    missing = sorted(modules - documented)
+    assert not missing, f"docs/api has no page for {missing}: add an automodule to its layer's .rst"
+    assert {"projctl", "projctl.errors", "projctl._core"} <= documented
+
+
+def test_the_api_reference_builds_without_a_warning(tmp_path):
+    """Sphinx builds docs/api from the docstrings with every warning an error, so that the
+    reference cannot rot (the HTML is not committed)."""
+    pytest.importorskip("sphinx", reason="the API reference needs Sphinx: pip install -e '.[docs]'")
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-E", "-b", "html", str(API),
+                          str(tmp_path / "html")], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, f"the API reference has warnings:\n{run.stderr[-4000:]}"
+    page = (tmp_path / "html" / "control.html").read_text()
+    assert 'id="projctl.control.laws.TrackingController"' in page  # the docstrings came through

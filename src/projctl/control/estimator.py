@@ -78,11 +78,7 @@ class PassiveJointEstimator:
 
     The clock: every sample's t [s] must be a finite number, not smaller than the last
     accepted one (InputError otherwise, and the estimator is left as it was, ready for the
-    next good sample).
-
-    Attributes:
-        state: the :class:`~projctl._kernels.layout.EstimatorState` (q_hat, feedforward).
-        t: the time of the last accepted sample [s] (None before the first).
+    next good sample). :attr:`state` holds the estimate, :attr:`t` the last sample's time.
     """
 
     def __init__(self, mechanism: Mechanism, method: str = "dynamic", W=None, K=None,

@@ -9,7 +9,7 @@ The YAML format is that of the example-parallel-robots collection (LAAS-CNRS / I
     joint_type: [...]
 
 projctl reads it unchanged and adds optional keys (a file without them means
-exactly what it means to the collection's own loader):
+exactly what it means to the collection's own loader)::
 
     closures:          # closures with component subsets (appended to closed_loop's)
       - frames: [frame_A, frame_B]      # or  frame: frame_A  (against a fixed world target)

@@ -324,7 +324,7 @@ class Mechanism:
 
     @property
     def constraint_labels(self) -> list[str]:
-        """One label per row of phi (and of A): the closure's name and its component, e.g.
+        """One label per row of phi and of A, the closure's name and its component, e.g.
         ``"leg 2 closes: x"`` [m] or ``"slider: rz"`` [rad] (translations first, as stacked)."""
         out = []
         for c in self.closures:

@@ -17,16 +17,25 @@ from .storage import write_atomic, write_text_atomic
 class Results:
     """Time series of one simulation, one row per control sample.
 
-    Attributes ([s], [rad], [rad/s], [N m], [m]):
-        t (K,), q, qdot (K, N) true plant state; qhat_p (K, m) the controller's passive
-        estimate; tau_a (K, n); x, x_d (K, k) task value (true) and desired; phi (K, r)
-        plant closure residual; tau_par_norm, tangential_error (K,); status (K,) the
-        allocation status; assumption1_margin, actuation_margin, task_margin (K,);
-        contact_wrench (K, 6 per contact) the wrench each contact receives as the controller
-        plans it (force [N], moment about the sole's centre [N m], in the contact's axes; no
-        columns without contacts); task_units (k,) the unit of each task row, "m" or "rad"
-        (:meth:`projctl.model.mechanism.Mechanism.task_units`; empty when unknown);
-        motor_units (n,) the unit of each motor's effort, "N m" or "N" (empty when unknown).
+    K samples, N coordinates, n motors, m passive joints, k task rows, r closure rows.
+
+    Attributes:
+        t: (K,) time [s].
+        q, qdot: (K, N) the plant's true state [rad or m], [rad/s or m/s].
+        qhat_p: (K, m) the controller's passive estimate [rad].
+        tau_a: (K, n) the motor efforts sent [N m or N, see motor_units].
+        x, x_d: (K, k) the task value (true) and its desired value [see task_units].
+        phi: (K, r) the plant's closure residual [m, rad].
+        tau_par_norm, tangential_error: (K,) ||tau_par|| and the allocation's tangential
+            error [N m].
+        status: (K,) the allocation status of each step (docs/reliability.md).
+        assumption1_margin, actuation_margin, task_margin: (K,) the singular-value margins.
+        contact_wrench: (K, 6 per contact) the wrench each contact receives as the controller
+            plans it (force [N], moment about the sole's centre [N m], in the contact's axes;
+            no columns without contacts).
+        task_units: (k,) the unit of each task row, "m" or "rad"
+            (:meth:`projctl.model.mechanism.Mechanism.task_units`; empty when unknown).
+        motor_units: (n,) the unit of each motor's effort, "N m" or "N" (empty when unknown).
     """
 
     mechanism: str
