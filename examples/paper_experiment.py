@@ -17,4 +17,4 @@ for law in ("paper", "consistent"):
     res = projctl.simulate(mech, ctrl, duration=1.0, q0=q0, qdot0=qdot0)
     m = results[law] = res.metrics()
     print(f"law {law:>10}: max tracking error {m['tracking_error_max_m'] * 1e3:.3f} mm, "
-          f"peak torques {np.round(m['torque_peak_Nm'], 2)} N m, |phi| max {m['constraint_violation_max']:.1e}")
+          f"peak torques {np.round(m['effort_peak'], 2)} N m, |phi| max {m['constraint_violation_max']:.1e}")

@@ -61,6 +61,26 @@ def test_every_command_and_option_a_page_names_exists():
     assert not problems, problems
 
 
+def test_the_readme_table_lists_every_option_of_every_command():
+    """The README's command table has a row per subcommand, and each row names every option
+    of its subcommand (--quiet and --debug, which every command takes, are said once)."""
+    rows: dict[str, set[str]] = {}
+    for line in (ROOT / "README.md").read_text().splitlines():
+        match = re.match(r"\| `projctl ([a-z][a-z-]*)([^`]*)`", line)
+        if match:  # the options of the row's spans that run this command
+            spans = [sp for sp in re.findall(r"`([^`]+)`", line) if sp.startswith(f"projctl {match.group(1)}")]
+            rows.setdefault(match.group(1), set()).update(re.findall(r"--[a-z][a-z-]*", " ".join(spans)))
+    problems = []
+    for name, options in _commands().items():
+        if name not in rows:
+            problems.append(f"no row for projctl {name}")
+            continue
+        unlisted = sorted(o for o in options if o.startswith("--") and o not in ("--help", "--quiet", "--debug")
+                          and o not in rows[name])
+        if unlisted:
+            problems.append(f"projctl {name}: {unlisted}")
+    assert not problems, f"README.md's command table misses: {problems}"
+
 API = ROOT / "docs" / "api"
 LIBRARY = ("core", "model", "mechanisms", "control", "simulation", "identification", "testing")
 

@@ -41,7 +41,7 @@ def test_paper_experiment(monkeypatch):
     g = _run("paper_experiment", monkeypatch)
     consistent, paper = g["results"]["consistent"], g["results"]["paper"]
     assert consistent["tracking_error_max_m"] < 1e-3 < paper["tracking_error_max_m"]
-    assert max(consistent["torque_peak_Nm"]) <= 3.2 + 1e-9
+    assert max(consistent["effort_peak"]) <= 3.2 + 1e-9
 
 
 def test_custom_mechanism(monkeypatch):
