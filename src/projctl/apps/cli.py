@@ -169,18 +169,22 @@ def _plot_margins(mech, rows, path, task: str | None = None):
     xs = np.array([mech.task_value(r.q, task) for r in rows])
     margin = np.log10(np.maximum([r.assumption1_margin for r in rows], 1e-16))
     k = xs.shape[1] if xs.ndim == 2 else 0
+    units = mech.task_units(task)
+    label = [f"task x{i} [{units[i]}]" for i in range(min(k, 3))] + ["(none)"] * (3 - min(k, 3))
     fig = plt.figure(figsize=(6.4, 5.0))
     if k >= 3 and np.ptp(xs[:, 2]) > 1e-9 * max(1.0, float(np.ptp(xs))):
         ax = fig.add_subplot(projection="3d")
         sc = ax.scatter(xs[:, 0], xs[:, 1], xs[:, 2], c=margin, cmap="viridis", s=12)
-        ax.set_zlabel("x2")
+        ax.set_zlabel(label[2], labelpad=10)
+        bar = {"pad": 0.14, "shrink": 0.8}  # (clear of the z axis's label)
     else:
         ax = fig.add_subplot()
         sc = ax.scatter(xs[:, 0], xs[:, 1] if k > 1 else np.zeros(len(xs)), c=margin, cmap="viridis", s=14)
         ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x0")
-    ax.set_ylabel("x1")
-    fig.colorbar(sc, ax=ax, label="log10 Assumption 1 margin, sigma_min(A_p)")
+        bar = {}
+    ax.set_xlabel(label[0])
+    ax.set_ylabel(label[1])
+    fig.colorbar(sc, ax=ax, label="log10 Assumption 1 margin, sigma_min(A_p) [1]", **bar)
     ax.set_title(f"{mech.name}: where is the workspace close to a singularity? ({len(rows)} samples)", fontsize=9)
     fig.tight_layout()
     write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
