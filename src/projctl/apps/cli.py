@@ -323,7 +323,7 @@ def cmd_simulate(args) -> int:
         metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
                    "statuses": {str(k): int(v) for k, v in zip(*np.unique(res.status, return_counts=True))},
                    "kp": float(np.mean(np.diag(ctrl.Kp))), "kd": float(np.mean(np.diag(ctrl.Kd))),
-                   "allocation": args.allocation, "torque_limit_Nm": args.torque_limit, "rate_Hz": args.rate,
+                   "allocation": args.allocation, "effort_limit": args.torque_limit, "rate_Hz": args.rate,
                    "plant": args.plant, "motion": args.motion, **legged}
         write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
         from ..simulation.storage import write_atomic

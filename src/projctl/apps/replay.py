@@ -679,8 +679,10 @@ def view(run_dir: str | Path, progress: bool = False) -> list[Path]:
 
 
 def _limit(metrics: dict, mech: Mechanism) -> np.ndarray | None:
-    """The run's motor limits [N m]: its metrics' ``torque_limit_Nm``, else the mechanism's."""
-    value = metrics.get("torque_limit_Nm")
+    """The run's motor limits [N m or N, per motor_units]: its metrics' ``effort_limit``
+    (``torque_limit_Nm`` in a reproduce folder, whose motors are revolute), else the
+    mechanism's."""
+    value = metrics.get("effort_limit", metrics.get("torque_limit_Nm"))
     if value is None:
         return mech.torque_limit
     try:

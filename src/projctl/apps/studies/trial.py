@@ -135,7 +135,7 @@ def rerun_trial(spec, number: int, out: str | Path):
         (Path(spec.folder) / spec.mechanism).resolve())
     metrics = {**res.metrics(), "mechanism": res.mechanism, "source": source, "study": spec.name,
                "trial": number, "status": row["status"], "controller": controller.name, "law": controller.law,
-               "allocation": controller.allocation, "torque_limit_Nm": row.get("torque_limit")}
+               "allocation": controller.allocation, "effort_limit": row.get("torque_limit")}
     with prepare_folder(out, ["log.npz", "log.csv", "metrics.json", "replay.html"]) as folder:
         res.save_npz(folder / "log.npz")
         res.save_csv(folder / "log.csv")
