@@ -128,10 +128,11 @@ def _conditions(w: np.ndarray, contacts, tol: float = 1e-7) -> float:
     return worst
 
 
-def _feasibility(mech, q, a_task, limit, objective=False):
+def _feasibility(mech, q, a_task, limit, objective=False, weight=0.0):
     """Whether some (qdd, tau_a, lambda) gives the task acceleration a_task with every foot's
-    wrench feasible and |tau_a| <= limit (an LP), and with ``objective`` the least ||tau_a||
-    of those (SLSQP on the same constraints)."""
+    wrench feasible and |tau_a| <= limit (an LP), and with ``objective`` the least
+    ||tau_a||^2 + weight (f_x^2 + m_y^2 / l^2) of those (SLSQP on the same constraints; l the
+    sole's half length), with its ||tau_a||."""
     st = mech.evaluate(q, np.zeros(mech.N))
     N, n, r = mech.N, mech.n, mech.r
     S = np.zeros((n, N))
@@ -162,36 +163,44 @@ def _feasibility(mech, q, a_task, limit, objective=False):
         return lp.status == 0, None
     cons = [{"type": "eq", "fun": lambda z: E @ z - f, "jac": lambda z: E},
             {"type": "ineq", "fun": lambda z: np.array(rhs) - np.array(rows) @ z, "jac": lambda z: -np.array(rows)}]
-    qp = scipy.optimize.minimize(lambda z: 0.5 * z[N:N + n] @ z[N:N + n], lp.x,
-                                 jac=lambda z: np.concatenate([np.zeros(N), z[N:N + n], np.zeros(r)]),
+    Wd = np.zeros(nz)  # the objective's diagonal: 1 on tau_a, weight on f_x and weight / l^2 on m_y
+    Wd[N:N + n] = 1.0
+    for k, c in enumerate(mech.contacts):
+        Wd[N + n + start + 3 * k] = weight
+        Wd[N + n + start + 3 * k + 2] = weight / (c.sole[0] / 2) ** 2
+    qp = scipy.optimize.minimize(lambda z: 0.5 * z @ (Wd * z), lp.x, jac=lambda z: Wd * z,
                                  constraints=cons, bounds=bounds, method="SLSQP", options={"ftol": 1e-14,
                                                                                             "maxiter": 500})
     return True, float(np.linalg.norm(qp.x[N:N + n]))
 
 
-@pytest.mark.parametrize("shift, feasible", [(0.03, True), (0.05, False)])
-def test_a_sideways_push_keeps_the_feet_where_an_lp_says_it_can(shift, feasible):
+@pytest.mark.parametrize("shift, feasible, weight", [(0.03, True, 0.0), (0.03, True, 1.0), (0.05, False, 1.0)])
+def test_a_sideways_push_keeps_the_feet_where_an_lp_says_it_can(shift, feasible, weight):
     """A pelvis pushed sideways (a* = Kp dx): where the LP finds torques that keep both feet in
-    their cones, the allocation's torque produces the motion, keeps them, and is the least
-    norm (SLSQP's); where the LP finds none, the status says so and the torque sent still
-    keeps the contacts and the limits."""
+    their cones, the allocation's torque produces the motion, keeps them, and is the optimum
+    of its objective (SLSQP's on the same problem): the least norm (weight 0), or the least
+    ||tau_a||^2 + weight (f_t^2 + m^2 / l^2); where the LP finds none, the status says so and
+    the torque sent still keeps the contacts and the limits."""
     mech = biped.build(biped.Params(mu=0.3))
-    mech.contacts = tuple(dataclasses.replace(c, margin=0.0) for c in mech.contacts)  # the LP's exact cone
+    # the LP's exact cone
+    mech.contacts = tuple(dataclasses.replace(c, margin=0.0, weight=weight) for c in mech.contacts)
     q = mech.home
     Kp, limit = 100.0, 60.0
     x_d = mech.task_value(q) + np.array([shift, 0.0, 0.0])
     ctrl = TrackingController(mech, Constant(x_d), Kp=Kp, Kd=20.0, allocation="bounded", torque_limit=limit)
     out = ctrl.torque(0.0, q, np.zeros(mech.N))
-    lp_feasible, least = _feasibility(mech, q, np.array([Kp * shift, 0.0, 0.0]), limit, objective=True)
+    lp_feasible, least = _feasibility(mech, q, np.array([Kp * shift, 0.0, 0.0]), limit, objective=True,
+                                      weight=weight)
     assert lp_feasible is feasible
     assert np.all(np.isfinite(out.tau_a)) and np.abs(out.tau_a).max() <= limit
     assert _conditions(out.contact_wrench, mech.contacts) <= 1e-6
     if feasible:
         assert out.status in ("ok", "limited")
         tau, _, _ = _kkt(mech, q, np.zeros(mech.N), "pelvis", np.array([Kp * shift, 0.0, 0.0]))
-        assert _conditions(_planar_wrenches(_kkt(mech, q, np.zeros(mech.N), "pelvis",
-                                                 np.array([Kp * shift, 0, 0]))[1], mech), mech.contacts) > 0, (
-            "the case must need the contacts: the minimum-norm torque alone slips a foot")
+        if weight == 0.0:
+            assert _conditions(_planar_wrenches(_kkt(mech, q, np.zeros(mech.N), "pelvis",
+                                                     np.array([Kp * shift, 0, 0]))[1], mech), mech.contacts) > 0, (
+                "the case must need the contacts: the minimum-norm torque alone slips a foot")
         assert np.linalg.norm(out.tau_a) == pytest.approx(least, rel=1e-5)
         assert out.allocation.tangential_error <= 1e-8 * max(1.0, out.allocation.demand)
     else:
@@ -397,3 +406,114 @@ def test_a_centre_of_mass_task_is_pinocchios_and_tracks_on_two_feet():
     res = simulate(com, TrackingController(com, target, Kp=100.0, Kd=20.0), 1.2)
     assert set(res.status) == {"ok"}
     np.testing.assert_allclose(res.x[-1, :2], x0[:2] + [-0.03, 0.01], atol=2e-4)  # [m]
+
+
+def _two_leg_fixed(tmp_path):
+    from projctl.model.files import load_robot
+
+    folder = two_leg_robot(tmp_path / "legs")
+    (folder / "robot.yaml").write_text(two_leg_yaml(floating=False, contacts=False))
+    return folder, load_robot(folder)
+
+
+FEET = [Contact("l_sole", sole=(0.2, 0.1), mu=0.8, min_normal=10), Contact("r_sole", sole=(0.2, 0.1), mu=0.8,
+                                                                              min_normal=10)]
+
+
+def test_a_stance_stands_level_feet_under_the_centre_of_mass_with_the_margin_it_claims(tmp_path):
+    """From the straight-legged neutral pose (a singular one), stance() bends the legs: each
+    sole level and at one depth, the base where it was, the CoM over the feet's centroid
+    (Pinocchio's centerOfMass), and its margin the product of sigma_min(Z_a) and
+    sigma_min(Lambda Z), here computed from scipy's null space and central differences of
+    the base's pose."""
+    import scipy.linalg
+
+    from projctl.model.frames import FrameTask
+    from projctl.model.legged import stance, standing_pose
+
+    _, fixed = _two_leg_fixed(tmp_path)
+    mech = floating(fixed)
+    neutral = pin.neutral(mech.model)
+    tilted = mech.home.copy()
+    tilted[mech.coordinate_names.index("l_ankle_y")] += 0.2
+    assert standing_pose(mech, FEET, mech.home) and not standing_pose(mech, FEET, tilted)
+    found = stance(mech, FEET)
+    q = found.q
+    assert standing_pose(mech, FEET, q, angle=1e-7, height=1e-9)
+    data = mech.model.createData()
+    pin.framesForwardKinematics(mech.model, data, q)
+    base = data.oMf[mech.model.getFrameId("base_body")]
+    assert np.allclose(base.homogeneous, np.eye(4), atol=1e-9)  # the base of the neutral pose
+    feet = [data.oMf[mech.model.getFrameId(c.frame)].translation for c in FEET]
+    assert -feet[0][2] == pytest.approx(found.depth, abs=1e-9)
+    com = pin.centerOfMass(mech.model, data, q)
+    assert np.linalg.norm(com[:2] - np.mean(feet, axis=0)[:2]) == pytest.approx(found.com_offset, abs=1e-9)
+    assert found.com_offset < 1e-3
+    assert found.margin == max(m for _, _, m in found.tried)  # the best of what it tried
+    standing = stand(mech.with_model(mech.model, tasks={}), FEET, tasks={})
+    A = standing.constraints(q)[1]
+    Z = scipy.linalg.null_space(A)
+    task = FrameTask("base_body", None, translation=(0, 1, 2), rotation=(0, 1, 2))
+    other = standing.with_model(standing.model, tasks={"base": task})
+    eps = 1e-6
+    LZ = np.column_stack([(other.task_value(q + eps * z) - other.task_value(q - eps * z))
+                          / (2 * eps) for z in Z.T])
+    act = np.linalg.svd(Z[mech.active], compute_uv=False)[-1]
+    assert act * np.linalg.svd(LZ, compute_uv=False)[-1] == pytest.approx(found.margin, rel=1e-5)
+    assert np.linalg.norm(q - neutral) > 0.1  # (it moved: the neutral's straight knees are singular)
+    again = stance(mech, FEET, depth=found.depth, spread=found.spread)
+    assert np.allclose(again.q, q, atol=1e-9)  # the pose a file's stance: key gives back
+    with pytest.raises(ModelError, match="depth must be > 0"):
+        stance(mech, FEET, depth=-1.0)
+    with pytest.raises(ModelError, match="no floating base"):
+        stance(fixed, FEET)
+
+
+def test_a_file_whose_home_is_no_stance_is_stood_with_the_contacts_given_beside_it(tmp_path):
+    """The CLI's --contacts: a robot file without contacts, on a floating base, with the feet
+    named beside it; its home (one knee bent more: the feet at two heights) is stood, with a
+    warning that gives the stance: key, which then stands it without the search."""
+    from projctl.apps.cli import main
+    from projctl.model.files import load_robot
+    from projctl.model.legged import standing_pose
+
+    folder, _ = _two_leg_fixed(tmp_path)
+    text = two_leg_yaml(floating=False, contacts=False).replace("r_knee: 1.2", "r_knee: 1.0")
+    (folder / "robot.yaml").write_text(text)
+    with pytest.warns(UserWarning, match=r"no standing pose .*'stance: \{depth: [0-9.]+, spread: [0-9.]+\}'") as said:
+        mech = load_robot(folder, floating=True, contacts=FEET)
+    assert standing_pose(mech, mech.contacts, mech.home, angle=1e-7, height=1e-9)
+    key = str(said[0].message).split("give '")[1].split("' to keep")[0]
+    (folder / "robot.yaml").write_text(text + key + "\n")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # the key given: stood without the search, without a word
+        kept = load_robot(folder, floating=True, contacts=FEET)
+    assert np.allclose(kept.home, mech.home, atol=1e-3)  # (the key's depth is rounded to 0.1 mm)
+    assert [c.frame for c in mech.contacts] == ["l_sole", "r_sole"] and mech.projection(mech.home).d == 6
+    assert main(["simulate", str(folder), "--contacts", "l_sole,r_sole", "--quiet"]) == 2  # (no --floating: bad input)
+    (folder / "robot.yaml").write_text(text + "stance: {depth: -2}\n")
+    with pytest.raises(ModelError, match=r"stance.depth must be > 0"):
+        load_robot(folder, floating=True, contacts=FEET)
+    (folder / "robot.yaml").write_text(two_leg_yaml(floating=True, contacts=True))
+    with pytest.raises(ModelError, match="the file names its contacts"):
+        load_robot(folder, floating=True, contacts=FEET)
+
+
+def test_base_over_puts_the_centre_of_mass_over_a_sole_with_the_feet_kept(tmp_path):
+    """The weight shift's target: the pose whose CoM (Pinocchio's) lies over the first sole,
+    both feet still on their touch-down placements, and the task value of that pose."""
+    from projctl.apps.motions import base_over
+    from projctl.model.files import load_robot
+
+    mech = load_robot(two_leg_robot(tmp_path))
+    data = mech.model.createData()
+    pin.framesForwardKinematics(mech.model, data, mech.home)
+    sole = data.oMf[mech.model.getFrameId("l_sole")].translation.copy()
+    x, q = base_over(mech, sole)
+    pin.framesForwardKinematics(mech.model, data, q)
+    assert np.linalg.norm(pin.centerOfMass(mech.model, data, q)[:2] - sole[:2]) < 1e-4
+    assert np.abs(mech.phi(q)).max() < 1e-9  # the feet where they were
+    assert np.allclose(mech.task_value(q), x)
+    assert np.linalg.norm(x[:2] - mech.task_value(mech.home)[:2]) > 0.05  # (it moved the base)

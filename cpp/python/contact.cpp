@@ -18,16 +18,18 @@ void bind_contact(nb::module_& m) {
       "One contact: its closure rows [row, row + size), the map `wrench` (6 x size) from their multipliers to the "
       "ground's wrench on the foot (force [N], moment about the sole's centre [N m], in the contact's axes, z the "
       "ground's normal), the friction coefficient mu, the normal force's floor min_normal [N], the pyramid's faces "
-      "and, for a flat foot, the sole's half sides [m] and the torsion lever [m] (|m_z| <= mu torsion f_z).")
+      "and, for a flat foot, the sole's half sides [m] and the torsion lever [m] (|m_z| <= mu torsion f_z); weight "
+      "[(N m)^2 / N^2] adds weight (|f_t|^2 + |m|^2 / l^2) to the squared torque norm the allocation minimises.")
       .def(
           "__init__",
           [](projctl::Contact* self, const std::string& name, int row, int size, const Mat& wrench, double mu,
-             double min_normal, int faces, bool flat, double half_length, double half_width, double torsion) {
-            new (self) projctl::Contact{name,        row,        size,  wrench, mu,  min_normal,
-                                        half_length, half_width, faces, flat,   torsion};
+             double min_normal, int faces, bool flat, double half_length, double half_width, double torsion,
+             double weight) {
+            new (self) projctl::Contact{name,        row,        size,  wrench, mu,     min_normal,
+                                        half_length, half_width, faces, flat,   torsion, weight};
           },
           "name"_a, "row"_a, "size"_a, "wrench"_a, "mu"_a, "min_normal"_a, "faces"_a, "flat"_a, "half_length"_a,
-          "half_width"_a, "torsion"_a = 0.0)
+          "half_width"_a, "torsion"_a = 0.0, "weight"_a = 0.0)
       .def_ro("name", &projctl::Contact::name)
       .def_ro("row", &projctl::Contact::row)
       .def_ro("size", &projctl::Contact::size)
@@ -38,7 +40,8 @@ void bind_contact(nb::module_& m) {
       .def_ro("flat", &projctl::Contact::flat)
       .def_ro("half_length", &projctl::Contact::half_length)
       .def_ro("half_width", &projctl::Contact::half_width)
-      .def_ro("torsion", &projctl::Contact::torsion);
+      .def_ro("torsion", &projctl::Contact::torsion)
+      .def_ro("weight", &projctl::Contact::weight);
 
   nb::class_<projctl::ContactSet>(
       m, "ContactSet",

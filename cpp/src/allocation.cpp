@@ -149,8 +149,9 @@ struct Allocator::Impl {
   // the reduced problem: Z_a's thin SVD, tau_0, N (null(P1))
   ThinSvd svd;
   SvdWork svd_work;
-  Mat U, N, WN, H, C, Q;
-  Vec vb, beq, tau0, produced, lo, hi, base, g, l, u, t, d, wv;
+  Mat U, N, WN, H, C, Q, RN;
+  Vec vb, beq, tau0, produced, lo, hi, base, g, l, u, t, d, wv, rs, zs, cand;
+  Eigen::LLT<Mat> hllt;
   QpSlot box, soft, polish2, ls, minmax;
   Eigen::HouseholderQR<Mat> qr;
   const Inequalities* extra = nullptr;  // kept besides the bounds during one solve (none: nullptr)
@@ -200,6 +201,25 @@ struct Allocator::Impl {
     H.noalias() = N.transpose() * WN;
     d = ref ? Vec(base_ - *ref) : base_;
     g.noalias() = WN.transpose() * d;
+    if (extra != nullptr && extra->R.rows() > 0) {  // + ||R (base + N z) + s||^2
+      RN.noalias() = extra->R * N;
+      H.noalias() += RN.transpose() * RN;
+      rs = extra->s;
+      rs.noalias() += extra->R * base_;
+      g.noalias() += RN.transpose() * rs;
+      // the unconstrained optimum, where it keeps the bounds and the inequalities (the common
+      // case: feet well inside their cones), without the active-set solver
+      hllt.compute(H);
+      if (hllt.info() == Eigen::Success) {
+        zs = hllt.solve(g);
+        cand = base_;
+        cand.noalias() -= N * zs;
+        if ((cand - lo_).minCoeff() >= 0.0 && (hi_ - cand).minCoeff() >= 0.0 && keeps(*extra, cand)) {
+          out = cand;
+          return true;
+        }
+      }
+    }
     l = lo_ - base_;
     u = hi_ - base_;
     bool ok;
@@ -511,7 +531,8 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
     // The contacts' conditions are constraints of the same problem; min-norm is bounded here
     // (clipping would break them), and without limits the bounds are none.
     const Vec top = has_lim ? lim : Vec::Constant(n, kInf);
-    if ((!has_lim || fits(tau_c)) && I.holds(tau_c)) {
+    const bool weighted = extra->R.rows() > 0;  // (then the closest torque is not the optimum)
+    if (!weighted && (!has_lim || fits(tau_c)) && I.holds(tau_c)) {
       tau = tau_c;
     } else if (I.internal_qp(I.tau0, -top, top, w, ref, I.box, tau)) {
       if (has_lim && (tau.cwiseAbs() - lim * (1.0 - kExactRtol)).maxCoeff() >= 0.0)

@@ -77,6 +77,7 @@ ContactSet::ContactSet(std::vector<Contact> contacts, int r) : contacts_(std::mo
                    !std::isfinite(c.half_width)))
       bad(c, "a flat foot needs a sole: half_length and half_width > 0 [m]");
     if (!(c.torsion >= 0.0) || !std::isfinite(c.torsion)) bad(c, "torsion must be a lever >= 0 [m]");
+    if (!(c.weight >= 0.0) || !std::isfinite(c.weight)) bad(c, "weight must be >= 0 [(N m)^2 / N^2]");
     rows += c.faces + 1 + (c.flat ? 4 : 0) + (c.torsion > 0.0 ? 2 : 0);
   }
   D_.setZero(rows, r);
@@ -91,6 +92,23 @@ ContactSet::ContactSet(std::vector<Contact> contacts, int r) : contacts_(std::mo
     o += C.rows();
     C_.push_back(C);
     c_.push_back(rhs);
+  }
+  // the weighted components: sqrt(weight) (f_x, f_y, m / l) of each weighted contact
+  Index weighted = 0;
+  for (const Contact& c : contacts_)
+    if (c.weight > 0.0) weighted += c.flat ? 5 : 2;
+  S_.setZero(weighted, r);
+  o = 0;
+  for (const Contact& c : contacts_) {
+    if (!(c.weight > 0.0)) continue;
+    const double root = std::sqrt(c.weight);
+    S_.block(o, c.row, 2, c.size) = root * c.wrench.topRows(2);
+    o += 2;
+    if (c.flat) {
+      const double lever = std::max(c.half_length, c.half_width);
+      S_.block(o, c.row, 3, c.size) = (root / lever) * c.wrench.bottomRows(3);
+      o += 3;
+    }
   }
 }
 
@@ -127,6 +145,8 @@ void ContactSet::update(const Mat& M, const Vec& h, const MatRef& A, const VecRe
   ineq_.G.noalias() = D_ * L_;
   ineq_.g = e_;
   ineq_.g.noalias() -= D_ * lam0_;
+  ineq_.R.noalias() = S_ * L_;
+  ineq_.s.noalias() = S_ * lam0_;
 }
 
 void ContactSet::wrenches_of(const VecRef& lambda, Vec& out) const {

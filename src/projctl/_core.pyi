@@ -143,10 +143,10 @@ class Command:
 
 class Contact:
     """
-    One contact: its closure rows [row, row + size), the map `wrench` (6 x size) from their multipliers to the ground's wrench on the foot (force [N], moment about the sole's centre [N m], in the contact's axes, z the ground's normal), the friction coefficient mu, the normal force's floor min_normal [N], the pyramid's faces and, for a flat foot, the sole's half sides [m] and the torsion lever [m] (|m_z| <= mu torsion f_z).
+    One contact: its closure rows [row, row + size), the map `wrench` (6 x size) from their multipliers to the ground's wrench on the foot (force [N], moment about the sole's centre [N m], in the contact's axes, z the ground's normal), the friction coefficient mu, the normal force's floor min_normal [N], the pyramid's faces and, for a flat foot, the sole's half sides [m] and the torsion lever [m] (|m_z| <= mu torsion f_z); weight [(N m)^2 / N^2] adds weight (|f_t|^2 + |m|^2 / l^2) to the squared torque norm the allocation minimises.
     """
 
-    def __init__(self, name: str, row: int, size: int, wrench: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], mu: float, min_normal: float, faces: int, flat: bool, half_length: float, half_width: float, torsion: float = 0.0) -> None: ...
+    def __init__(self, name: str, row: int, size: int, wrench: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], mu: float, min_normal: float, faces: int, flat: bool, half_length: float, half_width: float, torsion: float = 0.0, weight: float = 0.0) -> None: ...
 
     @property
     def name(self) -> str: ...
@@ -180,6 +180,9 @@ class Contact:
 
     @property
     def torsion(self) -> float: ...
+
+    @property
+    def weight(self) -> float: ...
 
 class ContactSet:
     """

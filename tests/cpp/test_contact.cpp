@@ -1,7 +1,9 @@
 // Contacts: the conditions on a wrench against their closed forms (the pyramid exact along
 // the axes and inscribed between them, the floor, the centre of pressure, the yaw moment),
 // the affine map of a point mass held by the ground (lambda = h - tau), and the allocation
-// that keeps inequalities (a closed form of two motors on one degree of freedom).
+// that keeps inequalities (a closed form of two motors on one degree of freedom), and the
+// contacts' weighted wrench term in that allocation (closed forms, with and without an
+// active inequality).
 #include <cmath>
 #include <stdexcept>
 
@@ -125,11 +127,53 @@ void allocation_keeps_inequalities() {
   CHECK_NEAR(out.tangential_error, b - 0.2 / std::sqrt(2.0), 1e-9);
 }
 
+void weighted_wrench() {
+  // the point mass with weight 4: R tau + s = 2 (f_x, f_y) = 2 (h - tau) over x and y
+  Contact c;
+  c.name = "point";
+  c.size = 3;
+  c.wrench = Mat::Zero(6, 3);
+  c.wrench.topRows(3).setIdentity();
+  c.mu = 0.8;
+  c.weight = 4.0;
+  ContactSet s({c}, 3);
+  Vec h(3);
+  h << 0.5, -1.0, 2.0 * 9.81;
+  s.update(2.0 * Mat::Identity(3, 3), h, Mat::Identity(3, 3), Vec::Zero(3), {0, 1, 2});
+  const auto& in = s.inequalities();
+  CHECK(in.R.rows() == 2 && in.R.cols() == 3);
+  Mat R(2, 3);
+  R << -2.0, 0.0, 0.0, 0.0, -2.0, 0.0;
+  CHECK((in.R - R).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK_NEAR(in.s(0), 1.0, 1e-12);
+  CHECK_NEAR(in.s(1), -2.0, 1e-12);
+  // two motors on one degree of freedom, t_1 + t_2 = sqrt(2) b: min |t|^2 + t_1^2 has
+  // 2 t_1 = t_2, t = (sqrt(2) / 3, 2 sqrt(2) / 3) b (the unconstrained optimum)
+  Allocator alloc(AllocationSettings{}, 2);
+  Mat Za(2, 1);
+  Za << 1.0 / std::sqrt(2.0), 1.0 / std::sqrt(2.0);
+  Inequalities loose{Mat::Identity(2, 2), Vec::Constant(2, 10.0), Mat(1, 2), Vec::Zero(1)};
+  loose.R << 1.0, 0.0;
+  AllocationResult out;
+  alloc.solve(Za, Vec::Constant(1, 1.0), out, nullptr, &loose);
+  CHECK(out.status == kOk);
+  CHECK_NEAR(out.tau_a(0), std::sqrt(2.0) / 3.0, 1e-12);
+  CHECK_NEAR(out.tau_a(1), 2.0 * std::sqrt(2.0) / 3.0, 1e-12);
+  // with t_2 <= 0.8 (active): t = (sqrt(2) - 0.8, 0.8), the active-set solver's answer
+  Inequalities tight = loose;
+  tight.g(1) = 0.8;
+  alloc.solve(Za, Vec::Constant(1, 1.0), out, nullptr, &tight);
+  CHECK(out.status == kOk);
+  CHECK_NEAR(out.tau_a(0), std::sqrt(2.0) - 0.8, 1e-9);
+  CHECK_NEAR(out.tau_a(1), 0.8, 1e-9);
+}
+
 }  // namespace
 
 int main() {
   conditions();
   point_mass_on_the_ground();
   allocation_keeps_inequalities();
+  weighted_wrench();
   return projctl_test::failures();
 }

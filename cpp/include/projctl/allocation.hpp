@@ -71,6 +71,11 @@ struct AllocationSettings {
 struct Inequalities {
   Mat G;
   Vec g;
+  /// A least-squares term ||R t + s||^2 added to the allocation's objective where R has rows
+  /// (the contacts' weighted wrenches, ContactSet): it chooses among the torques that produce
+  /// the motion, and never changes the motion.
+  Mat R;
+  Vec s;
 };
 
 /// Whether t keeps G t <= g, to 1e-9 of max(1, max |g_i|) [N]; true with no rows.

@@ -25,6 +25,11 @@ namespace projctl {
 /// contact's cone is kept exactly); for a flat foot (`flat`), the centre of pressure (-m_y,
 /// m_x) / f_z in the sole, the rectangle |x| <= half_length, |y| <= half_width [m]; with
 /// `torsion` > 0 [m], the yaw moment |m_z| <= mu torsion f_z.
+///
+/// `weight` [(N m)^2 / N^2] >= 0: the allocation adds weight (|f_t|^2 + |m|^2 / l^2) to the
+/// squared norm of the motor torques it minimises (l the longer half side of a flat foot's
+/// sole, no moment term for a point foot), so that of the torques producing the motion it
+/// takes one that loads the friction cone and the sole's edges less; zero: the least norm.
 struct Contact {
   std::string name;
   int row = 0, size = 3;
@@ -33,6 +38,7 @@ struct Contact {
   int faces = 8;
   bool flat = false;
   double torsion = 0.0;
+  double weight = 0.0;
 };
 
 /// The contacts of a controller and, at each step, the affine map from the motor torques to
@@ -57,7 +63,8 @@ class ContactSet {
   /// The affine map at one state: M (N x N), h = C q_dot + g, A (r x N), Adot q_dot (r), the
   /// motors' coordinates; then inequalities() and wrenches() read it.
   void update(const Mat& M, const Vec& h, const MatRef& A, const VecRef& drift, const std::vector<int>& active);
-  /// G tau_a <= g of the last update.
+  /// G tau_a <= g of the last update, with the contacts' weighted wrench terms as R tau_a + s
+  /// (see Contact::weight).
   const Inequalities& inequalities() const { return ineq_; }
   /// The wrenches (6 per contact, in each contact's axes) of the motor torque tau_a.
   void wrenches(const VecRef& tau_a, Vec& out) const;
@@ -73,6 +80,7 @@ class ContactSet {
   std::vector<Contact> contacts_;
   std::vector<Mat> C_;  // each contact's conditions C w <= c on its wrench
   std::vector<Vec> c_;
+  Mat S_;  // the weighted wrench components (rows) of the multipliers: S lambda
   int r_ = 0;
   Mat D_;
   Vec e_;

@@ -15,9 +15,10 @@ import numpy as np
 from ..errors import InputError, ProjctlError
 
 
-def _load(name: str, floating: bool = False):
+def _load(name: str, floating: bool = False, contacts: str | None = None):
     """A built-in or a robot folder; ``floating``: on a floating base, standing on its
-    contacts (a robot file's ``contacts:``; a built-in that stands already does)."""
+    contacts (a robot file's ``contacts:``, or the frames named in ``contacts``, flat feet
+    of :data:`projctl.model.legged.DEFAULT_SOLE`; a built-in that stands already does)."""
     from .. import mechanisms
     from ..model.files import load_robot
 
@@ -29,6 +30,15 @@ def _load(name: str, floating: bool = False):
         return mech
     path = Path(name)
     if path.exists():
+        if contacts is not None:
+            from ..model.legged import DEFAULT_SOLE, Contact
+
+            if not floating:
+                raise InputError("--contacts names the feet of a floating base: add --floating")
+            frames = [f.strip() for f in contacts.split(",") if f.strip()]
+            if not frames:
+                raise InputError(f"--contacts must name frames, comma-separated, got {contacts!r}")
+            return load_robot(path, floating=True, contacts=[Contact(f, sole=DEFAULT_SOLE) for f in frames])
         return load_robot(path, floating=True) if floating else load_robot(path)
     raise InputError(f"unknown mechanism {name!r}: use one of {mechanisms.names()} or a folder with robot.urdf "
                        "and robot.yaml")
@@ -243,7 +253,7 @@ def cmd_simulate(args) -> int:
     from ..simulation.storage import prepare_folder, write_text_atomic
     from .motions import default_motion
 
-    mech = _load(args.name, args.floating)
+    mech = _load(args.name, args.floating, args.contacts)
     traj, setpoint, q0, qd0 = default_motion(mech)
     if args.motion != "default" and not mech.contacts:
         raise InputError(f"--motion {args.motion}: {mech.name!r} does not stand on the ground; give it contacts "
@@ -288,9 +298,13 @@ def cmd_simulate(args) -> int:
             def tracking(m, trajectory, allocation=args.allocation, preload=None):
                 est = (PassiveJointEstimator(m, rate=own["estimator_rate"], dt=1.0 / args.rate)
                        if "estimator_rate" in own else None)
-                return TrackingController(m, trajectory, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"),
+                made = TrackingController(m, trajectory, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"),
                                           law=args.law, allocation=allocation, torque_limit=args.torque_limit,
                                           rate=args.rate, weights=args.weights, estimator=est, preload=preload)
+                margin = args.singular_margin if args.singular_margin is not None else own.get("singular_margin")
+                if margin is not None:
+                    made.singular_margin = margin
+                return made
 
             preload = None
             if args.allocation == "preload":
@@ -795,6 +809,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "YAML file with waypoints: and durations:")
     s.add_argument("--floating", action="store_true",
                    help="stand the robot on a floating base, on its robot file's contacts: (docs/legged.md)")
+    s.add_argument("--contacts", default=None,
+                   help="--floating: the feet of a robot file that names none, frames comma-separated (flat feet "
+                        "of 0.2 x 0.08 m); a home that is no standing pose is stood first (docs/legged.md)")
+    s.add_argument("--singular-margin", type=float, default=None,
+                   help="the margin below which a step is near-singular (default: the robot file's controller: "
+                        "singular_margin, else 0.01; docs/reliability.md)")
     s.add_argument("--motion", choices=["default", "sway", "weight-shift"], default="default",
                    help="a legged motion: the pelvis swaying 2 cm sideways and up and down, or the weight shifted onto "
                         "one foot, the other lifted 3 cm and set down, and back, each a third of --duration (default "

@@ -64,8 +64,75 @@ def _base_axes(mech: Mechanism) -> tuple[FrameTask, np.ndarray]:
     return task, directions
 
 
+def _across(mech: Mechanism) -> np.ndarray:
+    """The horizontal unit vector from the first contact to the second at the home (zero
+    with fewer than two contacts)."""
+    import pinocchio as pin
+
+    from ..model.legged import ground_of
+
+    feet = mech.contact_catalog
+    if len(feet) < 2:
+        return np.zeros(3)
+    data = mech.model.createData()
+    pin.framesForwardKinematics(mech.model, data, mech.home)
+    gap = (data.oMf[mech.model.getFrameId(feet[1].frame)].translation
+           - data.oMf[mech.model.getFrameId(feet[0].frame)].translation)
+    n = ground_of(mech.model).normal
+    gap -= n * float(n @ gap)
+    size = float(np.linalg.norm(gap))
+    return gap / size if size > 0 else np.zeros(3)
+
+
+def base_over(mech: Mechanism, point: np.ndarray, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """(x, q): the base task's value x, and the pose q, at which the centre of mass lies over
+    ``point`` along the
+    ground (its horizontal distance below 0.1 mm, or after ``rounds``), the feet in contact
+    kept: each round poses the robot with the base's frame displaced horizontally
+    (:meth:`Mechanism.project` with the displaced base's rotation and place along the ground
+    as one more closure, its height the nearest to the home's) and corrects the
+    displacement by the CoM's remaining offset over the share the CoM moved, per round, of
+    what the base moved (secant; one half at first)."""
+    import pinocchio as pin
+
+    from ..model.frames import Closure
+    from ..model.legged import ground_of
+
+    task, directions = _base_axes(mech)
+    n = ground_of(mech.model).normal
+    model, data = mech.model, mech.model.createData()
+    pin.framesForwardKinematics(model, data, mech.home)
+    start = pin.SE3(data.oMf[model.getFrameId(task.frame_a)])
+    ground = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n).matrix()  # (z: the normal)
+
+    def flat(v: np.ndarray) -> np.ndarray:
+        return v - n * float(n @ v)
+
+    def com_with(shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # (its rotation and its place along the ground: its height free, or no degree of
+        # freedom could be left)
+        base = Closure(task.frame_a, None, translation=(0, 1), rotation=(0, 1, 2), axes=ground,
+                       target=pin.SE3(start.rotation, start.translation + shift), name="base over")
+        q = mech.with_model(model, closures=list(mech.closures) + [base], tasks={}).project(mech.home).q
+        return flat(pin.centerOfMass(model, data, q)), q
+
+    goal = flat(np.asarray(point, dtype=float))
+    shift, share = np.zeros(3), 0.5
+    com, q = com_with(shift)
+    for _ in range(rounds):
+        miss = goal - com
+        if np.linalg.norm(miss) < 1e-4:
+            break
+        step = miss / share
+        moved, q = com_with(shift + step)
+        share = float(np.clip(np.linalg.norm(moved - com) / max(np.linalg.norm(step), 1e-12), 0.1, 1.0))
+        shift, com = shift + step, moved
+    return mech.task_value(q), q
+
+
 def sway(mech: Mechanism, amplitude: float = 0.02, sideways_hz: float = 0.5, vertical_hz: float = 1.0) -> Sinusoid:
-    """The pelvis swaying: along the ground (the base task's first horizontal row) by
+    """The pelvis swaying: sideways (the base task's horizontal row nearest the line between
+    the first two feet, the first horizontal row for one foot) by
     ``amplitude`` [m] either side of a centre ``amplitude`` aside, and up and down by
     ``amplitude`` [m], from rest at the home (x_d = x0 + A (1 - cos(omega t)))."""
     from ..model.legged import ground_of
@@ -77,7 +144,7 @@ def sway(mech: Mechanism, amplitude: float = 0.02, sideways_hz: float = 0.5, ver
     vertical = [i for i in range(task.size) if abs(directions[i] @ n) > 0.9]
     horizontal = [i for i in range(task.size) if np.linalg.norm(directions[i]) > 0 and abs(directions[i] @ n) < 0.1]
     if horizontal:
-        amp[horizontal[0]] = amplitude
+        amp[max(horizontal, key=lambda i: abs(directions[i] @ _across(mech)))] = amplitude
     for i in vertical:
         amp[i], omega[i] = amplitude, 2 * np.pi * vertical_hz
     return Sinusoid(x0 + amp, -amp, omega, np.full(task.size, np.pi / 2))
@@ -85,8 +152,8 @@ def sway(mech: Mechanism, amplitude: float = 0.02, sideways_hz: float = 0.5, ver
 
 def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     """The phases (:class:`projctl.simulation.gait.Phase`) of a weight shift: in double
-    support the base moves over the first contact (by the CoM's distance to its sole,
-    divided by the share of the mass that moves with the base, the base and half the legs),
+    support the base moves until the centre of mass lies over the first contact's sole
+    (:func:`base_over`),
     the second contact lifts by ``lift`` [m] along the ground's normal and is set down, and
     the base moves back; each phase ``duration`` [s]."""
     import pinocchio as pin
@@ -99,20 +166,11 @@ def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
         raise InputError(f"mechanism {mech.name!r}: a weight shift needs two contacts, it has "
                          f"{[c.frame for c in mech.contact_catalog]}")
     stance, swing = mech.contact_catalog[0], mech.contact_catalog[1]
-    task, directions = _base_axes(mech)
-    n = ground_of(mech.model).normal
     model, data = mech.model, mech.model.createData()
     pin.framesForwardKinematics(model, data, mech.home)
-    com = pin.centerOfMass(model, data, mech.home)
-    foot = data.oMf[model.getFrameId(stance.frame)]
-    sole = foot.act(np.asarray(stance.offset))
-    total = pin.computeTotalMass(model)
-    base = float(model.inertias[model.getJointId(mech.chart.floating.names[-1])].mass)  # (the chart's last joint)
-    share = (base + 0.5 * (total - base)) / total
-    gap = sole - com
-    gap -= n * float(n @ gap)
+    sole = data.oMf[model.getFrameId(stance.frame)].act(np.asarray(stance.offset))
     x0 = mech.task_value(mech.home)
-    x1 = x0 + directions @ (gap / share)
+    x1 = base_over(mech, sole)[0]
     zero = np.zeros(swing.size)  # the swing map's rows: its translations, then its rotations
     up = zero.copy()
     up[KINDS[swing.kind][0].index(2)] = lift  # the normal

@@ -60,7 +60,7 @@ import difflib
 import itertools
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -81,7 +81,7 @@ from .physics import check_urdf, home_outside_limits
 
 KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type", "closures", "tasks", "gravity", "home",
         "torque_limit", "trajectory", "urdf", "idle", "friction", "encoder_offset",
-        "torque_constant", "controller", "floating", "contacts")
+        "torque_constant", "controller", "floating", "contacts", "stance")
 """Every key of robot.yaml that projctl reads (docs/robot-files.md)."""
 HOME_SHIFT_WARN = 0.5
 """[rad or m]: a home pose that closing the loops moves farther than this (the largest joint
@@ -206,7 +206,7 @@ def _build_model(urdf: Path) -> pin.Model:
 
 def load_description(urdf: str | Path, description: dict, name: str = "robot", source: str = "description",
                      lines: Mapping[str, int] | None = None, idle: str | None = None,
-                     floating: bool = False) -> Mechanism:
+                     floating: bool = False, contacts: Sequence | None = None) -> Mechanism:
     """A :class:`Mechanism` from a URDF path and an already parsed YAML mapping.
 
     ``source`` and ``lines`` (top-level key -> line) name the file in error messages. ``idle``:
@@ -404,12 +404,18 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     _drives(where, description, mech)
     _controller(where, description, mech)
     mech.urdf = urdf.resolve()
+    given = contacts
     contacts = _contacts(where, description)
+    if given:
+        if contacts:
+            raise ModelError(f"{where('contacts')}: the file names its contacts; drop the ones given beside it "
+                             "(--contacts)")
+        contacts = list(given)
     if contacts and not floating:
         raise ModelError(f"{where('contacts')}: contacts are feet on the ground of a floating base: add "
                          "'floating: true' (or pass --floating)")
     if floating:
-        mech = _standing(where, mech, contacts, bool(tasks))
+        mech = _standing(where, mech, contacts, bool(tasks), description)
     outside = home_outside_limits(facts, list(mech.coordinate_names), mech.home)
     if outside:
         warnings.warn(f"{source}: the home lies outside the URDF's joint limits at {len(outside)} joint(s): "
@@ -418,7 +424,24 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     return mech
 
 
-CONTACT_KEYS = ("frame", "type", "sole", "mu", "offset", "min_normal", "faces", "margin")
+def _stance_options(where: _Where, description: dict) -> dict | None:
+    """The file's ``stance: {depth [m], spread}`` (:func:`.legged.stance`), or None."""
+    entry = description.get("stance")
+    if entry is None:
+        return None
+    if not isinstance(entry, dict) or not set(map(str, entry)) <= {"depth", "spread"}:
+        raise ModelError(f"{where('stance')} must be a mapping of depth [m] and spread (positive numbers), got "
+                         f"{entry!r}")
+    out = {}
+    for key, value in entry.items():
+        number = _vector(where, f"stance.{key}", [value], 1)[0]
+        if not number > 0:
+            raise ModelError(f"{where('stance')}.{key} must be > 0, got {value!r}")
+        out[str(key)] = float(number)
+    return out
+
+
+CONTACT_KEYS = ("frame", "type", "sole", "mu", "offset", "min_normal", "faces", "margin", "weight")
 """What one entry of a robot file's ``contacts:`` may hold (:class:`~.legged.Contact`)."""
 
 
@@ -452,32 +475,43 @@ def _contacts(where: _Where, description: dict) -> list:
     return out
 
 
-def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool) -> Mechanism:
+def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool, description: dict) -> Mechanism:
     """The mechanism on a floating base, standing on its contacts; without the file's own
     tasks, the task is the base's pose: its position [m] and as many of its rotations
-    [rad] (about z, then y, then x) as the degrees of freedom allow."""
-    from .frames import FrameTask
-    from .legged import stand
+    [rad] (about z, then y, then x) as the degrees of freedom allow.
+
+    Where the home is no standing pose (a foot not level, or the feet not at one height), the
+    robot is stood by :func:`.legged.stance`, from the file's ``home:`` where it gives one,
+    else from the URDF's neutral pose, at the file's ``stance: {depth, spread}`` where given."""
+    from .legged import base_task, floating, stance, stand, standing_pose
 
     if not contacts:
         raise ModelError(f"{where('floating')}: a floating base stands on its feet: give 'contacts:' (the frames "
-                         "touching the ground, docs/legged.md)")
+                         "touching the ground, docs/legged.md), or name them with --contacts FRAME,FRAME")
+    options = _stance_options(where, description)
     try:  # (stand puts the fixed-base mechanism on its floating base)
+        mech = floating(mech)
+        if options is not None or not standing_pose(mech, contacts, mech.home):
+            found = stance(mech, contacts, start=mech.home if "home" in description else None,
+                           **(options or {}))
+            if options is None:
+                warnings.warn(f"{where('contacts')}: the home is no standing pose (its feet are not level at one "
+                              f"height): stood at depth {found.depth:.3f} m below the base, spread {found.spread:g}, "
+                              f"margin {found.margin:.3g}; give 'stance: {{depth: {found.depth:.4f}, spread: "
+                              f"{found.spread:g}}}' to keep it without the search", stacklevel=4)
+            mech.home = found.q
         standing = stand(mech, contacts, tasks=None if own_tasks else {})
     except ModelError as exc:
         raise ModelError(f"{where('contacts')}: {exc}") from exc
     if own_tasks:
         return standing
-    d = standing.projection(standing.home).d
-    rotation = (2, 1, 0)[: max(0, min(3, d - 3))]
-    task = FrameTask("base_body", None, translation=(0, 1, 2)[: min(3, d)], rotation=tuple(sorted(rotation)),
-                     name="base")
-    return standing.with_model(standing.model, tasks={"base": task})
+    return standing.with_model(standing.model, tasks={"base": base_task(standing)})
 
 
-CONTROLLER_KEYS = ("kp", "kd", "estimator_rate")
+CONTROLLER_KEYS = ("kp", "kd", "estimator_rate", "singular_margin")
 """What a robot file's ``controller:`` mapping may hold: the tracking gains' scalars kp
-[1/s^2] and kd [1/s] (K_P = kp 1, K_D = kd 1), and the passive estimator's rate [1/s]."""
+[1/s^2] and kd [1/s] (K_P = kp 1, K_D = kd 1), the passive estimator's rate [1/s], and the
+margin below which a step is near-singular (docs/reliability.md)."""
 
 
 def _controller(where: _Where, description: dict, mech: Mechanism) -> None:
@@ -601,10 +635,11 @@ def default_task(mech: Mechanism) -> dict[str, Task]:
 
 
 def load_robot(path: str | Path, name: str | None = None, idle: str | None = None,
-               floating: bool = False) -> Mechanism:
+               floating: bool = False, contacts: Sequence | None = None) -> Mechanism:
     """Load a folder holding ``robot.urdf`` and ``robot.yaml`` (or a path to the YAML file).
     ``floating``: on a floating base, standing on the file's ``contacts:`` (as the file's
-    ``floating: true``).
+    ``floating: true``); ``contacts``: the feet (:class:`~.legged.Contact`) of a file that
+    names none.
 
     Raises:
         ModelError: a file is missing, unreadable or inconsistent (named with the key and line).
@@ -622,4 +657,4 @@ def load_robot(path: str | Path, name: str | None = None, idle: str | None = Non
     if not isinstance(urdf_name, str):
         raise ModelError(f"{_Where(str(yml), lines)('urdf')} must be a file name, got {urdf_name!r}")
     return load_description(folder / urdf_name, description, name or folder.name, source=str(yml), lines=lines,
-                            idle=idle, floating=floating)
+                            idle=idle, floating=floating, contacts=contacts)

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError, ModelError
+from ..errors import AssemblyError, InputError, ModelError
 from .frames import Closure, JointTask
 from .joints import JointChart, one_coordinate_model
 from .mechanism import Mechanism
@@ -69,6 +69,13 @@ class Contact:
             allocation keeps the force within (1 - margin) mu f_n and the centre of pressure
             within (1 - margin) of the sole's half sides. A plan on the sole's very edge tips
             a real foot at the first model error.
+        weight: [(N m)^2 / N^2] the allocation minimises ||tau_a||^2 + weight (|f_t|^2 +
+            |m|^2 / l^2) (l the sole's longer half side; the force alone for a point foot)
+            over the torques that produce the motion: the least torque that leans on the
+            friction and the sole's edges least. Zero: the least torque, which rides the
+            cone's and the sole's bounds wherever that saves torque; a real foot creeps and
+            turns there (docs/legged.md). The default 1 prices a newton along the ground like a
+            newton metre at a motor.
     """
 
     frame: str
@@ -79,6 +86,7 @@ class Contact:
     min_normal: float = 1.0
     faces: int = 8
     margin: float = 0.2
+    weight: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.frame, str) or not self.frame:
@@ -102,10 +110,13 @@ class Contact:
             raise ModelError(f"contact {self.frame!r}: faces must be a multiple of 4, at least 4; got {self.faces!r}")
         if not (np.isfinite(self.margin) and 0 <= self.margin < 1):
             raise ModelError(f"contact {self.frame!r}: margin must lie in [0, 1), got {self.margin!r}")
+        if not (np.isfinite(self.weight) and self.weight >= 0):
+            raise ModelError(f"contact {self.frame!r}: weight must be >= 0 [(N m)^2 / N^2], got {self.weight!r}")
         object.__setattr__(self, "sole", sole)
         object.__setattr__(self, "offset", offset)
         object.__setattr__(self, "mu", float(self.mu))
         object.__setattr__(self, "min_normal", float(self.min_normal))
+        object.__setattr__(self, "weight", float(self.weight))
 
     @property
     def name(self) -> str:
@@ -208,7 +219,7 @@ def contact_set(mech: Mechanism):
         torsion = min(length, width) / 4 if contact.kind == "6d" else 0.0
         out.append(_core.Contact(contact.frame, start, closure.size, contact_wrench_map(closure, contact),
                                  keep * contact.mu, contact.min_normal, contact.faces, flat, keep * length / 2,
-                                 keep * (width or length) / 2, keep * torsion))
+                                 keep * (width or length) / 2, keep * torsion, contact.weight))
     return _core.ContactSet(out, mech.r)
 
 
@@ -341,3 +352,220 @@ def switch(mech: Mechanism, active: Sequence[str], q: np.ndarray) -> Mechanism:
         raise InputError(f"active must name contacts among {frames}, got {unknown}")
     kept = {c.frame: closure for c in mech.contacts for closure in mech.closures if closure.label == c.name}
     return _on_ground(mech, tuple(catalog), list(active), q, None, {f: kept[f] for f in active if f in kept})
+
+
+DEFAULT_SOLE = (0.15, 0.15)
+"""The sole [length, width] [m] of a flat foot named without one (``projctl simulate
+--contacts``)."""
+
+BASE_FRAME = "base_body"
+"""The frame of the body :func:`floating` adds (its base is ``"base"``)."""
+
+STANCE_DEPTHS = (0.6, 0.7, 0.8, 0.9)
+"""The feet's depths below the base that :func:`stance` tries, as shares of their depth in
+the start pose (a leg as designed is near its full length; a bent one is farther from the
+singularity of a straight knee)."""
+
+STANCE_SPREADS = (1.0, 1.25, 1.5)
+"""The scales of the feet's horizontal offsets from their centroid that :func:`stance` tries
+(a wider stance resists a sideways push with less friction)."""
+
+
+def base_task(mech: Mechanism, frame: str = BASE_FRAME, q: np.ndarray | None = None):
+    """The task of a standing robot's base: its position [m] and as many of its rotations
+    [rad] (about z, then y, then x) as the degrees of freedom d at q (None: the home) allow
+    (a :class:`~.frames.FrameTask` named "base")."""
+    from .frames import FrameTask
+
+    d = mech.projection(mech.home if q is None else q).d
+    rotation = (2, 1, 0)[: max(0, min(3, d - 3))]
+    return FrameTask(frame, None, translation=(0, 1, 2)[: min(3, d)], rotation=tuple(sorted(rotation)), name="base")
+
+
+def standing_pose(mech: Mechanism, contacts: Sequence[Contact], q: np.ndarray, angle: float = 1e-3,
+                  height: float = 1e-3) -> bool:
+    """Whether q stands the robot on these feet: each foot level (the axis of its frame
+    nearest the ground's normal within ``angle`` [rad] of it) and every sole's centre at one
+    height along the normal (within ``height`` [m])."""
+    data = mech.model.createData()
+    pin.framesForwardKinematics(mech.model, data, np.asarray(q, dtype=float))
+    n = ground_of(mech.model).normal
+    heights = []
+    for c in contacts:
+        if not mech.model.existFrame(c.frame):
+            raise ModelError(f"contact {c.frame!r}: unknown frame of {mech.name!r}")
+        placement = data.oMf[mech.model.getFrameId(c.frame)]
+        if float(np.max(np.abs(placement.rotation.T @ n))) < np.cos(angle):
+            return False
+        heights.append(float(n @ placement.act(np.asarray(c.offset))))
+    return bool(np.ptp(heights) <= height) if heights else True
+
+
+@dataclass(frozen=True)
+class Stance:
+    """A standing pose (:func:`stance`).
+
+    Attributes:
+        q: the configuration: loops closed, every foot level, the base level at its height of
+            the start pose.
+        depth: the feet's depth below the base [m].
+        spread: the scale of the feet's horizontal offsets from their centroid, against the
+            start pose's.
+        margin: the product of the actuation margin and the margin of the base's task
+            (:func:`base_task`), sigma_min(Z_a) sigma_min(Lambda P), at q (the near-singular
+            rule's quantity, docs/reliability.md).
+        com_offset: the horizontal distance of the centre of mass from the feet's centroid [m].
+        tried: every (depth [m], spread, margin) tried (margin nan where the pose does not
+            exist).
+    """
+
+    q: np.ndarray
+    depth: float
+    spread: float
+    margin: float
+    com_offset: float
+    tried: tuple[tuple[float, float, float], ...]
+
+
+def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | None = None,
+           depth: float | None = None, spread: float | None = None, base: str = BASE_FRAME) -> Stance:
+    r"""A standing pose of a floating robot on its flat or point feet: the loops closed, each
+    foot level (the axis of its frame nearest the ground's normal n made parallel to it, its
+    heading free), all feet at one depth below the base, the base level at its height (free
+    along the ground and about the normal: a leg of fewer than six joints allows no more), and
+    the centre of mass over the feet's centroid.
+
+    The feet keep their horizontal places of the start pose relative to one another (spread
+    about their centroid by ``spread``), moved together until the centre of mass lies over
+    their centroid (rounds of the shift by the CoM's offset, until it is below 0.1 mm, after
+    twelve, or where the legs reach no further). Each pose is the nearest consistent configuration to the
+    previous one (:func:`.assembly.project`), with the feet's placements and the base's as
+    closures. Of the depths of :data:`STANCE_DEPTHS` and the spreads of :data:`STANCE_SPREADS`
+    (or the ones given), the pose of largest margin (the product of the actuation and the
+    base task's margins) is kept: the one farthest from the near-singular rule.
+
+    Args:
+        mech: a mechanism on a floating base (:func:`floating`).
+        contacts: the feet.
+        start: the pose to start from (None: Pinocchio's neutral pose of the model, the pose
+            the URDF was drawn in).
+        depth: the feet's depth below the base [m] (None: chosen as above).
+        spread: the scale of the feet's horizontal offsets from their centroid (1: as in the
+            start pose; None: chosen as above).
+        base: the base's frame.
+
+    Raises:
+        ModelError: no floating base, an unknown frame, or no depth where the pose exists.
+    """
+    from .assembly import project
+    from .diagnostics import diagnose
+
+    if not mech.floating:
+        raise ModelError(f"stance: mechanism {mech.name!r} has no floating base (projctl.model.legged.floating)")
+    model = mech.model
+    for name in [c.frame for c in contacts] + [base]:
+        if not model.existFrame(name):
+            raise ModelError(f"stance: {name!r} is no frame of {mech.name!r}")
+    if spread is not None and not (np.isfinite(spread) and spread > 0):
+        raise ModelError(f"stance: spread must be > 0, got {spread!r}")
+    if depth is not None and not (np.isfinite(depth) and depth > 0):
+        raise ModelError(f"stance: depth must be > 0 [m], got {depth!r}")
+    data = model.createData()
+    q0 = pin.neutral(model) if start is None else np.asarray(start, dtype=float).copy()
+    n = ground_of(model).normal
+    pin.framesForwardKinematics(model, data, q0)
+    base_placement = pin.SE3(data.oMf[model.getFrameId(base)])
+    level, ups, places = [], [], []
+    for c in contacts:
+        placement = data.oMf[model.getFrameId(c.frame)]
+        along = placement.rotation.T @ n
+        up = int(np.argmax(np.abs(along)))
+        turn = pin.Quaternion.FromTwoVectors(np.sign(along[up]) * placement.rotation[:, up], n).matrix()
+        level.append(turn @ placement.rotation)
+        ups.append(up)
+        places.append(placement.translation - n * float(n @ placement.translation))
+    height = float(n @ base_placement.translation)
+    start_depth = float(np.mean([height - n @ data.oMf[model.getFrameId(c.frame)].translation for c in contacts]))
+    if depth is None and not start_depth > 0:
+        raise ModelError(f"stance: the feet of {mech.name!r} are not below its base in the start pose: give a depth")
+    depths = (depth,) if depth is not None else tuple(f * start_depth for f in STANCE_DEPTHS)
+
+    ground = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n).matrix()  # (z: the normal)
+    # the base's rotation with its axis nearest the normal along it (its rotation rows are
+    # taken about the target's axes: x and y tilt it)
+    along_b = base_placement.rotation.T @ n
+    up_b = int(np.argmax(np.abs(along_b)))
+    level_base = pin.Quaternion.FromTwoVectors(np.sign(along_b[up_b]) * base_placement.rotation[:, up_b], n).matrix() \
+        @ base_placement.rotation
+
+    def closed(targets: Sequence[np.ndarray], translation: tuple[int, ...], guess: np.ndarray) -> np.ndarray:
+        """The nearest consistent pose to ``guess`` with each foot level at its target (the
+        ``translation`` components of it, in the ground's axes) and the base in place (with
+        ``free_base``: level at its height only)."""
+        closures = list(mech.loops)
+        for c, rot, up, target in zip(contacts, level, ups, targets):
+            closures.append(Closure(c.frame, None, translation=translation, rotation=tuple(i for i in range(3) if i != up),
+                                    target=pin.SE3(rot, target), axes=ground, name=f"stand {c.frame}"))
+        if free_base:  # level at its height, free along the ground and about the normal
+            closures.append(Closure(base, None, translation=(2,), rotation=(0, 1),
+                                    target=pin.SE3(level_base, base_placement.translation), axes=ground,
+                                    name="stance base"))
+        else:
+            closures.append(Closure(base, None, translation=(0, 1, 2), rotation=(0, 1, 2), target=base_placement,
+                                    name="stance base"))
+        return project(mech.with_model(model, closures=closures, tasks={}), guess).q
+
+    def horizontal(v: np.ndarray) -> np.ndarray:
+        return v - n * float(n @ v)
+
+    def pose(dep: float, scale: float, guess: np.ndarray) -> tuple[np.ndarray, float]:
+        # The feet at their start pose's places, spread about their centroid; where a leg
+        # cannot reach its place at this depth, at the places where the feet are level at
+        # this depth nearest the start pose. Then moved together under the centre of mass.
+        try:
+            found, reach = places, closed([p + n * (height - dep) for p in places], (0, 1, 2), guess)
+        except AssemblyError:
+            reach = closed([p + n * (height - dep) for p in places], (2,), guess)
+            pin.framesForwardKinematics(model, data, reach)
+            found = [horizontal(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
+        middle = np.mean(found, axis=0)
+        wide = [middle + scale * (p - middle) for p in found]
+        shift = np.zeros(3)
+        q = closed([p + n * (height - dep) for p in wide], (0, 1, 2), reach)
+        offset = horizontal(pin.centerOfMass(model, data, q)) - middle
+        for _ in range(12):
+            if np.linalg.norm(offset) < 1e-4:
+                break
+            try:  # (each round from the last: the feet move a little, and the pose with them)
+                moved = closed([p + shift + offset + n * (height - dep) for p in wide], (0, 1, 2), q)
+            except AssemblyError:
+                break  # (the legs reach no further: the last pose, with its offset)
+            shift = shift + offset
+            q = moved
+            offset = horizontal(pin.centerOfMass(model, data, q)) - (middle + shift)
+        return q, float(np.linalg.norm(offset))
+
+    spreads = (spread,) if spread is not None else STANCE_SPREADS
+    tried: list[tuple[float, float, float]] = []
+    best: Stance | None = None
+    for free_base in (False, True):  # (the base free only where no pose holds it in place)
+        for dep in depths:
+            for scale in spreads:  # (each from the start pose: a warm start would carry one's assembly mode on)
+                try:
+                    q, off = pose(dep, scale, q0)
+                except (AssemblyError, ModelError):
+                    tried.append((dep, scale, float("nan")))
+                    continue
+                standing = _on_ground(mech, tuple(contacts), [c.frame for c in contacts], q, {})
+                standing = standing.with_model(model, tasks={"base": base_task(standing, base)})
+                dg = diagnose(standing, q)
+                margin = float(dg.actuation_margin * dg.task_margin) if dg.assumption1 else 0.0
+                tried.append((dep, scale, margin))
+                if best is None or margin > best.margin:
+                    best = Stance(q, dep, scale, margin, off, ())
+        if best is not None:
+            break
+    if best is None:
+        raise ModelError(f"stance: no standing pose of {mech.name!r} at the depths {[round(d, 3) for d in depths]} m "
+                         f"below its base and the spreads {list(spreads)}: give another depth or start pose")
+    return Stance(best.q, best.depth, best.spread, best.margin, best.com_offset, tuple(tried))
