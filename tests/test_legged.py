@@ -517,3 +517,21 @@ def test_base_over_puts_the_centre_of_mass_over_a_sole_with_the_feet_kept(tmp_pa
     assert np.abs(mech.phi(q)).max() < 1e-9  # the feet where they were
     assert np.allclose(mech.task_value(q), x)
     assert np.linalg.norm(x[:2] - mech.task_value(mech.home)[:2]) > 0.05  # (it moved the base)
+
+
+def test_simulate_stands_a_file_on_the_feet_named_beside_it_and_replays_it(tmp_path, capsys):
+    """projctl simulate FOLDER --floating --contacts F1,F2 [--html]: the run's metrics name the
+    feet, so that its replay stands the robot the same way again."""
+    import json
+
+    from projctl.apps.cli import main
+
+    folder, _ = _two_leg_fixed(tmp_path)
+    out = tmp_path / "run"
+    assert main(["simulate", str(folder), "--floating", "--contacts", "l_sole,r_sole", "--duration", "0.2",
+                 "--out", str(out), "--quiet", "--html"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["floating"] is True and metrics["contacts"] == "l_sole,r_sole"
+    assert metrics["planned_wrench_excess_max_N"] <= 1e-6 and (out / "replay.html").stat().st_size > 0
+    assert main(["simulate", str(folder), "--floating", "--contacts", ",", "--quiet", "--out", str(out)]) == 2
+    assert "contacts must name frames" in capsys.readouterr().err

@@ -31,14 +31,11 @@ def _load(name: str, floating: bool = False, contacts: str | None = None):
     path = Path(name)
     if path.exists():
         if contacts is not None:
-            from ..model.legged import DEFAULT_SOLE, Contact
+            from ..model.legged import flat_feet
 
             if not floating:
                 raise InputError("--contacts names the feet of a floating base: add --floating")
-            frames = [f.strip() for f in contacts.split(",") if f.strip()]
-            if not frames:
-                raise InputError(f"--contacts must name frames, comma-separated, got {contacts!r}")
-            return load_robot(path, floating=True, contacts=[Contact(f, sole=DEFAULT_SOLE) for f in frames])
+            return load_robot(path, floating=True, contacts=flat_feet(contacts))
         return load_robot(path, floating=True) if floating else load_robot(path)
     raise InputError(f"unknown mechanism {name!r}: use one of {mechanisms.names()} or a folder with robot.urdf "
                        "and robot.yaml")
@@ -338,7 +335,8 @@ def cmd_simulate(args) -> int:
                    "statuses": {str(k): int(v) for k, v in zip(*np.unique(res.status, return_counts=True))},
                    "kp": float(np.mean(np.diag(ctrl.Kp))), "kd": float(np.mean(np.diag(ctrl.Kd))),
                    "allocation": args.allocation, "effort_limit": args.torque_limit, "rate_Hz": args.rate,
-                   "plant": args.plant, "motion": args.motion, **legged}
+                   "plant": args.plant, "motion": args.motion, "floating": bool(args.floating),
+                   "contacts": args.contacts, **legged}
         write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
         from ..simulation.storage import write_atomic
         from .replay import run_figures, view

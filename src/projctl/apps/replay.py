@@ -547,6 +547,11 @@ def _mechanism_of(metrics: dict, folder: Path) -> Mechanism:
     if isinstance(source, str) and source in mechanisms.names():
         return mechanisms.load(source)
     if isinstance(source, str) and Path(source).is_dir():
+        if metrics.get("floating"):  # (simulate --floating [--contacts]: stood the same way again)
+            from ..model.legged import flat_feet
+
+            contacts = metrics.get("contacts")
+            return load_robot(source, floating=True, contacts=flat_feet(contacts) if contacts else None)
         return load_robot(source)
     raise InputError(f"{folder}/metrics.json names the mechanism {source!r}, which is neither a built-in nor a robot "
                      "folder that exists here")

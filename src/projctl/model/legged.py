@@ -358,6 +358,16 @@ DEFAULT_SOLE = (0.15, 0.15)
 """The sole [length, width] [m] of a flat foot named without one (``projctl simulate
 --contacts``)."""
 
+def flat_feet(frames: str | Sequence[str]) -> list[Contact]:
+    """Flat feet (6d contacts of :data:`DEFAULT_SOLE`, the other settings Contact's
+    defaults) on these frames: a comma-separated text (``projctl simulate --contacts``) or a
+    sequence of names."""
+    names = [f.strip() for f in (frames.split(",") if isinstance(frames, str) else frames) if str(f).strip()]
+    if not names:
+        raise InputError(f"contacts must name frames (comma-separated), got {frames!r}")
+    return [Contact(str(f), sole=DEFAULT_SOLE) for f in names]
+
+
 BASE_FRAME = "base_body"
 """The frame of the body :func:`floating` adds (its base is ``"base"``)."""
 
