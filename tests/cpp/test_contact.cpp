@@ -77,15 +77,21 @@ void conditions() {
   CHECK(refused);
 }
 
-void point_mass_on_the_ground() {
-  // M qdd + h = tau + lambda, qdd = 0 (A = I): lambda = h - tau, for every tau
+// A point foot whose multipliers are its force (a point mass held by the ground).
+Contact point_foot(double weight = 0.0) {
   Contact c;
   c.name = "point";
   c.size = 3;
   c.wrench = Mat::Zero(6, 3);
   c.wrench.topRows(3).setIdentity();
   c.mu = 0.8;
-  ContactSet s({c}, 3);
+  c.weight = weight;
+  return c;
+}
+
+void point_mass_on_the_ground() {
+  // M qdd + h = tau + lambda, qdd = 0 (A = I): lambda = h - tau, for every tau
+  ContactSet s({point_foot()}, 3);
   const Mat M = 2.0 * Mat::Identity(3, 3);
   Vec h(3);
   h << 0.0, 0.0, 2.0 * 9.81;
@@ -129,14 +135,7 @@ void allocation_keeps_inequalities() {
 
 void weighted_wrench() {
   // the point mass with weight 4: R tau + s = 2 (f_x, f_y) = 2 (h - tau) over x and y
-  Contact c;
-  c.name = "point";
-  c.size = 3;
-  c.wrench = Mat::Zero(6, 3);
-  c.wrench.topRows(3).setIdentity();
-  c.mu = 0.8;
-  c.weight = 4.0;
-  ContactSet s({c}, 3);
+  ContactSet s({point_foot(4.0)}, 3);
   Vec h(3);
   h << 0.5, -1.0, 2.0 * 9.81;
   s.update(2.0 * Mat::Identity(3, 3), h, Mat::Identity(3, 3), Vec::Zero(3), {0, 1, 2});

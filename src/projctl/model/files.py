@@ -424,21 +424,25 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
     return mech
 
 
-def _stance_options(where: _Where, description: dict) -> dict | None:
-    """The file's ``stance: {depth [m], spread}`` (:func:`.legged.stance`), or None."""
-    entry = description.get("stance")
+def _positive_mapping(where: _Where, description: dict, key: str, keys: Sequence[str]) -> dict[str, float] | None:
+    """The file's ``key:`` mapping of some of ``keys`` to positive numbers, or None."""
+    entry = description.get(key)
     if entry is None:
         return None
-    if not isinstance(entry, dict) or not set(map(str, entry)) <= {"depth", "spread"}:
-        raise ModelError(f"{where('stance')} must be a mapping of depth [m] and spread (positive numbers), got "
-                         f"{entry!r}")
+    if not isinstance(entry, dict) or not set(map(str, entry)) <= set(keys):
+        raise ModelError(f"{where(key)} must be a mapping of {list(keys)} (positive numbers), got {entry!r}")
     out = {}
-    for key, value in entry.items():
-        number = _vector(where, f"stance.{key}", [value], 1)[0]
+    for name, value in entry.items():
+        number = _vector(where, f"{key}.{name}", [value], 1)[0]
         if not number > 0:
-            raise ModelError(f"{where('stance')}.{key} must be > 0, got {value!r}")
-        out[str(key)] = float(number)
+            raise ModelError(f"{where(key)}.{name} must be > 0, got {value!r}")
+        out[str(name)] = float(number)
     return out
+
+
+def _stance_options(where: _Where, description: dict) -> dict | None:
+    """The file's ``stance: {depth [m], spread}`` (:func:`.legged.stance`), or None."""
+    return _positive_mapping(where, description, "stance", ("depth", "spread"))
 
 
 CONTACT_KEYS = ("frame", "type", "sole", "mu", "offset", "min_normal", "faces", "margin", "weight")
@@ -516,19 +520,9 @@ margin below which a step is near-singular (docs/reliability.md)."""
 
 def _controller(where: _Where, description: dict, mech: Mechanism) -> None:
     """The file's ``controller:`` gains onto ``mech.controller_gains``."""
-    entry = description.get("controller")
-    if entry is None:
-        return
-    if not isinstance(entry, dict) or not set(map(str, entry)) <= set(CONTROLLER_KEYS):
-        raise ModelError(f"{where('controller')} must be a mapping of {list(CONTROLLER_KEYS)} (positive numbers), "
-                         f"got {entry!r}")
-    gains = {}
-    for key, value in entry.items():
-        number = _vector(where, f"controller.{key}", [value], 1)[0]
-        if not number > 0:
-            raise ModelError(f"{where('controller')}.{key} must be > 0, got {value!r}")
-        gains[str(key)] = float(number)
-    mech.controller_gains = gains
+    gains = _positive_mapping(where, description, "controller", CONTROLLER_KEYS)
+    if gains is not None:
+        mech.controller_gains = gains
 
 
 def _drives(where: _Where, description: dict, mech: Mechanism) -> None:
