@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import InputError, ProjctlError
 
 
-def _load(name: str, floating: bool = False, contacts: str | None = None):
+def _load(name: str, floating: bool = False, contacts: str | None = None, progress: bool = False):
     """A built-in or a robot folder; ``floating``: on a floating base, standing on its
     contacts (a robot file's ``contacts:``, or the frames named in ``contacts``, flat feet
     of :data:`projctl.model.legged.DEFAULT_SOLE`; a built-in that stands already does)."""
@@ -35,8 +35,8 @@ def _load(name: str, floating: bool = False, contacts: str | None = None):
 
             if not floating:
                 raise InputError("--contacts names the feet of a floating base: add --floating")
-            return load_robot(path, floating=True, contacts=flat_feet(contacts))
-        return load_robot(path, floating=True) if floating else load_robot(path)
+            return load_robot(path, floating=True, contacts=flat_feet(contacts), progress=progress)
+        return load_robot(path, floating=True, progress=progress) if floating else load_robot(path)
     raise InputError(f"unknown mechanism {name!r}: use one of {mechanisms.names()} or a folder with robot.urdf "
                        "and robot.yaml")
 
@@ -250,7 +250,7 @@ def cmd_simulate(args) -> int:
     from ..simulation.storage import prepare_folder, write_text_atomic
     from .motions import default_motion
 
-    mech = _load(args.name, args.floating, args.contacts)
+    mech = _load(args.name, args.floating, args.contacts, progress=not args.quiet)
     traj, setpoint, q0, qd0 = default_motion(mech)
     if args.motion != "default" and not mech.contacts:
         raise InputError(f"--motion {args.motion}: {mech.name!r} does not stand on the ground; give it contacts "

@@ -206,7 +206,7 @@ def _build_model(urdf: Path) -> pin.Model:
 
 def load_description(urdf: str | Path, description: dict, name: str = "robot", source: str = "description",
                      lines: Mapping[str, int] | None = None, idle: str | None = None,
-                     floating: bool = False, contacts: Sequence | None = None) -> Mechanism:
+                     floating: bool = False, contacts: Sequence | None = None, progress: bool = False) -> Mechanism:
     """A :class:`Mechanism` from a URDF path and an already parsed YAML mapping.
 
     ``source`` and ``lines`` (top-level key -> line) name the file in error messages. ``idle``:
@@ -415,7 +415,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         raise ModelError(f"{where('contacts')}: contacts are feet on the ground of a floating base: add "
                          "'floating: true' (or pass --floating)")
     if floating:
-        mech = _standing(where, mech, contacts, bool(tasks), description)
+        mech = _standing(where, mech, contacts, bool(tasks), description, progress)
     outside = home_outside_limits(facts, list(mech.coordinate_names), mech.home)
     if outside:
         warnings.warn(f"{source}: the home lies outside the URDF's joint limits at {len(outside)} joint(s): "
@@ -479,7 +479,8 @@ def _contacts(where: _Where, description: dict) -> list:
     return out
 
 
-def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool, description: dict) -> Mechanism:
+def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool, description: dict,
+              progress: bool = False) -> Mechanism:
     """The mechanism on a floating base, standing on its contacts; without the file's own
     tasks, the task is the base's pose: its position [m] and as many of its rotations
     [rad] (about z, then y, then x) as the degrees of freedom allow.
@@ -497,7 +498,7 @@ def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool, d
         mech = floating(mech)
         if options is not None or not standing_pose(mech, contacts, mech.home):
             found = stance(mech, contacts, start=mech.home if "home" in description else None,
-                           **(options or {}))
+                           progress=progress, **(options or {}))
             if options is None:
                 warnings.warn(f"{where('contacts')}: the home is no standing pose (its feet are not level at one "
                               f"height): stood at depth {found.depth:.3f} m below the base, spread {found.spread:g}, "
@@ -629,11 +630,11 @@ def default_task(mech: Mechanism) -> dict[str, Task]:
 
 
 def load_robot(path: str | Path, name: str | None = None, idle: str | None = None,
-               floating: bool = False, contacts: Sequence | None = None) -> Mechanism:
+               floating: bool = False, contacts: Sequence | None = None, progress: bool = False) -> Mechanism:
     """Load a folder holding ``robot.urdf`` and ``robot.yaml`` (or a path to the YAML file).
     ``floating``: on a floating base, standing on the file's ``contacts:`` (as the file's
     ``floating: true``); ``contacts``: the feet (:class:`~.legged.Contact`) of a file that
-    names none.
+    names none; ``progress``: a progress bar over a stance search (tqdm, on stderr).
 
     Raises:
         ModelError: a file is missing, unreadable or inconsistent (named with the key and line).
@@ -651,4 +652,4 @@ def load_robot(path: str | Path, name: str | None = None, idle: str | None = Non
     if not isinstance(urdf_name, str):
         raise ModelError(f"{_Where(str(yml), lines)('urdf')} must be a file name, got {urdf_name!r}")
     return load_description(folder / urdf_name, description, name or folder.name, source=str(yml), lines=lines,
-                            idle=idle, floating=floating, contacts=contacts)
+                            idle=idle, floating=floating, contacts=contacts, progress=progress)

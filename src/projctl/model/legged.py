@@ -438,7 +438,8 @@ class Stance:
 
 
 def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | None = None,
-           depth: float | None = None, spread: float | None = None, base: str = BASE_FRAME) -> Stance:
+           depth: float | None = None, spread: float | None = None, base: str = BASE_FRAME,
+           progress: bool = False) -> Stance:
     r"""A standing pose of a floating robot on its flat or point feet: the loops closed, each
     foot level (the axis of its frame nearest the ground's normal n made parallel to it, its
     heading free), all feet at one depth below the base, the base level at its height (free
@@ -463,6 +464,7 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
         spread: the scale of the feet's horizontal offsets from their centroid (1: as in the
             start pose; None: chosen as above).
         base: the base's frame.
+        progress: show a progress bar over the candidates (tqdm, on stderr).
 
     Raises:
         ModelError: no floating base, an unknown frame, or no depth where the pose exists.
@@ -558,9 +560,16 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
     spreads = (spread,) if spread is not None else STANCE_SPREADS
     tried: list[tuple[float, float, float]] = []
     best: Stance | None = None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(depths) * len(spreads), desc=f"stance of {mech.name}", unit="pose", leave=False)
     for free_base in (False, True):  # (the base free only where no pose holds it in place)
         for dep in depths:
             for scale in spreads:  # (each from the start pose: a warm start would carry one's assembly mode on)
+                if bar is not None:
+                    bar.update()
                 try:
                     q, off = pose(dep, scale, q0)
                 except (AssemblyError, ModelError):
@@ -575,6 +584,8 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
                     best = Stance(q, dep, scale, margin, off, ())
         if best is not None:
             break
+    if bar is not None:
+        bar.close()
     if best is None:
         raise ModelError(f"stance: no standing pose of {mech.name!r} at the depths {[round(d, 3) for d in depths]} m "
                          f"below its base and the spreads {list(spreads)}: give another depth or start pose")
