@@ -411,6 +411,8 @@ def run_figures(log: dict, limit: np.ndarray | None, margin: float = DEFAULT_SIN
         ax.axvspan(a, b, color="tab:red", alpha=0.2, lw=0)
     ax.set_title("How close to a singularity? (near-singular stretches shaded)")
     ax.set_xlabel("t [s]")
+    # (sigma_min(Z_a) is dimensionless; the others carry their rows' units: m or rad per rad)
+    ax.set_ylabel("smallest singular value\n[1, m/rad]", fontsize=8)
     ax.legend(fontsize=7)
     out.append(("margins", _figure_png(fig)))
     return out
