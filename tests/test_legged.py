@@ -535,3 +535,22 @@ def test_simulate_stands_a_file_on_the_feet_named_beside_it_and_replays_it(tmp_p
     assert metrics["planned_wrench_excess_max_N"] <= 1e-6 and (out / "replay.html").stat().st_size > 0
     assert main(["simulate", str(folder), "--floating", "--contacts", ",", "--quiet", "--out", str(out)]) == 2
     assert "contacts must name frames" in capsys.readouterr().err
+
+
+def test_check_says_whether_a_legged_robot_stands_at_home(tmp_path, capsys):
+    """projctl check on a robot on its feet: it stands at home (the controller's allocation
+    at rest keeps every foot, and the normal forces carry the weight), or, where the feet's
+    floors ask more than the weight, it says it cannot, and exits 1."""
+    from projctl.apps.cli import main
+    from projctl.model.files import load_robot
+
+    folder = two_leg_robot(tmp_path / "legs")
+    assert main(["check", str(folder), "--samples", "5", "--quiet"]) == 0
+    line = [t for t in capsys.readouterr().out.splitlines() if t.startswith("standing at home")][0]
+    weight = pin.computeTotalMass(load_robot(folder).model) * G
+    least = float(line.split("least normal force ")[1].split(" N")[0])
+    assert 0 < least <= weight / 2 + 1e-6 and "every foot in its cone and sole" in line
+    text = (folder / "robot.yaml").read_text().replace("min_normal: 10", "min_normal: 1000")  # (> the weight)
+    (folder / "robot.yaml").write_text(text)
+    assert main(["check", str(folder), "--samples", "5", "--quiet"]) == 1
+    assert "standing at home FAILS" in capsys.readouterr().out

@@ -159,6 +159,32 @@ def cmd_check(args) -> int:
         return 1
     print(f"Assumption 1 holds at all {len(rows)} configurations "
           f"(smallest margin {min(r.assumption1_margin for r in rows):.4g})")
+    if mech.contacts:
+        return _check_standing(mech)
+    return 0
+
+
+def _check_standing(mech) -> int:
+    """A legged mechanism standing still at its home: whether some torque holds it there with
+    every contact in its cone and sole (the controller's own allocation, at rest)."""
+    from ..control import TrackingController
+    from ..control.trajectory import Constant
+
+    ctrl = TrackingController(mech, Constant(mech.task_value(mech.home)), 100.0, 20.0)
+    out = ctrl.torque(0.0, mech.home, np.zeros(mech.N))
+    w = np.asarray(out.contact_wrench).reshape(-1, 6)
+    normal = float(w[:, 2].min())
+    used = max(float(np.hypot(f[0], f[1]) / (c.mu * f[2])) if f[2] > 0 else np.inf
+               for f, c in zip(w, mech.contacts))
+    if out.status == "contact-unmet":
+        _verdict("standing at home FAILS: no torque holds the robot still with every foot in its cone and sole "
+                 "(contact-unmet)", [f"the closest plan: least normal force {normal:.3g} N, friction used up to "
+                                     f"{100 * used:.0f} % of mu; the centre of mass may lie outside the soles "
+                                     "(docs/legged.md)"])
+        return 1
+    print(f"standing at home: every foot in its cone and sole (least normal force {normal:.3g} N, friction used up "
+          f"to {100 * used:.0f} % of mu, largest motor effort {np.abs(out.tau_a).max():.3g} "
+          f"[{', '.join(sorted(set(mech.motor_units)))}])")
     return 0
 
 
