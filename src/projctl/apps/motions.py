@@ -76,19 +76,16 @@ def _across(mech: Mechanism) -> np.ndarray:
         return np.zeros(3)
     data = mech.model.createData()
     pin.framesForwardKinematics(mech.model, data, mech.home)
-    gap = (data.oMf[mech.model.getFrameId(feet[1].frame)].translation
-           - data.oMf[mech.model.getFrameId(feet[0].frame)].translation)
-    n = ground_of(mech.model).normal
-    gap -= n * float(n @ gap)
+    gap = ground_of(mech.model).along(data.oMf[mech.model.getFrameId(feet[1].frame)].translation
+                                      - data.oMf[mech.model.getFrameId(feet[0].frame)].translation)
     size = float(np.linalg.norm(gap))
     return gap / size if size > 0 else np.zeros(3)
 
 
 def base_over(mech: Mechanism, point: np.ndarray, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:
     """(x, q): the base task's value x, and the pose q, at which the centre of mass lies over
-    ``point`` along the
-    ground (its horizontal distance below 0.1 mm, or after ``rounds``), the feet in contact
-    kept: each round poses the robot with the base's frame displaced horizontally
+    ``point`` along the ground (its horizontal distance below 0.1 mm, or after ``rounds``),
+    the feet in contact kept: each round poses the robot with the base's frame displaced horizontally
     (:meth:`Mechanism.project` with the displaced base's rotation and place along the ground
     as one more closure, its height the nearest to the home's) and corrects the
     displacement by the CoM's remaining offset over the share the CoM moved, per round, of
@@ -98,25 +95,21 @@ def base_over(mech: Mechanism, point: np.ndarray, rounds: int = 6) -> tuple[np.n
     from ..model.frames import Closure
     from ..model.legged import ground_of
 
-    task, directions = _base_axes(mech)
-    n = ground_of(mech.model).normal
+    task, _ = _base_axes(mech)
+    ground = ground_of(mech.model)
     model, data = mech.model, mech.model.createData()
     pin.framesForwardKinematics(model, data, mech.home)
     start = pin.SE3(data.oMf[model.getFrameId(task.frame_a)])
-    ground = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n).matrix()  # (z: the normal)
-
-    def flat(v: np.ndarray) -> np.ndarray:
-        return v - n * float(n @ v)
 
     def com_with(shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # (its rotation and its place along the ground: its height free, or no degree of
         # freedom could be left)
-        base = Closure(task.frame_a, None, translation=(0, 1), rotation=(0, 1, 2), axes=ground,
+        base = Closure(task.frame_a, None, translation=(0, 1), rotation=(0, 1, 2), axes=ground.axes,
                        target=pin.SE3(start.rotation, start.translation + shift), name="base over")
         q = mech.with_model(model, closures=list(mech.closures) + [base], tasks={}).project(mech.home).q
-        return flat(pin.centerOfMass(model, data, q)), q
+        return ground.along(pin.centerOfMass(model, data, q)), q
 
-    goal = flat(np.asarray(point, dtype=float))
+    goal = ground.along(point)
     shift, share = np.zeros(3), 0.5
     com, q = com_with(shift)
     for _ in range(rounds):
@@ -153,13 +146,12 @@ def sway(mech: Mechanism, amplitude: float = 0.02, sideways_hz: float = 0.5, ver
 def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     """The phases (:class:`projctl.simulation.gait.Phase`) of a weight shift: in double
     support the base moves until the centre of mass lies over the first contact's sole
-    (:func:`base_over`),
-    the second contact lifts by ``lift`` [m] along the ground's normal and is set down, and
-    the base moves back; each phase ``duration`` [s]."""
+    (:func:`base_over`), the second contact lifts by ``lift`` [m] along the ground's normal
+    and is set down, and the base moves back; each phase ``duration`` [s]."""
     import pinocchio as pin
 
     from ..control.trajectory import MinimumJerk, Waypoints
-    from ..model.legged import KINDS, ground_of
+    from ..model.legged import KINDS
     from ..simulation.gait import Phase
 
     if len(mech.contact_catalog) < 2:

@@ -135,6 +135,24 @@ class Ground:
 
     normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
 
+    @property
+    def axes(self) -> np.ndarray:
+        """A rotation whose z axis is the normal (the ground's axes: x and y along it)."""
+        return pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), self.normal).matrix()
+
+    def along(self, v: np.ndarray) -> np.ndarray:
+        """The part of the vector v along the ground, v - n (n . v)."""
+        v = np.asarray(v, dtype=float)
+        return v - self.normal * float(self.normal @ v)
+
+    def level(self, rotation: np.ndarray) -> tuple[int, np.ndarray]:
+        """(k, R): the axis k of ``rotation`` nearest the normal, and the rotation turned
+        by the least angle so that this axis (its sign kept) lies along the normal."""
+        along = rotation.T @ self.normal
+        k = int(np.argmax(np.abs(along)))
+        turn = pin.Quaternion.FromTwoVectors(np.sign(along[k]) * rotation[:, k], self.normal).matrix()
+        return k, turn @ rotation
+
 
 def ground_of(model: pin.Model) -> Ground:
     """The ground of a model: its normal is opposite to the model's gravity."""
@@ -442,16 +460,17 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
            progress: bool = False) -> Stance:
     r"""A standing pose of a floating robot on its flat or point feet: the loops closed, each
     foot level (the axis of its frame nearest the ground's normal n made parallel to it, its
-    heading free), all feet at one depth below the base, the base level at its height (free
-    along the ground and about the normal: a leg of fewer than six joints allows no more), and
-    the centre of mass over the feet's centroid.
+    heading free), all feet at one depth below the base, the base in its placement of the
+    start pose (where no candidate allows that, as legs of fewer than six joints may not, only
+    level at its height, free along the ground and about the normal), and the centre of mass
+    over the feet's centroid.
 
     The feet keep their horizontal places of the start pose relative to one another (spread
     about their centroid by ``spread``), moved together until the centre of mass lies over
     their centroid (rounds of the shift by the CoM's offset, until it is below 0.1 mm, after
-    twelve, or where the legs reach no further). Each pose is the nearest consistent configuration to the
-    previous one (:func:`.assembly.project`), with the feet's placements and the base's as
-    closures. Of the depths of :data:`STANCE_DEPTHS` and the spreads of :data:`STANCE_SPREADS`
+    twelve, or where the legs reach no further). Each pose is the nearest consistent
+    configuration (:func:`.assembly.project`) with the feet's placements and the base's as
+    closures: each candidate's from the start pose, each round's from the round before. Of the depths of :data:`STANCE_DEPTHS` and the spreads of :data:`STANCE_SPREADS`
     (or the ones given), the pose of largest margin (the product of the actuation and the
     base task's margins) is kept: the one farthest from the near-singular rule.
 
@@ -484,31 +503,26 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
         raise ModelError(f"stance: depth must be > 0 [m], got {depth!r}")
     data = model.createData()
     q0 = pin.neutral(model) if start is None else np.asarray(start, dtype=float).copy()
-    n = ground_of(model).normal
+    ground = ground_of(model)
+    n = ground.normal
     pin.framesForwardKinematics(model, data, q0)
     base_placement = pin.SE3(data.oMf[model.getFrameId(base)])
     level, ups, places = [], [], []
     for c in contacts:
         placement = data.oMf[model.getFrameId(c.frame)]
-        along = placement.rotation.T @ n
-        up = int(np.argmax(np.abs(along)))
-        turn = pin.Quaternion.FromTwoVectors(np.sign(along[up]) * placement.rotation[:, up], n).matrix()
-        level.append(turn @ placement.rotation)
+        up, rot = ground.level(placement.rotation)
+        level.append(rot)
         ups.append(up)
-        places.append(placement.translation - n * float(n @ placement.translation))
+        places.append(ground.along(placement.translation))
     height = float(n @ base_placement.translation)
     start_depth = float(np.mean([height - n @ data.oMf[model.getFrameId(c.frame)].translation for c in contacts]))
     if depth is None and not start_depth > 0:
         raise ModelError(f"stance: the feet of {mech.name!r} are not below its base in the start pose: give a depth")
     depths = (depth,) if depth is not None else tuple(f * start_depth for f in STANCE_DEPTHS)
 
-    ground = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n).matrix()  # (z: the normal)
     # the base's rotation with its axis nearest the normal along it (its rotation rows are
     # taken about the target's axes: x and y tilt it)
-    along_b = base_placement.rotation.T @ n
-    up_b = int(np.argmax(np.abs(along_b)))
-    level_base = pin.Quaternion.FromTwoVectors(np.sign(along_b[up_b]) * base_placement.rotation[:, up_b], n).matrix() \
-        @ base_placement.rotation
+    level_base = ground.level(base_placement.rotation)[1]
 
     def closed(targets: Sequence[np.ndarray], translation: tuple[int, ...], guess: np.ndarray) -> np.ndarray:
         """The nearest consistent pose to ``guess`` with each foot level at its target (the
@@ -517,18 +531,15 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
         closures = list(mech.loops)
         for c, rot, up, target in zip(contacts, level, ups, targets):
             closures.append(Closure(c.frame, None, translation=translation, rotation=tuple(i for i in range(3) if i != up),
-                                    target=pin.SE3(rot, target), axes=ground, name=f"stand {c.frame}"))
+                                    target=pin.SE3(rot, target), axes=ground.axes, name=f"stand {c.frame}"))
         if free_base:  # level at its height, free along the ground and about the normal
             closures.append(Closure(base, None, translation=(2,), rotation=(0, 1),
-                                    target=pin.SE3(level_base, base_placement.translation), axes=ground,
+                                    target=pin.SE3(level_base, base_placement.translation), axes=ground.axes,
                                     name="stance base"))
         else:
             closures.append(Closure(base, None, translation=(0, 1, 2), rotation=(0, 1, 2), target=base_placement,
                                     name="stance base"))
         return project(mech.with_model(model, closures=closures, tasks={}), guess).q
-
-    def horizontal(v: np.ndarray) -> np.ndarray:
-        return v - n * float(n @ v)
 
     def pose(dep: float, scale: float, guess: np.ndarray) -> tuple[np.ndarray, float]:
         # The feet at their start pose's places, spread about their centroid; where a leg
@@ -539,12 +550,12 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
         except AssemblyError:
             reach = closed([p + n * (height - dep) for p in places], (2,), guess)
             pin.framesForwardKinematics(model, data, reach)
-            found = [horizontal(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
+            found = [ground.along(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
         middle = np.mean(found, axis=0)
         wide = [middle + scale * (p - middle) for p in found]
         shift = np.zeros(3)
         q = closed([p + n * (height - dep) for p in wide], (0, 1, 2), reach)
-        offset = horizontal(pin.centerOfMass(model, data, q)) - middle
+        offset = ground.along(pin.centerOfMass(model, data, q)) - middle
         for _ in range(12):
             if np.linalg.norm(offset) < 1e-4:
                 break
@@ -554,7 +565,7 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
                 break  # (the legs reach no further: the last pose, with its offset)
             shift = shift + offset
             q = moved
-            offset = horizontal(pin.centerOfMass(model, data, q)) - (middle + shift)
+            offset = ground.along(pin.centerOfMass(model, data, q)) - (middle + shift)
         return q, float(np.linalg.norm(offset))
 
     spreads = (spread,) if spread is not None else STANCE_SPREADS
@@ -566,6 +577,8 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
 
         bar = tqdm(total=len(depths) * len(spreads), desc=f"stance of {mech.name}", unit="pose", leave=False)
     for free_base in (False, True):  # (the base free only where no pose holds it in place)
+        if bar is not None and free_base:
+            bar.reset()  # (a second pass over the same candidates)
         for dep in depths:
             for scale in spreads:  # (each from the start pose: a warm start would carry one's assembly mode on)
                 if bar is not None:

@@ -215,13 +215,13 @@ def _floor_xml(mech: Mechanism, s: MjcfSettings) -> str:
     """The floor: a plane through the lowest sole at home, its normal opposite to gravity."""
     from ..model.legged import ground_of
 
-    n = ground_of(mech.model).normal
+    ground = ground_of(mech.model)
+    n = ground.normal
     data = mech.model.createData()
     pin.framesForwardKinematics(mech.model, data, mech.home)
     heights = [float(n @ data.oMf[mech.model.getFrameId(c.frame)].act(np.asarray(c.offset)))
                for c in mech.contacts]
-    R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n).matrix()  # z to n
-    return (f'<geom name="floor" type="plane" size="5 5 0.1" pos="{_fmt(min(heights) * n)}" quat="{_quat(R)}" '
+    return (f'<geom name="floor" type="plane" size="5 5 0.1" pos="{_fmt(min(heights) * n)}" quat="{_quat(ground.axes)}" '
             # (MuJoCo takes the larger of two geoms' friction: the floor's is the least foot's)
             f'contype="0" conaffinity="1" condim="3" friction="{min(c.mu for c in mech.contacts):.17g} 0.005 0.0001" '
             f'solref="{_fmt(s.contact_solref)}" rgba="0.8 0.8 0.8 1"/>')
