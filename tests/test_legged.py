@@ -496,6 +496,9 @@ def test_a_file_whose_home_is_no_stance_is_stood_with_the_contacts_given_beside_
     (folder / "robot.yaml").write_text(text + "stance: {depth: -2}\n")
     with pytest.raises(ModelError, match=r"stance.depth must be > 0"):
         load_robot(folder, floating=True, contacts=FEET)
+    (folder / "robot.yaml").write_text(text + "stance: {depth: abc}\n")
+    with pytest.raises(ModelError, match=r"stance.depth must be a number > 0, got 'abc'"):
+        load_robot(folder, floating=True, contacts=FEET)
     (folder / "robot.yaml").write_text(two_leg_yaml(floating=True, contacts=True))
     with pytest.raises(ModelError, match="the file names its contacts"):
         load_robot(folder, floating=True, contacts=FEET)

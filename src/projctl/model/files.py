@@ -433,6 +433,8 @@ def _positive_mapping(where: _Where, description: dict, key: str, keys: Sequence
         raise ModelError(f"{where(key)} must be a mapping of {list(keys)} (positive numbers), got {entry!r}")
     out = {}
     for name, value in entry.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ModelError(f"{where(key)}.{name} must be a number > 0, got {value!r}")
         number = _vector(where, f"{key}.{name}", [value], 1)[0]
         if not number > 0:
             raise ModelError(f"{where(key)}.{name} must be > 0, got {value!r}")
