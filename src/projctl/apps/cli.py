@@ -356,7 +356,6 @@ def cmd_simulate(args) -> int:
         res.save_npz(out / "log.npz")
         res.save_csv(out / "log.csv")
         source = args.name if args.name in mechanisms.names() else str(Path(args.name).resolve())
-        task_units = mech.task_units(None if args.motion == "weight-shift" else ctrl.task)
         metrics = {**res.metrics(), "mechanism": mech.name, "source": source, "law": args.law,
                    "statuses": {str(k): int(v) for k, v in zip(*np.unique(res.status, return_counts=True))},
                    "kp": float(np.mean(np.diag(ctrl.Kp))), "kd": float(np.mean(np.diag(ctrl.Kd))),
@@ -367,12 +366,12 @@ def cmd_simulate(args) -> int:
         from ..simulation.storage import write_atomic
         from .replay import run_figures, view
 
-        for name, png in run_figures(res.arrays(), ctrl.torque_limit, ctrl.singular_margin, task_units,
-                                     mech.motor_units):
+        for name, png in run_figures(res.arrays(), ctrl.torque_limit, ctrl.singular_margin, res.task_units,
+                                     res.motor_units):
             write_atomic(out / f"{name}.png", functools.partial(Path.write_bytes, data=png))
         if args.html:
             view(out)
-        error = _errors_in_words(res.errors_by_unit(task_units), args.law == "setpoint")
+        error = _errors_in_words(res.errors_by_unit(res.task_units), args.law == "setpoint")
         print(f"{mech.name}, law {args.law}, allocation {args.allocation}, plant {args.plant}: {error}, "
               f"|phi| max {metrics['constraint_violation_max']:.1e}, peak motor efforts "
               f"{_efforts_in_words(metrics['effort_peak'], mech.motor_units)}, {metrics['wall_time_s']:.2f} s wall")
