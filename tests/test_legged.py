@@ -375,6 +375,9 @@ def test_simulate_runs_a_weight_shift_and_refuses_a_motion_without_feet(tmp_path
     assert metrics["motion"] == "weight-shift" and metrics["planned_wrench_excess_max_N"] <= 1e-6
     assert metrics["base_error_rms_m"] < 2e-3 and set(metrics["statuses"]) == {"ok"}
     assert "planned wrenches in their cones and soles at every step" in capsys.readouterr().out
+    # every foot on the ground carries 7.5 % of the weight at least, the one about to lift too
+    weight = pin.computeTotalMass(biped.build().model) * G
+    assert metrics["least_normal_force_N"] >= 0.075 * weight - 1e-6
     for argv, message in ((["five-bar", "--motion", "sway"], "does not stand on the ground"),
                           (["five-bar", "--floating"], "no feet on the ground")):
         assert main(["simulate", *argv, "--duration", "0.1", "--quiet", "--out", str(tmp_path / "x")]) != 0
@@ -557,3 +560,81 @@ def test_check_says_whether_a_legged_robot_stands_at_home(tmp_path, capsys):
     (folder / "robot.yaml").write_text(text)
     assert main(["check", str(folder), "--samples", "5", "--quiet"]) == 1
     assert "standing at home FAILS" in capsys.readouterr().out
+
+
+def test_balance_gains_are_the_inverted_pendulum_of_the_stance_foot():
+    """kp = omega^2 = g / h and kd = 2 omega, h the centre of mass's height above the stance
+    sole (Pinocchio's centerOfMass and frame placement, computed here)."""
+    from projctl.model.legged import balance_gains
+
+    mech = biped.build()
+    model, data = mech.model, mech.model.createData()
+    com = pin.centerOfMass(model, data, mech.home)
+    pin.updateFramePlacements(model, data)
+    left = next(c for c in mech.contact_catalog if c.frame == "left_foot")
+    sole = data.oMf[model.getFrameId("left_foot")].act(np.asarray(left.offset))
+    up = -np.asarray(model.gravity.linear) / np.linalg.norm(model.gravity.linear)
+    h = float(up @ (com - sole))
+    kp, kd = balance_gains(mech, "left_foot")
+    assert kp == pytest.approx(G / h, rel=1e-12)
+    assert kd == pytest.approx(2.0 * np.sqrt(G / h), rel=1e-12)
+    with pytest.raises(InputError, match="contact must name a contact"):
+        balance_gains(mech, "pelvis")
+    with pytest.raises(InputError, match="q must be a finite configuration"):
+        balance_gains(mech, "left_foot", np.full(mech.model.nq, np.nan))
+
+
+def test_a_phase_checks_its_floor_and_its_gains_by_name():
+    ok = MinimumJerk(np.zeros(3), np.ones(3), 1.0)
+    for value in (-1.0, float("nan"), "abc", True):
+        with pytest.raises(InputError, match="min_normal must be a force >= 0"):
+            Phase(("left_foot",), 1.0, ok, min_normal=value)
+    for value in ((0.0, 1.0), (1.0,), "ab", (1.0, float("inf"))):
+        with pytest.raises(InputError, match=r"base_gains must be \(kp"):
+            Phase(("left_foot",), 1.0, ok, base_gains=value)
+
+
+def test_a_phase_floor_keeps_the_lifting_foot_loaded_and_its_gains_reach_the_base_rows_only():
+    """The shift with a 10 N floor: every planned normal force of every step >= 10 N, and the
+    floor binds on the foot about to lift (without it, that foot falls to its own 5 N); the
+    lift phase's controller has the phase's gains on the pelvis's rows and the factory's on
+    the swing foot's."""
+    mech, phases = _weight_shift()
+    phases = [dataclasses.replace(phases[0], min_normal=10.0),
+              dataclasses.replace(phases[1], base_gains=(30.0, 11.0))]
+    made = []
+
+    def factory(m, tr):
+        made.append(TrackingController(m, tr, Kp=100.0, Kd=20.0))
+        return made[-1]
+
+    res = simulate_gait(mech, phases, factory)
+    shift, pm = res.runs[0], res.mechanisms[0]
+    normals = shift.contact_wrench[:, 2::6]
+    assert normals.min() >= 10.0 - 1e-6 and normals.min() < 10.5
+    assert all(c.min_normal == 10.0 for c in pm.contacts)
+    own = {c.frame: c.min_normal for c in mech.contact_catalog}
+    assert all(c.min_normal == own[c.frame] < 10.0 for c in res.mechanisms[1].contacts)  # (the phase's floor)
+    assert max(_conditions(w, pm.contacts) for w in shift.contact_wrench) <= 1e-6
+    free = simulate_gait(mech, [_weight_shift()[1][0]], lambda m, tr: TrackingController(m, tr, Kp=100.0, Kd=20.0))
+    assert free.runs[0].contact_wrench[:, 2::6].min() < 6.0
+    np.testing.assert_array_equal(np.diag(made[1].Kp), [30.0] * 3 + [100.0] * 3)
+    np.testing.assert_array_equal(np.diag(made[1].Kd), [11.0] * 3 + [20.0] * 3)
+    assert set(res.statuses()) == {"ok"}
+
+
+def test_digit_shifts_its_weight_lifts_a_foot_and_sets_it_down_on_mujoco(models_dir, tmp_path):
+    """digit_like_2legs_6D from the CLI on MuJoCo's floor, encoders only: the pelvis tracked to
+    2 mm rms and 1 cm at most, no foot slipping 1 mm, every planned wrench feasible."""
+    import json
+
+    from projctl.apps.cli import main
+
+    pytest.importorskip("mujoco")
+    assert main(["simulate", str(models_dir / "digit_like_2legs_6D"), "--floating", "--contacts", "foot,foot_left",
+                 "--plant", "mujoco", "--motion", "weight-shift", "--duration", "4.5", "--quiet",
+                 "--singular-margin", "0.004", "--out", str(tmp_path / "digit")]) == 0
+    metrics = json.loads((tmp_path / "digit" / "metrics.json").read_text())
+    assert metrics["base_error_rms_m"] < 2e-3 and metrics["base_error_max_m"] < 1e-2
+    assert metrics["foot_slip_max_m"] < 1e-3 and metrics["planned_wrench_excess_max_N"] <= 1e-6
+    assert metrics["statuses"].get("ok", 0) >= 0.99 * sum(metrics["statuses"].values())

@@ -143,15 +143,25 @@ def sway(mech: Mechanism, amplitude: float = 0.02, sideways_hz: float = 0.5, ver
     return Sinusoid(x0 + amp, -amp, omega, np.full(task.size, np.pi / 2))
 
 
+LOADED_SHARE = 0.075
+"""The share of the robot's weight each foot keeps in the double support of a weight shift
+(its ``min_normal``), the foot about to lift included."""
+
+
 def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     """The phases (:class:`projctl.simulation.gait.Phase`) of a weight shift: in double
     support the base moves until the centre of mass lies over the first contact's sole
     (:func:`base_over`), the second contact lifts by ``lift`` [m] along the ground's normal
-    and is set down, and the base moves back; each phase ``duration`` [s]."""
+    and is set down, and the base moves back; each phase ``duration`` [s].
+
+    In double support each foot keeps :data:`LOADED_SHARE` of the weight, so the foot about
+    to lift is not left unloaded on the floor while the estimator still takes it for fixed.
+    On one foot the base's rows take :func:`projctl.model.legged.balance_gains`; the swing
+    foot keeps the controller's gains."""
     import pinocchio as pin
 
     from ..control.trajectory import MinimumJerk, Waypoints
-    from ..model.legged import KINDS
+    from ..model.legged import KINDS, balance_gains, weight_of
     from ..simulation.gait import Phase
 
     if len(mech.contact_catalog) < 2:
@@ -162,14 +172,15 @@ def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     pin.framesForwardKinematics(model, data, mech.home)
     sole = data.oMf[model.getFrameId(stance.frame)].act(np.asarray(stance.offset))
     x0 = mech.task_value(mech.home)
-    x1 = base_over(mech, sole)[0]
+    x1, q1 = base_over(mech, sole)
     zero = np.zeros(swing.size)  # the swing map's rows: its translations, then its rotations
     up = zero.copy()
     up[KINDS[swing.kind][0].index(2)] = lift  # the normal
     both = (stance.frame, swing.frame)
-    return [Phase(both, duration, MinimumJerk(x0, x1, duration), name="shift"),
+    floor = LOADED_SHARE * weight_of(mech)
+    return [Phase(both, duration, MinimumJerk(x0, x1, duration), name="shift", min_normal=floor),
             Phase((stance.frame,), duration,
                   Waypoints([np.r_[x1, zero], np.r_[x1, up], np.r_[x1, zero]], [duration / 2, duration / 2]),
-                  swing=swing.frame, name="lift"),
-            Phase(both, duration, MinimumJerk(x1, x0, duration), name="back")]
+                  swing=swing.frame, name="lift", base_gains=balance_gains(mech, stance.frame, q1)),
+            Phase(both, duration, MinimumJerk(x1, x0, duration), name="back", min_normal=floor)]
 

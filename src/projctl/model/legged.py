@@ -372,6 +372,44 @@ def switch(mech: Mechanism, active: Sequence[str], q: np.ndarray) -> Mechanism:
     return _on_ground(mech, tuple(catalog), list(active), q, None, {f: kept[f] for f in active if f in kept})
 
 
+def balance_gains(mech: Mechanism, contact: str, q: np.ndarray | None = None) -> tuple[float, float]:
+    r"""(kp [1/s^2], kd [1/s]) = (omega^2, 2 omega), omega = sqrt(|g| / h), for the base's
+    rows while the robot stands on the one contact ``contact`` at q (None: the home); h [m]
+    is the centre of mass's height above that contact's sole, along the ground's normal.
+
+    On one foot, every acceleration of the base is carried by that sole's wrench. In the
+    linear inverted pendulum of height h the centre of pressure p then answers a commanded
+    acceleration with p = c - c_ddot / omega^2, so the gains kp = omega^2, kd = 2 omega move
+    from under the centre of mass by e + 2 e_dot / omega for a tracking error e, a feedback
+    of the capture point (whose offset is e + e_dot / omega). A sole of a few centimetres
+    carries that for millimetre errors; gains well above it ask more of the sole than it has, and excite the
+    stance foot's compliance, which encoders do not see (docs/legged.md, single support).
+    """
+    catalog = {c.frame: c for c in getattr(mech, "contact_catalog", ())}
+    if contact not in catalog:
+        raise InputError(f"contact must name a contact among {list(catalog)}, got {contact!r}")
+    q = mech.home if q is None else np.asarray(q, dtype=float)
+    if q.shape != (mech.model.nq,) or not np.all(np.isfinite(q)):
+        raise InputError(f"q must be a finite configuration of {mech.model.nq} coordinates")
+    ground = ground_of(mech.model)
+    data = mech.model.createData()
+    com = pin.centerOfMass(mech.model, data, q)
+    pin.updateFramePlacements(mech.model, data)
+    c = catalog[contact]
+    sole = data.oMf[mech.model.getFrameId(c.frame)].act(np.asarray(c.offset))
+    height = float(ground.normal @ (com - sole))
+    if not height > 0:
+        raise InputError(f"the centre of mass lies {height:.3g} m above the sole of {contact!r}, not above it: "
+                         "stand the robot first (projctl.model.legged.stance)")
+    omega = float(np.sqrt(np.linalg.norm(mech.model.gravity.linear) / height))
+    return omega**2, 2.0 * omega
+
+
+def weight_of(mech: Mechanism) -> float:
+    """The robot's weight, its total mass times |g| [N]."""
+    return float(pin.computeTotalMass(mech.model) * np.linalg.norm(mech.model.gravity.linear))
+
+
 DEFAULT_SOLE = (0.15, 0.15)
 """The sole [length, width] [m] of a flat foot named without one (``projctl simulate
 --contacts``)."""

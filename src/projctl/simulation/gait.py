@@ -15,7 +15,7 @@ is its third component going from 0 to 0.03 and back.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -38,6 +38,14 @@ class Phase:
             [s]: the base's task, then (with ``swing``) the swing foot's map.
         swing: the frame of a foot that moves during the phase (not in contact), or None.
         name: a label.
+        min_normal: [N] the least normal force every contact of the phase keeps, where its
+            own floor is lower (a foot about to lift still carries a share of the weight:
+            an unloaded foot slides on a real floor while its closure still tells the
+            estimator where the base is); None: the contacts' own.
+        base_gains: (kp [1/s^2], kd [1/s]) for every row of the base's task during the
+            phase (:func:`projctl.model.legged.balance_gains` on one foot), set on the
+            controller the factory makes; the swing foot's rows keep the factory's gains.
+            None: the factory's gains on every row.
     """
 
     contacts: tuple[str, ...]
@@ -45,6 +53,25 @@ class Phase:
     trajectory: Trajectory
     swing: str | None = None
     name: str = ""
+    min_normal: float | None = None
+    base_gains: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.min_normal is not None:
+            value = self.min_normal
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+                    or not (np.isfinite(value) and value >= 0):
+                raise InputError(f"phase {self.name!r}: min_normal must be a force >= 0 [N] or None, got {value!r}")
+            object.__setattr__(self, "min_normal", float(value))
+        if self.base_gains is not None:
+            gains = self.base_gains
+            ok = (isinstance(gains, (tuple, list, np.ndarray)) and len(gains) == 2
+                  and all(isinstance(g, (int, float, np.floating, np.integer)) and not isinstance(g, bool)
+                          and np.isfinite(g) and g > 0 for g in gains))
+            if not ok:
+                raise InputError(f"phase {self.name!r}: base_gains must be (kp [1/s^2], kd [1/s]), both > 0, or None; "
+                                 f"got {gains!r}")
+            object.__setattr__(self, "base_gains", (float(gains[0]), float(gains[1])))
 
 
 def swing_map(mech: Mechanism, frame: str, q: np.ndarray) -> FrameTask:
@@ -71,6 +98,8 @@ def phase_mechanism(mech: Mechanism, phase: Phase, q: np.ndarray, base: Task) ->
     tasks = {"phase": task}
     out = other.with_model(other.model, tasks=tasks)
     out.home = other.home
+    if phase.min_normal is not None:
+        out.contacts = tuple(replace(c, min_normal=max(c.min_normal, phase.min_normal)) for c in out.contacts)
     return out
 
 
@@ -199,9 +228,21 @@ def simulate_gait(mech: Mechanism, phases: Sequence[Phase], controller, rate: fl
         state = pm.project(q, qdot)  # a landing foot stops (its closure's velocity projected out)
         q, qdot = state.q, state.qdot
         ctrl = controller(pm, ph.trajectory)
+        if ph.base_gains is not None:
+            _set_base_gains(ctrl, base.size, ph.base_gains)
         run = simulate(pm, ctrl, ph.duration, rate, q, qdot, **simulate_options)
         out.runs.append(run)
         out.mechanisms.append(pm)
         q, qdot = run.q[-1].copy(), run.qdot[-1].copy()
         mech = pm
     return out
+
+
+def _set_base_gains(ctrl, rows: int, gains: tuple[float, float]) -> None:
+    """Set (kp, kd) on the first ``rows`` rows of the controller's gains (the base's task)."""
+    kp, kd = np.diag(ctrl.Kp).copy(), np.diag(ctrl.Kd).copy()
+    if np.count_nonzero(ctrl.Kp - np.diag(kp)) or np.count_nonzero(ctrl.Kd - np.diag(kd)):
+        raise InputError("a phase's base_gains set the rows of diagonal gains; this controller's Kp or Kd is not "
+                         "diagonal")
+    kp[:rows], kd[:rows] = gains
+    ctrl.Kp, ctrl.Kd = np.diag(kp), np.diag(kd)
