@@ -638,3 +638,79 @@ def test_digit_shifts_its_weight_lifts_a_foot_and_sets_it_down_on_mujoco(models_
     assert metrics["base_error_rms_m"] < 2e-3 and metrics["base_error_max_m"] < 1e-2
     assert metrics["foot_slip_max_m"] < 1e-3 and metrics["planned_wrench_excess_max_N"] <= 1e-6
     assert metrics["statuses"].get("ok", 0) >= 0.99 * sum(metrics["statuses"].values())
+
+
+def _disney(models_dir, tmp_path, stance_key: str = "stance: {depth: 0.7973, spread: 1}\n"):
+    """disney_robot on its two feet (a file beside a link to the shared URDF, with the stance
+    the search finds, so that the test skips the search)."""
+    from projctl.model.files import load_robot
+
+    source = models_dir / "disney_robot"
+    folder = tmp_path / "disney"
+    folder.mkdir()
+    (folder / "robot.urdf").symlink_to(source / "robot.urdf")
+    (folder / "robot.yaml").write_text((source / "robot.yaml").read_text() + "\nfloating: true\ncontacts:\n"
+                                       "  - {frame: right_foot, type: 6d, sole: [0.15, 0.15]}\n"
+                                       "  - {frame: left_foot, type: 6d, sole: [0.15, 0.15]}\n" + stance_key)
+    with pytest.warns(UserWarning):  # (its loops close away from the URDF's pose)
+        return load_robot(folder)
+
+
+def test_five_joint_legs_stand_with_the_base_rows_their_legs_can_move(models_dir, tmp_path):
+    """disney_robot's legs have five joints: on two flat feet d = 4. Its base task is the
+    first choice of 4 of the base's rows, in the order px, py, pz, rz, ry, rx, whose least
+    singular value on the tangent space is at least a tenth of the best choice's (every
+    choice computed here, from scipy's null space of A and Pinocchio's frame Jacobian); the
+    feet stand side by side as in the URDF's pose, the centre of mass over them."""
+    import itertools
+
+    import scipy.linalg
+
+    mech = _disney(models_dir, tmp_path)
+    q = mech.home
+    assert mech.projection(q).d == 4
+    model, data = mech.model, mech.model.createData()
+    J = pin.computeFrameJacobian(model, data, q, model.getFrameId("base_body"), pin.LOCAL_WORLD_ALIGNED)
+    JZ = J @ scipy.linalg.null_space(mech.constraints(q)[1])
+    order = [0, 1, 2, 5, 4, 3]
+    choices = list(itertools.combinations(order, 4))  # (in the order of preference)
+    sigma = [np.linalg.svd(JZ[list(c)], compute_uv=False)[-1] for c in choices]
+    task = mech.tasks[mech.task_name()]
+    chosen = tuple(sorted(list(task.translation) + [3 + i for i in task.rotation], key=order.index))
+    k = choices.index(chosen)
+    assert sigma[k] >= 0.1 * max(sigma)
+    assert all(s < 0.1 * max(sigma) for s in sigma[:k])  # (no choice before it qualifies)
+    assert 1 in task.translation  # (sideways, with the roll it brings)
+    pin.framesForwardKinematics(model, data, q)
+    feet = [data.oMf[model.getFrameId(f)].translation for f in ("right_foot", "left_foot")]
+    assert abs(feet[0][0] - feet[1][0]) < 0.03 and abs(feet[0][2] - feet[1][2]) < 1e-6  # [m]
+    com = pin.centerOfMass(model, data, q)
+    assert np.linalg.norm((com - np.mean(feet, axis=0))[:2]) < 0.01  # [m]
+
+
+def test_a_weight_shift_the_legs_cannot_make_is_refused_by_name(models_dir, tmp_path):
+    """disney_robot's legs roll its pelvis as it moves sideways and keep the centre of mass
+    near the middle: a weight shift onto one foot is refused, with the distance it stays."""
+    from projctl.apps.motions import weight_shift
+
+    mech = _disney(models_dir, tmp_path)
+    with pytest.raises(InputError, match="cannot carry the weight onto one foot"):
+        weight_shift(mech)
+
+
+def test_five_joint_legs_sway_on_mujoco_within_the_targets(models_dir, tmp_path):
+    """disney_robot sways 2 s on MuJoCo's floor (sideways and up, 2 cm), encoders only: the
+    pelvis within 2 mm rms, no foot slipping 1 mm, every planned wrench feasible."""
+    pytest.importorskip("mujoco")
+    from projctl.apps.motions import sway
+    from projctl.simulation.gait import contact_summary
+
+    mech = _disney(models_dir, tmp_path)
+    res = simulate(mech, TrackingController(mech, sway(mech)), 2.0, plant="mujoco")
+    rows = [i for i, u in enumerate(res.task_units) if u == "m"]
+    error = np.linalg.norm(res.x[:, rows] - res.x_d[:, rows], axis=1)
+    assert np.sqrt(np.mean(error**2)) < 2e-3 and error.max() < 1e-2  # [m]
+    feet = contact_summary(res, mech)
+    assert feet["foot_slip_max_m"] < 1e-3 and feet["planned_wrench_excess_max_N"] <= 1e-6
+    assert set(res.status) == {"ok"}
+    assert np.ptp(res.x_d[:, 1]) == pytest.approx(0.04, abs=1e-3)  # (the sideways row swings 4 cm)

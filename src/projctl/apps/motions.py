@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..control.trajectory import Sinusoid, Trajectory, trajectory_from_spec
-from ..errors import InputError
+from ..errors import AssemblyError, InputError
 from ..model.frames import FrameTask
 from ..mechanisms import aghili_slider
 from ..model.mechanism import Mechanism
@@ -82,14 +82,19 @@ def _across(mech: Mechanism) -> np.ndarray:
     return gap / size if size > 0 else np.zeros(3)
 
 
-def base_over(mech: Mechanism, point: np.ndarray, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:
+def base_over(mech: Mechanism, point: np.ndarray, rounds: int = 12,
+              max_step: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """(x, q): the base task's value x, and the pose q, at which the centre of mass lies over
     ``point`` along the ground (its horizontal distance below 0.1 mm, or after ``rounds``),
     the feet in contact kept: each round poses the robot with the base's frame displaced horizontally
-    (:meth:`Mechanism.project` with the displaced base's rotation and place along the ground
-    as one more closure, its height the nearest to the home's) and corrects the
-    displacement by the CoM's remaining offset over the share the CoM moved, per round, of
-    what the base moved (secant; one half at first)."""
+    (:meth:`Mechanism.project` with the base task's rows along the ground and its rotation
+    rows held at the displaced base, as one more closure: its height, and the rows a robot of
+    fewer degrees of freedom leaves out of its base task, the nearest to the home's) and
+    corrects the displacement by the CoM's remaining offset over the share the CoM moved, per
+    round, of what the base moved (secant; one half at first), at most ``max_step`` [m] a
+    round. Where the legs do not reach a step, it is halved (up to five times); where they
+    reach no further, or the step brings the centre of mass no closer, the last pose is
+    returned: the caller checks how close it came."""
     import pinocchio as pin
 
     from ..model.frames import Closure
@@ -101,10 +106,13 @@ def base_over(mech: Mechanism, point: np.ndarray, rounds: int = 6) -> tuple[np.n
     pin.framesForwardKinematics(model, data, mech.home)
     start = pin.SE3(data.oMf[model.getFrameId(task.frame_a)])
 
+    # the base task's rows along the ground and its rotations: its height free (a robot with
+    # fewer degrees of freedom than the base's six holds only the task's rows)
+    axes = np.asarray(task.axes, dtype=float)
+    along = tuple(i for i in task.translation if abs(axes[:, i] @ ground.normal) < 0.1)
+
     def com_with(shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # (its rotation and its place along the ground: its height free, or no degree of
-        # freedom could be left)
-        base = Closure(task.frame_a, None, translation=(0, 1), rotation=(0, 1, 2), axes=ground.axes,
+        base = Closure(task.frame_a, None, translation=along, rotation=task.rotation, axes=axes,
                        target=pin.SE3(start.rotation, start.translation + shift), name="base over")
         q = mech.with_model(model, closures=list(mech.closures) + [base], tasks={}).project(mech.home).q
         return ground.along(pin.centerOfMass(model, data, q)), q
@@ -117,9 +125,19 @@ def base_over(mech: Mechanism, point: np.ndarray, rounds: int = 6) -> tuple[np.n
         if np.linalg.norm(miss) < 1e-4:
             break
         step = miss / share
-        moved, q = com_with(shift + step)
+        step *= min(1.0, max_step / float(np.linalg.norm(step)))
+        for _ in range(5):  # (where the legs do not reach that far: half the step, and again)
+            try:
+                moved, posed = com_with(shift + step)
+                break
+            except AssemblyError:
+                step = step / 2
+        else:
+            break  # (the legs reach no further: the last pose)
+        if not np.linalg.norm(goal - moved) < np.linalg.norm(miss):
+            break  # (moving the base brings the centre of mass no closer: the last pose)
         share = float(np.clip(np.linalg.norm(moved - com) / max(np.linalg.norm(step), 1e-12), 0.1, 1.0))
-        shift, com = shift + step, moved
+        shift, com, q = shift + step, moved, posed
     return mech.task_value(q), q
 
 
@@ -148,6 +166,29 @@ LOADED_SHARE = 0.075
 (its ``min_normal``), the foot about to lift included."""
 
 
+def _over_sole(mech: Mechanism, contact, q: np.ndarray) -> None:
+    """Refuse a pose whose centre of mass does not lie over the contact's sole, within its
+    margin (the stance of single support)."""
+    import pinocchio as pin
+
+    from ..model.legged import contact_closure, ground_of
+
+    model, data = mech.model, mech.model.createData()
+    com = pin.centerOfMass(model, data, q)
+    pin.updateFramePlacements(model, data)
+    sole = data.oMf[model.getFrameId(contact.frame)].act(np.asarray(contact.offset))
+    axes = contact_closure(mech, contact, q).axes  # (the contact's axes: x and y along the ground)
+    offset = axes.T @ ground_of(model).along(com - sole)
+    half = (1.0 - contact.margin) * np.asarray(contact.sole, dtype=float) / 2
+    rows = {"6d": [0, 1], "planar-flat": [0]}.get(contact.kind, [])  # (a point foot: no sole to check)
+    if np.any(np.abs(offset[rows]) > half[rows] + 1e-4):
+        raise InputError(f"mechanism {mech.name!r}: a weight shift needs the centre of mass over the sole of "
+                         f"{contact.frame!r}, but moving the base brings it no nearer than "
+                         f"{float(np.linalg.norm(offset[:2])):.3f} m from the sole's centre (its half sides "
+                         f"{half[0]:.3f} x {half[1]:.3f} m within its margin): its legs cannot carry the weight onto "
+                         "one foot with both feet flat (docs/legged.md)")
+
+
 def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     """The phases (:class:`projctl.simulation.gait.Phase`) of a weight shift: in double
     support the base moves until the centre of mass lies over the first contact's sole
@@ -173,6 +214,7 @@ def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     sole = data.oMf[model.getFrameId(stance.frame)].act(np.asarray(stance.offset))
     x0 = mech.task_value(mech.home)
     x1, q1 = base_over(mech, sole)
+    _over_sole(mech, stance, q1)
     zero = np.zeros(swing.size)  # the swing map's rows: its translations, then its rotations
     up = zero.copy()
     up[KINDS[swing.kind][0].index(2)] = lift  # the normal

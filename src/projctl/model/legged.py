@@ -432,20 +432,58 @@ STANCE_DEPTHS = (0.6, 0.7, 0.8, 0.9)
 the start pose (a leg as designed is near its full length; a bent one is farther from the
 singularity of a straight knee)."""
 
+STANCE_COM_TOLERANCE = 0.01
+"""[m] the largest horizontal distance of the centre of mass from the feet's centroid in a
+pose :func:`stance` keeps."""
+
 STANCE_SPREADS = (1.0, 1.25, 1.5)
 """The scales of the feet's horizontal offsets from their centroid that :func:`stance` tries
 (a wider stance resists a sideways push with less friction)."""
 
 
+BASE_ROWS_SHARE = 0.1
+"""The least share of the best-conditioned choice of the base's rows that :func:`base_task`
+accepts for a choice it prefers (more of the position)."""
+
+
 def base_task(mech: Mechanism, frame: str = BASE_FRAME, q: np.ndarray | None = None):
-    """The task of a standing robot's base: its position [m] and as many of its rotations
-    [rad] (about z, then y, then x) as the degrees of freedom d at q (None: the home) allow
-    (a :class:`~.frames.FrameTask` named "base")."""
+    """The task of a standing robot's base (a :class:`~.frames.FrameTask` named "base"): d of
+    its six rows, d the degrees of freedom at q (None: the home), as many of the position's
+    [m] as the legs can move, then rotations [rad] (about z, then y, then x).
+
+    Legs of six joints move the base in all six: its position, then as many rotations as d
+    allows. Legs of fewer may not move it along every axis with level feet: on two flat feet
+    a leg of five joints keeps its foot's place across its hip, so the base's sideways motion
+    comes only with a roll. The rows are chosen on the tangent space: of the choices of d rows,
+    the first in that order of preference whose least singular value sigma_min(J_rows Z) is
+    at least :data:`BASE_ROWS_SHARE` of the best choice's (J the frame's Jacobian, linear and
+    angular velocity in world axes; Z an orthonormal basis of the null space of A).
+    """
+    import itertools
+
+    import scipy.linalg
+
     from .frames import FrameTask
 
-    d = mech.projection(mech.home if q is None else q).d
-    rotation = (2, 1, 0)[: max(0, min(3, d - 3))]
-    return FrameTask(frame, None, translation=(0, 1, 2)[: min(3, d)], rotation=tuple(sorted(rotation)), name="base")
+    q = mech.home if q is None else np.asarray(q, dtype=float)
+    d = mech.projection(q).d
+    if d >= 6 or d <= 0:
+        rows = [0, 1, 2, 5, 4, 3][: max(0, min(6, d))]
+    else:
+        model = mech.model
+        if not model.existFrame(frame):
+            raise ModelError(f"base_task: {frame!r} is no frame of {mech.name!r}")
+        J = pin.computeFrameJacobian(model, model.createData(), q, model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED)
+        Z = scipy.linalg.null_space(mech.constraints(q)[1]) if mech.r else np.eye(mech.N)
+        JZ = J @ Z
+        # (preference: px, py, pz, then the rotations about z, y, x; rows 3-5 are about x, y, z)
+        choices = list(itertools.combinations([0, 1, 2, 5, 4, 3], d))
+        sigma = [float(np.linalg.svd(JZ[list(c)], compute_uv=False)[-1]) for c in choices]
+        best = max(sigma)
+        rows = list(next(c for c, s_ in zip(choices, sigma) if s_ >= BASE_ROWS_SHARE * best))
+    translation = tuple(sorted(i for i in rows if i < 3))
+    rotation = tuple(sorted(i - 3 for i in rows if i >= 3))
+    return FrameTask(frame, None, translation=translation, rotation=rotation, name="base")
 
 
 def standing_pose(mech: Mechanism, contacts: Sequence[Contact], q: np.ndarray, angle: float = 1e-3,
@@ -506,11 +544,14 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
     The feet keep their horizontal places of the start pose relative to one another (spread
     about their centroid by ``spread``), moved together until the centre of mass lies over
     their centroid (rounds of the shift by the CoM's offset, until it is below 0.1 mm, after
-    twelve, or where the legs reach no further). Each pose is the nearest consistent
+    twelve, or where the legs reach no further). Where a leg cannot take its foot to a place
+    (a leg of five joints keeps its level foot's place across its hip), the foot is placed
+    along one of the ground's axes, the other free, or at the depth alone. Each pose is the nearest consistent
     configuration (:func:`.assembly.project`) with the feet's placements and the base's as
     closures: each candidate's from the start pose, each round's from the round before. Of the depths of :data:`STANCE_DEPTHS` and the spreads of :data:`STANCE_SPREADS`
     (or the ones given), the pose of largest margin (the product of the actuation and the
-    base task's margins) is kept: the one farthest from the near-singular rule.
+    base task's margins) is kept, the one farthest from the near-singular rule, among those
+    whose centre of mass lies within :data:`STANCE_COM_TOLERANCE` of the feet's centroid.
 
     Args:
         mech: a mechanism on a floating base (:func:`floating`).
@@ -581,29 +622,54 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
 
     def pose(dep: float, scale: float, guess: np.ndarray) -> tuple[np.ndarray, float]:
         # The feet at their start pose's places, spread about their centroid; where a leg
-        # cannot reach its place at this depth, at the places where the feet are level at
-        # this depth nearest the start pose. Then moved together under the centre of mass.
-        try:
-            found, reach = places, closed([p + n * (height - dep) for p in places], (0, 1, 2), guess)
-        except AssemblyError:
-            reach = closed([p + n * (height - dep) for p in places], (2,), guess)
-            pin.framesForwardKinematics(model, data, reach)
-            found = [ground.along(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
+        # cannot reach its place at this depth, at the places nearest the start pose where
+        # the feet are level at this depth. Then moved together under the centre of mass.
+        # (a leg of five joints may keep its foot's place across its hip, or along it: the
+        # place along one of the ground's axes then, or at least the depth)
+        reach = None
+        for translation in ((0, 1, 2), (0, 2), (1, 2), (2,)):
+            try:
+                reach = closed([p + n * (height - dep) for p in places], translation, guess)
+                break
+            except AssemblyError:
+                if translation == (2,):
+                    raise
+        pin.framesForwardKinematics(model, data, reach)
+        found = [ground.along(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
         middle = np.mean(found, axis=0)
         wide = [middle + scale * (p - middle) for p in found]
-        shift = np.zeros(3)
         q = closed([p + n * (height - dep) for p in wide], (0, 1, 2), reach)
-        offset = ground.along(pin.centerOfMass(model, data, q)) - middle
+
+        def feet_and_offset(q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+            com = pin.centerOfMass(model, data, q)  # (and the placements at q)
+            pin.updateFramePlacements(model, data)
+            feet = [ground.along(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
+            return feet, ground.along(com) - np.mean(feet, axis=0)
+
+        feet, offset = feet_and_offset(q)
+        axes = ground.axes
         for _ in range(12):
             if np.linalg.norm(offset) < 1e-4:
                 break
-            try:  # (each round from the last: the feet move a little, and the pose with them)
-                moved = closed([p + shift + offset + n * (height - dep) for p in wide], (0, 1, 2), q)
-            except AssemblyError:
+            # (each round from the last: the feet move a little, and the pose with them). Where
+            # the legs cannot take the feet along the whole offset (a leg of five joints keeps
+            # its foot's place across it), along one of the ground's axes, the other free.
+            moved = None
+            for translation, step in (((0, 1, 2), offset), ((0, 2), axes[:, 0] * (axes[:, 0] @ offset)),
+                                      ((1, 2), axes[:, 1] * (axes[:, 1] @ offset))):
+                if not np.linalg.norm(step) > 1e-6:
+                    continue
+                try:
+                    moved = closed([p + step + n * (height - dep) for p in feet], translation, q)
+                    break
+                except AssemblyError:
+                    continue
+            if moved is None:
                 break  # (the legs reach no further: the last pose, with its offset)
-            shift = shift + offset
-            q = moved
-            offset = ground.along(pin.centerOfMass(model, data, q)) - (middle + shift)
+            now_feet, now = feet_and_offset(moved)
+            if not np.linalg.norm(now) < np.linalg.norm(offset):
+                break
+            q, feet, offset = moved, now_feet, now
         return q, float(np.linalg.norm(offset))
 
     spreads = (spread,) if spread is not None else STANCE_SPREADS
@@ -631,6 +697,8 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
                 dg = diagnose(standing, q)
                 margin = float(dg.actuation_margin * dg.task_margin) if dg.assumption1 else 0.0
                 tried.append((dep, scale, margin))
+                if off > STANCE_COM_TOLERANCE:
+                    continue  # (the centre of mass not over the feet: no stance)
                 if best is None or margin > best.margin:
                     best = Stance(q, dep, scale, margin, off, ())
         if best is not None:
@@ -638,6 +706,8 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
     if bar is not None:
         bar.close()
     if best is None:
-        raise ModelError(f"stance: no standing pose of {mech.name!r} at the depths {[round(d, 3) for d in depths]} m "
-                         f"below its base and the spreads {list(spreads)}: give another depth or start pose")
+        raise ModelError(f"stance: no standing pose of {mech.name!r} (loops closed, feet level, the centre of mass "
+                         f"within {STANCE_COM_TOLERANCE} m of the feet's centroid) at the depths "
+                         f"{[round(d, 3) for d in depths]} m below its base and the spreads {list(spreads)}: give "
+                         "another depth or start pose")
     return Stance(best.q, best.depth, best.spread, best.margin, best.com_offset, tuple(tried))
