@@ -91,8 +91,8 @@ class ContactSet {
   // buffers
   Eigen::LLT<Mat> llt_, wllt_;
   Eigen::CompleteOrthogonalDecomposition<Mat> cod_;
-  Mat X_, W_, Xa_, DW_;
-  Vec y_;
+  Mat X_, W_, Xa_, DW_, Ya_;
+  Vec y_, yh_;
   mutable Vec lam_;  // wrenches()' multipliers
 };
 
