@@ -714,3 +714,39 @@ def test_five_joint_legs_sway_on_mujoco_within_the_targets(models_dir, tmp_path)
     assert feet["foot_slip_max_m"] < 1e-3 and feet["planned_wrench_excess_max_N"] <= 1e-6
     assert set(res.status) == {"ok"}
     assert np.ptp(res.x_d[:, 1]) == pytest.approx(0.04, abs=1e-3)  # (the sideways row swings 4 cm)
+
+
+@pytest.mark.parametrize("robot", ["biped", "two-leg"])
+def test_the_contacts_map_from_the_null_space_equals_the_one_from_w(robot, tmp_path):
+    """ContactSet.update_projected, from Z (scipy's null space of A here), A^+'s columns of the
+    contacts' rows and the particular acceleration -A^+ Adot q_dot (numpy's pinv), gives the
+    conditions G tau <= g and the weighted terms R tau + s of update (W = A M^-1 A^T) to 1e-9
+    of their size, at seeded random states; and a controller's planned wrench (its step takes
+    the first route) is the W map's at the controller's own torque."""
+    import scipy.linalg
+
+    from projctl.model.files import load_robot
+    from projctl.model.legged import contact_set
+
+    mech = biped.build() if robot == "biped" else load_robot(two_leg_robot(tmp_path / "robot"))
+    rng = np.random.default_rng(3)
+    ctrl = TrackingController(mech, Constant(mech.task_value(mech.home)), Kp=100.0, Kd=20.0)
+    active = [int(i) for i in mech.active]
+    for _ in range(5):
+        state = mech.project(mech.home + 0.02 * rng.standard_normal(mech.N), 0.3 * rng.standard_normal(mech.N))
+        q, qdot = state.q, state.qdot
+        st = mech.evaluate(q, qdot)
+        dense, projected = contact_set(mech), contact_set(mech)
+        dense.update(st.M, st.h, st.A, st.Adot_qdot, active)
+        pinv = np.linalg.pinv(st.A)
+        rows = list(projected.contact_rows)
+        projected.update_projected(st.M, st.h, scipy.linalg.null_space(st.A), pinv[:, rows], -pinv @ st.Adot_qdot,
+                                   active)
+        (G0, g0), (G1, g1) = dense.inequalities, projected.inequalities
+        scale = max(np.abs(G0).max(), np.abs(g0).max())
+        np.testing.assert_allclose(G1, G0, atol=1e-9 * scale)
+        np.testing.assert_allclose(g1, g0, atol=1e-9 * scale)
+        tau = rng.standard_normal(mech.n)
+        np.testing.assert_allclose(projected.wrenches(tau), dense.wrenches(tau), atol=1e-9 * scale)
+        out = ctrl.torque(0.0, q, qdot)
+        np.testing.assert_allclose(out.contact_wrench, dense.wrenches(out.tau_a), atol=1e-8 * scale)

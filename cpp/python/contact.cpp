@@ -57,6 +57,15 @@ void bind_contact(nb::module_& m) {
              const std::vector<int>& active) { c.update(M, h, A, drift, active); },
           "M"_a, "h"_a, "A"_a, "drift"_a, "active"_a,
           "The affine map at a state: M, h = C q_dot + g [N m], A, Adot q_dot and the motors' coordinates.")
+      .def(
+          "update_projected",
+          [](projctl::ContactSet& c, const Mat& M, const Vec& h, const Mat& Z, const Mat& Bc, const Vec& qdd_p,
+             const std::vector<int>& active) { c.update_projected(M, h, Z, Bc, qdd_p, active); },
+          "M"_a, "h"_a, "Z"_a, "Bc"_a, "qdd_p"_a, "active"_a,
+          "The same map from a null space: Z (any basis of null(A)), Bc = A^+'s columns of the contacts' rows "
+          "and qdd_p = -A^+ Adot q_dot (what a controller's step uses).")
+      .def_prop_ro(
+          "contact_rows", &projctl::ContactSet::contact_rows, "The contacts' rows among the multipliers.")
       .def_prop_ro(
           "inequalities",
           [](const projctl::ContactSet& c) { return nb::make_tuple(c.inequalities().G, c.inequalities().g); },

@@ -110,6 +110,11 @@ ContactSet::ContactSet(std::vector<Contact> contacts, int r) : contacts_(std::mo
       o += 3;
     }
   }
+  // the contacts' rows of the multipliers, in order, and the conditions on them alone
+  for (const Contact& c : contacts_)
+    for (int i = c.row; i < c.row + c.size; ++i) crow_.push_back(i);
+  Dc_ = D_(Eigen::all, crow_);
+  Sc_ = S_(Eigen::all, crow_);
 }
 
 void ContactSet::update(const Mat& M, const Vec& h, const MatRef& A, const VecRef& drift,
@@ -153,11 +158,46 @@ void ContactSet::update(const Mat& M, const Vec& h, const MatRef& A, const VecRe
     L_ = cod_.solve(Xa_);
   }
   L_ = -L_;
-  ineq_.G.noalias() = D_ * L_;
+  lamc_ = lam0_(crow_);
+  Lc_ = L_(crow_, Eigen::all);
+  conditions_of_map();
+}
+
+void ContactSet::update_projected(const Mat& M, const Vec& h, const MatRef& Z, const Mat& Bc, const Vec& qdd_p,
+                                  const std::vector<int>& active) {
+  if (contacts_.empty()) return;
+  const Index N = M.rows(), d = Z.cols(), n = static_cast<Index>(active.size());
+  const Index rc = static_cast<Index>(crow_.size());
+  if (Z.rows() != N || Bc.rows() != N || Bc.cols() != rc || qdd_p.size() != N || h.size() != N)
+    throw std::invalid_argument("contacts: Z, the contacts' columns of A^+ and the particular acceleration must be "
+                                "of the mechanism's sizes");
+  // q_dd(tau_a) = q_dd_p + Z u: Z^T (M q_dd + h - S^T tau_a) = 0 gives
+  // u = (Z^T M Z)^-1 (Z_a^T tau_a - Z^T (h + M q_dd_p)); then A^T lambda = M q_dd + h - S^T tau_a,
+  // whose contacts' rows are Bc^T (M q_dd + h - S^T tau_a), Bc = A^+ E_c^T
+  MZ_.noalias() = M * Z;
+  ZMZ_.noalias() = Z.transpose() * MZ_;
+  zllt_.compute(ZMZ_);
+  T_.resize(d, n);
+  for (Index i = 0; i < n; ++i) T_.col(i) = Z.row(active[static_cast<size_t>(i)]).transpose();  // Z_a^T
+  zllt_.solveInPlace(T_);
+  MZT_.noalias() = MZ_ * T_;  // M Z (Z^T M Z)^-1 Z_a^T (N x n)
+  Lc_.noalias() = Bc.transpose() * MZT_;
+  for (Index i = 0; i < n; ++i) Lc_.col(i) -= Bc.row(active[static_cast<size_t>(i)]).transpose();  // - Bc^T S^T
+  v_.noalias() = M * qdd_p;  // M q_dd_p
+  w_ = h + v_;
+  u0_.noalias() = Z.transpose() * w_;
+  zllt_.solveInPlace(u0_);
+  w_.noalias() -= MZ_ * u0_;  // M q_dd(0) + h
+  lamc_.noalias() = Bc.transpose() * w_;
+  conditions_of_map();
+}
+
+void ContactSet::conditions_of_map() {
+  ineq_.G.noalias() = Dc_ * Lc_;
   ineq_.g = e_;
-  ineq_.g.noalias() -= D_ * lam0_;
-  ineq_.R.noalias() = S_ * L_;
-  ineq_.s.noalias() = S_ * lam0_;
+  ineq_.g.noalias() -= Dc_ * lamc_;
+  ineq_.R.noalias() = Sc_ * Lc_;
+  ineq_.s.noalias() = Sc_ * lamc_;
 }
 
 void ContactSet::wrenches_of(const VecRef& lambda, Vec& out) const {
@@ -169,13 +209,19 @@ void ContactSet::wrenches_of(const VecRef& lambda, Vec& out) const {
 }
 
 void ContactSet::wrenches(const VecRef& tau_a, Vec& out) const {
-  if (contacts_.empty() || L_.size() == 0) {
+  if (contacts_.empty() || Lc_.size() == 0) {
     out.resize(0);
     return;
   }
-  lam_ = lam0_;  // (a kept buffer: called at every step)
-  lam_.noalias() += L_ * tau_a;
-  wrenches_of(lam_, out);
+  lam_ = lamc_;  // (a kept buffer: called at every step)
+  lam_.noalias() += Lc_ * tau_a;
+  out.setZero(6 * static_cast<Index>(contacts_.size()));
+  Index o = 0;
+  for (size_t k = 0; k < contacts_.size(); ++k) {
+    const Contact& c = contacts_[k];
+    out.segment(6 * static_cast<Index>(k), 6).noalias() = c.wrench * lam_.segment(o, c.size);
+    o += c.size;
+  }
 }
 
 double ContactSet::wrench_violation(const VecRef& w) const {

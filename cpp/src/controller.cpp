@@ -127,8 +127,23 @@ void Actuation::set_contacts(ContactSet contacts) {
 void Controller::finish(const StepResult& r, bool jumped, const VecRef& qdot_a, Command& out) {
   ContactSet& contacts = actuation_.contacts();
   if (!contacts.empty()) {
+    // From the law's null space of this step: A^+'s columns of the contacts' rows and the
+    // particular acceleration -A^+ Adot q_dot, by the route that null space took (a d x d
+    // system where the r x r W = A M^-1 A^T cost O(N^2 r) to form)
     const int rows = ev_->sizes().r;
-    contacts.update(ev_->mass_matrix(), ev_->nle(), jac_.topRows(rows), drift_.head(rows), law_.active);
+    const std::vector<int>& crow = contacts.contact_rows();
+    const auto N = ev_->nv();
+    contact_Bc_.resize(N, static_cast<Eigen::Index>(crow.size()));
+    contact_e_.setZero(rows);
+    for (size_t j = 0; j < crow.size(); ++j) {
+      contact_e_(crow[j]) = 1.0;
+      pinv_times(work_.nsw, work_.ns, contact_e_, contact_col_);
+      contact_Bc_.col(static_cast<Eigen::Index>(j)) = contact_col_;
+      contact_e_(crow[j]) = 0.0;
+    }
+    pinv_times(work_.nsw, work_.ns, drift_.head(rows), contact_qddp_);
+    contact_qddp_ = -contact_qddp_;
+    contacts.update_projected(ev_->mass_matrix(), ev_->nle(), work_.ns.Z, contact_Bc_, contact_qddp_, law_.active);
   }
   actuation_.finish(r.law, law_.active, jumped, qdot_a, out);
 }

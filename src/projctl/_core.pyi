@@ -207,6 +207,15 @@ class ContactSet:
         The affine map at a state: M, h = C q_dot + g [N m], A, Adot q_dot and the motors' coordinates.
         """
 
+    def update_projected(self, M: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], h: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], Z: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Bc: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], qdd_p: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], active: Sequence[int]) -> None:
+        """
+        The same map from a null space: Z (any basis of null(A)), Bc = A^+'s columns of the contacts' rows and qdd_p = -A^+ Adot q_dot (what a controller's step uses).
+        """
+
+    @property
+    def contact_rows(self) -> list[int]:
+        """The contacts' rows among the multipliers."""
+
     @property
     def inequalities(self) -> tuple:
         """(G, g) of the last update: the conditions as G tau_a <= g [N]."""

@@ -45,7 +45,8 @@ struct Contact {
 /// their wrenches: lambda = lambda_0 + L tau_a from the constrained dynamics,
 /// W lambda = A M^-1 (h - S^T tau_a) - Adot q_dot with W = A M^-1 A^T (its pseudo-inverse where
 /// A loses rank: the least-norm multipliers), so every torque's wrenches, whether or not it
-/// produces the law's motion, and the conditions as G tau_a <= g.
+/// produces the law's motion, and the conditions as G tau_a <= g. Only the contacts' rows of
+/// lambda are kept: the conditions and the wrenches read no other.
 class ContactSet {
  public:
   ContactSet() = default;
@@ -56,6 +57,8 @@ class ContactSet {
   const std::vector<Contact>& contacts() const { return contacts_; }
   /// The number of condition rows (the pyramids' faces, the floors, the soles' sides).
   Eigen::Index conditions() const { return D_.rows(); }
+  /// The contacts' rows among the r multipliers, contact by contact.
+  const std::vector<int>& contact_rows() const { return crow_; }
   /// D (conditions x r) and e: the conditions D lambda <= e on the multipliers.
   const Mat& D() const { return D_; }
   const Vec& e() const { return e_; }
@@ -63,6 +66,14 @@ class ContactSet {
   /// The affine map at one state: M (N x N), h = C q_dot + g, A (r x N), Adot q_dot (r), the
   /// motors' coordinates; then inequalities() and wrenches() read it.
   void update(const Mat& M, const Vec& h, const MatRef& A, const VecRef& drift, const std::vector<int>& active);
+  /// The same from a step's null space: Z (N x d, any basis of null(A)), Bc = A^+ E_c^T (N x
+  /// the contacts' rows: A^+'s columns of those rows) and q_dd_p = -A^+ Adot q_dot, the
+  /// particular acceleration. The motion is q_dd = q_dd_p + Z (Z^T M Z)^-1 (Z_a^T tau_a -
+  /// Z^T (h + M q_dd_p)) and the contacts' multipliers Bc^T (M q_dd + h - S^T tau_a): the same
+  /// map as update's (the least-norm multipliers where A loses rank) without forming the
+  /// r x r W, a d x d system in its place.
+  void update_projected(const Mat& M, const Vec& h, const MatRef& Z, const Mat& Bc, const Vec& qdd_p,
+                        const std::vector<int>& active);
   /// G tau_a <= g of the last update, with the contacts' weighted wrench terms as R tau_a + s
   /// (see Contact::weight).
   const Inequalities& inequalities() const { return ineq_; }
@@ -93,7 +104,15 @@ class ContactSet {
   Eigen::CompleteOrthogonalDecomposition<Mat> cod_;
   Mat X_, W_, Xa_, DW_, Ya_;
   Vec y_, yh_;
+  // the contacts' rows: the map lambda_c = lamc_ + Lc_ tau_a, and the conditions on them
+  std::vector<int> crow_;
+  Mat Dc_, Sc_, Lc_;
+  Vec lamc_;
+  Eigen::LLT<Mat> zllt_;
+  Mat MZ_, ZMZ_, T_, MZT_;
+  Vec v_, w_, u0_;
   mutable Vec lam_;  // wrenches()' multipliers
+  void conditions_of_map();
 };
 
 }  // namespace projctl

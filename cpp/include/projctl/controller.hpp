@@ -139,6 +139,8 @@ class Controller {
   // buffers of a step, kept so that a warm step allocates less
   Vec zero_, phi_, unused_, step_, qdot_p_, val_, drift_, vd_, ad_;
   Mat A_, jac_;
+  Mat contact_Bc_;  // A^+'s columns of the contacts' rows (ContactSet::update_projected)
+  Vec contact_e_, contact_col_, contact_qddp_;
 
   void check_target(const Target& target, const Vec& xd) const;
   void law_at(StepResult& out);  // the full pass at out.q, out.qdot and the law toward out.x_d, vd_, ad_
