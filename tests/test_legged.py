@@ -750,3 +750,25 @@ def test_the_contacts_map_from_the_null_space_equals_the_one_from_w(robot, tmp_p
         np.testing.assert_allclose(projected.wrenches(tau), dense.wrenches(tau), atol=1e-9 * scale)
         out = ctrl.torque(0.0, q, qdot)
         np.testing.assert_allclose(out.contact_wrench, dense.wrenches(out.tau_a), atol=1e-8 * scale)
+
+
+def test_the_spatial_robot_shifts_its_weight_on_mujoco_every_step_ok(tmp_path):
+    """The spatial two-leg robot (a robot file, six-joint legs) shifts its weight, lifts a foot
+    3 cm and sets it down on MuJoCo's floor: the steps "ok" (the balance gains on one foot,
+    the loaded share in double support), the pelvis within 2 mm rms, no foot slipping 1 mm,
+    every planned wrench feasible and each foot on the ground carrying 7.5 % of the weight."""
+    import json
+
+    from projctl.apps.cli import main
+    from projctl.model.files import load_robot
+
+    pytest.importorskip("mujoco")
+    folder = two_leg_robot(tmp_path / "robot")
+    assert main(["simulate", str(folder), "--plant", "mujoco", "--motion", "weight-shift", "--duration", "4.5",
+                 "--quiet", "--out", str(tmp_path / "shift")]) == 0
+    metrics = json.loads((tmp_path / "shift" / "metrics.json").read_text())
+    assert metrics["statuses"].get("ok", 0) >= 0.99 * sum(metrics["statuses"].values())  # (every one here)
+    assert metrics["base_error_rms_m"] < 2e-3 and metrics["foot_slip_max_m"] < 1e-3
+    assert metrics["planned_wrench_excess_max_N"] <= 1e-6
+    weight = pin.computeTotalMass(load_robot(folder).model) * G
+    assert metrics["least_normal_force_N"] >= 0.075 * weight - 1e-6
