@@ -752,7 +752,7 @@ def test_the_contacts_map_from_the_null_space_equals_the_one_from_w(robot, tmp_p
         np.testing.assert_allclose(out.contact_wrench, dense.wrenches(out.tau_a), atol=1e-8 * scale)
 
 
-def test_the_spatial_robot_shifts_its_weight_on_mujoco_every_step_ok(tmp_path):
+def test_the_spatial_robot_shifts_its_weight_on_mujoco_within_the_targets(tmp_path):
     """The spatial two-leg robot (a robot file, six-joint legs) shifts its weight, lifts a foot
     3 cm and sets it down on MuJoCo's floor: the steps "ok" (the balance gains on one foot,
     the loaded share in double support), the pelvis within 2 mm rms, no foot slipping 1 mm,
