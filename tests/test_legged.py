@@ -560,6 +560,12 @@ def test_check_says_whether_a_legged_robot_stands_at_home(tmp_path, capsys):
     (folder / "robot.yaml").write_text(text)
     assert main(["check", str(folder), "--samples", "5", "--quiet"]) == 1
     assert "standing at home FAILS" in capsys.readouterr().out
+    # the feet of a file that names none, named beside it as for simulate
+    fixed, _ = _two_leg_fixed(tmp_path)
+    assert main(["check", str(fixed), "--floating", "--contacts", "l_sole,r_sole", "--samples", "5", "--quiet"]) == 0
+    assert "every foot in its cone and sole" in capsys.readouterr().out
+    assert main(["check", str(fixed), "--contacts", "l_sole,r_sole", "--quiet"]) == 2
+    assert "add --floating" in capsys.readouterr().err
 
 
 def test_balance_gains_are_the_inverted_pendulum_of_the_stance_foot():

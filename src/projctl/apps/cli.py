@@ -15,6 +15,16 @@ import numpy as np
 from ..errors import InputError, ProjctlError
 
 
+def _legged_options(parser) -> None:
+    """--floating and --contacts, the same for every command that loads a robot to stand."""
+    parser.add_argument("--floating", action="store_true",
+                        help="stand the robot on a floating base, on its robot file's contacts: (docs/legged.md)")
+    parser.add_argument("--contacts", default=None,
+                        help="--floating: the feet of a robot file that names none, frames comma-separated (flat "
+                             "feet with a square 0.15 x 0.15 m sole); a home that is no standing pose is stood "
+                             "first (docs/legged.md)")
+
+
 def _load(name: str, floating: bool = False, contacts: str | None = None, progress: bool = False):
     """A built-in or a robot folder; ``floating``: on a floating base, standing on its
     contacts (a robot file's ``contacts:``, or the frames named in ``contacts``, flat feet
@@ -76,7 +86,7 @@ def cmd_check(args) -> int:
     from ..errors import AssemblyError
 
     try:
-        mech = _load(args.name)
+        mech = _load(args.name, args.floating, args.contacts, progress=not args.quiet)
     except AssemblyError as exc:  # the verdict of a robot file whose loops do not close
         _verdict("verdict: cannot be assembled: the loops do not close at the file's pose (details below)", str(exc))
         return 1
@@ -798,6 +808,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="the seed of the sampled motor positions (default %(default)s)")
     s.add_argument("--log", default=None, help="diagnose along a simulation log (log.npz) instead of the workspace")
     s.add_argument("--every", type=_count, default=100, help="with --log: every N-th sample (default %(default)s)")
+    _legged_options(s)
     s.set_defaults(func=cmd_check)
 
     s = sub.add_parser("simulate", parents=[common], help="run one closed-loop simulation")
@@ -830,11 +841,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", default=None,
                    help="the desired motion of the task: a CSV of samples (a 't' column, then the components) or a "
                         "YAML file with waypoints: and durations:")
-    s.add_argument("--floating", action="store_true",
-                   help="stand the robot on a floating base, on its robot file's contacts: (docs/legged.md)")
-    s.add_argument("--contacts", default=None,
-                   help="--floating: the feet of a robot file that names none, frames comma-separated (flat feet "
-                        "of 0.2 x 0.08 m); a home that is no standing pose is stood first (docs/legged.md)")
+    _legged_options(s)
     s.add_argument("--singular-margin", type=float, default=None,
                    help="the margin below which a step is near-singular (default: the robot file's controller: "
                         "singular_margin, else 0.01; docs/reliability.md)")
