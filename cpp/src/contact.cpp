@@ -200,12 +200,20 @@ void ContactSet::conditions_of_map() {
   ineq_.s.noalias() = Sc_ * lamc_;
 }
 
-void ContactSet::wrenches_of(const VecRef& lambda, Vec& out) const {
+void ContactSet::wrenches_of_rows(const VecRef& lambda_c, Vec& out) const {
   out.setZero(6 * static_cast<Index>(contacts_.size()));
+  Index o = 0;
   for (size_t k = 0; k < contacts_.size(); ++k) {
     const Contact& c = contacts_[k];
-    out.segment(6 * static_cast<Index>(k), 6).noalias() = c.wrench * lambda.segment(c.row, c.size);
+    out.segment(6 * static_cast<Index>(k), 6).noalias() = c.wrench * lambda_c.segment(o, c.size);
+    o += c.size;
   }
+}
+
+void ContactSet::wrenches_of(const VecRef& lambda, Vec& out) const {
+  if (lambda.size() != r_) throw std::invalid_argument("contacts: lambda must have the mechanism's r entries");
+  lam_ = lambda(crow_);
+  wrenches_of_rows(lam_, out);
 }
 
 void ContactSet::wrenches(const VecRef& tau_a, Vec& out) const {
@@ -215,13 +223,7 @@ void ContactSet::wrenches(const VecRef& tau_a, Vec& out) const {
   }
   lam_ = lamc_;  // (a kept buffer: called at every step)
   lam_.noalias() += Lc_ * tau_a;
-  out.setZero(6 * static_cast<Index>(contacts_.size()));
-  Index o = 0;
-  for (size_t k = 0; k < contacts_.size(); ++k) {
-    const Contact& c = contacts_[k];
-    out.segment(6 * static_cast<Index>(k), 6).noalias() = c.wrench * lam_.segment(o, c.size);
-    o += c.size;
-  }
+  wrenches_of_rows(lam_, out);
 }
 
 double ContactSet::wrench_violation(const VecRef& w) const {

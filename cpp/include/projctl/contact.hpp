@@ -96,13 +96,13 @@ class ContactSet {
   Mat D_;
   Vec e_;
   Inequalities ineq_;
-  // the last update: lambda = lam0_ + L_ tau_a
+  // update's multipliers of every row: lambda = lam0_ + L_ tau_a (their contacts' rows kept)
   Vec lam0_;
   Mat L_;
   // buffers
   Eigen::LLT<Mat> llt_, wllt_;
   Eigen::CompleteOrthogonalDecomposition<Mat> cod_;
-  Mat X_, W_, Xa_, DW_, Ya_;
+  Mat X_, W_, Xa_, Ya_;
   Vec y_, yh_;
   // the contacts' rows: the map lambda_c = lamc_ + Lc_ tau_a, and the conditions on them
   std::vector<int> crow_;
@@ -111,8 +111,10 @@ class ContactSet {
   Eigen::LLT<Mat> zllt_;
   Mat MZ_, ZMZ_, T_, MZT_;
   Vec v_, w_, u0_;
-  mutable Vec lam_;  // wrenches()' multipliers
+  mutable Vec lam_;  // wrenches()' multipliers of the contacts' rows
   void conditions_of_map();
+  /// The wrenches (6 per contact) of the contacts' rows of the multipliers, in crow_'s order.
+  void wrenches_of_rows(const VecRef& lambda_c, Vec& out) const;
 };
 
 }  // namespace projctl
