@@ -169,22 +169,16 @@ LOADED_SHARE = 0.075
 def _over_sole(mech: Mechanism, contact, q: np.ndarray) -> None:
     """Refuse a pose whose centre of mass does not lie over the contact's sole, within its
     margin (the stance of single support)."""
-    import pinocchio as pin
+    from ..model.legged import com_from_sole, contact_closure, ground_of
 
-    from ..model.legged import contact_closure, ground_of
-
-    model, data = mech.model, mech.model.createData()
-    com = pin.centerOfMass(model, data, q)
-    pin.updateFramePlacements(model, data)
-    sole = data.oMf[model.getFrameId(contact.frame)].act(np.asarray(contact.offset))
     axes = contact_closure(mech, contact, q).axes  # (the contact's axes: x and y along the ground)
-    offset = axes.T @ ground_of(model).along(com - sole)
+    offset = axes.T @ ground_of(mech.model).along(com_from_sole(mech, contact, q))
     half = (1.0 - contact.margin) * np.asarray(contact.sole, dtype=float) / 2
     rows = {"6d": [0, 1], "planar-flat": [0]}.get(contact.kind, [])  # (a point foot: no sole to check)
     if np.any(np.abs(offset[rows]) > half[rows] + 1e-4):
         raise InputError(f"mechanism {mech.name!r}: a weight shift needs the centre of mass over the sole of "
                          f"{contact.frame!r}, but moving the base brings it no nearer than "
-                         f"{float(np.linalg.norm(offset[:2])):.3f} m from the sole's centre (its half sides "
+                         f"{float(np.linalg.norm(offset[rows])):.3f} m from the sole's centre (its half sides "
                          f"{half[0]:.3f} x {half[1]:.3f} m within its margin): its legs cannot carry the weight onto "
                          "one foot with both feet flat (docs/legged.md)")
 
@@ -211,7 +205,7 @@ def weight_shift(mech: Mechanism, lift: float = 0.03, duration: float = 1.5):
     stance, swing = mech.contact_catalog[0], mech.contact_catalog[1]
     model, data = mech.model, mech.model.createData()
     pin.framesForwardKinematics(model, data, mech.home)
-    sole = data.oMf[model.getFrameId(stance.frame)].act(np.asarray(stance.offset))
+    sole = stance.centre(model, data)
     x0 = mech.task_value(mech.home)
     x1, q1 = base_over(mech, sole)
     _over_sole(mech, stance, q1)

@@ -484,8 +484,8 @@ def _contacts(where: _Where, description: dict) -> list:
 def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool, description: dict,
               progress: bool = False) -> Mechanism:
     """The mechanism on a floating base, standing on its contacts; without the file's own
-    tasks, the task is the base's pose: its position [m] and as many of its rotations
-    [rad] (about z, then y, then x) as the degrees of freedom allow.
+    tasks, the task is the base's (:func:`.legged.base_task`: d of its position's and
+    rotations' rows, chosen by how well the legs move them).
 
     Where the home is no standing pose (a foot not level, or the feet not at one height), the
     robot is stood by :func:`.legged.stance`, from the file's ``home:`` where it gives one,
@@ -496,7 +496,7 @@ def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool, d
         raise ModelError(f"{where('floating')}: a floating base stands on its feet: give 'contacts:' (the frames "
                          "touching the ground, docs/legged.md), or name them with --contacts FRAME,FRAME")
     options = _stance_options(where, description)
-    try:  # (stand puts the fixed-base mechanism on its floating base)
+    try:
         mech = floating(mech)
         if options is not None or not standing_pose(mech, contacts, mech.home):
             found = stance(mech, contacts, start=mech.home if "home" in description else None,

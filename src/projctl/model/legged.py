@@ -123,6 +123,11 @@ class Contact:
         """The name of its closure."""
         return CONTACT_PREFIX + self.frame
 
+    def centre(self, model: pin.Model, data: pin.Data) -> np.ndarray:
+        """The sole's centre in world axes [m]: the frame's origin plus ``offset``, from the
+        frame placements in ``data`` (updated by the caller)."""
+        return data.oMf[model.getFrameId(self.frame)].act(np.asarray(self.offset))
+
     @property
     def size(self) -> int:
         t, r = KINDS[self.kind]
@@ -336,8 +341,7 @@ def stand(mech: Mechanism, contacts: Sequence[Contact], active: Sequence[str] | 
         lows = []
         for c in contacts:
             if c.frame in active:
-                oMf = data.oMf[mech.model.getFrameId(c.frame)]
-                lows.append(float(normal @ oMf.act(np.asarray(c.offset))))
+                lows.append(float(normal @ c.centre(mech.model, data)))
         for i in base_coordinates(mech):
             axis = mech.coordinate_names[i][-2:]
             if axis in ("px", "py", "pz"):
@@ -372,6 +376,15 @@ def switch(mech: Mechanism, active: Sequence[str], q: np.ndarray) -> Mechanism:
     return _on_ground(mech, tuple(catalog), list(active), q, None, {f: kept[f] for f in active if f in kept})
 
 
+def com_from_sole(mech: Mechanism, contact: Contact, q: np.ndarray) -> np.ndarray:
+    """c - s [m] in world axes at q: the centre of mass c from the centre of the contact's
+    sole s."""
+    data = mech.model.createData()
+    com = pin.centerOfMass(mech.model, data, q)  # (and the joints' placements at q)
+    pin.updateFramePlacements(mech.model, data)
+    return com - contact.centre(mech.model, data)
+
+
 def balance_gains(mech: Mechanism, contact: str, q: np.ndarray | None = None) -> tuple[float, float]:
     r"""(kp [1/s^2], kd [1/s]) = (omega^2, 2 omega), omega = sqrt(|g| / h), for the base's
     rows while the robot stands on the one contact ``contact`` at q (None: the home); h [m]
@@ -379,11 +392,12 @@ def balance_gains(mech: Mechanism, contact: str, q: np.ndarray | None = None) ->
 
     On one foot, every acceleration of the base is carried by that sole's wrench. In the
     linear inverted pendulum of height h the centre of pressure p then answers a commanded
-    acceleration with p = c - c_ddot / omega^2, so the gains kp = omega^2, kd = 2 omega move
+    acceleration with p = c - c_ddot / omega^2, so the gains kp = omega^2, kd = 2 omega move it
     from under the centre of mass by e + 2 e_dot / omega for a tracking error e, a feedback
     of the capture point (whose offset is e + e_dot / omega). A sole of a few centimetres
-    carries that for millimetre errors; gains well above it ask more of the sole than it has, and excite the
-    stance foot's compliance, which encoders do not see (docs/legged.md, single support).
+    carries that for millimetre errors; gains well above it ask more of the sole than it has,
+    and excite the stance foot's compliance, which encoders do not see (docs/legged.md, on
+    one foot).
     """
     catalog = {c.frame: c for c in getattr(mech, "contact_catalog", ())}
     if contact not in catalog:
@@ -391,13 +405,7 @@ def balance_gains(mech: Mechanism, contact: str, q: np.ndarray | None = None) ->
     q = mech.home if q is None else np.asarray(q, dtype=float)
     if q.shape != (mech.model.nq,) or not np.all(np.isfinite(q)):
         raise InputError(f"q must be a finite configuration of {mech.model.nq} coordinates")
-    ground = ground_of(mech.model)
-    data = mech.model.createData()
-    com = pin.centerOfMass(mech.model, data, q)
-    pin.updateFramePlacements(mech.model, data)
-    c = catalog[contact]
-    sole = data.oMf[mech.model.getFrameId(c.frame)].act(np.asarray(c.offset))
-    height = float(ground.normal @ (com - sole))
+    height = float(ground_of(mech.model).normal @ com_from_sole(mech, catalog[contact], q))
     if not height > 0:
         raise InputError(f"the centre of mass lies {height:.3g} m above the sole of {contact!r}, not above it: "
                          "stand the robot first (projctl.model.legged.stance)")
@@ -501,7 +509,7 @@ def standing_pose(mech: Mechanism, contacts: Sequence[Contact], q: np.ndarray, a
         placement = data.oMf[mech.model.getFrameId(c.frame)]
         if float(np.max(np.abs(placement.rotation.T @ n))) < np.cos(angle):
             return False
-        heights.append(float(n @ placement.act(np.asarray(c.offset))))
+        heights.append(float(n @ c.centre(mech.model, data)))
     return bool(np.ptp(heights) <= height) if heights else True
 
 
@@ -546,10 +554,11 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
     their centroid (rounds of the shift by the CoM's offset, until it is below 0.1 mm, after
     twelve, or where the legs reach no further). Where a leg cannot take its foot to a place
     (a leg of five joints keeps its level foot's place across its hip), the foot is placed
-    along one of the ground's axes, the other free, or at the depth alone. Each pose is the nearest consistent
-    configuration (:func:`.assembly.project`) with the feet's placements and the base's as
-    closures: each candidate's from the start pose, each round's from the round before. Of the depths of :data:`STANCE_DEPTHS` and the spreads of :data:`STANCE_SPREADS`
-    (or the ones given), the pose of largest margin (the product of the actuation and the
+    along one of the ground's axes, the other free, or at the depth alone. Each pose is the
+    nearest consistent configuration (:func:`.assembly.project`) with the feet's placements
+    and the base's as closures: each candidate's from the start pose, each round's from the
+    round before. Of the depths of :data:`STANCE_DEPTHS` and the spreads of
+    :data:`STANCE_SPREADS` (or the ones given), the pose of largest margin (the product of the actuation and the
     base task's margins) is kept, the one farthest from the near-singular rule, among those
     whose centre of mass lies within :data:`STANCE_COM_TOLERANCE` of the feet's centroid.
 
@@ -620,6 +629,13 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
                                     name="stance base"))
         return project(mech.with_model(model, closures=closures, tasks={}), guess).q
 
+    def feet_and_offset(q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        """The feet's places along the ground at q, and the CoM's offset from their centroid."""
+        com = pin.centerOfMass(model, data, q)  # (and the placements at q)
+        pin.updateFramePlacements(model, data)
+        feet = [ground.along(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
+        return feet, ground.along(com) - np.mean(feet, axis=0)
+
     def pose(dep: float, scale: float, guess: np.ndarray) -> tuple[np.ndarray, float]:
         # The feet at their start pose's places, spread about their centroid; where a leg
         # cannot reach its place at this depth, at the places nearest the start pose where
@@ -634,18 +650,10 @@ def stance(mech: Mechanism, contacts: Sequence[Contact], start: np.ndarray | Non
             except AssemblyError:
                 if translation == (2,):
                     raise
-        pin.framesForwardKinematics(model, data, reach)
-        found = [ground.along(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
+        found = feet_and_offset(reach)[0]
         middle = np.mean(found, axis=0)
         wide = [middle + scale * (p - middle) for p in found]
         q = closed([p + n * (height - dep) for p in wide], (0, 1, 2), reach)
-
-        def feet_and_offset(q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-            com = pin.centerOfMass(model, data, q)  # (and the placements at q)
-            pin.updateFramePlacements(model, data)
-            feet = [ground.along(data.oMf[model.getFrameId(c.frame)].translation) for c in contacts]
-            return feet, ground.along(com) - np.mean(feet, axis=0)
-
         feet, offset = feet_and_offset(q)
         axes = ground.axes
         for _ in range(12):

@@ -219,8 +219,7 @@ def _floor_xml(mech: Mechanism, s: MjcfSettings) -> str:
     n = ground.normal
     data = mech.model.createData()
     pin.framesForwardKinematics(mech.model, data, mech.home)
-    heights = [float(n @ data.oMf[mech.model.getFrameId(c.frame)].act(np.asarray(c.offset)))
-               for c in mech.contacts]
+    heights = [float(n @ c.centre(mech.model, data)) for c in mech.contacts]
     return (f'<geom name="floor" type="plane" size="5 5 0.1" pos="{_fmt(min(heights) * n)}" quat="{_quat(ground.axes)}" '
             # (MuJoCo takes the larger of two geoms' friction: the floor's is the least foot's)
             f'contype="0" conaffinity="1" condim="3" friction="{min(c.mu for c in mech.contacts):.17g} 0.005 0.0001" '
