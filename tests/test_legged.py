@@ -629,24 +629,33 @@ def test_a_phase_floor_keeps_the_lifting_foot_loaded_and_its_gains_reach_the_bas
     assert set(res.statuses()) == {"ok"}
 
 
-def test_digit_shifts_its_weight_lifts_a_foot_and_sets_it_down_on_mujoco(models_dir, tmp_path):
-    """digit_like_2legs_6D from the CLI on MuJoCo's floor, encoders only: the pelvis tracked to
-    2 mm rms and 1 cm at most, no foot slipping 1 mm, every planned wrench feasible."""
+def _mujoco_weight_shift(folder, out, *options) -> dict:
+    """The metrics of ``projctl simulate FOLDER --plant mujoco --motion weight-shift --duration
+    4.5`` with ``options``, after checking the pelvis within 2 mm rms, no foot slipping 1 mm,
+    every planned wrench feasible and 99 % of the steps "ok"."""
     import json
 
     from projctl.apps.cli import main
 
     pytest.importorskip("mujoco")
-    assert main(["simulate", str(models_dir / "digit_like_2legs_6D"), "--floating", "--contacts", "foot,foot_left",
-                 "--plant", "mujoco", "--motion", "weight-shift", "--duration", "4.5", "--quiet",
-                 "--singular-margin", "0.004", "--out", str(tmp_path / "digit")]) == 0
-    metrics = json.loads((tmp_path / "digit" / "metrics.json").read_text())
-    assert metrics["base_error_rms_m"] < 2e-3 and metrics["base_error_max_m"] < 1e-2
-    assert metrics["foot_slip_max_m"] < 1e-3 and metrics["planned_wrench_excess_max_N"] <= 1e-6
+    assert main(["simulate", str(folder), *options, "--plant", "mujoco", "--motion", "weight-shift",
+                 "--duration", "4.5", "--quiet", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["base_error_rms_m"] < 2e-3 and metrics["foot_slip_max_m"] < 1e-3
+    assert metrics["planned_wrench_excess_max_N"] <= 1e-6
     assert metrics["statuses"].get("ok", 0) >= 0.99 * sum(metrics["statuses"].values())
+    return metrics
 
 
-def _disney(models_dir, tmp_path, stance_key: str = "stance: {depth: 0.7973, spread: 1}\n"):
+def test_digit_shifts_its_weight_lifts_a_foot_and_sets_it_down_on_mujoco(models_dir, tmp_path):
+    """digit_like_2legs_6D from the CLI on MuJoCo's floor, encoders only: the pelvis tracked to
+    2 mm rms and 1 cm at most, no foot slipping 1 mm, every planned wrench feasible."""
+    metrics = _mujoco_weight_shift(models_dir / "digit_like_2legs_6D", tmp_path / "digit", "--floating",
+                                   "--contacts", "foot,foot_left", "--singular-margin", "0.004")
+    assert metrics["base_error_max_m"] < 1e-2
+
+
+def _disney(models_dir, tmp_path):
     """disney_robot on its two feet (a file beside a link to the shared URDF, with the stance
     the search finds, so that the test skips the search)."""
     from projctl.model.files import load_robot
@@ -657,7 +666,8 @@ def _disney(models_dir, tmp_path, stance_key: str = "stance: {depth: 0.7973, spr
     (folder / "robot.urdf").symlink_to(source / "robot.urdf")
     (folder / "robot.yaml").write_text((source / "robot.yaml").read_text() + "\nfloating: true\ncontacts:\n"
                                        "  - {frame: right_foot, type: 6d, sole: [0.15, 0.15]}\n"
-                                       "  - {frame: left_foot, type: 6d, sole: [0.15, 0.15]}\n" + stance_key)
+                                       "  - {frame: left_foot, type: 6d, sole: [0.15, 0.15]}\n"
+                                       "stance: {depth: 0.7973, spread: 1}\n")
     with pytest.warns(UserWarning):  # (its loops close away from the URDF's pose)
         return load_robot(folder)
 
@@ -763,18 +773,9 @@ def test_the_spatial_robot_shifts_its_weight_on_mujoco_within_the_targets(tmp_pa
     3 cm and sets it down on MuJoCo's floor: the steps "ok" (the balance gains on one foot,
     the loaded share in double support), the pelvis within 2 mm rms, no foot slipping 1 mm,
     every planned wrench feasible and each foot on the ground carrying 7.5 % of the weight."""
-    import json
-
-    from projctl.apps.cli import main
     from projctl.model.files import load_robot
 
-    pytest.importorskip("mujoco")
     folder = two_leg_robot(tmp_path / "robot")
-    assert main(["simulate", str(folder), "--plant", "mujoco", "--motion", "weight-shift", "--duration", "4.5",
-                 "--quiet", "--out", str(tmp_path / "shift")]) == 0
-    metrics = json.loads((tmp_path / "shift" / "metrics.json").read_text())
-    assert metrics["statuses"].get("ok", 0) >= 0.99 * sum(metrics["statuses"].values())  # (every one here)
-    assert metrics["base_error_rms_m"] < 2e-3 and metrics["foot_slip_max_m"] < 1e-3
-    assert metrics["planned_wrench_excess_max_N"] <= 1e-6
+    metrics = _mujoco_weight_shift(folder, tmp_path / "shift")
     weight = pin.computeTotalMass(load_robot(folder).model) * G
     assert metrics["least_normal_force_N"] >= 0.075 * weight - 1e-6
