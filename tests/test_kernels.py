@@ -9,6 +9,7 @@ import pytest
 import scipy.linalg
 
 from projctl import _core
+from projctl._kernels.layout import LawParams
 
 # (odd and even column counts: the Jacobi sweeps' round-robin pairs leave one column out of
 # each round when the count is odd; 36 x 34 is a two-legged robot's A_p)
@@ -248,6 +249,136 @@ def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route)
     np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)
     pinv = np.linalg.pinv(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
     np.testing.assert_allclose(x, pinv @ b, atol=1e-9 * max(1.0, np.linalg.norm(pinv @ b)))
+
+
+def _hub_case(kind: str, rng) -> tuple[np.ndarray, list[int]]:
+    """A (r x N) of legs that share only the hub's columns (a floating base's, here 3 of
+    them, shuffled among the others), with round-off-sized entries in the hub's columns of a
+    leg's own rows, as a closure inside a leg leaves there. "wide": two legs with more joints
+    than rows, "square": two legs rigid once the base is held, "tall": a square leg and a leg
+    with a row more than its joints (the hub then carries that row's constraint, as
+    disney_robot's), "rank deficient": the tall leg's extra row a combination of the others."""
+    hub = [2, 7, 11]
+    N = 16
+    rest = [c for c in range(N) if c not in hub]
+    legs = {"wide": ((5, 7), (4, 6)), "square": ((6, 6), (7, 7)), "tall": ((7, 7), (7, 6)),
+            "rank deficient": ((7, 7), (7, 6))}[kind]
+    A = np.zeros((sum(rb for rb, _ in legs), N))
+    row = col = 0
+    perm = rng.permutation(len(rest))  # (a leg's joints scattered over the columns)
+    for rb, mb in legs:
+        cols = [rest[perm[j]] for j in range(col, col + mb)]
+        A[np.ix_(range(row, row + rb), cols)] = rng.standard_normal((rb, mb))
+        A[row:row + 2, hub] = 1e-15 * rng.standard_normal((2, len(hub)))  # (a loop's round-off)
+        A[row + 2:row + rb, hub] = rng.standard_normal((rb - 2, len(hub)))  # (a foot's rows)
+        row += rb
+        col += mb
+    if kind == "rank deficient":
+        A[-1] = A[-3] - 2.0 * A[-2]
+    return A[rng.permutation(A.shape[0])], hub
+
+
+@pytest.mark.parametrize(("kind", "route"), [("wide", 4), ("square", 4), ("tall", 4), ("rank deficient", 0)])
+def test_hub_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
+    """The null space through the hub (route 4: each leg's QR, the hub's own constraint from a
+    tall leg) where its bound certifies full row rank, else the SVD: the rank, the projector
+    and A^+ b of numpy's SVD with the same rule, and the same as without the hub."""
+    rng = np.random.default_rng(len(kind) + 40)
+    A, hub = _hub_case(kind, rng)
+    N = A.shape[1]
+    passive = [c for c in range(N) if c % 3]
+    active = [c for c in range(N) if c not in passive]
+    b = rng.standard_normal(A.shape[0])
+    Z, rank, used, x, _ = _core.testing.null_space_split(A, active, passive, 1e-9, b, hub)
+    s = np.linalg.svd(A, compute_uv=False)
+    expected_rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
+    assert rank == expected_rank and used == route
+    W = scipy.linalg.null_space(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
+    np.testing.assert_allclose(Z @ Z.T, W @ W.T, atol=1e-10)
+    np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)
+    pinv = np.linalg.pinv(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
+    np.testing.assert_allclose(x, pinv @ b, atol=1e-9 * max(1.0, np.linalg.norm(pinv @ b)))
+    Z0, rank0, _, x0, _ = _core.testing.null_space_split(A, active, passive, 1e-9, b)
+    assert rank0 == rank
+    np.testing.assert_allclose(Z @ Z.T, Z0 @ Z0.T, atol=1e-12)
+
+
+def _tall_hub_case(rng, free_row: bool = False) -> tuple[np.ndarray, list[int]]:
+    """A_p of two legs on a floating base (hub: 3 columns, shuffled in): each leg's passive
+    joints a tall block (more rows than joints), the hub's columns in every leg's rows; with
+    `free_row`, a row on the hub alone."""
+    hub = [1, 6, 9]
+    m = 14
+    rest = [c for c in range(m) if c not in hub]
+    rows = 7 + 7 + free_row
+    B = np.zeros((rows, m))
+    B[np.ix_(range(7), [rest[j] for j in (0, 2, 4, 5, 7)])] = rng.standard_normal((7, 5))
+    B[np.ix_(range(7, 14), [rest[j] for j in (1, 3, 6, 8, 9, 10)])] = rng.standard_normal((7, 6))
+    B[:, hub] = rng.standard_normal((rows, 3))
+    B[0, hub] = 1e-15  # (a loop's round-off)
+    return B[rng.permutation(rows)], hub
+
+
+@pytest.mark.parametrize("free_row", [False, True])
+def test_hub_qr_is_a_qr_of_the_permuted_matrix(free_row):
+    """HubQR, leg by leg: R is upper triangular with R^T R = (B P)^T (B P) for its column
+    order P, its least squares equal numpy's lstsq, and its bound is below LAPACK's
+    sigma_min(B)."""
+    rng = np.random.default_rng(7 + free_row)
+    B, hub = _tall_hub_case(rng, free_row)
+    y = rng.standard_normal(B.shape[0])
+    R, order, x, lower = _core.testing.hub_qr(B, hub, y)
+    assert sorted(order) == list(range(B.shape[1])) and order[-3:] == hub
+    np.testing.assert_array_equal(np.tril(R, -1), 0.0)
+    Bp = B[:, order]
+    np.testing.assert_allclose(R.T @ R, Bp.T @ Bp, atol=1e-12 * np.linalg.norm(B) ** 2)
+    np.testing.assert_allclose(x, np.linalg.lstsq(B, y, rcond=None)[0], atol=1e-12)
+    smin = np.linalg.svd(B, compute_uv=False)[-1]
+    assert 0.0 < lower <= smin
+    # a leg with more joints than rows (three more joints in the first leg's rows): not the form
+    leg = np.flatnonzero(B[:, [c for c in range(B.shape[1]) if c not in hub][0]])
+    extra = np.zeros((B.shape[0], 3))
+    extra[leg] = rng.standard_normal((len(leg), 3))
+    assert _core.testing.hub_qr(np.hstack([B, extra]), hub, y) is None
+
+
+def test_margin_and_estimator_through_the_hub_equal_numpy():
+    """The law's Assumption 1 margin through the hub's QR equals LAPACK's sigma_min(A_p),
+    and the estimator's feedforward q_p_dot = -A_p^+ A_a q_a_dot through it equals numpy's
+    least squares, on the two-leg floating robot standing (the base's columns a hub)."""
+    from projctl.model.files import load_robot
+    from projctl.model.legged import base_coordinates
+    from projctl.testing.robots import two_leg_robot
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        mech = load_robot(two_leg_robot(tmp))
+    hub = base_coordinates(mech)
+    _, A = mech.constraints(mech.home)
+    active, passive = mech.active.tolist(), mech.passive.tolist()
+    ap_hub = [passive.index(c) for c in hub]
+    Ap = A[:, passive]
+    assert _core.testing.hub_qr(Ap, ap_hub, np.zeros(A.shape[0])) is not None  # (the route under test)
+    N, k = A.shape[1], 6
+    rng = np.random.default_rng(3)
+    L = rng.standard_normal((k, N))
+    law = LawParams("consistent", 100.0 * np.eye(k), 20.0 * np.eye(k), 0.0, 1e-9, active, passive, hub)
+    M = np.eye(N) + 0.1 * np.ones((N, N))
+    z = np.zeros(N)
+    sc = _core.control_step(M, z, z, A, np.zeros(A.shape[0]), z, L, np.zeros(k), np.zeros(k), np.zeros(k),
+                            np.zeros(k), np.zeros(k), law)[4]
+    assert sc[1] == pytest.approx(np.linalg.svd(Ap, compute_uv=False)[-1], rel=1e-10)
+    qdot_a = rng.standard_normal(len(active))
+    expected = -np.linalg.lstsq(Ap, A[:, active] @ qdot_a, rcond=None)[0]
+    _, qdot_p = _core.estimator_step(A, np.zeros(A.shape[0]), np.zeros((A.shape[0], A.shape[0])), 1e-3, qdot_a,
+                                     active, passive, False, 1e-9, hub)
+    np.testing.assert_allclose(qdot_p, expected, atol=1e-10)
+
+
+def test_hub_must_name_coordinates():
+    """A hub entry outside the mechanism's coordinates is refused by name."""
+    with pytest.raises(ValueError, match="hub"):
+        LawParams("consistent", np.eye(1), np.eye(1), 0.0, 1e-9, [0], [1, 2], [5])
 
 
 def _with_singular_values(rng, m: int, n: int, s) -> tuple[np.ndarray, np.ndarray]:

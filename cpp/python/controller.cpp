@@ -52,21 +52,25 @@ void bind_controller(nb::module_& m) {
   nb::class_<projctl::LawParams>(m, "LawParams",
                                  "A control law: its name (the core's registry: paper, consistent, setpoint), the "
                                  "gains Kp, Kd (k x k), the damping, the rank tolerance, the motors' and the passive "
-                                 "joints' coordinates.")
+                                 "joints' coordinates, and the coordinates the legs share (a floating base's).")
       .def(
           "__init__",
           [](projctl::LawParams* self, const std::string& name, const Mat& Kp, const Mat& Kd, double damping,
-             double rtol, const Ints& active, const Ints& passive) {
-            new (self) projctl::LawParams{&projctl::law_named(name), Kp, Kd, damping, rtol, active, passive};
+             double rtol, const Ints& active, const Ints& passive, const Ints& hub) {
+            for (int c : hub)
+              if (c < 0 || c >= static_cast<int>(active.size() + passive.size()))
+                throw std::invalid_argument("hub: every entry must be a coordinate of the mechanism (0 to N - 1)");
+            new (self) projctl::LawParams{&projctl::law_named(name), Kp, Kd, damping, rtol, active, passive, {}, hub};
           },
-          "name"_a, "Kp"_a, "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a)
+          "name"_a, "Kp"_a, "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a, "hub"_a = Ints())
       .def_prop_ro("name", [](const projctl::LawParams& p) { return std::string(p.law->name); })
       .def_ro("Kp", &projctl::LawParams::Kp)
       .def_ro("Kd", &projctl::LawParams::Kd)
       .def_ro("damping", &projctl::LawParams::damping)
       .def_ro("rtol", &projctl::LawParams::rtol)
       .def_ro("active", &projctl::LawParams::active)
-      .def_ro("passive", &projctl::LawParams::passive);
+      .def_ro("passive", &projctl::LawParams::passive)
+      .def_ro("hub", &projctl::LawParams::hub, "The coordinates the legs share (a floating base's): the null space's route through them.");
 
   nb::class_<projctl::EstimatorParams>(
       m, "EstimatorParams",

@@ -3,6 +3,7 @@
 // Small arguments travel as Eigen vectors and matrices (nanobind copies numpy arrays into
 // them). One binding file per concept: allocation.cpp, controller.cpp, and this file for the
 // evaluator, the plant, the loop, the law's pieces and the test hooks (projctl._core.testing).
+#include <algorithm>
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -214,12 +215,18 @@ NB_MODULE(_core, m) {
   m.def(
       "estimator_step",
       [](const Mat& A, const Vec& phi, const Mat& Kw, double dt, const Vec& qdot_a, const Ints& active,
-         const Ints& passive, bool correct, double rtol) {
+         const Ints& passive, bool correct, double rtol, const Ints& hub) {
         Vec step, qdot_p;
-        projctl::estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct, rtol, step, qdot_p);
+        projctl::EstimatorWork work;  // (hub: coordinates of A, all passive, as LawParams takes them)
+        for (int c : hub) {
+          const auto at = std::find(passive.begin(), passive.end(), c);
+          if (at == passive.end()) throw std::invalid_argument("hub: every entry must be a passive coordinate");
+          work.hub.push_back(static_cast<int>(at - passive.begin()));
+        }
+        projctl::estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct, rtol, work, step, qdot_p);
         return nb::make_tuple(step, qdot_p);
       },
-      "A"_a, "phi"_a, "Kw"_a, "dt"_a, "qdot_a"_a, "active"_a, "passive"_a, "correct"_a, "rtol"_a);
+      "A"_a, "phi"_a, "Kw"_a, "dt"_a, "qdot_a"_a, "active"_a, "passive"_a, "correct"_a, "rtol"_a, "hub"_a = Ints());
   m.def(
       "jump_monitor",
       [](double monitor, bool jumped, const Vec& step, double dt, double threshold, double time, double residual) {
@@ -267,7 +274,7 @@ NB_MODULE(_core, m) {
       "A"_a, "N"_a, "rtol"_a);
   t.def(
       "null_space_split",
-      [](const Mat& A, const Ints& active, const Ints& passive, double rtol, const Vec& b) {
+      [](const Mat& A, const Ints& active, const Ints& passive, double rtol, const Vec& b, const Ints& hub) {
         // The law's null space (null_space_only with the passive split; sigma(A_p) from a full
         // SVD, where the law's margin gives the same sigma_min and a lower bound on sigma_max)
         // and A^+ b by pinv_times: (Z, rank, route, A^+ b, the legs eliminated on the QR route by blocks).
@@ -284,6 +291,7 @@ NB_MODULE(_core, m) {
         blocks.update(Ap);
         split.blocks = &blocks;
         split.a_blocks = &a_blocks;
+        if (!hub.empty()) split.hub = &hub;
         projctl::NullSpaceWork work;
         // the blocks' factorizations, as the law's margin makes them (the legs' elimination takes them)
         work.block_lus.resize(blocks.size());
@@ -303,9 +311,22 @@ NB_MODULE(_core, m) {
           for (const auto& leg : work.legs) eliminated += leg.ap_block >= 0;
         return nb::make_tuple(RowMat(ns.Z), ns.rank, ns.route, x, eliminated);
       },
-      "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a);
+      "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a, "hub"_a = Ints());
   t.def(
       "singular_values", [](const Mat& B) { return projctl::singular_values(B); }, "B"_a);
+  t.def(
+      "hub_qr",
+      [](const Mat& B, const Ints& hub, const Vec& y) {
+        // (R, its column order, argmin ||B x - y||, the lower bound on sigma_min(B)), or None
+        // where B does not have the form
+        projctl::HubQR f;
+        if (!f.compute(B, hub)) return nb::object(nb::none());
+        Vec x;
+        f.solve(y, x);
+        const double lower = f.lower_bound();
+        return nb::object(nb::make_tuple(RowMat(f.R()), f.order(), x, lower));
+      },
+      "B"_a, "hub"_a, "y"_a);
   nb::class_<projctl::ExtremesState>(t, "Extremes")
       .def(nb::init<>())
       .def(

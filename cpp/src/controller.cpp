@@ -50,6 +50,7 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   ev.frame_maps(s.closure_maps, s.r, zero_, 1, phi, A, unused_);
   Vec& qdot_p = qdot_p_;
   est_work_.near_law = &work_;  // the last step's law A_p and its blocks: their sigma_min may certify this one's
+  est_work_.hub = work_.ap_hub;  // (the law's step sets it from the law's hub; empty before the first)
   estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, est_work_, step, qdot_p);
   jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time, phi.norm());
   out.qdot.resize(ev.nv());

@@ -113,6 +113,16 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   }
   nsw.block_factors.assign(bl.size(), GramFactor());
   nsw.factored_blocks = &bl;
+  if (bl.size() == 1 && !ws.ap_hub.empty() && ws.ap_hubqr.compute(Ap, ws.ap_hub)) {
+    // one block only through the floating base: R of A_p P leg by leg (HubQR), sigma(A_p P) =
+    // sigma(A_p). (No factorization of A_p itself is left for the null space's routes: the
+    // passive route factors it where it runs.)
+    ws.ap_hubqr.gather(Ap, ws.ap_perm);
+    GramFactor f;
+    f.r = &ws.ap_hubqr.R();
+    singular_extremes(ws.ap_perm, f, ws.ap_ext[0], smin, smax);
+    return;
+  }
   if (bl.size() == 1) {
     const GramFactor f = factor_gram(Ap, nsw.lu, nsw.pqr);
     nsw.factored_of = &Ap;
@@ -253,6 +263,14 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
   if (w.split.size() > 1 && blocked_normal_equations(w, rtol, out)) return;
+  // One block only through a floating base: the least squares leg by leg (HubQR), where its
+  // bound certifies A_p's full column rank under the rule at ||A_p||_F >= sigma_max.
+  if (!w.hub.empty() && w.split.size() == 1 && w.hubqr.compute(w.Ap, w.hub) &&
+      w.hubqr.lower_bound() > threshold(w.Ap.norm(), rtol)) {
+    w.hubqr.solve(w.Aq, out);
+    out = -out;
+    return;
+  }
   gram(w.Ap, w.G);
   if (cholesky(w.G, 1e-8, w.L)) {
     out.noalias() = w.Ap.transpose() * w.Aq;
@@ -311,8 +329,17 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   const Eigen::Index m = ws.Ap.cols();
   ws.nsw.factored_of = nullptr;  // (an earlier step's factorizations are never taken for this one's)
   ws.nsw.factored_blocks = nullptr;
+  ws.ap_hub.clear();  // the hub's columns among A_p's (all of them passive, or none)
+  for (int c : law.hub) {
+    const auto at = std::find(law.passive.begin(), law.passive.end(), c);
+    if (at == law.passive.end()) {
+      ws.ap_hub.clear();
+      break;
+    }
+    ws.ap_hub.push_back(static_cast<int>(at - law.passive.begin()));
+  }
   PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.Ap,
-                     &ws.ap_split, &ws.a_split};
+                     &ws.ap_split, &ws.a_split, law.hub.empty() ? nullptr : &law.hub};
   if (m > 0 && ws.Ap.rows() < m) {
     split.sigma_min = 0.0;
   } else if (m > 0) {

@@ -677,6 +677,134 @@ Vec singular_values(const Mat& B, Mat* warm) {
   return s;
 }
 
+namespace {
+double inverse_bound(const Mat& T, Eigen::Index k, Mat& Rinv);
+}  // namespace
+
+bool HubQR::compute(const MatRef& B, const std::vector<int>& hub) {
+  valid_ = false;
+  const Eigen::Index r = B.rows(), m = B.cols(), h = static_cast<Eigen::Index>(hub.size());
+  if (h == 0 || h > m || r < m) return false;
+  if (key_ != hub || static_cast<Eigen::Index>(rest_.size() + hub.size()) != m) {
+    key_.clear();
+    rest_.clear();
+    std::vector<char> in(static_cast<size_t>(m), 0);
+    for (int c : hub) {
+      if (c < 0 || c >= m || in[static_cast<size_t>(c)]) return false;
+      in[static_cast<size_t>(c)] = 1;
+    }
+    for (Eigen::Index c = 0; c < m; ++c)
+      if (!in[static_cast<size_t>(c)]) rest_.push_back(static_cast<int>(c));
+    key_ = hub;
+  }
+  const auto nr = static_cast<Eigen::Index>(rest_.size());
+  Brest_.resize(r, nr);
+  for (Eigen::Index j = 0; j < nr; ++j) Brest_.col(j) = B.col(rest_[static_cast<size_t>(j)]);
+  blocks_.update(Brest_);
+  const ColumnBlocks& bl = blocks_;
+  const size_t k = bl.size();
+  Eigen::Index c = 0, covered = 0;
+  for (size_t b = 0; b < k; ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    if (rb < mb) return false;
+    c += rb - mb;
+    covered += rb;
+  }
+  c += r - covered;  // the rows on H alone
+  if (c < h) return false;
+  free_rows_.clear();
+  {
+    std::vector<char> seen(static_cast<size_t>(r), 0);
+    for (const auto& rows : bl.rows)
+      for (int i : rows) seen[static_cast<size_t>(i)] = 1;
+    for (Eigen::Index i = 0; i < r; ++i)
+      if (!seen[static_cast<size_t>(i)]) free_rows_.push_back(static_cast<int>(i));
+  }
+  qrs_.resize(k);
+  T_.resize(k);
+  cols_.resize(k);
+  C_.resize(c, h);
+  order_.clear();
+  Eigen::Index ci = 0;
+  for (size_t b = 0; b < k; ++b) {
+    std::vector<int>& cols = cols_[b];
+    cols.clear();
+    for (int j : bl.cols[b]) cols.push_back(rest_[static_cast<size_t>(j)]);
+    order_.insert(order_.end(), cols.begin(), cols.end());
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(cols.size());
+    qrs_[b].compute(Brest_(indices(bl.rows[b]), indices(bl.cols[b])));
+    T_[b] = B(indices(bl.rows[b]), indices(hub));
+    qrs_[b].apply_qt(T_[b]);
+    C_.middleRows(ci, rb - mb) = T_[b].bottomRows(rb - mb);
+    ci += rb - mb;
+  }
+  for (int i : free_rows_) C_.row(ci++) = B(i, indices(hub));
+  order_.insert(order_.end(), hub.begin(), hub.end());
+  cqr_.compute(C_);
+  R_.setZero(m, m);
+  Eigen::Index o = 0;
+  for (size_t b = 0; b < k; ++b) {
+    const auto mb = static_cast<Eigen::Index>(cols_[b].size());
+    R_.block(o, o, mb, mb) = qrs_[b].matrix().topRows(mb).triangularView<Eigen::Upper>();
+    R_.block(o, m - h, mb, h) = T_[b].topRows(mb);
+    o += mb;
+  }
+  R_.bottomRightCorner(h, h) = cqr_.matrix().topRows(h).triangularView<Eigen::Upper>();
+  valid_ = true;
+  return true;
+}
+
+void HubQR::gather(const MatRef& B, Mat& out) const {
+  out.resize(B.rows(), static_cast<Eigen::Index>(order_.size()));
+  for (size_t j = 0; j < order_.size(); ++j) out.col(static_cast<Eigen::Index>(j)) = B.col(order_[j]);
+}
+
+void HubQR::solve(const VecRef& y, Vec& x) {
+  const ColumnBlocks& bl = blocks_;
+  const Eigen::Index m = R_.rows(), h = static_cast<Eigen::Index>(key_.size());
+  gamma_.resize(C_.rows());
+  betas_.resize(bl.size());
+  Eigen::Index ci = 0;
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(cols_[b].size());
+    Vec& beta = betas_[b];
+    beta = y(indices(bl.rows[b]));
+    qrs_[b].apply_qt(beta);
+    gamma_.segment(ci, rb - mb) = beta.tail(rb - mb);
+    ci += rb - mb;
+  }
+  for (int i : free_rows_) gamma_(ci++) = y(i);
+  cqr_.apply_qt(gamma_);
+  xh_ = gamma_.head(h);
+  triangular_solve(cqr_.matrix(), Triangle::kUpper, xh_);
+  x.resize(m);
+  x(indices(key_)) = xh_;
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto mb = static_cast<Eigen::Index>(cols_[b].size());
+    xb_ = betas_[b].head(mb);
+    xb_.noalias() -= T_[b].topRows(mb) * xh_;
+    triangular_solve(qrs_[b].matrix(), Triangle::kUpper, xb_);
+    x(indices(cols_[b])) = xb_;
+  }
+}
+
+double HubQR::lower_bound() {
+  const Eigen::Index h = static_cast<Eigen::Index>(key_.size());
+  double rb_inv = 0.0, t = 0.0;
+  for (size_t b = 0; b < qrs_.size(); ++b) {
+    const auto mb = static_cast<Eigen::Index>(cols_[b].size());
+    if (mb == 0) continue;
+    const double lo = inverse_bound(qrs_[b].matrix(), mb, Ri_);
+    if (!(lo > 0.0)) return 0.0;
+    rb_inv = std::max(rb_inv, 1.0 / lo);
+    t += T_[b].topRows(mb).squaredNorm();
+  }
+  const double lc = inverse_bound(cqr_.matrix(), h, Ri_);
+  if (!(lc > 0.0)) return 0.0;
+  const double bound = 1.0 / (rb_inv + 1.0 / lc + rb_inv * std::sqrt(t) / lc);
+  return std::isfinite(bound) ? bound : 0.0;
+}
+
 GramFactor factor_gram(const MatRef& B, SmallLU& lu, SmallQR& qr) {
   GramFactor f;
   if (B.rows() == B.cols()) {
@@ -699,8 +827,9 @@ void gram_solve(const GramFactor& f, Mat& X) {
     triangular_solve(f.lu->matrix(), Triangle::kUnitLower, X);
     triangular_solve(f.lu->matrix(), Triangle::kUpper, X);
   } else {
-    triangular_solve(f.qr->matrix(), Triangle::kUpperTransposed, X);
-    triangular_solve(f.qr->matrix(), Triangle::kUpper, X);
+    const Mat& R = f.r ? *f.r : f.qr->matrix();
+    triangular_solve(R, Triangle::kUpperTransposed, X);
+    triangular_solve(R, Triangle::kUpper, X);
   }
 }
 
@@ -743,7 +872,9 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
   }
   const Eigen::Index sub = st.X.cols();
   constexpr double eps = std::numeric_limits<double>::epsilon();
-  const bool factored = f.lu ? f.lu->matrix().rows() == n : f.qr && f.qr->matrix().cols() == n && f.qr->matrix().rows() >= n;
+  const bool factored = f.lu ? f.lu->matrix().rows() == n
+                       : f.r ? f.r->rows() == n && f.r->cols() == n
+                             : f.qr && f.qr->matrix().cols() == n && f.qr->matrix().rows() >= n;
   if (n > 0 && m >= n && factored && st.second > 0.0 && st.ref.rows() == m && st.ref.cols() == n &&
       st.X.rows() == n && sub > 0) {
     const double delta = (B - st.ref).norm();  // >= ||B - B_0||_2
@@ -1038,6 +1169,129 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
   return true;
 }
 
+// The route through the hub H (see null_space_only); false where H is not a set of A's
+// columns, where a row of A lies in H alone, or where the bound below does not certify A's
+// full row rank.
+//
+// A leg's block A_b (r_b x n_b) of A_B is wide (r_b <= n_b: A_b^T = Q_b R_b, Z_b = Q_b [0; I])
+// or tall (r_b > n_b: A_b = Q_b [R_b; 0], its rows rotated by Q_b^T into [T_b, R_b] and
+// [C_b, 0]). The tall legs' rows C x_H = 0 (C = [C_b], c x h) constrain the hub itself:
+// C^T = Q_C R_C, N_H = Q_C [0; I]. Then null(A) is spanned by
+// S = [[N_H, 0], [Y N_H, Z_B]] with Y_b = -A_b^+ A_Hb (wide) or -R_b^-1 T_b (tall), and
+// S^T S >= I. With l_B <= sigma_min of every A_b and l_C <= sigma_min(C) (1 / ||R^-1||_F),
+// A has the right inverse [[0, C^+], [A_R^+, -A_R^+ A_H C^+]] in those rows' coordinates, so
+// sigma_min(A) >= 1 / (1 / l_C + 1 / l_B + ||A_H||_F / (l_B l_C)) (1 / l_C = 0 for c = 0).
+bool hub_route(const MatRef& A, Eigen::Index N, double rtol, const std::vector<int>& hub, NullSpaceWork& w,
+               NullSpace& out) {
+  const Eigen::Index r = A.rows(), h = static_cast<Eigen::Index>(hub.size());
+  if (h == 0 || h >= N || r == 0) return false;
+  if (w.hub_key != hub) {  // B: the columns outside H
+    w.hub_key = hub;
+    w.hub_rest.clear();
+    std::vector<char> in(static_cast<size_t>(N), 0);
+    for (int c : hub) {
+      if (c < 0 || c >= N || in[static_cast<size_t>(c)]) {
+        w.hub_key.clear();
+        return false;
+      }
+      in[static_cast<size_t>(c)] = 1;
+    }
+    for (Eigen::Index c = 0; c < N; ++c)
+      if (!in[static_cast<size_t>(c)]) w.hub_rest.push_back(static_cast<int>(c));
+  }
+  const std::vector<int>& rest = w.hub_rest;
+  const auto nb = static_cast<Eigen::Index>(rest.size());
+  w.AB.resize(r, nb);
+  for (Eigen::Index j = 0; j < nb; ++j) w.AB.col(j) = A.col(rest[static_cast<size_t>(j)]);
+  ColumnBlocks& bl = w.hub_blocks;
+  bl.update(w.AB);
+  Eigen::Index covered = 0, c = 0, dz = 0;
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    covered += rb;
+    if (rb > mb)
+      c += rb - mb;
+    else
+      dz += mb - rb;
+  }
+  if (covered != r || c > h) return false;  // a row in H alone, or more hub rows than hub columns
+  const size_t k = bl.size();
+  w.hub_qrs.resize(k);
+  w.hub_Rinvs.resize(k);
+  w.hub_cols.resize(k);
+  w.hub_T.resize(k);
+  w.hub_C.resize(c, h);
+  double inv_b = 0.0;  // 1 / l_B
+  Eigen::Index ci = 0;
+  for (size_t b = 0; b < k; ++b) {
+    std::vector<int>& cols = w.hub_cols[b];
+    cols.clear();
+    for (int j : bl.cols[b]) cols.push_back(rest[static_cast<size_t>(j)]);
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    if (rb == 0) continue;
+    const auto Ab = w.AB(indices(bl.rows[b]), indices(bl.cols[b]));
+    double lower;
+    w.hub_T[b] = A(indices(bl.rows[b]), indices(hub));  // A_Hb
+    if (rb <= mb) {
+      w.hub_qrs[b].compute(Ab.transpose());
+      lower = inverse_bound(w.hub_qrs[b].matrix(), rb, w.hub_Rinvs[b]);
+    } else {
+      w.hub_qrs[b].compute(Ab);
+      lower = inverse_bound(w.hub_qrs[b].matrix(), mb, w.hub_Rinvs[b]);
+      w.hub_qrs[b].apply_qt(w.hub_T[b]);  // [T_b; C_b]
+      w.hub_C.middleRows(ci, rb - mb) = w.hub_T[b].bottomRows(rb - mb);
+      ci += rb - mb;
+    }
+    if (!(std::isfinite(lower) && lower > 0.0)) return false;
+    inv_b = std::max(inv_b, 1.0 / lower);
+  }
+  double inv_c = 0.0;  // 1 / l_C
+  if (c > 0) {
+    w.hub_cqr.compute(w.hub_C.transpose());
+    const double lower = inverse_bound(w.hub_cqr.matrix(), c, w.hub_cRinv);
+    if (!(std::isfinite(lower) && lower > 0.0)) return false;
+    inv_c = 1.0 / lower;
+  }
+  const double bound = 1.0 / (inv_c + inv_b + A(Eigen::all, indices(hub)).norm() * inv_b * inv_c);
+  if (!(bound > threshold(A.norm(), rtol))) return false;
+  // N_H (h x (h - c)) and S, leg by leg
+  const Eigen::Index dh = h - c, d = dh + dz;
+  w.hub_N.setZero(h, dh);
+  w.hub_N.bottomRows(dh).setIdentity();
+  if (c > 0) w.hub_cqr.apply_q(w.hub_N);
+  w.S.setZero(N, d);
+  w.S(indices(hub), Eigen::seqN(0, dh)) = w.hub_N;
+  Eigen::Index col = dh;
+  for (size_t b = 0; b < k; ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    const std::vector<int>& cols = w.hub_cols[b];
+    if (rb > mb) {  // Y_b N_H = -R_b^-1 T_b N_H
+      w.Zb.noalias() = -(w.hub_Rinvs[b] * (w.hub_T[b].topRows(mb) * w.hub_N));
+      w.S(indices(cols), Eigen::seqN(0, dh)) = w.Zb;
+      continue;
+    }
+    const Eigen::Index db = mb - rb;
+    w.Zb.resize(mb, dh + db);
+    w.Zb.setZero();
+    w.Zb.bottomRightCorner(db, db).setIdentity();
+    if (rb > 0) {  // Q_b [[-R_b^-T A_Hb N_H, 0], [0, I]]
+      w.Hb.noalias() = w.hub_T[b] * w.hub_N;
+      w.Zb.topLeftCorner(rb, dh).noalias() = -(w.hub_Rinvs[b].transpose() * w.Hb);
+      w.hub_qrs[b].apply_q(w.Zb);
+    }
+    w.S(indices(cols), Eigen::seqN(0, dh)) = w.Zb.leftCols(dh);
+    if (db > 0) w.S(indices(cols), Eigen::seqN(col, db)) = w.Zb.rightCols(db);
+    col += db;
+  }
+  gram(w.S, w.G);
+  if (!cholesky_qr(w.S, w.G, w.L)) return false;  // (only a non-finite A gets here)
+  out.Z = w.S;
+  out.rank = r;
+  out.route = kRouteHub;
+  out.Apinv.resize(N, 0);
+  return true;
+}
+
 void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out, bool pinv,
                      const PassiveSplit* split) {
   const Eigen::Index r = A.rows();
@@ -1047,6 +1301,7 @@ void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
     split->a_blocks->update(A);
     if (split->a_blocks->size() > 1 && qr_blocks_route(A, N, rtol, *split->a_blocks, *split, w, out)) return;
   }
+  if (split && split->hub && hub_route(A, N, rtol, *split->hub, w, out)) return;
   if (r == 0) {
     out.Z.setIdentity(N, N);
     out.Apinv.resize(N, 0);
@@ -1157,6 +1412,59 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
     }
     out.setZero(N);
     out(indices(passive)) = w.xp;
+    w.t.noalias() = ns.Z.transpose() * out;
+    out.noalias() -= ns.Z * w.t;
+    return;
+  }
+  if (ns.route == kRouteHub) {
+    // (I - Z Z^T) x0 for a solution x0 of A x0 = b: x_H = C^+ beta_C from the tall legs' rotated
+    // rows beta = Q_b^T b_b = [beta_T; beta_C], then each leg's x_b = A_b^+ (b_b - A_Hb x_H)
+    // (wide) or R_b^-1 (beta_T - T_b x_H) (tall)
+    const ColumnBlocks& bl = w.hub_blocks;
+    const std::vector<int>& hub = w.hub_key;
+    const auto h = static_cast<Eigen::Index>(hub.size()), c = w.hub_C.rows();
+    out.setZero(ns.Z.rows());
+    w.vb.resize(b.size());
+    w.wb.resize(ns.Z.rows());
+    w.xa.setZero(h);
+    if (c > 0) {
+      w.ta.resize(c);
+      Eigen::Index ci = 0;
+      for (size_t k = 0; k < bl.size(); ++k) {
+        const auto rb = static_cast<Eigen::Index>(bl.rows[k].size()), mb = static_cast<Eigen::Index>(bl.cols[k].size());
+        if (rb <= mb) continue;
+        auto vb = w.vb.head(rb);
+        vb = b(indices(bl.rows[k]));
+        w.hub_qrs[k].apply_qt(vb);
+        w.ta.segment(ci, rb - mb) = vb.tail(rb - mb);
+        ci += rb - mb;
+      }
+      w.xa.head(c).noalias() = w.hub_cRinv.transpose() * w.ta;
+      w.hub_cqr.apply_q(w.xa);
+      out(indices(hub)) = w.xa;
+    }
+    const bool hub_zero = !(w.xa.array() != 0.0).any();
+    for (size_t k = 0; k < bl.size(); ++k) {
+      const auto rb = static_cast<Eigen::Index>(bl.rows[k].size()), mb = static_cast<Eigen::Index>(bl.cols[k].size());
+      if (rb == 0) continue;
+      auto vb = w.vb.head(rb);
+      vb = b(indices(bl.rows[k]));
+      if (hub_zero && !(vb.array() != 0.0).any()) continue;  // (a contact's unit vector: its leg alone)
+      auto wb = w.wb.head(std::max(rb, mb));
+      if (rb <= mb) {
+        if (!hub_zero) vb.noalias() -= w.hub_T[k] * w.xa;
+        wb.setZero();
+        wb.head(rb).noalias() = w.hub_Rinvs[k].transpose() * vb;
+        w.hub_qrs[k].apply_q(wb);
+        out(indices(w.hub_cols[k])) = wb.head(mb);
+      } else {
+        w.hub_qrs[k].apply_qt(vb);
+        auto x = wb.head(mb);
+        x = vb.head(mb);
+        if (!hub_zero) x.noalias() -= w.hub_T[k].topRows(mb) * w.xa;
+        out(indices(w.hub_cols[k])) = w.hub_Rinvs[k] * x;
+      }
+    }
     w.t.noalias() = ns.Z.transpose() * out;
     out.noalias() -= ns.Z * w.t;
     return;

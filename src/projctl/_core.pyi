@@ -240,10 +240,10 @@ class ContactSet:
 
 class LawParams:
     """
-    A control law: its name (the core's registry: paper, consistent, setpoint), the gains Kp, Kd (k x k), the damping, the rank tolerance, the motors' and the passive joints' coordinates.
+    A control law: its name (the core's registry: paper, consistent, setpoint), the gains Kp, Kd (k x k), the damping, the rank tolerance, the motors' and the passive joints' coordinates, and the coordinates the legs share (a floating base's).
     """
 
-    def __init__(self, name: str, Kp: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Kd: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], damping: float, rtol: float, active: Sequence[int], passive: Sequence[int]) -> None: ...
+    def __init__(self, name: str, Kp: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Kd: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], damping: float, rtol: float, active: Sequence[int], passive: Sequence[int], hub: Sequence[int] = []) -> None: ...
 
     @property
     def name(self) -> str: ...
@@ -265,6 +265,12 @@ class LawParams:
 
     @property
     def passive(self) -> list[int]: ...
+
+    @property
+    def hub(self) -> list[int]:
+        """
+        The coordinates the legs share (a floating base's): the null space's route through them.
+        """
 
 class EstimatorParams:
     """
@@ -547,7 +553,7 @@ def simulate(plant: Plant, controller: Controller, q: Annotated[NDArray[numpy.fl
 
 def control_step(M: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], h: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], g: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Adot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], qdot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], L: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], Ldot: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], x: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], xd: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], vd: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], ad: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], law: LawParams) -> tuple: ...
 
-def estimator_step(A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], phi: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], Kw: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], dt: float, qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], active: Sequence[int], passive: Sequence[int], correct: bool, rtol: float) -> tuple: ...
+def estimator_step(A: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], phi: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], Kw: Annotated[NDArray[numpy.float64], dict(shape=(None, None), order='F')], dt: float, qdot_a: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], active: Sequence[int], passive: Sequence[int], correct: bool, rtol: float, hub: Sequence[int] = []) -> tuple: ...
 
 def jump_monitor(monitor: float, jumped: bool, step: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], dt: float, threshold: float, time: float, residual: float) -> tuple: ...
 

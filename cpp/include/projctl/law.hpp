@@ -37,6 +37,9 @@ struct LawParams {
   /// Lambda's rows are then unit rows, and Lambda X is X's rows c_i (the products by Lambda
   /// gather rows, exactly). Empty for any other task; a Controller sets it from its plan.
   std::vector<int> task_columns;
+  /// The coordinates that the legs share, a floating base's (px, py, pz, rz, ry, rx): the null
+  /// space's route through them (null_space_only). Empty for none.
+  std::vector<int> hub;
 };
 
 /// The estimator (28): K_w = W^T K W (r x r), whether the feedback applies, and the jump
@@ -113,6 +116,11 @@ struct LawWorkspace {
   std::vector<double> ap_block_sigma_min;  // each block's certified sigma_min (NaN: none)
   std::vector<ExtremesState> ap_ext;
   double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
+  // A_p through the hub (a floating base's coordinates among A_p's columns): its HubQR, and
+  // A_p in that factorization's column order
+  std::vector<int> ap_hub;
+  HubQR ap_hubqr;
+  Mat ap_perm;
 };
 
 /// What a law reads at one step: the dynamics M, h = C q_dot + g and g (N); the constraint
@@ -166,6 +174,8 @@ struct EstimatorWork {
   ThinSvd aps;
   SmallLU lu;   // a square A_p certified nonsingular
   BlockLU blu;  // the same by blocks
+  std::vector<int> hub;  // A_p's columns of a floating base (set by the caller), or none
+  HubQR hubqr;           // A_p through them
 };
 
 /// The tangential torque of a law and its minimum-norm allocation, from one factorization of

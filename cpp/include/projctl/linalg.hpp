@@ -28,8 +28,9 @@ struct ThinSvd {
 /// How a null space was found: an SVD of A^T, the QR of A^T (full row rank certified), the
 /// elimination of the passive joints (rank(A) = m certified, see null_space_only), or the
 /// route block by block (A's independent blocks, the legs: each by eliminating its passive
-/// joints or by the QR of its A_b^T, full row rank certified).
-enum NullSpaceRoute { kRouteSvd = 0, kRouteQr = 1, kRoutePassive = 2, kRouteQrBlocks = 3 };
+/// joints or by the QR of its A_b^T, full row rank certified), or the route through a hub (the
+/// legs' blocks once a floating base's columns are set aside: see null_space_only).
+enum NullSpaceRoute { kRouteSvd = 0, kRouteQr = 1, kRoutePassive = 2, kRouteQrBlocks = 3, kRouteHub = 4 };
 
 /// The null space of A (r x N) and its pseudo-inverse: Z (N x (N - rank)) an orthonormal
 /// basis of null(A), A^+ (N x r). Off the SVD route A^+ b can be applied without forming
@@ -70,6 +71,7 @@ struct PassiveSplit {
   const Mat* Ap = nullptr;                 // A_p itself, as the caller gathered it
   const ColumnBlocks* blocks = nullptr;    // A_p's blocks (read on this A_p), or none
   ColumnBlocks* a_blocks = nullptr;        // A's blocks, kept by the caller (read where needed)
+  const std::vector<int>* hub = nullptr;   // the columns the legs share (a floating base's), or none
 };
 
 /// An index array for Eigen's indexed views that refers to `v` (a view copies a std::vector
@@ -244,6 +246,45 @@ struct SvdWork {
 struct GramFactor {
   const SmallLU* lu = nullptr;
   const SmallQR* qr = nullptr;
+  const Mat* r = nullptr;  // or an upper triangle R with R^T R = B^T B (HubQR's, of B in its order)
+};
+
+/// B P = Q R for a tall B (r x m) whose columns are a hub H and legs: B[:, rest] has
+/// independent blocks B_b (ColumnBlocks, r_b >= m_b: a leg's passive joints, on a floating base
+/// whose coordinates are H). Each B_b = Q_b [R_b; 0] rotates the leg's rows of B_H into
+/// [T_b; C_b]; the rows C (every C_b, then the rows on H alone) factor as C = Q_C [R_C; 0].
+/// P orders the columns leg by leg, then H, and R = [[diag(R_b), T], [0, R_C]] is upper
+/// triangular: a QR per leg, O(sum_b r_b m_b^2), in place of the O(r m^2) of the whole,
+/// which the hub's columns, in every foot's rows, make one block.
+class HubQR {
+ public:
+  /// False where B does not have that form (a leg with more columns than rows, or fewer rows
+  /// in C than H has columns); nothing is then factored (valid() is false).
+  bool compute(const MatRef& B, const std::vector<int>& hub);
+  bool valid() const { return valid_; }
+  /// R (m x m, zero below the diagonal), in the column order `order()`.
+  const Mat& R() const { return R_; }
+  const std::vector<int>& order() const { return order_; }
+  /// B's columns in R's order.
+  void gather(const MatRef& B, Mat& out) const;
+  /// x = argmin ||B x - y|| (x in B's column order): x_H = R_C^-1 (Q_C^T c)_H from the rows C,
+  /// then each leg's x_b = R_b^-1 (beta_T - T_b x_H), beta = Q_b^T y_b.
+  void solve(const VecRef& y, Vec& x);
+  /// A lower bound on sigma_min(B): 1 / ||R^-1|| with R^-1 = [[R_B^-1, -R_B^-1 T R_C^-1],
+  /// [0, R_C^-1]], each block's norm bounded by its Frobenius norm; 0 where a pivot is zero.
+  double lower_bound();
+
+ private:
+  bool valid_ = false;
+  std::vector<int> key_, rest_, order_, free_rows_;
+  ColumnBlocks blocks_;
+  std::vector<std::vector<int>> cols_;  // each leg's B columns
+  std::vector<SmallQR> qrs_;
+  std::vector<Mat> T_;                  // [T_b; C_b]
+  SmallQR cqr_;
+  Mat Brest_, C_, R_, Ri_;
+  std::vector<Vec> betas_;
+  Vec gamma_, xh_, xb_;
 };
 
 /// What singular_extremes keeps from one call to the next along a sequence of matrices of one
@@ -334,6 +375,18 @@ struct NullSpaceWork {
   Vec xp, xq, vb, wb;
   const std::vector<int>* passive = nullptr;  // the last passive route's split (for pinv_times)
   bool residual_failed = false;  // A_a left range(A_p) once: rank(A) > m, skip the passive route
+  // The route through the hub H (hub_key, as last given): the other columns B (increasing),
+  // A_B = A[:, B] with its blocks (the legs); each block's A's columns, its QR (of A_b^T where
+  // wide, of A_b where tall) with R_b^-1, and its A_Hb (rotated to [T_b; C_b] where tall); the
+  // tall legs' rows on the hub C, the QR of C^T with R_C^-1, and N_H
+  std::vector<int> hub_key, hub_rest;
+  ColumnBlocks hub_blocks;
+  std::vector<std::vector<int>> hub_cols;
+  std::vector<SmallQR> hub_qrs;
+  std::vector<Mat> hub_Rinvs, hub_T;
+  SmallQR hub_cqr;
+  Mat hub_C, hub_cRinv, hub_N;
+  Mat AB, Hb;
 };
 
 /// `warm`, where given: the right singular vectors of the previous call on a matrix of the
@@ -371,14 +424,25 @@ void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& wor
 /// is a block's): a leg whose passive joints make one block of A_p, factored this step for its
 /// margin (`work.block_factors`), by eliminating them (LegElimination: its rank certified by
 /// sigma_min(A_b) >= 1 / (1 / sigma_min(R) + sqrt(1 + ||Y0||_F^2) / sigma_min(E)), from the
-/// right inverse [[R^-1, -Y0 E^+], [0, E^+]]), any other by the QR of A_b^T; else the QR or
-/// SVD route, as without `split`. Every route gives the rule's rank and the same
+/// right inverse [[R^-1, -Y0 E^+], [0, E^+]]), any other by the QR of A_b^T. Otherwise, with
+/// a hub (`split.hub`, the columns H that the legs share: a floating base's), the route
+/// through it: A = [A_H, A_B] where A_B = A[:, B] over the other columns has independent blocks
+/// A_b (the legs: r_b x n_b, r_b <= n_b), each of full row rank certified by the QR
+/// A_b^T = Q_b R_b (1 / ||R_b^-1||_F <= sigma_min(A_b), against the whole ||A||_F, since
+/// sigma_min(A) >= sigma_min(A_B): ||A^T y|| >= ||A_B^T y||). Each leg's rows then hold for any
+/// x_H at x_b = -A_b^+ A_Hb x_H + Z_b u_b, so null(A) is spanned by
+/// S = [[I, 0], [-A_B^+ A_H, Z_B]] (rows H, B; Z_B = diag(Z_b), Z_b = Q_b [0; I]), and Z is
+/// S's Q factor (Cholesky QR; S^T S >= I, since A_B^+ A_H lies in range(A_B^T), orthogonal to
+/// Z_B). That costs a QR per leg in place of the QR of the whole N x r A^T, which a floating
+/// base's columns, shared by every foot's rows, make one block. Else the QR or SVD route, as
+/// without `split`. Every route gives the rule's rank and the same
 /// projector Z Z^T (tested).
 void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out,
                      const PassiveSplit* split = nullptr);
 /// out = A^+ b, for the null space `ns` that `work` computed (any route): on the QR route
 /// Q [R^-T b; 0], by the Householder reflectors; on the passive route (I - Z Z^T) x0 with
-/// x0 = [0; A_p^+ b], a solution of A x0 = b (in the least-squares sense for r > m).
+/// x0 = [0; A_p^+ b], a solution of A x0 = b (in the least-squares sense for r > m); on the
+/// route through the hub the same with x0 = [0; A_B^+ b], block by block Q_b [R_b^-T b_b; 0].
 void pinv_times(NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
 
 

@@ -36,6 +36,7 @@ from ..errors import InputError
 from ..model.assembly import MANIFOLD_TOLERANCE
 from ..model.diagnostics import require_assumption1
 from ..model.drives import MotorFriction
+from ..model.legged import base_coordinates
 from ..model.mechanism import Mechanism
 from ..model.state import State
 from .choices import LAW_TYPES, allocation_keywords
@@ -390,7 +391,7 @@ class ProjectedController:
         if self._law_params is None:
             mech = self.mechanism
             self._law_params = LawParams(self._law_name, self._Kp, self._Kd, self._damping, mech.rtol,
-                                         mech.active.tolist(), mech.passive.tolist())
+                                         mech.active.tolist(), mech.passive.tolist(), base_coordinates(mech))
         return self._law_params
 
     @property
