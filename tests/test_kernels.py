@@ -237,7 +237,7 @@ def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route)
     rng = np.random.default_rng(len(kind))
     A, active, passive = _split_case(kind, rng)
     b = rng.standard_normal(A.shape[0])
-    Z, rank, used, x, eliminated = _core.testing.null_space_split(A, active, passive, 1e-9, b)
+    Z, rank, used, x, eliminated, columns = _core.testing.null_space_split(A, active, passive, 1e-9, b)
     s = np.linalg.svd(A, compute_uv=False)
     expected_rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
     assert rank == expected_rank and used == route
@@ -249,6 +249,8 @@ def test_passive_route_gives_the_rules_null_space_and_pseudoinverse(kind, route)
     np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)
     pinv = np.linalg.pinv(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
     np.testing.assert_allclose(x, pinv @ b, atol=1e-9 * max(1.0, np.linalg.norm(pinv @ b)))
+    if rank == A.shape[0]:
+        np.testing.assert_allclose(columns, pinv, atol=1e-9 * max(1.0, np.abs(pinv).max()))
 
 
 def _hub_case(kind: str, rng) -> tuple[np.ndarray, list[int]]:
@@ -289,7 +291,7 @@ def test_hub_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
     passive = [c for c in range(N) if c % 3]
     active = [c for c in range(N) if c not in passive]
     b = rng.standard_normal(A.shape[0])
-    Z, rank, used, x, _ = _core.testing.null_space_split(A, active, passive, 1e-9, b, hub)
+    Z, rank, used, x, _, columns = _core.testing.null_space_split(A, active, passive, 1e-9, b, hub)
     s = np.linalg.svd(A, compute_uv=False)
     expected_rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
     assert rank == expected_rank and used == route
@@ -298,7 +300,9 @@ def test_hub_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
     np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)
     pinv = np.linalg.pinv(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
     np.testing.assert_allclose(x, pinv @ b, atol=1e-9 * max(1.0, np.linalg.norm(pinv @ b)))
-    Z0, rank0, _, x0, _ = _core.testing.null_space_split(A, active, passive, 1e-9, b)
+    if rank == A.shape[0]:  # A^+'s columns at once (a step's contacts' rows)
+        np.testing.assert_allclose(columns, pinv, atol=1e-9 * max(1.0, np.abs(pinv).max()))
+    Z0, rank0, _, x0, _, _ = _core.testing.null_space_split(A, active, passive, 1e-9, b)
     assert rank0 == rank
     np.testing.assert_allclose(Z @ Z.T, Z0 @ Z0.T, atol=1e-12)
 

@@ -309,7 +309,14 @@ NB_MODULE(_core, m) {
         long eliminated = 0;  // legs whose passive joints the QR route by blocks eliminated
         if (ns.route == projctl::kRouteQrBlocks)
           for (const auto& leg : work.legs) eliminated += leg.ap_block >= 0;
-        return nb::make_tuple(RowMat(ns.Z), ns.rank, ns.route, x, eliminated);
+        // A^+ whole, by its columns (pinv_columns), where the rank is full
+        Mat P(A.cols(), 0);
+        if (ns.rank == A.rows()) {
+          std::vector<int> all(static_cast<size_t>(A.rows()));
+          for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
+          projctl::pinv_columns(work, ns, A.rows(), all, P);
+        }
+        return nb::make_tuple(RowMat(ns.Z), ns.rank, ns.route, x, eliminated, RowMat(P));
       },
       "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a, "hub"_a = Ints());
   t.def(

@@ -161,12 +161,35 @@ struct Allocator::Impl {
   /// Whether t keeps the extra inequalities (see keeps()).
   bool holds(const Vec& t) const { return extra == nullptr || keeps(*extra, t); }
 
-  void reduce(const MatRef& Za, const VecRef& b, const ThinSvd* given, double& reach_err) {
-    if (given == nullptr) {
-      thin_svd(Za, s.rtol, nullptr, svd_work, svd);
-      given = &svd;
+  void reduce(const MatRef& Za, const VecRef& b, const ZaFactors* factors, double& reach_err) {
+    const Index d = Za.cols();
+    if (factors && factors->qr && factors->qr->matrix().rows() == n && factors->qr->matrix().cols() == d && n > d) {
+      // Z_a = Q [R; 0] of full column rank: range(Z_a) = range(Q_1), its complement Q_2, and
+      // every b reached (V is square)
+      Q.setIdentity(n, n);
+      factors->qr->apply_q(Q);
+      U = Q.leftCols(d);
+      N = Q.rightCols(n - d);
+      tau0.setZero(n);
+      auto head = tau0.head(d);
+      head = b;
+      triangular_solve(factors->qr->matrix(), Triangle::kUpperTransposed, head);
+      factors->qr->apply_q(tau0);
+      produced = b;
+      reach_err = 0.0;
+      return;
     }
-    const ThinSvd& z = *given;
+    if (factors && factors->lu && factors->lu->matrix().rows() == n && d == n) {  // Z_a square, nonsingular
+      U.setIdentity(n, n);
+      N.resize(n, 0);
+      tau0 = b;
+      factors->lu->solve_transposed_in_place(tau0);
+      produced = b;
+      reach_err = 0.0;
+      return;
+    }
+    thin_svd(Za, s.rtol, nullptr, svd_work, svd);
+    const ThinSvd& z = svd;
     const Index k = z.rank;
     U = z.U.leftCols(k);
     vb.noalias() = z.V.leftCols(k).transpose() * b;
@@ -458,7 +481,7 @@ void Allocator::set(const AllocationSettings& s, Eigen::Index n) {
 const AllocationSettings& Allocator::settings() const { return impl_->s; }
 Eigen::Index Allocator::motors() const { return impl_->n; }
 
-void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& out, const ThinSvd* svd,
+void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& out, const ZaFactors* given,
                       const Inequalities* extra) {
   Impl& I = *impl_;
   const Index n = I.n;
@@ -487,7 +510,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   double reach_err = 0.0;
   bool finite_in = Za.allFinite() && b.allFinite();
   if (finite_in) {
-    I.reduce(Za, b, svd, reach_err);
+    I.reduce(Za, b, given, reach_err);
     finite_in = I.tau0.allFinite();
   }
   if (!finite_in || !std::isfinite(out.demand)) {

@@ -133,20 +133,14 @@ void Controller::finish(const StepResult& r, bool jumped, const VecRef& qdot_a, 
     // system where the r x r W = A M^-1 A^T cost O(N^2 r) to form)
     const int rows = ev_->sizes().r;
     const std::vector<int>& crow = contacts.contact_rows();
-    const auto N = ev_->nv();
-    contact_Bc_.resize(N, static_cast<Eigen::Index>(crow.size()));
-    contact_e_.setZero(rows);
-    for (size_t j = 0; j < crow.size(); ++j) {
-      contact_e_(crow[j]) = 1.0;
-      pinv_times(work_.nsw, work_.ns, contact_e_, contact_col_);
-      contact_Bc_.col(static_cast<Eigen::Index>(j)) = contact_col_;
-      contact_e_(crow[j]) = 0.0;
-    }
+    pinv_columns(work_.nsw, work_.ns, rows, crow, contact_Bc_);
     pinv_times(work_.nsw, work_.ns, drift_.head(rows), contact_qddp_);
     contact_qddp_ = -contact_qddp_;
     contacts.update_projected(ev_->mass_matrix(), ev_->nle(), work_.ns.Z, contact_Bc_, contact_qddp_, law_.active);
   }
-  actuation_.finish(r.law, law_.active, jumped, qdot_a, out);
+  const ZaFactors za{r.law.Za.rows() > r.law.Za.cols() ? &work_.za_qr : nullptr,
+                     r.law.Za.rows() == r.law.Za.cols() ? &work_.za_lu : nullptr};
+  actuation_.finish(r.law, law_.active, jumped, qdot_a, out, &za);
 }
 
 void Actuation::set_singular_margin(double margin) {
@@ -202,7 +196,7 @@ double Actuation::compensate(Vec& tau, const VecRef& qdot_a) const {
 }
 
 void Actuation::finish(const LawResult& law, const std::vector<int>& active, bool jumped, const VecRef& qdot_a,
-                       Command& out) {
+                       Command& out, const ZaFactors* za) {
   const auto& sc = law.sc;
   const AllocationSettings& s = allocator_.settings();
   const Vec& lim = s.limit;
@@ -224,7 +218,7 @@ void Actuation::finish(const LawResult& law, const std::vector<int>& active, boo
     a.demand = sc[kDemand];
     a.limit_ratio = has_lim ? law.tau_a.cwiseAbs().cwiseQuotient(lim).maxCoeff() : nan;
   } else {
-    allocator_.solve(law.Za, law.b, a, nullptr, ineq);
+    allocator_.solve(law.Za, law.b, a, law.za_factored ? za : nullptr, ineq);
   }
   const double th = singular_margin_;
   out.near_singular = near_singular(sc[kAssumption1], sc[kActuation], sc[kTask], th);

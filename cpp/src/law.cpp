@@ -263,13 +263,18 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
   // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
   // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
   if (w.split.size() > 1 && blocked_normal_equations(w, rtol, out)) return;
-  // One block only through a floating base: the least squares leg by leg (HubQR), where its
-  // bound certifies A_p's full column rank under the rule at ||A_p||_F >= sigma_max.
-  if (!w.hub.empty() && w.split.size() == 1 && w.hubqr.compute(w.Ap, w.hub) &&
-      w.hubqr.lower_bound() > threshold(w.Ap.norm(), rtol)) {
-    w.hubqr.solve(w.Aq, out);
-    out = -out;
-    return;
+  // One block only through a floating base: the least squares leg by leg (HubQR), where A_p's
+  // full column rank is certified under the rule at ||A_p||_F >= sigma_max: by Weyl's bound
+  // from the law's A_p of the last step (as for a square A_p above), else by HubQR's own.
+  if (!w.hub.empty() && w.split.size() == 1 && w.hubqr.compute(w.Ap, w.hub)) {
+    const double floor = threshold(w.Ap.norm(), rtol);
+    const bool near = law && law->Ap.rows() == w.Ap.rows() && law->Ap.cols() == m &&
+                      weyl_certified(law->ap_sigma_min, (w.Ap - law->Ap).norm(), floor);
+    if (near || w.hubqr.lower_bound() > floor) {
+      w.hubqr.solve(w.Aq, out);
+      out = -out;
+      return;
+    }
   }
   gram(w.Ap, w.G);
   if (cholesky(w.G, 1e-8, w.L)) {
@@ -402,6 +407,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   // motors). Otherwise the thin SVD (and its rule).
   double actuation = std::numeric_limits<double>::infinity();
   bool solved = false;
+  out.za_factored = false;
   if (d > 0 && n >= d) {
     const GramFactor f = factor_gram(out.Za, ws.za_lu, ws.za_qr);
     double hi = 0.0;
@@ -418,6 +424,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
         ws.za_qr.apply_q(out.tau_a);
       }
       solved = true;
+      out.za_factored = true;
     }
   }
   if (!solved) {

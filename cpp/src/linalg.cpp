@@ -1503,6 +1503,85 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
   w.qr.apply_q(out);
 }
 
+void pinv_columns(NullSpaceWork& w, const NullSpace& ns, Eigen::Index r, const std::vector<int>& rows, Mat& out) {
+  const Eigen::Index N = ns.Z.rows(), k = static_cast<Eigen::Index>(rows.size());
+  out.resize(N, k);
+  if (ns.route != kRouteHub) {  // column by column
+    w.e.setZero(r);
+    for (Eigen::Index j = 0; j < k; ++j) {
+      w.e(rows[static_cast<size_t>(j)]) = 1.0;
+      pinv_times(w, ns, w.e, w.ecol);
+      out.col(j) = w.ecol;
+      w.e(rows[static_cast<size_t>(j)]) = 0.0;
+    }
+    return;
+  }
+  // The hub's route on the k unit vectors at once (see pinv_times): X_H = C^+ Gamma from the
+  // tall legs' rotated rows, each leg's X_b, then (I - Z Z^T) X0. Without a tall leg X_H = 0,
+  // and a leg's block takes only the columns of its own rows.
+  const ColumnBlocks& bl = w.hub_blocks;
+  const std::vector<int>& hub = w.hub_key;
+  const auto h = static_cast<Eigen::Index>(hub.size()), c = w.hub_C.rows();
+  out.setZero();
+  w.row_of.assign(static_cast<size_t>(r), -1);
+  for (Eigen::Index j = 0; j < k; ++j) w.row_of[static_cast<size_t>(rows[static_cast<size_t>(j)])] = static_cast<int>(j);
+  w.Xh.setZero(h, k);
+  if (c > 0) {
+    w.Gam.resize(c, k);
+    Eigen::Index ci = 0;
+    for (size_t b = 0; b < bl.size(); ++b) {
+      const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+      if (rb <= mb) continue;
+      w.Vb.setZero(rb, k);
+      for (Eigen::Index i = 0; i < rb; ++i) {
+        const int j = w.row_of[static_cast<size_t>(bl.rows[b][static_cast<size_t>(i)])];
+        if (j >= 0) w.Vb(i, j) = 1.0;
+      }
+      w.hub_qrs[b].apply_qt(w.Vb);
+      w.Gam.middleRows(ci, rb - mb) = w.Vb.bottomRows(rb - mb);
+      ci += rb - mb;
+    }
+    w.Xh.topRows(c).noalias() = w.hub_cRinv.transpose() * w.Gam;
+    w.hub_cqr.apply_q(w.Xh);
+    out(indices(hub), Eigen::all) = w.Xh;
+  }
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    if (rb == 0) continue;
+    // the columns this leg takes: all of them behind a tall leg, else its own rows'
+    w.jb.clear();
+    for (Eigen::Index j = 0; j < k; ++j) w.jb.push_back(static_cast<int>(j));
+    if (c == 0) {
+      w.jb.clear();
+      for (int i : bl.rows[b])
+        if (w.row_of[static_cast<size_t>(i)] >= 0) w.jb.push_back(w.row_of[static_cast<size_t>(i)]);
+      if (w.jb.empty()) continue;
+    }
+    const auto kb = static_cast<Eigen::Index>(w.jb.size());
+    w.Vb.setZero(rb, kb);
+    for (Eigen::Index i = 0; i < rb; ++i) {
+      const int j = w.row_of[static_cast<size_t>(bl.rows[b][static_cast<size_t>(i)])];
+      if (j < 0) continue;
+      const auto at = std::find(w.jb.begin(), w.jb.end(), j);
+      if (at != w.jb.end()) w.Vb(i, at - w.jb.begin()) = 1.0;
+    }
+    if (rb <= mb) {
+      if (c > 0) w.Vb.noalias() -= w.hub_T[b] * w.Xh;  // (all k columns: jb is every one)
+      w.Wb.setZero(mb, kb);
+      w.Wb.topRows(rb).noalias() = w.hub_Rinvs[b].transpose() * w.Vb;
+      w.hub_qrs[b].apply_q(w.Wb);
+    } else {
+      w.hub_qrs[b].apply_qt(w.Vb);
+      w.Wb = w.Vb.topRows(mb);
+      w.Wb.noalias() -= w.hub_T[b].topRows(mb) * w.Xh;
+      w.Wb = w.hub_Rinvs[b] * w.Wb;
+    }
+    out(indices(w.hub_cols[b]), indices(w.jb)) = w.Wb;
+  }
+  w.Gam.noalias() = ns.Z.transpose() * out;
+  out.noalias() -= ns.Z * w.Gam;
+}
+
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
   NullSpaceWork work;
   NullSpace out;

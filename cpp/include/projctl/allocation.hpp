@@ -92,6 +92,15 @@ struct AllocationResult {
   double limit_ratio = std::numeric_limits<double>::quiet_NaN();
 };
 
+/// Z_a (n x d) of full column rank d, certified by the caller under the rank rule (the law's
+/// actuation margin above its threshold), with the factorization the law solved (15) with: its
+/// QR where n > d, its LU where square. range(Z_a) and its complement are then Q's columns
+/// (the identity's where square), and the minimum-norm torque Q [R^-T b; 0] (Z_a^-T b).
+struct ZaFactors {
+  const SmallQR* qr = nullptr;
+  const SmallLU* lu = nullptr;
+};
+
 /// The allocation of one controller: its settings (validated), and its solvers' storage, kept
 /// from one step to the next so that a step of unchanged shapes allocates little (each solve
 /// starts afresh: the dual active-set method begins at the unconstrained minimum).
@@ -129,10 +138,10 @@ class Allocator {
   const AllocationSettings& settings() const;
   Eigen::Index motors() const;
 
-  /// The allocation of Z_a^T tau_a = b (Z_a n x d). `svd`: Z_a's thin SVD under the rank
-  /// rule, where the caller has it.
+  /// The allocation of Z_a^T tau_a = b (Z_a n x d). `given`: Z_a's factorization where the
+  /// caller certified its full column rank (the law's margin), in place of a thin SVD.
   /// `extra`: inequalities G tau_a <= g kept besides the limits (none: nullptr).
-  void solve(const MatRef& Za, const VecRef& b, AllocationResult& out, const ThinSvd* svd = nullptr,
+  void solve(const MatRef& Za, const VecRef& b, AllocationResult& out, const ZaFactors* given = nullptr,
              const Inequalities* extra = nullptr);
 
   /// Whether some torque of the motion Z_a^T tau_a = b keeps every sign and floor of

@@ -72,9 +72,10 @@ class Actuation {
   const ContactSet& contacts() const { return contacts_; }
   ContactSet& contacts() { return contacts_; }
 
-  /// The command of a law's result (`qdot_a` [rad/s] the motors' speeds, for the friction).
+  /// The command of a law's result (`qdot_a` [rad/s] the motors' speeds, for the friction);
+  /// `za`: Z_a's factorization where the law certified and used it (law.za_factored).
   void finish(const LawResult& law, const std::vector<int>& active, bool jumped, const VecRef& qdot_a,
-              Command& out);
+              Command& out, const ZaFactors* za = nullptr);
   /// The drives' friction tau_f(qdot_a) added to tau, clipped to the limit; the norm of what
   /// the limit cut [N m] (0 without friction or limit).
   double compensate(Vec& tau, const VecRef& qdot_a) const;
@@ -140,7 +141,7 @@ class Controller {
   Vec zero_, phi_, unused_, step_, qdot_p_, val_, drift_, vd_, ad_;
   Mat A_, jac_;
   Mat contact_Bc_;  // A^+'s columns of the contacts' rows (ContactSet::update_projected)
-  Vec contact_e_, contact_col_, contact_qddp_;
+  Vec contact_qddp_;
 
   void check_target(const Target& target, const Vec& xd) const;
   void law_at(StepResult& out);  // the full pass at out.q, out.qdot and the law toward out.x_d, vd_, ad_

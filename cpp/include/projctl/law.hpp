@@ -87,6 +87,9 @@ struct LawResult {
   Vec tau_par, tau_a, b, tau_perp, qdd;
   Mat Za;
   std::array<double, kScalars> sc{};
+  /// Whether tau_a came from Z_a's factorization in the workspace (za_qr where n > d, za_lu
+  /// where square), its full column rank certified by the actuation margin.
+  bool za_factored = false;
 };
 
 /// What a controller keeps between steps: the warm starts of its SVDs (of Lambda Z, Z_a and

@@ -387,6 +387,10 @@ struct NullSpaceWork {
   SmallQR hub_cqr;
   Mat hub_C, hub_cRinv, hub_N;
   Mat AB, Hb;
+  // pinv_columns' buffers
+  Vec e, ecol;
+  std::vector<int> row_of, jb;
+  Mat Xh, Gam, Vb, Wb;
 };
 
 /// `warm`, where given: the right singular vectors of the previous call on a matrix of the
@@ -444,6 +448,10 @@ void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
 /// x0 = [0; A_p^+ b], a solution of A x0 = b (in the least-squares sense for r > m); on the
 /// route through the hub the same with x0 = [0; A_B^+ b], block by block Q_b [R_b^-T b_b; 0].
 void pinv_times(NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
+/// out = A^+ E (N x k), E the columns of the r x r identity at `rows`: A^+'s columns of those
+/// rows (a legged step's contacts'). On the route through the hub all at once, each leg's
+/// factors on its own rows' columns; on the others column by column (pinv_times).
+void pinv_columns(NullSpaceWork& work, const NullSpace& ns, Eigen::Index r, const std::vector<int>& rows, Mat& out);
 
 
 /// G = B^T B (Eigen's product).
