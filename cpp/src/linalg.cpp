@@ -679,6 +679,13 @@ Vec singular_values(const Mat& B, Mat* warm) {
 
 namespace {
 double inverse_bound(const Mat& T, Eigen::Index k, Mat& Rinv);
+
+// The r x c block at the top left of `buf`, which only grows: a scratch matrix whose shape
+// moves from leg to leg is then not allocated again at every step.
+Eigen::Block<Mat> scratch(Mat& buf, Eigen::Index r, Eigen::Index c) {
+  if (buf.rows() < r || buf.cols() < c) buf.resize(std::max(buf.rows(), r), std::max(buf.cols(), c));
+  return buf.topLeftCorner(r, c);
+}
 }  // namespace
 
 bool HubQR::compute(const MatRef& B, const std::vector<int>& hub) {
@@ -713,13 +720,11 @@ bool HubQR::compute(const MatRef& B, const std::vector<int>& hub) {
   c += r - covered;  // the rows on H alone
   if (c < h) return false;
   free_rows_.clear();
-  {
-    std::vector<char> seen(static_cast<size_t>(r), 0);
-    for (const auto& rows : bl.rows)
-      for (int i : rows) seen[static_cast<size_t>(i)] = 1;
-    for (Eigen::Index i = 0; i < r; ++i)
-      if (!seen[static_cast<size_t>(i)]) free_rows_.push_back(static_cast<int>(i));
-  }
+  seen_.assign(static_cast<size_t>(r), 0);
+  for (const auto& rows : bl.rows)
+    for (int i : rows) seen_[static_cast<size_t>(i)] = 1;
+  for (Eigen::Index i = 0; i < r; ++i)
+    if (!seen_[static_cast<size_t>(i)]) free_rows_.push_back(static_cast<int>(i));
   qrs_.resize(k);
   T_.resize(k);
   cols_.resize(k);
@@ -779,22 +784,25 @@ void HubQR::solve(const VecRef& y, Vec& x) {
   triangular_solve(cqr_.matrix(), Triangle::kUpper, xh_);
   x.resize(m);
   x(indices(key_)) = xh_;
+  xb_.resize(m);
   for (size_t b = 0; b < bl.size(); ++b) {
     const auto mb = static_cast<Eigen::Index>(cols_[b].size());
-    xb_ = betas_[b].head(mb);
-    xb_.noalias() -= T_[b].topRows(mb) * xh_;
-    triangular_solve(qrs_[b].matrix(), Triangle::kUpper, xb_);
-    x(indices(cols_[b])) = xb_;
+    auto xb = xb_.head(mb);
+    xb = betas_[b].head(mb);
+    xb.noalias() -= T_[b].topRows(mb) * xh_;
+    triangular_solve(qrs_[b].matrix(), Triangle::kUpper, xb);
+    x(indices(cols_[b])) = xb;
   }
 }
 
 double HubQR::lower_bound() {
   const Eigen::Index h = static_cast<Eigen::Index>(key_.size());
   double rb_inv = 0.0, t = 0.0;
+  Ris_.resize(qrs_.size());
   for (size_t b = 0; b < qrs_.size(); ++b) {
     const auto mb = static_cast<Eigen::Index>(cols_[b].size());
     if (mb == 0) continue;
-    const double lo = inverse_bound(qrs_[b].matrix(), mb, Ri_);
+    const double lo = inverse_bound(qrs_[b].matrix(), mb, Ris_[b]);
     if (!(lo > 0.0)) return 0.0;
     rb_inv = std::max(rb_inv, 1.0 / lo);
     t += T_[b].topRows(mb).squaredNorm();
@@ -1266,21 +1274,25 @@ bool hub_route(const MatRef& A, Eigen::Index N, double rtol, const std::vector<i
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     const std::vector<int>& cols = w.hub_cols[b];
     if (rb > mb) {  // Y_b N_H = -R_b^-1 T_b N_H
-      w.Zb.noalias() = -(w.hub_Rinvs[b] * (w.hub_T[b].topRows(mb) * w.hub_N));
-      w.S(indices(cols), Eigen::seqN(0, dh)) = w.Zb;
+      auto Hb = scratch(w.Hb, mb, dh);
+      Hb.noalias() = w.hub_T[b].topRows(mb) * w.hub_N;
+      auto Zb = scratch(w.Zb, mb, dh);
+      Zb.noalias() = -(w.hub_Rinvs[b] * Hb);
+      w.S(indices(cols), Eigen::seqN(0, dh)) = Zb;
       continue;
     }
     const Eigen::Index db = mb - rb;
-    w.Zb.resize(mb, dh + db);
-    w.Zb.setZero();
-    w.Zb.bottomRightCorner(db, db).setIdentity();
+    auto Zb = scratch(w.Zb, mb, dh + db);
+    Zb.setZero();
+    Zb.bottomRightCorner(db, db).setIdentity();
     if (rb > 0) {  // Q_b [[-R_b^-T A_Hb N_H, 0], [0, I]]
-      w.Hb.noalias() = w.hub_T[b] * w.hub_N;
-      w.Zb.topLeftCorner(rb, dh).noalias() = -(w.hub_Rinvs[b].transpose() * w.Hb);
-      w.hub_qrs[b].apply_q(w.Zb);
+      auto Hb = scratch(w.Hb, rb, dh);
+      Hb.noalias() = w.hub_T[b] * w.hub_N;
+      Zb.topLeftCorner(rb, dh).noalias() = -(w.hub_Rinvs[b].transpose() * Hb);
+      w.hub_qrs[b].apply_q(Zb);
     }
-    w.S(indices(cols), Eigen::seqN(0, dh)) = w.Zb.leftCols(dh);
-    if (db > 0) w.S(indices(cols), Eigen::seqN(col, db)) = w.Zb.rightCols(db);
+    w.S(indices(cols), Eigen::seqN(0, dh)) = Zb.leftCols(dh);
+    if (db > 0) w.S(indices(cols), Eigen::seqN(col, db)) = Zb.rightCols(db);
     col += db;
   }
   gram(w.S, w.G);
@@ -1426,6 +1438,7 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
     out.setZero(ns.Z.rows());
     w.vb.resize(b.size());
     w.wb.resize(ns.Z.rows());
+    w.xq.resize(ns.Z.rows());
     w.xa.setZero(h);
     if (c > 0) {
       w.ta.resize(c);
@@ -1462,7 +1475,9 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
         auto x = wb.head(mb);
         x = vb.head(mb);
         if (!hub_zero) x.noalias() -= w.hub_T[k].topRows(mb) * w.xa;
-        out(indices(w.hub_cols[k])) = w.hub_Rinvs[k] * x;
+        auto y = w.xq.head(mb);
+        y.noalias() = w.hub_Rinvs[k] * x;
+        out(indices(w.hub_cols[k])) = y;
       }
     }
     w.t.noalias() = ns.Z.transpose() * out;
@@ -1532,13 +1547,14 @@ void pinv_columns(NullSpaceWork& w, const NullSpace& ns, Eigen::Index r, const s
     for (size_t b = 0; b < bl.size(); ++b) {
       const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
       if (rb <= mb) continue;
-      w.Vb.setZero(rb, k);
+      auto Vb = scratch(w.Vb, rb, k);
+      Vb.setZero();
       for (Eigen::Index i = 0; i < rb; ++i) {
         const int j = w.row_of[static_cast<size_t>(bl.rows[b][static_cast<size_t>(i)])];
-        if (j >= 0) w.Vb(i, j) = 1.0;
+        if (j >= 0) Vb(i, j) = 1.0;
       }
-      w.hub_qrs[b].apply_qt(w.Vb);
-      w.Gam.middleRows(ci, rb - mb) = w.Vb.bottomRows(rb - mb);
+      w.hub_qrs[b].apply_qt(Vb);
+      w.Gam.middleRows(ci, rb - mb) = Vb.bottomRows(rb - mb);
       ci += rb - mb;
     }
     w.Xh.topRows(c).noalias() = w.hub_cRinv.transpose() * w.Gam;
@@ -1558,28 +1574,32 @@ void pinv_columns(NullSpaceWork& w, const NullSpace& ns, Eigen::Index r, const s
       if (w.jb.empty()) continue;
     }
     const auto kb = static_cast<Eigen::Index>(w.jb.size());
-    w.Vb.setZero(rb, kb);
+    auto Vb = scratch(w.Vb, rb, kb);
+    Vb.setZero();
     for (Eigen::Index i = 0; i < rb; ++i) {
       const int j = w.row_of[static_cast<size_t>(bl.rows[b][static_cast<size_t>(i)])];
       if (j < 0) continue;
       const auto at = std::find(w.jb.begin(), w.jb.end(), j);
-      if (at != w.jb.end()) w.Vb(i, at - w.jb.begin()) = 1.0;
+      if (at != w.jb.end()) Vb(i, at - w.jb.begin()) = 1.0;
     }
+    auto Wb = scratch(w.Wb, mb, kb);
     if (rb <= mb) {
-      if (c > 0) w.Vb.noalias() -= w.hub_T[b] * w.Xh;  // (all k columns: jb is every one)
-      w.Wb.setZero(mb, kb);
-      w.Wb.topRows(rb).noalias() = w.hub_Rinvs[b].transpose() * w.Vb;
-      w.hub_qrs[b].apply_q(w.Wb);
+      if (c > 0) Vb.noalias() -= w.hub_T[b] * w.Xh;  // (all k columns: jb is every one)
+      Wb.setZero();
+      Wb.topRows(rb).noalias() = w.hub_Rinvs[b].transpose() * Vb;
+      w.hub_qrs[b].apply_q(Wb);
+      out(indices(w.hub_cols[b]), indices(w.jb)) = Wb;
     } else {
-      w.hub_qrs[b].apply_qt(w.Vb);
-      w.Wb = w.Vb.topRows(mb);
-      w.Wb.noalias() -= w.hub_T[b].topRows(mb) * w.Xh;
-      w.Wb = w.hub_Rinvs[b] * w.Wb;
+      w.hub_qrs[b].apply_qt(Vb);
+      Wb = Vb.topRows(mb);
+      Wb.noalias() -= w.hub_T[b].topRows(mb) * w.Xh;
+      auto Ub = scratch(w.Ub, mb, kb);
+      Ub.noalias() = w.hub_Rinvs[b] * Wb;
+      out(indices(w.hub_cols[b]), indices(w.jb)) = Ub;
     }
-    out(indices(w.hub_cols[b]), indices(w.jb)) = w.Wb;
   }
-  w.Gam.noalias() = ns.Z.transpose() * out;
-  out.noalias() -= ns.Z * w.Gam;
+  w.Pz.noalias() = ns.Z.transpose() * out;
+  out.noalias() -= ns.Z * w.Pz;
 }
 
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {

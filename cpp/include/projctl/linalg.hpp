@@ -283,6 +283,8 @@ class HubQR {
   std::vector<Mat> T_;                  // [T_b; C_b]
   SmallQR cqr_;
   Mat Brest_, C_, R_, Ri_;
+  std::vector<Mat> Ris_;
+  std::vector<char> seen_;
   std::vector<Vec> betas_;
   Vec gamma_, xh_, xb_;
 };
@@ -390,7 +392,7 @@ struct NullSpaceWork {
   // pinv_columns' buffers
   Vec e, ecol;
   std::vector<int> row_of, jb;
-  Mat Xh, Gam, Vb, Wb;
+  Mat Xh, Gam, Vb, Wb, Ub, Pz;
 };
 
 /// `warm`, where given: the right singular vectors of the previous call on a matrix of the
