@@ -113,10 +113,11 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   }
   nsw.block_factors.assign(bl.size(), GramFactor());
   nsw.factored_blocks = &bl;
-  if (bl.size() == 1 && !ws.ap_hub.empty() && ws.ap_hubqr.compute(Ap, ws.ap_hub)) {
-    // one block only through the floating base: R of A_p P leg by leg (HubQR), sigma(A_p P) =
-    // sigma(A_p). (No factorization of A_p itself is left for the null space's routes: the
-    // passive route factors it where it runs.)
+  if (bl.size() == 1 && Ap.rows() > m && !ws.ap_hub.empty() && ws.ap_hubqr.compute(Ap, ws.ap_hub)) {
+    // A tall A_p, one block only through the floating base (double support): R of A_p P leg by
+    // leg (HubQR), sigma(A_p P) = sigma(A_p). No factorization of A_p itself is left for the
+    // null space's routes (the passive route, which factors it where it runs, fails there:
+    // rank(A) > m). A square A_p (one foot down) keeps its LU, which the passive route takes.
     ws.ap_hubqr.gather(Ap, ws.ap_perm);
     GramFactor f;
     f.r = &ws.ap_hubqr.R();
