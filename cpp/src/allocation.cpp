@@ -151,6 +151,7 @@ struct Allocator::Impl {
   SvdWork svd_work;
   Mat U, N, WN, H, C, Q, RN;
   Vec vb, beq, tau0, produced, lo, hi, base, g, l, u, t, d, wv, rs, zs, cand;
+  Vec bv, tauc, top, ntop, res;  // (Allocator::solve's)
   Eigen::LLT<Mat> hllt;
   QpSlot box, soft, polish2, ls, minmax;
   Eigen::HouseholderQR<Mat> qr;
@@ -219,10 +220,16 @@ struct Allocator::Impl {
       return (base_ - lo_).minCoeff() >= 0.0 && (hi_ - base_).minCoeff() >= 0.0 && holds(base_);
     }
     if (p == 1 && extra == nullptr) return internal_line(base_, lo_, hi_, w, ref, out);
-    wv = w ? *w : Vec::Ones(n);
+    if (w)
+      wv = *w;
+    else
+      wv.setOnes(n);
     WN = wv.asDiagonal() * N;
     H.noalias() = N.transpose() * WN;
-    d = ref ? Vec(base_ - *ref) : base_;
+    if (ref)
+      d = base_ - *ref;
+    else
+      d = base_;
     g.noalias() = WN.transpose() * d;
     if (extra != nullptr && extra->R.rows() > 0) {  // + ||R (base + N z) + s||^2
       RN.noalias() = extra->R * N;
@@ -315,9 +322,15 @@ struct Allocator::Impl {
       return;
     }
     WN = w->asDiagonal() * N;
-    d = ref ? Vec(tau0 - *ref) : tau0;
+    if (ref)
+      d = tau0 - *ref;
+    else
+      d = tau0;
     H.noalias() = N.transpose() * WN;
-    out.noalias() -= N * H.llt().solve(WN.transpose() * d);
+    hllt.compute(H);
+    zs.noalias() = WN.transpose() * d;
+    hllt.solveInPlace(zs);
+    out.noalias() -= N * zs;
   }
 
   /// The torque of the motion within the limits with the least total floor violation
@@ -505,7 +518,8 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   out.method = s.method;
   const bool has_lim = s.limit.size() > 0;
   const Vec& lim = s.limit;
-  Vec b = b_in;
+  Vec& b = I.bv;  // (kept buffers: a warm step allocates nothing)
+  b = b_in;
   out.demand = b.norm();
   double reach_err = 0.0;
   bool finite_in = Za.allFinite() && b.allFinite();
@@ -538,7 +552,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   const bool reads_w = s.method == Method::kWeighted || s.method == Method::kPreload;
   const Vec* w = reads_w && s.weights.size() ? &s.weights : nullptr;
   const Vec* ref = s.method != Method::kMinMax && s.internal.size() ? &s.internal : nullptr;
-  Vec tau_c;
+  Vec& tau_c = I.tauc;
   I.closest(w, ref, tau_c);
   Vec& tau = out.tau_a;
   auto fallback = [&]() {
@@ -553,11 +567,17 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   if (extra != nullptr) {  // (preload and min-max were refused above)
     // The contacts' conditions are constraints of the same problem; min-norm is bounded here
     // (clipping would break them), and without limits the bounds are none.
-    const Vec top = has_lim ? lim : Vec::Constant(n, kInf);
+    Vec& top = I.top;
+    if (has_lim)
+      top = lim;
+    else
+      top.setConstant(n, kInf);
+    Vec& ntop = I.ntop;
+    ntop = -top;
     const bool weighted = extra->R.rows() > 0;  // (then the closest torque is not the optimum)
     if (!weighted && (!has_lim || fits(tau_c)) && I.holds(tau_c)) {
       tau = tau_c;
-    } else if (I.internal_qp(I.tau0, -top, top, w, ref, I.box, tau)) {
+    } else if (I.internal_qp(I.tau0, ntop, top, w, ref, I.box, tau)) {
       if (has_lim && (tau.cwiseAbs() - lim * (1.0 - kExactRtol)).maxCoeff() >= 0.0)
         status = exact >= 0 ? exact : kLimited;
     } else {
@@ -568,7 +588,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
       if (I.bounded_least_squares(Za, b, top, t1)) {
         const Vec base = I.U * (I.U.transpose() * t1);
         Vec t2;
-        if (I.internal_qp(base, -top, top, nullptr, nullptr, I.box, t2) && I.holds(t2))
+        if (I.internal_qp(base, ntop, top, nullptr, nullptr, I.box, t2) && I.holds(t2))
           tau = t2;
         else
           tau = t1;
@@ -639,8 +659,9 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   // preload without a limit: its rounding alone, eps ||tau||, swamps b) is no more a torque to
   // send than a NaN: the exact statuses promise Z_a^T tau = b to 1e-6 of the demand.
   const bool exact_status = status == kOk || status == kLimited;
-  const bool swamped = tau.allFinite() && exact_status && !unreachable &&
-                       !((Za.transpose() * tau - b).stableNorm() <= 1e-6 * out.demand + 1e-9);
+  I.res.noalias() = Za.transpose() * tau;
+  I.res -= b;
+  const bool swamped = tau.allFinite() && exact_status && !unreachable && !(I.res.stableNorm() <= 1e-6 * out.demand + 1e-9);
   if (!tau.allFinite() || swamped) {
     if (has_lim) {
       Vec t0 = I.tau0;
@@ -655,7 +676,9 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   }
   if (has_lim) tau = tau.cwiseMax(-lim).cwiseMin(lim);
   // the produced error and the unproducible part are orthogonal
-  const double produced_err = (Za.transpose() * tau - b).stableNorm();
+  I.res.noalias() = Za.transpose() * tau;
+  I.res -= b;
+  const double produced_err = I.res.stableNorm();
   out.tangential_error = std::hypot(produced_err, unreachable ? reach_err : 0.0);
   if (status == kInvalid) out.tangential_error = std::numeric_limits<double>::infinity();
   out.status = status;
