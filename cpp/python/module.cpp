@@ -3,7 +3,6 @@
 // Small arguments travel as Eigen vectors and matrices (nanobind copies numpy arrays into
 // them). One binding file per concept: allocation.cpp, controller.cpp, and this file for the
 // evaluator, the plant, the loop, the law's pieces and the test hooks (projctl._core.testing).
-#include <algorithm>
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -218,11 +217,8 @@ NB_MODULE(_core, m) {
          const Ints& passive, bool correct, double rtol, const Ints& hub) {
         Vec step, qdot_p;
         projctl::EstimatorWork work;  // (hub: coordinates of A, all passive, as LawParams takes them)
-        for (int c : hub) {
-          const auto at = std::find(passive.begin(), passive.end(), c);
-          if (at == passive.end()) throw std::invalid_argument("hub: every entry must be a passive coordinate");
-          work.hub.push_back(static_cast<int>(at - passive.begin()));
-        }
+        if (!projctl::positions(hub, passive, work.hub))
+          throw std::invalid_argument("hub: every entry must be a passive coordinate");
         projctl::estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct, rtol, work, step, qdot_p);
         return nb::make_tuple(step, qdot_p);
       },

@@ -659,9 +659,12 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   // preload without a limit: its rounding alone, eps ||tau||, swamps b) is no more a torque to
   // send than a NaN: the exact statuses promise Z_a^T tau = b to 1e-6 of the demand.
   const bool exact_status = status == kOk || status == kLimited;
-  I.res.noalias() = Za.transpose() * tau;
-  I.res -= b;
-  const bool swamped = tau.allFinite() && exact_status && !unreachable && !(I.res.stableNorm() <= 1e-6 * out.demand + 1e-9);
+  auto produced_error = [&]() {  // ||Z_a^T tau - b|| (into a kept buffer)
+    I.res.noalias() = Za.transpose() * tau;
+    I.res -= b;
+    return I.res.stableNorm();
+  };
+  const bool swamped = tau.allFinite() && exact_status && !unreachable && !(produced_error() <= 1e-6 * out.demand + 1e-9);
   if (!tau.allFinite() || swamped) {
     if (has_lim) {
       Vec t0 = I.tau0;
@@ -676,9 +679,7 @@ void Allocator::solve(const MatRef& Za, const VecRef& b_in, AllocationResult& ou
   }
   if (has_lim) tau = tau.cwiseMax(-lim).cwiseMin(lim);
   // the produced error and the unproducible part are orthogonal
-  I.res.noalias() = Za.transpose() * tau;
-  I.res -= b;
-  const double produced_err = I.res.stableNorm();
+  const double produced_err = produced_error();
   out.tangential_error = std::hypot(produced_err, unreachable ? reach_err : 0.0);
   if (status == kInvalid) out.tangential_error = std::numeric_limits<double>::infinity();
   out.status = status;

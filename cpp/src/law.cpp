@@ -1,6 +1,5 @@
 #include "projctl/law.hpp"
 
-#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -335,15 +334,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   const Eigen::Index m = ws.Ap.cols();
   ws.nsw.factored_of = nullptr;  // (an earlier step's factorizations are never taken for this one's)
   ws.nsw.factored_blocks = nullptr;
-  ws.ap_hub.clear();  // the hub's columns among A_p's (all of them passive, or none)
-  for (int c : law.hub) {
-    const auto at = std::find(law.passive.begin(), law.passive.end(), c);
-    if (at == law.passive.end()) {
-      ws.ap_hub.clear();
-      break;
-    }
-    ws.ap_hub.push_back(static_cast<int>(at - law.passive.begin()));
-  }
+  positions(law.hub, law.passive, ws.ap_hub);  // the hub's columns among A_p's (all passive, or none)
   PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.Ap,
                      &ws.ap_split, &ws.a_split, law.hub.empty() ? nullptr : &law.hub};
   if (m > 0 && ws.Ap.rows() < m) {

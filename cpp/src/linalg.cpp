@@ -680,6 +680,20 @@ Vec singular_values(const Mat& B, Mat* warm) {
 namespace {
 double inverse_bound(const Mat& T, Eigen::Index k, Mat& Rinv);
 
+// rest <- the indices 0..n-1 outside `set`, increasing; false where `set` has an index out of
+// range or twice (rest is then empty).
+bool complement(const std::vector<int>& set, Eigen::Index n, std::vector<int>& rest) {
+  rest.clear();
+  std::vector<char> in(static_cast<size_t>(n), 0);
+  for (int c : set) {
+    if (c < 0 || c >= n || in[static_cast<size_t>(c)]) return false;
+    in[static_cast<size_t>(c)] = 1;
+  }
+  for (Eigen::Index c = 0; c < n; ++c)
+    if (!in[static_cast<size_t>(c)]) rest.push_back(static_cast<int>(c));
+  return true;
+}
+
 // The r x c block at the top left of `buf`, which only grows: a scratch matrix whose shape
 // moves from leg to leg is then not allocated again at every step.
 Eigen::Block<Mat> scratch(Mat& buf, Eigen::Index r, Eigen::Index c) {
@@ -694,14 +708,7 @@ bool HubQR::compute(const MatRef& B, const std::vector<int>& hub) {
   if (h == 0 || h > m || r < m) return false;
   if (key_ != hub || static_cast<Eigen::Index>(rest_.size() + hub.size()) != m) {
     key_.clear();
-    rest_.clear();
-    std::vector<char> in(static_cast<size_t>(m), 0);
-    for (int c : hub) {
-      if (c < 0 || c >= m || in[static_cast<size_t>(c)]) return false;
-      in[static_cast<size_t>(c)] = 1;
-    }
-    for (Eigen::Index c = 0; c < m; ++c)
-      if (!in[static_cast<size_t>(c)]) rest_.push_back(static_cast<int>(c));
+    if (!complement(hub, m, rest_)) return false;
     key_ = hub;
   }
   const auto nr = static_cast<Eigen::Index>(rest_.size());
@@ -1193,19 +1200,10 @@ bool hub_route(const MatRef& A, Eigen::Index N, double rtol, const std::vector<i
                NullSpace& out) {
   const Eigen::Index r = A.rows(), h = static_cast<Eigen::Index>(hub.size());
   if (h == 0 || h >= N || r == 0) return false;
-  if (w.hub_key != hub) {  // B: the columns outside H
+  if (w.hub_key != hub || static_cast<Eigen::Index>(w.hub_rest.size() + hub.size()) != N) {  // B: outside H
+    w.hub_key.clear();
+    if (!complement(hub, N, w.hub_rest)) return false;
     w.hub_key = hub;
-    w.hub_rest.clear();
-    std::vector<char> in(static_cast<size_t>(N), 0);
-    for (int c : hub) {
-      if (c < 0 || c >= N || in[static_cast<size_t>(c)]) {
-        w.hub_key.clear();
-        return false;
-      }
-      in[static_cast<size_t>(c)] = 1;
-    }
-    for (Eigen::Index c = 0; c < N; ++c)
-      if (!in[static_cast<size_t>(c)]) w.hub_rest.push_back(static_cast<int>(c));
   }
   const std::vector<int>& rest = w.hub_rest;
   const auto nb = static_cast<Eigen::Index>(rest.size());
@@ -1406,6 +1404,75 @@ void eliminated_pinv_times(NullSpaceWork& w, const LegElimination& leg, const Ve
 
 }  // namespace
 
+namespace {
+
+// out = A^+ B (N x k) on the route through the hub: (I - Z Z^T) X0 for a solution X0 of
+// A X0 = B. X_H = C^+ Gamma from the tall legs' rotated rows Q_b^T B_b = [Gamma_T; Gamma_C];
+// then each leg's X_b = A_b^+ (B_b - A_Hb X_H) (wide) or R_b^-1 (Gamma_T - T_b X_H) (tall), on
+// the columns that reach it (B_b or X_H not zero there: a contact's unit vector reaches its
+// own leg alone where no leg is tall).
+void hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out) {
+  const ColumnBlocks& bl = w.hub_blocks;
+  const std::vector<int>& hub = w.hub_key;
+  const auto h = static_cast<Eigen::Index>(hub.size()), c = w.hub_C.rows(), k = B.cols();
+  out.setZero(ns.Z.rows(), k);
+  auto Xh = scratch(w.Xh, h, k);  // (blocks of buffers that only grow: k is 1 or a contact count)
+  Xh.setZero();
+  if (c > 0) {
+    auto Gam = scratch(w.Gam, c, k);
+    Eigen::Index ci = 0;
+    for (size_t b = 0; b < bl.size(); ++b) {
+      const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+      if (rb <= mb) continue;
+      auto Vb = scratch(w.Vb, rb, k);
+      Vb = B(indices(bl.rows[b]), Eigen::all);
+      w.hub_qrs[b].apply_qt(Vb);
+      Gam.middleRows(ci, rb - mb) = Vb.bottomRows(rb - mb);
+      ci += rb - mb;
+    }
+    Xh.topRows(c).noalias() = w.hub_cRinv.transpose() * Gam;
+    w.hub_cqr.apply_q(Xh);
+    out(indices(hub), Eigen::all) = Xh;
+  }
+  for (size_t b = 0; b < bl.size(); ++b) {
+    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
+    if (rb == 0) continue;
+    w.jb.clear();
+    for (Eigen::Index j = 0; j < k; ++j)
+      if ((B(indices(bl.rows[b]), j).array() != 0.0).any() || (Xh.col(j).array() != 0.0).any())
+        w.jb.push_back(static_cast<int>(j));
+    if (w.jb.empty()) continue;
+    const auto kb = static_cast<Eigen::Index>(w.jb.size());
+    auto Vb = scratch(w.Vb, rb, kb);
+    auto Xj = scratch(w.Xj, h, kb);
+    for (Eigen::Index i = 0; i < kb; ++i) {
+      const auto j = static_cast<Eigen::Index>(w.jb[static_cast<size_t>(i)]);
+      Vb.col(i) = B(indices(bl.rows[b]), j);
+      Xj.col(i) = Xh.col(j);
+    }
+    auto Wb = scratch(w.Wb, mb, kb);
+    if (rb <= mb) {
+      if (c > 0) Vb.noalias() -= w.hub_T[b] * Xj;
+      Wb.setZero();
+      Wb.topRows(rb).noalias() = w.hub_Rinvs[b].transpose() * Vb;
+      w.hub_qrs[b].apply_q(Wb);
+      out(indices(w.hub_cols[b]), indices(w.jb)) = Wb;
+    } else {
+      w.hub_qrs[b].apply_qt(Vb);
+      Wb = Vb.topRows(mb);
+      Wb.noalias() -= w.hub_T[b].topRows(mb) * Xj;
+      auto Ub = scratch(w.Ub, mb, kb);
+      Ub.noalias() = w.hub_Rinvs[b] * Wb;
+      out(indices(w.hub_cols[b]), indices(w.jb)) = Ub;
+    }
+  }
+  auto Pz = scratch(w.Pz, ns.Z.cols(), k);
+  Pz.noalias() = ns.Z.transpose() * out;
+  out.noalias() -= ns.Z * Pz;
+}
+
+}  // namespace
+
 void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out) {
   if (ns.route == kRoutePassive) {
     const std::vector<int>& passive = *w.passive;
@@ -1429,59 +1496,9 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
     return;
   }
   if (ns.route == kRouteHub) {
-    // (I - Z Z^T) x0 for a solution x0 of A x0 = b: x_H = C^+ beta_C from the tall legs' rotated
-    // rows beta = Q_b^T b_b = [beta_T; beta_C], then each leg's x_b = A_b^+ (b_b - A_Hb x_H)
-    // (wide) or R_b^-1 (beta_T - T_b x_H) (tall)
-    const ColumnBlocks& bl = w.hub_blocks;
-    const std::vector<int>& hub = w.hub_key;
-    const auto h = static_cast<Eigen::Index>(hub.size()), c = w.hub_C.rows();
-    out.setZero(ns.Z.rows());
-    w.vb.resize(b.size());
-    w.wb.resize(ns.Z.rows());
-    w.xq.resize(ns.Z.rows());
-    w.xa.setZero(h);
-    if (c > 0) {
-      w.ta.resize(c);
-      Eigen::Index ci = 0;
-      for (size_t k = 0; k < bl.size(); ++k) {
-        const auto rb = static_cast<Eigen::Index>(bl.rows[k].size()), mb = static_cast<Eigen::Index>(bl.cols[k].size());
-        if (rb <= mb) continue;
-        auto vb = w.vb.head(rb);
-        vb = b(indices(bl.rows[k]));
-        w.hub_qrs[k].apply_qt(vb);
-        w.ta.segment(ci, rb - mb) = vb.tail(rb - mb);
-        ci += rb - mb;
-      }
-      w.xa.head(c).noalias() = w.hub_cRinv.transpose() * w.ta;
-      w.hub_cqr.apply_q(w.xa);
-      out(indices(hub)) = w.xa;
-    }
-    const bool hub_zero = !(w.xa.array() != 0.0).any();
-    for (size_t k = 0; k < bl.size(); ++k) {
-      const auto rb = static_cast<Eigen::Index>(bl.rows[k].size()), mb = static_cast<Eigen::Index>(bl.cols[k].size());
-      if (rb == 0) continue;
-      auto vb = w.vb.head(rb);
-      vb = b(indices(bl.rows[k]));
-      if (hub_zero && !(vb.array() != 0.0).any()) continue;  // (a contact's unit vector: its leg alone)
-      auto wb = w.wb.head(std::max(rb, mb));
-      if (rb <= mb) {
-        if (!hub_zero) vb.noalias() -= w.hub_T[k] * w.xa;
-        wb.setZero();
-        wb.head(rb).noalias() = w.hub_Rinvs[k].transpose() * vb;
-        w.hub_qrs[k].apply_q(wb);
-        out(indices(w.hub_cols[k])) = wb.head(mb);
-      } else {
-        w.hub_qrs[k].apply_qt(vb);
-        auto x = wb.head(mb);
-        x = vb.head(mb);
-        if (!hub_zero) x.noalias() -= w.hub_T[k].topRows(mb) * w.xa;
-        auto y = w.xq.head(mb);
-        y.noalias() = w.hub_Rinvs[k] * x;
-        out(indices(w.hub_cols[k])) = y;
-      }
-    }
-    w.t.noalias() = ns.Z.transpose() * out;
-    out.noalias() -= ns.Z * w.t;
+    w.Bv = b;  // (its own buffers: pinv_columns' have another shape)
+    hub_pinv(w, ns, w.Bv, w.Xo);
+    out = w.Xo.col(0);
     return;
   }
   if (ns.route == kRouteQrBlocks) {  // A^+ b block by block: Q_b [R_b^-T b_b; 0]
@@ -1531,75 +1548,9 @@ void pinv_columns(NullSpaceWork& w, const NullSpace& ns, Eigen::Index r, const s
     }
     return;
   }
-  // The hub's route on the k unit vectors at once (see pinv_times): X_H = C^+ Gamma from the
-  // tall legs' rotated rows, each leg's X_b, then (I - Z Z^T) X0. Without a tall leg X_H = 0,
-  // and a leg's block takes only the columns of its own rows.
-  const ColumnBlocks& bl = w.hub_blocks;
-  const std::vector<int>& hub = w.hub_key;
-  const auto h = static_cast<Eigen::Index>(hub.size()), c = w.hub_C.rows();
-  out.setZero();
-  w.row_of.assign(static_cast<size_t>(r), -1);
-  for (Eigen::Index j = 0; j < k; ++j) w.row_of[static_cast<size_t>(rows[static_cast<size_t>(j)])] = static_cast<int>(j);
-  w.Xh.setZero(h, k);
-  if (c > 0) {
-    w.Gam.resize(c, k);
-    Eigen::Index ci = 0;
-    for (size_t b = 0; b < bl.size(); ++b) {
-      const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
-      if (rb <= mb) continue;
-      auto Vb = scratch(w.Vb, rb, k);
-      Vb.setZero();
-      for (Eigen::Index i = 0; i < rb; ++i) {
-        const int j = w.row_of[static_cast<size_t>(bl.rows[b][static_cast<size_t>(i)])];
-        if (j >= 0) Vb(i, j) = 1.0;
-      }
-      w.hub_qrs[b].apply_qt(Vb);
-      w.Gam.middleRows(ci, rb - mb) = Vb.bottomRows(rb - mb);
-      ci += rb - mb;
-    }
-    w.Xh.topRows(c).noalias() = w.hub_cRinv.transpose() * w.Gam;
-    w.hub_cqr.apply_q(w.Xh);
-    out(indices(hub), Eigen::all) = w.Xh;
-  }
-  for (size_t b = 0; b < bl.size(); ++b) {
-    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
-    if (rb == 0) continue;
-    // the columns this leg takes: all of them behind a tall leg, else its own rows'
-    w.jb.clear();
-    for (Eigen::Index j = 0; j < k; ++j) w.jb.push_back(static_cast<int>(j));
-    if (c == 0) {
-      w.jb.clear();
-      for (int i : bl.rows[b])
-        if (w.row_of[static_cast<size_t>(i)] >= 0) w.jb.push_back(w.row_of[static_cast<size_t>(i)]);
-      if (w.jb.empty()) continue;
-    }
-    const auto kb = static_cast<Eigen::Index>(w.jb.size());
-    auto Vb = scratch(w.Vb, rb, kb);
-    Vb.setZero();
-    for (Eigen::Index i = 0; i < rb; ++i) {
-      const int j = w.row_of[static_cast<size_t>(bl.rows[b][static_cast<size_t>(i)])];
-      if (j < 0) continue;
-      const auto at = std::find(w.jb.begin(), w.jb.end(), j);
-      if (at != w.jb.end()) Vb(i, at - w.jb.begin()) = 1.0;
-    }
-    auto Wb = scratch(w.Wb, mb, kb);
-    if (rb <= mb) {
-      if (c > 0) Vb.noalias() -= w.hub_T[b] * w.Xh;  // (all k columns: jb is every one)
-      Wb.setZero();
-      Wb.topRows(rb).noalias() = w.hub_Rinvs[b].transpose() * Vb;
-      w.hub_qrs[b].apply_q(Wb);
-      out(indices(w.hub_cols[b]), indices(w.jb)) = Wb;
-    } else {
-      w.hub_qrs[b].apply_qt(Vb);
-      Wb = Vb.topRows(mb);
-      Wb.noalias() -= w.hub_T[b].topRows(mb) * w.Xh;
-      auto Ub = scratch(w.Ub, mb, kb);
-      Ub.noalias() = w.hub_Rinvs[b] * Wb;
-      out(indices(w.hub_cols[b]), indices(w.jb)) = Ub;
-    }
-  }
-  w.Pz.noalias() = ns.Z.transpose() * out;
-  out.noalias() -= ns.Z * w.Pz;
+  w.Bh.setZero(r, k);  // the unit vectors, at once
+  for (Eigen::Index j = 0; j < k; ++j) w.Bh(rows[static_cast<size_t>(j)], j) = 1.0;
+  hub_pinv(w, ns, w.Bh, out);
 }
 
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {

@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <Eigen/LU>
 #include <Eigen/QR>
+#include <algorithm>
 #include <vector>
 
 namespace projctl {
@@ -78,6 +79,21 @@ struct PassiveSplit {
 /// index array into itself: a heap allocation at every use in a control step).
 inline Eigen::Map<const Eigen::ArrayXi> indices(const std::vector<int>& v) {
   return {v.data(), static_cast<Eigen::Index>(v.size())};
+}
+
+/// out <- the position in `of` of each entry of `items` (a floating base's coordinates among
+/// the passive joints'); false, with out empty, where an entry is not in `of`.
+inline bool positions(const std::vector<int>& items, const std::vector<int>& of, std::vector<int>& out) {
+  out.clear();
+  for (int c : items) {
+    const auto at = std::find(of.begin(), of.end(), c);
+    if (at == of.end()) {
+      out.clear();
+      return false;
+    }
+    out.push_back(static_cast<int>(at - of.begin()));
+  }
+  return true;
 }
 
 /// Which triangle of T a triangular_solve takes, and whether transposed.
@@ -389,10 +405,10 @@ struct NullSpaceWork {
   SmallQR hub_cqr;
   Mat hub_C, hub_cRinv, hub_N;
   Mat AB, Hb;
-  // pinv_columns' buffers
+  // A^+ on the route through the hub (pinv_times, pinv_columns)
   Vec e, ecol;
-  std::vector<int> row_of, jb;
-  Mat Xh, Gam, Vb, Wb, Ub, Pz;
+  std::vector<int> jb;
+  Mat Bv, Xo, Bh, Xh, Xj, Gam, Vb, Wb, Ub, Pz;
 };
 
 /// `warm`, where given: the right singular vectors of the previous call on a matrix of the
