@@ -115,15 +115,14 @@ NB_MODULE(_core, m) {
            "q"_a, "qdot"_a, "tau"_a, "alpha"_a, "beta"_a, "rtol"_a)
       .def("bare_seconds",
            [](projctl::Evaluator& ev, const Vec& q, const Vec& v, int repeats) {
-             // The Pinocchio calls of one control step, timed in C++: the estimator's
-             // kinematics pass with the closures' Jacobians, then computeAllTerms with every
-             // frame's placement, LOCAL Jacobian and acceleration. The floor of `update`.
+             // The Pinocchio calls of one control step, timed in C++: one pass, crba with
+             // every frame's placement and LOCAL Jacobian (the estimator reads the closures'),
+             // then nonLinearEffects with the frames' accelerations. The floor of `update`.
              const auto& s = ev.sizes();
-             const Vec zero = Vec::Zero(ev.nv());
              const auto start = std::chrono::steady_clock::now();
              for (int i = 0; i < repeats; ++i) {
-               ev.pass(q, zero, s.closure_frames, projctl::Mode::Jacobians);
-               ev.pass(q, v, s.frames, projctl::Mode::Dynamics);
+               ev.kinematics(q, s.frames);
+               ev.motion(v, s.frames, false);
              }
              const std::chrono::duration<double> took = std::chrono::steady_clock::now() - start;
              return took.count() / repeats;
@@ -217,8 +216,10 @@ NB_MODULE(_core, m) {
          const Ints& passive, bool correct, double rtol, const Ints& hub) {
         Vec step, qdot_p;
         projctl::EstimatorWork work;  // (hub: coordinates of A, all passive, as LawParams takes them)
-        if (!projctl::positions(hub, passive, work.hub))
+        std::vector<int> at;
+        if (!projctl::positions(hub, passive, at))
           throw std::invalid_argument("hub: every entry must be a passive coordinate");
+        work.hub = hub;
         projctl::estimator_step(A, phi, Kw, dt, qdot_a, active, passive, correct, rtol, work, step, qdot_p);
         return nb::make_tuple(step, qdot_p);
       },

@@ -37,33 +37,35 @@ void Controller::step(EstimatorState& state, const VecRef& q_a, const VecRef& qd
   Vec& ad = ad_;
   target_at(target, t, row, out.x_d, vd, ad);
   check_target(target, out.x_d);
-  // The estimator (28): predictor, then the corrector at the predicted point.
+  // The estimator (28), one explicit Euler step: the estimate at this reading is the last
+  // state carried over the period by its feedforward, and the law is evaluated there, in the
+  // same pass. The corrector, evaluated at that point, moves the state for the next reading.
   Vec& q = out.q;
   q = state.qhat;
   for (size_t i = 0; i < active.size(); ++i) q(active[i]) = q_a(static_cast<Eigen::Index>(i));
   for (size_t i = 0; i < passive.size(); ++i) q(passive[i]) += dt * state.feedforward(static_cast<Eigen::Index>(i));
-  Vec& phi = phi_;
-  Mat& A = A_;
   Vec& step = step_;
+  ev.kinematics(q, s.frames);
   zero_.setZero(ev.nv());
-  ev.pass(q, zero_, s.closure_frames, Mode::Jacobians);
-  ev.frame_maps(s.closure_maps, s.r, zero_, 1, phi, A, unused_);
+  ev.frame_maps(s.maps, s.rows, zero_, 1, val_, jac_, unused_);  // (no drifts: q_dot is not known yet)
+  const auto phi = val_.head(s.r);
+  const auto A = jac_.topRows(s.r);
   Vec& qdot_p = qdot_p_;
-  est_work_.near_law = &work_;  // the last step's law A_p and its blocks: their sigma_min may certify this one's
-  est_work_.hub = work_.ap_hub;  // (the law's step sets it from the law's hub; empty before the first)
+  // A_p's margin and factorizations, for the estimator's least squares and then the law's
+  passive_stage(A, passive, law_.hub, work_);
+  est_work_.staged = &work_;
   estimator_step(A, phi, est_.Kw, dt, qdot_a, active, passive, correct, law_.rtol, est_work_, step, qdot_p);
+  est_work_.staged = nullptr;  // (a pointer into this controller: a copy of it must not keep it)
   jump_monitor(state.monitor, state.jumped, step, dt, est_.jump_threshold, est_.jump_time, phi.norm());
   out.qdot.resize(ev.nv());
   for (size_t i = 0; i < active.size(); ++i) out.qdot(active[i]) = qdot_a(static_cast<Eigen::Index>(i));
-  for (size_t i = 0; i < passive.size(); ++i) {
-    q(passive[i]) += step(static_cast<Eigen::Index>(i));
-    out.qdot(passive[i]) = qdot_p(static_cast<Eigen::Index>(i));
-  }
+  for (size_t i = 0; i < passive.size(); ++i) out.qdot(passive[i]) = qdot_p(static_cast<Eigen::Index>(i));
   state.qhat = q;
+  for (size_t i = 0; i < passive.size(); ++i) state.qhat(passive[i]) += step(static_cast<Eigen::Index>(i));
   state.feedforward = qdot_p;
   out.qdot_p = qdot_p;
-  // The full evaluation at the estimate, then the law.
-  law_at(out);
+  // The rest of the evaluation at the estimate (its velocity terms), then the law.
+  law_at(out, false);
   out.law.sc[kMonitor] = state.monitor;
   out.law.sc[kJumped] = state.jumped ? 1.0 : 0.0;
 }
@@ -79,7 +81,7 @@ void Controller::evaluate(const VecRef& q, const VecRef& qdot, double t, const T
   out.qdot = qdot;
   out.qdot_p.resize(static_cast<Eigen::Index>(law_.passive.size()));
   for (size_t i = 0; i < law_.passive.size(); ++i) out.qdot_p(static_cast<Eigen::Index>(i)) = qdot(law_.passive[i]);
-  law_at(out);
+  law_at(out, true);
   out.law.sc[kMonitor] = 0.0;
   out.law.sc[kJumped] = 0.0;
 }
@@ -92,22 +94,27 @@ void Controller::check_target(const Target& target, const Vec& xd) const {
                                 std::to_string(k_task));
 }
 
-void Controller::law_at(StepResult& out) {
+void Controller::law_at(StepResult& out, bool kinematics) {
   Evaluator& ev = *ev_;
   const PlanSizes& s = ev.sizes();
-  const Vec& q = out.q;
   Vec& vd = vd_;
   Vec& ad = ad_;
-  ev.pass(q, out.qdot, s.frames, law_.law->reads_gravity ? Mode::All : Mode::Dynamics);
   Vec& val = val_;
   Vec& drift = drift_;
   Mat& jac = jac_;
-  ev.frame_maps(s.maps, s.rows, out.qdot, 2, val, jac, drift);
+  if (kinematics) {
+    ev.kinematics(out.q, s.frames);
+    ev.motion(out.qdot, s.frames, law_.law->reads_gravity);
+    ev.frame_maps(s.maps, s.rows, out.qdot, 2, val, jac, drift);
+  } else {  // (the values and Jacobians are the estimator's, from this step's kinematics)
+    ev.motion(out.qdot, s.frames, law_.law->reads_gravity);
+    ev.frame_drifts(s.maps, s.rows, out.qdot, drift);
+  }
   const int r = s.r, t0 = task_start_, k = task_stop_ - task_start_;
   out.x = val.segment(t0, k);
   out.phi = val.head(r);
   control_step(ev.mass_matrix(), ev.nle(), ev.g(), jac.topRows(r), drift.head(r), out.qdot, jac.middleRows(t0, k),
-               drift.segment(t0, k), out.x, out.x_d, vd, ad, law_, work_, out.law);
+               drift.segment(t0, k), out.x, out.x_d, vd, ad, law_, work_, out.law, !kinematics);
 }
 
 void Actuation::set_allocation(const AllocationSettings& settings, Eigen::Index n) {

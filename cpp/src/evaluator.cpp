@@ -134,64 +134,93 @@ Evaluator::Evaluator(const pinocchio::Model& model, std::vector<pinocchio::Frame
 }
 
 void Evaluator::pass(const Vec& q, const Vec& v, int frames, Mode mode) {
-  q_ = q;
   if (mode == Mode::Dynamics || mode == Mode::All) {
-    // crba in the WORLD convention also places the joints and fills their Jacobians (what
-    // computeJointJacobians does); nonLinearEffects gives nle, the joint velocities and the
-    // accelerations at zero q_dd with gravity, a_gf. Without gravity, a = a_gf + X_i g (the
-    // recursion of a_gf starts from -g at the root and transports it to joint i).
-    // Only the joints carrying a frame read need a; gravity is a pure linear motion, so
-    // X_i g = (R_i^T g, 0).
-    pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
-    pinocchio::nonLinearEffects(model_, data_, q, v);
-    for (int f = 0; f < frames; ++f) {
-      const pinocchio::JointIndex i = model_.frames[frames_[static_cast<size_t>(f)]].parentJoint;
-      if (i == 0) continue;
-      data_.a[i].angular() = data_.a_gf[i].angular();
-      data_.a[i].linear().noalias() = data_.a_gf[i].linear() + data_.oMi[i].rotation().transpose() * model_.gravity.linear();
-    }
-    if (mode == Mode::All) pinocchio::computeGeneralizedGravity(model_, data_, q);
-    M_ = data_.M;
-    M_.triangularView<Eigen::StrictlyLower>() = M_.transpose();  // crba fills the upper triangle
-  } else if (mode == Mode::Jacobians) {
+    kinematics(q, frames);
+    motion(v, frames, mode == Mode::All);
+    return;
+  }
+  q_ = q;
+  if (mode == Mode::Jacobians) {
     pinocchio::computeJointJacobians(model_, data_, q);
   } else {
     pinocchio::forwardKinematics(model_, data_, q);
   }
+  place_frames(frames, mode != Mode::Placements);
+  if (com_ && frames == sizes_.frames) {  // (a task pass: the centre of mass is a task's)
+    if (mode == Mode::Placements)
+      pinocchio::centerOfMass(model_, data_, q, false);
+    else
+      pinocchio::jacobianCenterOfMass(model_, data_, q, true);
+  }
+}
+
+void Evaluator::place_frames(int frames, bool jacobians) {
   for (int f = 0; f < frames; ++f) {
     const auto fid = frames_[static_cast<size_t>(f)];
     // Only the frames read (updateFramePlacements would place every frame).
     H_[f] = pinocchio::updateFramePlacement(model_, data_, fid);
-    if (mode != Mode::Placements) {
+    if (jacobians) {
       // getFrameJacobian assigns the columns of the frame's support and leaves the others, which
       // stay the zeros J_ was made with; only a mimic joint's column is added into.
       if (mimic_) J_[f].setZero();
       pinocchio::getFrameJacobian(model_, data_, fid, pinocchio::LOCAL, J_[f]);
     }
-    if (mode == Mode::Dynamics || mode == Mode::All)
-      acc_[f] = pinocchio::getFrameAcceleration(model_, data_, fid, pinocchio::LOCAL);
   }
-  if (com_ && frames == sizes_.frames) {  // (a task pass: the centre of mass is a task's)
-    // after the frames: these passes place the joints again (the same q), and the drift's
-    // pass sets data.a to the accelerations at zero q_dd without gravity
-    if (mode == Mode::Placements) {
-      pinocchio::centerOfMass(model_, data_, q, false);
-    } else {
-      pinocchio::jacobianCenterOfMass(model_, data_, q, true);
-      if (mode == Mode::Dynamics || mode == Mode::All) {
-        pinocchio::centerOfMass(model_, data_, q, v, zero_, true);
-        com_drift_ = data_.acom[0];
-      }
-    }
+}
+
+void Evaluator::kinematics(const Vec& q, int frames) {
+  q_ = q;
+  // crba in the WORLD convention also places the joints and fills their Jacobians (what
+  // computeJointJacobians does), so the frames' placements and Jacobians follow from it.
+  pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
+  M_ = data_.M;
+  M_.triangularView<Eigen::StrictlyLower>() = M_.transpose();  // crba fills the upper triangle
+  place_frames(frames, true);
+  // (after the frames: this pass places the joints again, at the same q)
+  if (com_ && frames == sizes_.frames) pinocchio::jacobianCenterOfMass(model_, data_, q, true);
+}
+
+void Evaluator::motion(const Vec& v, int frames, bool gravity) {
+  // nonLinearEffects gives nle, the joint velocities and the accelerations at zero q_dd with
+  // gravity, a_gf. Without gravity, a = a_gf + X_i g (the recursion of a_gf starts from -g at
+  // the root and transports it to joint i). Only the joints carrying a frame read need a;
+  // gravity is a pure linear motion, so X_i g = (R_i^T g, 0).
+  pinocchio::nonLinearEffects(model_, data_, q_, v);
+  for (int f = 0; f < frames; ++f) {
+    const pinocchio::JointIndex i = model_.frames[frames_[static_cast<size_t>(f)]].parentJoint;
+    if (i == 0) continue;
+    data_.a[i].angular() = data_.a_gf[i].angular();
+    data_.a[i].linear().noalias() = data_.a_gf[i].linear() + data_.oMi[i].rotation().transpose() * model_.gravity.linear();
+  }
+  if (gravity) pinocchio::computeGeneralizedGravity(model_, data_, q_);
+  for (int f = 0; f < frames; ++f)
+    acc_[f] = pinocchio::getFrameAcceleration(model_, data_, frames_[static_cast<size_t>(f)], pinocchio::LOCAL);
+  if (com_ && frames == sizes_.frames) {
+    // after the frames: the drift's pass sets data.a to the accelerations at zero q_dd
+    // without gravity
+    pinocchio::centerOfMass(model_, data_, q_, v, zero_, true);
+    com_drift_ = data_.acom[0];
   }
 }
 
 void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives, Vec& val, Mat& jac,
                            Vec& drift) const {
+  map_terms(maps, rows, qdot, &val, derivatives >= 1 ? &jac : nullptr, derivatives >= 2 ? &drift : nullptr);
+}
+
+void Evaluator::frame_drifts(int maps, int rows, const Vec& qdot, Vec& drift) const {
+  map_terms(maps, rows, qdot, nullptr, nullptr, &drift);
+}
+
+void Evaluator::map_terms(int maps, int rows, const Vec& qdot, Vec* values, Mat* jacobian, Vec* drifts) const {
   const Eigen::Index N = model_.nv;
+  Vec& val = values ? *values : val_scratch_;
   val.setZero(rows);
-  if (derivatives >= 1) jac.setZero(rows, N);
-  if (derivatives >= 2) drift.setZero(rows);
+  if (jacobian) jacobian->setZero(rows, N);
+  if (drifts) drifts->setZero(rows);
+  const bool jacobians = jacobian != nullptr, derive = drifts != nullptr;
+  Mat& jac = jacobian ? *jacobian : jac_scratch_;  // (written where `jacobians` only)
+  Vec& drift = drifts ? *drifts : val_scratch_;     // (written where `derive` only)
   auto& Jrel = Jrel_;
   Jrel.resize(3, N);
   vel_.resize(J_.size());
@@ -210,15 +239,15 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
     const FrameMap& mp = maps_[static_cast<size_t>(k)];
     if (mp.ia == kCoordinateMap) {  // x = q[i]: Jacobian e_i, no drift (the rows were zeroed)
       val(mp.row) = q_(mp.rc[0]);
-      if (derivatives >= 1) jac(mp.row, mp.rc[0]) = 1.0;
+      if (jacobians) jac(mp.row, mp.rc[0]) = 1.0;
       continue;
     }
     if (mp.ia == kComMap) {  // x = S (c - pt)
       const Eigen::Vector3d d = data_.com[0] - mp.pt;
       for (int i = 0; i < mp.nt; ++i) {
         val(mp.row + i) = mp.S.row(i).dot(d);
-        if (derivatives >= 1) jac.row(mp.row + i).noalias() = mp.S.row(i) * data_.Jcom;
-        if (derivatives >= 2) drift(mp.row + i) = mp.S.row(i).dot(com_drift_);
+        if (jacobians) jac.row(mp.row + i).noalias() = mp.S.row(i) * data_.Jcom;
+        if (derive) drift(mp.row + i) = mp.S.row(i).dot(com_drift_);
       }
       continue;
     }
@@ -234,11 +263,11 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
       theta = rotation_log(E);
       for (int i = 0; i < mp.nr; ++i) val(mp.row + mp.nt + i) = theta(mp.rc[i]);
     }
-    if (derivatives == 0) continue;
+    if (!jacobians && !derive) continue;
     const auto& Ja = J_[mp.ia];
     if (mp.nt > 0) {
       Eigen::Vector3d ca = Eigen::Vector3d::Zero(), cb = Eigen::Vector3d::Zero();
-      if (derivatives == 2) {
+      if (derive) {
         // classical accelerations of the origins: a_lin + omega x v (LOCAL quantities)
         const Eigen::Matrix<double, 6, 1>& va = velocity(mp.ia);
         ca = acc_[mp.ia].linear() + va.tail<3>().cross(va.head<3>());
@@ -251,39 +280,43 @@ void Evaluator::frame_maps(int maps, int rows, const Vec& qdot, int derivatives,
         // row S_i (R_a J_a,lin - R_b J_b,lin) = w_a^T J_a,lin - w_b^T J_b,lin, w = R^T S_i^T
         // (over the frames' supports only: the row was zeroed, and is zero elsewhere)
         const Eigen::Vector3d wa = Ra.transpose() * mp.S.row(i).transpose();
-        for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ia)])
-          jac.row(mp.row + i).segment(first, len).noalias() = wa.transpose() * Ja.topRows<3>().middleCols(first, len);
+        if (jacobians)
+          for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ia)])
+            jac.row(mp.row + i).segment(first, len).noalias() = wa.transpose() * Ja.topRows<3>().middleCols(first, len);
         double dr = wa.dot(ca);
         if (has_b) {
           const Eigen::Vector3d wb = Rb.transpose() * mp.S.row(i).transpose();
-          for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
-            jac.row(mp.row + i).segment(first, len).noalias() -=
-                wb.transpose() * J_[mp.ib].topRows<3>().middleCols(first, len);
+          if (jacobians)
+            for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
+              jac.row(mp.row + i).segment(first, len).noalias() -=
+                  wb.transpose() * J_[mp.ib].topRows<3>().middleCols(first, len);
           dr -= wb.dot(cb);
         }
-        if (derivatives == 2) drift(mp.row + i) = dr;
+        if (derive) drift(mp.row + i) = dr;
       }
     }
     if (mp.nr > 0) {
       double c, cp;
       jlog_coefficients(theta.norm(), c, cp);
       const Eigen::Matrix3d Jl = jlog3(theta, c);
-      Jrel.setZero();
-      for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ia)])
-        Jrel.middleCols(first, len) = Ja.bottomRows<3>().middleCols(first, len);
-      if (has_b)
-        for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
-          Jrel.middleCols(first, len).noalias() -= E.transpose() * J_[mp.ib].bottomRows<3>().middleCols(first, len);
-      // (rows zero outside the frames' supports, where J_rel is: written over those only)
-      for (int i = 0; i < mp.nr; ++i) {
-        auto row = jac.row(mp.row + mp.nt + i);
+      if (jacobians) {
+        Jrel.setZero();
         for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ia)])
-          row.segment(first, len).noalias() = Jl.row(mp.rc[i]) * Jrel.middleCols(first, len);
+          Jrel.middleCols(first, len) = Ja.bottomRows<3>().middleCols(first, len);
         if (has_b)
           for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
+            Jrel.middleCols(first, len).noalias() -= E.transpose() * J_[mp.ib].bottomRows<3>().middleCols(first, len);
+        // (rows zero outside the frames' supports, where J_rel is: written over those only)
+        for (int i = 0; i < mp.nr; ++i) {
+          auto row = jac.row(mp.row + mp.nt + i);
+          for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ia)])
             row.segment(first, len).noalias() = Jl.row(mp.rc[i]) * Jrel.middleCols(first, len);
+          if (has_b)
+            for (const auto& [first, len] : spans_[static_cast<size_t>(mp.ib)])
+              row.segment(first, len).noalias() = Jl.row(mp.rc[i]) * Jrel.middleCols(first, len);
+        }
       }
-      if (derivatives == 2) {
+      if (derive) {
         // relative angular acceleration in frame a: alpha_a - E^T alpha_b + w x (E^T omega_b)
         // (J_rel q_dot = omega_a - E^T omega_b, from the frames' velocities)
         Eigen::Vector3d w = velocity(mp.ia).tail<3>();

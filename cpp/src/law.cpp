@@ -112,6 +112,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   }
   nsw.block_factors.assign(bl.size(), GramFactor());
   nsw.factored_blocks = &bl;
+  ws.ap_by_hub = false;
   if (bl.size() == 1 && Ap.rows() > m && !ws.ap_hub.empty() && ws.ap_hubqr.compute(Ap, ws.ap_hub)) {
     // A tall A_p, one block only through the floating base (double support): R of A_p P leg by
     // leg (HubQR), sigma(A_p P) = sigma(A_p). No factorization of A_p itself is left for the
@@ -121,6 +122,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     GramFactor f;
     f.r = &ws.ap_hubqr.R();
     singular_extremes(ws.ap_perm, f, ws.ap_ext[0], smin, smax);
+    ws.ap_by_hub = true;
     return;
   }
   if (bl.size() == 1) {
@@ -155,135 +157,16 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   }
 }
 
-// Weyl's certificate that a matrix near A' is nonsingular under the rank rule:
-// sigma_min >= sigma_min(A') - ||A - A'||_F (the spectral norm is at most the Frobenius norm;
-// 1e-12 relative allows for the rounding of sigma_min(A')), above the rule's threshold `floor`
-// (taken at a Frobenius norm, >= sigma_max). False for a NaN sigma_min(A'): none yet.
-bool weyl_certified(double near_sigma_min, double distance, double floor) {
-  return near_sigma_min * (1.0 - 1e-12) - distance > floor;
-}
-
-// The estimator's q_p_dot (below) block by block where A_p has independent blocks: A_p^T A_p
-// is then block diagonal. A square block that the law's last step certifies nonsingular
-// (Weyl's bound from its block of the same rows and columns, as for a whole square A_p below)
-// solves by LU, a third of the normal equations' work; the others by their normal equations,
-// whose Cholesky pivots are compared, as for the whole, to 1e-8 of the largest diagonal entry
-// of A_p^T A_p. False where a pivot fails (the SVD of the whole A_p decides then).
-bool blocked_normal_equations(EstimatorWork& w, double rtol, Vec& out) {
-  const ColumnBlocks& bl = w.split;
-  w.Abt.resize(bl.size());
-  w.Gb.resize(bl.size());
-  w.Lb.resize(bl.size());
-  w.lub.resize(bl.size());
-  w.by_lu.assign(bl.size(), 0);
-  double scale = 0.0, squares = 0.0;  // (the largest diagonal entry of A_p^T A_p, and its trace)
-  for (size_t b = 0; b < bl.size(); ++b) {
-    // A_b^T: its columns are A_b's rows, contiguous for gram_of_rows
-    const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
-    Mat& At = w.Abt[b];
-    if (At.rows() != mb || At.cols() != rb) At.resize(mb, rb);
-    for (Eigen::Index r = 0; r < rb; ++r)
-      for (Eigen::Index c = 0; c < mb; ++c)
-        At(c, r) = w.Ap(bl.rows[b][static_cast<size_t>(r)], bl.cols[b][static_cast<size_t>(c)]);
-    for (Eigen::Index c = 0; c < mb; ++c) {
-      const double sq = At.row(c).squaredNorm();
-      scale = std::max(scale, sq);
-      squares += sq;
-    }
-  }
-  const LawWorkspace* law = w.near_law;
-  const bool near = law && law->ap_split.rows == bl.rows && law->ap_split.cols == bl.cols &&
-                    law->ap_blocks.size() == bl.size() && law->ap_block_sigma_min.size() == bl.size();
-  const double floor = threshold(std::sqrt(squares), rtol);  // the rule's, at ||A_p||_F >= sigma_max
-  for (size_t b = 0; b < bl.size(); ++b) {
-    const Mat& At = w.Abt[b];
-    const auto rb = At.cols(), mb = static_cast<Eigen::Index>(bl.cols[b].size());
-    if (near && rb == mb && law->ap_blocks[b].rows() == rb && law->ap_blocks[b].cols() == mb &&
-        weyl_certified(law->ap_block_sigma_min[b], (At.topRows(mb) - law->ap_blocks[b].transpose()).norm(), floor)) {
-      w.lub[b].compute(At.topRows(mb));  // (A_b^T's: A_b^-1 by its transposed solve)
-      w.by_lu[b] = 1;
-      continue;
-    }
-    gram_of_rows(At, mb, w.Gb[b]);
-    if (!cholesky(w.Gb[b], 1e-8, w.Lb[b], scale)) return false;
-  }
-  out.resize(w.Ap.cols());
-  // (each block's vectors are heads of buffers of the whole's size: a buffer resized to the
-  // next block's size would be allocated again; and a product would make a temporary of a view)
-  w.vb.resize(w.Aq.size());
-  w.u.resize(w.Ap.cols());
-  for (size_t b = 0; b < bl.size(); ++b) {
-    const Eigen::Index mb = static_cast<Eigen::Index>(bl.cols[b].size());
-    auto vb = w.vb.head(static_cast<Eigen::Index>(bl.rows[b].size()));
-    auto u = w.u.head(mb);
-    vb = w.Aq(indices(bl.rows[b]));
-    if (w.by_lu[b]) {
-      u = vb;
-      w.lub[b].solve_transposed_in_place(u);
-    } else {
-      u.noalias() = w.Abt[b].topRows(mb) * vb;
-      cholesky_solve_in_place(w.Lb[b], u);
-    }
-    out(indices(bl.cols[b])) = -u;
-  }
-  return true;
-}
-
-// q_p_dot of eq. (3) from A_p (already in w.Ap).
+// q_p_dot of eq. (3) from A_p, by the passive stage `lw` made at this A.
 void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vector<int>& active, double rtol,
-                           EstimatorWork& w, Vec& out) {
-  const Eigen::Index m = w.Ap.cols();
-  if (m == 0) {
-    out.resize(0);
-    return;
-  }
+                           LawWorkspace& lw, EstimatorWork& w, Vec& out) {
   w.Aq.setZero(A.rows());
   for (size_t i = 0; i < active.size(); ++i) w.Aq += A.col(active[i]) * qdot_a(static_cast<Eigen::Index>(i));
-  w.split.update(w.Ap);
-  // A square A_p certified nonsingular by the rank rule solves by LU, a third of the normal
-  // equations' work. The certificate is Weyl's bound (weyl_certified) from the law's A_p of
-  // the last step (w.near_law), at the rule's threshold at ||A_p||_F.
-  const LawWorkspace* law = w.near_law;
-  if (law && w.Ap.rows() == m && law->Ap.rows() == m && law->Ap.cols() == m &&
-      weyl_certified(law->ap_sigma_min, (w.Ap - law->Ap).norm(), threshold(w.Ap.norm(), rtol))) {
-    const ColumnBlocks& bl = w.split;
-    if (bl.size() > 1 && bl.square()) {
-      w.blu.compute(w.Ap, bl);
-      out.resize(m);
-      w.blu.solve(w.Aq, out, w.u);
-      out = -out;
-    } else {
-      w.lu.compute(w.Ap);
-      out = -w.Aq;
-      w.lu.solve_in_place(out);
-    }
-    return;
-  }
-  // Where A_p is well conditioned (no Cholesky pivot of A_p^T A_p below 1e-8 of the largest,
-  // so cond(A_p) < 1e4 and the normal equations lose at most 1e-8 relative), the normal
-  // equations, which cost a fraction of an SVD; else A_p^+ by the rank rule.
-  if (w.split.size() > 1 && blocked_normal_equations(w, rtol, out)) return;
-  // One block only through a floating base: the least squares leg by leg (HubQR), where A_p's
-  // full column rank is certified under the rule at ||A_p||_F >= sigma_max: by Weyl's bound
-  // from the law's A_p of the last step (as for a square A_p above), else by HubQR's own.
-  if (!w.hub.empty() && w.split.size() == 1 && w.hubqr.compute(w.Ap, w.hub)) {
-    const double floor = threshold(w.Ap.norm(), rtol);
-    const bool near = law && law->Ap.rows() == w.Ap.rows() && law->Ap.cols() == m &&
-                      weyl_certified(law->ap_sigma_min, (w.Ap - law->Ap).norm(), floor);
-    if (near || w.hubqr.lower_bound() > floor) {
-      w.hubqr.solve(w.Aq, out);
-      out = -out;
-      return;
-    }
-  }
-  gram(w.Ap, w.G);
-  if (cholesky(w.G, 1e-8, w.L)) {
-    out.noalias() = w.Ap.transpose() * w.Aq;
-    cholesky_solve_in_place(w.L, out);
+  if (passive_solve(lw, rtol, w.Aq, out)) {
     out = -out;
     return;
   }
-  thin_svd(w.Ap, rtol, nullptr, w.svd, w.aps);
+  thin_svd(lw.Ap, rtol, nullptr, w.svd, w.aps);
   w.u.noalias() = w.aps.U.transpose() * w.Aq;
   w.u.array() /= w.aps.s.array();
   out.noalias() = -(w.aps.V * w.u);
@@ -291,21 +174,29 @@ void passive_velocity_from(const MatRef& A, const VecRef& qdot_a, const std::vec
 
 }  // namespace
 
-void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
+void estimator_step(const MatRef& A, const VecRef& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     EstimatorWork& w, Vec& step, Vec& qdot_p) {
-  passive_columns(A, passive, w.Ap);
+  LawWorkspace* lw = w.staged;
+  if (!lw) {
+    passive_stage(A, passive, w.hub, w.own);
+    lw = &w.own;
+  }
   if (correct) {
     w.kwphi.noalias() = Kw * phi;
-    step.noalias() = w.Ap.transpose() * w.kwphi;
+    step.noalias() = lw->Ap.transpose() * w.kwphi;
     step *= -dt;
   } else {
     step.setZero(static_cast<Eigen::Index>(passive.size()));
   }
-  passive_velocity_from(A, qdot_a, active, rtol, w, qdot_p);
+  if (passive.empty()) {
+    qdot_p.resize(0);
+    return;
+  }
+  passive_velocity_from(A, qdot_a, active, rtol, *lw, w, qdot_p);
 }
 
-void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
+void estimator_step(const MatRef& A, const VecRef& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     Vec& step, Vec& qdot_p) {
   EstimatorWork w;
@@ -324,25 +215,78 @@ void jump_monitor(double& monitor, bool& jumped, const Vec& step, double dt, dou
     jumped = false;  // converged: the feedback has stopped moving the estimate, and the loops close
 }
 
-void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
-                  const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
-                  const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out) {
-  const Eigen::Index N = qdot.size();
-  // The Assumption 1 margin sigma_min(A_p) first: its SVD also certifies the null space's
-  // passive route (null_space_only).
-  passive_columns(A, law.passive, ws.Ap);
+void passive_stage(const MatRef& A, const std::vector<int>& passive, const std::vector<int>& hub, LawWorkspace& ws) {
+  passive_columns(A, passive, ws.Ap);
   const Eigen::Index m = ws.Ap.cols();
   ws.nsw.factored_of = nullptr;  // (an earlier step's factorizations are never taken for this one's)
   ws.nsw.factored_blocks = nullptr;
-  positions(law.hub, law.passive, ws.ap_hub);  // the hub's columns among A_p's (all passive, or none)
-  PassiveSplit split{&law.active, &law.passive, std::numeric_limits<double>::infinity(), 0.0, &ws.Ap,
-                     &ws.ap_split, &ws.a_split, law.hub.empty() ? nullptr : &law.hub};
+  ws.ap_by_hub = false;
+  positions(hub, passive, ws.ap_hub);  // the hub's columns among A_p's (all passive, or none)
+  double smin = std::numeric_limits<double>::quiet_NaN(), smax = 0.0;
   if (m > 0 && ws.Ap.rows() < m) {
-    split.sigma_min = 0.0;
+    smin = 0.0;
+    ws.nsw.block_factors.clear();
   } else if (m > 0) {
-    passive_extremes(ws.Ap, ws, split.sigma_min, split.sigma_max);
+    passive_extremes(ws.Ap, ws, smin, smax);
   }
-  ws.ap_sigma_min = m > 0 ? split.sigma_min : std::numeric_limits<double>::quiet_NaN();
+  ws.ap_sigma_min = smin;
+  ws.ap_sigma_max = smax;
+}
+
+bool passive_solve(LawWorkspace& ws, double rtol, const VecRef& y, Vec& x) {
+  const Mat& Ap = ws.Ap;
+  const Eigen::Index m = Ap.cols();
+  x.resize(m);
+  if (m == 0) return true;
+  if (!(ws.ap_sigma_min > threshold(Ap.norm(), rtol))) return false;
+  if (ws.ap_by_hub) {
+    ws.ap_hubqr.solve(y, x);
+    return true;
+  }
+  const NullSpaceWork& nsw = ws.nsw;
+  const ColumnBlocks& bl = ws.ap_split;
+  if (bl.size() == 0 || nsw.block_factors.size() != bl.size()) return false;
+  // B x = v by B's factor (B r_b x m_b, r_b >= m_b, of full column rank): v = Q^T v, then R^-1
+  // on its head (a QR), or the LU's solve (square)
+  auto solve = [](const GramFactor& f, auto& v, auto& u) {
+    if (f.lu) {
+      u = v;
+      f.lu->solve_in_place(u);
+      return true;
+    }
+    if (!f.qr) return false;
+    f.qr->apply_qt(v);
+    u = v.head(u.size());
+    triangular_solve(f.qr->matrix(), Triangle::kUpper, u);
+    return true;
+  };
+  if (bl.size() == 1) {  // (one block: the whole A_p factored, its zero rows included)
+    ws.ap_y = y;
+    return solve(nsw.block_factors[0], ws.ap_y, x);
+  }
+  ws.ap_y.resize(y.size());
+  ws.ap_x.resize(m);
+  for (size_t b = 0; b < bl.size(); ++b) {  // (the rows of no block read no passive joint)
+    auto v = ws.ap_y.head(static_cast<Eigen::Index>(bl.rows[b].size()));
+    auto u = ws.ap_x.head(static_cast<Eigen::Index>(bl.cols[b].size()));
+    v = y(indices(bl.rows[b]));
+    if (!solve(nsw.block_factors[b], v, u)) return false;
+    x(indices(bl.cols[b])) = u;
+  }
+  return true;
+}
+
+void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
+                  const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
+                  const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out,
+                  bool staged) {
+  const Eigen::Index N = qdot.size();
+  // The Assumption 1 margin sigma_min(A_p) first: its factorizations also serve the null
+  // space's routes (null_space_only).
+  if (!staged) passive_stage(A, law.passive, law.hub, ws);
+  const Eigen::Index m = ws.Ap.cols();
+  PassiveSplit split{&law.active, &law.passive, m > 0 ? ws.ap_sigma_min : std::numeric_limits<double>::infinity(),
+                     ws.ap_sigma_max, &ws.Ap, &ws.ap_split, &ws.a_split, law.hub.empty() ? nullptr : &law.hub};
   null_space_only(A, N, law.rtol, ws.nsw, ws.ns, &split);
   const NullSpace& ns = ws.ns;
   const Eigen::Index d = ns.Z.cols();

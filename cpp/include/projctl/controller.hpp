@@ -138,13 +138,15 @@ class Controller {
   LawWorkspace work_;
   EstimatorWork est_work_;
   // buffers of a step, kept so that a warm step allocates less
-  Vec zero_, phi_, unused_, step_, qdot_p_, val_, drift_, vd_, ad_;
-  Mat A_, jac_;
+  Vec zero_, unused_, step_, qdot_p_, val_, drift_, vd_, ad_;
+  Mat jac_;
   Mat contact_Bc_;  // A^+'s columns of the contacts' rows (ContactSet::update_projected)
   Vec contact_qddp_;
 
   void check_target(const Target& target, const Vec& xd) const;
-  void law_at(StepResult& out);  // the full pass at out.q, out.qdot and the law toward out.x_d, vd_, ad_
+  // the pass at out.q (its kinematics half too, or only its motion half after Controller::step
+  // made the kinematics), out.qdot and the law toward out.x_d, vd_, ad_
+  void law_at(StepResult& out, bool kinematics);
 };
 
 /// What one control step hands its caller: the step's values (the estimate, the task, the

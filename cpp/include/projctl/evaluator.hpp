@@ -74,10 +74,20 @@ class Evaluator {
   /// nonLinearEffects: half the cost of computeAllTerms, which also computes what a step does
   /// not read.
   void pass(const Vec& q, const Vec& v, int frames, Mode mode);
+  /// The first half of a Mode::Dynamics pass, at q: crba (M, the joints' placements and their
+  /// WORLD Jacobians), the frames' placements and LOCAL Jacobians, J_com. frame_maps with
+  /// derivatives 1 may read it; motion completes it.
+  void kinematics(const Vec& q, int frames);
+  /// The second half, at the last kinematics' q and the velocity v: nonLinearEffects, the
+  /// frames' LOCAL accelerations at zero joint acceleration, a_com, and with `gravity` g.
+  void motion(const Vec& v, int frames, bool gravity);
   /// The first `maps` frame maps (`rows` rows) from the last pass; derivatives 0: values,
   /// 1: and Jacobians, 2: and drifts (the pass must have been that deep).
   void frame_maps(int maps, int rows, const Vec& qdot, int derivatives, Vec& values, Mat& jacobian,
                   Vec& drift) const;
+  /// The drifts of the first `maps` frame maps alone (a Mode::Dynamics pass, or kinematics then
+  /// motion): what frame_maps with derivatives 2 adds to its values and Jacobians.
+  void frame_drifts(int maps, int rows, const Vec& qdot, Vec& drift) const;
 
   /// The symmetric mass matrix of the last Mode::Dynamics pass, nle and (Mode::All) g.
   const Mat& mass_matrix() const { return M_; }
@@ -114,6 +124,12 @@ class Evaluator {
   bool mimic_ = false;  // a mimic joint: Pinocchio adds into its mimicked column (see pass)
   bool com_ = false;    // a centre-of-mass map: the pass also computes c, J_com and a_com
   Eigen::Vector3d com_drift_ = Eigen::Vector3d::Zero();
+
+  mutable Vec val_scratch_;  // map_terms' values where the caller takes the drifts only
+  mutable Mat jac_scratch_;  // (never written)
+
+  void place_frames(int frames, bool jacobians);
+  void map_terms(int maps, int rows, const Vec& qdot, Vec* values, Mat* jacobian, Vec* drifts) const;
 };
 
 /// log3(E) = theta u [rad] for a rotation E, |theta| <= pi (the rotation vector of a frame map). A

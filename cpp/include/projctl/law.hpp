@@ -124,6 +124,9 @@ struct LawWorkspace {
   std::vector<int> ap_hub;
   HubQR ap_hubqr;
   Mat ap_perm;
+  bool ap_by_hub = false;  // whether this step's margin factored A_p by ap_hubqr
+  double ap_sigma_max = 0.0;  // a lower bound on sigma_max(A_p) (see singular_extremes)
+  Vec ap_y, ap_x;  // passive_solve's buffers
 };
 
 /// What a law reads at one step: the dynamics M, h = C q_dot + g and g (N); the constraint
@@ -162,23 +165,17 @@ struct Law {
   void (*torque)(const LawInputs& in, const LawParams& params, LawWorkspace& ws, Vec& qdd, Vec& tau);
 };
 
-/// The buffers of the estimator's step, and what may certify its A_p nonsingular: the law's
-/// workspace of the last step (`near_law`, set by the caller): its A_p with its sigma_min, and
-/// its blocks of A_p with theirs (none, or a NaN sigma_min, certifies nothing).
+/// The buffers of the estimator's step. A_p's margin and factorizations come from a law's
+/// passive stage (passive_stage): the caller's (`staged`: a Controller's, at the same A, which
+/// the law then takes), or else the step's own (`own`, with the hub `hub`: coordinates of A, as
+/// LawParams::hub).
 struct EstimatorWork {
-  Mat Ap, G, L;
-  Vec Aq, kwphi, u, vb;
-  ColumnBlocks split;              // A_p's independent blocks (the legs)
-  std::vector<Mat> Abt, Gb, Lb;    // their A_p transposed (see gram_of_rows), normal matrices, Cholesky factors
-  std::vector<SmallLU> lub;        // the square blocks certified nonsingular
-  std::vector<char> by_lu;         // which blocks those are
-  const LawWorkspace* near_law = nullptr;
+  Vec Aq, kwphi, u;
   SvdWork svd;
   ThinSvd aps;
-  SmallLU lu;   // a square A_p certified nonsingular
-  BlockLU blu;  // the same by blocks
-  std::vector<int> hub;  // A_p's columns of a floating base (set by the caller), or none
-  HubQR hubqr;           // A_p through them
+  std::vector<int> hub;
+  LawWorkspace* staged = nullptr;
+  LawWorkspace own;
 };
 
 /// The tangential torque of a law and its minimum-norm allocation, from one factorization of
@@ -190,15 +187,30 @@ LawResult control_step(const MatRef& M, const VecRef& h, const VecRef& g, const 
 /// The same into `out`, warm-started from and buffered in `ws`.
 void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRef& A, const VecRef& Adot,
                   const VecRef& qdot, const MatRef& L, const VecRef& Ldot, const VecRef& x, const VecRef& xd,
-                  const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out);
+                  const VecRef& vd, const VecRef& ad, const LawParams& law, LawWorkspace& ws, LawResult& out,
+                  bool staged = false);
+
+/// The first stage of control_step, on its own: A_p = A[:, passive] (ws.Ap), the Assumption 1
+/// margin sigma_min(A_p) (ws.ap_sigma_min; NaN without passive joints) and a bound on
+/// sigma_max, with the factorizations the margin solves with: an LU where A_p is square, a QR
+/// where it is tall, one per block where A_p has independent blocks (the legs), or a HubQR
+/// through the hub (coordinates of A, all passive: a floating base's). control_step with
+/// `staged` takes them as they are: the estimator's least squares (passive_solve) and the null
+/// space's routes share one factorization of A_p per step.
+void passive_stage(const MatRef& A, const std::vector<int>& passive, const std::vector<int>& hub, LawWorkspace& ws);
+/// x = A_p^+ y by passive_stage's factorizations, where its margin puts sigma_min(A_p) above
+/// the rank rule's threshold at ||A_p||_F >= sigma_max: A_p then has full column rank, and
+/// A_p^+ y is its least-squares solution, R^-1 Q^T y (by blocks, the union of theirs). False
+/// where the margin does not certify that (the caller decides by the SVD).
+bool passive_solve(LawWorkspace& ws, double rtol, const VecRef& y, Vec& x);
 
 /// Eq. (28) at one sample: the feedback step -dt A_p^T K_w phi (when `correct`) and the
 /// feedforward q_p_dot = -A_p^+ A_a q_a_dot of eq. (3) (least squares when r > m).
-void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
+void estimator_step(const MatRef& A, const VecRef& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     Vec& step, Vec& qdot_p);
 /// The same with the buffers of `work`.
-void estimator_step(const Mat& A, const Vec& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
+void estimator_step(const MatRef& A, const VecRef& phi, const Mat& Kw, double dt, const VecRef& qdot_a,
                     const std::vector<int>& active, const std::vector<int>& passive, bool correct, double rtol,
                     EstimatorWork& work, Vec& step, Vec& qdot_p);
 

@@ -6,7 +6,7 @@ Median and spread (interquartile range) over repeated runs of:
   law and allocation, on "aghili-slider";
 * the bare Pinocchio evaluation of the same quantities (the floor any implementation on
   Pinocchio pays): the Pinocchio calls alone, through the Python bindings and made in C++
-  (the compiled core's two passes, timed in a C++ loop);
+  (the compiled core's pass, timed in a C++ loop);
 * the reference implementation (:mod:`projctl.testing.reference`, a pinv per formula), in the
   same run;
 * one constrained forward-dynamics evaluation (the plant's right-hand side);
@@ -99,26 +99,19 @@ def bare_pinocchio(mech) -> Callable[[np.ndarray, np.ndarray], None]:
     """The Pinocchio calls of one ``update`` and the reads of their results, nothing else:
     the floor any implementation on Pinocchio pays for the same quantities.
 
-    The estimator's pass (placements and Jacobians of the closure frames at the estimate),
-    then the full pass (M, C q_dot + g, g, and the placements, Jacobians and accelerations
-    of the closure and task frames).
+    One pass at the estimate (the estimator reads the closures' maps from it, the law
+    everything): M, C q_dot + g, g, and the placements, Jacobians and accelerations of the
+    closure and task frames.
     """
     model, data = mech.model, mech.model.createData()
-    closure_frames, frames = [], []
+    frames = []
     for c in list(mech.closures) + [t for t in mech.tasks.values() if isinstance(t, FrameTask)]:
         for name in (c.frame_a, c.frame_b):
             if name is not None and model.getFrameId(name) not in frames:
                 frames.append(model.getFrameId(name))
-        if c in mech.closures:
-            closure_frames = list(frames)
 
     def run(q, qdot):
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
         # The reads are part of the floor: a Python implementation must fetch the results.
-        for f in closure_frames:
-            _ = data.oMf[f].homogeneous
-            pin.getFrameJacobian(model, data, f, _LOCAL)
         pin.computeAllTerms(model, data, q, qdot)
         pin.updateFramePlacements(model, data)
         _ = (data.M, data.nle, data.g)

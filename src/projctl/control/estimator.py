@@ -250,9 +250,11 @@ class PassiveJointEstimator:
     def update(self, t: float, q_a: np.ndarray, qdot_a: np.ndarray) -> EstimatorOutput:
         r"""Advance the estimate to time t [s] with the readings q_a, q_a_dot.
 
-        One Euler step of (28), as predictor then corrector: the feedforward Q q_a_dot of
-        the previous sample carries qhat_p over the period, then the feedback
-        -A_p^T K_w phi is evaluated at the new reading. One kinematics pass per step.
+        One explicit Euler step of (28). The estimate at this sample is the last state carried
+        over the period by its feedforward Q q_a_dot, with the new reading q_a: the returned q,
+        its velocity (Q q_a_dot at q) and phi(q) are all at that point, where a controller
+        evaluates its law. The feedback -A_p^T K_w phi(q), evaluated there, moves the state
+        (``qhat``) for the next sample. One kinematics pass per step.
         """
         mech = self.mechanism
         dt, correct, state = self.timing(t)
@@ -269,13 +271,14 @@ class PassiveJointEstimator:
         phi, A = mech.constraints(q)
         step, qdot_p = _core.estimator_step(A, phi, self.K_w, dt, qdot_a, mech.active.tolist(), mech.passive.tolist(),
                                             bool(correct), mech.rtol)
-        q[mech.passive] += step
+        qnext = q.copy()
+        qnext[mech.passive] += step
         # What moved the estimate beyond the motion's prediction: the feedback (or the assembly).
-        monitor, jumped = _core.jump_monitor(state.monitor, bool(state.jumped), q[mech.passive] - predicted, dt,
+        monitor, jumped = _core.jump_monitor(state.monitor, bool(state.jumped), qnext[mech.passive] - predicted, dt,
                                             self.params.jump_threshold, self.params.jump_time,
                                             float(np.linalg.norm(phi)))
-        self.accept(t, EstimatorState(q, qdot_p, monitor, jumped))
+        self.accept(t, EstimatorState(qnext, qdot_p, monitor, jumped))
         qdot = np.empty(mech.N)
         qdot[mech.active] = qdot_a
         qdot[mech.passive] = qdot_p
-        return EstimatorOutput(q.copy(), qdot, phi)
+        return EstimatorOutput(q, qdot, phi)
