@@ -126,21 +126,6 @@ def test_triangular_solve_against_scipy(n, which):
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("n", [1, 3, 4, 5, 8, 9, 16, 18, 21])
-def test_gram_of_rows_against_numpy(n):
-    """G = T T^T over T's first n rows (the rows past n left out), against numpy; fewer rows
-    than n is refused."""
-    rng = np.random.default_rng(n)
-    for m in (1, 7, 18):
-        for extra in (0, 5):
-            T = rng.standard_normal((n + extra, m))
-            head = T[:n]
-            np.testing.assert_allclose(_core.testing.gram_of_rows(np.asfortranarray(T), n), head @ head.T, rtol=1e-13,
-                                       atol=1e-13)
-    with pytest.raises(ValueError, match="at least n rows"):
-        _core.testing.gram_of_rows(np.zeros((n - 1, 3), order="F"), n)
-
-
 def test_rotation_log_is_pinocchios_log3():
     """The frame maps' rotation vector against Pinocchio's log3 (and against the exponential's
     own argument) from 1e-9 rad to pi: the small-angle series, atan2 below pi / 2, and
@@ -326,19 +311,16 @@ def _tall_hub_case(rng, free_row: bool = False) -> tuple[np.ndarray, list[int]]:
 @pytest.mark.parametrize("free_row", [False, True])
 def test_hub_qr_is_a_qr_of_the_permuted_matrix(free_row):
     """HubQR, leg by leg: R is upper triangular with R^T R = (B P)^T (B P) for its column
-    order P, its least squares equal numpy's lstsq, and its bound is below LAPACK's
-    sigma_min(B)."""
+    order P, and its least squares equal numpy's lstsq."""
     rng = np.random.default_rng(7 + free_row)
     B, hub = _tall_hub_case(rng, free_row)
     y = rng.standard_normal(B.shape[0])
-    R, order, x, lower = _core.testing.hub_qr(B, hub, y)
+    R, order, x = _core.testing.hub_qr(B, hub, y)
     assert sorted(order) == list(range(B.shape[1])) and order[-3:] == hub
     np.testing.assert_array_equal(np.tril(R, -1), 0.0)
     Bp = B[:, order]
     np.testing.assert_allclose(R.T @ R, Bp.T @ Bp, atol=1e-12 * np.linalg.norm(B) ** 2)
     np.testing.assert_allclose(x, np.linalg.lstsq(B, y, rcond=None)[0], atol=1e-12)
-    smin = np.linalg.svd(B, compute_uv=False)[-1]
-    assert 0.0 < lower <= smin
     # a leg with more joints than rows (three more joints in the first leg's rows): not the form
     leg = np.flatnonzero(B[:, [c for c in range(B.shape[1]) if c not in hub][0]])
     extra = np.zeros((B.shape[0], 3))

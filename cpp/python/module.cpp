@@ -321,14 +321,12 @@ NB_MODULE(_core, m) {
   t.def(
       "hub_qr",
       [](const Mat& B, const Ints& hub, const Vec& y) {
-        // (R, its column order, argmin ||B x - y||, the lower bound on sigma_min(B)), or None
-        // where B does not have the form
+        // (R, its column order, argmin ||B x - y||), or None where B does not have the form
         projctl::HubQR f;
         if (!f.compute(B, hub)) return nb::object(nb::none());
         Vec x;
         f.solve(y, x);
-        const double lower = f.lower_bound();
-        return nb::object(nb::make_tuple(RowMat(f.R()), f.order(), x, lower));
+        return nb::object(nb::make_tuple(RowMat(f.R()), f.order(), x));
       },
       "B"_a, "hub"_a, "y"_a);
   nb::class_<projctl::ExtremesState>(t, "Extremes")
@@ -371,15 +369,6 @@ NB_MODULE(_core, m) {
         return B;
       },
       "T"_a, "which"_a, "B"_a);
-  t.def(
-      "gram_of_rows",
-      [](const Mat& T, Eigen::Index n) {
-        if (n < 0) throw std::invalid_argument("n: at least 0");
-        Mat G;
-        projctl::gram_of_rows(T, n, G);
-        return G;
-      },
-      "T"_a, "n"_a, "G = T[:n] T[:n]^T, the estimator's Gram matrix of a leg gathered transposed");
   t.def(
       "rotation_log",
       [](const Eigen::Matrix3d& E) { return Eigen::Vector3d(projctl::rotation_log(E)); },

@@ -105,14 +105,12 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   NullSpaceWork& nsw = ws.nsw;
   if (ws.ap_split.update(Ap)) {  // other blocks: their states do not apply
     ws.ap_ext.assign(bl.size(), ExtremesState());
-    ws.ap_block_sigma_min.resize(bl.size());
     ws.ap_blocks.resize(bl.size());
     nsw.block_lus.resize(bl.size());
     nsw.block_qrs.resize(bl.size());
   }
   nsw.block_factors.assign(bl.size(), GramFactor());
   nsw.factored_blocks = &bl;
-  ws.ap_by_hub = false;
   if (bl.size() == 1 && Ap.rows() > m && !ws.ap_hub.empty() && ws.ap_hubqr.compute(Ap, ws.ap_hub)) {
     // A tall A_p, one block only through the floating base (double support): R of A_p P leg by
     // leg (HubQR), sigma(A_p P) = sigma(A_p). No factorization of A_p itself is left for the
@@ -139,7 +137,6 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
   }
   smin = std::numeric_limits<double>::infinity();
   smax = 0.0;
-  ws.ap_block_sigma_min.assign(bl.size(), std::numeric_limits<double>::quiet_NaN());
   for (size_t b = 0; b < bl.size(); ++b) {
     const auto rb = static_cast<Eigen::Index>(bl.rows[b].size()), mb = static_cast<Eigen::Index>(bl.cols[b].size());
     if (rb < mb) smin = 0.0;  // fewer rows than columns (or a zero column): rank deficient
@@ -150,10 +147,7 @@ void passive_extremes(const Mat& Ap, LawWorkspace& ws, double& smin, double& sma
     double lo = 0.0, hi = 0.0;
     singular_extremes(ws.ap_blocks[b], f, ws.ap_ext[b], lo, hi);
     smax = std::max(smax, hi);
-    if (rb >= mb) {
-      ws.ap_block_sigma_min[b] = lo;
-      smin = std::min(smin, lo);
-    }
+    if (rb >= mb) smin = std::min(smin, lo);
   }
 }
 

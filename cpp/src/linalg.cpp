@@ -802,24 +802,6 @@ void HubQR::solve(const VecRef& y, Vec& x) {
   }
 }
 
-double HubQR::lower_bound() {
-  const Eigen::Index h = static_cast<Eigen::Index>(key_.size());
-  double rb_inv = 0.0, t = 0.0;
-  Ris_.resize(qrs_.size());
-  for (size_t b = 0; b < qrs_.size(); ++b) {
-    const auto mb = static_cast<Eigen::Index>(cols_[b].size());
-    if (mb == 0) continue;
-    const double lo = inverse_bound(qrs_[b].matrix(), mb, Ris_[b]);
-    if (!(lo > 0.0)) return 0.0;
-    rb_inv = std::max(rb_inv, 1.0 / lo);
-    t += T_[b].topRows(mb).squaredNorm();
-  }
-  const double lc = inverse_bound(cqr_.matrix(), h, Ri_);
-  if (!(lc > 0.0)) return 0.0;
-  const double bound = 1.0 / (rb_inv + 1.0 / lc + rb_inv * std::sqrt(t) / lc);
-  return std::isfinite(bound) ? bound : 0.0;
-}
-
 GramFactor factor_gram(const MatRef& B, SmallLU& lu, SmallQR& qr) {
   GramFactor f;
   if (B.rows() == B.cols()) {
@@ -1582,27 +1564,17 @@ void SmallLU::factor() {
 }
 
 // (A plain loop: faster than Eigen's LLT below about 20 x 20, the sizes of a control step.)
-bool cholesky(const Mat& S, double rel, Mat& L, double scale) {
+bool cholesky(const Mat& S, double rel, Mat& L) {
   L = S.triangularView<Eigen::Lower>();
-  return cholesky_factor(L.data(), L.rows(), rel * scale);
+  return cholesky_factor(L.data(), L.rows(), rel * (S.rows() ? S.diagonal().maxCoeff() : 0.0));
 }
 
 
 // (Eigen's products: the hand-written tiles they replaced gained 1.00-1.07x on the whole
 // update, docs/performance.md)
-void gram_of_rows(const Mat& T, Eigen::Index n, Mat& G) {
-  if (T.rows() < n) throw std::invalid_argument("gram_of_rows: T needs at least n rows");
-  G.resize(n, n);
-  G.noalias() = T.topRows(n) * T.topRows(n).transpose();
-}
-
 void gram(const MatRef& B, Mat& G) {
   G.resize(B.cols(), B.cols());
   G.noalias() = B.transpose() * B;
-}
-
-bool cholesky(const Mat& S, double rel, Mat& L) {
-  return cholesky(S, rel, L, S.rows() ? S.diagonal().maxCoeff() : 0.0);
 }
 
 namespace {

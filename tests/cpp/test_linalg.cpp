@@ -59,9 +59,6 @@ int main() {
     f.solve(y, x);
     const Vec want = (B.transpose() * B).ldlt().solve(B.transpose() * y);
     CHECK((x - want).norm() <= 1e-9 * want.norm());
-    const Eigen::JacobiSVD<Mat> svd(B);
-    const double lower = f.lower_bound();
-    CHECK(lower > 0.0 && lower <= svd.singularValues()(m - 1) * (1.0 + 1e-12));
     // the null space through the hub of [B^T's first rows]: a wide A whose legs share the hub
     NullSpaceWork work;
     NullSpace ns;

@@ -116,7 +116,6 @@ struct LawWorkspace {
   // routes take)
   ColumnBlocks ap_split, a_split;  // (a_split: A's blocks, for the null space's QR route)
   std::vector<Mat> ap_blocks;
-  std::vector<double> ap_block_sigma_min;  // each block's certified sigma_min (NaN: none)
   std::vector<ExtremesState> ap_ext;
   double ap_sigma_min = std::numeric_limits<double>::quiet_NaN();  // sigma_min(Ap) (NaN: none yet)
   // A_p through the hub (a floating base's coordinates among A_p's columns): its HubQR, and

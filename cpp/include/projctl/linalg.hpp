@@ -286,9 +286,6 @@ class HubQR {
   /// x = argmin ||B x - y|| (x in B's column order): x_H = R_C^-1 (Q_C^T c)_H from the rows C,
   /// then each leg's x_b = R_b^-1 (beta_T - T_b x_H), beta = Q_b^T y_b.
   void solve(const VecRef& y, Vec& x);
-  /// A lower bound on sigma_min(B): 1 / ||R^-1|| with R^-1 = [[R_B^-1, -R_B^-1 T R_C^-1],
-  /// [0, R_C^-1]], each block's norm bounded by its Frobenius norm; 0 where a pivot is zero.
-  double lower_bound();
 
  private:
   bool valid_ = false;
@@ -298,8 +295,7 @@ class HubQR {
   std::vector<SmallQR> qrs_;
   std::vector<Mat> T_;                  // [T_b; C_b]
   SmallQR cqr_;
-  Mat Brest_, C_, R_, Ri_;
-  std::vector<Mat> Ris_;
+  Mat Brest_, C_, R_;
   std::vector<char> seen_;
   std::vector<Vec> betas_;
   Vec gamma_, xh_, xb_;
@@ -474,17 +470,10 @@ void pinv_columns(NullSpaceWork& work, const NullSpace& ns, Eigen::Index r, cons
 
 /// G = B^T B (Eigen's product).
 void gram(const MatRef& B, Mat& G);
-/// G = T T^T for the first n rows of T: B^T B for B = T^T, from B's rows held as T's
-/// contiguous columns (a block gathered transposed, as the estimator's legs are). T needs at
-/// least n rows.
-void gram_of_rows(const Mat& T, Eigen::Index n, Mat& G);
 
 /// Lower Cholesky factor L of a symmetric S (its lower triangle read); false when a squared pivot falls below
 /// rel times the largest diagonal entry (S singular or nearly so at that scale).
 bool cholesky(const Mat& S, double rel, Mat& L);
-/// The same with the pivots compared to rel times `scale` (a block of a larger matrix, whose
-/// largest diagonal entry is `scale`).
-bool cholesky(const Mat& S, double rel, Mat& L, double scale);
 /// B <- (L L^T)^-1 B, in place.
 template <class Derived>
 void cholesky_solve_in_place(const Mat& L, Eigen::MatrixBase<Derived>& B) {
