@@ -779,3 +779,19 @@ def test_the_spatial_robot_shifts_its_weight_on_mujoco_within_the_targets(tmp_pa
     metrics = _mujoco_weight_shift(folder, tmp_path / "shift")
     weight = pin.computeTotalMass(load_robot(folder).model) * G
     assert metrics["least_normal_force_N"] >= 0.075 * weight - 1e-6
+
+
+def test_the_legged_benchmark_stands_the_builtins_and_names_what_it_leaves_out(tmp_path):
+    """`projctl bench`'s legged rows: the built-in biped and the two-leg test robot always,
+    each standing on its two feet at a state that the closures hold; a shared robot that is
+    absent is named with the reason, not timed silently."""
+    from projctl.apps.bench import SHARED_LEGGED, legged_robots
+    from projctl.apps.motions import default_motion
+
+    mechs, skipped = legged_robots(str(tmp_path / "absent"))
+    assert [m.name for m in mechs] == ["biped", "two-leg"]
+    assert set(skipped) == set(SHARED_LEGGED) and all(why.startswith("no folder") for why in skipped.values())
+    for mech in mechs:
+        assert len(mech.contacts) == 2
+        _, _, q0, _ = default_motion(mech)
+        assert np.linalg.norm(mech.phi(q0)) < 1e-9

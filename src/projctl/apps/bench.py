@@ -13,6 +13,9 @@ Median and spread (interquartile range) over repeated runs of:
 * the paper experiment, 3 s at 1 kHz with the RK4 plant: wall time, real-time factor, with the
   built-in sinusoid, a user's Python callable and a spline through waypoints;
 * scale: every built-in and a family of generated k-leg mechanisms of growing N and r;
+* legged: each robot standing on a floating base (the built-in biped, the two-leg test robot,
+  and the shared digit_like_2legs_6D and disney_robot where ../shared has them), its ``update``
+  against the same floor;
 * tail latency: 10^5 consecutive ``update`` calls on the paper's path, from Python with the garbage
   collector on and off and from C++, each beside fixed arithmetic timed the same way for as long;
 * memory over a 60 s simulation: traced Python allocations sampled every simulated second on
@@ -527,6 +530,74 @@ def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> tuple[flo
         return float(np.median(times)), float(np.median(ratios))
 
 
+#: The shared robots that stand on their feet, with the frames they stand on (their files
+#: have no ``contacts:``; docs/legged.md names the same feet).
+SHARED_LEGGED = {"digit_like_2legs_6D": "foot,foot_left", "disney_robot": "right_foot,left_foot"}
+
+
+def legged_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
+    """The robots standing on a floating base: the built-in biped, the two-leg test robot
+    (:mod:`projctl.testing.robots`) and, where ``folder`` has them, the shared robots of
+    :data:`SHARED_LEGGED` on their feet; why any is left out."""
+    import tempfile
+
+    from ..errors import ProjctlError
+    from ..model.files import load_robot
+    from ..model.legged import flat_feet
+    from ..testing.robots import two_leg_robot
+
+    mechs = [mechanisms.load("biped")]
+    skipped: dict[str, str] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        mechs.append(load_robot(two_leg_robot(os.path.join(tmp, "two-leg")), name="two-leg"))
+    for name, feet in SHARED_LEGGED.items():
+        path = os.path.join(folder, name)
+        if not os.path.isdir(path):
+            skipped[name] = f"no folder {path}"
+            continue
+        try:
+            mechs.append(load_robot(path, floating=True, contacts=flat_feet(feet)))
+        except (ProjctlError, ValueError) as exc:
+            skipped[name] = " ".join(str(exc).split())[:160]
+    return mechs, skipped
+
+
+def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[dict], dict[str, str]]:
+    """Each legged robot standing in double support on its sway (docs/legged.md): the Python
+    ``update`` from its home state against the floor (:func:`bindings_floor`), paired, and the
+    median of each [us]."""
+    from .motions import sway
+
+    quiet = logging.getLogger("projctl")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)  # (a shared leg's home near singular is said at load, not per step)
+    rows: list[dict] = []
+    try:
+        mechs, skipped = legged_robots(folder)
+        for mech in mechs:
+            _, _, q0, _ = default_motion(mech)
+            ctrl = TrackingController(mech, sway(mech), 480, 45)
+            ctrl.reset(q0[mech.active], q0[mech.passive])
+            qa, va = q0[mech.active].copy(), np.zeros(mech.n)
+            clock = {"k": 0}
+
+            def step(ctrl=ctrl, qa=qa, va=va, clock=clock):
+                clock["k"] += 1
+                return ctrl.update(1e-3 * clock["k"], qa, va)
+
+            for _ in range(100):  # warm: the estimator settled, the kernels' warm starts made
+                step()
+            floor = partial(bindings_floor(mech), q0, np.zeros(mech.N))
+            pair = paired(step, floor, 3 * repeats)
+            rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
+                         "contacts": len(mech.contacts), "update_us": pair["a_median_us"],
+                         "floor_us": pair["b_median_us"], "update_over_floor": pair["ratio_median"],
+                         "update_over_floor_iqr": pair["ratio_iqr"]})
+    finally:
+        quiet.setLevel(level)
+    return rows, skipped
+
+
 def memory_benchmark(duration: float = 60.0) -> dict:
     """Traced memory sampled once per simulated second of a long run (the log is preallocated)."""
     from .experiments.paper import desired_path
@@ -699,7 +770,7 @@ def run(quick: bool = False, progress: bool = False) -> dict:
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=8, desc="bench", unit="stage", leave=False)
+        bar = tqdm(total=9, desc="bench", unit="stage", leave=False)
 
     def stage(name: str) -> None:
         if bar is not None:
@@ -717,6 +788,8 @@ def run(quick: bool = False, progress: bool = False) -> dict:
     stage("experiment")
     results["scale"], results["scale_skipped"] = scale_benchmarks(repeats, quick)
     stage("mechanisms")
+    results["legged"], results["legged_skipped"] = legged_benchmarks(repeats)
+    stage("legged")
     results["latency"] = latency_benchmark(20_000 if quick else 100_000)
     stage("latency")
     results["memory"] = memory_benchmark(10.0 if quick else 60.0)
@@ -756,6 +829,15 @@ def format_report(r: dict) -> str:
                  "update/floor, torque/floor paired)")
     for name, why in r.get("scale_skipped", {}).items():
         lines.append(f"  (not timed: {name}: {why})")
+    if r.get("legged") is not None:
+        lines += ["", f"{'standing on its feet (sway)':<28} {'N':>3} {'n':>3} {'r':>3} {'feet':>4} {'update [us]':>11} "
+                      f"{'floor [us]':>10} {'update/floor':>12} {'IQR':>5}"]
+        for row in r["legged"]:
+            lines.append(f"{row['mechanism']:<28} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['contacts']:>4} "
+                         f"{row['update_us']:>11.1f} {row['floor_us']:>10.2f} {row['update_over_floor']:>12.2f} "
+                         f"{row['update_over_floor_iqr']:>5.2f}")
+        for name, why in r.get("legged_skipped", {}).items():
+            lines.append(f"  (not timed: {name}: {why})")
     lat = r.get("latency")
     if lat:
         lines += ["", f"latency of update over {lat['calls']} consecutive calls [us]:   median     p99   p99.9  p99.99"
