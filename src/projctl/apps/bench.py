@@ -443,17 +443,24 @@ def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, s
     shared, skipped = shared_robots()
     mechs += shared
     rows: list[dict] = []
-    # Each timed controller would say again that a shared leg's home is near singular (the
-    # check says it once, at load): the step is timed, not judged, here.
-    quiet = logging.getLogger("projctl")
-    level = quiet.level
-    quiet.setLevel(logging.ERROR)
-    try:
+    with _timed_not_judged():
         for mech in mechs:
             _scale_row(mech, repeats, rows, skipped, shared)
-    finally:
-        quiet.setLevel(level)
     return rows, skipped
+
+
+@contextlib.contextmanager
+def _timed_not_judged():
+    """projctl's log at ERROR only while the steps are timed: each timed controller would say
+    again that a shared leg's home is near singular (the check says it once, at load), and
+    the step is timed, not judged, here."""
+    log = logging.getLogger("projctl")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
 
 
 def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], shared: list) -> None:
@@ -568,12 +575,9 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
     median of each [us]."""
     from .motions import sway
 
-    quiet = logging.getLogger("projctl")
-    level = quiet.level
-    quiet.setLevel(logging.ERROR)  # (a shared leg's home near singular is said at load, not per step)
     rows: list[dict] = []
-    try:
-        mechs, skipped = legged_robots(folder)
+    mechs, skipped = legged_robots(folder)
+    with _timed_not_judged():
         for mech in mechs:
             _, _, q0, _ = default_motion(mech)
             ctrl = TrackingController(mech, sway(mech), 480, 45)
@@ -593,8 +597,6 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
                          "contacts": len(mech.contacts), "update_us": pair["a_median_us"],
                          "floor_us": pair["b_median_us"], "update_over_floor": pair["ratio_median"],
                          "update_over_floor_iqr": pair["ratio_iqr"]})
-    finally:
-        quiet.setLevel(level)
     return rows, skipped
 
 
