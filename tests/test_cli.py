@@ -129,12 +129,18 @@ def test_export_writes_a_description_the_core_reads(tmp_path, capsys):
     out = tmp_path / "controller.txt"
     assert main(["export", "five-bar", str(out), "--kp", "300", "--kd", "30"]) == 0
     assert "description written" in capsys.readouterr().out
-    assert out.read_text().startswith("projctl-description 4\n")
+    assert out.read_text().startswith("projctl-description 5\n")
     assert _core.testing.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
-    # A version-3 file (the law by its code, before the core's registry of names) still loads.
-    text = out.read_text().replace("projctl-description 4\n", "projctl-description 3\n", 1)
+    # A version-4 file (before the contacts' record) and a version-3 one (the law by its code,
+    # before the core's registry of names) still load.
+    assert "\ncontacts 0\n" in out.read_text()
+    text = out.read_text().replace("projctl-description 5\n", "projctl-description 4\n", 1)
+    v4 = tmp_path / "v4.txt"
+    v4.write_text(text.replace("\ncontacts 0\n", "\n", 1))
+    assert _core.testing.description_info(str(v4)) == (4, 4, 2, 2, 1000.0)
     old = tmp_path / "v3.txt"
-    old.write_text(text.replace("\nlaw consistent ", "\nlaw 1 ", 1))
+    old.write_text(v4.read_text().replace("projctl-description 4\n", "projctl-description 3\n", 1)
+                   .replace("\nlaw consistent ", "\nlaw 1 ", 1))
     assert _core.testing.description_info(str(old)) == (4, 4, 2, 2, 1000.0)
     bad = tmp_path / "bad.txt"
     bad.write_text(out.read_text().replace("\nlaw consistent ", "\nlaw nope ", 1))

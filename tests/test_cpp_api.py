@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-from projctl.control.trajectory import Constant
 import pytest
 
 import projctl
@@ -136,6 +135,52 @@ def test_the_cpp_example_keeps_four_rrr_within_its_limits_as_python_does(track, 
     assert "allocation bounded" in description_text(make())
 
 
+def test_the_cpp_example_keeps_the_biped_standing_as_python_does(track, tmp_path):
+    """A legged robot in double support on its sway: the description carries its contacts, so
+    the C++ loop plans the same torques and statuses, and the wrenches they give (the contact
+    set rebuilt from the description's records) lie in the feet's cones as Python's do."""
+    from projctl.apps.motions import sway
+    from projctl.model.legged import contact_set
+
+    mech = mechanisms.load("biped")
+    _compare(track, tmp_path, mech, lambda: TrackingController(mech, sway(mech), 480, 45), 0.3)
+    text = description_text(TrackingController(mech, sway(mech), 480, 45))
+    records = [line.split() for line in text.splitlines() if line.startswith(("contacts ", "contact "))]
+    assert records[0] == ["contacts", str(len(mech.contacts))] and len(records) == 1 + len(mech.contacts)
+    for fields, c in zip(records[1:], contact_set(mech).contacts):
+        assert (int(fields[1]), int(fields[2]), float(fields[3]), int(fields[6])) == (c.row, c.size, c.mu, int(c.flat))
+        assert fields[-1] == c.name
+
+
+def test_the_cpp_example_stands_the_two_leg_robot_on_its_flat_feet(track, tmp_path):
+    """The same on a robot file's floating base with 6d contacts (soles, centre of pressure,
+    torsion): the C++ controller reads the contacts' records and plans Python's torques."""
+    from projctl.apps.motions import sway
+    from projctl.model.files import load_robot
+    from projctl.testing.robots import two_leg_robot
+
+    mech = load_robot(two_leg_robot(tmp_path / "robot"))
+    assert mech.floating and {c.kind for c in mech.contacts} == {"6d"}
+    _compare(track, tmp_path, mech, lambda: TrackingController(mech, sway(mech), 480, 45), 0.2)
+
+
+def test_a_description_with_a_bad_contact_is_refused_by_name(track, tmp_path):
+    from projctl.apps.motions import sway
+
+    mech = mechanisms.load("biped")
+    text = description_text(TrackingController(mech, sway(mech), 480, 45))
+    lines = text.split("\n")
+    k = next(i for i, line in enumerate(lines) if line.startswith("contact "))
+    fields = lines[k].split()
+    fields[3] = "-0.5"  # a negative friction coefficient
+    lines[k] = " ".join(fields)
+    bad = write_text_atomic(tmp_path / "bad.txt", "\n".join(lines))
+    readings = tmp_path / "r.csv"
+    readings.write_text("0," + ",".join(["0"] * (2 * mech.n)) + "\n")
+    done = subprocess.run([str(track), str(bad), str(readings)], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 1 and "record 'contacts'" in done.stderr and "mu" in done.stderr
+
+
 def test_export_refuses_what_cpp_cannot_run():
     mech = mechanisms.load("aghili-slider")
     from projctl.core.allocation import Preload
@@ -149,9 +194,6 @@ def test_export_refuses_what_cpp_cannot_run():
     assert isinstance(sched.preloads[0], Preload)
     with pytest.raises(InputError, match="TrackingController"):
         description_text("not a controller")  # type: ignore[arg-type]
-    biped = mechanisms.load("biped")
-    with pytest.raises(InputError, match="stands on contacts"):
-        description_text(TrackingController(biped, Constant(biped.task_value(biped.home)), Kp=100.0, Kd=20.0))
 
 
 def test_export_writes_the_readings_the_example_runs(track, tmp_path):
@@ -174,3 +216,35 @@ def test_export_writes_the_readings_the_example_runs(track, tmp_path):
     ctrl.reset(rows[0, 1:1 + mech.n], mech.initial_state()[0][mech.passive])
     tau = np.array([ctrl.update(float(r[0]), r[1:1 + mech.n], r[1 + mech.n:]).tau_a.copy() for r in rows])
     np.testing.assert_allclose(out[:, 2:], tau, rtol=0, atol=1e-9 * max(1.0, float(np.abs(tau).max())))
+
+
+def test_export_builds_simulate_s_controller_from_the_options_and_the_robot_file(track, tmp_path):
+    """`projctl export` takes simulate's controller: the robot file's `controller:` gains and
+    singular margin, the allocation and limit options; and a legged robot's contacts, whose
+    C++ loop gives Python's torques on the exported readings."""
+    from projctl.apps.cli import main
+    from projctl.apps.motions import sway
+    from projctl.model.files import load_robot
+    from projctl.testing.robots import two_leg_robot, two_leg_yaml
+
+    folder = two_leg_robot(tmp_path / "robot")
+    (folder / "robot.yaml").write_text(two_leg_yaml(extra="controller: {kp: 200, kd: 30, singular_margin: 0.002}\n"))
+    description, readings = tmp_path / "legs.txt", tmp_path / "legs.csv"
+    assert main(["export", str(folder), str(description), "--readings", str(readings), "--readings-duration", "0.1",
+                 "--allocation", "bounded", "--torque-limit", "40", "--quiet"]) == 0
+    text = description.read_text()
+    mech = load_robot(folder)
+    k = TrackingController(mech, sway(mech)).k
+    assert f"Kp {k} {k} 200.0" in text and "singular_margin 0.002" in text
+    assert "allocation bounded" in text and f"limit {mech.n} " + " ".join(["40.0"] * mech.n) in text
+    assert f"contacts {len(mech.contacts)}" in text
+    rows = np.loadtxt(readings, delimiter=",", comments="#", ndmin=2)
+    done = subprocess.run([str(track), str(description), str(readings)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    out = np.loadtxt(done.stdout.splitlines(), delimiter=",", ndmin=2)
+    ctrl = TrackingController(mech, sway(mech), 200.0, 30.0, allocation="bounded", torque_limit=40.0)
+    ctrl.singular_margin = 0.002
+    ctrl.reset(rows[0, 1:1 + mech.n], mech.initial_state()[0][mech.passive])
+    tau = np.array([ctrl.update(float(r[0]), r[1:1 + mech.n], r[1 + mech.n:]).tau_a.copy() for r in rows])
+    np.testing.assert_allclose(out[:, 2:], tau, rtol=0, atol=1e-9 * max(1.0, float(np.abs(tau).max())))
+    assert np.abs(out[:, 2:]).max() <= 40.0

@@ -74,7 +74,7 @@ Description load_description(const std::string& path) {
   Reader rd(file, path);
   rd.expect("projctl-description");
   const int version = rd.number<int>("projctl-description");
-  if (version < 1 || version > 4) rd.fail("projctl-description", "unknown version (1 to 4 expected)");
+  if (version < 1 || version > 5) rd.fail("projctl-description", "unknown version (1 to 5 expected)");
   rd.expect("sizes");
   PlanSizes s;
   s.closure_frames = rd.number<int>("sizes");
@@ -155,6 +155,30 @@ Description load_description(const std::string& path) {
     alloc.internal = rd.vector("internal");
     cap = rd.vector("singular_cap");
   }
+  std::vector<Contact> contacts;
+  if (version >= 5) {  // the contacts a legged robot stands on (count 0: none)
+    rd.expect("contacts");
+    const long count = rd.number<long>("contacts");
+    if (count < 0) rd.fail("contacts", "negative count");
+    contacts.resize(static_cast<size_t>(count));
+    for (Contact& c : contacts) {
+      rd.expect("contact");
+      c.row = rd.number<int>("contact");
+      c.size = rd.number<int>("contact");
+      c.mu = rd.number<double>("contact");
+      c.min_normal = rd.number<double>("contact");
+      c.faces = rd.number<int>("contact");
+      c.flat = rd.number<int>("contact") != 0;
+      c.half_length = rd.number<double>("contact");
+      c.half_width = rd.number<double>("contact");
+      c.torsion = rd.number<double>("contact");
+      c.weight = rd.number<double>("contact");
+      const long name_bytes = rd.number<long>("contact");
+      if (name_bytes < 0) rd.fail("contact", "negative name length");
+      c.name = rd.rest("contact", name_bytes);
+      c.wrench = rd.matrix("wrench");
+    }
+  }
   Target target;
   rd.expect("target");
   target.kind = rd.number<int>("target");
@@ -203,6 +227,13 @@ Description load_description(const std::string& path) {
     ctrl->actuation().set_period(rate > 0.0 ? 1.0 / rate : 0.0);  // the runaway rule's period
   } catch (const std::invalid_argument& e) {
     rd.fail("allocation", e.what());
+  }
+  if (!contacts.empty()) {
+    try {
+      ctrl->actuation().set_contacts(ContactSet(std::move(contacts), s.r));
+    } catch (const std::invalid_argument& e) {
+      rd.fail("contacts", e.what());
+    }
   }
   d.controller = std::make_shared<RealtimeController>(ctrl, target, home, max_gap);
   try {

@@ -2,9 +2,9 @@
 // as Python, written by projctl (`projctl export`, projctl.control.description) and read here.
 //
 // A text file of named records, numbers in full precision (round-trip exact):
-//   projctl-description 4   (versions 1 and 2, without the drives' or the allocation's
+//   projctl-description 5   (versions 1 and 2, without the drives' or the allocation's
 //                            records, are read too: minimum norm, no limits; versions 1-3
-//                            give the law by its code)
+//                            give the law by its code; versions 1-4 have no contacts)
 //   sizes <closure_frames> <frames> <closure_maps> <maps> <r> <rows>
 //   task <start> <stop>
 //   frames <F> <pinocchio frame ids...>
@@ -17,6 +17,9 @@
 //     (the Drives of controller.hpp: the readings' offsets removed, the motors' friction added)
 //   allocation <min-norm | bounded | min-max | weighted | preload>; limit, weights, signs,
 //     floor, internal, singular_cap: <count> <values...> (count 0: none; allocation.hpp)
+//   contacts <K>, then K of: contact <row> <size> <mu> <min_normal> <faces> <flat 0|1>
+//     <half_length> <half_width> <torsion> <weight> <name's bytes> <name>, and its
+//     wrench: <6> <size> <values, row-major> (contact.hpp's Contact; K 0: no contacts)
 //   target <kind> <t0> <h>; p0..p3: vectors; table: matrix (law.hpp's Target: explicit, sine,
 //     table or piecewise polynomials)
 //   model <bytes>, a newline, then Pinocchio's text serialization of the model.

@@ -15,6 +15,27 @@ import numpy as np
 from ..errors import InputError, ProjctlError
 
 
+def _allocation_options(parser, preload: bool) -> None:
+    """--allocation, --torque-limit and --weights, the same for simulate and export (export
+    has no preload: its patterns are planned on a run)."""
+    methods = ["min-norm", "bounded", "min-max", "weighted"] + (["preload"] if preload else [])
+    parser.add_argument("--allocation", choices=methods, default="min-norm",
+                        help="how the motors share the torque: eq. (15), (16) within the limits, the least peak "
+                             "ratio, by weights" + (", or keeping each motor's torque on one side of zero (a preload "
+                                                    "against backlash)" if preload else "")
+                             + " (default %(default)s)")
+    parser.add_argument("--torque-limit", type=float, default=None,
+                        help="[N m], all motors (default: the robot file's limits, else none)")
+    parser.add_argument("--weights", type=_weights, default=None,
+                        help="--allocation weighted: one weight per motor, comma-separated (default all 1)")
+
+
+def _singular_margin_option(parser) -> None:
+    parser.add_argument("--singular-margin", type=float, default=None,
+                        help="the margin below which a step is near-singular (default: the robot file's controller: "
+                             "singular_margin, else 0.01; docs/reliability.md)")
+
+
 def _legged_options(parser) -> None:
     """--floating and --contacts, the same for every command that loads a robot to stand."""
     parser.add_argument("--floating", action="store_true",
@@ -279,6 +300,26 @@ def _read_trajectory(path: str):
     return trajectory_from_spec(str(p))
 
 
+def _tracking_controller(mech, trajectory, args, own: dict, allocation: str | None = None, preload=None):
+    """The tracking controller of ``simulate`` and ``export``: the options' law, gains,
+    allocation, limits, weights and singular margin, else the robot file's ``controller:``
+    (``own``: kp, kd, singular_margin, estimator_rate), else projctl's defaults."""
+    from ..control import PassiveJointEstimator, TrackingController
+
+    def gain(value: float | None, default: float, key: str) -> float:
+        return own.get(key, default) if value is None else value
+
+    est = (PassiveJointEstimator(mech, rate=own["estimator_rate"], dt=1.0 / args.rate)
+           if "estimator_rate" in own else None)
+    made = TrackingController(mech, trajectory, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"), law=args.law,
+                              allocation=allocation or args.allocation, torque_limit=args.torque_limit,
+                              rate=args.rate, weights=args.weights, estimator=est, preload=preload)
+    margin = args.singular_margin if args.singular_margin is not None else own.get("singular_margin")
+    if margin is not None:
+        made.singular_margin = margin
+    return made
+
+
 def cmd_simulate(args) -> int:
     from .. import mechanisms
     from ..control import SetpointController, TrackingController
@@ -325,19 +366,8 @@ def cmd_simulate(args) -> int:
                                       weights=args.weights)
             qd0 = np.zeros(mech.N)
         else:
-            from ..control import PassiveJointEstimator
-
-
             def tracking(m, trajectory, allocation=args.allocation, preload=None):
-                est = (PassiveJointEstimator(m, rate=own["estimator_rate"], dt=1.0 / args.rate)
-                       if "estimator_rate" in own else None)
-                made = TrackingController(m, trajectory, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"),
-                                          law=args.law, allocation=allocation, torque_limit=args.torque_limit,
-                                          rate=args.rate, weights=args.weights, estimator=est, preload=preload)
-                margin = args.singular_margin if args.singular_margin is not None else own.get("singular_margin")
-                if margin is not None:
-                    made.singular_margin = margin
-                return made
+                return _tracking_controller(m, trajectory, args, own, allocation, preload)
 
             preload = None
             if args.allocation == "preload":
@@ -674,7 +704,7 @@ def cmd_export(args) -> int:
     from ..simulation.storage import write_text_atomic
     from .motions import default_motion
 
-    mech = _load(args.name)
+    mech = _load(args.name, args.floating, args.contacts)
     if args.urdf:
         from ..identification.robotfile import write_robot
 
@@ -685,16 +715,19 @@ def cmd_export(args) -> int:
     traj = default_motion(mech)[0]
     if args.trajectory:
         traj = _read_trajectory(args.trajectory)
-    ctrl = TrackingController(mech, traj, args.kp, args.kd, law=args.law, rate=args.rate)
-    path = write_text_atomic(args.out, description_text(ctrl, duration=args.duration))
+    own = mech.controller_gains
+
+    def make() -> TrackingController:
+        return _tracking_controller(mech, traj, args, own)
+
+    path = write_text_atomic(args.out, description_text(make(), duration=args.duration))
     print(f"{mech.name}: controller description written to {path} (run it with the C++ example: "
           f"`projctl cmake-dir` gives the CMake config)")
     if args.readings:
         from ..simulation import simulate
 
         q0, qd0 = mech.initial_state()
-        run = simulate(mech, TrackingController(mech, traj, args.kp, args.kd, law=args.law, rate=args.rate),
-                       args.readings_duration, args.rate, q0, qd0)
+        run = simulate(mech, make(), args.readings_duration, args.rate, q0, qd0)
         qa, va = run.q[:, mech.active], run.qdot[:, mech.active]
         if mech.encoder_offset is not None:
             qa = qa + mech.encoder_offset  # what the encoders read
@@ -815,14 +848,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("name", help=NAME_HELP)
     s.add_argument("--law", choices=["paper", "consistent", "setpoint"], default="consistent",
                    help="the control law: eq. (18) as printed, its constraint-consistent form, or the set-point regulator (23) (default %(default)s)")
-    s.add_argument("--allocation", choices=["min-norm", "bounded", "min-max", "weighted", "preload"],
-                   default="min-norm",
-                   help="how the motors share the torque: eq. (15), (16) within the limits, the least peak ratio, by "
-                        "weights, or keeping each motor's torque on one side of zero (a preload against backlash) "
-                        "(default %(default)s)")
-    s.add_argument("--torque-limit", type=float, default=None, help="[N m], all motors")
-    s.add_argument("--weights", type=_weights, default=None,
-                   help="--allocation weighted: one weight per motor, comma-separated (default all 1)")
+    _allocation_options(s, preload=True)
     s.add_argument("--preload-floor", type=float, default=None,
                    help="--allocation preload: the least torque each motor keeps on its side [N m] (required there)")
     s.add_argument("--preload-signs", default="auto",
@@ -842,9 +868,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the desired motion of the task: a CSV of samples (a 't' column, then the components) or a "
                         "YAML file with waypoints: and durations:")
     _legged_options(s)
-    s.add_argument("--singular-margin", type=float, default=None,
-                   help="the margin below which a step is near-singular (default: the robot file's controller: "
-                        "singular_margin, else 0.01; docs/reliability.md)")
+    _singular_margin_option(s)
     s.add_argument("--motion", choices=["default", "sway", "weight-shift"], default="default",
                    help="a legged motion: the pelvis swaying 2 cm sideways and up and down, or the weight shifted onto "
                         "one foot, the other lifted 3 cm and set down, and back, each a third of --duration (default "
@@ -947,8 +971,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--law", choices=["paper", "consistent"], default="consistent",
                    help="the control law: eq. (18) as printed, or its constraint-consistent form (default %(default)s)")
     s.add_argument("--rate", type=_positive, default=1000.0, help="control rate [Hz] (default %(default)s)")
-    s.add_argument("--kp", type=_positive, default=480.0, help="the proportional gain, K_P = kp 1 [1/s^2] (default %(default)s)")
-    s.add_argument("--kd", type=_positive, default=45.0, help="the derivative gain, K_D = kd 1 [1/s] (default %(default)s)")
+    s.add_argument("--kp", type=_positive, default=None,
+                   help="the proportional gain, K_P = kp 1 [1/s^2] (default: the robot file's controller: kp, else 480)")
+    s.add_argument("--kd", type=_positive, default=None,
+                   help="the derivative gain, K_D = kd 1 [1/s] (default: the robot file's controller: kd, else 45)")
+    _allocation_options(s, preload=False)
+    _singular_margin_option(s)
     s.add_argument("--trajectory", default=None, help="as for simulate (default: the mechanism's default motion)")
     s.add_argument("--duration", type=_positive, default=10.0,
                    help="[s] of samples for a trajectory without a compiled form (default %(default)s)")
@@ -957,6 +985,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "controller): the C++ example's input, 't, q_a..., qdot_a...' one line a step")
     s.add_argument("--readings-duration", type=_positive, default=1.0,
                    help="[s] of readings (default %(default)s)")
+    _legged_options(s)
     s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("cmake-dir", parents=[common],

@@ -5,14 +5,17 @@ tracking controller without Python: the Pinocchio model (its own text serializat
 evaluation plan of the closures and the task, the law and its gains, the passive-joint
 estimator, the drives (the encoder offsets the controller removes from its readings, the
 motor friction it compensates), the allocation with its torque limits, weights, preload
-pattern and internal preload, the near-singular torque cap, and the desired motion. ``cpp/include/projctl/description.hpp`` states the format
-and ``projctl::load_description`` reads it; ``cpp/examples/track.cpp`` runs it in a loop.
+pattern and internal preload, the near-singular torque cap, the contacts a legged robot
+stands on (each one's closure rows, wrench map, friction pyramid, normal-force floor and
+sole), and the desired motion. ``cpp/include/projctl/description.hpp`` states the format and
+``projctl::load_description`` reads it; ``cpp/examples/track.cpp`` runs it in a loop.
 
 Write one with ``projctl.simulation.storage.write_text_atomic(path, description_text(ctrl))``
 (``projctl export`` does). A trajectory with a compiled form (``Sinusoid``, ``Constant``,
 ``MinimumJerk``, ``Waypoints``, ``SampledTrajectory``) travels as that form; any other (a
 Python callable) as its samples on the control grid over ``duration`` [s] (the controller
-holds the last sample afterwards). The law travels by name (version 4).
+holds the last sample afterwards). The law travels by name (version 4); the contacts since
+version 5.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from ..errors import InputError
 from .laws import TrackingController
 from .trajectory import sample_on_grid
 
-VERSION = 4
+VERSION = 5
 
 
 def _numbers(values) -> str:
@@ -44,13 +47,28 @@ def _matrix(name: str, M) -> str:
     return f"{name} {M.shape[0]} {M.shape[1]} {_numbers(M)}"
 
 
+def _contact_records(mech) -> list[str]:
+    """``contacts K``, then per contact ``contact row size mu min_normal faces flat half_length
+    half_width torsion weight <name's bytes> <name>`` and its ``wrench`` (6 x size): the
+    compiled contact set the Python controller hands its core (projctl.model.legged)."""
+    if not mech.contacts:
+        return ["contacts 0"]
+    from ..model.legged import contact_set
+
+    lines = [f"contacts {len(mech.contacts)}"]
+    for c in contact_set(mech).contacts:
+        lines.append(f"contact {c.row} {c.size} {c.mu!r} {c.min_normal!r} {c.faces} {int(c.flat)} {c.half_length!r} "
+                     f"{c.half_width!r} {c.torsion!r} {c.weight!r} {len(c.name.encode())} {c.name}")
+        lines.append(_matrix("wrench", c.wrench))
+    return lines
+
+
 def description_text(controller: TrackingController, duration: float = 10.0) -> str:
     """The description of ``controller`` (see the module docstring).
 
     Raises:
         InputError: the controller's step is not the compiled one (the "assemble"
-            estimator, a baseline form), its preload is a schedule of patterns by time, or
-            its mechanism stands on contacts (not in the description yet).
+            estimator, a baseline form), or its preload is a schedule of patterns by time.
     """
     if not isinstance(controller, TrackingController):
         raise InputError(f"controller must be a TrackingController, got {type(controller).__name__}")
@@ -64,9 +82,6 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
                          "patterns by time: export one pattern (a Preload) or run the schedule from Python")
     if not duration > 0.0:
         raise InputError(f"duration must be positive [s], got {duration!r}")
-    if controller.mechanism.contacts:
-        raise InputError(f"{controller.mechanism.name!r} stands on contacts, which the C++ description does not carry "
-                         "yet: its exported controller would not keep the feet in their cones; run it from Python")
     mech = controller.mechanism
     plan = mech.plan
     sizes = plan.sizes(controller.task)
@@ -101,6 +116,7 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
               f"allocation {alloc.method}", _vector("limit", alloc.limit), _vector("weights", alloc.weights),
               _vector("signs", alloc.signs), _vector("floor", alloc.floor), _vector("internal", alloc.internal),
               _vector("singular_cap", [] if controller.singular_torque_cap is None else controller.singular_torque_cap),
+              *_contact_records(mech),
               f"target {target.kind} {float(target.t0)!r} {float(target.h)!r}",
               _vector("p0", target.p0), _vector("p1", target.p1), _vector("p2", target.p2), _vector("p3", target.p3),
               _matrix("table", target.table if target.kind in (TARGET_TABLE, TARGET_PIECEWISE) else np.zeros((0, 0)))]
