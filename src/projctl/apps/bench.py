@@ -445,6 +445,9 @@ def scale_benchmarks(repeats: int, quick: bool) -> tuple[list[dict], dict[str, s
     rows: list[dict] = []
     with _timed_not_judged():
         for mech in mechs:
+            if mech.contacts:  # its step holds its feet in their cones: timed standing (legged_benchmarks)
+                skipped[mech.name] = "stands on its feet: timed in the legged rows, on its sway"
+                continue
             _scale_row(mech, repeats, rows, skipped, shared)
     return rows, skipped
 
@@ -492,7 +495,7 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
     torque_over_floor = paired(torque_step, floor, repeats)
     ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
     try:
-        cpp, cpp_ratio = cpp_update_us(mech, traj, res, repeats)
+        cpp, cpp_ratio = cpp_update_us(TrackingController(mech, traj, 480, 45), res.q[1], res.qdot[1], repeats)
     except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
         skipped[mech.name] = " ".join(str(exc).split())[:160]
         return
@@ -518,20 +521,23 @@ def _description_file(ctrl, duration: float):
         yield str(write_text_atomic(os.path.join(tmp, "controller.txt"), description_text(ctrl, duration=duration)))
 
 
-def cpp_update_us(mech, traj, res, repeats: int, calls: int = 2000) -> tuple[float, float]:
+def cpp_update_us(ctrl: TrackingController, q: np.ndarray, qdot: np.ndarray, repeats: int,
+                  calls: int = 2000) -> tuple[float, float]:
     """The C++ API's ``update`` (``projctl::RealtimeController``, as a C++ control loop calls it)
-    on this mechanism's controller, timed in a C++ loop, in batches alternating with the
-    Pinocchio calls of a step timed the same way: the median time [us] and the median of the
-    per-round ratios (paired, so that the machine's drift stays out of the ratio)."""
+    on the controller's description, the encoders held at the state (q, q_dot), timed in a
+    C++ loop, in batches alternating with the Pinocchio calls of a step timed the same way:
+    the median time [us] and the median of the per-round ratios (paired, so that the
+    machine's drift stays out of the ratio)."""
     from .. import _core
 
+    mech = ctrl.mechanism
     core = mech.evaluator.core
-    with _description_file(TrackingController(mech, traj, 480, 45), 1.0) as path:
-        qa, va = res.q[1, mech.active].copy(), res.qdot[1, mech.active].copy()
+    with _description_file(ctrl, 1.0) as path:
+        qa, va = q[mech.active].copy(), qdot[mech.active].copy()
         times, ratios = [], []
         for _ in range(repeats):
             step = _core.testing.realtime_seconds(path, qa, va, calls)
-            bare = core.bare_seconds(res.q[1], res.qdot[1], calls)
+            bare = core.bare_seconds(q, qdot, calls)
             times.append(step * 1e6)
             ratios.append(step / bare)
         return float(np.median(times)), float(np.median(ratios))
@@ -572,7 +578,8 @@ def legged_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
 def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[dict], dict[str, str]]:
     """Each legged robot standing in double support on its sway (docs/legged.md): the Python
     ``update`` from its home state against the floor (:func:`bindings_floor`), paired, and the
-    median of each [us]."""
+    median of each [us]; and the C++ API's ``update`` on its description against the same
+    Pinocchio calls in C++ (:func:`cpp_update_us`)."""
     from .motions import sway
 
     rows: list[dict] = []
@@ -593,10 +600,13 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
                 step()
             floor = partial(bindings_floor(mech), q0, np.zeros(mech.N))
             pair = paired(step, floor, 3 * repeats)
+            cpp, cpp_ratio = cpp_update_us(TrackingController(mech, sway(mech), 480, 45), q0, np.zeros(mech.N),
+                                           repeats, calls=500)
             rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                          "contacts": len(mech.contacts), "update_us": pair["a_median_us"],
                          "floor_us": pair["b_median_us"], "update_over_floor": pair["ratio_median"],
-                         "update_over_floor_iqr": pair["ratio_iqr"]})
+                         "update_over_floor_iqr": pair["ratio_iqr"], "cpp_update_us": cpp,
+                         "cpp_update_over_bare_cpp": cpp_ratio})
     return rows, skipped
 
 
@@ -833,11 +843,12 @@ def format_report(r: dict) -> str:
         lines.append(f"  (not timed: {name}: {why})")
     if r.get("legged") is not None:
         lines += ["", f"{'standing on its feet (sway)':<28} {'N':>3} {'n':>3} {'r':>3} {'feet':>4} {'update [us]':>11} "
-                      f"{'floor [us]':>10} {'update/floor':>12} {'IQR':>5}"]
+                      f"{'floor [us]':>10} {'update/floor':>12} {'IQR':>5} {'C++ update [us]':>15} {'C++/bare C++':>12}"]
         for row in r["legged"]:
             lines.append(f"{row['mechanism']:<28} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['contacts']:>4} "
                          f"{row['update_us']:>11.1f} {row['floor_us']:>10.2f} {row['update_over_floor']:>12.2f} "
-                         f"{row['update_over_floor_iqr']:>5.2f}")
+                         f"{row['update_over_floor_iqr']:>5.2f} {row.get('cpp_update_us', float('nan')):>15.1f} "
+                         f"{row.get('cpp_update_over_bare_cpp', float('nan')):>12.2f}")
         for name, why in r.get("legged_skipped", {}).items():
             lines.append(f"  (not timed: {name}: {why})")
     lat = r.get("latency")
