@@ -141,8 +141,12 @@ void Controller::finish(const StepResult& r, bool jumped, const VecRef& qdot_a, 
     const int rows = ev_->sizes().r;
     const std::vector<int>& crow = contacts.contact_rows();
     pinv_columns(work_.nsw, work_.ns, rows, crow, contact_Bc_);
-    pinv_times(work_.nsw, work_.ns, drift_.head(rows), contact_qddp_);
-    contact_qddp_ = -contact_qddp_;
+    if (work_.drift_done) {  // the law's own A^+ Adot q_dot, of the same Adot q_dot and null space
+      contact_qddp_ = -work_.drift;
+    } else {
+      pinv_times(work_.nsw, work_.ns, drift_.head(rows), contact_qddp_);
+      contact_qddp_ = -contact_qddp_;
+    }
     contacts.update_projected(ev_->mass_matrix(), ev_->nle(), work_.ns.Z, contact_Bc_, contact_qddp_, law_.active);
   }
   const ZaFactors za{r.law.Za.rows() > r.law.Za.cols() ? &work_.za_qr : nullptr,

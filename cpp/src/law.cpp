@@ -278,6 +278,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   // The Assumption 1 margin sigma_min(A_p) first: its factorizations also serve the null
   // space's routes (null_space_only).
   if (!staged) passive_stage(A, law.passive, law.hub, ws);
+  ws.drift_done = false;
   const Eigen::Index m = ws.Ap.cols();
   PassiveSplit split{&law.active, &law.passive, m > 0 ? ws.ap_sigma_min : std::numeric_limits<double>::infinity(),
                      ws.ap_sigma_max, &ws.Ap, &ws.ap_split, &ws.a_split, law.hub.empty() ? nullptr : &law.hub};

@@ -111,6 +111,9 @@ struct LawWorkspace {
   SmallQR za_qr;
   Mat LZ, Ap;
   Vec xdot, drift, w, ek, u, zu, tau, tb, res, sp;
+  // whether `drift` holds this step's A^+ Adot q_dot (a law that needs it computes it; the
+  // contacts' map takes it from here, see Controller::finish)
+  bool drift_done = false;
   // A_p's margin: its independent blocks (the legs), kept between steps, with their matrices
   // and the margins' states (the blocks' factorizations are nsw's, which the null space's
   // routes take)

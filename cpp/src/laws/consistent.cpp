@@ -12,6 +12,7 @@ namespace {
 void consistent_torque(const LawInputs& in, const LawParams& p, LawWorkspace& ws, Vec& qdd, Vec& tau) {
   const NullSpace& ns = in.ns;
   pinv_times(ws.nsw, ns, in.Adot, ws.drift);
+  ws.drift_done = true;
   task_feedback(in, p, ws);
   ws.w += in.ad - in.Ldot;
   const std::vector<int>& tc = p.task_columns;
