@@ -118,6 +118,28 @@ def test_standing_torques_and_contact_wrenches_match_a_kkt_solve_and_the_weight(
     assert abs(out.contact_wrench[0] + out.contact_wrench[6]) < 1e-8  # no net sideways force at rest
 
 
+@pytest.mark.parametrize("law", ["consistent", "paper"])
+def test_planned_wrenches_are_the_constrained_dynamics_of_the_torques_while_moving(law):
+    """At a moving state (A q_dot = 0, Adot q_dot != 0) the wrenches a controller plans are
+    those of its own torques through M q_dd + h = S^T tau_a + A^T lambda, A q_dd = -Adot q_dot
+    (solved here): the drift's A^+ Adot q_dot enters the map, whichever law computed it."""
+    import scipy.linalg
+
+    mech = biped.build()
+    q = mech.home
+    Z = scipy.linalg.null_space(mech.evaluate(q, np.zeros(mech.N)).A)
+    qdot = Z @ np.linspace(0.4, -0.3, Z.shape[1])
+    st = mech.evaluate(q, qdot)
+    assert np.linalg.norm(st.A @ qdot) < 1e-10 and np.linalg.norm(st.Adot_qdot) > 1e-3
+    ctrl = TrackingController(mech, Constant(mech.task_value(q)), Kp=100.0, Kd=20.0, law=law)
+    out = ctrl.torque(0.0, q, qdot)
+    S = np.zeros((mech.n, mech.N))
+    S[np.arange(mech.n), mech.active] = 1.0
+    K = np.block([[st.M, -st.A.T], [st.A, np.zeros((mech.r, mech.r))]])
+    sol = np.linalg.lstsq(K, np.concatenate([S.T @ out.tau_a - st.h, -st.Adot_qdot]), rcond=None)[0]
+    np.testing.assert_allclose(out.contact_wrench, _planar_wrenches(sol[mech.N:], mech), atol=1e-7)
+
+
 def _conditions(w: np.ndarray, contacts, tol: float = 1e-7) -> float:
     """The largest violation [N] of the exact cone (planar: |f_x| <= mu f_z), the floor and the
     sole (|m_y| <= L/2 f_z), by hand."""
