@@ -495,7 +495,7 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
     torque_over_floor = paired(torque_step, floor, repeats)
     ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
     try:
-        cpp, cpp_ratio = cpp_update_us(TrackingController(mech, traj, 480, 45), res.q[1], res.qdot[1], repeats)
+        cpp, cpp_ratio = cpp_update_us(ctrl, res.q[1], res.qdot[1], repeats)
     except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
         skipped[mech.name] = " ".join(str(exc).split())[:160]
         return
@@ -580,6 +580,7 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
     ``update`` from its home state against the floor (:func:`bindings_floor`), paired, and the
     median of each [us]; and the C++ API's ``update`` on its description against the same
     Pinocchio calls in C++ (:func:`cpp_update_us`)."""
+    from ..errors import ProjctlError
     from .motions import sway
 
     rows: list[dict] = []
@@ -600,8 +601,11 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
                 step()
             floor = partial(bindings_floor(mech), q0, np.zeros(mech.N))
             pair = paired(step, floor, 3 * repeats)
-            cpp, cpp_ratio = cpp_update_us(TrackingController(mech, sway(mech), 480, 45), q0, np.zeros(mech.N),
-                                           repeats, calls=500)
+            try:
+                cpp, cpp_ratio = cpp_update_us(ctrl, q0, np.zeros(mech.N), repeats, calls=500)
+            except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
+                skipped[mech.name] = " ".join(str(exc).split())[:160]
+                continue
             rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                          "contacts": len(mech.contacts), "update_us": pair["a_median_us"],
                          "floor_us": pair["b_median_us"], "update_over_floor": pair["ratio_median"],

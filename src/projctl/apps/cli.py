@@ -300,19 +300,22 @@ def _read_trajectory(path: str):
     return trajectory_from_spec(str(p))
 
 
+def _gain(own: dict, value: float | None, default: float, key: str) -> float:
+    """An option's gain; absent (None): the robot file's ``controller:`` value ``own[key]``,
+    else ``default``. (An explicit 0 stays 0, and is refused as a gain.)"""
+    return own.get(key, default) if value is None else value
+
+
 def _tracking_controller(mech, trajectory, args, own: dict, allocation: str | None = None, preload=None):
     """The tracking controller of ``simulate`` and ``export``: the options' law, gains,
     allocation, limits, weights and singular margin, else the robot file's ``controller:``
     (``own``: kp, kd, singular_margin, estimator_rate), else projctl's defaults."""
     from ..control import PassiveJointEstimator, TrackingController
 
-    def gain(value: float | None, default: float, key: str) -> float:
-        return own.get(key, default) if value is None else value
-
     est = (PassiveJointEstimator(mech, rate=own["estimator_rate"], dt=1.0 / args.rate)
            if "estimator_rate" in own else None)
-    made = TrackingController(mech, trajectory, gain(args.kp, 480.0, "kp"), gain(args.kd, 45.0, "kd"), law=args.law,
-                              allocation=allocation or args.allocation, torque_limit=args.torque_limit,
+    made = TrackingController(mech, trajectory, _gain(own, args.kp, 480.0, "kp"), _gain(own, args.kd, 45.0, "kd"),
+                              law=args.law, allocation=allocation or args.allocation, torque_limit=args.torque_limit,
                               rate=args.rate, weights=args.weights, estimator=est, preload=preload)
     margin = args.singular_margin if args.singular_margin is not None else own.get("singular_margin")
     if margin is not None:
@@ -346,10 +349,6 @@ def cmd_simulate(args) -> int:
     # "the default": only an absent option takes the default, the robot file's `controller:`
     # gains where it has them (tracking laws), else projctl's.
     own = mech.controller_gains if args.law != "setpoint" else {}
-
-    def gain(value: float | None, default: float, key: str) -> float:
-        return own.get(key, default) if value is None else value
-
     if args.allocation != "preload" and (args.preload_floor is not None or args.preload_signs != "auto"):
         raise InputError("--preload-floor and --preload-signs belong to --allocation preload")
     if args.allocation == "preload" and (args.preload_floor is None or args.law == "setpoint"
@@ -361,7 +360,8 @@ def cmd_simulate(args) -> int:
                                                                        "margins.png"])
     try:  # (the folder is held for the run: released at its end, whatever happens)
         if args.law == "setpoint":
-            ctrl = SetpointController(mech, setpoint, Kp=gain(args.kp, 150.0, "kp"), Kd=gain(args.kd, 60.0, "kd"),
+            ctrl = SetpointController(mech, setpoint, Kp=_gain(own, args.kp, 150.0, "kp"),
+                                      Kd=_gain(own, args.kd, 60.0, "kd"),
                                       allocation=args.allocation, torque_limit=args.torque_limit, rate=args.rate,
                                       weights=args.weights)
             qd0 = np.zeros(mech.N)
