@@ -588,6 +588,10 @@ def test_check_says_whether_a_legged_robot_stands_at_home(tmp_path, capsys):
     assert "every foot in its cone and sole" in capsys.readouterr().out
     assert main(["check", str(fixed), "--contacts", "l_sole,r_sole", "--quiet"]) == 2
     assert "add --floating" in capsys.readouterr().err
+    # a built-in takes no --contacts (it was ignored before), whichever command is given it
+    for command in (["check", "biped"], ["export", "biped", str(tmp_path / "b.txt")]):
+        assert main([*command, "--contacts", "foot", "--quiet"]) == 2
+    assert "--contacts names the feet of a robot folder" in capsys.readouterr().err
 
 
 def test_balance_gains_are_the_inverted_pendulum_of_the_stance_foot():

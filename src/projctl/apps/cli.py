@@ -54,6 +54,9 @@ def _load(name: str, floating: bool = False, contacts: str | None = None, progre
     from ..model.files import load_robot
 
     if name in mechanisms.names():
+        if contacts is not None:
+            raise InputError(f"--contacts names the feet of a robot folder; the built-in {name!r} takes none (the "
+                             "legged built-in 'biped' stands on its own feet)")
         mech = mechanisms.load(name)
         if floating and not mech.contacts:
             raise InputError(f"--floating: the built-in {name!r} has no feet on the ground; the legged built-in is "
