@@ -375,7 +375,7 @@ def test_robot_file_contacts_are_checked_by_key(tmp_path):
     two_leg_robot(tmp_path)
     cases = [(two_leg_yaml(floating=False), "contacts are feet on the ground of a floating base"),
              (two_leg_yaml(contacts=False), "a floating base stands on its feet: give 'contacts:'"),
-             (two_leg_yaml(False, False, "floating: yes please\n"), "floating must be true or false"),
+             (two_leg_yaml(False, False, "floating: yes please\n"), "floating must be true, false or planar"),
              (two_leg_yaml(True, False, "contacts:\n  - {frame: l_sole, type: 6d, sole: [0.2, 0.1], grip: 2}\n"),
               "keys projctl does not read: \\['grip'\\]"),
              (two_leg_yaml(True, False, "contacts:\n  - {frame: l_sole, type: 6d}\n"), "needs a sole"),
@@ -821,3 +821,85 @@ def test_the_legged_benchmark_stands_the_builtins_and_names_what_it_leaves_out(t
         assert len(mech.contacts) == 2
         _, _, q0, _ = default_motion(mech)
         assert np.linalg.norm(mech.phi(q0)) < 1e-9
+
+
+def _same_mechanism_by_name(mech, back) -> None:
+    """``back`` is ``mech`` up to the order of its coordinates (a URDF's tree may list a link's
+    children in another order): the same coordinates, motors, contacts and home, and at the
+    home with a velocity the same M, h = C q_dot + g and closure Jacobian A, compared by name."""
+    assert sorted(back.coordinate_names) == sorted(mech.coordinate_names)
+    assert back.active_names == mech.active_names and back.contacts == mech.contacts and back.r == mech.r
+    perm = [back.coordinate_names.index(n) for n in mech.coordinate_names]  # back's index of mech's i
+    np.testing.assert_allclose(back.home[perm], mech.home, atol=1e-12)
+    qd = np.linspace(-0.3, 0.4, mech.N)
+    qd_back = np.empty(mech.N)
+    qd_back[perm] = qd
+    a, b = mech.evaluate(mech.home, qd), back.evaluate(back.home, qd_back)
+    scale = max(1.0, float(np.abs(a.M).max()))
+    np.testing.assert_allclose(b.M[np.ix_(perm, perm)], a.M, atol=1e-12 * scale)
+    np.testing.assert_allclose(b.h[perm], a.h, atol=1e-10 * max(1.0, float(np.abs(a.h).max())))
+    np.testing.assert_allclose(back.constraints(back.home)[1][:, perm], mech.constraints(mech.home)[1], atol=1e-12)
+    np.testing.assert_allclose(back.task_value(back.home), mech.task_value(mech.home), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["biped", "two-leg"])
+def test_export_urdf_writes_a_standing_robot_that_loads_back_the_same(tmp_path, capsys, name):
+    """``projctl export --urdf`` of a robot on its feet: the files say ``floating`` (planar for
+    the biped) and its ``contacts:``, the URDF's root link carries the base's inertia, and
+    they load back as the same mechanism, standing at the same home; the same controller
+    gives the same torques and planned wrenches at the home."""
+    import yaml
+
+    from projctl.apps.cli import main
+    from projctl.model.files import load_robot
+
+    if name == "biped":
+        mech, source = biped.build(), "biped"
+    else:
+        source = str(two_leg_robot(tmp_path / "source"))
+        mech = load_robot(source)
+    out = tmp_path / "written"
+    assert main(["export", source, str(out), "--urdf"]) == 0
+    assert "robot files written" in capsys.readouterr().out
+    written = yaml.safe_load((out / "robot.yaml").read_text())
+    assert written["floating"] == ("planar" if name == "biped" else True)
+    assert [c["frame"] for c in written["contacts"]] == [c.frame for c in mech.contacts]
+    assert not any(n.startswith("base_") for n in written["home"])  # (the base stands on the feet)
+    back = load_robot(out)
+    assert pin.computeTotalMass(back.model) == pytest.approx(pin.computeTotalMass(mech.model), rel=1e-14)
+    _same_mechanism_by_name(mech, back)
+    x = mech.task_value(mech.home)
+    outs = [TrackingController(m, Constant(x), Kp=100.0, Kd=20.0).torque(0.0, m.home, np.zeros(m.N)).copy()
+            for m in (mech, back)]
+    np.testing.assert_allclose(outs[1].tau_a, outs[0].tau_a, atol=1e-9)
+    np.testing.assert_allclose(outs[1].contact_wrench, outs[0].contact_wrench, atol=1e-8)
+    assert main(["check", str(out)]) == 0
+
+
+def test_a_shared_robot_on_its_feet_writes_back_the_same_up_to_its_tree_order(models_dir, tmp_path):
+    """disney_robot standing (ball joints written as three one-axis joints, a tree whose links'
+    children the URDF parser lists in another order): its robot files load back as the same
+    mechanism, coordinate by coordinate."""
+    from projctl.identification.robotfile import write_robot
+    from projctl.model.files import load_robot
+
+    mech = _disney(models_dir, tmp_path)
+    back = load_robot(write_robot(mech, tmp_path / "written"))
+    _same_mechanism_by_name(mech, back)
+
+
+def test_a_robot_file_on_a_planar_base_and_a_bad_floating_key(tmp_path):
+    """``floating: planar`` stands a robot on a planar base (x, y and the rotation about z);
+    any other value than true, false or planar is refused by name."""
+    from projctl.model.files import load_robot
+
+    folder = tmp_path / "biped"
+    from projctl.identification.robotfile import write_robot
+
+    write_robot(biped.build(), folder)
+    mech = load_robot(folder)
+    assert [mech.coordinate_names[i] for i in base_coordinates(mech)] == ["base_px", "base_py", "base_rz"]
+    text = (folder / "robot.yaml").read_text()
+    (folder / "robot.yaml").write_text(text.replace("floating: planar", "floating: sideways"))
+    with pytest.raises(ModelError, match="floating must be true, false or planar, got 'sideways'"):
+        load_robot(folder)

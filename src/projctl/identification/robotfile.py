@@ -13,7 +13,16 @@ mechanism's Pinocchio model, so it carries exactly what the model holds:
 
 The YAML gives the closures (``closures:`` entries with their components and world
 targets), the motors, the tasks, the home, gravity, the torque limit, the identified motor
-friction and the encoder offsets. Visual meshes are not carried over (the model has none).
+friction, the encoder offsets and the controller's settings. Visual meshes are not carried
+over (the model has none).
+
+A robot on a floating base (:func:`projctl.model.legged.floating`) is written as its robot
+file declares one: the URDF is the tree below the base, its root link the base's body with
+the base's inertia, and the YAML says ``floating: true`` (``floating: planar`` for a planar
+base) with the robot's ``contacts:``. The home is the joints' (the base's placement follows
+from the feet on the ground when the files are loaded), the closures are the loops alone (the
+feet's closures come from ``contacts:``), and a task on the base's frame is written on the
+root link (the same placement).
 """
 
 from __future__ import annotations
@@ -27,7 +36,7 @@ import pinocchio as pin
 import yaml
 
 from ..errors import InputError
-from ..model.frames import FrameTask, JointTask
+from ..model.frames import ComTask, FrameTask, JointTask
 from ..model.mechanism import Mechanism
 
 _AXES = {"X": "1 0 0", "Y": "0 1 0", "Z": "0 0 1"}
@@ -58,12 +67,36 @@ def _finite(x: float) -> bool:
     return math.isfinite(x) and abs(x) < 1e300
 
 
+def _tree(mech: Mechanism) -> tuple[pin.Model, str | None]:
+    """The model a robot file's URDF holds, and the name its root link takes (None: the
+    first body frame at the root, else "base_link"): a fixed base's own model; for a floating
+    base, the tree with the base's coordinates locked at the origin (its body's inertia and
+    frames on the root) and the root link named by the URDF's own root frame there."""
+    from ..model.legged import BASE_FRAME, base_coordinates
+
+    if not mech.floating:
+        return mech.model, None
+    base = base_coordinates(mech)
+    model = mech.model
+    joints = [j for j in range(1, model.njoints) if model.joints[j].idx_q in base]
+    tree = pin.buildReducedModel(model, joints, pin.neutral(model))
+    tree.gravity = model.gravity
+    roots = [f.name for f in tree.frames if f.parentJoint == 0 and f.type == pin.FrameType.BODY
+             and f.placement.isIdentity(1e-14) and f.name != BASE_FRAME]
+    return tree, roots[0] if roots else "base_link"
+
+
 def urdf_text(mech: Mechanism, name: str | None = None) -> str:
     """The URDF of the mechanism's tree (see the module docstring)."""
-    model = mech.model
+    from ..model.legged import BASE_FRAME
+
+    model, root = _tree(mech)
     robot = ET.Element("robot", name=name or mech.name)
     body_of: dict[int, str] = {}
     used: set[str] = set()
+    if root is not None:  # (the base's own frame is made again when the files are loaded)
+        body_of[0] = root
+        used.add(BASE_FRAME)
     for f in model.frames:
         if f.type == pin.FrameType.BODY and f.placement.isIdentity(1e-14) and f.parentJoint not in body_of:
             body_of[f.parentJoint] = f.name
@@ -72,7 +105,7 @@ def urdf_text(mech: Mechanism, name: str | None = None) -> str:
     for j in range(model.njoints):
         link = ET.SubElement(robot, "link", name=body_of[j])
         used.add(body_of[j])
-        if j > 0 and model.inertias[j].mass > 0:
+        if (j > 0 or root is not None) and model.inertias[j].mass > 0:
             I = model.inertias[j]
             inertial = ET.SubElement(link, "inertial")
             ET.SubElement(inertial, "origin", xyz=_vec(I.lever), rpy="0 0 0")
@@ -126,10 +159,30 @@ def _placement(M: pin.SE3) -> dict:
     return {"xyz": [float(x) for x in M.translation], "rpy": [float(x) for x in pin.rpy.matrixToRpy(M.rotation)]}
 
 
+def _contact_entry(c) -> dict:
+    """A robot file's ``contacts:`` entry of the contact ``c`` (:class:`~projctl.model.legged.Contact`)."""
+    return {"frame": c.frame, "type": c.kind, "sole": [float(x) for x in c.sole], "mu": float(c.mu),
+            "offset": [float(x) for x in c.offset], "min_normal": float(c.min_normal), "faces": int(c.faces),
+            "margin": float(c.margin), "weight": float(c.weight)}
+
+
 def description(mech: Mechanism) -> dict:
-    """The robot.yaml mapping of the mechanism (see the module docstring)."""
+    """The robot.yaml mapping of the mechanism (see the module docstring).
+
+    Raises:
+        InputError: a closure or task a robot file cannot hold; a floating robot with a
+            contact out of contact (a robot file stands on all its contacts).
+    """
+    from ..model.legged import BASE_FRAME, base_coordinates
+
+    base = base_coordinates(mech)
+    root = _tree(mech)[1]
+    if mech.floating and {c.frame for c in mech.contacts} != {c.frame for c in mech.contact_catalog}:
+        out_of = sorted({c.frame for c in mech.contact_catalog} - {c.frame for c in mech.contacts})
+        raise InputError(f"{mech.name!r} stands on some of its contacts (not on {out_of}): a robot file stands on all "
+                         "of them; write the robot files of its double support")
     closures = []
-    for c in mech.closures:
+    for c in mech.loops:
         if not np.allclose(c.axes, np.eye(3)):
             raise InputError(f"closure {c.label!r} has reference axes other than the world's: a robot file cannot "
                              "hold them")
@@ -142,15 +195,25 @@ def description(mech: Mechanism) -> dict:
     tasks = {}
     for name, t in mech.tasks.items():
         if isinstance(t, JointTask):
+            if any(i in base for i in t.coordinates):
+                raise InputError(f"task {name!r} reads the floating base's coordinates: a robot file cannot hold it "
+                                 "(a frame task on the base can)")
             tasks[name] = {"joints": [mech.coordinate_names[i] for i in t.coordinates]}
         elif isinstance(t, FrameTask) and t.frame_b is None and t.target.isIdentity(1e-14) and np.allclose(
                 t.axes, np.eye(3)):
-            tasks[name] = {"frame": t.frame_a, "translation": list(t.translation), "rotation": list(t.rotation)}
+            frame = root if root is not None and t.frame_a == BASE_FRAME else t.frame_a
+            tasks[name] = {"frame": frame, "translation": list(t.translation), "rotation": list(t.rotation)}
+        elif isinstance(t, ComTask) and np.allclose(t.axes, np.eye(3)) and not np.any(t.origin):
+            tasks[name] = {"com": list(t.translation)}
         else:
             raise InputError(f"task {name!r} is relative to another frame or a target: a robot file cannot hold it")
+    joints = [i for i in range(mech.N) if i not in base]
     out: dict = {"closed_loop": [], "type": [], "name_mot": mech.active_names, "closures": closures, "tasks": tasks,
                  "gravity": [float(x) for x in mech.model.gravity.linear],
-                 "home": {nm: float(v) for nm, v in zip(mech.coordinate_names, mech.home)}}
+                 "home": {mech.coordinate_names[i]: float(mech.home[i]) for i in joints}}
+    if mech.floating:
+        out["floating"] = "planar" if len(base) == 3 else True
+        out["contacts"] = [_contact_entry(c) for c in mech.contact_catalog]
     if mech.torque_limit is not None:
         out["torque_limit"] = [float(x) for x in mech.torque_limit]
     if mech.friction is not None:
@@ -161,6 +224,8 @@ def description(mech: Mechanism) -> dict:
         out["encoder_offset"] = [float(x) for x in mech.encoder_offset]
     if mech.torque_constant is not None:
         out["torque_constant"] = [float(x) for x in mech.torque_constant]
+    if mech.controller_gains:
+        out["controller"] = {k: float(v) for k, v in mech.controller_gains.items()}
     out["idle"] = "keep"  # (idle motions were locked when the model was loaded; none is left)
     return out
 
@@ -169,17 +234,13 @@ def write_robot(mech: Mechanism, folder: str | Path, header: str = "") -> Path:
     """Write ``robot.urdf`` and ``robot.yaml`` of the mechanism into ``folder`` (made if needed).
 
     Raises:
-        InputError: the mechanism stands on contacts (its floating base and feet are not
-            written to robot files yet).
+        InputError: what a robot file cannot hold (:func:`description`).
     """
-    if mech.floating:
-        raise InputError(f"{mech.name!r} stands on a floating base: its robot files (floating: true, contacts:) are "
-                         "not written yet; write them by hand (docs/legged.md)")
+    text = (f"# {header}\n" if header else "") + yaml.safe_dump(description(mech), sort_keys=False)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     from ..simulation.storage import write_text_atomic
 
     write_text_atomic(folder / "robot.urdf", urdf_text(mech))
-    text = (f"# {header}\n" if header else "") + yaml.safe_dump(description(mech), sort_keys=False)
     write_text_atomic(folder / "robot.yaml", text)
     return folder

@@ -29,7 +29,8 @@ exactly what it means to the collection's own loader)::
     torque_constant: [k1, ...] # [N m/A] per motor (identification from current logs)
     trajectory: path.csv     # the default motion of the first task: a CSV of samples (a 't' column,
                              # then the components), or {waypoints: [[...], ...], durations: [...]}
-    floating: true           # a floating base (free-flyer root), standing on the contacts below
+    floating: true           # a floating base (free-flyer root), standing on the contacts below;
+                             # planar: a planar one (x, y and the rotation about z)
     contacts:                # the feet (docs/legged.md)
       - {frame: left_sole, type: 6d, sole: [0.2, 0.1], mu: 0.8}   # also offset [m], min_normal [N]
 
@@ -227,7 +228,9 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
                       f"keys)", stacklevel=2)
     model = _build_model(urdf)
     facts = check_urdf(urdf)
-    floating = bool(floating) or _flag(where, description, "floating")
+    base = _floating_key(where, description)
+    planar = base == "planar"
+    floating = bool(floating) or bool(base)
     if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
         # A URDF on a floating root joint: the mechanism is loaded on a fixed base, then put on
         # projctl's floating base with its contacts (below).
@@ -415,7 +418,7 @@ def load_description(urdf: str | Path, description: dict, name: str = "robot", s
         raise ModelError(f"{where('contacts')}: contacts are feet on the ground of a floating base: add "
                          "'floating: true' (or pass --floating)")
     if floating:
-        mech = _standing(where, mech, contacts, bool(tasks), description, progress)
+        mech = _standing(where, mech, contacts, bool(tasks), description, progress, planar)
     outside = home_outside_limits(facts, list(mech.coordinate_names), mech.home)
     if outside:
         warnings.warn(f"{source}: the home lies outside the URDF's joint limits at {len(outside)} joint(s): "
@@ -451,10 +454,11 @@ CONTACT_KEYS = ("frame", "type", "sole", "mu", "offset", "min_normal", "faces", 
 """What one entry of a robot file's ``contacts:`` may hold (:class:`~.legged.Contact`)."""
 
 
-def _flag(where: _Where, description: dict, key: str) -> bool:
-    value = description.get(key, False)
-    if not isinstance(value, bool):
-        raise ModelError(f"{where(key)} must be true or false, got {value!r}")
+def _floating_key(where: _Where, description: dict) -> bool | str:
+    """The file's ``floating:``: true (a free-flyer base), "planar" (a planar one) or false."""
+    value = description.get("floating", False)
+    if not (isinstance(value, bool) or value == "planar"):
+        raise ModelError(f"{where('floating')} must be true, false or planar, got {value!r}")
     return value
 
 
@@ -482,14 +486,16 @@ def _contacts(where: _Where, description: dict) -> list:
 
 
 def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool, description: dict,
-              progress: bool = False) -> Mechanism:
+              progress: bool = False, planar: bool = False) -> Mechanism:
     """The mechanism on a floating base, standing on its contacts; without the file's own
     tasks, the task is the base's (:func:`.legged.base_task`: d of its position's and
     rotations' rows, chosen by how well the legs move them).
 
     Where the home is no standing pose (a foot not level, or the feet not at one height), the
     robot is stood by :func:`.legged.stance`, from the file's ``home:`` where it gives one,
-    else from the URDF's neutral pose, at the file's ``stance: {depth, spread}`` where given."""
+    else from the URDF's neutral pose, at the file's ``stance: {depth, spread}`` where given.
+    ``planar`` (the file's ``floating: planar``): a planar base in the x-y plane
+    (:func:`.legged.floating`)."""
     from .legged import base_task, floating, stance, stand, standing_pose
 
     if not contacts:
@@ -497,7 +503,7 @@ def _standing(where: _Where, mech: Mechanism, contacts: list, own_tasks: bool, d
                          "touching the ground, docs/legged.md), or name them with --contacts FRAME,FRAME")
     options = _stance_options(where, description)
     try:
-        mech = floating(mech)
+        mech = floating(mech, planar=planar)
         if options is not None or not standing_pose(mech, contacts, mech.home):
             found = stance(mech, contacts, start=mech.home if "home" in description else None,
                            progress=progress, **(options or {}))
