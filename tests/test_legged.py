@@ -856,8 +856,12 @@ def test_export_urdf_writes_a_standing_robot_that_loads_back_the_same(tmp_path, 
     if name == "biped":
         mech, source = biped.build(), "biped"
     else:
-        source = str(two_leg_robot(tmp_path / "source"))
+        source = two_leg_robot(tmp_path / "source")
+        with open(source / "robot.yaml", "a") as f:
+            f.write("controller: {kp: 300, kd: 30, singular_margin: 0.005}\n")
         mech = load_robot(source)
+        assert mech.controller_gains == {"kp": 300.0, "kd": 30.0, "singular_margin": 0.005}
+        source = str(source)
     out = tmp_path / "written"
     assert main(["export", source, str(out), "--urdf"]) == 0
     assert "robot files written" in capsys.readouterr().out
@@ -866,6 +870,7 @@ def test_export_urdf_writes_a_standing_robot_that_loads_back_the_same(tmp_path, 
     assert [c["frame"] for c in written["contacts"]] == [c.frame for c in mech.contacts]
     assert not any(n.startswith("base_") for n in written["home"])  # (the base stands on the feet)
     back = load_robot(out)
+    assert back.controller_gains == mech.controller_gains
     assert pin.computeTotalMass(back.model) == pytest.approx(pin.computeTotalMass(mech.model), rel=1e-14)
     _same_mechanism_by_name(mech, back)
     x = mech.task_value(mech.home)
@@ -893,13 +898,33 @@ def test_a_robot_file_on_a_planar_base_and_a_bad_floating_key(tmp_path):
     any other value than true, false or planar is refused by name."""
     from projctl.model.files import load_robot
 
-    folder = tmp_path / "biped"
     from projctl.identification.robotfile import write_robot
+    from projctl.model.frames import ComTask
 
-    write_robot(biped.build(), folder)
+    folder = tmp_path / "biped"
+    built = biped.build()
+    built = built.with_model(built.model, tasks={"pelvis": biped.pelvis_task(), "balance": ComTask((0, 1))})
+    write_robot(built, folder)
     mech = load_robot(folder)
     assert [mech.coordinate_names[i] for i in base_coordinates(mech)] == ["base_px", "base_py", "base_rz"]
+    assert list(mech.tasks) == ["pelvis", "balance"]
+    com = pin.centerOfMass(built.model, built.model.createData(), built.home)[:2]  # Pinocchio's, at the home
+    np.testing.assert_allclose(mech.task_value(mech.home, "balance"), com, atol=1e-12)
     text = (folder / "robot.yaml").read_text()
     (folder / "robot.yaml").write_text(text.replace("floating: planar", "floating: sideways"))
     with pytest.raises(ModelError, match="floating must be true, false or planar, got 'sideways'"):
         load_robot(folder)
+
+
+def test_the_legged_benchmark_times_a_standing_sway_whose_every_step_is_ok(tmp_path):
+    """The legged rows time the step a standing robot takes: along a closed-loop sway on the
+    internal plant, where every step keeps the feet ("ok"), not the contact-unmet fallback of
+    encoders held while the command moves on. Each row has its times and their ratios."""
+    from projctl.apps.bench import legged_benchmarks
+
+    rows, skipped = legged_benchmarks(1, str(tmp_path / "absent"))
+    assert [r["mechanism"] for r in rows] == ["biped", "two-leg"]
+    for row in rows:
+        assert row["statuses"] == {"ok": 1.0}
+        for key in ("update_us", "floor_us", "update_over_floor", "cpp_update_us", "cpp_update_over_bare_cpp"):
+            assert np.isfinite(row[key]) and row[key] > 0, key

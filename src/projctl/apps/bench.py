@@ -15,7 +15,7 @@ Median and spread (interquartile range) over repeated runs of:
 * scale: every built-in and a family of generated k-leg mechanisms of growing N and r;
 * legged: each robot standing on a floating base (the built-in biped, the two-leg test robot,
   and the shared digit_like_2legs_6D and disney_robot where ../shared has them), its ``update``
-  against the same floor;
+  along a closed-loop sway against the same floor, and the statuses along it;
 * tail latency: 10^5 consecutive ``update`` calls on the paper's path, from Python with the garbage
   collector on and off and from C++, each beside fixed arithmetic timed the same way for as long;
 * memory over a 60 s simulation: traced Python allocations sampled every simulated second on
@@ -495,7 +495,7 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
     torque_over_floor = paired(torque_step, floor, repeats)
     ratio = paired_cpp(step, mech, res.q[0], res.qdot[0], repeats, calls=500)
     try:
-        cpp, cpp_ratio = cpp_update_us(ctrl, res.q[1], res.qdot[1], repeats)
+        cpp, cpp_ratio = cpp_update_us(ctrl, res, repeats)
     except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
         skipped[mech.name] = " ".join(str(exc).split())[:160]
         return
@@ -521,23 +521,28 @@ def _description_file(ctrl, duration: float):
         yield str(write_text_atomic(os.path.join(tmp, "controller.txt"), description_text(ctrl, duration=duration)))
 
 
-def cpp_update_us(ctrl: TrackingController, q: np.ndarray, qdot: np.ndarray, repeats: int,
-                  calls: int = 2000) -> tuple[float, float]:
+def cpp_update_us(ctrl: TrackingController, res, repeats: int, calls: int = 2000) -> tuple[float, float]:
     """The C++ API's ``update`` (``projctl::RealtimeController``, as a C++ control loop calls it)
-    on the controller's description, the encoders held at the state (q, q_dot), timed in a
-    C++ loop, in batches alternating with the Pinocchio calls of a step timed the same way:
-    the median time [us] and the median of the per-round ratios (paired, so that the
-    machine's drift stays out of the ratio)."""
+    on the controller's description along the logged path ``res`` (its encoder readings at
+    their times, cycled, the controller reset untimed where the path starts over), timed call
+    by call in a C++ loop, ``calls`` a round, in rounds alternating with the Pinocchio calls of
+    a step at the path's first state timed in a C++ loop: the median over the rounds of each
+    round's median call [us], and the median of the per-round ratios (paired, so that the
+    machine's drift stays out of the ratio). The median call leaves out the first call after
+    each reset, whose kernels start cold."""
     from .. import _core
 
     mech = ctrl.mechanism
     core = mech.evaluator.core
-    with _description_file(ctrl, 1.0) as path:
-        qa, va = q[mech.active].copy(), qdot[mech.active].copy()
+    qa, va = np.ascontiguousarray(res.q[:, mech.active]), np.ascontiguousarray(res.qdot[:, mech.active])
+    t, qhat_p = np.ascontiguousarray(res.t), res.q[0, mech.passive].copy()
+    ns = np.empty(calls)
+    with _description_file(ctrl, float(res.t[-1]) + 1.0) as path:
         times, ratios = [], []
         for _ in range(repeats):
-            step = _core.testing.realtime_seconds(path, qa, va, calls)
-            bare = core.bare_seconds(q, qdot, calls)
+            _core.testing.realtime_latencies(path, qa, va, t, qhat_p, ns)
+            step = float(np.median(ns)) * 1e-9
+            bare = core.bare_seconds(res.q[0], res.qdot[0], calls)
             times.append(step * 1e6)
             ratios.append(step / bare)
         return float(np.median(times)), float(np.median(ratios))
@@ -575,11 +580,25 @@ def legged_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
     return mechs, skipped
 
 
+#: The length of the standing sway the legged rows are timed along [s]: one period of its
+#: sideways motion (:func:`projctl.apps.motions.sway`).
+STANDING_SECONDS = 2.0
+
+
 def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[dict], dict[str, str]]:
-    """Each legged robot standing in double support on its sway (docs/legged.md): the Python
-    ``update`` from its home state against the floor (:func:`bindings_floor`), paired, and the
-    median of each [us]; and the C++ API's ``update`` on its description against the same
-    Pinocchio calls in C++ (:func:`cpp_update_us`)."""
+    """Each legged robot standing in double support on its sway (docs/legged.md), timed along
+    the encoder readings of a closed-loop run of :data:`STANDING_SECONDS` on the internal plant
+    (its feet held as closures): the Python ``update`` against the floor
+    (:func:`bindings_floor`), paired, and the median of each [us]; the C++ API's ``update`` on
+    its description along the same readings against the same Pinocchio calls in C++
+    (:func:`cpp_update_us`); and the shares of the statuses along the path.
+
+    The readings come from a run, not from a state held at home: with the encoders held while
+    the pelvis command moves on, the tracking error grows until the feet can no longer give
+    the demanded motion, and a third to a half of the steps after the first half second take
+    the "contact-unmet" fallback, a second QP that a standing robot does not solve."""
+    from collections import Counter
+
     from ..errors import ProjctlError
     from .motions import sway
 
@@ -587,22 +606,21 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
     mechs, skipped = legged_robots(folder)
     with _timed_not_judged():
         for mech in mechs:
-            _, _, q0, _ = default_motion(mech)
+            _, _, q0, qd0 = default_motion(mech)
             ctrl = TrackingController(mech, sway(mech), 480, 45)
-            ctrl.reset(q0[mech.active], q0[mech.passive])
-            qa, va = q0[mech.active].copy(), np.zeros(mech.n)
-            clock = {"k": 0}
-
-            def step(ctrl=ctrl, qa=qa, va=va, clock=clock):
-                clock["k"] += 1
-                return ctrl.update(1e-3 * clock["k"], qa, va)
-
-            for _ in range(100):  # warm: the estimator settled, the kernels' warm starts made
-                step()
-            floor = partial(bindings_floor(mech), q0, np.zeros(mech.N))
+            try:
+                res = simulate(mech, ctrl, STANDING_SECONDS, 1000.0, q0, qd0, measure="full")
+            except ProjctlError as exc:  # a robot that does not stand on the internal plant: say why, go on
+                skipped[mech.name] = " ".join(str(exc).split())[:160]
+                continue
+            readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in zip(res.t, res.q, res.qdot)]
+            step = _update_step(ctrl, res, readings)
+            # one pass untimed (the kernels' warm starts made), its statuses kept
+            statuses = Counter(str(step().status) for _ in readings)
+            floor = partial(bindings_floor(mech), res.q[0], res.qdot[0])
             pair = paired(step, floor, 3 * repeats)
             try:
-                cpp, cpp_ratio = cpp_update_us(ctrl, q0, np.zeros(mech.N), repeats, calls=500)
+                cpp, cpp_ratio = cpp_update_us(ctrl, res, repeats)
             except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
                 skipped[mech.name] = " ".join(str(exc).split())[:160]
                 continue
@@ -610,7 +628,8 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
                          "contacts": len(mech.contacts), "update_us": pair["a_median_us"],
                          "floor_us": pair["b_median_us"], "update_over_floor": pair["ratio_median"],
                          "update_over_floor_iqr": pair["ratio_iqr"], "cpp_update_us": cpp,
-                         "cpp_update_over_bare_cpp": cpp_ratio})
+                         "cpp_update_over_bare_cpp": cpp_ratio,
+                         "statuses": {k: v / len(readings) for k, v in sorted(statuses.items())}})
     return rows, skipped
 
 
@@ -847,12 +866,16 @@ def format_report(r: dict) -> str:
         lines.append(f"  (not timed: {name}: {why})")
     if r.get("legged") is not None:
         lines += ["", f"{'standing on its feet (sway)':<28} {'N':>3} {'n':>3} {'r':>3} {'feet':>4} {'update [us]':>11} "
-                      f"{'floor [us]':>10} {'update/floor':>12} {'IQR':>5} {'C++ update [us]':>15} {'C++/bare C++':>12}"]
+                      f"{'floor [us]':>10} {'update/floor':>12} {'IQR':>5} {'C++ update [us]':>15} {'C++/bare C++':>12} "
+                      f"{'ok [%]':>6}"]
         for row in r["legged"]:
             lines.append(f"{row['mechanism']:<28} {row['N']:>3} {row['n']:>3} {row['r']:>3} {row['contacts']:>4} "
                          f"{row['update_us']:>11.1f} {row['floor_us']:>10.2f} {row['update_over_floor']:>12.2f} "
                          f"{row['update_over_floor_iqr']:>5.2f} {row.get('cpp_update_us', float('nan')):>15.1f} "
-                         f"{row.get('cpp_update_over_bare_cpp', float('nan')):>12.2f}")
+                         f"{row.get('cpp_update_over_bare_cpp', float('nan')):>12.2f} "
+                         f"{100 * row.get('statuses', {}).get('ok', float('nan')):>6.1f}")
+        lines.append(f"  (along {STANDING_SECONDS:g} s of a closed-loop sway on the internal plant; ok: the share of "
+                     "its steps whose status is ok, the others' statuses in the JSON)")
         for name, why in r.get("legged_skipped", {}).items():
             lines.append(f"  (not timed: {name}: {why})")
     lat = r.get("latency")
