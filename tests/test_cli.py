@@ -129,12 +129,16 @@ def test_export_writes_a_description_the_core_reads(tmp_path, capsys):
     out = tmp_path / "controller.txt"
     assert main(["export", "five-bar", str(out), "--kp", "300", "--kd", "30"]) == 0
     assert "description written" in capsys.readouterr().out
-    assert out.read_text().startswith("projctl-description 5\n")
+    assert out.read_text().startswith("projctl-description 6\n")
     assert _core.testing.description_info(str(out)) == (4, 4, 2, 2, 1000.0)  # read back by the C++ loader
-    # A version-4 file (before the contacts' record) and a version-3 one (the law by its code,
-    # before the core's registry of names) still load.
-    assert "\ncontacts 0\n" in out.read_text()
-    text = out.read_text().replace("projctl-description 5\n", "projctl-description 4\n", 1)
+    # A version-5 file (before the hub's record), a version-4 one (before the contacts') and a
+    # version-3 one (the law by its code, before the core's registry of names) still load.
+    assert "\nhub 0\n" in out.read_text() and "\ncontacts 0\n" in out.read_text()
+    v5 = tmp_path / "v5.txt"
+    v5.write_text(out.read_text().replace("projctl-description 6\n", "projctl-description 5\n", 1)
+                  .replace("\nhub 0\n", "\n", 1))
+    assert _core.testing.description_info(str(v5)) == (4, 4, 2, 2, 1000.0)
+    text = v5.read_text().replace("projctl-description 5\n", "projctl-description 4\n", 1)
     v4 = tmp_path / "v4.txt"
     v4.write_text(text.replace("\ncontacts 0\n", "\n", 1))
     assert _core.testing.description_info(str(v4)) == (4, 4, 2, 2, 1000.0)

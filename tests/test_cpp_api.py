@@ -181,6 +181,27 @@ def test_a_description_with_a_bad_contact_is_refused_by_name(track, tmp_path):
     assert done.returncode == 1 and "record 'contacts'" in done.stderr and "mu" in done.stderr
 
 
+def test_a_standing_description_carries_its_floating_base_as_the_hub(tmp_path):
+    """The description gives the law its hub, the floating base's coordinates (the null space's
+    route through them, as Python's law takes it), so that a C++ loop factors a standing
+    robot leg by leg as Python does; a hub entry that is no passive coordinate is refused by
+    the record's name."""
+    from projctl import _core
+    from projctl.apps.motions import sway
+    from projctl.model.legged import base_coordinates
+
+    mech = mechanisms.load("biped")
+    text = description_text(TrackingController(mech, sway(mech), 480, 45))
+    hub = next(line.split() for line in text.splitlines() if line.startswith("hub "))
+    assert [int(float(v)) for v in hub[2:]] == base_coordinates(mech) and int(hub[1]) == 3
+    assert set(base_coordinates(mech)) <= set(mech.passive.tolist())
+    good = write_text_atomic(tmp_path / "good.txt", text)
+    assert _core.testing.description_info(str(good))[3] == len(mech.passive)
+    bad = write_text_atomic(tmp_path / "bad.txt", text.replace(" ".join(hub), f"hub 1 {float(mech.active[0])!r}", 1))
+    with pytest.raises(RuntimeError, match="record 'hub'.*passive coordinate"):
+        _core.testing.description_info(str(bad))
+
+
 def test_export_refuses_what_cpp_cannot_run():
     mech = mechanisms.load("aghili-slider")
     from projctl.core.allocation import Preload

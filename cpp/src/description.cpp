@@ -1,5 +1,6 @@
 #include "projctl/description.hpp"
 
+#include <algorithm>
 #include <fstream>
 #include <iterator>
 #include <sstream>
@@ -74,7 +75,7 @@ Description load_description(const std::string& path) {
   Reader rd(file, path);
   rd.expect("projctl-description");
   const int version = rd.number<int>("projctl-description");
-  if (version < 1 || version > 5) rd.fail("projctl-description", "unknown version (1 to 5 expected)");
+  if (version < 1 || version > 6) rd.fail("projctl-description", "unknown version (1 to 6 expected)");
   rd.expect("sizes");
   PlanSizes s;
   s.closure_frames = rd.number<int>("sizes");
@@ -118,6 +119,7 @@ Description load_description(const std::string& path) {
   law.Kd = rd.matrix("Kd");
   law.active = rd.indices("active");
   law.passive = rd.indices("passive");
+  if (version >= 6) law.hub = rd.indices("hub");  // (before: none, the null space by its other routes)
   EstimatorParams est;
   est.Kw = rd.matrix("Kw");
   rd.expect("estimator");
@@ -217,6 +219,9 @@ Description load_description(const std::string& path) {
     if (i < 0 || i >= d.evaluator->nv()) rd.fail("active", "index out of range");
   for (int i : law.passive)
     if (i < 0 || i >= d.evaluator->nv()) rd.fail("passive", "index out of range");
+  for (int i : law.hub)
+    if (std::find(law.passive.begin(), law.passive.end(), i) == law.passive.end())
+      rd.fail("hub", "every entry must be a passive coordinate (a floating base's)");
   d.active = law.active;
   d.passive = law.passive;
   alloc.rtol = law.rtol;

@@ -2,15 +2,17 @@
 // as Python, written by projctl (`projctl export`, projctl.control.description) and read here.
 //
 // A text file of named records, numbers in full precision (round-trip exact):
-//   projctl-description 5   (versions 1 and 2, without the drives' or the allocation's
+//   projctl-description 6   (versions 1 and 2, without the drives' or the allocation's
 //                            records, are read too: minimum norm, no limits; versions 1-3
-//                            give the law by its code; versions 1-4 have no contacts)
+//                            give the law by its code; versions 1-4 have no contacts;
+//                            versions 1-5 no hub)
 //   sizes <closure_frames> <frames> <closure_maps> <maps> <r> <rows>
 //   task <start> <stop>
 //   frames <F> <pinocchio frame ids...>
 //   maps <K>, then K lines: ia ib nt nr row rc0 rc1 rc2, S (9), Rt (9), pt (3)
 //   law <paper | consistent | setpoint> <damping> <rtol>; Kp, Kd, Kw: <rows> <cols> <values, row-major>
-//   active, passive, home: <count> <values...>
+//   active, passive, hub, home: <count> <values...> (hub: LawParams::hub, a floating base's
+//     coordinates, all passive; count 0: none)
 //   estimator <dynamic> <jump_threshold> <jump_time> <max_gap>
 //   singular_margin <value>; rate <Hz>
 //   encoder_offset, viscous, coulomb: <count> <values...> (count 0: none); friction_velocity <rad/s>

@@ -15,7 +15,8 @@ Write one with ``projctl.simulation.storage.write_text_atomic(path, description_
 ``MinimumJerk``, ``Waypoints``, ``SampledTrajectory``) travels as that form; any other (a
 Python callable) as its samples on the control grid over ``duration`` [s] (the controller
 holds the last sample afterwards). The law travels by name (version 4); the contacts since
-version 5.
+version 5; the hub (a floating base's coordinates, the null space's route through them) since
+version 6.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from ..errors import InputError
 from .laws import TrackingController
 from .trajectory import sample_on_grid
 
-VERSION = 5
+VERSION = 6
 
 
 def _numbers(values) -> str:
@@ -104,7 +105,8 @@ def description_text(controller: TrackingController, duration: float = 10.0) -> 
         lines.append(" ".join(str(int(i)) for i in ints[k]) + " " + _numbers(S[k]) + " " + _numbers(Rt[k]) + " "
                      + _numbers(pt[k]))
     lines += [f"law {law.name} {float(law.damping)!r} {float(law.rtol)!r}", _matrix("Kp", law.Kp), _matrix("Kd", law.Kd),
-              _vector("active", law.active), _vector("passive", law.passive), _matrix("Kw", est.params.Kw),
+              _vector("active", law.active), _vector("passive", law.passive), _vector("hub", law.hub),
+              _matrix("Kw", est.params.Kw),
               f"estimator {int(est.params.dynamic)} {float(est.params.jump_threshold)!r} "
               f"{float(est.params.jump_time)!r} {float(est.max_gap)!r}",
               f"singular_margin {float(controller.singular_margin)!r}", f"rate {float(rate)!r}",
