@@ -409,6 +409,12 @@ SHARED_MODELS = os.environ.get("PROJCTL_MODELS", os.path.join("..", "shared", "m
 """Where the third-party robots are looked for (a folder of robot folders)."""
 
 
+def _reason(exc: Exception) -> str:
+    """Why a robot is left out of a benchmark: the error's message on one line, at most 160
+    characters."""
+    return " ".join(str(exc).split())[:160]
+
+
 def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
     """The robots of ``folder`` that load, on their own task (a file without one: the motors,
     x = q_a), and why the others are left out."""
@@ -429,7 +435,7 @@ def shared_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
             TrackingController(mech, traj, 480, 45).torque(0.0, q0, np.zeros(mech.N))
             mechs.append(mech)
         except (ProjctlError, ValueError) as exc:
-            skipped[name] = " ".join(str(exc).split())[:160]
+            skipped[name] = _reason(exc)
     return mechs, skipped
 
 
@@ -473,7 +479,7 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
     try:
         traj, res = _trajectory(mech, 50)
     except Exception as exc:  # a shared robot that loads but does not run: say so, go on
-        skipped[mech.name] = f"{type(exc).__name__}: " + " ".join(str(exc).split())[:160]
+        skipped[mech.name] = f"{type(exc).__name__}: " + _reason(exc)
         return
     ctrl = TrackingController(mech, traj, 480, 45)
     ctrl.reset(res.q[0, mech.active], res.q[0, mech.passive])
@@ -497,7 +503,7 @@ def _scale_row(mech, repeats: int, rows: list[dict], skipped: dict[str, str], sh
     try:
         cpp, cpp_ratio = cpp_update_us(ctrl, res, repeats)
     except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
-        skipped[mech.name] = " ".join(str(exc).split())[:160]
+        skipped[mech.name] = _reason(exc)
         return
     rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                  "update_us": step_t["median_us"], "update_iqr_us": step_t["iqr_us"],
@@ -576,7 +582,7 @@ def legged_robots(folder: str = SHARED_MODELS) -> tuple[list, dict[str, str]]:
         try:
             mechs.append(load_robot(path, floating=True, contacts=flat_feet(feet)))
         except (ProjctlError, ValueError) as exc:
-            skipped[name] = " ".join(str(exc).split())[:160]
+            skipped[name] = _reason(exc)
     return mechs, skipped
 
 
@@ -611,7 +617,7 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
             try:
                 res = simulate(mech, ctrl, STANDING_SECONDS, 1000.0, q0, qd0, measure="full")
             except ProjctlError as exc:  # a robot that does not stand on the internal plant: say why, go on
-                skipped[mech.name] = " ".join(str(exc).split())[:160]
+                skipped[mech.name] = _reason(exc)
                 continue
             readings = [(t, q[mech.active].copy(), qdot[mech.active].copy()) for t, q, qdot in zip(res.t, res.q, res.qdot)]
             step = _update_step(ctrl, res, readings)
@@ -622,7 +628,7 @@ def legged_benchmarks(repeats: int, folder: str = SHARED_MODELS) -> tuple[list[d
             try:
                 cpp, cpp_ratio = cpp_update_us(ctrl, res, repeats)
             except ProjctlError as exc:  # a controller the C++ API cannot take: say why, go on
-                skipped[mech.name] = " ".join(str(exc).split())[:160]
+                skipped[mech.name] = _reason(exc)
                 continue
             rows.append({"mechanism": mech.name, "N": mech.N, "n": mech.n, "r": mech.r,
                          "contacts": len(mech.contacts), "update_us": pair["a_median_us"],
