@@ -185,7 +185,7 @@ def test_a_standing_description_carries_its_floating_base_as_the_hub(tmp_path):
     """The description gives the law its hub, the floating base's coordinates (the null space's
     route through them, as Python's law takes it), so that a C++ loop factors a standing
     robot leg by leg as Python does; a hub entry that is no passive coordinate is refused by
-    the record's name."""
+    the record's name, and by the binding's LawParams alike."""
     from projctl import _core
     from projctl.apps.motions import sway
     from projctl.model.legged import base_coordinates
@@ -200,6 +200,10 @@ def test_a_standing_description_carries_its_floating_base_as_the_hub(tmp_path):
     bad = write_text_atomic(tmp_path / "bad.txt", text.replace(" ".join(hub), f"hub 1 {float(mech.active[0])!r}", 1))
     with pytest.raises(RuntimeError, match="record 'hub'.*passive coordinate"):
         _core.testing.description_info(str(bad))
+    # (the binding takes the same rule as the loader)
+    law = TrackingController(mech, sway(mech), 480, 45).law_params
+    with pytest.raises(ValueError, match="hub: every entry must be a passive coordinate"):
+        _core.LawParams(law.name, law.Kp, law.Kd, law.damping, law.rtol, law.active, law.passive, [law.active[0]])
 
 
 def test_export_refuses_what_cpp_cannot_run():

@@ -57,9 +57,9 @@ void bind_controller(nb::module_& m) {
           "__init__",
           [](projctl::LawParams* self, const std::string& name, const Mat& Kp, const Mat& Kd, double damping,
              double rtol, const Ints& active, const Ints& passive, const Ints& hub) {
-            for (int c : hub)
-              if (c < 0 || c >= static_cast<int>(active.size() + passive.size()))
-                throw std::invalid_argument("hub: every entry must be a coordinate of the mechanism (0 to N - 1)");
+            std::vector<int> at;  // (the hub's places among the passive joints: none missing)
+            if (!projctl::positions(hub, passive, at))
+              throw std::invalid_argument("hub: every entry must be a passive coordinate (a floating base's)");
             new (self) projctl::LawParams{&projctl::law_named(name), Kp, Kd, damping, rtol, active, passive, {}, hub};
           },
           "name"_a, "Kp"_a, "Kd"_a, "damping"_a, "rtol"_a, "active"_a, "passive"_a, "hub"_a = Ints())

@@ -1,10 +1,11 @@
 #include "projctl/description.hpp"
 
-#include <algorithm>
 #include <fstream>
 #include <iterator>
 #include <sstream>
 #include <stdexcept>
+
+#include "projctl/linalg.hpp"
 
 namespace projctl {
 
@@ -219,9 +220,8 @@ Description load_description(const std::string& path) {
     if (i < 0 || i >= d.evaluator->nv()) rd.fail("active", "index out of range");
   for (int i : law.passive)
     if (i < 0 || i >= d.evaluator->nv()) rd.fail("passive", "index out of range");
-  for (int i : law.hub)
-    if (std::find(law.passive.begin(), law.passive.end(), i) == law.passive.end())
-      rd.fail("hub", "every entry must be a passive coordinate (a floating base's)");
+  std::vector<int> at;  // (the hub's places among the passive joints: none missing)
+  if (!positions(law.hub, law.passive, at)) rd.fail("hub", "every entry must be a passive coordinate (a floating base's)");
   d.active = law.active;
   d.passive = law.passive;
   alloc.rtol = law.rtol;
