@@ -172,6 +172,16 @@ def test_export_urdf_writes_robot_files_that_load_as_the_same_mechanism(tmp_path
     np.testing.assert_allclose(b.phi, a.phi, atol=1e-12)
 
 
+def test_export_urdf_onto_a_file_is_refused_in_one_line(tmp_path, capsys):
+    """The robot files go into a folder: a file at that path is refused by name, exit 2."""
+    taken = tmp_path / "taken"
+    taken.write_text("not a folder\n")
+    assert main(["export", "biped", str(taken), "--urdf"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and f"{taken} is a file; give a folder" in err
+    assert taken.read_text() == "not a folder\n"
+
+
 def test_export_refuses_bad_options_in_one_line(tmp_path, capsys):
     assert main(["export", "no-such-robot", str(tmp_path / "c.txt")]) == 2
     err = capsys.readouterr().err

@@ -234,10 +234,12 @@ def write_robot(mech: Mechanism, folder: str | Path, header: str = "") -> Path:
     """Write ``robot.urdf`` and ``robot.yaml`` of the mechanism into ``folder`` (made if needed).
 
     Raises:
-        InputError: what a robot file cannot hold (:func:`description`).
+        InputError: what a robot file cannot hold (:func:`description`); ``folder`` is a file.
     """
     text = (f"# {header}\n" if header else "") + yaml.safe_dump(description(mech), sort_keys=False)
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"folder: {folder} is a file; give a folder (new or existing) for robot.urdf and robot.yaml")
     folder.mkdir(parents=True, exist_ok=True)
     from ..simulation.storage import write_text_atomic
 
