@@ -265,28 +265,40 @@ def _hub_case(kind: str, rng) -> tuple[np.ndarray, list[int]]:
     return A[rng.permutation(A.shape[0])], hub
 
 
-@pytest.mark.parametrize(("kind", "route"), [("wide", 4), ("square", 4), ("tall", 4), ("rank deficient", 0)])
-def test_hub_route_gives_the_rules_null_space_and_pseudoinverse(kind, route):
-    """The null space through the hub (route 4: each leg's QR, the hub's own constraint from a
-    tall leg) where its bound certifies full row rank, else the SVD: the rank, the projector
-    and A^+ b of numpy's SVD with the same rule, and the same as without the hub."""
+@pytest.mark.parametrize("hub_qr", [True, False])
+@pytest.mark.parametrize(("kind", "route", "legs"), [("wide", 4, 0), ("square", 4, 2), ("tall", 4, 2),
+                                                     ("rank deficient", 0, 0)])
+def test_hub_route_gives_the_rules_null_space_and_pseudoinverse(kind, route, legs, hub_qr):
+    """The null space through the hub (route 4) where its bound certifies full row rank, else
+    the SVD: with A_p's HubQR (the law's margin makes it where A_p is tall with the hub's
+    columns), each leg's passive joints eliminated through it ("square", "tall"; the "wide"
+    legs have more passive joints than rows: no HubQR); without it, each leg's QR and the hub's
+    own constraint from a tall leg. Either way: the rank, the projector and A^+ b of numpy's
+    SVD with the same rule, A^+'s columns, and a particular solution X0 of A X0 = I that
+    differs from A^+ by a part in null(A) alone."""
     rng = np.random.default_rng(len(kind) + 40)
     A, hub = _hub_case(kind, rng)
     N = A.shape[1]
     passive = [c for c in range(N) if c % 3]
     active = [c for c in range(N) if c not in passive]
     b = rng.standard_normal(A.shape[0])
-    Z, rank, used, x, _, columns = _core.testing.null_space_split(A, active, passive, 1e-9, b, hub)
+    Z, rank, used, x, eliminated, columns = _core.testing.null_space_split(A, active, passive, 1e-9, b, hub,
+                                                                           hub_qr=hub_qr)
     s = np.linalg.svd(A, compute_uv=False)
     expected_rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
     assert rank == expected_rank and used == route
+    assert eliminated == (legs if hub_qr else 0)
     W = scipy.linalg.null_space(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
     np.testing.assert_allclose(Z @ Z.T, W @ W.T, atol=1e-10)
     np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-13)
     pinv = np.linalg.pinv(A, rcond=1e-9 * max(1.0, s[0]) / s[0])
     np.testing.assert_allclose(x, pinv @ b, atol=1e-9 * max(1.0, np.linalg.norm(pinv @ b)))
     if rank == A.shape[0]:  # A^+'s columns at once (a step's contacts' rows)
-        np.testing.assert_allclose(columns, pinv, atol=1e-9 * max(1.0, np.abs(pinv).max()))
+        scale = max(1.0, np.abs(pinv).max())
+        np.testing.assert_allclose(columns, pinv, atol=1e-9 * scale)
+        X0 = _core.testing.null_space_split(A, active, passive, 1e-9, b, hub, hub_qr=hub_qr, particular=True)[5]
+        np.testing.assert_allclose(A @ X0, np.eye(A.shape[0]), atol=1e-9 * scale)
+        np.testing.assert_allclose(X0 - W @ (W.T @ X0), pinv, atol=1e-9 * scale)
     Z0, rank0, _, x0, _, _ = _core.testing.null_space_split(A, active, passive, 1e-9, b)
     assert rank0 == rank
     np.testing.assert_allclose(Z @ Z.T, Z0 @ Z0.T, atol=1e-12)

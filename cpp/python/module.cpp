@@ -271,10 +271,13 @@ NB_MODULE(_core, m) {
       "A"_a, "N"_a, "rtol"_a);
   t.def(
       "null_space_split",
-      [](const Mat& A, const Ints& active, const Ints& passive, double rtol, const Vec& b, const Ints& hub) {
+      [](const Mat& A, const Ints& active, const Ints& passive, double rtol, const Vec& b, const Ints& hub,
+         bool hub_qr, bool particular) {
         // The law's null space (null_space_only with the passive split; sigma(A_p) from a full
         // SVD, where the law's margin gives the same sigma_min and a lower bound on sigma_max)
-        // and A^+ b by pinv_times: (Z, rank, route, A^+ b, the legs eliminated on the QR route by blocks).
+        // and A^+ b by pinv_times: (Z, rank, route, A^+ b, the legs eliminated on the QR route
+        // by blocks, or through A_p's HubQR on the route through the hub, A^+ whole by its
+        // columns, or with `particular` a solution X0 of A X0 = I on the route through the hub).
         const auto m = static_cast<Eigen::Index>(passive.size());
         const Mat Ap = A(Eigen::all, passive);
         projctl::PassiveSplit split{&active, &passive, std::numeric_limits<double>::infinity(), 0.0, &Ap};
@@ -289,6 +292,10 @@ NB_MODULE(_core, m) {
         split.blocks = &blocks;
         split.a_blocks = &a_blocks;
         if (!hub.empty()) split.hub = &hub;
+        projctl::HubQR hq;  // A_p's, as the law's margin makes it where A_p is tall with the hub's columns
+        std::vector<int> ap_hub;
+        if (hub_qr && !hub.empty() && Ap.rows() > m && projctl::positions(hub, passive, ap_hub) && hq.compute(Ap, ap_hub))
+          split.hub_qr = &hq;
         projctl::NullSpaceWork work;
         // the blocks' factorizations, as the law's margin makes them (the legs' elimination takes them)
         work.block_lus.resize(blocks.size());
@@ -306,16 +313,17 @@ NB_MODULE(_core, m) {
         long eliminated = 0;  // legs whose passive joints the QR route by blocks eliminated
         if (ns.route == projctl::kRouteQrBlocks)
           for (const auto& leg : work.legs) eliminated += leg.ap_block >= 0;
+        if (ns.route == projctl::kRouteHub && work.hub_elim) eliminated = static_cast<long>(hq.legs());
         // A^+ whole, by its columns (pinv_columns), where the rank is full
         Mat P(A.cols(), 0);
         if (ns.rank == A.rows()) {
           std::vector<int> all(static_cast<size_t>(A.rows()));
           for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
-          projctl::pinv_columns(work, ns, A.rows(), all, P);
+          projctl::pinv_columns(work, ns, A.rows(), all, P, particular);
         }
         return nb::make_tuple(RowMat(ns.Z), ns.rank, ns.route, x, eliminated, RowMat(P));
       },
-      "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a, "hub"_a = Ints());
+      "A"_a, "active"_a, "passive"_a, "rtol"_a, "b"_a, "hub"_a = Ints(), "hub_qr"_a = true, "particular"_a = false);
   t.def(
       "singular_values", [](const Mat& B) { return projctl::singular_values(B); }, "B"_a);
   t.def(

@@ -135,12 +135,13 @@ void Actuation::set_contacts(ContactSet contacts) {
 void Controller::finish(const StepResult& r, bool jumped, const VecRef& qdot_a, Command& out) {
   ContactSet& contacts = actuation_.contacts();
   if (!contacts.empty()) {
-    // From the law's null space of this step: A^+'s columns of the contacts' rows and the
-    // particular acceleration -A^+ Adot q_dot, by the route that null space took (a d x d
-    // system where the r x r W = A M^-1 A^T cost O(N^2 r) to form)
+    // From the law's null space of this step: A^+'s columns of the contacts' rows (or a
+    // solution of A X = E_c^T, the same on the vectors the map applies them to: those
+    // orthogonal to null(A)) and the particular acceleration -A^+ Adot q_dot, by the route
+    // that null space took (a d x d system where the r x r W = A M^-1 A^T cost O(N^2 r) to form)
     const int rows = ev_->sizes().r;
     const std::vector<int>& crow = contacts.contact_rows();
-    pinv_columns(work_.nsw, work_.ns, rows, crow, contact_Bc_);
+    pinv_columns(work_.nsw, work_.ns, rows, crow, contact_Bc_, true);
     if (work_.drift_done) {  // the law's own A^+ Adot q_dot, of the same Adot q_dot and null space
       contact_qddp_ = -work_.drift;
     } else {

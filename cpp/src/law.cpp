@@ -282,6 +282,7 @@ void control_step(const MatRef& M, const VecRef& h, const VecRef& g, const MatRe
   const Eigen::Index m = ws.Ap.cols();
   PassiveSplit split{&law.active, &law.passive, m > 0 ? ws.ap_sigma_min : std::numeric_limits<double>::infinity(),
                      ws.ap_sigma_max, &ws.Ap, &ws.ap_split, &ws.a_split, law.hub.empty() ? nullptr : &law.hub};
+  if (ws.ap_by_hub) split.hub_qr = &ws.ap_hubqr;  // (the legs' passive joints eliminated through it)
   null_space_only(A, N, law.rtol, ws.nsw, ws.ns, &split);
   const NullSpace& ns = ws.ns;
   const Eigen::Index d = ns.Z.cols();

@@ -1284,15 +1284,124 @@ bool hub_route(const MatRef& A, Eigen::Index N, double rtol, const std::vector<i
   return true;
 }
 
+// The route through the hub with each leg's passive joints eliminated by A_p's HubQR, made
+// this step for the margin (see null_space_only); false where there is none, where its legs
+// and hub do not cover A's passive columns, or where the bound below does not certify A's
+// full row rank.
+//
+// Leg b's rows rotated by its Q_b^T are [R_b, F_b, T_b] on (its passive joints, K) and
+// [0, A_K'b] (every other passive joint is zero in a leg's rows), K the motors and then H;
+// the rows on H alone join A_K' as they are. So x is in null(A) where x_K is in null(A_K')
+// and each leg's x_b = -R_b^-1 [F_b, T_b] x_K: null(A) is spanned by
+// S = [[Z_K'], [-R_P^-1 F Z_K']] (rows K, then the legs' passive joints), S^T S >= I, Z
+// its Q factor. In those coordinates A = [[R_P, F], [0, A_K']] has the right inverse
+// [[R_P^-1, -R_P^-1 F A_K'^+], [0, A_K'^+]], so with l_R <= sigma_min(R_P) (R_P = diag(R_b):
+// leading columns of HubQR's R, sigma_min(A_p) bounds it) and l_K <= sigma_min(A_K')
+// (1 / ||R_K^-1||_F from A_K'^T = Q_K R_K), sigma_min(A) >= 1 / (1 / l_R +
+// sqrt(1 + ||F||_F^2 / l_R^2) / l_K). A QR of the small A_K'^T (motors and hub: 18 x 12 for
+// a 12-motor biped) and the rotation of the motors' columns in place of the QR of every
+// leg's whole A_b^T.
+bool hub_elimination(const MatRef& A, Eigen::Index N, double rtol, const PassiveSplit& split, NullSpaceWork& w,
+                     NullSpace& out) {
+  const HubQR& hq = *split.hub_qr;
+  const std::vector<int>& active = *split.active;
+  const std::vector<int>& passive = *split.passive;
+  const std::vector<int>& hub = *split.hub;
+  if (!hq.valid() || !(split.sigma_min > 0.0) || !std::isfinite(split.sigma_min)) return false;
+  const Eigen::Index r = A.rows();
+  const auto n = static_cast<Eigen::Index>(active.size()), h = static_cast<Eigen::Index>(hub.size());
+  const size_t k = hq.legs();
+  w.elim_keep.assign(active.begin(), active.end());
+  w.elim_keep.insert(w.elim_keep.end(), hub.begin(), hub.end());
+  const Eigen::Index nk = n + h;
+  w.elim_cols.resize(k);
+  w.elim_kcols.resize(k);
+  w.elim_top.resize(k);
+  Eigen::Index p = 0, rr = static_cast<Eigen::Index>(hq.hub_rows().size());
+  for (size_t b = 0; b < k; ++b) {
+    std::vector<int>& cols = w.elim_cols[b];
+    cols.clear();
+    for (int j : hq.leg_columns(b)) {
+      if (j < 0 || j >= static_cast<int>(passive.size())) return false;
+      cols.push_back(passive[static_cast<size_t>(j)]);
+    }
+    p += static_cast<Eigen::Index>(cols.size());
+    rr += static_cast<Eigen::Index>(hq.leg_rows(b).size() - cols.size());
+    if (hq.leg_hub(b).cols() != h) return false;
+  }
+  if (p + nk != N || p + rr != r || rr > nk) return false;  // (not A's split, or more rows than K's columns)
+  w.elim_red.setZero(rr, nk);
+  double top = 0.0;  // ||F||_F^2
+  Eigen::Index ri = 0;
+  for (size_t b = 0; b < k; ++b) {
+    const std::vector<int>& rows = hq.leg_rows(b);
+    const auto rb = static_cast<Eigen::Index>(rows.size()), pb = static_cast<Eigen::Index>(w.elim_cols[b].size());
+    std::vector<int>& kc = w.elim_kcols[b];  // the motors with an entry in the leg's rows, then H
+    kc.clear();
+    for (Eigen::Index j = 0; j < n; ++j)
+      if ((A(indices(rows), active[static_cast<size_t>(j)]).array() != 0.0).any()) kc.push_back(static_cast<int>(j));
+    const auto na = static_cast<Eigen::Index>(kc.size());
+    for (Eigen::Index j = 0; j < h; ++j) kc.push_back(static_cast<int>(n + j));
+    auto G = scratch(w.elim_G, rb, na + h);  // Q_b^T A on those columns (H's rotated by HubQR)
+    for (Eigen::Index j = 0; j < na; ++j) G.col(j) = A(indices(rows), active[static_cast<size_t>(kc[static_cast<size_t>(j)])]);
+    auto Ga = G.leftCols(na);
+    hq.leg_qr(b).apply_qt(Ga);
+    G.rightCols(h) = hq.leg_hub(b);
+    w.elim_top[b] = G.topRows(pb);
+    top += w.elim_top[b].squaredNorm();
+    w.elim_red(Eigen::seqN(ri, rb - pb), indices(kc)) = G.bottomRows(rb - pb);
+    ri += rb - pb;
+  }
+  for (int i : hq.hub_rows()) w.elim_red.row(ri++) = A(i, indices(w.elim_keep));
+  double inv_k = 0.0;  // 1 / l_K
+  if (rr > 0) {
+    w.elim_qr_red.compute(w.elim_red.transpose());
+    const double lower = inverse_bound(w.elim_qr_red.matrix(), rr, w.elim_Rinv);
+    if (!(std::isfinite(lower) && lower > 0.0)) return false;
+    inv_k = 1.0 / lower;
+  }
+  const double lr = split.sigma_min;
+  const double bound = 1.0 / (1.0 / lr + std::sqrt(1.0 + top / (lr * lr)) * inv_k);
+  if (!(bound > threshold(A.norm(), rtol))) return false;
+  const Eigen::Index d = nk - rr;
+  auto ZK = scratch(w.Zb, nk, d);  // Z_K' = Q_K [0; I]
+  ZK.setZero();
+  ZK.bottomRows(d).setIdentity();
+  if (rr > 0) w.elim_qr_red.apply_q(ZK);
+  w.S.resize(N, d);
+  w.S(indices(w.elim_keep), Eigen::all) = ZK;
+  for (size_t b = 0; b < k; ++b) {
+    const auto pb = static_cast<Eigen::Index>(w.elim_cols[b].size());
+    const std::vector<int>& kc = w.elim_kcols[b];
+    auto Zk = scratch(w.Yb, static_cast<Eigen::Index>(kc.size()), d);
+    Zk = ZK(indices(kc), Eigen::all);
+    auto Xb = scratch(w.Hb, pb, d);
+    Xb.noalias() = -w.elim_top[b].lazyProduct(Zk);
+    triangular_solve(hq.leg_qr(b).matrix(), Triangle::kUpper, Xb);
+    w.S(indices(w.elim_cols[b]), Eigen::all) = Xb;
+  }
+  gram(w.S, w.G);
+  if (!cholesky_qr(w.S, w.G, w.L)) return false;  // (only a non-finite A gets here)
+  w.hub_elim = true;
+  w.elim_hub = &hq;
+  out.Z = w.S;
+  out.rank = r;
+  out.route = kRouteHub;
+  out.Apinv.resize(N, 0);
+  return true;
+}
+
 void null_space_impl(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& w, NullSpace& out, bool pinv,
                      const PassiveSplit* split) {
   const Eigen::Index r = A.rows();
   out.route = kRouteSvd;
+  w.hub_elim = false;
   if (split && r > 0 && passive_route(A, N, rtol, *split, w, out)) return;
   if (split && r > 0 && split->a_blocks) {
     split->a_blocks->update(A);
     if (split->a_blocks->size() > 1 && qr_blocks_route(A, N, rtol, *split->a_blocks, *split, w, out)) return;
   }
+  if (split && split->hub && split->hub_qr && hub_elimination(A, N, rtol, *split, w, out)) return;
   if (split && split->hub && hub_route(A, N, rtol, *split->hub, w, out)) return;
   if (r == 0) {
     out.Z.setIdentity(N, N);
@@ -1393,7 +1502,60 @@ namespace {
 // then each leg's X_b = A_b^+ (B_b - A_Hb X_H) (wide) or R_b^-1 (Gamma_T - T_b X_H) (tall), on
 // the columns that reach it (B_b or X_H not zero there: a contact's unit vector reaches its
 // own leg alone where no leg is tall).
-void hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out) {
+// out = A^+ B on the route through the hub by elimination (hub_elimination): X0 solves
+// A X0 = B with X0_K = A_K'^+ B' (B' = each leg's bottom rows of Q_b^T B_b, then the rows on H
+// alone; A_K'^+ = Q_K [R_K^-T; 0]) and each leg's X0_b = R_b^-1 (top rows of Q_b^T B_b - F_b X0_K);
+// then (I - Z Z^T) X0.
+void eliminated_hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out, bool project) {
+  const HubQR& hq = *w.elim_hub;
+  const Eigen::Index kc = B.cols(), nk = static_cast<Eigen::Index>(w.elim_keep.size()), rr = w.elim_red.rows();
+  const size_t legs = hq.legs();
+  out.setZero(ns.Z.rows(), kc);
+  auto Br = scratch(w.Gam, rr, kc);
+  w.Vbs.resize(legs);
+  Eigen::Index ri = 0;
+  for (size_t b = 0; b < legs; ++b) {
+    const std::vector<int>& rows = hq.leg_rows(b);
+    const auto rb = static_cast<Eigen::Index>(rows.size()), pb = static_cast<Eigen::Index>(w.elim_cols[b].size());
+    Mat& Vb = w.Vbs[b];
+    Vb = B(indices(rows), Eigen::all);
+    for (Eigen::Index j = 0; j < kc; ++j) {  // (a column with no entry in the leg's rows stays zero)
+      auto v = Vb.col(j);
+      if ((v.array() != 0.0).any()) hq.leg_qr(b).apply_qt(v);
+    }
+    Br.middleRows(ri, rb - pb) = Vb.bottomRows(rb - pb);
+    ri += rb - pb;
+  }
+  for (int i : hq.hub_rows()) Br.row(ri++) = B.row(i);
+  auto Y = scratch(w.Xh, nk, kc);
+  Y.setZero();
+  if (rr > 0) {
+    Y.topRows(rr).noalias() = w.elim_Rinv.transpose().lazyProduct(Br);
+    w.elim_qr_red.apply_q(Y);
+  }
+  out(indices(w.elim_keep), Eigen::all) = Y;
+  for (size_t b = 0; b < legs; ++b) {
+    const auto pb = static_cast<Eigen::Index>(w.elim_cols[b].size());
+    const std::vector<int>& kcols = w.elim_kcols[b];
+    auto Yk = scratch(w.Xj, static_cast<Eigen::Index>(kcols.size()), kc);
+    Yk = Y(indices(kcols), Eigen::all);
+    auto Xb = scratch(w.Wb, pb, kc);
+    Xb = w.Vbs[b].topRows(pb);
+    Xb.noalias() -= w.elim_top[b].lazyProduct(Yk);
+    triangular_solve(hq.leg_qr(b).matrix(), Triangle::kUpper, Xb);
+    out(indices(w.elim_cols[b]), Eigen::all) = Xb;
+  }
+  if (!project) return;
+  auto Pz = scratch(w.Pz, ns.Z.cols(), kc);
+  Pz.noalias() = ns.Z.transpose() * out;
+  out.noalias() -= ns.Z * Pz;
+}
+
+void hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out, bool project = true) {
+  if (w.hub_elim) {
+    eliminated_hub_pinv(w, ns, B, out, project);
+    return;
+  }
   const ColumnBlocks& bl = w.hub_blocks;
   const std::vector<int>& hub = w.hub_key;
   const auto h = static_cast<Eigen::Index>(hub.size()), c = w.hub_C.rows(), k = B.cols();
@@ -1448,6 +1610,7 @@ void hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out) {
       out(indices(w.hub_cols[b]), indices(w.jb)) = Ub;
     }
   }
+  if (!project) return;
   auto Pz = scratch(w.Pz, ns.Z.cols(), k);
   Pz.noalias() = ns.Z.transpose() * out;
   out.noalias() -= ns.Z * Pz;
@@ -1517,7 +1680,8 @@ void pinv_times(NullSpaceWork& w, const NullSpace& ns, const VecRef& b, Vec& out
   w.qr.apply_q(out);
 }
 
-void pinv_columns(NullSpaceWork& w, const NullSpace& ns, Eigen::Index r, const std::vector<int>& rows, Mat& out) {
+void pinv_columns(NullSpaceWork& w, const NullSpace& ns, Eigen::Index r, const std::vector<int>& rows, Mat& out,
+                  bool particular) {
   const Eigen::Index N = ns.Z.rows(), k = static_cast<Eigen::Index>(rows.size());
   out.resize(N, k);
   if (ns.route != kRouteHub) {  // column by column
@@ -1532,7 +1696,7 @@ void pinv_columns(NullSpaceWork& w, const NullSpace& ns, Eigen::Index r, const s
   }
   w.Bh.setZero(r, k);  // the unit vectors, at once
   for (Eigen::Index j = 0; j < k; ++j) w.Bh(rows[static_cast<size_t>(j)], j) = 1.0;
-  hub_pinv(w, ns, w.Bh, out);
+  hub_pinv(w, ns, w.Bh, out, !particular);
 }
 
 NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {

@@ -67,7 +67,9 @@ class ContactSet {
   /// motors' coordinates; then inequalities() and wrenches() read it.
   void update(const Mat& M, const Vec& h, const MatRef& A, const VecRef& drift, const std::vector<int>& active);
   /// The same from a step's null space: Z (N x d, any basis of null(A)), Bc = A^+ E_c^T (N x
-  /// the contacts' rows: A^+'s columns of those rows) and q_dd_p = -A^+ Adot q_dot, the
+  /// the contacts' rows: A^+'s columns of those rows; or any solution of A Bc = E_c^T, which
+  /// differs by a part in null(A) that the map never sees: it applies Bc^T only to vectors
+  /// orthogonal to null(A), A^T lambda) and q_dd_p = -A^+ Adot q_dot (or any solution), the
   /// particular acceleration. The motion is q_dd = q_dd_p + Z (Z^T M Z)^-1 (Z_a^T tau_a -
   /// Z^T (h + M q_dd_p)) and the contacts' multipliers Bc^T (M q_dd + h - S^T tau_a): the same
   /// map as update's (the least-norm multipliers where A loses rank) without forming the

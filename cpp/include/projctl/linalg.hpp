@@ -61,6 +61,8 @@ struct ColumnBlocks {
   bool square() const;
 };
 
+class HubQR;
+
 /// The split of A's columns into the active joints (n) and the passive joints (m), with
 /// A_p = A[:, passive] and its extreme singular values (the Assumption 1 margin's SVD): what
 /// null_space_only needs to eliminate the passive joints.
@@ -73,6 +75,7 @@ struct PassiveSplit {
   const ColumnBlocks* blocks = nullptr;    // A_p's blocks (read on this A_p), or none
   ColumnBlocks* a_blocks = nullptr;        // A's blocks, kept by the caller (read where needed)
   const std::vector<int>* hub = nullptr;   // the columns the legs share (a floating base's), or none
+  const HubQR* hub_qr = nullptr;           // A_p's HubQR on that hub, made this step for its margin, or none
 };
 
 /// An index array for Eigen's indexed views that refers to `v` (a view copies a std::vector
@@ -281,6 +284,15 @@ class HubQR {
   /// R (m x m, zero below the diagonal), in the column order `order()`.
   const Mat& R() const { return R_; }
   const std::vector<int>& order() const { return order_; }
+  /// The legs: leg b's rows of B, its columns (B's, in R_b's order) and B_b = Q_b [R_b; 0].
+  size_t legs() const { return qrs_.size(); }
+  const std::vector<int>& leg_rows(size_t b) const { return blocks_.rows[b]; }
+  const std::vector<int>& leg_columns(size_t b) const { return cols_[b]; }
+  const SmallQR& leg_qr(size_t b) const { return qrs_[b]; }
+  /// Q_b^T B_H on leg b's rows: [T_b; C_b].
+  const Mat& leg_hub(size_t b) const { return T_[b]; }
+  /// The rows of B with no entry outside H.
+  const std::vector<int>& hub_rows() const { return free_rows_; }
   /// B's columns in R's order.
   void gather(const MatRef& B, Mat& out) const;
   /// x = argmin ||B x - y|| (x in B's column order): x_H = R_C^-1 (Q_C^T c)_H from the rows C,
@@ -401,10 +413,21 @@ struct NullSpaceWork {
   SmallQR hub_cqr;
   Mat hub_C, hub_cRinv, hub_N;
   Mat AB, Hb;
+  // Or, where A_p's HubQR came with the split (`hub_elim`), the legs' passive joints
+  // eliminated through it: K (the motors, then H), each leg's top rows [F_b, T_b] of Q_b^T A
+  // on K and its passive columns (A's), the rest of the rows A_K' with the QR of A_K'^T
+  bool hub_elim = false;
+  const HubQR* elim_hub = nullptr;
+  std::vector<int> elim_keep;
+  std::vector<std::vector<int>> elim_cols, elim_kcols;  // per leg: its passive joints; its columns of K
+  std::vector<Mat> elim_top;                            // per leg: [F_b, T_b] on those columns
+  Mat elim_red, elim_G, elim_Rinv, elim_Y;
+  SmallQR elim_qr_red;
   // A^+ on the route through the hub (pinv_times, pinv_columns)
   Vec e, ecol;
   std::vector<int> jb;
   Mat Bv, Xo, Bh, Xh, Xj, Gam, Vb, Wb, Ub, Pz;
+  std::vector<Mat> Vbs;
 };
 
 /// `warm`, where given: the right singular vectors of the previous call on a matrix of the
@@ -452,7 +475,14 @@ void null_space(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& wor
 /// S = [[I, 0], [-A_B^+ A_H, Z_B]] (rows H, B; Z_B = diag(Z_b), Z_b = Q_b [0; I]), and Z is
 /// S's Q factor (Cholesky QR; S^T S >= I, since A_B^+ A_H lies in range(A_B^T), orthogonal to
 /// Z_B). That costs a QR per leg in place of the QR of the whole N x r A^T, which a floating
-/// base's columns, shared by every foot's rows, make one block. Else the QR or SVD route, as
+/// base's columns, shared by every foot's rows, make one block. Where `split.hub_qr` brings
+/// A_p's HubQR on that hub (made this step for the margin), the route first eliminates each
+/// leg's passive joints through it: rotated by Q_b^T, leg b's rows are [R_b, F_b] on (its
+/// passive joints, K = the motors and H) and [0, A_K'b] below, so null(A) is spanned by
+/// S = [[Z_K'], [-R_P^-1 F Z_K']] (Z_K' from the QR of the small A_K'^T, whose rows are the
+/// legs' bottom rows and the rows on H alone), with sigma_min(A) >= 1 / (1 / sigma_min(A_p) +
+/// sqrt(1 + ||F||_F^2 / sigma_min(A_p)^2) / l_K) (l_K = 1 / ||R_K^-1||_F) from the right
+/// inverse [[R_P^-1, -R_P^-1 F A_K'^+], [0, A_K'^+]]. Else the QR or SVD route, as
 /// without `split`. Every route gives the rule's rank and the same
 /// projector Z Z^T (tested).
 void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork& work, NullSpace& out,
@@ -464,8 +494,12 @@ void null_space_only(const MatRef& A, Eigen::Index N, double rtol, NullSpaceWork
 void pinv_times(NullSpaceWork& work, const NullSpace& ns, const VecRef& b, Vec& out);
 /// out = A^+ E (N x k), E the columns of the r x r identity at `rows`: A^+'s columns of those
 /// rows (a legged step's contacts'). On the route through the hub all at once, each leg's
-/// factors on its own rows' columns; on the others column by column (pinv_times).
-void pinv_columns(NullSpaceWork& work, const NullSpace& ns, Eigen::Index r, const std::vector<int>& rows, Mat& out);
+/// factors on its own rows' columns; on the others column by column (pinv_times). With
+/// `particular`, on the route through the hub, a solution X0 of A X0 = E instead, which is
+/// A^+ E plus a part in null(A) (the projection (I - Z Z^T) left out): X0^T v = (A^+ E)^T v
+/// for every v orthogonal to null(A), such as A^T lambda (the contacts' map takes no other).
+void pinv_columns(NullSpaceWork& work, const NullSpace& ns, Eigen::Index r, const std::vector<int>& rows, Mat& out,
+                  bool particular = false);
 
 
 /// G = B^T B (Eigen's product).
