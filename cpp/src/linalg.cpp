@@ -1517,7 +1517,7 @@ void eliminated_hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Ma
   for (size_t b = 0; b < legs; ++b) {
     const std::vector<int>& rows = hq.leg_rows(b);
     const auto rb = static_cast<Eigen::Index>(rows.size()), pb = static_cast<Eigen::Index>(w.elim_cols[b].size());
-    Mat& Vb = w.Vbs[b];
+    auto Vb = scratch(w.Vbs[b], rb, kc);  // (a buffer that only grows: a step calls this with 1 and with k columns)
     Vb = B(indices(rows), Eigen::all);
     for (Eigen::Index j = 0; j < kc; ++j) {  // (a column with no entry in the leg's rows stays zero)
       auto v = Vb.col(j);
@@ -1540,7 +1540,7 @@ void eliminated_hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Ma
     auto Yk = scratch(w.Xj, static_cast<Eigen::Index>(kcols.size()), kc);
     Yk = Y(indices(kcols), Eigen::all);
     auto Xb = scratch(w.Wb, pb, kc);
-    Xb = w.Vbs[b].topRows(pb);
+    Xb = w.Vbs[b].topLeftCorner(pb, kc);
     Xb.noalias() -= w.elim_top[b].lazyProduct(Yk);
     triangular_solve(hq.leg_qr(b).matrix(), Triangle::kUpper, Xb);
     out(indices(w.elim_cols[b]), Eigen::all) = Xb;
