@@ -1166,6 +1166,19 @@ bool qr_blocks_route(const MatRef& A, Eigen::Index N, double rtol, const ColumnB
   return true;
 }
 
+// inv = 1 / l with l = 1 / ||R^-1||_F <= sigma_min(B) for B (k x n, k <= n) by B^T = Q R
+// (into qr, R^-1 into Rinv); inv = 0 for k = 0; false where a pivot of R vanishes or B is
+// not finite.
+bool inverse_row_bound(const Mat& B, SmallQR& qr, Mat& Rinv, double& inv) {
+  inv = 0.0;
+  if (B.rows() == 0) return true;
+  qr.compute(B.transpose());
+  const double lower = inverse_bound(qr.matrix(), B.rows(), Rinv);
+  if (!(std::isfinite(lower) && lower > 0.0)) return false;
+  inv = 1.0 / lower;
+  return true;
+}
+
 // The route through the hub H (see null_space_only); false where H is not a set of A's
 // columns, where a row of A lies in H alone, or where the bound below does not certify A's
 // full row rank.
@@ -1234,12 +1247,7 @@ bool hub_route(const MatRef& A, Eigen::Index N, double rtol, const std::vector<i
     inv_b = std::max(inv_b, 1.0 / lower);
   }
   double inv_c = 0.0;  // 1 / l_C
-  if (c > 0) {
-    w.hub_cqr.compute(w.hub_C.transpose());
-    const double lower = inverse_bound(w.hub_cqr.matrix(), c, w.hub_cRinv);
-    if (!(std::isfinite(lower) && lower > 0.0)) return false;
-    inv_c = 1.0 / lower;
-  }
+  if (!inverse_row_bound(w.hub_C, w.hub_cqr, w.hub_cRinv, inv_c)) return false;
   const double bound = 1.0 / (inv_c + inv_b + A(Eigen::all, indices(hub)).norm() * inv_b * inv_c);
   if (!(bound > threshold(A.norm(), rtol))) return false;
   // N_H (h x (h - c)) and S, leg by leg
@@ -1282,6 +1290,28 @@ bool hub_route(const MatRef& A, Eigen::Index N, double rtol, const std::vector<i
   out.route = kRouteHub;
   out.Apinv.resize(N, 0);
   return true;
+}
+
+// Each leg's passive joints' rows of out from its rows K of a solution, Y (|K| x c):
+// X_b = R_b^-1 (V_b - F_b Y), V_b the top rows of the leg's Q_b^T B (w.Vbs, `with_v`) or zero
+// (null(A): B = 0), F_b Y over the leg's columns of K (hub_elimination).
+template <class YBlock>
+void eliminated_legs(NullSpaceWork& w, const HubQR& hq, const YBlock& Y, bool with_v, Mat& out) {
+  const Eigen::Index c = Y.cols();
+  for (size_t b = 0; b < hq.legs(); ++b) {
+    const auto pb = static_cast<Eigen::Index>(w.elim_cols[b].size());
+    const std::vector<int>& kc = w.elim_kcols[b];
+    auto Yk = scratch(w.Xj, static_cast<Eigen::Index>(kc.size()), c);
+    Yk = Y(indices(kc), Eigen::all);
+    auto Xb = scratch(w.Wb, pb, c);
+    if (with_v)
+      Xb = w.Vbs[b].topLeftCorner(pb, c);
+    else
+      Xb.setZero();
+    Xb.noalias() -= w.elim_top[b].lazyProduct(Yk);
+    triangular_solve(hq.leg_qr(b).matrix(), Triangle::kUpper, Xb);
+    out(indices(w.elim_cols[b]), Eigen::all) = Xb;
+  }
 }
 
 // The route through the hub with each leg's passive joints eliminated by A_p's HubQR, made
@@ -1354,12 +1384,7 @@ bool hub_elimination(const MatRef& A, Eigen::Index N, double rtol, const Passive
   }
   for (int i : hq.hub_rows()) w.elim_red.row(ri++) = A(i, indices(w.elim_keep));
   double inv_k = 0.0;  // 1 / l_K
-  if (rr > 0) {
-    w.elim_qr_red.compute(w.elim_red.transpose());
-    const double lower = inverse_bound(w.elim_qr_red.matrix(), rr, w.elim_Rinv);
-    if (!(std::isfinite(lower) && lower > 0.0)) return false;
-    inv_k = 1.0 / lower;
-  }
+  if (!inverse_row_bound(w.elim_red, w.elim_qr_red, w.elim_Rinv, inv_k)) return false;
   const double lr = split.sigma_min;
   const double bound = 1.0 / (1.0 / lr + std::sqrt(1.0 + top / (lr * lr)) * inv_k);
   if (!(bound > threshold(A.norm(), rtol))) return false;
@@ -1370,16 +1395,7 @@ bool hub_elimination(const MatRef& A, Eigen::Index N, double rtol, const Passive
   if (rr > 0) w.elim_qr_red.apply_q(ZK);
   w.S.resize(N, d);
   w.S(indices(w.elim_keep), Eigen::all) = ZK;
-  for (size_t b = 0; b < k; ++b) {
-    const auto pb = static_cast<Eigen::Index>(w.elim_cols[b].size());
-    const std::vector<int>& kc = w.elim_kcols[b];
-    auto Zk = scratch(w.Yb, static_cast<Eigen::Index>(kc.size()), d);
-    Zk = ZK(indices(kc), Eigen::all);
-    auto Xb = scratch(w.Hb, pb, d);
-    Xb.noalias() = -w.elim_top[b].lazyProduct(Zk);
-    triangular_solve(hq.leg_qr(b).matrix(), Triangle::kUpper, Xb);
-    w.S(indices(w.elim_cols[b]), Eigen::all) = Xb;
-  }
+  eliminated_legs(w, hq, ZK, false, w.S);
   gram(w.S, w.G);
   if (!cholesky_qr(w.S, w.G, w.L)) return false;  // (only a non-finite A gets here)
   w.hub_elim = true;
@@ -1534,17 +1550,7 @@ void eliminated_hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Ma
     w.elim_qr_red.apply_q(Y);
   }
   out(indices(w.elim_keep), Eigen::all) = Y;
-  for (size_t b = 0; b < legs; ++b) {
-    const auto pb = static_cast<Eigen::Index>(w.elim_cols[b].size());
-    const std::vector<int>& kcols = w.elim_kcols[b];
-    auto Yk = scratch(w.Xj, static_cast<Eigen::Index>(kcols.size()), kc);
-    Yk = Y(indices(kcols), Eigen::all);
-    auto Xb = scratch(w.Wb, pb, kc);
-    Xb = w.Vbs[b].topLeftCorner(pb, kc);
-    Xb.noalias() -= w.elim_top[b].lazyProduct(Yk);
-    triangular_solve(hq.leg_qr(b).matrix(), Triangle::kUpper, Xb);
-    out(indices(w.elim_cols[b]), Eigen::all) = Xb;
-  }
+  eliminated_legs(w, hq, Y, true, out);
   if (!project) return;
   auto Pz = scratch(w.Pz, ns.Z.cols(), kc);
   Pz.noalias() = ns.Z.transpose() * out;
