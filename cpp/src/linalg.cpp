@@ -510,8 +510,10 @@ void qr_factor(double* a, Eigen::Index m, Eigen::Index n, double* tau) {
 void hestenes(Mat& W, Mat* V, Vec& d, SvdWork& w) {
   const Eigen::Index m = W.rows(), n = W.cols();
   d.resize(n);
-  w.slots.resize(static_cast<size_t>(2 * (n + 1)));
-  w.pairs.resize(2 * (n + 1));
+  // (the rounds' scratch only grows: one SvdWork serves the margin's Rayleigh-Ritz on k
+  // columns and its fallback SVD on n, which would reallocate it at every switch)
+  if (w.slots.size() < static_cast<size_t>(2 * (n + 1))) w.slots.resize(static_cast<size_t>(2 * (n + 1)));
+  if (w.pairs.size() < 2 * (n + 1)) w.pairs.resize(2 * (n + 1));
   jacobi_sweeps(W.data(), m, V ? V->data() : nullptr, n, d.data(), w.slots.data(), w.pairs.data());
 }
 
