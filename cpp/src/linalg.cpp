@@ -1515,16 +1515,11 @@ void eliminated_pinv_times(NullSpaceWork& w, const LegElimination& leg, const Ve
 
 namespace {
 
-// out = A^+ B (N x k) on the route through the hub: (I - Z Z^T) X0 for a solution X0 of
-// A X0 = B. X_H = C^+ Gamma from the tall legs' rotated rows Q_b^T B_b = [Gamma_T; Gamma_C];
-// then each leg's X_b = A_b^+ (B_b - A_Hb X_H) (wide) or R_b^-1 (Gamma_T - T_b X_H) (tall), on
-// the columns that reach it (B_b or X_H not zero there: a contact's unit vector reaches its
-// own leg alone where no leg is tall).
 // out = A^+ B on the route through the hub by elimination (hub_elimination): X0 solves
 // A X0 = B with X0_K = A_K'^+ B' (B' = each leg's bottom rows of Q_b^T B_b, then the rows on H
 // alone; A_K'^+ = Q_K [R_K^-T; 0]) and each leg's X0_b = R_b^-1 (top rows of Q_b^T B_b - F_b X0_K);
-// then (I - Z Z^T) X0.
-void eliminated_hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out, bool project) {
+// the caller (hub_pinv) then projects.
+void eliminated_hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out) {
   const HubQR& hq = *w.elim_hub;
   const Eigen::Index kc = B.cols(), nk = static_cast<Eigen::Index>(w.elim_keep.size()), rr = w.elim_red.rows();
   const size_t legs = hq.legs();
@@ -1553,17 +1548,13 @@ void eliminated_hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Ma
   }
   out(indices(w.elim_keep), Eigen::all) = Y;
   eliminated_legs(w, hq, Y, true, out);
-  if (!project) return;
-  auto Pz = scratch(w.Pz, ns.Z.cols(), kc);
-  Pz.noalias() = ns.Z.transpose() * out;
-  out.noalias() -= ns.Z * Pz;
 }
 
-void hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out, bool project = true) {
-  if (w.hub_elim) {
-    eliminated_hub_pinv(w, ns, B, out, project);
-    return;
-  }
+// A solution X0 of A X0 = B (N x k) on the route through the hub (hub_pinv projects it):
+// X_H = C^+ Gamma from the tall legs' rotated rows Q_b^T B_b = [Gamma_T; Gamma_C]; then each leg's X_b = A_b^+ (B_b - A_Hb X_H) (wide) or R_b^-1 (Gamma_T - T_b X_H) (tall), on
+// the columns that reach it (B_b or X_H not zero there: a contact's unit vector reaches its
+// own leg alone where no leg is tall).
+void routed_hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out) {
   const ColumnBlocks& bl = w.hub_blocks;
   const std::vector<int>& hub = w.hub_key;
   const auto h = static_cast<Eigen::Index>(hub.size()), c = w.hub_C.rows(), k = B.cols();
@@ -1618,6 +1609,17 @@ void hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out, boo
       out(indices(w.hub_cols[b]), indices(w.jb)) = Ub;
     }
   }
+}
+
+// out = A^+ B (N x k) on the route through the hub: (I - Z Z^T) X0 for a solution X0 of
+// A X0 = B, from the elimination through A_p's HubQR or from the legs' own QRs, as the null
+// space was made; without `project`, X0 itself.
+void hub_pinv(NullSpaceWork& w, const NullSpace& ns, const Mat& B, Mat& out, bool project = true) {
+  const Eigen::Index k = B.cols();
+  if (w.hub_elim)
+    eliminated_hub_pinv(w, ns, B, out);
+  else
+    routed_hub_pinv(w, ns, B, out);
   if (!project) return;
   auto Pz = scratch(w.Pz, ns.Z.cols(), k);
   Pz.noalias() = ns.Z.transpose() * out;

@@ -421,7 +421,7 @@ struct NullSpaceWork {
   std::vector<int> elim_keep;
   std::vector<std::vector<int>> elim_cols, elim_kcols;  // per leg: its passive joints; its columns of K
   std::vector<Mat> elim_top;                            // per leg: [F_b, T_b] on those columns
-  Mat elim_red, elim_G, elim_Rinv, elim_Y;
+  Mat elim_red, elim_G, elim_Rinv;
   SmallQR elim_qr_red;
   // A^+ on the route through the hub (pinv_times, pinv_columns)
   Vec e, ecol;
