@@ -439,7 +439,8 @@ def test_singular_extremes_near_repeated_tiny_or_zero(s_small):
 def test_singular_extremes_from_a_poor_start_or_after_a_jump():
     """From vectors far from B's (random orthonormal columns) the iteration may still converge
     and be certified, or the full SVD answers; after a jump to an unrelated matrix, Weyl's bound
-    on the gap fails and the full SVD answers. The value is LAPACK's either way."""
+    on the gap fails: a square C (an LU, no R for the trace bound) takes the full SVD, a tall
+    one may still be certified by the trace bound. The value is LAPACK's either way."""
     rng = np.random.default_rng(9)
     for n in (3, 6, 12):
         for rows in (n, n + 2):
@@ -453,8 +454,51 @@ def test_singular_extremes_from_a_poor_start_or_after_a_jump():
             assert s[0] * 0.3 <= smax <= s[0] * (1 + 1e-12)
             C = np.asfortranarray(rng.standard_normal((rows, n)))
             smin, _, bound = extremes(C)
-            assert not bound
-            assert smin == pytest.approx(np.linalg.svd(C, compute_uv=False)[-1], rel=1e-12)
+            if rows == n:
+                assert not bound
+            assert smin == pytest.approx(np.linalg.svd(C, compute_uv=False)[-1], rel=5e-11 if bound else 1e-12)
+
+
+def _turning(rng, m: int, n: int, s, angle: float, steps: int):
+    """B_k = U_k diag(s) V_k^T (m x n) with U_k, V_k turned by `angle` [rad] a step about random
+    axes: singular values fixed, the matrix moving by about angle ||B||_F a step."""
+    from scipy.linalg import expm
+
+    U0, V0 = np.linalg.qr(rng.standard_normal((m, m)))[0], np.linalg.qr(rng.standard_normal((n, n)))[0]
+    KU, KV = rng.standard_normal((m, m)), rng.standard_normal((n, n))
+    KU, KV = (KU - KU.T) / np.linalg.norm(KU - KU.T, 2), (KV - KV.T) / np.linalg.norm(KV - KV.T, 2)
+    S = np.zeros((m, n))
+    S[np.arange(n), np.arange(n)] = s
+    return [np.asfortranarray(U0 @ expm(k * angle * KU) @ S @ (V0 @ expm(k * angle * KV)).T) for k in range(steps)]
+
+
+def test_singular_extremes_certified_by_the_trace_where_weyl_has_closed():
+    """A tall B moving fast (Weyl's gap s_2 - ||B - B_0||_F gone within a few steps) whose
+    smallest singular value dominates sum_i 1 / sigma_i^2: the trace bound on lambda_2 keeps
+    certifying it, and sigma_max's bound (a power step where Weyl's has fallen by 10 %) stays
+    within 20 % of sigma_max.
+    With the two next ones close to it, the trace bounds nothing and the full SVD answers.
+    The value is LAPACK's throughout."""
+    rng = np.random.default_rng(21)
+    s = np.array([3.0, 2.0, 1.5, 1.0, 0.8, 0.5, 0.05])
+    path = _turning(rng, 10, 7, s, 0.03, 40)
+    assert np.linalg.norm(path[5] - path[0]) > s[-2] - s[-1]  # (Weyl's gap closed by step 5)
+    extremes = _core.testing.Extremes()
+    answered = []
+    for B in path:
+        smin, smax, bound = extremes(B)
+        answered.append(bound)
+        assert smin == pytest.approx(s[-1], rel=5e-11)
+        assert 0.8 * s[0] <= smax <= s[0] * (1 + 1e-12)
+    assert sum(answered[5:]) == len(path) - 5
+    crowded = np.array([3.0, 2.0, 1.0, 0.06, 0.055, 0.05])  # sum of 1 / sigma^2 beyond the smallest > 1 / 0.05^2
+    extremes = _core.testing.Extremes()
+    answered = []
+    for B in _turning(rng, 9, 6, crowded, 0.03, 12):
+        smin, _, bound = extremes(B)
+        answered.append(bound)
+        assert smin == pytest.approx(crowded[-1], rel=5e-11)
+    assert not any(answered[3:])
 
 
 def test_singular_extremes_where_the_two_smallest_cross():

@@ -847,6 +847,40 @@ bool orthonormalize(Mat& X) {
 
 }  // namespace
 
+namespace {
+
+// The n x n upper triangle R leading T (R^T R = B^T B, B m x n): an upper bound on
+// tr((R^T R)^-1) = ||R^-1||_F^2 = sum_i 1 / sigma_i^2, with the rounding of R^-1 (each of its
+// columns solved backward stably, |dR| <= n eps |R|: a relative error within 4 n^2 eps
+// kappa, kappa = ||R^-1||_F ||B||_F >= cond(R)); 0 where R is singular or too ill-conditioned
+// for that bound to stay below 1e-3 (R^-1 into st.inv).
+double inverse_trace(const Mat& T, Eigen::Index n, const MatRef& B, ExtremesState& st) {
+  const double b = inverse_bound(T, n, st.inv);  // 1 / ||R^-1||_F
+  if (!(b > 0.0) || !std::isfinite(b)) return 0.0;
+  constexpr double eps = std::numeric_limits<double>::epsilon();
+  const double eta = 4.0 * static_cast<double>(n * n) * eps * B.norm() / b;
+  if (!(eta <= 1e-3)) return 0.0;
+  return (1.0 + 2.0 * eta) / (b * b);
+}
+
+// A lower bound on lambda_2(B^T B) from t >= tr((R^T R)^-1) (inverse_trace) and the Rayleigh
+// quotient rho >= lambda_1: tr = sum_i 1 / lambda_i, so 1 / lambda_2 <= t - 1 / lambda_1 <=
+// t - 1 / rho. R is the exact factor of a B + E, ||E||_F <= e = 8 m n eps ||B||_F (a QR's
+// backward error), whose lambda_1 is at most (sqrt(rho) + e)^2 and whose sigma_{n-1} is
+// within e of B's (Weyl): beta = (1 / sqrt(t - 1 / (sqrt(rho) + e)^2) - e)^2. 0 where that
+// gives nothing.
+double trace_gap(double t, double rho, Eigen::Index m, Eigen::Index n, const MatRef& B) {
+  constexpr double eps = std::numeric_limits<double>::epsilon();
+  const double e = 8.0 * static_cast<double>(m * n) * eps * B.norm();
+  const double top = std::sqrt(rho * (1.0 + 4.0 * static_cast<double>(m + n) * eps)) + e;  // >= sigma_1(B + E)
+  const double rest = t - 1.0 / (top * top);  // >= 1 / lambda_2(B + E)
+  if (!(rest > 0.0)) return 0.0;
+  const double low = 1.0 / std::sqrt(rest) - e;  // <= sigma_{n-1}(B)
+  return low > 0.0 ? low * low : 0.0;
+}
+
+}  // namespace
+
 bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, double& sigma_min,
                        double& sigma_max) {
   const Eigen::Index m = B.rows(), n = B.cols();
@@ -874,13 +908,22 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
   const bool factored = f.lu ? f.lu->matrix().rows() == n
                        : f.r ? f.r->rows() == n && f.r->cols() == n
                              : f.qr && f.qr->matrix().cols() == n && f.qr->matrix().rows() >= n;
-  if (n > 0 && m >= n && factored && st.second > 0.0 && st.ref.rows() == m && st.ref.cols() == n &&
-      st.X.rows() == n && sub > 0) {
-    const double delta = (B - st.ref).norm();  // >= ||B - B_0||_2
-    const double low = st.second - delta;      // <= sigma_{n-1}(B) (Weyl)
-    // (a gap that no longer clears the last sigma_min cannot certify this one: the SVD at once)
-    if (low > 0.0 && low * low > st.rho) {
-      const double beta = low * low;
+  const Mat* tri = f.r ? f.r : f.qr ? &f.qr->matrix() : nullptr;  // an R with R^T R = B^T B
+  if (n > 0 && m >= n && factored && st.rho > 0.0 && st.X.rows() == n && sub > 0) {
+    const bool referenced = st.second > 0.0 && st.ref.rows() == m && st.ref.cols() == n;
+    const double delta = referenced ? (B - st.ref).norm() : 0.0;  // >= ||B - B_0||_2
+    const double low = referenced ? st.second - delta : 0.0;      // <= sigma_{n-1}(B) (Weyl)
+    const double weyl = low > 0.0 ? low * low : 0.0;
+    // The trace bound's t (inverse_trace), made once a call where asked: at once where Weyl's
+    // gap no longer clears the last sigma_min. Its gap 1 / (t - 1 / rho) clears rho only where
+    // t rho < 2 (sigma_min^-2 more than the rest of the sum together): otherwise, as where
+    // there is no R, the SVD at once.
+    double traced = -1.0;
+    if (!(weyl > st.rho) && tri) {
+      traced = inverse_trace(*tri, n, B, st);
+      st.trace_ratio = traced > 0.0 ? traced * st.rho : std::numeric_limits<double>::infinity();
+    }
+    if (weyl > st.rho || (traced > 0.0 && st.trace_ratio < 1.9)) {
       const double slack = static_cast<double>(m + n) * eps * B.squaredNorm();  // (g's rounding)
       st.Y.resize(m, sub);
       st.Xn.resize(n, sub);
@@ -903,15 +946,46 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
         st.g.noalias() = B.transpose() * st.Y.col(j);
         st.g -= rho * st.X.col(j);
         const double g = st.g.norm() + slack;
-        // (beta > rho fails for a NaN; n = 1 gives beta = inf and g = rounding)
-        if (beta > rho && rho > 0.0 && g * g <= 1e-10 * rho * (beta - rho)) {
+        // Kato-Temple's interval within 1e-10 of rho, for a gap beta <= lambda_2 (beta > rho
+        // fails for a NaN; n = 1 gives beta = inf and g = rounding)
+        auto certifies = [&](double beta) { return beta > rho && rho > 0.0 && g * g <= 1e-10 * rho * (beta - rho); };
+        double trace_beta = 0.0;
+        // Weyl's gap narrow (below 2 rho), where a gap beta = 4 rho would do, or at the last
+        // pass: the trace's, from R^-1 (O(n^3 / 6), against the SVD's sweeps), unless the last
+        // trace made showed that it cannot clear rho (t rho >= 1.9)
+        if (!certifies(weyl) && tri && st.trace_ratio < 1.9 &&
+            ((weyl < 2.0 * rho && certifies(4.0 * rho)) || pass == 2)) {
+          if (traced < 0.0) {
+            traced = inverse_trace(*tri, n, B, st);
+            st.trace_ratio = traced > 0.0 ? traced * rho : std::numeric_limits<double>::infinity();
+          }
+          trace_beta = traced > 0.0 ? trace_gap(traced, rho, m, n, B) : 0.0;
+        }
+        if (certifies(weyl) || certifies(trace_beta)) {
           st.rho = rho;
           sigma_min = std::sqrt(rho);
-          double top = st.top - delta;  // <= sigma_max(B) (Weyl)
+          double top = referenced ? st.top - delta : 0.0;  // <= sigma_max(B) (Weyl)
           double widest = 0.0;  // the largest column's squared norm: each column's norm <= sigma_max
           for (Eigen::Index c = 0; c < n; ++c) widest = std::max(widest, B.col(c).squaredNorm());
           top = std::max(top, std::sqrt(widest));
+          if (st.u.size() == n && !(top >= 0.9 * st.top)) {  // (Weyl's bound fallen by 10 %:)
+            // ||B u|| <= sigma_max for a unit u (to its rounding); then one power step
+            // u <- B^T B u / ||.|| keeps u near the top right singular vector
+            st.Bu.noalias() = B * st.u;
+            top = std::max(top, st.Bu.norm() * (1.0 - 4.0 * static_cast<double>(m + n) * eps));
+            st.u.noalias() = B.transpose() * st.Bu;
+            const double un = st.u.norm();
+            if (un > 0.0 && std::isfinite(un))
+              st.u /= un;
+            else
+              st.u.resize(0);
+          }
           sigma_max = top;
+          if (trace_beta > weyl) {  // B the next reference: its bounds on sigma_{n-1} and sigma_max
+            st.ref = B;
+            st.second = std::sqrt(trace_beta);
+            st.top = top;
+          }
           return true;
         }
       }
@@ -935,6 +1009,9 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
     Eigen::Index sub = 1;
     while (sub < std::min<Eigen::Index>(n, kExtremesSubspace) && !(s(n - 1 - sub) > 3.0 * s(n - 1))) ++sub;
     st.X = st.warm.rightCols(sub);
+    st.u = st.warm.col(0);
+    st.trace_ratio = s(n - 1) > 0.0 ? s(n - 1) * s(n - 1) * s.cwiseAbs2().cwiseInverse().sum()  // (what a trace
+                                    : std::numeric_limits<double>::infinity();               // bound would see)
     st.rho = s(n - 1) * s(n - 1);
   }
   return false;
@@ -947,8 +1024,14 @@ namespace {
 double inverse_bound(const Mat& T, Eigen::Index k, Mat& Rinv) {
   for (Eigen::Index i = 0; i < k; ++i)
     if (T(i, i) == 0.0) return 0.0;
+  // R^-1 is upper triangular: its columns [j0, j1) solve the leading j1 x j1 triangle only
+  // (in blocks of 8 columns: about k^3 / 6 + k^2 operations, against k^3 / 2 for all of them)
   Rinv.setIdentity(k, k);
-  triangular_solve(T, Triangle::kUpper, Rinv);
+  constexpr Eigen::Index w = 8;
+  for (Eigen::Index j0 = 0; j0 < k; j0 += w) {
+    const Eigen::Index j1 = std::min(k, j0 + w);
+    triangular_solve(T.data(), j1, T.outerStride(), Triangle::kUpper, Rinv.data() + j0 * k, j1 - j0, k);
+  }
   return 1.0 / Rinv.norm();
 }
 

@@ -73,5 +73,36 @@ int main() {
     CHECK((ns.Z.transpose() * ns.Z - Mat::Identity(ns.Z.cols(), ns.Z.cols())).norm() <= 1e-12);
     CHECK(ns.Z.cols() == m - lu.rank());
   }
+  {
+    // sigma_min along a fast path of tall B = U_k diag(s) V^T (U_k turned by a Givens rotation
+    // a step, so ||B_k - B_0||_F passes Weyl's gap s_2 - s_1 = 0.45 within a few steps): once
+    // past it, the trace bound certifies each step, the value JacobiSVD's to 5e-11
+    const int rows = 9, n = 6;
+    const Vec s = (Vec(n) << 3.0, 2.0, 1.5, 1.0, 0.5, 0.05).finished();
+    const Eigen::HouseholderQR<Mat> qu(Mat::Random(rows, rows)), qv(Mat::Random(n, n));
+    Mat U = qu.householderQ(), S = Mat::Zero(rows, n);
+    const Mat V = qv.householderQ();
+    S.diagonal() = s;
+    const double c = std::cos(0.05), sn = std::sin(0.05);
+    ExtremesState st;
+    SmallLU lu;
+    SmallQR qr;
+    int certified = 0;
+    for (int k = 0; k < 30; ++k) {
+      for (int i = 0; i < rows; ++i) {  // U <- U G, G turning columns (k mod rows, k + 1 mod rows)
+        const int a = k % rows, b = (k + 1) % rows;
+        const double ua = U(i, a), ub = U(i, b);
+        U(i, a) = c * ua - sn * ub;
+        U(i, b) = sn * ua + c * ub;
+      }
+      const Mat B = U * S * V.transpose();
+      double smin = 0.0, smax = 0.0;
+      const bool bound = singular_extremes(B, factor_gram(B, lu, qr), st, smin, smax);
+      CHECK_NEAR(smin, 0.05, 5e-11 * 0.05);
+      CHECK(smax <= 3.0 * (1 + 1e-12) && smax >= 0.5);
+      if (k >= 10) certified += bound ? 1 : 0;
+    }
+    CHECK(certified == 20);
+  }
   return projctl_test::failures();
 }

@@ -326,6 +326,9 @@ struct ExtremesState {
   Mat Y, Xn, V;        // scratch
   Vec d, g;
   Vec s;               // the full SVD's singular values
+  Mat inv;             // R^-1 (the trace bound on the gap)
+  Vec u, Bu;           // an estimate of the top right singular vector (a power step a call), B u
+  double trace_ratio = 0.0;  // sigma_min^2 tr((B^T B)^-1) where last seen (0: not yet)
   SvdWork svd;
 };
 
@@ -335,9 +338,15 @@ struct ExtremesState {
 ///
 /// Where an earlier call's full SVD of B_0 left a bound s_2 on its second smallest singular
 /// value, Weyl's inequality gives sigma_{n-1}(B) >= s_2 - ||B - B_0||_F = b, so beta = b^2 <=
-/// lambda_2(B^T B) where b > 0. From the last call's estimates of the k smallest right
-/// singular vectors (k <= 3: the first k that left sigma_{n-k} above 3 sigma_min at B_0),
-/// subspace inverse iteration with B^T B (through the caller's factorization `f`: O(k n^2) a
+/// lambda_2(B^T B) where b > 0. Where that gap is too narrow to certify (or gone) and `f`
+/// holds an R (R^T R = B^T B: a QR, or HubQR's), the trace gives another: tr((R^T R)^-1) =
+/// sum_i 1 / lambda_i, so 1 / lambda_2 <= ||R^-1||_F^2 - 1 / rho for any rho >= lambda_1 (R^-1
+/// in O(n^3 / 6), with the rounding of R and of R^-1 bounded). It clears rho wherever
+/// sigma_min^-2 outweighs the rest of that sum, however far B has moved from B_0; a B it
+/// certifies becomes the next B_0, with that bound as s_2. Where the last one made could not
+/// clear rho, it is not made again before the next full SVD. From the last call's estimates of
+/// the k smallest right singular vectors (k <= 3: the first k that left sigma_{n-k} above 3
+/// sigma_min at B_0), subspace inverse iteration with B^T B (through the caller's factorization `f`: O(k n^2) a
 /// pass) and Rayleigh-Ritz (a Jacobi SVD of the m x k B X) give a unit x. Its Rayleigh
 /// quotient rho = ||B x||^2 and residual g = B^T B x - rho x, with rho < beta, bound
 /// sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho] (the Kato-Temple inequality; ||g|| is
@@ -346,8 +355,10 @@ struct ExtremesState {
 /// tests), after at most three passes; otherwise the full SVD's (warm-started from the last
 /// one's vectors), which becomes the next B_0. The smallest converges at the rate
 /// (sigma_min / sigma_{n-k})^2 a pass, so a second singular value close to the smallest does
-/// not slow it. sigma_max's bound is the largest of B's column norms and sigma_max(B_0) -
-/// ||B - B_0||_F (Weyl again). True where the bound answered.
+/// not slow it. sigma_max's bound is the largest of B's column norms, sigma_max(B_0) -
+/// ||B - B_0||_F (Weyl again) and, where that has fallen by 10 %, ||B u|| for a unit u that a
+/// power step each such call keeps near the top right singular vector. True where the bound
+/// answered.
 bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& state, double& sigma_min,
                        double& sigma_max);
 /// B factored for singular_extremes as a control step factors it (the factorization its
