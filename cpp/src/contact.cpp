@@ -174,14 +174,15 @@ void ContactSet::update_projected(const Mat& M, const Vec& h, const MatRef& Z, c
   // q_dd(tau_a) = q_dd_p + Z u: Z^T (M q_dd + h - S^T tau_a) = 0 gives
   // u = (Z^T M Z)^-1 (Z_a^T tau_a - Z^T (h + M q_dd_p)); then A^T lambda = M q_dd + h - S^T tau_a,
   // whose contacts' rows are Bc^T (M q_dd + h - S^T tau_a), Bc = A^+ E_c^T
+  // (Bc^T M Z before its d x n factor: rc d (N + n) in place of N n (d + rc))
   MZ_.noalias() = M * Z;
   ZMZ_.noalias() = Z.transpose() * MZ_;
   zllt_.compute(ZMZ_);
   T_.resize(d, n);
   for (Index i = 0; i < n; ++i) T_.col(i) = Z.row(active[static_cast<size_t>(i)]).transpose();  // Z_a^T
   zllt_.solveInPlace(T_);
-  MZT_.noalias() = MZ_ * T_;  // M Z (Z^T M Z)^-1 Z_a^T (N x n)
-  Lc_.noalias() = Bc.transpose() * MZT_;
+  BMZ_.noalias() = Bc.transpose() * MZ_;  // Bc^T M Z (rc x d)
+  Lc_.noalias() = BMZ_ * T_;             // Bc^T M Z (Z^T M Z)^-1 Z_a^T
   for (Index i = 0; i < n; ++i) Lc_.col(i) -= Bc.row(active[static_cast<size_t>(i)]).transpose();  // - Bc^T S^T
   v_.noalias() = M * qdd_p;  // M q_dd_p
   w_ = h + v_;

@@ -111,7 +111,7 @@ class ContactSet {
   Mat Dc_, Sc_, Lc_;
   Vec lamc_;
   Eigen::LLT<Mat> zllt_;
-  Mat MZ_, ZMZ_, T_, MZT_;
+  Mat MZ_, ZMZ_, T_, BMZ_;
   Vec v_, w_, u0_;
   mutable Vec lam_;  // wrenches()' multipliers of the contacts' rows
   void conditions_of_map();
