@@ -1800,33 +1800,6 @@ NullSpace null_space(const MatRef& A, Eigen::Index N, double rtol) {
 }
 
 
-// Column by column, every reflector in turn on one column while it sits in L1 (V, m x n, is
-// read once a column): at a control step's sizes (m about 20, a few to a dozen columns) the
-// loop over Eigen segments spent more on their setup than on the arithmetic. Compiled like
-// jacobi_sweeps.
-PROJCTL_CLONES
-void apply_reflectors(const double* V, Eigen::Index m, Eigen::Index n, Eigen::Index ldv, const double* tau,
-                      bool transpose, double* B, Eigen::Index cols, Eigen::Index ldb) {
-  for (Eigen::Index j = 0; j < cols; ++j) {
-    double* b = B + j * ldb;
-    for (Eigen::Index i = 0; i < n; ++i) {
-      const Eigen::Index k = transpose ? i : n - 1 - i;
-      const double t = tau[k];
-      if (t == 0.0) continue;
-      const double* v = V + k * ldv + k + 1;
-      double* x = b + k + 1;
-      const Eigen::Index len = m - k - 1;
-      double s = b[k];
-#pragma omp simd reduction(+ : s)
-      for (Eigen::Index r = 0; r < len; ++r) s += v[r] * x[r];
-      s *= t;
-      b[k] -= s;
-#pragma omp simd
-      for (Eigen::Index r = 0; r < len; ++r) x[r] -= s * v[r];
-    }
-  }
-}
-
 void triangular_solve(const double* T, Eigen::Index n, Eigen::Index ldt, Triangle which, double* B, Eigen::Index k,
                       Eigen::Index ldb) {
   if (n > 0 && k > 0) substitute(T, n, ldt, static_cast<int>(which), B, k, ldb);

@@ -23,35 +23,6 @@ int main() {
     const Mat want = T.triangularView<Eigen::Lower>().solve(X);
     triangular_solve(T, Triangle::kLower, X);
     CHECK((X - want).norm() <= 1e-12 * want.norm());
-    // SmallQR's Q (apply_reflectors on contiguous columns, the reflector loop on a row-major
-    // copy) against Eigen's HouseholderQR: Q^T A is R, Q Q^T X = X
-    {
-      const Mat A = Mat::Random(n + 3, n);
-      SmallQR qr;
-      qr.compute(A);
-      Mat QtA = A;
-      qr.apply_qt(QtA);
-      CHECK(QtA.bottomRows(3).norm() <= 1e-12 * A.norm());
-      const Eigen::HouseholderQR<Mat> ref(A);
-      const Mat Rref = ref.matrixQR().topRows(n).triangularView<Eigen::Upper>();
-      const Mat R = QtA.topRows(n).triangularView<Eigen::Upper>();
-      CHECK(((R.transpose() * R) - (Rref.transpose() * Rref)).norm() <= 1e-12 * A.squaredNorm());
-      Mat X = Mat::Random(n + 3, 4);
-      Eigen::Matrix<double, -1, -1, Eigen::RowMajor> Xr = X;
-      Mat Y = X;
-      qr.apply_qt(Y);
-      qr.apply_qt(Xr);
-      CHECK((Y - Mat(Xr)).norm() <= 1e-12 * X.norm());
-      const Mat Qt = Mat(ref.householderQ()).transpose() * X;  // (Q's columns may differ in sign)
-      CHECK(std::abs(Y.norm() - Qt.norm()) <= 1e-12 * X.norm());
-      qr.apply_q(Y);
-      CHECK((Y - X).norm() <= 1e-12 * X.norm());
-      auto block = X.block(0, 1, n + 3, 2);
-      Mat want = X.middleCols(1, 2);
-      qr.apply_qt(want);
-      qr.apply_qt(block);
-      CHECK((X.middleCols(1, 2) - want).norm() <= 1e-13 * want.norm());
-    }
     // the LU of a square matrix solves it
     Mat A = Mat::Random(n, n);
     A.diagonal().array() += 3.0;

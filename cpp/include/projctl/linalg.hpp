@@ -208,12 +208,6 @@ class BlockLU {
   const ColumnBlocks* blocks_ = nullptr;
 };
 
-/// B <- Q^T B (`transpose`) or Q B, for the Q = H_0 ... H_{n-1} of the reflectors H_k = I -
-/// tau_k v_k v_k^T stored below the diagonal of V (m x n, column-major, leading dimension ldv;
-/// v_k(k) = 1 implied), on the m x cols column-major B (leading dimension ldb).
-void apply_reflectors(const double* V, Eigen::Index m, Eigen::Index n, Eigen::Index ldv, const double* tau,
-                      bool transpose, double* B, Eigen::Index cols, Eigen::Index ldb);
-
 /// A = Q R by Householder reflections (m x n, m >= n; LAPACK's geqr2), for the small
 /// matrices of a control step, where Eigen's HouseholderQR allocates a workspace for every
 /// application of Q. R lies in the upper triangle of matrix()'s first n rows; the reflectors
@@ -230,28 +224,15 @@ class SmallQR {
   /// B <- Q^T B (B with A's rows).
   template <class Derived>
   void apply_qt(Eigen::MatrixBase<Derived>& B) const {
-    apply(B, true);
+    for (Eigen::Index k = 0; k < qr_.cols(); ++k) reflect(k, B);
   }
   /// B <- Q B.
   template <class Derived>
   void apply_q(Eigen::MatrixBase<Derived>& B) const {
-    apply(B, false);
+    for (Eigen::Index k = qr_.cols() - 1; k >= 0; --k) reflect(k, B);
   }
 
  private:
-  template <class Derived>
-  void apply(Eigen::MatrixBase<Derived>& B, bool transpose) const {
-    // contiguous columns: the kernel (apply_reflectors); any other layout: reflector by reflector
-    if constexpr ((static_cast<int>(Derived::Flags) & Eigen::DirectAccessBit) && !static_cast<bool>(Derived::IsRowMajor) &&
-                  static_cast<int>(Derived::InnerStrideAtCompileTime) == 1) {
-      apply_reflectors(qr_.data(), qr_.rows(), qr_.cols(), qr_.outerStride(), tau_.data(), transpose,
-                       B.derived().data(), B.cols(), B.derived().outerStride());
-    } else if (transpose) {
-      for (Eigen::Index k = 0; k < qr_.cols(); ++k) reflect(k, B);
-    } else {
-      for (Eigen::Index k = qr_.cols() - 1; k >= 0; --k) reflect(k, B);
-    }
-  }
   template <class Derived>
   void reflect(Eigen::Index k, Eigen::MatrixBase<Derived>& B) const {
     const double tau = tau_(k);
