@@ -438,10 +438,12 @@ class ProjectedController:
             return
         if not self._warned_singular and out.status != _status.INVALID:
             self._warned_singular = True
+            # (the rule: a margin, or the actuation and task margins' product, below singular_margin)
             _LOG.warning("%s on %r: near a singularity (margins: Assumption 1 %.3g, actuation %.3g, task %.3g, "
-                         "below singular_margin %.3g); its torques may grow without bound",
-                         type(self).__name__, self.mechanism.name, out.assumption1_margin, out.actuation_margin,
-                         out.task_margin, self._singular_margin)
+                         "actuation x task %.3g; one of them below singular_margin %.3g); its torques may grow "
+                         "without bound", type(self).__name__, self.mechanism.name, out.assumption1_margin,
+                         out.actuation_margin, out.task_margin, out.actuation_margin * out.task_margin,
+                         self._singular_margin)
 
     def _compiled_torque(self, t: float, q, qdot, tolerance: float, jumped: bool) -> ControlOutput:
         """The compiled controller's step from a full state (one call; see :meth:`torque`)."""
