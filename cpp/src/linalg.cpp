@@ -853,12 +853,12 @@ namespace {
 // tr((R^T R)^-1) = ||R^-1||_F^2 = sum_i 1 / sigma_i^2, with the rounding of R^-1 (each of its
 // columns solved backward stably, |dR| <= n eps |R|: a relative error within 4 n^2 eps
 // kappa, kappa = ||R^-1||_F ||B||_F >= cond(R)); 0 where R is singular or too ill-conditioned
-// for that bound to stay below 1e-3 (R^-1 into st.inv).
-double inverse_trace(const Mat& T, Eigen::Index n, const MatRef& B, ExtremesState& st) {
+// for that bound to stay below 1e-3 (R^-1 into st.inv; bnorm = ||B||_F).
+double inverse_trace(const Mat& T, Eigen::Index n, double bnorm, ExtremesState& st) {
   const double b = inverse_bound(T, n, st.inv);  // 1 / ||R^-1||_F
   if (!(b > 0.0) || !std::isfinite(b)) return 0.0;
   constexpr double eps = std::numeric_limits<double>::epsilon();
-  const double eta = 4.0 * static_cast<double>(n * n) * eps * B.norm() / b;
+  const double eta = 4.0 * static_cast<double>(n * n) * eps * bnorm / b;
   if (!(eta <= 1e-3)) return 0.0;
   return (1.0 + 2.0 * eta) / (b * b);
 }
@@ -867,11 +867,11 @@ double inverse_trace(const Mat& T, Eigen::Index n, const MatRef& B, ExtremesStat
 // quotient rho >= lambda_1: tr = sum_i 1 / lambda_i, so 1 / lambda_2 <= t - 1 / lambda_1 <=
 // t - 1 / rho. R is the exact factor of a B + E, ||E||_F <= e = 8 m n eps ||B||_F (a QR's
 // backward error), whose lambda_1 is at most (sqrt(rho) + e)^2 and whose sigma_{n-1} is
-// within e of B's (Weyl): beta = (1 / sqrt(t - 1 / (sqrt(rho) + e)^2) - e)^2. 0 where that
-// gives nothing.
-double trace_gap(double t, double rho, Eigen::Index m, Eigen::Index n, const MatRef& B) {
+// within e of B's (Weyl): beta = (1 / sqrt(t - 1 / (sqrt(rho) + e)^2) - e)^2 (bnorm =
+// ||B||_F). 0 where that gives nothing.
+double trace_gap(double t, double rho, Eigen::Index m, Eigen::Index n, double bnorm) {
   constexpr double eps = std::numeric_limits<double>::epsilon();
-  const double e = 8.0 * static_cast<double>(m * n) * eps * B.norm();
+  const double e = 8.0 * static_cast<double>(m * n) * eps * bnorm;
   const double top = std::sqrt(rho * (1.0 + 4.0 * static_cast<double>(m + n) * eps)) + e;  // >= sigma_1(B + E)
   const double rest = t - 1.0 / (top * top);  // >= 1 / lambda_2(B + E)
   if (!(rest > 0.0)) return 0.0;
@@ -914,17 +914,25 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
     const double delta = referenced ? (B - st.ref).norm() : 0.0;  // >= ||B - B_0||_2
     const double low = referenced ? st.second - delta : 0.0;      // <= sigma_{n-1}(B) (Weyl)
     const double weyl = low > 0.0 ? low * low : 0.0;
+    // B's column norms, once: the largest bounds sigma_max from below, their sum is ||B||_F^2
+    double widest = 0.0, bsq = 0.0;
+    for (Eigen::Index c = 0; c < n; ++c) {
+      const double cn = B.col(c).squaredNorm();
+      widest = std::max(widest, cn);
+      bsq += cn;
+    }
+    const double bnorm = std::sqrt(bsq);
     // The trace bound's t (inverse_trace), made once a call where asked: at once where Weyl's
     // gap no longer clears the last sigma_min. Its gap 1 / (t - 1 / rho) clears rho only where
     // t rho < 2 (sigma_min^-2 more than the rest of the sum together): otherwise, as where
     // there is no R, the SVD at once.
     double traced = -1.0;
     if (!(weyl > st.rho) && tri) {
-      traced = inverse_trace(*tri, n, B, st);
+      traced = inverse_trace(*tri, n, bnorm, st);
       st.trace_ratio = traced > 0.0 ? traced * st.rho : std::numeric_limits<double>::infinity();
     }
     if (weyl > st.rho || (traced > 0.0 && st.trace_ratio < 1.9)) {
-      const double slack = static_cast<double>(m + n) * eps * B.squaredNorm();  // (g's rounding)
+      const double slack = static_cast<double>(m + n) * eps * bsq;  // (g's rounding)
       st.Y.resize(m, sub);
       st.Xn.resize(n, sub);
       for (int pass = 0; pass < 3; ++pass) {
@@ -956,18 +964,16 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
         if (!certifies(weyl) && tri && st.trace_ratio < 1.9 &&
             ((weyl < 2.0 * rho && certifies(4.0 * rho)) || pass == 2)) {
           if (traced < 0.0) {
-            traced = inverse_trace(*tri, n, B, st);
+            traced = inverse_trace(*tri, n, bnorm, st);
             st.trace_ratio = traced > 0.0 ? traced * rho : std::numeric_limits<double>::infinity();
           }
-          trace_beta = traced > 0.0 ? trace_gap(traced, rho, m, n, B) : 0.0;
+          trace_beta = traced > 0.0 ? trace_gap(traced, rho, m, n, bnorm) : 0.0;
         }
         if (certifies(weyl) || certifies(trace_beta)) {
           st.rho = rho;
           sigma_min = std::sqrt(rho);
           double top = referenced ? st.top - delta : 0.0;  // <= sigma_max(B) (Weyl)
-          double widest = 0.0;  // the largest column's squared norm: each column's norm <= sigma_max
-          for (Eigen::Index c = 0; c < n; ++c) widest = std::max(widest, B.col(c).squaredNorm());
-          top = std::max(top, std::sqrt(widest));
+          top = std::max(top, std::sqrt(widest));  // (each column's norm <= sigma_max)
           if (st.u.size() == n && !(top >= 0.9 * st.top)) {  // (Weyl's bound fallen by 10 %:)
             // ||B u|| <= sigma_max for a unit u (to its rounding); then one power step
             // u <- B^T B u / ||.|| keeps u near the top right singular vector
