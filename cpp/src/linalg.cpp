@@ -853,14 +853,19 @@ namespace {
 // tr((R^T R)^-1) = ||R^-1||_F^2 = sum_i 1 / sigma_i^2, with the rounding of R^-1 (each of its
 // columns solved backward stably, |dR| <= n eps |R|: a relative error within 4 n^2 eps
 // kappa, kappa = ||R^-1||_F ||B||_F >= cond(R)); 0 where R is singular or too ill-conditioned
-// for that bound to stay below 1e-3 (R^-1 into st.inv; bnorm = ||B||_F).
-double inverse_trace(const Mat& T, Eigen::Index n, double bnorm, ExtremesState& st) {
+// for that bound to stay below 1e-3 (R^-1 into st.inv; bnorm = ||B||_F). st.trace_ratio
+// becomes t rho for rho ~ sigma_min^2 (inf where there is no t): its gap clears rho only where
+// t rho < 2.
+double inverse_trace(const Mat& T, Eigen::Index n, double bnorm, double rho, ExtremesState& st) {
+  st.trace_ratio = std::numeric_limits<double>::infinity();
   const double b = inverse_bound(T, n, st.inv);  // 1 / ||R^-1||_F
   if (!(b > 0.0) || !std::isfinite(b)) return 0.0;
   constexpr double eps = std::numeric_limits<double>::epsilon();
   const double eta = 4.0 * static_cast<double>(n * n) * eps * bnorm / b;
   if (!(eta <= 1e-3)) return 0.0;
-  return (1.0 + 2.0 * eta) / (b * b);
+  const double t = (1.0 + 2.0 * eta) / (b * b);
+  st.trace_ratio = t * rho;
+  return t;
 }
 
 // A lower bound on lambda_2(B^T B) from t >= tr((R^T R)^-1) (inverse_trace) and the Rayleigh
@@ -927,10 +932,7 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
     // t rho < 2 (sigma_min^-2 more than the rest of the sum together): otherwise, as where
     // there is no R, the SVD at once.
     double traced = -1.0;
-    if (!(weyl > st.rho) && tri) {
-      traced = inverse_trace(*tri, n, bnorm, st);
-      st.trace_ratio = traced > 0.0 ? traced * st.rho : std::numeric_limits<double>::infinity();
-    }
+    if (!(weyl > st.rho) && tri) traced = inverse_trace(*tri, n, bnorm, st.rho, st);
     if (weyl > st.rho || (traced > 0.0 && st.trace_ratio < 1.9)) {
       const double slack = static_cast<double>(m + n) * eps * bsq;  // (g's rounding)
       st.Y.resize(m, sub);
@@ -963,10 +965,7 @@ bool singular_extremes(const MatRef& B, const GramFactor& f, ExtremesState& st, 
         // trace made showed that it cannot clear rho (t rho >= 1.9)
         if (!certifies(weyl) && tri && st.trace_ratio < 1.9 &&
             ((weyl < 2.0 * rho && certifies(4.0 * rho)) || pass == 2)) {
-          if (traced < 0.0) {
-            traced = inverse_trace(*tri, n, bnorm, st);
-            st.trace_ratio = traced > 0.0 ? traced * rho : std::numeric_limits<double>::infinity();
-          }
+          if (traced < 0.0) traced = inverse_trace(*tri, n, bnorm, rho, st);
           trace_beta = traced > 0.0 ? trace_gap(traced, rho, m, n, bnorm) : 0.0;
         }
         if (certifies(weyl) || certifies(trace_beta)) {

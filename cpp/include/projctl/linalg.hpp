@@ -327,7 +327,7 @@ struct ExtremesState {
   Vec d, g;
   Vec s;               // the full SVD's singular values
   Mat inv;             // R^-1 (the trace bound on the gap)
-  Vec u, Bu;           // an estimate of the top right singular vector (a power step a call), B u
+  Vec u, Bu;           // an estimate of the top right singular vector (kept by power steps), B u
   double trace_ratio = 0.0;  // sigma_min^2 tr((B^T B)^-1) where last seen (0: not yet)
   SvdWork svd;
 };
@@ -346,11 +346,11 @@ struct ExtremesState {
 /// certifies becomes the next B_0, with that bound as s_2. Where the last one made could not
 /// clear rho, it is not made again before the next full SVD. From the last call's estimates of
 /// the k smallest right singular vectors (k <= 3: the first k that left sigma_{n-k} above 3
-/// sigma_min at B_0), subspace inverse iteration with B^T B (through the caller's factorization `f`: O(k n^2) a
-/// pass) and Rayleigh-Ritz (a Jacobi SVD of the m x k B X) give a unit x. Its Rayleigh
-/// quotient rho = ||B x||^2 and residual g = B^T B x - rho x, with rho < beta, bound
-/// sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho] (the Kato-Temple inequality; ||g|| is
-/// taken with its rounding, (m + n) eps ||B||_F^2). The result is sqrt(rho) where that interval
+/// sigma_min at B_0), subspace inverse iteration with B^T B (through the caller's
+/// factorization `f`: O(k n^2) a pass) and Rayleigh-Ritz (a Jacobi SVD of the m x k B X)
+/// give a unit x. Its Rayleigh quotient rho = ||B x||^2 and residual g = B^T B x - rho x, with
+/// rho < beta, bound sigma_min^2 in [rho - ||g||^2 / (beta - rho), rho] (the Kato-Temple
+/// inequality; ||g|| is taken with its rounding, (m + n) eps ||B||_F^2). The result is sqrt(rho) where that interval
 /// is within 1e-10 of rho (relative: sigma_min to 5e-11, against the 1e-9 of the margins'
 /// tests), after at most three passes; otherwise the full SVD's (warm-started from the last
 /// one's vectors), which becomes the next B_0. The smallest converges at the rate

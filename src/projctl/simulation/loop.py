@@ -223,8 +223,8 @@ def simulate(
         done, diverged = compiled(log, divergence**2)
         near = np.flatnonzero(log.status[:done] == CODE[NEAR_SINGULAR])
         if near.size:
-            _LOG.warning("%s on %r: near a singularity at t = %.4g s (%d steps), below singular_margin %.3g; its "
-                         "torques may grow without bound", type(controller).__name__, mech.name, near[0] * dt,
+            _LOG.warning("%s on %r: near a singularity at t = %.4g s (%d steps): a margin, or the actuation x task "
+                         "product, below singular_margin %.3g; its torques may grow without bound", type(controller).__name__, mech.name, near[0] * dt,
                          near.size, controller.singular_margin)
         runaway = np.flatnonzero(log.status[:done] == CODE[RUNAWAY])
         if runaway.size:
